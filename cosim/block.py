@@ -1,0 +1,194 @@
+"""The block contract: one block maps one to one onto an FMI 2.0 co-simulation slave.
+
+=====================  ===========================================
+FMI 2.0                 ``cosim.Block``
+=====================  ===========================================
+variable, causality     ``add_input`` / ``add_output`` / ``add_parameter``
+input ``start``         ``add_input(..., default=...)``
+ModelStructure/Outputs  ``add_output(..., depends_on=...)`` (``None``: all inputs, as in FMI)
+fmi2Instantiate         the constructor (parameters as keyword arguments)
+fmi2Set (parameter)     ``set_parameter``
+fmi2ExitInitialization  ``initialize(t0)``
+fmi2Set/GetReal         ``compute_outputs(t, u)`` (outputs from state, time and inputs)
+fmi2DoStep              ``do_step(t, h, u)``
+fmi2Terminate           ``terminate()``
+fmi2Get/SetFMUstate     ``get_state()`` / ``set_state(state)``
+=====================  ===========================================
+
+Every port value is a 1-D float array of its declared size (a scalar port has size 1). A block
+that samples has a ``period`` (a whole multiple of the master step); ``period=None`` means the block
+is stepped at every communication point of the master (continuous blocks, algebraic blocks).
+"""
+
+from __future__ import annotations
+
+import copy
+import keyword
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from cosim.errors import BlockError
+
+Signals = Mapping[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named, sized input or output of a block.
+
+    ``default`` is the start value of an input (used when it is left unconnected); ``depends_on``
+    lists, for an output, the inputs it depends on directly (``None``: all of them).
+    """
+
+    name: str
+    size: int
+    causality: str  # "input" or "output"
+    unit: str = "1"
+    description: str = ""
+    default: np.ndarray | None = None
+    depends_on: tuple[str, ...] | None = None
+
+
+@dataclass
+class Parameter:
+    """A named value fixed before ``initialize`` (FMI causality "parameter")."""
+
+    name: str
+    value: Any
+    unit: str = "1"
+    description: str = ""
+
+
+def check_name(kind: str, name: str) -> str:
+    """Return ``name`` if it is a valid identifier for a block, port or parameter; raise otherwise."""
+    if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name):
+        raise BlockError(f"{kind} name {name!r} is not a valid identifier (letters, digits, '_')")
+    return name
+
+
+def as_signal(value: Any, size: int, what: str) -> np.ndarray:
+    """``value`` as a float array of shape (size,); a scalar is broadcast. ``what`` names it in errors."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(size, float(arr))
+    arr = arr.reshape(-1)
+    if arr.shape != (size,):
+        raise BlockError(f"{what}: expected {size} value(s), got {arr.size}")
+    return arr.copy()
+
+
+class Block:
+    """Base class of every block. Subclasses declare ports and parameters in ``__init__`` and
+    override ``compute_outputs`` (and, when they have state, ``do_step``, ``get_state``,
+    ``set_state`` and ``initialize``).
+
+    ``compute_outputs`` must not change the block's state: the master may call it more than once
+    per communication point. The arrays it returns must not be mutated by the block afterwards
+    (return fresh arrays): the master passes them on to other blocks without copying.
+    """
+
+    def __init__(self, name: str, *, period: float | None = None):
+        self.name = check_name("block", name)
+        if period is not None and not (np.isfinite(period) and period > 0):
+            raise BlockError(f"block '{name}': period must be a positive number of seconds or None, got {period!r}")
+        self.period = None if period is None else float(period)
+        self.input_ports: dict[str, Port] = {}
+        self.output_ports: dict[str, Port] = {}
+        self.parameters: dict[str, Parameter] = {}
+
+    # ----- declaration -------------------------------------------------------------------
+    def add_input(self, name: str, size: int = 1, *, unit: str = "1", description: str = "",
+                  default: Any = None) -> Port:
+        """Declare an input port. ``default`` (scalar or array) is used when it is not connected."""
+        self._check_new_port(name, size)
+        start = None if default is None else as_signal(default, size, f"{self.name}.{name} default")
+        port = Port(name, int(size), "input", unit, description, start)
+        self.input_ports[name] = port
+        return port
+
+    def add_output(self, name: str, size: int = 1, *, unit: str = "1", description: str = "",
+                   depends_on: Iterable[str] | None = None) -> Port:
+        """Declare an output port and the inputs it depends on directly (``None``: all, ``()``: none)."""
+        self._check_new_port(name, size)
+        deps = None if depends_on is None else tuple(depends_on)
+        port = Port(name, int(size), "output", unit, description, None, deps)
+        self.output_ports[name] = port
+        return port
+
+    def add_parameter(self, name: str, value: Any, *, unit: str = "1", description: str = "") -> Any:
+        """Declare a parameter and return its value."""
+        check_name(f"parameter of block '{self.name}'", name)
+        if name in self.parameters:
+            raise BlockError(f"block '{self.name}': parameter '{name}' declared twice")
+        self.parameters[name] = Parameter(name, value, unit, description)
+        return value
+
+    def _check_new_port(self, name: str, size: int) -> None:
+        check_name(f"port of block '{self.name}'", name)
+        if name in self.input_ports or name in self.output_ports:
+            raise BlockError(f"block '{self.name}': port '{name}' declared twice")
+        if int(size) != size or size < 1:
+            raise BlockError(f"block '{self.name}': port '{name}' size must be a positive integer, got {size!r}")
+
+    # ----- queries -----------------------------------------------------------------------
+    def direct_dependencies(self, output: str) -> tuple[str, ...]:
+        """The inputs that ``output`` depends on directly (all inputs when none were declared)."""
+        port = self.output_ports[output]
+        if port.depends_on is None:
+            return tuple(self.input_ports)
+        unknown = [u for u in port.depends_on if u not in self.input_ports]
+        if unknown:
+            raise BlockError(f"block '{self.name}': output '{output}' depends on unknown input(s) {unknown}")
+        return port.depends_on
+
+    def parameter(self, name: str) -> Any:
+        """The current value of parameter ``name``."""
+        try:
+            return self.parameters[name].value
+        except KeyError:
+            raise BlockError(f"block '{self.name}' has no parameter '{name}' "
+                             f"(it has: {', '.join(self.parameters) or 'none'})") from None
+
+    def set_parameter(self, name: str, value: Any) -> None:
+        """Change a parameter before ``initialize`` (FMI: set a parameter in instantiated mode)."""
+        self.parameter(name)
+        self.parameters[name].value = value
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        """Hook: re-derive anything computed from parameters. Called by ``set_parameter``."""
+
+    # ----- lifecycle ---------------------------------------------------------------------
+    def initialize(self, t0: float) -> None:
+        """Reset the state from the parameters at start time ``t0`` [s]."""
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        """Outputs at time ``t`` [s] from the state and the inputs ``u`` (name -> array)."""
+        raise NotImplementedError(f"block '{self.name}' ({type(self).__name__}) does not implement compute_outputs")
+
+    def do_step(self, t: float, h: float, u: Signals) -> None:
+        """Advance the state from ``t`` to ``t + h`` [s] with the inputs ``u`` held constant."""
+
+    def terminate(self) -> None:
+        """Release resources at the end of a run."""
+
+    def get_state(self) -> dict[str, Any]:
+        """A plain, deep-copied snapshot of the state: a dict of floats, ints, strings and arrays."""
+        return {}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a snapshot taken by ``get_state``."""
+        if state:
+            raise BlockError(f"block '{self.name}' is stateless but got a state with keys {sorted(state)}")
+
+    def __repr__(self) -> str:
+        ins = ", ".join(f"{p.name}[{p.size}]" for p in self.input_ports.values())
+        outs = ", ".join(f"{p.name}[{p.size}]" for p in self.output_ports.values())
+        return f"{type(self).__name__}('{self.name}': {ins or '-'} -> {outs or '-'})"
+
+
+def snapshot(state: Mapping[str, Any]) -> dict[str, Any]:
+    """A deep copy of a state dict, so that a snapshot never aliases live arrays."""
+    return copy.deepcopy(dict(state))
