@@ -1,0 +1,124 @@
+"""Rotations, quaternions and twists shared by the plant and the controllers (thesis 4.1).
+
+Every function is compiled with numba (``cache=True``) and callable from Python and from other
+compiled kernels alike. Conventions (SPEC section 1): quaternion ``q = [eta, eps1, eps2, eps3]``
+scalar first; twists ``nu = [v; omega]`` linear part first, in the body's own frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def skew(a):
+    """S(a), the 3x3 skew matrix with S(a) b = a x b."""
+    S = np.zeros((3, 3))
+    S[0, 1] = -a[2]
+    S[0, 2] = a[1]
+    S[1, 0] = a[2]
+    S[1, 2] = -a[0]
+    S[2, 0] = -a[1]
+    S[2, 1] = a[0]
+    return S
+
+
+@njit(cache=True)
+def quat_to_rot(q):
+    """R(q) = I + 2 eta S(eps) + 2 S(eps)^2 (4.11), for a unit quaternion q = [eta, eps]."""
+    eta = q[0]
+    S = skew(q[1:4])
+    return np.eye(3) + 2.0 * eta * S + 2.0 * (S @ S)
+
+
+@njit(cache=True)
+def quat_rate(q, omega):
+    """q_dot = T_q(q) omega (4.12), omega [rad/s] in the body frame."""
+    eta = q[0]
+    eps = q[1:4]
+    qd = np.empty(4)
+    qd[0] = -0.5 * (eps[0] * omega[0] + eps[1] * omega[1] + eps[2] * omega[2])
+    qd[1:4] = 0.5 * (eta * omega + np.cross(eps, omega))
+    return qd
+
+
+@njit(cache=True)
+def rot_to_quat(R):
+    """The unit quaternion [eta, eps] with eta >= 0 of a rotation matrix (Shepperd's method)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    q = np.empty(4)
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q[0] = 0.25 * s
+        q[1] = (R[2, 1] - R[1, 2]) / s
+        q[2] = (R[0, 2] - R[2, 0]) / s
+        q[3] = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q[0] = (R[2, 1] - R[1, 2]) / s
+        q[1] = 0.25 * s
+        q[2] = (R[0, 1] + R[1, 0]) / s
+        q[3] = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q[0] = (R[0, 2] - R[2, 0]) / s
+        q[1] = (R[0, 1] + R[1, 0]) / s
+        q[2] = 0.25 * s
+        q[3] = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q[0] = (R[1, 0] - R[0, 1]) / s
+        q[1] = (R[0, 2] + R[2, 0]) / s
+        q[2] = (R[1, 2] + R[2, 1]) / s
+        q[3] = 0.25 * s
+    if q[0] < 0.0:
+        q = -q
+    return q / np.sqrt(q @ q)
+
+
+@njit(cache=True)
+def axis_rotation(axis, angle):
+    """Rotation by ``angle`` [rad] about coordinate axis ``axis`` (0 = x, 1 = y, 2 = z)."""
+    c = np.cos(angle)
+    s = np.sin(angle)
+    R = np.eye(3)
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    R[i, i] = c
+    R[i, j] = -s
+    R[j, i] = s
+    R[j, j] = c
+    return R
+
+
+@njit(cache=True)
+def adjoint(R, p):
+    """Ad(H) = [R, S(p) R; 0, R] (4.4) of the homogeneous transform H = (R, p)."""
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[:3, 3:] = skew(p) @ R
+    Ad[3:, 3:] = R
+    return Ad
+
+
+@njit(cache=True)
+def adjoint_inverse(R, p):
+    """Ad^-1(H) = [R', -R' S(p); 0, R'] (4.5) of H = (R, p)."""
+    Ai = np.zeros((6, 6))
+    Rt = R.T.copy()
+    Ai[:3, :3] = Rt
+    Ai[:3, 3:] = -Rt @ skew(p)
+    Ai[3:, 3:] = Rt
+    return Ai
+
+
+@njit(cache=True)
+def ad(nu):
+    """ad(nu) = [S(w), S(v); 0, S(w)] (4.10) of a twist nu = [v; w]."""
+    A = np.zeros((6, 6))
+    Sw = skew(nu[3:6])
+    A[:3, :3] = Sw
+    A[:3, 3:] = skew(nu[0:3])
+    A[3:, 3:] = Sw
+    return A
