@@ -1,0 +1,191 @@
+"""Recorded signals of a run: ``res.t``, ``res["block.port"]``, save/load as NPZ or CSV, plots.
+
+``Recorder`` is what the master writes into at each recorded communication point; ``Result`` is
+what the user reads. A signal of size n is stored as an array of shape (len(t), n); in CSV files
+its columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import fnmatch
+import json
+import re
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from cosim.errors import CosimError
+
+_CSV_COLUMN = re.compile(r"^(?P<name>.+?)(\[(?P<index>\d+)\])?$")
+
+
+class Result:
+    """Time series of named signals sampled at the times ``t`` [s]."""
+
+    def __init__(self, t: np.ndarray, data: Mapping[str, np.ndarray], meta: Mapping[str, Any] | None = None):
+        self.t = np.asarray(t, dtype=float)
+        self._data: dict[str, np.ndarray] = {}
+        for name, values in data.items():
+            arr = np.asarray(values, dtype=float)
+            if arr.ndim == 1:
+                arr = arr[:, None]
+            if arr.shape[0] != self.t.size:
+                raise CosimError(f"signal '{name}' has {arr.shape[0]} samples but t has {self.t.size}")
+            self._data[name] = arr
+        self.meta = dict(meta or {})
+
+    @property
+    def signals(self) -> list[str]:
+        """The recorded signal names, "block.port", in recording order."""
+        return list(self._data)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self._data[name]
+        except KeyError:
+            raise KeyError(f"no signal '{name}' in this result; recorded: {', '.join(self._data) or 'none'}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._data
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    def select(self, patterns: Iterable[str]) -> list[str]:
+        """The signal names that match any of the glob ``patterns`` (e.g. ``"plant.*"``)."""
+        pats = list(patterns)
+        return [s for s in self._data if any(fnmatch.fnmatchcase(s, p) for p in pats)]
+
+    def at(self, name: str, t: float) -> np.ndarray:
+        """The sample of ``name`` at the recorded time nearest to ``t`` [s]."""
+        return self[name][int(np.argmin(np.abs(self.t - t)))]
+
+    # ----- files -------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == ".npz":
+            arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
+            np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
+        elif path.suffix == ".csv":
+            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+            table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
+            with path.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(header)
+                writer.writerows(table.tolist())
+        else:
+            raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Result":
+        """Read a result written by ``save``."""
+        path = Path(path)
+        if not path.exists():
+            raise CosimError(f"result file '{path}' does not exist")
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                data = {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("signal:")}
+                return cls(z["t"], data, json.loads(str(z["__meta__"])))
+        if path.suffix == ".csv":
+            return _load_csv(path, cls)
+        raise CosimError(f"cannot load a result from '{path}': use a .npz or .csv file")
+
+    # ----- plots -------------------------------------------------------------------------
+    def plot(self, names: Iterable[str] | None = None, *, ax=None, title: str | None = None):
+        """Plot the signals ``names`` (glob patterns; default all) against time; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        chosen = self.signals if names is None else self.select(names)
+        if names is not None and not chosen:
+            raise KeyError(f"no signal matches {list(names)}; recorded: {', '.join(self._data)}")
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(8, 4.5))
+        else:
+            fig = ax.figure
+        for name in chosen:
+            arr = self._data[name]
+            for i in range(arr.shape[1]):
+                ax.plot(self.t, arr[:, i], label=name if arr.shape[1] == 1 else f"{name}[{i}]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+        if title:
+            ax.set_title(title)
+        return fig
+
+
+def _csv_columns(name: str, size: int) -> list[str]:
+    return [name] if size == 1 else [f"{name}[{i}]" for i in range(size)]
+
+
+def _load_csv(path: Path, cls) -> Result:
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        rows = [list(map(float, row)) for row in reader]
+    if not header or header[0] != "t":
+        raise CosimError(f"'{path}' is not a result CSV: its first column must be 't'")
+    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    groups: dict[str, list[int]] = {}
+    for col, label in enumerate(header[1:], start=1):
+        groups.setdefault(_CSV_COLUMN.match(label).group("name"), []).append(col)
+    return cls(table[:, 0], {name: table[:, cols] for name, cols in groups.items()})
+
+
+class Recorder:
+    """Collects samples of the signals ``sizes`` ("block.port" -> size) into one growing buffer."""
+
+    def __init__(self, sizes: Mapping[str, int], capacity: int = 1024):
+        self.sizes = dict(sizes)
+        self._slices: list[tuple[str, slice]] = []
+        offset = 0
+        for name, size in self.sizes.items():
+            self._slices.append((name, slice(offset, offset + size)))
+            offset += size
+        self._width = offset
+        self._t = np.empty(max(capacity, 1))
+        self._buf = np.empty((self._t.size, self._width))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def record(self, t: float, values: Mapping[str, np.ndarray]) -> None:
+        """Append one sample at time ``t``; ``values`` holds at least every recorded signal."""
+        if self._n == self._t.size:
+            self._grow()
+        row = self._buf[self._n]
+        for name, cols in self._slices:
+            row[cols] = values[name]
+        self._t[self._n] = t
+        self._n += 1
+
+    def _grow(self) -> None:
+        size = 2 * self._t.size
+        self._t = np.resize(self._t, size)
+        buf = np.empty((size, self._width))
+        buf[: self._n] = self._buf[: self._n]
+        self._buf = buf
+
+    def result(self, meta: Mapping[str, Any] | None = None) -> Result:
+        """A ``Result`` holding copies of everything recorded so far."""
+        n = self._n
+        data = {name: self._buf[:n, cols].copy() for name, cols in self._slices}
+        return Result(self._t[:n].copy(), data, meta)
+
+    def get_state(self) -> dict[str, Any]:
+        return {"t": self._t[: self._n].copy(), "samples": self._buf[: self._n].copy()}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        t = np.asarray(state["t"], dtype=float)
+        samples = np.asarray(state["samples"], dtype=float).reshape(t.size, self._width)
+        self._t = np.empty(max(2 * t.size, 1024))
+        self._buf = np.empty((self._t.size, self._width))
+        self._t[: t.size] = t
+        self._buf[: t.size] = samples
+        self._n = t.size
