@@ -1,0 +1,97 @@
+"""The ``cosim`` command line: run diagram files and draw them.
+
+    cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
+    cosim graph FILE.py [--set name=value ...] --out diagram.png
+
+Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
+the Python traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from pathlib import Path
+
+from cosim.errors import CosimError
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", help="diagram file: a Python file defining build(**params) -> Diagram")
+    parser.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
+                        help="override a build parameter (repeatable); VALUE is a Python literal or text")
+    parser.add_argument("--scenario", help="a named scenario of the diagram file")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosim", description="Co-simulation of block diagrams.")
+    parser.add_argument("--traceback", action="store_true", help="show the Python traceback on errors")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="simulate a diagram file and write its results",
+                              description="Simulate a diagram file; write result.npz, result.csv, "
+                                          "summary.json and figures to --out.")
+    _add_common(run)
+    run.add_argument("--t-end", type=float, help="end time [s] (default: the file's SIMULATION['t_end'])")
+    run.add_argument("--step", type=float, help="master step [s] (default: the file's SIMULATION['step'])")
+    run.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    run.set_defaults(handler=_run)
+
+    graph = commands.add_parser("graph", help="draw a diagram file's blocks and connections",
+                                description="Draw the blocks, ports and connections of a diagram file.")
+    _add_common(graph)
+    graph.add_argument("--out", type=Path, default=Path("diagram.png"), help="picture file (.png, .svg, .pdf)")
+    graph.set_defaults(handler=_graph)
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    from cosim.diagram_file import parse_assignments
+    from cosim.progress import ProgressBar
+    from cosim.runner import run_file
+
+    bar = None if args.no_progress else ProgressBar()
+    try:
+        _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
+                              t_end=args.t_end, step=args.step, out=args.out, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"simulated {summary['t_end']:g} s in {summary['wall_time_s']:.2f} s "
+          f"({summary['real_time_factor']:.1f}x real time); results in {args.out}/")
+    return 0
+
+
+def _graph(args: argparse.Namespace) -> int:
+    from cosim.diagram_file import (build_diagram, load_diagram_file, parse_assignments,
+                                    scenario_parameters)
+    from cosim.drawing import draw_diagram
+
+    module = load_diagram_file(args.file)
+    params = scenario_parameters(module, args.scenario)
+    params.update(parse_assignments(args.sets))
+    path = draw_diagram(build_diagram(module, params), args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # one clear message instead of a traceback
+        if args.traceback:
+            traceback.print_exc()
+        text = str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}"
+        print(f"cosim: error: {text}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Diagram files: Python files that the CLI runs.
+
+A diagram file defines
+
+* ``build(**params) -> cosim.Diagram`` (required): keyword arguments with defaults are its parameters;
+* ``SIMULATION`` (optional): a dict of defaults for the run -- ``step`` [s], ``t_end`` [s],
+  ``method``, ``record`` (list of "block.port" glob patterns), ``record_interval`` [s];
+* ``load_scenario(name) -> dict`` and ``list_scenarios() -> list[str]`` (optional): named parameter sets;
+* ``report(result, out_dir, params)`` (optional): writes figures and files after a run.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import inspect
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from cosim.errors import CosimError
+
+SIMULATION_KEYS = ("step", "t_end", "method", "record", "record_interval")
+
+
+def load_diagram_file(path: str | Path) -> ModuleType:
+    """Import the diagram file at ``path`` as a module; it must define ``build``."""
+    path = Path(path)
+    if not path.is_file():
+        raise CosimError(f"diagram file '{path}' does not exist")
+    name = f"cosim_diagram_{path.stem}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise CosimError(f"'{path}' is not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # lets worker processes and pickling find it
+    try:
+        spec.loader.exec_module(module)
+    except CosimError:
+        raise
+    except Exception as exc:
+        raise CosimError(f"importing diagram file '{path}' failed: {type(exc).__name__}: {exc}") from exc
+    if not callable(getattr(module, "build", None)):
+        raise CosimError(f"diagram file '{path}' defines no build(**params) function")
+    return module
+
+
+def parse_value(text: str) -> Any:
+    """A --set value: a Python literal (1, 2.5, True, [1, 2], 'x'), true/false, or else the text itself."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        lowered = text.strip().lower()
+        if lowered in ("true", "false"):
+            return lowered == "true"
+        return text
+
+
+def parse_assignments(pairs: list[str] | None) -> dict[str, Any]:
+    """``["k=2", "name=fast"]`` -> ``{"k": 2, "name": "fast"}``; a pair without '=' is an error."""
+    params: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise CosimError(f"--set expects name=value, got {pair!r}")
+        params[key.strip()] = parse_value(value.strip())
+    return params
+
+
+def build_parameters(module: ModuleType) -> dict[str, Any]:
+    """The parameters ``build`` accepts, with their defaults (``inspect.Parameter.empty`` if none)."""
+    sig = inspect.signature(module.build)
+    return {name: p.default for name, p in sig.parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+
+
+def accepts_any_keyword(module: ModuleType) -> bool:
+    return any(p.kind == p.VAR_KEYWORD for p in inspect.signature(module.build).parameters.values())
+
+
+def build_diagram(module: ModuleType, params: dict[str, Any]):
+    """Call ``build(**params)``, first checking every name against its signature."""
+    known = build_parameters(module)
+    unknown = [k for k in params if k not in known]
+    if unknown and not accepts_any_keyword(module):
+        raise CosimError(f"unknown parameter(s) {', '.join(unknown)} for build() of '{module.__file__}'; "
+                         f"it accepts: {', '.join(known) or 'none'}")
+    try:
+        return module.build(**params)
+    except CosimError:
+        raise
+    except Exception as exc:
+        raise CosimError(f"build() of '{module.__file__}' failed with {params}: {type(exc).__name__}: {exc}") from exc
+
+
+def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
+    """The parameters of scenario ``name`` (an empty dict when ``name`` is None)."""
+    if name is None:
+        return {}
+    loader = getattr(module, "load_scenario", None)
+    if loader is None:
+        raise CosimError(f"diagram file '{module.__file__}' defines no scenarios (no load_scenario function)")
+    return dict(loader(name))
+
+
+def simulation_defaults(module: ModuleType) -> dict[str, Any]:
+    """The ``SIMULATION`` dict of a diagram file, checked for unknown keys."""
+    defaults = dict(getattr(module, "SIMULATION", {}) or {})
+    unknown = [k for k in defaults if k not in SIMULATION_KEYS]
+    if unknown:
+        raise CosimError(f"SIMULATION of '{module.__file__}' has unknown key(s) {unknown}; "
+                         f"allowed: {', '.join(SIMULATION_KEYS)}")
+    return defaults

@@ -1,0 +1,221 @@
+"""A small library of generic blocks: sources, static maps, routing and simple dynamics.
+
+Each block's constructor arguments are its parameters. Ports are named as in Simulink-style
+diagrams: sources have an output ``y``; single-input blocks map ``u`` to ``y``; ``Sum`` and ``Mux``
+take ``u1``, ``u2``, ...; ``Demux`` gives ``y1``, ``y2``, ...
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from cosim.block import Block, Signals, as_signal
+from cosim.clock import time_reached
+from cosim.continuous import ContinuousBlock
+from cosim.errors import BlockError
+
+
+def _vector(value: Any) -> np.ndarray:
+    return np.atleast_1d(np.asarray(value, dtype=float)).reshape(-1)
+
+
+class Constant(Block):
+    """Output ``y`` = ``value`` (a scalar, size 1, or a 1-D array, its size)."""
+
+    def __init__(self, name: str, value: Any = 0.0, *, unit: str = "1"):
+        super().__init__(name)
+        self.value = _vector(self.add_parameter("value", value, unit=unit, description="the constant"))
+        self.add_output("y", self.value.size, unit=unit, description="the constant value", depends_on=())
+
+    def parameters_changed(self) -> None:
+        self.value = as_signal(self.parameter("value"), self.value.size, f"block '{self.name}' value")
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": self.value.copy()}
+
+
+class Step(Block):
+    """Output ``y`` jumps from ``before`` to ``after`` at ``t_step`` [s] (``after`` from t_step on)."""
+
+    def __init__(self, name: str, t_step: float = 1.0, *, before: Any = 0.0, after: Any = 1.0):
+        super().__init__(name)
+        self.t_step = float(self.add_parameter("t_step", t_step, unit="s", description="switching time"))
+        self.before = _vector(self.add_parameter("before", before, description="value before t_step"))
+        self.after = _vector(self.add_parameter("after", after, description="value from t_step on"))
+        size = max(self.before.size, self.after.size)
+        self.before = as_signal(self.before, size, f"block '{name}' before")
+        self.after = as_signal(self.after, size, f"block '{name}' after")
+        self.add_output("y", size, description="the step signal", depends_on=())
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": (self.after if time_reached(t, self.t_step) else self.before).copy()}
+
+
+class TimeSeries(Block):
+    """Output ``y`` from a table: ``times`` [s] (increasing) and ``values`` (one row per time).
+
+    ``interpolation`` is "linear" or "hold" (zero-order hold: the last row at or before t). Before
+    the first and after the last time the end rows are held.
+    """
+
+    def __init__(self, name: str, times: Sequence[float], values: Any, *, interpolation: str = "linear"):
+        super().__init__(name)
+        self.times = np.asarray(self.add_parameter("times", np.asarray(times, float), unit="s"), float)
+        table = np.asarray(values, dtype=float)
+        table = table[:, None] if table.ndim == 1 else table
+        self.values = self.add_parameter("values", table)
+        self.interpolation = self.add_parameter("interpolation", interpolation)
+        if self.times.ndim != 1 or self.times.size < 1 or np.any(np.diff(self.times) <= 0):
+            raise BlockError(f"block '{name}': times must be a non-empty, strictly increasing 1-D sequence")
+        if table.ndim != 2 or table.shape[0] != self.times.size:
+            raise BlockError(f"block '{name}': values must have one row per time ({self.times.size}), got shape {table.shape}")
+        if interpolation not in ("linear", "hold"):
+            raise BlockError(f"block '{name}': interpolation must be 'linear' or 'hold', got {interpolation!r}")
+        self.add_output("y", table.shape[1], description="the tabulated signal", depends_on=())
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        if self.interpolation == "linear":
+            y = np.array([np.interp(t, self.times, col) for col in self.values.T])
+        else:
+            reached = [time_reached(t, ti) for ti in self.times]
+            y = self.values[max(sum(reached) - 1, 0)].copy()
+        return {"y": y}
+
+
+class Gain(Block):
+    """``y = gain * u``: a scalar or per-element gain (``size`` elements), or a matrix ``y = K u``."""
+
+    def __init__(self, name: str, gain: Any = 1.0, *, size: int | None = None):
+        super().__init__(name)
+        K = np.asarray(self.add_parameter("gain", np.asarray(gain, dtype=float)), dtype=float)
+        if K.ndim == 2:
+            n_in, n_out = K.shape[1], K.shape[0]
+            self._apply = lambda x: K @ x
+        elif K.ndim <= 1:
+            n_in = n_out = size or K.size
+            if K.size not in (1, n_in):
+                raise BlockError(f"block '{name}': gain has {K.size} elements but size is {n_in}")
+            self._apply = lambda x: K * x
+        else:
+            raise BlockError(f"block '{name}': gain must be a scalar, vector or matrix, got shape {K.shape}")
+        self.add_input("u", n_in, description="input")
+        self.add_output("y", n_out, description="gain times input", depends_on=("u",))
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": self._apply(u["u"])}
+
+
+class Sum(Block):
+    """``y = s1 u1 + s2 u2 + ...`` with the signs ``signs`` (a string of '+' and '-')."""
+
+    def __init__(self, name: str, signs: str = "++", *, size: int = 1):
+        super().__init__(name)
+        if not signs or set(signs) - {"+", "-"}:
+            raise BlockError(f"block '{name}': signs must be a non-empty string of '+' and '-', got {signs!r}")
+        self.add_parameter("signs", signs)
+        self._terms = [(f"u{i + 1}", 1.0 if s == "+" else -1.0) for i, s in enumerate(signs)]
+        for port, sign in self._terms:
+            self.add_input(port, size, description=f"term with sign {'+' if sign > 0 else '-'}")
+        self.add_output("y", size, description="signed sum", depends_on=[p for p, _ in self._terms])
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        y = np.zeros(self.output_ports["y"].size)
+        for port, sign in self._terms:
+            y = y + u[port] if sign > 0 else y - u[port]
+        return {"y": y}
+
+
+class Saturation(Block):
+    """``y = clip(u, lower, upper)`` element by element."""
+
+    def __init__(self, name: str, lower: Any = -1.0, upper: Any = 1.0, *, size: int = 1):
+        super().__init__(name)
+        self.lower = as_signal(self.add_parameter("lower", lower), size, f"block '{name}' lower")
+        self.upper = as_signal(self.add_parameter("upper", upper), size, f"block '{name}' upper")
+        if np.any(self.lower > self.upper):
+            raise BlockError(f"block '{name}': lower limit above upper limit")
+        self.add_input("u", size, description="input")
+        self.add_output("y", size, description="input clipped to [lower, upper]", depends_on=("u",))
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": np.clip(u["u"], self.lower, self.upper)}
+
+
+class Mux(Block):
+    """Concatenate ``u1``, ``u2``, ... (of ``sizes``) into ``y``."""
+
+    def __init__(self, name: str, sizes: Sequence[int] = (1, 1)):
+        super().__init__(name)
+        self.add_parameter("sizes", np.asarray(sizes, dtype=int))
+        self._ports = [f"u{i + 1}" for i in range(len(sizes))]
+        for port, size in zip(self._ports, sizes):
+            self.add_input(port, size)
+        self.add_output("y", int(sum(sizes)), description="the inputs, concatenated", depends_on=self._ports)
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": np.concatenate([u[p] for p in self._ports])}
+
+
+class Demux(Block):
+    """Split ``u`` into ``y1``, ``y2``, ... of ``sizes``."""
+
+    def __init__(self, name: str, sizes: Sequence[int] = (1, 1)):
+        super().__init__(name)
+        self.add_parameter("sizes", np.asarray(sizes, dtype=int))
+        self.add_input("u", int(sum(sizes)))
+        self._parts = []
+        start = 0
+        for i, size in enumerate(sizes):
+            self.add_output(f"y{i + 1}", size, depends_on=("u",))
+            self._parts.append((f"y{i + 1}", slice(start, start + size)))
+            start += size
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {port: u["u"][part].copy() for port, part in self._parts}
+
+
+class Integrator(ContinuousBlock):
+    """``y = x``, ``x_dot = u``, ``x(t0) = x0``. No direct feedthrough."""
+
+    def __init__(self, name: str, x0: Any = 0.0, **integrator_options: Any):
+        super().__init__(name, **integrator_options)
+        self.x0 = _vector(self.add_parameter("x0", x0, description="initial value"))
+        self.add_input("u", self.x0.size, description="rate of change")
+        self.add_output("y", self.x0.size, description="the integral", depends_on=())
+
+    def initial_state(self) -> np.ndarray:
+        return as_signal(self.parameter("x0"), self.x0.size, f"block '{self.name}' x0")
+
+    def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
+        return u["u"]
+
+    def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": x.copy()}
+
+
+class UnitDelay(Block):
+    """``y[k] = u[k-1]``, ``y[0] = x0``: holds its input for one sample ``period`` (None: one step)."""
+
+    def __init__(self, name: str, x0: Any = 0.0, *, period: float | None = None):
+        super().__init__(name, period=period)
+        self.x0 = _vector(self.add_parameter("x0", x0, description="initial output"))
+        self.add_input("u", self.x0.size, description="input")
+        self.add_output("y", self.x0.size, description="input of the previous sample", depends_on=())
+        self.x = self.x0.copy()
+
+    def initialize(self, t0: float) -> None:
+        self.x = as_signal(self.parameter("x0"), self.x0.size, f"block '{self.name}' x0")
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": self.x.copy()}
+
+    def do_step(self, t: float, h: float, u: Signals) -> None:
+        self.x = u["u"].copy()
+
+    def get_state(self) -> dict[str, Any]:
+        return {"x": self.x.copy()}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        self.x = as_signal(state["x"], self.x0.size, f"block '{self.name}' state x")

@@ -1,0 +1,41 @@
+"""A one-line progress bar for runs on a terminal, shown only when a run lasts a few seconds."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+
+class ProgressBar:
+    """Call with ``(t, t_end)``; draws on ``stream`` if it is a terminal, after ``delay`` seconds."""
+
+    def __init__(self, stream: TextIO | None = None, *, delay: float = 2.0, width: int = 30,
+                 label: str = ""):
+        self.stream = stream or sys.stderr
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.delay, self.width, self.label = delay, width, label
+        self.start = time.perf_counter()
+        self._last_draw = 0.0
+        self._drawn = False
+
+    def __call__(self, t: float, t_end: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if elapsed < self.delay or now - self._last_draw < 0.1:
+            return
+        self._last_draw = now
+        frac = min(max(t / t_end if t_end > 0 else 1.0, 0.0), 1.0)
+        filled = int(round(frac * self.width))
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
+        bar = "#" * filled + "-" * (self.width - filled)
+        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  t = {t:.3g}/{t_end:.3g} s  eta {eta:4.0f} s")
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
