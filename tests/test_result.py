@@ -1,0 +1,76 @@
+"""Results: access by name, recording, NPZ/CSV round trips, plots, and the testing helpers."""
+
+import numpy as np
+import pytest
+
+from cosim.result import Recorder, Result
+from cosim.testing import assert_results_equal, check_golden
+
+
+def sample_result():
+    rec = Recorder({"a.y": 1, "b.x": 3}, capacity=2)  # small capacity: exercises growth
+    for k in range(7):
+        rec.record(0.1 * k, {"a.y": np.array([np.sin(k)]), "b.x": np.array([k, -k, 1 / 3]), "c.z": np.zeros(1)})
+    return rec.result({"step": 0.1})
+
+
+def test_recorder_shapes_and_names():
+    res = sample_result()
+    assert res.signals == ["a.y", "b.x"]
+    assert res["b.x"].shape == (7, 3) and res["a.y"].shape == (7, 1)
+    assert np.array_equal(res.t, 0.1 * np.arange(7))
+    with pytest.raises(KeyError, match="no signal 'zz'.*a.y"):
+        res["zz"]
+    assert res.select(["b.*"]) == ["b.x"]
+
+
+@pytest.mark.parametrize("suffix", ["npz", "csv"])
+def test_save_load_round_trip_is_exact(tmp_path, suffix):
+    res = sample_result()
+    loaded = Result.load(res.save(tmp_path / f"r.{suffix}"))
+    assert_results_equal(loaded, res)
+    if suffix == "csv":
+        header = (tmp_path / "r.csv").read_text().splitlines()[0]
+        assert header == "t,a.y,b.x[0],b.x[1],b.x[2]"
+    else:
+        assert loaded.meta == {"step": 0.1}
+
+
+def test_recorder_state_restores():
+    rec = Recorder({"a.y": 2})
+    rec.record(0.0, {"a.y": np.array([1.0, 2.0])})
+    snap = rec.get_state()
+    rec.record(0.1, {"a.y": np.array([3.0, 4.0])})
+    rec.set_state(snap)
+    assert len(rec) == 1 and np.array_equal(rec.result()["a.y"], [[1.0, 2.0]])
+
+
+def test_assert_results_equal_names_first_difference():
+    a = sample_result()
+    data = {n: a[n].copy() for n in a.signals}
+    data["b.x"][4, 2] += 1e-6
+    b = Result(a.t, data)
+    with pytest.raises(AssertionError, match=r"b\.x\[2\].*index 4 \(t = 0\.4 s\)"):
+        assert_results_equal(b, a)
+    assert_results_equal(b, a, atol=1e-5)
+
+
+def test_golden_trace_write_compare_and_drift(tmp_path):
+    res = sample_result()
+    path = tmp_path / "golden.npz"
+    with pytest.raises(AssertionError, match="does not exist"):
+        check_golden(res, path, update=False)
+    check_golden(res, path, update=True)
+    check_golden(res, path, update=False)
+    data = {n: res[n] * (1 + 1e-3) for n in res.signals}
+    with pytest.raises(AssertionError, match="drifted from golden"):
+        check_golden(Result(res.t, data), path, update=False)
+
+
+def test_plot_helper(tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    fig = sample_result().plot(["b.*"], title="b")
+    assert len(fig.axes[0].lines) == 3
+    fig.savefig(tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 1000
