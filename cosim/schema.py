@@ -1,0 +1,106 @@
+"""Validate parameter files (TOML scenarios) against a schema, reporting every problem at once.
+
+A schema maps each allowed key to a ``Field``: its type, an optional range or set of choices, and a
+description. ``validate(data, schema, source)`` returns the checked values, or raises
+``SchemaError`` listing each unknown key, wrong type, value out of range and unknown choice with the
+file and key it concerns.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from cosim.errors import CosimError
+
+
+class SchemaError(CosimError):
+    """Problems found in a parameter file; ``problems`` lists them all."""
+
+    def __init__(self, source: str, problems: list[str]):
+        self.source = source
+        self.problems = list(problems)
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        super().__init__(f"'{source}' has {len(self.problems)} problem(s):\n{lines}")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One allowed key. ``kind`` is bool, int, float, str or list (a list of numbers, ``length`` long
+    when given); ``low``/``high`` bound numbers (and list elements); ``choices`` restricts strings."""
+
+    kind: type
+    description: str = ""
+    low: float | None = None
+    high: float | None = None
+    choices: Sequence[str] | None = None
+    length: int | None = None
+
+
+def _type_name(kind: type) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list"}[kind]
+
+
+def _check_number(key: str, value: Any, field: Field, problems: list[str]) -> None:
+    if field.low is not None and value < field.low:
+        problems.append(f"{key} = {value!r} is below the minimum {field.low!r}")
+    if field.high is not None and value > field.high:
+        problems.append(f"{key} = {value!r} is above the maximum {field.high!r}")
+
+
+def _check(key: str, value: Any, field: Field, problems: list[str]) -> Any:
+    kind = field.kind
+    is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is float and is_number:
+        _check_number(key, value, field, problems)
+        return float(value)
+    if kind is int and isinstance(value, int) and not isinstance(value, bool):
+        _check_number(key, value, field, problems)
+        return value
+    if kind is bool and isinstance(value, bool):
+        return value
+    if kind is str and isinstance(value, str):
+        if field.choices is not None and value not in field.choices:
+            problems.append(f"{key} = {value!r} is not one of {', '.join(map(repr, field.choices))}")
+        return value
+    if kind is list and isinstance(value, list):
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            problems.append(f"{key} must be a list of numbers, got {value!r}")
+            return value
+        if field.length is not None and len(value) != field.length:
+            problems.append(f"{key} must have {field.length} elements, got {len(value)}")
+        for v in value:
+            _check_number(key, v, field, problems)
+        return [float(v) for v in value]
+    problems.append(f"{key} must be {_type_name(kind)}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def validate(data: Mapping[str, Any], schema: Mapping[str, Field], source: str,
+             required: Sequence[str] = ()) -> dict[str, Any]:
+    """The values of ``data`` checked against ``schema``; raises ``SchemaError`` naming every problem."""
+    problems: list[str] = []
+    checked: dict[str, Any] = {}
+    for key, value in data.items():
+        field = schema.get(key)
+        if field is None:
+            problems.append(f"unknown key '{key}' (allowed: {', '.join(sorted(schema))})")
+            continue
+        checked[key] = _check(key, value, field, problems)
+    problems += [f"missing required key '{key}'" for key in required if key not in data]
+    if problems:
+        raise SchemaError(source, problems)
+    return checked
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file, turning a syntax error into a ``SchemaError`` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CosimError(f"parameter file '{path}' does not exist")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SchemaError(str(path), [f"not valid TOML: {exc}"]) from exc
