@@ -1,0 +1,57 @@
+"""Hydrodynamic damping D_i(nu) nu of one cylindrical link, SPEC 2.3 (the thesis defers to [41]).
+
+For the link twist nu = [u, v, w, p, q, r_z] (link frame), length l and radius r, the force and
+moment on the left-hand side of (4.14b) (so they oppose the motion):
+
+* quadratic: d1 = 1/2 rho pi r^2 C_d1 |u| u, d4 = 1/2 rho pi l r^4 C_d4 |p| p, and cross-flow drag
+  with the local speed s(xi) = sqrt((v + xi r_z)^2 + (w - xi q)^2) at station xi in [0, l]:
+  d2 = rho r C_dC int s (v + xi r_z), d3 = rho r C_dC int s (w - xi q),
+  d5 = rho r C_dC int s xi (-w + xi q), d6 = rho r C_dC int s xi (v + xi r_z),
+  integrated in the physical coordinate xi by the trapezoid rule;
+* linear, k_L = rho r l C_dL v_ref: d1 += k_L beta u, d2 += k_L (v + l r_z/2), d3 += k_L (w - l q/2),
+  d4 += k_L gamma r^2 p, d5 += k_L (-l w/2 + l^2 q/3), d6 += k_L (l v/2 + l^2 r_z/3).
+
+Units: N for d1..d3, N m for d4..d6.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from components.usm.link_model import HYDRO_FIELDS
+
+RHO, RADIUS, C_D1, C_D4, C_DC, C_DL, BETA, GAMMA, V_REF = range(len(HYDRO_FIELDS))
+
+
+@njit(cache=True)
+def link_damping_kernel(nu, length, hydro, nodes, out):
+    """out = D(nu) nu (SPEC 2.3) for one link of ``length`` [m]; ``hydro`` ordered as HYDRO_FIELDS."""
+    rho = hydro[RHO]
+    r = hydro[RADIUS]
+    l = length
+    u, v, w, p, q, rz = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    # cross-flow integrals, trapezoid rule over xi in [0, l]
+    dxi = l / (nodes - 1)
+    i_v = 0.0
+    i_w = 0.0
+    i_m5 = 0.0
+    i_m6 = 0.0
+    for k in range(nodes):
+        xi = k * dxi
+        weight = 0.5 * dxi if (k == 0 or k == nodes - 1) else dxi
+        a = v + xi * rz
+        b = w - xi * q
+        s = np.sqrt(a * a + b * b)
+        i_v += weight * s * a
+        i_w += weight * s * b
+        i_m5 -= weight * s * xi * b
+        i_m6 += weight * s * xi * a
+    k_c = rho * r * hydro[C_DC]
+    k_l = rho * r * l * hydro[C_DL] * hydro[V_REF]
+    out[0] = 0.5 * rho * np.pi * r * r * hydro[C_D1] * abs(u) * u + k_l * hydro[BETA] * u
+    out[1] = k_c * i_v + k_l * (v + 0.5 * l * rz)
+    out[2] = k_c * i_w + k_l * (w - 0.5 * l * q)
+    out[3] = 0.5 * rho * np.pi * l * r ** 4 * hydro[C_D4] * abs(p) * p + k_l * hydro[GAMMA] * r * r * p
+    out[4] = k_c * i_m5 + k_l * (-0.5 * l * w + l * l * q / 3.0)
+    out[5] = k_c * i_m6 + k_l * (0.5 * l * v + l * l * rz / 3.0)

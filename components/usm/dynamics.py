@@ -1,0 +1,320 @@
+"""Dynamics of the USM, thesis 4.2 (4.13)-(4.25) with SPEC 2:
+
+    M(theta) zeta_dot + C(theta, zeta) zeta + D(theta, zeta) zeta + g(q, theta) = B(theta) u + [0_6; tau]
+
+Public functions take the parameter object ``P`` (``UsmParams``) first; the ``*_kernel`` functions are
+the numba kernels underneath. Speed: the mass matrix is built by the composite-rigid-body recursion
+(O(n^2), equal to sum_i J_i' M_i J_i (4.15)), the force terms C zeta, D zeta, g and B u by one
+forward recursion over the link twists and one backward recursion over the link wrenches
+(O(n), equal to sum_i J_i' f_i), and zeta_dot by a Cholesky solve of M (M is symmetric positive
+definite). See docs/plant.md for the choice and the measured cost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from components.usm.damping import link_damping_kernel
+from components.usm.kinematics import (checked_vector, base_rotation, end_effector_jacobians_kernel,
+                                       chain_twists_kernel, joint_rotations_kernel, link_jacobians_kernel)
+from components.usm.so3 import quat_to_rot
+from components.usm.spatial import child_transform_matrix, matvec6, wrench_to_parent
+
+REFERENCES = ("base", "end")
+
+
+# ----- kernels -------------------------------------------------------------------------------
+@njit(cache=True)
+def mass_matrix_kernel(lengths, R_joint, axes, M_links, M_out):
+    """M (4.15) by the composite-rigid-body algorithm. Composite inertias, tail-ward:
+    Ic_n = M_n, Ic_j = M_j + X_j' Ic_{j+1} X_j with X_j = Ad^-1(A_j); then for joint k
+    (motion subspace xi_k in frame k+1) the column F = Ic_{k+1} xi_k is carried tail-ward by X'.
+    Fills M_out (n+5, n+5)."""
+    n = lengths.shape[0]
+    Ic = M_links.copy()
+    X = np.empty((6, 6))
+    T = np.empty((6, 6))
+    for j in range(n - 2, -1, -1):
+        child_transform_matrix(R_joint[j], lengths[j], X)
+        for a in range(6):
+            for b in range(6):
+                acc = 0.0
+                for c in range(6):
+                    acc += Ic[j + 1, a, c] * X[c, b]
+                T[a, b] = acc
+        for a in range(6):
+            for b in range(6):
+                acc = 0.0
+                for c in range(6):
+                    acc += X[c, a] * T[c, b]
+                Ic[j, a, b] += acc
+    for a in range(6):
+        for b in range(6):
+            M_out[a, b] = Ic[0, a, b]
+    F = np.empty(6)
+    F_parent = np.empty(6)
+    for k in range(n - 1):
+        for a in range(6):
+            F[a] = Ic[k + 1, a, 3 + axes[k]]
+        M_out[6 + k, 6 + k] = F[3 + axes[k]]
+        link = k + 1
+        while link > 0:
+            wrench_to_parent(R_joint[link - 1], lengths[link - 1], F, F_parent)
+            F[:] = F_parent
+            link -= 1
+            if link > 0:
+                value = F[3 + axes[link - 1]]
+                M_out[6 + link - 1, 6 + k] = value
+                M_out[6 + k, 6 + link - 1] = value
+        for a in range(6):
+            M_out[a, 6 + k] = F[a]
+            M_out[6 + k, a] = F[a]
+
+
+@njit(cache=True)
+def congruence_sum_kernel(J, M_links):
+    """sum_i J_i' M_i J_i (4.15) from explicit Jacobians J (n, 6, nz)."""
+    n, _, nz = J.shape
+    M = np.zeros((nz, nz))
+    MJ = np.empty((6, nz))
+    for i in range(n):
+        for a in range(6):
+            for c in range(nz):
+                acc = 0.0
+                for b in range(6):
+                    acc += M_links[i, a, b] * J[i, b, c]
+                MJ[a, c] = acc
+        for r in range(nz):
+            for c in range(nz):
+                acc = 0.0
+                for a in range(6):
+                    acc += J[i, a, r] * MJ[a, c]
+                M[r, c] += acc
+    return M
+
+
+@njit(cache=True)
+def actuation_from_jacobians_kernel(J, thruster_link, thruster_wrench):
+    """B = [J_i' B_i] (4.24)-(4.25): column k is J_{link(k)}' [beta_k; r_k x beta_k]."""
+    nz = J.shape[2]
+    m = thruster_link.shape[0]
+    B = np.zeros((nz, m))
+    for k in range(m):
+        i = thruster_link[k]
+        for r in range(nz):
+            acc = 0.0
+            for a in range(6):
+                acc += J[i, a, r] * thruster_wrench[k, a]
+            B[r, k] = acc
+    return B
+
+
+@njit(cache=True)
+def generalized_forces_kernel(lengths, axes, R_joint, R_I_1, zeta, u, M_links, G_links, gamma0,
+                              thruster_link, thruster_wrench, hydro, nodes,
+                              with_coriolis, with_damping, with_gravity, with_thrust, Q_out):
+    """Q = sum_i J_i' f_i with the link wrenches (each term switched on by its flag)
+    f_i = M_i Jdot_i zeta - W_i(M_i nu_i) nu_i      C zeta (4.18)-(4.19)
+        + D_i(nu_i) nu_i                            D zeta (4.20), SPEC 2.3
+        + G_i R_I_i' gamma0                         g (4.21)-(4.23)
+        - B_i u_i                                   B u (4.24)-(4.25)
+    where -W(h) nu = [omega x h_v; v x h_v + omega x h_w]. Backward recursion: F_n = f_n,
+    Q_joint_j = xi_j' F_{j+1}, F_j = f_j + Ad^-1(A_j)' F_{j+1}, Q_base = F_1. Fills Q_out (n+5,)."""
+    n = lengths.shape[0]
+    nu = np.empty((n, 6))
+    c = np.empty((n, 6))
+    f = np.zeros((n, 6))
+    h = np.empty(6)
+    tmp = np.empty(6)
+    if with_coriolis or with_damping:
+        chain_twists_kernel(lengths, R_joint, axes, zeta, nu, c)
+    gamma_i = np.empty(3)
+    gamma_next = np.empty(3)
+    for a in range(3):
+        gamma_i[a] = R_I_1[0, a] * gamma0[0] + R_I_1[1, a] * gamma0[1] + R_I_1[2, a] * gamma0[2]
+    for i in range(n):
+        if with_coriolis:
+            matvec6(M_links[i], c[i], tmp)
+            matvec6(M_links[i], nu[i], h)
+            v0, v1, v2, w0, w1, w2 = nu[i, 0], nu[i, 1], nu[i, 2], nu[i, 3], nu[i, 4], nu[i, 5]
+            f[i, 0] += tmp[0] + w1 * h[2] - w2 * h[1]
+            f[i, 1] += tmp[1] + w2 * h[0] - w0 * h[2]
+            f[i, 2] += tmp[2] + w0 * h[1] - w1 * h[0]
+            f[i, 3] += tmp[3] + v1 * h[2] - v2 * h[1] + w1 * h[5] - w2 * h[4]
+            f[i, 4] += tmp[4] + v2 * h[0] - v0 * h[2] + w2 * h[3] - w0 * h[5]
+            f[i, 5] += tmp[5] + v0 * h[1] - v1 * h[0] + w0 * h[4] - w1 * h[3]
+        if with_damping:
+            link_damping_kernel(nu[i], lengths[i], hydro, nodes, tmp)
+            for a in range(6):
+                f[i, a] += tmp[a]
+        if with_gravity:
+            for a in range(6):
+                f[i, a] += G_links[i, a, 0] * gamma_i[0] + G_links[i, a, 1] * gamma_i[1] + G_links[i, a, 2] * gamma_i[2]
+            if i < n - 1:
+                R = R_joint[i]
+                for a in range(3):
+                    gamma_next[a] = R[0, a] * gamma_i[0] + R[1, a] * gamma_i[1] + R[2, a] * gamma_i[2]
+                gamma_i[:] = gamma_next
+    if with_thrust:
+        for k in range(thruster_link.shape[0]):
+            i = thruster_link[k]
+            for a in range(6):
+                f[i, a] -= thruster_wrench[k, a] * u[k]
+    F = f[n - 1].copy()
+    for j in range(n - 2, -1, -1):
+        Q_out[6 + j] = F[3 + axes[j]]
+        wrench_to_parent(R_joint[j], lengths[j], F, tmp)
+        for a in range(6):
+            F[a] = f[j, a] + tmp[a]
+    for a in range(6):
+        Q_out[a] = F[a]
+
+
+@njit(cache=True)
+def cholesky_solve_kernel(A, b):
+    """Solve A x = b in place for symmetric positive definite A (A is overwritten by its Cholesky
+    factor, b by x). Raises if A is not positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        if d <= 0.0:
+            raise ValueError("mass matrix is not positive definite")
+        d = np.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * b[k]
+        b[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * b[k]
+        b[i] = s / A[i, i]
+
+
+@njit(cache=True)
+def state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                            thruster_wrench, hydro, damping_on, nodes, x_dot):
+    """x_dot for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)]:
+    p_1_I' = R(q) v_1, q' = T_q(q) omega_1 (4.13), theta' = theta_dot, and zeta' from (4.14b).
+    R(q) uses q/|q|, so integrator stages off the unit sphere stay rotations."""
+    n = lengths.shape[0]
+    nj = n - 1
+    nz = n + 5
+    q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    theta = x[7:7 + nj]
+    zeta = x[7 + nj:]
+    R_I_1 = quat_to_rot(q)
+    R_joint = np.empty((nj, 3, 3))
+    joint_rotations_kernel(axes, theta, R_joint)
+    M = np.empty((nz, nz))
+    mass_matrix_kernel(lengths, R_joint, axes, M_links, M)
+    Q = np.empty(nz)
+    generalized_forces_kernel(lengths, axes, R_joint, R_I_1, zeta, u, M_links, G_links, gamma0,
+                              thruster_link, thruster_wrench, hydro, nodes,
+                              True, damping_on, True, True, Q)
+    for a in range(nz):
+        Q[a] = -Q[a]
+    for j in range(nj):
+        Q[6 + j] += tau[j]
+    cholesky_solve_kernel(M, Q)
+    v = zeta[0:3]
+    for a in range(3):
+        x_dot[a] = R_I_1[a, 0] * v[0] + R_I_1[a, 1] * v[1] + R_I_1[a, 2] * v[2]
+    w = zeta[3:6]
+    eta, e1, e2, e3 = x[3], x[4], x[5], x[6]
+    x_dot[3] = -0.5 * (e1 * w[0] + e2 * w[1] + e3 * w[2])
+    x_dot[4] = 0.5 * (eta * w[0] + e2 * w[2] - e3 * w[1])
+    x_dot[5] = 0.5 * (eta * w[1] + e3 * w[0] - e1 * w[2])
+    x_dot[6] = 0.5 * (eta * w[2] + e1 * w[1] - e2 * w[0])
+    for j in range(nj):
+        x_dot[7 + j] = zeta[6 + j]
+    for a in range(nz):
+        x_dot[7 + nj + a] = Q[a]
+
+
+# ----- public API ----------------------------------------------------------------------------
+def _reference(reference: str) -> str:
+    if reference not in REFERENCES:
+        raise ValueError(f"reference must be 'base' or 'end', got {reference!r}")
+    return reference
+
+
+def _joint_rotations(P, theta) -> np.ndarray:
+    R_joint = np.empty((P.n_joints, 3, 3))
+    joint_rotations_kernel(P.arrays.axes, checked_vector(theta, P.n_joints, "theta"), R_joint)
+    return R_joint
+
+
+def mass_matrix(P, theta, reference: str = "base") -> np.ndarray:
+    """M(theta) (4.15)-(4.17), (n+5, n+5) [kg, kg m, kg m^2], M_i = s M_R,i + M_A,i. With
+    reference="end" the matrix for the generalized velocity [nu_e; theta_dot] (J_end,i, 4.31)."""
+    A = P.arrays
+    if _reference(reference) == "end":
+        return congruence_sum_kernel(end_effector_jacobians_kernel(A.lengths, A.axes, checked_vector(theta, P.n_joints, "theta")),
+                                     A.M_links)
+    M = np.empty((P.n_dof, P.n_dof))
+    mass_matrix_kernel(A.lengths, _joint_rotations(P, theta), A.axes, A.M_links, M)
+    return M
+
+
+def _forces(P, theta, zeta, *, q=None, u=None, coriolis=False, damping=False, gravity=False,
+            thrust=False) -> np.ndarray:
+    A = P.arrays
+    zeta = np.zeros(P.n_dof) if zeta is None else checked_vector(zeta, P.n_dof, "zeta")
+    R_I_1 = np.eye(3) if q is None else base_rotation(q)
+    u = np.zeros(P.n_thrusters) if u is None else checked_vector(u, P.n_thrusters, "u")
+    Q = np.empty(P.n_dof)
+    generalized_forces_kernel(A.lengths, A.axes, _joint_rotations(P, theta), R_I_1, zeta, u, A.M_links,
+                              A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro,
+                              A.quadrature_nodes, coriolis, damping, gravity, thrust, Q)
+    return Q
+
+
+def coriolis_vector(P, theta, zeta) -> np.ndarray:
+    """C(theta, zeta) zeta (4.18)-(4.19), (n+5,) [N, N m]."""
+    return _forces(P, theta, zeta, coriolis=True)
+
+
+def damping_vector(P, theta, zeta) -> np.ndarray:
+    """D(theta, zeta) zeta (4.20) with the link damping of SPEC 2.3, (n+5,) [N, N m];
+    zero when ``P.damping`` is False."""
+    return _forces(P, theta, zeta, damping=P.damping)
+
+
+def gravity_vector(P, q, theta) -> np.ndarray:
+    """g(q, theta) (4.21)-(4.23), (n+5,) [N, N m]; g[6:] is the g_theta of the joint controller (5.15).
+    Zero when ``P.hydrostatics`` is False."""
+    return _forces(P, theta, None, q=q, gravity=True)
+
+
+def actuation_matrix(P, theta, reference: str = "base") -> np.ndarray:
+    """B(theta) (4.24)-(4.25), (n+5, n_thrusters) [1, m]; with reference="end" built from J_end,i (4.31)."""
+    A = P.arrays
+    theta = checked_vector(theta, P.n_joints, "theta")
+    if _reference(reference) == "end":
+        J = end_effector_jacobians_kernel(A.lengths, A.axes, theta)
+    else:
+        J = link_jacobians_kernel(A.lengths, A.axes, theta)
+    return actuation_from_jacobians_kernel(J, A.thruster_link, A.thruster_wrench)
+
+
+def state_derivative(P, x, u, tau) -> np.ndarray:
+    """x_dot (4.13)-(4.14) for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)],
+    thruster forces u [N] and joint torques tau [N m]."""
+    A = P.arrays
+    x_dot = np.empty(P.n_state)
+    state_derivative_kernel(checked_vector(x, P.n_state, "x"), checked_vector(u, P.n_thrusters, "u"),
+                            checked_vector(tau, P.n_joints, "tau"), A.lengths, A.axes, A.M_links, A.G_links,
+                            A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro, A.damping_on,
+                            A.quadrature_nodes, x_dot)
+    return x_dot

@@ -1,0 +1,236 @@
+"""Physical parameters of an underwater swimming manipulator (thesis Appendix C, SPEC sections 1-3).
+
+``UsmParams()`` is the 9-link robot of Appendix C with the SPEC defaults; ``UsmParams.heavy()`` the
+Appendix E variant; ``load_params(path, **overrides)`` reads a TOML file of field names and/or
+keyword overrides. Every field is validated on construction and a bad one is named in the error.
+
+Any odd number of links works: joints alternate z (odd joints) and y (even joints), SPEC section 1.
+Thrusters sit on any link (1-based link numbers, position and direction in that link's frame).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.errors import CosimError
+
+Z_AXIS, Y_AXIS = 2, 1
+
+
+class UsmParamsError(CosimError, ValueError):
+    """A parameter of the USM model is invalid; the message names the field."""
+
+
+def _meta(unit: str, source: str, doc: str) -> dict[str, str]:
+    return {"unit": unit, "source": source, "doc": doc}
+
+
+@dataclass(frozen=True)
+class UsmParams:
+    """The USM model's parameters. Read-only; use ``dataclasses.replace`` or ``load_params`` to vary.
+
+    Each field's unit, source and meaning are in ``UsmParams.describe()`` (and in the field metadata).
+    """
+
+    link_masses: tuple[float, ...] = field(
+        default=(14.3, 6.0, 12.7, 6.0, 9.8, 6.0, 12.7, 6.0, 7.8),
+        metadata=_meta("kg", "thesis Table C.1", "mass m_i of each link, tail (1) to head (n)"))
+    link_lengths: tuple[float, ...] = field(
+        default=(0.62, 0.104, 0.584, 0.104, 0.726, 0.104, 0.584, 0.104, 0.37),
+        metadata=_meta("m", "thesis Table C.1", "length l_i of each link, tail to head"))
+    radius: float = field(default=0.085, metadata=_meta("m", "thesis Table C.1", "radius r of every link"))
+    cg_below_cb: float = field(
+        default=0.0425,
+        metadata=_meta("m", "SPEC 2.1 (r/2)", "depth of the centre of gravity below the centre of buoyancy "
+                       "r_b = [l/2, 0, 0] of each link; at most the radius"))
+    volume_per_mass: float | None = field(
+        default=None,
+        metadata=_meta("m^3/kg", "SPEC 2.1", "link volume V_i = volume_per_mass * m_i; None means "
+                       "neutral buoyancy, 1/rho"))
+    rho: float = field(default=1000.0, metadata=_meta("kg/m^3", "SPEC 3", "density of water"))
+    gravity: float = field(default=9.81, metadata=_meta("m/s^2", "SPEC 3", "gravitational acceleration g"))
+    gamma0: tuple[float, float, float] = field(
+        default=(0.0, 0.0, -1.0),
+        metadata=_meta("1", "SPEC 1", "unit direction of gravity in the inertial frame (z up)"))
+    C_a: float = field(default=1.0, metadata=_meta("1", "SPEC 3, (4.17)", "added-mass coefficient"))
+    alpha: float = field(default=0.2, metadata=_meta("1", "SPEC 3, (4.17)", "surge added-mass factor"))
+    C_d1: float = field(default=0.2, metadata=_meta("1", "SPEC 2.3", "quadratic surge drag coefficient"))
+    C_d4: float = field(default=0.1, metadata=_meta("1", "SPEC 2.3", "quadratic roll drag coefficient"))
+    C_dC: float = field(default=0.5, metadata=_meta("1", "SPEC 2.3", "cross-flow drag coefficient"))
+    C_dL: float = field(default=0.1, metadata=_meta("1", "SPEC 2.3", "linear (skin) drag coefficient"))
+    linear_beta: float = field(default=0.1, metadata=_meta("1", "SPEC 2.3", "surge factor beta of linear drag"))
+    linear_gamma: float = field(default=0.1, metadata=_meta("1", "SPEC 2.3", "roll factor gamma of linear drag"))
+    v_ref: float = field(default=1.0, metadata=_meta("m/s", "SPEC 2.3", "reference speed of linear drag"))
+    quadrature_nodes: int = field(
+        default=10, metadata=_meta("1", "SPEC 2.3", "trapezoid nodes along each link for cross-flow drag"))
+    thruster_links: tuple[int, ...] = field(
+        default=(3, 3, 5, 5, 5, 7, 7),
+        metadata=_meta("1", "thesis Table C.2", "1-based number of the link each thruster sits on"))
+    thruster_directions: tuple[tuple[float, float, float], ...] = field(
+        default=((0, 0, 1), (0, 1, 0), (1, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)),
+        metadata=_meta("1", "thesis Table C.2", "unit thrust direction beta of each thruster, link frame"))
+    thruster_positions: tuple[tuple[float, float, float], ...] = field(
+        default=((0.237, 0, 0), (0.347, 0, 0), (0.278, -0.1, 0), (0.278, 0.1, 0), (0.488, 0, 0),
+                 (0.237, 0, 0), (0.347, 0, 0)),
+        metadata=_meta("m", "thesis Table C.2", "point of attack r_t of each thruster, link frame"))
+    rigid_inertia_scale: float = field(
+        default=1.0, metadata=_meta("1", "SPEC 7", "factor s in M_i = s M_R,i + M_A,i"))
+    damping: bool = field(default=True, metadata=_meta("-", "project", "hydrodynamic damping D on/off"))
+    hydrostatics: bool = field(default=True, metadata=_meta("-", "project", "gravity and buoyancy g on/off"))
+
+    # ----- construction ------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        as_tuple = {
+            "link_masses": lambda v: tuple(float(a) for a in v),
+            "link_lengths": lambda v: tuple(float(a) for a in v),
+            "gamma0": lambda v: tuple(float(a) for a in v),
+            "thruster_links": lambda v: tuple(int(a) if float(a) == int(a) else a for a in v),
+            "thruster_directions": lambda v: tuple(tuple(float(a) for a in d) for d in v),
+            "thruster_positions": lambda v: tuple(tuple(float(a) for a in d) for d in v),
+        }
+        for name, convert in as_tuple.items():
+            try:
+                object.__setattr__(self, name, convert(getattr(self, name)))
+            except (TypeError, ValueError) as exc:
+                raise UsmParamsError(f"UsmParams.{name}: not a sequence of numbers ({exc})") from None
+        self._validate()
+
+    @classmethod
+    def heavy(cls, **overrides: Any) -> "UsmParams":
+        """The Appendix E variant: ten times the link masses (rigid-body inertia and hydrostatics), ten
+        times the volumes (still neutrally buoyant), added mass and drag of the true dimensions."""
+        masses = tuple(10.0 * m for m in cls.__dataclass_fields__["link_masses"].default)
+        return cls(**{"link_masses": masses, **overrides})
+
+    @classmethod
+    def describe(cls) -> str:
+        """One line per field: name, default, unit, source and meaning."""
+        return "\n".join(f"{f.name} = {f.default!r} [{f.metadata['unit']}] ({f.metadata['source']}): "
+                         f"{f.metadata['doc']}" for f in fields(cls))
+
+    # ----- derived sizes -----------------------------------------------------------------
+    @property
+    def n_links(self) -> int:
+        """Number of links n."""
+        return len(self.link_masses)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n - 1."""
+        return self.n_links - 1
+
+    @property
+    def n_thrusters(self) -> int:
+        """Number of thrusters."""
+        return len(self.thruster_links)
+
+    @property
+    def n_dof(self) -> int:
+        """Size of the generalized velocity zeta = [nu_1; theta_dot], n + 5."""
+        return self.n_links + 5
+
+    @property
+    def n_state(self) -> int:
+        """Size of the plant state x = [p_1_I, q, theta, nu_1, theta_dot], 2 n + 11."""
+        return 2 * self.n_links + 11
+
+    @property
+    def joint_axes(self) -> tuple[int, ...]:
+        """Axis index (2 = z, 1 = y) of each joint: odd joints z, even joints y (SPEC 1)."""
+        return tuple(Z_AXIS if j % 2 == 0 else Y_AXIS for j in range(self.n_joints))
+
+    @cached_property
+    def arrays(self):
+        """The per-link matrices the compiled kernels use (``components.usm.link_model.LinkModel``)."""
+        from components.usm.link_model import build_link_model
+        return build_link_model(self)
+
+    # ----- validation --------------------------------------------------------------------
+    def _validate(self) -> None:
+        def bad(name: str, why: str) -> UsmParamsError:
+            return UsmParamsError(f"UsmParams.{name}: {why}")
+
+        n = self.n_links
+        if n < 1 or n % 2 == 0:
+            raise bad("link_masses", f"the number of links must be odd (z/y joint pairs), got {n}")
+        if len(self.link_lengths) != n:
+            raise bad("link_lengths", f"expected {n} values (one per link), got {len(self.link_lengths)}")
+        for name in ("link_masses", "link_lengths"):
+            for i, v in enumerate(getattr(self, name), start=1):
+                if not (np.isfinite(v) and v > 0):
+                    raise bad(name, f"link {i} has {v!r}; it must be a positive number")
+        positive = ("radius", "rho", "gravity", "v_ref")
+        non_negative = ("C_a", "alpha", "C_d1", "C_d4", "C_dC", "C_dL", "linear_beta", "linear_gamma",
+                        "rigid_inertia_scale", "cg_below_cb")
+        for name in positive + non_negative:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise bad(name, f"must be a finite number, got {v!r}")
+            if name in positive and v <= 0:
+                raise bad(name, f"must be positive, got {v!r}")
+            if v < 0:
+                raise bad(name, f"must not be negative, got {v!r}")
+        if self.cg_below_cb > self.radius:
+            raise bad("cg_below_cb", f"{self.cg_below_cb} m is deeper than the radius {self.radius} m")
+        if self.volume_per_mass is not None and not (np.isfinite(self.volume_per_mass)
+                                                     and self.volume_per_mass >= 0):
+            raise bad("volume_per_mass", f"must be None or a non-negative number, got {self.volume_per_mass!r}")
+        if len(self.gamma0) != 3 or abs(np.linalg.norm(self.gamma0) - 1.0) > 1e-9:
+            raise bad("gamma0", f"must be a unit 3-vector, got {self.gamma0!r}")
+        if isinstance(self.quadrature_nodes, bool) or not isinstance(self.quadrature_nodes, int) \
+                or self.quadrature_nodes < 2:
+            raise bad("quadrature_nodes", f"must be an integer >= 2, got {self.quadrature_nodes!r}")
+        for name in ("damping", "hydrostatics"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, f"must be True or False, got {getattr(self, name)!r}")
+        m = self.n_thrusters
+        for name in ("thruster_directions", "thruster_positions"):
+            vectors = getattr(self, name)
+            if len(vectors) != m:
+                raise bad(name, f"expected {m} vectors (one per thruster in thruster_links), got {len(vectors)}")
+            for k, vec in enumerate(vectors, start=1):
+                if len(vec) != 3 or not np.all(np.isfinite(vec)):
+                    raise bad(name, f"thruster {k} has {vec!r}; expected 3 finite numbers")
+        for k, link in enumerate(self.thruster_links, start=1):
+            if not isinstance(link, int) or not 1 <= link <= n:
+                raise bad("thruster_links", f"thruster {k} is on link {link!r}, but the links are 1..{n}")
+        for k, d in enumerate(self.thruster_directions, start=1):
+            if abs(np.linalg.norm(d) - 1.0) > 1e-9:
+                raise bad("thruster_directions", f"thruster {k} direction {d!r} is not a unit vector")
+
+
+FIELD_NAMES = tuple(f.name for f in fields(UsmParams))
+
+
+def load_params(path: str | Path | None = None, *, variant: str = "standard", **overrides: Any) -> UsmParams:
+    """Parameters from an optional TOML file (top-level keys are ``UsmParams`` field names, plus an
+    optional ``variant = "heavy"``), then keyword ``overrides``; ``variant`` "standard" or "heavy"
+    (Appendix E) sets the base. Unknown names and bad values raise ``UsmParamsError`` naming them."""
+    values: dict[str, Any] = {}
+    if path is not None and str(path) != "":
+        try:
+            with open(path, "rb") as fh:
+                values = tomllib.load(fh)
+        except OSError as exc:
+            raise UsmParamsError(f"cannot read USM parameter file {str(path)!r}: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise UsmParamsError(f"USM parameter file {str(path)!r} is not valid TOML: {exc}") from None
+        variant = values.pop("variant", variant)
+    values.update(overrides)
+    unknown = sorted(set(values) - set(FIELD_NAMES))
+    if unknown:
+        where = f" in {str(path)!r}" if path else ""
+        raise UsmParamsError(f"unknown USM parameter(s){where}: {', '.join(unknown)} "
+                             f"(known: {', '.join(FIELD_NAMES)})")
+    if variant == "standard":
+        return UsmParams(**values)
+    if variant == "heavy":
+        return UsmParams.heavy(**values)
+    raise UsmParamsError(f"USM parameter 'variant' must be 'standard' or 'heavy', got {variant!r}")
+
