@@ -1,6 +1,7 @@
 """The ``cosim`` command line: run diagram files and draw them.
 
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
+    cosim sweep FILE.py --scenarios GLOB [GLOB ...] [--jobs N] [--set name=value ...] [--out DIR]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
@@ -10,6 +11,7 @@ the Python traceback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -39,6 +41,22 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
     run.set_defaults(handler=_run)
 
+    sweep = commands.add_parser("sweep", help="run a set of scenarios in parallel and compare them",
+                                description="Run the scenarios matching GLOB in parallel processes; write "
+                                            "each into DIR/NAME/, then metrics.csv, metrics.md and "
+                                            "comparison figures into DIR.")
+    sweep.add_argument("file", help="diagram file defining build, list_scenarios and load_scenario")
+    sweep.add_argument("--scenarios", nargs="+", required=True, metavar="GLOB",
+                       help="scenario names or glob patterns (quote them: '6.2*')")
+    sweep.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1),
+                       help="worker processes (default: the number of cores)")
+    sweep.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
+                       help="override a build parameter in every scenario (repeatable)")
+    sweep.add_argument("--t-end", type=float, help="end time [s] of every run")
+    sweep.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
+    sweep.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    sweep.set_defaults(handler=_sweep)
+
     graph = commands.add_parser("graph", help="draw a diagram file's blocks and connections",
                                 description="Draw the blocks, ports and connections of a diagram file.")
     _add_common(graph)
@@ -61,6 +79,22 @@ def _run(args: argparse.Namespace) -> int:
             bar.close()
     print(f"simulated {summary['t_end']:g} s in {summary['wall_time_s']:.2f} s "
           f"({summary['real_time_factor']:.1f}x real time); results in {args.out}/")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from cosim.diagram_file import parse_assignments
+    from cosim.progress import ProgressBar
+    from cosim.sweep import sweep_file
+
+    bar = None if args.no_progress else ProgressBar(label="scenarios ", unit="", delay=0.0)
+    try:
+        summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
+                               overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"ran {len(summaries)} scenario(s); metrics in {args.out}/metrics.md")
     return 0
 
 

@@ -8,13 +8,14 @@ from typing import TextIO
 
 
 class ProgressBar:
-    """Call with ``(t, t_end)``; draws on ``stream`` if it is a terminal, after ``delay`` seconds."""
+    """Call with ``(done, total)`` (simulated seconds, or scenarios with ``unit=""``); draws on
+    ``stream`` if it is a terminal, after ``delay`` seconds."""
 
     def __init__(self, stream: TextIO | None = None, *, delay: float = 2.0, width: int = 30,
-                 label: str = ""):
+                 label: str = "", unit: str = "s"):
         self.stream = stream or sys.stderr
         self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.delay, self.width, self.label = delay, width, label
+        self.delay, self.width, self.label, self.unit = delay, width, label, unit
         self.start = time.perf_counter()
         self._last_draw = 0.0
         self._drawn = False
@@ -31,7 +32,7 @@ class ProgressBar:
         filled = int(round(frac * self.width))
         eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
         bar = "#" * filled + "-" * (self.width - filled)
-        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  t = {t:.3g}/{t_end:.3g} s  eta {eta:4.0f} s")
+        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  {t:.4g}/{t_end:.4g} {self.unit}  eta {eta:4.0f} s")
         self.stream.flush()
         self._drawn = True
 
