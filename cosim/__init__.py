@@ -2,10 +2,15 @@
 
 from cosim.block import Block, Parameter, Port
 from cosim.continuous import ContinuousBlock
+from cosim.diagram import Diagram
 from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramError,
                           SimulationError)
+from cosim.graph import port_graph
+from cosim.loops import LoopSolver
+from cosim.master import Simulation, Subsystem
 
 __all__ = [
     "Block", "Parameter", "Port", "ContinuousBlock",
     "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError",
+    "Diagram", "Simulation", "Subsystem", "LoopSolver", "port_graph",
 ]

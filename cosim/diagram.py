@@ -1,0 +1,118 @@
+"""Diagrams: blocks connected by port name, validated as a whole.
+
+::
+
+    d = Diagram("first_order")
+    d.add(Constant("ref", value=1.0))
+    d.add(Integrator("plant", x0=0.0))
+    d.connect("ref.y", "plant.u")
+    d.validate()            # raises DiagramError listing every problem at once
+
+A port is named ``"block.port"``. ``add`` and ``connect`` only record; ``validate`` (called by
+``cosim.Simulation`` and ``cosim.Subsystem``) checks the whole diagram and reports every problem in
+one ``DiagramError``: unknown blocks or ports, outputs used as destinations and inputs as sources,
+size mismatches, inputs with two sources, unconnected inputs without a default, duplicate block
+names and output dependencies on undeclared inputs.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from cosim.block import Block, check_name
+from cosim.errors import BlockError, DiagramError
+
+
+def split_port(name: str) -> tuple[str, str]:
+    """``"block.port"`` -> ``("block", "port")``; raises ValueError when there is no dot."""
+    block, sep, port = name.partition(".")
+    if not sep or not block or not port:
+        raise ValueError(f"'{name}' is not a port name of the form 'block.port'")
+    return block, port
+
+
+class Diagram:
+    """Blocks (``blocks``: name -> Block, in insertion order) and their connections
+    (``connections``: list of (source "block.output", destination "block.input"))."""
+
+    def __init__(self, name: str):
+        self.name = check_name("diagram", name)
+        self.blocks: dict[str, Block] = {}
+        self.connections: list[tuple[str, str]] = []
+        self._duplicates: list[str] = []
+
+    def add(self, block: Block) -> Block:
+        """Add ``block`` and return it (a second block of the same name is reported by ``validate``)."""
+        if not isinstance(block, Block):
+            raise DiagramError(self.name, [f"add() takes a cosim.Block, got {type(block).__name__}"])
+        if block.name in self.blocks:
+            self._duplicates.append(block.name)
+        else:
+            self.blocks[block.name] = block
+        return block
+
+    def connect(self, source: str, destination: str) -> None:
+        """Connect the output ``source`` ("block.port") to the input ``destination`` ("block.port")."""
+        for role, name in (("source", source), ("destination", destination)):
+            if not isinstance(name, str):
+                raise DiagramError(self.name, [f"connect() {role} must be a 'block.port' string, got {name!r}"])
+        self.connections.append((source, destination))
+
+    def port(self, name: str, causality: str):
+        """The ``Port`` called ``name`` ("block.port") with ``causality`` "input" or "output";
+        raises ValueError with a message naming what is wrong."""
+        block_name, port_name = split_port(name)
+        block = self.blocks.get(block_name)
+        if block is None:
+            raise ValueError(f"unknown block '{block_name}' in '{name}'")
+        ports, other = ((block.input_ports, block.output_ports) if causality == "input"
+                        else (block.output_ports, block.input_ports))
+        if port_name in ports:
+            return ports[port_name]
+        if port_name in other:
+            raise ValueError(f"'{name}' is an {other[port_name].causality}, not an {causality}")
+        raise ValueError(f"block '{block_name}' has no port '{port_name}' (its {causality}s: "
+                         f"{', '.join(ports) or 'none'})")
+
+    def validate(self, exposed_inputs: Iterable[str] = ()) -> None:
+        """Raise ``DiagramError`` listing every problem of the diagram.
+
+        ``exposed_inputs`` are inputs ("block.port") fed from outside (by an enclosing
+        ``Subsystem``): they count as connected.
+        """
+        problems = [f"duplicate block name '{name}'" for name in self._duplicates]
+        for block in self.blocks.values():
+            for output in block.output_ports:
+                try:
+                    block.direct_dependencies(output)
+                except BlockError as exc:
+                    problems.append(str(exc))
+        sources: dict[str, list[str]] = {name: ["(outside the diagram)"] for name in exposed_inputs}
+        for source, destination in self.connections:
+            try:
+                out_port = self.port(source, "output")
+            except ValueError as exc:
+                problems.append(f"connection {source} -> {destination}: source {exc}")
+                out_port = None
+            try:
+                in_port = self.port(destination, "input")
+            except ValueError as exc:
+                problems.append(f"connection {source} -> {destination}: destination {exc}")
+                continue
+            sources.setdefault(destination, []).append(source)
+            if out_port is not None and out_port.size != in_port.size:
+                problems.append(f"connection {source} -> {destination}: size mismatch "
+                                f"({source} has {out_port.size}, {destination} has {in_port.size})")
+        for destination, srcs in sources.items():
+            if len(srcs) > 1:
+                problems.append(f"input {destination} has {len(srcs)} sources: {', '.join(srcs)}")
+        for block_name, block in self.blocks.items():
+            for port in block.input_ports.values():
+                name = f"{block_name}.{port.name}"
+                if name not in sources and port.default is None:
+                    problems.append(f"input {name} is not connected and has no default")
+        if problems:
+            raise DiagramError(self.name, problems)
+
+    def __repr__(self) -> str:
+        return f"Diagram('{self.name}': {len(self.blocks)} blocks, {len(self.connections)} connections)"
