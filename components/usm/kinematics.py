@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from components.usm.so3 import quat_to_rot
-from components.usm.spatial import (fill_axis_rotation, twist_to_child, twist_to_parent)
+from components.usm.spatial import fill_axis_rotation, twist_to_child, twist_to_parent
 
 
 # ----- kernels -------------------------------------------------------------------------------
@@ -40,6 +40,29 @@ def link_poses_kernel(lengths, axes, p_1_I, R_I_1, theta):
             for b in range(3):
                 R_I[j + 1, a, b] = R_I[j, a, 0] * R_j[0, b] + R_I[j, a, 1] * R_j[1, b] + R_I[j, a, 2] * R_j[2, b]
     return R_I, p_I
+
+
+@njit(cache=True)
+def end_effector_pose_kernel(lengths, axes, p_1_I, R_I_1, theta):
+    """(R_I_e, p_e_I) of H_e = H_n A_e, A_e = (I, l_n e1) (4.26)-(4.27). Units m."""
+    R_I, p_I = link_poses_kernel(lengths, axes, p_1_I, R_I_1, theta)
+    n = lengths.shape[0]
+    p_e_I = p_I[n - 1] + lengths[n - 1] * R_I[n - 1, :, 0]
+    return R_I[n - 1].copy(), p_e_I
+
+
+@njit(cache=True)
+def end_effector_twist_kernel(lengths, axes, theta, zeta):
+    """nu_e = Ad^-1(A_e) nu_n (4.28), in frame e [m/s, rad/s]."""
+    n = lengths.shape[0]
+    R_joint = np.empty((n - 1, 3, 3))
+    joint_rotations_kernel(axes, theta, R_joint)
+    nu = np.empty((n, 6))
+    Jdot_zeta = np.empty((n, 6))
+    chain_twists_kernel(lengths, R_joint, axes, zeta, nu, Jdot_zeta)
+    nu_e = np.empty(6)
+    twist_to_child(np.eye(3), lengths[n - 1], nu[n - 1], nu_e)
+    return nu_e
 
 
 @njit(cache=True)
@@ -150,8 +173,9 @@ def link_poses(P, p_1_I, q, theta) -> tuple[np.ndarray, np.ndarray]:
 
 def end_effector_pose(P, p_1_I, q, theta) -> tuple[np.ndarray, np.ndarray]:
     """(R_I_e (3,3), p_e_I (3,) [m]) of the end-effector frame H_e = H_n A_e (4.26)-(4.27)."""
-    R_I, p_I = link_poses(P, p_1_I, q, theta)
-    return R_I[-1].copy(), p_I[-1] + P.link_lengths[-1] * R_I[-1][:, 0]
+    A = P.arrays
+    return end_effector_pose_kernel(A.lengths, A.axes, checked_vector(p_1_I, 3, "p_1_I"), base_rotation(q),
+                                    checked_vector(theta, P.n_joints, "theta"))
 
 
 def link_jacobians(P, theta) -> np.ndarray:
@@ -190,7 +214,6 @@ def end_effector_jacobians(P, theta) -> np.ndarray:
 
 def end_effector_twist(P, theta, zeta) -> np.ndarray:
     """nu_e = Ad^-1(A_e) nu_n (4.28), in frame e [m/s, rad/s]."""
-    nu_n = link_twists(P, theta, zeta)[-1]
-    nu_e = np.empty(6)
-    twist_to_child(np.eye(3), P.link_lengths[-1], nu_n, nu_e)
-    return nu_e
+    A = P.arrays
+    return end_effector_twist_kernel(A.lengths, A.axes, checked_vector(theta, P.n_joints, "theta"),
+                                     checked_vector(zeta, P.n_dof, "zeta"))

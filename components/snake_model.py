@@ -1,0 +1,169 @@
+"""The USM plant as a continuous block: thesis chapter 4 with SPEC sections 1-3.
+
+::
+
+        u [n_thr, N] ----->+------------+----> p, q, theta, nu, theta_dot, x
+        tau [n-1, N m] --->| SnakeModel |----> p_e, q_e, nu_e
+                           +------------+
+
+=========  ======  ======================================================================
+port       size    meaning
+=========  ======  ======================================================================
+u          7       thruster forces [N] (input, default 0)
+tau        8       joint torques [N m] (input, default 0)
+p          3       base position p_1_I [m], inertial frame
+q          4       base orientation quaternion [eta, eps] (unit)
+theta      8       joint angles [rad]
+nu         6       base twist nu_1 = [v; omega] [m/s, rad/s], base frame
+theta_dot  8       joint rates [rad/s]
+x          29      the whole state [p, q, theta, nu, theta_dot]
+p_e        3       end-effector position p_e_I [m] (4.27)
+q_e        4       end-effector orientation quaternion, eta >= 0 (4.27)
+nu_e       6       end-effector twist [m/s, rad/s], frame e (4.28)
+=========  ======  ======================================================================
+
+Sizes are those of the default 9-link, 7-thruster robot; they follow the model parameters. No output
+depends directly on an input. The model parameters come from a ``UsmParams`` (Python) or a TOML file
+``params_path`` with ``variant`` ("standard" or "heavy"), and the scalar overrides
+``rigid_inertia_scale``, ``damping`` and ``hydrostatics`` (FMI-exportable). The integrator defaults
+to RK4 with one substep per communication step: see docs/plant.md for the convergence check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from cosim.block import Signals, as_signal
+from cosim.continuous import ContinuousBlock
+from cosim.errors import BlockError
+from components.usm.dynamics import state_derivative_kernel
+from components.usm.kinematics import end_effector_pose_kernel, end_effector_twist_kernel
+from components.usm.params import UsmParams, UsmParamsError, load_params
+from components.usm.so3 import quat_to_rot, rot_to_quat
+
+MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics")
+
+
+class SnakeModel(ContinuousBlock):
+    """The underwater swimming manipulator (4.13)-(4.14b): state x = [p_1_I, q, theta, nu_1, theta_dot].
+
+    Parameters: ``params`` (a ``UsmParams``, Python only) or ``params_path`` (TOML) plus ``variant``;
+    ``rigid_inertia_scale``, ``damping``, ``hydrostatics`` (None: keep the model's value); the initial
+    state ``p0`` [m], ``q0``, ``theta0`` [rad], ``nu0`` [m/s, rad/s], ``theta_dot0`` [rad/s] (defaults:
+    origin, level, straight, at rest); integrator options as for every ``ContinuousBlock``.
+    """
+
+    def __init__(self, name: str, *, params: UsmParams | None = None, params_path: str = "",
+                 variant: str = "standard", rigid_inertia_scale: float | None = None,
+                 damping: bool | None = None, hydrostatics: bool | None = None,
+                 p0: Any = (0.0, 0.0, 0.0), q0: Any = (1.0, 0.0, 0.0, 0.0), theta0: Any = None,
+                 nu0: Any = None, theta_dot0: Any = None, integrator: str = "rk4", substeps: int = 1,
+                 rtol: float = 1e-8, atol: float = 1e-10):
+        if params is not None and params_path:
+            raise BlockError(f"block '{name}': give either params or params_path, not both")
+        self._python_params = params
+        base = self._base_params(name, params_path, variant)
+        super().__init__(name, integrator=integrator, substeps=substeps, rtol=rtol, atol=atol)
+        n_j = base.n_joints
+        self.add_parameter("params_path", str(params_path), description="TOML file of UsmParams fields ('' = defaults)")
+        self.add_parameter("variant", variant, description="'standard' (Appendix C) or 'heavy' (Appendix E)")
+        self.add_parameter("rigid_inertia_scale", float(base.rigid_inertia_scale if rigid_inertia_scale is None
+                                                        else rigid_inertia_scale),
+                           description="s in M_i = s M_R,i + M_A,i (SPEC 7)")
+        self.add_parameter("damping", bool(base.damping if damping is None else damping),
+                           description="hydrodynamic damping on/off")
+        self.add_parameter("hydrostatics", bool(base.hydrostatics if hydrostatics is None else hydrostatics),
+                           description="gravity and buoyancy on/off")
+        self.add_parameter("p0", np.asarray(p0, float), unit="m", description="initial base position, inertial")
+        self.add_parameter("q0", np.asarray(q0, float), description="initial base quaternion [eta, eps]")
+        self.add_parameter("theta0", np.zeros(n_j) if theta0 is None else np.asarray(theta0, float), unit="rad",
+                           description="initial joint angles")
+        self.add_parameter("nu0", np.zeros(6) if nu0 is None else np.asarray(nu0, float), unit="m/s, rad/s",
+                           description="initial base twist [v; omega], base frame")
+        self.add_parameter("theta_dot0", np.zeros(n_j) if theta_dot0 is None else np.asarray(theta_dot0, float),
+                           unit="rad/s", description="initial joint rates")
+        self.P = self._model_params()
+        m = self.P.n_thrusters
+        self.add_input("u", m, unit="N", description="thruster forces", default=0.0)
+        self.add_input("tau", n_j, unit="N m", description="joint torques", default=0.0)
+        for port, size, unit, text in (
+                ("p", 3, "m", "base position p_1_I, inertial frame"),
+                ("q", 4, "1", "base quaternion [eta, eps]"),
+                ("theta", n_j, "rad", "joint angles"),
+                ("nu", 6, "m/s, rad/s", "base twist [v; omega], base frame"),
+                ("theta_dot", n_j, "rad/s", "joint rates"),
+                ("x", self.P.n_state, "mixed", "state [p, q, theta, nu, theta_dot]"),
+                ("p_e", 3, "m", "end-effector position, inertial frame (4.27)"),
+                ("q_e", 4, "1", "end-effector quaternion [eta, eps], eta >= 0 (4.27)"),
+                ("nu_e", 6, "m/s, rad/s", "end-effector twist, frame e (4.28)")):
+            self.add_output(port, size, unit=unit, description=text, depends_on=())
+        self.initial_state()
+
+    # ----- parameters ----------------------------------------------------------------------
+    def _base_params(self, name: str, params_path: str, variant: str) -> UsmParams:
+        if self._python_params is not None:
+            return self._python_params
+        try:
+            return load_params(params_path or None, variant=variant)
+        except UsmParamsError as exc:
+            raise BlockError(f"block '{name}': {exc}") from None
+
+    def _model_params(self) -> UsmParams:
+        p = self.parameter
+        base = self._base_params(self.name, p("params_path"), p("variant"))
+        try:
+            return dataclasses.replace(base, **{k: p(k) for k in MODEL_OVERRIDES})
+        except UsmParamsError as exc:
+            raise BlockError(f"block '{self.name}': {exc}") from None
+
+    def parameters_changed(self) -> None:
+        super().parameters_changed()
+        if "theta_dot0" not in self.parameters:  # still declaring (called from ContinuousBlock.__init__)
+            return
+        P = self._model_params()
+        if (P.n_links, P.n_thrusters) != (self.P.n_links, self.P.n_thrusters):
+            raise BlockError(f"block '{self.name}': the model has {P.n_links} links and {P.n_thrusters} thrusters, "
+                             f"but the ports were declared for {self.P.n_links} and {self.P.n_thrusters}; "
+                             "create a new block instead")
+        self.P = P
+
+    # ----- the model -------------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        p, n_j = self.parameter, self.P.n_joints
+        q0 = as_signal(p("q0"), 4, f"block '{self.name}' parameter q0")
+        norm = np.linalg.norm(q0)
+        if not np.isfinite(norm) or norm < 1e-12:
+            raise BlockError(f"block '{self.name}' parameter q0: {q0} is not a quaternion (zero or non-finite norm)")
+        parts = [as_signal(p("p0"), 3, f"block '{self.name}' parameter p0"), q0 / norm,
+                 as_signal(p("theta0"), n_j, f"block '{self.name}' parameter theta0"),
+                 as_signal(p("nu0"), 6, f"block '{self.name}' parameter nu0"),
+                 as_signal(p("theta_dot0"), n_j, f"block '{self.name}' parameter theta_dot0")]
+        x0 = np.concatenate(parts)
+        if not np.all(np.isfinite(x0)):
+            raise BlockError(f"block '{self.name}': the initial state has non-finite values {x0}")
+        return x0
+
+    def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
+        A = self.P.arrays
+        x_dot = np.empty_like(x)
+        state_derivative_kernel(x, np.ascontiguousarray(u["u"]), np.ascontiguousarray(u["tau"]), A.lengths,
+                                A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench,
+                                A.hydro, A.damping_on, A.quadrature_nodes, x_dot)
+        return x_dot
+
+    def project_state(self, x: np.ndarray) -> np.ndarray:
+        """Renormalise the base quaternion after each step (SPEC 1)."""
+        x[3:7] /= np.sqrt(x[3:7] @ x[3:7])
+        return x
+
+    def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
+        A, n_j = self.P.arrays, self.P.n_joints
+        theta, zeta = x[7:7 + n_j], x[7 + n_j:]
+        R_I_e, p_e_I = end_effector_pose_kernel(A.lengths, A.axes, x[0:3].copy(), quat_to_rot(x[3:7].copy()),
+                                                theta.copy())
+        return {"p": x[0:3].copy(), "q": x[3:7].copy(), "theta": theta.copy(), "nu": zeta[:6].copy(),
+                "theta_dot": zeta[6:].copy(), "x": x.copy(), "p_e": p_e_I, "q_e": rot_to_quat(R_I_e),
+                "nu_e": end_effector_twist_kernel(A.lengths, A.axes, theta.copy(), zeta.copy())}
