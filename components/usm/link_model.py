@@ -36,15 +36,22 @@ class LinkModel(NamedTuple):
 
 
 def rigid_body_matrix(mass: float, length: float, radius: float, cg_below_cb: float) -> np.ndarray:
-    """M_R (4.16) about the link frame origin, SPEC 2.1: cylinder of mass m_c plus a thin rod of mass
-    m_r = |d|/r m that puts the CG at r_g = [l/2, 0, d], d = -cg_below_cb. Units kg, kg m, kg m^2."""
+    """M_R (4.16) about the link frame origin, SPEC 2.1: a uniform cylinder of mass m_c plus a thin
+    rod of mass m_r = |d|/r m along the bottom line of the cylinder (z = -r), which puts the CG at
+    r_g = [l/2, 0, d], d = -cg_below_cb. Units kg, kg m, kg m^2.
+
+    The rod inertia is SPEC 2.1's I_r evaluated at the rod's height z_r = -r. (SPEC 2.1 prints it
+    with d = r_g,z; a rod of mass |d|/r m at height d would put the CG at d |d|/r, not d, and the
+    resulting M_R is indefinite, e.g. an eigenvalue of -0.005 for link 3. See docs/plant.md.)
+    """
     d = -cg_below_cb
     m_rod = abs(d) / radius * mass
     m_cyl = mass - m_rod
+    z_rod = -radius
     I_cyl = m_cyl * np.diag([radius ** 2 / 2, radius ** 2 / 4 + length ** 2 / 3, radius ** 2 / 4 + length ** 2 / 3])
-    I_rod = m_rod * np.array([[d ** 2, 0.0, -length * d / 2],
-                              [0.0, d ** 2 + length ** 2 / 3, 0.0],
-                              [-length * d / 2, 0.0, length ** 2 / 3]])
+    I_rod = m_rod * np.array([[z_rod ** 2, 0.0, -length * z_rod / 2],
+                              [0.0, z_rod ** 2 + length ** 2 / 3, 0.0],
+                              [-length * z_rod / 2, 0.0, length ** 2 / 3]])
     r_g = np.array([length / 2, 0.0, d])
     M_R = np.zeros((6, 6))
     M_R[:3, :3] = mass * np.eye(3)

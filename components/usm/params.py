@@ -109,6 +109,21 @@ class UsmParams:
         return cls(**{"link_masses": masses, **overrides})
 
     @classmethod
+    def chain(cls, n_links: int, **overrides: Any) -> "UsmParams":
+        """A robot of any odd ``n_links`` for scaling studies: the Appendix C links continued
+        periodically (links 1..9 as in Table C.1, then links 2..9 again, ...), the Table C.2
+        thrusters, each on link min(its link, n_links)."""
+        if isinstance(n_links, bool) or not isinstance(n_links, int) or n_links < 1 or n_links % 2 == 0:
+            raise UsmParamsError(f"UsmParams.chain: n_links must be a positive odd integer, got {n_links!r}")
+        default = cls.__dataclass_fields__
+        masses, lengths = default["link_masses"].default, default["link_lengths"].default
+        pattern = [0] + [1 + (i - 1) % 8 for i in range(1, n_links)]
+        values = {"link_masses": tuple(masses[k] for k in pattern),
+                  "link_lengths": tuple(lengths[k] for k in pattern),
+                  "thruster_links": tuple(min(k, n_links) for k in default["thruster_links"].default)}
+        return cls(**{**values, **overrides})
+
+    @classmethod
     def describe(cls) -> str:
         """One line per field: name, default, unit, source and meaning."""
         return "\n".join(f"{f.name} = {f.default!r} [{f.metadata['unit']}] ({f.metadata['source']}): "
