@@ -1,0 +1,123 @@
+"""Direction control with the joints (thesis 5.3, (5.9)-(5.14)): base angles from the reduced
+attitude error of the end-effector, and joint references shaping the body into a curve.
+
+* (5.9) ``[theta_y0, theta_z0] = H'(-k_P phi/sin(phi) (x_ref_e x e1) - k_D (omega_e - R~ omega_ref_e)
+  + R~ R_I_e' (x_ref_I x x_ref_ddot_I))`` in the end-effector frame e, with the error geometry
+  (3.6)-(3.8) of ``components.attitude.error_geometry`` (Remarks 2-3: no NaN at phi = 0, pi);
+* (5.12) shapes ``g(k)``, k = 1..m tail to head: uniform 1, linear (m+1-k)/m, exponential
+  exp(-alpha (k-1));
+* (5.13)-(5.14) ``theta_0,max = min(pi / sum_k g(k), theta_max)``;
+* (5.10)-(5.11) ``theta*_a,k = g(k) sat(theta_a0)``, sat clipping to +-theta_0,max (the text
+  prints the positive branch only). z-joints are the odd joints 1, 3, .., y-joints the even ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.block import Block
+from cosim.errors import BlockError
+from components.attitude.error_geometry import pd_command, reduced_attitude_error
+from components.usm.so3 import quat_to_rot
+
+SHAPES = ("uniform", "linear", "exponential")
+
+
+def shape_factors(shape: str, m: int, alpha: float = 1.0) -> np.ndarray:
+    """g(k), k = 1..m (5.12), for ``shape`` in uniform, linear, exponential (with ``alpha`` >= 0)."""
+    k = np.arange(1, m + 1, dtype=float)
+    if shape == "uniform":
+        return np.ones(m)
+    if shape == "linear":
+        return (m + 1 - k) / m
+    if shape == "exponential":
+        if not (np.isfinite(alpha) and alpha >= 0.0):
+            raise ValueError(f"alpha: the exponential shape needs a finite alpha >= 0, got {alpha!r}")
+        return np.exp(-alpha * (k - 1.0))
+    raise ValueError(f"shape: expected one of {', '.join(SHAPES)}, got {shape!r}")
+
+
+def base_angle_limit(factors: np.ndarray, theta_max: float) -> float:
+    """theta_0,max = min(theta_0,180, theta_max) (5.13)-(5.14) [rad]: the base angle that bends the
+    body into a U (head opposite the tail), capped at the joint limit."""
+    return float(min(np.pi / np.sum(factors), theta_max))
+
+
+def joint_references(base_angles: np.ndarray, factors: np.ndarray, limit: float) -> np.ndarray:
+    """theta* (5.10)-(5.11) for the 2m joints, from ``base_angles = [theta_y0, theta_z0]`` [rad]:
+    odd joints (index 0, 2, ..) are z-joints, even joints (1, 3, ..) y-joints (SPEC 1)."""
+    theta_y0, theta_z0 = np.clip(base_angles, -limit, limit)
+    theta_ref = np.empty(2 * factors.size)
+    theta_ref[0::2] = factors * theta_z0
+    theta_ref[1::2] = factors * theta_y0
+    return theta_ref
+
+
+def base_angles(R_I_e: np.ndarray, omega_e: np.ndarray, x_ref_I: np.ndarray, omega_ref_e: np.ndarray,
+                alpha_ref_e: np.ndarray, k_P: float, k_D: float) -> tuple[np.ndarray, float]:
+    """([theta_y0, theta_z0] (5.9) [rad], phi [rad]) from the end-effector orientation R_I_e and
+    angular velocity omega_e [rad/s, frame e] and the guidance outputs (frame e where named _e)."""
+    error = reduced_attitude_error(R_I_e.T @ x_ref_I)
+    command_e = pd_command(error, omega_e, omega_ref_e, k_P, k_D) + error.R_tilde @ alpha_ref_e
+    return command_e[1:3].copy(), error.phi
+
+
+class DirectionControl(Block):
+    """Joint-angle references that turn the end-effector towards ``x_ref_I`` (thesis 5.3); see the
+    module docstring for the equations.
+
+    Inputs: ``q_e`` (4) end-effector quaternion; ``nu_e`` (6, m/s, rad/s) its twist in frame e
+    (only the angular part is used); from the guidance ``x_ref_I`` (3), ``omega_ref_e``
+    (3, rad/s), ``alpha_ref_e`` (3, rad/s^2).
+    Outputs (all depend directly on all inputs): ``theta_ref`` (2m, rad) joint references;
+    ``base_angles`` (2, rad) [theta_y0, theta_z0] of (5.9) before saturation; ``phi`` (1, rad).
+    Parameters: ``k_P`` (Table 6.1: 2), ``k_D`` (s, Table 6.1: 3), ``shape`` (uniform, linear,
+    exponential), ``alpha`` (exponential shape), ``theta_max`` (rad, joint limit, 90 deg),
+    ``joints_per_axis`` m (4), ``period`` (s; None: every master step).
+    """
+
+    def __init__(self, name: str = "direction_control", *, k_P: float = 2.0, k_D: float = 3.0,
+                 shape: str = "uniform", alpha: float = 1.0, theta_max: float = np.pi / 2,
+                 joints_per_axis: int = 4, period: float | None = 0.01):
+        super().__init__(name, period=period)
+        self.add_parameter("k_P", float(k_P), unit="rad/rad", description="proportional gain of (5.9)")
+        self.add_parameter("k_D", float(k_D), unit="s", description="derivative gain of (5.9)")
+        self.add_parameter("shape", shape, description="body shape (5.12): uniform, linear or exponential")
+        self.add_parameter("alpha", float(alpha), description="decay of the exponential shape (5.12c)")
+        self.add_parameter("theta_max", float(theta_max), unit="rad", description="joint angle limit (5.14)")
+        self.add_parameter("joints_per_axis", int(joints_per_axis), description="m, joints of each kind")
+        m = int(joints_per_axis)
+        if m != joints_per_axis or m < 1:
+            raise BlockError(f"block '{name}': joints_per_axis must be a positive integer, got {joints_per_axis!r}")
+        self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
+        self.add_input("nu_e", 6, unit="m/s, rad/s", description="end-effector twist, frame e")
+        self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
+        self.add_input("omega_ref_e", 3, unit="rad/s", description="reference angular velocity (5.5), frame e")
+        self.add_input("alpha_ref_e", 3, unit="rad/s2", description="feed-forward R_I_e'(x_ref x x_ref_ddot)")
+        self.add_output("theta_ref", 2 * m, unit="rad", description="joint references (5.10)")
+        self.add_output("base_angles", 2, unit="rad", description="[theta_y0, theta_z0] (5.9), unsaturated")
+        self.add_output("phi", 1, unit="rad", description="end-effector pointing error (3.6)")
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        p = self.parameter
+        m = self.output_ports["theta_ref"].size // 2
+        if p("joints_per_axis") != m:
+            raise BlockError(f"block '{self.name}': joints_per_axis fixes the port sizes; create a new block to change it")
+        try:
+            self.factors = shape_factors(p("shape"), m, p("alpha"))
+        except ValueError as exc:
+            raise BlockError(f"block '{self.name}' parameter {exc}") from None
+        if not (0.0 < p("theta_max") <= np.pi):
+            raise BlockError(f"block '{self.name}': theta_max must be in (0, pi] rad, got {p('theta_max')!r}")
+        for gain in ("k_P", "k_D"):
+            if not (np.isfinite(p(gain)) and p(gain) >= 0.0):
+                raise BlockError(f"block '{self.name}': {gain} must be a finite gain >= 0, got {p(gain)!r}")
+        self.limit = base_angle_limit(self.factors, p("theta_max"))
+
+    def compute_outputs(self, t, u):
+        R_I_e = quat_to_rot(u["q_e"] / np.linalg.norm(u["q_e"]))
+        angles, phi = base_angles(R_I_e, u["nu_e"][3:], u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
+                                  self.parameter("k_P"), self.parameter("k_D"))
+        return {"theta_ref": joint_references(angles, self.factors, self.limit), "base_angles": angles,
+                "phi": np.array([phi])}
