@@ -62,6 +62,14 @@ def make_parser() -> argparse.ArgumentParser:
     _add_common(graph)
     graph.add_argument("--out", type=Path, default=Path("diagram.png"), help="picture file (.png, .svg, .pdf)")
     graph.set_defaults(handler=_graph)
+
+    export = commands.add_parser("export-fmu", help="export a block class as an FMI 2.0 co-simulation FMU",
+                                 description="Export MODULE:CLASS as an FMI 2.0 co-simulation FMU (pythonfmu).")
+    export.add_argument("target", metavar="MODULE:CLASS", help="the block class, e.g. cosim.library:Integrator")
+    export.add_argument("--out", type=Path, required=True, help="the FMU file to write (.fmu)")
+    export.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
+                        help="a constructor argument of the block (repeatable); VALUE is a Python literal or text")
+    export.set_defaults(handler=_export_fmu)
     return parser
 
 
@@ -107,6 +115,15 @@ def _graph(args: argparse.Namespace) -> int:
     params = scenario_parameters(module, args.scenario)
     params.update(parse_assignments(args.sets))
     path = draw_diagram(build_diagram(module, params), args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def _export_fmu(args: argparse.Namespace) -> int:
+    from cosim.diagram_file import parse_assignments
+    from cosim.fmu_export import export_fmu
+
+    path = export_fmu(args.target, args.out, parse_assignments(args.sets))
     print(f"wrote {path}")
     return 0
 

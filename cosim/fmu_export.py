@@ -1,0 +1,115 @@
+"""Export a block as an FMI 2.0 co-simulation FMU through pythonfmu (``cosim export-fmu``).
+
+    cosim export-fmu cosim.library:Integrator --out fmus/build/Integrator.fmu --set x0=[1.0,2.0]
+
+The FMU holds, in ``resources/``: a slave script whose class derives from
+``cosim.fmu_slave.BlockSlave``, ``block_spec.txt`` (``MODULE:CLASS`` and the constructor arguments
+given with ``--set``, as Python literals), and clean copies of the source packages ``cosim``,
+``components`` and the package of ``MODULE``. pythonfmu puts ``resources/`` first on ``sys.path`` when
+it instantiates the FMU, so the FMU runs the code it was exported with, whatever is installed, in
+any Python that has numpy, scipy and numba (and, for ``cosim``'s imports, networkx and matplotlib).
+In a process that has imported ``cosim`` already (our own ``FmuBlock``), that copy is used instead.
+See docs/fmu.md.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from cosim.errors import CosimError
+from cosim.fmu_slave import BLOCK_SPEC_FILE, build_block, load_block_class, write_block_spec
+
+BUNDLED_PACKAGES = ("cosim", "components")
+"""Source packages copied into every FMU, besides the package of the exported class."""
+
+_NOT_BUNDLED = shutil.ignore_patterns("__pycache__", "*.pyc", "build", "*.fmu", ".pytest_cache")
+
+
+class FmuExportError(CosimError):
+    """A block could not be exported; the message names the block class and the reason."""
+
+
+def export_fmu(target: str, out: str | Path, arguments: Mapping[str, Any] | None = None, *,
+               model_name: str | None = None) -> Path:
+    """Export the block ``MODULE:CLASS`` built with ``arguments`` as the FMU file ``out``.
+
+    ``model_name`` (default: the class name) becomes the FMU's model identifier. Returns the path of
+    the FMU written.
+    """
+    arguments = {name: _literal(value) for name, value in (arguments or {}).items()}
+    try:
+        cls = load_block_class(target)
+        build_block(target, arguments)  # fail here, with the block's own message, not inside pythonfmu
+    except (ImportError, ValueError, TypeError, CosimError) as exc:
+        raise FmuExportError(f"cannot export {target} with {arguments}: {exc}") from exc
+    model_name = model_name or cls.__name__
+    if not model_name.isidentifier():
+        raise FmuExportError(f"model name {model_name!r} must be an identifier (it names the FMU's binary)")
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise FmuExportError(f"output path {str(out)!r} must end in .fmu")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="cosim_export_") as staging:
+        staging = Path(staging)
+        project_files = [_stage_package(package, staging) for package in _packages_of(target)]
+        spec = staging / BLOCK_SPEC_FILE
+        write_block_spec(spec, target, arguments)
+        script = staging / "slave" / f"{model_name}_slave.py"
+        script.parent.mkdir()
+        script.write_text(_slave_script(target, model_name), encoding="utf-8")
+        return _build(script, out, [spec, *project_files])
+
+
+def _literal(value: Any) -> Any:
+    """Arrays become (nested) lists, so that the arguments can be written as Python literals."""
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+def _packages_of(target: str) -> list[str]:
+    top = target.partition(":")[0].split(".")[0]
+    return list(dict.fromkeys((*BUNDLED_PACKAGES, top)))
+
+
+def _stage_package(package: str, staging: Path) -> Path:
+    spec = importlib.util.find_spec(package)
+    if spec is None:
+        raise FmuExportError(f"package '{package}' cannot be found, so it cannot be bundled into the FMU")
+    dest = staging / "packages" / package
+    if spec.submodule_search_locations:
+        shutil.copytree(list(spec.submodule_search_locations)[0], dest, ignore=_NOT_BUNDLED)
+    else:  # a single-file module
+        dest = dest.with_suffix(".py")
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(spec.origin, dest)
+    return dest
+
+
+def _slave_script(target: str, model_name: str) -> str:
+    # pythonfmu's loader finds the slave class with the pattern "class NAME(Fmi2Slave):" in this
+    # file, hence the alias.
+    return (f'"""FMI 2.0 slave of {target}, written by cosim export-fmu."""\n\n'
+            "from cosim.fmu_slave import BlockSlave as Fmi2Slave\n\n\n"
+            f"class {model_name}(Fmi2Slave):\n"
+            f'    """{target} as an FMU; the block and its arguments are read from {BLOCK_SPEC_FILE}."""\n')
+
+
+def _build(script: Path, out: Path, project_files: list[Path]) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    path_before = list(sys.path)
+    try:
+        return Path(FmuBuilder.build_FMU(script, dest=out, project_files=project_files,
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+    except Exception as exc:
+        raise FmuExportError(f"pythonfmu failed to build {out}: {type(exc).__name__}: {exc}") from exc
+    finally:
+        # pythonfmu imports the slave script by its file name and leaves it in sys.path/sys.modules
+        sys.path[:] = path_before
+        sys.modules.pop(script.stem, None)

@@ -1,0 +1,381 @@
+"""The run-time side of an exported FMU: one of our blocks behind pythonfmu's ``Fmi2Slave``.
+
+``cosim export-fmu`` (``cosim.fmu_export``) writes a two-line slave script into the FMU; its class
+derives from ``BlockSlave``. At ``fmi2Instantiate`` pythonfmu creates that class with the FMU's
+``resources`` folder, where ``block_spec.txt`` names the block (``MODULE:CLASS``) and the constructor
+arguments fixed at export; ``BlockSlave`` builds the block and exposes it as FMI variables:
+
+==========================  ==================================================================
+block                       FMI 2.0 variables (value references in this order)
+==========================  ==================================================================
+input port ``u`` (size n)   ``u[1]`` .. ``u[n]``, Real, causality input, start = the default
+output port ``y``           ``y[1]`` .. ``y[n]``, Real, causality output (a size-1 port: ``y``)
+parameter, float/int/bool   Real / Integer / Boolean, causality parameter, variability fixed
+parameter, str              String parameter
+parameter, array            one scalar per element: ``p[i]`` (1-D) or ``p[i,j]`` (n-D), 1-based
+other parameters            not exposed (fixed at export; listed in the model description)
+``direct_dependencies``     ModelStructure/Outputs ``dependencies`` (exact, per output element)
+``get_state/set_state``     fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate (JSON, exact floats)
+==========================  ==================================================================
+
+Parameters set through FMI are applied with ``Block.set_parameter`` when initialization mode is
+entered (only those that differ from the block's value), then ``Block.initialize(t0)`` runs. Outputs
+are computed lazily: after an input was set or a step was taken, the first ``fmi2GetReal`` of an
+output calls ``compute_outputs`` at the slave's time (the end of the last step, FMI semantics).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import json
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
+from pythonfmu.fmi2slave import Fmi2Slave
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from cosim.block import Block, snapshot
+
+BLOCK_SPEC_FILE = "block_spec.txt"
+"""Name of the file in the FMU's resources that names the block and its constructor arguments."""
+
+
+class SlaveError(RuntimeError):
+    """A misuse of the exported FMU (pythonfmu turns it into an fmi2Error with this message)."""
+
+
+# ----- naming -------------------------------------------------------------------------------------
+def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """FMI names of the elements of an array called ``name``: ``name`` for a single value of a
+    size-1 port (shape ``()``), else ``name[i]`` / ``name[i,j]`` with 1-based indices, C order."""
+    if shape == ():
+        return [name]
+    return [f"{name}[{','.join(str(i + 1) for i in index)}]" for index in np.ndindex(*shape)]
+
+
+def port_shape(size: int) -> tuple[int, ...]:
+    """A port of size 1 is one scalar ``y``; a larger one is ``y[1]`` .. ``y[n]``."""
+    return () if size == 1 else (size,)
+
+
+# ----- block specification -------------------------------------------------------------------------
+def write_block_spec(path: Path, target: str, arguments: dict[str, Any]) -> None:
+    """Write the block's ``MODULE:CLASS`` and its constructor ``arguments`` (Python literals)."""
+    text = repr({"target": target, "arguments": arguments})
+    if ast.literal_eval(text) != {"target": target, "arguments": arguments}:
+        raise ValueError(f"the arguments of {target} are not plain Python literals: {arguments!r}")
+    path.write_text(text + "\n", encoding="utf-8")
+
+
+def read_block_spec(path: Path) -> tuple[str, dict[str, Any]]:
+    spec = ast.literal_eval(path.read_text(encoding="utf-8"))
+    return spec["target"], spec["arguments"]
+
+
+def load_block_class(target: str) -> type[Block]:
+    """The block class named ``MODULE:CLASS``."""
+    module_name, sep, class_name = target.partition(":")
+    if not sep or not module_name or not class_name:
+        raise ValueError(f"block class {target!r} must be given as MODULE:CLASS, e.g. cosim.library:Integrator")
+    module = importlib.import_module(module_name)
+    try:
+        cls = getattr(module, class_name)
+    except AttributeError:
+        raise ValueError(f"module '{module_name}' has no class '{class_name}'") from None
+    if not (isinstance(cls, type) and issubclass(cls, Block)):
+        raise ValueError(f"{target} is not a subclass of cosim.Block")
+    return cls
+
+
+def build_block(target: str, arguments: dict[str, Any]) -> Block:
+    """The block ``MODULE:CLASS`` built with ``arguments`` (its name is the class name, in lower case)."""
+    cls = load_block_class(target)
+    return cls(cls.__name__.lower(), **arguments)
+
+
+# ----- state serialisation ----------------------------------------------------------------------
+def _encode(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return {"__ndarray__": value.tolist(), "dtype": value.dtype.str, "shape": list(value.shape)}
+    if isinstance(value, dict):
+        return {"__dict__": [[_encode(k), _encode(v)] for k, v in value.items()]}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _decode(value: Any) -> Any:
+    if isinstance(value, dict):
+        if "__ndarray__" in value:
+            return np.array(value["__ndarray__"], dtype=np.dtype(value["dtype"])).reshape(value["shape"])
+        return {_decode(k): _decode(v) for k, v in value["__dict__"]}
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    return value
+
+
+def state_to_bytes(state: dict[str, Any]) -> bytes:
+    """JSON bytes of a slave state; floats are written by ``repr`` and so read back bit for bit."""
+    return json.dumps(_encode(state), allow_nan=True).encode("utf-8")
+
+
+def state_from_bytes(data: bytes) -> dict[str, Any]:
+    return _decode(json.loads(data.decode("utf-8")))
+
+
+# ----- exposed parameters -------------------------------------------------------------------------
+_FMI_TYPES = {"b": Boolean, "i": Integer, "u": Integer, "f": Real}
+
+
+def exposed_value(value: Any) -> np.ndarray | None:
+    """``value`` as an array that FMI can carry element by element, or None when it cannot."""
+    if isinstance(value, str):
+        return np.array(value, dtype=object)
+    if value is None or isinstance(value, (dict, set)):
+        return None
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        return None
+    if arr.dtype.kind not in _FMI_TYPES or arr.size == 0:
+        return None
+    return arr
+
+
+class BlockSlave(Fmi2Slave):
+    """An FMI 2.0 co-simulation slave that runs one block (see the module docstring)."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__(**kwargs)
+        target, arguments = read_block_spec(Path(self.resources) / BLOCK_SPEC_FILE)
+        self.block = build_block(target, arguments)
+        self.time = 0.0
+        self.initialized = False
+        self._outputs_stale = True
+        self._parameters_stale = True
+        self._reals: list[float] = []
+        self._others: dict[int, Any] = {}
+        self._register_ports()
+        self._register_parameters()
+        self._reals_array = np.array(self._reals, dtype=float)
+        fixed = [n for n in self.block.parameters if n not in self._parameter_layout]
+        self.description = (f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU"
+                            + (f"; fixed at export: {', '.join(fixed)}" if fixed else ""))
+
+    # ----- variables -----------------------------------------------------------------------
+    def _new_vr(self) -> int:
+        return len(self.vars)
+
+    def _register_ports(self) -> None:
+        self._inputs: dict[str, np.ndarray] = {}
+        for port in self.block.input_ports.values():
+            start = np.zeros(port.size) if port.default is None else port.default
+            vrs = []
+            for name, value in zip(element_names(port.name, port_shape(port.size)), start):
+                vrs.append(self._new_vr())
+                self._reals.append(float(value))
+                self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                            description=port.description, getter=lambda: None, setter=lambda v: None))
+            self._inputs[port.name] = np.array(vrs, dtype=np.intp)
+        self._outputs: dict[str, np.ndarray] = {}
+        for port in self.block.output_ports.values():
+            vrs = []
+            for name in element_names(port.name, port_shape(port.size)):
+                vrs.append(self._new_vr())
+                self._reals.append(0.0)
+                self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                            description=port.description, getter=lambda: None))
+            self._outputs[port.name] = np.array(vrs, dtype=np.intp)
+        self._input_vrs = set(int(v) for vrs in self._inputs.values() for v in vrs)
+        self._output_vrs = set(int(v) for vrs in self._outputs.values() for v in vrs)
+
+    def _register_parameters(self) -> None:
+        self._parameter_layout: dict[str, tuple[np.ndarray, tuple[int, ...], np.dtype]] = {}
+        self._real_vrs: set[int] = set(self._input_vrs | self._output_vrs)
+        for parameter in self.block.parameters.values():
+            arr = exposed_value(parameter.value)
+            if arr is None:
+                continue
+            vrs = []
+            for name, value in zip(element_names(parameter.name, arr.shape), arr.reshape(-1)):
+                vr = self._new_vr()
+                vrs.append(vr)
+                kind = String if arr.dtype == object else _FMI_TYPES[arr.dtype.kind]
+                if kind is Real:
+                    self._reals.append(float(value))
+                    self._real_vrs.add(vr)
+                else:
+                    self._reals.append(0.0)
+                    self._others[vr] = value.item() if isinstance(value, np.generic) else value
+                self.register_variable(kind(name, causality=Fmi2Causality.parameter,
+                                            variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact,
+                                            description=parameter.description, getter=lambda: None,
+                                            setter=lambda v: None))
+            self._parameter_layout[parameter.name] = (np.array(vrs, dtype=np.intp), arr.shape, arr.dtype)
+
+    def _parameter_value(self, name: str) -> Any:
+        vrs, shape, dtype = self._parameter_layout[name]
+        if dtype == object:
+            return self._others[int(vrs[0])]
+        if dtype.kind == "f":
+            values = self._reals_array[vrs]
+        else:
+            values = np.array([self._others[int(v)] for v in vrs], dtype=dtype)
+        return values.reshape(shape) if shape else values.reshape(()).item()
+
+    # ----- model description ------------------------------------------------------------------
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
+        """pythonfmu's description with exact start values (``repr``, 17 digits, where pythonfmu writes
+        16) and an honest ModelStructure: per output, the inputs it depends on directly."""
+        root = super().to_xml(model_options)
+        index_of = {vr: vr + 1 for vr in self.vars}
+        for vr, node in zip(self.vars, root.find("ModelVariables")):
+            real = node.find("Real")
+            if real is not None and "start" in real.attrib:
+                real.set("start", repr(float(self._reals_array[vr])))
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        if self._outputs:
+            outputs = SubElement(structure, "Outputs")
+            initial = SubElement(structure, "InitialUnknowns")
+            for port, vrs in self._outputs.items():
+                deps = sorted(index_of[int(v)] for u in self.block.direct_dependencies(port) for v in self._inputs[u])
+                for vr in vrs:
+                    attrib = {"index": str(index_of[int(vr)]), "dependencies": " ".join(map(str, deps))}
+                    if deps:
+                        attrib["dependenciesKind"] = " ".join("dependent" for _ in deps)
+                    SubElement(outputs, "Unknown", attrib)
+                    SubElement(initial, "Unknown", {"index": str(index_of[int(vr)])})
+        return root
+
+    # ----- values -------------------------------------------------------------------------------
+    def get_real(self, vrs: list[int]) -> list[float]:
+        self._check_type(vrs, self._real_vrs, "Real")
+        if self._outputs_stale and self._output_vrs.intersection(vrs):
+            self._update_outputs()
+        return self._reals_array[vrs].tolist()
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._check_type(vrs, self._real_vrs, "Real")
+        self._check_settable(vrs)
+        self._reals_array[vrs] = values
+        self._outputs_stale = True
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get_other(vrs, Integer)
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._get_other(vrs, Boolean)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._get_other(vrs, String)
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set_other(vrs, values, Integer, int)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set_other(vrs, values, Boolean, bool)
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._set_other(vrs, values, String, str)
+
+    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
+        self._check_type(vrs, {vr for vr in self._others if isinstance(self.vars[vr], kind)}, kind.__name__)
+        return [self._others[vr] for vr in vrs]
+
+    def _set_other(self, vrs: list[int], values: list[Any], kind: type, convert: type) -> None:
+        self._check_type(vrs, {vr for vr in self._others if isinstance(self.vars[vr], kind)}, kind.__name__)
+        self._check_settable(vrs)
+        for vr, value in zip(vrs, values):
+            self._others[vr] = convert(value)
+
+    def _check_type(self, vrs: list[int], allowed: set[int], kind: str) -> None:
+        wrong = [vr for vr in vrs if vr not in allowed]
+        if wrong:
+            names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
+            raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind}")
+
+    def _check_settable(self, vrs: list[int]) -> None:
+        outputs = [self.vars[vr].name for vr in vrs if vr in self._output_vrs]
+        if outputs:
+            raise SlaveError(f"output variable(s) {', '.join(outputs)} cannot be set")
+        if self.initialized:
+            fixed = [self.vars[vr].name for vr in vrs if vr not in self._input_vrs]
+            if fixed:
+                raise SlaveError(f"parameter(s) {', '.join(fixed)} are fixed after initialization")
+        else:
+            self._parameters_stale = True
+
+    # ----- lifecycle ----------------------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None):
+        self.time = float(start_time)
+
+    def enter_initialization_mode(self) -> None:
+        self._apply_parameters()
+
+    def exit_initialization_mode(self) -> None:
+        self._apply_parameters()
+        self.initialized = True
+
+    def _apply_parameters(self) -> None:
+        if not self._parameters_stale:
+            return
+        for name in self._parameter_layout:
+            value = self._parameter_value(name)
+            if not np.array_equal(np.asarray(value), np.asarray(self.block.parameter(name))):
+                self.block.set_parameter(name, value)
+        self.block.initialize(self.time)
+        self._parameters_stale = False
+        self._outputs_stale = True
+
+    def _input_signals(self) -> dict[str, np.ndarray]:
+        return {name: self._reals_array[vrs] for name, vrs in self._inputs.items()}
+
+    def _update_outputs(self) -> None:
+        if self._parameters_stale:
+            self._apply_parameters()
+        outputs = self.block.compute_outputs(self.time, self._input_signals())
+        for name, vrs in self._outputs.items():
+            self._reals_array[vrs] = outputs[name]
+        self._outputs_stale = False
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self.block.do_step(current_time, step_size, self._input_signals())
+        self.time = current_time + step_size
+        self._outputs_stale = True
+        return True
+
+    def terminate(self) -> None:
+        self.block.terminate()
+
+    # ----- FMU state ----------------------------------------------------------------------------
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return snapshot({"block": self.block.get_state(), "time": self.time, "reals": self._reals_array,
+                         "others": self._others, "initialized": self.initialized,
+                         "parameters_stale": self._parameters_stale})
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        state = snapshot(state)
+        self.block.set_state(state["block"])
+        self.time = state["time"]
+        self._reals_array = np.asarray(state["reals"], dtype=float)
+        self._others = {int(k): v for k, v in state["others"].items()}
+        self.initialized = state["initialized"]
+        self._parameters_stale = state["parameters_stale"]
+        self._outputs_stale = True
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        return state_from_bytes(state)
+
