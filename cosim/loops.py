@@ -5,7 +5,7 @@ Without a solver an algebraic loop is an error (``cosim.AlgebraicLoopError`` nam
 a relaxed fixed-point iteration over the outputs ``y`` of its blocks: every sweep evaluates the loop's
 blocks in name order, each seeing the newest values (Gauss-Seidel), and replaces each output by
 ``y_old + relaxation * (y_new - y_old)``. The sweep starts from the values of the previous
-communication point (at t0: the inputs' defaults, or zeros). It has converged when, for every loop
+communication point (at t0: zeros). It has converged when, for every loop
 output, ``max|y_new - y_old| <= tol * (1 + max|y_new|)``; after ``max_iter`` sweeps without
 convergence the run stops with ``cosim.SimulationError`` naming the loop and the time.
 

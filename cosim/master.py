@@ -66,7 +66,7 @@ METHODS = ("jacobi", "gauss-seidel")
 def _failure(exc: Exception, block: str, call: str, t: float) -> SimulationError:
     if isinstance(exc, SimulationError):
         return exc
-    return SimulationError(f"block '{block}' failed in {call} at t = {t!r} s: {type(exc).__name__}: {exc}",
+    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: {exc}",
                            block=block, time=t)
 
 
@@ -78,7 +78,7 @@ def _check_outputs(block: Block, out: Any, t: float) -> None:
     for port in block.output_ports.values():
         value = out.get(port.name)
         if value is None:
-            raise SimulationError(f"block '{block.name}' returned no output '{port.name}' at t = {t!r} s",
+            raise SimulationError(f"block '{block.name}' returned no output '{port.name}' at t = {t:.12g} s",
                                   block=block.name, port=port.name, time=t)
         if not isinstance(value, np.ndarray) or value.dtype != np.float64 or value.shape != (port.size,):
             got = (f"{value.dtype} array of shape {value.shape}" if isinstance(value, np.ndarray)
@@ -146,7 +146,7 @@ class _Loop:
             if all(solver.converged(y, values[n]) for y, n in zip(old, names)):
                 return
         raise SimulationError(f"algebraic loop {' -> '.join(self.cycle + self.cycle[:1])} did not converge "
-                              f"in {solver.max_iter} iterations at t = {t!r} s (tol = {solver.tol:g})", time=t)
+                              f"in {solver.max_iter} iterations at t = {t:.12g} s (tol = {solver.tol:g})", time=t)
 
 
 class _RateTable:
@@ -195,8 +195,8 @@ class Master:
         blocks = diagram.blocks
         self.inputs = {name: {p.name: (np.zeros(p.size) if p.default is None else p.default.copy())
                               for p in b.input_ports.values()} for name, b in blocks.items()}
-        self.values: dict[str, np.ndarray] = {}
         self.sizes = {f"{name}.{p.name}": p.size for name, b in blocks.items() for p in b.output_ports.values()}
+        self.values = {name: np.zeros(size) for name, size in sorted(self.sizes.items())}
         self._connections = [(src, self.inputs[dst.split(".", 1)[0]], dst.split(".", 1)[1])
                              for src, dst in sorted(diagram.connections)]
         fanout = {name: {port: [(self.values, f"{name}.{port}")] for port in b.output_ports}
@@ -386,7 +386,7 @@ class Simulation:
         bad = self.master.first_nonfinite()
         if bad is not None:
             block, port = bad.split(".", 1)
-            raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t!r} s "
+            raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t:.12g} s "
                                   f"(block '{block}', port '{port}')", block=block, port=port, time=t)
 
     def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
@@ -397,7 +397,7 @@ class Simulation:
         """
         k_end = whole_steps(t_end - self.t0, self.step, f"t_end - t0 (t_end = {t_end!r} s)")
         if k_end < self.k:
-            raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t!r} s")
+            raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t:.12g} s")
         master, recorder, values = self.master, self.recorder, self.master.values
         t0, step, every = self.t0, self.step, self.record_every
         report_every = max(1, (k_end - self.k) // 1000)
