@@ -1,0 +1,115 @@
+"""Joint control (thesis 5.3.3, (5.15)): PD on the joint angles with optional hydrostatic
+compensation, optional torque saturation (Table 6.4) and an optional joint-rate limit (7.7).
+
+``tau = -k_theta,P (theta - theta*) - k_theta,D theta_dot + g_theta``  (5.15)
+
+with ``g_theta = g(q, theta)[6:]`` (4.21), computed by the controller's own model. The joint-rate
+limit (30 rpm on the real robot, thesis 7.7, not applied in the thesis's runs) is written as the
+same PD in velocity form: ``tau = -k_theta,D (theta_dot - sat(k_theta,P/k_theta,D (theta* - theta),
+rate_max)) + g_theta``, identical to (5.15) while the commanded rate is within the limit, and
+steering the joint rate to +-rate_max beyond it. Torque saturation clips the total torque.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cosim.block import Block
+from cosim.errors import BlockError
+from components.usm.dynamics import gravity_vector
+from components.usm.params import UsmParams, UsmParamsError, load_params
+
+JOINT_MODES = {1: (True, False), 2: (False, False), 3: (True, True), 4: (False, True)}
+"""Table 6.4: mode -> (hydrostatic compensation, torque saturation)."""
+
+RPM = 2.0 * np.pi / 60.0
+
+
+def controller_model(name: str, params: UsmParams | None, variant: str) -> UsmParams:
+    """The controller's own model: ``params`` if given, else the ``variant`` ("standard", "heavy")."""
+    if params is not None:
+        return params
+    try:
+        return load_params(None, variant=variant)
+    except UsmParamsError as exc:
+        raise BlockError(f"block '{name}': {exc}") from None
+
+
+def joint_torques(theta, theta_dot, theta_ref, g_theta, k_P: float, k_D: float,
+                  rate_max: float | None, torque_max: float | None) -> np.ndarray:
+    """(5.15) [N m], in velocity form with the commanded rate clipped to +-rate_max [rad/s] when
+    given, and the result clipped to +-torque_max [N m] when given; ``g_theta`` [N m] is added
+    (pass zeros for no compensation)."""
+    if rate_max is None:
+        tau = -k_P * (theta - theta_ref) - k_D * theta_dot + g_theta
+    else:
+        rate_command = np.clip((k_P / k_D) * (theta_ref - theta), -rate_max, rate_max)
+        tau = -k_D * (theta_dot - rate_command) + g_theta
+    return tau if torque_max is None else np.clip(tau, -torque_max, torque_max)
+
+
+class JointControl(Block):
+    """The joint servo (5.15); see the module docstring.
+
+    Inputs: ``x`` (2n+11) the plant state [p_1_I, q, theta, nu_1, theta_dot]; ``theta_ref``
+    (n-1, rad) the references of direction control (5.10).
+    Output: ``tau`` (n-1, N m), depends directly on both inputs.
+    Parameters: ``k_theta_P`` (N m/rad, Table 6.1: 30), ``k_theta_D`` (N m s/rad, 50),
+    ``hydrostatic_compensation`` (bool), ``saturate_torque`` (bool), ``torque_limit`` (N m, 11),
+    ``limit_rate`` (bool), ``rate_limit`` (rad/s, 30 rpm), ``variant`` of the controller's model
+    ("standard" or "heavy"; or pass ``params``, a ``UsmParams``, from Python), ``period`` (s;
+    1 ms by default: SPEC 5, the closed joint loop is stiff). ``JointControl.for_mode(k)`` sets
+    the two flags of Table 6.4's mode k.
+    """
+
+    def __init__(self, name: str = "joint_control", *, k_theta_P: float = 30.0, k_theta_D: float = 50.0,
+                 hydrostatic_compensation: bool = True, saturate_torque: bool = False,
+                 torque_limit: float = 11.0, limit_rate: bool = False, rate_limit: float = 30.0 * RPM,
+                 params: UsmParams | None = None, variant: str = "standard", period: float | None = 0.001):
+        super().__init__(name, period=period)
+        self.model = controller_model(name, params, variant)
+        self.add_parameter("k_theta_P", float(k_theta_P), unit="N m/rad", description="joint stiffness (5.15)")
+        self.add_parameter("k_theta_D", float(k_theta_D), unit="N m s/rad", description="joint damping (5.15)")
+        self.add_parameter("hydrostatic_compensation", bool(hydrostatic_compensation),
+                           description="add g_theta (5.15), Table 6.4")
+        self.add_parameter("saturate_torque", bool(saturate_torque), description="clip tau, Table 6.4")
+        self.add_parameter("torque_limit", float(torque_limit), unit="N m", description="joint torque limit")
+        self.add_parameter("limit_rate", bool(limit_rate), description="limit the commanded joint rate (7.7)")
+        self.add_parameter("rate_limit", float(rate_limit), unit="rad/s", description="joint rate limit, 30 rpm")
+        self.add_parameter("variant", "python" if params is not None else variant,
+                           description="controller model: 'standard', 'heavy' ('python': given as params)")
+        n_j = self.model.n_joints
+        self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
+        self.add_input("theta_ref", n_j, unit="rad", description="joint references (5.10)")
+        self.add_output("tau", n_j, unit="N m", description="joint torques (5.15)")
+        self.parameters_changed()
+
+    @classmethod
+    def for_mode(cls, mode: int, name: str = "joint_control", **kwargs: Any) -> "JointControl":
+        """The controller in joint-control mode 1-4 of Table 6.4."""
+        if mode not in JOINT_MODES:
+            raise BlockError(f"block '{name}': joint control mode must be one of 1, 2, 3, 4 (Table 6.4), got {mode!r}")
+        compensation, saturation = JOINT_MODES[mode]
+        return cls(name, hydrostatic_compensation=compensation, saturate_torque=saturation, **kwargs)
+
+    def parameters_changed(self) -> None:
+        p = self.parameter
+        if p("variant") != "python":
+            self.model = controller_model(self.name, None, p("variant"))
+        for name in ("k_theta_P", "k_theta_D", "torque_limit", "rate_limit"):
+            if not (np.isfinite(p(name)) and p(name) >= 0.0):
+                raise BlockError(f"block '{self.name}': {name} must be finite and >= 0, got {p(name)!r}")
+        if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
+            raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
+
+    def compute_outputs(self, t, u):
+        p, n_j = self.parameter, self.model.n_joints
+        x = u["x"]
+        theta, theta_dot = x[7:7 + n_j], x[13 + n_j:]
+        g_theta = gravity_vector(self.model, x[3:7], theta)[6:] if p("hydrostatic_compensation") else np.zeros(n_j)
+        tau = joint_torques(theta, theta_dot, u["theta_ref"], g_theta, p("k_theta_P"), p("k_theta_D"),
+                            p("rate_limit") if p("limit_rate") else None,
+                            p("torque_limit") if p("saturate_torque") else None)
+        return {"tau": tau}
