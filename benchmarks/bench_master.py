@@ -1,0 +1,82 @@
+"""Master overhead per block per macro step, for chains of 1, 10 and 100 trivial blocks.
+
+Each trivial block passes its input on (``y = u``, no copy) and has an empty ``do_step``, so the
+master calls both ``compute_outputs`` and ``do_step`` of every block at every step. The overhead is
+the wall time per block-step minus the cost of calling the blocks' own methods directly in a bare
+loop (measured alongside). Printed recording one signal and recording every output, at every step.
+Target on the 2-core machine: under 5 us per block-step.
+
+Run: ``.venv/bin/python benchmarks/bench_master.py``
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cosim import Block, Diagram, Simulation
+
+
+class Pass(Block):
+    """``y = u`` (the source of the chain has no input and outputs a fixed array)."""
+
+    def __init__(self, name: str, source: bool = False):
+        super().__init__(name)
+        self.value = np.ones(1)
+        if not source:
+            self.add_input("u", 1)
+        self.add_output("y", 1, depends_on=None if not source else ())
+
+    def compute_outputs(self, t, u):
+        return {"y": u["u"] if u else self.value}
+
+    def do_step(self, t, h, u):
+        pass
+
+
+def chain(n: int) -> Diagram:
+    d = Diagram(f"chain{n}")
+    d.add(Pass("b0", source=True))
+    for i in range(1, n):
+        d.add(Pass(f"b{i}"))
+        d.connect(f"b{i - 1}.y", f"b{i}.u")
+    return d
+
+
+def bare_cost(diagram: Diagram, steps: int) -> float:
+    """Seconds per step of calling every block's compute_outputs and do_step directly."""
+    calls = [(b.compute_outputs, b.do_step, {p: np.ones(1) for p in b.input_ports}) for b in diagram.blocks.values()]
+    start = time.perf_counter()
+    for k in range(steps):
+        t = k * 1e-3
+        for compute, step, u in calls:
+            compute(t, u)
+            step(t, 1e-3, u)
+    return (time.perf_counter() - start) / steps
+
+
+def master_cost(n: int, steps: int, record) -> float:
+    """Seconds per macro step of Simulation.run on a chain of n blocks (best of 3)."""
+    best = np.inf
+    for _ in range(3):
+        sim = Simulation(chain(n), step=1e-3, record=record)
+        start = time.perf_counter()
+        sim.run(steps * 1e-3)
+        best = min(best, time.perf_counter() - start)
+    return best / steps
+
+
+def main() -> None:
+    print("master overhead per block per macro step [us] (target < 5)")
+    print(f"{'blocks':>6} {'steps':>6} {'bare call':>10} {'record last':>12} {'record all':>11}")
+    for n, steps in ((1, 20000), (10, 5000), (100, 1000)):
+        bare = bare_cost(chain(n), steps)
+        quiet = master_cost(n, steps, record=[f"b{n - 1}.y"])
+        loud = master_cost(n, steps, record=None)
+        quiet_us, loud_us = (1e6 * (seconds - bare) / n for seconds in (quiet, loud))
+        print(f"{n:>6} {steps:>6} {1e6 * bare / n:>10.2f} {quiet_us:>12.2f} {loud_us:>11.2f}")
+
+
+if __name__ == "__main__":
+    main()
