@@ -64,8 +64,11 @@ METHODS = ("jacobi", "gauss-seidel")
 
 
 def _failure(exc: Exception, block: str, call: str, t: float) -> SimulationError:
+    """The error to raise when ``call`` of ``block`` raised ``exc`` at ``t``; an error from inside a
+    subsystem gets the subsystem's name in front of the inner block's."""
     if isinstance(exc, SimulationError):
-        return exc
+        inner = f"{block}.{exc.block}" if exc.block else block
+        return SimulationError(f"in block '{block}': {exc}", block=inner, port=exc.port, time=exc.time)
     return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: {exc}",
                            block=block, time=t)
 
@@ -336,7 +339,9 @@ class Simulation:
     ``LoopSolver``) enables solving algebraic loops.
 
     The constructor initialises every block at t0 and computes and records the outputs at t0;
-    ``run(t_end)`` advances to ``t_end`` and may be called again to continue.
+    ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
+    diagram's own objects: two simulations of one diagram object share (and clobber) their states,
+    so build a fresh diagram for each.
     """
 
     def __init__(self, diagram: Diagram, step: float, *, method: str = "jacobi", t0: float = 0.0,
@@ -400,7 +405,8 @@ class Simulation:
             raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t:.12g} s")
         master, recorder, values = self.master, self.recorder, self.master.values
         t0, step, every = self.t0, self.step, self.record_every
-        report_every = max(1, (k_end - self.k) // 1000)
+        k_start = self.k
+        report_every = max(1, (k_end - k_start) // 1000)
         try:
             for k in range(self.k, k_end):
                 t_next = t0 + (k + 1) * step
@@ -409,7 +415,7 @@ class Simulation:
                 self.k = k + 1
                 if self.k % every == 0:
                     recorder.record(t_next, values)
-                if progress is not None and self.k % report_every == 0:
+                if progress is not None and ((self.k - k_start) % report_every == 0 or self.k == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
             exc.result = self.result()
@@ -462,8 +468,7 @@ class Subsystem(Block):
                  outputs: Mapping[str, str] | None = None, step: float | None = None, method: str = "jacobi",
                  loop_solver: LoopSolver | None = None, period: float | None = None):
         super().__init__(name, period=period)
-        self.step = self.add_parameter("step", step, unit="s", description="inner master step (None: h)")
-        self.add_parameter("method", method, description="inner master method")
+        self.step = step
         feeds = {exposed: [targets] if isinstance(targets, str) else list(targets)
                  for exposed, targets in (inputs or {}).items()}
         outputs = dict(outputs or {})

@@ -456,3 +456,23 @@ def test_run_can_continue_and_equals_one_run():
     assert_results_equal(continued, Simulation(rich_diagram(), step=0.01).run(1.0))
     with pytest.raises(SimulationError, match="before the current time"):
         sim.run(0.5)
+
+
+def test_failure_inside_a_subsystem_names_the_subsystem_and_the_inner_block():
+    inner = Diagram("inner")
+    inner.add(Constant("c", 1.0))
+    inner.add(Failing("f"))
+    inner.connect("c.y", "f.u")
+    d = Diagram("outer")
+    d.add(Subsystem("sub", inner, outputs={"y": "f.y"}))
+    with pytest.raises(SimulationError, match=r"in block 'sub': block 'f' failed in do_step at t = 0.3 s") as info:
+        Simulation(d, step=0.1).run(1.0)
+    assert info.value.block == "sub.f"
+
+
+def test_progress_reaches_the_end_of_a_continued_run():
+    sim = Simulation(first_order(), step=0.01)
+    sim.run(0.33)
+    calls = []
+    sim.run(1.0, progress=lambda t, t_end: calls.append(t))
+    assert calls[-1] == 1.0 and len(calls) == 67
