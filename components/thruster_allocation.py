@@ -1,0 +1,223 @@
+"""Thruster control (thesis 5.4): the surge PI (5.16) and the damped least-squares thrust
+allocation (5.17)-(5.22), for the velocity of the end-effector or the base, with forces with
+respect to the end-effector or the base (Table 6.5), over all or only the longitudinal thrusters.
+
+Frames (every change made here is a rotation of a vector's components, nothing more):
+
+* the controlled velocity ``v`` is the end-effector's ``v_e`` (frame e, from the controller's
+  model, (4.28)) or the base's ``v_1`` (frame 1, from the plant state);
+* ``a_c,lin`` (5.20) is computed in the frame of that velocity; ``a_c,ang`` (5.21) always from
+  the end-effector's orientation and angular velocity, in frame e (thesis 5.4.2);
+* ``tau_c = M_11 a_c`` (5.19) is a wrench with respect to the chosen reference frame F (e with
+  ``forces_wrt="end"``, M and B from J_end,i (4.31); 1 with ``"base"``): each part of a_c not
+  already in F is rotated into F with ``R_1_e = R_I_1' R_I_e`` (or its transpose). The thesis
+  does the same (it transports no accelerations between the two points; the difference is a
+  joint-motion term that this simplified controller of [45] neglects).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from cosim.block import Block
+from cosim.errors import BlockError
+from components.attitude.error_geometry import pd_command, reduced_attitude_error
+from components.joint_control import controller_model
+from components.usm.dynamics import actuation_matrix, mass_matrix
+from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
+from components.usm.params import UsmParams
+
+FRAMES = ("end", "base")
+THRUSTER_SETS = ("all", "longitudinal")
+COMBINATIONS = {1: ("end", "end"), 2: ("base", "end"), 3: ("end", "base"), 4: ("base", "base")}
+"""Table 6.5: combination -> (velocity of, forces with respect to)."""
+
+
+def longitudinal_thrusters(P: UsmParams) -> np.ndarray:
+    """The diagonal of T (5.22): True for the thrusters whose direction is e1 of their link."""
+    return np.array([tuple(d) == (1.0, 0.0, 0.0) for d in P.thruster_directions])
+
+
+def damped_allocation(B_nu: np.ndarray, tau_c: np.ndarray, lam: float) -> np.ndarray:
+    """(5.18) ``u = B_nu' (B_nu B_nu' + lambda^2 I)^-1 tau_c`` [N]: the minimiser of
+    ``lambda^2 |u|^2 + |B_nu u - tau_c|^2`` (5.17)."""
+    G = B_nu @ B_nu.T + lam**2 * np.eye(B_nu.shape[0])
+    return B_nu.T @ np.linalg.solve(G, tau_c)
+
+
+class SurgeFeedback(Block):
+    """What the surge PI and the allocation share: the controller's model, the chosen velocity
+    (end-effector or base) and the integral of the surge error ``int (u - u_d) dt`` [m], advanced
+    by forward Euler in ``do_step`` (the block's state)."""
+
+    def __init__(self, name: str, *, u_d: float, velocity_of: str, params: UsmParams | None,
+                 variant: str, period: float | None):
+        super().__init__(name, period=period)
+        self.model = controller_model(name, params, variant)
+        self.add_parameter("u_d", float(u_d), unit="m/s", description="desired surge speed")
+        self.add_parameter("velocity_of", velocity_of, description="controlled velocity: 'end' (effector) or 'base'")
+        self.add_parameter("variant", "python" if params is not None else variant,
+                           description="controller model: 'standard', 'heavy' ('python': given as params)")
+        self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
+        self.integral = 0.0
+
+    def check_common_parameters(self) -> None:
+        p = self.parameter
+        if p("variant") != "python":
+            self.model = controller_model(self.name, None, p("variant"))
+        if p("velocity_of") not in FRAMES:
+            raise BlockError(f"block '{self.name}': velocity_of must be 'end' or 'base', got {p('velocity_of')!r}")
+        if not np.isfinite(p("u_d")):
+            raise BlockError(f"block '{self.name}': u_d must be finite, got {p('u_d')!r}")
+
+    def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
+        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]."""
+        n_j = self.model.n_joints
+        zeta = x[7 + n_j:]
+        if self.parameter("velocity_of") == "base":
+            return zeta[:3].copy()
+        return end_effector_twist(self.model, x[7:7 + n_j], zeta)[:3]
+
+    def initialize(self, t0: float) -> None:
+        self.integral = 0.0
+
+    def do_step(self, t, h, u):
+        self.integral += (self.controlled_velocity(u["x"])[0] - self.parameter("u_d")) * h
+
+    def get_state(self) -> dict[str, Any]:
+        return {"integral": self.integral}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        if set(state) != {"integral"}:
+            raise BlockError(f"block '{self.name}': state must have the key 'integral', got {sorted(state)}")
+        self.integral = float(state["integral"])
+
+
+class SurgeControl(SurgeFeedback):
+    """The surge PI (5.16): ``u_i = -k_u,P (u - u_d) - k_u,I int (u - u_d)`` on every longitudinal
+    thruster (direction e1), 0 on the others; ``u`` is the surge of the end-effector or the base.
+
+    Input: ``x`` (2n+11) the plant state. Outputs: ``u`` (thrusters, N), depends directly on
+    ``x``; ``surge`` (1, m/s) the controlled surge speed.
+    Parameters: ``k_u_P`` (N s/m, Table 6.2: 100), ``k_u_I`` (N/m, 5), ``u_d`` (m/s, 0.5),
+    ``velocity_of`` ("end" or "base"), ``variant`` / ``params`` (the controller's model),
+    ``period`` (s).
+    """
+
+    def __init__(self, name: str = "surge_control", *, k_u_P: float = 100.0, k_u_I: float = 5.0,
+                 u_d: float = 0.5, velocity_of: str = "end", params: UsmParams | None = None,
+                 variant: str = "standard", period: float | None = 0.01):
+        super().__init__(name, u_d=u_d, velocity_of=velocity_of, params=params, variant=variant, period=period)
+        self.add_parameter("k_u_P", float(k_u_P), unit="N s/m", description="surge proportional gain (5.16)")
+        self.add_parameter("k_u_I", float(k_u_I), unit="N/m", description="surge integral gain (5.16)")
+        self.add_output("u", self.model.n_thrusters, unit="N", description="thruster forces (5.16)")
+        self.add_output("surge", 1, unit="m/s", description="the controlled surge speed")
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        self.check_common_parameters()
+        self.mask = longitudinal_thrusters(self.model)
+        if not self.mask.any():
+            raise BlockError(f"block '{self.name}': the model has no longitudinal thruster (direction e1)")
+
+    def compute_outputs(self, t, u):
+        p = self.parameter
+        surge = self.controlled_velocity(u["x"])[0]
+        force = -p("k_u_P") * (surge - p("u_d")) - p("k_u_I") * self.integral
+        return {"u": np.where(self.mask, force, 0.0), "surge": np.array([surge])}
+
+
+class ThrustAllocation(SurgeFeedback):
+    """Damped least-squares allocation (5.17)-(5.22) of ``tau_c = M_11 a_c`` (5.19); see the
+    module docstring for the frames.
+
+    ``a_c,lin = -K_lin,P (v - u_d e1) - k_u,I int (u - u_d) e1`` (5.20);
+    ``a_c,ang = diag(0,1,1) (-k_ang,P phi/sin(phi) (x_ref_e x e1) - k_ang,D (omega_e - R~ omega_ref_e)
+    + R~ alpha_ref_e)`` (5.21), frame e.
+
+    Inputs: ``x`` (2n+11) plant state; from the guidance ``x_ref_I`` (3), ``omega_ref_e`` (3, rad/s),
+    ``alpha_ref_e`` (3, rad/s^2).
+    Outputs (all depend directly on all inputs): ``u`` (thrusters, N); ``tau_c`` (6, N, N m) the
+    desired wrench w.r.t. F; ``a_c`` (6, m/s^2, rad/s^2) the desired acceleration in F.
+    Parameters: ``K_lin_P`` (3, 1/s, Table 6.2: diag(0.2, 0.1, 0.1)), ``k_u_I`` (1/s^2, 0.01),
+    ``k_ang_P`` (1/s^2, 0.2), ``k_ang_D`` (1/s, 1), ``lam`` (lambda, 0.02), ``u_d`` (m/s),
+    ``velocity_of`` / ``forces_wrt`` ("end" or "base"; ``for_combination(k)`` sets them as in
+    Table 6.5), ``thrusters`` ("all" or "longitudinal", (5.22)), ``variant`` / ``params``, ``period`` (s).
+    """
+
+    def __init__(self, name: str = "thrust_allocation", *, K_lin_P: Any = (0.2, 0.1, 0.1), k_u_I: float = 0.01,
+                 k_ang_P: float = 0.2, k_ang_D: float = 1.0, lam: float = 0.02, u_d: float = 0.5,
+                 velocity_of: str = "end", forces_wrt: str = "end", thrusters: str = "all",
+                 params: UsmParams | None = None, variant: str = "standard", period: float | None = 0.01):
+        super().__init__(name, u_d=u_d, velocity_of=velocity_of, params=params, variant=variant, period=period)
+        self.add_parameter("K_lin_P", np.asarray(K_lin_P, dtype=float).reshape(-1), unit="1/s",
+                           description="diagonal of K_lin,P (5.20)")
+        self.add_parameter("k_u_I", float(k_u_I), unit="1/s2", description="surge integral gain (5.20)")
+        self.add_parameter("k_ang_P", float(k_ang_P), unit="1/s2", description="angular proportional gain (5.21)")
+        self.add_parameter("k_ang_D", float(k_ang_D), unit="1/s", description="angular derivative gain (5.21)")
+        self.add_parameter("lam", float(lam), description="damping factor lambda of (5.17)-(5.18)")
+        self.add_parameter("forces_wrt", forces_wrt, description="wrench reference: 'end' (effector) or 'base'")
+        self.add_parameter("thrusters", thrusters, description="'all' or 'longitudinal' (5.22)")
+        self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
+        self.add_input("omega_ref_e", 3, unit="rad/s", description="reference angular velocity (5.5), frame e")
+        self.add_input("alpha_ref_e", 3, unit="rad/s2", description="feed-forward R_I_e'(x_ref x x_ref_ddot)")
+        self.add_output("u", self.model.n_thrusters, unit="N", description="thruster forces (5.18)")
+        self.add_output("tau_c", 6, unit="N, N m", description="desired wrench (5.19) w.r.t. forces_wrt")
+        self.add_output("a_c", 6, unit="m/s2, rad/s2", description="desired acceleration (5.20)-(5.21) in that frame")
+        self.parameters_changed()
+
+    @classmethod
+    def for_combination(cls, combination: int, name: str = "thrust_allocation", **kwargs: Any) -> "ThrustAllocation":
+        """The allocation of Table 6.5's combination 1-4."""
+        if combination not in COMBINATIONS:
+            raise BlockError(f"block '{name}': thrust allocation combination must be 1, 2, 3 or 4 (Table 6.5), "
+                             f"got {combination!r}")
+        velocity_of, forces_wrt = COMBINATIONS[combination]
+        return cls(name, velocity_of=velocity_of, forces_wrt=forces_wrt, **kwargs)
+
+    def parameters_changed(self) -> None:
+        self.check_common_parameters()
+        p = self.parameter
+        if p("forces_wrt") not in FRAMES:
+            raise BlockError(f"block '{self.name}': forces_wrt must be 'end' or 'base', got {p('forces_wrt')!r}")
+        if p("thrusters") not in THRUSTER_SETS:
+            raise BlockError(f"block '{self.name}': thrusters must be 'all' or 'longitudinal', got {p('thrusters')!r}")
+        if np.asarray(p("K_lin_P")).shape != (3,):
+            raise BlockError(f"block '{self.name}': K_lin_P must have 3 values (its diagonal), got {p('K_lin_P')!r}")
+        if not (np.isfinite(p("lam")) and p("lam") >= 0.0):
+            raise BlockError(f"block '{self.name}': lam must be finite and >= 0, got {p('lam')!r}")
+        self.mask = longitudinal_thrusters(self.model) if p("thrusters") == "longitudinal" \
+            else np.ones(self.model.n_thrusters, dtype=bool)
+
+    def desired_acceleration(self, x: np.ndarray, u: Mapping[str, np.ndarray]) -> np.ndarray:
+        """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt``."""
+        p, P = self.parameter, self.model
+        n_j = P.n_joints
+        theta, zeta = x[7:7 + n_j], x[7 + n_j:]
+        R_I_1 = base_rotation(x[3:7])
+        R_I_e = end_effector_pose(P, x[0:3], x[3:7], theta)[0]
+        R_1_e = R_I_1.T @ R_I_e
+        omega_e = end_effector_twist(P, theta, zeta)[3:]
+        v = self.controlled_velocity(x)
+        a_lin = -p("K_lin_P") * (v - np.array([p("u_d"), 0.0, 0.0]))
+        a_lin[0] -= p("k_u_I") * self.integral
+        error = reduced_attitude_error(R_I_e.T @ u["x_ref_I"])
+        a_ang_e = pd_command(error, omega_e, u["omega_ref_e"], p("k_ang_P"), p("k_ang_D")) \
+            + error.R_tilde @ u["alpha_ref_e"]
+        a_ang_e[0] = 0.0  # diag(0, 1, 1) of (5.21)
+        if p("forces_wrt") == "end":
+            a_lin_F = a_lin if p("velocity_of") == "end" else R_1_e.T @ a_lin
+            return np.concatenate([a_lin_F, a_ang_e])
+        a_lin_F = a_lin if p("velocity_of") == "base" else R_1_e @ a_lin
+        return np.concatenate([a_lin_F, R_1_e @ a_ang_e])
+
+    def compute_outputs(self, t, u):
+        x = u["x"]
+        theta = x[7:7 + self.model.n_joints]
+        reference = self.parameter("forces_wrt")
+        a_c = self.desired_acceleration(x, u)
+        tau_c = mass_matrix(self.model, theta, reference)[:6, :6] @ a_c
+        B_nu = actuation_matrix(self.model, theta, reference)[:6] * self.mask
+        return {"u": damped_allocation(B_nu, tau_c, self.parameter("lam")), "tau_c": tau_c, "a_c": a_c}
