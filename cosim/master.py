@@ -202,28 +202,39 @@ class Master:
         self.values = {name: np.zeros(size) for name, size in sorted(self.sizes.items())}
         self._connections = [(src, self.inputs[dst.split(".", 1)[0]], dst.split(".", 1)[1])
                              for src, dst in sorted(diagram.connections)]
+        self._compile_items(order, loop_solver)
+        self._compile_steps()
+
+    def _compile_items(self, order: list[Evaluation | Loop], loop_solver: LoopSolver | None) -> None:
+        """The evaluations with their routing: each output goes to ``values`` and to every input it feeds."""
+        blocks = self.diagram.blocks
         fanout = {name: {port: [(self.values, f"{name}.{port}")] for port in b.output_ports}
                   for name, b in blocks.items()}
         for src, target, key in self._connections:
             block, port = src.split(".", 1)
             fanout[block][port].append((target, key))
 
-        def compile_evaluation(ev: Evaluation) -> _Evaluation:
+        def compiled(ev: Evaluation) -> _Evaluation:
             return _Evaluation(blocks[ev.block], ev.outputs, self.inputs[ev.block], fanout[ev.block])
 
-        items, first_item = [], {}
+        self._item_list: list[tuple[_Evaluation | _Loop, int]] = []
+        self._first_item: dict[str, int] = {}  # block -> index of the first item that evaluates it
         for item in order:
             members = item.evaluations if isinstance(item, Loop) else (item,)
             for ev in members:
-                first_item.setdefault(ev.block, len(items))
+                self._first_item.setdefault(ev.block, len(self._item_list))
             if isinstance(item, Loop):
-                compiled = _Loop([(compile_evaluation(ev), self.moduli[ev.block]) for ev in members],
-                                 item.cycle, loop_solver, self.values)
-                items.append((compiled, 1))
+                loop = _Loop([(compiled(ev), self.moduli[ev.block]) for ev in members], item.cycle,
+                             loop_solver, self.values)
+                self._item_list.append((loop, 1))
             else:
-                items.append((compile_evaluation(item), self.moduli[item.block]))
-        self._items = _RateTable(items)
+                self._item_list.append((compiled(item), self.moduli[item.block]))
+        self._items = _RateTable(self._item_list)
 
+    def _compile_steps(self) -> None:
+        """Who is stepped when: all stateful blocks (Jacobi), or sampled ones first, continuous ones
+        just before their first evaluation and those without outputs last (Gauss-Seidel)."""
+        blocks, first_item, items = self.diagram.blocks, self._first_item, self._item_list
         stepping = sorted((n for n, b in blocks.items() if _is_stateful(b)),
                           key=lambda n: (first_item.get(n, len(items)), n))
         self._steps = _RateTable([((blocks[n].do_step, self.inputs[n], blocks[n].period), self.moduli[n])
@@ -231,11 +242,11 @@ class Master:
         self._sampled = _RateTable([((blocks[n].do_step, self.inputs[n], blocks[n].period), self.moduli[n])
                                     for n in stepping if blocks[n].period is not None])
         continuous = [n for n in stepping if blocks[n].period is None]
-        steps_before = {i: [] for i in range(len(items))}
+        steps_before: list[list] = [[] for _ in items]
         for n in continuous:
             if n in first_item:
                 steps_before[first_item[n]].append((blocks[n].do_step, self.inputs[n]))
-        self._sweep = _RateTable([((tuple(steps_before[i]), item), m) for i, (item, m) in enumerate(items)])
+        self._sweep = _RateTable([((tuple(before), item), m) for before, (item, m) in zip(steps_before, items)])
         self._tail = [(blocks[n].do_step, self.inputs[n]) for n in continuous if n not in first_item]
 
     @staticmethod
