@@ -358,11 +358,9 @@ class Simulation:
     def __init__(self, diagram: Diagram, step: float, *, method: str = "jacobi", t0: float = 0.0,
                  record: Iterable[str] | None = None, record_interval: float | None = None,
                  loop_solver: LoopSolver | None = None):
-        if not (isinstance(step, (int, float)) and np.isfinite(step) and step > 0):
+        self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
+        if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
-        if not np.isfinite(t0):
-            raise CosimError(f"t0 must be a finite number of seconds, got {t0!r}")
-        self.step, self.t0 = float(step), float(t0)
         self.master = Master(diagram, self.step, method, loop_solver)
         self.diagram = diagram
         self.recorded = self._select(record)
@@ -380,6 +378,16 @@ class Simulation:
             exc.result = self.result()
             raise
         self.recorder.record(self.t0, self.master.values)
+
+    @staticmethod
+    def _seconds(what: str, value: Any) -> float:
+        try:
+            seconds = float(value)
+        except (TypeError, ValueError):
+            seconds = np.nan
+        if not np.isfinite(seconds):
+            raise CosimError(f"{what} must be a finite number of seconds, got {value!r}")
+        return seconds
 
     def _select(self, record: Iterable[str] | None) -> list[str]:
         names = sorted(self.master.sizes)

@@ -351,6 +351,36 @@ def test_relaxation_makes_the_expanding_loop_converge():
     np.testing.assert_allclose(res["s.y"][:, 0], 1.0, rtol=1e-11)
 
 
+class Leaky(Block):
+    """``y = x + u`` with the state ``x(t) = exp(-t)``, stepped exactly."""
+
+    def __init__(self, name):
+        super().__init__(name)
+        self.add_input("u", 1)
+        self.add_output("y", 1)
+        self.x = 1.0
+
+    def compute_outputs(self, t, u):
+        return {"y": self.x + u["u"]}
+
+    def do_step(self, t, h, u):
+        self.x *= np.exp(-h)
+
+
+@pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
+def test_loop_through_a_stateful_block_is_solved_at_every_point_and_the_block_is_stepped(method):
+    # y = x + (2 - 0.5 y)  =>  y = (x + 2) / 1.5 with x = exp(-t)
+    d = Diagram("leaky_loop")
+    d.add(Constant("r", 2.0))
+    d.add(Sum("s", signs="+-"))
+    d.add(Leaky("leaky"))
+    d.add(Gain("g", 0.5))
+    for c in [("r.y", "s.u1"), ("s.y", "leaky.u"), ("leaky.y", "g.u"), ("g.y", "s.u2")]:
+        d.connect(*c)
+    res = Simulation(d, step=0.05, method=method, loop_solver=LoopSolver(tol=1e-14)).run(1.0)
+    np.testing.assert_allclose(res["leaky.y"][:, 0], (np.exp(-res.t) + 2.0) / 1.5, rtol=1e-12)
+
+
 def test_loop_solver_rejects_bad_settings():
     for kwargs, word in (({"tol": 0}, "tol"), ({"max_iter": 0}, "max_iter"), ({"relaxation": 1.5}, "relaxation")):
         with pytest.raises(CosimError, match=word):
@@ -423,6 +453,8 @@ def test_bad_simulation_arguments_are_named():
         Simulation(first_order(), step=0.1, method="rk4")
     with pytest.raises(CosimError, match="step must be a positive number"):
         Simulation(first_order(), step=0.0)
+    with pytest.raises(CosimError, match="step must be a finite number of seconds, got 'fast'"):
+        Simulation(first_order(), step="fast")
     with pytest.raises(CosimError, match="record_interval = 0.015 s is not a whole multiple"):
         Simulation(first_order(), step=0.01, record_interval=0.015)
     with pytest.raises(DiagramError, match="record pattern 'plnt.*' matches no output"):
