@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Iterable
 
-from cosim.block import Block, check_name
+from cosim.block import Block, Port, check_name
 from cosim.errors import BlockError, DiagramError
 
 
@@ -58,7 +58,7 @@ class Diagram:
                 raise DiagramError(self.name, [f"connect() {role} must be a 'block.port' string, got {name!r}"])
         self.connections.append((source, destination))
 
-    def port(self, name: str, causality: str):
+    def port(self, name: str, causality: str) -> Port:
         """The ``Port`` called ``name`` ("block.port") with ``causality`` "input" or "output";
         raises ValueError with a message naming what is wrong."""
         block_name, port_name = split_port(name)
