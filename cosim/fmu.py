@@ -30,7 +30,7 @@ import shutil
 import tempfile
 import weakref
 import zipfile
-from collections import defaultdict
+from collections import defaultdict, deque
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable, Mapping
 from xml.etree import ElementTree
@@ -39,6 +39,9 @@ import numpy as np
 
 from cosim.block import Block, Signals
 from cosim.errors import CosimError
+
+FMI2_FATAL = 4
+"""fmi2Fatal: after it, no FMI function of the FMU may be called (FMI 2.0, 2.1.3), not even fmi2FreeInstance."""
 
 _ELEMENT = re.compile(r"^(?P<base>.+?)\[(?P<index>\d+(?:,\d+)*)\]$")
 
@@ -62,10 +65,12 @@ class FmuVariableError(FmuError):
 
 
 class FmuCallError(FmuError):
-    """An FMI function failed; ``call`` is its name (e.g. ``fmi2DoStep``)."""
+    """An FMI function failed; ``call`` is its name (e.g. ``fmi2DoStep``), ``status`` the FMI status
+    it returned (3 error, 4 fatal; None when it failed before returning one)."""
 
-    def __init__(self, message: str, *, fmu: str | Path, instance: str, call: str):
+    def __init__(self, message: str, *, fmu: str | Path, instance: str, call: str, status: int | None = None):
         self.call = call
+        self.status = status
         super().__init__(f"{call} failed: {message}", fmu=fmu, instance=instance)
 
 
@@ -181,6 +186,8 @@ class FmuBlock(Block):
         self._fmu = None
         self._running = False
         self._saved_states: list[Any] = []
+        self._log: deque[str] = deque(maxlen=5)
+        self._fatal = False
         self._folder = extract_fmu(self.path, name)
         self._cleanup = weakref.finalize(self, shutil.rmtree, str(self._folder), True)
         try:
@@ -323,19 +330,35 @@ class FmuBlock(Block):
 
     # ----- FMI calls ---------------------------------------------------------------------------
     def _call(self, call: str, function: Callable, *args: Any) -> Any:
+        """Call an FMI function; on failure raise ``FmuCallError`` with what the FMU logged."""
         try:
             return function(*args)
         except Exception as exc:
-            raise FmuCallError(str(exc), fmu=self.path, instance=self.name, call=call) from exc
+            status = getattr(exc, "status", None)
+            self._fatal = self._fatal or status == FMI2_FATAL
+            logged = "; ".join(self._log)
+            message = f"{exc}{f' The FMU logged: {logged}' if logged else ''}"
+            raise FmuCallError(message, fmu=self.path, instance=self.name, call=call, status=status) from exc
+        finally:
+            self._log.clear()
+
+    def _logger(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+        self._log.append(message.decode("utf-8", "replace").strip())
 
     def _instantiate(self) -> None:
-        from fmpy.fmi2 import FMU2Slave
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         md = self.model_description
         self._fmu = self._call("fmi2Instantiate", lambda: FMU2Slave(
             guid=md.guid, modelIdentifier=md.coSimulation.modelIdentifier, unzipDirectory=str(self._folder),
             instanceName=self.name))
-        self._call("fmi2Instantiate", self._fmu.instantiate)
+        self._call("fmi2Instantiate", self._fmu.instantiate, False, self._callbacks, True)
         self._c = self._fmu.component
         self._fmi2GetReal = self._fmu.fmi2GetReal
         self._fmi2SetReal = self._fmu.fmi2SetReal
@@ -357,6 +380,9 @@ class FmuBlock(Block):
     def initialize(self, t0: float) -> None:
         if self._fmu is None:
             raise FmuError("initialize after terminate", fmu=self.path, instance=self.name)
+        if self._fatal:
+            raise FmuError("the FMU reported a fatal error before; it cannot be used again", fmu=self.path,
+                           instance=self.name)
         if self._running:
             self._call("fmi2Reset", self._fmu.reset)
         self._push_parameters()
@@ -428,17 +454,19 @@ class FmuBlock(Block):
         """fmi2Terminate, fmi2FreeInstance and removal of the extracted folder (safe to call twice)."""
         fmu, self._fmu = self._fmu, None
         try:
-            if fmu is not None:
+            if fmu is not None and not self._fatal:
                 for handle in self._saved_states:
                     self._call("fmi2FreeFMUstate", fmu.freeFMUstate, handle)
                 self._saved_states.clear()
                 if self._running:
                     self._call("fmi2Terminate", fmu.terminate)
                 self._running = False
-                fmu.freeInstance()
+                self._call("fmi2FreeInstance", fmu.freeInstance)
         finally:
             self._cleanup()
 
     def _require_running(self, what: str) -> None:
+        if self._fatal:
+            raise FmuError(f"{what} after the FMU reported a fatal error", fmu=self.path, instance=self.name)
         if not self._running or self._fmu is None:
             raise FmuError(f"{what} before initialize (or after terminate)", fmu=self.path, instance=self.name)

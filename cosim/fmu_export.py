@@ -24,7 +24,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from cosim.errors import CosimError
-from cosim.fmu_slave import BLOCK_SPEC_FILE, build_block, load_block_class, write_block_spec
+from cosim.fmu_slave import BLOCK_SPEC_FILE, build_block, is_literal, load_block_class, write_block_spec
 
 BUNDLED_PACKAGES = ("cosim", "components")
 """Source packages copied into every FMU, besides the package of the exported class."""
@@ -44,6 +44,9 @@ def export_fmu(target: str, out: str | Path, arguments: Mapping[str, Any] | None
     the FMU written.
     """
     arguments = {name: _literal(value) for name, value in (arguments or {}).items()}
+    if not is_literal(arguments):
+        raise FmuExportError(f"cannot export {target}: its arguments must be plain Python literals "
+                             f"(numbers, strings, lists, ...), got {arguments!r}")
     try:
         cls = load_block_class(target)
         build_block(target, arguments)  # fail here, with the block's own message, not inside pythonfmu
@@ -92,10 +95,12 @@ def _stage_package(package: str, staging: Path) -> Path:
 
 
 def _slave_script(target: str, model_name: str) -> str:
-    # pythonfmu's loader finds the slave class with the pattern "class NAME(Fmi2Slave):" in this
-    # file, hence the alias.
+    # pythonfmu's loader looks for a class whose bases include one named Fmi2Slave, hence the
+    # alias; keep_module_alive works around its reference-count bug (see cosim.fmu_slave).
     return (f'"""FMI 2.0 slave of {target}, written by cosim export-fmu."""\n\n'
-            "from cosim.fmu_slave import BlockSlave as Fmi2Slave\n\n\n"
+            "from cosim.fmu_slave import BlockSlave as Fmi2Slave\n"
+            "from cosim.fmu_slave import keep_module_alive\n\n"
+            "keep_module_alive(globals())\n\n\n"
             f"class {model_name}(Fmi2Slave):\n"
             f'    """{target} as an FMU; the block and its arguments are read from {BLOCK_SPEC_FILE}."""\n')
 

@@ -44,6 +44,21 @@ BLOCK_SPEC_FILE = "block_spec.txt"
 """Name of the file in the FMU's resources that names the block and its constructor arguments."""
 
 
+_LOADER_REFERENCES: list[dict] = []
+
+
+def keep_module_alive(module_globals: dict) -> None:
+    """Hold one more reference to a slave script's module dict.
+
+    pythonfmu 0.7.0 loads the slave class (``findClass`` in its binary) by executing the script in
+    the module's dict and then releases a reference to that dict it never owned
+    (``Py_DECREF(PyModule_GetDict(...))``). After a few instantiations the dict is freed while the
+    module still uses it: "module has no attribute", then a segmentation fault. The slave script
+    calls this at its top level, so every execution adds the reference the loader will drop.
+    """
+    _LOADER_REFERENCES.append(module_globals)
+
+
 class SlaveError(RuntimeError):
     """A misuse of the exported FMU (pythonfmu turns it into an fmi2Error with this message)."""
 
@@ -63,12 +78,20 @@ def port_shape(size: int) -> tuple[int, ...]:
 
 
 # ----- block specification -------------------------------------------------------------------------
+def is_literal(value: Any) -> bool:
+    """True when ``repr(value)`` reads back as an equal value with ``ast.literal_eval``."""
+    try:
+        return ast.literal_eval(repr(value)) == value
+    except (ValueError, SyntaxError):
+        return False
+
+
 def write_block_spec(path: Path, target: str, arguments: dict[str, Any]) -> None:
     """Write the block's ``MODULE:CLASS`` and its constructor ``arguments`` (Python literals)."""
-    text = repr({"target": target, "arguments": arguments})
-    if ast.literal_eval(text) != {"target": target, "arguments": arguments}:
+    spec = {"target": target, "arguments": arguments}
+    if not is_literal(spec):
         raise ValueError(f"the arguments of {target} are not plain Python literals: {arguments!r}")
-    path.write_text(text + "\n", encoding="utf-8")
+    path.write_text(repr(spec) + "\n", encoding="utf-8")
 
 
 def read_block_spec(path: Path) -> tuple[str, dict[str, Any]]:

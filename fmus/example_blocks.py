@@ -1,0 +1,53 @@
+"""Small blocks with state, exported in the FMU tests and docs/fmu.md.
+
+::
+
+    f [N] --->+-----------------+---> x = [position, velocity] [m, m/s]   (no feedthrough)
+              | MassSpringDamper|---> a, acceleration [m/s^2]              (depends on f)
+              +-----------------+
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cosim.block import Signals, as_signal
+from cosim.continuous import ContinuousBlock
+from cosim.errors import BlockError
+
+
+class MassSpringDamper(ContinuousBlock):
+    """``m a = f - k x - c v``: mass ``m`` [kg], stiffness ``k`` [N/m], damping ``c`` [N s/m], initial
+    state ``x0`` = [position, velocity] [m, m/s]."""
+
+    def __init__(self, name: str, m: float = 1.0, k: float = 4.0, c: float = 0.4,
+                 x0: Any = (1.0, 0.0), **integrator_options: Any):
+        super().__init__(name, **integrator_options)
+        self.add_parameter("m", float(m), unit="kg", description="mass")
+        self.add_parameter("k", float(k), unit="N/m", description="spring stiffness")
+        self.add_parameter("c", float(c), unit="N.s/m", description="damping coefficient")
+        self.add_parameter("x0", np.asarray(x0, float), description="initial [position, velocity]")
+        self.add_input("f", 1, unit="N", description="applied force", default=0.0)
+        self.add_output("x", 2, description="[position m, velocity m/s]", depends_on=())
+        self.add_output("a", 1, unit="m/s2", description="acceleration", depends_on=("f",))
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        super().parameters_changed()
+        if "x0" in self.parameters and not self.parameter("m") > 0:
+            raise BlockError(f"block '{self.name}': mass m must be positive, got {self.parameter('m')!r}")
+
+    def initial_state(self) -> np.ndarray:
+        return as_signal(self.parameter("x0"), 2, f"block '{self.name}' x0")
+
+    def _acceleration(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        p = self.parameter
+        return (f - p("k") * x[0:1] - p("c") * x[1:2]) / p("m")
+
+    def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
+        return np.concatenate([x[1:2], self._acceleration(x, u["f"])])
+
+    def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
+        return {"x": x.copy(), "a": self._acceleration(x, u["f"])}

@@ -1,0 +1,294 @@
+"""Export small blocks as FMUs, import them again and compare with the native blocks, bit for bit."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from fractions import Fraction
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from cosim.cli import main
+from cosim.fmu import FmuBlock, FmuCallError, FmuError, FmuVariableError
+from cosim.fmu_export import FmuExportError, export_fmu
+from cosim.library import Gain, Integrator, UnitDelay
+from fmus.example_blocks import MassSpringDamper
+
+H = 0.01
+MSD_ARGS = {"m": 2.0, "k": 3.0, "c": 0.1, "x0": [0.3, -0.2], "substeps": 2}
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("fmus")
+    return {
+        "integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu", {"x0": [1.0, 2.0]}),
+        "msd": export_fmu("fmus.example_blocks:MassSpringDamper", out / "MassSpringDamper.fmu", MSD_ARGS),
+        "delay": export_fmu("cosim.library:UnitDelay", out / "UnitDelay.fmu", {"x0": 1.0 / 3.0}),
+        "gain": export_fmu("cosim.library:Gain", out / "Gain.fmu", {"gain": [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]}),
+    }
+
+
+def force(t: float) -> dict[str, np.ndarray]:
+    return {"f": np.array([np.sin(3.0 * t) + 0.1])}
+
+
+def run(block, inputs, n_steps: int, t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
+    """Outputs at t0 + k h, k = 0..n_steps, stepping between them (communication points t0 + k h)."""
+    if initialize:
+        block.initialize(t0)
+    trace = []
+    for k in range(n_steps + 1):
+        t = t0 + k * H
+        u = inputs(t)
+        trace.append(block.compute_outputs(t, u))
+        if k < n_steps:
+            block.do_step(t, H, u)
+    return trace
+
+
+def assert_traces_equal(a, b) -> None:
+    assert len(a) == len(b)
+    for k, (ya, yb) in enumerate(zip(a, b)):
+        assert ya.keys() == yb.keys()
+        for port in ya:
+            assert np.array_equal(ya[port], yb[port]), f"{port} differs at step {k}: {ya[port]} vs {yb[port]}"
+
+
+# ----- export: the model description ------------------------------------------------------------
+def test_exported_fmus_pass_fmpy_validate(fmus):
+    for path in fmus.values():
+        assert validate_fmu(str(path)) == [], path
+
+
+def test_vector_ports_and_parameters_become_indexed_scalars(fmus):
+    md = read_model_description(str(fmus["msd"]))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["f"]
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == ["x[1]", "x[2]", "a"]
+    assert by_name["x0[1]"].start == "0.3" and by_name["x0[2]"].start == "-0.2"
+    assert by_name["substeps"].type == "Integer" and by_name["substeps"].start == "2"
+    assert by_name["integrator"].type == "String" and by_name["integrator"].start == "rk4"
+    assert by_name["m"].causality == "parameter" and by_name["m"].variability == "fixed"
+    gain = {v.name for v in read_model_description(str(fmus["gain"])).modelVariables}
+    assert {"gain[1,1]", "gain[3,2]", "u[2]", "y[3]"} <= gain
+
+
+def test_start_values_are_written_exactly(fmus):
+    # pythonfmu writes 16 significant digits; 1/3 needs 17 to read back bit for bit
+    md = read_model_description(str(fmus["delay"]))
+    start = {v.name: v.start for v in md.modelVariables}["x0"]
+    assert float(start) == 1.0 / 3.0
+
+
+def test_model_structure_lists_the_direct_dependencies(fmus):
+    md = read_model_description(str(fmus["msd"]))
+    deps = {u.variable.name: [v.name for v in u.dependencies] for u in md.outputs}
+    assert deps == {"x[1]": [], "x[2]": [], "a": ["f"]}
+    assert [u.variable.name for u in md.initialUnknowns] == ["x[1]", "x[2]", "a"]
+    gain_deps = {u.variable.name: [v.name for v in u.dependencies] for u in read_model_description(str(fmus["gain"])).outputs}
+    assert gain_deps["y[1]"] == ["u[1]", "u[2]"]
+
+
+def test_fmu_declares_state_support_and_bundles_the_sources(fmus):
+    md = read_model_description(str(fmus["msd"]))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    names = zipfile.ZipFile(fmus["msd"]).namelist()
+    for module in ("cosim/fmu_slave.py", "cosim/block.py", "components/__init__.py", "fmus/example_blocks.py"):
+        assert f"resources/{module}" in names
+    assert not [n for n in names if "__pycache__" in n or n.startswith("resources/fmus/build")]
+
+
+def test_cli_export_fmu_with_set(tmp_path, capsys):
+    out = tmp_path / "Delay.fmu"
+    assert main(["export-fmu", "cosim.library:UnitDelay", "--out", str(out), "--set", "x0=[1.5, 2.5]"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    md = read_model_description(str(out))
+    assert {v.name: v.start for v in md.modelVariables if v.causality == "parameter"} == {"x0[1]": "1.5", "x0[2]": "2.5"}
+
+
+@pytest.mark.parametrize("target, arguments, words", [
+    ("cosim.library", {}, "MODULE:CLASS"),
+    ("cosim.library:NoSuchBlock", {}, "no class 'NoSuchBlock'"),
+    ("cosim.errors:CosimError", {}, "not a subclass of cosim.Block"),
+    ("cosim.library:Integrator", {"no_such_argument": 1}, "no_such_argument"),
+    ("fmus.example_blocks:MassSpringDamper", {"m": -1.0}, "mass m must be positive"),
+    ("cosim.library:Constant", {"value": Fraction(1, 3)}, "must be plain Python literals"),
+])
+def test_export_errors_name_the_block_and_the_reason(tmp_path, target, arguments, words):
+    with pytest.raises(FmuExportError, match=words):
+        export_fmu(target, tmp_path / "x.fmu", arguments)
+
+
+def test_export_refuses_an_output_path_without_fmu_suffix(tmp_path):
+    with pytest.raises(FmuExportError, match="must end in .fmu"):
+        export_fmu("cosim.library:Integrator", tmp_path / "x.zip")
+
+
+def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_path):
+    """A fresh interpreter without the project on its path runs the FMU from the code bundled in it."""
+    script = (
+        "import sys\n"
+        f"sys.path = [p for p in sys.path if p.rstrip('/') != {str(Path.cwd())!r}]\n"
+        "from fmpy import simulate_fmu\n"
+        f"r = simulate_fmu({str(fmus['msd'])!r}, stop_time=1.0, output_interval=0.01, step_size=0.01)\n"
+        "print(repr(float(r['x[1]'][-1])))\n"
+        "print(sys.modules['cosim'].__file__)\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    position, cosim_file = done.stdout.split()
+    assert "resources" in cosim_file and not cosim_file.startswith(str(Path.cwd()))
+    native = MassSpringDamper("native", **MSD_ARGS)
+    x_native = run(native, lambda t: {"f": np.zeros(1)}, 100)[-1]["x"][0]
+    # fmpy steps by differences of communication points (t_{k+1} - t_k, not exactly h): equal to rounding
+    assert float(position) == pytest.approx(x_native, rel=1e-12, abs=1e-15)
+
+
+# ----- import: round trip -------------------------------------------------------------------------
+def test_imported_ports_parameters_and_dependencies(fmus):
+    block = FmuBlock("msd", fmus["msd"])
+    try:
+        assert {n: p.size for n, p in block.input_ports.items()} == {"f": 1}
+        assert {n: p.size for n, p in block.output_ports.items()} == {"x": 2, "a": 1}
+        assert block.direct_dependencies("x") == () and block.direct_dependencies("a") == ("f",)
+        assert np.array_equal(block.input_ports["f"].default, [0.0])
+        assert np.array_equal(block.parameter("x0"), [0.3, -0.2]) and block.parameter("substeps") == 2
+        assert block.parameter("integrator") == "rk4"
+    finally:
+        block.terminate()
+
+
+@pytest.mark.parametrize("key, native, inputs", [
+    ("integrator", lambda: Integrator("n", x0=[1.0, 2.0]), lambda t: {"u": np.array([np.sin(t), np.cos(3 * t)])}),
+    ("msd", lambda: MassSpringDamper("n", **MSD_ARGS), force),
+    ("delay", lambda: UnitDelay("n", x0=1.0 / 3.0), lambda t: {"u": np.array([t * t])}),
+    ("gain", lambda: Gain("n", [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]), lambda t: {"u": np.array([t, 1.0 - t])}),
+])
+def test_round_trip_matches_the_native_block_bit_for_bit(fmus, key, native, inputs):
+    block = FmuBlock("imported", fmus[key])
+    try:
+        assert_traces_equal(run(block, inputs, 200), run(native(), inputs, 200))
+    finally:
+        block.terminate()
+
+
+def test_parameters_set_on_import_reach_the_fmu(fmus):
+    changed = {"m": 0.5, "x0": [1.0, 0.5], "integrator": "rk4", "substeps": 4}
+    block = FmuBlock("msd", fmus["msd"], parameters=changed)
+    try:
+        assert_traces_equal(run(block, force, 100), run(MassSpringDamper("n", **{**MSD_ARGS, **changed}), force, 100))
+    finally:
+        block.terminate()
+
+
+def test_second_initialize_resets_the_fmu(fmus):
+    block = FmuBlock("msd", fmus["msd"])
+    try:
+        first = run(block, force, 50)
+        assert_traces_equal(run(block, force, 50), first)
+    finally:
+        block.terminate()
+
+
+def test_several_instances_of_one_fmu_in_one_process(fmus):
+    """Three instances with different parameters, stepped interleaved, each equal to its native twin."""
+    masses = (0.5, 1.0, 4.0)
+    blocks = [FmuBlock(f"msd{i}", fmus["msd"], parameters={"m": m}) for i, m in enumerate(masses)]
+    natives = [MassSpringDamper(f"n{i}", **{**MSD_ARGS, "m": m}) for i, m in enumerate(masses)]
+    try:
+        for b in blocks + natives:
+            b.initialize(0.0)
+        for k in range(100):
+            t = k * H
+            for b, n in zip(blocks, natives):
+                yb, yn = b.compute_outputs(t, force(t)), n.compute_outputs(t, force(t))
+                assert np.array_equal(yb["x"], yn["x"]) and np.array_equal(yb["a"], yn["a"])
+                b.do_step(t, H, force(t))
+                n.do_step(t, H, force(t))
+        finals = [b.compute_outputs(1.0, force(1.0))["x"][0] for b in blocks]
+        assert len(set(finals)) == 3
+    finally:
+        for b in blocks:
+            b.terminate()
+
+
+def test_state_save_and_restore_reproduce_the_continuation_bit_for_bit(fmus):
+    block = FmuBlock("msd", fmus["msd"])
+    try:
+        run(block, force, 40)
+        t_save = 40 * H
+        block.do_step(t_save, H, force(t_save))
+        t_save += H
+        saved = block.get_state()
+        assert saved["fmu_state"].dtype == np.uint8
+        continuation = run(block, force, 60, t0=t_save, initialize=False)
+        block.set_state(saved)
+        assert_traces_equal(run(block, force, 60, t0=t_save, initialize=False), continuation)
+        other = FmuBlock("other", fmus["msd"])  # the serialised state moves to another instance
+        try:
+            other.initialize(0.0)
+            other.set_state(saved)
+            assert_traces_equal(run(other, force, 60, t0=t_save, initialize=False), continuation)
+        finally:
+            other.terminate()
+    finally:
+        block.terminate()
+
+
+def test_unknown_or_misshaped_parameter_is_named(fmus):
+    with pytest.raises(FmuVariableError, match="no parameter 'mass'.*it has: integrator"):
+        FmuBlock("msd", fmus["msd"], parameters={"mass": 1.0})
+    with pytest.raises(FmuVariableError, match=r"parameter 'x0' needs shape \(2,\)"):
+        FmuBlock("msd", fmus["msd"], parameters={"x0": [1.0, 2.0, 3.0]})
+
+
+def test_a_failed_fmi_call_names_the_fmu_the_instance_and_the_call(fmus):
+    block = FmuBlock("bad_mass", fmus["msd"], parameters={"m": -1.0})
+    try:
+        with pytest.raises(FmuCallError, match="MassSpringDamper.fmu' \\(instance 'bad_mass'\\): "
+                                               "fmi2EnterInitializationMode failed") as info:
+            block.initialize(0.0)
+        assert info.value.call == "fmi2EnterInitializationMode" and info.value.instance == "bad_mass"
+        assert info.value.status == 4 and "mass m must be positive" in str(info.value)
+        with pytest.raises(FmuError, match="after the FMU reported a fatal error"):
+            block.do_step(0.0, H, force(0.0))
+    finally:
+        block.terminate()
+
+
+def test_use_before_initialize_and_after_terminate_is_an_error(fmus):
+    block = FmuBlock("msd", fmus["msd"])
+    with pytest.raises(FmuError, match="compute_outputs before initialize"):
+        block.compute_outputs(0.0, force(0.0))
+    folder = block._folder
+    block.terminate()
+    block.terminate()
+    assert not folder.exists()
+    with pytest.raises(FmuError, match="initialize after terminate"):
+        block.initialize(0.0)
+
+
+def test_missing_ports_against_the_native_block_are_named(fmus):
+    block = FmuBlock("integ", fmus["integrator"])
+    try:
+        block.check_replaces(Integrator("native", x0=[0.0, 0.0]))
+        with pytest.raises(FmuVariableError, match=r"no input variable\(s\) f; no output variable\(s\) x\[1\], x\[2\]"):
+            block.check_replaces(MassSpringDamper("native"))
+        with pytest.raises(FmuVariableError, match="input 'u' has 2 element"):
+            block.check_replaces(Integrator("native", x0=[0.0, 0.0, 0.0]))
+    finally:
+        block.terminate()
+
+
+def test_model_description_of_the_fmu_is_readable_xml(fmus):
+    root = ElementTree.fromstring(zipfile.ZipFile(fmus["integrator"]).read("modelDescription.xml"))
+    assert root.get("fmiVersion") == "2.0" and root.find("CoSimulation").get("modelIdentifier") == "Integrator"
