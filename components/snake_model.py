@@ -40,9 +40,8 @@ from cosim.block import Signals, as_signal
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from components.usm.dynamics import state_derivative_kernel
-from components.usm.kinematics import end_effector_pose_kernel, end_effector_twist_kernel
+from components.usm.kinematics import end_effector_state_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
-from components.usm.so3 import quat_to_rot, rot_to_quat
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics")
 
@@ -161,9 +160,6 @@ class SnakeModel(ContinuousBlock):
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
         A, n_j = self.P.arrays, self.P.n_joints
-        theta, zeta = x[7:7 + n_j], x[7 + n_j:]
-        R_I_e, p_e_I = end_effector_pose_kernel(A.lengths, A.axes, x[0:3].copy(), quat_to_rot(x[3:7].copy()),
-                                                theta.copy())
-        return {"p": x[0:3].copy(), "q": x[3:7].copy(), "theta": theta.copy(), "nu": zeta[:6].copy(),
-                "theta_dot": zeta[6:].copy(), "x": x.copy(), "p_e": p_e_I, "q_e": rot_to_quat(R_I_e),
-                "nu_e": end_effector_twist_kernel(A.lengths, A.axes, theta.copy(), zeta.copy())}
+        p_e_I, q_e, nu_e = end_effector_state_kernel(A.lengths, A.axes, x)
+        return {"p": x[0:3].copy(), "q": x[3:7].copy(), "theta": x[7:7 + n_j].copy(), "nu": x[7 + n_j:13 + n_j].copy(),
+                "theta_dot": x[13 + n_j:].copy(), "x": x.copy(), "p_e": p_e_I, "q_e": q_e, "nu_e": nu_e}

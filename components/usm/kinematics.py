@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from components.usm.so3 import quat_to_rot
+from components.usm.so3 import quat_to_rot, rot_to_quat
 from components.usm.spatial import fill_axis_rotation, twist_to_child, twist_to_parent
 
 
@@ -63,6 +63,17 @@ def end_effector_twist_kernel(lengths, axes, theta, zeta):
     nu_e = np.empty(6)
     twist_to_child(np.eye(3), lengths[n - 1], nu[n - 1], nu_e)
     return nu_e
+
+
+@njit(cache=True)
+def end_effector_state_kernel(lengths, axes, x):
+    """(p_e_I [m], q_e, nu_e [m/s, rad/s]) of the plant state x = [p_1_I, q, theta, nu_1, theta_dot]:
+    the end-effector position and quaternion (eta >= 0) of H_e (4.27) and its twist (4.28)."""
+    nj = lengths.shape[0] - 1
+    q = x[3:7] / np.sqrt(x[3:7] @ x[3:7])
+    theta = x[7:7 + nj].copy()
+    R_I_e, p_e_I = end_effector_pose_kernel(lengths, axes, x[0:3].copy(), quat_to_rot(q), theta)
+    return p_e_I, rot_to_quat(R_I_e), end_effector_twist_kernel(lengths, axes, theta, x[7 + nj:].copy())
 
 
 @njit(cache=True)
