@@ -122,3 +122,39 @@ def test_bad_parameters_are_named():
     block = DirectionControl()
     block.set_parameter("shape", "linear")
     assert block.limit == pytest.approx(np.pi / 2.5)
+
+
+@pytest.mark.slow
+def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
+    """Scenario 6.2 (base at (0, 10, -5), 0.45 m/s, linear shape, end-effector surge PI) for 20 s:
+    guidance -> direction control -> 1 kHz joint servo -> plant closes and reduces both errors."""
+    from cosim import Diagram, Simulation
+    from components.guidance import Guidance
+    from components.joint_control import JointControl
+    from components.snake_model import SnakeModel
+    from components.thruster_allocation import SurgeControl
+
+    d = Diagram("usm_direction")
+    d.add(SnakeModel("plant", p0=(0, 10, -5), nu0=(0.45, 0, 0, 0, 0, 0)))
+    d.add(Guidance("guidance", period=0.01))
+    d.add(DirectionControl("direction", shape="linear", period=0.01))
+    d.add(JointControl("joints", period=0.001))
+    d.add(SurgeControl("surge", period=0.01))
+    for signal in ("p_e", "q_e", "nu_e"):
+        d.connect(f"plant.{signal}", f"guidance.{signal}")
+    for signal in ("q_e", "nu_e"):
+        d.connect(f"plant.{signal}", f"direction.{signal}")
+    for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
+        d.connect(f"guidance.{signal}", f"direction.{signal}")
+    d.connect("plant.x", "joints.x")
+    d.connect("direction.theta_ref", "joints.theta_ref")
+    d.connect("joints.tau", "plant.tau")
+    d.connect("plant.x", "surge.x")
+    d.connect("surge.u", "plant.u")
+    result = Simulation(d, 0.001, record=["plant.p_e", "direction.phi", "plant.theta"],
+                        record_interval=0.1).run(20.0)
+    p_e, phi, theta = result["plant.p_e"], result["direction.phi"][:, 0], result["plant.theta"]
+    assert p_e[-1, 1] < 6.5 and p_e[-1, 2] > -4.4  # from y = 10, z = -5 towards the path
+    assert phi[-1] < 0.5 * phi[0]
+    assert theta[20, 0] < 0.0 and theta[20, 1] < 0.0  # first turning right (z-joints) and up (y-joints)
+    assert np.abs(theta).max() < np.pi / 2
