@@ -312,12 +312,13 @@ class Master:
         except Exception as exc:
             raise _failure(exc, do_step.__self__.name, "do_step", t) from exc
 
+    def all_finite(self) -> bool:
+        """True when no output holds a NaN or Inf (one check over all outputs side by side)."""
+        return not self.values or bool(np.isfinite(np.concatenate(list(self.values.values()))).all())
+
     def first_nonfinite(self) -> str | None:
         """The first output (by name) holding a NaN or Inf, or None when all are finite."""
-        values = self.values
-        if not values or np.isfinite(np.concatenate(list(values.values()))).all():
-            return None
-        return next(n for n in sorted(values) if not np.isfinite(values[n]).all())
+        return next((n for n, v in self.values.items() if not np.isfinite(v).all()), None)
 
     def terminate(self) -> None:
         for block in self.diagram.blocks.values():
@@ -407,8 +408,8 @@ class Simulation:
         return self.t0 + self.k * self.step
 
     def _check_finite(self, t: float) -> None:
-        bad = self.master.first_nonfinite()
-        if bad is not None:
+        if not self.master.all_finite():
+            bad = self.master.first_nonfinite()
             block, port = bad.split(".", 1)
             raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t:.12g} s "
                                   f"(block '{block}', port '{port}')", block=block, port=port, time=t)
