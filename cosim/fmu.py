@@ -337,16 +337,16 @@ class FmuBlock(Block):
             status = getattr(exc, "status", None)
             self._fatal = self._fatal or status == FMI2_FATAL
             logged = "; ".join(self._log)
-            message = f"{exc}{f' The FMU logged: {logged}' if logged else ''}"
+            message = f"{exc}{f' (the FMU logged: {logged})' if logged else ''}"
             raise FmuCallError(message, fmu=self.path, instance=self.name, call=call, status=status) from exc
         finally:
             self._log.clear()
 
     def _logger(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-        self._log.append(message.decode("utf-8", "replace").strip())
+        self._log.append(" ".join(message.decode("utf-8", "replace").split()))
 
     def _instantiate(self) -> None:
-        from fmpy import calloc, free
+        from fmpy import calloc, free, platform, sharedLibraryExtension
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
@@ -355,6 +355,10 @@ class FmuBlock(Block):
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         md = self.model_description
+        binary = self._folder / "binaries" / platform / f"{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+        if not binary.is_file():
+            raise FmuFileError(f"no binary for this platform ({binary.relative_to(self._folder)})",
+                               fmu=self.path, instance=self.name)
         self._fmu = self._call("fmi2Instantiate", lambda: FMU2Slave(
             guid=md.guid, modelIdentifier=md.coSimulation.modelIdentifier, unzipDirectory=str(self._folder),
             instanceName=self.name))
