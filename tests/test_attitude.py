@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from cosim.errors import BlockError
 from components.attitude.attitude_control import AttitudeControl
 from components.attitude.cone_reference import ConeReference
-from components.attitude.error_geometry import E1, reduced_attitude_error
+from components.attitude.error_geometry import E1, error_rotation_twist, reduced_attitude_error
 from components.attitude.rigid_body import RigidBody
 from components.usm.so3 import axis_rotation, quat_to_rot, rot_to_quat
 
@@ -58,6 +59,25 @@ def test_error_angle_is_accurate_where_arccos_is_not():
     assert reduced_attitude_error(direction(np.pi - 1e-9, 0.4)).phi == pytest.approx(np.pi - 1e-9, rel=1e-15)
 
 
+def test_rate_of_the_error_rotation_against_finite_differences():
+    """R_tilde_dot = R_tilde S(a + c x_ref_b) with a = omega_b - omega_ref_b, x_ref_b_dot = -a x x_ref_b,
+    and c from error_rotation_twist, not 0 as (B.7) has it."""
+    rng = np.random.default_rng(1)
+    for phi in (1e-3, 0.4, 1.5, 2.5, 3.0):
+        x = direction(phi, rng.uniform(-3, 3))
+        omega_b, omega_ref_b = rng.normal(size=3), rng.normal(size=3)
+        a = omega_b - omega_ref_b
+        h = 1e-6
+        R = lambda s: reduced_attitude_error(x - s * np.cross(a, x)).R_tilde
+        R_dot = (R(h) - R(-h)) / (2 * h)
+        error = reduced_attitude_error(x)
+        c = error_rotation_twist(error, omega_b, omega_ref_b)
+        assert abs(c) > 1e-3  # the term the proof drops is not zero
+        w = a + c * x
+        S = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+        np.testing.assert_allclose(R_dot, error.R_tilde @ S, atol=1e-7 * max(1.0, abs(c)))
+
+
 @pytest.mark.parametrize("bad", [[0.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [1.0, 0.0]])
 def test_error_geometry_rejects_bad_directions(bad):
     with pytest.raises(ValueError, match="x_ref_b"):
@@ -68,12 +88,16 @@ def test_error_geometry_rejects_bad_directions(bad):
 def test_controller_rejects_inertia_violating_assumption_1():
     J = J_TEST.copy()
     J[0, 1] = J[1, 0] = 0.1
-    with pytest.raises(ValueError, match="Assumption 1"):
+    with pytest.raises(BlockError, match="Assumption 1"):
         AttitudeControl(J=J)
-    with pytest.raises(ValueError, match="parameter J"):
+    with pytest.raises(BlockError, match="parameter J"):
         AttitudeControl(J=[1.0, 2.0])
-    with pytest.raises(ValueError, match="k_D"):
+    with pytest.raises(BlockError, match="k_D"):
         AttitudeControl(k_D=0.0)
+    with pytest.raises(BlockError, match="positive definite"):
+        RigidBody(J=[1.0, -2.0, 1.0])
+    with pytest.raises(BlockError, match="q0"):
+        RigidBody(q0=[1.0, 1.0, 0.0, 0.0])
 
 
 def test_rigid_body_conserves_energy_and_angular_momentum_without_torque():

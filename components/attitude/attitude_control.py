@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.block import Block
+from cosim.errors import BlockError
 from components.attitude.error_geometry import (error_rotation_twist, pd_command,
                                                 reduced_attitude_error, reference_angular_velocity,
                                                 velocity_error)
@@ -63,11 +64,14 @@ class AttitudeControl(Block):
 
     def parameters_changed(self) -> None:
         what = f"block '{self.name}' parameter J"
-        self.J = inertia_matrix(self.parameter("J"), what=what)
-        check_assumption_1(self.J, what=what)
+        try:
+            self.J = inertia_matrix(self.parameter("J"), what=what)
+            check_assumption_1(self.J, what=what)
+        except ValueError as exc:
+            raise BlockError(str(exc)) from None
         for gain in ("k_P", "k_D"):
             if not self.parameter(gain) > 0.0:
-                raise ValueError(f"block '{self.name}': {gain} must be positive, got {self.parameter(gain)!r}")
+                raise BlockError(f"block '{self.name}': {gain} must be positive, got {self.parameter(gain)!r}")
 
     def compute_outputs(self, t, u):
         k_P, k_D = self.parameter("k_P"), self.parameter("k_D")

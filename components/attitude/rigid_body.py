@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.continuous import ContinuousBlock
+from cosim.errors import BlockError
 from components.attitude.error_geometry import E1, H_ACTUATED
 from components.attitude.inertia import inertia_matrix
 from components.usm.so3 import quat_rate, quat_to_rot
@@ -50,14 +51,17 @@ class RigidBody(ContinuousBlock):
         super().parameters_changed()
         if "omega0" not in self.parameters:
             return  # still declaring parameters
-        self.J = inertia_matrix(self.parameter("J"), what=f"block '{self.name}' parameter J")
+        try:
+            self.J = inertia_matrix(self.parameter("J"), what=f"block '{self.name}' parameter J")
+        except ValueError as exc:
+            raise BlockError(str(exc)) from None
         self.J_inv = np.linalg.inv(self.J)
         q0 = np.asarray(self.parameter("q0"), dtype=float).reshape(-1)
         if q0.shape != (4,) or not np.isfinite(q0).all() or abs(np.linalg.norm(q0) - 1.0) > 1e-9:
-            raise ValueError(f"block '{self.name}': q0 must be a unit quaternion of 4 values, got {q0.tolist()}")
+            raise BlockError(f"block '{self.name}': q0 must be a unit quaternion of 4 values, got {q0.tolist()}")
         omega0 = np.asarray(self.parameter("omega0"), dtype=float).reshape(-1)
         if omega0.shape != (3,) or not np.isfinite(omega0).all():
-            raise ValueError(f"block '{self.name}': omega0 must be 3 finite values, got {omega0.tolist()}")
+            raise BlockError(f"block '{self.name}': omega0 must be 3 finite values, got {omega0.tolist()}")
 
     def initial_state(self) -> np.ndarray:
         return np.concatenate([self.parameter("q0"), self.parameter("omega0")]).astype(float)
