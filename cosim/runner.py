@@ -43,12 +43,11 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     if "step" not in options:
         raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
     diagram = build_diagram(module, params)
-    simulation = Simulation(diagram, **options)
     summary: dict[str, Any] = {"diagram": str(path), "scenario": scenario, "params": params,
                                "step": options["step"], "t_end": t_end}
     start = time.perf_counter()
     try:
-        result = simulation.run(t_end, progress=progress)
+        result = Simulation(diagram, **options).run(t_end, progress=progress)
     except SimulationError as exc:
         summary.update(wall_time_s=time.perf_counter() - start, error=str(exc))
         if out is not None and exc.result is not None:
