@@ -61,8 +61,8 @@ class SnakeModel(ContinuousBlock):
                  p0: Any = (0.0, 0.0, 0.0), q0: Any = (1.0, 0.0, 0.0, 0.0), theta0: Any = None,
                  nu0: Any = None, theta_dot0: Any = None, integrator: str = "rk4", substeps: int = 1,
                  rtol: float = 1e-8, atol: float = 1e-10):
-        if params is not None and params_path:
-            raise BlockError(f"block '{name}': give either params or params_path, not both")
+        if params is not None and (params_path or variant != "standard"):
+            raise BlockError(f"block '{name}': give either params or params_path/variant, not both")
         self._python_params = params
         base = self._base_params(name, params_path, variant)
         super().__init__(name, integrator=integrator, substeps=substeps, rtol=rtol, atol=atol)
@@ -99,10 +99,11 @@ class SnakeModel(ContinuousBlock):
                 ("q_e", 4, "1", "end-effector quaternion [eta, eps], eta >= 0 (4.27)"),
                 ("nu_e", 6, "m/s, rad/s", "end-effector twist, frame e (4.28)")):
             self.add_output(port, size, unit=unit, description=text, depends_on=())
-        self.initial_state()
+        self.initial_state()  # reject a bad initial state now, naming the parameter
 
     # ----- parameters ----------------------------------------------------------------------
     def _base_params(self, name: str, params_path: str, variant: str) -> UsmParams:
+        """The Python ``params`` if given, else the TOML file (or the defaults) and the variant."""
         if self._python_params is not None:
             return self._python_params
         try:

@@ -94,6 +94,10 @@ def test_rigid_inertia_scale_changes_the_dynamics():
 def test_bad_parameters_raise_naming_them(tmp_path):
     with pytest.raises(BlockError, match="params or params_path"):
         SnakeModel("usm", params=UsmParams(), params_path="x.toml")
+    with pytest.raises(BlockError, match="params or params_path"):
+        SnakeModel("usm", params=UsmParams(), variant="heavy")
+    with pytest.raises(BlockError, match="variant"):
+        SnakeModel("usm", variant="light")
     with pytest.raises(BlockError, match="nowhere.toml"):
         SnakeModel("usm", params_path=str(tmp_path / "nowhere.toml"))
     with pytest.raises(BlockError, match="rigid_inertia_scale"):

@@ -77,6 +77,7 @@ def test_load_params_reads_toml_and_applies_overrides(tmp_path):
     P = load_params(path, rho=1020.0)
     assert P.C_dC == 0.8 and P.rho == 1020.0
     assert P.link_masses[0] == pytest.approx(143.0)
+    assert load_params(path, variant="standard").link_masses[0] == pytest.approx(14.3)  # the argument wins
     assert load_params() == UsmParams()
     assert load_params(rigid_inertia_scale=2.0).rigid_inertia_scale == 2.0
 

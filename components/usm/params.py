@@ -103,8 +103,9 @@ class UsmParams:
 
     @classmethod
     def heavy(cls, **overrides: Any) -> "UsmParams":
-        """The Appendix E variant: ten times the link masses (rigid-body inertia and hydrostatics), ten
-        times the volumes (still neutrally buoyant), added mass and drag of the true dimensions."""
+        """The Appendix E variant: ten times the Table C.1 link masses (rigid-body inertia and
+        hydrostatics), ten times the volumes (still neutrally buoyant), added mass and drag of the true
+        dimensions. ``overrides`` are applied on top (a given ``link_masses`` is taken as is)."""
         masses = tuple(10.0 * m for m in cls.__dataclass_fields__["link_masses"].default)
         return cls(**{"link_masses": masses, **overrides})
 
@@ -223,10 +224,11 @@ class UsmParams:
 FIELD_NAMES = tuple(f.name for f in fields(UsmParams))
 
 
-def load_params(path: str | Path | None = None, *, variant: str = "standard", **overrides: Any) -> UsmParams:
+def load_params(path: str | Path | None = None, *, variant: str | None = None, **overrides: Any) -> UsmParams:
     """Parameters from an optional TOML file (top-level keys are ``UsmParams`` field names, plus an
-    optional ``variant = "heavy"``), then keyword ``overrides``; ``variant`` "standard" or "heavy"
-    (Appendix E) sets the base. Unknown names and bad values raise ``UsmParamsError`` naming them."""
+    optional ``variant``), then keyword ``overrides``. ``variant`` "standard" (Appendix C, the default)
+    or "heavy" (Appendix E) sets the base; the argument wins over the file, as the overrides do.
+    Unknown names and bad values raise ``UsmParamsError`` naming them."""
     values: dict[str, Any] = {}
     if path is not None and str(path) != "":
         try:
@@ -236,7 +238,8 @@ def load_params(path: str | Path | None = None, *, variant: str = "standard", **
             raise UsmParamsError(f"cannot read USM parameter file {str(path)!r}: {exc}") from None
         except tomllib.TOMLDecodeError as exc:
             raise UsmParamsError(f"USM parameter file {str(path)!r} is not valid TOML: {exc}") from None
-        variant = values.pop("variant", variant)
+    file_variant = values.pop("variant", "standard")
+    variant = file_variant if variant is None else variant
     values.update(overrides)
     unknown = sorted(set(values) - set(FIELD_NAMES))
     if unknown:
