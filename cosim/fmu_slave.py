@@ -184,6 +184,7 @@ class BlockSlave(Fmi2Slave):
         self._parameters_stale = True
         self._reals: list[float] = []
         self._others: dict[int, Any] = {}
+        self._units: dict[int, str] = {}
         self._register_ports()
         self._register_parameters()
         self._reals_array = np.array(self._reals, dtype=float)
@@ -202,6 +203,7 @@ class BlockSlave(Fmi2Slave):
             vrs = []
             for name, value in zip(element_names(port.name, port_shape(port.size)), start):
                 vrs.append(self._new_vr())
+                self._units[vrs[-1]] = port.unit
                 self._reals.append(float(value))
                 self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                             description=port.description, getter=lambda: None, setter=lambda v: None))
@@ -211,6 +213,7 @@ class BlockSlave(Fmi2Slave):
             vrs = []
             for name in element_names(port.name, port_shape(port.size)):
                 vrs.append(self._new_vr())
+                self._units[vrs[-1]] = port.unit
                 self._reals.append(0.0)
                 self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                             description=port.description, getter=lambda: None))
@@ -233,6 +236,7 @@ class BlockSlave(Fmi2Slave):
                 if kind is Real:
                     self._reals.append(float(value))
                     self._real_vrs.add(vr)
+                    self._units[vr] = parameter.unit
                 else:
                     self._reals.append(0.0)
                     self._others[vr] = value.item() if isinstance(value, np.generic) else value
@@ -255,13 +259,22 @@ class BlockSlave(Fmi2Slave):
     # ----- model description ------------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
         """pythonfmu's description with exact start values (``repr``, 17 digits, where pythonfmu writes
-        16) and an honest ModelStructure: per output, the inputs it depends on directly."""
+        16), the units of Real variables and an honest ModelStructure: per output, the inputs it
+        depends on directly."""
         root = super().to_xml(model_options)
         index_of = {vr: vr + 1 for vr in self.vars}
         for vr, node in zip(self.vars, root.find("ModelVariables")):
             real = node.find("Real")
             if real is not None and "start" in real.attrib:
                 real.set("start", repr(float(self._reals_array[vr])))
+            if real is not None and self._units.get(vr, "1") != "1":
+                real.set("unit", self._units[vr])
+        units = sorted({unit for unit in self._units.values() if unit != "1"})
+        if units:
+            definitions = Element("UnitDefinitions")
+            for unit in units:
+                SubElement(definitions, "Unit", {"name": unit})
+            root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
