@@ -73,6 +73,7 @@ def test_missing_file_and_bad_set(tmp_path, capsys):
     assert "expects name=value" in capsys.readouterr().err
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered")
 def test_failed_run_keeps_partial_result(scenario_file, tmp_path, capsys):
     out = tmp_path / "blowup"
     assert main(["run", str(scenario_file), "--scenario", "blowup", "--out", str(out)]) == 1
