@@ -21,7 +21,7 @@ class AttitudeControl(Block):
 
     with ``omega_ref_b`` from (3.4), ``phi``, ``R_tilde`` from (3.6)-(3.8) (Remarks 2-3 at
     phi = 0, pi). It also outputs the Lyapunov function (B.5) ``V = k_P phi^2/2 + w~' J22 w~/2``,
-    which obeys ``V_dot = -k_D |w~|^2`` (B.15); the region of attraction (3.10) is
+    which obeys ``V_dot = -k_D |w~|^2`` (B.15, with ``twist_compensation``); the region of attraction (3.10) is
     ``V(0) < k_P pi^2 / 2``.
 
     Inputs: ``q`` (4) attitude of b in I; ``omega_b`` (3, rad/s); ``f_b`` (3, N m) the remaining
@@ -29,6 +29,7 @@ class AttitudeControl(Block):
     ``x_ref_ddot_I`` (3, 1/s^2).
     Outputs (all depend directly on every input): ``u`` (2, N m) torques about e2, e3;
     ``phi`` (1, rad); ``V`` (1, J); ``omega_tilde`` (2, rad/s) the velocity error w~.
+
     Erratum in the proof: (B.7) takes ``R_tilde_dot = R_tilde S(omega_b - omega_ref_b)``, but the
     minimal rotation R_tilde turns about x_ref_b at a different rate (see
     ``error_rotation_twist``), which adds ``-c w~' J22 H' R_tilde (x_ref_b x omega_ref_b)`` to
@@ -38,7 +39,8 @@ class AttitudeControl(Block):
     holds exactly; ``twist_compensation=False`` is (3.9) as printed.
 
     Parameters: ``k_P`` (N m/rad), ``k_D`` (N m s/rad), ``J`` (3 or 9 values, kg m^2, the
-    controller's model of the inertia; must satisfy Assumption 1), ``period`` (s or None).
+    controller's model of the inertia; must satisfy Assumption 1), ``twist_compensation`` (bool,
+    default True), ``period`` (s or None: every master step).
     """
 
     def __init__(self, name: str = "attitude_control", *, k_P: float = 2.0, k_D: float = 3.0,
