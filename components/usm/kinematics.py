@@ -9,6 +9,8 @@ generalized velocity zeta = [nu_1 (6); theta_dot (n-1)], so joint j is column 6 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -160,7 +162,8 @@ def checked_vector(value, size: int, name: str) -> np.ndarray:
     arr = np.ascontiguousarray(value, dtype=float)
     if arr.shape != (size,):
         raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # one reduction is the fast path; a non-finite sum may also be an overflow, so look closer then
+    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise ValueError(f"{name}: contains non-finite values {arr}")
     return arr
 
@@ -168,7 +171,7 @@ def checked_vector(value, size: int, name: str) -> np.ndarray:
 def base_rotation(q) -> np.ndarray:
     """R_I_1 = R(q) (4.11) of a unit quaternion [eta, eps] (normalised here; zero raises)."""
     q = checked_vector(q, 4, "q")
-    norm = np.linalg.norm(q)
+    norm = math.sqrt(q @ q)
     if norm < 1e-12:
         raise ValueError(f"q: quaternion {q} has zero norm")
     return quat_to_rot(q / norm)
