@@ -49,26 +49,28 @@ MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics")
 class SnakeModel(ContinuousBlock):
     """The underwater swimming manipulator (4.13)-(4.14b): state x = [p_1_I, q, theta, nu_1, theta_dot].
 
-    Parameters: ``params`` (a ``UsmParams``, Python only) or ``params_path`` (TOML) plus ``variant``;
+    Parameters: ``params`` (a ``UsmParams``, Python only) or ``params_path`` (TOML) and/or ``variant``
+    ("standard", "heavy", or "" for the file's own ``variant`` key, else standard);
     ``rigid_inertia_scale``, ``damping``, ``hydrostatics`` (None: keep the model's value); the initial
     state ``p0`` [m], ``q0``, ``theta0`` [rad], ``nu0`` [m/s, rad/s], ``theta_dot0`` [rad/s] (defaults:
     origin, level, straight, at rest); integrator options as for every ``ContinuousBlock``.
     """
 
     def __init__(self, name: str, *, params: UsmParams | None = None, params_path: str = "",
-                 variant: str = "standard", rigid_inertia_scale: float | None = None,
+                 variant: str = "", rigid_inertia_scale: float | None = None,
                  damping: bool | None = None, hydrostatics: bool | None = None,
                  p0: Any = (0.0, 0.0, 0.0), q0: Any = (1.0, 0.0, 0.0, 0.0), theta0: Any = None,
                  nu0: Any = None, theta_dot0: Any = None, integrator: str = "rk4", substeps: int = 1,
                  rtol: float = 1e-8, atol: float = 1e-10):
-        if params is not None and (params_path or variant != "standard"):
+        if params is not None and (params_path or variant):
             raise BlockError(f"block '{name}': give either params or params_path/variant, not both")
         self._python_params = params
         base = self._base_params(name, params_path, variant)
         super().__init__(name, integrator=integrator, substeps=substeps, rtol=rtol, atol=atol)
         n_j = base.n_joints
         self.add_parameter("params_path", str(params_path), description="TOML file of UsmParams fields ('' = defaults)")
-        self.add_parameter("variant", variant, description="'standard' (Appendix C) or 'heavy' (Appendix E)")
+        self.add_parameter("variant", variant, description="'standard' (Appendix C), 'heavy' (Appendix E) "
+                           "or '' (the file's variant, else standard)")
         self.add_parameter("rigid_inertia_scale", float(base.rigid_inertia_scale if rigid_inertia_scale is None
                                                         else rigid_inertia_scale),
                            description="s in M_i = s M_R,i + M_A,i (SPEC 7)")
@@ -107,7 +109,7 @@ class SnakeModel(ContinuousBlock):
         if self._python_params is not None:
             return self._python_params
         try:
-            return load_params(params_path or None, variant=variant)
+            return load_params(params_path or None, variant=variant or None)
         except UsmParamsError as exc:
             raise BlockError(f"block '{name}': {exc}") from None
 

@@ -81,6 +81,9 @@ def test_model_parameters_from_toml_variant_and_overrides(tmp_path):
     block.set_parameter("damping", False)
     assert not block.P.damping
     assert SnakeModel("usm", hydrostatics=False).P.hydrostatics is False
+    path.write_text('variant = "heavy"\n')
+    assert SnakeModel("usm", params_path=str(path)).P.link_masses[0] == pytest.approx(143.0)
+    assert SnakeModel("usm", params_path=str(path), variant="standard").P.link_masses[0] == pytest.approx(14.3)
 
 
 def test_rigid_inertia_scale_changes_the_dynamics():
