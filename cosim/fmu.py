@@ -40,6 +40,7 @@ import numpy as np
 from cosim.block import Block, Signals
 from cosim.errors import CosimError
 
+FMI2_WARNING = 1
 FMI2_FATAL = 4
 """fmi2Fatal: after it, no FMI function of the FMU may be called (FMI 2.0, 2.1.3), not even fmi2FreeInstance."""
 
@@ -330,17 +331,26 @@ class FmuBlock(Block):
 
     # ----- FMI calls ---------------------------------------------------------------------------
     def _call(self, call: str, function: Callable, *args: Any) -> Any:
-        """Call an FMI function; on failure raise ``FmuCallError`` with what the FMU logged."""
+        """Call an FMI function through fmpy; on failure raise ``FmuCallError`` with what the FMU logged."""
         try:
             return function(*args)
         except Exception as exc:
-            status = getattr(exc, "status", None)
-            self._fatal = self._fatal or status == FMI2_FATAL
-            logged = "; ".join(self._log)
-            message = f"{exc}{f' (the FMU logged: {logged})' if logged else ''}"
-            raise FmuCallError(message, fmu=self.path, instance=self.name, call=call, status=status) from exc
+            raise self._failure(call, str(exc), getattr(exc, "status", None)) from exc
         finally:
             self._log.clear()
+
+    def _call_raw(self, call: str, *args: Any) -> None:
+        """Call the FMI function ``call`` of the binary directly (the per-step calls: no fmpy layer)."""
+        status = self._raw[call](*args)
+        if status > FMI2_WARNING:
+            raise self._failure(call, f"status {status}", status)
+
+    def _failure(self, call: str, message: str, status: int | None) -> FmuCallError:
+        self._fatal = self._fatal or status == FMI2_FATAL
+        logged = "; ".join(self._log)
+        self._log.clear()
+        return FmuCallError(f"{message}{f' (the FMU logged: {logged})' if logged else ''}", fmu=self.path,
+                            instance=self.name, call=call, status=status)
 
     def _logger(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
         self._log.append(" ".join(message.decode("utf-8", "replace").split()))
@@ -364,9 +374,8 @@ class FmuBlock(Block):
             instanceName=self.name))
         self._call("fmi2Instantiate", self._fmu.instantiate, False, self._callbacks, True)
         self._c = self._fmu.component
-        self._fmi2GetReal = self._fmu.fmi2GetReal
-        self._fmi2SetReal = self._fmu.fmi2SetReal
-        self._fmi2DoStep = self._fmu.fmi2DoStep
+        # the ctypes functions fmpy typed when it loaded the binary (ctypes caches them on the library)
+        self._raw = {call: getattr(self._fmu.dll, call) for call in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")}
 
     def _push_parameters(self) -> None:
         setters = {"Real": self._fmu.setReal, "Integer": self._fmu.setInteger, "Enumeration": self._fmu.setInteger,
@@ -402,11 +411,11 @@ class FmuBlock(Block):
         for port, part in self._in_slices.items():
             if port in u:
                 u_all[part] = u[port]
-        if self._u_in_fmu is not None and np.array_equal(u_all, self._u_in_fmu):
+        if self._u_in_fmu is not None and (u_all == self._u_in_fmu).all():
             return
         if u_all.size:
             self._u_view[:] = u_all
-            self._call("fmi2SetReal", self._fmi2SetReal, self._c, self._in_vr, len(self._in_vr), self._u_buf)
+            self._call_raw("fmi2SetReal", self._c, self._in_vr, len(self._in_vr), self._u_buf)
         self._u_in_fmu = u_all
         self._u_all = u_all
 
@@ -414,14 +423,14 @@ class FmuBlock(Block):
         self._require_running("compute_outputs")
         self._set_inputs(u)
         if self._y_view.size:
-            self._call("fmi2GetReal", self._fmi2GetReal, self._c, self._out_vr, len(self._out_vr), self._y_buf)
+            self._call_raw("fmi2GetReal", self._c, self._out_vr, len(self._out_vr), self._y_buf)
         y = self._y_view.copy()
         return {port: y[part] for port, part in self._out_slices.items()}
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
         self._require_running("do_step")
         self._set_inputs(u)
-        self._call("fmi2DoStep", self._fmi2DoStep, self._c, float(t), float(h), 1)
+        self._call_raw("fmi2DoStep", self._c, float(t), float(h), 1)
 
     def get_state(self) -> dict[str, Any]:
         self._require_running("get_state")
@@ -474,3 +483,26 @@ class FmuBlock(Block):
             raise FmuError(f"{what} after the FMU reported a fatal error", fmu=self.path, instance=self.name)
         if not self._running or self._fmu is None:
             raise FmuError(f"{what} before initialize (or after terminate)", fmu=self.path, instance=self.name)
+
+
+def swap_block(diagram: Any, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None, *,
+               copy_parameters: tuple[str, ...] = ()) -> FmuBlock:
+    """Put an ``FmuBlock`` of the FMU at ``path`` in place of the block ``name`` of ``diagram``.
+
+    The FMU must have every port of the block it replaces, with the same sizes (else
+    ``FmuVariableError`` names the missing FMI variables). ``copy_parameters`` names parameters of
+    the replaced block whose values are passed on to the FMU (e.g. a scenario's initial state);
+    ``parameters`` then sets further FMU parameters. The connections stay as they are; the block
+    keeps its place in ``diagram.blocks``. Returns the new block.
+    """
+    native = diagram.blocks[name]
+    values = {key: native.parameter(key) for key in copy_parameters}
+    values.update(parameters or {})
+    block = FmuBlock(name, path, values, period=native.period)
+    try:
+        block.check_replaces(native)
+    except FmuError:
+        block.terminate()
+        raise
+    diagram.blocks[name] = block
+    return block

@@ -188,6 +188,7 @@ class BlockSlave(Fmi2Slave):
         self._register_ports()
         self._register_parameters()
         self._reals_array = np.array(self._reals, dtype=float)
+        self._index_variables()
         fixed = [n for n in self.block.parameters if n not in self._parameter_layout]
         self.description = (f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU"
                             + (f"; fixed at export: {', '.join(fixed)}" if fixed else ""))
@@ -218,12 +219,9 @@ class BlockSlave(Fmi2Slave):
                 self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                             description=port.description, getter=lambda: None))
             self._outputs[port.name] = np.array(vrs, dtype=np.intp)
-        self._input_vrs = set(int(v) for vrs in self._inputs.values() for v in vrs)
-        self._output_vrs = set(int(v) for vrs in self._outputs.values() for v in vrs)
 
     def _register_parameters(self) -> None:
         self._parameter_layout: dict[str, tuple[np.ndarray, tuple[int, ...], np.dtype]] = {}
-        self._real_vrs: set[int] = set(self._input_vrs | self._output_vrs)
         for parameter in self.block.parameters.values():
             arr = exposed_value(parameter.value)
             if arr is None:
@@ -235,7 +233,6 @@ class BlockSlave(Fmi2Slave):
                 kind = String if arr.dtype == object else _FMI_TYPES[arr.dtype.kind]
                 if kind is Real:
                     self._reals.append(float(value))
-                    self._real_vrs.add(vr)
                     self._units[vr] = parameter.unit
                 else:
                     self._reals.append(0.0)
@@ -292,26 +289,53 @@ class BlockSlave(Fmi2Slave):
         return root
 
     # ----- values -------------------------------------------------------------------------------
+    def _index_variables(self) -> None:
+        """Per value reference: its type code and causality, as arrays for vectorised checks."""
+        kinds = (Real, Integer, Boolean, String)
+        self._type_code = np.array([next(i for i, k in enumerate(kinds) if isinstance(v, k)) for v in self.vars.values()])
+        causality = [v.causality for v in self.vars.values()]
+        self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
+        self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)
+
+    def _indices(self, vrs: list[int], kind: type) -> np.ndarray:
+        idx = np.asarray(vrs, dtype=np.intp)
+        code = (Real, Integer, Boolean, String).index(kind)
+        if idx.size and (idx.min() < 0 or idx.max() >= self._type_code.size or np.any(self._type_code[idx] != code)):
+            wrong = [vr for vr in vrs if not (0 <= vr < self._type_code.size and self._type_code[vr] == code)]
+            names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
+            raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind.__name__}")
+        return idx
+
+    def _check_settable(self, idx: np.ndarray) -> None:
+        if np.any(self._is_output[idx]):
+            outputs = [self.vars[int(vr)].name for vr in idx if self._is_output[vr]]
+            raise SlaveError(f"output variable(s) {', '.join(outputs)} cannot be set")
+        if not self.initialized:
+            self._parameters_stale = True
+        elif not np.all(self._is_input[idx]):
+            fixed = [self.vars[int(vr)].name for vr in idx if not self._is_input[vr]]
+            raise SlaveError(f"parameter(s) {', '.join(fixed)} are fixed after initialization")
+
     def get_real(self, vrs: list[int]) -> list[float]:
-        self._check_type(vrs, self._real_vrs, "Real")
-        if self._outputs_stale and self._output_vrs.intersection(vrs):
+        idx = self._indices(vrs, Real)
+        if self._outputs_stale and np.any(self._is_output[idx]):
             self._update_outputs()
-        return self._reals_array[vrs].tolist()
+        return self._reals_array[idx].tolist()
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._check_type(vrs, self._real_vrs, "Real")
-        self._check_settable(vrs)
-        self._reals_array[vrs] = values
+        idx = self._indices(vrs, Real)
+        self._check_settable(idx)
+        self._reals_array[idx] = values
         self._outputs_stale = True
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return self._get_other(vrs, Integer)
+        return [self._others[int(vr)] for vr in self._indices(vrs, Integer)]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return self._get_other(vrs, Boolean)
+        return [self._others[int(vr)] for vr in self._indices(vrs, Boolean)]
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        return self._get_other(vrs, String)
+        return [self._others[int(vr)] for vr in self._indices(vrs, String)]
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._set_other(vrs, values, Integer, int)
@@ -322,32 +346,11 @@ class BlockSlave(Fmi2Slave):
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         self._set_other(vrs, values, String, str)
 
-    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
-        self._check_type(vrs, {vr for vr in self._others if isinstance(self.vars[vr], kind)}, kind.__name__)
-        return [self._others[vr] for vr in vrs]
-
     def _set_other(self, vrs: list[int], values: list[Any], kind: type, convert: type) -> None:
-        self._check_type(vrs, {vr for vr in self._others if isinstance(self.vars[vr], kind)}, kind.__name__)
-        self._check_settable(vrs)
-        for vr, value in zip(vrs, values):
-            self._others[vr] = convert(value)
-
-    def _check_type(self, vrs: list[int], allowed: set[int], kind: str) -> None:
-        wrong = [vr for vr in vrs if vr not in allowed]
-        if wrong:
-            names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
-            raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind}")
-
-    def _check_settable(self, vrs: list[int]) -> None:
-        outputs = [self.vars[vr].name for vr in vrs if vr in self._output_vrs]
-        if outputs:
-            raise SlaveError(f"output variable(s) {', '.join(outputs)} cannot be set")
-        if self.initialized:
-            fixed = [self.vars[vr].name for vr in vrs if vr not in self._input_vrs]
-            if fixed:
-                raise SlaveError(f"parameter(s) {', '.join(fixed)} are fixed after initialization")
-        else:
-            self._parameters_stale = True
+        idx = self._indices(vrs, kind)
+        self._check_settable(idx)
+        for vr, value in zip(idx, values):
+            self._others[int(vr)] = convert(value)
 
     # ----- lifecycle ----------------------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None):

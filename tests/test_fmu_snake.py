@@ -68,7 +68,8 @@ def test_snake_fmu_ports_match_the_native_block(snake_fmus):
         assert list(block.output_ports) == list(native.output_ports)
         assert all(block.direct_dependencies(p) == () for p in block.output_ports)
         assert block.input_ports["tau"].unit == "N m" and block.output_ports["p"].unit == "m"
-        assert block.parameter("variant") == "standard" and np.array_equal(block.parameter("p0"), START["p0"])
+        assert block.parameter("variant") == native.parameter("variant")
+        assert np.array_equal(block.parameter("p0"), START["p0"])
     finally:
         block.terminate()
 
