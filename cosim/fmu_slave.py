@@ -296,14 +296,21 @@ class BlockSlave(Fmi2Slave):
         causality = [v.causality for v in self.vars.values()]
         self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
         self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)
+        self._last_indices: dict[type, tuple[list[int], np.ndarray]] = {}
 
     def _indices(self, vrs: list[int], kind: type) -> np.ndarray:
+        """``vrs`` as an index array, checked to be variables of type ``kind``. The master asks for
+        the same list at every step: the last checked list per type is remembered."""
+        last_vrs, last_idx = self._last_indices.get(kind, (None, None))
+        if vrs == last_vrs:
+            return last_idx
         idx = np.asarray(vrs, dtype=np.intp)
         code = (Real, Integer, Boolean, String).index(kind)
         if idx.size and (idx.min() < 0 or idx.max() >= self._type_code.size or np.any(self._type_code[idx] != code)):
             wrong = [vr for vr in vrs if not (0 <= vr < self._type_code.size and self._type_code[vr] == code)]
             names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
             raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind.__name__}")
+        self._last_indices[kind] = (list(vrs), idx)
         return idx
 
     def _check_settable(self, idx: np.ndarray) -> None:
