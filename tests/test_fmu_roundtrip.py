@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import zipfile
 from fractions import Fraction
 from pathlib import Path
+from types import SimpleNamespace
 from xml.etree import ElementTree
 
 import numpy as np
@@ -16,7 +18,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim.cli import main
-from cosim.fmu import FmuBlock, FmuCallError, FmuError, FmuVariableError
+from cosim.fmu import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
 from cosim.fmu_export import FmuExportError, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
 from fmus.example_blocks import MassSpringDamper
@@ -292,3 +294,71 @@ def test_missing_ports_against_the_native_block_are_named(fmus):
 def test_model_description_of_the_fmu_is_readable_xml(fmus):
     root = ElementTree.fromstring(zipfile.ZipFile(fmus["integrator"]).read("modelDescription.xml"))
     assert root.get("fmiVersion") == "2.0" and root.find("CoSimulation").get("modelIdentifier") == "Integrator"
+
+
+# ----- import: description variants ---------------------------------------------------------------
+def patched(fmu: Path, out: Path, edit) -> Path:
+    """A copy of ``fmu`` whose modelDescription.xml is ``edit(text)``."""
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode("utf-8")).encode("utf-8")
+            dst.writestr(item, data)
+    return out
+
+
+def test_outputs_without_dependencies_depend_on_all_inputs(fmus, tmp_path):
+    path = patched(fmus["msd"], tmp_path / "nodeps.fmu",
+                   lambda text: re.sub(r' dependencies="[^"]*"( dependenciesKind="[^"]*")?', "", text))
+    block = FmuBlock("msd", path)
+    try:
+        assert block.direct_dependencies("x") == ("f",) and block.direct_dependencies("a") == ("f",)
+    finally:
+        block.terminate()
+
+
+def test_fmu_that_can_get_but_not_serialise_its_state(fmus, tmp_path):
+    path = patched(fmus["msd"], tmp_path / "handles.fmu",
+                   lambda text: text.replace('canSerializeFMUstate="true"', 'canSerializeFMUstate="false"'))
+    block = FmuBlock("msd", path)
+    try:
+        run(block, force, 20)
+        saved = block.get_state()
+        assert "fmu_state" not in saved
+        continuation = run(block, force, 30, t0=20 * H, initialize=False)
+        block.set_state(saved)
+        assert_traces_equal(run(block, force, 30, t0=20 * H, initialize=False), continuation)
+    finally:
+        block.terminate()
+
+
+def test_fmu_that_cannot_get_its_state_says_so(fmus, tmp_path):
+    path = patched(fmus["msd"], tmp_path / "stateless.fmu",
+                   lambda text: text.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'))
+    block = FmuBlock("msd", path)
+    try:
+        block.initialize(0.0)
+        with pytest.raises(FmuCallError, match="fmi2GetFMUstate failed: the FMU cannot get and set its state"):
+            block.get_state()
+    finally:
+        block.terminate()
+
+
+def test_variable_names_are_grouped_into_identifier_ports():
+    names = ["body.v[2]", "body.v[1]", "K[1,2]", "K[1,1]", "K[2,1]", "K[2,2]", "der(h)", "3d"]
+    groups = group_variables([SimpleNamespace(name=n) for n in names], Path("x.fmu"), "x")
+    assert {name: shape for name, (shape, _) in groups.items()} == {
+        "body_v": (2,), "K": (2, 2), "der_h_": (), "_3d": ()}
+    assert [v.name for v in groups["body_v"][1]] == ["body.v[1]", "body.v[2]"]
+    assert [v.name for v in groups["K"][1]] == ["K[1,1]", "K[1,2]", "K[2,1]", "K[2,2]"]
+
+
+def test_many_instantiations_in_one_process(fmus):
+    """pythonfmu 0.7.0 drops a reference to the slave module's dict at every instantiation; without
+    cosim.fmu_slave.keep_module_alive this crashes after a few instances."""
+    for i in range(40):
+        block = FmuBlock(f"b{i}", fmus["delay"])
+        block.initialize(0.0)
+        assert block.compute_outputs(0.0, {"u": np.zeros(1)})["y"][0] == 1.0 / 3.0
+        block.terminate()
