@@ -42,6 +42,7 @@ from cosim.errors import BlockError
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import end_effector_state_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
+from components.usm.rk4 import normalize_quaternion, rk4_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics")
 
@@ -158,8 +159,15 @@ class SnakeModel(ContinuousBlock):
 
     def project_state(self, x: np.ndarray) -> np.ndarray:
         """Renormalise the base quaternion after each step (SPEC 1)."""
-        x[3:7] /= np.sqrt(x[3:7] @ x[3:7])
+        normalize_quaternion(x)
         return x
+
+    def rk4_step(self, t: float, x: np.ndarray, h: float, u: Signals, substeps: int) -> np.ndarray:
+        """The framework's RK4 in one compiled call (``components.usm.rk4``), bit for bit."""
+        A = self.P.arrays
+        return rk4_step_kernel(x, np.ascontiguousarray(u["u"]), np.ascontiguousarray(u["tau"]), h, substeps,
+                               A.lengths, A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link,
+                               A.thruster_wrench, A.hydro, A.damping_on, A.quadrature_nodes)
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
         A, n_j = self.P.arrays, self.P.n_joints

@@ -18,6 +18,11 @@ class ContinuousBlock(Block):
     may implement ``project_state(x)`` (applied after every integrator step, e.g. to renormalise a
     quaternion). The integrator is chosen by the parameters ``integrator`` ("rk4" or
     "scipy:METHOD"), ``substeps`` (rk4), ``rtol`` and ``atol`` (scipy); see ``cosim.integrators``.
+
+    A block whose model is compiled may also implement ``rk4_step(t, x, h, u, substeps)``: the same
+    classical RK4 (same stages, same order of operations, ``project_state`` after each substep) in
+    one compiled call. It is used when the chosen integrator is "rk4" and must give the bits of
+    ``cosim.integrators.RK4`` (test it against that); the user's choice of method is unchanged.
     """
 
     def __init__(self, name: str, *, integrator: str = "rk4", substeps: int = 1,
@@ -47,10 +52,14 @@ class ContinuousBlock(Block):
         """Map a state back onto its manifold after each step (default: unchanged)."""
         return x
 
+    rk4_step = None
+    """Optional compiled RK4, ``rk4_step(t, x, h, u, substeps) -> x_next`` (see the class docstring)."""
+
     # ----- the block contract ------------------------------------------------------------
     def parameters_changed(self) -> None:
         p = self.parameter
         self.integrator = make_integrator(p("integrator"), substeps=p("substeps"), rtol=p("rtol"), atol=p("atol"))
+        self._compiled_rk4 = self.rk4_step if p("integrator") == "rk4" else None
 
     def initialize(self, t0: float) -> None:
         self.x = np.array(self.initial_state(), dtype=float).reshape(-1)
@@ -59,6 +68,9 @@ class ContinuousBlock(Block):
         return self.outputs(t, self.x, u)
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
+        if self._compiled_rk4 is not None:
+            self.x = self._compiled_rk4(t, self.x, h, u, self.integrator.substeps)
+            return
         self.x = self.integrator.step(lambda ti, xi: self.derivatives(ti, xi, u), t, self.x, h, self.project_state)
 
     def get_state(self) -> dict[str, Any]:

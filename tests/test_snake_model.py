@@ -215,3 +215,25 @@ def test_runs_are_deterministic_and_restartable_from_a_snapshot():
     c.set_state(snapshot)
     run(c, 0.1, u=u)
     np.testing.assert_array_equal(c.x, b.x)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_compiled_rk4_step_equals_the_framework_rk4_bit_for_bit(substeps):
+    from cosim.integrators import RK4
+
+    rng = np.random.default_rng(7)
+    block = SnakeModel("plant", p0=(0.0, 10.0, -5.0), nu0=(0.45, 0.01, -0.02, 0.03, 0.05, 0.02),
+                       theta0=np.linspace(-0.3, 0.3, 8), theta_dot0=np.linspace(0.1, -0.2, 8))
+    block.initialize(0.0)
+    u = {"u": rng.normal(size=7) * 5.0, "tau": rng.normal(size=8)}
+    x = block.x.copy()
+    compiled = block.rk4_step(0.0, x, 0.001, u, substeps)
+    framework = RK4(substeps).step(lambda t, xi: block.derivatives(t, xi, u), 0.0, x.copy(), 0.001,
+                                   block.project_state)
+    assert np.array_equal(compiled, framework)
+    assert np.array_equal(x, block.x)  # the input state is not modified
+
+
+def test_the_compiled_rk4_is_used_only_when_rk4_is_chosen():
+    assert SnakeModel("a")._compiled_rk4 is not None
+    assert SnakeModel("b", integrator="scipy:RK45")._compiled_rk4 is None

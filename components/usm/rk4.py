@@ -1,0 +1,56 @@
+"""The plant's RK4 step in one compiled call: the framework's ``cosim.integrators.RK4``, bit for bit.
+
+Same stages and order of floating-point operations as ``RK4.step``, with the quaternion
+renormalised after every substep as ``SnakeModel.project_state`` does. Saves the Python overhead
+of four derivative calls and the stage arithmetic (about a quarter of a plant step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from components.usm.dynamics import state_derivative_kernel
+
+
+@njit(cache=True)
+def normalize_quaternion(x):
+    """x[3:7] /= |x[3:7]| in place, summing the squares left to right."""
+    norm = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    for i in range(3, 7):
+        x[i] = x[i] / norm
+
+
+@njit(cache=True)
+def rk4_step_kernel(x, u, tau, h, substeps, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                    thruster_wrench, hydro, damping_on, nodes):
+    """The state after ``substeps`` classical RK4 substeps of h/substeps [s] with u, tau held."""
+    n = x.shape[0]
+    dt = h / substeps
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    stage = np.empty(n)
+    x = x.copy()
+    for _ in range(substeps):
+        state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                                thruster_wrench, hydro, damping_on, nodes, k1)
+        for i in range(n):
+            stage[i] = x[i] + half * k1[i]
+        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                                thruster_wrench, hydro, damping_on, nodes, k2)
+        for i in range(n):
+            stage[i] = x[i] + half * k2[i]
+        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                                thruster_wrench, hydro, damping_on, nodes, k3)
+        for i in range(n):
+            stage[i] = x[i] + dt * k3[i]
+        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
+                                thruster_wrench, hydro, damping_on, nodes, k4)
+        for i in range(n):
+            x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        normalize_quaternion(x)
+    return x
