@@ -172,6 +172,16 @@ def _start_value(variable: Any) -> Any:
     return variable.start
 
 
+def _value_references(vrs_by_port: Mapping[str, np.ndarray]) -> tuple[ctypes.Array, dict[str, slice]]:
+    """All value references of the ports, in port order, as one ctypes array; each port's slice of it."""
+    vrs = [int(vr) for port_vrs in vrs_by_port.values() for vr in port_vrs]
+    slices, offset = {}, 0
+    for port, port_vrs in vrs_by_port.items():
+        slices[port] = slice(offset, offset + port_vrs.size)
+        offset += port_vrs.size
+    return (ctypes.c_uint * len(vrs))(*vrs), slices
+
+
 class FmuBlock(Block):
     """An FMI 2.0 co-simulation FMU as a block (see the module docstring).
 
@@ -183,7 +193,6 @@ class FmuBlock(Block):
                  period: float | None = None):
         super().__init__(name, period=period)
         self.path = Path(path)
-        self._folder: Path | None = None
         self._fmu = None
         self._running = False
         self._saved_states: list[Any] = []
@@ -219,27 +228,15 @@ class FmuBlock(Block):
         deps = self._dependencies(md)
         self._output_vrs = self._declare_ports("output", by_causality["output"], deps)
         self._declare_parameters(by_causality["parameter"])
-        self._u_all = np.concatenate([self._start_of(v) for v in self._input_variables]) if self._input_vrs else np.zeros(0)
+        self._u_all = np.concatenate([np.zeros(p.size) if p.default is None else p.default
+                                      for p in self.input_ports.values()] or [np.zeros(0)])
         self._u_in_fmu: np.ndarray | None = None
-        n_in = sum(vrs.size for vrs in self._input_vrs.values())
-        n_out = sum(vrs.size for vrs in self._output_vrs.values())
-        self._in_vr = (ctypes.c_uint * n_in)(*np.concatenate([*self._input_vrs.values(), np.zeros(0, int)]).tolist())
-        self._out_vr = (ctypes.c_uint * n_out)(*np.concatenate([*self._output_vrs.values(), np.zeros(0, int)]).tolist())
-        self._u_buf = (ctypes.c_double * n_in)()
-        self._y_buf = (ctypes.c_double * n_out)()
-        self._y_view = np.ctypeslib.as_array(self._y_buf) if n_out else np.zeros(0)
-        self._u_view = np.ctypeslib.as_array(self._u_buf) if n_in else np.zeros(0)
-        offset, self._out_slices = 0, {}
-        for port, vrs in self._output_vrs.items():
-            self._out_slices[port] = slice(offset, offset + vrs.size)
-            offset += vrs.size
-        offset, self._in_slices = 0, {}
-        for port, vrs in self._input_vrs.items():
-            self._in_slices[port] = slice(offset, offset + vrs.size)
-            offset += vrs.size
-
-    def _start_of(self, variables: list) -> np.ndarray:
-        return np.array([0.0 if v.start is None else float(v.start) for v in variables])
+        self._in_vr, self._in_slices = _value_references(self._input_vrs)
+        self._out_vr, self._out_slices = _value_references(self._output_vrs)
+        self._u_buf = (ctypes.c_double * len(self._in_vr))()
+        self._y_buf = (ctypes.c_double * len(self._out_vr))()
+        self._u_view = np.ctypeslib.as_array(self._u_buf) if len(self._in_vr) else np.zeros(0)
+        self._y_view = np.ctypeslib.as_array(self._y_buf) if len(self._out_vr) else np.zeros(0)
 
     def _declare_ports(self, causality: str, variables: list,
                        dependencies: Mapping[str, tuple[str, ...] | None] | None = None) -> dict[str, np.ndarray]:
@@ -248,8 +245,6 @@ class FmuBlock(Block):
             raise FmuFileError(f"{causality} variables of a type other than Real are not supported: {non_real}",
                                fmu=self.path, instance=self.name)
         vrs = {}
-        if causality == "input":
-            self._input_variables = []
         for name, (shape, members) in group_variables(variables, self.path, self.name).items():
             if len(shape) > 1:
                 raise FmuFileError(f"{causality} '{name}' has more than one index; ports are vectors",
@@ -260,7 +255,6 @@ class FmuBlock(Block):
                 default = None if any(s is None for s in starts) else [float(s) for s in starts]
                 self.add_input(name, size, unit=members[0].unit or "1", description=members[0].description or "",
                                default=default)
-                self._input_variables.append(members)
             else:
                 self.add_output(name, size, unit=members[0].unit or "1", description=members[0].description or "",
                                 depends_on=dependencies.get(name) if dependencies else None)
@@ -286,8 +280,7 @@ class FmuBlock(Block):
         for variable in md.modelVariables:
             if variable.causality == "output" and variable.name not in listed:
                 deps[port_of[variable.name]] = None
-        order = list(self.input_ports) or [port_of[v.name] for v in md.modelVariables if v.causality == "input"]
-        return {port: None if d is None else tuple(p for p in dict.fromkeys(order) if p in d)
+        return {port: None if d is None else tuple(p for p in self.input_ports if p in d)
                 for port, d in deps.items()}
 
     def _declare_parameters(self, variables: list) -> None:
