@@ -61,10 +61,13 @@ def evaluation_costs(n: int) -> dict[str, float]:
             "x_dot kernel": microseconds(derivative_kernel)}
 
 
-def open_loop_run(duration: float = 20.0, h: float = 1e-3) -> dict[str, float]:
-    """The block stepped as a master steps it: outputs, then one RK4 step, at every millisecond."""
+def open_loop_run(duration: float = 20.0, h: float = 1e-3, compiled: bool = True) -> dict[str, float]:
+    """The block stepped as a master steps it: outputs, then one RK4 step, at every millisecond;
+    with the block's compiled RK4 step or (``compiled=False``) the framework's Python RK4."""
     block = SnakeModel("usm", nu0=[0.5, 0, 0, 0, 0, 0], theta0=np.full(8, 0.1))
     block.initialize(0.0)
+    if not compiled:
+        block._compiled_rk4 = None
     inputs = {"u": np.array([0.0, 0.0, 3.25, 3.25, 0.0, 0.0, 0.0]), "tau": np.zeros(8)}
     steps = int(round(duration / h))
     block.compute_outputs(0.0, inputs)
@@ -79,7 +82,7 @@ def open_loop_run(duration: float = 20.0, h: float = 1e-3) -> dict[str, float]:
     outputs_us = microseconds(lambda: block.compute_outputs(0.0, inputs))
     return {"real-time factor": duration / wall, "us per step": step_us, "derivatives() us": derivative_us,
             "compute_outputs() us": outputs_us,
-            "RK4 overhead us": step_us - outputs_us - 4 * derivative_us}
+            "step beyond 4 x_dot and outputs, us": step_us - outputs_us - 4 * derivative_us}
 
 
 def main() -> None:
@@ -92,9 +95,10 @@ def main() -> None:
     for key in ("M kernel", "x_dot kernel"):
         slope = np.polyfit(np.log(ns[1:]), np.log([costs[n][key] for n in LINKS[1:]]), 1)[0]
         print(f"growth of {key} from n = 9 to 33: ~ n^{slope:.2f}")
-    print("\nSnakeModel (n = 9), 20 s open loop at 1 kHz, framework RK4, one substep")
-    for key, value in open_loop_run().items():
-        print(f"  {key:>22}: {value:8.2f}")
+    for compiled, label in ((True, "compiled RK4 step (default)"), (False, "framework's Python RK4")):
+        print(f"\nSnakeModel (n = 9), 20 s open loop at 1 kHz, RK4 with one substep: {label}")
+        for key, value in open_loop_run(compiled=compiled).items():
+            print(f"  {key:>36}: {value:8.2f}")
 
 
 if __name__ == "__main__":
