@@ -23,6 +23,7 @@ from cosim.fmu_export import FmuExportError, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
 from fmus.example_blocks import MassSpringDamper
 
+PROJECT = Path(__file__).resolve().parents[1]
 H = 0.01
 MSD_ARGS = {"m": 2.0, "k": 3.0, "c": 0.1, "x0": [0.3, -0.2], "substeps": 2}
 
@@ -138,7 +139,7 @@ def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_pat
     """A fresh interpreter without the project on its path runs the FMU from the code bundled in it."""
     script = (
         "import sys\n"
-        f"sys.path = [p for p in sys.path if p.rstrip('/') != {str(Path.cwd())!r}]\n"
+        f"sys.path = [p for p in sys.path if p.rstrip('/') != {str(PROJECT)!r}]\n"
         "from fmpy import simulate_fmu\n"
         f"r = simulate_fmu({str(fmus['msd'])!r}, stop_time=1.0, output_interval=0.01, step_size=0.01)\n"
         "print(repr(float(r['x[1]'][-1])))\n"
@@ -148,7 +149,7 @@ def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_pat
                           timeout=120)
     assert done.returncode == 0, done.stderr
     position, cosim_file = done.stdout.split()
-    assert "resources" in cosim_file and not cosim_file.startswith(str(Path.cwd()))
+    assert "resources" in cosim_file and not cosim_file.startswith(str(PROJECT))
     native = MassSpringDamper("native", **MSD_ARGS)
     x_native = run(native, lambda t: {"f": np.zeros(1)}, 100)[-1]["x"][0]
     # fmpy steps by differences of communication points (t_{k+1} - t_k, not exactly h): equal to rounding
