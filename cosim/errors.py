@@ -9,14 +9,21 @@ class BlockError(CosimError):
     """A block was declared or used wrongly (bad port, parameter or state); the message names it."""
 
 
-class DiagramError(CosimError):
+class ProblemsError(CosimError):
+    """Validation of ``subject`` failed; ``problems`` lists every problem found, not only the first."""
+
+    def __init__(self, subject: str, problems: list[str]):
+        self.problems = list(problems)
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        super().__init__(f"{subject} has {len(self.problems)} problem(s):\n{lines}")
+
+
+class DiagramError(ProblemsError):
     """A diagram failed validation. ``problems`` lists every problem found, not only the first."""
 
     def __init__(self, diagram: str, problems: list[str]):
         self.diagram = diagram
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"diagram '{diagram}' has {len(self.problems)} problem(s):\n{lines}")
+        super().__init__(f"diagram '{diagram}'", problems)
 
 
 class AlgebraicLoopError(DiagramError):

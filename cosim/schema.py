@@ -13,17 +13,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from cosim.errors import CosimError
+from cosim.errors import CosimError, ProblemsError
 
 
-class SchemaError(CosimError):
+class SchemaError(ProblemsError):
     """Problems found in a parameter file; ``problems`` lists them all."""
 
     def __init__(self, source: str, problems: list[str]):
         self.source = source
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"'{source}' has {len(self.problems)} problem(s):\n{lines}")
+        super().__init__(f"'{source}'", problems)
 
 
 @dataclass(frozen=True)
