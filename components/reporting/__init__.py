@@ -1,0 +1,20 @@
+"""Figures, 3D animation and scenario comparisons of the path-following system (thesis chapter 6).
+
+``write_figures(result, out_dir, params)`` (``figures``), ``write_animation(result, out_dir, params,
+usm_params=None)`` (``animation``) and ``write_comparison(results, out_dir, summaries)``
+(``comparison``) read a ``cosim.result.Result`` of the path-following diagram with these signals,
+any of which may be missing (what needs it is then left out):
+
+``plant.p`` (3, base position, I, m), ``plant.q`` (4, base quaternion [eta, eps]), ``plant.theta``
+(8, joint angles, rad), ``plant.nu`` (6, base twist [v; w], frame 1), ``plant.theta_dot`` (8),
+``plant.p_e`` (3, end-effector position, I, m), ``plant.q_e`` (4), ``plant.nu_e`` (6, frame e),
+``guidance.x_ref_I`` (3), ``direction.theta_ref`` (8, rad), ``direction.phi`` (1, rad),
+``joints.tau`` (8, N m), ``thrusters.u`` (7, N), ``effort.thrust_effort`` (1, N s),
+``effort.joint_effort`` (1, N m s). The path is the inertial x axis, z up (SPEC section 1).
+"""
+
+from components.reporting.animation import write_animation
+from components.reporting.comparison import write_comparison
+from components.reporting.figures import write_figures
+
+__all__ = ["write_animation", "write_comparison", "write_figures"]

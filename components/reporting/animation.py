@@ -1,0 +1,136 @@
+"""3D animation (GIF) of the USM body moving along the path (the inertial x axis, z up; SPEC 1).
+
+Each frame draws every link i as a segment from its frame origin p_i_I to p_i_I + l_i R_I_i e1
+(the poses of (4.1)-(4.3) by ``components.usm.kinematics.link_poses`` from the recorded
+``plant.p``, ``plant.q``, ``plant.theta``), the path, and the end-effector trail ``plant.p_e``
+up to that time. The view follows the body along x; its y and z ranges hold the whole run and
+the path, with equal scale on all axes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from matplotlib.animation import PillowWriter
+
+from components.reporting.canvas import DPI, agg_figure, finite_limits, scenario_title
+from components.usm.kinematics import link_poses
+from components.usm.params import UsmParams
+
+BODY_SIGNALS = ("plant.p", "plant.q", "plant.theta")
+TRAIL_SIGNAL = "plant.p_e"
+MIN_SPAN = 2.0  # m, smallest extent of a view axis
+
+
+def link_segments(P: UsmParams, p_1_I, q, theta) -> np.ndarray:
+    """(n, 2, 3) start p_i_I and end p_i_I + l_i R_I_i e1 [m] of every link, from the base position
+    p_1_I [m], the base quaternion q and the joint angles theta [rad] (4.1)-(4.3)."""
+    R_I, p_I = link_poses(P, p_1_I, q, theta)
+    ends = p_I + np.asarray(P.link_lengths)[:, None] * R_I[:, :, 0]
+    return np.stack([p_I, ends], axis=1)
+
+
+def frame_samples(n_samples: int, n_frames: int) -> np.ndarray:
+    """Indices of ``n_frames`` samples spread evenly from the first to the last (fewer if the
+    result has fewer samples)."""
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be at least 1, got {n_frames}")
+    return np.unique(np.linspace(0, n_samples - 1, min(n_frames, n_samples)).round().astype(int))
+
+
+class BodyView:
+    """The figure of the animation; ``draw(k)`` shows sample k of ``result``."""
+
+    def __init__(self, result, P: UsmParams | None = None, params: Mapping[str, Any] | None = None,
+                 size: tuple[int, int] = (480, 360), samples: np.ndarray | None = None):
+        self.P = P if P is not None else UsmParams()
+        self.t = result.t
+        self.title = scenario_title(params, "USM along the path")
+        has_body = all(name in result for name in BODY_SIGNALS)
+        self.body = tuple(result[name] for name in BODY_SIGNALS) if has_body else None
+        if has_body and self.body[2].shape[1] != self.P.n_joints:
+            raise ValueError(f"plant.theta has {self.body[2].shape[1]} joint angles but the USM parameters "
+                             f"describe {self.P.n_joints} joints")
+        self.trail = result[TRAIL_SIGNAL] if TRAIL_SIGNAL in result else None
+        samples = np.arange(len(self.t)) if samples is None else samples
+        self.segments = {k: link_segments(self.P, *(s[k] for s in self.body)) for k in samples} if has_body else {}
+
+        self.fig = agg_figure(size[0] / DPI, size[1] / DPI, layout=None)
+        self.ax = self.fig.add_axes((0.0, 0.0, 1.0, 0.88), projection="3d")
+        self.ax.set_xlabel("x [m]")
+        self.ax.set_ylabel("y [m]")
+        self.ax.set_zlabel("z [m]")
+        self.ax.view_init(elev=25.0, azim=-60.0)
+        self._set_extent()
+        self.path_line, = self.ax.plot([], [], [], color="0.4", linestyle="--", linewidth=1.0, label="path")
+        self.trail_line, = self.ax.plot([], [], [], color="C3", linewidth=1.0, label="end-effector trail")
+        n_links = self.P.n_links if has_body else 0
+        self.link_lines = [self.ax.plot([], [], [], color="C0" if i % 2 == 0 else "C1", linewidth=4.0,
+                                        solid_capstyle="butt")[0] for i in range(n_links)]
+        self.ax.legend(loc="upper left", fontsize="x-small")
+        self.heading = self.fig.suptitle("", fontsize="small")
+
+    def _set_extent(self) -> None:
+        """Fixed y and z ranges over the run and the path (y = z = 0); x window as wide as needed
+        for equal scale; ``self.half_x`` is its half width [m]."""
+        points = [np.zeros((1, 3))]
+        points += [seg.reshape(-1, 3) for seg in self.segments.values()]
+        if self.trail is not None:
+            points.append(self.trail)
+        points = np.concatenate(points)
+        self.y_limits = finite_limits(points[:, 1], include=0.0)
+        self.z_limits = finite_limits(points[:, 2], include=0.0)
+        spans = [max(high - low, MIN_SPAN) for low, high in (self.y_limits, self.z_limits)]
+        self.y_limits, self.z_limits = [((low + high - s) / 2, (low + high + s) / 2)
+                                        for (low, high), s in zip((self.y_limits, self.z_limits), spans)]
+        body_length = float(np.sum(self.P.link_lengths))
+        self.half_x = max(spans[0], 1.5 * body_length) / 2
+        self.ax.set_ylim(*self.y_limits)
+        self.ax.set_zlim(*self.z_limits)
+        self.ax.set_box_aspect((2 * self.half_x, spans[0], spans[1]))
+
+    def centre_x(self, k: int) -> float:
+        """The x [m] the view is centred on at sample k: the body's middle, else the end-effector."""
+        if k in self.segments:
+            return float(self.segments[k][:, :, 0].mean())
+        if self.trail is not None:
+            return float(self.trail[k, 0])
+        return 0.0
+
+    def draw(self, k: int) -> None:
+        """Show sample k: links, trail up to k, the path across the view, the time in the title."""
+        x_mid = self.centre_x(k)
+        x_low, x_high = x_mid - self.half_x, x_mid + self.half_x
+        self.ax.set_xlim(x_low, x_high)
+        self.path_line.set_data_3d([x_low, x_high], [0.0, 0.0], [0.0, 0.0])
+        if self.trail is not None:
+            trail = self.trail[: k + 1]
+            self.trail_line.set_data_3d(trail[:, 0], trail[:, 1], trail[:, 2])
+        for line, (start, end) in zip(self.link_lines, self.segments.get(k, ())):
+            line.set_data_3d([start[0], end[0]], [start[1], end[1]], [start[2], end[2]])
+        self.heading.set_text(f"{self.title}\nt = {self.t[k]:.1f} s")
+
+
+def write_animation(result, out_dir: str | Path, params: Mapping[str, Any] | None = None,
+                    usm_params: UsmParams | None = None, *, n_frames: int = 120,
+                    size: tuple[int, int] = (480, 360), fps: int = 15) -> Path | None:
+    """Write ``out_dir/animation.gif``: ``n_frames`` frames (fewer if the result has fewer samples)
+    of ``size`` pixels (width, height) at ``fps`` frames per second, as the module docstring says.
+    ``usm_params`` gives the link lengths (default ``UsmParams()``; the heavy variant has the same
+    geometry). Returns None, writing nothing, when the result has neither the body signals
+    (``plant.p``, ``plant.q``, ``plant.theta``) nor the trail (``plant.p_e``)."""
+    if not all(name in result for name in BODY_SIGNALS) and TRAIL_SIGNAL not in result:
+        return None
+    samples = frame_samples(len(result.t), n_frames)
+    view = BodyView(result, usm_params, params, size, samples)
+    path = Path(out_dir) / "animation.gif"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = PillowWriter(fps=fps)
+    with writer.saving(view.fig, path, dpi=DPI):
+        for k in samples:
+            view.draw(int(k))
+            writer.grab_frame()
+    view.fig.clear()
+    return path
