@@ -296,36 +296,38 @@ class BlockSlave(Fmi2Slave):
         causality = [v.causality for v in self.vars.values()]
         self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
         self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)
-        self._last_indices: dict[type, tuple[list[int], np.ndarray]] = {}
+        self._checked: dict[tuple[type, int, int], tuple[list[int], np.ndarray]] = {}
 
     def _indices(self, vrs: list[int], kind: type) -> np.ndarray:
         """``vrs`` as an index array, checked to be variables of type ``kind``. The master asks for
-        the same list at every step: the last checked list per type is remembered."""
-        last_vrs, last_idx = self._last_indices.get(kind, (None, None))
+        the same lists at every step (all inputs, all outputs): checked lists are remembered by type,
+        length and first element."""
+        key = (kind, len(vrs), vrs[0] if vrs else -1)
+        last_vrs, last_idx = self._checked.get(key, (None, None))
         if vrs == last_vrs:
             return last_idx
         idx = np.asarray(vrs, dtype=np.intp)
         code = (Real, Integer, Boolean, String).index(kind)
-        if idx.size and (idx.min() < 0 or idx.max() >= self._type_code.size or np.any(self._type_code[idx] != code)):
+        if idx.size and (idx.min() < 0 or idx.max() >= self._type_code.size or (self._type_code[idx] != code).any()):
             wrong = [vr for vr in vrs if not (0 <= vr < self._type_code.size and self._type_code[vr] == code)]
             names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
             raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind.__name__}")
-        self._last_indices[kind] = (list(vrs), idx)
+        self._checked[key] = (list(vrs), idx)
         return idx
 
     def _check_settable(self, idx: np.ndarray) -> None:
-        if np.any(self._is_output[idx]):
+        if self._is_output[idx].any():
             outputs = [self.vars[int(vr)].name for vr in idx if self._is_output[vr]]
             raise SlaveError(f"output variable(s) {', '.join(outputs)} cannot be set")
         if not self.initialized:
             self._parameters_stale = True
-        elif not np.all(self._is_input[idx]):
+        elif not self._is_input[idx].all():
             fixed = [self.vars[int(vr)].name for vr in idx if not self._is_input[vr]]
             raise SlaveError(f"parameter(s) {', '.join(fixed)} are fixed after initialization")
 
     def get_real(self, vrs: list[int]) -> list[float]:
         idx = self._indices(vrs, Real)
-        if self._outputs_stale and np.any(self._is_output[idx]):
+        if self._outputs_stale and self._is_output[idx].any():
             self._update_outputs()
         return self._reals_array[idx].tolist()
 
