@@ -87,14 +87,11 @@ def _effort_bars(summaries: Mapping[str, Mapping[str, Any]]):
     return fig
 
 
-def write_comparison(results: Mapping[str, Any], out_dir: str | Path,
-                     summaries: Mapping[str, Mapping[str, Any]] | None = None, *,
-                     closeup_s: float = 50.0) -> list[Path]:
-    """Draw the figures of the module docstring for the runs ``results`` (name -> Result) and their
-    ``summaries`` (name -> summary dict) into ``out_dir``; returns the PNG paths written."""
+def comparison_figures(results: Mapping[str, Any], summaries: Mapping[str, Mapping[str, Any]] | None = None,
+                       closeup_s: float = 50.0) -> dict[str, Any]:
+    """The figures of the module docstring by file stem, those with something to show."""
     if closeup_s <= 0:
         raise ValueError(f"closeup_s must be positive, got {closeup_s}")
-    out_dir = Path(out_dir)
     figures = {}
     if results:
         figures["compare_cross_track"] = _overlay(
@@ -107,4 +104,14 @@ def write_comparison(results: Mapping[str, Any], out_dir: str | Path,
         figures["compare_y_closeup"] = _overlay(
             results, (("plant.p_e", 1, 1.0, "y_e [m]"),),
             f"Close-up of the cross-track error along y, last {closeup_s:g} s", window_s=closeup_s)
-    return [save_figure(fig, out_dir / f"{stem}.png") for stem, fig in figures.items() if fig is not None]
+    return {stem: fig for stem, fig in figures.items() if fig is not None}
+
+
+def write_comparison(results: Mapping[str, Any], out_dir: str | Path,
+                     summaries: Mapping[str, Mapping[str, Any]] | None = None, *,
+                     closeup_s: float = 50.0) -> list[Path]:
+    """Draw the figures of the module docstring for the runs ``results`` (name -> Result) and their
+    ``summaries`` (name -> summary dict) into ``out_dir``; returns the PNG paths written."""
+    out_dir = Path(out_dir)
+    return [save_figure(fig, out_dir / f"{stem}.png")
+            for stem, fig in comparison_figures(results, summaries, closeup_s).items()]

@@ -155,15 +155,16 @@ def render(spec: FigureSpec, t: np.ndarray, signals: Mapping[str, np.ndarray],
     return fig
 
 
+def build_figures(result, params: Mapping[str, Any] | None = None) -> dict[str, Figure]:
+    """The figures of the module docstring by file stem, those with something to show."""
+    signals = signals_with_derived(result)
+    figures = {spec.stem: render(spec, result.t, signals, params) for spec in figure_specs(signals)}
+    return {stem: fig for stem, fig in figures.items() if fig is not None}
+
+
 def write_figures(result, out_dir: str | Path, params: Mapping[str, Any] | None = None) -> list[Path]:
     """Draw the figures of the module docstring from ``result`` into ``out_dir``; returns the PNG
     paths written, in the table's order. ``params`` may carry ``scenario`` and ``description``
     for the titles."""
     out_dir = Path(out_dir)
-    signals = signals_with_derived(result)
-    written = []
-    for spec in figure_specs(signals):
-        fig = render(spec, result.t, signals, params)
-        if fig is not None:
-            written.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
-    return written
+    return [save_figure(fig, out_dir / f"{stem}.png") for stem, fig in build_figures(result, params).items()]

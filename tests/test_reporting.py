@@ -1,0 +1,301 @@
+"""components.reporting: thesis-style figures, the 3D animation and the scenario overlays."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from cosim.result import Result
+from components.reporting import write_animation, write_comparison, write_figures
+from components.reporting.animation import BodyView, frame_samples, link_segments
+from components.reporting.comparison import comparison_figures
+from components.reporting.figures import build_figures, pointing_directions
+from components.usm.kinematics import end_effector_pose, link_poses
+from components.usm.params import UsmParams
+from components.usm.so3 import axis_rotation, rot_to_quat
+
+FIGURE_STEMS = ["cross_track_errors", "positions", "velocities", "pointing_direction", "joint_angles",
+                "joint_torques", "thrust", "effort"]
+P = UsmParams()
+
+
+def synthetic_result(t_end=60.0, n=301, y0=10.0, drop=()):
+    """A run-like result with every signal of the contract: the body swims along +x, turning
+    towards the path while its joints wave; the end-effector is the true head of that body."""
+    t = np.linspace(0.0, t_end, n)
+    yaw = -0.4 * np.exp(-t / 20.0) * np.cos(0.2 * t)
+    q = np.array([rot_to_quat(axis_rotation(2, a)) for a in yaw])
+    theta = 0.3 * np.sin(0.3 * t[:, None] + np.arange(8))
+    p = np.column_stack([0.5 * t, y0 * np.exp(-t / 30.0), -5.0 * np.exp(-t / 90.0)])
+    head = [end_effector_pose(P, p[k], q[k], theta[k]) for k in range(n)]
+    p_e = np.array([h[1] for h in head])
+    q_e = np.array([rot_to_quat(h[0]) for h in head])
+    twist = np.column_stack([0.5 + 0.01 * np.sin(t), 0.02 * np.cos(t), -0.01 * t / t_end, np.zeros((n, 3))])
+    data = {
+        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist, "plant.theta_dot": np.gradient(theta, t, axis=0),
+        "plant.p_e": p_e, "plant.q_e": q_e, "plant.nu_e": 1.1 * twist,
+        "guidance.x_ref_I": np.column_stack([np.ones(n), -0.1 * p_e[:, 1], -0.1 * p_e[:, 2]]) / np.sqrt(
+            1.0 + 0.01 * (p_e[:, 1] ** 2 + p_e[:, 2] ** 2))[:, None],
+        "direction.theta_ref": 1.2 * theta, "direction.phi": np.abs(yaw),
+        "joints.tau": 5.0 * np.cos(0.3 * t[:, None] + np.arange(8)),
+        "thrusters.u": 10.0 + np.outer(np.sin(t), np.arange(7)),
+        "effort.thrust_effort": 70.0 * t, "effort.joint_effort": 20.0 * t,
+    }
+    return Result(t, {k: v for k, v in data.items() if k not in drop})
+
+
+@pytest.fixture(scope="module")
+def result():
+    return synthetic_result()
+
+
+def assert_png(path, width=None):
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(path) as im:
+        im.verify()
+    with Image.open(path) as im:
+        assert width is None or im.size[0] == width
+        return im.size
+
+
+# ----- figures of one run --------------------------------------------------------------------
+
+def test_write_figures_writes_one_valid_png_per_topic_named_after_it(result, tmp_path):
+    paths = write_figures(result, tmp_path, {"scenario": "shape_linear", "description": "6.2 (Fig. 6.4)"})
+    assert [p.name for p in paths] == [f"{stem}.png" for stem in FIGURE_STEMS]
+    for path in paths:
+        assert path.parent == tmp_path
+        assert_png(path, width=800)  # 8 in at dpi 100
+
+
+def test_panels_lines_units_and_titles_of_each_figure(result):
+    figures = build_figures(result, {"scenario": "shape_linear", "description": "linear shape"})
+    panels = {stem: [(len(ax.lines), ax.get_ylabel()) for ax in fig.axes] for stem, fig in figures.items()}
+    assert panels == {
+        "cross_track_errors": [(1, "y_e [m]"), (1, "z_e [m]")],
+        "positions": [(2, "x [m]"), (2, "y [m]"), (2, "z [m]")],
+        "velocities": [(2, "surge [m/s]"), (2, "sway [m/s]"), (2, "heave [m/s]")],
+        "pointing_direction": [(6, "component [-]"), (1, "phi [deg]")],
+        "joint_angles": [(8, "angle [deg]"), (8, "angle [deg]")],
+        "joint_torques": [(4, "torque [N m]"), (4, "torque [N m]")],
+        "thrust": [(7, "force [N]")],
+        "effort": [(1, "thrust effort [N s]"), (1, "joint effort [N m s]")],
+    }
+    for fig in figures.values():
+        assert "shape_linear" in fig.get_suptitle() and "linear shape" in fig.get_suptitle()
+        assert fig.axes[-1].get_xlabel() == "t [s]"
+        assert all(ax.get_legend() is not None for ax in fig.axes)
+
+
+def test_plotted_data_are_the_signals_in_display_units(result):
+    figures = build_figures(result)
+    y_line = figures["cross_track_errors"].axes[0].lines[0]
+    np.testing.assert_array_equal(y_line.get_xdata(), result.t)
+    np.testing.assert_array_equal(y_line.get_ydata(), result["plant.p_e"][:, 1])
+    phi_line = figures["pointing_direction"].axes[1].lines[0]
+    np.testing.assert_allclose(phi_line.get_ydata(), np.rad2deg(result["direction.phi"][:, 0]))
+    sway_base = figures["velocities"].axes[1].lines[1]
+    np.testing.assert_array_equal(sway_base.get_ydata(), result["plant.nu"][:, 1])
+
+
+def test_joint_panels_split_z_and_y_joints_with_dashed_references_in_the_joints_colour(result):
+    z_panel, y_panel = build_figures(result)["joint_angles"].axes
+    for ax, joints in ((z_panel, [1, 3, 5, 7]), (y_panel, [2, 4, 6, 8])):
+        solid = [line for line in ax.lines if line.get_linestyle() == "-"]
+        dashed = [line for line in ax.lines if line.get_linestyle() == "--"]
+        assert [line.get_label() for line in solid] == [f"joint {j}" for j in joints]
+        assert [line.get_label() for line in dashed] == [f"joint {j} ref." for j in joints]
+        assert [line.get_color() for line in solid] == [line.get_color() for line in dashed]
+        for line, j in zip(dashed, joints):
+            np.testing.assert_allclose(line.get_ydata(), np.rad2deg(result["direction.theta_ref"][:, j - 1]))
+
+
+def test_pointing_direction_is_the_x_axis_of_the_end_effector_rotation():
+    q = np.array([rot_to_quat(axis_rotation(2, np.pi / 2)), rot_to_quat(axis_rotation(1, -np.pi / 6)),
+                  [2.0, 0.0, 0.0, 0.0]])  # a quaternion off unit norm is normalised
+    np.testing.assert_allclose(pointing_directions(q), [[0, 1, 0], [np.cos(np.pi / 6), 0, np.sin(np.pi / 6)],
+                                                        [1, 0, 0]], atol=1e-12)
+
+
+def test_missing_signals_leave_out_their_curves_panels_and_figures(tmp_path):
+    fewer = synthetic_result(drop=("thrusters.u", "effort.thrust_effort", "effort.joint_effort",
+                                   "direction.theta_ref", "plant.nu", "plant.q_e", "joints.tau"))
+    figures = build_figures(fewer)
+    assert list(figures) == ["cross_track_errors", "positions", "velocities", "pointing_direction", "joint_angles"]
+    assert [len(ax.lines) for ax in figures["velocities"].axes] == [1, 1, 1]
+    assert [len(ax.lines) for ax in figures["joint_angles"].axes] == [4, 4]
+    assert [len(ax.lines) for ax in figures["pointing_direction"].axes] == [3, 1]  # reference and phi only
+
+    only_head = Result(fewer.t, {"plant.p_e": fewer["plant.p_e"]})
+    paths = write_figures(only_head, tmp_path)
+    assert [p.name for p in paths] == ["cross_track_errors.png", "positions.png"]
+    assert write_figures(Result(fewer.t, {}), tmp_path / "none") == []
+
+
+def test_figures_and_animation_are_bit_for_bit_reproducible(result, tmp_path):
+    part = Result(result.t, {name: result[name] for name in ("plant.p_e", "plant.theta", "direction.theta_ref")})
+    first = write_figures(part, tmp_path / "a") + [write_animation(part, tmp_path / "a", n_frames=3)]
+    second = write_figures(part, tmp_path / "b") + [write_animation(part, tmp_path / "b", n_frames=3)]
+    assert len(first) == 4
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
+
+
+# ----- animation ------------------------------------------------------------------------------
+
+def test_animation_is_a_gif_with_the_requested_frames_and_size(result, tmp_path):
+    path = write_animation(result, tmp_path, {"scenario": "shape_linear"}, n_frames=12)
+    assert path == tmp_path / "animation.gif"
+    with Image.open(path) as gif:
+        assert gif.format == "GIF"
+        assert gif.size == (480, 360)
+        assert gif.n_frames == 12
+    small = write_animation(result, tmp_path / "small", n_frames=5, size=(320, 240))
+    with Image.open(small) as gif:
+        assert (gif.size, gif.n_frames) == ((320, 240), 5)
+
+
+def test_first_frame_draws_the_link_poses_of_the_first_sample(result):
+    view = BodyView(result, P, samples=np.array([0, 150]))
+    view.draw(0)
+    R_I, p_I = link_poses(P, result["plant.p"][0], result["plant.q"][0], result["plant.theta"][0])
+    assert len(view.link_lines) == P.n_links == 9
+    for i, line in enumerate(view.link_lines):
+        start_end = np.array(line.get_data_3d()).T
+        np.testing.assert_allclose(start_end[0], p_I[i], atol=1e-12)
+        np.testing.assert_allclose(start_end[1], p_I[i] + P.link_lengths[i] * R_I[i][:, 0], atol=1e-12)
+    head_end = np.array(view.link_lines[-1].get_data_3d()).T[1]
+    np.testing.assert_allclose(head_end, result["plant.p_e"][0], atol=1e-12)  # the head ends at frame e
+    assert "t = 0.0 s" in view.heading.get_text()
+
+
+def test_view_follows_the_body_and_keeps_the_path_and_the_whole_run_in_range(result):
+    view = BodyView(result, P, samples=np.array([0, 300]))
+    view.draw(300)
+    x_low, x_high = view.ax.get_xlim()
+    body_x = link_segments(P, result["plant.p"][300], result["plant.q"][300], result["plant.theta"][300])[:, :, 0]
+    assert x_low < body_x.min() and body_x.max() < x_high
+    y_low, y_high = view.ax.get_ylim()
+    assert y_low < 0.0 and y_high > result["plant.p_e"][:, 1].max()
+    trail = np.array(view.trail_line.get_data_3d()).T
+    np.testing.assert_array_equal(trail, result["plant.p_e"][:301])
+
+
+def test_frame_samples_are_spread_evenly_and_never_more_than_the_samples():
+    np.testing.assert_array_equal(frame_samples(11, 3), [0, 5, 10])
+    np.testing.assert_array_equal(frame_samples(4, 120), [0, 1, 2, 3])
+    with pytest.raises(ValueError, match="n_frames"):
+        frame_samples(10, 0)
+
+
+def test_animation_without_the_body_draws_the_trail_and_without_either_writes_nothing(result, tmp_path):
+    trail_only = Result(result.t, {"plant.p_e": result["plant.p_e"]})
+    path = write_animation(trail_only, tmp_path, n_frames=4)
+    with Image.open(path) as gif:
+        assert gif.n_frames == 4
+    assert write_animation(Result(result.t, {"plant.p": result["plant.p"]}), tmp_path / "none") is None
+    assert not (tmp_path / "none").exists()
+
+
+def test_joint_count_that_does_not_fit_the_usm_parameters_is_named(result):
+    with pytest.raises(ValueError, match="plant.theta has 8 joint angles .* 4 joints"):
+        BodyView(result, UsmParams.chain(5))
+
+
+# ----- comparison -----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def runs():
+    return {"shape_uniform": synthetic_result(y0=10.0), "shape_linear": synthetic_result(y0=8.0),
+            "no_phi": synthetic_result(y0=6.0, drop=("direction.phi",))}
+
+
+SUMMARIES = {"shape_uniform": {"thrust_effort": 3000.0, "joint_effort": 500.0},
+             "shape_linear": {"thrust_effort": 2500.0, "joint_effort": 600.0},
+             "no_phi": {"thrust_effort": 2000.0, "error": "blow-up"}}
+
+
+def test_write_comparison_writes_the_overlay_figures(runs, tmp_path):
+    paths = write_comparison(runs, tmp_path, SUMMARIES)
+    assert [p.name for p in paths] == ["compare_cross_track.png", "compare_pointing_error.png",
+                                       "compare_effort.png", "compare_y_closeup.png"]
+    for path in paths:
+        assert_png(path, width=800)
+
+
+def test_overlays_have_one_line_per_run_with_its_own_style(runs):
+    figures = comparison_figures(runs, SUMMARIES)
+    y_ax, z_ax = figures["compare_cross_track"].axes
+    for ax in (y_ax, z_ax):
+        assert [line.get_label() for line in ax.lines] == list(runs)
+        assert len({line.get_color() for line in ax.lines}) == 3
+    np.testing.assert_array_equal(z_ax.lines[1].get_ydata(), runs["shape_linear"]["plant.p_e"][:, 2])
+    (phi_ax,) = figures["compare_pointing_error"].axes
+    assert [line.get_label() for line in phi_ax.lines] == ["shape_uniform", "shape_linear"]
+    assert phi_ax.lines[1].get_color() == y_ax.lines[1].get_color()
+
+
+def test_effort_bars_are_the_summary_values(runs):
+    thrust_ax, joint_ax = comparison_figures(runs, SUMMARIES)["compare_effort"].axes
+    assert [bar.get_height() for bar in thrust_ax.patches] == [3000.0, 2500.0, 2000.0]
+    assert [bar.get_height() for bar in joint_ax.patches] == [500.0, 600.0]
+    assert [label.get_text() for label in joint_ax.get_xticklabels()] == ["shape_uniform", "shape_linear"]
+
+
+def test_closeup_shows_the_last_seconds_with_the_y_range_of_that_window(runs):
+    (ax,) = comparison_figures(runs, SUMMARIES, closeup_s=20.0)["compare_y_closeup"].axes
+    assert ax.get_xlim() == (40.0, 60.0)
+    window = np.concatenate([r["plant.p_e"][r.t >= 40.0, 1] for r in runs.values()])
+    low, high = ax.get_ylim()
+    assert low < window.min() and window.max() < high
+    assert high - low < 1.2 * np.ptp(window)  # fitted to the window, not to the 10 m start
+    with pytest.raises(ValueError, match="closeup_s"):
+        comparison_figures(runs, SUMMARIES, closeup_s=0.0)
+
+
+def test_comparison_without_the_signals_keeps_what_it_can(tmp_path):
+    bare = {"a": Result(np.linspace(0, 1, 5), {"direction.phi": np.zeros(5)})}
+    paths = write_comparison(bare, tmp_path, {"a": {"t_end": 1.0}})
+    assert [p.name for p in paths] == ["compare_pointing_error.png"]
+    assert write_comparison({}, tmp_path / "empty", {}) == []
+
+
+# ----- a real closed-loop run -----------------------------------------------------------------
+
+def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
+    """2 s of scenario 6.2's loop (guidance, direction control, 1 kHz joint servo, surge PI): the
+    figures come out of the real signals and the drawn head ends at the recorded end-effector."""
+    from cosim import Diagram, Simulation
+    from components.direction_control import DirectionControl
+    from components.guidance import Guidance
+    from components.joint_control import JointControl
+    from components.snake_model import SnakeModel
+    from components.thruster_allocation import SurgeControl
+
+    d = Diagram("usm_direction")
+    d.add(SnakeModel("plant", p0=(0, 10, -5), nu0=(0.45, 0, 0, 0, 0, 0)))
+    d.add(Guidance("guidance", period=0.01))
+    d.add(DirectionControl("direction", shape="linear", period=0.01))
+    d.add(JointControl("joints", period=0.001))
+    d.add(SurgeControl("thrusters", period=0.01))
+    for signal in ("p_e", "q_e", "nu_e"):
+        d.connect(f"plant.{signal}", f"guidance.{signal}")
+    for signal in ("q_e", "nu_e"):
+        d.connect(f"plant.{signal}", f"direction.{signal}")
+    for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
+        d.connect(f"guidance.{signal}", f"direction.{signal}")
+    d.connect("plant.x", "joints.x")
+    d.connect("direction.theta_ref", "joints.theta_ref")
+    d.connect("joints.tau", "plant.tau")
+    d.connect("plant.x", "thrusters.x")
+    d.connect("thrusters.u", "plant.u")
+    record = ["plant.p", "plant.q", "plant.theta", "plant.nu", "plant.p_e", "plant.q_e", "plant.nu_e",
+              "guidance.x_ref_I", "direction.theta_ref", "direction.phi", "joints.tau", "thrusters.u"]
+    run = Simulation(d, 0.001, record=record, record_interval=0.1).run(2.0)
+
+    paths = write_figures(run, tmp_path, {"scenario": "shape_linear"})
+    assert [p.stem for p in paths] == FIGURE_STEMS[:-1]  # no effort block in this loop
+    view = BodyView(run, P, samples=np.array([len(run) - 1]))
+    view.draw(len(run) - 1)
+    head_end = np.array(view.link_lines[-1].get_data_3d()).T[1]
+    np.testing.assert_allclose(head_end, run["plant.p_e"][-1], atol=1e-9)
+    with Image.open(write_animation(run, tmp_path, n_frames=6)) as gif:
+        assert gif.n_frames == 6
