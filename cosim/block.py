@@ -59,6 +59,7 @@ class Parameter:
     value: Any
     unit: str = "1"
     description: str = ""
+    structural: bool = False  # fixes ports or sizes: cannot change after construction
 
 
 def check_name(kind: str, name: str) -> str:
@@ -117,12 +118,14 @@ class Block:
         self.output_ports[name] = port
         return port
 
-    def add_parameter(self, name: str, value: Any, *, unit: str = "1", description: str = "") -> Any:
-        """Declare a parameter and return its value."""
+    def add_parameter(self, name: str, value: Any, *, unit: str = "1", description: str = "",
+                      structural: bool = False) -> Any:
+        """Declare a parameter and return its value. A ``structural`` parameter fixes the block's
+        ports or their sizes, so ``set_parameter`` refuses to change it."""
         check_name(f"parameter of block '{self.name}'", name)
         if name in self.parameters:
             raise BlockError(f"block '{self.name}': parameter '{name}' declared twice")
-        self.parameters[name] = Parameter(name, value, unit, description)
+        self.parameters[name] = Parameter(name, value, unit, description, structural)
         return value
 
     def _check_new_port(self, name: str, size: int) -> None:
@@ -153,7 +156,10 @@ class Block:
 
     def set_parameter(self, name: str, value: Any) -> None:
         """Change a parameter before ``initialize`` (FMI: set a parameter in instantiated mode)."""
-        self.parameter(name)
+        old = self.parameter(name)
+        if self.parameters[name].structural and not _same_value(old, value):
+            raise BlockError(f"block '{self.name}': parameter '{name}' fixes the block's ports "
+                             f"and cannot change from {old!r} to {value!r}; create a new block")
         self.parameters[name].value = value
         self.parameters_changed()
 
@@ -187,6 +193,13 @@ class Block:
         ins = ", ".join(f"{p.name}[{p.size}]" for p in self.input_ports.values())
         outs = ", ".join(f"{p.name}[{p.size}]" for p in self.output_ports.values())
         return f"{type(self).__name__}('{self.name}': {ins or '-'} -> {outs or '-'})"
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    try:
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+    except (TypeError, ValueError):
+        return a == b
 
 
 def snapshot(state: Mapping[str, Any]) -> dict[str, Any]:

@@ -41,13 +41,18 @@ class Step(Block):
 
     def __init__(self, name: str, t_step: float = 1.0, *, before: Any = 0.0, after: Any = 1.0):
         super().__init__(name)
-        self.t_step = float(self.add_parameter("t_step", t_step, unit="s", description="switching time"))
-        self.before = _vector(self.add_parameter("before", before, description="value before t_step"))
-        self.after = _vector(self.add_parameter("after", after, description="value from t_step on"))
-        size = max(self.before.size, self.after.size)
-        self.before = as_signal(self.before, size, f"block '{name}' before")
-        self.after = as_signal(self.after, size, f"block '{name}' after")
+        self.add_parameter("t_step", t_step, unit="s", description="switching time")
+        self.add_parameter("before", before, description="value before t_step")
+        self.add_parameter("after", after, description="value from t_step on")
+        size = max(_vector(before).size, _vector(after).size)
         self.add_output("y", size, description="the step signal", depends_on=())
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        size = self.output_ports["y"].size
+        self.t_step = float(self.parameter("t_step"))
+        self.before = as_signal(self.parameter("before"), size, f"block '{self.name}' before")
+        self.after = as_signal(self.parameter("after"), size, f"block '{self.name}' after")
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": (self.after if time_reached(t, self.t_step) else self.before).copy()}
@@ -62,18 +67,27 @@ class TimeSeries(Block):
 
     def __init__(self, name: str, times: Sequence[float], values: Any, *, interpolation: str = "linear"):
         super().__init__(name)
-        self.times = np.asarray(self.add_parameter("times", np.asarray(times, float), unit="s"), float)
-        table = np.asarray(values, dtype=float)
+        self.add_parameter("times", np.asarray(times, dtype=float), unit="s", description="sample times")
+        self.add_parameter("values", np.asarray(values, dtype=float), description="one row per time")
+        self.add_parameter("interpolation", interpolation, description="'linear' or 'hold'")
+        columns = 1 if np.ndim(values) <= 1 else np.shape(values)[1]
+        self.add_output("y", columns, description="the tabulated signal", depends_on=())
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        name = self.name
+        times = np.asarray(self.parameter("times"), dtype=float)
+        table = np.asarray(self.parameter("values"), dtype=float)
         table = table[:, None] if table.ndim == 1 else table
-        self.values = self.add_parameter("values", table)
-        self.interpolation = self.add_parameter("interpolation", interpolation)
-        if self.times.ndim != 1 or self.times.size < 1 or np.any(np.diff(self.times) <= 0):
+        interpolation = self.parameter("interpolation")
+        if times.ndim != 1 or times.size < 1 or np.any(np.diff(times) <= 0):
             raise BlockError(f"block '{name}': times must be a non-empty, strictly increasing 1-D sequence")
-        if table.ndim != 2 or table.shape[0] != self.times.size:
-            raise BlockError(f"block '{name}': values must have one row per time ({self.times.size}), got shape {table.shape}")
+        if table.ndim != 2 or table.shape != (times.size, self.output_ports["y"].size):
+            raise BlockError(f"block '{name}': values must have one row of {self.output_ports['y'].size} per "
+                             f"time ({times.size}), got shape {table.shape}")
         if interpolation not in ("linear", "hold"):
             raise BlockError(f"block '{name}': interpolation must be 'linear' or 'hold', got {interpolation!r}")
-        self.add_output("y", table.shape[1], description="the tabulated signal", depends_on=())
+        self.times, self.values, self.interpolation = times, table, interpolation
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         if self.interpolation == "linear":
@@ -92,19 +106,27 @@ class Gain(Block):
         K = np.asarray(self.add_parameter("gain", np.asarray(gain, dtype=float)), dtype=float)
         if K.ndim == 2:
             n_in, n_out = K.shape[1], K.shape[0]
-            self._apply = lambda x: K @ x
         elif K.ndim <= 1:
             n_in = n_out = size or K.size
-            if K.size not in (1, n_in):
-                raise BlockError(f"block '{name}': gain has {K.size} elements but size is {n_in}")
-            self._apply = lambda x: K * x
         else:
             raise BlockError(f"block '{name}': gain must be a scalar, vector or matrix, got shape {K.shape}")
         self.add_input("u", n_in, description="input")
         self.add_output("y", n_out, description="gain times input", depends_on=("u",))
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        K = np.asarray(self.parameter("gain"), dtype=float)
+        n_in, n_out = self.input_ports["u"].size, self.output_ports["y"].size
+        if K.ndim == 2 and K.shape == (n_out, n_in):
+            self._matrix, self._K = True, K
+        elif K.ndim <= 1 and n_in == n_out and K.size in (1, n_in):
+            self._matrix, self._K = False, K
+        else:
+            raise BlockError(f"block '{self.name}': gain of shape {K.shape} does not fit input size {n_in} "
+                             f"and output size {n_out}")
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
-        return {"y": self._apply(u["u"])}
+        return {"y": self._K @ u["u"] if self._matrix else self._K * u["u"]}
 
 
 class Sum(Block):
@@ -114,7 +136,7 @@ class Sum(Block):
         super().__init__(name)
         if not signs or set(signs) - {"+", "-"}:
             raise BlockError(f"block '{name}': signs must be a non-empty string of '+' and '-', got {signs!r}")
-        self.add_parameter("signs", signs)
+        self.add_parameter("signs", signs, structural=True)
         self._terms = [(f"u{i + 1}", 1.0 if s == "+" else -1.0) for i, s in enumerate(signs)]
         for port, sign in self._terms:
             self.add_input(port, size, description=f"term with sign {'+' if sign > 0 else '-'}")
@@ -132,12 +154,18 @@ class Saturation(Block):
 
     def __init__(self, name: str, lower: Any = -1.0, upper: Any = 1.0, *, size: int = 1):
         super().__init__(name)
-        self.lower = as_signal(self.add_parameter("lower", lower), size, f"block '{name}' lower")
-        self.upper = as_signal(self.add_parameter("upper", upper), size, f"block '{name}' upper")
-        if np.any(self.lower > self.upper):
-            raise BlockError(f"block '{name}': lower limit above upper limit")
+        self.add_parameter("lower", lower, description="lower limit")
+        self.add_parameter("upper", upper, description="upper limit")
         self.add_input("u", size, description="input")
         self.add_output("y", size, description="input clipped to [lower, upper]", depends_on=("u",))
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        size = self.input_ports["u"].size
+        self.lower = as_signal(self.parameter("lower"), size, f"block '{self.name}' lower")
+        self.upper = as_signal(self.parameter("upper"), size, f"block '{self.name}' upper")
+        if np.any(self.lower > self.upper):
+            raise BlockError(f"block '{self.name}': lower limit above upper limit")
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": np.clip(u["u"], self.lower, self.upper)}
@@ -148,7 +176,7 @@ class Mux(Block):
 
     def __init__(self, name: str, sizes: Sequence[int] = (1, 1)):
         super().__init__(name)
-        self.add_parameter("sizes", np.asarray(sizes, dtype=int))
+        self.add_parameter("sizes", np.asarray(sizes, dtype=int), structural=True)
         self._ports = [f"u{i + 1}" for i in range(len(sizes))]
         for port, size in zip(self._ports, sizes):
             self.add_input(port, size)
@@ -163,7 +191,7 @@ class Demux(Block):
 
     def __init__(self, name: str, sizes: Sequence[int] = (1, 1)):
         super().__init__(name)
-        self.add_parameter("sizes", np.asarray(sizes, dtype=int))
+        self.add_parameter("sizes", np.asarray(sizes, dtype=int), structural=True)
         self.add_input("u", int(sum(sizes)))
         self._parts = []
         start = 0

@@ -80,3 +80,29 @@ def test_unit_delay_holds_one_sample_and_restores_state():
     d.do_step(0.1, 0.1, {"u": np.array([9.0])})
     d.set_state(snap)
     assert d.compute_outputs(0.1, {})["y"][0] == 7.0
+
+
+def test_parameters_can_change_before_initialize():
+    g = Gain("g", [1.0, 2.0])
+    g.set_parameter("gain", [3.0, 4.0])
+    assert np.array_equal(out(g, u=[1.0, 1.0])["y"], [3.0, 4.0])
+    with pytest.raises(BlockError, match="does not fit"):
+        g.set_parameter("gain", [1.0, 2.0, 3.0])
+    s = Saturation("s", -1.0, 1.0)
+    s.set_parameter("upper", 0.5)
+    assert out(s, u=2.0)["y"][0] == 0.5
+    st = Step("st", t_step=1.0)
+    st.set_parameter("t_step", 2.0)
+    assert out(st, t=1.5)["y"][0] == 0.0
+    ts = TimeSeries("ts", [0.0, 1.0], [0.0, 1.0])
+    ts.set_parameter("values", [0.0, 5.0])
+    assert out(ts, t=1.0)["y"][0] == 5.0
+
+
+def test_structural_parameters_refuse_to_change():
+    s = Sum("s", signs="+-")
+    with pytest.raises(BlockError, match="'signs' fixes the block's ports"):
+        s.set_parameter("signs", "++-")
+    s.set_parameter("signs", "+-")  # the same value is fine
+    with pytest.raises(BlockError, match="'sizes' fixes"):
+        Mux("m", sizes=(1, 2)).set_parameter("sizes", [2, 2])
