@@ -3,8 +3,9 @@
 Each frame draws every link i as a segment from its frame origin p_i_I to p_i_I + l_i R_I_i e1
 (the poses of (4.1)-(4.3) by ``components.usm.kinematics.link_poses`` from the recorded
 ``plant.p``, ``plant.q``, ``plant.theta``), the path, and the end-effector trail ``plant.p_e``
-up to that time. The view follows the body along x; its y and z ranges hold the whole run and
-the path, with equal scale on all axes.
+up to that time, with grey shadows of body, trail and path on the floor of the view for depth.
+The view follows the body along x; its y and z ranges hold the whole run and the path, with
+equal scale on all axes.
 """
 
 from __future__ import annotations
@@ -63,9 +64,15 @@ class BodyView:
         self.ax.set_ylabel("y [m]")
         self.ax.set_zlabel("z [m]")
         self.ax.view_init(elev=25.0, azim=-60.0)
+        self.ax.locator_params(nbins=4)  # few tick labels: text dominates the cost of a frame
+        self.ax.tick_params(labelsize="x-small", pad=0)
         self._set_extent()
         self.path_line, = self.ax.plot([], [], [], color="0.4", linestyle="--", linewidth=1.0, label="path")
         self.trail_line, = self.ax.plot([], [], [], color="C3", linewidth=1.0, label="end-effector trail")
+        shadow = {"color": "0.75", "linewidth": 1.0}
+        self.path_shadow, = self.ax.plot([], [], [], linestyle="--", **shadow)
+        self.trail_shadow, = self.ax.plot([], [], [], **shadow)
+        self.body_shadow, = self.ax.plot([], [], [], **{**shadow, "linewidth": 3.0})
         n_links = self.P.n_links if has_body else 0
         self.link_lines = [self.ax.plot([], [], [], color="C0" if i % 2 == 0 else "C1", linewidth=4.0,
                                         solid_capstyle="butt")[0] for i in range(n_links)]
@@ -100,16 +107,23 @@ class BodyView:
         return 0.0
 
     def draw(self, k: int) -> None:
-        """Show sample k: links, trail up to k, the path across the view, the time in the title."""
+        """Show sample k: links, trail up to k, the path across the view, their shadows on the
+        floor z = lower z limit, the time in the title."""
         x_mid = self.centre_x(k)
         x_low, x_high = x_mid - self.half_x, x_mid + self.half_x
+        floor = self.z_limits[0]
         self.ax.set_xlim(x_low, x_high)
         self.path_line.set_data_3d([x_low, x_high], [0.0, 0.0], [0.0, 0.0])
+        self.path_shadow.set_data_3d([x_low, x_high], [0.0, 0.0], [floor, floor])
         if self.trail is not None:
             trail = self.trail[: k + 1]
             self.trail_line.set_data_3d(trail[:, 0], trail[:, 1], trail[:, 2])
-        for line, (start, end) in zip(self.link_lines, self.segments.get(k, ())):
-            line.set_data_3d([start[0], end[0]], [start[1], end[1]], [start[2], end[2]])
+            self.trail_shadow.set_data_3d(trail[:, 0], trail[:, 1], np.full(len(trail), floor))
+        if k in self.segments:
+            for line, (start, end) in zip(self.link_lines, self.segments[k]):
+                line.set_data_3d([start[0], end[0]], [start[1], end[1]], [start[2], end[2]])
+            outline = np.vstack([self.segments[k][:, 0], self.segments[k][-1:, 1]])
+            self.body_shadow.set_data_3d(outline[:, 0], outline[:, 1], np.full(len(outline), floor))
         self.heading.set_text(f"{self.title}\nt = {self.t[k]:.1f} s")
 
 
