@@ -135,7 +135,8 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
           u_d: float = 0.5, k_e: float = 0.5 / 15.0, k_P: float = 2.0, k_D: float = 3.0,
           k_theta_P: float = 30.0, k_theta_D: float = 50.0, k_u_P: float = 100.0, k_u_I: float = 5.0,
           K_lin_P: list = (0.2, 0.1, 0.1), k_u_I_allocation: float = 0.01, k_ang_P: float = 0.2,
-          k_ang_D: float = 1.0, lam: float = 0.02, control_period: float = 0.01, plant: str = "") -> Diagram:
+          k_ang_D: float = 1.0, lam: float = 0.02, direction_period: float = 0.002, control_period: float = 0.01,
+          plant: str = "") -> Diagram:
     """The closed loop of the module docstring.
 
     Initial state: base at ``p0`` [m], level, turned ``heading_deg`` [deg] about z, straight, moving
@@ -159,7 +160,7 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
                      q0=heading_quaternion(heading_deg), nu0=(surge0, 0.0, 0.0, 0.0, 0.0, 0.0)))
     d.add(Guidance("guidance", u_d=u_d, k_e=k_e, period=control_period))
     if joint_reference == "direction":
-        d.add(DirectionControl("direction", k_P=k_P, k_D=k_D, shape=shape, alpha=alpha, period=control_period))
+        d.add(DirectionControl("direction", k_P=k_P, k_D=k_D, shape=shape, alpha=alpha, period=direction_period))
         for signal in ("q_e", "nu_e"):
             d.connect(f"plant.{signal}", f"direction.{signal}")
         for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
@@ -168,7 +169,7 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
         theta_ref = np.zeros(model.n_joints)
         if joint_reference == "z-step":
             theta_ref[0::2] = 1.0  # unit step on the z-joints 1, 3, 5, 7 (thesis Figure 7.1)
-        d.add(FixedJointReference("direction", theta_ref, period=control_period))
+        d.add(FixedJointReference("direction", theta_ref, period=direction_period))
         d.connect("plant.q_e", "direction.q_e")
         d.connect("guidance.x_ref_I", "direction.x_ref_I")
     d.add(JointControl.for_mode(joint_mode, "joints", k_theta_P=k_theta_P, k_theta_D=k_theta_D, params=model,
@@ -223,7 +224,8 @@ _LIMITS = {
     "rigid_inertia_scale": Field(float, "s in M = s M_R + M_A (SPEC 7)", low=0.1, high=20.0),
     "u_d": Field(float, "desired surge [m/s]", low=0.01, high=2.0),
     "K_lin_P": Field(list, "diagonal of K_lin,P [1/s]", low=0.0, high=100.0, length=3),
-    "control_period": Field(float, "sample period of guidance, direction and thrusters [s]", low=0.0005, high=0.1),
+    "direction_period": Field(float, "sample period of direction control [s]", low=0.0005, high=0.1),
+    "control_period": Field(float, "sample period of guidance and thrusters [s]", low=0.0005, high=0.1),
 }
 """Ranges and choices of build's parameters; every other parameter is a number >= 0 or a string."""
 
