@@ -1,8 +1,11 @@
 """The ``cosim`` command line: run diagram files and draw them.
 
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
+                      [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
     cosim sweep FILE.py --scenarios GLOB [GLOB ...] [--jobs N] [--set name=value ...] [--out DIR]
+                        [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
+    cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback).
@@ -18,12 +21,36 @@ from pathlib import Path
 
 from cosim.errors import CosimError
 
+SWAP_HELP = ("replace block BLOCK of the built diagram by the FMI 2.0 co-simulation FMU PATH.fmu "
+             "(repeatable); only the parameters the diagram file lists in SWAP_PARAMETERS (e.g. the "
+             "initial state) are copied from the native block, the model parameters are the FMU's own")
+
+
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="diagram file: a Python file defining build(**params) -> Diagram")
     parser.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
                         help="override a build parameter (repeatable); VALUE is a Python literal or text")
     parser.add_argument("--scenario", help="a named scenario of the diagram file")
+
+
+def _add_swaps(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--swap", dest="swaps", action="append", metavar="BLOCK=PATH.fmu", default=[],
+                        help=SWAP_HELP)
+    parser.add_argument("--plant", type=Path, metavar="PATH.fmu", help="shorthand for --swap plant=PATH.fmu")
+
+
+def parse_swaps(pairs: list[str], plant: Path | None) -> dict[str, Path]:
+    """``["plant=a.fmu"]`` and ``--plant`` -> ``{"plant": Path("a.fmu")}``; each block at most once."""
+    swaps: dict[str, Path] = {}
+    for pair in pairs + ([f"plant={plant}"] if plant is not None else []):
+        block, sep, fmu = pair.partition("=")
+        if not sep or not block.strip() or not fmu.strip():
+            raise CosimError(f"--swap expects BLOCK=PATH.fmu, got {pair!r}")
+        if block.strip() in swaps:
+            raise CosimError(f"block '{block.strip()}' is swapped twice (--swap / --plant)")
+        swaps[block.strip()] = Path(fmu.strip())
+    return swaps
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -39,6 +66,7 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--step", type=float, help="master step [s] (default: the file's SIMULATION['step'])")
     run.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    _add_swaps(run)
     run.set_defaults(handler=_run)
 
     sweep = commands.add_parser("sweep", help="run a set of scenarios in parallel and compare them",
@@ -55,6 +83,7 @@ def make_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--t-end", type=float, help="end time [s] of every run")
     sweep.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
     sweep.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    _add_swaps(sweep)
     sweep.set_defaults(handler=_sweep)
 
     graph = commands.add_parser("graph", help="draw a diagram file's blocks and connections",
@@ -78,10 +107,11 @@ def _run(args: argparse.Namespace) -> int:
     from cosim.progress import ProgressBar
     from cosim.runner import run_file
 
+    swaps = parse_swaps(args.swaps, args.plant)
     bar = None if args.no_progress else ProgressBar()
     try:
         _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
-                              t_end=args.t_end, step=args.step, out=args.out, progress=bar)
+                              t_end=args.t_end, step=args.step, out=args.out, progress=bar, swaps=swaps)
     finally:
         if bar is not None:
             bar.close()
@@ -95,10 +125,12 @@ def _sweep(args: argparse.Namespace) -> int:
     from cosim.progress import ProgressBar
     from cosim.sweep import sweep_file
 
+    swaps = parse_swaps(args.swaps, args.plant)
     bar = None if args.no_progress else ProgressBar(label="scenarios ", unit="", delay=0.0)
     try:
         summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
-                               overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar)
+                               overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar,
+                               swaps=swaps)
     finally:
         if bar is not None:
             bar.close()

@@ -9,6 +9,13 @@ Output folder layout (``out``):
 
 A run that fails part way still writes what it computed (``result.*`` and a summary with the
 error) before the error is raised.
+
+Block swaps (``swaps={"plant": "SnakeModel.fmu"}``, ``cosim run --swap plant=SnakeModel.fmu`` or
+``--plant SnakeModel.fmu``) replace blocks of the built diagram by ``cosim.fmu.FmuBlock``s of the
+same name through ``cosim.fmu.swap_block``, before anything is simulated. The diagram file's
+optional ``SWAP_PARAMETERS`` (block name -> parameter names, e.g. the scenario's initial state)
+says which parameters of the native block are passed on to the FMU; every other parameter is the
+FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any scenario).
 """
 
 from __future__ import annotations
@@ -16,7 +23,8 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any, Callable
+from types import ModuleType
+from typing import Any, Callable, Mapping
 
 from cosim.diagram_file import (build_diagram, load_diagram_file, scenario_parameters,
                                 simulation_defaults)
@@ -26,8 +34,12 @@ from cosim.result import Result
 
 def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[str, Any] | None = None,
              t_end: float | None = None, step: float | None = None, out: str | Path | None = None,
-             progress: Callable[[float, float], None] | None = None) -> tuple[Result, dict[str, Any]]:
-    """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``)."""
+             progress: Callable[[float, float], None] | None = None,
+             swaps: Mapping[str, str | Path] | None = None) -> tuple[Result, dict[str, Any]]:
+    """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
+
+    ``swaps`` maps block names to FMU files that replace those blocks (see the module docstring).
+    """
     from cosim.master import Simulation
 
     module = load_diagram_file(path)
@@ -43,8 +55,11 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     if "step" not in options:
         raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
     diagram = build_diagram(module, params)
+    swapped = swap_blocks(diagram, module, swaps or {})
     summary: dict[str, Any] = {"diagram": str(path), "scenario": scenario, "params": params,
                                "step": options["step"], "t_end": t_end}
+    if swapped:
+        summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
     start = time.perf_counter()
     try:
         result = Simulation(diagram, **options).run(t_end, progress=progress)
@@ -53,6 +68,9 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
         if out is not None and exc.result is not None:
             write_outputs(exc.result, summary, Path(out))
         raise
+    finally:
+        for block in swapped.values():
+            block.terminate()
     wall = time.perf_counter() - start
     summary.update(wall_time_s=wall, real_time_factor=t_end / wall if wall > 0 else float("inf"))
     if out is not None:
@@ -65,6 +83,43 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
             _default_figure(result, out / "signals.png")
         _write_summary(summary, out)
     return result, summary
+
+
+def swap_parameters(module: ModuleType) -> dict[str, tuple[str, ...]]:
+    """The diagram file's ``SWAP_PARAMETERS`` (block name -> parameter names), checked."""
+    declared = getattr(module, "SWAP_PARAMETERS", {}) or {}
+    if not isinstance(declared, Mapping) or not all(
+            isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names) for names in declared.values()):
+        raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' must map block names to lists of parameter "
+                         f"names, got {declared!r}")
+    return {block: tuple(names) for block, names in declared.items()}
+
+
+def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) -> dict[str, Any]:
+    """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``),
+    copying the parameters the file's ``SWAP_PARAMETERS`` names; returns the new blocks by name.
+
+    Every name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
+    are terminated and the error (naming block, port and file) is raised.
+    """
+    if not swaps:
+        return {}
+    from cosim.fmu import swap_block
+
+    unknown = [name for name in swaps if name not in diagram.blocks]
+    if unknown:
+        raise CosimError(f"--swap: diagram '{diagram.name}' of '{module.__file__}' has no block(s) "
+                         f"{', '.join(unknown)}; its blocks: {', '.join(diagram.blocks)}")
+    copied = swap_parameters(module)
+    swapped: dict[str, Any] = {}
+    try:
+        for name, fmu in swaps.items():
+            swapped[name] = swap_block(diagram, name, fmu, copy_parameters=copied.get(name, ()))
+    except BaseException:
+        for block in swapped.values():
+            block.terminate()
+        raise
+    return swapped
 
 
 def write_outputs(result: Result, summary: dict[str, Any], out: Path) -> None:

@@ -4,6 +4,7 @@ Each scenario runs as in ``cosim run`` (``cosim.runner.run_file``) into ``out/NA
 travel through those files, not through the executor, so any executor works. After the runs:
 ``out/metrics.csv`` and ``out/metrics.md`` tabulate the scalar entries of every summary, and the
 diagram file's optional ``compare(results, out, summaries)`` draws overlay figures from the results.
+``swaps`` (block name -> FMU file) replaces those blocks in every scenario, as in ``cosim run --swap``.
 
 Executors have one method, ``map_unordered(function, items)``, yielding ``(item, value)`` pairs as
 they complete. ``SerialExecutor`` and ``ProcessExecutor`` are provided; a distributed engine (e.g. a
@@ -65,20 +66,22 @@ def select_scenarios(module, patterns: Iterable[str]) -> list[str]:
 class _RunScenario:
     """The picklable task of one scenario: run it into ``out/NAME`` and return its summary."""
 
-    def __init__(self, path: str, out: Path, overrides: dict[str, Any], t_end: float | None):
-        self.path, self.out, self.overrides, self.t_end = path, out, overrides, t_end
+    def __init__(self, path: str, out: Path, overrides: dict[str, Any], t_end: float | None,
+                 swaps: dict[str, str]):
+        self.path, self.out, self.overrides, self.t_end, self.swaps = path, out, overrides, t_end, swaps
 
     def __call__(self, name: str) -> dict[str, Any]:
         from cosim.runner import run_file
 
         _, summary = run_file(self.path, scenario=name, overrides=self.overrides, t_end=self.t_end,
-                              out=self.out / name)
+                              out=self.out / name, swaps=self.swaps)
         return summary
 
 
 def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jobs: int = 1,
                overrides: dict[str, Any] | None = None, t_end: float | None = None, executor=None,
-               progress: Callable[[float, float], None] | None = None) -> dict[str, dict[str, Any]]:
+               progress: Callable[[float, float], None] | None = None,
+               swaps: dict[str, str | Path] | None = None) -> dict[str, dict[str, Any]]:
     """Run the matching scenarios of ``path``; returns their summaries by name (sorted)."""
     module = load_diagram_file(path)
     names = select_scenarios(module, patterns)
@@ -86,7 +89,8 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
     out.mkdir(parents=True, exist_ok=True)
     if executor is None:
         executor = SerialExecutor() if jobs == 1 else ProcessExecutor(jobs)
-    task = _RunScenario(str(path), out, dict(overrides or {}), t_end)
+    task = _RunScenario(str(path), out, dict(overrides or {}), t_end,
+                        {name: str(fmu) for name, fmu in (swaps or {}).items()})
     summaries: dict[str, dict[str, Any]] = {}
     for name, summary in executor.map_unordered(task, names):
         summaries[name] = summary
