@@ -55,10 +55,11 @@ allocation also takes ``x_ref_I``, ``omega_ref_e`` and ``alpha_ref_e`` from the 
 fixed reference (straight, or 1 rad on every z-joint) that still reports the pointing error.
 
 Rates (SPEC 5): the master step (``SIMULATION["step"]`` = 1 ms) is the rate of the plant's RK4 step,
-of the joint servo (its closed loop has eigenvalues near -190 1/s) and of ``effort``; guidance,
-direction control and thrusters are sampled every ``control_period`` (10 ms) and held. Halving both
-(0.5 ms, 5 ms) changes the end-effector cross-track errors at 200 s by less than 1 cm
-(``tests/test_path_following_rates.py``; the measured figures are in docs/results.md).
+of the joint servo (its closed loop has eigenvalues near -190 1/s) and of ``effort``; direction
+control is sampled every ``direction_period`` (2 ms), guidance and thrusters every ``control_period``
+(10 ms), all held in between. Halving all four steps (0.5, 0.5, 1, 5 ms) changes the end-effector
+cross-track errors at 200 s by less than 1 cm (``tests/test_path_following_system.py``; the measured
+figures are in docs/results.md). At a 10 ms direction period the k_D loop of (5.9) through the fast joint servo flips sign every sample.
 
 Scenarios are the TOML files in ``diagrams/scenarios/``: a one-line ``description`` naming the
 thesis figure, and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
