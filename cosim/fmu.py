@@ -483,7 +483,8 @@ def swap_block(diagram: Any, name: str, path: str | Path, parameters: Mapping[st
     """Put an ``FmuBlock`` of the FMU at ``path`` in place of the block ``name`` of ``diagram``.
 
     The FMU must have every port of the block it replaces, with the same sizes (else
-    ``FmuVariableError`` names the missing FMI variables). ``copy_parameters`` names parameters of
+    ``FmuVariableError`` names the missing FMI variables; the ports are checked before the
+    parameters). ``copy_parameters`` names parameters of
     the replaced block whose values are passed on to the FMU (e.g. a scenario's initial state);
     ``parameters`` then sets further FMU parameters. The connections stay as they are; the block
     keeps its place in ``diagram.blocks``. Returns the new block.
@@ -491,9 +492,11 @@ def swap_block(diagram: Any, name: str, path: str | Path, parameters: Mapping[st
     native = diagram.blocks[name]
     values = {key: native.parameter(key) for key in copy_parameters}
     values.update(parameters or {})
-    block = FmuBlock(name, path, values, period=native.period)
+    block = FmuBlock(name, path, period=native.period)
     try:
         block.check_replaces(native)
+        for key, value in values.items():
+            block.set_parameter(key, value)
     except FmuError:
         block.terminate()
         raise

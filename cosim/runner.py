@@ -99,7 +99,7 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
     """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``),
     copying the parameters the file's ``SWAP_PARAMETERS`` names; returns the new blocks by name.
 
-    Every name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
+    Every block and parameter name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
     are terminated and the error (naming block, port and file) is raised.
     """
     if not swaps:
@@ -111,6 +111,11 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
         raise CosimError(f"--swap: diagram '{diagram.name}' of '{module.__file__}' has no block(s) "
                          f"{', '.join(unknown)}; its blocks: {', '.join(diagram.blocks)}")
     copied = swap_parameters(module)
+    missing = [f"'{name}.{key}'" for name in swaps for key in copied.get(name, ())
+               if key not in diagram.blocks[name].parameters]
+    if missing:
+        raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' names parameters the native blocks do not "
+                         f"have: {', '.join(missing)}")
     swapped: dict[str, Any] = {}
     try:
         for name, fmu in swaps.items():
