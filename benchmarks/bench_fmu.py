@@ -1,0 +1,110 @@
+"""Cost of the FMU plant: the path-following closed loop (diagrams/path_following.py, default
+scenario 6.2-linear, 1 kHz) with the exported SnakeModel FMU in place of the native plant, against
+the native plant; and the FMI overhead per step of the plant alone.
+
+Target (issue 6): the closed loop with the FMU plant costs at most 1.5x the native one. The runs are
+interleaved (native, FMU, native, ...) so that the load of other work on the machine hits both
+alike; min and median of the wall times of ``Simulation.run`` (building, FMU instantiation and
+initialisation excluded). The recorded results of all runs are checked to be bit for bit equal.
+
+Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N]   (numbers for docs/fmu.md)
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cosim import Simulation
+from cosim.diagram_file import build_diagram, load_diagram_file, simulation_defaults
+from cosim.fmu import FmuBlock, swap_block
+from cosim.fmu_export import export_fmu
+from cosim.runner import swap_parameters
+from cosim.testing import first_difference
+from components.snake_model import SnakeModel
+
+DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
+SCENARIO = "6.2-linear"
+PLANT_START = ("p0", "q0", "theta0", "nu0", "theta_dot0")
+"""What the plant swap copies when the diagram file declares no SWAP_PARAMETERS (the initial state)."""
+
+
+def closed_loop_run(module, fmu: Path | None, t_end: float):
+    """Wall time [s] of ``Simulation.run`` of the scenario (plant swapped for ``fmu`` unless None), and the result."""
+    diagram = build_diagram(module, module.load_scenario(SCENARIO))
+    if fmu is not None:
+        swap_block(diagram, "plant", fmu, copy_parameters=swap_parameters(module).get("plant", PLANT_START))
+    options = simulation_defaults(module)
+    options.pop("t_end", None)
+    sim = Simulation(diagram, **options)
+    try:
+        start = time.perf_counter()
+        result = sim.run(t_end)
+        return time.perf_counter() - start, result
+    finally:
+        sim.terminate()
+
+
+def plant_alone_us(block, steps: int = 2000, h: float = 1e-3) -> float:
+    """Microseconds per master step (compute_outputs + do_step) of the plant alone, with inputs that
+    change at every step (so no input transfer is skipped)."""
+    block.initialize(0.0)
+    rng = np.random.default_rng(0)
+    inputs = [{"u": rng.uniform(-1, 1, 7), "tau": rng.uniform(-1, 1, 8)} for _ in range(steps)]
+    start = time.perf_counter()
+    for k, u in enumerate(inputs):
+        block.compute_outputs(k * h, u)
+        block.do_step(k * h, h, u)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--t-end", type=float, default=3.0, help="simulated time of each closed-loop run [s]")
+    parser.add_argument("--repeats", type=int, default=5, help="runs of each kind (interleaved)")
+    args = parser.parse_args()
+    module = load_diagram_file(DIAGRAM)
+    with tempfile.TemporaryDirectory() as folder:
+        fmu = export_fmu("components.snake_model:SnakeModel", Path(folder) / "SnakeModel.fmu")
+        closed_loop_run(module, None, 0.05)  # compile and warm up both
+        closed_loop_run(module, fmu, 0.05)
+        times: dict[str, list[float]] = {"native": [], "fmu": []}
+        reference = None
+        for _ in range(args.repeats):
+            for kind, path in (("native", None), ("fmu", fmu)):
+                wall, result = closed_loop_run(module, path, args.t_end)
+                times[kind].append(wall)
+                reference = reference or result
+                difference = first_difference(result, reference)
+                if difference:
+                    raise SystemExit(f"the {kind} run differs from the first run: {difference}")
+        print(f"path-following {SCENARIO}, {args.t_end:g} s at 1 kHz, {args.repeats} interleaved runs each "
+              f"(results bit for bit equal)")
+        for kind, walls in times.items():
+            print(f"  {kind:>6} plant: min {min(walls):.3f} s, median {statistics.median(walls):.3f} s "
+                  f"({args.t_end / min(walls):.1f}x real time at best)")
+        ratio_min = min(times["fmu"]) / min(times["native"])
+        ratio_median = statistics.median(times["fmu"]) / statistics.median(times["native"])
+        print(f"  ratio FMU / native: {ratio_min:.2f}x (min/min), {ratio_median:.2f}x (median/median); target <= 1.5x")
+
+        native, swapped = SnakeModel("plant"), FmuBlock("plant", fmu)
+        try:
+            costs = {"native": [], "fmu": []}
+            for _ in range(args.repeats):
+                costs["native"].append(plant_alone_us(native))
+                costs["fmu"].append(plant_alone_us(swapped))
+        finally:
+            swapped.terminate()
+        best = {kind: min(values) for kind, values in costs.items()}
+        print(f"plant alone, compute_outputs + do_step (min of {args.repeats} x 2000 steps): native "
+              f"{best['native']:.1f} us, FMU {best['fmu']:.1f} us, FMI overhead {best['fmu'] - best['native']:.1f} us "
+              f"per step")
+
+
+if __name__ == "__main__":
+    main()
