@@ -165,6 +165,9 @@ def test_first_frame_draws_the_link_poses_of_the_first_sample(result):
     head_end = np.array(view.link_lines[-1].get_data_3d()).T[1]
     np.testing.assert_allclose(head_end, result["plant.p_e"][0], atol=1e-12)  # the head ends at frame e
     assert "t = 0.0 s" in view.heading.get_text()
+    shadow = np.array(view.body_shadow.get_data_3d()).T
+    np.testing.assert_allclose(shadow[:, :2], np.vstack([p_I, head_end])[:, :2], atol=1e-12)
+    np.testing.assert_array_equal(shadow[:, 2], view.ax.get_zlim()[0])  # on the floor of the view
 
 
 def test_view_follows_the_body_and_keeps_the_path_and_the_whole_run_in_range(result):
@@ -193,6 +196,31 @@ def test_animation_without_the_body_draws_the_trail_and_without_either_writes_no
         assert gif.n_frames == 4
     assert write_animation(Result(result.t, {"plant.p": result["plant.p"]}), tmp_path / "none") is None
     assert not (tmp_path / "none").exists()
+
+
+def test_a_run_that_blew_up_is_drawn_up_to_where_its_numbers_end(result, tmp_path):
+    data = {name: result[name].copy() for name in result.signals}
+    for values in data.values():
+        values[250:] = np.nan
+    broken = Result(result.t, data)
+    assert [p.stem for p in write_figures(broken, tmp_path)] == FIGURE_STEMS
+    x_e_I = build_figures(broken)["pointing_direction"].axes[0].lines[0].get_ydata()
+    assert np.isfinite(x_e_I[:250]).all() and np.isnan(x_e_I[250:]).all()
+    view = BodyView(broken, P, samples=np.array([200, 300]))
+    view.draw(200)
+    x_window = view.ax.get_xlim()
+    view.draw(300)
+    assert all(len(line.get_data_3d()[0]) == 0 for line in view.link_lines)
+    assert view.ax.get_xlim() == x_window  # stays where the body was last seen
+    with Image.open(write_animation(broken, tmp_path, n_frames=4)) as gif:
+        assert gif.n_frames == 4
+
+
+def test_bad_animation_arguments_are_named(result, tmp_path):
+    with pytest.raises(ValueError, match="size"):
+        write_animation(result, tmp_path, size=(0, 360))
+    with pytest.raises(ValueError, match="fps"):
+        write_animation(result, tmp_path, fps=0)
 
 
 def test_joint_count_that_does_not_fit_the_usm_parameters_is_named(result):

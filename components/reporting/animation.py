@@ -56,7 +56,9 @@ class BodyView:
                              f"describe {self.P.n_joints} joints")
         self.trail = result[TRAIL_SIGNAL] if TRAIL_SIGNAL in result else None
         samples = np.arange(len(self.t)) if samples is None else samples
-        self.segments = {k: link_segments(self.P, *(s[k] for s in self.body)) for k in samples} if has_body else {}
+        self.segments = {k: link_segments(self.P, *(s[k] for s in self.body)) for k in samples
+                         if has_body and all(np.isfinite(s[k]).all() for s in self.body)}
+        self.x_centre = 0.0
 
         self.fig = agg_figure(size[0] / DPI, size[1] / DPI, layout=None)
         self.ax = self.fig.add_axes((0.0, 0.0, 1.0, 0.88), projection="3d")
@@ -99,12 +101,13 @@ class BodyView:
         self.ax.set_box_aspect((2 * self.half_x, spans[0], spans[1]))
 
     def centre_x(self, k: int) -> float:
-        """The x [m] the view is centred on at sample k: the body's middle, else the end-effector."""
+        """The x [m] the view is centred on at sample k: the body's middle, else the end-effector,
+        else (non-finite samples) where it was last."""
         if k in self.segments:
-            return float(self.segments[k][:, :, 0].mean())
-        if self.trail is not None:
-            return float(self.trail[k, 0])
-        return 0.0
+            self.x_centre = float(self.segments[k][:, :, 0].mean())
+        elif self.trail is not None and np.isfinite(self.trail[k, 0]):
+            self.x_centre = float(self.trail[k, 0])
+        return self.x_centre
 
     def draw(self, k: int) -> None:
         """Show sample k: links, trail up to k, the path across the view, their shadows on the
@@ -121,9 +124,13 @@ class BodyView:
             self.trail_shadow.set_data_3d(trail[:, 0], trail[:, 1], np.full(len(trail), floor))
         if k in self.segments:
             for line, (start, end) in zip(self.link_lines, self.segments[k]):
-                line.set_data_3d([start[0], end[0]], [start[1], end[1]], [start[2], end[2]])
+                line.set_data_3d(*np.column_stack([start, end]))
             outline = np.vstack([self.segments[k][:, 0], self.segments[k][-1:, 1]])
-            self.body_shadow.set_data_3d(outline[:, 0], outline[:, 1], np.full(len(outline), floor))
+        else:  # no finite body at this sample
+            for line in self.link_lines:
+                line.set_data_3d([], [], [])
+            outline = np.empty((0, 3))
+        self.body_shadow.set_data_3d(outline[:, 0], outline[:, 1], np.full(len(outline), floor))
         self.heading.set_text(f"{self.title}\nt = {self.t[k]:.1f} s")
 
 
@@ -135,6 +142,10 @@ def write_animation(result, out_dir: str | Path, params: Mapping[str, Any] | Non
     ``usm_params`` gives the link lengths (default ``UsmParams()``; the heavy variant has the same
     geometry). Returns None, writing nothing, when the result has neither the body signals
     (``plant.p``, ``plant.q``, ``plant.theta``) nor the trail (``plant.p_e``)."""
+    if len(size) != 2 or min(size) < 16:
+        raise ValueError(f"size must be (width, height) of at least 16 pixels each, got {size}")
+    if fps <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
     if not all(name in result for name in BODY_SIGNALS) and TRAIL_SIGNAL not in result:
         return None
     samples = frame_samples(len(result.t), n_frames)

@@ -64,8 +64,13 @@ class FigureSpec:
 
 
 def pointing_directions(q_e: np.ndarray) -> np.ndarray:
-    """The end-effector x axis in I, R_I_e e1 with R from (4.11), for each row [eta, eps] of ``q_e``."""
-    return np.array([base_rotation(q)[:, 0] for q in q_e]).reshape(len(q_e), 3)
+    """The end-effector x axis in I, R_I_e e1 with R from (4.11), for each row [eta, eps] of ``q_e``;
+    NaN where a row is not a finite nonzero quaternion (as at the end of a run that blew up)."""
+    x_e_I = np.full((len(q_e), 3), np.nan)
+    for k, q in enumerate(q_e):
+        if np.isfinite(q).all() and q @ q > 0.0:
+            x_e_I[k] = base_rotation(q)[:, 0]
+    return x_e_I
 
 
 def signals_with_derived(result) -> dict[str, np.ndarray]:
