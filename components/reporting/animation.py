@@ -42,7 +42,12 @@ def frame_samples(n_samples: int, n_frames: int) -> np.ndarray:
 
 
 class BodyView:
-    """The figure of the animation; ``draw(k)`` shows sample k of ``result``."""
+    """The figure of the animation; ``draw(k)`` shows sample k of ``result``.
+
+    ``P`` gives the link lengths (default ``UsmParams()``), ``params`` may carry ``scenario`` and
+    ``description`` for the title, ``size`` is (width, height) in pixels, ``samples`` the sample
+    indices whose body poses are computed (default all): ``draw`` shows the body only at those.
+    """
 
     def __init__(self, result, P: UsmParams | None = None, params: Mapping[str, Any] | None = None,
                  size: tuple[int, int] = (480, 360), samples: np.ndarray | None = None):
@@ -50,14 +55,14 @@ class BodyView:
         self.t = result.t
         self.title = scenario_title(params, "USM along the path")
         has_body = all(name in result for name in BODY_SIGNALS)
-        self.body = tuple(result[name] for name in BODY_SIGNALS) if has_body else None
-        if has_body and self.body[2].shape[1] != self.P.n_joints:
-            raise ValueError(f"plant.theta has {self.body[2].shape[1]} joint angles but the USM parameters "
+        body = tuple(result[name] for name in BODY_SIGNALS) if has_body else ()
+        if has_body and body[2].shape[1] != self.P.n_joints:
+            raise ValueError(f"plant.theta has {body[2].shape[1]} joint angles but the USM parameters "
                              f"describe {self.P.n_joints} joints")
         self.trail = result[TRAIL_SIGNAL] if TRAIL_SIGNAL in result else None
         samples = np.arange(len(self.t)) if samples is None else samples
-        self.segments = {k: link_segments(self.P, *(s[k] for s in self.body)) for k in samples
-                         if has_body and all(np.isfinite(s[k]).all() for s in self.body)}
+        self.segments = {int(k): link_segments(self.P, *(s[k] for s in body)) for k in samples
+                         if has_body and all(np.isfinite(s[k]).all() for s in body)}
         self.x_centre = 0.0
 
         self.fig = agg_figure(size[0] / DPI, size[1] / DPI, layout=None)
