@@ -228,14 +228,16 @@ class FmuBlock(Block):
         deps = self._dependencies(md)
         self._output_vrs = self._declare_ports("output", by_causality["output"], deps)
         self._declare_parameters(by_causality["parameter"])
-        self._u_all = np.concatenate([np.zeros(p.size) if p.default is None else p.default
-                                      for p in self.input_ports.values()] or [np.zeros(0)])
-        self._u_in_fmu: np.ndarray | None = None
         self._in_vr, self._in_slices = _value_references(self._input_vrs)
         self._out_vr, self._out_slices = _value_references(self._output_vrs)
         self._u_buf = (ctypes.c_double * len(self._in_vr))()
         self._y_buf = (ctypes.c_double * len(self._out_vr))()
         self._u_view = np.ctypeslib.as_array(self._u_buf) if len(self._in_vr) else np.zeros(0)
+        for port, part in self._in_slices.items():
+            default = self.input_ports[port].default
+            self._u_view[part] = 0.0 if default is None else default
+        self._inputs_sent = False
+        """True while the FMU holds the input values of ``_u_view`` (the last inputs given)."""
         self._y_view = np.ctypeslib.as_array(self._y_buf) if len(self._out_vr) else np.zeros(0)
 
     def _declare_ports(self, causality: str, variables: list,
@@ -396,21 +398,24 @@ class FmuBlock(Block):
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
         self._running = True
-        self._u_in_fmu = None
+        self._inputs_sent = False
 
     def _set_inputs(self, u: Signals) -> None:
-        """One fmi2SetReal for all inputs, skipped when they equal what the FMU holds already."""
-        u_all = self._u_all.copy()
+        """One fmi2SetReal for all inputs, skipped when they equal what the FMU holds already.
+
+        ``_u_view`` (the value buffer of the call) holds the last inputs given; ports missing from
+        ``u`` keep theirs (at first: the defaults).
+        """
+        view, changed = self._u_view, not self._inputs_sent
         for port, part in self._in_slices.items():
-            if port in u:
-                u_all[part] = u[port]
-        if self._u_in_fmu is not None and (u_all == self._u_in_fmu).all():
-            return
-        if u_all.size:
-            self._u_view[:] = u_all
+            value = u.get(port)
+            if value is not None and (changed or not (view[part] == value).all()):
+                view[part] = value
+                changed = True
+        if changed and view.size:
+            self._inputs_sent = False
             self._call_raw("fmi2SetReal", self._c, self._in_vr, len(self._in_vr), self._u_buf)
-        self._u_in_fmu = u_all
-        self._u_all = u_all
+        self._inputs_sent = True
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         self._require_running("compute_outputs")
@@ -433,12 +438,12 @@ class FmuBlock(Block):
         handle = self._call("fmi2GetFMUstate", self._fmu.getFMUstate)
         if not self.can_serialize_state:
             self._saved_states.append(handle)
-            return {"fmu_state_handle": len(self._saved_states) - 1, "inputs": self._u_all.copy()}
+            return {"fmu_state_handle": len(self._saved_states) - 1, "inputs": self._u_view.copy()}
         try:
             data = self._call("fmi2SerializeFMUstate", self._fmu.serializeFMUstate, handle)
         finally:
             self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, handle)
-        return {"fmu_state": np.frombuffer(data, dtype=np.uint8).copy(), "inputs": self._u_all.copy()}
+        return {"fmu_state": np.frombuffer(data, dtype=np.uint8).copy(), "inputs": self._u_view.copy()}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         self._require_running("set_state")
@@ -453,8 +458,8 @@ class FmuBlock(Block):
             self._call("fmi2SetFMUstate", self._fmu.setFMUstate, self._saved_states[int(state["fmu_state_handle"])])
         else:
             raise FmuError(f"not a state of an FMU block: keys {sorted(state)}", fmu=self.path, instance=self.name)
-        self._u_all = np.array(state["inputs"], dtype=float)
-        self._u_in_fmu = self._u_all.copy()
+        self._u_view[:] = np.asarray(state["inputs"], dtype=float)
+        self._inputs_sent = True
 
     def terminate(self) -> None:
         """fmi2Terminate, fmi2FreeInstance and removal of the extracted folder (safe to call twice)."""
