@@ -30,7 +30,7 @@ import ast
 import importlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -171,6 +171,15 @@ def exposed_value(value: Any) -> np.ndarray | None:
     return arr
 
 
+class Selection(NamedTuple):
+    """Value references checked for one type: their index array, whether any of them is an
+    output, and whether all of them are inputs."""
+
+    idx: np.ndarray
+    any_output: bool
+    all_inputs: bool
+
+
 class BlockSlave(Fmi2Slave):
     """An FMI 2.0 co-simulation slave that runs one block (see the module docstring)."""
 
@@ -296,55 +305,57 @@ class BlockSlave(Fmi2Slave):
         causality = [v.causality for v in self.vars.values()]
         self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
         self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)
-        self._checked: dict[tuple[type, int, int], tuple[list[int], np.ndarray]] = {}
+        self._checked: dict[tuple[type, int, int], tuple[list[int], Selection]] = {}
 
-    def _indices(self, vrs: list[int], kind: type) -> np.ndarray:
+    def _indices(self, vrs: list[int], kind: type) -> Selection:
         """``vrs`` as an index array, checked to be variables of type ``kind``. The master asks for
         the same lists at every step (all inputs, all outputs): checked lists are remembered by type,
-        length and first element."""
+        length and first element, with their causalities."""
         key = (kind, len(vrs), vrs[0] if vrs else -1)
-        last_vrs, last_idx = self._checked.get(key, (None, None))
+        last_vrs, last = self._checked.get(key, (None, None))
         if vrs == last_vrs:
-            return last_idx
+            return last
         idx = np.asarray(vrs, dtype=np.intp)
         code = (Real, Integer, Boolean, String).index(kind)
         if idx.size and (idx.min() < 0 or idx.max() >= self._type_code.size or (self._type_code[idx] != code).any()):
             wrong = [vr for vr in vrs if not (0 <= vr < self._type_code.size and self._type_code[vr] == code)]
             names = [self.vars[vr].name if vr in self.vars else f"#{vr}" for vr in wrong]
             raise SlaveError(f"variable(s) {', '.join(names)} are not of type {kind.__name__}")
-        self._checked[key] = (list(vrs), idx)
-        return idx
+        selection = Selection(idx, bool(self._is_output[idx].any()), bool(self._is_input[idx].all()))
+        self._checked[key] = (list(vrs), selection)
+        return selection
 
-    def _check_settable(self, idx: np.ndarray) -> None:
-        if self._is_output[idx].any():
+    def _check_settable(self, selection: Selection) -> None:
+        idx = selection.idx
+        if selection.any_output:
             outputs = [self.vars[int(vr)].name for vr in idx if self._is_output[vr]]
             raise SlaveError(f"output variable(s) {', '.join(outputs)} cannot be set")
         if not self.initialized:
             self._parameters_stale = True
-        elif not self._is_input[idx].all():
+        elif not selection.all_inputs:
             fixed = [self.vars[int(vr)].name for vr in idx if not self._is_input[vr]]
             raise SlaveError(f"parameter(s) {', '.join(fixed)} are fixed after initialization")
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        idx = self._indices(vrs, Real)
-        if self._outputs_stale and self._is_output[idx].any():
+        selection = self._indices(vrs, Real)
+        if self._outputs_stale and selection.any_output:
             self._update_outputs()
-        return self._reals_array[idx].tolist()
+        return self._reals_array[selection.idx].tolist()
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        idx = self._indices(vrs, Real)
-        self._check_settable(idx)
-        self._reals_array[idx] = values
+        selection = self._indices(vrs, Real)
+        self._check_settable(selection)
+        self._reals_array[selection.idx] = values
         self._outputs_stale = True
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, Integer)]
+        return [self._others[int(vr)] for vr in self._indices(vrs, Integer).idx]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, Boolean)]
+        return [self._others[int(vr)] for vr in self._indices(vrs, Boolean).idx]
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, String)]
+        return [self._others[int(vr)] for vr in self._indices(vrs, String).idx]
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._set_other(vrs, values, Integer, int)
@@ -356,9 +367,9 @@ class BlockSlave(Fmi2Slave):
         self._set_other(vrs, values, String, str)
 
     def _set_other(self, vrs: list[int], values: list[Any], kind: type, convert: type) -> None:
-        idx = self._indices(vrs, kind)
-        self._check_settable(idx)
-        for vr, value in zip(idx, values):
+        selection = self._indices(vrs, kind)
+        self._check_settable(selection)
+        for vr, value in zip(selection.idx, values):
             self._others[int(vr)] = convert(value)
 
     # ----- lifecycle ----------------------------------------------------------------------------
