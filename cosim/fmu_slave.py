@@ -228,6 +228,9 @@ class BlockSlave(Fmi2Slave):
                 self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                             description=port.description, getter=lambda: None))
             self._outputs[port.name] = np.array(vrs, dtype=np.intp)
+        # a port's value references are consecutive: slices of the value array for the per-step copies
+        self._input_slices = {name: slice(int(vrs[0]), int(vrs[-1]) + 1) for name, vrs in self._inputs.items()}
+        self._output_slices = {name: slice(int(vrs[0]), int(vrs[-1]) + 1) for name, vrs in self._outputs.items()}
 
     def _register_parameters(self) -> None:
         self._parameter_layout: dict[str, tuple[np.ndarray, tuple[int, ...], np.dtype]] = {}
@@ -395,14 +398,14 @@ class BlockSlave(Fmi2Slave):
         self._outputs_stale = True
 
     def _input_signals(self) -> dict[str, np.ndarray]:
-        return {name: self._reals_array[vrs] for name, vrs in self._inputs.items()}
+        return {name: self._reals_array[part].copy() for name, part in self._input_slices.items()}
 
     def _update_outputs(self) -> None:
         if self._parameters_stale:
             self._apply_parameters()
         outputs = self.block.compute_outputs(self.time, self._input_signals())
-        for name, vrs in self._outputs.items():
-            self._reals_array[vrs] = outputs[name]
+        for name, part in self._output_slices.items():
+            self._reals_array[part] = outputs[name]
         self._outputs_stale = False
 
     def do_step(self, current_time: float, step_size: float) -> bool:
