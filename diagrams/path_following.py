@@ -96,6 +96,9 @@ SIMULATION = {
     "record_interval": 0.05,
 }
 
+SWAP_PARAMETERS = {"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]}
+"""What ``cosim run --plant PLANT.fmu`` (docs/fmu.md) passes on to the FMU: the scenario's initial state."""
+
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = "6.2-linear"
 THRUST_MODES = ("surge-ee", "surge-base", "allocation", "none")
@@ -136,8 +139,8 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
           u_d: float = 0.5, k_e: float = 0.5 / 15.0, k_P: float = 2.0, k_D: float = 3.0,
           k_theta_P: float = 30.0, k_theta_D: float = 50.0, k_u_P: float = 100.0, k_u_I: float = 5.0,
           K_lin_P: list = (0.2, 0.1, 0.1), k_u_I_allocation: float = 0.01, k_ang_P: float = 0.2,
-          k_ang_D: float = 1.0, lam: float = 0.02, direction_period: float = 0.002, control_period: float = 0.01,
-          plant: str = "") -> Diagram:
+          k_ang_D: float = 1.0, lam: float = 0.02, direction_period: float = 0.002,
+          control_period: float = 0.01) -> Diagram:
     """The closed loop of the module docstring.
 
     Initial state: base at ``p0`` [m], level, turned ``heading_deg`` [deg] about z, straight, moving
@@ -147,7 +150,7 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     [N m/rad], ``k_theta_D`` [N m s/rad]) and Table 6.2 (``k_u_P`` [N s/m], ``k_u_I`` [N/m] of the
     PI; ``K_lin_P`` [1/s], ``k_u_I_allocation`` [1/s^2], ``k_ang_P`` [1/s^2], ``k_ang_D`` [1/s],
     ``lam`` of the allocation). ``joint_mode`` 1-4 is Table 6.4. ``control_period`` [s] samples
-    guidance, direction and thrusters. ``plant``: path of a SnakeModel FMU to swap in ('' = native).
+    guidance and thrusters, ``direction_period`` [s] direction control.
     """
     problems = [f"{name} = {value!r} is not one of {', '.join(choices)}" for name, value, choices in
                 (("shape", shape, SHAPES), ("thrust", thrust, THRUST_MODES),
@@ -190,10 +193,6 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     if thrust == "allocation":
         for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
             d.connect(f"guidance.{signal}", f"thrusters.{signal}")
-    if plant:
-        from cosim.fmu import swap_block
-
-        swap_block(d, "plant", plant, copy_parameters=("variant", "rigid_inertia_scale", "p0", "q0", "nu0"))
     return d
 
 
