@@ -75,6 +75,7 @@ from typing import Any
 import numpy as np
 
 from cosim import Block, Diagram
+from cosim.block import as_signal
 from cosim.errors import CosimError
 from cosim.schema import Field, SchemaError, load_toml, validate
 from components.attitude.error_geometry import reduced_attitude_error
@@ -120,6 +121,9 @@ class FixedJointReference(Block):
         self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
         self.add_output("theta_ref", self.theta_ref.size, unit="rad", description="joint references", depends_on=())
         self.add_output("phi", 1, unit="rad", description="end-effector pointing error (3.6)")
+
+    def parameters_changed(self) -> None:
+        self.theta_ref = as_signal(self.parameter("theta_ref"), self.theta_ref.size, f"block '{self.name}' theta_ref")
 
     def compute_outputs(self, t, u):
         R_I_e = quat_to_rot(u["q_e"] / np.linalg.norm(u["q_e"]))

@@ -1,0 +1,67 @@
+"""diagrams/path_following.py without long runs: the signal contract, the fixed joint reference,
+the summary metrics and the report's fallback without components.reporting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import Simulation
+from cosim.diagram_file import load_diagram_file
+from cosim.errors import CosimError
+from cosim.result import Result
+
+DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
+
+
+@pytest.fixture(scope="module")
+def module():
+    return load_diagram_file(DIAGRAM)
+
+
+def test_every_scenario_records_the_whole_signal_contract(module):
+    """Constructing the simulation checks that each SIMULATION['record'] name is an output."""
+    for name in module.list_scenarios():
+        sim = Simulation(module.build(**module.load_scenario(name)), module.SIMULATION["step"],
+                         record=module.SIMULATION["record"], record_interval=module.SIMULATION["record_interval"])
+        assert set(sim.recorded) == set(module.SIMULATION["record"]), name
+
+
+def test_fixed_reference_holds_its_angles_and_reports_the_pointing_error(module):
+    block = module.FixedJointReference("direction", np.arange(8.0), period=None)
+    q_e = module.heading_quaternion(90.0)  # end-effector pointing along +y
+    out = block.compute_outputs(0.0, {"q_e": q_e, "x_ref_I": np.array([1.0, 0.0, 0.0])})
+    np.testing.assert_array_equal(out["theta_ref"], np.arange(8.0))
+    assert out["phi"][0] == pytest.approx(np.pi / 2, abs=1e-12)
+    block.set_parameter("theta_ref", np.ones(8))
+    np.testing.assert_array_equal(block.compute_outputs(0.0, {"q_e": q_e, "x_ref_I": np.ones(3)})["theta_ref"], 1.0)
+    with pytest.raises(CosimError, match="theta_ref"):
+        block.set_parameter("theta_ref", np.ones(3))
+
+
+def test_z_step_scenario_steps_only_the_z_joints(module):
+    d = module.build(**module.load_scenario("7.6.1-joint-coupling"))
+    np.testing.assert_array_equal(d.blocks["direction"].theta_ref, [1, 0, 1, 0, 1, 0, 1, 0])
+    np.testing.assert_array_equal(d.blocks["thrusters"].compute_outputs(0.0, {"x": np.r_[np.zeros(3), 1, np.zeros(25)]})["u"], 0.0)
+
+
+def test_metrics_of_a_known_signal(module):
+    t = np.arange(0.0, 200.01, 0.05)
+    y = np.where(t >= 150.0, 0.3 * np.sin(2 * np.pi * t / 10.0), 5.0)
+    z = -1.0 + 0.001 * t
+    result = Result(t, {"plant.p_e": np.column_stack([0.5 * t, y, z]),
+                        "effort.thrust_effort": 2.0 * t, "effort.joint_effort": 3.0 * t})
+    m = module.metrics(result)
+    assert m["y_final"] == pytest.approx(y[-1]) and m["z_final"] == pytest.approx(z[-1])
+    assert m["y_peak_to_peak_last_50s"] == pytest.approx(0.6, abs=1e-3)
+    assert m["z_mean_last_50s"] == pytest.approx(-1.0 + 0.001 * 175.0, abs=1e-9)
+    assert (m["thrust_effort"], m["joint_effort"]) == (pytest.approx(400.0), pytest.approx(600.0))
+
+
+def test_report_returns_the_metrics_and_lists_what_it_wrote(module, tmp_path):
+    res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.5)
+    summary = module.report(res, tmp_path, {"shape": "linear"})
+    assert set(module.metrics(res)) <= set(summary)
+    assert all(Path(p).is_file() for p in summary["figures"])
