@@ -1,6 +1,6 @@
 """Speed of the path-following system (diagrams/path_following.py): the real-time factor of the
-default 200 s scenario (6.2 linear; plant and joint servo at 1 kHz, the other controllers at 100 Hz),
-the cost of each block per master step, and the wall time of the whole chapter 6 set (the '6.*'
+default 200 s scenario (6.2 linear; plant and joint servo at 1 kHz, direction control at 500 Hz,
+guidance and thrusters at 100 Hz), the cost of each block's call, and the wall time of the whole chapter 6 set (the '6.*'
 scenarios) swept over all cores.
 
 Targets (issue 5, 2-core machine): >= 10x real time for the default scenario, < 5 minutes for the set.
@@ -47,7 +47,7 @@ def block_costs(calls: int = 2000) -> dict[str, float]:
         "joints.compute_outputs": lambda: diagram.blocks["joints"].compute_outputs(0.0, {"x": y["x"], "theta_ref": theta_ref}),
         "effort.do_step": lambda: diagram.blocks["effort"].do_step(0.0, STEP, inputs),
         "guidance.compute_outputs (100 Hz)": lambda: guidance.compute_outputs(0.0, guidance_in),
-        "direction.compute_outputs (100 Hz)": lambda: diagram.blocks["direction"].compute_outputs(0.0, direction_in),
+        "direction.compute_outputs (500 Hz)": lambda: diagram.blocks["direction"].compute_outputs(0.0, direction_in),
         "thrusters.compute_outputs (100 Hz)": lambda: diagram.blocks["thrusters"].compute_outputs(0.0, {"x": y["x"]}),
     }
     costs = {}
