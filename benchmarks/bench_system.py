@@ -1,7 +1,7 @@
 """Speed of the path-following system (diagrams/path_following.py): the real-time factor of the
 default 200 s scenario (6.2 linear; plant and joint servo at 1 kHz, direction control at 500 Hz,
-guidance and thrusters at 100 Hz), the cost of each block's call, and the wall time of the whole chapter 6 set (the '6.*'
-scenarios) swept over all cores.
+guidance and thrusters at 100 Hz), the cost of each block's call, and the wall time of the whole
+chapter 6 set (the '6.*' scenarios, figures and animations included) swept over all cores.
 
 Targets (issue 5, 2-core machine): >= 10x real time for the default scenario, < 5 minutes for the set.
 
