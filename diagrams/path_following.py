@@ -156,12 +156,7 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     ``lam`` of the allocation). ``joint_mode`` 1-4 is Table 6.4. ``control_period`` [s] samples
     guidance and thrusters, ``direction_period`` [s] direction control.
     """
-    problems = [f"{name} = {value!r} is not one of {', '.join(choices)}" for name, value, choices in
-                (("shape", shape, SHAPES), ("thrust", thrust, THRUST_MODES),
-                 ("joint_reference", joint_reference, JOINT_REFERENCES), ("thrusters", thrusters, THRUSTER_SETS))
-                if value not in choices]
-    if problems:
-        raise CosimError("path_following.build: " + "; ".join(problems))
+    check_arguments(locals())
     model = load_params(None, variant=variant, rigid_inertia_scale=rigid_inertia_scale)
     d = Diagram("path_following")
     d.add(SnakeModel("plant", variant=variant, rigid_inertia_scale=rigid_inertia_scale, p0=p0,
@@ -248,6 +243,13 @@ def _scenario_schema() -> dict[str, Field]:
 
 
 SCENARIO_SCHEMA = _scenario_schema()
+
+
+def check_arguments(arguments: dict[str, Any]) -> None:
+    """Check ``build``'s arguments (from a scenario or ``--set``) against ``SCENARIO_SCHEMA``;
+    ``SchemaError`` names every bad one."""
+    values = {k: list(v) if isinstance(v, (tuple, np.ndarray)) else v for k, v in arguments.items()}
+    validate(values, SCENARIO_SCHEMA, "path_following.build")
 
 
 def list_scenarios() -> list[str]:

@@ -106,7 +106,13 @@ def test_invalid_toml_and_unknown_scenario_name_the_file_and_the_choices(module,
         module.load_scenario("nope")
 
 
-def test_build_rejects_bad_choices_passed_past_the_schema(module):
-    with pytest.raises(CosimError, match="shape = 'spiral' is not one of uniform, linear, exponential.*"
-                                         "thrust = 'jet' is not one of"):
-        module.build(shape="spiral", thrust="jet")
+def test_build_checks_arguments_that_bypass_the_files_against_the_same_schema(module):
+    """``cosim run --set`` values reach build() without a file: they get the same checks."""
+    with pytest.raises(SchemaError) as info:
+        module.build(shape="spiral", thrust="jet", joint_mode=2.0, p0=(0.0, 1.0))
+    text = str(info.value)
+    assert "path_following.build" in text and len(info.value.problems) == 4
+    for fragment in ("shape = 'spiral' is not one of", "thrust = 'jet' is not one of",
+                     "joint_mode must be an integer", "p0 must have 3 elements"):
+        assert fragment in text
+    module.build(p0=np.array([0.0, 0.0, -1.0]), alpha=2)  # arrays and integers where numbers go are fine
