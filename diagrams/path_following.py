@@ -2,31 +2,31 @@
 
 The five blocks of Appendix D close the loop around the plant; ``effort`` only measures::
 
-                       p_e, q_e, nu_e
+                       p_e, q_e, nu_e (to guidance and direction)
           +-------------------------------------------+
           |                                           |
           v                                           |
     +----------+ x_ref_I, omega_ref_e,  +-----------+ |
     | guidance |----------------------->| direction | |
     | (5.1-8)  |   alpha_ref_e          | (5.9-14)  | |
-    +----------+          |             +-----------+ |
-          |               |                | theta_ref|
-          |               v                v          |
-          |        +-----------+     +----------+     |
-          +------->| thrusters |     |  joints  |     |
-      (allocation) | (5.16) or |     |  (5.15)  |     |
-                   | (5.17-22) |     +----------+     |
-                   +-----------+          | tau       |
+    +----------+                        +-----------+ |
+          |                                  | theta_ref
+          | (allocation only)                v        |
+          |        +-----------+       +----------+   |
+          +------->| thrusters |       |  joints  |   |
+                   | (5.16) or |       |  (5.15)  |   |
+                   | (5.17-22) |       +----------+   |
+                   +-----------+          |  tau      |
                         | u               v           |
                         |           +-----------+     |
                         +---------->|   plant   |-----+
-                        |           |  (4.14)   |---> x (to thrusters, joints)
+                        |           |  (4.14)   |----> x (to thrusters and joints)
                         |           +-----------+
-                        |                 ^ tau
-                        v                 |
-                   +---------------------------+
-                   |   effort: int sum|u|, sum|tau|  |
-                   +---------------------------+
+                        |  tau (from joints)
+                        v      v
+                   +-------------------------------+
+                   | effort: int sum|u|, sum|tau|  |
+                   +-------------------------------+
 
 ==========================  =========================  =====  =============================================
 signal                      from -> to                 size   meaning
