@@ -17,7 +17,7 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 	touch $@
 
 run: $(VENV)/.installed
-	$(BIN)/cosim run diagrams/first_order.py --out $(RESULTS)
+	$(BIN)/cosim run diagrams/path_following.py --out $(RESULTS)
 
 test: $(VENV)/.installed
 	$(BIN)/python -m pytest -q
