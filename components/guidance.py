@@ -25,7 +25,7 @@ import numpy as np
 
 from cosim.block import Block, as_signal
 from cosim.errors import BlockError
-from components.usm.so3 import quat_to_rot
+from components.usm.so3 import cross, quat_to_rot
 
 
 class ReferenceDirection(NamedTuple):
@@ -63,13 +63,13 @@ def reference_direction(p_e_I: np.ndarray, R_I_e: np.ndarray, nu_e: np.ndarray, 
     mu_norm = np.linalg.norm(mu)
     x_ref_I = mu / mu_norm
     mu_dot = -K_diag * (R_I_e @ v_e)
-    mu_ddot = -K_diag * (R_I_e @ (np.cross(omega_e, v_e) + v_e_dot))
+    mu_ddot = -K_diag * (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
     inv_norm_dot = -(mu @ mu_dot) / mu_norm**3  # (5.8)
     x_dot = mu_dot / mu_norm  # (5.4)
     x_ddot = 2.0 * inv_norm_dot * mu_dot + mu_ddot / mu_norm  # (5.7)
     perpendicular = np.eye(3) - np.outer(x_ref_I, x_ref_I)
-    omega_ref_e = R_I_e.T @ np.cross(x_ref_I, x_dot)  # (5.5)
-    alpha_ref_e = R_I_e.T @ np.cross(x_ref_I, x_ddot)
+    omega_ref_e = R_I_e.T @ cross(x_ref_I, x_dot)  # (5.5)
+    alpha_ref_e = R_I_e.T @ cross(x_ref_I, x_ddot)
     return ReferenceDirection(x_ref_I, perpendicular @ x_dot, perpendicular @ x_ddot, omega_ref_e, alpha_ref_e)
 
 

@@ -3,7 +3,8 @@ compensation, optional torque saturation (Table 6.4) and an optional joint-rate 
 
 ``tau = -k_theta,P (theta - theta*) - k_theta,D theta_dot + g_theta``  (5.15)
 
-with ``g_theta = g(q, theta)[6:]`` (4.21), computed by the controller's own model. The joint-rate
+with ``g_theta = g(q, theta)[6:]`` (4.21), computed by the controller's own model
+(``components.usm.dynamics.joint_hydrostatics``). The joint-rate
 limit (30 rpm on the real robot, thesis 7.7, not applied in the thesis's runs) is written as the
 same PD in velocity form: ``tau = -k_theta,D (theta_dot - sat(k_theta,P/k_theta,D (theta* - theta),
 rate_max)) + g_theta``, identical to (5.15) while the commanded rate is within the limit, and
@@ -18,7 +19,7 @@ import numpy as np
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.usm.dynamics import gravity_vector
+from components.usm.dynamics import joint_hydrostatics
 from components.usm.params import UsmParams, UsmParamsError, load_params
 
 JOINT_MODES = {1: (True, False), 2: (False, False), 3: (True, True), 4: (False, True)}
@@ -103,13 +104,14 @@ class JointControl(Block):
                 raise BlockError(f"block '{self.name}': {name} must be finite and >= 0, got {p(name)!r}")
         if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
             raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
+        self._law = (p("hydrostatic_compensation"), p("k_theta_P"), p("k_theta_D"),
+                     p("rate_limit") if p("limit_rate") else None,
+                     p("torque_limit") if p("saturate_torque") else None)
 
     def compute_outputs(self, t, u):
-        p, n_j = self.parameter, self.model.n_joints
+        compensate, k_P, k_D, rate_max, torque_max = self._law
+        n_j = self.model.n_joints
         x = u["x"]
         theta, theta_dot = x[7:7 + n_j], x[13 + n_j:]
-        g_theta = gravity_vector(self.model, x[3:7], theta)[6:] if p("hydrostatic_compensation") else np.zeros(n_j)
-        tau = joint_torques(theta, theta_dot, u["theta_ref"], g_theta, p("k_theta_P"), p("k_theta_D"),
-                            p("rate_limit") if p("limit_rate") else None,
-                            p("torque_limit") if p("saturate_torque") else None)
-        return {"tau": tau}
+        g_theta = joint_hydrostatics(self.model, x) if compensate else np.zeros(n_j)
+        return {"tau": joint_torques(theta, theta_dot, u["theta_ref"], g_theta, k_P, k_D, rate_max, torque_max)}

@@ -47,6 +47,7 @@ the last finite communication point.
 from __future__ import annotations
 
 import fnmatch
+import math
 from typing import Any, Callable, Iterable, Mapping
 
 import networkx as nx
@@ -153,21 +154,19 @@ class _Loop:
 
 
 class _RateTable:
-    """The entries due at macro step k (those whose modulus divides k), cached per pattern of rates."""
+    """The entries due at macro step k (those whose modulus divides k), cached per k modulo the
+    least common multiple of the moduli (the pattern of due entries repeats with that period)."""
 
     def __init__(self, entries: list[tuple[Any, int]]):
         self._entries = entries
-        self._moduli = tuple(sorted({m for _, m in entries if m > 1}))
-        self._all = [e for e, _ in entries]
-        self._cache: dict[tuple[bool, ...], list] = {}
+        self._period = math.lcm(*(m for _, m in entries)) if entries else 1
+        self._cache: dict[int, list] = {}
 
     def due(self, k: int) -> list:
-        if not self._moduli:
-            return self._all
-        key = tuple(k % m == 0 for m in self._moduli)
-        entries = self._cache.get(key)
+        phase = k % self._period
+        entries = self._cache.get(phase)
         if entries is None:
-            entries = self._cache[key] = [e for e, m in self._entries if k % m == 0]
+            entries = self._cache[phase] = [e for e, m in self._entries if k % m == 0]
         return entries
 
 
@@ -230,6 +229,8 @@ class Master:
             else:
                 self._item_list.append((compiled(item), self.moduli[item.block]))
         self._items = _RateTable(self._item_list)
+        self._fresh = _RateTable([(f"{name}.{port}", self.moduli[name])
+                                  for name, block in sorted(blocks.items()) for port in block.output_ports])
 
     def _compile_steps(self) -> None:
         """Who is stepped when: all stateful blocks (Jacobi), or sampled ones first, continuous ones
@@ -312,9 +313,13 @@ class Master:
         except Exception as exc:
             raise _failure(exc, do_step.__self__.name, "do_step", t) from exc
 
-    def all_finite(self) -> bool:
-        """True when no output holds a NaN or Inf (one check over all outputs side by side)."""
-        return not self.values or bool(np.isfinite(np.concatenate(list(self.values.values()))).all())
+    def all_finite(self, k: int | None = None) -> bool:
+        """True when no output computed at communication point ``k`` holds a NaN or Inf (held
+        outputs were checked when they were computed); every output when ``k`` is None. One check
+        over the outputs side by side."""
+        values = self.values
+        names = values if k is None else self._fresh.due(k)
+        return not names or bool(np.isfinite(np.concatenate([values[n] for n in names])).all())
 
     def first_nonfinite(self) -> str | None:
         """The first output (by name) holding a NaN or Inf, or None when all are finite."""
@@ -407,8 +412,8 @@ class Simulation:
         """The current communication point [s]."""
         return self.t0 + self.k * self.step
 
-    def _check_finite(self, t: float) -> None:
-        if not self.master.all_finite():
+    def _check_finite(self, t: float, k: int | None = None) -> None:
+        if not self.master.all_finite(k):
             bad = self.master.first_nonfinite()
             block, port = bad.split(".", 1)
             raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t:.12g} s "
@@ -431,7 +436,7 @@ class Simulation:
             for k in range(self.k, k_end):
                 t_next = t0 + (k + 1) * step
                 master.advance(k, t0 + k * step, t_next, step)
-                self._check_finite(t_next)
+                self._check_finite(t_next, k + 1)
                 self.k = k + 1
                 if self.k % every == 0:
                     recorder.record(t_next, values)

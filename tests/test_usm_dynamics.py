@@ -277,3 +277,16 @@ def test_joint_rotation_convention_matches_so3():
     R_I, _ = K.link_poses(P9, np.zeros(3), [1, 0, 0, 0], theta)
     np.testing.assert_allclose(R_I[1], axis_rotation(2, 0.3), atol=1e-15)
     np.testing.assert_allclose(R_I[2], axis_rotation(2, 0.3) @ axis_rotation(1, -0.2), atol=1e-15)
+
+
+def test_joint_hydrostatics_from_the_state_equals_the_last_rows_of_g():
+    from components.usm.dynamics import gravity_vector, joint_hydrostatics
+
+    rng = np.random.default_rng(3)
+    P = UsmParams()
+    for _ in range(5):
+        q = rng.normal(size=4)
+        theta = rng.uniform(-1.0, 1.0, P.n_joints)
+        x = np.concatenate([rng.normal(size=3), q, theta, rng.normal(size=6 + P.n_joints)])
+        np.testing.assert_allclose(joint_hydrostatics(P, x), gravity_vector(P, q, theta)[6:],
+                                   rtol=1e-13, atol=1e-12)

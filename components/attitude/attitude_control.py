@@ -10,7 +10,7 @@ from components.attitude.error_geometry import (error_rotation_twist, pd_command
                                                 reduced_attitude_error, reference_angular_velocity,
                                                 velocity_error)
 from components.attitude.inertia import check_assumption_1, inertia_matrix
-from components.usm.so3 import quat_to_rot
+from components.usm.so3 import cross, quat_to_rot
 
 
 class AttitudeControl(Block):
@@ -81,13 +81,13 @@ class AttitudeControl(Block):
         x_ref_I = u["x_ref_I"]
         x_ref_b = R_I_b.T @ x_ref_I
         omega_ref_b = reference_angular_velocity(x_ref_b, R_I_b.T @ u["x_ref_dot_I"])
-        alpha_ref_b = R_I_b.T @ np.cross(x_ref_I, u["x_ref_ddot_I"])
+        alpha_ref_b = R_I_b.T @ cross(x_ref_I, u["x_ref_ddot_I"])
         error = reduced_attitude_error(x_ref_b)
         command_b = (pd_command(error, u["omega_b"], omega_ref_b, k_P, k_D)
                      + self.J @ (error.R_tilde @ alpha_ref_b) - u["f_b"])
         if self.parameter("twist_compensation"):
             c = error_rotation_twist(error, u["omega_b"], omega_ref_b)
-            command_b += c * (self.J @ (error.R_tilde @ np.cross(error.x_ref_b, omega_ref_b)))
+            command_b += c * (self.J @ (error.R_tilde @ cross(error.x_ref_b, omega_ref_b)))
         omega_tilde = velocity_error(error, u["omega_b"], omega_ref_b)
         V = 0.5 * k_P * error.phi**2 + 0.5 * omega_tilde @ self.J[1:, 1:] @ omega_tilde
         return {"u": command_b[1:3].copy(), "phi": np.array([error.phi]), "V": np.array([V]),

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from components.usm.so3 import skew
+from components.usm.so3 import cross, skew
 
 E1 = np.array([1.0, 0.0, 0.0])
 
@@ -82,7 +82,7 @@ def velocity_error(error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b
 
 def reference_angular_velocity(x_ref_b: np.ndarray, x_ref_dot_b: np.ndarray) -> np.ndarray:
     """(3.4) ``omega_ref_b = x_ref_b x (R_I_b x_ref_dot_I)`` [rad/s]; both arguments already in frame b."""
-    return np.cross(x_ref_b, x_ref_dot_b)
+    return cross(x_ref_b, x_ref_dot_b)
 
 
 def error_rotation_twist(error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b: np.ndarray) -> float:

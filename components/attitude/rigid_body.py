@@ -8,7 +8,7 @@ from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from components.attitude.error_geometry import E1, H_ACTUATED
 from components.attitude.inertia import inertia_matrix
-from components.usm.so3 import quat_rate, quat_to_rot
+from components.usm.so3 import cross, quat_rate, quat_to_rot
 
 
 class RigidBody(ContinuousBlock):
@@ -68,7 +68,7 @@ class RigidBody(ContinuousBlock):
 
     def gyroscopic_torque(self, omega_b: np.ndarray) -> np.ndarray:
         """``f = -omega_b x (J omega_b)`` [N m] of (3.1)."""
-        return -np.cross(omega_b, self.J @ omega_b)
+        return -cross(omega_b, self.J @ omega_b)
 
     def derivatives(self, t, x, u):
         q, omega_b = x[:4], x[4:]

@@ -242,6 +242,25 @@ def state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, 
         x_dot[7 + nj + a] = Q[a]
 
 
+@njit(cache=True)
+def joint_hydrostatics_kernel(x, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench,
+                              hydro, nodes, g_theta_out):
+    """g_theta = g(q, theta)[6:] (4.21) [N m] straight from the plant state x (the joint servo's
+    compensation term, 5.15), with q normalised as in ``state_derivative_kernel``."""
+    n = lengths.shape[0]
+    nj = n - 1
+    nz = n + 5
+    q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    R_joint = np.empty((nj, 3, 3))
+    joint_rotations_kernel(axes, x[7:7 + nj], R_joint)
+    Q = np.empty(nz)
+    generalized_forces_kernel(lengths, axes, R_joint, quat_to_rot(q), np.zeros(nz), np.zeros(thruster_link.shape[0]),
+                              M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, nodes,
+                              False, False, True, False, Q)
+    for j in range(nj):
+        g_theta_out[j] = Q[6 + j]
+
+
 # ----- public API ----------------------------------------------------------------------------
 def _reference(reference: str) -> str:
     if reference not in REFERENCES:
@@ -295,6 +314,16 @@ def gravity_vector(P, q, theta) -> np.ndarray:
     """g(q, theta) (4.21)-(4.23), (n+5,) [N, N m]; g[6:] is the g_theta of the joint controller (5.15).
     Zero when ``P.hydrostatics`` is False."""
     return _forces(P, theta, None, q=q, gravity=True)
+
+
+def joint_hydrostatics(P, x) -> np.ndarray:
+    """g_theta = g(q, theta)[6:] [N m] of the plant state ``x`` = [p_1_I, q, theta, nu_1, theta_dot]:
+    the hydrostatic joint moments that the joint servo (5.15) compensates. One compiled call."""
+    A = P.arrays
+    g_theta = np.empty(P.n_joints)
+    joint_hydrostatics_kernel(checked_vector(x, P.n_state, "x"), A.lengths, A.axes, A.M_links, A.G_links,
+                              A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro, A.quadrature_nodes, g_theta)
+    return g_theta
 
 
 def actuation_matrix(P, theta, reference: str = "base") -> np.ndarray:
