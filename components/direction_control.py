@@ -13,6 +13,8 @@ attitude error of the end-effector, and joint references shaping the body into a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cosim.block import Block
@@ -46,7 +48,7 @@ def base_angle_limit(factors: np.ndarray, theta_max: float) -> float:
 def joint_references(base_angles: np.ndarray, factors: np.ndarray, limit: float) -> np.ndarray:
     """theta* (5.10)-(5.11) for the 2m joints, from ``base_angles = [theta_y0, theta_z0]`` [rad]:
     odd joints (index 0, 2, ..) are z-joints, even joints (1, 3, ..) y-joints (SPEC 1)."""
-    theta_y0, theta_z0 = np.clip(base_angles, -limit, limit)
+    theta_y0, theta_z0 = (min(max(float(angle), -limit), limit) for angle in base_angles)
     theta_ref = np.empty(2 * factors.size)
     theta_ref[0::2] = factors * theta_z0
     theta_ref[1::2] = factors * theta_y0
@@ -116,7 +118,8 @@ class DirectionControl(Block):
         self.limit = base_angle_limit(self.factors, p("theta_max"))
 
     def compute_outputs(self, t, u):
-        R_I_e = quat_to_rot(u["q_e"] / np.linalg.norm(u["q_e"]))
+        q_e = u["q_e"]
+        R_I_e = quat_to_rot(q_e / math.sqrt(q_e @ q_e))
         angles, phi = base_angles(R_I_e, u["nu_e"][3:], u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
                                   self.parameter("k_P"), self.parameter("k_D"))
         return {"theta_ref": joint_references(angles, self.factors, self.limit), "base_angles": angles,

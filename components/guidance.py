@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping, NamedTuple
 
+import math
+
 import numpy as np
 
 from cosim.block import Block, as_signal
@@ -60,7 +62,7 @@ def reference_direction(p_e_I: np.ndarray, R_I_e: np.ndarray, nu_e: np.ndarray, 
     desired surge u_d [m/s] and the gains diag(K) [1/s]."""
     v_e, omega_e = nu_e[:3], nu_e[3:]
     mu = u_d * np.array([1.0, 0.0, 0.0]) - K_diag * p_e_I
-    mu_norm = np.linalg.norm(mu)
+    mu_norm = math.sqrt(mu @ mu)
     x_ref_I = mu / mu_norm
     mu_dot = -K_diag * (R_I_e @ v_e)
     mu_ddot = -K_diag * (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
@@ -131,7 +133,8 @@ class Guidance(Block):
         return (v_e - self.v_e_prev) / (t - self.t_prev)
 
     def compute_outputs(self, t, u):
-        R_I_e = quat_to_rot(u["q_e"] / np.linalg.norm(u["q_e"]))
+        q_e = u["q_e"]
+        R_I_e = quat_to_rot(q_e / math.sqrt(q_e @ q_e))
         v_e_dot = self.velocity_derivative(t, u["nu_e"][:3])
         ref = reference_direction(u["p_e"], R_I_e, u["nu_e"], v_e_dot, self.parameter("u_d"), self.K_diag)
         return {**{k: v.copy() for k, v in ref._asdict().items()}, "v_e_dot": v_e_dot}

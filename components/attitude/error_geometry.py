@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import math
+
 import numpy as np
 
 from components.usm.so3 import cross, skew
@@ -48,14 +50,14 @@ def reduced_attitude_error(x_ref_b: np.ndarray) -> ReducedAttitudeError:
     x_ref_b = np.asarray(x_ref_b, dtype=float).reshape(-1)
     if x_ref_b.shape != (3,):
         raise ValueError(f"x_ref_b: expected a 3-vector, got shape {x_ref_b.shape}")
-    norm = np.linalg.norm(x_ref_b)
-    if not (np.isfinite(norm) and norm > 0.0):
+    norm = math.sqrt(x_ref_b @ x_ref_b)
+    if not (math.isfinite(norm) and norm > 0.0):
         raise ValueError(f"x_ref_b must be a finite non-zero direction, got {x_ref_b}")
     x = x_ref_b / norm
-    axis = np.array([0.0, x[2], -x[1]])  # x_ref_b x e1
-    sin_phi = np.hypot(x[1], x[2])
-    cos_phi = x[0]
-    phi = float(np.arctan2(sin_phi, cos_phi))
+    cos_phi, x_1, x_2 = float(x[0]), float(x[1]), float(x[2])
+    axis = np.array([0.0, x_2, -x_1])  # x_ref_b x e1
+    sin_phi = math.hypot(x_1, x_2)
+    phi = math.atan2(sin_phi, cos_phi)
     if sin_phi == 0.0:
         return ReducedAttitudeError(phi, np.eye(3), np.zeros(3), x)
     factor = 1.0 / (1.0 + cos_phi) if cos_phi > 0.0 else (1.0 - cos_phi) / sin_phi**2
