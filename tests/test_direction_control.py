@@ -128,29 +128,14 @@ def test_bad_parameters_are_named():
 def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
     """Scenario 6.2 (base at (0, 10, -5), 0.45 m/s, linear shape, end-effector surge PI) for 20 s:
     guidance -> direction control -> 1 kHz joint servo -> plant closes and reduces both errors."""
-    from cosim import Diagram, Simulation
-    from components.guidance import Guidance
-    from components.joint_control import JointControl
-    from components.snake_model import SnakeModel
-    from components.thruster_allocation import SurgeControl
+    from pathlib import Path
 
-    d = Diagram("usm_direction")
-    d.add(SnakeModel("plant", p0=(0, 10, -5), nu0=(0.45, 0, 0, 0, 0, 0)))
-    d.add(Guidance("guidance", period=0.01))
-    d.add(DirectionControl("direction", shape="linear", period=0.01))
-    d.add(JointControl("joints", period=0.001))
-    d.add(SurgeControl("surge", period=0.01))
-    for signal in ("p_e", "q_e", "nu_e"):
-        d.connect(f"plant.{signal}", f"guidance.{signal}")
-    for signal in ("q_e", "nu_e"):
-        d.connect(f"plant.{signal}", f"direction.{signal}")
-    for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
-        d.connect(f"guidance.{signal}", f"direction.{signal}")
-    d.connect("plant.x", "joints.x")
-    d.connect("direction.theta_ref", "joints.theta_ref")
-    d.connect("joints.tau", "plant.tau")
-    d.connect("plant.x", "surge.x")
-    d.connect("surge.u", "plant.u")
+    from cosim import Simulation
+    from cosim.diagram_file import build_diagram, load_diagram_file
+
+    module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
+    d = build_diagram(module, {"shape": "linear", "thrust": "surge-ee"})
+    assert isinstance(d.blocks["direction"], DirectionControl)
     result = Simulation(d, 0.001, record=["plant.p_e", "direction.phi", "plant.theta"],
                         record_interval=0.1).run(20.0)
     p_e, phi, theta = result["plant.p_e"], result["direction.phi"][:, 0], result["plant.theta"]

@@ -1,5 +1,7 @@
 """components.reporting: thesis-style figures, the 3D animation and the scenario overlays."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from PIL import Image
@@ -291,33 +293,14 @@ def test_comparison_without_the_signals_keeps_what_it_can(tmp_path):
 def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
     """2 s of scenario 6.2's loop (guidance, direction control, 1 kHz joint servo, surge PI): the
     figures come out of the real signals and the drawn head ends at the recorded end-effector."""
-    from cosim import Diagram, Simulation
-    from components.direction_control import DirectionControl
-    from components.guidance import Guidance
-    from components.joint_control import JointControl
-    from components.snake_model import SnakeModel
-    from components.thruster_allocation import SurgeControl
+    from cosim import Simulation
+    from cosim.diagram_file import build_diagram, load_diagram_file
 
-    d = Diagram("usm_direction")
-    d.add(SnakeModel("plant", p0=(0, 10, -5), nu0=(0.45, 0, 0, 0, 0, 0)))
-    d.add(Guidance("guidance", period=0.01))
-    d.add(DirectionControl("direction", shape="linear", period=0.01))
-    d.add(JointControl("joints", period=0.001))
-    d.add(SurgeControl("thrusters", period=0.01))
-    for signal in ("p_e", "q_e", "nu_e"):
-        d.connect(f"plant.{signal}", f"guidance.{signal}")
-    for signal in ("q_e", "nu_e"):
-        d.connect(f"plant.{signal}", f"direction.{signal}")
-    for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
-        d.connect(f"guidance.{signal}", f"direction.{signal}")
-    d.connect("plant.x", "joints.x")
-    d.connect("direction.theta_ref", "joints.theta_ref")
-    d.connect("joints.tau", "plant.tau")
-    d.connect("plant.x", "thrusters.x")
-    d.connect("thrusters.u", "plant.u")
-    record = ["plant.p", "plant.q", "plant.theta", "plant.nu", "plant.p_e", "plant.q_e", "plant.nu_e",
-              "guidance.x_ref_I", "direction.theta_ref", "direction.phi", "joints.tau", "thrusters.u"]
-    run = Simulation(d, 0.001, record=record, record_interval=0.1).run(2.0)
+    module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
+    run = Simulation(build_diagram(module, {"shape": "linear"}), 0.001, record=[
+        "plant.p", "plant.q", "plant.theta", "plant.nu", "plant.p_e", "plant.q_e", "plant.nu_e",
+        "guidance.x_ref_I", "direction.theta_ref", "direction.phi", "joints.tau", "thrusters.u"],
+        record_interval=0.1).run(2.0)
 
     paths = write_figures(run, tmp_path, {"scenario": "shape_linear"})
     assert [p.stem for p in paths] == FIGURE_STEMS[:-1]  # no effort block in this loop
