@@ -1,0 +1,36 @@
+"""The README's Python examples run as written and do what the README says."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_composition_example_gives_the_analytic_first_order_response(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the example saves a file
+    example = next(b for b in python_blocks() if "Diagram(\"first_order\")" in b)
+    scope: dict = {}
+    exec(compile(example, "README.md", "exec"), scope)
+    res, y = scope["res"], scope["y"]
+    assert y.shape == (len(res.t), 1)
+    # first-order master with h = 1 ms: the error against 1 - exp(-2 t) is O(h)
+    np.testing.assert_allclose(y[:, 0], 1.0 - np.exp(-2.0 * res.t), atol=2e-3)
+    assert (tmp_path / "first_order.npz").exists()
+
+
+def test_block_example_defines_a_working_block():
+    example = next(b for b in python_blocks() if "class Pendulum" in b)
+    scope: dict = {}
+    exec(compile(example, "README.md", "exec"), scope)
+    pendulum = scope["Pendulum"]("p", length=1.0, theta0=0.1)
+    pendulum.initialize(0.0)
+    for k in range(1000):  # 1 s of small oscillation: theta(t) = 0.1 cos(sqrt(g/l) t)
+        pendulum.do_step(k * 1e-3, 1e-3, {"torque": np.zeros(1)})
+    theta = pendulum.compute_outputs(1.0, {"torque": np.zeros(1)})["theta"][0]
+    assert abs(theta - 0.1 * np.cos(np.sqrt(9.81))) < 2e-4
