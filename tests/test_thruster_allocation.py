@@ -6,10 +6,10 @@ import pytest
 from cosim.errors import BlockError
 from components.thruster_allocation import (SurgeControl, ThrustAllocation, damped_allocation,
                                             longitudinal_thrusters)
-from components.usm.dynamics import actuation_matrix
+from components.usm.dynamics import actuation_matrix, mass_matrix
 from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
 from components.usm.params import UsmParams
-from components.usm.so3 import axis_rotation, rot_to_quat
+from components.usm.so3 import adjoint, adjoint_inverse, axis_rotation, rot_to_quat
 
 P = UsmParams()
 LONGITUDINAL = np.array([False, False, True, True, False, False, False])  # thrusters 3, 4 (Table C.2)
@@ -159,3 +159,171 @@ def test_bad_parameters_are_named():
         SurgeControl(params=UsmParams(thruster_directions=((0, 0, 1),) * 7))
     with pytest.raises(BlockError, match="integral"):
         SurgeControl().set_state({})
+
+
+# ----- frames, signs and physics of the allocation (review of thesis 5.4.2) -------------------------
+AT_REST_STRAIGHT = np.concatenate([np.zeros(3), [1.0, 0, 0, 0], np.zeros(22)])
+
+
+def pose_of_end_effector_in_base(theta):
+    """(R_1_e, p_e_1) [m] of the end-effector frame seen from the base frame."""
+    return end_effector_pose(P, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), theta)
+
+
+def test_end_effector_matrices_are_the_base_ones_moved_by_the_twist_transform():
+    """M_11 and B_nu w.r.t. e (4.31) are those w.r.t. the base for the generalized velocity nu_e
+    in frame e: with the joints still, nu_1 = Ad(H_1_e) nu_e (4.4), so M_11^e = Ad' M_11^1 Ad and
+    B_nu^e = Ad' B_nu^1 (the thrust wrench moved from the base origin to e, in frame e)."""
+    theta = bent_state(11)[7:15]
+    Ad = adjoint(*pose_of_end_effector_in_base(theta))
+    M_base, M_end = mass_matrix(P, theta, "base")[:6, :6], mass_matrix(P, theta, "end")[:6, :6]
+    np.testing.assert_allclose(M_end, Ad.T @ M_base @ Ad, atol=1e-12 * np.abs(M_end).max())
+    B_base, B_end = actuation_matrix(P, theta, "base")[:6], actuation_matrix(P, theta, "end")[:6]
+    np.testing.assert_allclose(B_end, Ad.T @ B_base, atol=1e-14)
+
+
+def thrust_wrench_on_straight_robot_at_end_effector(u):
+    """The total thrust wrench [N, N m] about e, frame e (= every link frame), from Table C.2 alone:
+    straight robot, link i starts at x = sum of the lengths before it, e at the total length."""
+    starts = np.concatenate([[0.0], np.cumsum(P.link_lengths)])
+    force, moment = np.zeros(3), np.zeros(3)
+    for u_k, link, direction, position in zip(u, P.thruster_links, P.thruster_directions, P.thruster_positions):
+        f = u_k * np.asarray(direction)
+        lever = np.asarray(position) + [starts[link - 1] - starts[-1], 0.0, 0.0]
+        force += f
+        moment += np.cross(lever, f)
+    return np.concatenate([force, moment])
+
+
+def locked_joint_acceleration_of_end_effector(u):
+    """nu_e_dot [m/s^2, rad/s^2] of the straight robot at rest with its joints held (as the 1 kHz
+    servo nearly does), from the base-frame dynamics only: nu_1_dot = M_11^-1 B_nu u (4.14b with
+    zeta = 0, level so g = 0), then nu_e_dot = Ad^-1(H_1_e) nu_1_dot."""
+    theta = np.zeros(8)
+    nu_1_dot = np.linalg.solve(mass_matrix(P, theta, "base")[:6, :6], actuation_matrix(P, theta, "base")[:6] @ u)
+    return adjoint_inverse(*pose_of_end_effector_in_base(theta)) @ nu_1_dot
+
+
+@pytest.mark.parametrize("axis, swing, name", [(2, (4, -1.0), "heave up, nose up"), (5, (1, 1.0), "yaw left, nose left")])
+def test_a_wrench_asked_about_the_end_effector_is_made_there(axis, swing, name):
+    """Straight robot at rest, all thrusters, forces w.r.t. e: asking +10 along z_e (heave up) or
+    about z_e (yaw left) gives thrusts whose wrench about e, summed from Table C.2, is that wrench;
+    the held-joint robot then moves e that way: a force at the nose lifts it and pitches the nose up
+    (about -y_e, the body turning about its centre of mass); a moment turns it left and swings the
+    nose left (+y_e)."""
+    tau_c = np.zeros(6)
+    tau_c[axis] = 10.0
+    u = damped_allocation(actuation_matrix(P, np.zeros(8), "end")[:6], tau_c, 0.02)
+    np.testing.assert_allclose(thrust_wrench_on_straight_robot_at_end_effector(u), tau_c, atol=0.01)
+    nu_e_dot = locked_joint_acceleration_of_end_effector(u)
+    swing_axis, swing_sign = swing
+    assert nu_e_dot[axis] > 0.0 and swing_sign * nu_e_dot[swing_axis] > 0.0, name
+    untouched = np.delete(nu_e_dot, [axis, swing_axis])
+    assert np.abs(untouched).max() < 0.05 * nu_e_dot[axis], name
+
+
+def test_longitudinal_thrusters_make_a_yaw_moment_by_differential_thrust():
+    """Longitudinal only: +5 N m about z_e needs thruster 3 (at y = -0.1 m) forward and 4 (y = +0.1)
+    backward by the same force: 0.1 (u_3 - u_4) = 5, so 25 N each (less the damping of lambda)."""
+    B_lon = actuation_matrix(P, np.zeros(8), "end")[:6] * LONGITUDINAL
+    u = damped_allocation(B_lon, np.array([0.0, 0, 0, 0, 0, 5.0]), 0.02)
+    assert u[2] == pytest.approx(-u[3], abs=1e-12)
+    shrink = 0.02 / (0.02 + 0.02**2)  # sigma^2 / (sigma^2 + lambda^2), sigma^2 = 0.1^2 + 0.1^2 [m^2]
+    assert u[2] == pytest.approx(25.0 * shrink, rel=1e-9)
+    np.testing.assert_allclose(thrust_wrench_on_straight_robot_at_end_effector(u), [0, 0, 0, 0, 0, 5.0 * shrink],
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("velocity_of", ["end", "base"])
+def test_velocity_feedback_opposes_the_velocity_error(velocity_of):
+    """(5.20) on a straight robot (base and e frames coincide): slower than u_d asks forward, a
+    sway to the left asks right, a heave up asks down, by K_lin,P times the error."""
+    x = AT_REST_STRAIGHT.copy()
+    x[15:18] = [0.3, 0.2, 0.1]  # with theta_dot = 0 and no rotation, v_e = v_1
+    block = ThrustAllocation(velocity_of=velocity_of)
+    a_c = block.compute_outputs(0.0, {"x": x, "x_ref_I": np.array([1.0, 0, 0]), "omega_ref_e": np.zeros(3),
+                                      "alpha_ref_e": np.zeros(3)})["a_c"]
+    np.testing.assert_allclose(a_c, [0.2 * 0.2, -0.1 * 0.2, -0.1 * 0.1, 0, 0, 0], atol=1e-15)
+
+
+def test_angular_feedback_turns_towards_the_reference_and_damps_the_end_effector_rate():
+    """(5.21) in frame e: a reference up and to the right asks nose up (about -y_e) and nose right
+    (about -z_e); a yaw rate to the left on course asks k_ang,D times it to the right."""
+    block = ThrustAllocation()
+    up_right = np.array([0.9, -0.3, 0.2]) / np.linalg.norm([0.9, -0.3, 0.2])
+    a_c = allocate(block, AT_REST_STRAIGHT, x_ref_I=up_right, omega_ref_e=np.zeros(3), alpha_ref_e=np.zeros(3))["a_c"]
+    assert a_c[4] < 0.0 and a_c[5] < 0.0 and a_c[4] > a_c[5]
+    turning_left = AT_REST_STRAIGHT.copy()
+    turning_left[20] = 0.05  # base yaw rate, straight robot: omega_e = omega_1
+    a_c = allocate(block, turning_left, x_ref_I=np.array([1.0, 0, 0]), omega_ref_e=np.zeros(3),
+                   alpha_ref_e=np.zeros(3))["a_c"]
+    np.testing.assert_allclose(a_c[3:], [0.0, 0.0, -1.0 * 0.05], atol=1e-15)
+
+
+@pytest.mark.parametrize("combination", [1, 2, 3, 4])
+def test_turning_the_whole_scene_changes_nothing(combination):
+    """a_c, tau_c and u are in body frames: rotating the robot and the reference direction together
+    about any inertial axis (and moving it) leaves them unchanged; an inertial vector used in a body
+    frame without rotation would break this."""
+    x = bent_state(4)
+    R_turn = axis_rotation(0, 0.7) @ axis_rotation(2, -1.1)
+    turned = x.copy()
+    turned[0:3] = R_turn @ x[0:3] + [3.0, -1.0, 2.0]
+    turned[3:7] = rot_to_quat(R_turn @ base_rotation(x[3:7]))
+    block = ThrustAllocation.for_combination(combination)
+    before = allocate(block, x)
+    after = allocate(block, turned, x_ref_I=R_turn @ GUIDANCE["x_ref_I"])
+    for key in ("a_c", "tau_c", "u"):
+        np.testing.assert_allclose(after[key], before[key], atol=1e-12 * max(1.0, np.abs(before[key]).max()))
+
+
+def test_transporting_a_c_with_the_lever_arm_would_make_the_reference_choice_immaterial():
+    """Why a_c is rotated, not transported with Ad, between the base and e (module docstring): with
+    the full twist transform a_c^e = Ad^-1(H_1_e) a_c^1, tau_c^e = Ad' tau_c^1 and B^e = Ad' B^1, so
+    with all thrusters (rank 6) the allocation w.r.t. e equals that w.r.t. the base up to the
+    damping (combination 2 = 4, 3 = 1): Table 6.5's second column would mean nothing. The rotation
+    keeps the thesis's meaning: a_c is the acceleration asked of the reference body itself."""
+    theta = bent_state(6)[7:15]
+    R_1_e, p_e_1 = pose_of_end_effector_in_base(theta)
+    a_c_base = np.array([0.05, -0.02, 0.03, 0.0, -0.04, 0.06])
+    u = {}
+    for reference, a_c in (("base", a_c_base), ("end", adjoint_inverse(R_1_e, p_e_1) @ a_c_base)):
+        tau_c = mass_matrix(P, theta, reference)[:6, :6] @ a_c
+        u[reference] = damped_allocation(actuation_matrix(P, theta, reference)[:6], tau_c, 0.02)
+    np.testing.assert_allclose(u["end"], u["base"], rtol=1e-2)
+    # the rotation alone does not: the lever arm p_e_1 x alpha is missing from the linear part
+    rotated = np.concatenate([R_1_e.T @ a_c_base[:3], R_1_e.T @ a_c_base[3:]])
+    tau_rotated = mass_matrix(P, theta, "end")[:6, :6] @ rotated
+    u_rotated = damped_allocation(actuation_matrix(P, theta, "end")[:6], tau_rotated, 0.02)
+    assert np.abs(u_rotated - u["base"]).max() > 0.5 * np.abs(u["base"]).max()
+
+
+def c_shaped_robot_right_of_its_reference():
+    """The shape of 6.5-comb-1-longitudinal after about 20 s: z-joints near the uniform shape's
+    45 degree limit (head turned right, 172 degrees of bend), at rest; reference 25 degrees to the
+    right of the end-effector, level."""
+    x = AT_REST_STRAIGHT.copy()
+    x[[7, 9, 11, 13]] = -0.75
+    R_I_e = end_effector_pose(P, x[0:3], x[3:7], x[7:15])[0]
+    return x, R_I_e @ np.array([np.cos(0.44), -np.sin(0.44), 0.0])
+
+
+def test_c_shape_the_wound_up_surge_integral_reverses_the_differential_thrust():
+    """Why combination 1 over the longitudinal thrusters turns away (docs/controllers.md): in the
+    C-shape the thrusters of link 5 point across frame e, the surge force along x_e that (5.20) asks
+    cannot be made, and the least-squares fit of the 6-vector tau_c makes the moment that would
+    keep the body from rotating under that missing force: a couple that turns it away. Without
+    the integral the left thruster (4) pushes harder (turn right, towards the reference); once
+    int (u - u_d) = -2 m (4 s at 0.5 m/s short) the right one (3) does."""
+    x, x_ref_I = c_shaped_robot_right_of_its_reference()
+    block = ThrustAllocation.for_combination(1, thrusters="longitudinal")
+    inputs = {"x": x, "x_ref_I": x_ref_I, "omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3)}
+    B_lon_e = actuation_matrix(P, x[7:15], "end")[:6] * LONGITUDINAL
+    assert np.abs(B_lon_e[0, LONGITUDINAL]).max() < 0.1  # the thrusters push across x_e
+    block.set_state({"integral": 0.0})
+    fresh = block.compute_outputs(0.0, inputs)
+    assert fresh["a_c"][5] < 0.0 and fresh["u"][3] > fresh["u"][2]
+    block.set_state({"integral": -2.0})
+    wound_up = block.compute_outputs(0.0, inputs)
+    np.testing.assert_allclose(wound_up["a_c"][3:], fresh["a_c"][3:], atol=1e-15)  # same turn asked
+    assert wound_up["u"][2] > wound_up["u"][3]
