@@ -9,10 +9,19 @@ Frames (every change made here is a rotation of a vector's components, nothing m
 * ``a_c,lin`` (5.20) is computed in the frame of that velocity; ``a_c,ang`` (5.21) always from
   the end-effector's orientation and angular velocity, in frame e (thesis 5.4.2);
 * ``tau_c = M_11 a_c`` (5.19) is a wrench with respect to the chosen reference frame F (e with
-  ``forces_wrt="end"``, M and B from J_end,i (4.31); 1 with ``"base"``): each part of a_c not
-  already in F is rotated into F with ``R_1_e = R_I_1' R_I_e`` (or its transpose). The thesis
-  does the same (it transports no accelerations between the two points; the difference is a
-  joint-motion term that this simplified controller of [45] neglects).
+  ``forces_wrt="end"``, M and B from J_end,i (4.31); 1 with ``"base"``), and ``a_c`` is read as
+  the acceleration asked of F itself (thesis: "the desired acceleration of the base link, given
+  in the base frame"): each part of a_c not already in F is rotated into F with
+  ``R_1_e = R_I_1' R_I_e`` (or its transpose), as SPEC 4 asks.
+
+Not transported with the lever arm. The rigid-body transport ``a_c^e = Ad^-1(H_1_e) a_c^1`` would
+add ``alpha x p`` (about 0.38 m/s^2 at the start of 6.5, against 0.01 m/s^2 of velocity feedback),
+and since ``M_11^e = Ad' M_11^1 Ad`` and ``B_nu^e = Ad' B_nu^1`` it would make the allocation
+w.r.t. e equal to that w.r.t. the base up to the damping (combination 2 = 4, 3 = 1), emptying
+Table 6.5's second column and the thesis's 7.4 (forces w.r.t. the base "rotate the USM about the
+base"). The rotation keeps those meanings. The thesis itself seems to stack the base-frame
+``a_c,lin`` into the frame-e ``a_c`` unrotated: that reading reproduces its "combination 2 similar
+to 3", the rotation does not (docs/controllers.md, "Thrusters").
 """
 
 from __future__ import annotations
