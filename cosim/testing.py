@@ -1,15 +1,18 @@
-"""Helpers for users who test their own diagrams: compare results, pin golden traces.
+"""Helpers for users who test their own blocks and diagrams: compare results, pin golden traces,
+drive one block alone.
 
 ``assert_results_equal(a, b)`` fails with the first signal, sample index and time at which two
 results differ. ``check_golden(result, path)`` compares a result with a stored trace, or writes
 the trace when asked to (``update=True`` or the environment variable ``COSIM_UPDATE_GOLDEN=1``).
+``drive_block(block, inputs, n_steps, step)`` steps one block as a master would, with no diagram;
+``assert_traces_equal(a, b)`` compares two such traces bit for bit.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -81,3 +84,31 @@ def check_golden(result: Result, path: str | Path, *, rtol: float = 1e-9, atol: 
     message = first_difference(result, golden, rtol=rtol, atol=atol, signals=golden.signals)
     if message:
         raise AssertionError(f"drifted from golden trace '{path}': {message}")
+
+
+def drive_block(block, inputs: Callable[[float], Mapping[str, np.ndarray]], n_steps: int, step: float, *,
+                t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
+    """The outputs of ``block`` at ``t0 + k step``, k = 0..n_steps, stepping it in between with
+    ``inputs(t)`` held over each step, as a master does (``initialize(t0)`` first unless told not to)."""
+    if initialize:
+        block.initialize(t0)
+    trace = []
+    for k in range(n_steps + 1):
+        t = t0 + k * step
+        u = inputs(t)
+        trace.append(block.compute_outputs(t, u))
+        if k < n_steps:
+            block.do_step(t, step, u)
+    return trace
+
+
+def assert_traces_equal(a: list[Mapping[str, np.ndarray]], b: list[Mapping[str, np.ndarray]]) -> None:
+    """Raise AssertionError naming the first step and port where two ``drive_block`` traces differ."""
+    if len(a) != len(b):
+        raise AssertionError(f"traces have {len(a)} and {len(b)} steps")
+    for k, (ya, yb) in enumerate(zip(a, b)):
+        if ya.keys() != yb.keys():
+            raise AssertionError(f"step {k}: ports {sorted(ya)} against {sorted(yb)}")
+        for port in ya:
+            if not np.array_equal(ya[port], yb[port]):
+                raise AssertionError(f"{port} differs at step {k}: {ya[port]} against {yb[port]}")

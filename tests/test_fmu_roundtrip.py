@@ -21,6 +21,7 @@ from cosim.cli import main
 from cosim.fmu import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
 from cosim.fmu_export import FmuExportError, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
+from cosim.testing import assert_traces_equal, drive_block
 from fmus.example_blocks import MassSpringDamper
 
 PROJECT = Path(__file__).resolve().parents[1]
@@ -45,24 +46,7 @@ def force(t: float) -> dict[str, np.ndarray]:
 
 def run(block, inputs, n_steps: int, t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
     """Outputs at t0 + k h, k = 0..n_steps, stepping between them (communication points t0 + k h)."""
-    if initialize:
-        block.initialize(t0)
-    trace = []
-    for k in range(n_steps + 1):
-        t = t0 + k * H
-        u = inputs(t)
-        trace.append(block.compute_outputs(t, u))
-        if k < n_steps:
-            block.do_step(t, H, u)
-    return trace
-
-
-def assert_traces_equal(a, b) -> None:
-    assert len(a) == len(b)
-    for k, (ya, yb) in enumerate(zip(a, b)):
-        assert ya.keys() == yb.keys()
-        for port in ya:
-            assert np.array_equal(ya[port], yb[port]), f"{port} differs at step {k}: {ya[port]} vs {yb[port]}"
+    return drive_block(block, inputs, n_steps, H, t0=t0, initialize=initialize)
 
 
 # ----- export: the model description ------------------------------------------------------------

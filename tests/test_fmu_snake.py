@@ -14,6 +14,7 @@ from fmpy.validation import validate_fmu
 
 from cosim.fmu import FmuBlock
 from cosim.fmu_export import export_fmu
+from cosim.testing import assert_traces_equal, drive_block
 from components.snake_model import SnakeModel
 
 H = 1e-3
@@ -36,22 +37,7 @@ def actuation(t: float) -> dict[str, np.ndarray]:
 
 
 def run(block, n_steps: int, t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
-    if initialize:
-        block.initialize(t0)
-    trace = []
-    for k in range(n_steps + 1):
-        t = t0 + k * H
-        u = actuation(t)
-        trace.append(block.compute_outputs(t, u))
-        if k < n_steps:
-            block.do_step(t, H, u)
-    return trace
-
-
-def assert_traces_equal(a, b) -> None:
-    for k, (ya, yb) in enumerate(zip(a, b, strict=True)):
-        for port in yb:
-            assert np.array_equal(ya[port], yb[port]), f"{port} differs at step {k}"
+    return drive_block(block, actuation, n_steps, H, t0=t0, initialize=initialize)
 
 
 def test_snake_fmus_pass_fmpy_validate(snake_fmus):

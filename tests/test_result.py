@@ -74,3 +74,19 @@ def test_plot_helper(tmp_path):
     assert len(fig.axes[0].lines) == 3
     fig.savefig(tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_drive_block_steps_like_a_master_and_traces_compare_bit_for_bit():
+    from cosim.library import Integrator
+    from cosim.testing import assert_traces_equal, drive_block
+
+    def ramp(t):
+        return {"u": np.array([2.0 * t])}
+
+    trace = drive_block(Integrator("i", x0=1.0), ramp, 10, 0.1)
+    assert len(trace) == 11 and trace[0]["y"][0] == 1.0
+    # the held input 2 t_k over each step: y_k = 1 + 0.1 * sum_{j<k} 0.2 j
+    assert trace[10]["y"][0] == pytest.approx(1.0 + 0.02 * 45)
+    assert_traces_equal(trace, drive_block(Integrator("j", x0=1.0), ramp, 10, 0.1))
+    with pytest.raises(AssertionError, match="y differs at step 1"):
+        assert_traces_equal(trace, drive_block(Integrator("k", x0=1.0), lambda t: {"u": np.ones(1)}, 10, 0.1))
