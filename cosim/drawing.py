@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 
 
 def block_columns(diagram) -> dict[str, int]:
@@ -34,6 +35,23 @@ def block_columns(diagram) -> dict[str, int]:
     return column
 
 
+PORT_PITCH = 0.32  # vertical distance of two ports [drawing units]
+CHAR_WIDTH = 0.085  # width of one character of a 7-point port label [drawing units]
+
+
+def _port_label(port) -> str:
+    return port.name if port.size == 1 else f"{port.name}[{port.size}]"
+
+
+def _box_size(block) -> tuple[float, float]:
+    """(width, height) of a block's box: room for its name and its longest input and output labels."""
+    longest_in = max((len(_port_label(p)) for p in block.input_ports.values()), default=0)
+    longest_out = max((len(_port_label(p)) for p in block.output_ports.values()), default=0)
+    width = max(2.0, CHAR_WIDTH * (longest_in + longest_out) + 0.6, 0.12 * len(block.name) + 0.6)
+    rows = max(len(block.input_ports), len(block.output_ports), 1)
+    return width, 1.0 + PORT_PITCH * rows
+
+
 def draw_diagram(diagram, out: str | Path) -> Path:
     """Write a picture of ``diagram`` to ``out`` (PNG, SVG or PDF by suffix); returns the path."""
     import matplotlib
@@ -43,40 +61,37 @@ def draw_diagram(diagram, out: str | Path) -> Path:
     from matplotlib.patches import FancyBboxPatch
 
     column = block_columns(diagram)
-    rows: dict[int, int] = {}
-    position: dict[str, tuple[float, float]] = {}
-    for name in diagram.blocks:  # insertion order fixes the row within a column
-        c = column[name]
-        position[name] = (3.2 * c, -2.0 * rows.get(c, 0))
-        rows[c] = rows.get(c, 0) + 1
-    fig_w = 3.0 + 3.0 * (max(column.values(), default=0) + 1)
-    fig_h = 1.5 + 1.8 * max(rows.values(), default=1)
-    fig, ax = plt.subplots(figsize=(fig_w, fig_h))
+    size = {name: _box_size(block) for name, block in diagram.blocks.items()}
+    n_columns = max(column.values(), default=0) + 1
+    widths = [max([size[n][0] for n in diagram.blocks if column[n] == c], default=2.0) for c in range(n_columns)]
+    lefts = np.concatenate([[0.0], np.cumsum([w + 1.8 for w in widths])])
+    tops = [0.0] * n_columns
+    box: dict[str, tuple[float, float, float, float]] = {}  # name -> (x, y of the top, width, height)
+    for name in diagram.blocks:  # insertion order fixes the order within a column
+        c, (w, h) = column[name], size[name]
+        box[name] = (lefts[c] + (widths[c] - w) / 2, tops[c], w, h)
+        tops[c] -= h + 0.9
+    fig, ax = plt.subplots(figsize=(1.1 * lefts[-1] + 1.0, 0.9 * max(-min(tops), 2.0) + 1.2))
     port_xy: dict[str, tuple[float, float]] = {}
     for name, block in diagram.blocks.items():
-        x, y = position[name]
+        x, top, w, h = box[name]
         ins, outs = list(block.input_ports.values()), list(block.output_ports.values())
-        height = 0.5 + 0.35 * max(len(ins), len(outs), 1)
-        ax.add_patch(FancyBboxPatch((x - 1.0, y - height / 2), 2.0, height, boxstyle="round,pad=0.05",
-                                    fc="#e8f0fb", ec="#2c5d9e"))
-        ax.text(x, y + height / 2 - 0.18, name, ha="center", va="center", fontsize=9, weight="bold")
-        ax.text(x, y + height / 2 - 0.42, type(block).__name__, ha="center", va="center", fontsize=7, color="#555")
-        for side, ports, px in (("in", ins, x - 1.0), ("out", outs, x + 1.0)):
+        ax.add_patch(FancyBboxPatch((x, top - h), w, h, boxstyle="round,pad=0.05", fc="#e8f0fb", ec="#2c5d9e"))
+        ax.text(x + w / 2, top - 0.22, name, ha="center", va="center", fontsize=9, weight="bold")
+        ax.text(x + w / 2, top - 0.5, type(block).__name__, ha="center", va="center", fontsize=7, color="#555")
+        for side, ports, px in (("in", ins, x), ("out", outs, x + w)):
             for k, port in enumerate(ports):
-                py = y - height / 2 + 0.3 + 0.35 * (len(ports) - 1 - k)
+                py = top - 0.9 - PORT_PITCH * k
                 port_xy[f"{name}.{port.name}"] = (px, py)
-                label = port.name if port.size == 1 else f"{port.name}[{port.size}]"
-                ax.text(px + (0.07 if side == "in" else -0.07), py, label, fontsize=7,
+                ax.text(px + (0.07 if side == "in" else -0.07), py, _port_label(port), fontsize=7,
                         ha="left" if side == "in" else "right", va="center")
     for src, dst in diagram.connections:
         (x0, y0), (x1, y1) = port_xy[src], port_xy[dst]
         style = "arc3,rad=0.0" if x1 > x0 else "arc3,rad=-0.35"
         ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
                     arrowprops=dict(arrowstyle="->", color="#333", lw=1.0, connectionstyle=style))
-    xs = [p[0] for p in position.values()] or [0.0]
-    ys = [p[1] for p in position.values()] or [0.0]
-    ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
-    ax.set_ylim(min(ys) - 1.5, max(ys) + 1.5)
+    ax.set_xlim(-0.5, lefts[-1] - 1.3)
+    ax.set_ylim(min(tops) + 0.4, 0.5)
     ax.set_aspect("equal")
     ax.axis("off")
     ax.set_title(f"diagram '{diagram.name}'")
