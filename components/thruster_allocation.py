@@ -21,7 +21,8 @@ w.r.t. e equal to that w.r.t. the base up to the damping (combination 2 = 4, 3 =
 Table 6.5's second column and the thesis's 7.4 (forces w.r.t. the base "rotate the USM about the
 base"). The rotation keeps those meanings. The thesis itself seems to stack the base-frame
 ``a_c,lin`` into the frame-e ``a_c`` unrotated: that reading reproduces its "combination 2 similar
-to 3", the rotation does not (docs/controllers.md, "Thrusters").
+to 3", the rotation does not (docs/controllers.md, "Thrusters"). ``frame_change="none"`` selects
+that reading: a_c,lin and a_c,ang are stacked as computed, each in its own body's frame.
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ from components.usm.params import UsmParams
 
 FRAMES = ("end", "base")
 THRUSTER_SETS = ("all", "longitudinal")
+FRAME_CHANGES = ("rotate", "none")
+"""How a_c's parts reach the frame of ``forces_wrt``: rotated (SPEC 4, the default), or stacked as
+computed, each in its own body's frame (the thesis's literal reading; see the module docstring)."""
 COMBINATIONS = {1: ("end", "end"), 2: ("base", "end"), 3: ("end", "base"), 4: ("base", "base")}
 """Table 6.5: combination -> (velocity of, forces with respect to)."""
 
@@ -153,13 +157,16 @@ class ThrustAllocation(SurgeFeedback):
     Parameters: ``K_lin_P`` (3, 1/s, Table 6.2: diag(0.2, 0.1, 0.1)), ``k_u_I`` (1/s^2, 0.01),
     ``k_ang_P`` (1/s^2, 0.2), ``k_ang_D`` (1/s, 1), ``lam`` (lambda, 0.02), ``u_d`` (m/s),
     ``velocity_of`` / ``forces_wrt`` ("end" or "base"; ``for_combination(k)`` sets them as in
-    Table 6.5), ``thrusters`` ("all" or "longitudinal", (5.22)), ``variant`` / ``params``, ``period`` (s).
+    Table 6.5), ``thrusters`` ("all" or "longitudinal", (5.22)), ``frame_change`` ("rotate": the
+    parts of a_c are rotated into the frame of ``forces_wrt``, SPEC 4; "none": stacked as computed,
+    the thesis's literal reading), ``variant`` / ``params``, ``period`` (s).
     """
 
     def __init__(self, name: str = "thrust_allocation", *, K_lin_P: Any = (0.2, 0.1, 0.1), k_u_I: float = 0.01,
                  k_ang_P: float = 0.2, k_ang_D: float = 1.0, lam: float = 0.02, u_d: float = 0.5,
                  velocity_of: str = "end", forces_wrt: str = "end", thrusters: str = "all",
-                 params: UsmParams | None = None, variant: str = "standard", period: float | None = 0.01):
+                 frame_change: str = "rotate", params: UsmParams | None = None, variant: str = "standard",
+                 period: float | None = 0.01):
         super().__init__(name, u_d=u_d, velocity_of=velocity_of, params=params, variant=variant, period=period)
         self.add_parameter("K_lin_P", np.asarray(K_lin_P, dtype=float).reshape(-1), unit="1/s",
                            description="diagonal of K_lin,P (5.20)")
@@ -169,6 +176,8 @@ class ThrustAllocation(SurgeFeedback):
         self.add_parameter("lam", float(lam), description="damping factor lambda of (5.17)-(5.18)")
         self.add_parameter("forces_wrt", forces_wrt, description="wrench reference: 'end' (effector) or 'base'")
         self.add_parameter("thrusters", thrusters, description="'all' or 'longitudinal' (5.22)")
+        self.add_parameter("frame_change", frame_change,
+                           description="'rotate' a_c into the frame of forces_wrt (SPEC 4) or 'none' (as the thesis reads)")
         self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
         self.add_input("omega_ref_e", 3, unit="rad/s", description="reference angular velocity (5.5), frame e")
         self.add_input("alpha_ref_e", 3, unit="rad/s2", description="feed-forward R_I_e'(x_ref x x_ref_ddot)")
@@ -191,6 +200,8 @@ class ThrustAllocation(SurgeFeedback):
         p = self.parameter
         if p("forces_wrt") not in FRAMES:
             raise BlockError(f"block '{self.name}': forces_wrt must be 'end' or 'base', got {p('forces_wrt')!r}")
+        if p("frame_change") not in FRAME_CHANGES:
+            raise BlockError(f"block '{self.name}': frame_change must be 'rotate' or 'none', got {p('frame_change')!r}")
         if p("thrusters") not in THRUSTER_SETS:
             raise BlockError(f"block '{self.name}': thrusters must be 'all' or 'longitudinal', got {p('thrusters')!r}")
         if np.asarray(p("K_lin_P")).shape != (3,):
@@ -201,7 +212,8 @@ class ThrustAllocation(SurgeFeedback):
             else np.ones(self.model.n_thrusters, dtype=bool)
 
     def desired_acceleration(self, x: np.ndarray, u: Mapping[str, np.ndarray]) -> np.ndarray:
-        """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt``."""
+        """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt`` (with
+        ``frame_change="none"``: a_c,lin in the controlled body's frame, a_c,ang in frame e)."""
         p, P = self.parameter, self.model
         n_j = P.n_joints
         theta, zeta = x[7:7 + n_j], x[7 + n_j:]
@@ -216,6 +228,8 @@ class ThrustAllocation(SurgeFeedback):
         a_ang_e = pd_command(error, omega_e, u["omega_ref_e"], p("k_ang_P"), p("k_ang_D")) \
             + error.R_tilde @ u["alpha_ref_e"]
         a_ang_e[0] = 0.0  # diag(0, 1, 1) of (5.21)
+        if p("frame_change") == "none":
+            return np.concatenate([a_lin, a_ang_e])
         if p("forces_wrt") == "end":
             a_lin_F = a_lin if p("velocity_of") == "end" else R_1_e.T @ a_lin
             return np.concatenate([a_lin_F, a_ang_e])

@@ -84,7 +84,7 @@ from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
 from components.snake_model import SnakeModel
-from components.thruster_allocation import THRUSTER_SETS, SurgeControl, ThrustAllocation
+from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS, SurgeControl, ThrustAllocation
 from components.usm.params import load_params
 from components.usm.so3 import axis_rotation, quat_to_rot, rot_to_quat
 
@@ -137,7 +137,7 @@ def heading_quaternion(heading_deg: float) -> np.ndarray:
 
 
 def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_reference: str = "direction",
-          thrust: str = "surge-ee", combination: int = 1, thrusters: str = "all",
+          thrust: str = "surge-ee", combination: int = 1, thrusters: str = "all", frame_change: str = "rotate",
           p0: list = (0.0, 10.0, -5.0), heading_deg: float = 0.0, surge0: float = 0.45,
           variant: str = "standard", rigid_inertia_scale: float = 1.0,
           u_d: float = 0.5, k_e: float = 0.5 / 15.0, k_P: float = 2.0, k_D: float = 3.0,
@@ -153,7 +153,8 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     share it. Gains: Table 6.1 (``u_d`` [m/s], ``k_e`` [1/s], ``k_P``, ``k_D`` [s], ``k_theta_P``
     [N m/rad], ``k_theta_D`` [N m s/rad]) and Table 6.2 (``k_u_P`` [N s/m], ``k_u_I`` [N/m] of the
     PI; ``K_lin_P`` [1/s], ``k_u_I_allocation`` [1/s^2], ``k_ang_P`` [1/s^2], ``k_ang_D`` [1/s],
-    ``lam`` of the allocation). ``joint_mode`` 1-4 is Table 6.4. ``control_period`` [s] samples
+    ``lam`` of the allocation; ``frame_change`` "rotate" (SPEC 4) or "none", the thesis's literal
+    reading of how a_c reaches the frame of the forces). ``joint_mode`` 1-4 is Table 6.4. ``control_period`` [s] samples
     guidance and thrusters, ``direction_period`` [s] direction control.
     """
     check_arguments(locals())
@@ -177,8 +178,8 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
         d.connect("guidance.x_ref_I", "direction.x_ref_I")
     d.add(JointControl.for_mode(joint_mode, "joints", k_theta_P=k_theta_P, k_theta_D=k_theta_D, params=model,
                                 period=None))
-    d.add(_thruster_block(thrust, combination, thrusters, model, u_d, k_u_P, k_u_I, K_lin_P, k_u_I_allocation,
-                          k_ang_P, k_ang_D, lam, control_period))
+    d.add(_thruster_block(thrust, combination, thrusters, frame_change, model, u_d, k_u_P, k_u_I, K_lin_P,
+                          k_u_I_allocation, k_ang_P, k_ang_D, lam, control_period))
     d.add(EffortMeter("effort", n_thrusters=model.n_thrusters, n_joints=model.n_joints, period=None))
     for signal in ("p_e", "q_e", "nu_e"):
         d.connect(f"plant.{signal}", f"guidance.{signal}")
@@ -195,13 +196,14 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     return d
 
 
-def _thruster_block(thrust, combination, thrusters, model, u_d, k_u_P, k_u_I, K_lin_P, k_u_I_allocation,
-                    k_ang_P, k_ang_D, lam, period) -> Block:
+def _thruster_block(thrust, combination, thrusters, frame_change, model, u_d, k_u_P, k_u_I, K_lin_P,
+                    k_u_I_allocation, k_ang_P, k_ang_D, lam, period) -> Block:
     """The ``thrusters`` block of the thrust mode (see the module docstring)."""
     if thrust == "allocation":
         return ThrustAllocation.for_combination(combination, "thrusters", K_lin_P=K_lin_P, k_u_I=k_u_I_allocation,
                                                 k_ang_P=k_ang_P, k_ang_D=k_ang_D, lam=lam, u_d=u_d,
-                                                thrusters=thrusters, params=model, period=period)
+                                                thrusters=thrusters, frame_change=frame_change, params=model,
+                                                period=period)
     gains = (0.0, 0.0) if thrust == "none" else (k_u_P, k_u_I)
     return SurgeControl("thrusters", k_u_P=gains[0], k_u_I=gains[1], u_d=u_d,
                         velocity_of="base" if thrust == "surge-base" else "end", params=model, period=period)
@@ -216,6 +218,7 @@ _LIMITS = {
     "thrust": Field(str, "thruster controller", choices=THRUST_MODES),
     "combination": Field(int, "thrust allocation combination, Table 6.5", low=1, high=4),
     "thrusters": Field(str, "thrusters used by the allocation (5.22)", choices=THRUSTER_SETS),
+    "frame_change": Field(str, "how a_c reaches the frame of the forces (SPEC 4: rotate)", choices=FRAME_CHANGES),
     "p0": Field(list, "initial base position [m]", low=-1000.0, high=1000.0, length=3),
     "heading_deg": Field(float, "initial heading about z [deg]", low=-180.0, high=180.0),
     "surge0": Field(float, "initial base surge [m/s]", low=-2.0, high=2.0),

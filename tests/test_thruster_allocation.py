@@ -327,3 +327,30 @@ def test_c_shape_the_wound_up_surge_integral_reverses_the_differential_thrust():
     wound_up = block.compute_outputs(0.0, inputs)
     np.testing.assert_allclose(wound_up["a_c"][3:], fresh["a_c"][3:], atol=1e-15)  # same turn asked
     assert wound_up["u"][2] > wound_up["u"][3]
+
+
+def test_frame_change_none_stacks_a_c_as_computed_and_is_validated():
+    """The thesis's literal reading: with forces w.r.t. the end-effector and the base's velocity
+    controlled, a_c,lin stays in the base frame (not rotated into e); equal to the rotated one when
+    the two frames are parallel, different once the body bends in pitch."""
+    from components.thruster_allocation import ThrustAllocation
+    from cosim.errors import BlockError
+
+    x = np.zeros(29)
+    x[3] = 1.0
+    x[7:15] = [0.0, -0.3, 0.0, -0.3, 0.0, -0.3, 0.0, -0.3]  # bent in pitch: frames 1 and e differ
+    x[15:21] = [0.3, 0.0, 0.05, 0.0, 0.0, 0.0]
+    inputs = {"x": x, "x_ref_I": np.array([1.0, 0.0, 0.2]), "omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3)}
+    rotated = ThrustAllocation.for_combination(2)
+    literal = ThrustAllocation.for_combination(2, frame_change="none")
+    for block in (rotated, literal):
+        block.initialize(0.0)
+    a_rot, a_lit = rotated.compute_outputs(0.0, inputs)["a_c"], literal.compute_outputs(0.0, inputs)["a_c"]
+    np.testing.assert_allclose(a_lit[:3], -np.array([0.2, 0.1, 0.1]) * (x[15:18] - [0.5, 0.0, 0.0]), atol=1e-15)
+    np.testing.assert_allclose(a_lit[3:], a_rot[3:], atol=1e-15)
+    assert np.linalg.norm(a_lit[:3] - a_rot[:3]) > 1e-3
+    x[7:15] = 0.0  # straight: the frames coincide and the two readings agree
+    np.testing.assert_allclose(literal.compute_outputs(0.0, inputs)["a_c"], rotated.compute_outputs(0.0, inputs)["a_c"],
+                               atol=1e-15)
+    with pytest.raises(BlockError, match="frame_change"):
+        ThrustAllocation(frame_change="transport")
