@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 RESULTS ?= results/default
 
-.PHONY: run test bench clean
+.PHONY: run test bench fmus clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,10 @@ test: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+fmus: $(VENV)/.installed
+	$(BIN)/cosim export-fmu components.snake_model:SnakeModel --out fmus/build/SnakeModel.fmu
+	$(BIN)/cosim export-fmu components.snake_model:SnakeModel --set variant=heavy --out fmus/build/SnakeModelHeavy.fmu
 
 clean:
 	rm -rf $(VENV) results fmus/build
