@@ -19,15 +19,20 @@ class ProgressBar:
         self.start = time.perf_counter()
         self._last_draw = 0.0
         self._drawn = False
+        self._latest = (0.0, 0.0)  # the last (done, total) reported, drawn or not
 
     def __call__(self, t: float, t_end: float) -> None:
         if not self.enabled:
             return
+        self._latest = (t, t_end)
         now = time.perf_counter()
         elapsed = now - self.start
         if elapsed < self.delay or now - self._last_draw < 0.1:
             return
         self._last_draw = now
+        self._draw(t, t_end, elapsed)
+
+    def _draw(self, t: float, t_end: float, elapsed: float) -> None:
         frac = min(max(t / t_end if t_end > 0 else 1.0, 0.0), 1.0)
         filled = int(round(frac * self.width))
         eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
@@ -37,6 +42,9 @@ class ProgressBar:
         self._drawn = True
 
     def close(self) -> None:
+        """End the bar's line, first drawing the last progress reported (throttling may have
+        skipped it)."""
         if self._drawn:
+            self._draw(*self._latest, time.perf_counter() - self.start)
             self.stream.write("\n")
             self.stream.flush()

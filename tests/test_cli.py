@@ -112,3 +112,25 @@ def test_console_script_help():
     exe = Path(sys.executable).with_name("cosim")
     out = subprocess.run([str(exe), "run", "--help"], capture_output=True, text=True, check=True).stdout
     assert "--t-end" in out and "--scenario" in out
+
+
+def test_progress_bar_draws_on_a_terminal_and_ends_at_the_last_report():
+    import io
+
+    from cosim.progress import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    screen = Terminal()
+    bar = ProgressBar(screen, delay=0.0)
+    bar(1.0, 10.0)
+    for t in range(2, 11):
+        bar(float(t), 10.0)  # within 0.1 s of the first draw: throttled
+    bar.close()
+    lines = screen.getvalue().split("\r")
+    assert "10.0%" in lines[1] and lines[-1].startswith("[" + "#" * 30 + "] 100.0%") and lines[-1].endswith("\n")
+    quiet = io.StringIO()  # not a terminal: nothing drawn
+    ProgressBar(quiet, delay=0.0)(5.0, 10.0)
+    assert quiet.getvalue() == ""
