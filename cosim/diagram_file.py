@@ -6,7 +6,8 @@ A diagram file defines
 * ``SIMULATION`` (optional): a dict of defaults for the run -- ``step`` [s], ``t_end`` [s],
   ``method``, ``record`` (list of "block.port" glob patterns), ``record_interval`` [s];
 * ``load_scenario(name) -> dict`` and ``list_scenarios() -> list[str]`` (optional): named parameter sets;
-* ``report(result, out_dir, params)`` (optional): writes figures and files after a run.
+* ``report(result, out_dir, params, scenario)`` (optional): writes figures and files after a run
+  (``scenario`` is the scenario's name, or None); returns entries for summary.json.
 """
 
 from __future__ import annotations

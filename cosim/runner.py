@@ -5,7 +5,8 @@ Output folder layout (``out``):
 * ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``);
 * ``summary.json`` -- ``t_end``, ``wall_time_s``, ``real_time_factor``, the scenario and parameters,
   plus whatever the diagram file's ``report`` returns;
-* figures -- those of the file's ``report(result, out, params)``, or ``signals.png`` without one.
+* figures -- those of the file's ``report(result, out, params, scenario)``, or ``signals.png``
+  without one.
 
 A run that fails part way still writes what it computed (``result.*`` and a summary with the
 error) before the error is raised.
@@ -78,7 +79,7 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
         write_outputs(result, summary, out)
         report = getattr(module, "report", None)
         if report is not None:
-            summary.update(report(result, out, params) or {})
+            summary.update(report(result, out, params, scenario) or {})
         else:
             _default_figure(result, out / "signals.png")
         _write_summary(summary, out)

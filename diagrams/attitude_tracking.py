@@ -78,7 +78,7 @@ def build(J=J_DEFAULT, k_P: float = 2.0, k_D: float = 3.0, initial_error_deg: fl
     return d
 
 
-def report(result, out_dir, params) -> dict:
+def report(result, out_dir, params, scenario=None) -> dict:
     """Plot the error angle and V(t) (log scale) to attitude_tracking.png; return summary figures."""
     import matplotlib
 

@@ -83,6 +83,7 @@ from components.direction_control import SHAPES, DirectionControl
 from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
+from components.reporting import write_animation, write_comparison, write_figures
 from components.snake_model import SnakeModel
 from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS, SurgeControl, ThrustAllocation
 from components.usm.params import load_params
@@ -296,18 +297,14 @@ def metrics(result) -> dict[str, float]:
             "joint_effort": float(result["effort.joint_effort"][-1, 0])}
 
 
-def report(result, out_dir, params) -> dict[str, Any]:
-    """Thesis-style figures and the 3D animation (``components.reporting``, when installed) into
-    ``out_dir``; returns ``metrics(result)`` and the written files for summary.json."""
+def report(result, out_dir, params, scenario=None) -> dict[str, Any]:
+    """Thesis-style figures and the 3D animation (``components.reporting``) into ``out_dir``, titled
+    with the scenario's name and description; returns ``metrics(result)`` and the written files
+    for summary.json."""
     summary: dict[str, Any] = metrics(result)
-    try:
-        from components.reporting import write_animation, write_figures
-    except ModuleNotFoundError as exc:
-        if exc.name is None or not exc.name.startswith("components.reporting"):
-            raise
-        summary["figures"] = []
-        return summary
     full = {**{k: v.default for k, v in inspect.signature(build).parameters.items()}, **params}
+    if scenario is not None:
+        full.update(scenario=scenario, description=load_toml(scenario_file(scenario))["description"])
     usm_params = load_params(None, variant=full["variant"], rigid_inertia_scale=full["rigid_inertia_scale"])
     figures = write_figures(result, Path(out_dir), full)
     summary["figures"] = [str(p) for p in figures]
@@ -316,11 +313,5 @@ def report(result, out_dir, params) -> dict[str, Any]:
 
 
 def compare(results, out_dir, summaries) -> list[Path]:
-    """Overlay figures of several runs (thesis Figures 6.2-6.6), when ``components.reporting`` exists."""
-    try:
-        from components.reporting import write_comparison
-    except ModuleNotFoundError as exc:
-        if exc.name is None or not exc.name.startswith("components.reporting"):
-            raise
-        return []
+    """Overlay figures of several runs (thesis Figures 6.2-6.6)."""
     return write_comparison(results, Path(out_dir), summaries)

@@ -1,5 +1,5 @@
 """diagrams/path_following.py without long runs: the signal contract, the fixed joint reference,
-the summary metrics and the report's fallback without components.reporting."""
+the summary metrics and the report."""
 
 from __future__ import annotations
 
@@ -62,6 +62,19 @@ def test_metrics_of_a_known_signal(module):
 
 def test_report_returns_the_metrics_and_lists_what_it_wrote(module, tmp_path):
     res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.5)
-    summary = module.report(res, tmp_path, {"shape": "linear"})
+    summary = module.report(res, tmp_path, {"shape": "linear"}, "6.2-linear")
     assert set(module.metrics(res)) <= set(summary)
     assert all(Path(p).is_file() for p in summary["figures"])
+
+
+
+def test_report_titles_name_the_scenario_and_its_description(module, tmp_path, monkeypatch):
+    seen = {}
+    monkeypatch.setattr(module, "write_figures", lambda result, out, params: seen.update(params) or [])
+    monkeypatch.setattr(module, "write_animation", lambda result, out, params, usm: None)
+    res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.1)
+    module.report(res, tmp_path, {}, "6.4-mode-2")
+    assert seen["scenario"] == "6.4-mode-2" and seen["description"].startswith("6.4 joint control mode 2")
+    seen.clear()
+    module.report(res, tmp_path, {"shape": "uniform"}, None)
+    assert "scenario" not in seen and seen["shape"] == "uniform"

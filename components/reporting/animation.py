@@ -53,7 +53,7 @@ class BodyView:
                  size: tuple[int, int] = (480, 360), samples: np.ndarray | None = None):
         self.P = P if P is not None else UsmParams()
         self.t = result.t
-        self.title = scenario_title(params, "USM along the path")
+        self.title = scenario_title(params, "USM along the path", width=0)
         has_body = all(name in result for name in BODY_SIGNALS)
         body = tuple(result[name] for name in BODY_SIGNALS) if has_body else ()
         if has_body and body[2].shape[1] != self.P.n_joints:

@@ -7,6 +7,7 @@ and the backend a user chose for interactive work is left alone.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -31,12 +32,15 @@ def new_figure(n_rows: int, *, width: float = 8.0, row_height: float = 2.6, shar
     return fig, list(axes)
 
 
-def scenario_title(params: Mapping[str, Any] | None, what: str) -> str:
-    """``what`` followed by the scenario name and description that ``params`` may carry."""
+def scenario_title(params: Mapping[str, Any] | None, what: str, *, width: int = 90) -> str:
+    """``what`` and the scenario name that ``params`` may carry on the first line, its description
+    wrapped to ``width`` characters below (``width=0``: no description, for small pictures)."""
     params = params or {}
     scenario, description = params.get("scenario"), params.get("description")
-    parts = [what] + [str(p) for p in (scenario, description) if p]
-    return " - ".join(parts)
+    title = " - ".join([what] + ([str(scenario)] if scenario else []))
+    if description and width > 0:
+        title += "\n" + textwrap.fill(str(description), width)
+    return title
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
