@@ -115,8 +115,9 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    print(f"simulated {summary['t_end']:g} s in {summary['wall_time_s']:.2f} s "
-          f"({summary['real_time_factor']:.1f}x real time); results in {args.out}/")
+    print(f"simulated {summary['t_end']:g} s in {summary['setup_s'] + summary['wall_time_s']:.2f} s "
+          f"({summary['setup_s']:.2f} s of it setup and first step; then "
+          f"{summary['real_time_factor']:.1f}x real time); results in {args.out}/")
     return 0
 
 

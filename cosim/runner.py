@@ -3,8 +3,10 @@
 Output folder layout (``out``):
 
 * ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``);
-* ``summary.json`` -- ``t_end``, ``wall_time_s``, ``real_time_factor``, the scenario and parameters,
-  plus whatever the diagram file's ``report`` returns;
+* ``summary.json`` -- ``t_end``; ``setup_s`` [s], the wall time of initialising and of the first
+  step (where compiled kernels are compiled on a fresh machine); ``wall_time_s`` [s], that of the
+  rest of the run, and ``real_time_factor``, the simulated time of the rest over it; the scenario
+  and parameters, plus whatever the diagram file's ``report`` returns;
 * figures -- those of the file's ``report(result, out, params, scenario)``, or ``signals.png``
   without one.
 
@@ -62,18 +64,24 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     if swapped:
         summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
     start = time.perf_counter()
+    warm = start
     try:
-        result = Simulation(diagram, **options).run(t_end, progress=progress)
+        simulation = Simulation(diagram, **options)
+        simulation.run(min(simulation.t0 + simulation.step, t_end))  # compiles the blocks' kernels
+        warm = time.perf_counter()
+        result = simulation.run(t_end, progress=progress)
     except SimulationError as exc:
-        summary.update(wall_time_s=time.perf_counter() - start, error=str(exc))
+        summary.update(setup_s=warm - start, wall_time_s=time.perf_counter() - warm, error=str(exc))
         if out is not None and exc.result is not None:
             write_outputs(exc.result, summary, Path(out))
         raise
     finally:
         for block in swapped.values():
             block.terminate()
-    wall = time.perf_counter() - start
-    summary.update(wall_time_s=wall, real_time_factor=t_end / wall if wall > 0 else float("inf"))
+    wall = time.perf_counter() - warm
+    stepped = t_end - simulation.step
+    summary.update(setup_s=warm - start, wall_time_s=wall,
+                   real_time_factor=stepped / wall if wall > 0 else float("inf"))
     if out is not None:
         out = Path(out)
         write_outputs(result, summary, out)

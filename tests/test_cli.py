@@ -55,6 +55,7 @@ def test_run_writes_results_and_summary(tmp_path, capsys):
     assert_results_equal(Result.load(out / "result.csv"), res)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["params"] == {"k": 3} and summary["t_end"] == 2.0 and summary["real_time_factor"] > 0
+    assert summary["setup_s"] > 0 and summary["wall_time_s"] > 0
     assert (out / "signals.png").stat().st_size > 1000
     assert "results in" in capsys.readouterr().out
 
@@ -99,7 +100,7 @@ def test_sweep_parallel_equals_serial(scenario_file, tmp_path):
         assert_results_equal(Result.load(tmp_path / "parallel" / name / "result.npz"),
                              Result.load(tmp_path / "serial" / name / "result.npz"))
     table = (tmp_path / "parallel" / "metrics.md").read_text().splitlines()
-    assert table[0].startswith("| scenario | step | t_end | wall_time_s")
+    assert table[0].startswith("| scenario | step | t_end | setup_s | wall_time_s")
     assert [row.split("|")[1].strip() for row in table[2:]] == ["fast", "slow"]
 
 
