@@ -161,7 +161,11 @@ class Block:
             raise BlockError(f"block '{self.name}': parameter '{name}' fixes the block's ports "
                              f"and cannot change from {old!r} to {value!r}; create a new block")
         self.parameters[name].value = value
-        self.parameters_changed()
+        try:
+            self.parameters_changed()
+        except Exception:
+            self.parameters[name].value = old  # a rejected value is not kept
+            raise
 
     def parameters_changed(self) -> None:
         """Hook: re-derive anything computed from parameters. Called by ``set_parameter``."""

@@ -26,6 +26,6 @@ def whole_steps(duration: float, step: float, what: str) -> int:
     if not step > 0:
         raise CosimError(f"step must be positive, got {step!r}")
     ratio = round(duration / step)
-    if ratio < 0 or abs(ratio * step - duration) > _slack(duration, step) * max(1, ratio):
+    if ratio < 0 or abs(ratio * step - duration) > _slack(duration, step):
         raise CosimError(f"{what} = {duration!r} s is not a whole multiple of the step {step!r} s")
     return int(ratio)

@@ -87,7 +87,9 @@ class Diagram:
                     block.direct_dependencies(output)
                 except BlockError as exc:
                     problems.append(str(exc))
-        sources: dict[str, list[str]] = {name: ["(outside the diagram)"] for name in exposed_inputs}
+        sources: dict[str, list[str]] = {}
+        for name in exposed_inputs:
+            sources.setdefault(name, []).append("(outside the diagram)")
         for source, destination in self.connections:
             try:
                 out_port = self.port(source, "output")

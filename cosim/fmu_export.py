@@ -7,7 +7,8 @@ The FMU holds, in ``resources/``: a slave script whose class derives from
 given with ``--set``, as Python literals), and clean copies of the source packages ``cosim``,
 ``components`` and the package of ``MODULE``. pythonfmu puts ``resources/`` first on ``sys.path`` when
 it instantiates the FMU, so the FMU runs the code it was exported with, whatever is installed, in
-any Python that has numpy, scipy and numba (and, for ``cosim``'s imports, networkx and matplotlib).
+any Python that has numpy, scipy, numba and networkx (``cosim``'s imports; matplotlib only for
+plotting, which an FMU does not do).
 In a process that has imported ``cosim`` already (our own ``FmuBlock``), that copy is used instead.
 See docs/fmu.md.
 """

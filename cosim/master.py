@@ -298,13 +298,10 @@ class Master:
         for do_step, inputs in self._tail:
             self._step(do_step, t, h, inputs)
 
-    @staticmethod
-    def _run_steps(steps: list, t: float, h: float) -> None:
+    @classmethod
+    def _run_steps(cls, steps: list, t: float, h: float) -> None:
         for do_step, inputs, period in steps:
-            try:
-                do_step(t, period or h, inputs)
-            except Exception as exc:
-                raise _failure(exc, do_step.__self__.name, "do_step", t) from exc
+            cls._step(do_step, t, period or h, inputs)
 
     @staticmethod
     def _step(do_step, t: float, h: float, inputs: dict) -> None:
@@ -339,7 +336,8 @@ class Master:
         state = snapshot(state)
         if set(state["blocks"]) != set(self.diagram.blocks) or set(state["outputs"]) != set(self.sizes):
             raise SimulationError(f"state does not fit diagram '{self.diagram.name}': blocks "
-                                  f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}")
+                                  f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}, outputs "
+                                  f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them")
         for name, block in self.diagram.blocks.items():
             block.set_state(state["blocks"][name])
         self.values.update((n, np.asarray(v, dtype=float)) for n, v in state["outputs"].items())
@@ -459,13 +457,14 @@ class Simulation:
     def save_checkpoint(self) -> dict[str, Any]:
         """A plain, deep-copied snapshot of the whole simulation at the current communication point."""
         return snapshot({"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
-                         "method": self.master.method, "record": self.recorded, "k": self.k,
+                         "method": self.master.method, "record": self.recorded,
+                         "record_every": self.record_every, "k": self.k,
                          "master": self.master.get_state(), "recorder": self.recorder.get_state()})
 
     def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
         """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
         mine = {"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
-                "method": self.master.method, "record": self.recorded}
+                "method": self.master.method, "record": self.recorded, "record_every": self.record_every}
         wrong = [f"{key}: {checkpoint.get(key)!r} against {value!r}" for key, value in mine.items()
                  if checkpoint.get(key) != value]
         if wrong:

@@ -65,6 +65,7 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
         summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
     start = time.perf_counter()
     warm = start
+    simulation = None
     try:
         simulation = Simulation(diagram, **options)
         simulation.run(min(simulation.t0 + simulation.step, t_end))  # compiles the blocks' kernels
@@ -75,9 +76,12 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
         if out is not None and exc.result is not None:
             write_outputs(exc.result, summary, Path(out))
         raise
-    finally:
-        for block in swapped.values():
-            block.terminate()
+    finally:  # let every block release what it holds (FMU instances and their folders)
+        if simulation is not None:
+            simulation.terminate()
+        else:
+            for block in swapped.values():
+                block.terminate()
     wall = time.perf_counter() - warm
     stepped = t_end - simulation.step
     summary.update(setup_s=warm - start, wall_time_s=wall,

@@ -64,7 +64,8 @@ def select_scenarios(module, patterns: Iterable[str]) -> list[str]:
 
 
 class _RunScenario:
-    """The picklable task of one scenario: run it into ``out/NAME`` and return its summary."""
+    """The picklable task of one scenario: run it into ``out/NAME`` and return its summary; a
+    scenario that fails returns ``{"error": ...}`` instead, so the others still run."""
 
     def __init__(self, path: str, out: Path, overrides: dict[str, Any], t_end: float | None,
                  swaps: dict[str, str]):
@@ -73,8 +74,11 @@ class _RunScenario:
     def __call__(self, name: str) -> dict[str, Any]:
         from cosim.runner import run_file
 
-        _, summary = run_file(self.path, scenario=name, overrides=self.overrides, t_end=self.t_end,
-                              out=self.out / name, swaps=self.swaps)
+        try:
+            _, summary = run_file(self.path, scenario=name, overrides=self.overrides, t_end=self.t_end,
+                                  out=self.out / name, swaps=self.swaps)
+        except Exception as exc:  # reported with the scenario's name once the sweep is done
+            return {"error": str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}"}
         return summary
 
 
@@ -82,7 +86,10 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
                overrides: dict[str, Any] | None = None, t_end: float | None = None, executor=None,
                progress: Callable[[float, float], None] | None = None,
                swaps: dict[str, str | Path] | None = None) -> dict[str, dict[str, Any]]:
-    """Run the matching scenarios of ``path``; returns their summaries by name (sorted)."""
+    """Run the matching scenarios of ``path``; returns their summaries by name (sorted).
+
+    Every scenario runs even when others fail; the metrics and comparison cover those that
+    succeeded, and then a ``CosimError`` names each failed scenario with its error."""
     module = load_diagram_file(path)
     names = select_scenarios(module, patterns)
     out = Path(out)
@@ -96,12 +103,17 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
         summaries[name] = summary
         if progress is not None:
             progress(len(summaries), len(names))
-    summaries = {name: summaries[name] for name in names}
+    failed = {name: summaries[name]["error"] for name in names if "error" in summaries[name]}
+    summaries = {name: summaries[name] for name in names if name not in failed}
     write_metrics(summaries, out)
     compare = getattr(module, "compare", None)
-    if compare is not None:
-        results = {name: Result.load(out / name / "result.npz") for name in names}
+    if compare is not None and summaries:
+        results = {name: Result.load(out / name / "result.npz") for name in summaries}
         compare(results, out, summaries)
+    if failed:
+        lines = "\n".join(f"  - {name}: {error.splitlines()[0]}" for name, error in failed.items())
+        raise CosimError(f"{len(failed)} of {len(names)} scenario(s) failed (the others' results and "
+                         f"metrics are in {out}):\n{lines}")
     return summaries
 
 

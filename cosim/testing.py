@@ -32,7 +32,8 @@ def first_difference(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0
         i = bad_t[0]
         return f"time axes differ at index {i}: t = {a.t[i]!r} against {b.t[i]!r}"
     names = list(signals) if signals is not None else a.signals
-    missing = [n for n in names if n not in b] + ([n for n in b.signals if n not in a] if signals is None else [])
+    missing = [n for n in names if n not in a or n not in b] + \
+        ([n for n in b.signals if n not in a] if signals is None else [])
     if missing:
         return f"signals present in only one result: {', '.join(missing)}"
     for name in names:

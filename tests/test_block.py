@@ -60,7 +60,7 @@ def test_declaration_errors_name_the_block(call, match):
     b.add_input("u")
     with pytest.raises(BlockError, match=match) as err:
         call(b)
-    assert "blk" in str(err.value) or "bad name" in str(err.value) or "expected" in str(err.value)
+    assert "blk" in str(err.value)
 
 
 def test_bad_names_and_periods():
@@ -117,3 +117,12 @@ def test_state_snapshot_is_a_copy_and_restores():
     assert np.array_equal(d.x, x_then)
     with pytest.raises(BlockError, match="must have 1 values"):
         d.set_state({"x": [1.0, 2.0]})
+
+
+def test_a_rejected_parameter_value_is_not_kept():
+    from cosim.library import Gain
+
+    g = Gain("g", [1.0, 2.0])
+    with pytest.raises(BlockError, match="does not fit"):
+        g.set_parameter("gain", [1.0, 2.0, 3.0])
+    assert np.array_equal(g.parameter("gain"), [1.0, 2.0])

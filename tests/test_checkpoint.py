@@ -64,3 +64,5 @@ def test_checkpoint_of_another_simulation_is_refused_with_the_differences():
         Simulation(first_order(), step=0.02).restore_checkpoint(checkpoint)
     with pytest.raises(SimulationError, match=r"diagram: 'first_order' against 'rich'"):
         Simulation(rich_diagram(), step=0.01).restore_checkpoint(checkpoint)
+    with pytest.raises(SimulationError, match=r"record_every: 1 against 5"):
+        Simulation(first_order(), step=0.01, record_interval=0.05).restore_checkpoint(checkpoint)

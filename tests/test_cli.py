@@ -135,3 +135,15 @@ def test_progress_bar_draws_on_a_terminal_and_ends_at_the_last_report():
     quiet = io.StringIO()  # not a terminal: nothing drawn
     ProgressBar(quiet, delay=0.0)(5.0, 10.0)
     assert quiet.getvalue() == ""
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_failing_scenario_does_not_stop_the_sweep(scenario_file, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(scenario_file), "--scenarios", "*", "--jobs", "1", "--out", str(out),
+                 "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "1 of 3 scenario(s) failed" in err and "- blowup: " in err and "not finite" in err
+    rows = (out / "metrics.md").read_text().splitlines()[2:]
+    assert [row.split("|")[1].strip() for row in rows] == ["fast", "slow"]
+    assert (out / "fast" / "result.npz").exists() and (out / "blowup" / "summary.json").exists()

@@ -297,3 +297,8 @@ def test_subsystem_inner_diagram_is_validated_with_its_exposed_inputs_as_connect
     d.connect("c.y", "err.u1")
     with pytest.raises(DiagramError, match=r"input err.u1 has 2 sources: \(outside the diagram\), c.y"):
         Subsystem("ctrl", d, inputs={"r": "err.u1", "v": "ff.u"}, outputs={"y": "plant.y"})
+
+
+def test_two_exposed_inputs_feeding_one_inner_input_are_refused():
+    with pytest.raises(DiagramError, match="has 2 sources"):
+        Subsystem("ctrl", inner_loop(), inputs={"a": "err.u1", "b": "err.u1"}, outputs={"y": "plant.y"})

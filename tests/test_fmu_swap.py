@@ -3,8 +3,8 @@ diagram with FMUs in place of its blocks. The path-following loop (scenario 6.2-
 exported SnakeModel FMU equals the native run bit for bit; the heavy-variant FMU keeps its own model
 and equals the native heavy plant; bad swaps name block, port and file.
 
-The runs go through a small diagram file that re-exports ``diagrams/path_following.py`` and
-declares the ``SWAP_PARAMETERS`` (the scenario's initial state) when that file does not yet.
+The runs use ``diagrams/path_following.py`` and its ``SWAP_PARAMETERS`` (the scenario's initial
+state); tests of bad ``SWAP_PARAMETERS`` re-export it from a small diagram file of their own.
 """
 
 from __future__ import annotations
@@ -56,10 +56,8 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def diagram_file(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("swap_diagram") / "path_following_swap.py"
-    path.write_text(diagram_source(f"getattr(_base, 'SWAP_PARAMETERS', {{'plant': {PLANT_START!r}}})"))
-    return path
+def diagram_file() -> Path:
+    return PATH_FOLLOWING
 
 
 def run(diagram_file: Path, swaps=None, **overrides) -> Result:

@@ -508,3 +508,12 @@ def test_progress_reaches_the_end_of_a_continued_run():
     calls = []
     sim.run(1.0, progress=lambda t, t_end: calls.append(t))
     assert calls[-1] == 1.0 and len(calls) == 67
+
+
+def test_an_end_time_off_the_grid_is_refused_on_long_runs_too():
+    from cosim.clock import whole_steps
+
+    assert whole_steps(200.0, 0.001, "t_end") == 200000
+    for duration in (2.0004, 30.0004, 200.0004):
+        with pytest.raises(CosimError, match="not a whole multiple"):
+            whole_steps(duration, 0.001, "t_end")
