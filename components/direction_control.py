@@ -13,14 +13,12 @@ attitude error of the end-effector, and joint references shaping the body into a
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from cosim.block import Block
 from cosim.errors import BlockError
 from components.attitude.error_geometry import pd_command, reduced_attitude_error
-from components.usm.so3 import quat_to_rot
+from components.usm.kinematics import base_rotation
 
 SHAPES = ("uniform", "linear", "exponential")
 
@@ -87,7 +85,8 @@ class DirectionControl(Block):
         self.add_parameter("shape", shape, description="body shape (5.12): uniform, linear or exponential")
         self.add_parameter("alpha", float(alpha), description="decay of the exponential shape (5.12c)")
         self.add_parameter("theta_max", float(theta_max), unit="rad", description="joint angle limit (5.14)")
-        self.add_parameter("joints_per_axis", int(joints_per_axis), description="m, joints of each kind")
+        self.add_parameter("joints_per_axis", int(joints_per_axis), description="m, joints of each kind",
+                           structural=True)
         m = int(joints_per_axis)
         if m != joints_per_axis or m < 1:
             raise BlockError(f"block '{name}': joints_per_axis must be a positive integer, got {joints_per_axis!r}")
@@ -104,8 +103,6 @@ class DirectionControl(Block):
     def parameters_changed(self) -> None:
         p = self.parameter
         m = self.output_ports["theta_ref"].size // 2
-        if p("joints_per_axis") != m:
-            raise BlockError(f"block '{self.name}': joints_per_axis fixes the port sizes; create a new block to change it")
         try:
             self.factors = shape_factors(p("shape"), m, p("alpha"))
         except ValueError as exc:
@@ -118,8 +115,7 @@ class DirectionControl(Block):
         self.limit = base_angle_limit(self.factors, p("theta_max"))
 
     def compute_outputs(self, t, u):
-        q_e = u["q_e"]
-        R_I_e = quat_to_rot(q_e / math.sqrt(q_e @ q_e))
+        R_I_e = base_rotation(u["q_e"])
         angles, phi = base_angles(R_I_e, u["nu_e"][3:], u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
                                   self.parameter("k_P"), self.parameter("k_D"))
         return {"theta_ref": joint_references(angles, self.factors, self.limit), "base_angles": angles,

@@ -27,7 +27,8 @@ import numpy as np
 
 from cosim.block import Block, as_signal
 from cosim.errors import BlockError
-from components.usm.so3 import cross, quat_to_rot
+from components.usm.kinematics import base_rotation
+from components.usm.so3 import cross
 
 
 class ReferenceDirection(NamedTuple):
@@ -133,8 +134,7 @@ class Guidance(Block):
         return (v_e - self.v_e_prev) / (t - self.t_prev)
 
     def compute_outputs(self, t, u):
-        q_e = u["q_e"]
-        R_I_e = quat_to_rot(q_e / math.sqrt(q_e @ q_e))
+        R_I_e = base_rotation(u["q_e"])
         v_e_dot = self.velocity_derivative(t, u["nu_e"][:3])
         ref = reference_direction(u["p_e"], R_I_e, u["nu_e"], v_e_dot, self.parameter("u_d"), self.K_diag)
         return {**{k: v.copy() for k, v in ref._asdict().items()}, "v_e_dot": v_e_dot}

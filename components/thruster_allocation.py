@@ -33,7 +33,7 @@ import numpy as np
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.attitude.error_geometry import pd_command, reduced_attitude_error
+from components.direction_control import base_angles
 from components.joint_control import controller_model
 from components.usm.dynamics import actuation_matrix, mass_matrix
 from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
@@ -224,10 +224,10 @@ class ThrustAllocation(SurgeFeedback):
         v = self.controlled_velocity(x)
         a_lin = -p("K_lin_P") * (v - np.array([p("u_d"), 0.0, 0.0]))
         a_lin[0] -= p("k_u_I") * self.integral
-        error = reduced_attitude_error(R_I_e.T @ u["x_ref_I"])
-        a_ang_e = pd_command(error, omega_e, u["omega_ref_e"], p("k_ang_P"), p("k_ang_D")) \
-            + error.R_tilde @ u["alpha_ref_e"]
-        a_ang_e[0] = 0.0  # diag(0, 1, 1) of (5.21)
+        # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
+        pitch_yaw, _ = base_angles(R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
+                                   p("k_ang_P"), p("k_ang_D"))
+        a_ang_e = np.concatenate([[0.0], pitch_yaw])
         if p("frame_change") == "none":
             return np.concatenate([a_lin, a_ang_e])
         if p("forces_wrt") == "end":

@@ -53,8 +53,9 @@ J_DEFAULT = (1.2, 0.0, 0.0, 0.0, 2.0, 0.3, 0.0, 0.3, 1.5)
 
 
 def initial_attitude(x_ref_I: np.ndarray, error: float, roll: float) -> np.ndarray:
-    """A quaternion whose x-axis is ``error`` [rad] from ``x_ref_I``, turned about the inertial
-    z-axis, then rolled by ``roll`` [rad] about its own x-axis."""
+    """A quaternion whose x-axis points along ``x_ref_I`` turned by ``error`` [rad] about the
+    inertial z-axis, then rolled by ``roll`` [rad] about its own x-axis. The angle to ``x_ref_I``
+    is ``error`` only for a level ``x_ref_I`` (as ``build`` uses: the cone starts level)."""
     heading = np.arctan2(x_ref_I[1], x_ref_I[0])
     tilt = np.arcsin(np.clip(x_ref_I[2], -1.0, 1.0))
     R_I_b = axis_rotation(2, heading + error) @ axis_rotation(1, -tilt) @ axis_rotation(0, roll)

@@ -87,7 +87,8 @@ from components.reporting import write_animation, write_comparison, write_figure
 from components.snake_model import SnakeModel
 from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS, SurgeControl, ThrustAllocation
 from components.usm.params import load_params
-from components.usm.so3 import axis_rotation, quat_to_rot, rot_to_quat
+from components.usm.kinematics import base_rotation
+from components.usm.so3 import axis_rotation, rot_to_quat
 
 SIMULATION = {
     "step": 0.001,
@@ -127,7 +128,7 @@ class FixedJointReference(Block):
         self.theta_ref = as_signal(self.parameter("theta_ref"), self.theta_ref.size, f"block '{self.name}' theta_ref")
 
     def compute_outputs(self, t, u):
-        R_I_e = quat_to_rot(u["q_e"] / np.linalg.norm(u["q_e"]))
+        R_I_e = base_rotation(u["q_e"])
         return {"theta_ref": self.theta_ref.copy(),
                 "phi": np.array([reduced_attitude_error(R_I_e.T @ u["x_ref_I"]).phi])}
 
@@ -308,7 +309,8 @@ def report(result, out_dir, params, scenario=None) -> dict[str, Any]:
     usm_params = load_params(None, variant=full["variant"], rigid_inertia_scale=full["rigid_inertia_scale"])
     figures = write_figures(result, Path(out_dir), full)
     summary["figures"] = [str(p) for p in figures]
-    summary["animation"] = str(write_animation(result, Path(out_dir), full, usm_params))
+    animation = write_animation(result, Path(out_dir), full, usm_params)
+    summary["animation"] = None if animation is None else str(animation)
     return summary
 
 

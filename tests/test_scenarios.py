@@ -49,7 +49,9 @@ def test_scenario_values_reach_the_blocks(module):
     heavy = build_diagram(module, module.load_scenario("E-heavy"))
     assert heavy.blocks["plant"].parameter("variant") == "heavy"
     assert heavy.blocks["joints"].parameter("k_theta_D") == 200.0
-    np.testing.assert_array_equal(heavy.blocks["thrusters"].parameter("u_d"), 0.5)
+    assert heavy.blocks["direction"].parameter("k_D") == 10.0  # Appendix E gains, not Table 6.1's
+    assert heavy.blocks["thrusters"].parameter("k_u_P") == 500.0
+    np.testing.assert_array_equal(heavy.blocks["guidance"].parameter("k_e"), 0.025)
 
 
 def test_turned_start_puts_the_end_effector_where_the_thesis_says(module):

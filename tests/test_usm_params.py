@@ -38,11 +38,11 @@ def test_heavy_variant_has_ten_times_the_rigid_mass_and_the_true_added_mass():
 
 
 def test_rigid_inertia_scale_scales_only_the_rigid_body_part():
-    M = {s: UsmParams(rigid_inertia_scale=s).arrays.M_links for s in (0.0, 1.0, 2.0)}
-    np.testing.assert_allclose(M[2.0] - M[1.0], M[1.0] - M[0.0], atol=1e-12)
+    M = {s: UsmParams(rigid_inertia_scale=s).arrays.M_links for s in (0.5, 1.0, 2.0)}
+    np.testing.assert_allclose(M[2.0] - M[1.0], 2.0 * (M[1.0] - M[0.5]), atol=1e-12)
     P = UsmParams()
     for i, (m, l) in enumerate(zip(P.link_masses, P.link_lengths)):
-        np.testing.assert_allclose(M[1.0][i] - M[0.0][i], rigid_body_matrix(m, l, P.radius, P.cg_below_cb),
+        np.testing.assert_allclose(M[1.0][i] - M[0.5][i], 0.5 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb),
                                    atol=1e-12)
 
 
@@ -131,3 +131,18 @@ def test_chains_of_any_odd_length_are_valid(n):
 def test_even_chain_is_rejected():
     with pytest.raises(UsmParamsError, match="odd"):
         UsmParams.chain(8)
+
+
+def test_volume_per_mass_makes_the_robot_buoyant_and_zero_inertia_scale_is_refused():
+    from components.usm.dynamics import gravity_vector
+
+    neutral = UsmParams()
+    buoyant = UsmParams(volume_per_mass=1.1 / neutral.rho)  # 10 % more volume than mass
+    q, theta = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(neutral.n_joints)
+    np.testing.assert_allclose(gravity_vector(neutral, q, theta)[:3], 0.0, atol=1e-12)
+    # g sits on the left of (4.14b): a net upward force rho V g - m g shows as -0.1 m g along z
+    total_mass = sum(neutral.link_masses)
+    np.testing.assert_allclose(gravity_vector(buoyant, q, theta)[:3], [0.0, 0.0, -0.1 * total_mass * neutral.gravity],
+                               rtol=1e-12, atol=1e-9)
+    with pytest.raises(UsmParamsError, match="rigid_inertia_scale"):
+        UsmParams(rigid_inertia_scale=0.0)

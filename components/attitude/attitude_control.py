@@ -10,7 +10,8 @@ from components.attitude.error_geometry import (error_rotation_twist, pd_command
                                                 reduced_attitude_error, reference_angular_velocity,
                                                 velocity_error)
 from components.attitude.inertia import check_assumption_1, inertia_matrix
-from components.usm.so3 import cross, quat_to_rot
+from components.usm.kinematics import base_rotation
+from components.usm.so3 import cross
 
 
 class AttitudeControl(Block):
@@ -77,7 +78,7 @@ class AttitudeControl(Block):
 
     def compute_outputs(self, t, u):
         k_P, k_D = self.parameter("k_P"), self.parameter("k_D")
-        R_I_b = quat_to_rot(u["q"] / np.linalg.norm(u["q"]))
+        R_I_b = base_rotation(u["q"])
         x_ref_I = u["x_ref_I"]
         x_ref_b = R_I_b.T @ x_ref_I
         omega_ref_b = reference_angular_velocity(x_ref_b, R_I_b.T @ u["x_ref_dot_I"])

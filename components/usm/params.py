@@ -181,9 +181,9 @@ class UsmParams:
             for i, v in enumerate(getattr(self, name), start=1):
                 if not (np.isfinite(v) and v > 0):
                     raise bad(name, f"link {i} has {v!r}; it must be a positive number")
-        positive = ("radius", "rho", "gravity", "v_ref")
+        positive = ("radius", "rho", "gravity", "v_ref", "rigid_inertia_scale")  # s = 0 leaves no roll inertia
         non_negative = ("C_a", "alpha", "C_d1", "C_d4", "C_dC", "C_dL", "linear_beta", "linear_gamma",
-                        "rigid_inertia_scale", "cg_below_cb")
+                        "cg_below_cb")
         for name in positive + non_negative:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):

@@ -1,4 +1,4 @@
-"""Rotations, quaternions and twists shared by the plant and the controllers (thesis 4.1).
+"""Rotations, quaternions and twist transforms shared by the plant and the controllers (thesis 4.1).
 
 Every function is compiled with numba (``cache=True``) and callable from Python and from other
 compiled kernels alike. Conventions (SPEC section 1): quaternion ``q = [eta, eps1, eps2, eps3]``
@@ -111,17 +111,6 @@ def adjoint_inverse(R, p):
     Ai[:3, 3:] = -Rt @ skew(p)
     Ai[3:, 3:] = Rt
     return Ai
-
-
-@njit(cache=True)
-def ad(nu):
-    """ad(nu) = [S(w), S(v); 0, S(w)] (4.10) of a twist nu = [v; w]."""
-    A = np.zeros((6, 6))
-    Sw = skew(nu[3:6])
-    A[:3, :3] = Sw
-    A[:3, 3:] = skew(nu[0:3])
-    A[3:, 3:] = Sw
-    return A
 
 
 @njit(cache=True)
