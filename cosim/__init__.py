@@ -4,13 +4,13 @@ from cosim.block import Block, Parameter, Port
 from cosim.continuous import ContinuousBlock
 from cosim.diagram import Diagram
 from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramError,
-                          SimulationError)
+                          SimulationError, StopSimulation)
 from cosim.graph import port_graph
 from cosim.loops import LoopSolver
 from cosim.master import Simulation, Subsystem
 
 __all__ = [
     "Block", "Parameter", "Port", "ContinuousBlock",
-    "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError",
+    "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError", "StopSimulation",
     "Diagram", "Simulation", "Subsystem", "LoopSolver", "port_graph",
 ]

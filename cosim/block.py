@@ -15,7 +15,11 @@ fmi2Terminate           ``terminate()``
 fmi2Get/SetFMUstate     ``get_state()`` / ``set_state(state)``
 =====================  ===========================================
 
-Every port value is a 1-D float array of its declared size (a scalar port has size 1). A block
+Every port value is a 1-D numpy array of its declared size (a scalar port has size 1) and of its
+port's type: ``"real"`` (float64, the default), ``"integer"`` (int64) or ``"boolean"`` (bool). A
+port of shape (2, 3) (an FMI 3.0 array variable) carries its 6 values flat, in row-major order. A
+connection may widen a value implicitly, boolean -> integer -> real (the master converts); every
+other change of type is a ``DiagramError``. A block
 that samples has a ``period`` (a whole multiple of the master step); ``period=None`` means the block
 is stepped at every communication point of the master (continuous blocks, algebraic blocks).
 """
@@ -33,13 +37,22 @@ from cosim.errors import BlockError
 
 Signals = Mapping[str, np.ndarray]
 
+PORT_TYPES: dict[str, type] = {"real": np.float64, "integer": np.int64, "boolean": np.bool_}
+"""Port type -> the numpy dtype of its values."""
+
+IMPLICIT_CONVERSIONS = frozenset({("integer", "real"), ("boolean", "real"), ("boolean", "integer")})
+"""(source type, destination type) pairs a connection converts without being asked: each is exact
+(an integer beyond 2**53 in magnitude excepted, which a real cannot hold)."""
+
 
 @dataclass(frozen=True)
 class Port:
     """A named, sized input or output of a block.
 
     ``default`` is the start value of an input (used when it is left unconnected); ``depends_on``
-    lists, for an output, the inputs it depends on directly (``None``: all of them).
+    lists, for an output, the inputs it depends on directly (``None``: all of them). ``type`` is a
+    key of ``PORT_TYPES``; ``shape`` the array shape whose row-major flattening the ``size`` values
+    are (``(size,)`` for a vector).
     """
 
     name: str
@@ -49,6 +62,13 @@ class Port:
     description: str = ""
     default: np.ndarray | None = None
     depends_on: tuple[str, ...] | None = None
+    type: str = "real"
+    shape: tuple[int, ...] = ()
+
+    @property
+    def dtype(self) -> type:
+        """The numpy dtype of the port's values."""
+        return PORT_TYPES[self.type]
 
 
 @dataclass
@@ -69,11 +89,20 @@ def check_name(kind: str, name: str) -> str:
     return name
 
 
-def as_signal(value: Any, size: int, what: str) -> np.ndarray:
-    """``value`` as a float array of shape (size,); a scalar is broadcast. ``what`` names it in errors."""
-    arr = np.asarray(value, dtype=float)
+def as_signal(value: Any, size: int, what: str, type: str = "real") -> np.ndarray:
+    """``value`` as an array of shape (size,) of the port type ``type``; a scalar is broadcast.
+    ``what`` names it in errors. An integer or boolean value must be one exactly (2.0 is the
+    integer 2, 2.5 is refused; a boolean is True/False or 1/0)."""
+    dtype = PORT_TYPES[type]
+    try:
+        given = np.asarray(value)
+        arr = given.astype(dtype)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise BlockError(f"{what}: {value!r} is not {type}: {exc}") from None
+    if dtype is not np.float64 and given.dtype != arr.dtype and not np.array_equal(given, arr):
+        raise BlockError(f"{what}: {value!r} is not {type} exactly")
     if arr.ndim == 0:
-        return np.full(size, float(arr))
+        return np.full(size, arr[()], dtype=dtype)
     arr = arr.reshape(-1)
     if arr.shape != (size,):
         raise BlockError(f"{what}: expected {size} value(s), got {arr.size}")
@@ -100,21 +129,23 @@ class Block:
         self.parameters: dict[str, Parameter] = {}
 
     # ----- declaration -------------------------------------------------------------------
-    def add_input(self, name: str, size: int = 1, *, unit: str = "1", description: str = "",
-                  default: Any = None) -> Port:
-        """Declare an input port. ``default`` (scalar or array) is used when it is not connected."""
-        self._check_new_port(name, size)
-        start = None if default is None else as_signal(default, size, f"{self.name}.{name} default")
-        port = Port(name, int(size), "input", unit, description, start)
+    def add_input(self, name: str, size: int | tuple[int, ...] = 1, *, type: str = "real", unit: str = "1",
+                  description: str = "", default: Any = None) -> Port:
+        """Declare an input port of ``size`` values (or of an array ``shape``, a tuple) of ``type``.
+        ``default`` (scalar or array) is used when it is not connected."""
+        size, shape = self._check_new_port(name, size, type)
+        start = None if default is None else as_signal(default, size, f"{self.name}.{name} default", type)
+        port = Port(name, size, "input", unit, description, start, None, type, shape)
         self.input_ports[name] = port
         return port
 
-    def add_output(self, name: str, size: int = 1, *, unit: str = "1", description: str = "",
-                   depends_on: Iterable[str] | None = None) -> Port:
-        """Declare an output port and the inputs it depends on directly (``None``: all, ``()``: none)."""
-        self._check_new_port(name, size)
+    def add_output(self, name: str, size: int | tuple[int, ...] = 1, *, type: str = "real", unit: str = "1",
+                   description: str = "", depends_on: Iterable[str] | None = None) -> Port:
+        """Declare an output port (sizes and types as for inputs) and the inputs it depends on
+        directly (``None``: all, ``()``: none)."""
+        size, shape = self._check_new_port(name, size, type)
         deps = None if depends_on is None else tuple(depends_on)
-        port = Port(name, int(size), "output", unit, description, None, deps)
+        port = Port(name, size, "output", unit, description, None, deps, type, shape)
         self.output_ports[name] = port
         return port
 
@@ -128,12 +159,19 @@ class Block:
         self.parameters[name] = Parameter(name, value, unit, description, structural)
         return value
 
-    def _check_new_port(self, name: str, size: int) -> None:
+    def _check_new_port(self, name: str, size: int | tuple[int, ...], type: str) -> tuple[int, tuple[int, ...]]:
+        """The size and shape of a new port ``name``; raises ``BlockError`` on a bad name, size or type."""
         check_name(f"port of block '{self.name}'", name)
         if name in self.input_ports or name in self.output_ports:
             raise BlockError(f"block '{self.name}': port '{name}' declared twice")
-        if int(size) != size or size < 1:
-            raise BlockError(f"block '{self.name}': port '{name}' size must be a positive integer, got {size!r}")
+        if type not in PORT_TYPES:
+            raise BlockError(f"block '{self.name}': port '{name}' type {type!r} is not one of {', '.join(PORT_TYPES)}")
+        shape = tuple(size) if isinstance(size, (tuple, list)) else (size,)
+        if not shape or not all(_positive_integer(n) for n in shape):
+            raise BlockError(f"block '{self.name}': port '{name}' size must be a positive integer "
+                             f"(or a shape of them), got {size!r}")
+        shape = tuple(int(n) for n in shape)
+        return int(np.prod(shape)), shape
 
     # ----- queries -----------------------------------------------------------------------
     def direct_dependencies(self, output: str) -> tuple[str, ...]:
@@ -197,6 +235,13 @@ class Block:
         ins = ", ".join(f"{p.name}[{p.size}]" for p in self.input_ports.values())
         outs = ", ".join(f"{p.name}[{p.size}]" for p in self.output_ports.values())
         return f"{type(self).__name__}('{self.name}': {ins or '-'} -> {outs or '-'})"
+
+
+def _positive_integer(n: Any) -> bool:
+    try:
+        return not isinstance(n, bool) and int(n) == n and n >= 1
+    except (TypeError, ValueError):
+        return False
 
 
 def _same_value(a: Any, b: Any) -> bool:

@@ -11,7 +11,8 @@
 A port is named ``"block.port"``. ``add`` and ``connect`` only record; ``validate`` (called by
 ``cosim.Simulation`` and ``cosim.Subsystem``) checks the whole diagram and reports every problem in
 one ``DiagramError``: unknown blocks or ports, outputs used as destinations and inputs as sources,
-size mismatches, inputs with two sources, unconnected inputs without a default, duplicate block
+size mismatches, type mismatches (a connection may only widen: boolean -> integer -> real), inputs
+with two sources, unconnected inputs without a default, duplicate block
 names and output dependencies on undeclared inputs.
 """
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 from typing import Iterable
 
-from cosim.block import Block, Port, check_name
+from cosim.block import IMPLICIT_CONVERSIONS, Block, Port, check_name
 from cosim.errors import BlockError, DiagramError
 
 
@@ -29,6 +30,11 @@ def split_port(name: str) -> tuple[str, str]:
     if not sep or not block or not port:
         raise ValueError(f"'{name}' is not a port name of the form 'block.port'")
     return block, port
+
+
+def converts(source_type: str, destination_type: str) -> bool:
+    """True when a connection may carry a value of ``source_type`` into an input of ``destination_type``."""
+    return source_type == destination_type or (source_type, destination_type) in IMPLICIT_CONVERSIONS
 
 
 class Diagram:
@@ -105,6 +111,10 @@ class Diagram:
             if out_port is not None and out_port.size != in_port.size:
                 problems.append(f"connection {source} -> {destination}: size mismatch "
                                 f"({source} has {out_port.size}, {destination} has {in_port.size})")
+            if out_port is not None and not converts(out_port.type, in_port.type):
+                problems.append(f"connection {source} -> {destination}: type mismatch ({source} is "
+                                f"{out_port.type}, {destination} is {in_port.type}; a connection only "
+                                "widens boolean -> integer -> real)")
         for destination, srcs in sources.items():
             if len(srcs) > 1:
                 problems.append(f"input {destination} has {len(srcs)} sources: {', '.join(srcs)}")

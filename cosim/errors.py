@@ -52,3 +52,14 @@ class SimulationError(CosimError):
         self.port = port
         self.time = time
         super().__init__(message)
+
+
+class StopSimulation(Exception):
+    """Raised by a block's ``do_step`` to end the run after the current step (an FMU that asks to
+    terminate). Not an error: ``Simulation.run`` completes the step for every block, records the
+    outputs at its end and returns the result, with ``result.meta["stopped"]`` naming the block,
+    the time [s] and the reason."""
+
+    def __init__(self, reason: str, *, block: str | None = None, time: float | None = None):
+        self.reason, self.block, self.time = reason, block, time
+        super().__init__(reason)

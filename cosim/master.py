@@ -53,10 +53,10 @@ from typing import Any, Callable, Iterable, Mapping
 import networkx as nx
 import numpy as np
 
-from cosim.block import Block, Signals, check_name, snapshot
+from cosim.block import Block, Port, Signals, check_name, snapshot
 from cosim.clock import whole_steps
 from cosim.diagram import Diagram
-from cosim.errors import CosimError, DiagramError, SimulationError
+from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
@@ -75,7 +75,7 @@ def _failure(exc: Exception, block: str, call: str, t: float) -> SimulationError
 
 
 def _check_outputs(block: Block, out: Any, t: float) -> None:
-    """Raise ``SimulationError`` unless ``out`` holds every declared output as a float array of its size."""
+    """Raise ``SimulationError`` unless ``out`` holds every declared output as an array of its size and type."""
     if not isinstance(out, dict):
         raise SimulationError(f"block '{block.name}': compute_outputs must return a dict, got "
                               f"{type(out).__name__}", block=block.name, time=t)
@@ -84,25 +84,30 @@ def _check_outputs(block: Block, out: Any, t: float) -> None:
         if value is None:
             raise SimulationError(f"block '{block.name}' returned no output '{port.name}' at t = {t:.12g} s",
                                   block=block.name, port=port.name, time=t)
-        if not isinstance(value, np.ndarray) or value.dtype != np.float64 or value.shape != (port.size,):
+        if not isinstance(value, np.ndarray) or value.dtype != port.dtype or value.shape != (port.size,):
             got = (f"{value.dtype} array of shape {value.shape}" if isinstance(value, np.ndarray)
                    else type(value).__name__)
-            raise SimulationError(f"block '{block.name}' output '{port.name}' must be a float64 array of shape "
-                                  f"({port.size},), got {got}", block=block.name, port=port.name, time=t)
+            raise SimulationError(f"block '{block.name}' output '{port.name}' must be a {np.dtype(port.dtype)} array "
+                                  f"of shape ({port.size},), got {got}", block=block.name, port=port.name, time=t)
 
 
 class _Evaluation:
     """One compiled ``Evaluation``: call the block, route the outputs it takes to their inputs and
-    to ``values`` (signal name -> latest array)."""
+    to ``values`` (signal name -> latest array). ``fanout`` maps each output to its targets
+    ``(dict, key, dtype)``; dtype is None where the value passes as it is, else the type an implicit
+    conversion makes of it (``routes`` and ``conversions`` split the two, the second mostly empty)."""
 
-    __slots__ = ("block", "compute", "inputs", "fanout", "routes", "names", "unchecked")
+    __slots__ = ("block", "compute", "inputs", "fanout", "routes", "conversions", "names", "unchecked")
 
     def __init__(self, block: Block, outputs: tuple[str, ...], inputs: dict, fanout: dict):
         self.block = block
         self.compute = block.compute_outputs
         self.inputs = inputs
         self.fanout = [(port, fanout[port]) for port in outputs]
-        self.routes = [(port, target, key) for port, targets in self.fanout for target, key in targets]
+        self.routes = [(port, target, key) for port, targets in self.fanout for target, key, dtype in targets
+                       if dtype is None]
+        self.conversions = [(port, target, key, dtype) for port, targets in self.fanout
+                            for target, key, dtype in targets if dtype is not None]
         self.names = [f"{block.name}.{port}" for port in outputs]
         self.unchecked = True
 
@@ -120,14 +125,16 @@ class _Evaluation:
         out = self._call(t)
         for port, target, key in self.routes:
             target[key] = out[port]
+        for port, target, key, dtype in self.conversions:
+            target[key] = out[port].astype(dtype)
 
     def run_relaxed(self, t: float, values: dict, solver: LoopSolver) -> None:
         """Like ``run``, with each output relaxed against its previous value (loop iterations)."""
         out = self._call(t)
         for (port, targets), name in zip(self.fanout, self.names):
             y = solver.relax(values[name], out[port])
-            for target, key in targets:
-                target[key] = y
+            for target, key, dtype in targets:
+                target[key] = y if dtype is None else y.astype(dtype)
 
 
 class _Loop:
@@ -170,6 +177,11 @@ class _RateTable:
         return entries
 
 
+def _conversion(source: Port, destination: Port) -> type | None:
+    """The dtype a connection from ``source`` into ``destination`` converts to (None: no conversion)."""
+    return None if source.type == destination.type else destination.dtype
+
+
 def _is_stateful(block: Block) -> bool:
     return type(block).do_step is not Block.do_step
 
@@ -191,15 +203,20 @@ class Master:
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
         diagram.validate(exposed_inputs)
         self.diagram, self.method = diagram, method
+        self.stop: StopSimulation | None = None
+        """A block's request to end the run, raised again at the end of the step that made it."""
         self.moduli = self._moduli(diagram, step)
         self.graph = port_graph(diagram)
         order = evaluation_order(self.graph, diagram.name, allow_loops=loop_solver is not None)
         blocks = diagram.blocks
-        self.inputs = {name: {p.name: (np.zeros(p.size) if p.default is None else p.default.copy())
+        self.inputs = {name: {p.name: (np.zeros(p.size, p.dtype) if p.default is None else p.default.copy())
                               for p in b.input_ports.values()} for name, b in blocks.items()}
-        self.sizes = {f"{name}.{p.name}": p.size for name, b in blocks.items() for p in b.output_ports.values()}
-        self.values = {name: np.zeros(size) for name, size in sorted(self.sizes.items())}
-        self._connections = [(src, self.inputs[dst.split(".", 1)[0]], dst.split(".", 1)[1])
+        self.ports = {f"{name}.{p.name}": p for name, b in blocks.items() for p in b.output_ports.values()}
+        """Every output, "block.port" -> its ``Port``."""
+        self.sizes = {name: port.size for name, port in self.ports.items()}
+        self.values = {name: np.zeros(port.size, port.dtype) for name, port in sorted(self.ports.items())}
+        self._connections = [(src, self.inputs[dst.split(".", 1)[0]], dst.split(".", 1)[1],
+                              _conversion(self.ports[src], diagram.port(dst, "input")))
                              for src, dst in sorted(diagram.connections)]
         self._compile_items(order, loop_solver)
         self._compile_steps()
@@ -207,11 +224,11 @@ class Master:
     def _compile_items(self, order: list[Evaluation | Loop], loop_solver: LoopSolver | None) -> None:
         """The evaluations with their routing: each output goes to ``values`` and to every input it feeds."""
         blocks = self.diagram.blocks
-        fanout = {name: {port: [(self.values, f"{name}.{port}")] for port in b.output_ports}
+        fanout = {name: {port: [(self.values, f"{name}.{port}", None)] for port in b.output_ports}
                   for name, b in blocks.items()}
-        for src, target, key in self._connections:
+        for src, target, key, dtype in self._connections:
             block, port = src.split(".", 1)
-            fanout[block][port].append((target, key))
+            fanout[block][port].append((target, key, dtype))
 
         def compiled(ev: Evaluation) -> _Evaluation:
             return _Evaluation(blocks[ev.block], ev.outputs, self.inputs[ev.block], fanout[ev.block])
@@ -229,8 +246,9 @@ class Master:
             else:
                 self._item_list.append((compiled(item), self.moduli[item.block]))
         self._items = _RateTable(self._item_list)
-        self._fresh = _RateTable([(f"{name}.{port}", self.moduli[name])
-                                  for name, block in sorted(blocks.items()) for port in block.output_ports])
+        self._fresh = _RateTable([(f"{name}.{port.name}", self.moduli[name])
+                                  for name, block in sorted(blocks.items()) for port in block.output_ports.values()
+                                  if port.type == "real"])
 
     def _compile_steps(self) -> None:
         """Who is stepped when: all stateful blocks (Jacobi), or sampled ones first, continuous ones
@@ -285,37 +303,46 @@ class Master:
 
     def advance(self, k: int, t: float, t_next: float, h: float) -> None:
         """Step every block from ``t`` (point k) to ``t_next`` (point k + 1), ``h`` [s] apart, and
-        compute the outputs at ``t_next`` (see the module docstring for what each block sees)."""
+        compute the outputs at ``t_next`` (see the module docstring for what each block sees).
+
+        A block that raises ``StopSimulation`` ends the run after this step: every other block is
+        still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
         if self.method == "jacobi":
             self._run_steps(self._steps.due(k), t, h)
             self.evaluate(k + 1, t_next)
-            return
-        self._run_steps(self._sampled.due(k), t, h)
-        for steps, item in self._sweep.due(k + 1):
-            for do_step, inputs in steps:
+        else:
+            self._run_steps(self._sampled.due(k), t, h)
+            for steps, item in self._sweep.due(k + 1):
+                for do_step, inputs in steps:
+                    self._step(do_step, t, h, inputs)
+                item.run(t_next, k + 1)
+            for do_step, inputs in self._tail:
                 self._step(do_step, t, h, inputs)
-            item.run(t_next, k + 1)
-        for do_step, inputs in self._tail:
-            self._step(do_step, t, h, inputs)
+        if self.stop is not None:
+            stop, self.stop = self.stop, None
+            raise stop
 
-    @classmethod
-    def _run_steps(cls, steps: list, t: float, h: float) -> None:
+    def _run_steps(self, steps: list, t: float, h: float) -> None:
         for do_step, inputs, period in steps:
-            cls._step(do_step, t, period or h, inputs)
+            self._step(do_step, t, period or h, inputs)
 
-    @staticmethod
-    def _step(do_step, t: float, h: float, inputs: dict) -> None:
+    def _step(self, do_step, t: float, h: float, inputs: dict) -> None:
         try:
             do_step(t, h, inputs)
+        except StopSimulation as stop:
+            name = do_step.__self__.name
+            stop.block = name if stop.block is None else f"{name}.{stop.block}"  # inside a subsystem
+            stop.time = t + h if stop.time is None else stop.time
+            self.stop = self.stop or stop
         except Exception as exc:
             raise _failure(exc, do_step.__self__.name, "do_step", t) from exc
 
     def all_finite(self, k: int | None = None) -> bool:
-        """True when no output computed at communication point ``k`` holds a NaN or Inf (held
-        outputs were checked when they were computed); every output when ``k`` is None. One check
-        over the outputs side by side."""
+        """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
+        outputs were checked when they were computed); every real output when ``k`` is None. One
+        check over the outputs side by side."""
         values = self.values
-        names = values if k is None else self._fresh.due(k)
+        names = self._fresh.due(0) if k is None else self._fresh.due(k)
         return not names or bool(np.isfinite(np.concatenate([values[n] for n in names])).all())
 
     def first_nonfinite(self) -> str | None:
@@ -340,9 +367,9 @@ class Master:
                                   f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them")
         for name, block in self.diagram.blocks.items():
             block.set_state(state["blocks"][name])
-        self.values.update((n, np.asarray(v, dtype=float)) for n, v in state["outputs"].items())
-        for src, target, key in self._connections:
-            target[key] = self.values[src]
+        self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
+        for src, target, key, dtype in self._connections:
+            target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
 
 
 class Simulation:
@@ -372,8 +399,11 @@ class Simulation:
                                                                           "record_interval")
         if self.record_every < 1:
             raise CosimError(f"record_interval must be at least one step, got {record_interval!r}")
-        self.recorder = Recorder({name: self.master.sizes[name] for name in self.recorded})
+        self.recorder = Recorder({name: self.master.sizes[name] for name in self.recorded},
+                                 dtypes={name: self.master.ports[name].dtype for name in self.recorded})
         self.k = 0
+        self.stopped: dict[str, Any] | None = None
+        """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
         try:
             self.master.initialize(self.t0)
@@ -430,10 +460,16 @@ class Simulation:
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
+        if self.stopped is not None:
+            return self.result()
         try:
             for k in range(self.k, k_end):
                 t_next = t0 + (k + 1) * step
-                master.advance(k, t0 + k * step, t_next, step)
+                try:
+                    master.advance(k, t0 + k * step, t_next, step)
+                except StopSimulation as stop:
+                    self._stop(stop, t_next)
+                    break
                 self._check_finite(t_next, k + 1)
                 self.k = k + 1
                 if self.k % every == 0:
@@ -444,6 +480,15 @@ class Simulation:
             exc.result = self.result()
             raise
         return self.result()
+
+    def _stop(self, stop: StopSimulation, t_next: float) -> None:
+        """End the run at ``t_next`` as a block asked: the outputs there are recorded (also off the
+        recording grid) and later ``run`` calls return the same result."""
+        self._check_finite(t_next)
+        self.k += 1
+        self.recorder.record(t_next, self.master.values)
+        self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
+        self.meta["stopped"] = self.stopped
 
     def result(self) -> Result:
         """Everything recorded so far."""
@@ -506,12 +551,12 @@ class Subsystem(Block):
             ports = [diagram.port(t, "input") for t in targets]
             defaults = [p.default for p in ports]
             same = all(d is not None and np.array_equal(d, defaults[0]) for d in defaults)
-            self.add_input(exposed, ports[0].size, unit=ports[0].unit, description=ports[0].description,
-                           default=defaults[0] if same else None)
+            self.add_input(exposed, ports[0].shape, type=ports[0].type, unit=ports[0].unit,
+                           description=ports[0].description, default=defaults[0] if same else None)
         for exposed, inner in outputs.items():
             port = diagram.port(inner, "output")
             upstream = nx.ancestors(self.master.graph, inner)
-            self.add_output(exposed, port.size, unit=port.unit, description=port.description,
+            self.add_output(exposed, port.shape, type=port.type, unit=port.unit, description=port.description,
                             depends_on=[u for u, targets in feeds.items() if upstream.intersection(targets)])
         self._feeds = [(exposed, [(self.master.inputs[t.split(".", 1)[0]], t.split(".", 1)[1]) for t in targets])
                        for exposed, targets in feeds.items()]
@@ -526,14 +571,19 @@ class Subsystem(Block):
                 except CosimError as exc:
                     problems.append(str(exc))
         for exposed, targets in feeds.items():
-            sizes = set()
+            sizes, types = set(), set()
             for target in targets:
                 try:
-                    sizes.add(diagram.port(target, "input").size)
+                    port = diagram.port(target, "input")
                 except ValueError as exc:
                     problems.append(f"subsystem '{self.name}' input '{exposed}': {exc}")
+                    continue
+                sizes.add(port.size)
+                types.add(port.type)
             if len(sizes) > 1:
                 problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different sizes {sorted(sizes)}")
+            if len(types) > 1:
+                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different types {sorted(types)}")
             if not targets:
                 problems.append(f"subsystem '{self.name}' input '{exposed}' feeds no inner input")
         for exposed, inner in outputs.items():

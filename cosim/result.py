@@ -1,8 +1,11 @@
 """Recorded signals of a run: ``res.t``, ``res["block.port"]``, save/load as NPZ or CSV, plots.
 
 ``Recorder`` is what the master writes into at each recorded communication point; ``Result`` is
-what the user reads. A signal of size n is stored as an array of shape (len(t), n); in CSV files
-its columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1).
+what the user reads. A signal of size n is stored as an array of shape (len(t), n) of its port's
+type (float64, int64 or bool: integer and boolean signals are recorded exactly); in CSV files its
+columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1).
+NPZ files keep every type; CSV files write integers as integers and booleans as 0/1, and loading
+one gives int64 columns for those (a real is always written with a '.' or an exponent).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 from cosim.errors import CosimError
 
 _CSV_COLUMN = re.compile(r"^(?P<name>.+?)(\[(?P<index>\d+)\])?$")
+_INTEGER = re.compile(r"^[-+]?\d+$")
 
 
 class Result:
@@ -28,7 +32,9 @@ class Result:
         self.t = np.asarray(t, dtype=float)
         self._data: dict[str, np.ndarray] = {}
         for name, values in data.items():
-            arr = np.asarray(values, dtype=float)
+            arr = np.asarray(values)
+            if arr.dtype.kind not in "biu":
+                arr = arr.astype(float)
             if arr.ndim == 1:
                 arr = arr[:, None]
             if arr.shape[0] != self.t.size:
@@ -72,11 +78,12 @@ class Result:
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
             header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
-            table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
+            columns = [self.t.tolist()] + [column.tolist() for arr in self._data.values()
+                                           for column in (arr.astype(np.int8) if arr.dtype == bool else arr).T]
             with path.open("w", newline="") as f:
                 writer = csv.writer(f)
                 writer.writerow(header)
-                writer.writerows(table.tolist())
+                writer.writerows(zip(*columns))
         else:
             raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
         return path
@@ -127,29 +134,37 @@ def _load_csv(path: Path, cls) -> Result:
     with path.open(newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
-        rows = [list(map(float, row)) for row in reader]
+        rows = list(reader)
     if not header or header[0] != "t":
         raise CosimError(f"'{path}' is not a result CSV: its first column must be 't'")
-    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    text = np.array(rows, dtype=str).reshape(len(rows), len(header))
     groups: dict[str, list[int]] = {}
     for col, label in enumerate(header[1:], start=1):
         groups.setdefault(_CSV_COLUMN.match(label).group("name"), []).append(col)
-    return cls(table[:, 0], {name: table[:, cols] for name, cols in groups.items()})
+    data = {}
+    for name, cols in groups.items():
+        cells = text[:, cols]
+        integral = cells.size > 0 and all(_INTEGER.match(cell) for cell in cells.reshape(-1))
+        data[name] = cells.astype(np.int64 if integral else float)
+    return cls(text[:, 0].astype(float), data)
 
 
 class Recorder:
-    """Collects samples of the signals ``sizes`` ("block.port" -> size) into one growing buffer."""
+    """Collects samples of the signals ``sizes`` ("block.port" -> size) into growing buffers, one per
+    value type (``dtypes``: "block.port" -> numpy dtype, float64 where not given)."""
 
-    def __init__(self, sizes: Mapping[str, int], capacity: int = 1024):
+    def __init__(self, sizes: Mapping[str, int], capacity: int = 1024, dtypes: Mapping[str, Any] | None = None):
         self.sizes = dict(sizes)
-        self._slices: list[tuple[str, slice]] = []
-        offset = 0
+        dtypes = dict(dtypes or {})
+        self._groups: dict[np.dtype, list[tuple[str, slice]]] = {}
+        widths: dict[np.dtype, int] = {}
         for name, size in self.sizes.items():
-            self._slices.append((name, slice(offset, offset + size)))
-            offset += size
-        self._width = offset
+            dtype = np.dtype(dtypes.get(name, np.float64))
+            offset = widths.get(dtype, 0)
+            self._groups.setdefault(dtype, []).append((name, slice(offset, offset + size)))
+            widths[dtype] = offset + size
         self._t = np.empty(max(capacity, 1))
-        self._buf = np.empty((self._t.size, self._width))
+        self._bufs = {dtype: np.empty((self._t.size, width), dtype) for dtype, width in widths.items()}
         self._n = 0
 
     def __len__(self) -> int:
@@ -159,33 +174,40 @@ class Recorder:
         """Append one sample at time ``t``; ``values`` holds at least every recorded signal."""
         if self._n == self._t.size:
             self._grow()
-        row = self._buf[self._n]
-        for name, cols in self._slices:
-            row[cols] = values[name]
-        self._t[self._n] = t
-        self._n += 1
+        n = self._n
+        for dtype, slices in self._groups.items():
+            row = self._bufs[dtype][n]
+            for name, cols in slices:
+                row[cols] = values[name]
+        self._t[n] = t
+        self._n = n + 1
 
     def _grow(self) -> None:
         size = 2 * self._t.size
         self._t = np.resize(self._t, size)
-        buf = np.empty((size, self._width))
-        buf[: self._n] = self._buf[: self._n]
-        self._buf = buf
+        for dtype, old in self._bufs.items():
+            buf = np.empty((size, old.shape[1]), dtype)
+            buf[: self._n] = old[: self._n]
+            self._bufs[dtype] = buf
 
     def result(self, meta: Mapping[str, Any] | None = None) -> Result:
-        """A ``Result`` holding copies of everything recorded so far."""
+        """A ``Result`` holding copies of everything recorded so far, in the order of ``sizes``."""
         n = self._n
-        data = {name: self._buf[:n, cols].copy() for name, cols in self._slices}
+        columns = {name: (dtype, cols) for dtype, slices in self._groups.items() for name, cols in slices}
+        data = {name: self._bufs[columns[name][0]][:n, columns[name][1]].copy() for name in self.sizes}
         return Result(self._t[:n].copy(), data, meta)
 
     def get_state(self) -> dict[str, Any]:
-        return {"t": self._t[: self._n].copy(), "samples": self._buf[: self._n].copy()}
+        return {"t": self._t[: self._n].copy(),
+                "samples": {str(dtype): buf[: self._n].copy() for dtype, buf in self._bufs.items()}}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         t = np.asarray(state["t"], dtype=float)
-        samples = np.asarray(state["samples"], dtype=float).reshape(t.size, self._width)
-        self._t = np.empty(max(2 * t.size, 1024))
-        self._buf = np.empty((self._t.size, self._width))
+        capacity = max(2 * t.size, 1024)
+        self._t = np.empty(capacity)
         self._t[: t.size] = t
-        self._buf[: t.size] = samples
+        for dtype, old in self._bufs.items():
+            samples = np.asarray(state["samples"][str(dtype)], dtype=dtype).reshape(t.size, old.shape[1])
+            self._bufs[dtype] = np.empty((capacity, old.shape[1]), dtype)
+            self._bufs[dtype][: t.size] = samples
         self._n = t.size

@@ -51,6 +51,9 @@ def first_difference(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0
 
 
 def _close(x: np.ndarray, y: np.ndarray, rtol: float, atol: float) -> np.ndarray:
+    if x.dtype.kind in "biu" and y.dtype.kind in "biu":
+        return x == y  # integers and booleans agree exactly or not at all
+    x, y = x.astype(float, copy=False), y.astype(float, copy=False)
     both_nan = np.isnan(x) & np.isnan(y)
     with np.errstate(invalid="ignore"):
         return both_nan | (np.abs(x - y) <= atol + rtol * np.abs(y))

@@ -44,7 +44,9 @@ def test_checkpoint_is_a_deep_copy():
     frozen = copy.deepcopy(checkpoint)
     sim.run(1.0)
     np.testing.assert_array_equal(checkpoint["master"]["blocks"]["plant"]["x"], frozen["master"]["blocks"]["plant"]["x"])
-    np.testing.assert_array_equal(checkpoint["recorder"]["samples"], frozen["recorder"]["samples"])
+    assert checkpoint["recorder"]["samples"].keys() == frozen["recorder"]["samples"].keys() == {"float64"}
+    for dtype, samples in checkpoint["recorder"]["samples"].items():
+        np.testing.assert_array_equal(samples, frozen["recorder"]["samples"][dtype])
     assert checkpoint["k"] == 50
 
 
