@@ -22,8 +22,8 @@ import numpy as np
 
 from cosim import Simulation
 from cosim.diagram_file import build_diagram, load_diagram_file, simulation_defaults
-from cosim.fmu import FmuBlock, swap_block
-from cosim.fmu_export import export_fmu
+from cosim.fmi import FmuBlock, swap_block
+from cosim.fmi.export import export_fmu
 from cosim.runner import swap_parameters
 from cosim.testing import first_difference
 from components.snake_model import SnakeModel

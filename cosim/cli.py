@@ -154,7 +154,7 @@ def _graph(args: argparse.Namespace) -> int:
 
 def _export_fmu(args: argparse.Namespace) -> int:
     from cosim.diagram_file import parse_assignments
-    from cosim.fmu_export import export_fmu
+    from cosim.fmi.export import export_fmu
 
     path = export_fmu(args.target, args.out, parse_assignments(args.sets))
     print(f"wrote {path}")

@@ -14,8 +14,8 @@ A run that fails part way still writes what it computed (``result.*`` and a summ
 error) before the error is raised.
 
 Block swaps (``swaps={"plant": "SnakeModel.fmu"}``, ``cosim run --swap plant=SnakeModel.fmu`` or
-``--plant SnakeModel.fmu``) replace blocks of the built diagram by ``cosim.fmu.FmuBlock``s of the
-same name through ``cosim.fmu.swap_block``, before anything is simulated. The diagram file's
+``--plant SnakeModel.fmu``) replace blocks of the built diagram by ``cosim.fmi.FmuBlock``s of the
+same name through ``cosim.fmi.swap_block``, before anything is simulated. The diagram file's
 optional ``SWAP_PARAMETERS`` (block name -> parameter names, e.g. the scenario's initial state)
 says which parameters of the native block are passed on to the FMU; every other parameter is the
 FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any scenario).
@@ -117,7 +117,7 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
     """
     if not swaps:
         return {}
-    from cosim.fmu import swap_block
+    from cosim.fmi import swap_block
 
     unknown = [name for name in swaps if name not in diagram.blocks]
     if unknown:

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from cosim.errors import CosimError
-from cosim.fmu import FmuBlock, FmuCallError, FmuFileError, FmuVariableError
-from cosim.fmu_export import export_fmu
+from cosim.fmi import FmuBlock, FmuCallError, FmuError, FmuFileError, FmuUnsupportedError, FmuVariableError
+from cosim.fmi.export import export_fmu
 
 DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="{version}" modelName="m" guid="{{0}}" variableNamingConvention="structured">
@@ -48,9 +48,9 @@ def fmu_with(tmp_path: Path, version: str = "2.0", interface: str = COSIMULATION
                     {"modelDescription.xml": DESCRIPTION.format(version=version, interface=interface), **extra})
 
 
-def assert_refused(path: Path, private_tempdir: Path, error: type, words: str) -> None:
+def assert_refused(path: Path, private_tempdir: Path, error: type, words: str, **options) -> None:
     with pytest.raises(error, match=words) as info:
-        FmuBlock("plant", path)
+        FmuBlock("plant", path, **options)
     assert isinstance(info.value, CosimError)
     assert str(path) in str(info.value) and "instance 'plant'" in str(info.value)
     assert list(private_tempdir.iterdir()) == [], "the extraction folder was not removed"
@@ -76,15 +76,26 @@ def test_model_description_that_is_not_xml(tmp_path, private_tempdir):
     assert_refused(path, private_tempdir, FmuFileError, "not valid XML")
 
 
-@pytest.mark.parametrize("version", ["1.0", "3.0"])
-def test_fmi_versions_other_than_2(tmp_path, private_tempdir, version):
+@pytest.mark.parametrize("version", ["4.0", "0.9"])
+def test_fmi_versions_other_than_1_2_3(tmp_path, private_tempdir, version):
     assert_refused(fmu_with(tmp_path, version=version), private_tempdir, FmuFileError,
-                   f"FMI version '{version}': only FMI 2.0")
+                   f"FMI version '{version}' is not supported \\(FMI 1.0, 2.0 and 3.0 are\\)")
 
 
-def test_model_exchange_only(tmp_path, private_tempdir):
-    assert_refused(fmu_with(tmp_path, interface=MODEL_EXCHANGE), private_tempdir, FmuFileError,
-                   "no co-simulation interface \\(model exchange only\\)")
+def test_co_simulation_asked_of_a_model_exchange_only_fmu(tmp_path, private_tempdir):
+    assert_refused(fmu_with(tmp_path, interface=MODEL_EXCHANGE), private_tempdir, FmuUnsupportedError,
+                   "kind 'cs' asked for, but the FMU has only model exchange", kind="cs")
+
+
+def test_neither_interface(tmp_path, private_tempdir):
+    assert_refused(fmu_with(tmp_path, interface=""), private_tempdir, FmuUnsupportedError,
+                   "neither a co-simulation nor a model-exchange interface")
+
+
+def test_unknown_kind_and_feedthrough(tmp_path, private_tempdir):
+    assert_refused(fmu_with(tmp_path), private_tempdir, FmuError, "kind must be one of auto, cs, me", kind="both")
+    assert_refused(fmu_with(tmp_path), private_tempdir, FmuError, "feedthrough must be one of declared, none, all",
+                   feedthrough="some")
 
 
 def test_missing_binary_for_this_platform(tmp_path, private_tempdir):

@@ -17,8 +17,8 @@ import pytest
 
 from cosim import Diagram, Simulation
 from cosim.diagram_file import build_diagram, load_diagram_file
-from cosim.fmu import FmuBlock, FmuVariableError, swap_block
-from cosim.fmu_export import export_fmu
+from cosim.fmi import FmuBlock, FmuVariableError, swap_block
+from cosim.fmi.export import export_fmu
 from cosim.library import Constant, Gain
 from cosim.testing import assert_results_equal
 from components.snake_model import SnakeModel

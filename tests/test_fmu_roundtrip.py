@@ -18,8 +18,8 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim.cli import main
-from cosim.fmu import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
-from cosim.fmu_export import FmuExportError, export_fmu
+from cosim.fmi import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
+from cosim.fmi.export import FmuExportError, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
 from cosim.testing import assert_traces_equal, drive_block
 from fmus.example_blocks import MassSpringDamper
@@ -88,7 +88,7 @@ def test_fmu_declares_state_support_and_bundles_the_sources(fmus):
     md = read_model_description(str(fmus["msd"]))
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     names = zipfile.ZipFile(fmus["msd"]).namelist()
-    for module in ("cosim/fmu_slave.py", "cosim/block.py", "components/__init__.py", "fmus/example_blocks.py"):
+    for module in ("cosim/fmi/slave.py", "cosim/block.py", "components/__init__.py", "fmus/example_blocks.py"):
         assert f"resources/{module}" in names
     assert not [n for n in names if "__pycache__" in n or n.startswith("resources/fmus/build")]
 
@@ -234,7 +234,7 @@ def test_state_save_and_restore_reproduce_the_continuation_bit_for_bit(fmus):
 def test_unknown_or_misshaped_parameter_is_named(fmus):
     with pytest.raises(FmuVariableError, match="no parameter 'mass'.*it has: integrator"):
         FmuBlock("msd", fmus["msd"], parameters={"mass": 1.0})
-    with pytest.raises(FmuVariableError, match=r"parameter 'x0' needs shape \(2,\)"):
+    with pytest.raises(FmuVariableError, match=r"parameter 'x0' \(Real\).*needs shape \(2,\)"):
         FmuBlock("msd", fmus["msd"], parameters={"x0": [1.0, 2.0, 3.0]})
 
 
@@ -293,14 +293,22 @@ def patched(fmu: Path, out: Path, edit) -> Path:
     return out
 
 
-def test_outputs_without_dependencies_depend_on_all_inputs(fmus, tmp_path):
+def test_outputs_without_dependencies_have_no_feedthrough_unless_told(fmus, tmp_path):
+    """As other masters run them: outputs from the last doStep; "all" is FMI 2.0's strict reading."""
     path = patched(fmus["msd"], tmp_path / "nodeps.fmu",
                    lambda text: re.sub(r' dependencies="[^"]*"( dependenciesKind="[^"]*")?', "", text))
-    block = FmuBlock("msd", path)
+    for feedthrough, expected in (("declared", ()), ("none", ()), ("all", ("f",))):
+        block = FmuBlock("msd", path, feedthrough=feedthrough)
+        try:
+            assert block.undeclared_outputs == ["x", "a"]
+            assert block.direct_dependencies("x") == expected and block.direct_dependencies("a") == expected
+        finally:
+            block.terminate()
+    declared = FmuBlock("msd", fmus["msd"], feedthrough="none")
     try:
-        assert block.direct_dependencies("x") == ("f",) and block.direct_dependencies("a") == ("f",)
+        assert declared.undeclared_outputs == [] and declared.direct_dependencies("a") == ()
     finally:
-        block.terminate()
+        declared.terminate()
 
 
 def test_fmu_that_can_get_but_not_serialise_its_state(fmus, tmp_path):
@@ -332,16 +340,16 @@ def test_fmu_that_cannot_get_its_state_says_so(fmus, tmp_path):
 
 def test_variable_names_are_grouped_into_identifier_ports():
     names = ["body.v[2]", "body.v[1]", "K[1,2]", "K[1,1]", "K[2,1]", "K[2,2]", "der(h)", "3d"]
-    groups = group_variables([SimpleNamespace(name=n) for n in names], Path("x.fmu"), "x")
-    assert {name: shape for name, (shape, _) in groups.items()} == {
+    groups = group_variables([SimpleNamespace(name=n, shape=(), type="Real") for n in names], Path("x.fmu"), "x")
+    assert {name: group.shape for name, group in groups.items()} == {
         "body_v": (2,), "K": (2, 2), "der_h_": (), "_3d": ()}
-    assert [v.name for v in groups["body_v"][1]] == ["body.v[1]", "body.v[2]"]
-    assert [v.name for v in groups["K"][1]] == ["K[1,1]", "K[1,2]", "K[2,1]", "K[2,2]"]
+    assert [v.name for v in groups["body_v"].variables] == ["body.v[1]", "body.v[2]"]
+    assert [v.name for v in groups["K"].variables] == ["K[1,1]", "K[1,2]", "K[2,1]", "K[2,2]"]
 
 
 def test_many_instantiations_in_one_process(fmus):
     """pythonfmu 0.7.0 drops a reference to the slave module's dict at every instantiation; without
-    cosim.fmu_slave.keep_module_alive this crashes after a few instances."""
+    cosim.fmi.slave.keep_module_alive this crashes after a few instances."""
     for i in range(40):
         block = FmuBlock(f"b{i}", fmus["delay"])
         block.initialize(0.0)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.fmu import FmuBlock
-from cosim.fmu_export import export_fmu
+from cosim.fmi import FmuBlock
+from cosim.fmi.export import export_fmu
 from cosim.testing import assert_traces_equal, drive_block
 from components.snake_model import SnakeModel
 

@@ -20,8 +20,8 @@ import pytest
 from cosim.cli import main
 from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters
 from cosim.errors import CosimError
-from cosim.fmu import FmuBlock, FmuFileError, FmuVariableError
-from cosim.fmu_export import export_fmu
+from cosim.fmi import FmuBlock, FmuFileError, FmuVariableError
+from cosim.fmi.export import export_fmu
 from cosim.result import Result
 from cosim.runner import run_file, swap_blocks
 from cosim.sweep import sweep_file

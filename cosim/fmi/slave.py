@@ -1,6 +1,6 @@
 """The run-time side of an exported FMU: one of our blocks behind pythonfmu's ``Fmi2Slave``.
 
-``cosim export-fmu`` (``cosim.fmu_export``) writes a two-line slave script into the FMU; its class
+``cosim export-fmu`` (``cosim.fmi.export``) writes a two-line slave script into the FMU; its class
 derives from ``BlockSlave``. At ``fmi2Instantiate`` pythonfmu creates that class with the FMU's
 ``resources`` folder, where ``block_spec.txt`` names the block (``MODULE:CLASS``) and the constructor
 arguments fixed at export; ``BlockSlave`` builds the block and exposes it as FMI variables:

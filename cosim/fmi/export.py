@@ -3,7 +3,7 @@
     cosim export-fmu cosim.library:Integrator --out fmus/build/Integrator.fmu --set x0=[1.0,2.0]
 
 The FMU holds, in ``resources/``: a slave script whose class derives from
-``cosim.fmu_slave.BlockSlave``, ``block_spec.txt`` (``MODULE:CLASS`` and the constructor arguments
+``cosim.fmi.slave.BlockSlave``, ``block_spec.txt`` (``MODULE:CLASS`` and the constructor arguments
 given with ``--set``, as Python literals), and clean copies of the source packages ``cosim``,
 ``components`` and the package of ``MODULE``. pythonfmu puts ``resources/`` first on ``sys.path`` when
 it instantiates the FMU, so the FMU runs the code it was exported with, whatever is installed, in
@@ -25,7 +25,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from cosim.errors import CosimError
-from cosim.fmu_slave import BLOCK_SPEC_FILE, build_block, is_literal, load_block_class, write_block_spec
+from cosim.fmi.slave import BLOCK_SPEC_FILE, build_block, is_literal, load_block_class, write_block_spec
 
 BUNDLED_PACKAGES = ("cosim", "components")
 """Source packages copied into every FMU, besides the package of the exported class."""
@@ -97,10 +97,10 @@ def _stage_package(package: str, staging: Path) -> Path:
 
 def _slave_script(target: str, model_name: str) -> str:
     # pythonfmu's loader looks for a class whose bases include one named Fmi2Slave, hence the
-    # alias; keep_module_alive works around its reference-count bug (see cosim.fmu_slave).
+    # alias; keep_module_alive works around its reference-count bug (see cosim.fmi.slave).
     return (f'"""FMI 2.0 slave of {target}, written by cosim export-fmu."""\n\n'
-            "from cosim.fmu_slave import BlockSlave as Fmi2Slave\n"
-            "from cosim.fmu_slave import keep_module_alive\n\n"
+            "from cosim.fmi.slave import BlockSlave as Fmi2Slave\n"
+            "from cosim.fmi.slave import keep_module_alive\n\n"
             "keep_module_alive(globals())\n\n\n"
             f"class {model_name}(Fmi2Slave):\n"
             f'    """{target} as an FMU; the block and its arguments are read from {BLOCK_SPEC_FILE}."""\n')

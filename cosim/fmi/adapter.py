@@ -1,0 +1,478 @@
+"""One checked call layer over fmpy's FMU1/FMU2/FMU3 classes: every FMI version difference is here.
+
+``open_adapter(description, folder, ...)`` returns an ``Adapter`` for the FMU's version and the
+interface kind asked for ("cs" co-simulation, "me" model exchange). Above it (``FmuBlock``,
+``cosim.fmi.exchange``) nothing spells an FMI function name or knows a version. Every call goes
+through ``Adapter.call`` (fmpy's typed wrappers, for the calls made once) or a ``Channel`` (the
+binary's own function with its argument buffers built once, for the values moved at every step);
+both raise ``FmuCallError`` naming FMU, instance, call, status and what the FMU logged.
+
+==========================  ==================  ======================  =========================
+the adapter                 FMI 1.0             FMI 2.0                 FMI 3.0
+==========================  ==================  ======================  =========================
+``enter_initialization``    (fmiSetTime, ME)    fmi2SetupExperiment,    fmi3EnterInitialization-
+                                                fmi2EnterInitialization Mode
+                                                Mode
+``exit_initialization``     fmiInitializeSlave  fmi2ExitInitialization  fmi3ExitInitialization-
+                            / fmiInitialize     Mode                    Mode
+``do_step``                 fmiDoStep           fmi2DoStep; on Discard  fmi3DoStep (its
+                                                fmi2GetBooleanStatus    terminateSimulation)
+                                                (fmi2Terminated)
+``update_discrete_states``  fmiEventUpdate      fmi2NewDiscreteStates   fmi3UpdateDiscreteStates
+``reset``                   fmiResetSlave (ME:  fmi2Reset               fmi3Reset
+                            a new instance)
+==========================  ==================  ======================  =========================
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from cosim.fmi.errors import FmuCallError, FmuFileError, FmuUnsupportedError
+
+WARNING, DISCARD, FATAL = 1, 2, 4
+"""FMI status values (the same in every version): a status above WARNING is a failure; after FATAL
+no function of the FMU may be called again, not even its free-instance function."""
+
+_CTYPES_1_2 = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Enumeration": ctypes.c_int}
+_CTYPES_3 = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Boolean": ctypes.c_bool,
+             "Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
+             "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32, "Int64": ctypes.c_int64, "UInt64": ctypes.c_uint64,
+             "Enumeration": ctypes.c_int64}
+
+
+@dataclass(frozen=True)
+class EventInfo:
+    """What an event update (or the end of initialisation) tells the importer.
+
+    ``more``: another iteration is needed; ``terminate``: the FMU asks to end the simulation;
+    ``states_changed``: the continuous states jumped (the solver restarts); ``next_time``: the next
+    time event [s], or None.
+    """
+
+    more: bool
+    terminate: bool
+    states_changed: bool
+    next_time: float | None
+
+
+class Channel:
+    """One FMI get or set call for the values of some variables of one FMI type, with its value
+    reference and value buffers built once; ``view`` is the numpy view of the value buffer."""
+
+    __slots__ = ("call", "function", "args", "view", "adapter")
+
+    def __init__(self, adapter: "Adapter", call: str, ctype: Any, value_references: list[int], n_values: int):
+        self.adapter, self.call = adapter, call
+        self.function = adapter.function(call)
+        vr = (ctypes.c_uint * len(value_references))(*value_references)
+        buffer = ((ctypes.c_int8 if ctype is ctypes.c_char else ctype) * n_values)()  # numpy has no c_char
+        self.view = np.ctypeslib.as_array(buffer) if n_values else np.zeros(0)
+        pointer = ctypes.cast(buffer, ctypes.POINTER(ctypes.c_char)) if ctype is ctypes.c_char else buffer
+        self.args = adapter.value_call_args(vr, len(value_references), pointer, n_values)
+
+    def __call__(self) -> None:
+        """Move the values: into ``view`` (a get channel) or from it (a set channel)."""
+        status = self.function(*self.args)
+        if status > WARNING:
+            raise self.adapter.failure(self.call, f"status {status}", status)
+
+
+class Adapter:
+    """The FMU instance of one interface kind; subclasses hold each FMI version's spelling."""
+
+    version = ""
+    prefix = ""
+
+    def __init__(self, md: Any, folder: Path, instance: str, kind: str, fmu: Path):
+        self.md, self.folder, self.instance, self.kind, self.fmu_path = md, folder, instance, kind, fmu
+        self.interface = md.coSimulation if kind == "cs" else md.modelExchange
+        self.log: deque[str] = deque(maxlen=5)
+        self.fatal = False
+        binary = folder / "binaries" / self.platform() / f"{self.interface.modelIdentifier}{_library_suffix()}"
+        if not binary.is_file():
+            raise FmuFileError(f"no binary for this platform ({binary.relative_to(folder)}; the FMU has: "
+                               f"{', '.join(sorted(p.name for p in (folder / 'binaries').glob('*'))) or 'none'})",
+                               fmu=fmu, instance=instance)
+        self.fmu = self.call(f"{self.prefix}Instantiate", self.load)
+        self.call(f"{self.prefix}Instantiate", self.instantiate)
+        self.component = self.fmu.component
+
+    # ----- checked calls ---------------------------------------------------------------------
+    def call(self, call: str, function: Callable, *args: Any) -> Any:
+        """Call an fmpy function; on failure raise ``FmuCallError`` with what the FMU logged."""
+        try:
+            return function(*args)
+        except FmuCallError:
+            raise
+        except Exception as exc:
+            raise self.failure(call, str(exc) or type(exc).__name__, getattr(exc, "status", None)) from exc
+        finally:
+            self.log.clear()
+
+    def failure(self, call: str, message: str, status: int | None) -> FmuCallError:
+        """The error for a failed ``call`` (marks the instance dead after a fatal status)."""
+        self.fatal = self.fatal or status == FATAL
+        logged = "; ".join(self.log)
+        self.log.clear()
+        return FmuCallError(f"{message}{f' (the FMU logged: {logged})' if logged else ''}", fmu=self.fmu_path,
+                            instance=self.instance, call=call, status=status)
+
+    def logger_message(self, status: int, message: bytes | None) -> None:
+        text = " ".join((message or b"").decode("utf-8", "replace").split())
+        self.log.append(text if status <= WARNING else f"[status {status}] {text}")
+
+    def function(self, call: str) -> Any:
+        """The binary's C function for ``call`` (e.g. "fmi2GetReal") as fmpy typed it."""
+        return getattr(self.fmu.dll, self.c_name(call))
+
+    def c_name(self, call: str) -> str:
+        return call
+
+    # ----- values ----------------------------------------------------------------------------
+    def ctype(self, fmi_type: str) -> Any:
+        try:
+            return _CTYPES_1_2[fmi_type]
+        except KeyError:
+            raise FmuUnsupportedError(f"variables of type {fmi_type} cannot be read or written as numbers",
+                                      fmu=self.fmu_path, instance=self.instance) from None
+
+    def channel(self, direction: str, fmi_type: str, value_references: list[int], n_values: int) -> Channel:
+        """A ``Channel`` that gets ("get") or sets ("set") the numeric variables ``value_references``."""
+        return Channel(self, f"{self.prefix}{direction.capitalize()}{self.type_name(fmi_type)}", self.ctype(fmi_type),
+                       value_references, n_values)
+
+    def type_name(self, fmi_type: str) -> str:
+        return "Integer" if fmi_type == "Enumeration" else fmi_type
+
+    def value_call_args(self, vr: Any, nvr: int, buffer: Any, n_values: int) -> tuple:
+        return (self.component, vr, nvr, buffer)
+
+    def set_values(self, fmi_type: str, value_references: list[int], values: list[Any]) -> None:
+        """Set variables of any type (parameters, strings) through fmpy."""
+        setter = getattr(self.fmu, f"set{self.type_name(fmi_type)}")
+        self.call(f"{self.prefix}Set{self.type_name(fmi_type)}", setter, list(value_references), list(values))
+
+    # ----- state -----------------------------------------------------------------------------
+    def get_state(self, *handle: Any) -> Any:
+        """FMU state calls: FMI 1.0 has none (FMI 2.0 and 3.0 override these)."""
+        raise FmuCallError("FMI 1.0 has no FMU state", fmu=self.fmu_path, instance=self.instance,
+                           call="fmiGetFMUstate")
+
+    set_state = free_state = serialize_state = deserialize_state = get_state
+
+    # ----- lifecycle, per version ------------------------------------------------------------
+    def platform(self) -> str:
+        from fmpy import platform
+
+        return platform
+
+    def free(self) -> None:
+        """Free the instance (not after a fatal status: no call is allowed then)."""
+        if not self.fatal:
+            self.call(f"{self.prefix}FreeInstance", self.fmu.freeInstance)
+
+
+def _library_suffix() -> str:
+    from fmpy import sharedLibraryExtension
+
+    return sharedLibraryExtension
+
+
+class Fmi1(Adapter):
+    """FMI 1.0: separate co-simulation (``fmiInstantiateSlave``) and model-exchange
+    (``fmiInstantiateModel``) APIs, functions prefixed by the model identifier, no FMU state."""
+
+    version, prefix = "1.0", "fmi"
+
+    def load(self) -> Any:
+        from fmpy.fmi1 import FMU1Model, FMU1Slave
+
+        cls = FMU1Slave if self.kind == "cs" else FMU1Model
+        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
+                   unzipDirectory=str(self.folder), instanceName=self.instance)
+
+    def instantiate(self) -> None:
+        from fmpy.fmi1 import (fmi1CallbackAllocateMemoryTYPE, fmi1CallbackFreeMemoryTYPE,
+                               fmi1CallbackFunctions, fmi1CallbackLoggerTYPE)
+        from fmpy import calloc, free
+
+        self.callbacks = fmi1CallbackFunctions()
+        self.callbacks.logger = fmi1CallbackLoggerTYPE(lambda c, name, status, category, message:
+                                                       self.logger_message(status, message))
+        self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
+        self.callbacks.stepFinished = None
+        self.fmu.instantiate(functions=self.callbacks)
+        if not self.fmu.component:
+            raise RuntimeError("the FMU returned no instance")
+
+    def c_name(self, call: str) -> str:
+        return f"{self.interface.modelIdentifier}_{call}"
+
+    def ctype(self, fmi_type: str) -> Any:
+        return ctypes.c_char if fmi_type == "Boolean" else super().ctype(fmi_type)
+
+    def enter_initialization(self, t0: float, tolerance: float | None) -> None:
+        self.t0 = t0
+        if self.kind == "me":
+            self.call("fmiSetTime", self.fmu.setTime, t0)
+
+    def exit_initialization(self) -> EventInfo | None:
+        if self.kind == "cs":
+            self.call("fmiInitializeSlave", self.fmu.initialize, self.t0, None)
+            return None
+        info = self.call("fmiInitialize", self.fmu.initialize)
+        return _fmi1_event_info(info)
+
+    def do_step(self, t: float, h: float) -> float | None:
+        """One co-simulation step from ``t`` over ``h`` [s]; None, or the time [s] the FMU's state is
+        at when it asks to end the simulation (FMI 1.0 has no such request)."""
+        status = self._do_step(self.component, t, h, b"\x01")
+        if status > WARNING:
+            raise self.failure("fmiDoStep", f"status {status}", status)
+        return None
+
+    def prepare_stepping(self) -> None:
+        self._do_step = self.function("fmiDoStep")
+
+    def reset(self) -> None:
+        if self.kind == "cs":
+            self.call("fmiResetSlave", self.fmu.reset)
+            return
+        # FMI 1.0 model exchange has no reset: a new instance of the loaded library
+        self.call("fmiTerminate", self.fmu.terminate)
+        self.call("fmiFreeModelInstance", lambda: self.fmu.fmi1FreeModelInstance(self.component))
+        self.call("fmiInstantiateModel", self.instantiate)
+        self.component = self.fmu.component
+
+    def terminate(self) -> None:
+        self.call("fmiTerminateSlave" if self.kind == "cs" else "fmiTerminate", self.fmu.terminate)
+
+    # model exchange
+    def update_discrete_states(self) -> EventInfo:
+        return _fmi1_event_info(self.call("fmiEventUpdate", self.fmu.eventUpdate))
+
+    def enter_event_mode(self) -> None:
+        """FMI 1.0 has no event mode: event iteration starts at fmiEventUpdate."""
+
+    def enter_continuous_time_mode(self) -> None:
+        """FMI 1.0 has no continuous-time mode."""
+
+    def completed_integrator_step(self) -> tuple[bool, bool]:
+        return self.call("fmiCompletedIntegratorStep", self.fmu.completedIntegratorStep), False
+
+    def me_functions(self) -> dict[str, Callable]:
+        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
+                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getDerivatives,
+                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalContinuousStates}
+
+
+def _fmi1_event_info(info: tuple) -> EventInfo:
+    converged, _, values_changed, terminate, upcoming, next_time = info
+    return EventInfo(not converged, bool(terminate), bool(values_changed), next_time if upcoming else None)
+
+
+class Fmi2(Adapter):
+    """FMI 2.0: one API for both kinds, the kind chosen at ``fmi2Instantiate``."""
+
+    version, prefix = "2.0", "fmi2"
+
+    def load(self) -> Any:
+        from fmpy.fmi2 import FMU2Model, FMU2Slave
+
+        cls = FMU2Slave if self.kind == "cs" else FMU2Model
+        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
+                   unzipDirectory=str(self.folder), instanceName=self.instance)
+
+    def instantiate(self) -> None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message:
+                                                       self.logger_message(status, message))
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.fmu.instantiate(False, self.callbacks, True)
+
+    def ctype(self, fmi_type: str) -> Any:
+        return ctypes.c_int if fmi_type == "Boolean" else super().ctype(fmi_type)
+
+    def enter_initialization(self, t0: float, tolerance: float | None) -> None:
+        self.call("fmi2SetupExperiment", self.fmu.setupExperiment, tolerance, float(t0))
+        self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+
+    def exit_initialization(self) -> EventInfo | None:
+        self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+        return None
+
+    def prepare_stepping(self) -> None:
+        self._do_step = self.function("fmi2DoStep")
+
+    def do_step(self, t: float, h: float) -> float | None:
+        status = self._do_step(self.component, t, h, 1)
+        if status == DISCARD:
+            from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+
+            if self.call("fmi2GetBooleanStatus", self.fmu.getBooleanStatus, fmi2Terminated):
+                return float(self.call("fmi2GetRealStatus", self.fmu.getRealStatus, fmi2LastSuccessfulTime))
+        if status > WARNING:
+            raise self.failure("fmi2DoStep", f"status {status}", status)
+        return None
+
+    def reset(self) -> None:
+        self.call("fmi2Reset", self.fmu.reset)
+
+    def terminate(self) -> None:
+        self.call("fmi2Terminate", self.fmu.terminate)
+
+    def get_state(self) -> Any:
+        return self.call("fmi2GetFMUstate", self.fmu.getFMUstate)
+
+    def set_state(self, handle: Any) -> None:
+        self.call("fmi2SetFMUstate", self.fmu.setFMUstate, handle)
+
+    def free_state(self, handle: Any) -> None:
+        self.call("fmi2FreeFMUstate", self.fmu.freeFMUstate, handle)
+
+    def serialize_state(self, handle: Any) -> bytes:
+        return self.call("fmi2SerializeFMUstate", self.fmu.serializeFMUstate, handle)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        return self.call("fmi2DeSerializeFMUstate", self.fmu.deSerializeFMUstate, data)
+
+    # model exchange
+    def enter_event_mode(self) -> None:
+        self.call("fmi2EnterEventMode", self.fmu.enterEventMode)
+
+    def update_discrete_states(self) -> EventInfo:
+        more, terminate, _, values_changed, time_defined, next_time = self.call(
+            "fmi2NewDiscreteStates", self.fmu.newDiscreteStates)
+        return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
+
+    def enter_continuous_time_mode(self) -> None:
+        self.call("fmi2EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
+
+    def completed_integrator_step(self) -> tuple[bool, bool]:
+        event, terminate = self.call("fmi2CompletedIntegratorStep", self.fmu.completedIntegratorStep)
+        return bool(event), bool(terminate)
+
+    def me_functions(self) -> dict[str, Callable]:
+        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
+                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getDerivatives,
+                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalsOfContinuousStates}
+
+
+class Fmi3(Adapter):
+    """FMI 3.0: one API, the kind chosen by the instantiate function; sized integer types and
+    arrays (every get/set takes the number of values); platform tuples (``x86_64-linux``)."""
+
+    version, prefix = "3.0", "fmi3"
+
+    def platform(self) -> str:
+        from fmpy import platform_tuple
+
+        return platform_tuple
+
+    def load(self) -> Any:
+        from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+        cls = FMU3Slave if self.kind == "cs" else FMU3Model
+        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
+                   unzipDirectory=str(self.folder), instanceName=self.instance)
+
+    def instantiate(self) -> None:
+        logger = lambda env, status, category, message: self.logger_message(status, message)  # noqa: E731
+        if self.kind == "cs":
+            self.fmu.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
+        else:
+            self.fmu.instantiate(loggingOn=True, logMessage=logger)
+
+    def ctype(self, fmi_type: str) -> Any:
+        try:
+            return _CTYPES_3[fmi_type]
+        except KeyError:
+            return super().ctype(fmi_type)
+
+    def type_name(self, fmi_type: str) -> str:
+        return "Int64" if fmi_type == "Enumeration" else fmi_type
+
+    def value_call_args(self, vr: Any, nvr: int, buffer: Any, n_values: int) -> tuple:
+        return (self.component, vr, nvr, buffer, n_values)
+
+    def enter_initialization(self, t0: float, tolerance: float | None) -> None:
+        self.call("fmi3EnterInitializationMode", self.fmu.enterInitializationMode, tolerance, float(t0))
+
+    def exit_initialization(self) -> EventInfo | None:
+        self.call("fmi3ExitInitializationMode", self.fmu.exitInitializationMode)
+        return None
+
+    def prepare_stepping(self) -> None:
+        self._do_step = self.function("fmi3DoStep")
+        self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
+        self._reached = ctypes.c_double()
+        self._flag_refs = [ctypes.byref(flag) for flag in self._flags] + [ctypes.byref(self._reached)]
+
+    def do_step(self, t: float, h: float) -> float | None:
+        status = self._do_step(self.component, t, h, True, *self._flag_refs)
+        if status > WARNING:
+            raise self.failure("fmi3DoStep", f"status {status}", status)
+        return float(self._reached.value) if self._flags[1].value else None  # terminateSimulation
+
+    def reset(self) -> None:
+        self.call("fmi3Reset", self.fmu.reset)
+
+    def terminate(self) -> None:
+        self.call("fmi3Terminate", self.fmu.terminate)
+
+    def get_state(self) -> Any:
+        return self.call("fmi3GetFMUState", self.fmu.getFMUState)
+
+    def set_state(self, handle: Any) -> None:
+        self.call("fmi3SetFMUState", self.fmu.setFMUState, handle)
+
+    def free_state(self, handle: Any) -> None:
+        self.call("fmi3FreeFMUState", self.fmu.freeFMUState, handle)
+
+    def serialize_state(self, handle: Any) -> bytes:
+        return self.call("fmi3SerializeFMUState", self.fmu.serializeFMUState, handle)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        return self.call("fmi3DeserializeFMUState", self.fmu.deserializeFMUState, data)
+
+    # model exchange
+    def enter_event_mode(self) -> None:
+        self.call("fmi3EnterEventMode", self.fmu.enterEventMode)
+
+    def update_discrete_states(self) -> EventInfo:
+        more, terminate, _, values_changed, time_defined, next_time = self.call(
+            "fmi3UpdateDiscreteStates", self.fmu.updateDiscreteStates)
+        return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
+
+    def enter_continuous_time_mode(self) -> None:
+        self.call("fmi3EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
+
+    def completed_integrator_step(self) -> tuple[bool, bool]:
+        event, terminate = self.call("fmi3CompletedIntegratorStep", self.fmu.completedIntegratorStep)
+        return bool(event), bool(terminate)
+
+    def me_functions(self) -> dict[str, Callable]:
+        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
+                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getContinuousStateDerivatives,
+                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalsOfContinuousStates}
+
+
+ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}
+
+
+def open_adapter(md: Any, folder: Path, instance: str, kind: str, fmu: Path) -> Adapter:
+    """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated."""
+    return ADAPTERS[md.fmiVersion[:3]](md, folder, instance, kind, fmu)

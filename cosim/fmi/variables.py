@@ -1,0 +1,191 @@
+"""FMI model variables as block ports and parameters: grouping, types, shapes, starts, dependencies.
+
+Scalar variables ``x[1]`` .. ``x[n]`` (or ``K[i,j]``) form one group named ``x``; an FMI 3.0 array
+variable (``<Dimension>``) is a group of its own shape; a lone ``k`` is a scalar group. Names that
+are not identifiers (``body.v``) get ``_`` for the offending characters.
+
+=========================================  ============  ====================================
+FMI type                                   port type     values
+=========================================  ============  ====================================
+Real (1.0, 2.0), Float64, Float32 (3.0)    ``real``      float64 (a Float32 exactly)
+Integer, Enumeration, Int8 .. UInt64       ``integer``   int64 (a UInt64 above 2**63 - 1 is an
+                                                         error when it is read)
+Boolean                                    ``boolean``   bool
+String, Binary (3.0)                       --            parameters only (``str``, ``bytes``);
+                                                         inputs and outputs of these types are
+                                                         left at their start values, not ports
+Clock (3.0)                                --            unsupported: ``FmuUnsupportedError``
+=========================================  ============  ====================================
+"""
+
+from __future__ import annotations
+
+import re
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from cosim.fmi.errors import FmuFileError
+
+PORT_TYPE = {"Real": "real", "Float64": "real", "Float32": "real", "Boolean": "boolean",
+             "Integer": "integer", "Enumeration": "integer",
+             **{f"{sign}Int{bits}": "integer" for sign in ("", "U") for bits in (8, 16, 32, 64)}}
+"""FMI variable type -> the type of the port it becomes."""
+
+VALUE_TYPES = ("String", "Binary")
+"""FMI types that are parameters only (the framework's ports carry numbers)."""
+
+FEEDTHROUGH = ("declared", "none", "all")
+
+_ELEMENT = re.compile(r"^(?P<base>.+?)\[(?P<index>\d+(?:,\d+)*)\]$")
+
+
+def port_name(base: str) -> str:
+    """An FMI name (without index) as a port or parameter name: non-identifier characters -> '_'."""
+    name = re.sub(r"\W", "_", base)
+    return f"_{name}" if name[0].isdigit() else name
+
+
+@dataclass(frozen=True)
+class Group:
+    """FMI variables that form one port or parameter ``name``: ``variables`` in row-major order,
+    their values ``shape`` (``()`` for a scalar), ``n_values`` in all."""
+
+    name: str
+    fmi_type: str
+    shape: tuple[int, ...]
+    variables: tuple[Any, ...]
+
+    @property
+    def value_references(self) -> tuple[int, ...]:
+        return tuple(v.valueReference for v in self.variables)
+
+    @property
+    def n_values(self) -> int:
+        return int(np.prod(self.shape)) if self.shape else 1
+
+    @property
+    def port_type(self) -> str | None:
+        return PORT_TYPE.get(self.fmi_type)
+
+    @property
+    def first(self) -> Any:
+        return self.variables[0]
+
+    @property
+    def variability(self) -> str:
+        return self.first.variability
+
+    @property
+    def unit(self) -> str:
+        unit = self.first.unit or (self.first.declaredType.unit if self.first.declaredType is not None
+                                   and hasattr(self.first.declaredType, "unit") else None)
+        return unit or "1"
+
+    @property
+    def description(self) -> str:
+        return self.first.description or ""
+
+    def starts(self) -> list[Any] | None:
+        """The start values, flat, as Python values of the FMI type (None when any is missing)."""
+        values: list[Any] = []
+        for variable in self.variables:
+            if variable.start is None:
+                return None
+            text = variable.start
+            parts = text.split() if variable.shape and self.fmi_type not in ("String",) else [text]
+            values.extend(parse_value(self.fmi_type, part) for part in parts)
+        return values if len(values) == self.n_values else None
+
+
+def parse_value(fmi_type: str, text: Any) -> Any:
+    """A start value as written in modelDescription.xml, as a Python value of its FMI type."""
+    if not isinstance(text, str):
+        return text
+    if fmi_type in ("Real", "Float64", "Float32"):
+        return float(text)
+    if PORT_TYPE.get(fmi_type) == "integer":
+        return int(text)
+    if fmi_type == "Boolean":
+        return text.strip() in ("true", "1")
+    if fmi_type == "Binary":
+        return bytes.fromhex(text.strip())
+    return text
+
+
+def group_variables(variables: Iterable[Any], fmu: Path, instance: str) -> dict[str, Group]:
+    """Group the FMI ``variables`` by base name (see the module docstring), in order of appearance.
+
+    Index sets must be complete (1..n in every dimension) and of one type.
+    """
+    members: dict[str, list[tuple[tuple[int, ...], Any]]] = defaultdict(list)
+    arrays: dict[str, Any] = {}
+    for variable in variables:
+        if variable.shape:
+            arrays[port_name(variable.name)] = variable
+            members[port_name(variable.name)].append(((), variable))
+            continue
+        match = _ELEMENT.match(variable.name)
+        base, index = (match["base"], tuple(int(i) for i in match["index"].split(","))) if match else (variable.name, ())
+        members[port_name(base)].append((index, variable))
+    groups = {}
+    for name, entries in members.items():
+        types = {v.type for _, v in entries}
+        if len(types) > 1:
+            raise FmuFileError(f"variables {[v.name for _, v in entries]} of '{name}' mix the types {sorted(types)}",
+                               fmu=fmu, instance=instance)
+        if name in arrays:
+            if len(entries) > 1:
+                raise FmuFileError(f"array variable '{arrays[name].name}' shares its name with other variables",
+                                   fmu=fmu, instance=instance)
+            shape = tuple(int(n) for n in arrays[name].shape)
+            if not all(n >= 1 for n in shape):
+                raise FmuFileError(f"array variable '{arrays[name].name}' has an empty dimension {shape}",
+                                   fmu=fmu, instance=instance)
+            groups[name] = Group(name, arrays[name].type, shape, (arrays[name],))
+            continue
+        indices = [index for index, _ in entries]
+        if len({len(i) for i in indices}) != 1 or (indices[0] == () and len(entries) > 1):
+            raise FmuFileError(f"variables {[v.name for _, v in entries]} mix scalar and array names",
+                               fmu=fmu, instance=instance)
+        shape = tuple(max(i[d] for i in indices) for d in range(len(indices[0])))
+        expected = {tuple(d + 1 for d in index) for index in np.ndindex(*shape)}
+        if set(indices) != expected or len(indices) != len(expected):
+            raise FmuFileError(f"array variables of '{name}' do not cover the indices 1..{shape} exactly once",
+                               fmu=fmu, instance=instance)
+        entries.sort(key=lambda entry: entry[0])
+        groups[name] = Group(name, entries[0][1].type, shape, tuple(v for _, v in entries))
+    return groups
+
+
+def output_dependencies(md: Any, inputs: dict[str, Group], outputs: dict[str, Group],
+                        feedthrough: str) -> tuple[dict[str, tuple[str, ...]], list[str]]:
+    """Output port -> the input ports it depends on directly, and the outputs without dependency
+    information in the FMU.
+
+    ``feedthrough``: "declared" takes the FMU's ModelStructure where an output declares its
+    dependencies and no direct feedthrough where it does not (FMI 1.0; FMI 2.0/3.0 outputs without a
+    ``dependencies`` attribute: their values come from the last doStep, as other masters take
+    them); "none" declares no feedthrough at all; "all" makes every output depend on every input
+    (FMI 2.0's reading of a missing attribute).
+    """
+    if feedthrough not in FEEDTHROUGH:
+        raise ValueError(f"feedthrough must be one of {', '.join(FEEDTHROUGH)}, got {feedthrough!r}")
+    port_of_input = {id(v): name for name, group in inputs.items() for v in group.variables}
+    declared: dict[int, list | None] = {id(unknown.variable): unknown.dependencies for unknown in md.outputs}
+    deps, undeclared = {}, []
+    for name, group in outputs.items():
+        lists = [declared.get(id(v)) for v in group.variables]
+        if any(d is None for d in lists):
+            undeclared.append(name)
+        if feedthrough == "all":
+            deps[name] = tuple(inputs)
+        elif feedthrough == "none" or any(d is None for d in lists):
+            deps[name] = ()
+        else:
+            needed = {port_of_input[id(v)] for d in lists for v in d if id(v) in port_of_input}
+            deps[name] = tuple(p for p in inputs if p in needed)
+    return deps, undeclared
