@@ -7,12 +7,18 @@ interleaved (native, FMU, native, ...) so that the load of other work on the mac
 alike; min and median of the wall times of ``Simulation.run`` (building, FMU instantiation and
 initialisation excluded). The recorded results of all runs are checked to be bit for bit equal.
 
-Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N]   (numbers for docs/fmu.md)
+Second (issue 9): the master's and ``FmuBlock``'s overhead per communication step on a one-state
+co-simulation FMU (the C test model ``lag``, FMI 2.0), against the floor a user would write by
+hand: a plain Python loop of fmpy's ``doStep`` and ``getReal`` on the same FMU. Target: at most
+1.5x. Interleaved, min of the repeats.
+
+Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N] [--only-lag]   (numbers for docs/fmu.md)
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
 import tempfile
 import time
@@ -20,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import Simulation
+from cosim import Diagram, Simulation
 from cosim.diagram_file import build_diagram, load_diagram_file, simulation_defaults
 from cosim.fmi import FmuBlock, swap_block
 from cosim.fmi.export import export_fmu
@@ -63,11 +69,71 @@ def plant_alone_us(block, steps: int = 2000, h: float = 1e-3) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
+def lag_master_us(path: Path, steps: int, h: float = 1e-3) -> float:
+    """Microseconds per communication step of ``Simulation.run`` on a diagram of the one FMU."""
+    diagram = Diagram("lag")
+    diagram.add(FmuBlock("lag", path))
+    sim = Simulation(diagram, step=h)
+    try:
+        start = time.perf_counter()
+        sim.run(steps * h)
+        return (time.perf_counter() - start) / steps * 1e6
+    finally:
+        sim.terminate()
+
+
+def lag_plain_us(path: Path, steps: int, h: float = 1e-3) -> float:
+    """Microseconds per step of a plain loop of fmpy's doStep and getReal on the same FMU."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(path))
+    folder = extract(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="lag")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    vr = [v.valueReference for v in md.modelVariables if v.name == "y"]
+    try:
+        start = time.perf_counter()
+        for k in range(steps):
+            fmu.doStep(k * h, h)
+            fmu.getReal(vr)
+        return (time.perf_counter() - start) / steps * 1e6
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def bench_lag(repeats: int, steps: int = 20000) -> None:
+    from fmus.testmodels import build_fmu
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = build_fmu("lag", "2.0", "cs", folder)
+        lag_master_us(path, 200), lag_plain_us(path, 200)  # warm up
+        ours, plain = [], []
+        for _ in range(repeats):
+            ours.append(lag_master_us(path, steps))
+            plain.append(lag_plain_us(path, steps))
+    print(f"one-state CS FMU (C lag, FMI 2.0), {steps} steps, min of {repeats} interleaved runs:")
+    print(f"  Simulation + FmuBlock {min(ours):.2f} us a step (median {statistics.median(ours):.2f}); "
+          f"plain fmpy doStep + getReal loop {min(plain):.2f} us (median {statistics.median(plain):.2f})")
+    print(f"  ratio {min(ours) / min(plain):.2f}x (min/min), "
+          f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--t-end", type=float, default=3.0, help="simulated time of each closed-loop run [s]")
     parser.add_argument("--repeats", type=int, default=5, help="runs of each kind (interleaved)")
+    parser.add_argument("--only-lag", action="store_true", help="only the one-state FMU overhead")
     args = parser.parse_args()
+    bench_lag(args.repeats)
+    if args.only_lag:
+        return
     module = load_diagram_file(DIAGRAM)
     with tempfile.TemporaryDirectory() as folder:
         fmu = export_fmu("components.snake_model:SnakeModel", Path(folder) / "SnakeModel.fmu")

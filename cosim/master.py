@@ -122,7 +122,13 @@ class _Evaluation:
         return out
 
     def run(self, t: float, k: int) -> None:
-        out = self._call(t)
+        try:  # _call inlined: this runs at every communication point of every block
+            out = self.compute(t, self.inputs)
+        except Exception as exc:
+            raise _failure(exc, self.block.name, "compute_outputs", t) from exc
+        if self.unchecked:
+            _check_outputs(self.block, out, t)
+            self.unchecked = False
         for port, target, key in self.routes:
             target[key] = out[port]
         for port, target, key, dtype in self.conversions:
@@ -168,6 +174,9 @@ class _RateTable:
         self._entries = entries
         self._period = math.lcm(*(m for _, m in entries)) if entries else 1
         self._cache: dict[int, list] = {}
+        if self._period == 1:  # everything is due at every k: skip the lookup
+            everything = [e for e, _ in entries]
+            self.due = lambda k: everything
 
     def due(self, k: int) -> list:
         phase = k % self._period
@@ -309,7 +318,9 @@ class Master:
         still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
         if self.method == "jacobi":
             self._run_steps(self._steps.due(k), t, h)
-            self.evaluate(k + 1, t_next)
+            k_next = k + 1
+            for item in self._items.due(k_next):
+                item.run(t_next, k_next)
         else:
             self._run_steps(self._sampled.due(k), t, h)
             for steps, item in self._sweep.due(k + 1):
@@ -324,26 +335,44 @@ class Master:
 
     def _run_steps(self, steps: list, t: float, h: float) -> None:
         for do_step, inputs, period in steps:
-            self._step(do_step, t, period or h, inputs)
+            try:  # _step inlined: this runs at every step of every block
+                do_step(t, period or h, inputs)
+            except Exception as exc:
+                self._step_failed(exc, do_step, t, period or h)
 
     def _step(self, do_step, t: float, h: float, inputs: dict) -> None:
         try:
             do_step(t, h, inputs)
-        except StopSimulation as stop:
-            name = do_step.__self__.name
-            stop.block = name if stop.block is None else f"{name}.{stop.block}"  # inside a subsystem
-            stop.time = t + h if stop.time is None else stop.time
-            self.stop = self.stop or stop
         except Exception as exc:
-            raise _failure(exc, do_step.__self__.name, "do_step", t) from exc
+            self._step_failed(exc, do_step, t, h)
+
+    def _step_failed(self, exc: Exception, do_step, t: float, h: float) -> None:
+        """Keep a ``StopSimulation`` for the end of the step; raise any other failure as a
+        ``SimulationError`` naming the block."""
+        name = do_step.__self__.name
+        if not isinstance(exc, StopSimulation):
+            raise _failure(exc, name, "do_step", t) from exc
+        exc.block = name if exc.block is None else f"{name}.{exc.block}"  # inside a subsystem
+        exc.time = t + h if exc.time is None else exc.time
+        self.stop = self.stop or exc
 
     def all_finite(self, k: int | None = None) -> bool:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None. One
-        check over the outputs side by side."""
+        check over the outputs side by side: the dot product of a vector with itself is finite
+        unless an element is NaN or Inf (or so large that its square overflows, when the exact
+        check decides); a lone scalar is checked as a float."""
         values = self.values
         names = self._fresh.due(0) if k is None else self._fresh.due(k)
-        return not names or bool(np.isfinite(np.concatenate([values[n] for n in names])).all())
+        if not names:
+            return True
+        if len(names) == 1:
+            v = values[names[0]]
+            if v.size == 1:
+                return math.isfinite(v[0])
+        else:
+            v = np.concatenate([values[n] for n in names])
+        return math.isfinite(np.dot(v, v)) or bool(np.isfinite(v).all())
 
     def first_nonfinite(self) -> str | None:
         """The first output (by name) holding a NaN or Inf, or None when all are finite."""
@@ -457,6 +486,7 @@ class Simulation:
         if k_end < self.k:
             raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t:.12g} s")
         master, recorder, values = self.master, self.recorder, self.master.values
+        advance, all_finite, record = master.advance, master.all_finite, recorder.record
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
@@ -464,17 +494,19 @@ class Simulation:
             return self.result()
         try:
             for k in range(self.k, k_end):
-                t_next = t0 + (k + 1) * step
+                k_next = k + 1
+                t_next = t0 + k_next * step
                 try:
-                    master.advance(k, t0 + k * step, t_next, step)
+                    advance(k, t0 + k * step, t_next, step)
                 except StopSimulation as stop:
                     self._stop(stop, t_next)
                     break
-                self._check_finite(t_next, k + 1)
-                self.k = k + 1
-                if self.k % every == 0:
-                    recorder.record(t_next, values)
-                if progress is not None and ((self.k - k_start) % report_every == 0 or self.k == k_end):
+                if not all_finite(k_next):
+                    self._check_finite(t_next, k_next)
+                self.k = k_next
+                if k_next % every == 0:
+                    record(t_next, values)
+                if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
             exc.result = self.result()

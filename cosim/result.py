@@ -175,8 +175,11 @@ class Recorder:
         if self._n == self._t.size:
             self._grow()
         n = self._n
-        for dtype, slices in self._groups.items():
-            row = self._bufs[dtype][n]
+        for buf, slices in zip(self._bufs.values(), self._groups.values()):
+            if len(slices) == 1:  # one signal fills the row: a whole-row copy is cheaper
+                buf[n] = values[slices[0][0]]
+                continue
+            row = buf[n]
             for name, cols in slices:
                 row[cols] = values[name]
         self._t[n] = t

@@ -129,8 +129,12 @@ class Adapter:
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
 
     def function(self, call: str) -> Any:
-        """The binary's C function for ``call`` (e.g. "fmi2GetReal") as fmpy typed it."""
-        return getattr(self.fmu.dll, self.c_name(call))
+        """The binary's C function for ``call`` (e.g. "fmi2GetReal") with fmpy's argument types
+        and a status result (fmpy 0.3.32 types FMI 1.0's fmiDoStep as returning a string, so its
+        own calls never see a failed step)."""
+        function = getattr(self.fmu.dll, self.c_name(call))
+        function.restype = ctypes.c_int
+        return function
 
     def c_name(self, call: str) -> str:
         return call

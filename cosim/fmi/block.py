@@ -70,7 +70,7 @@ import numpy as np
 
 from cosim.block import PORT_TYPES, Block, Signals
 from cosim.errors import StopSimulation
-from cosim.fmi.adapter import Adapter, open_adapter
+from cosim.fmi.adapter import WARNING, Adapter, open_adapter
 from cosim.fmi.archive import extract_fmu
 from cosim.fmi.errors import (FmuCallError, FmuError, FmuFileError, FmuUnsupportedError, FmuVariableError)
 from cosim.fmi.exchange import ModelExchange
@@ -101,11 +101,14 @@ def read_description(folder: Path, fmu: Path, instance: str) -> Any:
 class _Port:
     """Where one port's values lie in a channel's buffer, and their type."""
 
-    __slots__ = ("name", "view", "part", "dtype", "exact")
+    __slots__ = ("name", "view", "part", "dtype", "exact", "given")
 
     def __init__(self, name: str, view: np.ndarray, part: slice, dtype: Any):
         self.name, self.view, self.part, self.dtype = name, view, part, dtype
         self.exact = view.dtype == dtype  # the buffer holds the port's own type (compare as bytes)
+        self.given: np.ndarray | None = None
+        """The array last given for an input: the master passes arrays that nobody mutates, so
+        the same object again means the same values (no comparison needed)."""
 
 
 class FmuBlock(Block):
@@ -221,6 +224,8 @@ class FmuBlock(Block):
         self._out_calls = [channel for channel, _, _ in self._out_channels]
         self._real_out = (self._out_channels[0][0].view if len(self._out_channels) == 1
                           and all(p.exact for p in self._out_ports) else None)
+        self._lone_out = self._out_ports[0].name if self._real_out is not None and len(self._out_ports) == 1 else None
+        """The name of the only output port when it fills the only (real) output channel."""
         self._real_in = [entry for entry in self._in_channels if entry[2]]
         for _, ports, _ in self._in_channels:
             for port in ports:
@@ -370,6 +375,7 @@ class FmuBlock(Block):
                                instance=self.name, call="initialize")
         if self.kind == "cs":
             adapter.prepare_stepping()
+            self._cs_step = adapter.do_step
         self._time = float(t0)
         self._running = True
 
@@ -377,35 +383,44 @@ class FmuBlock(Block):
         """Set the inputs of ``channels`` that changed (all at the first call); True when any was set.
 
         The channel buffers hold the last inputs given; ports missing from ``u`` keep theirs (at
-        first: the defaults). Values of the buffer's own type are compared bit for bit as bytes (a
-        tenth of the cost of an element-wise comparison of these short vectors).
+        first: the defaults). The array given last time is not looked at again; a new one of the
+        buffer's own type is compared bit for bit as bytes (a tenth of the cost of an element-wise
+        comparison of these short vectors).
         """
-        sent = False
+        sent, first = False, not self._inputs_sent
         for channel, ports, _ in channels:
-            changed = not self._inputs_sent
+            changed = first
             for port in ports:
                 value = u.get(port.name)
-                if value is None:
+                if value is None or (value is port.given and not first):
                     continue
                 view, part = port.view, port.part
                 if changed or (view[part].tobytes() != value.tobytes() if port.exact
                                else not np.array_equal(view[part], value)):
                     view[part] = value
                     changed = True
+                port.given = value
             if changed and channel.view.size:
-                channel()
+                status = channel.function(*channel.args)  # Channel.__call__ inlined
+                if status > WARNING:
+                    raise self._adapter.failure(channel.call, f"status {status}", status)
                 sent = True
         return sent
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
-        self._require_running("compute_outputs")
+        if not self._running or self._adapter.fatal:
+            self._require_running("compute_outputs")
         if self._feedthrough:
             self._set_inputs(u, self._in_channels if self.kind == "cs" else self._real_in)
             self._inputs_sent = self.kind == "cs" or self._inputs_sent
-        for call in self._out_calls:
-            call()
+        for channel in self._out_calls:  # Channel.__call__ inlined: this runs at every step
+            status = channel.function(*channel.args)
+            if status > WARNING:
+                raise self._adapter.failure(channel.call, f"status {status}", status)
         if self._real_out is not None:
             y = self._real_out.copy()
+            if self._lone_out is not None:
+                return {self._lone_out: y}
             return {port.name: y[port.part] for port in self._out_ports}
         return {port.name: self._read(port) for port in self._out_ports}
 
@@ -417,11 +432,12 @@ class FmuBlock(Block):
         return values.astype(port.dtype)
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
-        self._require_running("do_step")
+        if not self._running or self._adapter.fatal:
+            self._require_running("do_step")
         if self.kind == "cs":
             self._set_inputs(u, self._in_channels)
             self._inputs_sent = True
-            outcome = self._adapter.do_step(t, h)
+            outcome = self._cs_step(t, h)
             if outcome is not None:
                 raise StopSimulation(f"FMU '{self.path}' asked to terminate at t = {outcome:.12g} s", time=outcome)
             return
@@ -487,8 +503,10 @@ class FmuBlock(Block):
             adapter.set_state(self._saved_states[int(state["fmu_state_handle"])])
         else:
             raise FmuError(f"not a state of an FMU block: keys {sorted(state)}", fmu=self.path, instance=self.name)
-        for (channel, _, _), values in zip(self._in_channels, state["inputs"]):
+        for (channel, ports, _), values in zip(self._in_channels, state["inputs"]):
             channel.view[:] = values
+            for port in ports:
+                port.given = None
         self._time = float(state["time"])
         if self._exchange is not None:
             self._exchange.set_state(state["exchange"], self._time)
