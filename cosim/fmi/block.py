@@ -227,6 +227,7 @@ class FmuBlock(Block):
         self._lone_out = self._out_ports[0].name if self._real_out is not None and len(self._out_ports) == 1 else None
         """The name of the only output port when it fills the only (real) output channel."""
         self._real_in = [entry for entry in self._in_channels if entry[2]]
+        self._discrete_in = [entry for entry in self._in_channels if not entry[2]]
         for _, ports, _ in self._in_channels:
             for port in ports:
                 default = self.input_ports[port.name].default
@@ -370,6 +371,8 @@ class FmuBlock(Block):
         adapter.enter_initialization(float(t0), None)
         info = adapter.exit_initialization()
         self._inputs_sent = False
+        self._terminate_at: float | None = None
+        """Model exchange: when an event at a communication point asked to terminate."""
         if self._exchange is not None and self._exchange.start(float(t0), info):
             raise FmuCallError("the FMU asked to terminate during initialisation", fmu=self.path,
                                instance=self.name, call="initialize")
@@ -411,8 +414,11 @@ class FmuBlock(Block):
         if not self._running or self._adapter.fatal:
             self._require_running("compute_outputs")
         if self._feedthrough:
-            self._set_inputs(u, self._in_channels if self.kind == "cs" else self._real_in)
-            self._inputs_sent = self.kind == "cs" or self._inputs_sent
+            if self._exchange is None:
+                self._set_inputs(u, self._in_channels)
+                self._inputs_sent = True
+            else:
+                self._exchange_inputs(t, u)
         for channel in self._out_calls:  # Channel.__call__ inlined: this runs at every step
             status = channel.function(*channel.args)
             if status > WARNING:
@@ -446,21 +452,26 @@ class FmuBlock(Block):
             raise StopSimulation(f"FMU '{self.path}' asked to terminate at t = {stop:.12g} s", time=stop)
 
     def _step_exchange(self, t: float, h: float, u: Signals) -> float | None:
-        """Model exchange: real inputs set directly, changed discrete inputs and tunable
-        parameters in event mode at ``t``, then the integration; the time of a terminate request."""
-        exchange = self._exchange
+        """Model exchange: the inputs (see ``_exchange_inputs``), then the integration; the time
+        of a terminate request."""
+        if self._exchange_inputs(t, u):
+            return t
+        stop = self._exchange.step(t, h)
+        self._time = t + h if stop is None else stop
+        return stop
+
+    def _exchange_inputs(self, t: float, u: Signals) -> bool:
+        """Model exchange: real inputs set directly, changed discrete inputs and tunable parameters
+        in event mode at ``t`` (as FMI asks). True when that event asks to terminate."""
         self._set_inputs(u, self._real_in)
-        discrete = [entry for entry in self._in_channels if not entry[2]]
+        discrete = self._discrete_in
         if self._pending or self._discrete_changed(u, discrete):
             def action() -> None:
                 self._set_inputs(u, discrete)
                 self._push_pending()
-            if exchange.event(t, action):
-                return t
+            self._terminate_at = t if self._exchange.event(t, action) else self._terminate_at
         self._inputs_sent = True
-        stop = exchange.step(t, h)
-        self._time = t + h if stop is None else stop
-        return stop
+        return self._terminate_at is not None
 
     def _discrete_changed(self, u: Signals, channels: list) -> bool:
         if not self._inputs_sent:

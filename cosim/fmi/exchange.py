@@ -18,10 +18,11 @@ Two integrators, a parameter of the block (``integrator=``):
 
 * ``"cvode"`` (default): SUNDIALS CVODE (BDF, dense Newton) as bundled with fmpy
   (``fmpy.sundials.CVodeSolver``), with relative tolerance ``rtol`` and absolute tolerances
-  ``rtol * nominal`` per state. Chosen over scipy's ``solve_ivp`` because it runs in C, keeps its
-  history across communication steps (solve_ivp would restart at each), locates state events
-  itself by root finding (to about the solver's round-off in time), and is what fmpy's own
-  ``simulate_fmu`` uses, so results can be compared tightly.
+  ``rtol * nominal`` per state, restarted at every communication point (the inputs may jump
+  there, and a run resumed from a checkpoint then gives the same bits). Chosen over scipy's
+  ``solve_ivp`` because it runs in C, locates state events itself by root finding (to about the
+  solver's round-off in time), and is what fmpy's own ``simulate_fmu`` uses, so results can be
+  compared tightly.
 * ``"rk4"``: classical fixed-step RK4 with ``substeps`` equal substeps per communication step
   (shorter where a time event cuts the step); deterministic and cheap. A state event within a
   substep is located by bisection of the substep length to ``event_tolerance`` [s], and the
@@ -150,6 +151,7 @@ class ModelExchange:
         """Integrate from ``t`` to ``t + h`` [s] handling every event on the way; returns the time
         of a terminate request, or None when the step was completed."""
         t_end = t + h
+        self._restart_solver(t)  # the inputs may jump here; and a restored state resumes bit for bit
         while not _same_time(t, t_end) and t < t_end:
             target = t_end
             if self.next_time is not None and self.next_time < t_end and not _same_time(self.next_time, t_end):
