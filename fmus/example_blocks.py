@@ -1,4 +1,4 @@
-"""Small blocks with state, exported in the FMU tests and docs/fmu.md.
+"""Small blocks with state, exported in the FMU tests and docs/fmu.md (``Counter``: typed ports).
 
 ::
 
@@ -13,9 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from cosim.block import Signals, as_signal
+from cosim.block import Block, Signals, as_signal
 from cosim.continuous import ContinuousBlock
-from cosim.errors import BlockError
+from cosim.errors import BlockError, StopSimulation
+
+BIG = 2**62 + 1
+"""An int64 that a float64 cannot hold (it would round to 2**62)."""
 
 
 class MassSpringDamper(ContinuousBlock):
@@ -51,3 +54,30 @@ class MassSpringDamper(ContinuousBlock):
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
         return {"x": x.copy(), "a": self._acceleration(x, u["f"])}
+
+
+class Counter(Block):
+    """Counts its steps (integer), says whether the count is odd (boolean); stops at ``stop_at``."""
+
+    def __init__(self, name: str, start: int = BIG, stop_at: int | None = None):
+        super().__init__(name)
+        self.start, self.stop_at, self.n = start, stop_at, start
+        self.add_output("n", type="integer", depends_on=())
+        self.add_output("odd", type="boolean", depends_on=())
+
+    def initialize(self, t0: float) -> None:
+        self.n = self.start
+
+    def compute_outputs(self, t, u):
+        return {"n": np.array([self.n], dtype=np.int64), "odd": np.array([self.n % 2 == 1])}
+
+    def do_step(self, t, h, u):
+        self.n += 1
+        if self.stop_at is not None and self.n - self.start >= self.stop_at:
+            raise StopSimulation(f"counted to {self.n}")
+
+    def get_state(self):
+        return {"n": self.n}
+
+    def set_state(self, state):
+        self.n = int(state["n"])

@@ -20,7 +20,6 @@ import textwrap
 import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import fmpy
 import numpy as np
@@ -33,7 +32,7 @@ from fmpy.validation import validate_fmu
 
 from fmus.testmodels import MODELS, build_fmu, spec, variants
 from fmus.testmodels.description import model_description
-from fmus.testmodels.models import INT_TYPES, ball_events, wrap
+from fmus.testmodels.models import INT_TYPES, ball_events
 
 FMI_TYPES = {"cs": ("CoSimulation",), "me": ("ModelExchange",),
              "both": ("CoSimulation", "ModelExchange")}

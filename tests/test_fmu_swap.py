@@ -20,7 +20,7 @@ import pytest
 from cosim.cli import main
 from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters
 from cosim.errors import CosimError
-from cosim.fmi import FmuBlock, FmuFileError, FmuVariableError
+from cosim.fmi import FmuFileError, FmuVariableError
 from cosim.fmi.export import export_fmu
 from cosim.result import Result
 from cosim.runner import run_file, swap_blocks

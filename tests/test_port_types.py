@@ -6,42 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import Block, Diagram, DiagramError, Simulation, StopSimulation, Subsystem
+from cosim import Block, Diagram, DiagramError, Simulation, Subsystem
 from cosim.block import as_signal
 from cosim.errors import BlockError, SimulationError
 from cosim.library import Gain, Integrator
 from cosim.result import Result
-
-BIG = 2**62 + 1
-"""An int64 that a float64 cannot hold (it would round to 2**62)."""
-
-
-class Counter(Block):
-    """Counts its steps (integer), says whether the count is odd (boolean); stops at ``stop_at``."""
-
-    def __init__(self, name: str, start: int = BIG, stop_at: int | None = None):
-        super().__init__(name)
-        self.start, self.stop_at, self.n = start, stop_at, start
-        self.add_output("n", type="integer", depends_on=())
-        self.add_output("odd", type="boolean", depends_on=())
-
-    def initialize(self, t0: float) -> None:
-        self.n = self.start
-
-    def compute_outputs(self, t, u):
-        return {"n": np.array([self.n], dtype=np.int64), "odd": np.array([self.n % 2 == 1])}
-
-    def do_step(self, t, h, u):
-        self.n += 1
-        if self.stop_at is not None and self.n - self.start >= self.stop_at:
-            raise StopSimulation(f"counted to {self.n}")
-
-    def get_state(self):
-        return {"n": self.n}
-
-    def set_state(self, state):
-        self.n = int(state["n"])
-
+from fmus.example_blocks import BIG, Counter
 
 class Sink(Block):
     """Records what its typed inputs receive."""

@@ -34,3 +34,15 @@ def test_block_example_defines_a_working_block():
         pendulum.do_step(k * 1e-3, 1e-3, {"torque": np.zeros(1)})
     theta = pendulum.compute_outputs(1.0, {"torque": np.zeros(1)})["theta"][0]
     assert abs(theta - 0.1 * np.cos(np.sqrt(9.81))) < 2e-4
+
+
+def test_fmu_example_bounces_at_the_analytic_time():
+    example = next(b for b in python_blocks() if "build_fmu(\"ball\"" in b)
+    scope: dict = {}
+    exec(compile(example, "README.md", "exec"), scope)
+    res, gains = scope["res"], scope["gains"]
+    v = res["ball.v"][:, 0]
+    first_bounce = res.t[np.flatnonzero(np.diff(np.sign(v)) > 0)[0] + 1]
+    assert abs(first_bounce - np.sqrt(2 / 9.81)) < 0.01  # 0.4515 s, within one step
+    assert gains.parameter("k") == 3.0
+    gains.terminate()

@@ -50,9 +50,14 @@ def export_fmu(target: str, out: str | Path, arguments: Mapping[str, Any] | None
                              f"(numbers, strings, lists, ...), got {arguments!r}")
     try:
         cls = load_block_class(target)
-        build_block(target, arguments)  # fail here, with the block's own message, not inside pythonfmu
+        block = build_block(target, arguments)  # fail here, with the block's own message, not inside pythonfmu
     except (ImportError, ValueError, TypeError, CosimError) as exc:
         raise FmuExportError(f"cannot export {target} with {arguments}: {exc}") from exc
+    typed = [f"{p.name} ({p.type})" for p in (*block.input_ports.values(), *block.output_ports.values())
+             if p.type != "real"]
+    if typed:
+        raise FmuExportError(f"cannot export {target}: its ports {', '.join(typed)} are not real; the exporter "
+                             "writes Real variables only (FmuBlock imports Integer and Boolean ones)")
     model_name = model_name or cls.__name__
     if not model_name.isidentifier():
         raise FmuExportError(f"model name {model_name!r} must be an identifier (it names the FMU's binary)")
