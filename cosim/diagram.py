@@ -8,7 +8,9 @@
     d.connect("ref.y", "plant.u")
     d.validate()            # raises DiagramError listing every problem at once
 
-A port is named ``"block.port"``. ``add`` and ``connect`` only record; ``validate`` (called by
+A port is named ``"block.port"``; one element of a vector port ``"block.port[i]"`` (0-based, as the
+columns of a result CSV): ``d.connect("a.y[2]", "b.u[0]")`` carries one value. An input fed
+element by element takes its other elements from its default. ``add`` and ``connect`` only record; ``validate`` (called by
 ``cosim.Simulation`` and ``cosim.Subsystem``) checks the whole diagram and reports every problem in
 one ``DiagramError``: unknown blocks or ports, outputs used as destinations and inputs as sources,
 size mismatches, type mismatches (a connection may only widen: boolean -> integer -> real), inputs
@@ -18,10 +20,14 @@ names and output dependencies on undeclared inputs.
 
 from __future__ import annotations
 
+import re
 from typing import Iterable
 
 from cosim.block import IMPLICIT_CONVERSIONS, Block, Port, check_name
 from cosim.errors import BlockError, DiagramError
+
+
+_ELEMENT = re.compile(r"^(?P<port>.+)\[(?P<index>\d+)\]$")
 
 
 def split_port(name: str) -> tuple[str, str]:
@@ -30,6 +36,12 @@ def split_port(name: str) -> tuple[str, str]:
     if not sep or not block or not port:
         raise ValueError(f"'{name}' is not a port name of the form 'block.port'")
     return block, port
+
+
+def split_element(name: str) -> tuple[str, int | None]:
+    """``"block.port[i]"`` -> ``("block.port", i)``; ``"block.port"`` -> ``("block.port", None)``."""
+    match = _ELEMENT.match(name)
+    return (match["port"], int(match["index"])) if match else (name, None)
 
 
 def converts(source_type: str, destination_type: str) -> bool:
@@ -65,15 +77,19 @@ class Diagram:
         self.connections.append((source, destination))
 
     def port(self, name: str, causality: str) -> Port:
-        """The ``Port`` called ``name`` ("block.port") with ``causality`` "input" or "output";
-        raises ValueError with a message naming what is wrong."""
-        block_name, port_name = split_port(name)
+        """The ``Port`` called ``name`` ("block.port", or "block.port[i]" for one of its elements)
+        with ``causality`` "input" or "output"; raises ValueError with a message naming what is wrong."""
+        whole, index = split_element(name)
+        block_name, port_name = split_port(whole)
         block = self.blocks.get(block_name)
         if block is None:
             raise ValueError(f"unknown block '{block_name}' in '{name}'")
         ports, other = ((block.input_ports, block.output_ports) if causality == "input"
                         else (block.output_ports, block.input_ports))
         if port_name in ports:
+            if index is not None and index >= ports[port_name].size:
+                raise ValueError(f"'{name}': element {index} is out of range (port '{whole}' has "
+                                 f"{ports[port_name].size} element(s), numbered from 0)")
             return ports[port_name]
         if port_name in other:
             raise ValueError(f"'{name}' is an {other[port_name].causality}, not an {causality}")
@@ -108,21 +124,35 @@ class Diagram:
                 problems.append(f"connection {source} -> {destination}: destination {exc}")
                 continue
             sources.setdefault(destination, []).append(source)
-            if out_port is not None and out_port.size != in_port.size:
+            out_size = None if out_port is None else (1 if split_element(source)[1] is not None else out_port.size)
+            in_size = 1 if split_element(destination)[1] is not None else in_port.size
+            if out_size is not None and out_size != in_size:
                 problems.append(f"connection {source} -> {destination}: size mismatch "
-                                f"({source} has {out_port.size}, {destination} has {in_port.size})")
+                                f"({source} has {out_size}, {destination} has {in_size})")
             if out_port is not None and not converts(out_port.type, in_port.type):
                 problems.append(f"connection {source} -> {destination}: type mismatch ({source} is "
                                 f"{out_port.type}, {destination} is {in_port.type}; a connection only "
                                 "widens boolean -> integer -> real)")
+        elements: dict[str, set[int]] = {}
         for destination, srcs in sources.items():
             if len(srcs) > 1:
                 problems.append(f"input {destination} has {len(srcs)} sources: {', '.join(srcs)}")
+            whole, index = split_element(destination)
+            if index is not None:
+                elements.setdefault(whole, set()).add(index)
+        for whole in elements:
+            if whole in sources:
+                problems.append(f"input {whole} is connected both as a whole and element by element")
         for block_name, block in self.blocks.items():
             for port in block.input_ports.values():
                 name = f"{block_name}.{port.name}"
-                if name not in sources and port.default is None:
+                missing = sorted(set(range(port.size)) - elements.get(name, set()))
+                if name in sources or port.default is not None:
+                    continue
+                if name not in elements:
                     problems.append(f"input {name} is not connected and has no default")
+                elif missing:
+                    problems.append(f"input {name} has no default and its elements {missing} are not connected")
         if problems:
             raise DiagramError(self.name, problems)
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from cosim.diagram import split_element
+
 
 def block_columns(diagram) -> dict[str, int]:
     """Column of each block: the longest path to it from a source, after dropping feedback edges."""
@@ -86,7 +88,7 @@ def draw_diagram(diagram, out: str | Path) -> Path:
                 ax.text(px + (0.07 if side == "in" else -0.07), py, _port_label(port), fontsize=7,
                         ha="left" if side == "in" else "right", va="center")
     for src, dst in diagram.connections:
-        (x0, y0), (x1, y1) = port_xy[src], port_xy[dst]
+        (x0, y0), (x1, y1) = port_xy[split_element(src)[0]], port_xy[split_element(dst)[0]]
         style = "arc3,rad=0.0" if x1 > x0 else "arc3,rad=-0.35"
         ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
                     arrowprops=dict(arrowstyle="->", color="#333", lw=1.0, connectionstyle=style))

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
+from cosim.diagram import split_element
 from cosim.errors import AlgebraicLoopError
 
 
@@ -54,7 +55,8 @@ def port_graph(diagram) -> nx.DiGraph:
             nodes.append((f"{block_name}.{port}", {"block": block_name, "port": port, "kind": "output"}))
             for dep in block.direct_dependencies(port):
                 edges.append((f"{block_name}.{dep}", f"{block_name}.{port}", "feedthrough"))
-    edges.extend((src, dst, "connection") for src, dst in diagram.connections)
+    # an element connection is an edge between the whole ports (conservative for loop detection)
+    edges.extend((split_element(src)[0], split_element(dst)[0], "connection") for src, dst in diagram.connections)
     graph = nx.DiGraph()
     graph.add_nodes_from(sorted(nodes, key=lambda n: n[0]))
     graph.add_edges_from((a, b, {"kind": k}) for a, b, k in sorted(edges))

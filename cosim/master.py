@@ -55,7 +55,7 @@ import numpy as np
 
 from cosim.block import Block, Port, Signals, check_name, snapshot
 from cosim.clock import whole_steps
-from cosim.diagram import Diagram
+from cosim.diagram import Diagram, split_element
 from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
@@ -97,9 +97,9 @@ class _Evaluation:
     ``(dict, key, dtype)``; dtype is None where the value passes as it is, else the type an implicit
     conversion makes of it (``routes`` and ``conversions`` split the two, the second mostly empty)."""
 
-    __slots__ = ("block", "compute", "inputs", "fanout", "routes", "conversions", "names", "unchecked")
+    __slots__ = ("block", "compute", "inputs", "fanout", "routes", "conversions", "elements", "names", "unchecked")
 
-    def __init__(self, block: Block, outputs: tuple[str, ...], inputs: dict, fanout: dict):
+    def __init__(self, block: Block, outputs: tuple[str, ...], inputs: dict, fanout: dict, elements: list):
         self.block = block
         self.compute = block.compute_outputs
         self.inputs = inputs
@@ -108,6 +108,9 @@ class _Evaluation:
                        if dtype is None]
         self.conversions = [(port, target, key, dtype) for port, targets in self.fanout
                             for target, key, dtype in targets if dtype is not None]
+        self.elements = elements
+        """Element connections ``(port, i, target, key, j)``: ``target[key][j] = out[port][i]``, into
+        a new array each time (inputs are never changed in place: blocks may keep them)."""
         self.names = [f"{block.name}.{port}" for port in outputs]
         self.unchecked = True
 
@@ -133,6 +136,8 @@ class _Evaluation:
             target[key] = out[port]
         for port, target, key, dtype in self.conversions:
             target[key] = out[port].astype(dtype)
+        if self.elements:
+            _route_elements(self.elements, out)
 
     def run_relaxed(self, t: float, values: dict, solver: LoopSolver) -> None:
         """Like ``run``, with each output relaxed against its previous value (loop iterations)."""
@@ -141,6 +146,8 @@ class _Evaluation:
             y = solver.relax(values[name], out[port])
             for target, key, dtype in targets:
                 target[key] = y if dtype is None else y.astype(dtype)
+        if self.elements:
+            _route_elements(self.elements, out)
 
 
 class _Loop:
@@ -186,6 +193,21 @@ class _RateTable:
         return entries
 
 
+def _route_elements(elements: list, out: dict) -> None:
+    for port, i, target, key, j in elements:
+        value = target[key].copy()
+        value[slice(None) if j is None else j] = out[port][0 if i is None else i]  # whole ports here have size 1
+        target[key] = value
+
+
+def _route(src: str, dst: str, inputs: dict, ports: dict, diagram: Diagram) -> tuple:
+    """One connection compiled (see ``Master._connections``)."""
+    source, i = split_element(src)
+    destination, j = split_element(dst)
+    block, port = destination.split(".", 1)
+    return (source, i, inputs[block], port, j, _conversion(ports[source], diagram.port(destination, "input")))
+
+
 def _conversion(source: Port, destination: Port) -> type | None:
     """The dtype a connection from ``source`` into ``destination`` converts to (None: no conversion)."""
     return None if source.type == destination.type else destination.dtype
@@ -224,9 +246,9 @@ class Master:
         """Every output, "block.port" -> its ``Port``."""
         self.sizes = {name: port.size for name, port in self.ports.items()}
         self.values = {name: np.zeros(port.size, port.dtype) for name, port in sorted(self.ports.items())}
-        self._connections = [(src, self.inputs[dst.split(".", 1)[0]], dst.split(".", 1)[1],
-                              _conversion(self.ports[src], diagram.port(dst, "input")))
-                             for src, dst in sorted(diagram.connections)]
+        self._connections = [_route(src, dst, self.inputs, self.ports, diagram) for src, dst in sorted(diagram.connections)]
+        """Per connection: (source "block.port", source element or None, the inputs dict, input
+        name, destination element or None, dtype of a conversion or None)."""
         self._compile_items(order, loop_solver)
         self._compile_steps()
 
@@ -235,12 +257,17 @@ class Master:
         blocks = self.diagram.blocks
         fanout = {name: {port: [(self.values, f"{name}.{port}", None)] for port in b.output_ports}
                   for name, b in blocks.items()}
-        for src, target, key, dtype in self._connections:
+        element_fanout: dict[str, list] = {name: [] for name in blocks}
+        for src, i, target, key, j, dtype in self._connections:
             block, port = src.split(".", 1)
-            fanout[block][port].append((target, key, dtype))
+            if i is None and j is None:
+                fanout[block][port].append((target, key, dtype))
+            else:
+                element_fanout[block].append((port, i, target, key, j))
 
         def compiled(ev: Evaluation) -> _Evaluation:
-            return _Evaluation(blocks[ev.block], ev.outputs, self.inputs[ev.block], fanout[ev.block])
+            elements = [e for e in element_fanout[ev.block] if e[0] in ev.outputs]
+            return _Evaluation(blocks[ev.block], ev.outputs, self.inputs[ev.block], fanout[ev.block], elements)
 
         self._item_list: list[tuple[_Evaluation | _Loop, int]] = []
         self._first_item: dict[str, int] = {}  # block -> index of the first item that evaluates it
@@ -397,8 +424,11 @@ class Master:
         for name, block in self.diagram.blocks.items():
             block.set_state(state["blocks"][name])
         self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
-        for src, target, key, dtype in self._connections:
-            target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
+        for src, i, target, key, j, dtype in self._connections:
+            if i is None and j is None:
+                target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
+            else:
+                _route_elements([(src, i, target, key, j)], self.values)
 
 
 class Simulation:

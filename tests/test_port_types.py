@@ -137,3 +137,62 @@ def test_a_stop_request_inside_a_subsystem_names_both_blocks():
     res = Simulation(d, step=0.5).run(5.0)
     assert res.meta["stopped"]["block"] == "sub.count" and res.t[-1] == 1.0
     assert res["sub.n"].dtype == np.int64
+
+
+class Echo(Block):
+    """y = u, with the default u = [-1, -2, -3]."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.add_input("u", 3, default=[-1.0, -2.0, -3.0])
+        self.add_output("y", 3, depends_on=("u",))
+
+    def compute_outputs(self, t, u):
+        return {"y": u["u"].copy()}
+
+
+def element_diagram() -> Diagram:
+    from cosim.library import Constant
+
+    d = Diagram("elements")
+    d.add(Constant("src", value=[1.0, 2.0, 3.0]))
+    d.add(Constant("one", value=7.0))
+    d.add(Echo("echo"))
+    return d
+
+
+@pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
+def test_element_connections_carry_single_values(method):
+    from cosim.library import Gain
+
+    d = element_diagram()
+    d.add(Gain("g", gain=np.eye(3)))
+    d.connect("src.y[2]", "g.u[0]")
+    d.connect("src.y[0]", "g.u[1]")
+    d.connect("one.y", "g.u[2]")
+    d.connect("g.y[1]", "echo.u[2]")  # the other elements of echo.u: its default
+    sim = Simulation(d, step=0.1, method=method)
+    res = sim.run(0.2)
+    assert res["g.y"][-1].tolist() == [3.0, 1.0, 7.0]
+    assert res["echo.y"][-1].tolist() == [-1.0, -2.0, 1.0]
+    checkpoint = sim.save_checkpoint()
+    sim.restore_checkpoint(checkpoint)
+    assert sim.run(0.3)["echo.y"][-1].tolist() == [-1.0, -2.0, 1.0]
+
+
+def test_element_connection_problems_are_all_named():
+    from cosim.library import Gain
+
+    d = element_diagram()
+    d.add(Gain("g", gain=np.eye(2)))
+    d.connect("src.y[3]", "echo.u[0]")       # out of range
+    d.connect("src.y", "echo.u[1]")          # size 3 into one element
+    d.connect("one.y", "echo.u")             # whole and element
+    d.connect("one.y", "g.u[0]")             # g.u[1] unconnected, no default
+    with pytest.raises(DiagramError) as info:
+        d.validate()
+    text = str(info.value)
+    assert "'src.y[3]': element 3 is out of range (port 'src.y' has 3 element(s), numbered from 0)" in text
+    assert "src.y -> echo.u[1]: size mismatch (src.y has 3, echo.u[1] has 1)" in text
+    assert "input echo.u is connected both as a whole and element by element" in text
+    assert "input g.u has no default and its elements [1] are not connected" in text
