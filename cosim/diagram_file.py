@@ -3,7 +3,7 @@
 A diagram file defines
 
 * ``build(**params) -> cosim.Diagram`` (required): keyword arguments with defaults are its parameters;
-* ``SIMULATION`` (optional): a dict of defaults for the run -- ``step`` [s], ``t_end`` [s],
+* ``SIMULATION`` (optional): a dict of defaults for the run -- ``step`` [s], ``t_end`` [s], ``t0`` [s],
   ``method``, ``record`` (list of "block.port" glob patterns), ``record_interval`` [s];
 * ``load_scenario(name) -> dict`` and ``list_scenarios() -> list[str]`` (optional): named parameter sets;
 * ``report(result, out_dir, params, scenario)`` (optional): writes figures and files after a run
@@ -22,12 +22,17 @@ from typing import Any
 
 from cosim.errors import CosimError
 
-SIMULATION_KEYS = ("step", "t_end", "method", "record", "record_interval")
+SIMULATION_KEYS = ("step", "t_end", "t0", "method", "record", "record_interval")
 
 
 def load_diagram_file(path: str | Path) -> ModuleType:
-    """Import the diagram file at ``path`` as a module; it must define ``build``."""
+    """Import the diagram file at ``path`` as a module; it must define ``build``. A system file
+    (``.ssp``, ``.ssd``, ``OspSystemStructure.xml``) comes as one too (``cosim.ssp.read``)."""
+    from cosim.ssp.read import as_diagram_file, is_system_file
+
     path = Path(path)
+    if is_system_file(path):
+        return as_diagram_file(path)
     if not path.is_file():
         raise CosimError(f"diagram file '{path}' does not exist")
     name = f"cosim_diagram_{path.stem}"

@@ -247,3 +247,32 @@ class UnitDelay(Block):
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         self.x = as_signal(state["x"], self.x0.size, f"block '{self.name}' state x")
+
+
+class Affine(Block):
+    """``y = factor * u + offset`` on a scalar: an SSP LinearTransformation or a unit conversion
+    on a connection (e.g. factor 1e-3, offset 0 from mm to m; 1, 273.15 from degC to K)."""
+
+    def __init__(self, name: str, factor: float = 1.0, offset: float = 0.0):
+        super().__init__(name)
+        self.add_parameter("factor", float(factor), description="y = factor * u + offset")
+        self.add_parameter("offset", float(offset), description="y = factor * u + offset")
+        self.add_input("u", description="input")
+        self.add_output("y", description="factor * input + offset", depends_on=("u",))
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": self.parameter("factor") * u["u"] + self.parameter("offset")}
+
+
+class Identity(Block):
+    """``y = u`` for a port of any size and type: a named point where signals pass unchanged
+    (e.g. a nested system's connector)."""
+
+    def __init__(self, name: str, size: int = 1, *, type: str = "real"):
+        super().__init__(name)
+        self.add_parameter("size", int(size), structural=True)
+        self.add_input("u", size, type=type, description="input")
+        self.add_output("y", size, type=type, description="the input, unchanged", depends_on=("u",))
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        return {"y": u["u"].copy()}

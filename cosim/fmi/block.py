@@ -116,12 +116,28 @@ class FmuBlock(Block):
 
     ``parameters`` overrides start values of FMU parameters by their grouped name (an array for
     ``K[i]``/``K[i,j]``); ``period`` is the block's sample period [s] (None: every master step).
+
+    ``isolate=True`` hosts the FMU in a child process and returns a
+    ``cosim.fmi.isolated.IsolatedFmuBlock`` (a subclass: ``isinstance(block, FmuBlock)`` holds), so
+    that a crash or exit inside the FMU, or a call longer than ``call_timeout`` [s] (None: no
+    limit; isolated FMUs only), becomes an ``FmuCallError`` instead of ending this process.
     """
+
+    def __new__(cls, *args: Any, isolate: bool = False, **options: Any) -> "FmuBlock":
+        if isolate and cls is FmuBlock:
+            from cosim.fmi.isolated import IsolatedFmuBlock
+
+            cls = IsolatedFmuBlock
+        return super().__new__(cls)
 
     def __init__(self, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None, *,
                  kind: str = "auto", feedthrough: str = "declared", period: float | None = None,
                  integrator: str = "cvode", substeps: int = 1, rtol: float = 1e-6,
-                 event_tolerance: float = 1e-10, max_event_iterations: int = 100):
+                 event_tolerance: float = 1e-10, max_event_iterations: int = 100,
+                 isolate: bool = False, call_timeout: float | None = None):
+        if call_timeout is not None:
+            raise FmuError(f"call_timeout={call_timeout!r} needs isolate=True: only a call in a child "
+                           f"process can be ended", fmu=path, instance=name)
         super().__init__(name, period=period)
         self.path = Path(path)
         self._adapter: Adapter | None = None
@@ -328,6 +344,38 @@ class FmuBlock(Block):
         pending, self._pending = self._pending, {}
         for name in pending:
             self._push(name)
+
+    # ----- FMI variables by name (system files connect and set those) ---------------------------
+    def variable_port(self, variable: str) -> tuple[str, int | None, str]:
+        """The port carrying the FMI variable ``variable``: (port, element or None, "input" or
+        "output"); the element is 0-based, None when the variable is the whole port. Raises
+        ``FmuVariableError`` when the FMU has no such input or output."""
+        for causality, groups in (("input", self._inputs), ("output", self._outputs)):
+            for name, group in groups.items():
+                for index, member in enumerate(group.variables):
+                    if member.name == variable:
+                        whole = group.n_values == 1 or len(group.variables) == 1
+                        return name, None if whole else index, causality
+        raise FmuVariableError(f"no input or output variable '{variable}' (it has: "
+                               f"{', '.join(v.name for g in (*self._inputs.values(), *self._outputs.values()) for v in g.variables)})",
+                               fmu=self.path, instance=self.name)
+
+    def set_variable(self, variable: str, value: Any) -> None:
+        """Set the parameter that holds the FMI variable ``variable`` (one element of an array
+        parameter ``K[1,2]``, or a whole FMI 3.0 array)."""
+        for name, group in self._parameter_groups.items():
+            for index, member in enumerate(group.variables):
+                if member.name == variable:
+                    if not group.shape or len(group.variables) == 1:
+                        self.set_parameter(name, value)
+                    else:
+                        array = np.array(self.parameter(name), dtype=object).reshape(-1)
+                        array[index] = value
+                        self.set_parameter(name, array.reshape(group.shape).tolist())
+                    return
+        raise FmuVariableError(f"no parameter variable '{variable}' (it has: "
+                               f"{', '.join(v.name for g in self._parameter_groups.values() for v in g.variables)})",
+                               fmu=self.path, instance=self.name)
 
     # ----- ports against another block ---------------------------------------------------------
     def check_ports(self, inputs: Mapping[str, int], outputs: Mapping[str, int],

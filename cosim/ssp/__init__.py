@@ -1,0 +1,5 @@
+"""System files: SSP (``.ssp``, ``.ssd``, ``.ssv``) and OSP (``OspSystemStructure.xml``) in and out."""
+
+from cosim.ssp.read import SystemFileError, is_system_file, read_system
+
+__all__ = ["SystemFileError", "is_system_file", "read_system"]
