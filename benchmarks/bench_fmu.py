@@ -12,6 +12,9 @@ co-simulation FMU (the C test model ``lag``, FMI 2.0), against the floor a user 
 hand: a plain Python loop of fmpy's ``doStep`` and ``getReal`` on the same FMU. Target: at most
 1.5x. Interleaved, min of the repeats.
 
+Third (issue 11): the cost of isolation, the same lag FMU hosted in a child process
+(``FmuBlock(..., isolate=True)``) against in process, per step.
+
 Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N] [--only-lag]   (numbers for docs/fmu.md)
 """
 
@@ -125,6 +128,41 @@ def bench_lag(repeats: int, steps: int = 20000) -> None:
           f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x")
 
 
+def bench_isolation(repeats: int, steps: int = 5000) -> None:
+    """Cost of ``FmuBlock(..., isolate=True)`` (the FMU in a child process, one round trip over a
+    socket per step) against the same FMU in process: ``Simulation.run`` of the one C lag FMU (no
+    feedthrough, so its outputs come back with each doStep), microseconds per step."""
+    from fmus.testmodels import build_fmu
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = build_fmu("lag", "2.0", "cs", folder)
+        costs: dict[bool, list[float]] = {False: [], True: []}
+        for isolate in (False, True):  # warm up; the child's start (about 1 s) is not timed
+            lag_run_us(path, 200, isolate)
+        for _ in range(repeats):
+            for isolate in (False, True):
+                costs[isolate].append(lag_run_us(path, steps, isolate))
+    best = {isolate: min(values) for isolate, values in costs.items()}
+    print(f"isolated FMU (C lag, FMI 2.0, host in a child process), {steps} steps, min of {repeats} interleaved runs:")
+    print(f"  in process {best[False]:.1f} us a step (median {statistics.median(costs[False]):.1f}); isolated "
+          f"{best[True]:.1f} us (median {statistics.median(costs[True]):.1f}); isolation costs "
+          f"{best[True] - best[False]:.1f} us per step")
+
+
+def lag_run_us(path: Path, steps: int, isolate: bool, h: float = 1e-3) -> float:
+    """Microseconds per step of ``Simulation.run`` on a diagram of the one FMU (started beforehand)."""
+    diagram = Diagram("lag")
+    diagram.add(FmuBlock("lag", path, isolate=isolate))
+    sim = Simulation(diagram, step=h)
+    try:
+        sim.run(h)
+        start = time.perf_counter()
+        sim.run((steps + 1) * h)
+        return (time.perf_counter() - start) / steps * 1e6
+    finally:
+        sim.terminate()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--t-end", type=float, default=3.0, help="simulated time of each closed-loop run [s]")
@@ -132,6 +170,7 @@ def main() -> None:
     parser.add_argument("--only-lag", action="store_true", help="only the one-state FMU overhead")
     args = parser.parse_args()
     bench_lag(args.repeats)
+    bench_isolation(args.repeats)
     if args.only_lag:
         return
     module = load_diagram_file(DIAGRAM)

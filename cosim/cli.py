@@ -1,9 +1,9 @@
 """The ``cosim`` command line: run diagram files and draw them.
 
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
-                      [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
+                      [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--isolate-fmus]
     cosim sweep FILE.py --scenarios GLOB [GLOB ...] [--jobs N] [--set name=value ...] [--out DIR]
-                        [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
+                        [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--isolate-fmus]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
 
@@ -38,6 +38,9 @@ def _add_swaps(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--swap", dest="swaps", action="append", metavar="BLOCK=PATH.fmu", default=[],
                         help=SWAP_HELP)
     parser.add_argument("--plant", type=Path, metavar="PATH.fmu", help="shorthand for --swap plant=PATH.fmu")
+    parser.add_argument("--isolate-fmus", action="store_true",
+                        help="host each swapped-in FMU in a child process: a crash in the FMU becomes an "
+                             "error naming FMU, call and signal, with the partial result written")
 
 
 def parse_swaps(pairs: list[str], plant: Path | None) -> dict[str, Path]:
@@ -111,7 +114,8 @@ def _run(args: argparse.Namespace) -> int:
     bar = None if args.no_progress else ProgressBar()
     try:
         _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
-                              t_end=args.t_end, step=args.step, out=args.out, progress=bar, swaps=swaps)
+                              t_end=args.t_end, step=args.step, out=args.out, progress=bar, swaps=swaps,
+                              isolate_fmus=args.isolate_fmus)
     finally:
         if bar is not None:
             bar.close()
@@ -124,10 +128,14 @@ def _run(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from cosim.diagram_file import parse_assignments
     from cosim.progress import ProgressBar
+    from cosim.runner import ISOLATE_ENV
     from cosim.sweep import sweep_file
 
     swaps = parse_swaps(args.swaps, args.plant)
     bar = None if args.no_progress else ProgressBar(label="scenarios ", unit="", delay=0.0)
+    isolate_before = os.environ.get(ISOLATE_ENV)
+    if args.isolate_fmus:  # reaches run_file in the workers too
+        os.environ[ISOLATE_ENV] = "1"
     try:
         summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
                                overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar,
@@ -135,6 +143,10 @@ def _sweep(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+        if isolate_before is None:
+            os.environ.pop(ISOLATE_ENV, None)
+        else:
+            os.environ[ISOLATE_ENV] = isolate_before
     print(f"ran {len(summaries)} scenario(s); metrics in {args.out}/metrics.md")
     return 0
 

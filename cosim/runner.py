@@ -19,11 +19,16 @@ same name through ``cosim.fmi.swap_block``, before anything is simulated. The di
 optional ``SWAP_PARAMETERS`` (block name -> parameter names, e.g. the scenario's initial state)
 says which parameters of the native block are passed on to the FMU; every other parameter is the
 FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any scenario).
+
+``isolate_fmus=True`` (``--isolate-fmus``; or ``COSIM_ISOLATE_FMUS=1`` in the environment, which is
+how ``cosim sweep`` reaches its workers) hosts each swapped-in FMU in a child process
+(``FmuBlock(..., isolate=True)``): a crash in the FMU is an error with the partial result written.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 from types import ModuleType
@@ -34,11 +39,15 @@ from cosim.diagram_file import (build_diagram, load_diagram_file, scenario_param
 from cosim.errors import CosimError, SimulationError
 from cosim.result import Result
 
+ISOLATE_ENV = "COSIM_ISOLATE_FMUS"
+"""``COSIM_ISOLATE_FMUS=1`` in the environment: swapped-in FMUs are isolated (as ``isolate_fmus=True``)."""
+
 
 def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[str, Any] | None = None,
              t_end: float | None = None, step: float | None = None, out: str | Path | None = None,
              progress: Callable[[float, float], None] | None = None,
-             swaps: Mapping[str, str | Path] | None = None) -> tuple[Result, dict[str, Any]]:
+             swaps: Mapping[str, str | Path] | None = None,
+             isolate_fmus: bool = False) -> tuple[Result, dict[str, Any]]:
     """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
 
     ``swaps`` maps block names to FMU files that replace those blocks (see the module docstring).
@@ -58,7 +67,7 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     if "step" not in options:
         raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
     diagram = build_diagram(module, params)
-    swapped = swap_blocks(diagram, module, swaps or {})
+    swapped = swap_blocks(diagram, module, swaps or {}, isolate=isolate_fmus)
     summary: dict[str, Any] = {"diagram": str(path), "scenario": scenario, "params": params,
                                "step": options["step"], "t_end": t_end}
     if swapped:
@@ -108,12 +117,14 @@ def swap_parameters(module: ModuleType) -> dict[str, tuple[str, ...]]:
     return {block: tuple(names) for block, names in declared.items()}
 
 
-def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) -> dict[str, Any]:
+def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path],
+                isolate: bool = False) -> dict[str, Any]:
     """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``),
     copying the parameters the file's ``SWAP_PARAMETERS`` names; returns the new blocks by name.
 
     Every block and parameter name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
-    are terminated and the error (naming block, port and file) is raised.
+    are terminated and the error (naming block, port and file) is raised. ``isolate`` (or
+    ``COSIM_ISOLATE_FMUS=1``) hosts each FMU in a child process.
     """
     if not swaps:
         return {}
@@ -129,10 +140,12 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
     if missing:
         raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' names parameters the native blocks do not "
                          f"have: {', '.join(missing)}")
+    isolated = isolate or os.environ.get(ISOLATE_ENV) == "1"
+    options = {"isolate": True} if isolated else {}
     swapped: dict[str, Any] = {}
     try:
         for name, fmu in swaps.items():
-            swapped[name] = swap_block(diagram, name, fmu, copy_parameters=copied.get(name, ()))
+            swapped[name] = swap_block(diagram, name, fmu, copy_parameters=copied.get(name, ()), **options)
     except BaseException:
         for block in swapped.values():
             block.terminate()

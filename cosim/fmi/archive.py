@@ -1,10 +1,28 @@
-"""The FMU archive: extracted into a private temporary folder, safely and within a size limit."""
+"""The FMU archive: extracted into a private temporary folder, safely and within a size limit.
+
+Extraction folders live in the temporary folder (``tempfile.gettempdir()``, i.e. ``$TMPDIR``) as
+``cosim_fmu_<pid>_<random>``, ``<pid>`` being the process that extracted them, and are removed:
+
+* by their owner: ``FmuBlock.terminate`` or, when it is never called, its ``weakref.finalize``
+  (also at interpreter exit, ``atexit``);
+* on SIGTERM and SIGHUP while their default action (end the process) is in place: the handler
+  installed at the first extraction removes every folder this process still holds, then ends the
+  process by the same signal as before (a program that installs its own handler keeps it, and
+  then ends its runs through the normal paths above);
+* after SIGKILL (or any death that runs no code): by the next extraction in any process of the
+  same user, which removes the ``cosim_fmu_<pid>_*`` folders of processes that no longer exist
+  (``remove_stale_folders``). Folders of live processes, of other users, and any other name are
+  never touched.
+"""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
+import signal
 import tempfile
+import threading
 import zipfile
 from pathlib import Path, PurePosixPath
 
@@ -13,6 +31,14 @@ from cosim.fmi.errors import FmuError, FmuFileError
 MAX_EXTRACTED_BYTES = 1 << 30
 """Largest total size [bytes] of an archive's files once extracted (1 GiB): a larger FMU is refused
 before anything is written (a small zip file can expand to fill the disk)."""
+
+PREFIX = "cosim_fmu_"
+"""Extraction folders are ``<tempdir>/cosim_fmu_<pid>_<random>``."""
+
+_FOLDER = re.compile(rf"^{PREFIX}(\d+)_")
+_live: set[str] = set()
+"""Folders this process extracted (or, for an isolated FMU, its host process did) that may still exist."""
+_handled_signals: dict[int, object] = {}
 
 
 def _unsafe_entry(name: str) -> bool:
@@ -25,12 +51,23 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
 
     Nothing is extracted when any entry has an absolute path or ``..``, or when the entries add up
     to more than ``max_bytes``; on any error the folder is removed before the error is raised.
+    Stale folders of dead processes are removed first (``remove_stale_folders``).
     """
     if not path.is_file():
         raise FmuFileError("no such file", fmu=path, instance=instance)
     if not zipfile.is_zipfile(path):
         raise FmuFileError("the file is not a zip archive (an FMU is a zip file)", fmu=path, instance=instance)
-    folder = Path(tempfile.mkdtemp(prefix="cosim_fmu_"))
+    remove_stale_folders()
+    _install_signal_cleanup()
+    signals = set(_handled_signals)
+    blocked = (signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+               if signals and hasattr(signal, "pthread_sigmask") else None)
+    try:  # no SIGTERM between creating the folder and registering it for removal
+        folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}_"))
+        register_folder(folder)
+    finally:
+        if blocked is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     try:
         with zipfile.ZipFile(path) as archive:
             names = archive.namelist()
@@ -47,9 +84,104 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
                                    fmu=path, instance=instance)
             archive.extractall(folder)
     except FmuError:
-        shutil.rmtree(folder, ignore_errors=True)
+        remove_folder(folder)
         raise
     except (zipfile.BadZipFile, OSError) as exc:
-        shutil.rmtree(folder, ignore_errors=True)
+        remove_folder(folder)
         raise FmuFileError(f"cannot extract the archive: {exc}", fmu=path, instance=instance) from exc
     return folder
+
+
+# ----- removal on every exit the process survives -----------------------------------------------
+def register_folder(folder: str | Path) -> None:
+    """Remember ``folder`` for removal on SIGTERM / SIGHUP (see the module docstring); folders
+    removed meanwhile by other means are forgotten here."""
+    for known in [f for f in _live if not os.path.isdir(f)]:
+        _live.discard(known)
+    _live.add(str(folder))
+    _install_signal_cleanup()
+
+
+def remove_folder(folder: str | Path) -> None:
+    """Remove an extraction folder (no error when it is gone already) and forget it."""
+    shutil.rmtree(folder, ignore_errors=True)
+    _live.discard(str(folder))
+
+
+def remove_all_folders() -> None:
+    """Remove every extraction folder this process still holds."""
+    for folder in list(_live):
+        remove_folder(folder)
+
+
+def _install_signal_cleanup() -> None:
+    """On SIGTERM and SIGHUP, where the default action is in place: remove the folders, then end
+    by the signal as before. Only the main thread can install handlers; others try again later."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if signum is None or signum in _handled_signals:
+            continue
+        try:
+            if signal.getsignal(signum) == signal.SIG_DFL:
+                signal.signal(signum, _end_by_signal)
+            _handled_signals[signum] = True  # a handler of the program's own is left as it is
+        except (ValueError, OSError):  # not the main interpreter, or the signal cannot be caught
+            _handled_signals[signum] = False
+
+
+def _end_by_signal(signum: int, frame: object) -> None:
+    remove_all_folders()
+    signal.signal(signum, signal.SIG_DFL)
+    os.kill(os.getpid(), signum)
+
+
+# ----- stale folders of killed processes --------------------------------------------------------
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, belongs to someone else
+        return True
+    except OSError:
+        return True
+    return True
+
+
+def remove_stale_folders(tempdir: str | Path | None = None) -> list[Path]:
+    """Remove the ``cosim_fmu_<pid>_*`` folders in ``tempdir`` (default: the temporary folder)
+    whose process ``<pid>`` no longer exists and that belong to this user; returns them.
+
+    A folder of a live process is never removed (a pid reused by another process keeps its dead
+    predecessor's folder until that process ends too)."""
+    root = Path(tempdir if tempdir is not None else tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return removed
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    for entry in entries:
+        match = _FOLDER.match(entry.name)
+        if match is None:
+            continue
+        pid = int(match.group(1))
+        try:
+            if not entry.is_dir(follow_symlinks=False) or (uid is not None and entry.stat(follow_symlinks=False).st_uid != uid):
+                continue
+        except OSError:
+            continue
+        if pid == os.getpid() or _alive(pid):
+            continue
+        shutil.rmtree(entry.path, ignore_errors=True)
+        removed.append(Path(entry.path))
+    return removed
+
+
+def remove_folders_of(pid: int, tempdir: str | Path | None = None) -> None:
+    """Remove the extraction folders of process ``pid`` (one that has ended: an isolated FMU's
+    host process) in ``tempdir`` (default: the temporary folder)."""
+    root = Path(tempdir if tempdir is not None else tempfile.gettempdir())
+    for folder in root.glob(f"{PREFIX}{int(pid)}_*"):
+        remove_folder(folder)
