@@ -206,8 +206,8 @@ class ThrustAllocation(SurgeFeedback):
             raise BlockError(f"block '{self.name}': thrusters must be 'all' or 'longitudinal', got {p('thrusters')!r}")
         if np.asarray(p("K_lin_P")).shape != (3,):
             raise BlockError(f"block '{self.name}': K_lin_P must have 3 values (its diagonal), got {p('K_lin_P')!r}")
-        if not (np.isfinite(p("lam")) and p("lam") >= 0.0):
-            raise BlockError(f"block '{self.name}': lam must be finite and >= 0, got {p('lam')!r}")
+        if not (np.isfinite(p("lam")) and p("lam") > 0.0):  # lam = 0: B_nu B_nu' is singular (too few thrusters)
+            raise BlockError(f"block '{self.name}': lam must be finite and > 0, got {p('lam')!r}")
         self.mask = longitudinal_thrusters(self.model) if p("thrusters") == "longitudinal" \
             else np.ones(self.model.n_thrusters, dtype=bool)
 

@@ -3,14 +3,15 @@
 from cosim.block import Block, Parameter, Port
 from cosim.continuous import ContinuousBlock
 from cosim.diagram import Diagram
-from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramError,
+from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramError, Interrupted,
                           SimulationError)
 from cosim.graph import port_graph
 from cosim.loops import LoopSolver
 from cosim.master import Simulation, Subsystem
+from cosim.result import Result
 
 __all__ = [
     "Block", "Parameter", "Port", "ContinuousBlock",
-    "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError",
-    "Diagram", "Simulation", "Subsystem", "LoopSolver", "port_graph",
+    "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError", "Interrupted",
+    "Diagram", "Simulation", "Subsystem", "LoopSolver", "Result", "port_graph",
 ]

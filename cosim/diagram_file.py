@@ -8,6 +8,10 @@ A diagram file defines
 * ``load_scenario(name) -> dict`` and ``list_scenarios() -> list[str]`` (optional): named parameter sets;
 * ``report(result, out_dir, params, scenario)`` (optional): writes figures and files after a run
   (``scenario`` is the scenario's name, or None); returns entries for summary.json.
+
+While the file is imported its folder is first on ``sys.path``, so it can import modules beside it
+(as ``python FILE.py`` could). A scenario name must be one of ``list_scenarios()`` when the file
+defines it, so ``--scenario ../../x`` cannot reach files outside the scenarios.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from cosim.errors import CosimError
+from cosim.errors import CosimError, brief, cut
 
 SIMULATION_KEYS = ("step", "t_end", "method", "record", "record_interval")
 
@@ -36,12 +40,19 @@ def load_diagram_file(path: str | Path) -> ModuleType:
         raise CosimError(f"'{path}' is not a Python file")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # lets worker processes and pickling find it
+    folder = str(path.resolve().parent)
+    sys.path.insert(0, folder)  # modules beside the file
     try:
         spec.loader.exec_module(module)
     except CosimError:
         raise
     except Exception as exc:
-        raise CosimError(f"importing diagram file '{path}' failed: {type(exc).__name__}: {exc}") from exc
+        raise CosimError(f"importing diagram file '{path}' failed: {type(exc).__name__}: {cut(exc, 300)}") from exc
+    finally:
+        try:
+            sys.path.remove(folder)
+        except ValueError:  # the file took it off itself
+            pass
     if not callable(getattr(module, "build", None)):
         raise CosimError(f"diagram file '{path}' defines no build(**params) function")
     return module
@@ -64,7 +75,7 @@ def parse_assignments(pairs: list[str] | None) -> dict[str, Any]:
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
-            raise CosimError(f"--set expects name=value, got {pair!r}")
+            raise CosimError(f"--set expects name=value, got {brief(pair)}")
         params[key.strip()] = parse_value(value.strip())
     return params
 
@@ -85,14 +96,15 @@ def build_diagram(module: ModuleType, params: dict[str, Any]):
     known = build_parameters(module)
     unknown = [k for k in params if k not in known]
     if unknown and not accepts_any_keyword(module):
-        raise CosimError(f"unknown parameter(s) {', '.join(unknown)} for build() of '{module.__file__}'; "
-                         f"it accepts: {', '.join(known) or 'none'}")
+        raise CosimError(f"unknown parameter(s) {', '.join(cut(k) for k in unknown)} for build() of "
+                         f"'{module.__file__}'; it accepts: {', '.join(known) or 'none'}")
     try:
         return module.build(**params)
     except CosimError:
         raise
     except Exception as exc:
-        raise CosimError(f"build() of '{module.__file__}' failed with {params}: {type(exc).__name__}: {exc}") from exc
+        raise CosimError(f"build() of '{module.__file__}' failed with {brief(params)}: {type(exc).__name__}: "
+                         f"{cut(exc, 300)}") from exc
 
 
 def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
@@ -102,7 +114,18 @@ def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
     loader = getattr(module, "load_scenario", None)
     if loader is None:
         raise CosimError(f"diagram file '{module.__file__}' defines no scenarios (no load_scenario function)")
-    return dict(loader(name))
+    lister = getattr(module, "list_scenarios", None)
+    if lister is not None:
+        known = list(lister())
+        if name not in known:
+            raise CosimError(f"unknown scenario {brief(name)} of '{module.__file__}'; known: {', '.join(known)}")
+    try:
+        return dict(loader(name))
+    except CosimError:
+        raise
+    except Exception as exc:
+        raise CosimError(f"load_scenario({brief(name)}) of '{module.__file__}' failed: {type(exc).__name__}: "
+                         f"{cut(exc, 300)}") from exc
 
 
 def simulation_defaults(module: ModuleType) -> dict[str, Any]:

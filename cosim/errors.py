@@ -1,4 +1,30 @@
-"""The exceptions of the framework: one class per kind of failure a user can act on."""
+"""The exceptions of the framework: one class per kind of failure a user can act on.
+
+Messages quote the values they are about through ``brief`` (at most ``VALUE_LIMIT`` characters,
+cut with "..."), so a 50 MB bad value never ends up whole in an error line.
+"""
+
+import reprlib
+import signal as _signal
+
+VALUE_LIMIT = 80
+"""Characters of a value quoted in an error message; longer ones are cut with '...'."""
+
+_REPR = reprlib.Repr()  # Python 3.11's takes no keyword arguments
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = VALUE_LIMIT
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 8
+
+
+def cut(text: str, limit: int = VALUE_LIMIT) -> str:
+    """``text`` itself when it has at most ``limit`` characters, else its start and '...'."""
+    text = str(text)
+    return text if len(text) <= limit else text[: max(limit - 3, 1)] + "..."
+
+
+def brief(value) -> str:
+    """The ``repr`` of ``value`` for an error message: at most ``VALUE_LIMIT`` characters (a long
+    string or list is abbreviated without being printed whole first)."""
+    return cut(_REPR.repr(value))
 
 
 class CosimError(Exception):
@@ -14,6 +40,9 @@ class ProblemsError(CosimError):
 
     def __init__(self, subject: str, problems: list[str]):
         self.problems = list(problems)
+        if len(self.problems) == 1:  # one problem, one line
+            super().__init__(f"{subject}: {self.problems[0]}")
+            return
         lines = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{subject} has {len(self.problems)} problem(s):\n{lines}")
 
@@ -36,7 +65,8 @@ class AlgebraicLoopError(DiagramError):
             diagram,
             [
                 f"algebraic loop (a cycle of direct feedthrough): {path}; break it with a block "
-                "that has state, or enable the loop solver with Simulation(..., loop_solver=LoopSolver())"
+                "that has state, or enable the loop solver: Simulation(..., loop_solver=LoopSolver()) "
+                "in Python, --loop-solver on the command line"
             ],
         )
 
@@ -52,3 +82,32 @@ class SimulationError(CosimError):
         self.port = port
         self.time = time
         super().__init__(message)
+
+
+class Interrupted(CosimError):
+    """A run or sweep stopped by a signal (SIGINT, SIGTERM) after writing what it had computed.
+    ``signal`` is the signal's number; ``exit_code`` is 128 + it (130 for SIGINT, 143 for SIGTERM),
+    as a shell reports a process ended by that signal. ``result`` and ``summary`` are those
+    written, when there are any."""
+
+    def __init__(self, message: str, *, signal: int, result=None, summary=None):
+        self.signal = int(signal)
+        self.result = result
+        self.summary = summary
+        super().__init__(message)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signal
+
+    @property
+    def signal_name(self) -> str:
+        return signal_name(self.signal)
+
+
+def signal_name(signum: int) -> str:
+    """``SIGINT`` for 2, ``SIGSEGV`` for 11, ...; ``signal N`` for a number without a name."""
+    try:
+        return _signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"

@@ -40,8 +40,11 @@ Determinism
 -----------
 The order depends only on block and port names, never on insertion or connection order; the same
 diagram and inputs give the same bits. A NaN or Inf in any output stops the run with
-``SimulationError`` naming block, port and time; ``error.result`` holds everything recorded until
-the last finite communication point.
+``SimulationError`` naming the block and port that produced it (the first non-finite output in
+evaluation order, not a consumer downstream) and the time; ``error.result`` holds everything
+recorded until the last completed communication point, which is appended when it is off the
+recording grid (as is an end time off the grid). ``Simulation.request_stop()`` (e.g. from a signal
+handler) ends a run at the next communication point.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ import numpy as np
 from cosim.block import Block, Signals, check_name, snapshot
 from cosim.clock import whole_steps
 from cosim.diagram import Diagram
-from cosim.errors import CosimError, DiagramError, SimulationError
+from cosim.errors import CosimError, DiagramError, SimulationError, cut
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
@@ -319,8 +322,15 @@ class Master:
         return not names or bool(np.isfinite(np.concatenate([values[n] for n in names])).all())
 
     def first_nonfinite(self) -> str | None:
-        """The first output (by name) holding a NaN or Inf, or None when all are finite."""
-        return next((n for n, v in self.values.items() if not np.isfinite(v).all()), None)
+        """The output that made a NaN or Inf, or None when all are finite: the first non-finite
+        one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
+        it (finite), so the block that produced the value is named, not one that consumed it."""
+        order: list[str] = []
+        for item, _ in self._item_list:
+            for evaluation in ([e for e, _ in item.members] if isinstance(item, _Loop) else [item]):
+                order.extend(evaluation.names)
+        return next((n for n in dict.fromkeys(order + sorted(self.values))
+                     if not np.isfinite(self.values[n]).all()), None)
 
     def terminate(self) -> None:
         for block in self.diagram.blocks.values():
@@ -374,6 +384,8 @@ class Simulation:
             raise CosimError(f"record_interval must be at least one step, got {record_interval!r}")
         self.recorder = Recorder({name: self.master.sizes[name] for name in self.recorded})
         self.k = 0
+        self._stop = False
+        self._last: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
         try:
             self.master.initialize(self.t0)
@@ -414,14 +426,19 @@ class Simulation:
         if not self.master.all_finite(k):
             bad = self.master.first_nonfinite()
             block, port = bad.split(".", 1)
-            raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t:.12g} s "
-                                  f"(block '{block}', port '{port}')", block=block, port=port, time=t)
+            reached = [n for n, v in self.master.values.items() if n != bad and not np.isfinite(v).all()]
+            downstream = f"; also non-finite: {cut(', '.join(reached), 160)}" if reached else ""
+            raise SimulationError(f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
+                                  f"(block '{block}', port '{port}' produced it{downstream})",
+                                  block=block, port=port, time=t)
 
     def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
         """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
 
         ``progress(t, t_end)`` is called about every 0.1 % of the run. On failure the
-        ``SimulationError`` carries the partial result in ``error.result``.
+        ``SimulationError`` carries the partial result in ``error.result``, up to the last
+        communication point completed. After ``request_stop()`` the run returns at the next
+        communication point (``self.t`` tells which).
         """
         k_end = whole_steps(t_end - self.t0, self.step, f"t_end - t0 (t_end = {t_end!r} s)")
         if k_end < self.k:
@@ -430,14 +447,21 @@ class Simulation:
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
+        if self.k % every:
+            self._last = (self.k, values.copy())
         try:
             for k in range(self.k, k_end):
+                if self._stop:
+                    self._stop = False
+                    break
                 t_next = t0 + (k + 1) * step
                 master.advance(k, t0 + k * step, t_next, step)
                 self._check_finite(t_next, k + 1)
                 self.k = k + 1
                 if self.k % every == 0:
                     recorder.record(t_next, values)
+                else:  # the arrays, not copies: the master replaces them, never writes into them
+                    self._last = (self.k, values.copy())
                 if progress is not None and ((self.k - k_start) % report_every == 0 or self.k == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
@@ -445,9 +469,20 @@ class Simulation:
             raise
         return self.result()
 
+    def request_stop(self) -> None:
+        """Make the running (or next) ``run`` return at its next communication point; safe to call
+        from a signal handler."""
+        self._stop = True
+
     def result(self) -> Result:
-        """Everything recorded so far."""
-        return self.recorder.result(meta=self.meta)
+        """Everything recorded so far, ending at the current communication point: a point off the
+        recording grid (an end time or a failure between two recording points) is appended."""
+        result = self.recorder.result(meta=self.meta)
+        last = self._last
+        if last is None or last[0] != self.k or not self.k % self.record_every:
+            return result
+        return Result(np.append(result.t, self.t),
+                      {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals}, result.meta)
 
     def terminate(self) -> None:
         """End the run: let every block release its resources."""
@@ -472,6 +507,7 @@ class Simulation:
         self.master.set_state(checkpoint["master"])
         self.recorder.set_state(snapshot(checkpoint["recorder"]))
         self.k = int(checkpoint["k"])
+        self._last = None
 
 
 class Subsystem(Block):

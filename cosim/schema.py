@@ -2,18 +2,20 @@
 
 A schema maps each allowed key to a ``Field``: its type, an optional range or set of choices, and a
 description. ``validate(data, schema, source)`` returns the checked values, or raises
-``SchemaError`` listing each unknown key, wrong type, value out of range and unknown choice with the
-file and key it concerns.
+``SchemaError`` listing each unknown key, wrong type, value out of range, non-finite number (NaN
+and Inf are never in range) and unknown choice with the file and key it concerns. Values are quoted
+cut to ``cosim.errors.VALUE_LIMIT`` characters.
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from cosim.errors import CosimError, ProblemsError
+from cosim.errors import CosimError, ProblemsError, brief, cut
 
 
 class SchemaError(ProblemsError):
@@ -27,7 +29,9 @@ class SchemaError(ProblemsError):
 @dataclass(frozen=True)
 class Field:
     """One allowed key. ``kind`` is bool, int, float, str or list (a list of numbers, ``length`` long
-    when given); ``low``/``high`` bound numbers (and list elements); ``choices`` restricts strings."""
+    when given); ``low``/``high`` bound numbers (and list elements), inclusive, and ``above``
+    excludes ``low`` itself (``low=0, above=True``: positive); ``choices`` restricts strings.
+    Numbers must be finite."""
 
     kind: type
     description: str = ""
@@ -35,6 +39,7 @@ class Field:
     high: float | None = None
     choices: Sequence[str] | None = None
     length: int | None = None
+    above: bool = False
 
 
 def _type_name(kind: type) -> str:
@@ -42,10 +47,15 @@ def _type_name(kind: type) -> str:
 
 
 def _check_number(key: str, value: Any, field: Field, problems: list[str]) -> None:
-    if field.low is not None and value < field.low:
-        problems.append(f"{key} = {value!r} is below the minimum {field.low!r}")
+    if isinstance(value, float) and not math.isfinite(value):  # NaN compares false with every bound
+        problems.append(f"{key} = {value!r} is not a finite number")
+        return
+    if field.low is not None and field.above and value <= field.low:
+        problems.append(f"{key} = {brief(value)} must be above {field.low!r}")
+    elif field.low is not None and value < field.low:
+        problems.append(f"{key} = {brief(value)} is below the minimum {field.low!r}")
     if field.high is not None and value > field.high:
-        problems.append(f"{key} = {value!r} is above the maximum {field.high!r}")
+        problems.append(f"{key} = {brief(value)} is above the maximum {field.high!r}")
 
 
 def _check(key: str, value: Any, field: Field, problems: list[str]) -> Any:
@@ -61,18 +71,21 @@ def _check(key: str, value: Any, field: Field, problems: list[str]) -> Any:
         return value
     if kind is str and isinstance(value, str):
         if field.choices is not None and value not in field.choices:
-            problems.append(f"{key} = {value!r} is not one of {', '.join(map(repr, field.choices))}")
+            problems.append(f"{key} = {brief(value)} is not one of {', '.join(map(repr, field.choices))}")
         return value
     if kind is list and isinstance(value, list):
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            problems.append(f"{key} must be a list of numbers, got {value!r}")
+            problems.append(f"{key} must be a list of numbers, got {brief(value)}")
             return value
         if field.length is not None and len(value) != field.length:
             problems.append(f"{key} must have {field.length} elements, got {len(value)}")
         for v in value:
+            before = len(problems)
             _check_number(key, v, field, problems)
+            if len(problems) > before:  # one problem per list, not one per element
+                break
         return [float(v) for v in value]
-    problems.append(f"{key} must be {_type_name(kind)}, got {type(value).__name__} {value!r}")
+    problems.append(f"{key} must be {_type_name(kind)}, got {type(value).__name__} {brief(value)}")
     return value
 
 
@@ -84,9 +97,9 @@ def validate(data: Mapping[str, Any], schema: Mapping[str, Field], source: str,
     for key, value in data.items():
         field = schema.get(key)
         if field is None:
-            problems.append(f"unknown key '{key}' (allowed: {', '.join(sorted(schema))})")
+            problems.append(f"unknown key {brief(key)} (allowed: {', '.join(sorted(schema))})")
             continue
-        checked[key] = _check(key, value, field, problems)
+        checked[key] = _check(cut(key), value, field, problems)
     problems += [f"missing required key '{key}'" for key in required if key not in data]
     if problems:
         raise SchemaError(source, problems)
@@ -94,11 +107,21 @@ def validate(data: Mapping[str, Any], schema: Mapping[str, Field], source: str,
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning a syntax error into a ``SchemaError`` naming the file."""
+    """Read a TOML file, turning a syntax error, a file that is not UTF-8 text or one that cannot be
+    read into a ``SchemaError`` naming the file."""
     path = Path(path)
     if not path.is_file():
         raise CosimError(f"parameter file '{path}' does not exist")
     try:
-        return tomllib.loads(path.read_text())
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SchemaError(str(path), [f"cannot be read: {exc.strerror or exc}"]) from exc
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SchemaError(str(path), [f"is not UTF-8 text (byte {brief(data[exc.start:exc.start + 1])} at "
+                                      f"position {exc.start})"]) from exc
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SchemaError(str(path), [f"not valid TOML: {exc}"]) from exc
+        raise SchemaError(str(path), [f"not valid TOML: {str(exc).splitlines()[0]}"]) from exc

@@ -76,7 +76,7 @@ import numpy as np
 
 from cosim import Block, Diagram
 from cosim.block import as_signal
-from cosim.errors import CosimError
+from cosim.errors import CosimError, brief
 from cosim.schema import Field, SchemaError, load_toml, validate
 from components.attitude.error_geometry import reduced_attitude_error
 from components.direction_control import SHAPES, DirectionControl
@@ -227,6 +227,9 @@ _LIMITS = {
     "variant": Field(str, "model variant", choices=("standard", "heavy")),
     "rigid_inertia_scale": Field(float, "s in M = s M_R + M_A (SPEC 7)", low=0.1, high=20.0),
     "u_d": Field(float, "desired surge [m/s]", low=0.01, high=2.0),
+    # lambda^2 regularises B_nu B_nu' in (5.18), which is singular with the longitudinal thrusters:
+    # lam = 0 (or so small that lam^2 vanishes next to its entries) makes the allocation singular.
+    "lam": Field(float, "damping factor lambda of the allocation (5.17)-(5.18)", low=1e-4, high=100.0),
     "K_lin_P": Field(list, "diagonal of K_lin,P [1/s]", low=0.0, high=100.0, length=3),
     "direction_period": Field(float, "sample period of direction control [s]", low=0.0005, high=0.1),
     "control_period": Field(float, "sample period of guidance and thrusters [s]", low=0.0005, high=0.1),
@@ -263,10 +266,12 @@ def list_scenarios() -> list[str]:
 
 
 def scenario_file(name: str) -> Path:
-    path = SCENARIO_DIR / f"{name}.toml"
-    if not path.is_file():
-        raise CosimError(f"unknown scenario '{name}'; known: {', '.join(list_scenarios())}")
-    return path
+    """The file of scenario ``name``, one of ``list_scenarios()`` (so no name reaches outside
+    ``SCENARIO_DIR``)."""
+    known = list_scenarios()
+    if not isinstance(name, str) or name not in known:
+        raise CosimError(f"unknown scenario {brief(name)}; known: {', '.join(known)}")
+    return SCENARIO_DIR / f"{name}.toml"
 
 
 def load_scenario(name: str | None = None) -> dict[str, Any]:
@@ -281,7 +286,7 @@ def validate_scenario(data: dict[str, Any], source: str) -> dict[str, Any]:
     checked = validate(data, SCENARIO_SCHEMA, source, required=("description",))
     description = checked.pop("description")
     if "\n" in description or not description.strip():
-        raise SchemaError(source, ["description must be one non-empty line"])
+        raise SchemaError(source, [f"description must be one non-empty line, got {brief(description)}"])
     return checked
 
 

@@ -15,6 +15,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from cosim.errors import cut
+
 DPI = 100
 
 
@@ -32,14 +34,20 @@ def new_figure(n_rows: int, *, width: float = 8.0, row_height: float = 2.6, shar
     return fig, list(axes)
 
 
+TITLE_LIMIT = 240
+"""Characters of a scenario name or description in a figure title; longer ones are cut with '...'
+(matplotlib lays a 1 MB title out for minutes)."""
+
+
 def scenario_title(params: Mapping[str, Any] | None, what: str, *, width: int = 90) -> str:
     """``what`` and the scenario name that ``params`` may carry on the first line, its description
-    wrapped to ``width`` characters below (``width=0``: no description, for small pictures)."""
+    wrapped to ``width`` characters below (``width=0``: no description, for small pictures); both
+    cut to ``TITLE_LIMIT`` characters."""
     params = params or {}
     scenario, description = params.get("scenario"), params.get("description")
-    title = " - ".join([what] + ([str(scenario)] if scenario else []))
+    title = " - ".join([what] + ([cut(str(scenario), TITLE_LIMIT)] if scenario else []))
     if description and width > 0:
-        title += "\n" + textwrap.fill(str(description), width)
+        title += "\n" + textwrap.fill(cut(str(description), TITLE_LIMIT), width)
     return title
 
 
