@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from cosim.errors import CosimError
+from cosim.files import atomic_path
 
 _CSV_COLUMN = re.compile(r"^(?P<name>.+?)(\[(?P<index>\d+)\])?$")
 
@@ -64,21 +65,22 @@ class Result:
 
     # ----- files -------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``."""
+        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``. The file is
+        written atomically (``cosim.files.atomic_path``): complete under its name, or not at all."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if path.suffix == ".npz":
-            arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
-            np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
-        elif path.suffix == ".csv":
-            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
-            table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
-            with path.open("w", newline="") as f:
-                writer = csv.writer(f)
-                writer.writerow(header)
-                writer.writerows(table.tolist())
-        else:
+        if path.suffix not in (".npz", ".csv"):
             raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
+        with atomic_path(path) as tmp:
+            if path.suffix == ".npz":
+                arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
+                np.savez(tmp, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
+            else:
+                header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+                table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
+                with tmp.open("w", newline="") as f:
+                    writer = csv.writer(f)
+                    writer.writerow(header)
+                    writer.writerows(table.tolist())
         return path
 
     @classmethod
