@@ -1,14 +1,19 @@
 """The ``cosim`` command line: run diagram files and draw them.
 
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
-                      [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
+                      [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--checkpoint-every S]
+                      [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
+    cosim run --resume DIR [--checkpoint-every S]
     cosim sweep FILE.py --scenarios GLOB [GLOB ...] [--jobs N] [--set name=value ...] [--out DIR]
-                        [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
+                        [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--timeout S] [--resume]
+                        [--checkpoint-every S] [--loop-solver ...]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
-the Python traceback).
+the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
+stopped by SIGINT or SIGTERM writes what it computed and exits with 130 or 143 (see
+``cosim.runner`` and ``cosim.sweep``).
 """
 
 from __future__ import annotations
@@ -19,7 +24,10 @@ import sys
 import traceback
 from pathlib import Path
 
-from cosim.errors import CosimError
+from cosim.errors import CosimError, Interrupted, brief, cut
+
+LINE_LIMIT = 1000
+"""Characters of one line of an error message; longer ones are cut with '...'."""
 
 SWAP_HELP = ("replace block BLOCK of the built diagram by the FMI 2.0 co-simulation FMU PATH.fmu "
              "(repeatable); only the parameters the diagram file lists in SWAP_PARAMETERS (e.g. the "
@@ -27,8 +35,9 @@ SWAP_HELP = ("replace block BLOCK of the built diagram by the FMI 2.0 co-simulat
 
 
 
-def _add_common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", help="diagram file: a Python file defining build(**params) -> Diagram")
+def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) -> None:
+    parser.add_argument("file", nargs="?" if optional_file else None,
+                        help="diagram file: a Python file defining build(**params) -> Diagram")
     parser.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
                         help="override a build parameter (repeatable); VALUE is a Python literal or text")
     parser.add_argument("--scenario", help="a named scenario of the diagram file")
@@ -46,11 +55,37 @@ def parse_swaps(pairs: list[str], plant: Path | None) -> dict[str, Path]:
     for pair in pairs + ([f"plant={plant}"] if plant is not None else []):
         block, sep, fmu = pair.partition("=")
         if not sep or not block.strip() or not fmu.strip():
-            raise CosimError(f"--swap expects BLOCK=PATH.fmu, got {pair!r}")
+            raise CosimError(f"--swap expects BLOCK=PATH.fmu, got {brief(pair)}")
         if block.strip() in swaps:
-            raise CosimError(f"block '{block.strip()}' is swapped twice (--swap / --plant)")
+            raise CosimError(f"block '{cut(block.strip())}' is swapped twice (--swap / --plant)")
         swaps[block.strip()] = Path(fmu.strip())
     return swaps
+
+
+def _add_loop_solver(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--loop-solver", action="store_true",
+                        help="solve algebraic loops by fixed-point iteration (cosim.LoopSolver; any --loop-* "
+                             "option enables it too)")
+    parser.add_argument("--loop-tol", type=float, metavar="TOL", help="loop tolerance, relative to 1 + |y| (1e-10)")
+    parser.add_argument("--loop-max-iter", type=int, metavar="N", help="loop iterations at most (100)")
+    parser.add_argument("--loop-relaxation", type=float, metavar="R", help="relaxation in (0, 1] (1)")
+
+
+def parse_loop_solver(args: argparse.Namespace):
+    """The ``LoopSolver`` the --loop-* options ask for, or None."""
+    from cosim.loops import LoopSolver
+
+    given = {key: value for key, value in (("tol", args.loop_tol), ("max_iter", args.loop_max_iter),
+                                            ("relaxation", args.loop_relaxation)) if value is not None}
+    if not args.loop_solver and not given:
+        return None
+    return LoopSolver(**given)
+
+
+def _add_checkpoints(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
+                        help="write a checkpoint every SECONDS of wall time, from which --resume continues "
+                             "bit for bit (one is always written when the run is interrupted)")
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -60,12 +95,18 @@ def make_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="simulate a diagram file and write its results",
                               description="Simulate a diagram file; write result.npz, result.csv, "
-                                          "summary.json and figures to --out.")
-    _add_common(run)
+                                          "summary.json and figures to --out. SIGINT/SIGTERM stop at the next "
+                                          "step and write what was computed (exit 130/143).")
+    _add_common(run, optional_file=True)  # FILE is left out with --resume
     run.add_argument("--t-end", type=float, help="end time [s] (default: the file's SIMULATION['t_end'])")
     run.add_argument("--step", type=float, help="master step [s] (default: the file's SIMULATION['step'])")
-    run.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    run.add_argument("--out", type=Path, help="output folder (default: results; with --resume: DIR)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    run.add_argument("--resume", type=Path, metavar="DIR",
+                     help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
+                          "(its configuration comes from the checkpoint)")
+    _add_checkpoints(run)
+    _add_loop_solver(run)
     _add_swaps(run)
     run.set_defaults(handler=_run)
 
@@ -83,6 +124,13 @@ def make_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--t-end", type=float, help="end time [s] of every run")
     sweep.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
     sweep.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    sweep.add_argument("--timeout", type=float, metavar="SECONDS",
+                       help="end a scenario that runs longer than SECONDS of wall time (it is marked failed)")
+    sweep.add_argument("--resume", action="store_true",
+                       help="skip the scenarios whose completed results in --out match their configuration "
+                            "(diagram file, scenario, parameters); continue interrupted ones from their checkpoints")
+    _add_checkpoints(sweep)
+    _add_loop_solver(sweep)
     _add_swaps(sweep)
     sweep.set_defaults(handler=_sweep)
 
@@ -105,19 +153,42 @@ def make_parser() -> argparse.ArgumentParser:
 def _run(args: argparse.Namespace) -> int:
     from cosim.diagram_file import parse_assignments
     from cosim.progress import ProgressBar
-    from cosim.runner import run_file
+    from cosim.runner import resume_run, run_file
 
+    if args.resume is not None:
+        given = [flag for flag, value in (("FILE", args.file), ("--scenario", args.scenario), ("--set", args.sets),
+                                          ("--t-end", args.t_end), ("--step", args.step), ("--swap", args.swaps),
+                                          ("--plant", args.plant), ("--loop-*", parse_loop_solver(args)))
+                 if value]
+        if args.out is not None and args.out.resolve() != args.resume.resolve():
+            given.append("--out")
+        if given:
+            raise CosimError(f"--resume takes the run's configuration from its checkpoint; drop {', '.join(given)}")
+        out = args.resume
+    elif args.file is None:
+        raise CosimError("cosim run needs a diagram FILE (or --resume DIR)")
+    else:
+        out = args.out if args.out is not None else Path("results")
     swaps = parse_swaps(args.swaps, args.plant)
+    loop_solver = parse_loop_solver(args)
     bar = None if args.no_progress else ProgressBar()
     try:
-        _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
-                              t_end=args.t_end, step=args.step, out=args.out, progress=bar, swaps=swaps)
+        if args.resume is not None:
+            _, summary = resume_run(out, progress=bar, checkpoint_every=args.checkpoint_every, handle_signals=True)
+        else:
+            _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
+                                  t_end=args.t_end, step=args.step, out=out, progress=bar, swaps=swaps,
+                                  loop_solver=loop_solver, checkpoint_every=args.checkpoint_every,
+                                  handle_signals=True)
     finally:
         if bar is not None:
             bar.close()
-    print(f"simulated {summary['t_end']:g} s in {summary['setup_s'] + summary['wall_time_s']:.2f} s "
+    factor = summary["real_time_factor"]
+    span = (f"continued from {summary['resumed_from']:g} s to {summary['t_end']:g} s" if "resumed_from" in summary
+            else f"simulated {summary['t_end']:g} s")
+    print(f"{span} in {summary['setup_s'] + summary['wall_time_s']:.2f} s "
           f"({summary['setup_s']:.2f} s of it setup and first step; then "
-          f"{summary['real_time_factor']:.1f}x real time); results in {args.out}/")
+          f"{'%.1fx' % factor if factor is not None else 'no time at'} real time); results in {out}/")
     return 0
 
 
@@ -131,11 +202,13 @@ def _sweep(args: argparse.Namespace) -> int:
     try:
         summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
                                overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar,
-                               swaps=swaps)
+                               swaps=swaps, timeout=args.timeout, resume=args.resume,
+                               checkpoint_every=args.checkpoint_every, loop_solver=parse_loop_solver(args),
+                               handle_signals=True)
     finally:
         if bar is not None:
             bar.close()
-    print(f"ran {len(summaries)} scenario(s); metrics in {args.out}/metrics.md")
+    print(f"{len(summaries)} scenario(s) completed; metrics in {args.out}/metrics.md")
     return 0
 
 
@@ -156,9 +229,53 @@ def _export_fmu(args: argparse.Namespace) -> int:
     from cosim.diagram_file import parse_assignments
     from cosim.fmu_export import export_fmu
 
-    path = export_fmu(args.target, args.out, parse_assignments(args.sets))
+    if os.getcwd() not in sys.path:  # MODULE may be a file in the working directory (the console
+        sys.path.insert(0, os.getcwd())  # script, unlike python -m, does not put it on sys.path)
+    arguments = keep_parameter_types(args.target, parse_assignments(args.sets))
+    path = export_fmu(args.target, args.out, arguments)
     print(f"wrote {path}")
     return 0
+
+
+def keep_parameter_types(target: str, arguments: dict) -> dict:
+    """``arguments`` with each whole number given for a float parameter (``--set m=2``) made a float,
+    so the FMU exposes it as a Real (an Integer would refuse 2.5 later). A parameter's type is that of
+    its value in the block built without ``--set`` values, else that of the constructor's default."""
+    import importlib
+    import inspect
+
+    import numpy as np
+
+    whole = {name for name, value in arguments.items() if _is_whole(value)}
+    if not whole:
+        return arguments
+    module_name, _, class_name = target.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module_name), class_name)
+        defaults = {name: p.default for name, p in inspect.signature(cls).parameters.items()
+                    if p.default is not inspect.Parameter.empty}
+    except Exception:  # export_fmu reports a target it cannot load
+        return arguments
+    try:
+        others = {name: value for name, value in arguments.items() if name not in whole}
+        block = cls(cls.__name__.lower(), **others)
+        defaults.update({name: p.value for name, p in block.parameters.items()})
+    except Exception:  # the block needs the --set values to be built: the defaults decide
+        pass
+    kept = dict(arguments)
+    for name in whole:
+        reference = defaults.get(name)
+        if reference is not None and np.asarray(reference).dtype.kind == "f":
+            value = arguments[name]
+            kept[name] = float(value) if isinstance(value, int) else [float(v) for v in value]
+    return kept
+
+
+def _is_whole(value) -> bool:
+    """An int (not a bool), or a non-empty list or tuple of them."""
+    def whole(v):
+        return isinstance(v, int) and not isinstance(v, bool)
+    return whole(value) or (isinstance(value, (list, tuple)) and bool(value) and all(whole(v) for v in value))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,10 +286,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cosim: interrupted", file=sys.stderr)
         return 130
+    except Interrupted as exc:  # stopped by a signal after writing what it had
+        print(f"cosim: {cut(exc, LINE_LIMIT)}", file=sys.stderr)
+        return exc.exit_code
     except Exception as exc:  # one clear message instead of a traceback
         if args.traceback:
             traceback.print_exc()
         text = str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}"
+        text = "\n".join(cut(line, LINE_LIMIT) for line in text.splitlines()[:50]) or type(exc).__name__
         print(f"cosim: error: {text}", file=sys.stderr)
         return 1
 

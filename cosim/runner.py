@@ -2,16 +2,36 @@
 
 Output folder layout (``out``):
 
-* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``);
-* ``summary.json`` -- ``t_end``; ``setup_s`` [s], the wall time of initialising and of the first
-  step (where compiled kernels are compiled on a fresh machine); ``wall_time_s`` [s], that of the
-  rest of the run, and ``real_time_factor``, the simulated time of the rest over it; the scenario
-  and parameters, plus whatever the diagram file's ``report`` returns;
+* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``), up to the time
+  reached; an end time off the recording grid is recorded as a last sample;
+* ``summary.json`` -- ``status``: "running" while the run goes on (a folder left "running" belongs
+  to a process that was killed), then "completed", "interrupted" (by SIGINT or SIGTERM: ``signal``)
+  or "failed" (``error``); ``t_end`` asked for and ``t_reached``; ``setup_s`` [s], the wall time of
+  initialising and of the first step (where compiled kernels are compiled on a fresh machine);
+  ``wall_time_s`` [s], that of the rest of the run, and ``real_time_factor``, the simulated time of
+  the rest over it (null when there was no rest); the scenario and parameters; ``config``, what
+  the run was built from (the diagram file's path and SHA-256, scenario, parameters, end time,
+  simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
+  compares; ``files``, every file the run wrote into ``out``; plus whatever the diagram file's
+  ``report`` returns;
 * figures -- those of the file's ``report(result, out, params, scenario)``, or ``signals.png``
-  without one.
+  without one; also for an interrupted or failed run (a second signal skips them);
+* ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
+  and after it is interrupted: the whole simulation state and the run's ``config``, from which
+  ``resume_run`` (``cosim run --resume DIR``) continues bit for bit, also after a SIGKILL. It is
+  removed when the run completes or fails. It is a pickle: resume only folders you wrote.
 
-A run that fails part way still writes what it computed (``result.*`` and a summary with the
-error) before the error is raised.
+Every file is written atomically (``cosim.files``): a temporary name in the folder, then a rename,
+so a kill or a full disk never leaves a truncated file under a final name; figures are drawn into a
+temporary folder and moved in once ``summary.json`` lists them. ``out`` is checked (not a file,
+creatable, writable) before anything is built, and the files of an earlier run in it (those its
+``summary.json`` lists, plus the standard names above) are removed before the first step, so no
+stale figure stands beside a new partial result.
+
+Signals (``handle_signals=True``, as ``cosim run`` does): the first SIGINT or SIGTERM makes the run
+stop at its next communication step and write everything above, then ``cosim.errors.Interrupted``
+is raised (the CLI exits with 130 / 143); a second one skips the figures; one during setup ends
+it at once.
 
 Block swaps (``swaps={"plant": "SnakeModel.fmu"}``, ``cosim run --swap plant=SnakeModel.fmu`` or
 ``--plant SnakeModel.fmu``) replace blocks of the built diagram by ``cosim.fmu.FmuBlock``s of the
@@ -23,79 +43,441 @@ FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any sc
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import math
+import os
+import pickle
+import signal
+import tempfile
+import threading
 import time
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
+from cosim.clock import whole_steps
 from cosim.diagram_file import (build_diagram, load_diagram_file, scenario_parameters,
                                 simulation_defaults)
-from cosim.errors import CosimError, SimulationError
+from cosim.errors import CosimError, Interrupted, SimulationError, brief, cut, signal_name
+from cosim.files import json_default, remove_temporaries, temporary_folder, write_bytes, write_json
 from cosim.result import Result
 
+SUMMARY_FILE = "summary.json"
+CHECKPOINT_FILE = "checkpoint.pkl"
+RESULT_FILES = ("result.npz", "result.csv")
+STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png")
+"""Files a run writes under fixed names; removed from ``out`` before a new run."""
+CHECKPOINT_FORMAT = 1
 
-def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[str, Any] | None = None,
-             t_end: float | None = None, step: float | None = None, out: str | Path | None = None,
-             progress: Callable[[float, float], None] | None = None,
-             swaps: Mapping[str, str | Path] | None = None) -> tuple[Result, dict[str, Any]]:
-    """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
 
-    ``swaps`` maps block names to FMU files that replace those blocks (see the module docstring).
-    """
-    from cosim.master import Simulation
+# ----- configuration -------------------------------------------------------------------------------
+def seconds(what: str, value: Any, *, positive: bool = True) -> float:
+    """``value`` as a finite number of seconds (> 0 when ``positive``); ``what`` names it in the error."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (positive and value <= 0):
+        raise CosimError(f"{what} must be a {'positive, ' if positive else ''}finite number of seconds, "
+                         f"got {brief(value)}")
+    return float(value)
 
-    module = load_diagram_file(path)
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
+    if loop_solver is None:
+        return None
+    return {"tol": loop_solver.tol, "max_iter": loop_solver.max_iter, "relaxation": loop_solver.relaxation}
+
+
+def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapping[str, Any] | None = None,
+               t_end: float | None = None, step: float | None = None,
+               swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
+               module: ModuleType | None = None) -> tuple[ModuleType, dict[str, Any]]:
+    """The diagram file's module and the checked configuration of one run (see the module docstring);
+    every argument is checked here, before any output is touched."""
+    module = module or load_diagram_file(path)
     params = scenario_parameters(module, scenario)
     params.update(overrides or {})
     options = simulation_defaults(module)
-    t_end = float(t_end if t_end is not None else options.pop("t_end", None) or 0.0)
-    options.pop("t_end", None)
-    if step is not None:
-        options["step"] = step
-    if t_end <= 0:
+    where = f"SIMULATION of '{path}'"
+    default_end = options.pop("t_end", None)
+    if t_end is None and default_end is None:
         raise CosimError(f"no run length: pass --t-end or set SIMULATION['t_end'] in '{path}'")
-    if "step" not in options:
+    t_end = seconds("--t-end" if t_end is not None else f"t_end in {where}", t_end if t_end is not None else default_end)
+    if step is not None:
+        options["step"] = seconds("--step", step)
+    elif "step" not in options:
         raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
-    diagram = build_diagram(module, params)
-    swapped = swap_blocks(diagram, module, swaps or {})
-    summary: dict[str, Any] = {"diagram": str(path), "scenario": scenario, "params": params,
-                               "step": options["step"], "t_end": t_end}
-    if swapped:
-        summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
-    start = time.perf_counter()
-    warm = start
-    simulation = None
+    else:
+        options["step"] = seconds(f"step in {where}", options["step"])
+    steps = whole_steps(t_end, options["step"], f"t_end (--t-end {t_end:g})")
+    if steps < 1:
+        raise CosimError(f"t_end = {t_end!r} s is shorter than one step ({options['step']!r} s): nothing to simulate")
+    swaps = {name: str(Path(fmu).resolve()) for name, fmu in (swaps or {}).items()}
+    config = {"diagram": str(Path(path).resolve()), "diagram_sha256": file_sha256(path), "scenario": scenario,
+              "params": params, "t_end": t_end, "options": options,
+              "loop_solver": loop_solver_settings(loop_solver), "swaps": swaps,
+              "swaps_sha256": {name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
+                               for name, fmu in swaps.items()}}                      # names a missing one
+    return module, config
+
+
+def comparable(config: Mapping[str, Any]) -> Any:
+    """``config`` as it reads back from summary.json, for comparing a stored one with a new one."""
+    return json.loads(json.dumps(config, default=json_default))
+
+
+# ----- the output folder ---------------------------------------------------------------------------
+def check_out(out: str | Path) -> Path:
+    """``out`` as a folder that exists and can be written, else a ``CosimError`` saying why."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CosimError(f"--out '{out}' is a file, not a folder")
     try:
-        simulation = Simulation(diagram, **options)
-        simulation.run(min(simulation.t0 + simulation.step, t_end))  # compiles the blocks' kernels
-        warm = time.perf_counter()
-        result = simulation.run(t_end, progress=progress)
-    except SimulationError as exc:
-        summary.update(setup_s=warm - start, wall_time_s=time.perf_counter() - warm, error=str(exc))
-        if out is not None and exc.result is not None:
-            write_outputs(exc.result, summary, Path(out))
-        raise
-    finally:  # let every block release what it holds (FMU instances and their folders)
-        if simulation is not None:
-            simulation.terminate()
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CosimError(f"--out '{out}' cannot be created: {exc.strerror or exc}") from exc
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise CosimError(f"--out '{out}' is not writable: {exc.strerror or exc}") from exc
+    return out
+
+
+def read_summary(out: Path) -> dict[str, Any] | None:
+    """``out/summary.json`` as a dict, or None when there is none or it cannot be read."""
+    try:
+        summary = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def remove_previous_outputs(out: Path, keep: tuple[str, ...] = ()) -> None:
+    """Remove what an earlier run wrote into ``out``: the files its summary lists (only inside
+    ``out``), the standard names and leftover temporary files; but not those named in ``keep``."""
+    previous = read_summary(out) or {}
+    listed = previous.get("files") if isinstance(previous.get("files"), list) else []
+    root = out.resolve()
+    for name in [*listed, *STANDARD_FILES]:
+        if not isinstance(name, str) or name in keep:
+            continue
+        path = (out / name).resolve()
+        if root in path.parents and path.is_file():
+            path.unlink()
+    remove_temporaries(out)
+
+
+# ----- signals -------------------------------------------------------------------------------------
+class _Signals:
+    """SIGINT/SIGTERM handling of one run (see the module docstring). ``phase`` is "setup", "stepping",
+    "writing" or "figures": while stepping the first signal asks the simulation to stop at its next
+    step; in setup and figures (and at a second signal while stepping) ``KeyboardInterrupt`` is
+    raised; while the results are written signals are only noted."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.signum: int | None = None
+        self.repeated = False
+        self.simulation = None
+        self.phase = "setup"
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> "_Signals":
+        if self.enabled:
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.signum is None:
+            self.signum = signum
+            if self.phase == "stepping" and self.simulation is not None:
+                self.simulation.request_stop()
+                return
         else:
-            for block in swapped.values():
-                block.terminate()
-    wall = time.perf_counter() - warm
-    stepped = t_end - simulation.step
-    summary.update(setup_s=warm - start, wall_time_s=wall,
-                   real_time_factor=stepped / wall if wall > 0 else float("inf"))
-    if out is not None:
-        out = Path(out)
-        write_outputs(result, summary, out)
+            self.repeated = True
+        if self.phase in ("setup", "stepping", "figures"):
+            raise KeyboardInterrupt
+
+
+# ----- checkpoints ---------------------------------------------------------------------------------
+class _Checkpoints:
+    """Writes ``out/checkpoint.pkl`` every ``every`` seconds of wall time (when given) and on demand."""
+
+    def __init__(self, out: Path, config: dict[str, Any], every: float | None):
+        self.path, self.config, self.every = out / CHECKPOINT_FILE, config, every
+        self.due = time.monotonic() + every if every else math.inf
+        self.count, self.seconds, self.size = 0, 0.0, 0
+
+    def tick(self, simulation) -> None:
+        if time.monotonic() >= self.due:
+            self.save(simulation)
+            self.due = time.monotonic() + self.every
+
+    def save(self, simulation) -> None:
+        start = time.perf_counter()
+        data = pickle.dumps({"format": CHECKPOINT_FORMAT, "config": self.config, "t": simulation.t,
+                             "simulation": simulation.save_checkpoint()}, protocol=pickle.HIGHEST_PROTOCOL)
+        write_bytes(self.path, data)
+        self.count += 1
+        self.seconds += time.perf_counter() - start
+        self.size = len(data)
+
+    def remove(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+
+
+def read_checkpoint(out: str | Path) -> dict[str, Any]:
+    """The checkpoint in ``out`` (see ``resume_run``), checked."""
+    out = Path(out)
+    path = out / CHECKPOINT_FILE
+    summary = read_summary(out) or {}
+    if not path.is_file():
+        if summary.get("status") == "completed":
+            raise CosimError(f"the run in '{out}' is completed: nothing to resume")
+        raise CosimError(f"'{out}' holds no {CHECKPOINT_FILE}: nothing to resume (a run writes one every "
+                         "--checkpoint-every seconds and when it is interrupted)")
+    try:
+        saved = pickle.loads(path.read_bytes())
+    except Exception as exc:
+        raise CosimError(f"checkpoint '{path}' cannot be read: {type(exc).__name__}: {cut(exc)}") from exc
+    if not isinstance(saved, dict) or saved.get("format") != CHECKPOINT_FORMAT:
+        raise CosimError(f"'{path}' is not a checkpoint of this version of cosim")
+    return saved
+
+
+# ----- running -------------------------------------------------------------------------------------
+def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[str, Any] | None = None,
+             t_end: float | None = None, step: float | None = None, out: str | Path | None = None,
+             progress: Callable[[float, float], None] | None = None,
+             swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
+             checkpoint_every: float | None = None, handle_signals: bool = False,
+             figures_when_stopped: bool = True) -> tuple[Result, dict[str, Any]]:
+    """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
+
+    ``swaps`` maps block names to FMU files that replace those blocks, ``loop_solver`` (a
+    ``cosim.LoopSolver``) enables solving algebraic loops, ``checkpoint_every`` [s of wall time]
+    writes periodic checkpoints into ``out`` (see the module docstring). A failed run raises its
+    ``SimulationError`` (or ``CosimError``) after writing what it computed; an interrupted one
+    raises ``Interrupted``. ``figures_when_stopped=False`` draws no figures for those.
+    """
+    if checkpoint_every is not None:
+        checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
+    module, config = run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
+                                swaps=swaps, loop_solver=loop_solver)
+    return _run(module, config, out, progress=progress, checkpoint_every=checkpoint_every,
+                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped)
+
+
+def resume_run(out: str | Path, *, progress: Callable[[float, float], None] | None = None,
+               checkpoint_every: float | None = None, handle_signals: bool = False,
+               figures_when_stopped: bool = True) -> tuple[Result, dict[str, Any]]:
+    """Continue the run whose checkpoint is in ``out`` (interrupted or killed) to its end time, bit
+    for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed."""
+    if checkpoint_every is not None:
+        checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
+    out = Path(out)
+    saved = read_checkpoint(out)
+    config = saved["config"]
+    changed = [config["diagram"]] if not Path(config["diagram"]).is_file() or \
+        file_sha256(config["diagram"]) != config["diagram_sha256"] else []
+    changed += [fmu for name, fmu in config["swaps"].items()
+                if not Path(fmu).is_file() or file_sha256(fmu) != config["swaps_sha256"][name]]
+    if changed:
+        raise CosimError(f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
+                         "disappeared since the checkpoint")
+    module = load_diagram_file(config["diagram"])
+    return _run(module, config, out, progress=progress, checkpoint_every=checkpoint_every,
+                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped, resume=saved)
+
+
+def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, progress, checkpoint_every,
+         handle_signals: bool, figures_when_stopped: bool, resume: dict[str, Any] | None = None):
+    from cosim.loops import LoopSolver
+    from cosim.master import Simulation
+
+    out = check_out(out) if out is not None else None
+    params, options, t_end = config["params"], dict(config["options"]), config["t_end"]
+    loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
+    summary: dict[str, Any] = {"diagram": str(config["diagram"]), "scenario": config["scenario"], "params": params,
+                               "step": options["step"], "t_end": t_end, "status": "running"}
+    result = simulation = failure = None
+    swapped: dict[str, Any] = {}
+    checkpoints = _Checkpoints(out, config, checkpoint_every) if out is not None else None
+    start = warm = time.perf_counter()
+    t_warm = None
+    prepared = False  # whether out has been cleared for this run: errors before that write nothing
+    with _Signals(handle_signals) as signals:
+        try:
+            diagram = build_diagram(module, params)
+            swapped = swap_blocks(diagram, module, config["swaps"])
+            if swapped:
+                summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
+            if out is not None:  # from here on the folder is this run's
+                remove_previous_outputs(out, keep=(CHECKPOINT_FILE,) if resume is not None else ())
+                if resume is not None:
+                    summary["resumed_from"] = resume["t"]
+                write_json(out / SUMMARY_FILE, {**summary, "config": config,
+                                                "files": [SUMMARY_FILE] + ([CHECKPOINT_FILE] if resume else [])})
+                prepared = True
+            start = warm = time.perf_counter()
+            simulation = Simulation(diagram, **options, loop_solver=loop_solver)
+            if resume is not None:
+                simulation.restore_checkpoint(resume["simulation"])
+            signals.simulation = simulation
+            signals.phase = "stepping"
+            if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
+                simulation.run(min(simulation.t + simulation.step, t_end))
+            warm, t_warm = time.perf_counter(), simulation.t
+
+            def tick(t: float, t_end: float) -> None:
+                if progress is not None:
+                    progress(t, t_end)
+                if checkpoints is not None and checkpoint_every:
+                    checkpoints.tick(simulation)
+
+            if signals.signum is None:
+                simulation.run(t_end, progress=tick)
+            signals.phase = "writing"
+            result = simulation.result()
+        except SimulationError as exc:
+            signals.phase = "writing"
+            failure, result = exc, exc.result
+        except KeyboardInterrupt:  # a signal in setup, or a second one while stepping
+            signals.phase = "writing"
+            signals.signum = signals.signum or signal.SIGINT
+            signals.repeated = True
+            result = simulation.result() if simulation is not None else None
+        except Exception as exc:
+            signals.phase = "writing"
+            failure = exc
+        finally:  # let every block release what it holds (FMU instances and their folders)
+            if simulation is not None:
+                simulation.terminate()
+            else:
+                for block in swapped.values():
+                    block.terminate()
+        wall = time.perf_counter() - warm
+        stepped = simulation.t - t_warm if simulation is not None and t_warm is not None else 0.0
+        t_reached = simulation.t if simulation is not None else None
+        if failure is not None:
+            status = "failed"
+            summary["error"] = cut(failure if isinstance(failure, CosimError) else
+                                   f"{type(failure).__name__}: {failure}", 2000)
+        elif signals.signum is not None and (t_reached is None or t_reached < t_end - 0.5 * options["step"]):
+            status = "interrupted"
+            summary["signal"] = signal_name(signals.signum)
+        else:
+            status = "completed"
+        summary.update(status=status, t_reached=t_reached, setup_s=(warm if t_warm is not None else time.perf_counter()) - start,
+                       wall_time_s=wall if t_warm is not None else 0.0,
+                       real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None)
+        if prepared:
+            _write_outputs(module, result, summary, config, out, checkpoints, simulation, signals,
+                           draw=status == "completed" or figures_when_stopped)
+    if failure is not None:
+        raise failure
+    if status == "interrupted":
+        where = (f"; results so far in {out}/ (continue with: cosim run --resume {out})"
+                 if prepared and (out / CHECKPOINT_FILE).exists() else f"; results so far in {out}/" if prepared else "")
+        at = f" at t = {t_reached:.6g} s of {t_end:g} s" if t_reached is not None else " during setup"
+        raise Interrupted(f"interrupted by {summary['signal']}{at}{where}", signal=signals.signum,
+                          result=result, summary=summary)
+    return result, summary
+
+
+def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Checkpoints, simulation,
+                   signals: _Signals, draw: bool) -> None:
+    """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
+    files = [SUMMARY_FILE]
+    if result is not None:
+        for name in RESULT_FILES:
+            result.save(out / name)
+        files[:0] = list(RESULT_FILES)
+    if summary["status"] == "interrupted" and simulation is not None and not signals.repeated:
+        checkpoints.save(simulation)  # the state at the step where it stopped: resume goes on from here
+    if checkpoints.path.exists():
+        if summary["status"] == "interrupted":
+            files.append(CHECKPOINT_FILE)
+            summary["checkpoint"] = CHECKPOINT_FILE
+        else:
+            checkpoints.remove()
+    if checkpoints.count:
+        summary.update(checkpoints=checkpoints.count, checkpoint_s=checkpoints.seconds,
+                       checkpoint_bytes=checkpoints.size)
+    summary["files"] = files
+    write_json(out / SUMMARY_FILE, {**summary, "config": config})
+    if not draw or result is None or not len(result):
+        return
+    signals.phase = "figures"
+    try:
+        figures, entries = _draw(module, result, out, summary["params"], summary["scenario"])
+    except KeyboardInterrupt:
+        signals.phase = "writing"
+        summary["figures_skipped"] = "a second signal"
+    except Exception as exc:
+        signals.phase = "writing"
+        if summary["status"] != "completed":  # the run's own failure or interruption stays the news
+            summary["report_error"] = cut(f"{type(exc).__name__}: {exc}", 2000)
+        else:
+            summary.update(status="failed", error=cut(f"report() failed: {type(exc).__name__}: {exc}", 2000))
+            write_json(out / SUMMARY_FILE, {**summary, "config": config})
+            raise CosimError(f"the run completed and its results are in {out}/, but report() of "
+                             f"'{config['diagram']}' failed: {type(exc).__name__}: {cut(exc, 300)}") from exc
+    else:
+        signals.phase = "writing"
+        summary.update(entries)
+        summary["files"] = files + [name for name in figures if name not in files]
+    write_json(out / SUMMARY_FILE, {**summary, "config": config})
+
+
+def _draw(module, result: Result, out: Path, params, scenario) -> tuple[list[str], dict[str, Any]]:
+    """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
+    (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
+    import shutil
+
+    staging = temporary_folder(out, "figures")
+    try:
         report = getattr(module, "report", None)
         if report is not None:
-            summary.update(report(result, out, params, scenario) or {})
+            entries = dict(report(result, staging, params, scenario) or {})
         else:
-            _default_figure(result, out / "signals.png")
-        _write_summary(summary, out)
-    return result, summary
+            _default_figure(result, staging / "signals.png")
+            entries = {}
+        names = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
+        entries = _relocated(entries, str(staging), str(out))
+        for name in names:
+            (out / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / name, out / name)
+        return names, entries
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _relocated(value: Any, old: str, new: str) -> Any:
+    """``value`` with every string that starts with the folder ``old`` starting with ``new`` instead."""
+    if isinstance(value, str) and (value == old or value.startswith(old + os.sep)):
+        return new + value[len(old):]
+    if isinstance(value, dict):
+        return {k: _relocated(v, old, new) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_relocated(v, old, new) for v in value)
+    return value
 
 
 def swap_parameters(module: ModuleType) -> dict[str, tuple[str, ...]]:
@@ -104,7 +486,7 @@ def swap_parameters(module: ModuleType) -> dict[str, tuple[str, ...]]:
     if not isinstance(declared, Mapping) or not all(
             isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names) for names in declared.values()):
         raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' must map block names to lists of parameter "
-                         f"names, got {declared!r}")
+                         f"names, got {brief(declared)}")
     return {block: tuple(names) for block, names in declared.items()}
 
 
@@ -122,7 +504,7 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
     unknown = [name for name in swaps if name not in diagram.blocks]
     if unknown:
         raise CosimError(f"--swap: diagram '{diagram.name}' of '{module.__file__}' has no block(s) "
-                         f"{', '.join(unknown)}; its blocks: {', '.join(diagram.blocks)}")
+                         f"{', '.join(cut(u) for u in unknown)}; its blocks: {', '.join(diagram.blocks)}")
     copied = swap_parameters(module)
     missing = [f"'{name}.{key}'" for name in swaps for key in copied.get(name, ())
                if key not in diagram.blocks[name].parameters]
@@ -138,23 +520,6 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
             block.terminate()
         raise
     return swapped
-
-
-def write_outputs(result: Result, summary: dict[str, Any], out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    result.save(out / "result.npz")
-    result.save(out / "result.csv")
-    _write_summary(summary, out)
-
-
-def _write_summary(summary: dict[str, Any], out: Path) -> None:
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-
-
-def _json_default(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)
 
 
 def _default_figure(result: Result, path: Path) -> None:

@@ -100,8 +100,9 @@ def test_sweep_parallel_equals_serial(scenario_file, tmp_path):
         assert_results_equal(Result.load(tmp_path / "parallel" / name / "result.npz"),
                              Result.load(tmp_path / "serial" / name / "result.npz"))
     table = (tmp_path / "parallel" / "metrics.md").read_text().splitlines()
-    assert table[0].startswith("| scenario | step | t_end | setup_s | wall_time_s")
+    assert table[0].startswith("| scenario | status | step | t_end | t_reached | setup_s | wall_time_s")
     assert [row.split("|")[1].strip() for row in table[2:]] == ["fast", "slow"]
+    assert all(row.split("|")[2].strip() == "completed" for row in table[2:])
 
 
 def test_sweep_without_match_names_the_scenarios(scenario_file, tmp_path, capsys):
@@ -144,6 +145,7 @@ def test_a_failing_scenario_does_not_stop_the_sweep(scenario_file, tmp_path, cap
                  "--no-progress"]) == 1
     err = capsys.readouterr().err
     assert "1 of 3 scenario(s) failed" in err and "- blowup: " in err and "not finite" in err
-    rows = (out / "metrics.md").read_text().splitlines()[2:]
-    assert [row.split("|")[1].strip() for row in rows] == ["fast", "slow"]
+    rows = [[cell.strip() for cell in row.split("|")[1:-1]] for row in (out / "metrics.md").read_text().splitlines()[2:]]
+    assert [(row[0], row[1]) for row in rows] == [("blowup", "failed"), ("fast", "completed"), ("slow", "completed")]
+    assert "not finite" in rows[0][-1] and rows[1][-1] == ""
     assert (out / "fast" / "result.npz").exists() and (out / "blowup" / "summary.json").exists()
