@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from cosim.errors import BlockError
 
@@ -53,9 +52,12 @@ class ScipyIntegrator:
         if method not in SCIPY_METHODS:
             raise BlockError(f"unknown scipy method {method!r}; choose one of {', '.join(SCIPY_METHODS)}")
         self.method, self.rtol, self.atol = method, float(rtol), float(atol)
+        from scipy.integrate import solve_ivp  # here: importing scipy.integrate costs 0.5 s per process
+
+        self._solve_ivp = solve_ivp
 
     def step(self, f: Derivatives, t: float, x: np.ndarray, h: float, project: Projection) -> np.ndarray:
-        sol = solve_ivp(f, (t, t + h), x, method=self.method, rtol=self.rtol, atol=self.atol)
+        sol = self._solve_ivp(f, (t, t + h), x, method=self.method, rtol=self.rtol, atol=self.atol)
         if not sol.success:
             raise BlockError(f"solve_ivp({self.method}) failed on [{t}, {t + h}]: {sol.message}")
         return project(sol.y[:, -1].copy())

@@ -406,8 +406,15 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
     """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
     files = [SUMMARY_FILE]
     if result is not None:
-        for name in RESULT_FILES:
-            result.save(out / name)
+        try:
+            for name in RESULT_FILES:
+                result.save(out / name)
+        except CosimError as exc:  # a full disk: say so in the summary if it still fits (the failed
+            summary.update(status="failed", error=cut(exc, 2000),  # file's temporary copy is gone)
+                           files=[n for n in (*RESULT_FILES, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE])
+            with contextlib.suppress(CosimError):
+                write_json(out / SUMMARY_FILE, {**summary, "config": config})
+            raise
         files[:0] = list(RESULT_FILES)
     if summary["status"] == "interrupted" and simulation is not None and not signals.repeated:
         checkpoints.save(simulation)  # the state at the step where it stopped: resume goes on from here
@@ -417,9 +424,9 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
             summary["checkpoint"] = CHECKPOINT_FILE
         else:
             checkpoints.remove()
-    if checkpoints.count:
-        summary.update(checkpoints=checkpoints.count, checkpoint_s=checkpoints.seconds,
-                       checkpoint_bytes=checkpoints.size)
+    if checkpoints.count:  # nested: not a metric of the run
+        summary["checkpoints"] = {"written": checkpoints.count, "seconds": checkpoints.seconds,
+                                  "bytes": checkpoints.size}
     summary["files"] = files
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
     if not draw or result is None or not len(result):

@@ -466,6 +466,7 @@ def _number(value: Any) -> Any:
 
 
 def _error(summary: dict[str, Any], limit: int) -> str:
-    if summary.get("status") == "completed" or not summary.get("error"):
+    if summary.get("status") == "completed":
         return ""
-    return cut(" ".join(str(summary["error"]).split()), limit)
+    error = summary.get("error") or (f"interrupted by {summary['signal']}" if summary.get("signal") else "")
+    return cut(" ".join(str(error).split()), limit)

@@ -1,0 +1,254 @@
+"""Nothing computed is lost by ``cosim run``: signals, kills, bad or full output folders, stale
+figures, checkpoints and resuming (issue 11, item 1)."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.errors import CosimError, Interrupted
+from cosim.result import Result
+from cosim.runner import resume_run, run_file
+from cosim.testing import assert_results_equal
+from processes import SLOW_LOOP, start_cosim, status, summary, wait_for
+
+FIRST_ORDER = Path(__file__).resolve().parents[1] / "diagrams" / "first_order.py"
+
+
+def assert_same_bits(a: Result, b: Result) -> None:
+    np.testing.assert_array_equal(a.t, b.t)
+    assert a.signals == b.signals
+    for name in a.signals:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def no_temporaries(folder: Path) -> bool:
+    return not [p for p in Path(folder).iterdir() if ".cosim-tmp" in p.name]
+
+
+# ----- signals ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_a_real_run_at_the_next_step_and_writes_what_it_computed(tmp_path, signum, code):
+    out = tmp_path / "run"
+    run = start_cosim("run", SLOW_LOOP, "--t-end", "60", "--set", "delay=0.002", "--out", out, "--no-progress")
+    try:
+        wait_for(lambda: status(out) == "running", what="the run to start")
+        time.sleep(1.0)
+        sent = time.monotonic()
+        run.send_signal(signum)
+        _, err = run.communicate(timeout=30)
+        took = time.monotonic() - sent
+    finally:
+        run.kill()
+    assert run.returncode == code, err
+    assert f"interrupted by {signal.Signals(signum).name}" in err and "--resume" in err
+    written = summary(out)
+    assert written["status"] == "interrupted" and written["signal"] == signal.Signals(signum).name
+    assert 0.1 < written["t_reached"] < 60.0
+    result = Result.load(out / "result.npz")  # loads, and ends where the run stopped (off the 0.05 s grid too)
+    assert result.t[-1] == pytest.approx(written["t_reached"])
+    assert_results_equal(Result.load(out / "result.csv"), result)
+    assert (out / "signals.png").stat().st_size > 1000 and (out / "checkpoint.pkl").is_file()
+    assert set(written["files"]) == {"result.npz", "result.csv", "summary.json", "checkpoint.pkl", "signals.png"}
+    assert took < 10.0, f"{took:.1f} s from the signal to the exit"
+    assert no_temporaries(out)
+
+
+def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
+    """In one process: a SIGINT from inside the run (as from a terminal), then resume_run."""
+    reference, _ = run_file(SLOW_LOOP, t_end=3.0, out=tmp_path / "whole")
+
+    def interrupt_at_one_third(t, t_end):
+        if t >= 1.0:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run_file(SLOW_LOOP, t_end=3.0, out=tmp_path / "cut", progress=interrupt_at_one_third, handle_signals=True)
+    assert info.value.exit_code == 130 and 1.0 <= info.value.summary["t_reached"] < 1.1
+    assert summary(tmp_path / "cut")["status"] == "interrupted"
+    resumed, resumed_summary = resume_run(tmp_path / "cut")
+    assert resumed_summary["status"] == "completed" and resumed_summary["resumed_from"] == info.value.summary["t_reached"]
+    assert_same_bits(resumed, reference)
+    assert_same_bits(Result.load(tmp_path / "cut" / "result.npz"), Result.load(tmp_path / "whole" / "result.npz"))
+    assert not (tmp_path / "cut" / "checkpoint.pkl").exists()  # completed: nothing left to resume
+    with pytest.raises(CosimError, match="is completed: nothing to resume"):
+        resume_run(tmp_path / "cut")
+
+
+@pytest.mark.slow
+def test_resume_after_kill_9_gives_the_uninterrupted_run_bit_for_bit(tmp_path):
+    args = ["--t-end", "8", "--set", "delay=0.002", "--no-progress"]
+    assert main(["run", str(SLOW_LOOP), *args, "--out", str(tmp_path / "whole")]) == 0
+    out = tmp_path / "killed"
+    run = start_cosim("run", SLOW_LOOP, *args, "--out", out, "--checkpoint-every", "0.2")
+    try:
+        wait_for(lambda: (out / "checkpoint.pkl").is_file(), what="a checkpoint")
+        time.sleep(0.5)
+        run.kill()  # SIGKILL: no handler runs
+        run.wait(timeout=10)
+    finally:
+        run.kill()
+    assert run.returncode == -signal.SIGKILL and status(out) == "running"
+    assert main(["run", "--resume", str(out), "--no-progress"]) == 0
+    assert summary(out)["status"] == "completed" and 0 < summary(out)["resumed_from"] < 8
+    for name in ("result.npz", "result.csv"):
+        assert_same_bits(Result.load(out / name), Result.load(tmp_path / "whole" / name))
+
+
+def test_periodic_checkpoints_are_written_and_removed_when_the_run_completes(tmp_path):
+    _, written = run_file(SLOW_LOOP, t_end=1.0, overrides={"delay": 0.003}, out=tmp_path, checkpoint_every=0.05)
+    stats = written["checkpoints"]
+    assert stats["written"] >= 3 and stats["bytes"] > 1000 and stats["seconds"] > 0
+    assert not (tmp_path / "checkpoint.pkl").exists() and "checkpoint.pkl" not in written["files"]
+
+
+def test_resume_is_refused_when_it_cannot_be_bit_for_bit(tmp_path, capsys):
+    diagram = tmp_path / "loop.py"
+    diagram.write_text(SLOW_LOOP.read_text())
+    with pytest.raises(Interrupted):
+        run_file(diagram, t_end=2.0, out=tmp_path / "run", handle_signals=True,
+                 progress=lambda t, t_end: os.kill(os.getpid(), signal.SIGTERM) if t >= 0.5 else None)
+    diagram.write_text(SLOW_LOOP.read_text() + "\n# edited\n")
+    assert main(["run", "--resume", str(tmp_path / "run")]) == 1
+    assert "changed or disappeared since the checkpoint" in capsys.readouterr().err
+    assert main(["run", "--resume", str(tmp_path / "run"), "--set", "k=2"]) == 1
+    assert "--resume takes the run's configuration from its checkpoint; drop --set" in capsys.readouterr().err
+    assert main(["run", "--resume", str(tmp_path / "nothing")]) == 1
+    assert "holds no checkpoint.pkl: nothing to resume" in capsys.readouterr().err
+
+
+# ----- the output folder -----------------------------------------------------------------------------
+def test_out_that_is_a_file_or_under_a_file_is_refused_before_anything_runs(tmp_path, capsys):
+    blocker = tmp_path / "taken"
+    blocker.write_text("mine")
+    for out, words in ((blocker, "is a file, not a folder"), (blocker / "sub", "cannot be created")):
+        started = time.perf_counter()
+        assert main(["run", str(SLOW_LOOP), "--set", "delay=0.01", "--out", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("cosim: error: --out") and words in err
+        assert time.perf_counter() - started < 2.0  # 500 steps of 10 ms were not run first
+    assert blocker.read_text() == "mine"
+
+
+@pytest.fixture
+def small_mount(tmp_path):
+    """A mount point for a tmpfs of our own (needs root; skipped where mount is not allowed)."""
+    point = tmp_path / "mnt"
+    point.mkdir()
+    mounted = []
+
+    def mount(options: str) -> Path:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(point)], capture_output=True)
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+        mounted.append(point)
+        return point
+
+    yield mount
+    for p in mounted:
+        subprocess.run(["umount", "-l", str(p)], capture_output=True)
+
+
+def test_unwritable_out_is_refused(small_mount, capsys):
+    point = small_mount("ro,size=64k")
+    assert main(["run", str(FIRST_ORDER), "--out", str(point / "x")]) == 1
+    assert "cosim: error: --out" in capsys.readouterr().err
+
+
+def test_a_full_disk_leaves_no_truncated_file_and_says_so(small_mount, capsys):
+    out = small_mount("size=48k")  # room for summary.json and result.npz, not for result.csv
+    assert main(["run", str(SLOW_LOOP), "--t-end", "40", "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "cannot write" in err
+    for name in ("result.npz", "result.csv"):
+        if (out / name).exists():  # complete, or not there at all
+            assert len(Result.load(out / name)) == 801
+    written = json.loads((out / "summary.json").read_text())
+    assert written["status"] == "failed" and "No space left on device" in written["error"]
+    assert no_temporaries(out)
+
+
+def test_a_failing_write_keeps_the_previous_file_whole(tmp_path, monkeypatch):
+    """Injected where no tmpfs can be mounted: the write fails half way with ENOSPC."""
+    path = tmp_path / "result.csv"
+    old = run_file(FIRST_ORDER, t_end=0.5)[0]
+    old.save(path)
+    before = path.read_bytes()
+    import csv
+
+    real_writer = csv.writer
+
+    class HalfWriter:
+        def __init__(self, f, *args, **kwargs):
+            self.f, self.inner = f, real_writer(f, *args, **kwargs)
+
+        def writerow(self, row):
+            self.inner.writerow(row)
+
+        def writerows(self, rows):
+            self.inner.writerows(list(rows)[:10])
+            self.f.flush()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(csv, "writer", HalfWriter)
+    with pytest.raises(CosimError, match="cannot write .*result.csv.*No space left on device"):
+        run_file(FIRST_ORDER, t_end=1.0)[0].save(path)
+    assert path.read_bytes() == before and no_temporaries(tmp_path)
+
+
+REPORTING = '''
+from pathlib import Path
+from cosim import Diagram
+from cosim.library import Constant, Gain, Integrator, Sum
+SIMULATION = {"step": 0.01, "t_end": 0.5}
+
+def build(k=2.0, figures=("a", "b")):
+    d = Diagram("loop")
+    d.add(Constant("ref", value=1.0)); d.add(Sum("err", signs="+-"))
+    d.add(Gain("k", gain=k)); d.add(Integrator("plant", x0=0.0))
+    d.connect("ref.y", "err.u1"); d.connect("plant.y", "err.u2")
+    d.connect("err.y", "k.u"); d.connect("k.y", "plant.u")
+    return d
+
+def report(result, out_dir, params, scenario):
+    for name in params.get("figures", ("a", "b")):
+        (Path(out_dir) / f"{name}.png").write_bytes(b"figure of this run")
+    return {"figures": [str(Path(out_dir) / f"{n}.png") for n in params.get("figures", ("a", "b"))]}
+'''
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_an_earlier_runs_figures_never_pass_for_a_new_runs(tmp_path):
+    diagram = tmp_path / "reporting.py"
+    diagram.write_text(REPORTING)
+    out = tmp_path / "out"
+    _, first = run_file(diagram, out=out)
+    assert {"a.png", "b.png"} <= set(first["files"]) and first["figures"] == [str(out / "a.png"), str(out / "b.png")]
+    (out / "notes.txt").write_text("the user's own")
+    _, second = run_file(diagram, out=out, overrides={"figures": ["a"]})
+    assert (out / "a.png").exists() and not (out / "b.png").exists()
+    with pytest.raises(CosimError):  # a run that fails at once leaves none of the earlier figures
+        run_file(diagram, out=out, overrides={"k": 1e308, "figures": []})
+    assert not (out / "a.png").exists() and summary(out)["status"] == "failed"
+    assert (out / "notes.txt").read_text() == "the user's own"
+    assert no_temporaries(out)
+
+
+def test_an_off_grid_end_time_is_recorded_exactly(tmp_path):
+    diagram = tmp_path / "grid.py"
+    diagram.write_text(FIRST_ORDER.read_text().replace('SIMULATION = {"step": 0.001, "t_end": 5.0}',
+                                                       'SIMULATION = {"step": 0.005, "t_end": 5.0, "record_interval": 0.1}'))
+    assert main(["run", str(diagram), "--t-end", "0.125", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    result = Result.load(tmp_path / "out" / "result.npz")
+    np.testing.assert_allclose(result.t, [0.0, 0.1, 0.125])
+    assert summary(tmp_path / "out")["t_reached"] == 0.125 == summary(tmp_path / "out")["t_end"]
+    assert result["plant.y"][-1, 0] == pytest.approx(1 - np.exp(-2 * 0.125), abs=1e-3)

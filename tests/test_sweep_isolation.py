@@ -1,0 +1,172 @@
+"""Sweeps lose nothing either: each scenario in its own process, crashes and timeouts named, no
+orphan workers, prompt interruption, resume, metrics over the whole folder (issue 11, item 2)."""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.errors import CosimError
+from cosim.result import Result
+from cosim.sweep import ProcessExecutor, SerialExecutor, sweep_file
+from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for
+
+
+def metrics_rows(out: Path) -> dict[str, dict[str, str]]:
+    lines = (out / "metrics.md").read_text().splitlines()
+    header = [c.strip() for c in lines[0].split("|")[1:-1]]
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in lines[2:]]
+    return {row[0]: dict(zip(header, row)) for row in rows}
+
+
+def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_path, capsys):
+    """--jobs 1 too: before, the whole sweep died silently with exit 139."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-*", "segfault", "exit", "--jobs", "1",
+                 "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "2 of 4 scenario(s) failed" in err
+    assert "- segfault: crashed: killed by SIGSEGV" in err and "- exit: exited with code 3 without a result" in err
+    rows = metrics_rows(out)
+    assert {name: row["status"] for name, row in rows.items()} == {
+        "exit": "failed", "ok-fast": "completed", "ok-slow": "completed", "segfault": "failed"}
+    assert rows["segfault"]["error"] == "crashed: killed by SIGSEGV" and rows["ok-fast"]["t_reached"] == "5"
+    crashed = summary(out / "segfault")
+    assert crashed["status"] == "failed" and crashed["signal"] == "SIGSEGV" and crashed["exit_code"] == -11
+    assert summary(out / "exit")["exit_code"] == 3
+    for name in ("ok-fast", "ok-slow"):
+        assert len(Result.load(out / name / "result.npz")) == 101
+
+
+def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_result(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", "1.5",
+                 "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 1.5 s; stopped at t = " in err
+    stopped = summary(out / "long")
+    assert stopped["status"] == "failed" and 0 < stopped["t_reached"] < 5
+    assert Result.load(out / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
+    assert status(out / "ok-fast") == "completed"
+
+
+def test_a_hung_scenario_is_killed_after_the_grace_period(tmp_path):
+    started = time.monotonic()
+    with pytest.raises(CosimError, match=r"hang: timed out after 1 s; killed by SIGKILL"):
+        sweep_file(SLOW_LOOP, ["hang", "ok-fast"], out=tmp_path, executor=ProcessExecutor(2, timeout=1.0, grace=0.5))
+    assert time.monotonic() - started < 10
+    assert status(tmp_path / "hang") == "failed" and status(tmp_path / "ok-fast") == "completed"
+
+
+def test_serial_in_process_and_isolated_parallel_sweeps_give_the_same_bits(tmp_path):
+    names = ["ok-fast", "ok-slow"]
+
+    class Recording(SerialExecutor):  # a plug-in executor: map_unordered is all it takes
+        items: list = []
+
+        def map_unordered(self, function, items):
+            for item, value in super().map_unordered(function, items):
+                self.items.append(item)
+                yield item, value
+
+    serial = sweep_file(SLOW_LOOP, names, out=tmp_path / "serial", executor=Recording())
+    parallel = sweep_file(SLOW_LOOP, names, out=tmp_path / "parallel", jobs=2)
+    assert Recording.items == names and set(serial) == set(parallel) == set(names)
+    for name in names:
+        a, b = (Result.load(tmp_path / kind / name / "result.npz") for kind in ("serial", "parallel"))
+        for signal_name in a.signals:
+            np.testing.assert_array_equal(a[signal_name], b[signal_name])
+
+
+@pytest.mark.slow
+def test_resume_skips_what_matches_and_the_metrics_cover_every_finished_scenario(tmp_path):
+    diagram = tmp_path / "loop.py"
+    diagram.write_text(SLOW_LOOP.read_text())
+    out = tmp_path / "sweep"
+    sweep_file(diagram, ["ok-*"], out=out, jobs=2)
+    sweep_file(diagram, ["ok-fast"], out=out)  # a subset again: the table keeps ok-slow
+    assert set(metrics_rows(out)) == {"ok-fast", "ok-slow"}
+    stamps = {name: (out / name / "result.npz").stat().st_mtime_ns for name in ("ok-fast", "ok-slow")}
+    sweep_file(diagram, ["ok-*"], out=out, jobs=2, resume=True)
+    assert {name: (out / name / "result.npz").stat().st_mtime_ns for name in stamps} == stamps  # both skipped
+    sweep_file(diagram, ["ok-*"], out=out, jobs=2, resume=True, overrides={"k": 2.5})  # other parameters
+    assert all((out / name / "result.npz").stat().st_mtime_ns != stamps[name] for name in stamps)
+    stamps = {name: (out / name / "result.npz").stat().st_mtime_ns for name in stamps}
+    diagram.write_text(SLOW_LOOP.read_text() + "\n# the diagram file changed\n")
+    sweep_file(diagram, ["ok-fast"], out=out, resume=True, overrides={"k": 2.5})
+    assert (out / "ok-fast" / "result.npz").stat().st_mtime_ns != stamps["ok-fast"]
+    assert set(metrics_rows(out)) == {"ok-fast", "ok-slow"}
+
+
+def test_an_interrupted_sweep_stops_promptly_and_writes_the_metrics(tmp_path):
+    out = tmp_path / "sweep"
+    sweep = start_cosim("sweep", SLOW_LOOP, "--scenarios", "ok-*", "long", "--set", "delay=0.01", "--jobs", "1",
+                        "--out", out, "--no-progress", "--checkpoint-every", "0.2")
+    try:
+        wait_for(lambda: status(out / "long") == "running", what="the first scenario to run")
+        time.sleep(0.8)
+        workers = children(sweep.pid)
+        sent = time.monotonic()
+        sweep.send_signal(signal.SIGINT)
+        _, err = sweep.communicate(timeout=30)
+        took = time.monotonic() - sent
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 130 and "sweep interrupted by SIGINT: 0 of 3 scenario(s) finished" in err
+    assert took < 5.0, f"{took:.1f} s from the signal to the exit"
+    assert all(gone(pid) for pid in workers)
+    assert metrics_rows(out)["long"]["status"] == "interrupted"
+    assert not (out / "ok-fast").exists() and not (out / "ok-slow").exists()  # queued ones never started
+    assert 0 < summary(out / "long")["t_reached"] < 5 and Result.load(out / "long" / "result.npz")
+    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "long", "--set", "delay=0.0", "--jobs", "1",
+                 "--out", str(out), "--no-progress", "--resume"]) == 0  # other parameters: run anew
+    assert summary(out / "long")["status"] == "completed" and "resumed_from" not in summary(out / "long")
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_resumes_its_scenarios_from_their_checkpoints(tmp_path):
+    out = tmp_path / "sweep"
+    args = ["sweep", SLOW_LOOP, "--scenarios", "ok-fast", "--set", "delay=0.004", "--jobs", "1",
+            "--out", out, "--no-progress", "--checkpoint-every", "0.2"]
+    sweep = start_cosim(*args)
+    try:
+        wait_for(lambda: (out / "ok-fast" / "checkpoint.pkl").is_file(), what="a checkpoint")
+        sweep.send_signal(signal.SIGTERM)
+        sweep.communicate(timeout=30)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 143 and status(out / "ok-fast") == "interrupted"
+    assert main([str(a) for a in args] + ["--resume"]) == 0
+    resumed = summary(out / "ok-fast")
+    assert resumed["status"] == "completed" and resumed["resumed_from"] > 0
+    whole = tmp_path / "whole"
+    assert main(["run", str(SLOW_LOOP), "--scenario", "ok-fast", "--set", "delay=0.004", "--out", str(whole),
+                 "--no-progress"]) == 0
+    a, b = Result.load(out / "ok-fast" / "result.npz"), Result.load(whole / "result.npz")
+    for name in a.signals:
+        np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
+    out = tmp_path / "sweep"
+    sweep = start_cosim("sweep", SLOW_LOOP, "--scenarios", "ok-*", "--set", "delay=0.01", "--jobs", "2",
+                        "--out", out, "--no-progress")
+    try:
+        wait_for(lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
+                 what="both workers to run")
+        workers = children(sweep.pid)
+        assert len(workers) >= 2
+        sweep.kill()
+        sweep.wait(timeout=10)
+        wait_for(lambda: all(gone(pid) for pid in workers), timeout=15, what="the workers to exit")
+    finally:
+        sweep.kill()
+    # they noticed, stopped as on SIGTERM and wrote their partial results
+    for name in ("ok-fast", "ok-slow"):
+        assert status(out / name) == "interrupted"
+        assert len(Result.load(out / name / "result.npz")) >= 1
