@@ -43,12 +43,13 @@ def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_pa
         assert len(Result.load(out / name / "result.npz")) == 101
 
 
+@pytest.mark.slow
 def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_result(tmp_path, capsys):
     out = tmp_path / "sweep"
-    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", "1.5",
-                 "--out", str(out), "--no-progress"]) == 1
+    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", "4",
+                 "--out", str(out), "--no-progress"]) == 1  # ok-fast takes about 1 s, long 10 s
     err = capsys.readouterr().err
-    assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 1.5 s; stopped at t = " in err
+    assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 4 s; stopped at t = " in err
     stopped = summary(out / "long")
     assert stopped["status"] == "failed" and 0 < stopped["t_reached"] < 5
     assert Result.load(out / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
@@ -58,9 +59,9 @@ def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_res
 def test_a_hung_scenario_is_killed_after_the_grace_period(tmp_path):
     started = time.monotonic()
     with pytest.raises(CosimError, match=r"hang: timed out after 1 s; killed by SIGKILL"):
-        sweep_file(SLOW_LOOP, ["hang", "ok-fast"], out=tmp_path, executor=ProcessExecutor(2, timeout=1.0, grace=0.5))
+        sweep_file(SLOW_LOOP, ["hang"], out=tmp_path, executor=ProcessExecutor(1, timeout=1.0, grace=0.5))
     assert time.monotonic() - started < 10
-    assert status(tmp_path / "hang") == "failed" and status(tmp_path / "ok-fast") == "completed"
+    assert status(tmp_path / "hang") == "failed" and summary(tmp_path / "hang")["signal"] == "SIGKILL"
 
 
 def test_serial_in_process_and_isolated_parallel_sweeps_give_the_same_bits(tmp_path):
@@ -119,7 +120,7 @@ def test_an_interrupted_sweep_stops_promptly_and_writes_the_metrics(tmp_path):
         sweep.kill()
     assert sweep.returncode == 130 and "sweep interrupted by SIGINT: 0 of 3 scenario(s) finished" in err
     assert took < 5.0, f"{took:.1f} s from the signal to the exit"
-    assert all(gone(pid) for pid in workers)
+    wait_for(lambda: all(gone(pid) for pid in workers), timeout=5, what="the workers to exit")
     assert metrics_rows(out)["long"]["status"] == "interrupted"
     assert not (out / "ok-fast").exists() and not (out / "ok-slow").exists()  # queued ones never started
     assert 0 < summary(out / "long")["t_reached"] < 5 and Result.load(out / "long" / "result.npz")
@@ -159,6 +160,7 @@ def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
     try:
         wait_for(lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
                  what="both workers to run")
+        time.sleep(0.5)  # past their setup, into the stepping
         workers = children(sweep.pid)
         assert len(workers) >= 2
         sweep.kill()

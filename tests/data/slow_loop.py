@@ -23,7 +23,7 @@ SCENARIOS = {
     "segfault": {"crash": "segfault"},
     "exit": {"crash": "exit"},
     "hang": {"crash": "hang"},
-    "long": {"delay": 0.01},
+    "long": {"delay": 0.02},
 }
 CRASHES = ("none", "segfault", "exit", "hang")
 
