@@ -57,7 +57,7 @@ def parse_swaps(pairs: list[str], plant: Path | None) -> dict[str, Path]:
         if not sep or not block.strip() or not fmu.strip():
             raise CosimError(f"--swap expects BLOCK=PATH.fmu, got {brief(pair)}")
         if block.strip() in swaps:
-            raise CosimError(f"block '{cut(block.strip())}' is swapped twice (--swap / --plant)")
+            raise CosimError(f"block {brief(block.strip())} is swapped twice (--swap / --plant)")
         swaps[block.strip()] = Path(fmu.strip())
     return swaps
 

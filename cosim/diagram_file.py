@@ -24,7 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from cosim.errors import CosimError, brief, cut
+from cosim.errors import CosimError, brief, one_line
 
 SIMULATION_KEYS = ("step", "t_end", "method", "record", "record_interval")
 
@@ -47,7 +47,7 @@ def load_diagram_file(path: str | Path) -> ModuleType:
     except CosimError:
         raise
     except Exception as exc:
-        raise CosimError(f"importing diagram file '{path}' failed: {type(exc).__name__}: {cut(exc, 300)}") from exc
+        raise CosimError(f"importing diagram file '{path}' failed: {type(exc).__name__}: {one_line(exc)}") from exc
     finally:
         try:
             sys.path.remove(folder)
@@ -96,7 +96,7 @@ def build_diagram(module: ModuleType, params: dict[str, Any]):
     known = build_parameters(module)
     unknown = [k for k in params if k not in known]
     if unknown and not accepts_any_keyword(module):
-        raise CosimError(f"unknown parameter(s) {', '.join(cut(k) for k in unknown)} for build() of "
+        raise CosimError(f"unknown parameter(s) {', '.join(k if k.isidentifier() else brief(k) for k in unknown)} for build() of "
                          f"'{module.__file__}'; it accepts: {', '.join(known) or 'none'}")
     try:
         return module.build(**params)
@@ -104,7 +104,7 @@ def build_diagram(module: ModuleType, params: dict[str, Any]):
         raise
     except Exception as exc:
         raise CosimError(f"build() of '{module.__file__}' failed with {brief(params)}: {type(exc).__name__}: "
-                         f"{cut(exc, 300)}") from exc
+                         f"{one_line(exc)}") from exc
 
 
 def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
@@ -125,7 +125,7 @@ def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
         raise
     except Exception as exc:
         raise CosimError(f"load_scenario({brief(name)}) of '{module.__file__}' failed: {type(exc).__name__}: "
-                         f"{cut(exc, 300)}") from exc
+                         f"{one_line(exc)}") from exc
 
 
 def simulation_defaults(module: ModuleType) -> dict[str, Any]:

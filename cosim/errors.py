@@ -21,10 +21,18 @@ def cut(text: str, limit: int = VALUE_LIMIT) -> str:
     return text if len(text) <= limit else text[: max(limit - 3, 1)] + "..."
 
 
+def one_line(text, limit: int = 300) -> str:
+    """``text`` with its whitespace runs (newlines too) made single spaces, cut to ``limit``."""
+    return cut(" ".join(str(text).split()), limit)
+
+
 def brief(value) -> str:
     """The ``repr`` of ``value`` for an error message: at most ``VALUE_LIMIT`` characters (a long
     string or list is abbreviated without being printed whole first)."""
-    return cut(_REPR.repr(value))
+    try:
+        return cut(_REPR.repr(value))
+    except Exception:  # e.g. an int too long to print (ValueError past 4300 digits)
+        return f"<{type(value).__name__}>"
 
 
 class CosimError(Exception):

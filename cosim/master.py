@@ -59,7 +59,7 @@ import numpy as np
 from cosim.block import Block, Signals, check_name, snapshot
 from cosim.clock import whole_steps
 from cosim.diagram import Diagram
-from cosim.errors import CosimError, DiagramError, SimulationError, cut
+from cosim.errors import CosimError, DiagramError, SimulationError, cut, one_line
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
@@ -73,7 +73,8 @@ def _failure(exc: Exception, block: str, call: str, t: float) -> SimulationError
     if isinstance(exc, SimulationError):
         inner = f"{block}.{exc.block}" if exc.block else block
         return SimulationError(f"in block '{block}': {exc}", block=inner, port=exc.port, time=exc.time)
-    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: {exc}",
+    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: "
+                           f"{one_line(exc)}",  # one line, however long the block's message
                            block=block, time=t)
 
 

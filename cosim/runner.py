@@ -511,7 +511,7 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path]) ->
     unknown = [name for name in swaps if name not in diagram.blocks]
     if unknown:
         raise CosimError(f"--swap: diagram '{diagram.name}' of '{module.__file__}' has no block(s) "
-                         f"{', '.join(cut(u) for u in unknown)}; its blocks: {', '.join(diagram.blocks)}")
+                         f"{', '.join(u if u.isidentifier() else brief(u) for u in unknown)}; its blocks: {', '.join(diagram.blocks)}")
     copied = swap_parameters(module)
     missing = [f"'{name}.{key}'" for name in swaps for key in copied.get(name, ())
                if key not in diagram.blocks[name].parameters]

@@ -79,6 +79,7 @@ def _check(key: str, value: Any, field: Field, problems: list[str]) -> Any:
             return value
         if field.length is not None and len(value) != field.length:
             problems.append(f"{key} must have {field.length} elements, got {len(value)}")
+            return value  # one problem per key
         for v in value:
             before = len(problems)
             _check_number(key, v, field, problems)
@@ -123,5 +124,5 @@ def load_toml(path: str | Path) -> dict[str, Any]:
                                       f"position {exc.start})"]) from exc
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SchemaError(str(path), [f"not valid TOML: {str(exc).splitlines()[0]}"]) from exc
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: e.g. an integer of 5000 digits
+        raise SchemaError(str(path), [f"not valid TOML: {cut(str(exc).splitlines()[0] if str(exc) else exc, 200)}"]) from exc
