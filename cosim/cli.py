@@ -217,11 +217,15 @@ def _graph(args: argparse.Namespace) -> int:
                                     scenario_parameters)
     from cosim.drawing import draw_diagram
 
+    from cosim.files import atomic_path
+
     module = load_diagram_file(args.file)
     params = scenario_parameters(module, args.scenario)
     params.update(parse_assignments(args.sets))
-    path = draw_diagram(build_diagram(module, params), args.out)
-    print(f"wrote {path}")
+    diagram = build_diagram(module, params)
+    with atomic_path(args.out) as tmp:  # no half-drawn picture under its name
+        draw_diagram(diagram, tmp)
+    print(f"wrote {args.out}")
     return 0
 
 
@@ -231,9 +235,12 @@ def _export_fmu(args: argparse.Namespace) -> int:
 
     if os.getcwd() not in sys.path:  # MODULE may be a file in the working directory (the console
         sys.path.insert(0, os.getcwd())  # script, unlike python -m, does not put it on sys.path)
+    from cosim.files import atomic_path
+
     arguments = keep_parameter_types(args.target, parse_assignments(args.sets))
-    path = export_fmu(args.target, args.out, arguments)
-    print(f"wrote {path}")
+    with atomic_path(args.out) as tmp:  # no half-written archive under its name
+        export_fmu(args.target, tmp, arguments)
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -166,7 +166,8 @@ def remove_previous_outputs(out: Path, keep: tuple[str, ...] = ()) -> None:
     """Remove what an earlier run wrote into ``out``: the files its summary lists (only inside
     ``out``), the standard names and leftover temporary files; but not those named in ``keep``."""
     previous = read_summary(out) or {}
-    listed = previous.get("files") if isinstance(previous.get("files"), list) else []
+    ours = isinstance(previous.get("config"), dict) and "diagram_sha256" in previous["config"]
+    listed = previous.get("files") if ours and isinstance(previous.get("files"), list) else []
     root = out.resolve()
     for name in [*listed, *STANDARD_FILES]:
         if not isinstance(name, str) or name in keep:
