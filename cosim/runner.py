@@ -50,6 +50,7 @@ import math
 import os
 import pickle
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -388,11 +389,17 @@ def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, 
         summary.update(status=status, t_reached=t_reached, setup_s=(warm if t_warm is not None else time.perf_counter()) - start,
                        wall_time_s=wall if t_warm is not None else 0.0,
                        real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None)
-        if prepared:
-            _write_outputs(module, result, summary, config, out, checkpoints, simulation, signals,
-                           draw=status == "completed" or figures_when_stopped)
+        if prepared:  # figures: not after a signal came once the run had completed, nor after a second one
+            draw = signals.signum is None if status == "completed" else figures_when_stopped and not signals.repeated
+            if not draw and signals.signum is not None:
+                summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
+            _write_outputs(module, result, summary, config, out, checkpoints, simulation, signals, draw=draw)
     if failure is not None:
         raise failure
+    if status == "completed" and signals.signum is not None:  # the signal came after the last step
+        raise Interrupted(f"{signal_name(signals.signum)} after the run completed: "
+                          f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
+                          signal=signals.signum, result=result, summary=summary)
     if status == "interrupted":
         where = (f"; results so far in {out}/ (continue with: cosim run --resume {out})"
                  if prepared and (out / CHECKPOINT_FILE).exists() else f"; results so far in {out}/" if prepared else "")
@@ -432,12 +439,15 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
     if not draw or result is None or not len(result):
         return
+    if signals.enabled and summary["status"] != "completed":
+        print(f"cosim: results written to {out}/; drawing the figures (a second Ctrl-C skips them)",
+              file=sys.stderr, flush=True)
     signals.phase = "figures"
     try:
         figures, entries = _draw(module, result, out, summary["params"], summary["scenario"])
     except KeyboardInterrupt:
         signals.phase = "writing"
-        summary["figures_skipped"] = "a second signal"
+        summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
     except Exception as exc:
         signals.phase = "writing"
         if summary["status"] != "completed":  # the run's own failure or interruption stays the news
