@@ -84,6 +84,19 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
         resume_run(tmp_path / "cut")
 
 
+def test_a_signal_after_the_last_step_skips_the_figures_and_still_reports_the_signal(tmp_path):
+    def at_the_end(t, t_end):
+        if t >= t_end:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(Interrupted, match="SIGTERM after the run completed: figures skipped") as info:
+        run_file(FIRST_ORDER, t_end=0.5, out=tmp_path, progress=at_the_end, handle_signals=True)
+    assert info.value.exit_code == 143
+    written = summary(tmp_path)
+    assert written["status"] == "completed" and written["figures_skipped"] == "SIGTERM"
+    assert len(Result.load(tmp_path / "result.npz")) == 501 and not (tmp_path / "signals.png").exists()
+
+
 @pytest.mark.slow
 def test_resume_after_kill_9_gives_the_uninterrupted_run_bit_for_bit(tmp_path):
     args = ["--t-end", "8", "--set", "delay=0.002", "--no-progress"]
