@@ -70,17 +70,26 @@ class Result:
         path = Path(path)
         if path.suffix not in (".npz", ".csv"):
             raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
-        with atomic_path(path) as tmp:
-            if path.suffix == ".npz":
-                arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
-                np.savez(tmp, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
-            else:
-                header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
-                table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
-                with tmp.open("w", newline="") as f:
-                    writer = csv.writer(f)
-                    writer.writerow(header)
-                    writer.writerows(table.tolist())
+        with atomic_path(path) as tmp:  # a temporary file of the same suffix, renamed onto path
+            self._save_to(tmp)
+        return path
+
+    def _save_to(self, path: str | Path) -> Path:
+        """Write to ``path`` itself (not atomically); the format follows its suffix."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == ".npz":
+            arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
+            np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
+        elif path.suffix == ".csv":
+            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+            table = np.column_stack([self.t] + list(self._data.values())) if self._data else self.t[:, None]
+            with path.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(header)
+                writer.writerows(table.tolist())
+        else:
+            raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
         return path
 
     @classmethod
