@@ -40,8 +40,11 @@ Determinism
 -----------
 The order depends only on block and port names, never on insertion or connection order; the same
 diagram and inputs give the same bits. A NaN or Inf in any output stops the run with
-``SimulationError`` naming block, port and time; ``error.result`` holds everything recorded until
-the last finite communication point.
+``SimulationError`` naming the block and port that produced it (the first non-finite output in
+evaluation order, not a consumer downstream) and the time; ``error.result`` holds everything
+recorded until the last completed communication point, which is appended when it is off the
+recording grid (as is an end time off the grid). ``Simulation.request_stop()`` (e.g. from a signal
+handler) ends a run at the next communication point.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ import numpy as np
 from cosim.block import Block, Port, Signals, check_name, snapshot
 from cosim.clock import whole_steps
 from cosim.diagram import Diagram, split_element
-from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation
+from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation, cut, one_line
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
@@ -70,7 +73,8 @@ def _failure(exc: Exception, block: str, call: str, t: float) -> SimulationError
     if isinstance(exc, SimulationError):
         inner = f"{block}.{exc.block}" if exc.block else block
         return SimulationError(f"in block '{block}': {exc}", block=inner, port=exc.port, time=exc.time)
-    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: {exc}",
+    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: "
+                           f"{one_line(exc)}",  # one line, however long the block's message
                            block=block, time=t)
 
 
@@ -402,8 +406,15 @@ class Master:
         return math.isfinite(np.dot(v, v)) or bool(np.isfinite(v).all())
 
     def first_nonfinite(self) -> str | None:
-        """The first output (by name) holding a NaN or Inf, or None when all are finite."""
-        return next((n for n, v in self.values.items() if not np.isfinite(v).all()), None)
+        """The output that made a NaN or Inf, or None when all are finite: the first non-finite
+        one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
+        it (finite), so the block that produced the value is named, not one that consumed it."""
+        order: list[str] = []
+        for item, _ in self._item_list:
+            for evaluation in ([e for e, _ in item.members] if isinstance(item, _Loop) else [item]):
+                order.extend(evaluation.names)
+        return next((n for n in dict.fromkeys(order + sorted(self.values))
+                     if not np.isfinite(self.values[n]).all()), None)
 
     def terminate(self) -> None:
         for block in self.diagram.blocks.values():
@@ -463,6 +474,8 @@ class Simulation:
         self.k = 0
         self.stopped: dict[str, Any] | None = None
         """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
+        self._stop_requested = False
+        self._last: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
         try:
             self.master.initialize(self.t0)
@@ -503,14 +516,19 @@ class Simulation:
         if not self.master.all_finite(k):
             bad = self.master.first_nonfinite()
             block, port = bad.split(".", 1)
-            raise SimulationError(f"output {bad} is not finite ({self.master.values[bad]}) at t = {t:.12g} s "
-                                  f"(block '{block}', port '{port}')", block=block, port=port, time=t)
+            reached = [n for n, v in self.master.values.items() if n != bad and not np.isfinite(v).all()]
+            downstream = f"; also non-finite: {cut(', '.join(reached), 160)}" if reached else ""
+            raise SimulationError(f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
+                                  f"(block '{block}', port '{port}' produced it{downstream})",
+                                  block=block, port=port, time=t)
 
     def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
         """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
 
         ``progress(t, t_end)`` is called about every 0.1 % of the run. On failure the
-        ``SimulationError`` carries the partial result in ``error.result``.
+        ``SimulationError`` carries the partial result in ``error.result``, up to the last
+        communication point completed. After ``request_stop()`` the run returns at the next
+        communication point (``self.t`` tells which).
         """
         k_end = whole_steps(t_end - self.t0, self.step, f"t_end - t0 (t_end = {t_end!r} s)")
         if k_end < self.k:
@@ -522,8 +540,13 @@ class Simulation:
         report_every = max(1, (k_end - k_start) // 1000)
         if self.stopped is not None:
             return self.result()
+        if self.k % every:
+            self._last = (self.k, values.copy())
         try:
             for k in range(self.k, k_end):
+                if self._stop_requested:
+                    self._stop_requested = False
+                    break
                 k_next = k + 1
                 t_next = t0 + k_next * step
                 try:
@@ -536,6 +559,8 @@ class Simulation:
                 self.k = k_next
                 if k_next % every == 0:
                     record(t_next, values)
+                else:  # the arrays, not copies: the master replaces them, never writes into them
+                    self._last = (k_next, values.copy())
                 if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
@@ -549,12 +574,24 @@ class Simulation:
         self._check_finite(t_next)
         self.k += 1
         self.recorder.record(t_next, self.master.values)
+        self._last = None
         self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
         self.meta["stopped"] = self.stopped
 
+    def request_stop(self) -> None:
+        """Make the running (or next) ``run`` return at its next communication point; safe to call
+        from a signal handler."""
+        self._stop_requested = True
+
     def result(self) -> Result:
-        """Everything recorded so far."""
-        return self.recorder.result(meta=self.meta)
+        """Everything recorded so far, ending at the current communication point: a point off the
+        recording grid (an end time or a failure between two recording points) is appended."""
+        result = self.recorder.result(meta=self.meta)
+        last = self._last
+        if last is None or last[0] != self.k or not self.k % self.record_every:
+            return result
+        return Result(np.append(result.t, self.t),
+                      {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals}, result.meta)
 
     def terminate(self) -> None:
         """End the run: let every block release its resources."""
@@ -579,6 +616,7 @@ class Simulation:
         self.master.set_state(checkpoint["master"])
         self.recorder.set_state(snapshot(checkpoint["recorder"]))
         self.k = int(checkpoint["k"])
+        self._last = None
 
 
 class Subsystem(Block):

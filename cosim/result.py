@@ -20,6 +20,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from cosim.errors import CosimError
+from cosim.files import atomic_path
 
 _CSV_COLUMN = re.compile(r"^(?P<name>.+?)(\[(?P<index>\d+)\])?$")
 _INTEGER = re.compile(r"^[-+]?\d+$")
@@ -70,7 +71,17 @@ class Result:
 
     # ----- files -------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``."""
+        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``. The file is
+        written atomically (``cosim.files.atomic_path``): complete under its name, or not at all."""
+        path = Path(path)
+        if path.suffix not in (".npz", ".csv"):
+            raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
+        with atomic_path(path) as tmp:  # a temporary file of the same suffix, renamed onto path
+            self._save_to(tmp)
+        return path
+
+    def _save_to(self, path: str | Path) -> Path:
+        """Write to ``path`` itself (not atomically); the format follows its suffix."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix == ".npz":

@@ -241,17 +241,16 @@ def test_cosim_run_isolate_fmus_writes_the_partial_result_of_a_crash(c_fmu, tmp_
     assert folders(private_tempdir) == []
 
 
-def test_cosim_sweep_isolate_fmus_reaches_the_runs_and_is_undone(monkeypatch):
+def test_cosim_sweep_isolate_fmus_reaches_the_runs(monkeypatch):
     seen = {}
 
     def fake_sweep(*args, **kwargs):
-        seen["env"] = os.environ.get("COSIM_ISOLATE_FMUS")
+        seen.update(kwargs)
         return {}
 
-    monkeypatch.delenv("COSIM_ISOLATE_FMUS", raising=False)
     monkeypatch.setattr("cosim.sweep.sweep_file", fake_sweep)
     assert main(["sweep", str(FAULTY_LOOP), "--scenarios", "*", "--isolate-fmus", "--no-progress"]) == 0
-    assert seen["env"] == "1" and "COSIM_ISOLATE_FMUS" not in os.environ
+    assert seen["isolate_fmus"] is True
 
 
 def test_a_sweep_with_isolated_fmus_survives_a_crashing_scenario(c_fmu, tmp_path):
