@@ -20,8 +20,10 @@ ParameterBinding (inline or .ssv)   ``FmuBlock.set_variable`` per parameter (wit
 OSP InitialValue                    the same, for parameters
 nested System                       a ``Subsystem``; its connectors are ``Identity`` blocks inside
 DefaultExperiment start, stop       ``simulation["t0"]``, ``simulation["t_end"]``
-SimulationInformation/              ``simulation["step"]`` (SSP); OSP: ``BaseStepSize``; an OSP
-FixedStepMaster stepSize            simulator's ``stepSize``: the block's ``period``
+OSP annotations (libcosim's):       ``simulation["step"]``; an SSD component's ``osp:StepSizeHint``
+FixedStepAlgorithm baseStepSize     or an OSP simulator's ``stepSize``: the block's ``period``
+(or SimulationInformation/          (OSP: ``BaseStepSize``)
+FixedStepMaster stepSize)
 ==================================  ===============================================================
 
 Every problem of the file (a missing FMU, an unknown connector, a type or size mismatch, a unit
@@ -57,6 +59,8 @@ SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 OSP = "{http://opensimulationplatform.com/MSMI/OSPSystemStructure}"
+OSPA = "{http://opensimulationplatform.com/SSP/OSPAnnotations}"
+"""The OSP annotations of an SSD that libcosim reads: the master step, and a component's step."""
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 VALUE_TAGS = ("Real", "Float64", "Float32", "Integer", "Int64", "Int32", "Boolean", "String", "Enumeration")
 
@@ -134,8 +138,12 @@ def _ssd_defaults(root: ElementTree.Element) -> dict[str, Any]:
         for key, attribute in (("t0", "startTime"), ("t_end", "stopTime")):
             if experiment.get(attribute) is not None:
                 simulation[key] = float(experiment.get(attribute))
+    algorithm = root.find(f"{SSD}DefaultExperiment/{SSD}Annotations/{SSC}Annotation/{OSPA}Algorithm/"
+                          f"{OSPA}FixedStepAlgorithm")
     master = root.find(f"{SSD}System/{SSD}SimulationInformation/{SSD}FixedStepMaster")
-    if master is not None and master.get("stepSize") is not None:
+    if algorithm is not None and algorithm.get("baseStepSize") is not None:
+        simulation["step"] = float(algorithm.get("baseStepSize"))
+    elif master is not None and master.get("stepSize") is not None:
         simulation["step"] = float(master.get("stepSize"))
     return simulation
 
@@ -287,7 +295,9 @@ class _Reader:
         if not source:
             self.problem(where, "no source attribute")
             return None
-        return self.fmu(_source_path(source, base), element.get("name", ""), where)
+        hint = element.find(f"{SSD}Annotations/{SSC}Annotation/{OSPA}StepSizeHint")
+        period = float(hint.get("value")) if hint is not None and hint.get("value") else None
+        return self.fmu(_source_path(source, base), element.get("name", ""), where, period)
 
     def fmu(self, path: Path, name: str, where: str, period: float | None = None) -> FmuBlock | None:
         if not path.is_file():
