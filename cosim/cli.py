@@ -106,6 +106,8 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--step", type=float, help="master step [s] (default: the file's SIMULATION['step'])")
     run.add_argument("--out", type=Path, help="output folder (default: results; with --resume: DIR)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    run.add_argument("--plot", nargs="+", metavar="SIGNAL",
+                     help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png")
     run.add_argument("--resume", type=Path, metavar="DIR",
                      help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
                           "(its configuration comes from the checkpoint)")
@@ -173,7 +175,7 @@ def _run(args: argparse.Namespace) -> int:
         given = [flag for flag, value in (("FILE", args.file), ("--scenario", args.scenario), ("--set", args.sets),
                                           ("--t-end", args.t_end), ("--step", args.step), ("--swap", args.swaps),
                                           ("--plant", args.plant), ("--loop-*", parse_loop_solver(args)),
-                                          ("--isolate-fmus", args.isolate_fmus))
+                                          ("--isolate-fmus", args.isolate_fmus), ("--plot", args.plot))
                  if value]
         if args.out is not None and args.out.resolve() != args.resume.resolve():
             given.append("--out")
@@ -194,7 +196,7 @@ def _run(args: argparse.Namespace) -> int:
             _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
                                   t_end=args.t_end, step=args.step, out=out, progress=bar, swaps=swaps,
                                   loop_solver=loop_solver, checkpoint_every=args.checkpoint_every,
-                                  handle_signals=True, isolate_fmus=args.isolate_fmus)
+                                  handle_signals=True, isolate_fmus=args.isolate_fmus, plot=args.plot)
     finally:
         if bar is not None:
             bar.close()

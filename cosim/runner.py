@@ -68,7 +68,7 @@ from cosim.result import Result
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
 RESULT_FILES = ("result.npz", "result.csv")
-STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png")
+STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
 CHECKPOINT_FORMAT = 1
 
@@ -100,7 +100,8 @@ def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
 def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapping[str, Any] | None = None,
                t_end: float | None = None, step: float | None = None,
                swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
-               module: ModuleType | None = None, isolate_fmus: bool = False) -> tuple[ModuleType, dict[str, Any]]:
+               module: ModuleType | None = None, isolate_fmus: bool = False,
+               plot: list[str] | None = None) -> tuple[ModuleType, dict[str, Any]]:
     """The diagram file's module and the checked configuration of one run (see the module docstring);
     every argument is checked here, before any output is touched."""
     module = module or load_diagram_file(path)
@@ -125,9 +126,20 @@ def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapp
     config = {"diagram": str(Path(path).resolve()), "diagram_sha256": file_sha256(path), "scenario": scenario,
               "params": params, "t_end": t_end, "options": options,
               "loop_solver": loop_solver_settings(loop_solver), "swaps": swaps, "isolate_fmus": bool(isolate_fmus),
+              "plot": _plot_patterns(plot),
               "swaps_sha256": {name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
                                for name, fmu in swaps.items()}}                      # names a missing one
     return module, config
+
+
+def _plot_patterns(plot: Any) -> list[str] | None:
+    if plot is None:
+        return None
+    if isinstance(plot, str):
+        plot = [plot]
+    if not all(isinstance(p, str) and p for p in plot):
+        raise CosimError(f"--plot takes signal names or glob patterns, got {brief(plot)}")
+    return list(plot)
 
 
 def comparable(config: Mapping[str, Any]) -> Any:
@@ -269,7 +281,8 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
              progress: Callable[[float, float], None] | None = None,
              swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
              checkpoint_every: float | None = None, handle_signals: bool = False,
-             figures_when_stopped: bool = True, isolate_fmus: bool = False) -> tuple[Result, dict[str, Any]]:
+             figures_when_stopped: bool = True, isolate_fmus: bool = False,
+             plot: list[str] | None = None) -> tuple[Result, dict[str, Any]]:
     """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
 
     ``swaps`` maps block names to FMU files that replace those blocks, ``loop_solver`` (a
@@ -278,12 +291,13 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     ``SimulationError`` (or ``CosimError``) after writing what it computed; an interrupted one
     raises ``Interrupted``. ``figures_when_stopped=False`` draws no figures for those.
     ``isolate_fmus`` hosts each swapped-in FMU in a child process (``FmuBlock(..., isolate=True)``):
-    a crash in the FMU is then an error with the partial result written.
+    a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
+    or glob patterns) also draws those signals into ``plot.png``.
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
     module, config = run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
-                                swaps=swaps, loop_solver=loop_solver, isolate_fmus=isolate_fmus)
+                                swaps=swaps, loop_solver=loop_solver, isolate_fmus=isolate_fmus, plot=plot)
     return _run(module, config, out, progress=progress, checkpoint_every=checkpoint_every,
                 handle_signals=handle_signals, figures_when_stopped=figures_when_stopped)
 
@@ -451,7 +465,7 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
               file=sys.stderr, flush=True)
     signals.phase = "figures"
     try:
-        figures, entries = _draw(module, result, out, summary["params"], summary["scenario"])
+        figures, entries = _draw(module, result, out, summary["params"], summary["scenario"], config.get("plot"))
     except KeyboardInterrupt:
         signals.phase = "writing"
         summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
@@ -471,7 +485,8 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
 
 
-def _draw(module, result: Result, out: Path, params, scenario) -> tuple[list[str], dict[str, Any]]:
+def _draw(module, result: Result, out: Path, params, scenario,
+          plot: list[str] | None = None) -> tuple[list[str], dict[str, Any]]:
     """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
     (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
     import shutil
@@ -484,6 +499,11 @@ def _draw(module, result: Result, out: Path, params, scenario) -> tuple[list[str
         else:
             _default_figure(result, staging / "signals.png")
             entries = {}
+        if plot:
+            if not result.select(plot):
+                raise CosimError(f"--plot {' '.join(plot)} matches no recorded signal; recorded: "
+                                 f"{cut(', '.join(result.signals), 400)}")
+            _default_figure(result, staging / "plot.png", plot)
         names = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
         entries = _relocated(entries, str(staging), str(out))
         for name in names:
@@ -548,12 +568,12 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path], is
     return swapped
 
 
-def _default_figure(result: Result, path: Path) -> None:
+def _default_figure(result: Result, path: Path, signals: list[str] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = result.plot()
+    fig = result.plot(signals)
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)

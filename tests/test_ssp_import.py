@@ -225,8 +225,10 @@ def test_cosim_run_and_graph_take_system_files(tmp_path, resources):
     path = write_ssd(tmp_path, [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
                      [connection("a:y2", "b:u"), connection("b:y2", "a:u")], stop=0.5)
     out = tmp_path / "out"
-    assert main(["run", str(path), "--out", str(out), "--set", "a.gain=0.25"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--set", "a.gain=0.25", "--plot", "a.y", "b.*"]) == 0
     res = Result.load(out / "result.npz")
     assert res.t[-1] == 0.5 and (out / "summary.json").exists() and (out / "result.csv").exists()
+    assert (out / "plot.png").stat().st_size > 1000 and "plot.png" in (out / "summary.json").read_text()
+    assert main(["run", str(path), "--out", str(tmp_path / "bad"), "--plot", "nothing.*"]) == 1
     assert main(["graph", str(path), "--out", str(tmp_path / "graph.png")]) == 0
     assert (tmp_path / "graph.png").stat().st_size > 1000
