@@ -111,6 +111,28 @@ def lag_plain_us(path: Path, steps: int, h: float = 1e-3) -> float:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def lag_libcosim_us(path: Path, steps: int, h: float = 1e-3) -> float | None:
+    """Microseconds per step of DNV's libcosim (libcosimpy, fixed-step algorithm) on the same FMU,
+    or None when libcosimpy is not installed."""
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    except ImportError:
+        return None
+    log_output_level(CosimLogLevel.ERROR)
+    with tempfile.TemporaryDirectory() as folder:
+        shutil.copy(path, Path(folder) / "lag.fmu")
+        (Path(folder) / "OspSystemStructure.xml").write_text(
+            '<?xml version="1.0" encoding="utf-8"?><OspSystemStructure '
+            'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
+            f'<StartTime>0.0</StartTime><BaseStepSize>{h!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>'
+            '<Simulators><Simulator name="lag" source="lag.fmu"/></Simulators><Connections/></OspSystemStructure>')
+        execution = CosimExecution.from_osp_config_file(folder)
+        start = time.perf_counter()
+        execution.simulate_until(round(steps * h * 1e9))
+        return (time.perf_counter() - start) / steps * 1e6
+
+
 def bench_lag(repeats: int, steps: int = 20000) -> None:
     from fmus.testmodels import build_fmu
 
@@ -126,6 +148,10 @@ def bench_lag(repeats: int, steps: int = 20000) -> None:
           f"plain fmpy doStep + getReal loop {min(plain):.2f} us (median {statistics.median(plain):.2f})")
     print(f"  ratio {min(ours) / min(plain):.2f}x (min/min), "
           f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x")
+    with tempfile.TemporaryDirectory() as folder:
+        libcosim = lag_libcosim_us(build_fmu("lag", "2.0", "cs", folder), steps)
+    if libcosim is not None:
+        print(f"  DNV libcosim (libcosimpy, fixedStep, its worker threads) on the same FMU: {libcosim:.2f} us a step")
 
 
 def bench_isolation(repeats: int, steps: int = 5000) -> None:

@@ -289,6 +289,8 @@ class Master:
         self._fresh = _RateTable([(f"{name}.{port.name}", self.moduli[name])
                                   for name, block in sorted(blocks.items()) for port in block.output_ports.values()
                                   if port.type == "real"])
+        self._fresh_always = self._fresh.due(0) if all(m == 1 for m in self.moduli.values()) else None
+        """The real outputs, when all are computed at every point (no sampled block)."""
 
     def _compile_steps(self) -> None:
         """Who is stepped when: all stateful blocks (Jacobi), or sampled ones first, continuous ones
@@ -307,6 +309,9 @@ class Master:
                 steps_before[first_item[n]].append((blocks[n].do_step, self.inputs[n]))
         self._sweep = _RateTable([((tuple(before), item), m) for before, (item, m) in zip(steps_before, items)])
         self._tail = [(blocks[n].do_step, self.inputs[n]) for n in continuous if n not in first_item]
+        every_step = self.method == "jacobi" and all(m == 1 for m in self.moduli.values())
+        self._every_step = (self._steps.due(0), self._items.due(0)) if every_step else None
+        """Jacobi without sampled blocks (the common case): the fixed lists of what runs at each step."""
 
     @staticmethod
     def _moduli(diagram: Diagram, step: float | None) -> dict[str, int]:
@@ -347,7 +352,17 @@ class Master:
 
         A block that raises ``StopSimulation`` ends the run after this step: every other block is
         still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
-        if self.method == "jacobi":
+        if self._every_step is not None:
+            steps, items = self._every_step
+            for do_step, inputs, _ in steps:
+                try:  # _step inlined: this runs at every step of every block
+                    do_step(t, h, inputs)
+                except Exception as exc:
+                    self._step_failed(exc, do_step, t, h)
+            k_next = k + 1
+            for item in items:
+                item.run(t_next, k_next)
+        elif self.method == "jacobi":
             self._run_steps(self._steps.due(k), t, h)
             k_next = k + 1
             for item in self._items.due(k_next):
@@ -394,7 +409,7 @@ class Master:
         unless an element is NaN or Inf (or so large that its square overflows, when the exact
         check decides); a lone scalar is checked as a float."""
         values = self.values
-        names = self._fresh.due(0) if k is None else self._fresh.due(k)
+        names = self._fresh_always if self._fresh_always is not None else self._fresh.due(k or 0)
         if not names:
             return True
         if len(names) == 1:

@@ -488,7 +488,7 @@ class FmuBlock(Block):
     def do_step(self, t: float, h: float, u: Signals) -> None:
         if not self._running or self._adapter.fatal:
             self._require_running("do_step")
-        if self.kind == "cs":
+        if self._exchange is None:  # co-simulation
             self._set_inputs(u, self._in_channels)
             self._inputs_sent = True
             outcome = self._cs_step(t, h)
