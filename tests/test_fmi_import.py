@@ -103,12 +103,15 @@ def test_model_exchange_agrees_with_fmpy_cvode(c_fmu, version, fmu_kind, kind):
     np.testing.assert_allclose(ours["ball.h"][:, 0], theirs["h"], atol=1e-5)
 
 
-@pytest.mark.parametrize("version, fmu_kind, kind", ALL, ids=ids(ALL))
-@pytest.mark.parametrize("integrator", ["cvode", "rk4"])
+STAIRCASE = [(*case, integrator) for case in ALL for integrator in (("cvode", "rk4") if case[2] == "me" else ("-",))]
+"""Every version x kind, model exchange with both integrators (co-simulation has none of ours)."""
+
+
+@pytest.mark.parametrize("version, fmu_kind, kind, integrator", STAIRCASE,
+                         ids=[f"{v}-{k}-{i}" for v, _, k, i in STAIRCASE])
 def test_staircase_counts_time_events(c_fmu, version, fmu_kind, kind, integrator):
-    if kind == "cs" and integrator == "rk4":
-        pytest.skip("the integrator is a model-exchange option")
-    block = FmuBlock("s", c_fmu("staircase", version, fmu_kind), kind=kind, integrator=integrator)
+    options = {"integrator": integrator} if kind == "me" else {}
+    block = FmuBlock("s", c_fmu("staircase", version, fmu_kind), kind=kind, **options)
     ours, _ = simulate(block, 4.5, step=0.125)
     counter = np.floor(ours.t + 1e-9).astype(int)
     assert ours["s.counter"][:, 0].tolist() == counter.tolist()
