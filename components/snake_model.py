@@ -124,8 +124,6 @@ class SnakeModel(ContinuousBlock):
 
     def parameters_changed(self) -> None:
         super().parameters_changed()
-        if "theta_dot0" not in self.parameters:  # still declaring (called from ContinuousBlock.__init__)
-            return
         P = self._model_params()
         if (P.n_links, P.n_thrusters) != (self.P.n_links, self.P.n_thrusters):
             raise BlockError(f"block '{self.name}': the model has {P.n_links} links and {P.n_thrusters} thrusters, "

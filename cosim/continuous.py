@@ -33,7 +33,9 @@ class ContinuousBlock(Block):
         self.add_parameter("rtol", rtol, description="relative tolerance of scipy integrators")
         self.add_parameter("atol", atol, description="absolute tolerance of scipy integrators")
         self.x = np.zeros(0)
-        self.parameters_changed()
+        # Only the integrator's own part: a subclass's parameters_changed runs after its parameters
+        # are declared, so the subclass calls it at the end of its __init__ (no "still declaring" guards).
+        self._configure_integrator()
 
     # ----- to be written by the model's author -------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -57,6 +59,12 @@ class ContinuousBlock(Block):
 
     # ----- the block contract ------------------------------------------------------------
     def parameters_changed(self) -> None:
+        """Re-make the integrator; a subclass that overrides this calls ``super().parameters_changed()``
+        and calls ``self.parameters_changed()`` at the end of its own ``__init__`` if it validates or
+        derives anything (``ContinuousBlock.__init__`` does not call it: the subclass is not ready)."""
+        self._configure_integrator()
+
+    def _configure_integrator(self) -> None:
         p = self.parameter
         self.integrator = make_integrator(p("integrator"), substeps=p("substeps"), rtol=p("rtol"), atol=p("atol"))
         self._compiled_rk4 = self.rk4_step if p("integrator") == "rk4" else None

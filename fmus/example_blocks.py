@@ -39,7 +39,7 @@ class MassSpringDamper(ContinuousBlock):
 
     def parameters_changed(self) -> None:
         super().parameters_changed()
-        if "x0" in self.parameters and not self.parameter("m") > 0:
+        if not self.parameter("m") > 0:
             raise BlockError(f"block '{self.name}': mass m must be positive, got {self.parameter('m')!r}")
 
     def initial_state(self) -> np.ndarray:

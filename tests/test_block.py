@@ -126,3 +126,25 @@ def test_a_rejected_parameter_value_is_not_kept():
     with pytest.raises(BlockError, match="does not fit"):
         g.set_parameter("gain", [1.0, 2.0, 3.0])
     assert np.array_equal(g.parameter("gain"), [1.0, 2.0])
+
+
+def test_continuous_block_leaves_parameters_changed_to_the_subclass():
+    """ContinuousBlock.__init__ configures only its integrator: a subclass's parameters_changed
+    reads its own parameters without a "still declaring" guard (it failed with a KeyError when
+    the base __init__ called the hook), and set_parameter still re-makes the integrator."""
+
+    class Checked(Decay):
+        def __init__(self, name, **options):
+            super().__init__(name, **options)
+            self.parameters_changed()
+
+        def parameters_changed(self):
+            super().parameters_changed()
+            if not self.parameter("a") > 0:
+                raise BlockError("a must be positive")
+
+    b = Checked("b")
+    with pytest.raises(BlockError, match="positive"):
+        b.set_parameter("a", -1.0)
+    b.set_parameter("integrator", "scipy:RK45")
+    assert b._compiled_rk4 is None

@@ -49,8 +49,6 @@ class RigidBody(ContinuousBlock):
 
     def parameters_changed(self) -> None:
         super().parameters_changed()
-        if "omega0" not in self.parameters:
-            return  # still declaring parameters
         try:
             self.J = inertia_matrix(self.parameter("J"), what=f"block '{self.name}' parameter J")
         except ValueError as exc:
