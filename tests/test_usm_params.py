@@ -146,3 +146,16 @@ def test_volume_per_mass_makes_the_robot_buoyant_and_zero_inertia_scale_is_refus
                                rtol=1e-12, atol=1e-9)
     with pytest.raises(UsmParamsError, match="rigid_inertia_scale"):
         UsmParams(rigid_inertia_scale=0.0)
+
+
+def test_the_model_library_does_not_import_the_framework():
+    """components/usm/ is plain model code: no import of cosim (UsmParamsError is a ValueError)."""
+    import ast
+    from pathlib import Path
+
+    for path in sorted((Path(__file__).parents[1] / "components" / "usm").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not [n for n in names if n.split(".")[0] == "cosim"], f"{path.name} imports {names}"
+    assert issubclass(UsmParamsError, ValueError)

@@ -18,13 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import CosimError
-
 Z_AXIS, Y_AXIS = 2, 1
 
 
-class UsmParamsError(CosimError, ValueError):
-    """A parameter of the USM model is invalid; the message names the field."""
+class UsmParamsError(ValueError):
+    """A parameter of the USM model is invalid; the message names the field.
+
+    A plain ``ValueError``: the model library ``components.usm`` does not import the framework. The
+    blocks that load parameters (``SnakeModel``, ``JointControl``, ...) turn it into ``cosim.BlockError``."""
 
 
 def _meta(unit: str, source: str, doc: str) -> dict[str, str]:
