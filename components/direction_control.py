@@ -73,12 +73,14 @@ class DirectionControl(Block):
     ``base_angles`` (2, rad) [theta_y0, theta_z0] of (5.9) before saturation; ``phi`` (1, rad).
     Parameters: ``k_P`` (Table 6.1: 2), ``k_D`` (s, Table 6.1: 3), ``shape`` (uniform, linear,
     exponential), ``alpha`` (exponential shape), ``theta_max`` (rad, joint limit, 90 deg),
-    ``joints_per_axis`` m (4), ``period`` (s; None: every master step).
+    ``joints_per_axis`` m (4), ``period`` (s; None: every master step; 2 ms by default, as in
+    diagrams/path_following.py: at 10 ms the k_D loop of (5.9) through the 1 kHz joint servo flips
+    sign every sample, see that file's docstring).
     """
 
     def __init__(self, name: str = "direction_control", *, k_P: float = 2.0, k_D: float = 3.0,
                  shape: str = "uniform", alpha: float = 1.0, theta_max: float = np.pi / 2,
-                 joints_per_axis: int = 4, period: float | None = 0.01):
+                 joints_per_axis: int = 4, period: float | None = 0.002):
         super().__init__(name, period=period)
         self.add_parameter("k_P", float(k_P), unit="rad/rad", description="proportional gain of (5.9)")
         self.add_parameter("k_D", float(k_D), unit="s", description="derivative gain of (5.9)")

@@ -143,3 +143,8 @@ def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
     assert phi[-1] < 0.5 * phi[0]
     assert theta[20, 0] < 0.0 and theta[20, 1] < 0.0  # first turning right (z-joints) and up (y-joints)
     assert np.abs(theta).max() < np.pi / 2
+
+
+def test_default_period_is_the_diagrams_stable_2_ms():
+    """At 10 ms (the old default) the k_D loop of (5.9) flips sign every sample (test_path_following_*)."""
+    assert DirectionControl().period == 0.002
