@@ -110,8 +110,7 @@ class JointControl(Block):
 
     def compute_outputs(self, t, u):
         compensate, k_P, k_D, rate_max, torque_max = self._law
-        n_j = self.model.n_joints
-        x = u["x"]
-        theta, theta_dot = x[7:7 + n_j], x[13 + n_j:]
-        g_theta = joint_hydrostatics(self.model, x) if compensate else np.zeros(n_j)
+        x, layout = u["x"], self.model.state_layout
+        theta, theta_dot = x[layout.theta], x[layout.theta_dot]
+        g_theta = joint_hydrostatics(self.model, x) if compensate else np.zeros(self.model.n_joints)
         return {"tau": joint_torques(theta, theta_dot, u["theta_ref"], g_theta, k_P, k_D, rate_max, torque_max)}

@@ -168,7 +168,6 @@ class SnakeModel(ContinuousBlock):
                                A.thruster_wrench, A.hydro, A.damping_on, A.quadrature_nodes)
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
-        A, n_j = self.P.arrays, self.P.n_joints
+        A = self.P.arrays
         p_e_I, q_e, nu_e = end_effector_state_kernel(A.lengths, A.axes, x)
-        return {"p": x[0:3].copy(), "q": x[3:7].copy(), "theta": x[7:7 + n_j].copy(), "nu": x[7 + n_j:13 + n_j].copy(),
-                "theta_dot": x[13 + n_j:].copy(), "x": x.copy(), "p_e": p_e_I, "q_e": q_e, "nu_e": nu_e}
+        return {**self.P.state_layout.split(x), "x": x.copy(), "p_e": p_e_I, "q_e": q_e, "nu_e": nu_e}

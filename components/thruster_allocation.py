@@ -87,11 +87,11 @@ class SurgeFeedback(Block):
 
     def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
         """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]."""
-        n_j = self.model.n_joints
-        zeta = x[7 + n_j:]
+        layout = self.model.state_layout
+        zeta = x[layout.zeta]
         if self.parameter("velocity_of") == "base":
-            return zeta[:3].copy()
-        return end_effector_twist(self.model, x[7:7 + n_j], zeta)[:3]
+            return zeta[:3].copy()  # v_1, the linear part of nu_1
+        return end_effector_twist(self.model, x[layout.theta], zeta)[:3]
 
     def initialize(self, t0: float) -> None:
         self.integral = 0.0
@@ -215,10 +215,10 @@ class ThrustAllocation(SurgeFeedback):
         """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt`` (with
         ``frame_change="none"``: a_c,lin in the controlled body's frame, a_c,ang in frame e)."""
         p, P = self.parameter, self.model
-        n_j = P.n_joints
-        theta, zeta = x[7:7 + n_j], x[7 + n_j:]
-        R_I_1 = base_rotation(x[3:7])
-        R_I_e = end_effector_pose(P, x[0:3], x[3:7], theta)[0]
+        layout = P.state_layout
+        theta, zeta = x[layout.theta], x[layout.zeta]
+        R_I_1 = base_rotation(x[layout.q])
+        R_I_e = end_effector_pose(P, x[layout.p], x[layout.q], theta)[0]
         R_1_e = R_I_1.T @ R_I_e
         omega_e = end_effector_twist(P, theta, zeta)[3:]
         v = self.controlled_velocity(x)
@@ -238,7 +238,7 @@ class ThrustAllocation(SurgeFeedback):
 
     def compute_outputs(self, t, u):
         x = u["x"]
-        theta = x[7:7 + self.model.n_joints]
+        theta = x[self.model.state_layout.theta]
         reference = self.parameter("forces_wrt")
         a_c = self.desired_acceleration(x, u)
         tau_c = mass_matrix(self.model, theta, reference)[:6, :6] @ a_c

@@ -159,3 +159,19 @@ def test_the_model_library_does_not_import_the_framework():
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             assert not [n for n in names if n.split(".")[0] == "cosim"], f"{path.name} imports {names}"
     assert issubclass(UsmParamsError, ValueError)
+
+
+@pytest.mark.parametrize("n_links", [1, 3, 9])
+def test_state_layout_tiles_the_plant_state_in_order(n_links):
+    """p, q, theta, nu, theta_dot cover x = [p_1_I, q, theta, nu_1, theta_dot] once each, in that
+    order, with the documented sizes; zeta = [nu; theta_dot]. Catches an off-by-one in any slice."""
+    from components.usm.state import StateLayout
+
+    P = UsmParams.chain(n_links) if n_links != 9 else UsmParams()
+    layout = P.state_layout
+    assert layout == StateLayout(n_links) and layout.size == P.n_state
+    x = np.arange(P.n_state, dtype=float)
+    parts = layout.split(x)
+    assert [parts[k].size for k in StateLayout.PARTS] == [3, 4, n_links - 1, 6, n_links - 1]
+    np.testing.assert_array_equal(np.concatenate([parts[k] for k in StateLayout.PARTS]), x)
+    np.testing.assert_array_equal(x[layout.zeta], np.concatenate([parts["nu"], parts["theta_dot"]]))

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from components.usm.state import StateLayout
+
 Z_AXIS, Y_AXIS = 2, 1
 
 
@@ -156,6 +158,11 @@ class UsmParams:
     def n_state(self) -> int:
         """Size of the plant state x = [p_1_I, q, theta, nu_1, theta_dot], 2 n + 11."""
         return 2 * self.n_links + 11
+
+    @cached_property
+    def state_layout(self) -> StateLayout:
+        """Where p, q, theta, nu, theta_dot (and zeta) sit in the plant state x."""
+        return StateLayout(self.n_links)
 
     @property
     def joint_axes(self) -> tuple[int, ...]:
