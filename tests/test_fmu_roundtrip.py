@@ -19,7 +19,7 @@ from fmpy.validation import validate_fmu
 
 from cosim.cli import main
 from cosim.fmi import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
-from cosim.fmi.export import FmuExportError, export_fmu
+from cosim.fmi.export import FmuExportError, bundled_packages, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
 from cosim.testing import assert_traces_equal, drive_block
 from fmus.example_blocks import MassSpringDamper
@@ -88,9 +88,18 @@ def test_fmu_declares_state_support_and_bundles_the_sources(fmus):
     md = read_model_description(str(fmus["msd"]))
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     names = zipfile.ZipFile(fmus["msd"]).namelist()
-    for module in ("cosim/fmi/slave.py", "cosim/block.py", "components/__init__.py", "fmus/example_blocks.py"):
+    for module in ("cosim/fmi/slave.py", "cosim/block.py", "fmus/example_blocks.py"):
         assert f"resources/{module}" in names
+    assert not [n for n in names if n.startswith("resources/components/")]  # fmus/ does not import it
     assert not [n for n in names if "__pycache__" in n or n.startswith("resources/fmus/build")]
+
+
+def test_bundled_packages_follow_the_imports_not_a_fixed_list():
+    """What an FMU carries is derived from the exported class's package and its imports: cosim
+    always, components for the plant (it imports cosim only), nothing installed (numpy, fmpy, ...)."""
+    assert bundled_packages("cosim") == ["cosim"]
+    assert bundled_packages("components") == ["cosim", "components"]
+    assert bundled_packages("fmus") == ["cosim", "fmus"]
 
 
 def test_cli_export_fmu_with_set(tmp_path, capsys):

@@ -4,8 +4,11 @@
 
 The FMU holds, in ``resources/``: a slave script whose class derives from
 ``cosim.fmi.slave.BlockSlave``, ``block_spec.txt`` (``MODULE:CLASS`` and the constructor arguments
-given with ``--set``, as Python literals), and clean copies of the source packages ``cosim``,
-``components`` and the package of ``MODULE``. pythonfmu puts ``resources/`` first on ``sys.path`` when
+given with ``--set``, as Python literals), and clean copies of the source packages the block needs:
+``cosim``, the top package of ``MODULE``, and every project package that those import, found by
+reading their import statements (``bundled_packages``; a project package is one that is neither in
+the standard library nor installed in site-packages, e.g. ``components`` for
+``components.snake_model:SnakeModel``). Nothing names the model packages here. pythonfmu puts ``resources/`` first on ``sys.path`` when
 it instantiates the FMU, so the FMU runs the code it was exported with, whatever is installed, in
 any Python that has numpy, scipy, numba and networkx (``cosim``'s imports; matplotlib only for
 plotting, which an FMU does not do).
@@ -15,9 +18,12 @@ See docs/fmu.md.
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import shutil
+import site
 import sys
+import sysconfig
 import tempfile
 from pathlib import Path
 from typing import Any, Mapping
@@ -27,8 +33,8 @@ import numpy as np
 from cosim.errors import CosimError
 from cosim.fmi.slave import BLOCK_SPEC_FILE, build_block, is_literal, load_block_class, write_block_spec
 
-BUNDLED_PACKAGES = ("cosim", "components")
-"""Source packages copied into every FMU, besides the package of the exported class."""
+FRAMEWORK_PACKAGE = "cosim"
+"""Copied into every FMU: the slave script derives from ``cosim.fmi.slave.BlockSlave``."""
 
 _NOT_BUNDLED = shutil.ignore_patterns("__pycache__", "*.pyc", "build", "*.fmu", ".pytest_cache")
 
@@ -82,8 +88,65 @@ def _literal(value: Any) -> Any:
 
 
 def _packages_of(target: str) -> list[str]:
-    top = target.partition(":")[0].split(".")[0]
-    return list(dict.fromkeys((*BUNDLED_PACKAGES, top)))
+    return bundled_packages(target.partition(":")[0].split(".")[0])
+
+
+def bundled_packages(top: str) -> list[str]:
+    """The source packages an FMU of a block from package ``top`` carries: ``cosim``, ``top`` and,
+    transitively, every project package that an ``import`` statement in them names (module-level or
+    not; relative imports stay inside their package). Installed and standard-library packages are
+    the FMU's environment, not its contents."""
+    found: list[str] = []
+    pending = [FRAMEWORK_PACKAGE, top]
+    while pending:
+        package = pending.pop(0)
+        if package in found:
+            continue
+        found.append(package)
+        pending += [name for name in _imported_top_packages(package) if name not in found and _is_project_package(name)]
+    return found
+
+
+def _package_files(package: str) -> list[Path]:
+    spec = importlib.util.find_spec(package)
+    if spec is None:
+        return []
+    if spec.submodule_search_locations:
+        return sorted(Path(list(spec.submodule_search_locations)[0]).rglob("*.py"))
+    return [Path(spec.origin)] if spec.origin and spec.origin.endswith(".py") else []
+
+
+def _imported_top_packages(package: str) -> list[str]:
+    names: dict[str, None] = {}
+    for path in _package_files(package):
+        try:
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+        except (OSError, SyntaxError, UnicodeDecodeError):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names.update(dict.fromkeys(alias.name.split(".")[0] for alias in node.names))
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names[node.module.split(".")[0]] = None
+    return list(names)
+
+
+def _is_project_package(name: str) -> bool:
+    """A package of this project's source tree: importable, and neither built in, nor in the standard
+    library, nor installed into site-packages."""
+    if name in sys.builtin_module_names or name in sys.stdlib_module_names:
+        return False
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return False
+    if spec is None or (spec.origin in (None, "built-in", "frozen") and not spec.submodule_search_locations):
+        return False
+    location = Path(list(spec.submodule_search_locations)[0] if spec.submodule_search_locations else spec.origin)
+    installed = {sysconfig.get_paths()[key] for key in ("stdlib", "platstdlib", "purelib", "platlib")}
+    installed.update(site.getsitepackages() + [site.getusersitepackages()])
+    location = location.resolve()
+    return not any(location.is_relative_to(Path(root).resolve()) for root in installed if root)
 
 
 def _stage_package(package: str, staging: Path) -> Path:
