@@ -7,6 +7,7 @@ from cosim.errors import BlockError
 from components.snake_model import SnakeModel
 from components.usm import dynamics as Dyn
 from components.usm.kinematics import link_poses
+from components.usm.link_model import added_mass_matrix, rigid_body_matrix
 from components.usm.params import UsmParams
 
 H = 1e-3  # the closed loop's plant step (SPEC 5)
@@ -86,12 +87,26 @@ def test_model_parameters_from_toml_variant_and_overrides(tmp_path):
     assert SnakeModel("usm", params_path=str(path), variant="standard").P.link_masses[0] == pytest.approx(14.3)
 
 
-def test_rigid_inertia_scale_changes_the_dynamics():
-    slow, fast = moving_start(), moving_start()
-    slow.set_parameter("rigid_inertia_scale", 2.0)
-    slow.initialize(0.0)
-    u = np.full(7, 5.0)
-    assert not np.allclose(run(slow, 0.1, u=u)["x"], run(fast, 0.1, u=u)["x"])
+def test_rigid_inertia_scale_scales_the_rigid_body_inertia_of_the_plant():
+    """SPEC 7: M_i = s M_R,i + M_A,i. With s = 2 set on the block, its kernel matrices are exactly
+    that, and at rest without drag and gravity the plant's acceleration solves M(theta) zeta_dot =
+    B(theta) u with them. Catches the scale applied to M_A (or to the sum), a block that keeps its
+    old model after set_parameter, and a derivative that does not use the scaled matrices."""
+    theta0 = np.random.default_rng(4).uniform(-0.5, 0.5, 8)
+    block = SnakeModel("usm", theta0=theta0, damping=False, hydrostatics=False)
+    block.set_parameter("rigid_inertia_scale", 2.0)
+    P = block.P
+    expected = [2.0 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb) + added_mass_matrix(l, P.radius, P.rho, P.C_a,
+                                                                                           P.alpha)
+                for m, l in zip(P.link_masses, P.link_lengths)]
+    np.testing.assert_allclose(P.arrays.M_links, expected, rtol=1e-14, atol=1e-14)
+    u = np.linspace(-5.0, 5.0, 7)
+    block.initialize(0.0)
+    zeta_dot = block.derivatives(0.0, block.x, {"u": u, "tau": np.zeros(8)})[P.state_layout.zeta]
+    B_u = Dyn.actuation_matrix(P, theta0) @ u
+    np.testing.assert_allclose(Dyn.mass_matrix(P, theta0) @ zeta_dot, B_u, rtol=1e-10, atol=1e-10)
+    unscaled = Dyn.mass_matrix(UsmParams(damping=False, hydrostatics=False), theta0) @ zeta_dot
+    assert np.abs(unscaled - B_u).max() > 1e-3
 
 
 def test_bad_parameters_raise_naming_them(tmp_path):
