@@ -10,7 +10,7 @@ import pytest
 
 from cosim import LoopSolver, Simulation, SimulationError
 from cosim.testing import assert_results_equal
-from test_master import first_order, implicit_sum, rich_diagram
+from example_diagrams import implicit_sum, rich_diagram
 
 
 @pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
@@ -37,7 +37,7 @@ def test_restoring_rewinds_the_same_simulation():
     assert_results_equal(sim.run(0.8), once)
 
 
-def test_checkpoint_is_a_deep_copy():
+def test_checkpoint_is_a_deep_copy(first_order):
     sim = Simulation(first_order(), step=0.01)
     sim.run(0.5)
     checkpoint = sim.save_checkpoint()
@@ -60,7 +60,7 @@ def test_checkpoint_with_an_algebraic_loop_resumes_bit_identically():
     assert_results_equal(resumed.run(1.0), reference)
 
 
-def test_checkpoint_of_another_simulation_is_refused_with_the_differences():
+def test_checkpoint_of_another_simulation_is_refused_with_the_differences(first_order):
     checkpoint = Simulation(first_order(), step=0.01).save_checkpoint()
     with pytest.raises(SimulationError, match=r"step: 0.01 against 0.02"):
         Simulation(first_order(), step=0.02).restore_checkpoint(checkpoint)

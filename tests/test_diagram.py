@@ -26,19 +26,6 @@ class Adder(Block):
         return {y: sum((u[i] for i in us), np.zeros(self.size)) for y, us in self.deps.items()}
 
 
-def first_order() -> Diagram:
-    d = Diagram("first_order")
-    d.add(Constant("ref", value=1.0))
-    d.add(Sum("err", signs="+-"))
-    d.add(Gain("k", gain=2.0))
-    d.add(Integrator("plant", x0=0.0))
-    d.connect("ref.y", "err.u1")
-    d.connect("plant.y", "err.u2")
-    d.connect("err.y", "k.u")
-    d.connect("k.y", "plant.u")
-    return d
-
-
 def problems_of(diagram: Diagram) -> list[str]:
     with pytest.raises(DiagramError) as info:
         diagram.validate()
@@ -46,7 +33,7 @@ def problems_of(diagram: Diagram) -> list[str]:
 
 
 # ----- validation ------------------------------------------------------------------------
-def test_valid_diagram_passes_and_add_returns_the_block():
+def test_valid_diagram_passes_and_add_returns_the_block(first_order):
     d = first_order()
     d.validate()
     extra = Gain("extra")
@@ -146,7 +133,7 @@ def test_add_rejects_a_non_block():
 
 
 # ----- port graph and order ----------------------------------------------------------------
-def test_port_graph_has_connection_and_declared_feedthrough_edges():
+def test_port_graph_has_connection_and_declared_feedthrough_edges(first_order):
     g = port_graph(first_order())
     assert g.nodes["err.u1"] == {"block": "err", "port": "u1", "kind": "input"}
     assert g.edges["ref.y", "err.u1"]["kind"] == "connection"
@@ -154,14 +141,14 @@ def test_port_graph_has_connection_and_declared_feedthrough_edges():
     assert not g.has_edge("plant.u", "plant.y")  # the integrator has no direct feedthrough
 
 
-def test_evaluation_order_follows_dataflow_with_name_tie_breaks():
+def test_evaluation_order_follows_dataflow_with_name_tie_breaks(first_order):
     order = evaluation_order(port_graph(first_order()), "first_order", allow_loops=False)
     # plant.y and ref.y need no input; 'plant' < 'ref' by name; then err (needs both), then k.
     assert order == [Evaluation("plant", ("y",)), Evaluation("ref", ("y",)),
                      Evaluation("err", ("y",)), Evaluation("k", ("y",))]
 
 
-def test_order_does_not_depend_on_insertion_or_connection_order():
+def test_order_does_not_depend_on_insertion_or_connection_order(first_order):
     reference = evaluation_order(port_graph(first_order()), "x", False)
     d = Diagram("first_order")
     for block in reversed(list(first_order().blocks.values())):
@@ -240,7 +227,7 @@ def test_false_loop_block_is_evaluated_twice_and_gets_the_right_value():
     np.testing.assert_array_equal(res["blk.y"][:, 0], [6.0, 6.0, 6.0])
 
 
-def test_integrator_in_the_feedback_path_breaks_the_loop():
+def test_integrator_in_the_feedback_path_breaks_the_loop(first_order):
     order = evaluation_order(port_graph(first_order()), "first_order", allow_loops=False)
     assert not any(isinstance(item, Loop) for item in order)
 

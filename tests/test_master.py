@@ -3,8 +3,6 @@ determinism, subsystems against their flattened diagrams, loops, NaN detection, 
 
 from __future__ import annotations
 
-import random
-
 import numpy as np
 import pytest
 
@@ -12,6 +10,7 @@ from cosim import (Block, CosimError, Diagram, DiagramError, LoopSolver, Simulat
                    Subsystem)
 from cosim.library import Constant, Gain, Integrator, Step, Sum, UnitDelay
 from cosim.testing import assert_results_equal
+from example_diagrams import Sampler, implicit_sum, rich_diagram
 
 
 class Clock(Block):
@@ -23,32 +22,6 @@ class Clock(Block):
 
     def compute_outputs(self, t, u):
         return {"y": np.array([t])}
-
-
-class Sampler(Block):
-    """Samples ``u`` at each do_step; output ``y`` is the last sample. Logs every call."""
-
-    def __init__(self, name: str, period: float | None = None):
-        super().__init__(name, period=period)
-        self.add_input("u", 1)
-        self.add_output("y", 1, depends_on=())
-        self.sample = np.zeros(1)
-        self.steps: list[tuple[float, float, float]] = []
-        self.outputs_at: list[float] = []
-
-    def compute_outputs(self, t, u):
-        self.outputs_at.append(t)
-        return {"y": self.sample.copy()}
-
-    def do_step(self, t, h, u):
-        self.steps.append((t, h, float(u["u"][0])))
-        self.sample = u["u"].copy()
-
-    def get_state(self):
-        return {"sample": self.sample.copy()}
-
-    def set_state(self, state):
-        self.sample = np.array(state["sample"], dtype=float)
 
 
 class Spoiler(Block):
@@ -64,19 +37,6 @@ class Spoiler(Block):
         return {"y": np.array([self.bad]) if t >= self.t_bad - 1e-12 else u["u"].copy()}
 
 
-def first_order(k: float = 2.0) -> Diagram:
-    d = Diagram("first_order")
-    d.add(Constant("ref", value=1.0))
-    d.add(Sum("err", signs="+-"))
-    d.add(Gain("k", gain=k))
-    d.add(Integrator("plant", x0=0.0))
-    d.connect("ref.y", "err.u1")
-    d.connect("plant.y", "err.u2")
-    d.connect("err.y", "k.u")
-    d.connect("k.y", "plant.u")
-    return d
-
-
 def oscillator() -> Diagram:
     """x'' = -x: pos' = vel, vel' = -pos, pos(0) = 1."""
     d = Diagram("oscillator")
@@ -90,7 +50,7 @@ def oscillator() -> Diagram:
 
 
 # ----- the issue's example and the master's order ---------------------------------------------
-def test_readme_example_gives_one_minus_exp():
+def test_readme_example_gives_one_minus_exp(first_order):
     res = Simulation(first_order(), step=0.001).run(t_end=5.0)
     y = res["plant.y"]
     assert y.shape == (5001, 1)
@@ -99,14 +59,14 @@ def test_readme_example_gives_one_minus_exp():
     np.testing.assert_allclose(y[:, 0], 1.0 - np.exp(-2.0 * res.t), atol=1e-3)
 
 
-def test_communication_points_are_t0_plus_k_step_never_accumulated():
+def test_communication_points_are_t0_plus_k_step_never_accumulated(first_order):
     res = Simulation(first_order(), step=0.1, t0=0.3).run(t_end=100.3)
     k = np.arange(1001)
     np.testing.assert_array_equal(res.t, 0.3 + k * 0.1)
 
 
 @pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
-def test_master_is_first_order_by_step_halving(method):
+def test_master_is_first_order_by_step_halving(first_order, method):
     steps = [0.02, 0.01, 0.005, 0.0025]
     errors = []
     for h in steps:
@@ -211,31 +171,6 @@ def test_period_that_is_not_a_multiple_of_the_step_names_the_block():
 
 
 # ----- determinism ------------------------------------------------------------------------------
-def rich_diagram(seed: int | None = None, method_loop: bool = False) -> Diagram:
-    """A diagram with feedback, a sampled block, a step source and a subsystem, blocks added and
-    connected in an order shuffled by ``seed``."""
-    inner = Diagram("inner")
-    inner.add(Gain("g", 0.7))
-    inner.add(Integrator("i", x0=0.2))
-    inner.connect("g.y", "i.u")
-    blocks = [Step("step", t_step=0.3, after=2.0), Sum("err", signs="+-"), Gain("k", gain=3.0),
-              Integrator("plant", x0=0.5), Sampler("s", period=0.04),
-              Subsystem("sub", inner, inputs={"u": "g.u"}, outputs={"y": "i.y"}),
-              Sum("mix", signs="++")]
-    connections = [("step.y", "err.u1"), ("plant.y", "err.u2"), ("err.y", "k.u"), ("k.y", "mix.u1"),
-                   ("s.y", "mix.u2"), ("mix.y", "plant.u"), ("plant.y", "s.u"), ("plant.y", "sub.u")]
-    if seed is not None:
-        rng = random.Random(seed)
-        rng.shuffle(blocks)
-        rng.shuffle(connections)
-    d = Diagram("rich")
-    for b in blocks:
-        d.add(b)
-    for c in connections:
-        d.connect(*c)
-    return d
-
-
 @pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
 def test_two_runs_and_shuffled_insertion_give_the_same_bits(method):
     reference = Simulation(rich_diagram(), step=0.01, method=method).run(1.0)
@@ -289,7 +224,7 @@ def test_subsystem_equals_its_flattened_diagram_bit_for_bit():
     assert flattened["plant.y"][-1, 0] > 1.0
 
 
-def test_subsystem_with_a_finer_inner_step_is_more_accurate():
+def test_subsystem_with_a_finer_inner_step_is_more_accurate(first_order):
     def wrapped(inner_step):
         inner = first_order()
         inner.blocks.pop("ref")
@@ -307,7 +242,7 @@ def test_subsystem_with_a_finer_inner_step_is_more_accurate():
     assert 8 < err_coarse / err_fine < 12
 
 
-def test_subsystem_state_is_a_copy_and_restores_its_outputs():
+def test_subsystem_state_is_a_copy_and_restores_its_outputs(first_order):
     sub = Subsystem("sub", first_order(), outputs={"y": "plant.y"})
     d = Diagram("outer")
     d.add(sub)
@@ -321,18 +256,6 @@ def test_subsystem_state_is_a_copy_and_restores_its_outputs():
 
 
 # ----- algebraic loops -----------------------------------------------------------------------
-def implicit_sum(loop_gain: float) -> Diagram:
-    """s = 3 - loop_gain * s, an algebraic loop with the solution 3 / (1 + loop_gain)."""
-    d = Diagram("implicit")
-    d.add(Constant("r", 3.0))
-    d.add(Sum("s", signs="+-"))
-    d.add(Gain("g", gain=loop_gain))
-    d.connect("r.y", "s.u1")
-    d.connect("s.y", "g.u")
-    d.connect("g.y", "s.u2")
-    return d
-
-
 def test_loop_solver_finds_the_fixed_point():
     res = Simulation(implicit_sum(0.5), step=0.1, loop_solver=LoopSolver(tol=1e-13)).run(0.3)
     np.testing.assert_allclose(res["s.y"][:, 0], 2.0, rtol=1e-12)
@@ -389,7 +312,7 @@ def test_loop_solver_rejects_bad_settings():
 
 # ----- failures ----------------------------------------------------------------------------
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
-def test_nonfinite_output_stops_the_run_naming_block_port_time_and_keeps_the_partial_result(bad):
+def test_nonfinite_output_stops_the_run_naming_block_port_time_and_keeps_the_partial_result(first_order, bad):
     d = first_order()
     d.add(Spoiler("spoil", t_bad=0.05, bad=bad))
     d.connect("plant.y", "spoil.u")
@@ -448,7 +371,7 @@ def test_exception_in_a_block_names_block_call_and_time_and_keeps_the_result():
     assert len(info.value.result) == 4
 
 
-def test_bad_simulation_arguments_are_named():
+def test_bad_simulation_arguments_are_named(first_order):
     with pytest.raises(CosimError, match="unknown method 'rk4'"):
         Simulation(first_order(), step=0.1, method="rk4")
     with pytest.raises(CosimError, match="step must be a positive number"):
@@ -464,7 +387,7 @@ def test_bad_simulation_arguments_are_named():
 
 
 # ----- recording, progress, continuing ----------------------------------------------------------
-def test_recording_of_chosen_signals_at_a_chosen_interval():
+def test_recording_of_chosen_signals_at_a_chosen_interval(first_order):
     res = Simulation(first_order(), step=0.001, record=["plant.*", "k.y"], record_interval=0.01).run(5.0)
     assert res.signals == ["k.y", "plant.y"]
     assert len(res) == 501
@@ -473,7 +396,7 @@ def test_recording_of_chosen_signals_at_a_chosen_interval():
     np.testing.assert_array_equal(res["plant.y"], full["plant.y"][::10])
 
 
-def test_progress_is_reported_at_most_every_tenth_of_a_percent_and_reaches_the_end():
+def test_progress_is_reported_at_most_every_tenth_of_a_percent_and_reaches_the_end(first_order):
     calls = []
     Simulation(first_order(), step=0.001).run(5.0, progress=lambda t, t_end: calls.append((t, t_end)))
     assert 900 <= len(calls) <= 1001
@@ -502,7 +425,7 @@ def test_failure_inside_a_subsystem_names_the_subsystem_and_the_inner_block():
     assert info.value.block == "sub.f"
 
 
-def test_progress_reaches_the_end_of_a_continued_run():
+def test_progress_reaches_the_end_of_a_continued_run(first_order):
     sim = Simulation(first_order(), step=0.01)
     sim.run(0.33)
     calls = []

@@ -9,7 +9,6 @@ import pytest
 from cosim import Block, Diagram, Simulation, SimulationError
 from cosim.library import Constant, Gain, Integrator
 from cosim.testing import assert_results_equal
-from test_master import first_order
 
 
 class BadAfter(Block):
@@ -82,7 +81,7 @@ def test_a_state_that_blows_up_is_named_not_the_blocks_downstream(method):
     assert info.value.time == pytest.approx(0.05)
 
 
-def test_partial_result_reaches_the_last_completed_step_off_the_recording_grid():
+def test_partial_result_reaches_the_last_completed_step_off_the_recording_grid(first_order):
     d = first_order()
     d.add(BadAfter("spoil", t_bad=0.055))
     d.connect("plant.y", "spoil.u")
@@ -95,7 +94,7 @@ def test_partial_result_reaches_the_last_completed_step_off_the_recording_grid()
     assert partial["plant.y"][-1, 0] == fine["plant.y"][-1, 0]
 
 
-def test_an_end_time_off_the_recording_grid_is_recorded_exactly_and_a_continued_run_keeps_the_grid():
+def test_an_end_time_off_the_recording_grid_is_recorded_exactly_and_a_continued_run_keeps_the_grid(first_order):
     sim = Simulation(first_order(), step=0.005, record_interval=0.1)
     res = sim.run(0.125)
     np.testing.assert_allclose(res.t, [0.0, 0.1, 0.125])
@@ -106,7 +105,7 @@ def test_an_end_time_off_the_recording_grid_is_recorded_exactly_and_a_continued_
     assert_results_equal(continued, Simulation(first_order(), step=0.005, record_interval=0.1).run(0.3))
 
 
-def test_request_stop_returns_at_the_next_point_and_the_run_continues_bit_for_bit():
+def test_request_stop_returns_at_the_next_point_and_the_run_continues_bit_for_bit(first_order):
     sim = Simulation(first_order(), step=0.001, record_interval=0.01)
 
     def stop_after_a_third(t, t_end):

@@ -1,0 +1,74 @@
+"""Diagrams and blocks shared by the master's and the checkpoint tests (a helper, not a test module;
+the first-order loop is the ``first_order`` fixture of conftest.py)."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+
+from cosim import Block, Diagram, Subsystem
+from cosim.library import Constant, Gain, Integrator, Step, Sum
+
+
+class Sampler(Block):
+    """Samples ``u`` at each do_step; output ``y`` is the last sample. Logs every call."""
+
+    def __init__(self, name: str, period: float | None = None):
+        super().__init__(name, period=period)
+        self.add_input("u", 1)
+        self.add_output("y", 1, depends_on=())
+        self.sample = np.zeros(1)
+        self.steps: list[tuple[float, float, float]] = []
+        self.outputs_at: list[float] = []
+
+    def compute_outputs(self, t, u):
+        self.outputs_at.append(t)
+        return {"y": self.sample.copy()}
+
+    def do_step(self, t, h, u):
+        self.steps.append((t, h, float(u["u"][0])))
+        self.sample = u["u"].copy()
+
+    def get_state(self):
+        return {"sample": self.sample.copy()}
+
+    def set_state(self, state):
+        self.sample = np.array(state["sample"], dtype=float)
+
+
+def rich_diagram(seed: int | None = None, method_loop: bool = False) -> Diagram:
+    """A diagram with feedback, a sampled block, a step source and a subsystem, blocks added and
+    connected in an order shuffled by ``seed``."""
+    inner = Diagram("inner")
+    inner.add(Gain("g", 0.7))
+    inner.add(Integrator("i", x0=0.2))
+    inner.connect("g.y", "i.u")
+    blocks = [Step("step", t_step=0.3, after=2.0), Sum("err", signs="+-"), Gain("k", gain=3.0),
+              Integrator("plant", x0=0.5), Sampler("s", period=0.04),
+              Subsystem("sub", inner, inputs={"u": "g.u"}, outputs={"y": "i.y"}),
+              Sum("mix", signs="++")]
+    connections = [("step.y", "err.u1"), ("plant.y", "err.u2"), ("err.y", "k.u"), ("k.y", "mix.u1"),
+                   ("s.y", "mix.u2"), ("mix.y", "plant.u"), ("plant.y", "s.u"), ("plant.y", "sub.u")]
+    if seed is not None:
+        rng = random.Random(seed)
+        rng.shuffle(blocks)
+        rng.shuffle(connections)
+    d = Diagram("rich")
+    for b in blocks:
+        d.add(b)
+    for c in connections:
+        d.connect(*c)
+    return d
+
+
+def implicit_sum(loop_gain: float) -> Diagram:
+    """s = 3 - loop_gain * s, an algebraic loop with the solution 3 / (1 + loop_gain)."""
+    d = Diagram("implicit")
+    d.add(Constant("r", 3.0))
+    d.add(Sum("s", signs="+-"))
+    d.add(Gain("g", gain=loop_gain))
+    d.connect("r.y", "s.u1")
+    d.connect("s.y", "g.u")
+    d.connect("g.y", "s.u2")
+    return d
