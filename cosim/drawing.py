@@ -6,6 +6,7 @@ connections are drawn back to the left), so the picture reads left to right like
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import networkx as nx
@@ -54,6 +55,50 @@ def _box_size(block) -> tuple[float, float]:
     return width, 1.0 + PORT_PITCH * rows
 
 
+@dataclass
+class DiagramLayout:
+    """Where ``draw_diagram`` puts everything, in drawing units (y grows upwards, tops at or below 0).
+
+    ``column``: block -> column; ``box``: block -> (x of the left edge, y of the top, width, height);
+    ``port_xy``: "block.port" -> the point on the box edge where its arrow starts (output, right edge)
+    or ends (input, left edge); ``arrows``: one (source port, destination port, backward) per
+    connection, backward when it is drawn right to left (feedback); ``right`` and ``bottom``: the extent.
+    """
+
+    column: dict[str, int]
+    box: dict[str, tuple[float, float, float, float]]
+    port_xy: dict[str, tuple[float, float]]
+    arrows: list[tuple[str, str, bool]]
+    right: float
+    bottom: float
+
+
+def diagram_layout(diagram) -> DiagramLayout:
+    """The positions of the boxes, ports and arrows of ``diagram`` (see ``DiagramLayout``)."""
+    column = block_columns(diagram)
+    size = {name: _box_size(block) for name, block in diagram.blocks.items()}
+    n_columns = max(column.values(), default=0) + 1
+    widths = [max([size[n][0] for n in diagram.blocks if column[n] == c], default=2.0) for c in range(n_columns)]
+    lefts = np.concatenate([[0.0], np.cumsum([w + 1.8 for w in widths])])
+    tops = [0.0] * n_columns
+    box: dict[str, tuple[float, float, float, float]] = {}
+    for name in diagram.blocks:  # insertion order fixes the order within a column
+        c, (w, h) = column[name], size[name]
+        box[name] = (float(lefts[c] + (widths[c] - w) / 2), tops[c], w, h)
+        tops[c] -= h + 0.9
+    port_xy: dict[str, tuple[float, float]] = {}
+    for name, block in diagram.blocks.items():
+        x, top, w, _ = box[name]
+        for ports, px in ((block.input_ports, x), (block.output_ports, x + w)):
+            for k, port in enumerate(ports.values()):
+                port_xy[f"{name}.{port.name}"] = (px, top - 0.9 - PORT_PITCH * k)
+    arrows = []
+    for src, dst in diagram.connections:
+        src_port, dst_port = split_element(src)[0], split_element(dst)[0]
+        arrows.append((src_port, dst_port, not port_xy[dst_port][0] > port_xy[src_port][0]))
+    return DiagramLayout(column, box, port_xy, arrows, float(lefts[-1]), min(tops))
+
+
 def draw_diagram(diagram, out: str | Path) -> Path:
     """Write a picture of ``diagram`` to ``out`` (PNG, SVG or PDF by suffix); returns the path."""
     import matplotlib
@@ -62,38 +107,24 @@ def draw_diagram(diagram, out: str | Path) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyBboxPatch
 
-    column = block_columns(diagram)
-    size = {name: _box_size(block) for name, block in diagram.blocks.items()}
-    n_columns = max(column.values(), default=0) + 1
-    widths = [max([size[n][0] for n in diagram.blocks if column[n] == c], default=2.0) for c in range(n_columns)]
-    lefts = np.concatenate([[0.0], np.cumsum([w + 1.8 for w in widths])])
-    tops = [0.0] * n_columns
-    box: dict[str, tuple[float, float, float, float]] = {}  # name -> (x, y of the top, width, height)
-    for name in diagram.blocks:  # insertion order fixes the order within a column
-        c, (w, h) = column[name], size[name]
-        box[name] = (lefts[c] + (widths[c] - w) / 2, tops[c], w, h)
-        tops[c] -= h + 0.9
-    fig, ax = plt.subplots(figsize=(1.1 * lefts[-1] + 1.0, 0.9 * max(-min(tops), 2.0) + 1.2))
-    port_xy: dict[str, tuple[float, float]] = {}
+    layout = diagram_layout(diagram)
+    fig, ax = plt.subplots(figsize=(1.1 * layout.right + 1.0, 0.9 * max(-layout.bottom, 2.0) + 1.2))
     for name, block in diagram.blocks.items():
-        x, top, w, h = box[name]
-        ins, outs = list(block.input_ports.values()), list(block.output_ports.values())
+        x, top, w, h = layout.box[name]
         ax.add_patch(FancyBboxPatch((x, top - h), w, h, boxstyle="round,pad=0.05", fc="#e8f0fb", ec="#2c5d9e"))
         ax.text(x + w / 2, top - 0.22, name, ha="center", va="center", fontsize=9, weight="bold")
         ax.text(x + w / 2, top - 0.5, type(block).__name__, ha="center", va="center", fontsize=7, color="#555")
-        for side, ports, px in (("in", ins, x), ("out", outs, x + w)):
-            for k, port in enumerate(ports):
-                py = top - 0.9 - PORT_PITCH * k
-                port_xy[f"{name}.{port.name}"] = (px, py)
+        for side, ports in (("in", block.input_ports), ("out", block.output_ports)):
+            for port in ports.values():
+                px, py = layout.port_xy[f"{name}.{port.name}"]
                 ax.text(px + (0.07 if side == "in" else -0.07), py, _port_label(port), fontsize=7,
                         ha="left" if side == "in" else "right", va="center")
-    for src, dst in diagram.connections:
-        (x0, y0), (x1, y1) = port_xy[split_element(src)[0]], port_xy[split_element(dst)[0]]
-        style = "arc3,rad=0.0" if x1 > x0 else "arc3,rad=-0.35"
-        ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
+    for src, dst, backward in layout.arrows:
+        style = "arc3,rad=-0.35" if backward else "arc3,rad=0.0"
+        ax.annotate("", xy=layout.port_xy[dst], xytext=layout.port_xy[src],
                     arrowprops=dict(arrowstyle="->", color="#333", lw=1.0, connectionstyle=style))
-    ax.set_xlim(-0.5, lefts[-1] - 1.3)
-    ax.set_ylim(min(tops) + 0.4, 0.5)
+    ax.set_xlim(-0.5, layout.right - 1.3)
+    ax.set_ylim(layout.bottom + 0.4, 0.5)
     ax.set_aspect("equal")
     ax.axis("off")
     ax.set_title(f"diagram '{diagram.name}'")
