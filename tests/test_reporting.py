@@ -210,6 +210,8 @@ def test_a_run_that_blew_up_is_drawn_up_to_where_its_numbers_end(result, tmp_pat
     assert np.isfinite(x_e_I[:250]).all() and np.isnan(x_e_I[250:]).all()
     view = BodyView(broken, P, samples=np.array([200, 300]))
     view.draw(200)
+    assert len(view.link_lines) == P.n_links  # else the all() below would hold for no lines at all
+    assert all(len(line.get_data_3d()[0]) > 0 for line in view.link_lines)  # the body, while finite
     x_window = view.ax.get_xlim()
     view.draw(300)
     assert all(len(line.get_data_3d()[0]) == 0 for line in view.link_lines)
