@@ -44,7 +44,8 @@ def block_costs(calls: int = 2000) -> dict[str, float]:
     calls_of = {
         "plant.do_step (RK4)": lambda: plant.do_step(0.0, STEP, inputs),
         "plant.compute_outputs": lambda: plant.compute_outputs(0.0, inputs),
-        "joints.compute_outputs": lambda: diagram.blocks["joints"].compute_outputs(0.0, {"x": y["x"], "theta_ref": theta_ref}),
+        "joints.compute_outputs": lambda: diagram.blocks["joints"].compute_outputs(0.0, {"x": y["x"],
+                                                                                      "theta_ref": theta_ref}),
         "effort.do_step": lambda: diagram.blocks["effort"].do_step(0.0, STEP, inputs),
         "guidance.compute_outputs (100 Hz)": lambda: guidance.compute_outputs(0.0, guidance_in),
         "direction.compute_outputs (500 Hz)": lambda: diagram.blocks["direction"].compute_outputs(0.0, direction_in),

@@ -177,7 +177,8 @@ class ThrustAllocation(SurgeFeedback):
         self.add_parameter("forces_wrt", forces_wrt, description="wrench reference: 'end' (effector) or 'base'")
         self.add_parameter("thrusters", thrusters, description="'all' or 'longitudinal' (5.22)")
         self.add_parameter("frame_change", frame_change,
-                           description="'rotate' a_c into the frame of forces_wrt (SPEC 4) or 'none' (as the thesis reads)")
+                           description="'rotate' a_c into the frame of forces_wrt (SPEC 4) "
+                                       "or 'none' (as the thesis reads)")
         self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
         self.add_input("omega_ref_e", 3, unit="rad/s", description="reference angular velocity (5.5), frame e")
         self.add_input("alpha_ref_e", 3, unit="rad/s2", description="feed-forward R_I_e'(x_ref x x_ref_ddot)")

@@ -10,7 +10,8 @@
 
 A port is named ``"block.port"``; one element of a vector port ``"block.port[i]"`` (0-based, as the
 columns of a result CSV): ``d.connect("a.y[2]", "b.u[0]")`` carries one value. An input fed
-element by element takes its other elements from its default. ``add`` and ``connect`` only record; ``validate`` (called by
+element by element takes its other elements from its default. ``add`` and ``connect`` only record;
+``validate`` (called by
 ``cosim.Simulation`` and ``cosim.Subsystem``) checks the whole diagram and reports every problem in
 one ``DiagramError``: unknown blocks or ports, outputs used as destinations and inputs as sources,
 size mismatches, type mismatches (a connection may only widen: boolean -> integer -> real), inputs

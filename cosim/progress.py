@@ -41,7 +41,8 @@ class ProgressBar:
         gained = frac - self._first
         eta = elapsed * (1.0 - frac) / gained if gained > 0 else float("inf")
         bar = "#" * filled + "-" * (self.width - filled)
-        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  {t:.4g}/{t_end:.4g} {self.unit}  eta {eta:4.0f} s")
+        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  {t:.4g}/{t_end:.4g} {self.unit}"
+                          f"  eta {eta:4.0f} s")
         self.stream.flush()
         self._drawn = True
 

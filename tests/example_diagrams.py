@@ -44,12 +44,25 @@ def rich_diagram(seed: int | None = None, method_loop: bool = False) -> Diagram:
     inner.add(Gain("g", 0.7))
     inner.add(Integrator("i", x0=0.2))
     inner.connect("g.y", "i.u")
-    blocks = [Step("step", t_step=0.3, after=2.0), Sum("err", signs="+-"), Gain("k", gain=3.0),
-              Integrator("plant", x0=0.5), Sampler("s", period=0.04),
-              Subsystem("sub", inner, inputs={"u": "g.u"}, outputs={"y": "i.y"}),
-              Sum("mix", signs="++")]
-    connections = [("step.y", "err.u1"), ("plant.y", "err.u2"), ("err.y", "k.u"), ("k.y", "mix.u1"),
-                   ("s.y", "mix.u2"), ("mix.y", "plant.u"), ("plant.y", "s.u"), ("plant.y", "sub.u")]
+    blocks = [
+        Step("step", t_step=0.3, after=2.0),
+        Sum("err", signs="+-"),
+        Gain("k", gain=3.0),
+        Integrator("plant", x0=0.5),
+        Sampler("s", period=0.04),
+        Subsystem("sub", inner, inputs={"u": "g.u"}, outputs={"y": "i.y"}),
+        Sum("mix", signs="++"),
+    ]
+    connections = [
+        ("step.y", "err.u1"),
+        ("plant.y", "err.u2"),
+        ("err.y", "k.u"),
+        ("k.y", "mix.u1"),
+        ("s.y", "mix.u2"),
+        ("mix.y", "plant.u"),
+        ("plant.y", "s.u"),
+        ("plant.y", "sub.u"),
+    ]
     if seed is not None:
         rng = random.Random(seed)
         rng.shuffle(blocks)

@@ -122,7 +122,7 @@ def _accessor(md, name, what):
     t = var.type
     if t == "Enumeration":
         t = "Integer" if md.fmiVersion in ("1.0", "2.0") else "Int64"
-    return var, getattr(var, "valueReference"), t, what + t
+    return var, var.valueReference, t, what + t
 
 
 def get(fmu, md, name):

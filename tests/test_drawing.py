@@ -29,8 +29,12 @@ def test_first_order_reads_left_to_right_with_the_feedback_drawn_back(first_orde
         for port in block.output_ports:
             px, py = layout.port_xy[f"{name}.{port}"]
             assert px == x + w and top - h < py < top
-    assert sorted(layout.arrows) == [("err.y", "k.u", False), ("k.y", "plant.u", False),
-                                     ("plant.y", "err.u2", True), ("ref.y", "err.u1", False)]
+    assert sorted(layout.arrows) == [
+        ("err.y", "k.u", False),
+        ("k.y", "plant.u", False),
+        ("plant.y", "err.u2", True),
+        ("ref.y", "err.u1", False),
+    ]
     assert draw_diagram(d, tmp_path / "d.png").stat().st_size > 5000
 
 

@@ -80,7 +80,8 @@ def test_model_structure_lists_the_direct_dependencies(fmus):
     deps = {u.variable.name: [v.name for v in u.dependencies] for u in md.outputs}
     assert deps == {"x[1]": [], "x[2]": [], "a": ["f"]}
     assert [u.variable.name for u in md.initialUnknowns] == ["x[1]", "x[2]", "a"]
-    gain_deps = {u.variable.name: [v.name for v in u.dependencies] for u in read_model_description(str(fmus["gain"])).outputs}
+    gain_outputs = read_model_description(str(fmus["gain"])).outputs
+    gain_deps = {u.variable.name: [v.name for v in u.dependencies] for u in gain_outputs}
     assert gain_deps["y[1]"] == ["u[1]", "u[2]"]
 
 
@@ -107,7 +108,8 @@ def test_cli_export_fmu_with_set(tmp_path, capsys):
     assert main(["export-fmu", "cosim.library:UnitDelay", "--out", str(out), "--set", "x0=[1.5, 2.5]"]) == 0
     assert "wrote" in capsys.readouterr().out
     md = read_model_description(str(out))
-    assert {v.name: v.start for v in md.modelVariables if v.causality == "parameter"} == {"x0[1]": "1.5", "x0[2]": "2.5"}
+    parameters = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+    assert parameters == {"x0[1]": "1.5", "x0[2]": "2.5"}
 
 
 @pytest.mark.parametrize("target, arguments, words", [

@@ -33,7 +33,8 @@ def synthetic_result(t_end=60.0, n=301, y0=10.0, drop=()):
     q_e = np.array([rot_to_quat(h[0]) for h in head])
     twist = np.column_stack([0.5 + 0.01 * np.sin(t), 0.02 * np.cos(t), -0.01 * t / t_end, np.zeros((n, 3))])
     data = {
-        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist, "plant.theta_dot": np.gradient(theta, t, axis=0),
+        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist,
+        "plant.theta_dot": np.gradient(theta, t, axis=0),
         "plant.p_e": p_e, "plant.q_e": q_e, "plant.nu_e": 1.1 * twist,
         "guidance.x_ref_I": np.column_stack([np.ones(n), -0.1 * p_e[:, 1], -0.1 * p_e[:, 2]]) / np.sqrt(
             1.0 + 0.01 * (p_e[:, 1] ** 2 + p_e[:, 2] ** 2))[:, None],

@@ -122,7 +122,8 @@ def test_linear_transformations_and_unit_conversions(tmp_path, resources):
         units=units)
     system = read_system(path)
     blocks = system.diagram.blocks
-    transforms = {(b.parameter("factor"), b.parameter("offset")) for n, b in blocks.items() if n.startswith("transform_")}
+    transforms = {(b.parameter("factor"), b.parameter("offset"))
+                  for n, b in blocks.items() if n.startswith("transform_")}
     assert transforms == {(2.0, 1.0), (0.001, 0.0), (1.0, 273.15)}
     res = run(system.diagram, t_end=2**-6)
     np.testing.assert_array_equal(res["transform_1.y"][:, 0], 2.0 * res["src.y"][:, 0] + 1.0)

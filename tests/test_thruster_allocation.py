@@ -204,7 +204,8 @@ def locked_joint_acceleration_of_end_effector(u):
     return adjoint_inverse(*pose_of_end_effector_in_base(theta)) @ nu_1_dot
 
 
-@pytest.mark.parametrize("axis, swing, name", [(2, (4, -1.0), "heave up, nose up"), (5, (1, 1.0), "yaw left, nose left")])
+@pytest.mark.parametrize("axis, swing, name", [(2, (4, -1.0), "heave up, nose up"),
+                                               (5, (1, 1.0), "yaw left, nose left")])
 def test_a_wrench_asked_about_the_end_effector_is_made_there(axis, swing, name):
     """Straight robot at rest, all thrusters, forces w.r.t. e: asking +10 along z_e (heave up) or
     about z_e (yaw left) gives thrusts whose wrench about e, summed from Table C.2, is that wrench;

@@ -229,7 +229,8 @@ def test_state_derivative_solves_the_equation_of_motion(seed):
     R = quat_to_rot(q)
     np.testing.assert_allclose(x_dot[:3], R @ zeta[:3], atol=1e-13)  # (4.13)
     eta, eps = q[0], q[1:]
-    np.testing.assert_allclose(x_dot[3:7], 0.5 * np.concatenate([[-eps @ zeta[3:6]], eta * zeta[3:6] + np.cross(eps, zeta[3:6])]))
+    omega = zeta[3:6]
+    np.testing.assert_allclose(x_dot[3:7], 0.5 * np.concatenate([[-eps @ omega], eta * omega + np.cross(eps, omega)]))
     np.testing.assert_allclose(x_dot[7:15], zeta[6:])
 
 

@@ -279,7 +279,8 @@ def mass_matrix(P, theta, reference: str = "base") -> np.ndarray:
     reference="end" the matrix for the generalized velocity [nu_e; theta_dot] (J_end,i, 4.31)."""
     A = P.arrays
     if _reference(reference) == "end":
-        return congruence_sum_kernel(end_effector_jacobians_kernel(A.lengths, A.axes, checked_vector(theta, P.n_joints, "theta")),
+        theta = checked_vector(theta, P.n_joints, "theta")
+        return congruence_sum_kernel(end_effector_jacobians_kernel(A.lengths, A.axes, theta),
                                      A.M_links)
     M = np.empty((P.n_dof, P.n_dof))
     mass_matrix_kernel(A.lengths, _joint_rotations(P, theta), A.axes, A.M_links, M)

@@ -168,7 +168,9 @@ def remove_stale_folders(tempdir: str | Path | None = None) -> list[Path]:
             continue
         pid = int(match.group(1))
         try:
-            if not entry.is_dir(follow_symlinks=False) or (uid is not None and entry.stat(follow_symlinks=False).st_uid != uid):
+            if not entry.is_dir(follow_symlinks=False):
+                continue
+            if uid is not None and entry.stat(follow_symlinks=False).st_uid != uid:
                 continue
         except OSError:
             continue

@@ -223,7 +223,8 @@ class FmuBlock(Block):
         parameters = by_causality["parameter"] + by_causality["structuralParameter"]
         for name, group in group_variables(parameters, self.path, self.name).items():
             starts = group.starts()
-            value = None if starts is None else (starts[0] if not group.shape else np.array(starts).reshape(group.shape))
+            value = None if starts is None else \
+                (starts[0] if not group.shape else np.array(starts).reshape(group.shape))
             self.add_parameter(name, value, unit=group.unit, description=group.description,
                                structural=group.first.causality == "structuralParameter")
             self._parameter_groups[name] = group
@@ -356,8 +357,8 @@ class FmuBlock(Block):
                     if member.name == variable:
                         whole = group.n_values == 1 or len(group.variables) == 1
                         return name, None if whole else index, causality
-        raise FmuVariableError(f"no input or output variable '{variable}' (it has: "
-                               f"{', '.join(v.name for g in (*self._inputs.values(), *self._outputs.values()) for v in g.variables)})",
+        known = ", ".join(v.name for g in (*self._inputs.values(), *self._outputs.values()) for v in g.variables)
+        raise FmuVariableError(f"no input or output variable '{variable}' (it has: {known})",
                                fmu=self.path, instance=self.name)
 
     def set_variable(self, variable: str, value: Any) -> None:

@@ -8,10 +8,10 @@ given with ``--set``, as Python literals), and clean copies of the source packag
 ``cosim``, the top package of ``MODULE``, and every project package that those import, found by
 reading their import statements (``bundled_packages``; a project package is one that is neither in
 the standard library nor installed in site-packages, e.g. ``components`` for
-``components.snake_model:SnakeModel``). Nothing names the model packages here. pythonfmu puts ``resources/`` first on ``sys.path`` when
-it instantiates the FMU, so the FMU runs the code it was exported with, whatever is installed, in
-any Python that has numpy, scipy, numba and networkx (``cosim``'s imports; matplotlib only for
-plotting, which an FMU does not do).
+``components.snake_model:SnakeModel``). Nothing names the model packages here. pythonfmu puts
+``resources/`` first on ``sys.path`` when it instantiates the FMU, so the FMU runs the code it was
+exported with, whatever is installed, in any Python that has numpy, scipy, numba and networkx
+(``cosim``'s imports; matplotlib only for plotting, which an FMU does not do).
 In a process that has imported ``cosim`` already (our own ``FmuBlock``), that copy is used instead.
 See docs/fmu.md.
 """

@@ -225,7 +225,8 @@ class BlockSlave(Fmi2Slave):
                 vrs.append(self._new_vr())
                 self._units[vrs[-1]] = port.unit
                 self._reals.append(0.0)
-                self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                            variability=Fmi2Variability.continuous,
                                             description=port.description, getter=lambda: None))
             self._outputs[port.name] = np.array(vrs, dtype=np.intp)
         # a port's value references are consecutive: slices of the value array for the per-step copies
@@ -257,7 +258,7 @@ class BlockSlave(Fmi2Slave):
 
     def _parameter_value(self, name: str) -> Any:
         vrs, shape, dtype = self._parameter_layout[name]
-        if dtype == object:
+        if dtype.kind == "O":  # Python objects (strings, ...)
             return self._others[int(vrs[0])]
         if dtype.kind == "f":
             values = self._reals_array[vrs]
@@ -266,7 +267,7 @@ class BlockSlave(Fmi2Slave):
         return values.reshape(shape) if shape else values.reshape(()).item()
 
     # ----- model description ------------------------------------------------------------------
-    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
         """pythonfmu's description with exact start values (``repr``, 17 digits, where pythonfmu writes
         16), the units of Real variables and an honest ModelStructure: per output, the inputs it
         depends on directly."""
@@ -304,7 +305,8 @@ class BlockSlave(Fmi2Slave):
     def _index_variables(self) -> None:
         """Per value reference: its type code and causality, as arrays for vectorised checks."""
         kinds = (Real, Integer, Boolean, String)
-        self._type_code = np.array([next(i for i, k in enumerate(kinds) if isinstance(v, k)) for v in self.vars.values()])
+        self._type_code = np.array([next(i for i, k in enumerate(kinds) if isinstance(v, k))
+                                    for v in self.vars.values()])
         causality = [v.causality for v in self.vars.values()]
         self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
         self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)

@@ -129,7 +129,8 @@ def group_variables(variables: Iterable[Any], fmu: Path, instance: str) -> dict[
             members[port_name(variable.name)].append(((), variable))
             continue
         match = _ELEMENT.match(variable.name)
-        base, index = (match["base"], tuple(int(i) for i in match["index"].split(","))) if match else (variable.name, ())
+        base, index = (match["base"], tuple(int(i) for i in match["index"].split(","))) if match \
+            else (variable.name, ())
         members[port_name(base)].append((index, variable))
     groups = {}
     for name, entries in members.items():
