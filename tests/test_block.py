@@ -130,7 +130,7 @@ def test_a_rejected_parameter_value_is_not_kept():
 
 def test_continuous_block_leaves_parameters_changed_to_the_subclass():
     """ContinuousBlock.__init__ configures only its integrator: a subclass's parameters_changed
-    reads its own parameters without a "still declaring" guard (it failed with a KeyError when
+    reads its own parameters without a "still declaring" guard (it fails with "no parameter 'a'" when
     the base __init__ called the hook), and set_parameter still re-makes the integrator."""
 
     class Checked(Decay):
