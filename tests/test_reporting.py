@@ -33,7 +33,8 @@ def synthetic_result(t_end=60.0, n=301, y0=10.0, drop=()):
     q_e = np.array([rot_to_quat(h[0]) for h in head])
     twist = np.column_stack([0.5 + 0.01 * np.sin(t), 0.02 * np.cos(t), -0.01 * t / t_end, np.zeros((n, 3))])
     data = {
-        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist, "plant.theta_dot": np.gradient(theta, t, axis=0),
+        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist,
+        "plant.theta_dot": np.gradient(theta, t, axis=0),
         "plant.p_e": p_e, "plant.q_e": q_e, "plant.nu_e": 1.1 * twist,
         "guidance.x_ref_I": np.column_stack([np.ones(n), -0.1 * p_e[:, 1], -0.1 * p_e[:, 2]]) / np.sqrt(
             1.0 + 0.01 * (p_e[:, 1] ** 2 + p_e[:, 2] ** 2))[:, None],
@@ -210,6 +211,8 @@ def test_a_run_that_blew_up_is_drawn_up_to_where_its_numbers_end(result, tmp_pat
     assert np.isfinite(x_e_I[:250]).all() and np.isnan(x_e_I[250:]).all()
     view = BodyView(broken, P, samples=np.array([200, 300]))
     view.draw(200)
+    assert len(view.link_lines) == P.n_links  # else the all() below would hold for no lines at all
+    assert all(len(line.get_data_3d()[0]) > 0 for line in view.link_lines)  # the body, while finite
     x_window = view.ax.get_xlim()
     view.draw(300)
     assert all(len(line.get_data_3d()[0]) == 0 for line in view.link_lines)
