@@ -31,14 +31,15 @@ LINE_LIMIT = 1000
 """Characters of one line of an error message; longer ones are cut with '...'."""
 
 SWAP_HELP = ("replace block BLOCK of the built diagram by the FMI 2.0 co-simulation FMU PATH.fmu "
-             "(repeatable); only the parameters the diagram file lists in SWAP_PARAMETERS (e.g. the "
+             "(repeatable); only the parameters the diagram file's study lists in swap_parameters (e.g. the "
              "initial state) are copied from the native block, the model parameters are the FMU's own")
 
 
 
 def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) -> None:
     parser.add_argument("file", nargs="?" if optional_file else None,
-                        help="diagram file: a Python file defining build(**params) -> Diagram")
+                        help="diagram file: a Python file defining STUDY = cosim.study.Study(build=...) or "
+                             "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml)")
     parser.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
                         help="override a build parameter (repeatable); VALUE is a Python literal or text")
     parser.add_argument("--scenario", help="a named scenario of the diagram file")
@@ -47,16 +48,20 @@ def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) ->
 def _add_swaps(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--swap", dest="swaps", action="append", metavar="BLOCK=PATH.fmu", default=[],
                         help=SWAP_HELP)
-    parser.add_argument("--plant", type=Path, metavar="PATH.fmu", help="shorthand for --swap plant=PATH.fmu")
+    parser.add_argument("--plant", type=Path, metavar="PATH.fmu",
+                        help="shorthand for --swap PLANT=PATH.fmu, PLANT the block the diagram file's study names "
+                             "its plant (Study(plant=...); 'plant' in a file without STUDY)")
     parser.add_argument("--isolate-fmus", action="store_true",
                         help="host each swapped-in FMU in a child process: a crash in the FMU becomes an "
                              "error naming FMU, call and signal, with the partial result written")
 
 
-def parse_swaps(pairs: list[str], plant: Path | None) -> dict[str, Path]:
-    """``["plant=a.fmu"]`` and ``--plant`` -> ``{"plant": Path("a.fmu")}``; each block at most once."""
+def parse_swaps(pairs: list[str], plant: Path | None = None, study=None) -> dict[str, Path]:
+    """``["plant=a.fmu"]`` and ``--plant a.fmu`` -> ``{"plant": Path("a.fmu")}``; each block at most
+    once. ``--plant`` swaps the block ``study`` (a ``cosim.study.Study``) names its plant."""
     swaps: dict[str, Path] = {}
-    for pair in pairs + ([f"plant={plant}"] if plant is not None else []):
+    plant_pair = [] if plant is None else [study.plant_swap(plant) if study is not None else f"plant={plant}"]
+    for pair in pairs + plant_pair:
         block, sep, fmu = pair.partition("=")
         if not sep or not block.strip() or not fmu.strip():
             raise CosimError(f"--swap expects BLOCK=PATH.fmu, got {brief(pair)}")
@@ -120,7 +125,7 @@ def make_parser() -> argparse.ArgumentParser:
                                 description="Run the scenarios matching GLOB in parallel processes; write "
                                             "each into DIR/NAME/, then metrics.csv, metrics.md and "
                                             "comparison figures into DIR.")
-    sweep.add_argument("file", help="diagram file defining build, list_scenarios and load_scenario")
+    sweep.add_argument("file", help="diagram file whose study has scenarios (STUDY, or list_scenarios and load_scenario)")
     sweep.add_argument("--scenarios", nargs="+", required=True, metavar="GLOB",
                        help="scenario names or glob patterns (quote them: '6.2*')")
     sweep.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1),
@@ -167,7 +172,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import parse_assignments
+    from cosim.diagram_file import load_study, parse_assignments
     from cosim.progress import ProgressBar
     from cosim.runner import resume_run, run_file
 
@@ -186,7 +191,8 @@ def _run(args: argparse.Namespace) -> int:
         raise CosimError("cosim run needs a diagram FILE (or --resume DIR)")
     else:
         out = args.out if args.out is not None else Path("results")
-    swaps = parse_swaps(args.swaps, args.plant)
+    study = load_study(args.file) if args.resume is None else None
+    swaps = parse_swaps(args.swaps, args.plant, study)
     loop_solver = parse_loop_solver(args)
     bar = None if args.no_progress else ProgressBar()
     try:
@@ -196,7 +202,8 @@ def _run(args: argparse.Namespace) -> int:
             _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
                                   t_end=args.t_end, step=args.step, out=out, progress=bar, swaps=swaps,
                                   loop_solver=loop_solver, checkpoint_every=args.checkpoint_every,
-                                  handle_signals=True, isolate_fmus=args.isolate_fmus, plot=args.plot)
+                                  handle_signals=True, isolate_fmus=args.isolate_fmus, plot=args.plot,
+                                  study=study)
     finally:
         if bar is not None:
             bar.close()
@@ -210,18 +217,19 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import parse_assignments
+    from cosim.diagram_file import load_study, parse_assignments
     from cosim.progress import ProgressBar
     from cosim.sweep import sweep_file
 
-    swaps = parse_swaps(args.swaps, args.plant)
+    study = load_study(args.file)
+    swaps = parse_swaps(args.swaps, args.plant, study)
     bar = None if args.no_progress else ProgressBar(label="scenarios ", unit="", delay=0.0)
     try:
         summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
                                overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar,
                                swaps=swaps, timeout=args.timeout, resume=args.resume,
                                checkpoint_every=args.checkpoint_every, loop_solver=parse_loop_solver(args),
-                               handle_signals=True, isolate_fmus=args.isolate_fmus)
+                               handle_signals=True, isolate_fmus=args.isolate_fmus, study=study)
     finally:
         if bar is not None:
             bar.close()
@@ -230,16 +238,14 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _graph(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import (build_diagram, load_diagram_file, parse_assignments,
-                                    scenario_parameters)
+    from cosim.diagram_file import load_study, parse_assignments, scenario_parameters
     from cosim.drawing import draw_diagram
-
     from cosim.files import atomic_path
 
-    module = load_diagram_file(args.file)
-    params = scenario_parameters(module, args.scenario)
+    study = load_study(args.file)
+    params = scenario_parameters(study, args.scenario)
     params.update(parse_assignments(args.sets))
-    diagram = build_diagram(module, params)
+    diagram = study.build_diagram(params)
     with atomic_path(args.out) as tmp:  # no half-drawn picture under its name
         draw_diagram(diagram, tmp)
     print(f"wrote {args.out}")

@@ -1,32 +1,31 @@
 """Diagram files: Python files that the CLI runs.
 
-A diagram file defines
+A diagram file defines ``STUDY = cosim.study.Study(build=..., ...)``: the diagram's ``build(**params)
+-> cosim.Diagram`` (its keyword arguments with defaults are the parameters), the run defaults, the
+scenarios (``cosim.scenarios``), metrics, report, comparison and FMU swaps; see ``cosim.study``.
+A file of the older contract (module attributes ``build``, ``SIMULATION``, ``load_scenario``,
+``list_scenarios``, ``report``, ``compare``, ``SWAP_PARAMETERS``) is read as the same ``Study``.
 
-* ``build(**params) -> cosim.Diagram`` (required): keyword arguments with defaults are its parameters;
-* ``SIMULATION`` (optional): a dict of defaults for the run -- ``step`` [s], ``t_end`` [s], ``t0`` [s],
-  ``method``, ``record`` (list of "block.port" glob patterns), ``record_interval`` [s];
-* ``load_scenario(name) -> dict`` and ``list_scenarios() -> list[str]`` (optional): named parameter sets;
-* ``report(result, out_dir, params, scenario)`` (optional): writes figures and files after a run
-  (``scenario`` is the scenario's name, or None); returns entries for summary.json.
-
+``load_study(path)`` gives the ``Study`` of a file (a system file, ``.ssp``, ``.ssd`` or
+``OspSystemStructure.xml``, too: ``cosim.ssp.read``); ``load_diagram_file(path)`` the module.
 While the file is imported its folder is first on ``sys.path``, so it can import modules beside it
-(as ``python FILE.py`` could). A scenario name must be one of ``list_scenarios()`` when the file
-defines it, so ``--scenario ../../x`` cannot reach files outside the scenarios.
+(as ``python FILE.py`` could). The helpers below take a ``Study`` or a diagram file's module.
 """
 
 from __future__ import annotations
 
 import ast
 import importlib.util
-import inspect
 import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 from cosim.errors import CosimError, brief, one_line
+from cosim.study import SIMULATION_KEYS, Study, as_study
 
-SIMULATION_KEYS = ("step", "t_end", "t0", "method", "record", "record_interval")
+__all__ = ["SIMULATION_KEYS", "Study", "build_diagram", "build_parameters", "load_diagram_file", "load_study",
+           "parse_assignments", "parse_value", "scenario_parameters", "simulation_defaults"]
 
 
 def load_diagram_file(path: str | Path) -> ModuleType:
@@ -58,8 +57,7 @@ def load_diagram_file(path: str | Path) -> ModuleType:
             sys.path.remove(folder)
         except ValueError:  # the file took it off itself
             pass
-    if not callable(getattr(module, "build", None)):
-        raise CosimError(f"diagram file '{path}' defines no build(**params) function")
+    Study.from_module(module)  # it defines STUDY or build
     return module
 
 
@@ -85,59 +83,27 @@ def parse_assignments(pairs: list[str] | None) -> dict[str, Any]:
     return params
 
 
-def build_parameters(module: ModuleType) -> dict[str, Any]:
+def load_study(path: str | Path) -> Study:
+    """The ``Study`` of the diagram (or system) file at ``path``."""
+    return Study.from_module(load_diagram_file(path))
+
+
+def build_parameters(diagram_file: Study | ModuleType) -> dict[str, Any]:
     """The parameters ``build`` accepts, with their defaults (``inspect.Parameter.empty`` if none)."""
-    sig = inspect.signature(module.build)
-    return {name: p.default for name, p in sig.parameters.items()
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    return as_study(diagram_file).parameters()
 
 
-def accepts_any_keyword(module: ModuleType) -> bool:
-    return any(p.kind == p.VAR_KEYWORD for p in inspect.signature(module.build).parameters.values())
-
-
-def build_diagram(module: ModuleType, params: dict[str, Any]):
+def build_diagram(diagram_file: Study | ModuleType, params: dict[str, Any]):
     """Call ``build(**params)``, first checking every name against its signature."""
-    known = build_parameters(module)
-    unknown = [k for k in params if k not in known]
-    if unknown and not accepts_any_keyword(module):
-        raise CosimError(f"unknown parameter(s) {', '.join(k if k.isidentifier() else brief(k) for k in unknown)} for build() of "
-                         f"'{module.__file__}'; it accepts: {', '.join(known) or 'none'}")
-    try:
-        return module.build(**params)
-    except CosimError:
-        raise
-    except Exception as exc:
-        raise CosimError(f"build() of '{module.__file__}' failed with {brief(params)}: {type(exc).__name__}: "
-                         f"{one_line(exc)}") from exc
+    return as_study(diagram_file).build_diagram(params)
 
 
-def scenario_parameters(module: ModuleType, name: str | None) -> dict[str, Any]:
+def scenario_parameters(diagram_file: Study | ModuleType, name: str | None) -> dict[str, Any]:
     """The parameters of scenario ``name`` (an empty dict when ``name`` is None)."""
-    if name is None:
-        return {}
-    loader = getattr(module, "load_scenario", None)
-    if loader is None:
-        raise CosimError(f"diagram file '{module.__file__}' defines no scenarios (no load_scenario function)")
-    lister = getattr(module, "list_scenarios", None)
-    if lister is not None:
-        known = list(lister())
-        if name not in known:
-            raise CosimError(f"unknown scenario {brief(name)} of '{module.__file__}'; known: {', '.join(known)}")
-    try:
-        return dict(loader(name))
-    except CosimError:
-        raise
-    except Exception as exc:
-        raise CosimError(f"load_scenario({brief(name)}) of '{module.__file__}' failed: {type(exc).__name__}: "
-                         f"{one_line(exc)}") from exc
+    scenario = as_study(diagram_file).scenario(name)
+    return {} if scenario is None else dict(scenario.params)
 
 
-def simulation_defaults(module: ModuleType) -> dict[str, Any]:
-    """The ``SIMULATION`` dict of a diagram file, checked for unknown keys."""
-    defaults = dict(getattr(module, "SIMULATION", {}) or {})
-    unknown = [k for k in defaults if k not in SIMULATION_KEYS]
-    if unknown:
-        raise CosimError(f"SIMULATION of '{module.__file__}' has unknown key(s) {unknown}; "
-                         f"allowed: {', '.join(SIMULATION_KEYS)}")
-    return defaults
+def simulation_defaults(diagram_file: Study | ModuleType) -> dict[str, Any]:
+    """The run defaults (``SIMULATION``) of a diagram file, checked for unknown keys."""
+    return as_study(diagram_file).simulation_defaults()

@@ -12,9 +12,10 @@ Output folder layout (``out``):
   the rest over it (null when there was no rest); the scenario and parameters; ``config``, what
   the run was built from (the diagram file's path and SHA-256, scenario, parameters, end time,
   simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
-  compares; ``files``, every file the run wrote into ``out``; plus whatever the diagram file's
-  ``report`` returns;
-* figures -- those of the file's ``report(result, out, params, scenario)``, or ``signals.png``
+  compares; ``description``, the scenario's one line when it has one; ``files``, every file the
+  run wrote into ``out``; plus the study's ``metrics`` and whatever its ``report`` returns
+  (``cosim.study``);
+* figures -- those of the study's ``report(result, out, params, scenario)``, or ``signals.png``
   without one; also for an interrupted or failed run (a second signal skips them);
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
   and after it is interrupted: the whole simulation state and the run's ``config``, from which
@@ -34,10 +35,10 @@ is raised (the CLI exits with 130 / 143); a second one skips the figures; one du
 it at once.
 
 Block swaps (``swaps={"plant": "SnakeModel.fmu"}``, ``cosim run --swap plant=SnakeModel.fmu`` or
-``--plant SnakeModel.fmu``) replace blocks of the built diagram by ``cosim.fmi.FmuBlock``s of the
-same name through ``cosim.fmi.swap_block``, before anything is simulated. The diagram file's
-optional ``SWAP_PARAMETERS`` (block name -> parameter names, e.g. the scenario's initial state)
-says which parameters of the native block are passed on to the FMU; every other parameter is the
+``--plant SnakeModel.fmu``, the block the study names its plant) replace blocks of the built diagram
+by ``cosim.fmi.FmuBlock``s of the same name through ``cosim.fmi.swap_block``, before anything is
+simulated. The study's ``swap_parameters`` (block name -> parameter names, e.g. the scenario's
+initial state) says which parameters of the native block are passed on to the FMU; every other parameter is the
 FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any scenario).
 """
 
@@ -59,11 +60,12 @@ from types import ModuleType
 from typing import Any, Callable, Mapping
 
 from cosim.clock import whole_steps
-from cosim.diagram_file import (build_diagram, load_diagram_file, scenario_parameters,
-                                simulation_defaults)
+from cosim.diagram_file import load_study
 from cosim.errors import CosimError, Interrupted, SimulationError, brief, cut, signal_name
 from cosim.files import json_default, remove_temporaries, temporary_folder, write_bytes, write_json
 from cosim.result import Result
+from cosim.scenarios import Scenario
+from cosim.study import Study, as_study
 
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
@@ -100,14 +102,24 @@ def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
 def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapping[str, Any] | None = None,
                t_end: float | None = None, step: float | None = None,
                swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
-               module: ModuleType | None = None, isolate_fmus: bool = False,
-               plot: list[str] | None = None) -> tuple[ModuleType, dict[str, Any]]:
-    """The diagram file's module and the checked configuration of one run (see the module docstring);
-    every argument is checked here, before any output is touched."""
-    module = module or load_diagram_file(path)
-    params = scenario_parameters(module, scenario)
+               module: Study | ModuleType | None = None, isolate_fmus: bool = False,
+               plot: list[str] | None = None) -> tuple[Study, dict[str, Any]]:
+    """The diagram file's ``Study`` (``module``: one already loaded, or its module) and the checked
+    configuration of one run (see the module docstring); every argument is checked here, before any
+    output is touched."""
+    study, config, _ = _run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
+                                   swaps=swaps, loop_solver=loop_solver, study=module, isolate_fmus=isolate_fmus,
+                                   plot=plot)
+    return study, config
+
+
+def _run_config(path, *, scenario, overrides, t_end, step, swaps, loop_solver, study, isolate_fmus, plot):
+    """``run_config`` and the loaded ``Scenario`` (or None)."""
+    study = as_study(study) if study is not None else load_study(path)
+    loaded = study.scenario(scenario)
+    params = dict(loaded.params) if loaded is not None else {}
     params.update(overrides or {})
-    options = simulation_defaults(module)
+    options = study.simulation_defaults()
     where = f"SIMULATION of '{path}'"
     default_end = options.pop("t_end", None)
     if t_end is None and default_end is None:
@@ -129,7 +141,7 @@ def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapp
               "plot": _plot_patterns(plot),
               "swaps_sha256": {name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
                                for name, fmu in swaps.items()}}                      # names a missing one
-    return module, config
+    return study, config, loaded
 
 
 def _plot_patterns(plot: Any) -> list[str] | None:
@@ -282,8 +294,8 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
              swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
              checkpoint_every: float | None = None, handle_signals: bool = False,
              figures_when_stopped: bool = True, isolate_fmus: bool = False,
-             plot: list[str] | None = None) -> tuple[Result, dict[str, Any]]:
-    """Simulate the diagram file ``path``; returns the result and the summary (also written to ``out``).
+             plot: list[str] | None = None, study: Study | None = None) -> tuple[Result, dict[str, Any]]:
+    """Simulate the diagram file ``path`` (its ``study`` when already loaded); returns the result and the summary (also written to ``out``).
 
     ``swaps`` maps block names to FMU files that replace those blocks, ``loop_solver`` (a
     ``cosim.LoopSolver``) enables solving algebraic loops, ``checkpoint_every`` [s of wall time]
@@ -296,10 +308,12 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
-    module, config = run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
-                                swaps=swaps, loop_solver=loop_solver, isolate_fmus=isolate_fmus, plot=plot)
-    return _run(module, config, out, progress=progress, checkpoint_every=checkpoint_every,
-                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped)
+    study, config, loaded = _run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
+                                        swaps=swaps, loop_solver=loop_solver, study=study,
+                                        isolate_fmus=isolate_fmus, plot=plot)
+    return _run(study, config, out, progress=progress, checkpoint_every=checkpoint_every,
+                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped,
+                description=loaded.description if loaded is not None else None)
 
 
 def resume_run(out: str | Path, *, progress: Callable[[float, float], None] | None = None,
@@ -319,13 +333,16 @@ def resume_run(out: str | Path, *, progress: Callable[[float, float], None] | No
     if changed:
         raise CosimError(f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
                          "disappeared since the checkpoint")
-    module = load_diagram_file(config["diagram"])
-    return _run(module, config, out, progress=progress, checkpoint_every=checkpoint_every,
-                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped, resume=saved)
+    study = load_study(config["diagram"])
+    description = (read_summary(out) or {}).get("description")  # as the run read it from its scenario
+    return _run(study, config, out, progress=progress, checkpoint_every=checkpoint_every,
+                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped, resume=saved,
+                description=description if isinstance(description, str) else None)
 
 
-def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, progress, checkpoint_every,
-         handle_signals: bool, figures_when_stopped: bool, resume: dict[str, Any] | None = None):
+def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progress, checkpoint_every,
+         handle_signals: bool, figures_when_stopped: bool, resume: dict[str, Any] | None = None,
+         description: str | None = None):
     from cosim.loops import LoopSolver
     from cosim.master import Simulation
 
@@ -334,6 +351,8 @@ def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, 
     loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
     summary: dict[str, Any] = {"diagram": str(config["diagram"]), "scenario": config["scenario"], "params": params,
                                "step": options["step"], "t_end": t_end, "status": "running"}
+    if description is not None:
+        summary["description"] = description
     result = simulation = failure = None
     swapped: dict[str, Any] = {}
     checkpoints = _Checkpoints(out, config, checkpoint_every) if out is not None else None
@@ -342,8 +361,8 @@ def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, 
     prepared = False  # whether out has been cleared for this run: errors before that write nothing
     with _Signals(handle_signals) as signals:
         try:
-            diagram = build_diagram(module, params)
-            swapped = swap_blocks(diagram, module, config["swaps"], isolate=config.get("isolate_fmus", False))
+            diagram = study.build_diagram(params)
+            swapped = swap_blocks(diagram, study, config["swaps"], isolate=config.get("isolate_fmus", False))
             if swapped:
                 summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
             if out is not None:  # from here on the folder is this run's
@@ -416,7 +435,7 @@ def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, 
             draw = signals.signum is None if status == "completed" else figures_when_stopped and not signals.repeated
             if not draw and signals.signum is not None:
                 summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
-            _write_outputs(module, result, summary, config, out, checkpoints, simulation, signals, draw=draw)
+            _write_outputs(study, result, summary, config, out, checkpoints, simulation, signals, draw=draw)
     if failure is not None:
         raise failure
     if status == "completed" and signals.signum is not None:  # the signal came after the last step
@@ -432,7 +451,7 @@ def _run(module: ModuleType, config: dict[str, Any], out: str | Path | None, *, 
     return result, summary
 
 
-def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Checkpoints, simulation,
+def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints: _Checkpoints, simulation,
                    signals: _Signals, draw: bool) -> None:
     """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
     files = [SUMMARY_FILE]
@@ -465,7 +484,9 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
               file=sys.stderr, flush=True)
     signals.phase = "figures"
     try:
-        figures, entries = _draw(module, result, out, summary["params"], summary["scenario"], config.get("plot"))
+        scenario = (Scenario(summary["scenario"], description=summary.get("description"))
+                    if summary["scenario"] is not None else None)  # its parameters are in params
+        figures, entries = _draw(study, result, out, summary["params"], scenario, config.get("plot"))
     except KeyboardInterrupt:
         signals.phase = "writing"
         summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
@@ -485,7 +506,7 @@ def _write_outputs(module, result, summary, config, out: Path, checkpoints: _Che
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
 
 
-def _draw(module, result: Result, out: Path, params, scenario,
+def _draw(study: Study, result: Result, out: Path, params, scenario: Scenario | None,
           plot: list[str] | None = None) -> tuple[list[str], dict[str, Any]]:
     """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
     (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
@@ -493,10 +514,8 @@ def _draw(module, result: Result, out: Path, params, scenario,
 
     staging = temporary_folder(out, "figures")
     try:
-        report = getattr(module, "report", None)
-        if report is not None:
-            entries = dict(report(result, staging, params, scenario) or {})
-        else:
+        entries = study.summary_entries(result, staging, params, scenario)
+        if entries is None:
             _default_figure(result, staging / "signals.png")
             entries = {}
         if plot:
@@ -525,19 +544,10 @@ def _relocated(value: Any, old: str, new: str) -> Any:
     return value
 
 
-def swap_parameters(module: ModuleType) -> dict[str, tuple[str, ...]]:
-    """The diagram file's ``SWAP_PARAMETERS`` (block name -> parameter names), checked."""
-    declared = getattr(module, "SWAP_PARAMETERS", {}) or {}
-    if not isinstance(declared, Mapping) or not all(
-            isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names) for names in declared.values()):
-        raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' must map block names to lists of parameter "
-                         f"names, got {brief(declared)}")
-    return {block: tuple(names) for block, names in declared.items()}
-
-
-def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path], isolate: bool = False) -> dict[str, Any]:
+def swap_blocks(diagram, study: Study | ModuleType, swaps: Mapping[str, str | Path],
+                isolate: bool = False) -> dict[str, Any]:
     """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``,
-    in a child process when ``isolate``), copying the parameters the file's ``SWAP_PARAMETERS``
+    in a child process when ``isolate``), copying the parameters the study's ``swap_parameters``
     names; returns the new blocks by name.
 
     Every block and parameter name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
@@ -547,15 +557,16 @@ def swap_blocks(diagram, module: ModuleType, swaps: Mapping[str, str | Path], is
         return {}
     from cosim.fmi import swap_block
 
+    study = as_study(study)
     unknown = [name for name in swaps if name not in diagram.blocks]
     if unknown:
-        raise CosimError(f"--swap: diagram '{diagram.name}' of '{module.__file__}' has no block(s) "
+        raise CosimError(f"--swap: diagram '{diagram.name}' of '{study.source}' has no block(s) "
                          f"{', '.join(u if u.isidentifier() else brief(u) for u in unknown)}; its blocks: {', '.join(diagram.blocks)}")
-    copied = swap_parameters(module)
+    copied = study.swaps()
     missing = [f"'{name}.{key}'" for name in swaps for key in copied.get(name, ())
                if key not in diagram.blocks[name].parameters]
     if missing:
-        raise CosimError(f"SWAP_PARAMETERS of '{module.__file__}' names parameters the native blocks do not "
+        raise CosimError(f"SWAP_PARAMETERS of '{study.source}' names parameters the native blocks do not "
                          f"have: {', '.join(missing)}")
     swapped: dict[str, Any] = {}
     try:

@@ -9,11 +9,12 @@ cut to ``cosim.errors.VALUE_LIMIT`` characters.
 
 from __future__ import annotations
 
+import inspect
 import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from cosim.errors import CosimError, ProblemsError, brief, cut
 
@@ -126,3 +127,29 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: e.g. an integer of 5000 digits
         raise SchemaError(str(path), [f"not valid TOML: {cut(str(exc).splitlines()[0] if str(exc) else exc, 200)}"]) from exc
+
+
+def signature_schema(function: Callable, fields: Mapping[str, Field], *, source: str = "") -> dict[str, Field]:
+    """One ``Field`` per keyword parameter of ``function``: the one ``fields`` gives, else one whose
+    kind is that of the default (a tuple or list default: list), a number >= 0 for numbers. A name
+    in ``fields`` that ``function`` does not have is a ``CosimError`` (the two cannot drift apart)."""
+    schema: dict[str, Field] = {}
+    for name, parameter in inspect.signature(function).parameters.items():
+        if parameter.kind not in (parameter.POSITIONAL_OR_KEYWORD, parameter.KEYWORD_ONLY):
+            continue
+        default = parameter.default
+        kind = list if isinstance(default, (list, tuple)) else type(default)
+        schema[name] = fields.get(name) or Field(kind, name, low=0.0 if kind in (int, float) else None)
+    stray = set(fields) - set(schema)
+    if stray:
+        raise CosimError(f"{source or function.__name__}: fields name parameters "
+                         f"{function.__name__}() does not have: {sorted(stray)}")
+    return schema
+
+
+def check_arguments(arguments: Mapping[str, Any], schema: Mapping[str, Field], source: str) -> None:
+    """Check a function's ``arguments`` (``locals()`` at its start) against ``schema``, tuples and
+    arrays as lists; ``SchemaError`` (naming ``source``) lists every bad one."""
+    values = {k: v.tolist() if hasattr(v, "tolist") and not isinstance(v, (int, float)) else
+              list(v) if isinstance(v, tuple) else v for k, v in arguments.items()}
+    validate(values, schema, source)

@@ -5,8 +5,8 @@ travel through those files, not through the executor, so any executor works. Aft
 ``out/metrics.csv`` and ``out/metrics.md`` tabulate every scenario folder in ``out`` (also those of
 earlier sweeps, so rerunning a subset never shrinks the table): its ``status`` (completed, failed,
 interrupted), the scalar entries of its summary, and for one that did not complete its ``error``.
-The diagram file's optional ``compare(results, out, summaries)`` draws overlay figures from the
-completed ones.
+The study's optional ``compare(results, out, summaries)`` (``cosim.study``) draws overlay figures
+from the completed ones.
 
 Isolation: ``ProcessExecutor`` (the default, also for ``jobs=1``) runs every scenario in a fresh
 spawned process, so a scenario that crashes (a segfault), exits (``os._exit(3)``) or runs longer
@@ -49,10 +49,11 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
-from cosim.diagram_file import load_diagram_file
+from cosim.diagram_file import load_study
 from cosim.errors import CosimError, Interrupted, brief, cut, signal_name
 from cosim.files import temporary_folder, write_json, write_text
 from cosim.result import Result
+from cosim.study import Study, as_study
 
 GRACE = 10.0
 """Seconds a worker gets after SIGTERM to write its partial results before it is killed."""
@@ -229,12 +230,10 @@ IN_WORKER = False
 
 
 # ----- the sweep -----------------------------------------------------------------------------------
-def select_scenarios(module, patterns: Iterable[str]) -> list[str]:
-    """The scenario names of ``module`` matching any glob in ``patterns``, sorted."""
-    lister = getattr(module, "list_scenarios", None)
-    if lister is None:
-        raise CosimError(f"diagram file '{module.__file__}' defines no list_scenarios(); nothing to sweep")
-    names = list(lister())
+def select_scenarios(study, patterns: Iterable[str]) -> list[str]:
+    """The scenario names of ``study`` (a ``Study`` or a diagram file's module) matching any glob in
+    ``patterns``, sorted."""
+    names = as_study(study).scenario_names()
     pats = list(patterns)
     chosen = sorted(n for n in names if any(fnmatch.fnmatchcase(n, p) for p in pats))
     if not chosen:
@@ -307,13 +306,15 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
                progress: Callable[[float, float], None] | None = None,
                swaps: dict[str, str | Path] | None = None, timeout: float | None = None, resume: bool = False,
                checkpoint_every: float | None = None, loop_solver=None,
-               handle_signals: bool = False, isolate_fmus: bool = False) -> dict[str, dict[str, Any]]:
+               handle_signals: bool = False, isolate_fmus: bool = False,
+               study: Study | None = None) -> dict[str, dict[str, Any]]:
     """Run the matching scenarios of ``path``; returns the summaries of those that completed, by name
     (sorted).
 
     Every scenario runs even when others fail or crash; then the metrics and comparison cover
     every scenario in ``out``, and a ``CosimError`` names each failed scenario of this sweep with
-    its error (an interrupted sweep raises ``Interrupted``)."""
+    its error (an interrupted sweep raises ``Interrupted``). ``study`` is the file's, when already
+    loaded."""
     from cosim.runner import CHECKPOINT_FILE, check_out, comparable, read_summary, run_config, seconds
 
     if t_end is not None:
@@ -322,8 +323,8 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
         timeout = seconds("--timeout", timeout)
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
-    module = load_diagram_file(path)
-    names = select_scenarios(module, patterns)
+    study = study if study is not None else load_study(path)
+    names = select_scenarios(study, patterns)
     out = check_out(out)
     if executor is None:
         executor = ProcessExecutor(jobs, timeout=timeout)
@@ -335,7 +336,7 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
     for name in names:
         try:
             _, config = run_config(path, scenario=name, overrides=overrides, t_end=t_end, swaps=swaps,
-                                   loop_solver=loop_solver, module=module, isolate_fmus=isolate_fmus)
+                                   loop_solver=loop_solver, module=study, isolate_fmus=isolate_fmus)
         except CosimError as exc:  # a bad scenario file: that scenario fails, the others run
             failed[name] = str(exc)
             _mark(out / name, {"scenario": name, "status": "failed", "error": cut(exc, 2000)})
@@ -380,10 +381,9 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
     everything = collect_summaries(out)
     write_metrics(everything, out)
     completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
-    compare = getattr(module, "compare", None)
-    if compare is not None and completed:
+    if study.compare is not None and completed:
         results = {name: Result.load(out / name / "result.npz") for name in completed}
-        _compare(compare, results, out, completed)
+        _compare(study.compare, results, out, completed)
     finished = {name: everything[name] for name in names if name in completed}
     if signals.signum is not None:
         raise Interrupted(f"sweep interrupted by {signal_name(signals.signum)}: {len(finished)} of {len(names)} "
@@ -398,7 +398,7 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
 
 
 def _compare(compare: Callable, results, out: Path, summaries) -> None:
-    """The file's ``compare``, drawn into a temporary folder and moved into ``out`` (no half-written
+    """The study's ``compare``, drawn into a temporary folder and moved into ``out`` (no half-written
     figure under a final name)."""
     import shutil
 

@@ -159,9 +159,12 @@ def _osp_defaults(root: ElementTree.Element) -> dict[str, Any]:
 
 
 def as_diagram_file(path: str | Path) -> ModuleType:
-    """A system file in the shape of a diagram file (``cosim.diagram_file``): ``build(**overrides)``
-    reads it with "component.parameter" overrides, ``SIMULATION`` holds its run defaults; so
-    ``cosim run``, ``cosim graph`` and ``cosim sweep`` take system files as they take diagram files."""
+    """A system file in the shape of a diagram file (``cosim.diagram_file``): its ``STUDY`` (a
+    ``cosim.study.Study``) builds it with "component.parameter" overrides and holds its run defaults;
+    so ``cosim run``, ``cosim graph`` and ``cosim sweep`` take system files as they take diagram
+    files. ``build`` and ``SIMULATION`` are the study's, for code that reads them off the module."""
+    from cosim.study import LEGACY_PLANT, Study
+
     path = Path(path).resolve()
     module = ModuleType(f"cosim_system_{_identifier(path.stem)}")
     module.__file__ = str(path)
@@ -169,8 +172,9 @@ def as_diagram_file(path: str | Path) -> ModuleType:
     def build(**overrides: Any) -> Diagram:
         return read_system(path, overrides).diagram
 
-    module.build = build
-    module.SIMULATION = system_defaults(path)
+    module.STUDY = Study(build=build, simulation=system_defaults(path), plant=LEGACY_PLANT,  # --plant as before
+                         source=str(path))
+    module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
     return module
 
 
