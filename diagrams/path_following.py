@@ -61,34 +61,32 @@ control is sampled every ``direction_period`` (2 ms), guidance and thrusters eve
 cross-track errors at 200 s by less than 1 cm (``tests/test_path_following_system.py``; the measured
 figures are in docs/results.md). At a 10 ms direction period the k_D loop of (5.9) through the fast joint servo flips sign every sample.
 
-Scenarios are the TOML files in ``diagrams/scenarios/``: a one-line ``description`` naming the
-thesis figure, and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
-from ``build``'s signature, so the two cannot drift apart).
+``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.study``): the
+scenarios are the TOML files in ``scenarios/`` beside it, a one-line ``description`` naming the
+thesis figure and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
+from ``build``'s signature, ``components.path_following.parameters``); metrics, report and sweep
+comparison are ``components.path_following``'s; ``--plant PATH.fmu`` swaps the ``plant`` and hands
+it the scenario's initial state.
 """
 
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from cosim import Block, Diagram
-from cosim.block import as_signal
-from cosim.errors import CosimError, brief
-from cosim.schema import Field, SchemaError, load_toml, validate
-from components.attitude.error_geometry import reduced_attitude_error
-from components.direction_control import SHAPES, DirectionControl
+from cosim.scenarios import TomlScenarios
+from cosim.schema import check_arguments
+from cosim.study import Study
+from components.direction_control import DirectionControl
 from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
-from components.reporting import write_animation, write_comparison, write_figures
+from components.path_following import FixedJointReference, Report, compare, heading_quaternion, metrics, parameter_schema
 from components.snake_model import SnakeModel
-from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS, SurgeControl, ThrustAllocation
+from components.thruster_allocation import SurgeControl, ThrustAllocation
 from components.usm.params import load_params
-from components.usm.kinematics import base_rotation
-from components.usm.so3 import axis_rotation, rot_to_quat
 
 SIMULATION = {
     "step": 0.001,
@@ -98,44 +96,6 @@ SIMULATION = {
                "thrusters.u", "effort.thrust_effort", "effort.joint_effort"],
     "record_interval": 0.05,
 }
-
-SWAP_PARAMETERS = {"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]}
-"""What ``cosim run --plant PLANT.fmu`` (docs/fmu.md) passes on to the FMU: the scenario's initial state."""
-
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
-DEFAULT_SCENARIO = "6.2-linear"
-THRUST_MODES = ("surge-ee", "surge-base", "allocation", "none")
-JOINT_REFERENCES = ("direction", "zero", "z-step")
-LAST_WINDOW = 50.0
-"""[s] the window at the end of a run over which the oscillation metrics are taken."""
-
-
-class FixedJointReference(Block):
-    """A constant joint reference ``theta_ref`` [rad] in place of direction control (thesis 7.6.1,
-    7.6.2), which still reports the end-effector's pointing error ``phi`` (3.6) [rad] with respect to
-    the guidance direction ``x_ref_I``. Inputs: ``q_e`` (4), ``x_ref_I`` (3)."""
-
-    def __init__(self, name: str, theta_ref: np.ndarray, *, period: float | None):
-        super().__init__(name, period=period)
-        self.theta_ref = np.asarray(self.add_parameter("theta_ref", np.asarray(theta_ref, float), unit="rad",
-                                                       description="the fixed joint references"))
-        self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
-        self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
-        self.add_output("theta_ref", self.theta_ref.size, unit="rad", description="joint references", depends_on=())
-        self.add_output("phi", 1, unit="rad", description="end-effector pointing error (3.6)")
-
-    def parameters_changed(self) -> None:
-        self.theta_ref = as_signal(self.parameter("theta_ref"), self.theta_ref.size, f"block '{self.name}' theta_ref")
-
-    def compute_outputs(self, t, u):
-        R_I_e = base_rotation(u["q_e"])
-        return {"theta_ref": self.theta_ref.copy(),
-                "phi": np.array([reduced_attitude_error(R_I_e.T @ u["x_ref_I"]).phi])}
-
-
-def heading_quaternion(heading_deg: float) -> np.ndarray:
-    """The base quaternion of a level robot turned by ``heading_deg`` [deg] about the inertial z-axis."""
-    return rot_to_quat(axis_rotation(2, np.deg2rad(heading_deg)))
 
 
 def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_reference: str = "direction",
@@ -159,7 +119,7 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     reading of how a_c reaches the frame of the forces). ``joint_mode`` 1-4 is Table 6.4. ``control_period`` [s] samples
     guidance and thrusters, ``direction_period`` [s] direction control.
     """
-    check_arguments(locals())
+    check_arguments(locals(), SCENARIO_SCHEMA, "path_following.build")
     model = load_params(None, variant=variant, rigid_inertia_scale=rigid_inertia_scale)
     d = Diagram("path_following")
     d.add(SnakeModel("plant", variant=variant, rigid_inertia_scale=rigid_inertia_scale, p0=p0,
@@ -211,114 +171,22 @@ def _thruster_block(thrust, combination, thrusters, frame_change, model, u_d, k_
                         velocity_of="base" if thrust == "surge-base" else "end", params=model, period=period)
 
 
-# ----- scenarios --------------------------------------------------------------------------------
-_LIMITS = {
-    "shape": Field(str, "body shape (5.12)", choices=SHAPES),
-    "alpha": Field(float, "decay of the exponential shape (5.12c)", low=0.0, high=10.0),
-    "joint_mode": Field(int, "joint control mode, Table 6.4", low=1, high=4),
-    "joint_reference": Field(str, "direction control or a fixed reference (7.6)", choices=JOINT_REFERENCES),
-    "thrust": Field(str, "thruster controller", choices=THRUST_MODES),
-    "combination": Field(int, "thrust allocation combination, Table 6.5", low=1, high=4),
-    "thrusters": Field(str, "thrusters used by the allocation (5.22)", choices=THRUSTER_SETS),
-    "frame_change": Field(str, "how a_c reaches the frame of the forces (SPEC 4: rotate)", choices=FRAME_CHANGES),
-    "p0": Field(list, "initial base position [m]", low=-1000.0, high=1000.0, length=3),
-    "heading_deg": Field(float, "initial heading about z [deg]", low=-180.0, high=180.0),
-    "surge0": Field(float, "initial base surge [m/s]", low=-2.0, high=2.0),
-    "variant": Field(str, "model variant", choices=("standard", "heavy")),
-    "rigid_inertia_scale": Field(float, "s in M = s M_R + M_A (SPEC 7)", low=0.1, high=20.0),
-    "u_d": Field(float, "desired surge [m/s]", low=0.01, high=2.0),
-    # lambda^2 regularises B_nu B_nu' in (5.18), which is singular with the longitudinal thrusters:
-    # lam = 0 (or so small that lam^2 vanishes next to its entries) makes the allocation singular.
-    "lam": Field(float, "damping factor lambda of the allocation (5.17)-(5.18)", low=1e-4, high=100.0),
-    "K_lin_P": Field(list, "diagonal of K_lin,P [1/s]", low=0.0, high=100.0, length=3),
-    "direction_period": Field(float, "sample period of direction control [s]", low=0.0005, high=0.1),
-    "control_period": Field(float, "sample period of guidance and thrusters [s]", low=0.0005, high=0.1),
-}
-"""Ranges and choices of build's parameters; every other parameter is a number >= 0 or a string."""
+# ----- the study ---------------------------------------------------------------------------------
+STUDY = Study(
+    build=build,
+    simulation=SIMULATION,
+    scenarios=TomlScenarios(Path(__file__).resolve().parent / "scenarios", parameter_schema(build),
+                            default="6.2-linear"),
+    metrics=metrics,
+    report=Report(build),
+    compare=compare,
+    swap_parameters={"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]},  # the scenario's initial state
+    plant="plant",
+)
 
+SCENARIO_SCHEMA = STUDY.scenarios.schema
+"""What scenario files (with their ``description``) and build's arguments are checked against."""
 
-def _scenario_schema() -> dict[str, Field]:
-    """One ``Field`` per parameter of ``build`` (kind from its default), plus ``description``."""
-    schema = {"description": Field(str, "one line naming the thesis figure")}
-    for name, parameter in inspect.signature(build).parameters.items():
-        default = parameter.default
-        kind = list if isinstance(default, (list, tuple)) else type(default)
-        schema[name] = _LIMITS.get(name) or Field(kind, name, low=0.0 if kind in (int, float) else None)
-    stray = set(_LIMITS) - set(schema)
-    if stray:
-        raise CosimError(f"path_following: _LIMITS names parameters build() does not have: {sorted(stray)}")
-    return schema
-
-
-SCENARIO_SCHEMA = _scenario_schema()
-
-
-def check_arguments(arguments: dict[str, Any]) -> None:
-    """Check ``build``'s arguments (from a scenario or ``--set``) against ``SCENARIO_SCHEMA``;
-    ``SchemaError`` names every bad one."""
-    values = {k: list(v) if isinstance(v, (tuple, np.ndarray)) else v for k, v in arguments.items()}
-    validate(values, SCENARIO_SCHEMA, "path_following.build")
-
-
-def list_scenarios() -> list[str]:
-    """The scenario names: the stems of ``diagrams/scenarios/*.toml``, sorted."""
-    return sorted(path.stem for path in SCENARIO_DIR.glob("*.toml"))
-
-
-def scenario_file(name: str) -> Path:
-    """The file of scenario ``name``, one of ``list_scenarios()`` (so no name reaches outside
-    ``SCENARIO_DIR``)."""
-    known = list_scenarios()
-    if not isinstance(name, str) or name not in known:
-        raise CosimError(f"unknown scenario {brief(name)}; known: {', '.join(known)}")
-    return SCENARIO_DIR / f"{name}.toml"
-
-
-def load_scenario(name: str | None = None) -> dict[str, Any]:
-    """The build parameters of scenario ``name`` (default 6.2 linear), validated against
-    ``SCENARIO_SCHEMA``; ``SchemaError`` lists every problem with file and key."""
-    path = scenario_file(name or DEFAULT_SCENARIO)
-    return validate_scenario(load_toml(path), str(path))
-
-
-def validate_scenario(data: dict[str, Any], source: str) -> dict[str, Any]:
-    """``data`` checked against ``SCENARIO_SCHEMA`` (``description`` required), without it."""
-    checked = validate(data, SCENARIO_SCHEMA, source, required=("description",))
-    description = checked.pop("description")
-    if "\n" in description or not description.strip():
-        raise SchemaError(source, [f"description must be one non-empty line, got {brief(description)}"])
-    return checked
-
-
-# ----- after a run --------------------------------------------------------------------------------
-def metrics(result) -> dict[str, float]:
-    """The summary figures of a run: end-effector cross-track errors y, z [m] at the end, the
-    peak-to-peak of y and the mean of z over the last ``LAST_WINDOW`` s, and the efforts."""
-    t, p_e_I = result.t, result["plant.p_e"]
-    last = t >= t[-1] - LAST_WINDOW
-    return {"y_final": float(p_e_I[-1, 1]), "z_final": float(p_e_I[-1, 2]),
-            "y_peak_to_peak_last_50s": float(np.ptp(p_e_I[last, 1])),
-            "z_mean_last_50s": float(np.mean(p_e_I[last, 2])),
-            "thrust_effort": float(result["effort.thrust_effort"][-1, 0]),
-            "joint_effort": float(result["effort.joint_effort"][-1, 0])}
-
-
-def report(result, out_dir, params, scenario=None) -> dict[str, Any]:
-    """Thesis-style figures and the 3D animation (``components.reporting``) into ``out_dir``, titled
-    with the scenario's name and description; returns ``metrics(result)`` and the written files
-    for summary.json."""
-    summary: dict[str, Any] = metrics(result)
-    full = {**{k: v.default for k, v in inspect.signature(build).parameters.items()}, **params}
-    if scenario is not None:
-        full.update(scenario=scenario, description=load_toml(scenario_file(scenario))["description"])
-    usm_params = load_params(None, variant=full["variant"], rigid_inertia_scale=full["rigid_inertia_scale"])
-    figures = write_figures(result, Path(out_dir), full)
-    summary["figures"] = [str(p) for p in figures]
-    animation = write_animation(result, Path(out_dir), full, usm_params)
-    summary["animation"] = None if animation is None else str(animation)
-    return summary
-
-
-def compare(results, out_dir, summaries) -> list[Path]:
-    """Overlay figures of several runs (thesis Figures 6.2-6.6)."""
-    return write_comparison(results, Path(out_dir), summaries)
+# the names of the older diagram-file contract, for code that reads them off the module
+list_scenarios, load_scenario = STUDY.scenarios.names, STUDY.scenarios.parameters
+SWAP_PARAMETERS = STUDY.swap_parameters

@@ -60,21 +60,31 @@ def test_metrics_of_a_known_signal(module):
     assert (m["thrust_effort"], m["joint_effort"]) == (pytest.approx(400.0), pytest.approx(600.0))
 
 
-def test_report_returns_the_metrics_and_lists_what_it_wrote(module, tmp_path):
+def test_the_study_summarises_with_the_metrics_and_lists_what_the_report_wrote(module, tmp_path):
     res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.5)
-    summary = module.report(res, tmp_path, {"shape": "linear"}, "6.2-linear")
-    assert set(module.metrics(res)) <= set(summary)
-    assert all(Path(p).is_file() for p in summary["figures"])
+    summary = module.STUDY.summary_entries(res, tmp_path, {"shape": "linear"}, module.STUDY.scenario("6.2-linear"))
+    assert summary["y_final"] == module.metrics(res)["y_final"] and set(module.metrics(res)) <= set(summary)
+    assert summary["figures"] and all(Path(p).is_file() for p in summary["figures"])
+    assert Path(summary["animation"]).is_file()
 
 
 
-def test_report_titles_name_the_scenario_and_its_description(module, tmp_path, monkeypatch):
+def test_report_titles_name_the_scenario_and_the_description_it_is_given(module, tmp_path, monkeypatch):
+    """The description comes with the scenario (read once, with its parameters): the report reads no
+    scenario file, so a description the file does not hold is the one in the title."""
+    import components.path_following.report as report_module
+    from cosim.scenarios import Scenario
+
     seen = {}
-    monkeypatch.setattr(module, "write_figures", lambda result, out, params: seen.update(params) or [])
-    monkeypatch.setattr(module, "write_animation", lambda result, out, params, usm: None)
+    monkeypatch.setattr(report_module, "write_figures", lambda result, out, params: seen.update(params) or [])
+    monkeypatch.setattr(report_module, "write_animation", lambda result, out, params, usm: None)
     res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.1)
-    module.report(res, tmp_path, {}, "6.4-mode-2")
+    report = module.STUDY.report
+    report(res, tmp_path, {}, module.STUDY.scenario("6.4-mode-2"))
     assert seen["scenario"] == "6.4-mode-2" and seen["description"].startswith("6.4 joint control mode 2")
     seen.clear()
-    module.report(res, tmp_path, {"shape": "uniform"}, None)
-    assert "scenario" not in seen and seen["shape"] == "uniform"
+    report(res, tmp_path, {}, Scenario("6.4-mode-2", description="not the file's line"))
+    assert seen["description"] == "not the file's line"
+    seen.clear()
+    report(res, tmp_path, {"shape": "uniform"}, None)
+    assert "scenario" not in seen and seen["shape"] == "uniform" and seen["variant"] == "standard"

@@ -36,7 +36,7 @@ def test_every_scenario_validates_builds_and_names_its_thesis_figure(module):
         params = module.load_scenario(name)
         diagram = build_diagram(module, params)
         assert {"plant", "guidance", "direction", "joints", "thrusters", "effort"} <= set(diagram.blocks), name
-        text = (module.SCENARIO_DIR / f"{name}.toml").read_text()
+        text = module.STUDY.scenarios.file(name).read_text()
         description = [line for line in text.splitlines() if line.startswith("description")]
         assert len(description) == 1 and "Figure" in description[0], name
 
@@ -78,7 +78,7 @@ def test_a_bad_file_reports_every_problem_with_file_and_key(module, tmp_path, mo
         'joint_mode = 7\n'           # out of range
         'shape = "spiral"\n'         # unknown shape name
         'p0 = [0.0, 10.0]\n')        # wrong length
-    monkeypatch.setattr(module, "SCENARIO_DIR", tmp_path)
+    monkeypatch.setattr(module.STUDY.scenarios, "folder", tmp_path)
     with pytest.raises(SchemaError) as info:
         module.load_scenario("bad")
     error = info.value
@@ -90,7 +90,7 @@ def test_a_bad_file_reports_every_problem_with_file_and_key(module, tmp_path, mo
 
 
 def test_missing_or_multiline_description_is_reported(module, tmp_path, monkeypatch):
-    monkeypatch.setattr(module, "SCENARIO_DIR", tmp_path)
+    monkeypatch.setattr(module.STUDY.scenarios, "folder", tmp_path)
     (tmp_path / "none.toml").write_text('shape = "linear"\n')
     with pytest.raises(SchemaError, match="missing required key 'description'"):
         module.load_scenario("none")
@@ -100,7 +100,7 @@ def test_missing_or_multiline_description_is_reported(module, tmp_path, monkeypa
 
 
 def test_invalid_toml_and_unknown_scenario_name_the_file_and_the_choices(module, tmp_path, monkeypatch):
-    monkeypatch.setattr(module, "SCENARIO_DIR", tmp_path)
+    monkeypatch.setattr(module.STUDY.scenarios, "folder", tmp_path)
     (tmp_path / "broken.toml").write_text('description = "unterminated\n')
     with pytest.raises(SchemaError, match="(?s)broken.toml.*not valid TOML"):
         module.load_scenario("broken")

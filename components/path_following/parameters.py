@@ -1,0 +1,43 @@
+"""The build parameters of the path-following diagram: their ranges and choices, from which the
+schema of its TOML scenarios and ``--set`` values is derived (``parameter_schema(build)``: one
+``cosim.schema.Field`` per keyword argument of ``build``, so the two cannot drift apart)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from cosim.schema import Field, signature_schema
+from components.direction_control import SHAPES
+from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS
+
+THRUST_MODES = ("surge-ee", "surge-base", "allocation", "none")
+JOINT_REFERENCES = ("direction", "zero", "z-step")
+
+FIELDS = {
+    "shape": Field(str, "body shape (5.12)", choices=SHAPES),
+    "alpha": Field(float, "decay of the exponential shape (5.12c)", low=0.0, high=10.0),
+    "joint_mode": Field(int, "joint control mode, Table 6.4", low=1, high=4),
+    "joint_reference": Field(str, "direction control or a fixed reference (7.6)", choices=JOINT_REFERENCES),
+    "thrust": Field(str, "thruster controller", choices=THRUST_MODES),
+    "combination": Field(int, "thrust allocation combination, Table 6.5", low=1, high=4),
+    "thrusters": Field(str, "thrusters used by the allocation (5.22)", choices=THRUSTER_SETS),
+    "frame_change": Field(str, "how a_c reaches the frame of the forces (SPEC 4: rotate)", choices=FRAME_CHANGES),
+    "p0": Field(list, "initial base position [m]", low=-1000.0, high=1000.0, length=3),
+    "heading_deg": Field(float, "initial heading about z [deg]", low=-180.0, high=180.0),
+    "surge0": Field(float, "initial base surge [m/s]", low=-2.0, high=2.0),
+    "variant": Field(str, "model variant", choices=("standard", "heavy")),
+    "rigid_inertia_scale": Field(float, "s in M = s M_R + M_A (SPEC 7)", low=0.1, high=20.0),
+    "u_d": Field(float, "desired surge [m/s]", low=0.01, high=2.0),
+    # lambda^2 regularises B_nu B_nu' in (5.18), which is singular with the longitudinal thrusters:
+    # lam = 0 (or so small that lam^2 vanishes next to its entries) makes the allocation singular.
+    "lam": Field(float, "damping factor lambda of the allocation (5.17)-(5.18)", low=1e-4, high=100.0),
+    "K_lin_P": Field(list, "diagonal of K_lin,P [1/s]", low=0.0, high=100.0, length=3),
+    "direction_period": Field(float, "sample period of direction control [s]", low=0.0005, high=0.1),
+    "control_period": Field(float, "sample period of guidance and thrusters [s]", low=0.0005, high=0.1),
+}
+"""Ranges and choices of build's parameters; every other parameter is a number >= 0 or a string."""
+
+
+def parameter_schema(build: Callable) -> dict[str, Field]:
+    """One ``Field`` per parameter of ``build``: ``FIELDS``'s, else its default's kind (>= 0 for numbers)."""
+    return signature_schema(build, FIELDS, source="path_following")

@@ -1,0 +1,36 @@
+"""The figures of a path-following run and of a sweep (``components.reporting``), as the study's
+``report`` and ``compare`` (``cosim.study``)."""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from components.reporting import write_animation, write_comparison, write_figures
+from components.usm.params import load_params
+
+
+class Report:
+    """``report(result, out_dir, params, scenario)``: thesis-style figures and the 3D animation into
+    ``out_dir``, titled with the scenario's name and description (``scenario``, a
+    ``cosim.scenarios.Scenario`` or None); ``params`` are completed with ``build``'s defaults (the
+    model variant decides the link lengths of the animation). Returns the written files for
+    summary.json."""
+
+    def __init__(self, build: Callable):
+        self.defaults = {k: v.default for k, v in inspect.signature(build).parameters.items()}
+
+    def __call__(self, result, out_dir, params: Mapping[str, Any], scenario=None) -> dict[str, Any]:
+        full = {**self.defaults, **params}
+        if scenario is not None:
+            full.update(scenario=scenario.name, description=scenario.description)
+        usm_params = load_params(None, variant=full["variant"], rigid_inertia_scale=full["rigid_inertia_scale"])
+        figures = write_figures(result, Path(out_dir), full)
+        animation = write_animation(result, Path(out_dir), full, usm_params)
+        return {"figures": [str(p) for p in figures], "animation": None if animation is None else str(animation)}
+
+
+def compare(results, out_dir, summaries) -> list[Path]:
+    """Overlay figures of several runs (thesis Figures 6.2-6.6)."""
+    return write_comparison(results, Path(out_dir), summaries)
