@@ -14,6 +14,7 @@
 
 from cosim import Diagram
 from cosim.library import Constant, Gain, Integrator, Sum
+from cosim.study import Study
 
 SIMULATION = {"step": 0.001, "t_end": 5.0}
 
@@ -30,3 +31,6 @@ def build(k: float = 2.0, ref: float = 1.0, x0: float = 0.0) -> Diagram:
     d.connect("err.y", "k.u")
     d.connect("k.y", "plant.u")
     return d
+
+
+STUDY = Study(build=build, simulation=SIMULATION)

@@ -1,7 +1,6 @@
 """The USM path-following study (thesis chapters 5-7) around the wiring of diagrams/path_following.py.
 
-* ``blocks``: ``FixedJointReference`` (the joint reference of 7.6.1 and 7.6.2 in place of direction
-  control) and ``heading_quaternion`` (the initial base attitude of a scenario);
+* ``initial_state``: ``heading_quaternion``, the initial base attitude of a scenario;
 * ``parameters``: the ranges and choices of the diagram's build parameters, ``parameter_schema(build)``
   (what its TOML scenarios and ``--set`` values are checked against);
 * ``metrics``: the summary figures of a run (cross-track errors, oscillation, efforts);
@@ -12,10 +11,10 @@ The figures themselves are ``components.reporting``'s; the generic study contrac
 scenario machinery are ``cosim.study`` and ``cosim.scenarios``.
 """
 
-from components.path_following.blocks import FixedJointReference, heading_quaternion
+from components.path_following.initial_state import heading_quaternion
 from components.path_following.metrics import LAST_WINDOW, metrics
 from components.path_following.parameters import JOINT_REFERENCES, THRUST_MODES, parameter_schema
 from components.path_following.report import Report, compare
 
-__all__ = ["FixedJointReference", "JOINT_REFERENCES", "LAST_WINDOW", "Report", "THRUST_MODES", "compare",
+__all__ = ["JOINT_REFERENCES", "LAST_WINDOW", "Report", "THRUST_MODES", "compare",
            "heading_quaternion", "metrics", "parameter_schema"]
