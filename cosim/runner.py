@@ -515,9 +515,8 @@ def _draw(study: Study, result: Result, out: Path, params, scenario: Scenario | 
     staging = temporary_folder(out, "figures")
     try:
         entries = study.summary_entries(result, staging, params, scenario)
-        if entries is None:
+        if study.report is None:
             _default_figure(result, staging / "signals.png")
-            entries = {}
         if plot:
             if not result.select(plot):
                 raise CosimError(f"--plot {' '.join(plot)} matches no recorded signal; recorded: "

@@ -148,11 +148,8 @@ class Study:
         return f"{self.plant}={fmu}"
 
     def summary_entries(self, result, out_dir, params: Mapping[str, Any],
-                        scenario: Scenario | None) -> dict[str, Any] | None:
-        """``metrics(result)`` and what ``report`` returns, for summary.json; None when the study
-        has neither (the runner then draws its default figure)."""
-        if self.metrics is None and self.report is None:
-            return None
+                        scenario: Scenario | None) -> dict[str, Any]:
+        """``metrics(result)`` and what ``report`` (drawing into ``out_dir``) returns, for summary.json."""
         entries: dict[str, Any] = dict(self.metrics(result)) if self.metrics is not None else {}
         if self.report is not None:
             entries.update(self.report(result, out_dir, params, scenario) or {})

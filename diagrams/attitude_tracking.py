@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Diagram
+from cosim.study import Study
 from components.attitude.attitude_control import AttitudeControl
 from components.attitude.cone_reference import ConeReference
 from components.attitude.rigid_body import RigidBody
@@ -101,3 +102,6 @@ def report(result, out_dir, params, scenario=None) -> dict:
     plt.close(fig)
     return {"phi_final_rad": float(phi[-1]), "V_initial": float(V[0]), "V_final": float(V[-1]),
             "V_largest_rise": float(max(0.0, np.max(np.diff(V)))), "figure": str(path)}
+
+
+STUDY = Study(build=build, simulation=SIMULATION, report=report)

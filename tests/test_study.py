@@ -4,7 +4,6 @@ cosim.scenarios.TomlScenarios; and the --plant flag the study names the block of
 from __future__ import annotations
 
 import json
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -165,3 +164,11 @@ def test_signature_schema_follows_the_defaults_and_refuses_stray_fields():
     assert schema["name"].kind is str and schema["p0"].kind is list and set(schema) == {"n", "gain", "name", "p0"}
     with pytest.raises(CosimError, match=r"does not have: \['gian'\]"):
         signature_schema(build, {"gian": Field(float)})
+
+
+def test_a_study_with_metrics_and_no_report_gets_the_default_figure(tmp_path):
+    first_order = load_study(ROOT / "diagrams" / "first_order.py")
+    study = Study(build=first_order.build, simulation=first_order.simulation,
+                  metrics=lambda result: {"y_end": float(result["plant.y"][-1, 0])}, source="m.py")
+    _, summary = run_file(ROOT / "diagrams" / "first_order.py", study=study, t_end=0.5, out=tmp_path)
+    assert summary["y_end"] > 0.6 and (tmp_path / "signals.png").is_file()
