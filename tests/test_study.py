@@ -43,7 +43,8 @@ def metrics(result):
 
 
 def report(result, out_dir, params, scenario):
-    (Path(out_dir) / "seen.txt").write_text(f"{params}|{scenario and scenario.name}|{scenario and scenario.description}")
+    seen = f"{params}|{scenario and scenario.name}|{scenario and scenario.description}"
+    (Path(out_dir) / "seen.txt").write_text(seen)
     return {"figures": [str(Path(out_dir) / "seen.txt")]}
 
 
@@ -172,3 +173,26 @@ def test_a_study_with_metrics_and_no_report_gets_the_default_figure(tmp_path):
                   metrics=lambda result: {"y_end": float(result["plant.y"][-1, 0])}, source="m.py")
     _, summary = run_file(ROOT / "diagrams" / "first_order.py", study=study, t_end=0.5, out=tmp_path)
     assert summary["y_end"] > 0.6 and (tmp_path / "signals.png").is_file()
+
+
+def test_a_resumed_run_reports_the_description_its_run_read(new_style, tmp_path):
+    import os
+    import signal
+
+    from cosim.errors import Interrupted
+    from cosim.runner import resume_run
+
+    out = tmp_path / "out"
+    sent = []
+
+    def interrupt(t, t_end):
+        if not sent:
+            sent.append(t)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted):
+        run_file(new_style, scenario="fast", out=out, progress=interrupt, handle_signals=True)
+    (new_style.parent / "cases" / "fast.toml").write_text('description = "edited since"\nk = 5.0\n')
+    _, summary = resume_run(out)
+    assert summary["status"] == "completed" and summary["description"] == "a fast loop"
+    assert (out / "seen.txt").read_text() == "{'k': 5.0}|fast|a fast loop"
