@@ -57,6 +57,15 @@ class Study:
     plant: str | None = None
     source: str = "<study>"
 
+    def __post_init__(self) -> None:
+        wrong = [] if callable(self.build) else ["build"]
+        wrong += [name for name in ("metrics", "report", "compare")
+                  if getattr(self, name) is not None and not callable(getattr(self, name))]
+        if self.scenarios is not None and not isinstance(self.scenarios, Scenarios):
+            wrong.append("scenarios (a cosim.scenarios.Scenarios, e.g. TomlScenarios)")
+        if wrong:
+            raise CosimError(f"Study of '{self.source}': {', '.join(wrong)} of the wrong kind")
+
     # ----- making one ----------------------------------------------------------------------------
     @classmethod
     def from_module(cls, module: ModuleType) -> "Study":
@@ -66,8 +75,6 @@ class Study:
         if study is not None:
             if not isinstance(study, Study):
                 raise CosimError(f"STUDY of '{source}' is a {type(study).__name__}, not a cosim.study.Study")
-            if not callable(study.build):
-                raise CosimError(f"STUDY of '{source}' has no callable build")
             return study if study.source != "<study>" else dataclasses.replace(study, source=source)
         build = getattr(module, "build", None)
         if not callable(build):

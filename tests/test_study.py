@@ -196,3 +196,8 @@ def test_a_resumed_run_reports_the_description_its_run_read(new_style, tmp_path)
     _, summary = resume_run(out)
     assert summary["status"] == "completed" and summary["description"] == "a fast loop"
     assert (out / "seen.txt").read_text() == "{'k': 5.0}|fast|a fast loop"
+
+
+def test_a_study_of_the_wrong_parts_is_refused_when_made():
+    with pytest.raises(CosimError, match="build, scenarios .* of the wrong kind"):
+        Study(build=None, scenarios=lambda name: {})
