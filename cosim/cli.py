@@ -125,7 +125,8 @@ def make_parser() -> argparse.ArgumentParser:
                                 description="Run the scenarios matching GLOB in parallel processes; write "
                                             "each into DIR/NAME/, then metrics.csv, metrics.md and "
                                             "comparison figures into DIR.")
-    sweep.add_argument("file", help="diagram file whose study has scenarios (STUDY, or list_scenarios and load_scenario)")
+    sweep.add_argument("file", help="diagram file whose study has scenarios "
+                                    "(STUDY, or list_scenarios and load_scenario)")
     sweep.add_argument("--scenarios", nargs="+", required=True, metavar="GLOB",
                        help="scenario names or glob patterns (quote them: '6.2*')")
     sweep.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1),
