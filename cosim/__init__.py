@@ -7,7 +7,8 @@ from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramErr
                           SimulationError, StopSimulation)
 from cosim.graph import port_graph
 from cosim.loops import LoopSolver
-from cosim.master import Simulation, Subsystem
+from cosim.simulation import Simulation
+from cosim.subsystem import Subsystem
 from cosim.result import Result
 
 __all__ = [

@@ -111,13 +111,19 @@ def as_signal(value: Any, size: int, what: str, type: str = "real") -> np.ndarra
 
 class Block:
     """Base class of every block. Subclasses declare ports and parameters in ``__init__`` and
-    override ``compute_outputs`` (and, when they have state, ``do_step``, ``get_state``,
-    ``set_state`` and ``initialize``).
+    override ``compute_outputs`` (and, when they have state, ``has_state = True``, ``do_step``,
+    ``get_state``, ``set_state`` and ``initialize``).
 
     ``compute_outputs`` must not change the block's state: the master may call it more than once
     per communication point. The arrays it returns must not be mutated by the block afterwards
     (return fresh arrays): the master passes them on to other blocks without copying.
     """
+
+    has_state: bool | None = None
+    """Whether the block has a state that ``do_step`` advances: the master steps exactly the blocks
+    with state. A class declares it (``has_state = True`` or ``False``); None, the default for
+    blocks written before it was declared, infers it: True when the class overrides ``do_step``.
+    Ask ``cosim.block.has_state(block)``, which resolves the default."""
 
     def __init__(self, name: str, *, period: float | None = None):
         self.name = check_name("block", name)
@@ -235,6 +241,13 @@ class Block:
         ins = ", ".join(f"{p.name}[{p.size}]" for p in self.input_ports.values())
         outs = ", ".join(f"{p.name}[{p.size}]" for p in self.output_ports.values())
         return f"{type(self).__name__}('{self.name}': {ins or '-'} -> {outs or '-'})"
+
+
+def has_state(block: Block) -> bool:
+    """Whether the master steps ``block``: its declared ``has_state``, or when that is None, whether
+    its class overrides ``Block.do_step``."""
+    declared = block.has_state
+    return type(block).do_step is not Block.do_step if declared is None else bool(declared)
 
 
 def _positive_integer(n: Any) -> bool:

@@ -1,0 +1,354 @@
+"""The co-simulation algorithms: Jacobi and Gauss-Seidel, one class each, over one ``Master``.
+
+``Master`` is a validated diagram compiled for stepping (inputs, latest outputs, routing, the output
+schedule, state); ``Jacobi`` and ``GaussSeidel`` add how the blocks are stepped from t_k to t_{k+1}.
+``create_master`` picks the class for ``method``.
+
+Communication points are ``t_k = t0 + k * step`` (k an integer; times are never accumulated). A
+block with ``period = m * step`` is sampled: it computes its outputs and is stepped only at the k
+that are multiples of m, and its outputs are held in between. Every other block (``period=None``) is
+handled at every communication point.
+
+What each block sees
+--------------------
+*Outputs.* At every t_k the master computes the outputs of the due blocks in the order fixed by the
+port graph (``cosim.graph``): ``compute_outputs(t_k, u)`` always gets ``u = u(t_k)``, the outputs of
+its sources at t_k (for a sampled source, its held sample). Direct feedthrough is resolved by the
+order; a block whose outputs become computable at different points (a stateful output feeding back
+into its own feedthrough path) is evaluated more than once, each call taking only the outputs it
+can. An algebraic loop is solved by ``cosim.loops.LoopSolver`` when one is given, else it is an
+error naming its ports.
+
+*Steps*, from t_k to t_{k+1}; the inputs are held constant over the step (zero-order hold):
+
+* ``method="jacobi"``: every block is stepped with ``do_step(t_k, step, u(t_k))``, the inputs of the
+  output phase at t_k. The blocks are independent of each other within a step.
+* ``method="gauss-seidel"``: the blocks are stepped one after another in the evaluation order; right
+  after a block is stepped its outputs at t_{k+1} are computed and passed on. A block therefore sees,
+  from sources earlier in the order, their outputs at t_{k+1}, and from the others, their outputs
+  at t_k. Evaluating in that order also yields every output at t_{k+1}, so no second pass is needed.
+* Sampled blocks, in both methods, are stepped first with ``do_step(t_k, period, u(t_k))``: they see
+  the inputs at their sampling time.
+* Blocks without outputs are stepped last (with the newest inputs, in Gauss-Seidel).
+
+Blocks without state (``Block.has_state`` false, see ``cosim.block.has_state``) are not stepped at
+all.
+
+Order
+-----
+Because inputs are held over each step, the master is **first order**: for a closed loop through
+continuous blocks, the error over a fixed horizon falls as O(step) for both methods, whatever the
+integrator inside the blocks (``tests/test_master.py`` measures an error ratio of 2.0 per halving of
+the step). The block integrators (e.g. rk4) only decide the error of the open-loop step.
+
+Determinism
+-----------
+The order depends only on block and port names, never on insertion or connection order; the same
+diagram and inputs give the same bits. A NaN or Inf in any output stops the run with
+``SimulationError`` naming the block and port that produced it (the first non-finite output in
+evaluation order, not a consumer downstream) and the time; ``error.result`` holds everything
+recorded until the last completed communication point, which is appended when it is off the
+recording grid (as is an end time off the grid). ``Simulation.request_stop()`` (e.g. from a signal
+handler) ends a run at the next communication point.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from cosim.block import has_state, snapshot
+from cosim.diagram import Diagram, split_element
+from cosim.errors import CosimError, SimulationError, StopSimulation
+from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
+from cosim.loops import LoopSolver
+from cosim.schedule import (DueTable, LoopCall, OutputCall, block_failure, conversion, route_elements,
+                            steps_per_sample)
+
+
+class Master:
+    """A validated diagram compiled for stepping: inputs, latest outputs, routing, output schedule.
+
+    ``values`` maps every output "block.port" to its latest array. The caller owns the time grid:
+    ``evaluate(k, t_k)`` computes the outputs due at k, ``advance(k, t_k, t_k+1, h)`` steps from k to
+    k + 1 and computes the outputs at k + 1 (``Jacobi`` and ``GaussSeidel`` define it). ``step=None``
+    (allowed only without sampled blocks) leaves the step size to each ``advance``.
+    """
+
+    method = ""
+    """The name ``create_master`` knows the algorithm by."""
+
+    def __init__(self, diagram: Diagram, step: float | None, loop_solver: LoopSolver | None = None,
+                 exposed_inputs: Iterable[str] = ()):
+        if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
+            raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
+        diagram.validate(exposed_inputs)
+        self.diagram = diagram
+        self.stop: StopSimulation | None = None
+        """A block's request to end the run, raised again at the end of the step that made it."""
+        self.steps_per_sample = steps_per_sample(diagram, step)
+        """Block name -> master steps per sample (1: handled at every communication point)."""
+        self.unsampled = all(m == 1 for m in self.steps_per_sample.values())
+        self.graph = port_graph(diagram)
+        order = evaluation_order(self.graph, diagram.name, allow_loops=loop_solver is not None)
+        blocks = diagram.blocks
+        self.inputs = {name: {p.name: (np.zeros(p.size, p.dtype) if p.default is None else p.default.copy())
+                              for p in b.input_ports.values()} for name, b in blocks.items()}
+        """Block name -> its inputs (port name -> latest array), the dict its calls get."""
+        self.ports = {f"{name}.{p.name}": p for name, b in blocks.items() for p in b.output_ports.values()}
+        """Every output, "block.port" -> its ``Port``."""
+        self.sizes = {name: port.size for name, port in self.ports.items()}
+        self.values = {name: np.zeros(port.size, port.dtype) for name, port in sorted(self.ports.items())}
+        self.connections = [self._compile_connection(src, dst) for src, dst in sorted(diagram.connections)]
+        """Per connection: (source "block.port", source element or None, the inputs dict, input
+        name, destination element or None, dtype of a conversion or None)."""
+        self._compile_output_calls(order, loop_solver)
+        self.stepped_blocks = sorted((n for n, b in blocks.items() if has_state(b)),
+                                     key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n))
+        """The blocks with state, in the order of their first output call (those without outputs last)."""
+        self._compile_steps()
+
+    def _compile_connection(self, src: str, dst: str) -> tuple:
+        source, i = split_element(src)
+        destination, j = split_element(dst)
+        block, port = destination.split(".", 1)
+        return (source, i, self.inputs[block], port, j,
+                conversion(self.ports[source], self.diagram.port(destination, "input")))
+
+    def _compile_output_calls(self, order: list[Evaluation | Loop], loop_solver: LoopSolver | None) -> None:
+        """The output calls with their routing: each output goes to ``values`` and to every input it feeds."""
+        blocks = self.diagram.blocks
+        targets = {name: {port: [(self.values, f"{name}.{port}", None)] for port in b.output_ports}
+                   for name, b in blocks.items()}
+        element_routes: dict[str, list] = {name: [] for name in blocks}
+        for src, i, target, key, j, dtype in self.connections:
+            block, port = src.split(".", 1)
+            if i is None and j is None:
+                targets[block][port].append((target, key, dtype))
+            else:
+                element_routes[block].append((port, i, target, key, j))
+
+        def compiled(ev: Evaluation) -> OutputCall:
+            elements = [e for e in element_routes[ev.block] if e[0] in ev.outputs]
+            return OutputCall(blocks[ev.block], ev.outputs, self.inputs[ev.block], targets[ev.block], elements)
+
+        self.output_calls: list[tuple[OutputCall | LoopCall, int]] = []
+        """Every output call (or loop of them) in evaluation order, with its steps per sample."""
+        self.first_call_of: dict[str, int] = {}
+        """Block name -> index in ``output_calls`` of the first call that evaluates it."""
+        for item in order:
+            members = item.evaluations if isinstance(item, Loop) else (item,)
+            for ev in members:
+                self.first_call_of.setdefault(ev.block, len(self.output_calls))
+            if isinstance(item, Loop):
+                loop = LoopCall([(compiled(ev), self.steps_per_sample[ev.block]) for ev in members], item.cycle,
+                                loop_solver, self.values)
+                self.output_calls.append((loop, 1))
+            else:
+                self.output_calls.append((compiled(item), self.steps_per_sample[item.block]))
+        self.output_calls_due = DueTable(self.output_calls)
+        self.real_outputs_due = DueTable([(f"{name}.{port.name}", self.steps_per_sample[name])
+                                          for name, block in sorted(blocks.items())
+                                          for port in block.output_ports.values() if port.type == "real"])
+        """The real outputs computed at k (those to check for NaN and Inf)."""
+        self.real_outputs = self.real_outputs_due.due(0) if self.unsampled else None
+        """The real outputs, when all are computed at every point (no sampled block)."""
+
+    def _compile_steps(self) -> None:
+        """Build the lists of ``do_step`` calls the algorithm's ``advance`` runs."""
+        raise NotImplementedError
+
+    def _step_call(self, name: str) -> tuple:
+        """``(do_step, inputs, period)`` of block ``name``."""
+        block = self.diagram.blocks[name]
+        return block.do_step, self.inputs[name], block.period
+
+    def initialize(self, t0: float) -> None:
+        """Initialise every block at ``t0`` [s] and compute (and check) all outputs at t0."""
+        for name, block in self.diagram.blocks.items():
+            try:
+                block.initialize(t0)
+            except Exception as exc:
+                raise block_failure(exc, name, "initialize", t0) from exc
+        self.evaluate(0, t0)
+
+    def evaluate(self, k: int, t: float) -> None:
+        """Compute the outputs due at communication point ``k`` (time ``t`` [s])."""
+        for call in self.output_calls_due.due(k):
+            call.run(t, k)
+
+    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+        """Step every block from ``t`` (point k) to ``t_next`` (point k + 1), ``h`` [s] apart, and
+        compute the outputs at ``t_next`` (see the module docstring for what each block sees).
+
+        A block that raises ``StopSimulation`` ends the run after this step: every other block is
+        still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
+        raise NotImplementedError
+
+    def _raise_stop(self) -> None:
+        stop, self.stop = self.stop, None
+        raise stop
+
+    def _run_sampled_steps(self, steps: list, t: float, h: float) -> None:
+        """Run ``(do_step, inputs, period)`` calls: a sampled block steps over its period."""
+        for do_step, inputs, period in steps:
+            try:  # _step inlined: this runs at every step of every block
+                do_step(t, period or h, inputs)
+            except Exception as exc:
+                self._step_failed(exc, do_step, t, period or h)
+
+    def _step(self, do_step, t: float, h: float, inputs: dict) -> None:
+        try:
+            do_step(t, h, inputs)
+        except Exception as exc:
+            self._step_failed(exc, do_step, t, h)
+
+    def _step_failed(self, exc: Exception, do_step, t: float, h: float) -> None:
+        """Keep a ``StopSimulation`` for the end of the step; raise any other failure as a
+        ``SimulationError`` naming the block."""
+        name = do_step.__self__.name
+        if not isinstance(exc, StopSimulation):
+            raise block_failure(exc, name, "do_step", t) from exc
+        exc.block = name if exc.block is None else f"{name}.{exc.block}"  # inside a subsystem
+        exc.time = t + h if exc.time is None else exc.time
+        self.stop = self.stop or exc
+
+    def all_finite(self, k: int | None = None) -> bool:
+        """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
+        outputs were checked when they were computed); every real output when ``k`` is None. One
+        check over the outputs side by side: the dot product of a vector with itself is finite
+        unless an element is NaN or Inf (or so large that its square overflows, when the exact
+        check decides); a lone scalar is checked as a float."""
+        values = self.values
+        names = self.real_outputs if self.real_outputs is not None else self.real_outputs_due.due(k or 0)
+        if not names:
+            return True
+        if len(names) == 1:
+            v = values[names[0]]
+            if v.size == 1:
+                return math.isfinite(v[0])
+        else:
+            v = np.concatenate([values[n] for n in names])
+        return math.isfinite(np.dot(v, v)) or bool(np.isfinite(v).all())
+
+    def first_nonfinite(self) -> str | None:
+        """The output that made a NaN or Inf, or None when all are finite: the first non-finite
+        one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
+        it (finite), so the block that produced the value is named, not one that consumed it."""
+        order: list[str] = []
+        for call, _ in self.output_calls:
+            for member in ([c for c, _ in call.members] if isinstance(call, LoopCall) else [call]):
+                order.extend(member.signal_names)
+        return next((n for n in dict.fromkeys(order + sorted(self.values))
+                     if not np.isfinite(self.values[n]).all()), None)
+
+    def terminate(self) -> None:
+        for block in self.diagram.blocks.values():
+            block.terminate()
+
+    def get_state(self) -> dict[str, Any]:
+        """The states of all blocks and the latest outputs (the inputs follow from them)."""
+        return snapshot({"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()},
+                         "outputs": self.values})
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a snapshot of ``get_state``; routes the restored outputs to their inputs."""
+        state = snapshot(state)
+        if set(state["blocks"]) != set(self.diagram.blocks) or set(state["outputs"]) != set(self.sizes):
+            raise SimulationError(f"state does not fit diagram '{self.diagram.name}': blocks "
+                                  f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}, outputs "
+                                  f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them")
+        for name, block in self.diagram.blocks.items():
+            block.set_state(state["blocks"][name])
+        self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
+        for src, i, target, key, j, dtype in self.connections:
+            if i is None and j is None:
+                target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
+            else:
+                route_elements([(src, i, target, key, j)], self.values)
+
+
+class Jacobi(Master):
+    """Every block with state steps from t_k with the inputs at t_k; then every output at t_{k+1}
+    is computed in evaluation order."""
+
+    method = "jacobi"
+
+    def _compile_steps(self) -> None:
+        self.steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks])
+        """``(do_step, inputs, period)`` of the blocks to step from point k."""
+        self.calls_every_step = ((self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled
+                                 else None)
+        """Without sampled blocks (the common case): the fixed lists of step calls and output calls
+        that run at every step, so that the hot path makes no rate lookups."""
+
+    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+        if self.calls_every_step is not None:
+            steps, output_calls = self.calls_every_step
+            for do_step, inputs, _ in steps:
+                try:  # _step inlined: this runs at every step of every block
+                    do_step(t, h, inputs)
+                except Exception as exc:
+                    self._step_failed(exc, do_step, t, h)
+            k_next = k + 1
+            for call in output_calls:
+                call.run(t_next, k_next)
+        else:
+            self._run_sampled_steps(self.steps_due.due(k), t, h)
+            k_next = k + 1
+            for call in self.output_calls_due.due(k_next):
+                call.run(t_next, k_next)
+        if self.stop is not None:
+            self._raise_stop()
+
+
+class GaussSeidel(Master):
+    """Sampled blocks step first (inputs at their sampling time); then, in evaluation order, each
+    unsampled block with state steps just before its first output call at t_{k+1}, so it sees
+    the outputs at t_{k+1} of the sources evaluated before it; blocks without outputs step last."""
+
+    method = "gauss-seidel"
+
+    def _compile_steps(self) -> None:
+        blocks = self.diagram.blocks
+        self.sampled_steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n])
+                                           for n in self.stepped_blocks if blocks[n].period is not None])
+        """``(do_step, inputs, period)`` of the sampled blocks due to step from point k."""
+        unsampled = [n for n in self.stepped_blocks if blocks[n].period is None]
+        steps_before: list[list] = [[] for _ in self.output_calls]
+        for n in unsampled:
+            if n in self.first_call_of:
+                steps_before[self.first_call_of[n]].append((blocks[n].do_step, self.inputs[n]))
+        self.sweep_due = DueTable([((tuple(before), call), m)
+                                   for before, (call, m) in zip(steps_before, self.output_calls)])
+        """Per output call due at k + 1: the ``(do_step, inputs)`` to run just before it, and the call."""
+        self.steps_without_outputs = [(blocks[n].do_step, self.inputs[n]) for n in unsampled
+                                      if n not in self.first_call_of]
+        """``(do_step, inputs)`` of the unsampled blocks no output call evaluates: stepped last."""
+
+    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+        self._run_sampled_steps(self.sampled_steps_due.due(k), t, h)
+        for steps, call in self.sweep_due.due(k + 1):
+            for do_step, inputs in steps:
+                self._step(do_step, t, h, inputs)
+            call.run(t_next, k + 1)
+        for do_step, inputs in self.steps_without_outputs:
+            self._step(do_step, t, h, inputs)
+        if self.stop is not None:
+            self._raise_stop()
+
+
+ALGORITHMS: dict[str, type[Master]] = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
+"""Method name -> its algorithm."""
+
+METHODS = tuple(ALGORITHMS)
+
+
+def create_master(diagram: Diagram, step: float | None, method: str = "jacobi",
+                  loop_solver: LoopSolver | None = None, exposed_inputs: Iterable[str] = ()) -> Master:
+    """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")."""
+    algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None
+    if algorithm is None:
+        raise CosimError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    return algorithm(diagram, step, loop_solver, exposed_inputs)

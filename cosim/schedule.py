@@ -1,0 +1,193 @@
+"""The schedule: which calls are due at communication point k, and the calls themselves.
+
+A block with ``period = m * step`` is sampled every m steps (``steps_per_sample``); a ``DueTable``
+answers "which of these entries are due at k". ``OutputCall`` is one compiled output evaluation of
+a block (call ``compute_outputs``, route each output to the inputs it feeds and to the latest
+values); ``LoopCall`` iterates the output calls of an algebraic loop to a fixed point. In which
+order these run per step, and when blocks are stepped, is the algorithm's job
+(``cosim.algorithms``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cosim.block import Block, Port
+from cosim.clock import whole_steps
+from cosim.diagram import Diagram
+from cosim.errors import CosimError, DiagramError, SimulationError, one_line
+from cosim.loops import LoopSolver
+
+
+def steps_per_sample(diagram: Diagram, step: float | None) -> dict[str, int]:
+    """Block name -> number of master steps per sample (1 for unsampled blocks); one
+    ``DiagramError`` lists every period that is not a whole multiple of ``step``."""
+    result, problems = {}, []
+    for name, block in diagram.blocks.items():
+        if block.period is None:
+            result[name] = 1
+        elif step is None:
+            problems.append(f"block '{name}' has period {block.period!r} s, which needs a step: "
+                            "give the subsystem a step")
+        else:
+            try:
+                result[name] = whole_steps(block.period, step, f"block '{name}' period")
+            except CosimError as exc:
+                problems.append(str(exc))
+    if problems:
+        raise DiagramError(diagram.name, problems)
+    return result
+
+
+class DueTable:
+    """The entries due at communication point k: those whose steps per sample divide k. The lists
+    are cached per k modulo the least common multiple of the steps per sample (the pattern of due
+    entries repeats with that period)."""
+
+    def __init__(self, entries: list[tuple[Any, int]]):
+        self.entries = entries
+        """``(entry, steps per sample)`` pairs, in the order the entries run."""
+        self._pattern_period = math.lcm(*(m for _, m in entries)) if entries else 1
+        self._due_by_phase: dict[int, list] = {}
+        if self._pattern_period == 1:  # everything is due at every k: skip the lookup
+            everything = [e for e, _ in entries]
+            self.due = lambda k: everything
+
+    def due(self, k: int) -> list:
+        phase = k % self._pattern_period
+        entries = self._due_by_phase.get(phase)
+        if entries is None:
+            entries = self._due_by_phase[phase] = [e for e, m in self.entries if k % m == 0]
+        return entries
+
+
+def block_failure(exc: Exception, block: str, call: str, t: float) -> SimulationError:
+    """The error to raise when ``call`` of ``block`` raised ``exc`` at ``t``; an error from inside a
+    subsystem gets the subsystem's name in front of the inner block's."""
+    if isinstance(exc, SimulationError):
+        inner = f"{block}.{exc.block}" if exc.block else block
+        return SimulationError(f"in block '{block}': {exc}", block=inner, port=exc.port, time=exc.time)
+    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: "
+                           f"{one_line(exc)}",  # one line, however long the block's message
+                           block=block, time=t)
+
+
+def check_outputs(block: Block, out: Any, t: float) -> None:
+    """Raise ``SimulationError`` unless ``out`` holds every declared output as an array of its size and type."""
+    if not isinstance(out, dict):
+        raise SimulationError(f"block '{block.name}': compute_outputs must return a dict, got "
+                              f"{type(out).__name__}", block=block.name, time=t)
+    for port in block.output_ports.values():
+        value = out.get(port.name)
+        if value is None:
+            raise SimulationError(f"block '{block.name}' returned no output '{port.name}' at t = {t:.12g} s",
+                                  block=block.name, port=port.name, time=t)
+        if not isinstance(value, np.ndarray) or value.dtype != port.dtype or value.shape != (port.size,):
+            got = (f"{value.dtype} array of shape {value.shape}" if isinstance(value, np.ndarray)
+                   else type(value).__name__)
+            raise SimulationError(f"block '{block.name}' output '{port.name}' must be a {np.dtype(port.dtype)} array "
+                                  f"of shape ({port.size},), got {got}", block=block.name, port=port.name, time=t)
+
+
+def conversion(source: Port, destination: Port) -> type | None:
+    """The dtype a connection from ``source`` into ``destination`` converts to (None: no conversion)."""
+    return None if source.type == destination.type else destination.dtype
+
+
+def route_elements(element_routes: list, out: dict) -> None:
+    """``target[key][j] = out[port][i]`` for each ``(port, i, target, key, j)``, into a new array
+    each time (inputs are never changed in place: blocks may keep them)."""
+    for port, i, target, key, j in element_routes:
+        value = target[key].copy()
+        value[slice(None) if j is None else j] = out[port][0 if i is None else i]  # whole ports here have size 1
+        target[key] = value
+
+
+class OutputCall:
+    """One compiled output evaluation (a ``cosim.graph.Evaluation``): call the block, route the
+    outputs it takes to their inputs and to the latest values. ``targets_by_output`` pairs each
+    output with its targets ``(dict, key, dtype)``; dtype is None where the value passes as it is,
+    else the type an implicit conversion makes of it (``plain_routes`` and ``converting_routes``
+    split the two, the second mostly empty)."""
+
+    __slots__ = ("block", "compute", "inputs", "targets_by_output", "plain_routes", "converting_routes",
+                 "element_routes", "signal_names", "unchecked")
+
+    def __init__(self, block: Block, outputs: tuple[str, ...], inputs: dict, targets: dict, element_routes: list):
+        self.block = block
+        self.compute = block.compute_outputs
+        self.inputs = inputs
+        self.targets_by_output = [(port, targets[port]) for port in outputs]
+        self.plain_routes = [(port, target, key) for port, port_targets in self.targets_by_output
+                             for target, key, dtype in port_targets if dtype is None]
+        self.converting_routes = [(port, target, key, dtype) for port, port_targets in self.targets_by_output
+                                  for target, key, dtype in port_targets if dtype is not None]
+        self.element_routes = element_routes
+        """Element connections ``(port, i, target, key, j)`` (see ``route_elements``)."""
+        self.signal_names = [f"{block.name}.{port}" for port in outputs]
+        self.unchecked = True
+        """True until the first result was checked against the declared ports."""
+
+    def _call(self, t: float) -> dict:
+        try:
+            out = self.compute(t, self.inputs)
+        except Exception as exc:
+            raise block_failure(exc, self.block.name, "compute_outputs", t) from exc
+        if self.unchecked:
+            check_outputs(self.block, out, t)
+            self.unchecked = False
+        return out
+
+    def run(self, t: float, k: int) -> None:
+        try:  # _call inlined: this runs at every communication point of every block
+            out = self.compute(t, self.inputs)
+        except Exception as exc:
+            raise block_failure(exc, self.block.name, "compute_outputs", t) from exc
+        if self.unchecked:
+            check_outputs(self.block, out, t)
+            self.unchecked = False
+        for port, target, key in self.plain_routes:
+            target[key] = out[port]
+        for port, target, key, dtype in self.converting_routes:
+            target[key] = out[port].astype(dtype)
+        if self.element_routes:
+            route_elements(self.element_routes, out)
+
+    def run_relaxed(self, t: float, values: dict, solver: LoopSolver) -> None:
+        """Like ``run``, with each output relaxed against its previous value (loop iterations)."""
+        out = self._call(t)
+        for (port, targets), name in zip(self.targets_by_output, self.signal_names):
+            y = solver.relax(values[name], out[port])
+            for target, key, dtype in targets:
+                target[key] = y if dtype is None else y.astype(dtype)
+        if self.element_routes:
+            route_elements(self.element_routes, out)
+
+
+class LoopCall:
+    """One compiled algebraic loop (a ``cosim.graph.Loop``): fixed-point iteration over the due
+    output calls of its blocks."""
+
+    __slots__ = ("members", "cycle", "solver", "values")
+
+    def __init__(self, members: list[tuple[OutputCall, int]], cycle: tuple[str, ...],
+                 solver: LoopSolver, values: dict):
+        self.members = members
+        """``(output call, steps per sample)`` of every block in the loop."""
+        self.cycle, self.solver, self.values = cycle, solver, values
+
+    def run(self, t: float, k: int) -> None:
+        due = [call for call, m in self.members if k % m == 0]
+        names = [n for call in due for n in call.signal_names]
+        values, solver = self.values, self.solver
+        for _ in range(solver.max_iter):
+            old = [values[n] for n in names]
+            for call in due:
+                call.run_relaxed(t, values, solver)
+            if all(solver.converged(y, values[n]) for y, n in zip(old, names)):
+                return
+        raise SimulationError(f"algebraic loop {' -> '.join(self.cycle + self.cycle[:1])} did not converge "
+                              f"in {solver.max_iter} iterations at t = {t:.12g} s (tol = {solver.tol:g})", time=t)

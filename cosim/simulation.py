@@ -1,0 +1,196 @@
+"""A run: a diagram on the time grid ``t0 + k * step``, with recording, checks, checkpoints and stop
+requests. How the blocks are stepped between two points is the algorithm's (``cosim.algorithms``).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+from cosim.block import snapshot
+from cosim.clock import whole_steps
+from cosim.diagram import Diagram
+from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation, cut
+from cosim.algorithms import create_master
+from cosim.loops import LoopSolver
+from cosim.result import Recorder, Result
+
+class Simulation:
+    """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
+
+    ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.algorithms``). ``record`` is None (every
+    output) or a list of "block.port" names or glob patterns ("plant.*"); ``record_interval`` [s],
+    a whole multiple of ``step``, thins the recording (default: every step). ``loop_solver`` (a
+    ``LoopSolver``) enables solving algebraic loops.
+
+    The constructor initialises every block at t0 and computes and records the outputs at t0;
+    ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
+    diagram's own objects: two simulations of one diagram object share (and clobber) their states,
+    so build a fresh diagram for each.
+    """
+
+    def __init__(self, diagram: Diagram, step: float, *, method: str = "jacobi", t0: float = 0.0,
+                 record: Iterable[str] | None = None, record_interval: float | None = None,
+                 loop_solver: LoopSolver | None = None):
+        self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
+        if not self.step > 0:
+            raise CosimError(f"step must be a positive number of seconds, got {step!r}")
+        self.master = create_master(diagram, self.step, method, loop_solver)
+        self.diagram = diagram
+        self.recorded = self._select(record)
+        self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.step,
+                                                                          "record_interval")
+        if self.record_every < 1:
+            raise CosimError(f"record_interval must be at least one step, got {record_interval!r}")
+        self.recorder = Recorder({name: self.master.sizes[name] for name in self.recorded},
+                                 dtypes={name: self.master.ports[name].dtype for name in self.recorded})
+        self.k = 0
+        self.stopped: dict[str, Any] | None = None
+        """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
+        self._stop_requested = False
+        self._last: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
+        self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
+        try:
+            self.master.initialize(self.t0)
+            self._check_finite(self.t0)
+        except SimulationError as exc:
+            exc.result = self.result()
+            raise
+        self.recorder.record(self.t0, self.master.values)
+
+    @staticmethod
+    def _seconds(what: str, value: Any) -> float:
+        try:
+            seconds = float(value)
+        except (TypeError, ValueError):
+            seconds = np.nan
+        if not np.isfinite(seconds):
+            raise CosimError(f"{what} must be a finite number of seconds, got {value!r}")
+        return seconds
+
+    def _select(self, record: Iterable[str] | None) -> list[str]:
+        names = sorted(self.master.sizes)
+        if record is None:
+            return names
+        if isinstance(record, str):
+            record = [record]
+        patterns = list(record)
+        unmatched = [p for p in patterns if not any(fnmatch.fnmatchcase(n, p) for n in names)]
+        if unmatched:
+            raise DiagramError(self.diagram.name, [f"record pattern '{p}' matches no output" for p in unmatched])
+        return [n for n in names if any(fnmatch.fnmatchcase(n, p) for p in patterns)]
+
+    @property
+    def t(self) -> float:
+        """The current communication point [s]."""
+        return self.t0 + self.k * self.step
+
+    def _check_finite(self, t: float, k: int | None = None) -> None:
+        if not self.master.all_finite(k):
+            bad = self.master.first_nonfinite()
+            block, port = bad.split(".", 1)
+            reached = [n for n, v in self.master.values.items() if n != bad and not np.isfinite(v).all()]
+            downstream = f"; also non-finite: {cut(', '.join(reached), 160)}" if reached else ""
+            raise SimulationError(f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
+                                  f"(block '{block}', port '{port}' produced it{downstream})",
+                                  block=block, port=port, time=t)
+
+    def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
+        """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
+
+        ``progress(t, t_end)`` is called about every 0.1 % of the run. On failure the
+        ``SimulationError`` carries the partial result in ``error.result``, up to the last
+        communication point completed. After ``request_stop()`` the run returns at the next
+        communication point (``self.t`` tells which).
+        """
+        k_end = whole_steps(t_end - self.t0, self.step, f"t_end - t0 (t_end = {t_end!r} s)")
+        if k_end < self.k:
+            raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t:.12g} s")
+        master, recorder, values = self.master, self.recorder, self.master.values
+        advance, all_finite, record = master.advance, master.all_finite, recorder.record
+        t0, step, every = self.t0, self.step, self.record_every
+        k_start = self.k
+        report_every = max(1, (k_end - k_start) // 1000)
+        if self.stopped is not None:
+            return self.result()
+        if self.k % every:
+            self._last = (self.k, values.copy())
+        try:
+            for k in range(self.k, k_end):
+                if self._stop_requested:
+                    self._stop_requested = False
+                    break
+                k_next = k + 1
+                t_next = t0 + k_next * step
+                try:
+                    advance(k, t0 + k * step, t_next, step)
+                except StopSimulation as stop:
+                    self._stop(stop, t_next)
+                    break
+                if not all_finite(k_next):
+                    self._check_finite(t_next, k_next)
+                self.k = k_next
+                if k_next % every == 0:
+                    record(t_next, values)
+                else:  # the arrays, not copies: the master replaces them, never writes into them
+                    self._last = (k_next, values.copy())
+                if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
+                    progress(t_next, t_end)
+        except SimulationError as exc:
+            exc.result = self.result()
+            raise
+        return self.result()
+
+    def _stop(self, stop: StopSimulation, t_next: float) -> None:
+        """End the run at ``t_next`` as a block asked: the outputs there are recorded (also off the
+        recording grid) and later ``run`` calls return the same result."""
+        self._check_finite(t_next)
+        self.k += 1
+        self.recorder.record(t_next, self.master.values)
+        self._last = None
+        self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
+        self.meta["stopped"] = self.stopped
+
+    def request_stop(self) -> None:
+        """Make the running (or next) ``run`` return at its next communication point; safe to call
+        from a signal handler."""
+        self._stop_requested = True
+
+    def result(self) -> Result:
+        """Everything recorded so far, ending at the current communication point: a point off the
+        recording grid (an end time or a failure between two recording points) is appended."""
+        result = self.recorder.result(meta=self.meta)
+        last = self._last
+        if last is None or last[0] != self.k or not self.k % self.record_every:
+            return result
+        return Result(np.append(result.t, self.t),
+                      {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals}, result.meta)
+
+    def terminate(self) -> None:
+        """End the run: let every block release its resources."""
+        self.master.terminate()
+
+    # ----- checkpoints -------------------------------------------------------------------
+    def save_checkpoint(self) -> dict[str, Any]:
+        """A plain, deep-copied snapshot of the whole simulation at the current communication point."""
+        return snapshot({"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
+                         "method": self.master.method, "record": self.recorded,
+                         "record_every": self.record_every, "k": self.k,
+                         "master": self.master.get_state(), "recorder": self.recorder.get_state()})
+
+    def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
+        """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
+        mine = {"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
+                "method": self.master.method, "record": self.recorded, "record_every": self.record_every}
+        wrong = [f"{key}: {checkpoint.get(key)!r} against {value!r}" for key, value in mine.items()
+                 if checkpoint.get(key) != value]
+        if wrong:
+            raise SimulationError("checkpoint is of another simulation (" + "; ".join(wrong) + ")")
+        self.master.set_state(checkpoint["master"])
+        self.recorder.set_state(snapshot(checkpoint["recorder"]))
+        self.k = int(checkpoint["k"])
+        self._last = None
+
+
