@@ -1,10 +1,15 @@
 """A run: a diagram on the time grid ``t0 + k * step``, with recording, checks, checkpoints and stop
 requests. How the blocks are stepped between two points is the algorithm's (``cosim.algorithms``).
+
+The blocks are the diagram's own objects and hold their state, so one diagram object has at most
+one live ``Simulation``: a second one is refused with a ``CosimError`` naming the diagram until the
+first is terminated (``terminate()``) or garbage.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import weakref
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
@@ -17,6 +22,10 @@ from cosim.algorithms import create_master
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
 
+_live_simulations: weakref.WeakKeyDictionary[Diagram, weakref.ref] = weakref.WeakKeyDictionary()
+"""Diagram -> (a weak reference to) the Simulation that runs it, until that one is terminated."""
+
+
 class Simulation:
     """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
 
@@ -27,8 +36,8 @@ class Simulation:
 
     The constructor initialises every block at t0 and computes and records the outputs at t0;
     ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
-    diagram's own objects: two simulations of one diagram object share (and clobber) their states,
-    so build a fresh diagram for each.
+    diagram's own objects, so a diagram has one live simulation at a time: a second is refused
+    (``CosimError`` naming the diagram) until ``terminate()`` releases the first.
     """
 
     def __init__(self, diagram: Diagram, step: float, *, method: str = "jacobi", t0: float = 0.0,
@@ -37,6 +46,10 @@ class Simulation:
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
+        owner = _live_simulations.get(diagram)
+        if owner is not None and owner() is not None:
+            raise CosimError(f"diagram '{diagram.name}' already has a live Simulation, which holds its "
+                             "blocks' states: terminate() that one first, or build a fresh diagram for each")
         self.master = create_master(diagram, self.step, method, loop_solver)
         self.diagram = diagram
         self.recorded = self._select(record)
@@ -59,6 +72,7 @@ class Simulation:
             exc.result = self.result()
             raise
         self.recorder.record(self.t0, self.master.values)
+        _live_simulations[diagram] = weakref.ref(self)
 
     @staticmethod
     def _seconds(what: str, value: Any) -> float:
@@ -169,8 +183,13 @@ class Simulation:
                       {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals}, result.meta)
 
     def terminate(self) -> None:
-        """End the run: let every block release its resources."""
-        self.master.terminate()
+        """End the run: let every block release its resources, and release the diagram for
+        another ``Simulation``."""
+        try:
+            self.master.terminate()
+        finally:
+            if _live_simulations.get(self.diagram) is not None and _live_simulations[self.diagram]() is self:
+                del _live_simulations[self.diagram]
 
     # ----- checkpoints -------------------------------------------------------------------
     def save_checkpoint(self) -> dict[str, Any]:
