@@ -54,6 +54,7 @@ handler) ends a run at the next communication point.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -67,8 +68,17 @@ from cosim.schedule import (DueTable, LoopCall, OutputCall, block_failure, conve
                             steps_per_sample)
 
 
+_live_masters: weakref.WeakKeyDictionary[Diagram, weakref.ref] = weakref.WeakKeyDictionary()
+"""Diagram -> (a weak reference to) the one live ``Master`` that steps its blocks."""
+
+
 class Master:
     """A validated diagram compiled for stepping: inputs, latest outputs, routing, output schedule.
+
+    The blocks are the diagram's own objects and hold their state, so a diagram object has at most
+    one live master: compiling a second one raises ``CosimError`` naming the diagram and the
+    ``owner`` of the first (e.g. "Simulation", "subsystem 'ctrl'") until ``release()`` (which
+    ``Simulation.terminate`` calls) or garbage collection frees it.
 
     ``values`` maps every output "block.port" to its latest array. The caller owns the time grid:
     ``evaluate(k, t_k)`` computes the outputs due at k, ``advance(k, t_k, t_k+1, h)`` steps from k to
@@ -80,11 +90,16 @@ class Master:
     """The name ``create_master`` knows the algorithm by."""
 
     def __init__(self, diagram: Diagram, step: float | None, loop_solver: LoopSolver | None = None,
-                 exposed_inputs: Iterable[str] = ()):
+                 exposed_inputs: Iterable[str] = (), owner: str = "Simulation"):
         if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
+        holder = _live_masters.get(diagram)
+        holder = holder() if holder is not None else None
+        if holder is not None:
+            raise CosimError(f"diagram '{diagram.name}' is already in use by a live {holder.owner}, and its blocks "
+                             f"hold the state: terminate() that one first, or build a fresh diagram for each")
         diagram.validate(exposed_inputs)
-        self.diagram = diagram
+        self.diagram, self.owner = diagram, owner
         self.stop: StopSimulation | None = None
         """A block's request to end the run, raised again at the end of the step that made it."""
         self.steps_per_sample = steps_per_sample(diagram, step)
@@ -108,6 +123,13 @@ class Master:
                                      key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n))
         """The blocks with state, in the order of their first output call (those without outputs last)."""
         self._compile_steps()
+        _live_masters[diagram] = weakref.ref(self)
+
+    def release(self) -> None:
+        """Free the diagram for another master (a no-op when it is already free or claimed anew)."""
+        holder = _live_masters.get(self.diagram)
+        if holder is not None and holder() in (self, None):
+            del _live_masters[self.diagram]
 
     def _compile_connection(self, src: str, dst: str) -> tuple:
         source, i = split_element(src)
@@ -346,9 +368,11 @@ METHODS = tuple(ALGORITHMS)
 
 
 def create_master(diagram: Diagram, step: float | None, method: str = "jacobi",
-                  loop_solver: LoopSolver | None = None, exposed_inputs: Iterable[str] = ()) -> Master:
-    """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")."""
+                  loop_solver: LoopSolver | None = None, exposed_inputs: Iterable[str] = (),
+                  owner: str = "Simulation") -> Master:
+    """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")
+    on behalf of ``owner`` (named in the error when the diagram is already in use)."""
     algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None
     if algorithm is None:
         raise CosimError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    return algorithm(diagram, step, loop_solver, exposed_inputs)
+    return algorithm(diagram, step, loop_solver, exposed_inputs, owner)

@@ -2,29 +2,24 @@
 requests. How the blocks are stepped between two points is the algorithm's (``cosim.algorithms``).
 
 The blocks are the diagram's own objects and hold their state, so one diagram object has at most
-one live ``Simulation``: a second one is refused with a ``CosimError`` naming the diagram until the
-first is terminated (``terminate()``) or garbage.
+one live ``Simulation`` (or ``Subsystem``): a second one is refused with a ``CosimError`` naming the
+diagram until the first is terminated (``terminate()``) or garbage (see ``cosim.algorithms.Master``).
 """
 
 from __future__ import annotations
 
 import fnmatch
-import weakref
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from cosim.algorithms import create_master
 from cosim.block import snapshot
 from cosim.clock import whole_steps
 from cosim.diagram import Diagram
 from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation, cut
-from cosim.algorithms import create_master
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
-
-_live_simulations: weakref.WeakKeyDictionary[Diagram, weakref.ref] = weakref.WeakKeyDictionary()
-"""Diagram -> (a weak reference to) the Simulation that runs it, until that one is terminated."""
-
 
 class Simulation:
     """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
@@ -46,11 +41,16 @@ class Simulation:
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
-        owner = _live_simulations.get(diagram)
-        if owner is not None and owner() is not None:
-            raise CosimError(f"diagram '{diagram.name}' already has a live Simulation, which holds its "
-                             "blocks' states: terminate() that one first, or build a fresh diagram for each")
         self.master = create_master(diagram, self.step, method, loop_solver)
+        try:
+            self._prepare(diagram, method, record, record_interval)
+        except BaseException:
+            self.master.release()  # a simulation that failed to start holds nothing
+            raise
+
+    def _prepare(self, diagram: Diagram, method: str, record: Iterable[str] | None,
+                 record_interval: float | None) -> None:
+        """The rest of the constructor: recording, and the blocks initialised at t0."""
         self.diagram = diagram
         self.recorded = self._select(record)
         self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.step,
@@ -63,7 +63,7 @@ class Simulation:
         self.stopped: dict[str, Any] | None = None
         """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
         self._stop_requested = False
-        self._last: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
+        self._off_grid_point: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
         try:
             self.master.initialize(self.t0)
@@ -72,7 +72,6 @@ class Simulation:
             exc.result = self.result()
             raise
         self.recorder.record(self.t0, self.master.values)
-        _live_simulations[diagram] = weakref.ref(self)
 
     @staticmethod
     def _seconds(what: str, value: Any) -> float:
@@ -130,7 +129,7 @@ class Simulation:
         if self.stopped is not None:
             return self.result()
         if self.k % every:
-            self._last = (self.k, values.copy())
+            self._off_grid_point = (self.k, values.copy())
         try:
             for k in range(self.k, k_end):
                 if self._stop_requested:
@@ -149,7 +148,7 @@ class Simulation:
                 if k_next % every == 0:
                     record(t_next, values)
                 else:  # the arrays, not copies: the master replaces them, never writes into them
-                    self._last = (k_next, values.copy())
+                    self._off_grid_point = (k_next, values.copy())
                 if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
@@ -163,7 +162,7 @@ class Simulation:
         self._check_finite(t_next)
         self.k += 1
         self.recorder.record(t_next, self.master.values)
-        self._last = None
+        self._off_grid_point = None
         self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
         self.meta["stopped"] = self.stopped
 
@@ -176,7 +175,7 @@ class Simulation:
         """Everything recorded so far, ending at the current communication point: a point off the
         recording grid (an end time or a failure between two recording points) is appended."""
         result = self.recorder.result(meta=self.meta)
-        last = self._last
+        last = self._off_grid_point
         if last is None or last[0] != self.k or not self.k % self.record_every:
             return result
         return Result(np.append(result.t, self.t),
@@ -188,8 +187,7 @@ class Simulation:
         try:
             self.master.terminate()
         finally:
-            if _live_simulations.get(self.diagram) is not None and _live_simulations[self.diagram]() is self:
-                del _live_simulations[self.diagram]
+            self.master.release()
 
     # ----- checkpoints -------------------------------------------------------------------
     def save_checkpoint(self) -> dict[str, Any]:
@@ -210,6 +208,6 @@ class Simulation:
         self.master.set_state(checkpoint["master"])
         self.recorder.set_state(snapshot(checkpoint["recorder"]))
         self.k = int(checkpoint["k"])
-        self._last = None
+        self._off_grid_point = None
 
 

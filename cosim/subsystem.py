@@ -26,7 +26,8 @@ class Subsystem(Block):
     Each ``do_step(t, h)`` runs the inner diagram with its own master (``method``, ``loop_solver``)
     in steps of ``step`` [s] (``None``: one inner step of h; a step is needed when inner blocks are
     sampled), with the exposed inputs held. With the Jacobi method inside and outside and the same
-    step, a subsystem gives the bits of its flattened diagram.
+    step, a subsystem gives the bits of its flattened diagram. It holds the inner diagram's blocks
+    for its lifetime: another Subsystem or a Simulation of the same diagram object is refused.
     """
 
     has_state = True
@@ -43,7 +44,8 @@ class Subsystem(Block):
         if problems:
             raise DiagramError(diagram.name, problems)
         self.master = create_master(diagram, step, method, loop_solver,
-                             exposed_inputs=[t for targets in feeds.values() for t in targets])
+                                    exposed_inputs=[t for targets in feeds.values() for t in targets],
+                                    owner=f"subsystem '{name}'")
         self.t0 = 0.0
         for exposed, targets in feeds.items():
             ports = [diagram.port(t, "input") for t in targets]

@@ -8,7 +8,7 @@ import gc
 import numpy as np
 import pytest
 
-from cosim import Block, CosimError, Diagram, Simulation, Subsystem
+from cosim import Block, CosimError, Diagram, DiagramError, Simulation, Subsystem
 from cosim.block import has_state
 from cosim.library import Constant, Gain, Integrator
 
@@ -26,7 +26,7 @@ def first_order() -> Diagram:
 def test_a_second_live_simulation_of_one_diagram_is_refused_naming_it():
     d = first_order()
     first = Simulation(d, step=0.1)
-    with pytest.raises(CosimError, match="diagram 'first_order' already has a live Simulation"):
+    with pytest.raises(CosimError, match="diagram 'first_order' is already in use by a live Simulation"):
         Simulation(d, step=0.1)
     first.run(0.5)
     assert first.t == pytest.approx(0.5)  # the refusal left the first run's state alone
@@ -55,9 +55,28 @@ def test_terminating_an_older_simulation_does_not_release_the_diagram_of_a_newer
     old.terminate()
     newer = Simulation(d, step=0.1)
     old.terminate()  # twice, after the diagram was claimed again
-    with pytest.raises(CosimError, match="already has a live Simulation"):
+    with pytest.raises(CosimError, match="already in use by a live Simulation"):
         Simulation(d, step=0.1)
     newer.terminate()
+
+
+def test_a_simulation_that_failed_to_start_holds_nothing():
+    d = first_order()
+    with pytest.raises(DiagramError):
+        Simulation(d, step=0.1, record=["nothing.*"])
+    Simulation(d, step=0.1)
+
+
+def test_a_subsystem_holds_its_inner_diagram():
+    inner = first_order()
+    subsystem = Subsystem("s", inner, outputs={"y": "plant.y"})
+    with pytest.raises(CosimError, match="diagram 'first_order' is already in use by a live subsystem 's'"):
+        Subsystem("t", inner, outputs={"y": "plant.y"})
+    with pytest.raises(CosimError, match="already in use by a live subsystem 's'"):
+        Simulation(inner, step=0.1)
+    outer = Diagram("outer")
+    outer.add(subsystem)
+    assert Simulation(outer, step=0.1).run(0.5)["s.y"][-1, 0] == pytest.approx(0.5)
 
 
 def test_simulations_of_two_diagrams_are_independent():
