@@ -111,8 +111,10 @@ def as_signal(value: Any, size: int, what: str, type: str = "real") -> np.ndarra
 
 class Block:
     """Base class of every block. Subclasses declare ports and parameters in ``__init__`` and
-    override ``compute_outputs`` (and, when they have state, ``has_state = True``, ``do_step``,
-    ``get_state``, ``set_state`` and ``initialize``).
+    override ``compute_outputs`` and, when they have state, ``do_step`` and ``initialize``. The state
+    is declared once, in ``__init__``: ``declare_state("x", ...)`` names the attributes that hold it,
+    and the default ``get_state`` / ``set_state`` snapshot and restore exactly those (a block whose
+    state is not a few attributes overrides both instead, and sets ``has_state = True``).
 
     ``compute_outputs`` must not change the block's state: the master may call it more than once
     per communication point. The arrays it returns must not be mutated by the block afterwards
@@ -122,8 +124,9 @@ class Block:
     has_state: bool | None = None
     """Whether the block has a state that ``do_step`` advances: the master steps exactly the blocks
     with state. A class declares it (``has_state = True`` or ``False``); None, the default for
-    blocks written before it was declared, infers it: True when the class overrides ``do_step``.
-    Ask ``cosim.block.has_state(block)``, which resolves the default."""
+    blocks written before it was declared, infers it: True when the block declares state
+    (``declare_state``) or its class overrides ``do_step``. Ask ``cosim.block.has_state(block)``,
+    which resolves the default."""
 
     def __init__(self, name: str, *, period: float | None = None):
         self.name = check_name("block", name)
@@ -133,6 +136,8 @@ class Block:
         self.input_ports: dict[str, Port] = {}
         self.output_ports: dict[str, Port] = {}
         self.parameters: dict[str, Parameter] = {}
+        self.state_names: tuple[str, ...] = ()
+        """The attributes that hold the block's state (``declare_state``)."""
 
     # ----- declaration -------------------------------------------------------------------
     def add_input(self, name: str, size: int | tuple[int, ...] = 1, *, type: str = "real", unit: str = "1",
@@ -164,6 +169,17 @@ class Block:
             raise BlockError(f"block '{self.name}': parameter '{name}' declared twice")
         self.parameters[name] = Parameter(name, value, unit, description, structural)
         return value
+
+    def declare_state(self, *names: str) -> None:
+        """Declare attributes of the block (numbers or numpy arrays, set by then) that hold its state:
+        ``get_state`` snapshots them, ``set_state`` restores them (arrays keep their type and shape)."""
+        for name in names:
+            check_name(f"state of block '{self.name}'", name)
+            if name in self.state_names:
+                raise BlockError(f"block '{self.name}': state '{name}' declared twice")
+            if not hasattr(self, name):
+                raise BlockError(f"block '{self.name}': state '{name}' is not an attribute of the block")
+        self.state_names = self.state_names + tuple(names)
 
     def _check_new_port(self, name: str, size: int | tuple[int, ...], type: str) -> tuple[int, tuple[int, ...]]:
         """The size and shape of a new port ``name``; raises ``BlockError`` on a bad name, size or type."""
@@ -229,13 +245,27 @@ class Block:
         """Release resources at the end of a run."""
 
     def get_state(self) -> dict[str, Any]:
-        """A plain, deep-copied snapshot of the state: a dict of floats, ints, strings and arrays."""
-        return {}
+        """A plain, deep-copied snapshot of the state: a dict of floats, ints, strings and arrays
+        (by default, of the declared state attributes)."""
+        return snapshot({name: getattr(self, name) for name in self.state_names})
 
     def set_state(self, state: Mapping[str, Any]) -> None:
-        """Restore a snapshot taken by ``get_state``."""
-        if state:
-            raise BlockError(f"block '{self.name}' is stateless but got a state with keys {sorted(state)}")
+        """Restore a snapshot taken by ``get_state`` (by default, into the declared state attributes)."""
+        if not self.state_names:
+            if state:
+                raise BlockError(f"block '{self.name}' is stateless but got a state with keys {sorted(state)}")
+            return
+        if set(state) != set(self.state_names):
+            raise BlockError(f"block '{self.name}': state has keys {sorted(state)}, the block declares "
+                             f"{sorted(self.state_names)}")
+        for name in self.state_names:
+            current, value = getattr(self, name), state[name]
+            if isinstance(current, np.ndarray):
+                value = np.array(value, dtype=current.dtype)
+                if value.shape != current.shape:
+                    raise BlockError(f"block '{self.name}': state '{name}' must have shape {current.shape}, "
+                                     f"got {value.shape}")
+            setattr(self, name, copy.deepcopy(value))
 
     def __repr__(self) -> str:
         ins = ", ".join(f"{p.name}[{p.size}]" for p in self.input_ports.values())
@@ -245,9 +275,11 @@ class Block:
 
 def has_state(block: Block) -> bool:
     """Whether the master steps ``block``: its declared ``has_state``, or when that is None, whether
-    its class overrides ``Block.do_step``."""
+    it declares state attributes or its class overrides ``Block.do_step``."""
     declared = block.has_state
-    return type(block).do_step is not Block.do_step if declared is None else bool(declared)
+    if declared is not None:
+        return bool(declared)
+    return bool(getattr(block, "state_names", ())) or type(block).do_step is not Block.do_step
 
 
 def _positive_integer(n: Any) -> bool:

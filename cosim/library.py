@@ -7,7 +7,7 @@ take ``u1``, ``u2``, ...; ``Demux`` gives ``y1``, ``y2``, ...
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -232,6 +232,7 @@ class UnitDelay(Block):
         self.add_input("u", self.x0.size, description="input")
         self.add_output("y", self.x0.size, description="input of the previous sample", depends_on=())
         self.x = self.x0.copy()
+        self.declare_state("x")
 
     def initialize(self, t0: float) -> None:
         self.x = as_signal(self.parameter("x0"), self.x0.size, f"block '{self.name}' x0")
@@ -241,12 +242,6 @@ class UnitDelay(Block):
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
         self.x = u["u"].copy()
-
-    def get_state(self) -> dict[str, Any]:
-        return {"x": self.x.copy()}
-
-    def set_state(self, state: Mapping[str, Any]) -> None:
-        self.x = as_signal(state["x"], self.x0.size, f"block '{self.name}' state x")
 
 
 class Affine(Block):

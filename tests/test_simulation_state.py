@@ -131,3 +131,54 @@ def test_the_master_steps_exactly_the_blocks_with_state(method, declared, expect
     counter = d.add(Counter("c", declared))
     Simulation(d, step=0.1, method=method).run(0.3)
     assert counter.steps == expected_steps
+
+
+class Accumulator(Block):
+    """``total += u * h``, its state declared once (no get_state / set_state of its own)."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.add_input("u", 2)
+        self.add_output("total", 2, depends_on=())
+        self.total = np.zeros(2)
+        self.count = 0
+        self.declare_state("total", "count")
+
+    def compute_outputs(self, t, u):
+        return {"total": self.total.copy()}
+
+    def advance(self, h, u):  # not do_step: has_state follows from the declaration alone
+        self.total = self.total + u * h
+        self.count += 1
+
+
+def test_declared_state_is_snapshot_and_restored_by_the_default_get_and_set_state():
+    block = Accumulator("a")
+    assert has_state(block)
+    block.advance(0.5, np.array([1.0, 2.0]))
+    saved = block.get_state()
+    assert saved["count"] == 1 and np.array_equal(saved["total"], [0.5, 1.0])
+    block.advance(0.5, np.array([1.0, 2.0]))
+    assert np.array_equal(saved["total"], [0.5, 1.0])  # a copy, not the live array
+    block.set_state(saved)
+    assert block.count == 1 and np.array_equal(block.total, [0.5, 1.0]) and block.total is not saved["total"]
+    with pytest.raises(Exception, match="state has keys"):
+        block.set_state({"total": [0.0, 0.0]})
+    with pytest.raises(Exception, match=r"shape \(2,\)"):
+        block.set_state({"total": [0.0], "count": 0})
+    with pytest.raises(Exception, match="declared twice"):
+        block.declare_state("count")
+    with pytest.raises(Exception, match="not an attribute"):
+        block.declare_state("missing")
+
+
+def test_unit_delay_state_round_trips_through_its_declaration():
+    from cosim.library import UnitDelay
+
+    delay = UnitDelay("z", x0=[1.0, 2.0])
+    delay.do_step(0.0, 0.1, {"u": np.array([3.0, 4.0])})
+    state = delay.get_state()
+    assert list(state) == ["x"] and np.array_equal(state["x"], [3.0, 4.0])
+    delay.initialize(0.0)
+    delay.set_state(state)
+    assert np.array_equal(delay.compute_outputs(0.1, {})["y"], [3.0, 4.0])
