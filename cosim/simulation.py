@@ -63,7 +63,8 @@ class Simulation:
         self.stopped: dict[str, Any] | None = None
         """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
         self._stop_requested = False
-        self._off_grid_point: tuple[int, dict] | None = None  # (k, outputs) of the last point reached off the recording grid
+        self._off_grid_point: tuple[int, dict] | None = None
+        """(k, outputs) of the last point reached off the recording grid."""
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
         try:
             self.master.initialize(self.t0)

@@ -58,7 +58,8 @@ class Subsystem(Block):
             upstream = nx.ancestors(self.master.graph, inner)
             self.add_output(exposed, port.shape, type=port.type, unit=port.unit, description=port.description,
                             depends_on=[u for u, targets in feeds.items() if upstream.intersection(targets)])
-        self.exposed_input_targets = [(exposed, [(self.master.inputs[t.split(".", 1)[0]], t.split(".", 1)[1]) for t in targets])
+        self.exposed_input_targets = [(exposed, [(self.master.inputs[t.split(".", 1)[0]], t.split(".", 1)[1])
+                                                 for t in targets])
                        for exposed, targets in feeds.items()]
         self.exposed_outputs = list(outputs.items())
 
@@ -81,9 +82,11 @@ class Subsystem(Block):
                 sizes.add(port.size)
                 types.add(port.type)
             if len(sizes) > 1:
-                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different sizes {sorted(sizes)}")
+                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different sizes "
+                                f"{sorted(sizes)}")
             if len(types) > 1:
-                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different types {sorted(types)}")
+                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different types "
+                                f"{sorted(types)}")
             if not targets:
                 problems.append(f"subsystem '{self.name}' input '{exposed}' feeds no inner input")
         for exposed, inner in outputs.items():
