@@ -8,7 +8,6 @@ received, independent of how often the result is recorded.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
 
 import numpy as np
 
@@ -38,6 +37,7 @@ class EffortMeter(Block):
         self.add_output("joint_effort", 1, unit="N m s", description="int sum |tau_j| dt", depends_on=())
         self.thrust_effort = 0.0
         self.joint_effort = 0.0
+        self.declare_state("thrust_effort", "joint_effort")
 
     def initialize(self, t0: float) -> None:
         self.thrust_effort = 0.0
@@ -49,13 +49,3 @@ class EffortMeter(Block):
     def do_step(self, t, h, u):
         self.thrust_effort += h * float(np.abs(u["u"]).sum())
         self.joint_effort += h * float(np.abs(u["tau"]).sum())
-
-    def get_state(self) -> dict[str, Any]:
-        return {"thrust_effort": self.thrust_effort, "joint_effort": self.joint_effort}
-
-    def set_state(self, state: Mapping[str, Any]) -> None:
-        keys = {"thrust_effort", "joint_effort"}
-        if set(state) != keys:
-            raise BlockError(f"block '{self.name}': state must have the keys {sorted(keys)}, got {sorted(state)}")
-        self.thrust_effort = float(state["thrust_effort"])
-        self.joint_effort = float(state["joint_effort"])

@@ -19,13 +19,13 @@ perpendicular part. Only ``x_ref_I x x_ref_ddot_I`` enters the controllers.
 
 from __future__ import annotations
 
-from typing import Any, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
 import math
 
 import numpy as np
 
-from cosim.block import Block, as_signal
+from cosim.block import Block
 from cosim.errors import BlockError
 from components.usm.kinematics import base_rotation
 from components.usm.so3 import cross
@@ -111,6 +111,7 @@ class Guidance(Block):
         self.v_e_prev = np.zeros(3)
         self.t_prev = 0.0
         self.has_prev = 0
+        self.declare_state("v_e_prev", "t_prev", "has_prev")
         self.parameters_changed()
 
     def parameters_changed(self) -> None:
@@ -143,14 +144,3 @@ class Guidance(Block):
         self.v_e_prev = np.array(u["nu_e"][:3], dtype=float)
         self.t_prev = float(t)
         self.has_prev = 1
-
-    def get_state(self) -> dict[str, Any]:
-        return {"v_e_prev": self.v_e_prev.copy(), "t_prev": self.t_prev, "has_prev": self.has_prev}
-
-    def set_state(self, state: Mapping[str, Any]) -> None:
-        keys = {"v_e_prev", "t_prev", "has_prev"}
-        if set(state) != keys:
-            raise BlockError(f"block '{self.name}': state must have the keys {sorted(keys)}, got {sorted(state)}")
-        self.v_e_prev = as_signal(state["v_e_prev"], 3, f"block '{self.name}' state v_e_prev")
-        self.t_prev = float(state["t_prev"])
-        self.has_prev = int(state["has_prev"])

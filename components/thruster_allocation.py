@@ -75,6 +75,7 @@ class SurgeFeedback(Block):
                            description="controller model: 'standard', 'heavy' ('python': given as params)")
         self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
         self.integral = 0.0
+        self.declare_state("integral")
 
     def check_common_parameters(self) -> None:
         p = self.parameter
@@ -98,14 +99,6 @@ class SurgeFeedback(Block):
 
     def do_step(self, t, h, u):
         self.integral += (self.controlled_velocity(u["x"])[0] - self.parameter("u_d")) * h
-
-    def get_state(self) -> dict[str, Any]:
-        return {"integral": self.integral}
-
-    def set_state(self, state: Mapping[str, Any]) -> None:
-        if set(state) != {"integral"}:
-            raise BlockError(f"block '{self.name}': state must have the key 'integral', got {sorted(state)}")
-        self.integral = float(state["integral"])
 
 
 class SurgeControl(SurgeFeedback):

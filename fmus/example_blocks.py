@@ -62,6 +62,7 @@ class Counter(Block):
     def __init__(self, name: str, start: int = BIG, stop_at: int | None = None):
         super().__init__(name)
         self.start, self.stop_at, self.n = start, stop_at, start
+        self.declare_state("n")
         self.add_output("n", type="integer", depends_on=())
         self.add_output("odd", type="boolean", depends_on=())
 
@@ -76,8 +77,3 @@ class Counter(Block):
         if self.stop_at is not None and self.n - self.start >= self.stop_at:
             raise StopSimulation(f"counted to {self.n}")
 
-    def get_state(self):
-        return {"n": self.n}
-
-    def set_state(self, state):
-        self.n = int(state["n"])

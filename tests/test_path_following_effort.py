@@ -50,5 +50,5 @@ def test_state_round_trip_and_restart_from_zero():
 def test_bad_sizes_and_states_are_named():
     with pytest.raises(BlockError, match="n_joints must be a positive integer, got 0"):
         EffortMeter(n_joints=0)
-    with pytest.raises(BlockError, match="state must have the keys"):
+    with pytest.raises(BlockError, match=r"state has keys \['thrust_effort'\], the block declares \['joint_effort', 'thrust_effort'\]"):
         EffortMeter().set_state({"thrust_effort": 1.0})
