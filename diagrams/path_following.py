@@ -58,8 +58,9 @@ Rates (SPEC 5): the master step (``SIMULATION["step"]`` = 1 ms) is the rate of t
 of the joint servo (its closed loop has eigenvalues near -190 1/s) and of ``effort``; direction
 control is sampled every ``direction_period`` (2 ms), guidance and thrusters every ``control_period``
 (10 ms), all held in between. Halving all four steps (0.5, 0.5, 1, 5 ms) changes the end-effector
-cross-track errors at 200 s by less than 1 cm (``tests/test_path_following_system.py``; the measured
-figures are in docs/results.md). At a 10 ms direction period the k_D loop of (5.9) through the fast joint servo flips sign every sample.
+cross-track errors at 200 s by less than 0.1 mm (measured 8 um and 31 um, docs/results.md;
+``tests/test_path_following_system.py`` holds the bound). At a 10 ms direction period the k_D loop
+of (5.9) through the fast joint servo flips sign every sample.
 
 ``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.study``): the
 scenarios are the TOML files in ``scenarios/`` beside it, a one-line ``description`` naming the
@@ -94,9 +95,23 @@ from components.usm.params import load_params
 SIMULATION = {
     "step": 0.001,
     "t_end": 200.0,
-    "record": ["plant.p", "plant.q", "plant.theta", "plant.nu", "plant.theta_dot", "plant.p_e", "plant.q_e",
-               "plant.nu_e", "guidance.x_ref_I", "direction.theta_ref", "direction.phi", "joints.tau",
-               "thrusters.u", "effort.thrust_effort", "effort.joint_effort"],
+    "record": [
+        "plant.p",
+        "plant.q",
+        "plant.theta",
+        "plant.nu",
+        "plant.theta_dot",
+        "plant.p_e",
+        "plant.q_e",
+        "plant.nu_e",
+        "guidance.x_ref_I",
+        "direction.theta_ref",
+        "direction.phi",
+        "joints.tau",
+        "thrusters.u",
+        "effort.thrust_effort",
+        "effort.joint_effort",
+    ],
     "record_interval": 0.05,
 }
 
@@ -110,8 +125,11 @@ class FixedJointReference(Block):
 
     def __init__(self, name: str, theta_ref: np.ndarray, *, period: float | None):
         super().__init__(name, period=period)
-        self.theta_ref = np.asarray(self.add_parameter("theta_ref", np.asarray(theta_ref, float), unit="rad",
-                                                       description="the fixed joint references"))
+        self.theta_ref = np.asarray(
+            self.add_parameter(
+                "theta_ref", np.asarray(theta_ref, float), unit="rad", description="the fixed joint references"
+            )
+        )
         self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
         self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
         self.add_output("theta_ref", self.theta_ref.size, unit="rad", description="joint references", depends_on=())
@@ -122,19 +140,42 @@ class FixedJointReference(Block):
 
     def compute_outputs(self, t, u):
         R_I_e = base_rotation(u["q_e"])
-        return {"theta_ref": self.theta_ref.copy(),
-                "phi": np.array([reduced_attitude_error(R_I_e.T @ u["x_ref_I"]).phi])}
+        return {
+            "theta_ref": self.theta_ref.copy(),
+            "phi": np.array([reduced_attitude_error(R_I_e.T @ u["x_ref_I"]).phi]),
+        }
 
 
-def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_reference: str = "direction",
-          thrust: str = "surge-ee", combination: int = 1, thrusters: str = "all", frame_change: str = "rotate",
-          p0: list = (0.0, 10.0, -5.0), heading_deg: float = 0.0, surge0: float = 0.45,
-          variant: str = "standard", rigid_inertia_scale: float = 1.0,
-          u_d: float = 0.5, k_e: float = 0.5 / 15.0, k_P: float = 2.0, k_D: float = 3.0,
-          k_theta_P: float = 30.0, k_theta_D: float = 50.0, k_u_P: float = 100.0, k_u_I: float = 5.0,
-          K_lin_P: list = (0.2, 0.1, 0.1), k_u_I_allocation: float = 0.01, k_ang_P: float = 0.2,
-          k_ang_D: float = 1.0, lam: float = 0.02, direction_period: float = 0.002,
-          control_period: float = 0.01) -> Diagram:
+def build(
+    shape: str = "linear",
+    alpha: float = 1.0,
+    joint_mode: int = 1,
+    joint_reference: str = "direction",
+    thrust: str = "surge-ee",
+    combination: int = 1,
+    thrusters: str = "all",
+    frame_change: str = "rotate",
+    p0: list = (0.0, 10.0, -5.0),
+    heading_deg: float = 0.0,
+    surge0: float = 0.45,
+    variant: str = "standard",
+    rigid_inertia_scale: float = 1.0,
+    u_d: float = 0.5,
+    k_e: float = 0.5 / 15.0,
+    k_P: float = 2.0,
+    k_D: float = 3.0,
+    k_theta_P: float = 30.0,
+    k_theta_D: float = 50.0,
+    k_u_P: float = 100.0,
+    k_u_I: float = 5.0,
+    K_lin_P: list = (0.2, 0.1, 0.1),
+    k_u_I_allocation: float = 0.01,
+    k_ang_P: float = 0.2,
+    k_ang_D: float = 1.0,
+    lam: float = 0.02,
+    direction_period: float = 0.002,
+    control_period: float = 0.01,
+) -> Diagram:
     """The closed loop of the module docstring.
 
     Initial state: base at ``p0`` [m], level, turned ``heading_deg`` [deg] about z, straight, moving
@@ -150,8 +191,16 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     check_arguments(locals(), SCENARIO_SCHEMA, "path_following.build")
     model = load_params(None, variant=variant, rigid_inertia_scale=rigid_inertia_scale)
     d = Diagram("path_following")
-    d.add(SnakeModel("plant", variant=variant, rigid_inertia_scale=rigid_inertia_scale, p0=p0,
-                     q0=heading_quaternion(heading_deg), nu0=(surge0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    d.add(
+        SnakeModel(
+            "plant",
+            variant=variant,
+            rigid_inertia_scale=rigid_inertia_scale,
+            p0=p0,
+            q0=heading_quaternion(heading_deg),
+            nu0=(surge0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        )
+    )
     d.add(Guidance("guidance", u_d=u_d, k_e=k_e, period=control_period))
     if joint_reference == "direction":
         d.add(DirectionControl("direction", k_P=k_P, k_D=k_D, shape=shape, alpha=alpha, period=direction_period))
@@ -166,10 +215,27 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
         d.add(FixedJointReference("direction", theta_ref, period=direction_period))
         d.connect("plant.q_e", "direction.q_e")
         d.connect("guidance.x_ref_I", "direction.x_ref_I")
-    d.add(JointControl.for_mode(joint_mode, "joints", k_theta_P=k_theta_P, k_theta_D=k_theta_D, params=model,
-                                period=None))
-    d.add(_thruster_block(thrust, combination, thrusters, frame_change, model, u_d, k_u_P, k_u_I, K_lin_P,
-                          k_u_I_allocation, k_ang_P, k_ang_D, lam, control_period))
+    d.add(
+        JointControl.for_mode(joint_mode, "joints", k_theta_P=k_theta_P, k_theta_D=k_theta_D, params=model, period=None)
+    )
+    d.add(
+        _thruster_block(
+            thrust,
+            combination,
+            thrusters,
+            frame_change,
+            model,
+            u_d,
+            k_u_P,
+            k_u_I,
+            K_lin_P,
+            k_u_I_allocation,
+            k_ang_P,
+            k_ang_D,
+            lam,
+            control_period,
+        )
+    )
     d.add(EffortMeter("effort", n_thrusters=model.n_thrusters, n_joints=model.n_joints, period=None))
     for signal in ("p_e", "q_e", "nu_e"):
         d.connect(f"plant.{signal}", f"guidance.{signal}")
@@ -186,25 +252,57 @@ def build(shape: str = "linear", alpha: float = 1.0, joint_mode: int = 1, joint_
     return d
 
 
-def _thruster_block(thrust, combination, thrusters, frame_change, model, u_d, k_u_P, k_u_I, K_lin_P,
-                    k_u_I_allocation, k_ang_P, k_ang_D, lam, period) -> Block:
+def _thruster_block(
+    thrust,
+    combination,
+    thrusters,
+    frame_change,
+    model,
+    u_d,
+    k_u_P,
+    k_u_I,
+    K_lin_P,
+    k_u_I_allocation,
+    k_ang_P,
+    k_ang_D,
+    lam,
+    period,
+) -> Block:
     """The ``thrusters`` block of the thrust mode (see the module docstring)."""
     if thrust == "allocation":
-        return ThrustAllocation.for_combination(combination, "thrusters", K_lin_P=K_lin_P, k_u_I=k_u_I_allocation,
-                                                k_ang_P=k_ang_P, k_ang_D=k_ang_D, lam=lam, u_d=u_d,
-                                                thrusters=thrusters, frame_change=frame_change, params=model,
-                                                period=period)
+        return ThrustAllocation.for_combination(
+            combination,
+            "thrusters",
+            K_lin_P=K_lin_P,
+            k_u_I=k_u_I_allocation,
+            k_ang_P=k_ang_P,
+            k_ang_D=k_ang_D,
+            lam=lam,
+            u_d=u_d,
+            thrusters=thrusters,
+            frame_change=frame_change,
+            params=model,
+            period=period,
+        )
     gains = (0.0, 0.0) if thrust == "none" else (k_u_P, k_u_I)
-    return SurgeControl("thrusters", k_u_P=gains[0], k_u_I=gains[1], u_d=u_d,
-                        velocity_of="base" if thrust == "surge-base" else "end", params=model, period=period)
+    return SurgeControl(
+        "thrusters",
+        k_u_P=gains[0],
+        k_u_I=gains[1],
+        u_d=u_d,
+        velocity_of="base" if thrust == "surge-base" else "end",
+        params=model,
+        period=period,
+    )
 
 
 # ----- the study ---------------------------------------------------------------------------------
 STUDY = Study(
     build=build,
     simulation=SIMULATION,
-    scenarios=TomlScenarios(Path(__file__).resolve().parent / "scenarios", parameter_schema(build),
-                            default="6.2-linear"),
+    scenarios=TomlScenarios(
+        Path(__file__).resolve().parent / "scenarios", parameter_schema(build), default="6.2-linear"
+    ),
     metrics=metrics,
     report=Report(build),
     compare=compare,

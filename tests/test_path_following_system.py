@@ -37,12 +37,13 @@ def window(result: Result, signal: str, start: float, end: float = np.inf) -> np
 
 
 # ----- sampling -------------------------------------------------------------------------------------
-def test_halving_every_step_changes_the_cross_track_errors_at_200_s_by_less_than_1_cm():
-    """Plant and joint servo 1 ms -> 0.5 ms, direction 2 -> 1 ms, guidance and thrusters 10 -> 5 ms."""
+def test_halving_every_step_changes_the_cross_track_errors_at_200_s_by_less_than_0_1_mm():
+    """Plant and joint servo 1 ms -> 0.5 ms, direction 2 -> 1 ms, guidance and thrusters 10 -> 5 ms:
+    measured 8 um (y) and 31 um (z), docs/results.md; the bound is the 0.1 mm the README states."""
     coarse = run("6.2-linear", 200.0)
     fine = run("6.2-linear", 200.0, 0.0005, direction_period=0.001, control_period=0.005)
     difference = np.abs(coarse["plant.p_e"][-1, 1:] - fine["plant.p_e"][-1, 1:])
-    assert np.all(difference < 0.01), difference
+    assert np.all(difference < 1e-4), difference
     assert np.all(difference > 0.0)  # the two runs are different computations
 
 
