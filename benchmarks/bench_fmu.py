@@ -92,8 +92,9 @@ def lag_plain_us(path: Path, steps: int, h: float = 1e-3) -> float:
 
     md = read_model_description(str(path))
     folder = extract(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="lag")
+    fmu = FMU2Slave(
+        guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="lag"
+    )
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -125,8 +126,9 @@ def lag_libcosim_us(path: Path, steps: int, h: float = 1e-3) -> float | None:
         (Path(folder) / "OspSystemStructure.xml").write_text(
             '<?xml version="1.0" encoding="utf-8"?><OspSystemStructure '
             'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
-            f'<StartTime>0.0</StartTime><BaseStepSize>{h!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>'
-            '<Simulators><Simulator name="lag" source="lag.fmu"/></Simulators><Connections/></OspSystemStructure>')
+            f"<StartTime>0.0</StartTime><BaseStepSize>{h!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>"
+            '<Simulators><Simulator name="lag" source="lag.fmu"/></Simulators><Connections/></OspSystemStructure>'
+        )
         execution = CosimExecution.from_osp_config_file(folder)
         start = time.perf_counter()
         execution.simulate_until(round(steps * h * 1e9))
@@ -144,10 +146,14 @@ def bench_lag(repeats: int, steps: int = 20000) -> None:
             ours.append(lag_master_us(path, steps))
             plain.append(lag_plain_us(path, steps))
     print(f"one-state CS FMU (C lag, FMI 2.0), {steps} steps, min of {repeats} interleaved runs:")
-    print(f"  Simulation + FmuBlock {min(ours):.2f} us a step (median {statistics.median(ours):.2f}); "
-          f"plain fmpy doStep + getReal loop {min(plain):.2f} us (median {statistics.median(plain):.2f})")
-    print(f"  ratio {min(ours) / min(plain):.2f}x (min/min), "
-          f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x")
+    print(
+        f"  Simulation + FmuBlock {min(ours):.2f} us a step (median {statistics.median(ours):.2f}); "
+        f"plain fmpy doStep + getReal loop {min(plain):.2f} us (median {statistics.median(plain):.2f})"
+    )
+    print(
+        f"  ratio {min(ours) / min(plain):.2f}x (min/min), "
+        f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x"
+    )
     with tempfile.TemporaryDirectory() as folder:
         libcosim = lag_libcosim_us(build_fmu("lag", "2.0", "cs", folder), steps)
     if libcosim is not None:
@@ -170,9 +176,11 @@ def bench_isolation(repeats: int, steps: int = 5000) -> None:
                 costs[isolate].append(lag_run_us(path, steps, isolate))
     best = {isolate: min(values) for isolate, values in costs.items()}
     print(f"isolated FMU (C lag, FMI 2.0, host in a child process), {steps} steps, min of {repeats} interleaved runs:")
-    print(f"  in process {best[False]:.1f} us a step (median {statistics.median(costs[False]):.1f}); isolated "
-          f"{best[True]:.1f} us (median {statistics.median(costs[True]):.1f}); isolation costs "
-          f"{best[True] - best[False]:.1f} us per step")
+    print(
+        f"  in process {best[False]:.1f} us a step (median {statistics.median(costs[False]):.1f}); isolated "
+        f"{best[True]:.1f} us (median {statistics.median(costs[True]):.1f}); isolation costs "
+        f"{best[True] - best[False]:.1f} us per step"
+    )
 
 
 def lag_run_us(path: Path, steps: int, isolate: bool, h: float = 1e-3) -> float:
@@ -214,11 +222,15 @@ def main() -> None:
                 difference = first_difference(result, reference)
                 if difference:
                     raise SystemExit(f"the {kind} run differs from the first run: {difference}")
-        print(f"path-following {SCENARIO}, {args.t_end:g} s at 1 kHz, {args.repeats} interleaved runs each "
-              f"(results bit for bit equal)")
+        print(
+            f"path-following {SCENARIO}, {args.t_end:g} s at 1 kHz, {args.repeats} interleaved runs each "
+            f"(results bit for bit equal)"
+        )
         for kind, walls in times.items():
-            print(f"  {kind:>6} plant: min {min(walls):.3f} s, median {statistics.median(walls):.3f} s "
-                  f"({args.t_end / min(walls):.1f}x real time at best)")
+            print(
+                f"  {kind:>6} plant: min {min(walls):.3f} s, median {statistics.median(walls):.3f} s "
+                f"({args.t_end / min(walls):.1f}x real time at best)"
+            )
         ratio_min = min(times["fmu"]) / min(times["native"])
         ratio_median = statistics.median(times["fmu"]) / statistics.median(times["native"])
         print(f"  ratio FMU / native: {ratio_min:.2f}x (min/min), {ratio_median:.2f}x (median/median); target <= 1.5x")
@@ -232,9 +244,11 @@ def main() -> None:
         finally:
             swapped.terminate()
         best = {kind: min(values) for kind, values in costs.items()}
-        print(f"plant alone, compute_outputs + do_step (min of {args.repeats} x 2000 steps): native "
-              f"{best['native']:.1f} us, FMU {best['fmu']:.1f} us, FMI overhead {best['fmu'] - best['native']:.1f} us "
-              f"per step")
+        print(
+            f"plant alone, compute_outputs + do_step (min of {args.repeats} x 2000 steps): native "
+            f"{best['native']:.1f} us, FMU {best['fmu']:.1f} us, FMI overhead {best['fmu'] - best['native']:.1f} us "
+            f"per step"
+        )
 
 
 if __name__ == "__main__":

@@ -34,15 +34,16 @@ def microseconds(fn, calls: int = 5000, repeats: int = 5) -> float:
 def random_state(P: UsmParams, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     q = rng.normal(size=4)
-    return np.concatenate([rng.normal(size=3), q / np.linalg.norm(q), rng.uniform(-1, 1, P.n_joints),
-                           rng.normal(size=P.n_dof)])
+    return np.concatenate(
+        [rng.normal(size=3), q / np.linalg.norm(q), rng.uniform(-1, 1, P.n_joints), rng.normal(size=P.n_dof)]
+    )
 
 
 def evaluation_costs(n: int) -> dict[str, float]:
     P = UsmParams.chain(n)
     A = P.arrays
     x = random_state(P)
-    theta = x[7:7 + P.n_joints].copy()
+    theta = x[7 : 7 + P.n_joints].copy()
     u, tau = np.ones(P.n_thrusters), np.ones(P.n_joints)
     x_dot = np.empty(P.n_state)
     M = np.empty((P.n_dof, P.n_dof))
@@ -53,12 +54,29 @@ def evaluation_costs(n: int) -> dict[str, float]:
         mass_matrix_kernel(A.lengths, R_joint, A.axes, A.M_links, M)
 
     def derivative_kernel():
-        state_derivative_kernel(x, u, tau, A.lengths, A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link,
-                                A.thruster_wrench, A.hydro, A.damping_on, A.quadrature_nodes, x_dot)
+        state_derivative_kernel(
+            x,
+            u,
+            tau,
+            A.lengths,
+            A.axes,
+            A.M_links,
+            A.G_links,
+            A.gamma0,
+            A.thruster_link,
+            A.thruster_wrench,
+            A.hydro,
+            A.damping_on,
+            A.quadrature_nodes,
+            x_dot,
+        )
 
-    return {"M": microseconds(lambda: mass_matrix(P, theta)), "M kernel": microseconds(mass_kernel),
-            "x_dot": microseconds(lambda: state_derivative(P, x, u, tau)),
-            "x_dot kernel": microseconds(derivative_kernel)}
+    return {
+        "M": microseconds(lambda: mass_matrix(P, theta)),
+        "M kernel": microseconds(mass_kernel),
+        "x_dot": microseconds(lambda: state_derivative(P, x, u, tau)),
+        "x_dot kernel": microseconds(derivative_kernel),
+    }
 
 
 def open_loop_run(duration: float = 20.0, h: float = 1e-3, compiled: bool = True) -> dict[str, float]:
@@ -80,9 +98,13 @@ def open_loop_run(duration: float = 20.0, h: float = 1e-3, compiled: bool = True
     step_us = wall / steps * 1e6
     derivative_us = microseconds(lambda: block.derivatives(0.0, block.x, inputs))
     outputs_us = microseconds(lambda: block.compute_outputs(0.0, inputs))
-    return {"real-time factor": duration / wall, "us per step": step_us, "derivatives() us": derivative_us,
-            "compute_outputs() us": outputs_us,
-            "step beyond 4 x_dot and outputs, us": step_us - outputs_us - 4 * derivative_us}
+    return {
+        "real-time factor": duration / wall,
+        "us per step": step_us,
+        "derivatives() us": derivative_us,
+        "compute_outputs() us": outputs_us,
+        "step beyond 4 x_dot and outputs, us": step_us - outputs_us - 4 * derivative_us,
+    }
 
 
 def main() -> None:

@@ -44,8 +44,9 @@ def block_costs(calls: int = 2000) -> dict[str, float]:
     calls_of = {
         "plant.do_step (RK4)": lambda: plant.do_step(0.0, STEP, inputs),
         "plant.compute_outputs": lambda: plant.compute_outputs(0.0, inputs),
-        "joints.compute_outputs": lambda: diagram.blocks["joints"].compute_outputs(0.0, {"x": y["x"],
-                                                                                      "theta_ref": theta_ref}),
+        "joints.compute_outputs": lambda: diagram.blocks["joints"].compute_outputs(
+            0.0, {"x": y["x"], "theta_ref": theta_ref}
+        ),
         "effort.do_step": lambda: diagram.blocks["effort"].do_step(0.0, STEP, inputs),
         "guidance.compute_outputs (100 Hz)": lambda: guidance.compute_outputs(0.0, guidance_in),
         "direction.compute_outputs (500 Hz)": lambda: diagram.blocks["direction"].compute_outputs(0.0, direction_in),
@@ -73,9 +74,11 @@ def main() -> None:
         print(f"  {name:36s} {us:7.1f}")
     _, summary = run_file(DIAGRAM, t_end=args.t_end)
     rtf = summary["real_time_factor"]
-    print(f"default scenario (6.2-linear), {args.t_end:g} s: wall {summary['wall_time_s']:.1f} s, "
-          f"real-time factor {rtf:.1f} (target >= 10: {'met' if rtf >= 10 else 'MISSED'}); "
-          f"{summary['wall_time_s'] / (args.t_end / STEP) * 1e6:.0f} us per 1 ms step")
+    print(
+        f"default scenario (6.2-linear), {args.t_end:g} s: wall {summary['wall_time_s']:.1f} s, "
+        f"real-time factor {rtf:.1f} (target >= 10: {'met' if rtf >= 10 else 'MISSED'}); "
+        f"{summary['wall_time_s'] / (args.t_end / STEP) * 1e6:.0f} us per 1 ms step"
+    )
     if args.skip_sweep:
         return
     jobs = os.cpu_count() or 1
@@ -84,9 +87,11 @@ def main() -> None:
         summaries = sweep_file(DIAGRAM, ["6.*"], out=out, jobs=jobs, t_end=args.t_end)
         wall = time.perf_counter() - start
     slowest = max(summaries, key=lambda n: summaries[n]["wall_time_s"])
-    print(f"chapter 6 set: {len(summaries)} scenarios of {args.t_end:g} s on {jobs} processes in {wall:.0f} s "
-          f"(target < 300 s: {'met' if wall < 300 else 'MISSED'}); slowest {slowest} "
-          f"{summaries[slowest]['wall_time_s']:.1f} s")
+    print(
+        f"chapter 6 set: {len(summaries)} scenarios of {args.t_end:g} s on {jobs} processes in {wall:.0f} s "
+        f"(target < 300 s: {'met' if wall < 300 else 'MISSED'}); slowest {slowest} "
+        f"{summaries[slowest]['wall_time_s']:.1f} s"
+    )
 
 
 if __name__ == "__main__":

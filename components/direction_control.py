@@ -53,8 +53,15 @@ def joint_references(base_angles: np.ndarray, factors: np.ndarray, limit: float)
     return theta_ref
 
 
-def base_angles(R_I_e: np.ndarray, omega_e: np.ndarray, x_ref_I: np.ndarray, omega_ref_e: np.ndarray,
-                alpha_ref_e: np.ndarray, k_P: float, k_D: float) -> tuple[np.ndarray, float]:
+def base_angles(
+    R_I_e: np.ndarray,
+    omega_e: np.ndarray,
+    x_ref_I: np.ndarray,
+    omega_ref_e: np.ndarray,
+    alpha_ref_e: np.ndarray,
+    k_P: float,
+    k_D: float,
+) -> tuple[np.ndarray, float]:
     """([theta_y0, theta_z0] (5.9) [rad], phi [rad]) from the end-effector orientation R_I_e and
     angular velocity omega_e [rad/s, frame e] and the guidance outputs (frame e where named _e)."""
     error = reduced_attitude_error(R_I_e.T @ x_ref_I)
@@ -78,17 +85,27 @@ class DirectionControl(Block):
     sign every sample, see that file's docstring).
     """
 
-    def __init__(self, name: str = "direction_control", *, k_P: float = 2.0, k_D: float = 3.0,
-                 shape: str = "uniform", alpha: float = 1.0, theta_max: float = np.pi / 2,
-                 joints_per_axis: int = 4, period: float | None = 0.002):
+    def __init__(
+        self,
+        name: str = "direction_control",
+        *,
+        k_P: float = 2.0,
+        k_D: float = 3.0,
+        shape: str = "uniform",
+        alpha: float = 1.0,
+        theta_max: float = np.pi / 2,
+        joints_per_axis: int = 4,
+        period: float | None = 0.002,
+    ):
         super().__init__(name, period=period)
         self.add_parameter("k_P", float(k_P), unit="rad/rad", description="proportional gain of (5.9)")
         self.add_parameter("k_D", float(k_D), unit="s", description="derivative gain of (5.9)")
         self.add_parameter("shape", shape, description="body shape (5.12): uniform, linear or exponential")
         self.add_parameter("alpha", float(alpha), description="decay of the exponential shape (5.12c)")
         self.add_parameter("theta_max", float(theta_max), unit="rad", description="joint angle limit (5.14)")
-        self.add_parameter("joints_per_axis", int(joints_per_axis), description="m, joints of each kind",
-                           structural=True)
+        self.add_parameter(
+            "joints_per_axis", int(joints_per_axis), description="m, joints of each kind", structural=True
+        )
         m = int(joints_per_axis)
         if m != joints_per_axis or m < 1:
             raise BlockError(f"block '{name}': joints_per_axis must be a positive integer, got {joints_per_axis!r}")
@@ -118,7 +135,17 @@ class DirectionControl(Block):
 
     def compute_outputs(self, t, u):
         R_I_e = base_rotation(u["q_e"])
-        angles, phi = base_angles(R_I_e, u["nu_e"][3:], u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
-                                  self.parameter("k_P"), self.parameter("k_D"))
-        return {"theta_ref": joint_references(angles, self.factors, self.limit), "base_angles": angles,
-                "phi": np.array([phi])}
+        angles, phi = base_angles(
+            R_I_e,
+            u["nu_e"][3:],
+            u["x_ref_I"],
+            u["omega_ref_e"],
+            u["alpha_ref_e"],
+            self.parameter("k_P"),
+            self.parameter("k_D"),
+        )
+        return {
+            "theta_ref": joint_references(angles, self.factors, self.limit),
+            "base_angles": angles,
+            "phi": np.array([phi]),
+        }

@@ -25,8 +25,7 @@ class EffortMeter(Block):
     every held input value is counted for exactly as long as the plant saw it.
     """
 
-    def __init__(self, name: str = "effort", *, n_thrusters: int = 7, n_joints: int = 8,
-                 period: float | None = 0.001):
+    def __init__(self, name: str = "effort", *, n_thrusters: int = 7, n_joints: int = 8, period: float | None = 0.001):
         super().__init__(name, period=period)
         for what, size in (("n_thrusters", n_thrusters), ("n_joints", n_joints)):
             if int(size) != size or size < 1:

@@ -56,8 +56,9 @@ def cross_track_gains(k_e: Any) -> np.ndarray:
     return np.concatenate([[0.0], k])
 
 
-def reference_direction(p_e_I: np.ndarray, R_I_e: np.ndarray, nu_e: np.ndarray, v_e_dot: np.ndarray,
-                        u_d: float, K_diag: np.ndarray) -> ReferenceDirection:
+def reference_direction(
+    p_e_I: np.ndarray, R_I_e: np.ndarray, nu_e: np.ndarray, v_e_dot: np.ndarray, u_d: float, K_diag: np.ndarray
+) -> ReferenceDirection:
     """(5.1)-(5.8) from the end-effector position p_e_I [m], orientation R_I_e, twist
     nu_e = [v_e; omega_e] [m/s, rad/s] and acceleration v_e_dot [m/s^2] (both in frame e), the
     desired surge u_d [m/s] and the gains diag(K) [1/s]."""
@@ -93,20 +94,21 @@ class Guidance(Block):
     u_d/15), ``period`` (s; None: every master step).
     """
 
-    def __init__(self, name: str = "guidance", *, u_d: float = 0.5, k_e: Any = 0.5 / 15.0,
-                 period: float | None = 0.01):
+    def __init__(self, name: str = "guidance", *, u_d: float = 0.5, k_e: Any = 0.5 / 15.0, period: float | None = 0.01):
         super().__init__(name, period=period)
         self.add_parameter("u_d", float(u_d), unit="m/s", description="desired surge speed (5.1)")
         self.add_parameter("k_e", k_e, unit="1/s", description="cross-track gain (5.1): scalar or (y, z)")
         self.add_input("p_e", 3, unit="m", description="end-effector position, inertial frame")
         self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
         self.add_input("nu_e", 6, unit="m/s, rad/s", description="end-effector twist [v; omega], frame e")
-        for port, unit, text in (("x_ref_I", "1", "reference direction (5.2)"),
-                                 ("x_ref_dot_I", "1/s", "its derivative (5.4), perpendicular part"),
-                                 ("x_ref_ddot_I", "1/s2", "its second derivative (5.7), perpendicular part"),
-                                 ("omega_ref_e", "rad/s", "reference angular velocity (5.5), frame e"),
-                                 ("alpha_ref_e", "rad/s2", "feed-forward R_I_e'(x_ref x x_ref_ddot), frame e"),
-                                 ("v_e_dot", "m/s2", "numerical derivative of v_e, frame e")):
+        for port, unit, text in (
+            ("x_ref_I", "1", "reference direction (5.2)"),
+            ("x_ref_dot_I", "1/s", "its derivative (5.4), perpendicular part"),
+            ("x_ref_ddot_I", "1/s2", "its second derivative (5.7), perpendicular part"),
+            ("omega_ref_e", "rad/s", "reference angular velocity (5.5), frame e"),
+            ("alpha_ref_e", "rad/s2", "feed-forward R_I_e'(x_ref x x_ref_ddot), frame e"),
+            ("v_e_dot", "m/s2", "numerical derivative of v_e, frame e"),
+        ):
             self.add_output(port, 3, unit=unit, description=text)
         self.v_e_prev = np.zeros(3)
         self.t_prev = 0.0

@@ -38,8 +38,9 @@ def controller_model(name: str, params: UsmParams | None, variant: str) -> UsmPa
         raise BlockError(f"block '{name}': {exc}") from None
 
 
-def joint_torques(theta, theta_dot, theta_ref, g_theta, k_P: float, k_D: float,
-                  rate_max: float | None, torque_max: float | None) -> np.ndarray:
+def joint_torques(
+    theta, theta_dot, theta_ref, g_theta, k_P: float, k_D: float, rate_max: float | None, torque_max: float | None
+) -> np.ndarray:
     """(5.15) [N m], in velocity form with the commanded rate clipped to +-rate_max [rad/s] when
     given, and the result clipped to +-torque_max [N m] when given; ``g_theta`` [N m] is added
     (pass zeros for no compensation)."""
@@ -65,22 +66,37 @@ class JointControl(Block):
     the two flags of Table 6.4's mode k.
     """
 
-    def __init__(self, name: str = "joint_control", *, k_theta_P: float = 30.0, k_theta_D: float = 50.0,
-                 hydrostatic_compensation: bool = True, saturate_torque: bool = False,
-                 torque_limit: float = 11.0, limit_rate: bool = False, rate_limit: float = 30.0 * RPM,
-                 params: UsmParams | None = None, variant: str = "standard", period: float | None = 0.001):
+    def __init__(
+        self,
+        name: str = "joint_control",
+        *,
+        k_theta_P: float = 30.0,
+        k_theta_D: float = 50.0,
+        hydrostatic_compensation: bool = True,
+        saturate_torque: bool = False,
+        torque_limit: float = 11.0,
+        limit_rate: bool = False,
+        rate_limit: float = 30.0 * RPM,
+        params: UsmParams | None = None,
+        variant: str = "standard",
+        period: float | None = 0.001,
+    ):
         super().__init__(name, period=period)
         self.model = controller_model(name, params, variant)
         self.add_parameter("k_theta_P", float(k_theta_P), unit="N m/rad", description="joint stiffness (5.15)")
         self.add_parameter("k_theta_D", float(k_theta_D), unit="N m s/rad", description="joint damping (5.15)")
-        self.add_parameter("hydrostatic_compensation", bool(hydrostatic_compensation),
-                           description="add g_theta (5.15), Table 6.4")
+        self.add_parameter(
+            "hydrostatic_compensation", bool(hydrostatic_compensation), description="add g_theta (5.15), Table 6.4"
+        )
         self.add_parameter("saturate_torque", bool(saturate_torque), description="clip tau, Table 6.4")
         self.add_parameter("torque_limit", float(torque_limit), unit="N m", description="joint torque limit")
         self.add_parameter("limit_rate", bool(limit_rate), description="limit the commanded joint rate (7.7)")
         self.add_parameter("rate_limit", float(rate_limit), unit="rad/s", description="joint rate limit, 30 rpm")
-        self.add_parameter("variant", "python" if params is not None else variant,
-                           description="controller model: 'standard', 'heavy' ('python': given as params)")
+        self.add_parameter(
+            "variant",
+            "python" if params is not None else variant,
+            description="controller model: 'standard', 'heavy' ('python': given as params)",
+        )
         n_j = self.model.n_joints
         self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
         self.add_input("theta_ref", n_j, unit="rad", description="joint references (5.10)")
@@ -104,9 +120,13 @@ class JointControl(Block):
                 raise BlockError(f"block '{self.name}': {name} must be finite and >= 0, got {p(name)!r}")
         if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
             raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
-        self._law = (p("hydrostatic_compensation"), p("k_theta_P"), p("k_theta_D"),
-                     p("rate_limit") if p("limit_rate") else None,
-                     p("torque_limit") if p("saturate_torque") else None)
+        self._law = (
+            p("hydrostatic_compensation"),
+            p("k_theta_P"),
+            p("k_theta_D"),
+            p("rate_limit") if p("limit_rate") else None,
+            p("torque_limit") if p("saturate_torque") else None,
+        )
 
     def compute_outputs(self, t, u):
         compensate, k_P, k_D, rate_max, torque_max = self._law

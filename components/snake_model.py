@@ -57,12 +57,26 @@ class SnakeModel(ContinuousBlock):
     origin, level, straight, at rest); integrator options as for every ``ContinuousBlock``.
     """
 
-    def __init__(self, name: str, *, params: UsmParams | None = None, params_path: str = "",
-                 variant: str = "", rigid_inertia_scale: float | None = None,
-                 damping: bool | None = None, hydrostatics: bool | None = None,
-                 p0: Any = (0.0, 0.0, 0.0), q0: Any = (1.0, 0.0, 0.0, 0.0), theta0: Any = None,
-                 nu0: Any = None, theta_dot0: Any = None, integrator: str = "rk4", substeps: int = 1,
-                 rtol: float = 1e-8, atol: float = 1e-10):
+    def __init__(
+        self,
+        name: str,
+        *,
+        params: UsmParams | None = None,
+        params_path: str = "",
+        variant: str = "",
+        rigid_inertia_scale: float | None = None,
+        damping: bool | None = None,
+        hydrostatics: bool | None = None,
+        p0: Any = (0.0, 0.0, 0.0),
+        q0: Any = (1.0, 0.0, 0.0, 0.0),
+        theta0: Any = None,
+        nu0: Any = None,
+        theta_dot0: Any = None,
+        integrator: str = "rk4",
+        substeps: int = 1,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+    ):
         if params is not None and (params_path or variant):
             raise BlockError(f"block '{name}': give either params or params_path/variant, not both")
         self._python_params = params
@@ -70,37 +84,59 @@ class SnakeModel(ContinuousBlock):
         super().__init__(name, integrator=integrator, substeps=substeps, rtol=rtol, atol=atol)
         n_j = base.n_joints
         self.add_parameter("params_path", str(params_path), description="TOML file of UsmParams fields ('' = defaults)")
-        self.add_parameter("variant", variant, description="'standard' (Appendix C), 'heavy' (Appendix E) "
-                           "or '' (the file's variant, else standard)")
-        self.add_parameter("rigid_inertia_scale", float(base.rigid_inertia_scale if rigid_inertia_scale is None
-                                                        else rigid_inertia_scale),
-                           description="s in M_i = s M_R,i + M_A,i (SPEC 7)")
-        self.add_parameter("damping", bool(base.damping if damping is None else damping),
-                           description="hydrodynamic damping on/off")
-        self.add_parameter("hydrostatics", bool(base.hydrostatics if hydrostatics is None else hydrostatics),
-                           description="gravity and buoyancy on/off")
+        self.add_parameter(
+            "variant",
+            variant,
+            description="'standard' (Appendix C), 'heavy' (Appendix E) or '' (the file's variant, else standard)",
+        )
+        self.add_parameter(
+            "rigid_inertia_scale",
+            float(base.rigid_inertia_scale if rigid_inertia_scale is None else rigid_inertia_scale),
+            description="s in M_i = s M_R,i + M_A,i (SPEC 7)",
+        )
+        self.add_parameter(
+            "damping", bool(base.damping if damping is None else damping), description="hydrodynamic damping on/off"
+        )
+        self.add_parameter(
+            "hydrostatics",
+            bool(base.hydrostatics if hydrostatics is None else hydrostatics),
+            description="gravity and buoyancy on/off",
+        )
         self.add_parameter("p0", np.asarray(p0, float), unit="m", description="initial base position, inertial")
         self.add_parameter("q0", np.asarray(q0, float), description="initial base quaternion [eta, eps]")
-        self.add_parameter("theta0", np.zeros(n_j) if theta0 is None else np.asarray(theta0, float), unit="rad",
-                           description="initial joint angles")
-        self.add_parameter("nu0", np.zeros(6) if nu0 is None else np.asarray(nu0, float), unit="m/s, rad/s",
-                           description="initial base twist [v; omega], base frame")
-        self.add_parameter("theta_dot0", np.zeros(n_j) if theta_dot0 is None else np.asarray(theta_dot0, float),
-                           unit="rad/s", description="initial joint rates")
+        self.add_parameter(
+            "theta0",
+            np.zeros(n_j) if theta0 is None else np.asarray(theta0, float),
+            unit="rad",
+            description="initial joint angles",
+        )
+        self.add_parameter(
+            "nu0",
+            np.zeros(6) if nu0 is None else np.asarray(nu0, float),
+            unit="m/s, rad/s",
+            description="initial base twist [v; omega], base frame",
+        )
+        self.add_parameter(
+            "theta_dot0",
+            np.zeros(n_j) if theta_dot0 is None else np.asarray(theta_dot0, float),
+            unit="rad/s",
+            description="initial joint rates",
+        )
         self.P = self._model_params()
         m = self.P.n_thrusters
         self.add_input("u", m, unit="N", description="thruster forces", default=0.0)
         self.add_input("tau", n_j, unit="N m", description="joint torques", default=0.0)
         for port, size, unit, text in (
-                ("p", 3, "m", "base position p_1_I, inertial frame"),
-                ("q", 4, "1", "base quaternion [eta, eps]"),
-                ("theta", n_j, "rad", "joint angles"),
-                ("nu", 6, "m/s, rad/s", "base twist [v; omega], base frame"),
-                ("theta_dot", n_j, "rad/s", "joint rates"),
-                ("x", self.P.n_state, "mixed", "state [p, q, theta, nu, theta_dot]"),
-                ("p_e", 3, "m", "end-effector position, inertial frame (4.27)"),
-                ("q_e", 4, "1", "end-effector quaternion [eta, eps], eta >= 0 (4.27)"),
-                ("nu_e", 6, "m/s, rad/s", "end-effector twist, frame e (4.28)")):
+            ("p", 3, "m", "base position p_1_I, inertial frame"),
+            ("q", 4, "1", "base quaternion [eta, eps]"),
+            ("theta", n_j, "rad", "joint angles"),
+            ("nu", 6, "m/s, rad/s", "base twist [v; omega], base frame"),
+            ("theta_dot", n_j, "rad/s", "joint rates"),
+            ("x", self.P.n_state, "mixed", "state [p, q, theta, nu, theta_dot]"),
+            ("p_e", 3, "m", "end-effector position, inertial frame (4.27)"),
+            ("q_e", 4, "1", "end-effector quaternion [eta, eps], eta >= 0 (4.27)"),
+            ("nu_e", 6, "m/s, rad/s", "end-effector twist, frame e (4.28)"),
+        ):
             self.add_output(port, size, unit=unit, description=text, depends_on=())
         self.initial_state()  # reject a bad initial state now, naming the parameter
 
@@ -126,9 +162,11 @@ class SnakeModel(ContinuousBlock):
         super().parameters_changed()
         P = self._model_params()
         if (P.n_links, P.n_thrusters) != (self.P.n_links, self.P.n_thrusters):
-            raise BlockError(f"block '{self.name}': the model has {P.n_links} links and {P.n_thrusters} thrusters, "
-                             f"but the ports were declared for {self.P.n_links} and {self.P.n_thrusters}; "
-                             "create a new block instead")
+            raise BlockError(
+                f"block '{self.name}': the model has {P.n_links} links and {P.n_thrusters} thrusters, "
+                f"but the ports were declared for {self.P.n_links} and {self.P.n_thrusters}; "
+                "create a new block instead"
+            )
         self.P = P
 
     # ----- the model -------------------------------------------------------------------------
@@ -138,10 +176,13 @@ class SnakeModel(ContinuousBlock):
         norm = np.linalg.norm(q0)
         if not np.isfinite(norm) or norm < 1e-12:
             raise BlockError(f"block '{self.name}' parameter q0: {q0} is not a quaternion (zero or non-finite norm)")
-        parts = [as_signal(p("p0"), 3, f"block '{self.name}' parameter p0"), q0 / norm,
-                 as_signal(p("theta0"), n_j, f"block '{self.name}' parameter theta0"),
-                 as_signal(p("nu0"), 6, f"block '{self.name}' parameter nu0"),
-                 as_signal(p("theta_dot0"), n_j, f"block '{self.name}' parameter theta_dot0")]
+        parts = [
+            as_signal(p("p0"), 3, f"block '{self.name}' parameter p0"),
+            q0 / norm,
+            as_signal(p("theta0"), n_j, f"block '{self.name}' parameter theta0"),
+            as_signal(p("nu0"), 6, f"block '{self.name}' parameter nu0"),
+            as_signal(p("theta_dot0"), n_j, f"block '{self.name}' parameter theta_dot0"),
+        ]
         x0 = np.concatenate(parts)
         if not np.all(np.isfinite(x0)):
             raise BlockError(f"block '{self.name}': the initial state has non-finite values {x0}")
@@ -150,9 +191,22 @@ class SnakeModel(ContinuousBlock):
     def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
         A = self.P.arrays
         x_dot = np.empty_like(x)
-        state_derivative_kernel(x, np.ascontiguousarray(u["u"]), np.ascontiguousarray(u["tau"]), A.lengths,
-                                A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench,
-                                A.hydro, A.damping_on, A.quadrature_nodes, x_dot)
+        state_derivative_kernel(
+            x,
+            np.ascontiguousarray(u["u"]),
+            np.ascontiguousarray(u["tau"]),
+            A.lengths,
+            A.axes,
+            A.M_links,
+            A.G_links,
+            A.gamma0,
+            A.thruster_link,
+            A.thruster_wrench,
+            A.hydro,
+            A.damping_on,
+            A.quadrature_nodes,
+            x_dot,
+        )
         return x_dot
 
     def project_state(self, x: np.ndarray) -> np.ndarray:
@@ -163,9 +217,23 @@ class SnakeModel(ContinuousBlock):
     def rk4_step(self, t: float, x: np.ndarray, h: float, u: Signals, substeps: int) -> np.ndarray:
         """The framework's RK4 in one compiled call (``components.usm.rk4``), bit for bit."""
         A = self.P.arrays
-        return rk4_step_kernel(x, np.ascontiguousarray(u["u"]), np.ascontiguousarray(u["tau"]), h, substeps,
-                               A.lengths, A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link,
-                               A.thruster_wrench, A.hydro, A.damping_on, A.quadrature_nodes)
+        return rk4_step_kernel(
+            x,
+            np.ascontiguousarray(u["u"]),
+            np.ascontiguousarray(u["tau"]),
+            h,
+            substeps,
+            A.lengths,
+            A.axes,
+            A.M_links,
+            A.G_links,
+            A.gamma0,
+            A.thruster_link,
+            A.thruster_wrench,
+            A.hydro,
+            A.damping_on,
+            A.quadrature_nodes,
+        )
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
         A = self.P.arrays

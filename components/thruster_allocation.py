@@ -65,14 +65,18 @@ class SurgeFeedback(Block):
     (end-effector or base) and the integral of the surge error ``int (u - u_d) dt`` [m], advanced
     by forward Euler in ``do_step`` (the block's state)."""
 
-    def __init__(self, name: str, *, u_d: float, velocity_of: str, params: UsmParams | None,
-                 variant: str, period: float | None):
+    def __init__(
+        self, name: str, *, u_d: float, velocity_of: str, params: UsmParams | None, variant: str, period: float | None
+    ):
         super().__init__(name, period=period)
         self.model = controller_model(name, params, variant)
         self.add_parameter("u_d", float(u_d), unit="m/s", description="desired surge speed")
         self.add_parameter("velocity_of", velocity_of, description="controlled velocity: 'end' (effector) or 'base'")
-        self.add_parameter("variant", "python" if params is not None else variant,
-                           description="controller model: 'standard', 'heavy' ('python': given as params)")
+        self.add_parameter(
+            "variant",
+            "python" if params is not None else variant,
+            description="controller model: 'standard', 'heavy' ('python': given as params)",
+        )
         self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
         self.integral = 0.0
         self.declare_state("integral")
@@ -112,9 +116,18 @@ class SurgeControl(SurgeFeedback):
     ``period`` (s).
     """
 
-    def __init__(self, name: str = "surge_control", *, k_u_P: float = 100.0, k_u_I: float = 5.0,
-                 u_d: float = 0.5, velocity_of: str = "end", params: UsmParams | None = None,
-                 variant: str = "standard", period: float | None = 0.01):
+    def __init__(
+        self,
+        name: str = "surge_control",
+        *,
+        k_u_P: float = 100.0,
+        k_u_I: float = 5.0,
+        u_d: float = 0.5,
+        velocity_of: str = "end",
+        params: UsmParams | None = None,
+        variant: str = "standard",
+        period: float | None = 0.01,
+    ):
         super().__init__(name, u_d=u_d, velocity_of=velocity_of, params=params, variant=variant, period=period)
         self.add_parameter("k_u_P", float(k_u_P), unit="N s/m", description="surge proportional gain (5.16)")
         self.add_parameter("k_u_I", float(k_u_I), unit="N/m", description="surge integral gain (5.16)")
@@ -155,23 +168,42 @@ class ThrustAllocation(SurgeFeedback):
     the thesis's literal reading), ``variant`` / ``params``, ``period`` (s).
     """
 
-    def __init__(self, name: str = "thrust_allocation", *, K_lin_P: Any = (0.2, 0.1, 0.1), k_u_I: float = 0.01,
-                 k_ang_P: float = 0.2, k_ang_D: float = 1.0, lam: float = 0.02, u_d: float = 0.5,
-                 velocity_of: str = "end", forces_wrt: str = "end", thrusters: str = "all",
-                 frame_change: str = "rotate", params: UsmParams | None = None, variant: str = "standard",
-                 period: float | None = 0.01):
+    def __init__(
+        self,
+        name: str = "thrust_allocation",
+        *,
+        K_lin_P: Any = (0.2, 0.1, 0.1),
+        k_u_I: float = 0.01,
+        k_ang_P: float = 0.2,
+        k_ang_D: float = 1.0,
+        lam: float = 0.02,
+        u_d: float = 0.5,
+        velocity_of: str = "end",
+        forces_wrt: str = "end",
+        thrusters: str = "all",
+        frame_change: str = "rotate",
+        params: UsmParams | None = None,
+        variant: str = "standard",
+        period: float | None = 0.01,
+    ):
         super().__init__(name, u_d=u_d, velocity_of=velocity_of, params=params, variant=variant, period=period)
-        self.add_parameter("K_lin_P", np.asarray(K_lin_P, dtype=float).reshape(-1), unit="1/s",
-                           description="diagonal of K_lin,P (5.20)")
+        self.add_parameter(
+            "K_lin_P",
+            np.asarray(K_lin_P, dtype=float).reshape(-1),
+            unit="1/s",
+            description="diagonal of K_lin,P (5.20)",
+        )
         self.add_parameter("k_u_I", float(k_u_I), unit="1/s2", description="surge integral gain (5.20)")
         self.add_parameter("k_ang_P", float(k_ang_P), unit="1/s2", description="angular proportional gain (5.21)")
         self.add_parameter("k_ang_D", float(k_ang_D), unit="1/s", description="angular derivative gain (5.21)")
         self.add_parameter("lam", float(lam), description="damping factor lambda of (5.17)-(5.18)")
         self.add_parameter("forces_wrt", forces_wrt, description="wrench reference: 'end' (effector) or 'base'")
         self.add_parameter("thrusters", thrusters, description="'all' or 'longitudinal' (5.22)")
-        self.add_parameter("frame_change", frame_change,
-                           description="'rotate' a_c into the frame of forces_wrt (SPEC 4) "
-                                       "or 'none' (as the thesis reads)")
+        self.add_parameter(
+            "frame_change",
+            frame_change,
+            description="'rotate' a_c into the frame of forces_wrt (SPEC 4) or 'none' (as the thesis reads)",
+        )
         self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
         self.add_input("omega_ref_e", 3, unit="rad/s", description="reference angular velocity (5.5), frame e")
         self.add_input("alpha_ref_e", 3, unit="rad/s2", description="feed-forward R_I_e'(x_ref x x_ref_ddot)")
@@ -184,8 +216,9 @@ class ThrustAllocation(SurgeFeedback):
     def for_combination(cls, combination: int, name: str = "thrust_allocation", **kwargs: Any) -> "ThrustAllocation":
         """The allocation of Table 6.5's combination 1-4."""
         if combination not in COMBINATIONS:
-            raise BlockError(f"block '{name}': thrust allocation combination must be 1, 2, 3 or 4 (Table 6.5), "
-                             f"got {combination!r}")
+            raise BlockError(
+                f"block '{name}': thrust allocation combination must be 1, 2, 3 or 4 (Table 6.5), got {combination!r}"
+            )
         velocity_of, forces_wrt = COMBINATIONS[combination]
         return cls(name, velocity_of=velocity_of, forces_wrt=forces_wrt, **kwargs)
 
@@ -202,8 +235,11 @@ class ThrustAllocation(SurgeFeedback):
             raise BlockError(f"block '{self.name}': K_lin_P must have 3 values (its diagonal), got {p('K_lin_P')!r}")
         if not (np.isfinite(p("lam")) and p("lam") > 0.0):  # lam = 0: B_nu B_nu' is singular (too few thrusters)
             raise BlockError(f"block '{self.name}': lam must be finite and > 0, got {p('lam')!r}")
-        self.mask = longitudinal_thrusters(self.model) if p("thrusters") == "longitudinal" \
+        self.mask = (
+            longitudinal_thrusters(self.model)
+            if p("thrusters") == "longitudinal"
             else np.ones(self.model.n_thrusters, dtype=bool)
+        )
 
     def desired_acceleration(self, x: np.ndarray, u: Mapping[str, np.ndarray]) -> np.ndarray:
         """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt`` (with
@@ -219,8 +255,9 @@ class ThrustAllocation(SurgeFeedback):
         a_lin = -p("K_lin_P") * (v - np.array([p("u_d"), 0.0, 0.0]))
         a_lin[0] -= p("k_u_I") * self.integral
         # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
-        pitch_yaw, _ = base_angles(R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"],
-                                   p("k_ang_P"), p("k_ang_D"))
+        pitch_yaw, _ = base_angles(
+            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], p("k_ang_P"), p("k_ang_D")
+        )
         a_ang_e = np.concatenate([[0.0], pitch_yaw])
         if p("frame_change") == "none":
             return np.concatenate([a_lin, a_ang_e])

@@ -3,8 +3,15 @@
 from cosim.block import Block, Parameter, Port
 from cosim.continuous import ContinuousBlock
 from cosim.diagram import Diagram
-from cosim.errors import (AlgebraicLoopError, BlockError, CosimError, DiagramError, Interrupted,
-                          SimulationError, StopSimulation)
+from cosim.errors import (
+    AlgebraicLoopError,
+    BlockError,
+    CosimError,
+    DiagramError,
+    Interrupted,
+    SimulationError,
+    StopSimulation,
+)
 from cosim.graph import port_graph
 from cosim.loops import LoopSolver
 from cosim.simulation import Simulation
@@ -12,7 +19,21 @@ from cosim.subsystem import Subsystem
 from cosim.result import Result
 
 __all__ = [
-    "Block", "Parameter", "Port", "ContinuousBlock",
-    "CosimError", "BlockError", "DiagramError", "AlgebraicLoopError", "SimulationError", "StopSimulation",
-    "Interrupted", "Diagram", "Simulation", "Subsystem", "LoopSolver", "Result", "port_graph",
+    "Block",
+    "Parameter",
+    "Port",
+    "ContinuousBlock",
+    "CosimError",
+    "BlockError",
+    "DiagramError",
+    "AlgebraicLoopError",
+    "SimulationError",
+    "StopSimulation",
+    "Interrupted",
+    "Diagram",
+    "Simulation",
+    "Subsystem",
+    "LoopSolver",
+    "Result",
+    "port_graph",
 ]

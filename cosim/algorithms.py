@@ -51,6 +51,7 @@ recorded until the last completed communication point, which is appended when it
 recording grid (as is an end time off the grid). ``Simulation.request_stop()`` (e.g. from a signal
 handler) ends a run at the next communication point.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,8 +65,7 @@ from cosim.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
-from cosim.schedule import (DueTable, LoopCall, OutputCall, block_failure, conversion, route_elements,
-                            steps_per_sample)
+from cosim.schedule import DueTable, LoopCall, OutputCall, block_failure, conversion, route_elements, steps_per_sample
 
 
 _live_masters: weakref.WeakKeyDictionary[Diagram, weakref.ref] = weakref.WeakKeyDictionary()
@@ -89,15 +89,23 @@ class Master:
     method = ""
     """The name ``create_master`` knows the algorithm by."""
 
-    def __init__(self, diagram: Diagram, step: float | None, loop_solver: LoopSolver | None = None,
-                 exposed_inputs: Iterable[str] = (), owner: str = "Simulation"):
+    def __init__(
+        self,
+        diagram: Diagram,
+        step: float | None,
+        loop_solver: LoopSolver | None = None,
+        exposed_inputs: Iterable[str] = (),
+        owner: str = "Simulation",
+    ):
         if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
         holder = _live_masters.get(diagram)
         holder = holder() if holder is not None else None
         if holder is not None:
-            raise CosimError(f"diagram '{diagram.name}' is already in use by a live {holder.owner}, and its blocks "
-                             f"hold the state: terminate() that one first, or build a fresh diagram for each")
+            raise CosimError(
+                f"diagram '{diagram.name}' is already in use by a live {holder.owner}, and its blocks "
+                f"hold the state: terminate() that one first, or build a fresh diagram for each"
+            )
         diagram.validate(exposed_inputs)
         self.diagram, self.owner = diagram, owner
         self.stop: StopSimulation | None = None
@@ -108,8 +116,13 @@ class Master:
         self.graph = port_graph(diagram)
         order = evaluation_order(self.graph, diagram.name, allow_loops=loop_solver is not None)
         blocks = diagram.blocks
-        self.inputs = {name: {p.name: (np.zeros(p.size, p.dtype) if p.default is None else p.default.copy())
-                              for p in b.input_ports.values()} for name, b in blocks.items()}
+        self.inputs = {
+            name: {
+                p.name: (np.zeros(p.size, p.dtype) if p.default is None else p.default.copy())
+                for p in b.input_ports.values()
+            }
+            for name, b in blocks.items()
+        }
         """Block name -> its inputs (port name -> latest array), the dict its calls get."""
         self.ports = {f"{name}.{p.name}": p for name, b in blocks.items() for p in b.output_ports.values()}
         """Every output, "block.port" -> its ``Port``."""
@@ -119,8 +132,10 @@ class Master:
         """Per connection: (source "block.port", source element or None, the inputs dict, input
         name, destination element or None, dtype of a conversion or None)."""
         self._compile_output_calls(order, loop_solver)
-        self.stepped_blocks = sorted((n for n, b in blocks.items() if has_state(b)),
-                                     key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n))
+        self.stepped_blocks = sorted(
+            (n for n, b in blocks.items() if has_state(b)),
+            key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
+        )
         """The blocks with state, in the order of their first output call (those without outputs last)."""
         self._compile_steps()
         _live_masters[diagram] = weakref.ref(self)
@@ -135,14 +150,22 @@ class Master:
         source, i = split_element(src)
         destination, j = split_element(dst)
         block, port = destination.split(".", 1)
-        return (source, i, self.inputs[block], port, j,
-                conversion(self.ports[source], self.diagram.port(destination, "input")))
+        return (
+            source,
+            i,
+            self.inputs[block],
+            port,
+            j,
+            conversion(self.ports[source], self.diagram.port(destination, "input")),
+        )
 
     def _compile_output_calls(self, order: list[Evaluation | Loop], loop_solver: LoopSolver | None) -> None:
         """The output calls with their routing: each output goes to ``values`` and to every input it feeds."""
         blocks = self.diagram.blocks
-        targets = {name: {port: [(self.values, f"{name}.{port}", None)] for port in b.output_ports}
-                   for name, b in blocks.items()}
+        targets = {
+            name: {port: [(self.values, f"{name}.{port}", None)] for port in b.output_ports}
+            for name, b in blocks.items()
+        }
         element_routes: dict[str, list] = {name: [] for name in blocks}
         for src, i, target, key, j, dtype in self.connections:
             block, port = src.split(".", 1)
@@ -164,15 +187,24 @@ class Master:
             for ev in members:
                 self.first_call_of.setdefault(ev.block, len(self.output_calls))
             if isinstance(item, Loop):
-                loop = LoopCall([(compiled(ev), self.steps_per_sample[ev.block]) for ev in members], item.cycle,
-                                loop_solver, self.values)
+                loop = LoopCall(
+                    [(compiled(ev), self.steps_per_sample[ev.block]) for ev in members],
+                    item.cycle,
+                    loop_solver,
+                    self.values,
+                )
                 self.output_calls.append((loop, 1))
             else:
                 self.output_calls.append((compiled(item), self.steps_per_sample[item.block]))
         self.output_calls_due = DueTable(self.output_calls)
-        self.real_outputs_due = DueTable([(f"{name}.{port.name}", self.steps_per_sample[name])
-                                          for name, block in sorted(blocks.items())
-                                          for port in block.output_ports.values() if port.type == "real"])
+        self.real_outputs_due = DueTable(
+            [
+                (f"{name}.{port.name}", self.steps_per_sample[name])
+                for name, block in sorted(blocks.items())
+                for port in block.output_ports.values()
+                if port.type == "real"
+            ]
+        )
         """The real outputs computed at k (those to check for NaN and Inf)."""
         self.real_outputs = self.real_outputs_due.due(0) if self.unsampled else None
         """The real outputs, when all are computed at every point (no sampled block)."""
@@ -260,10 +292,11 @@ class Master:
         it (finite), so the block that produced the value is named, not one that consumed it."""
         order: list[str] = []
         for call, _ in self.output_calls:
-            for member in ([c for c, _ in call.members] if isinstance(call, LoopCall) else [call]):
+            for member in [c for c, _ in call.members] if isinstance(call, LoopCall) else [call]:
                 order.extend(member.signal_names)
-        return next((n for n in dict.fromkeys(order + sorted(self.values))
-                     if not np.isfinite(self.values[n]).all()), None)
+        return next(
+            (n for n in dict.fromkeys(order + sorted(self.values)) if not np.isfinite(self.values[n]).all()), None
+        )
 
     def terminate(self) -> None:
         for block in self.diagram.blocks.values():
@@ -271,16 +304,17 @@ class Master:
 
     def get_state(self) -> dict[str, Any]:
         """The states of all blocks and the latest outputs (the inputs follow from them)."""
-        return snapshot({"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()},
-                         "outputs": self.values})
+        return snapshot({"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()}, "outputs": self.values})
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore a snapshot of ``get_state``; routes the restored outputs to their inputs."""
         state = snapshot(state)
         if set(state["blocks"]) != set(self.diagram.blocks) or set(state["outputs"]) != set(self.sizes):
-            raise SimulationError(f"state does not fit diagram '{self.diagram.name}': blocks "
-                                  f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}, outputs "
-                                  f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them")
+            raise SimulationError(
+                f"state does not fit diagram '{self.diagram.name}': blocks "
+                f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}, outputs "
+                f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them"
+            )
         for name, block in self.diagram.blocks.items():
             block.set_state(state["blocks"][name])
         self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
@@ -300,8 +334,7 @@ class Jacobi(Master):
     def _compile_steps(self) -> None:
         self.steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks])
         """``(do_step, inputs, period)`` of the blocks to step from point k."""
-        self.calls_every_step = ((self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled
-                                 else None)
+        self.calls_every_step = (self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled else None
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
 
@@ -334,19 +367,26 @@ class GaussSeidel(Master):
 
     def _compile_steps(self) -> None:
         blocks = self.diagram.blocks
-        self.sampled_steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n])
-                                           for n in self.stepped_blocks if blocks[n].period is not None])
+        self.sampled_steps_due = DueTable(
+            [
+                (self._step_call(n), self.steps_per_sample[n])
+                for n in self.stepped_blocks
+                if blocks[n].period is not None
+            ]
+        )
         """``(do_step, inputs, period)`` of the sampled blocks due to step from point k."""
         unsampled = [n for n in self.stepped_blocks if blocks[n].period is None]
         steps_before: list[list] = [[] for _ in self.output_calls]
         for n in unsampled:
             if n in self.first_call_of:
                 steps_before[self.first_call_of[n]].append((blocks[n].do_step, self.inputs[n]))
-        self.sweep_due = DueTable([((tuple(before), call), m)
-                                   for before, (call, m) in zip(steps_before, self.output_calls)])
+        self.sweep_due = DueTable(
+            [((tuple(before), call), m) for before, (call, m) in zip(steps_before, self.output_calls)]
+        )
         """Per output call due at k + 1: the ``(do_step, inputs)`` to run just before it, and the call."""
-        self.steps_without_outputs = [(blocks[n].do_step, self.inputs[n]) for n in unsampled
-                                      if n not in self.first_call_of]
+        self.steps_without_outputs = [
+            (blocks[n].do_step, self.inputs[n]) for n in unsampled if n not in self.first_call_of
+        ]
         """``(do_step, inputs)`` of the unsampled blocks no output call evaluates: stepped last."""
 
     def advance(self, k: int, t: float, t_next: float, h: float) -> None:
@@ -367,9 +407,14 @@ ALGORITHMS: dict[str, type[Master]] = {"jacobi": Jacobi, "gauss-seidel": GaussSe
 METHODS = tuple(ALGORITHMS)
 
 
-def create_master(diagram: Diagram, step: float | None, method: str = "jacobi",
-                  loop_solver: LoopSolver | None = None, exposed_inputs: Iterable[str] = (),
-                  owner: str = "Simulation") -> Master:
+def create_master(
+    diagram: Diagram,
+    step: float | None,
+    method: str = "jacobi",
+    loop_solver: LoopSolver | None = None,
+    exposed_inputs: Iterable[str] = (),
+    owner: str = "Simulation",
+) -> Master:
     """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")
     on behalf of ``owner`` (named in the error when the diagram is already in use)."""
     algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None

@@ -140,8 +140,16 @@ class Block:
         """The attributes that hold the block's state (``declare_state``)."""
 
     # ----- declaration -------------------------------------------------------------------
-    def add_input(self, name: str, size: int | tuple[int, ...] = 1, *, type: str = "real", unit: str = "1",
-                  description: str = "", default: Any = None) -> Port:
+    def add_input(
+        self,
+        name: str,
+        size: int | tuple[int, ...] = 1,
+        *,
+        type: str = "real",
+        unit: str = "1",
+        description: str = "",
+        default: Any = None,
+    ) -> Port:
         """Declare an input port of ``size`` values (or of an array ``shape``, a tuple) of ``type``.
         ``default`` (scalar or array) is used when it is not connected."""
         size, shape = self._check_new_port(name, size, type)
@@ -150,8 +158,16 @@ class Block:
         self.input_ports[name] = port
         return port
 
-    def add_output(self, name: str, size: int | tuple[int, ...] = 1, *, type: str = "real", unit: str = "1",
-                   description: str = "", depends_on: Iterable[str] | None = None) -> Port:
+    def add_output(
+        self,
+        name: str,
+        size: int | tuple[int, ...] = 1,
+        *,
+        type: str = "real",
+        unit: str = "1",
+        description: str = "",
+        depends_on: Iterable[str] | None = None,
+    ) -> Port:
         """Declare an output port (sizes and types as for inputs) and the inputs it depends on
         directly (``None``: all, ``()``: none)."""
         size, shape = self._check_new_port(name, size, type)
@@ -160,8 +176,9 @@ class Block:
         self.output_ports[name] = port
         return port
 
-    def add_parameter(self, name: str, value: Any, *, unit: str = "1", description: str = "",
-                      structural: bool = False) -> Any:
+    def add_parameter(
+        self, name: str, value: Any, *, unit: str = "1", description: str = "", structural: bool = False
+    ) -> Any:
         """Declare a parameter and return its value. A ``structural`` parameter fixes the block's
         ports or their sizes, so ``set_parameter`` refuses to change it."""
         check_name(f"parameter of block '{self.name}'", name)
@@ -190,8 +207,9 @@ class Block:
             raise BlockError(f"block '{self.name}': port '{name}' type {type!r} is not one of {', '.join(PORT_TYPES)}")
         shape = tuple(size) if isinstance(size, (tuple, list)) else (size,)
         if not shape or not all(_positive_integer(n) for n in shape):
-            raise BlockError(f"block '{self.name}': port '{name}' size must be a positive integer "
-                             f"(or a shape of them), got {size!r}")
+            raise BlockError(
+                f"block '{self.name}': port '{name}' size must be a positive integer (or a shape of them), got {size!r}"
+            )
         shape = tuple(int(n) for n in shape)
         return int(np.prod(shape)), shape
 
@@ -211,15 +229,18 @@ class Block:
         try:
             return self.parameters[name].value
         except KeyError:
-            raise BlockError(f"block '{self.name}' has no parameter '{name}' "
-                             f"(it has: {', '.join(self.parameters) or 'none'})") from None
+            raise BlockError(
+                f"block '{self.name}' has no parameter '{name}' (it has: {', '.join(self.parameters) or 'none'})"
+            ) from None
 
     def set_parameter(self, name: str, value: Any) -> None:
         """Change a parameter before ``initialize`` (FMI: set a parameter in instantiated mode)."""
         old = self.parameter(name)
         if self.parameters[name].structural and not _same_value(old, value):
-            raise BlockError(f"block '{self.name}': parameter '{name}' fixes the block's ports "
-                             f"and cannot change from {old!r} to {value!r}; create a new block")
+            raise BlockError(
+                f"block '{self.name}': parameter '{name}' fixes the block's ports "
+                f"and cannot change from {old!r} to {value!r}; create a new block"
+            )
         self.parameters[name].value = value
         try:
             self.parameters_changed()
@@ -256,15 +277,17 @@ class Block:
                 raise BlockError(f"block '{self.name}' is stateless but got a state with keys {sorted(state)}")
             return
         if set(state) != set(self.state_names):
-            raise BlockError(f"block '{self.name}': state has keys {sorted(state)}, the block declares "
-                             f"{sorted(self.state_names)}")
+            raise BlockError(
+                f"block '{self.name}': state has keys {sorted(state)}, the block declares {sorted(self.state_names)}"
+            )
         for name in self.state_names:
             current, value = getattr(self, name), state[name]
             if isinstance(current, np.ndarray):
                 value = np.array(value, dtype=current.dtype)
                 if value.shape != current.shape:
-                    raise BlockError(f"block '{self.name}': state '{name}' must have shape {current.shape}, "
-                                     f"got {value.shape}")
+                    raise BlockError(
+                        f"block '{self.name}': state '{name}' must have shape {current.shape}, got {value.shape}"
+                    )
             setattr(self, name, copy.deepcopy(value))
 
     def __repr__(self) -> str:

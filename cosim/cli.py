@@ -30,30 +30,46 @@ from cosim.errors import CosimError, Interrupted, brief, cut
 LINE_LIMIT = 1000
 """Characters of one line of an error message; longer ones are cut with '...'."""
 
-SWAP_HELP = ("replace block BLOCK of the built diagram by the FMI 2.0 co-simulation FMU PATH.fmu "
-             "(repeatable); only the parameters the diagram file's study lists in swap_parameters (e.g. the "
-             "initial state) are copied from the native block, the model parameters are the FMU's own")
-
+SWAP_HELP = (
+    "replace block BLOCK of the built diagram by the FMI 2.0 co-simulation FMU PATH.fmu "
+    "(repeatable); only the parameters the diagram file's study lists in swap_parameters (e.g. the "
+    "initial state) are copied from the native block, the model parameters are the FMU's own"
+)
 
 
 def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) -> None:
-    parser.add_argument("file", nargs="?" if optional_file else None,
-                        help="diagram file: a Python file defining STUDY = cosim.study.Study(build=...) or "
-                             "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml)")
-    parser.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
-                        help="override a build parameter (repeatable); VALUE is a Python literal or text")
+    parser.add_argument(
+        "file",
+        nargs="?" if optional_file else None,
+        help="diagram file: a Python file defining STUDY = cosim.study.Study(build=...) or "
+        "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        metavar="NAME=VALUE",
+        default=[],
+        help="override a build parameter (repeatable); VALUE is a Python literal or text",
+    )
     parser.add_argument("--scenario", help="a named scenario of the diagram file")
 
 
 def _add_swaps(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--swap", dest="swaps", action="append", metavar="BLOCK=PATH.fmu", default=[],
-                        help=SWAP_HELP)
-    parser.add_argument("--plant", type=Path, metavar="PATH.fmu",
-                        help="shorthand for --swap PLANT=PATH.fmu, PLANT the block the diagram file's study names "
-                             "its plant (Study(plant=...); 'plant' in a file without STUDY)")
-    parser.add_argument("--isolate-fmus", action="store_true",
-                        help="host each swapped-in FMU in a child process: a crash in the FMU becomes an "
-                             "error naming FMU, call and signal, with the partial result written")
+    parser.add_argument("--swap", dest="swaps", action="append", metavar="BLOCK=PATH.fmu", default=[], help=SWAP_HELP)
+    parser.add_argument(
+        "--plant",
+        type=Path,
+        metavar="PATH.fmu",
+        help="shorthand for --swap PLANT=PATH.fmu, PLANT the block the diagram file's study names "
+        "its plant (Study(plant=...); 'plant' in a file without STUDY)",
+    )
+    parser.add_argument(
+        "--isolate-fmus",
+        action="store_true",
+        help="host each swapped-in FMU in a child process: a crash in the FMU becomes an "
+        "error naming FMU, call and signal, with the partial result written",
+    )
 
 
 def parse_swaps(pairs: list[str], plant: Path | None = None, study=None) -> dict[str, Path]:
@@ -72,9 +88,11 @@ def parse_swaps(pairs: list[str], plant: Path | None = None, study=None) -> dict
 
 
 def _add_loop_solver(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--loop-solver", action="store_true",
-                        help="solve algebraic loops by fixed-point iteration (cosim.LoopSolver; any --loop-* "
-                             "option enables it too)")
+    parser.add_argument(
+        "--loop-solver",
+        action="store_true",
+        help="solve algebraic loops by fixed-point iteration (cosim.LoopSolver; any --loop-* option enables it too)",
+    )
     parser.add_argument("--loop-tol", type=float, metavar="TOL", help="loop tolerance, relative to 1 + |y| (1e-10)")
     parser.add_argument("--loop-max-iter", type=int, metavar="N", help="loop iterations at most (100)")
     parser.add_argument("--loop-relaxation", type=float, metavar="R", help="relaxation in (0, 1] (1)")
@@ -84,17 +102,28 @@ def parse_loop_solver(args: argparse.Namespace):
     """The ``LoopSolver`` the --loop-* options ask for, or None."""
     from cosim.loops import LoopSolver
 
-    given = {key: value for key, value in (("tol", args.loop_tol), ("max_iter", args.loop_max_iter),
-                                            ("relaxation", args.loop_relaxation)) if value is not None}
+    given = {
+        key: value
+        for key, value in (
+            ("tol", args.loop_tol),
+            ("max_iter", args.loop_max_iter),
+            ("relaxation", args.loop_relaxation),
+        )
+        if value is not None
+    }
     if not args.loop_solver and not given:
         return None
     return LoopSolver(**given)
 
 
 def _add_checkpoints(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
-                        help="write a checkpoint every SECONDS of wall time, from which --resume continues "
-                             "bit for bit (one is always written when the run is interrupted)")
+    parser.add_argument(
+        "--checkpoint-every",
+        type=float,
+        metavar="SECONDS",
+        help="write a checkpoint every SECONDS of wall time, from which --resume continues "
+        "bit for bit (one is always written when the run is interrupted)",
+    )
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -102,72 +131,124 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--traceback", action="store_true", help="show the Python traceback on errors")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = commands.add_parser("run", help="simulate a diagram file and write its results",
-                              description="Simulate a diagram file; write result.npz, result.csv, "
-                                          "summary.json and figures to --out. SIGINT/SIGTERM stop at the next "
-                                          "step and write what was computed (exit 130/143).")
+    run = commands.add_parser(
+        "run",
+        help="simulate a diagram file and write its results",
+        description="Simulate a diagram file; write result.npz, result.csv, "
+        "summary.json and figures to --out. SIGINT/SIGTERM stop at the next "
+        "step and write what was computed (exit 130/143).",
+    )
     _add_common(run, optional_file=True)  # FILE is left out with --resume
     run.add_argument("--t-end", type=float, help="end time [s] (default: the file's SIMULATION['t_end'])")
     run.add_argument("--step", type=float, help="master step [s] (default: the file's SIMULATION['step'])")
     run.add_argument("--out", type=Path, help="output folder (default: results; with --resume: DIR)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
-    run.add_argument("--plot", nargs="+", metavar="SIGNAL",
-                     help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png")
-    run.add_argument("--resume", type=Path, metavar="DIR",
-                     help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
-                          "(its configuration comes from the checkpoint)")
+    run.add_argument(
+        "--plot",
+        nargs="+",
+        metavar="SIGNAL",
+        help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png",
+    )
+    run.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
+        "(its configuration comes from the checkpoint)",
+    )
     _add_checkpoints(run)
     _add_loop_solver(run)
     _add_swaps(run)
     run.set_defaults(handler=_run)
 
-    sweep = commands.add_parser("sweep", help="run a set of scenarios in parallel and compare them",
-                                description="Run the scenarios matching GLOB in parallel processes; write "
-                                            "each into DIR/NAME/, then metrics.csv, metrics.md and "
-                                            "comparison figures into DIR.")
-    sweep.add_argument("file", help="diagram file whose study has scenarios "
-                                    "(STUDY, or list_scenarios and load_scenario)")
-    sweep.add_argument("--scenarios", nargs="+", required=True, metavar="GLOB",
-                       help="scenario names or glob patterns (quote them: '6.2*')")
-    sweep.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1),
-                       help="worker processes (default: the number of cores)")
-    sweep.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
-                       help="override a build parameter in every scenario (repeatable)")
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a set of scenarios in parallel and compare them",
+        description="Run the scenarios matching GLOB in parallel processes; write "
+        "each into DIR/NAME/, then metrics.csv, metrics.md and "
+        "comparison figures into DIR.",
+    )
+    sweep.add_argument(
+        "file", help="diagram file whose study has scenarios (STUDY, or list_scenarios and load_scenario)"
+    )
+    sweep.add_argument(
+        "--scenarios",
+        nargs="+",
+        required=True,
+        metavar="GLOB",
+        help="scenario names or glob patterns (quote them: '6.2*')",
+    )
+    sweep.add_argument(
+        "--jobs", type=int, default=max(1, os.cpu_count() or 1), help="worker processes (default: the number of cores)"
+    )
+    sweep.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        metavar="NAME=VALUE",
+        default=[],
+        help="override a build parameter in every scenario (repeatable)",
+    )
     sweep.add_argument("--t-end", type=float, help="end time [s] of every run")
     sweep.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
     sweep.add_argument("--no-progress", action="store_true", help="never show the progress bar")
-    sweep.add_argument("--timeout", type=float, metavar="SECONDS",
-                       help="end a scenario that runs longer than SECONDS of wall time (it is marked failed)")
-    sweep.add_argument("--resume", action="store_true",
-                       help="skip the scenarios whose completed results in --out match their configuration "
-                            "(diagram file, scenario, parameters); continue interrupted ones from their checkpoints")
+    sweep.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="end a scenario that runs longer than SECONDS of wall time (it is marked failed)",
+    )
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip the scenarios whose completed results in --out match their configuration "
+        "(diagram file, scenario, parameters); continue interrupted ones from their checkpoints",
+    )
     _add_checkpoints(sweep)
     _add_loop_solver(sweep)
     _add_swaps(sweep)
     sweep.set_defaults(handler=_sweep)
 
-    graph = commands.add_parser("graph", help="draw a diagram file's blocks and connections",
-                                description="Draw the blocks, ports and connections of a diagram file.")
+    graph = commands.add_parser(
+        "graph",
+        help="draw a diagram file's blocks and connections",
+        description="Draw the blocks, ports and connections of a diagram file.",
+    )
     _add_common(graph)
     graph.add_argument("--out", type=Path, default=Path("diagram.png"), help="picture file (.png, .svg, .pdf)")
     graph.set_defaults(handler=_graph)
 
-    export = commands.add_parser("export-fmu", help="export a block class as an FMI 2.0 co-simulation FMU",
-                                 description="Export MODULE:CLASS as an FMI 2.0 co-simulation FMU (pythonfmu).")
+    export = commands.add_parser(
+        "export-fmu",
+        help="export a block class as an FMI 2.0 co-simulation FMU",
+        description="Export MODULE:CLASS as an FMI 2.0 co-simulation FMU (pythonfmu).",
+    )
     export.add_argument("target", metavar="MODULE:CLASS", help="the block class, e.g. cosim.library:Integrator")
     export.add_argument("--out", type=Path, required=True, help="the FMU file to write (.fmu)")
-    export.add_argument("--set", dest="sets", action="append", metavar="NAME=VALUE", default=[],
-                        help="a constructor argument of the block (repeatable); VALUE is a Python literal or text")
+    export.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        metavar="NAME=VALUE",
+        default=[],
+        help="a constructor argument of the block (repeatable); VALUE is a Python literal or text",
+    )
     export.set_defaults(handler=_export_fmu)
 
-    ssp = commands.add_parser("export-ssp", help="export a diagram file as an SSP system of FMUs",
-                              description="Export every block of a diagram file as an FMU and write an SSP "
-                                          "archive (SystemStructure.ssd + resources/*.fmu) that libcosim and "
-                                          "fmpy run; --osp adds SYSTEM/OspSystemStructure.xml with the FMUs.")
+    ssp = commands.add_parser(
+        "export-ssp",
+        help="export a diagram file as an SSP system of FMUs",
+        description="Export every block of a diagram file as an FMU and write an SSP "
+        "archive (SystemStructure.ssd + resources/*.fmu) that libcosim and "
+        "fmpy run; --osp adds SYSTEM/OspSystemStructure.xml with the FMUs.",
+    )
     _add_common(ssp)
     ssp.add_argument("--out", type=Path, required=True, help="the SSP archive to write (.ssp)")
-    ssp.add_argument("--osp", action="store_true",
-                     help="also write the folder SYSTEM/ (beside SYSTEM.ssp): OspSystemStructure.xml and the FMUs")
+    ssp.add_argument(
+        "--osp",
+        action="store_true",
+        help="also write the folder SYSTEM/ (beside SYSTEM.ssp): OspSystemStructure.xml and the FMUs",
+    )
     ssp.set_defaults(handler=_export_ssp)
     return parser
 
@@ -178,11 +259,22 @@ def _run(args: argparse.Namespace) -> int:
     from cosim.runner import resume_run, run_file
 
     if args.resume is not None:
-        given = [flag for flag, value in (("FILE", args.file), ("--scenario", args.scenario), ("--set", args.sets),
-                                          ("--t-end", args.t_end), ("--step", args.step), ("--swap", args.swaps),
-                                          ("--plant", args.plant), ("--loop-*", parse_loop_solver(args)),
-                                          ("--isolate-fmus", args.isolate_fmus), ("--plot", args.plot))
-                 if value]
+        given = [
+            flag
+            for flag, value in (
+                ("FILE", args.file),
+                ("--scenario", args.scenario),
+                ("--set", args.sets),
+                ("--t-end", args.t_end),
+                ("--step", args.step),
+                ("--swap", args.swaps),
+                ("--plant", args.plant),
+                ("--loop-*", parse_loop_solver(args)),
+                ("--isolate-fmus", args.isolate_fmus),
+                ("--plot", args.plot),
+            )
+            if value
+        ]
         if args.out is not None and args.out.resolve() != args.resume.resolve():
             given.append("--out")
         if given:
@@ -200,20 +292,36 @@ def _run(args: argparse.Namespace) -> int:
         if args.resume is not None:
             _, summary = resume_run(out, progress=bar, checkpoint_every=args.checkpoint_every, handle_signals=True)
         else:
-            _, summary = run_file(args.file, scenario=args.scenario, overrides=parse_assignments(args.sets),
-                                  t_end=args.t_end, step=args.step, out=out, progress=bar, swaps=swaps,
-                                  loop_solver=loop_solver, checkpoint_every=args.checkpoint_every,
-                                  handle_signals=True, isolate_fmus=args.isolate_fmus, plot=args.plot,
-                                  study=study)
+            _, summary = run_file(
+                args.file,
+                scenario=args.scenario,
+                overrides=parse_assignments(args.sets),
+                t_end=args.t_end,
+                step=args.step,
+                out=out,
+                progress=bar,
+                swaps=swaps,
+                loop_solver=loop_solver,
+                checkpoint_every=args.checkpoint_every,
+                handle_signals=True,
+                isolate_fmus=args.isolate_fmus,
+                plot=args.plot,
+                study=study,
+            )
     finally:
         if bar is not None:
             bar.close()
     factor = summary["real_time_factor"]
-    span = (f"continued from {summary['resumed_from']:g} s to {summary['t_end']:g} s" if "resumed_from" in summary
-            else f"simulated {summary['t_end']:g} s")
-    print(f"{span} in {summary['setup_s'] + summary['wall_time_s']:.2f} s "
-          f"({summary['setup_s']:.2f} s of it setup and first step; then "
-          f"{'%.1fx' % factor if factor is not None else 'no time at'} real time); results in {out}/")
+    span = (
+        f"continued from {summary['resumed_from']:g} s to {summary['t_end']:g} s"
+        if "resumed_from" in summary
+        else f"simulated {summary['t_end']:g} s"
+    )
+    print(
+        f"{span} in {summary['setup_s'] + summary['wall_time_s']:.2f} s "
+        f"({summary['setup_s']:.2f} s of it setup and first step; then "
+        f"{'%.1fx' % factor if factor is not None else 'no time at'} real time); results in {out}/"
+    )
     return 0
 
 
@@ -226,11 +334,23 @@ def _sweep(args: argparse.Namespace) -> int:
     swaps = parse_swaps(args.swaps, args.plant, study)
     bar = None if args.no_progress else ProgressBar(label="scenarios ", unit="", delay=0.0)
     try:
-        summaries = sweep_file(args.file, args.scenarios, out=args.out, jobs=args.jobs,
-                               overrides=parse_assignments(args.sets), t_end=args.t_end, progress=bar,
-                               swaps=swaps, timeout=args.timeout, resume=args.resume,
-                               checkpoint_every=args.checkpoint_every, loop_solver=parse_loop_solver(args),
-                               handle_signals=True, isolate_fmus=args.isolate_fmus, study=study)
+        summaries = sweep_file(
+            args.file,
+            args.scenarios,
+            out=args.out,
+            jobs=args.jobs,
+            overrides=parse_assignments(args.sets),
+            t_end=args.t_end,
+            progress=bar,
+            swaps=swaps,
+            timeout=args.timeout,
+            resume=args.resume,
+            checkpoint_every=args.checkpoint_every,
+            loop_solver=parse_loop_solver(args),
+            handle_signals=True,
+            isolate_fmus=args.isolate_fmus,
+            study=study,
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -283,8 +403,11 @@ def keep_parameter_types(target: str, arguments: dict) -> dict:
     module_name, _, class_name = target.partition(":")
     try:
         cls = getattr(importlib.import_module(module_name), class_name)
-        defaults = {name: p.default for name, p in inspect.signature(cls).parameters.items()
-                    if p.default is not inspect.Parameter.empty}
+        defaults = {
+            name: p.default
+            for name, p in inspect.signature(cls).parameters.items()
+            if p.default is not inspect.Parameter.empty
+        }
     except Exception:  # export_fmu reports a target it cannot load
         return arguments
     try:
@@ -304,8 +427,10 @@ def keep_parameter_types(target: str, arguments: dict) -> dict:
 
 def _is_whole(value) -> bool:
     """An int (not a bool), or a non-empty list or tuple of them."""
+
     def whole(v):
         return isinstance(v, int) and not isinstance(v, bool)
+
     return whole(value) or (isinstance(value, (list, tuple)) and bool(value) and all(whole(v) for v in value))
 
 
@@ -313,8 +438,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
     from cosim.diagram_file import parse_assignments
     from cosim.ssp.write import export_ssp
 
-    path = export_ssp(args.file, args.out, scenario=args.scenario, overrides=parse_assignments(args.sets),
-                      osp=args.osp)
+    path = export_ssp(args.file, args.out, scenario=args.scenario, overrides=parse_assignments(args.sets), osp=args.osp)
     print(f"wrote {path}" + (f" and {path.with_suffix('')}/OspSystemStructure.xml" if args.osp else ""))
     return 0
 

@@ -25,8 +25,16 @@ class ContinuousBlock(Block):
     ``cosim.integrators.RK4`` (test it against that); the user's choice of method is unchanged.
     """
 
-    def __init__(self, name: str, *, integrator: str = "rk4", substeps: int = 1,
-                 rtol: float = 1e-8, atol: float = 1e-10, period: float | None = None):
+    def __init__(
+        self,
+        name: str,
+        *,
+        integrator: str = "rk4",
+        substeps: int = 1,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        period: float | None = None,
+    ):
         super().__init__(name, period=period)
         self.add_parameter("integrator", integrator, description="'rk4' or 'scipy:METHOD'")
         self.add_parameter("substeps", substeps, description="rk4 substeps per communication interval")

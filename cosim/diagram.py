@@ -85,17 +85,21 @@ class Diagram:
         block = self.blocks.get(block_name)
         if block is None:
             raise ValueError(f"unknown block '{block_name}' in '{name}'")
-        ports, other = ((block.input_ports, block.output_ports) if causality == "input"
-                        else (block.output_ports, block.input_ports))
+        ports, other = (
+            (block.input_ports, block.output_ports) if causality == "input" else (block.output_ports, block.input_ports)
+        )
         if port_name in ports:
             if index is not None and index >= ports[port_name].size:
-                raise ValueError(f"'{name}': element {index} is out of range (port '{whole}' has "
-                                 f"{ports[port_name].size} element(s), numbered from 0)")
+                raise ValueError(
+                    f"'{name}': element {index} is out of range (port '{whole}' has "
+                    f"{ports[port_name].size} element(s), numbered from 0)"
+                )
             return ports[port_name]
         if port_name in other:
             raise ValueError(f"'{name}' is an {other[port_name].causality}, not an {causality}")
-        raise ValueError(f"block '{block_name}' has no port '{port_name}' (its {causality}s: "
-                         f"{', '.join(ports) or 'none'})")
+        raise ValueError(
+            f"block '{block_name}' has no port '{port_name}' (its {causality}s: {', '.join(ports) or 'none'})"
+        )
 
     def validate(self, exposed_inputs: Iterable[str] = ()) -> None:
         """Raise ``DiagramError`` listing every problem of the diagram.
@@ -128,12 +132,16 @@ class Diagram:
             out_size = None if out_port is None else (1 if split_element(source)[1] is not None else out_port.size)
             in_size = 1 if split_element(destination)[1] is not None else in_port.size
             if out_size is not None and out_size != in_size:
-                problems.append(f"connection {source} -> {destination}: size mismatch "
-                                f"({source} has {out_size}, {destination} has {in_size})")
+                problems.append(
+                    f"connection {source} -> {destination}: size mismatch "
+                    f"({source} has {out_size}, {destination} has {in_size})"
+                )
             if out_port is not None and not converts(out_port.type, in_port.type):
-                problems.append(f"connection {source} -> {destination}: type mismatch ({source} is "
-                                f"{out_port.type}, {destination} is {in_port.type}; a connection only "
-                                "widens boolean -> integer -> real)")
+                problems.append(
+                    f"connection {source} -> {destination}: type mismatch ({source} is "
+                    f"{out_port.type}, {destination} is {in_port.type}; a connection only "
+                    "widens boolean -> integer -> real)"
+                )
         elements: dict[str, set[int]] = {}
         for destination, srcs in sources.items():
             if len(srcs) > 1:

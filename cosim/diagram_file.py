@@ -24,8 +24,18 @@ from typing import Any
 from cosim.errors import CosimError, brief, one_line
 from cosim.study import SIMULATION_KEYS, Study, as_study
 
-__all__ = ["SIMULATION_KEYS", "Study", "build_diagram", "build_parameters", "load_diagram_file", "load_study",
-           "parse_assignments", "parse_value", "scenario_parameters", "simulation_defaults"]
+__all__ = [
+    "SIMULATION_KEYS",
+    "Study",
+    "build_diagram",
+    "build_parameters",
+    "load_diagram_file",
+    "load_study",
+    "parse_assignments",
+    "parse_value",
+    "scenario_parameters",
+    "simulation_defaults",
+]
 
 
 def load_diagram_file(path: str | Path) -> ModuleType:

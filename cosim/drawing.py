@@ -117,12 +117,22 @@ def draw_diagram(diagram, out: str | Path) -> Path:
         for side, ports in (("in", block.input_ports), ("out", block.output_ports)):
             for port in ports.values():
                 px, py = layout.port_xy[f"{name}.{port.name}"]
-                ax.text(px + (0.07 if side == "in" else -0.07), py, _port_label(port), fontsize=7,
-                        ha="left" if side == "in" else "right", va="center")
+                ax.text(
+                    px + (0.07 if side == "in" else -0.07),
+                    py,
+                    _port_label(port),
+                    fontsize=7,
+                    ha="left" if side == "in" else "right",
+                    va="center",
+                )
     for src, dst, backward in layout.arrows:
         style = "arc3,rad=-0.35" if backward else "arc3,rad=0.0"
-        ax.annotate("", xy=layout.port_xy[dst], xytext=layout.port_xy[src],
-                    arrowprops=dict(arrowstyle="->", color="#333", lw=1.0, connectionstyle=style))
+        ax.annotate(
+            "",
+            xy=layout.port_xy[dst],
+            xytext=layout.port_xy[src],
+            arrowprops=dict(arrowstyle="->", color="#333", lw=1.0, connectionstyle=style),
+        )
     ax.set_xlim(-0.5, layout.right - 1.3)
     ax.set_ylim(layout.bottom + 0.4, 0.5)
     ax.set_aspect("equal")

@@ -83,8 +83,9 @@ class SimulationError(CosimError):
     """A run failed. ``result`` holds everything recorded up to the failure; ``block``, ``port``
     and ``time`` name where it happened when known."""
 
-    def __init__(self, message: str, *, result=None, block: str | None = None,
-                 port: str | None = None, time: float | None = None):
+    def __init__(
+        self, message: str, *, result=None, block: str | None = None, port: str | None = None, time: float | None = None
+    ):
         self.result = result
         self.block = block
         self.port = port

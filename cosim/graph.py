@@ -101,8 +101,12 @@ def evaluation_order(graph: nx.DiGraph, diagram_name: str, allow_loops: bool) ->
             for name in outputs:
                 by_block.setdefault(graph.nodes[name]["block"], []).append(graph.nodes[name]["port"])
             index = len(items)
-            items.append(Loop(tuple(Evaluation(b, tuple(p)) for b, p in sorted(by_block.items())),
-                              tuple(loop_cycle(graph, component))))
+            items.append(
+                Loop(
+                    tuple(Evaluation(b, tuple(p)) for b, p in sorted(by_block.items())),
+                    tuple(loop_cycle(graph, component)),
+                )
+            )
             ready.update((name, index) for name in outputs)
             continue
         for name in outputs:

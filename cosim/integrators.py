@@ -69,5 +69,6 @@ def make_integrator(name: str, *, substeps: int = 1, rtol: float = 1e-8, atol: f
         return RK4(substeps)
     if name.startswith("scipy:"):
         return ScipyIntegrator(name.split(":", 1)[1], rtol, atol)
-    raise BlockError(f"unknown integrator {name!r}; use 'rk4' or 'scipy:METHOD' "
-                     f"with METHOD one of {', '.join(SCIPY_METHODS)}")
+    raise BlockError(
+        f"unknown integrator {name!r}; use 'rk4' or 'scipy:METHOD' with METHOD one of {', '.join(SCIPY_METHODS)}"
+    )

@@ -83,8 +83,10 @@ class TimeSeries(Block):
         if times.ndim != 1 or times.size < 1 or np.any(np.diff(times) <= 0):
             raise BlockError(f"block '{name}': times must be a non-empty, strictly increasing 1-D sequence")
         if table.ndim != 2 or table.shape != (times.size, self.output_ports["y"].size):
-            raise BlockError(f"block '{name}': values must have one row of {self.output_ports['y'].size} per "
-                             f"time ({times.size}), got shape {table.shape}")
+            raise BlockError(
+                f"block '{name}': values must have one row of {self.output_ports['y'].size} per "
+                f"time ({times.size}), got shape {table.shape}"
+            )
         if interpolation not in ("linear", "hold"):
             raise BlockError(f"block '{name}': interpolation must be 'linear' or 'hold', got {interpolation!r}")
         self.times, self.values, self.interpolation = times, table, interpolation
@@ -122,8 +124,9 @@ class Gain(Block):
         elif K.ndim <= 1 and n_in == n_out and K.size in (1, n_in):
             self._matrix, self._K = False, K
         else:
-            raise BlockError(f"block '{self.name}': gain of shape {K.shape} does not fit input size {n_in} "
-                             f"and output size {n_out}")
+            raise BlockError(
+                f"block '{self.name}': gain of shape {K.shape} does not fit input size {n_in} and output size {n_out}"
+            )
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": self._K @ u["u"] if self._matrix else self._K * u["u"]}

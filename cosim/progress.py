@@ -11,13 +11,14 @@ class ProgressBar:
     """Call with ``(done, total)`` (simulated seconds, or scenarios with ``unit=""``); draws on
     ``stream`` if it is a terminal, after ``delay`` seconds."""
 
-    def __init__(self, stream: TextIO | None = None, *, delay: float = 2.0, width: int = 30,
-                 label: str = "", unit: str = "s"):
+    def __init__(
+        self, stream: TextIO | None = None, *, delay: float = 2.0, width: int = 30, label: str = "", unit: str = "s"
+    ):
         self.stream = stream or sys.stderr
         self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
         self.delay, self.width, self.label, self.unit = delay, width, label, unit
         self.start: float | None = None  # time and progress of the first report: the ETA is
-        self._first = 0.0                 # extrapolated from the progress since then, not since setup
+        self._first = 0.0  # extrapolated from the progress since then, not since setup
         self._last_draw = 0.0
         self._drawn = False
         self._latest = (0.0, 0.0)  # the last (done, total) reported, drawn or not
@@ -41,8 +42,9 @@ class ProgressBar:
         gained = frac - self._first
         eta = elapsed * (1.0 - frac) / gained if gained > 0 else float("inf")
         bar = "#" * filled + "-" * (self.width - filled)
-        self.stream.write(f"\r{self.label}[{bar}] {100 * frac:5.1f}%  {t:.4g}/{t_end:.4g} {self.unit}"
-                          f"  eta {eta:4.0f} s")
+        self.stream.write(
+            f"\r{self.label}[{bar}] {100 * frac:5.1f}%  {t:.4g}/{t_end:.4g} {self.unit}  eta {eta:4.0f} s"
+        )
         self.stream.flush()
         self._drawn = True
 

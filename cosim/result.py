@@ -89,8 +89,11 @@ class Result:
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
             header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
-            columns = [self.t.tolist()] + [column.tolist() for arr in self._data.values()
-                                           for column in (arr.astype(np.int8) if arr.dtype == bool else arr).T]
+            columns = [self.t.tolist()] + [
+                column.tolist()
+                for arr in self._data.values()
+                for column in (arr.astype(np.int8) if arr.dtype == bool else arr).T
+            ]
             with path.open("w", newline="") as f:
                 writer = csv.writer(f)
                 writer.writerow(header)
@@ -212,8 +215,10 @@ class Recorder:
         return Result(self._t[:n].copy(), data, meta)
 
     def get_state(self) -> dict[str, Any]:
-        return {"t": self._t[: self._n].copy(),
-                "samples": {str(dtype): buf[: self._n].copy() for dtype, buf in self._bufs.items()}}
+        return {
+            "t": self._t[: self._n].copy(),
+            "samples": {str(dtype): buf[: self._n].copy() for dtype, buf in self._bufs.items()},
+        }
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         t = np.asarray(state["t"], dtype=float)

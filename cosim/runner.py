@@ -80,8 +80,9 @@ def seconds(what: str, value: Any, *, positive: bool = True) -> float:
     """``value`` as a finite number of seconds (> 0 when ``positive``); ``what`` names it in the error."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or (positive and value <= 0):
-        raise CosimError(f"{what} must be a {'positive, ' if positive else ''}finite number of seconds, "
-                         f"got {brief(value)}")
+        raise CosimError(
+            f"{what} must be a {'positive, ' if positive else ''}finite number of seconds, got {brief(value)}"
+        )
     return float(value)
 
 
@@ -99,17 +100,34 @@ def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
     return {"tol": loop_solver.tol, "max_iter": loop_solver.max_iter, "relaxation": loop_solver.relaxation}
 
 
-def run_config(path: str | Path, *, scenario: str | None = None, overrides: Mapping[str, Any] | None = None,
-               t_end: float | None = None, step: float | None = None,
-               swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
-               module: Study | ModuleType | None = None, isolate_fmus: bool = False,
-               plot: list[str] | None = None) -> tuple[Study, dict[str, Any]]:
+def run_config(
+    path: str | Path,
+    *,
+    scenario: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    t_end: float | None = None,
+    step: float | None = None,
+    swaps: Mapping[str, str | Path] | None = None,
+    loop_solver=None,
+    module: Study | ModuleType | None = None,
+    isolate_fmus: bool = False,
+    plot: list[str] | None = None,
+) -> tuple[Study, dict[str, Any]]:
     """The diagram file's ``Study`` (``module``: one already loaded, or its module) and the checked
     configuration of one run (see the module docstring); every argument is checked here, before any
     output is touched."""
-    study, config, _ = _run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
-                                   swaps=swaps, loop_solver=loop_solver, study=module, isolate_fmus=isolate_fmus,
-                                   plot=plot)
+    study, config, _ = _run_config(
+        path,
+        scenario=scenario,
+        overrides=overrides,
+        t_end=t_end,
+        step=step,
+        swaps=swaps,
+        loop_solver=loop_solver,
+        study=module,
+        isolate_fmus=isolate_fmus,
+        plot=plot,
+    )
     return study, config
 
 
@@ -124,7 +142,9 @@ def _run_config(path, *, scenario, overrides, t_end, step, swaps, loop_solver, s
     default_end = options.pop("t_end", None)
     if t_end is None and default_end is None:
         raise CosimError(f"no run length: pass --t-end or set SIMULATION['t_end'] in '{path}'")
-    t_end = seconds("--t-end" if t_end is not None else f"t_end in {where}", t_end if t_end is not None else default_end)
+    t_end = seconds(
+        "--t-end" if t_end is not None else f"t_end in {where}", t_end if t_end is not None else default_end
+    )
     if step is not None:
         options["step"] = seconds("--step", step)
     elif "step" not in options:
@@ -135,12 +155,22 @@ def _run_config(path, *, scenario, overrides, t_end, step, swaps, loop_solver, s
     if steps < 1:
         raise CosimError(f"t_end = {t_end!r} s is shorter than one step ({options['step']!r} s): nothing to simulate")
     swaps = {name: str(Path(fmu).resolve()) for name, fmu in (swaps or {}).items()}
-    config = {"diagram": str(Path(path).resolve()), "diagram_sha256": file_sha256(path), "scenario": scenario,
-              "params": params, "t_end": t_end, "options": options,
-              "loop_solver": loop_solver_settings(loop_solver), "swaps": swaps, "isolate_fmus": bool(isolate_fmus),
-              "plot": _plot_patterns(plot),
-              "swaps_sha256": {name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
-                               for name, fmu in swaps.items()}}                      # names a missing one
+    config = {
+        "diagram": str(Path(path).resolve()),
+        "diagram_sha256": file_sha256(path),
+        "scenario": scenario,
+        "params": params,
+        "t_end": t_end,
+        "options": options,
+        "loop_solver": loop_solver_settings(loop_solver),
+        "swaps": swaps,
+        "isolate_fmus": bool(isolate_fmus),
+        "plot": _plot_patterns(plot),
+        "swaps_sha256": {
+            name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
+            for name, fmu in swaps.items()
+        },
+    }  # names a missing one
     return study, config, loaded
 
 
@@ -256,8 +286,15 @@ class _Checkpoints:
 
     def save(self, simulation) -> None:
         start = time.perf_counter()
-        data = pickle.dumps({"format": CHECKPOINT_FORMAT, "config": self.config, "t": simulation.t,
-                             "simulation": simulation.save_checkpoint()}, protocol=pickle.HIGHEST_PROTOCOL)
+        data = pickle.dumps(
+            {
+                "format": CHECKPOINT_FORMAT,
+                "config": self.config,
+                "t": simulation.t,
+                "simulation": simulation.save_checkpoint(),
+            },
+            protocol=pickle.HIGHEST_PROTOCOL,
+        )
         write_bytes(self.path, data)
         self.count += 1
         self.seconds += time.perf_counter() - start
@@ -276,8 +313,10 @@ def read_checkpoint(out: str | Path) -> dict[str, Any]:
     if not path.is_file():
         if summary.get("status") == "completed":
             raise CosimError(f"the run in '{out}' is completed: nothing to resume")
-        raise CosimError(f"'{out}' holds no {CHECKPOINT_FILE}: nothing to resume (a run writes one every "
-                         "--checkpoint-every seconds and when it is interrupted)")
+        raise CosimError(
+            f"'{out}' holds no {CHECKPOINT_FILE}: nothing to resume (a run writes one every "
+            "--checkpoint-every seconds and when it is interrupted)"
+        )
     try:
         saved = pickle.loads(path.read_bytes())
     except Exception as exc:
@@ -288,14 +327,26 @@ def read_checkpoint(out: str | Path) -> dict[str, Any]:
 
 
 # ----- running -------------------------------------------------------------------------------------
-def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[str, Any] | None = None,
-             t_end: float | None = None, step: float | None = None, out: str | Path | None = None,
-             progress: Callable[[float, float], None] | None = None,
-             swaps: Mapping[str, str | Path] | None = None, loop_solver=None,
-             checkpoint_every: float | None = None, handle_signals: bool = False,
-             figures_when_stopped: bool = True, isolate_fmus: bool = False,
-             plot: list[str] | None = None, study: Study | None = None) -> tuple[Result, dict[str, Any]]:
-    """Simulate the diagram file ``path`` (its ``study`` when already loaded); returns the result and the summary (also written to ``out``).
+def run_file(
+    path: str | Path,
+    *,
+    scenario: str | None = None,
+    overrides: dict[str, Any] | None = None,
+    t_end: float | None = None,
+    step: float | None = None,
+    out: str | Path | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    swaps: Mapping[str, str | Path] | None = None,
+    loop_solver=None,
+    checkpoint_every: float | None = None,
+    handle_signals: bool = False,
+    figures_when_stopped: bool = True,
+    isolate_fmus: bool = False,
+    plot: list[str] | None = None,
+    study: Study | None = None,
+) -> tuple[Result, dict[str, Any]]:
+    """Simulate the diagram file ``path`` (its ``study`` when already loaded); returns the result and
+    the summary (also written to ``out``).
 
     ``swaps`` maps block names to FMU files that replace those blocks, ``loop_solver`` (a
     ``cosim.LoopSolver``) enables solving algebraic loops, ``checkpoint_every`` [s of wall time]
@@ -308,17 +359,38 @@ def run_file(path: str | Path, *, scenario: str | None = None, overrides: dict[s
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
-    study, config, loaded = _run_config(path, scenario=scenario, overrides=overrides, t_end=t_end, step=step,
-                                        swaps=swaps, loop_solver=loop_solver, study=study,
-                                        isolate_fmus=isolate_fmus, plot=plot)
-    return _run(study, config, out, progress=progress, checkpoint_every=checkpoint_every,
-                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped,
-                description=loaded.description if loaded is not None else None)
+    study, config, loaded = _run_config(
+        path,
+        scenario=scenario,
+        overrides=overrides,
+        t_end=t_end,
+        step=step,
+        swaps=swaps,
+        loop_solver=loop_solver,
+        study=study,
+        isolate_fmus=isolate_fmus,
+        plot=plot,
+    )
+    return _run(
+        study,
+        config,
+        out,
+        progress=progress,
+        checkpoint_every=checkpoint_every,
+        handle_signals=handle_signals,
+        figures_when_stopped=figures_when_stopped,
+        description=loaded.description if loaded is not None else None,
+    )
 
 
-def resume_run(out: str | Path, *, progress: Callable[[float, float], None] | None = None,
-               checkpoint_every: float | None = None, handle_signals: bool = False,
-               figures_when_stopped: bool = True) -> tuple[Result, dict[str, Any]]:
+def resume_run(
+    out: str | Path,
+    *,
+    progress: Callable[[float, float], None] | None = None,
+    checkpoint_every: float | None = None,
+    handle_signals: bool = False,
+    figures_when_stopped: bool = True,
+) -> tuple[Result, dict[str, Any]]:
     """Continue the run whose checkpoint is in ``out`` (interrupted or killed) to its end time, bit
     for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed."""
     if checkpoint_every is not None:
@@ -326,31 +398,62 @@ def resume_run(out: str | Path, *, progress: Callable[[float, float], None] | No
     out = Path(out)
     saved = read_checkpoint(out)
     config = saved["config"]
-    changed = [config["diagram"]] if not Path(config["diagram"]).is_file() or \
-        file_sha256(config["diagram"]) != config["diagram_sha256"] else []
-    changed += [fmu for name, fmu in config["swaps"].items()
-                if not Path(fmu).is_file() or file_sha256(fmu) != config["swaps_sha256"][name]]
+    changed = (
+        [config["diagram"]]
+        if not Path(config["diagram"]).is_file() or file_sha256(config["diagram"]) != config["diagram_sha256"]
+        else []
+    )
+    changed += [
+        fmu
+        for name, fmu in config["swaps"].items()
+        if not Path(fmu).is_file() or file_sha256(fmu) != config["swaps_sha256"][name]
+    ]
     if changed:
-        raise CosimError(f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
-                         "disappeared since the checkpoint")
+        raise CosimError(
+            f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
+            "disappeared since the checkpoint"
+        )
     study = load_study(config["diagram"])
     description = (read_summary(out) or {}).get("description")  # as the run read it from its scenario
-    return _run(study, config, out, progress=progress, checkpoint_every=checkpoint_every,
-                handle_signals=handle_signals, figures_when_stopped=figures_when_stopped, resume=saved,
-                description=description if isinstance(description, str) else None)
+    return _run(
+        study,
+        config,
+        out,
+        progress=progress,
+        checkpoint_every=checkpoint_every,
+        handle_signals=handle_signals,
+        figures_when_stopped=figures_when_stopped,
+        resume=saved,
+        description=description if isinstance(description, str) else None,
+    )
 
 
-def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progress, checkpoint_every,
-         handle_signals: bool, figures_when_stopped: bool, resume: dict[str, Any] | None = None,
-         description: str | None = None):
+def _run(
+    study: Study,
+    config: dict[str, Any],
+    out: str | Path | None,
+    *,
+    progress,
+    checkpoint_every,
+    handle_signals: bool,
+    figures_when_stopped: bool,
+    resume: dict[str, Any] | None = None,
+    description: str | None = None,
+):
     from cosim.loops import LoopSolver
     from cosim.master import Simulation
 
     out = check_out(out) if out is not None else None
     params, options, t_end = config["params"], dict(config["options"]), config["t_end"]
     loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
-    summary: dict[str, Any] = {"diagram": str(config["diagram"]), "scenario": config["scenario"], "params": params,
-                               "step": options["step"], "t_end": t_end, "status": "running"}
+    summary: dict[str, Any] = {
+        "diagram": str(config["diagram"]),
+        "scenario": config["scenario"],
+        "params": params,
+        "step": options["step"],
+        "t_end": t_end,
+        "status": "running",
+    }
     if description is not None:
         summary["description"] = description
     result = simulation = failure = None
@@ -369,8 +472,10 @@ def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progre
                 remove_previous_outputs(out, keep=(CHECKPOINT_FILE,) if resume is not None else ())
                 if resume is not None:
                     summary["resumed_from"] = resume["t"]
-                write_json(out / SUMMARY_FILE, {**summary, "config": config,
-                                                "files": [SUMMARY_FILE] + ([CHECKPOINT_FILE] if resume else [])})
+                write_json(
+                    out / SUMMARY_FILE,
+                    {**summary, "config": config, "files": [SUMMARY_FILE] + ([CHECKPOINT_FILE] if resume else [])},
+                )
                 prepared = True
             start = warm = time.perf_counter()
             simulation = Simulation(diagram, **options, loop_solver=loop_solver)
@@ -404,9 +509,15 @@ def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progre
             signals.phase = "writing"
             failure = exc
         finally:  # let every block release what it holds (FMU instances and their folders)
-            if (simulation is not None and checkpoints is not None and prepared and failure is None
-                    and signals.signum is not None and not signals.repeated
-                    and simulation.t < t_end - 0.5 * options["step"]):
+            if (
+                simulation is not None
+                and checkpoints is not None
+                and prepared
+                and failure is None
+                and signals.signum is not None
+                and not signals.repeated
+                and simulation.t < t_end - 0.5 * options["step"]
+            ):
                 try:  # before terminate: an FMU gives its state only while it is running
                     checkpoints.save(simulation)  # the step where it stopped: resume goes on from here
                 except CosimError as exc:
@@ -421,16 +532,21 @@ def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progre
         t_reached = simulation.t if simulation is not None else None
         if failure is not None:
             status = "failed"
-            summary["error"] = cut(failure if isinstance(failure, CosimError) else
-                                   f"{type(failure).__name__}: {failure}", 2000)
+            summary["error"] = cut(
+                failure if isinstance(failure, CosimError) else f"{type(failure).__name__}: {failure}", 2000
+            )
         elif signals.signum is not None and (t_reached is None or t_reached < t_end - 0.5 * options["step"]):
             status = "interrupted"
             summary["signal"] = signal_name(signals.signum)
         else:
             status = "completed"
-        summary.update(status=status, t_reached=t_reached, setup_s=(warm if t_warm is not None else time.perf_counter()) - start,
-                       wall_time_s=wall if t_warm is not None else 0.0,
-                       real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None)
+        summary.update(
+            status=status,
+            t_reached=t_reached,
+            setup_s=(warm if t_warm is not None else time.perf_counter()) - start,
+            wall_time_s=wall if t_warm is not None else 0.0,
+            real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None,
+        )
         if prepared:  # figures: not after a signal came once the run had completed, nor after a second one
             draw = signals.signum is None if status == "completed" else figures_when_stopped and not signals.repeated
             if not draw and signals.signum is not None:
@@ -439,20 +555,39 @@ def _run(study: Study, config: dict[str, Any], out: str | Path | None, *, progre
     if failure is not None:
         raise failure
     if status == "completed" and signals.signum is not None:  # the signal came after the last step
-        raise Interrupted(f"{signal_name(signals.signum)} after the run completed: "
-                          f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
-                          signal=signals.signum, result=result, summary=summary)
+        raise Interrupted(
+            f"{signal_name(signals.signum)} after the run completed: "
+            f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
+            signal=signals.signum,
+            result=result,
+            summary=summary,
+        )
     if status == "interrupted":
-        where = (f"; results so far in {out}/ (continue with: cosim run --resume {out})"
-                 if prepared and (out / CHECKPOINT_FILE).exists() else f"; results so far in {out}/" if prepared else "")
+        where = (
+            f"; results so far in {out}/ (continue with: cosim run --resume {out})"
+            if prepared and (out / CHECKPOINT_FILE).exists()
+            else f"; results so far in {out}/"
+            if prepared
+            else ""
+        )
         at = f" at t = {t_reached:.6g} s of {t_end:g} s" if t_reached is not None else " during setup"
-        raise Interrupted(f"interrupted by {summary['signal']}{at}{where}", signal=signals.signum,
-                          result=result, summary=summary)
+        raise Interrupted(
+            f"interrupted by {summary['signal']}{at}{where}", signal=signals.signum, result=result, summary=summary
+        )
     return result, summary
 
 
-def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints: _Checkpoints, simulation,
-                   signals: _Signals, draw: bool) -> None:
+def _write_outputs(
+    study: Study,
+    result,
+    summary,
+    config,
+    out: Path,
+    checkpoints: _Checkpoints,
+    simulation,
+    signals: _Signals,
+    draw: bool,
+) -> None:
     """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
     files = [SUMMARY_FILE]
     if result is not None:
@@ -460,8 +595,11 @@ def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints
             for name in RESULT_FILES:
                 result.save(out / name)
         except CosimError as exc:  # a full disk: say so in the summary if it still fits (the failed
-            summary.update(status="failed", error=cut(exc, 2000),  # file's temporary copy is gone)
-                           files=[n for n in (*RESULT_FILES, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE])
+            summary.update(
+                status="failed",
+                error=cut(exc, 2000),  # file's temporary copy is gone)
+                files=[n for n in (*RESULT_FILES, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE],
+            )
             with contextlib.suppress(CosimError):
                 write_json(out / SUMMARY_FILE, {**summary, "config": config})
             raise
@@ -473,19 +611,28 @@ def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints
         else:
             checkpoints.remove()
     if checkpoints.count:  # nested: not a metric of the run
-        summary["checkpoints"] = {"written": checkpoints.count, "seconds": checkpoints.seconds,
-                                  "bytes": checkpoints.size}
+        summary["checkpoints"] = {
+            "written": checkpoints.count,
+            "seconds": checkpoints.seconds,
+            "bytes": checkpoints.size,
+        }
     summary["files"] = files
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
     if not draw or result is None or not len(result):
         return
     if signals.enabled and summary["status"] != "completed":
-        print(f"cosim: results written to {out}/; drawing the figures (a second Ctrl-C skips them)",
-              file=sys.stderr, flush=True)
+        print(
+            f"cosim: results written to {out}/; drawing the figures (a second Ctrl-C skips them)",
+            file=sys.stderr,
+            flush=True,
+        )
     signals.phase = "figures"
     try:
-        scenario = (Scenario(summary["scenario"], description=summary.get("description"))
-                    if summary["scenario"] is not None else None)  # its parameters are in params
+        scenario = (
+            Scenario(summary["scenario"], description=summary.get("description"))
+            if summary["scenario"] is not None
+            else None
+        )  # its parameters are in params
         figures, entries = _draw(study, result, out, summary["params"], scenario, config.get("plot"))
     except KeyboardInterrupt:
         signals.phase = "writing"
@@ -497,8 +644,10 @@ def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints
         else:
             summary.update(status="failed", error=cut(f"report() failed: {type(exc).__name__}: {exc}", 2000))
             write_json(out / SUMMARY_FILE, {**summary, "config": config})
-            raise CosimError(f"the run completed and its results are in {out}/, but report() of "
-                             f"'{config['diagram']}' failed: {type(exc).__name__}: {cut(exc, 300)}") from exc
+            raise CosimError(
+                f"the run completed and its results are in {out}/, but report() of "
+                f"'{config['diagram']}' failed: {type(exc).__name__}: {cut(exc, 300)}"
+            ) from exc
     else:
         signals.phase = "writing"
         summary.update(entries)
@@ -506,8 +655,9 @@ def _write_outputs(study: Study, result, summary, config, out: Path, checkpoints
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
 
 
-def _draw(study: Study, result: Result, out: Path, params, scenario: Scenario | None,
-          plot: list[str] | None = None) -> tuple[list[str], dict[str, Any]]:
+def _draw(
+    study: Study, result: Result, out: Path, params, scenario: Scenario | None, plot: list[str] | None = None
+) -> tuple[list[str], dict[str, Any]]:
     """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
     (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
     import shutil
@@ -519,8 +669,10 @@ def _draw(study: Study, result: Result, out: Path, params, scenario: Scenario | 
             _default_figure(result, staging / "signals.png")
         if plot:
             if not result.select(plot):
-                raise CosimError(f"--plot {' '.join(plot)} matches no recorded signal; recorded: "
-                                 f"{cut(', '.join(result.signals), 400)}")
+                raise CosimError(
+                    f"--plot {' '.join(plot)} matches no recorded signal; recorded: "
+                    f"{cut(', '.join(result.signals), 400)}"
+                )
             _default_figure(result, staging / "plot.png", plot)
         names = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
         entries = _relocated(entries, str(staging), str(out))
@@ -535,7 +687,7 @@ def _draw(study: Study, result: Result, out: Path, params, scenario: Scenario | 
 def _relocated(value: Any, old: str, new: str) -> Any:
     """``value`` with every string that starts with the folder ``old`` starting with ``new`` instead."""
     if isinstance(value, str) and (value == old or value.startswith(old + os.sep)):
-        return new + value[len(old):]
+        return new + value[len(old) :]
     if isinstance(value, dict):
         return {k: _relocated(v, old, new) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -543,8 +695,9 @@ def _relocated(value: Any, old: str, new: str) -> Any:
     return value
 
 
-def swap_blocks(diagram, study: Study | ModuleType, swaps: Mapping[str, str | Path],
-                isolate: bool = False) -> dict[str, Any]:
+def swap_blocks(
+    diagram, study: Study | ModuleType, swaps: Mapping[str, str | Path], isolate: bool = False
+) -> dict[str, Any]:
     """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``,
     in a child process when ``isolate``), copying the parameters the study's ``swap_parameters``
     names; returns the new blocks by name.
@@ -559,14 +712,22 @@ def swap_blocks(diagram, study: Study | ModuleType, swaps: Mapping[str, str | Pa
     study = as_study(study)
     unknown = [name for name in swaps if name not in diagram.blocks]
     if unknown:
-        raise CosimError(f"--swap: diagram '{diagram.name}' of '{study.source}' has no block(s) "
-                         f"{', '.join(u if u.isidentifier() else brief(u) for u in unknown)}; its blocks: {', '.join(diagram.blocks)}")
+        raise CosimError(
+            f"--swap: diagram '{diagram.name}' of '{study.source}' has no block(s) "
+            f"{', '.join(u if u.isidentifier() else brief(u) for u in unknown)}; "
+            f"its blocks: {', '.join(diagram.blocks)}"
+        )
     copied = study.swaps()
-    missing = [f"'{name}.{key}'" for name in swaps for key in copied.get(name, ())
-               if key not in diagram.blocks[name].parameters]
+    missing = [
+        f"'{name}.{key}'"
+        for name in swaps
+        for key in copied.get(name, ())
+        if key not in diagram.blocks[name].parameters
+    ]
     if missing:
-        raise CosimError(f"SWAP_PARAMETERS of '{study.source}' names parameters the native blocks do not "
-                         f"have: {', '.join(missing)}")
+        raise CosimError(
+            f"SWAP_PARAMETERS of '{study.source}' names parameters the native blocks do not have: {', '.join(missing)}"
+        )
     swapped: dict[str, Any] = {}
     try:
         for name, fmu in swaps.items():

@@ -86,8 +86,12 @@ class FunctionScenarios(Scenarios):
     """Scenarios given by functions: ``load(name) -> dict`` and optionally ``names() -> list``.
     ``source`` names the diagram file in errors."""
 
-    def __init__(self, load: Callable[[str], Mapping[str, Any]] | None,
-                 names: Callable[[], list[str]] | None = None, source: str = "<study>"):
+    def __init__(
+        self,
+        load: Callable[[str], Mapping[str, Any]] | None,
+        names: Callable[[], list[str]] | None = None,
+        source: str = "<study>",
+    ):
         self._load, self._names, self.source = load, names, source
 
     def names(self) -> list[str] | None:
@@ -101,5 +105,6 @@ class FunctionScenarios(Scenarios):
         except CosimError:
             raise
         except Exception as exc:
-            raise CosimError(f"load_scenario({brief(name)}) of '{self.source}' failed: {type(exc).__name__}: "
-                             f"{one_line(exc)}") from exc
+            raise CosimError(
+                f"load_scenario({brief(name)}) of '{self.source}' failed: {type(exc).__name__}: {one_line(exc)}"
+            ) from exc

@@ -30,8 +30,9 @@ def steps_per_sample(diagram: Diagram, step: float | None) -> dict[str, int]:
         if block.period is None:
             result[name] = 1
         elif step is None:
-            problems.append(f"block '{name}' has period {block.period!r} s, which needs a step: "
-                            "give the subsystem a step")
+            problems.append(
+                f"block '{name}' has period {block.period!r} s, which needs a step: give the subsystem a step"
+            )
         else:
             try:
                 result[name] = whole_steps(block.period, step, f"block '{name}' period")
@@ -70,26 +71,42 @@ def block_failure(exc: Exception, block: str, call: str, t: float) -> Simulation
     if isinstance(exc, SimulationError):
         inner = f"{block}.{exc.block}" if exc.block else block
         return SimulationError(f"in block '{block}': {exc}", block=inner, port=exc.port, time=exc.time)
-    return SimulationError(f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: "
-                           f"{one_line(exc)}",  # one line, however long the block's message
-                           block=block, time=t)
+    return SimulationError(
+        f"block '{block}' failed in {call} at t = {t:.12g} s: {type(exc).__name__}: "
+        f"{one_line(exc)}",  # one line, however long the block's message
+        block=block,
+        time=t,
+    )
 
 
 def check_outputs(block: Block, out: Any, t: float) -> None:
     """Raise ``SimulationError`` unless ``out`` holds every declared output as an array of its size and type."""
     if not isinstance(out, dict):
-        raise SimulationError(f"block '{block.name}': compute_outputs must return a dict, got "
-                              f"{type(out).__name__}", block=block.name, time=t)
+        raise SimulationError(
+            f"block '{block.name}': compute_outputs must return a dict, got {type(out).__name__}",
+            block=block.name,
+            time=t,
+        )
     for port in block.output_ports.values():
         value = out.get(port.name)
         if value is None:
-            raise SimulationError(f"block '{block.name}' returned no output '{port.name}' at t = {t:.12g} s",
-                                  block=block.name, port=port.name, time=t)
+            raise SimulationError(
+                f"block '{block.name}' returned no output '{port.name}' at t = {t:.12g} s",
+                block=block.name,
+                port=port.name,
+                time=t,
+            )
         if not isinstance(value, np.ndarray) or value.dtype != port.dtype or value.shape != (port.size,):
-            got = (f"{value.dtype} array of shape {value.shape}" if isinstance(value, np.ndarray)
-                   else type(value).__name__)
-            raise SimulationError(f"block '{block.name}' output '{port.name}' must be a {np.dtype(port.dtype)} array "
-                                  f"of shape ({port.size},), got {got}", block=block.name, port=port.name, time=t)
+            got = (
+                f"{value.dtype} array of shape {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
+            )
+            raise SimulationError(
+                f"block '{block.name}' output '{port.name}' must be a {np.dtype(port.dtype)} array "
+                f"of shape ({port.size},), got {got}",
+                block=block.name,
+                port=port.name,
+                time=t,
+            )
 
 
 def conversion(source: Port, destination: Port) -> type | None:
@@ -113,18 +130,35 @@ class OutputCall:
     else the type an implicit conversion makes of it (``plain_routes`` and ``converting_routes``
     split the two, the second mostly empty)."""
 
-    __slots__ = ("block", "compute", "inputs", "targets_by_output", "plain_routes", "converting_routes",
-                 "element_routes", "signal_names", "unchecked")
+    __slots__ = (
+        "block",
+        "compute",
+        "inputs",
+        "targets_by_output",
+        "plain_routes",
+        "converting_routes",
+        "element_routes",
+        "signal_names",
+        "unchecked",
+    )
 
     def __init__(self, block: Block, outputs: tuple[str, ...], inputs: dict, targets: dict, element_routes: list):
         self.block = block
         self.compute = block.compute_outputs
         self.inputs = inputs
         self.targets_by_output = [(port, targets[port]) for port in outputs]
-        self.plain_routes = [(port, target, key) for port, port_targets in self.targets_by_output
-                             for target, key, dtype in port_targets if dtype is None]
-        self.converting_routes = [(port, target, key, dtype) for port, port_targets in self.targets_by_output
-                                  for target, key, dtype in port_targets if dtype is not None]
+        self.plain_routes = [
+            (port, target, key)
+            for port, port_targets in self.targets_by_output
+            for target, key, dtype in port_targets
+            if dtype is None
+        ]
+        self.converting_routes = [
+            (port, target, key, dtype)
+            for port, port_targets in self.targets_by_output
+            for target, key, dtype in port_targets
+            if dtype is not None
+        ]
         self.element_routes = element_routes
         """Element connections ``(port, i, target, key, j)`` (see ``route_elements``)."""
         self.signal_names = [f"{block.name}.{port}" for port in outputs]
@@ -173,8 +207,7 @@ class LoopCall:
 
     __slots__ = ("members", "cycle", "solver", "values")
 
-    def __init__(self, members: list[tuple[OutputCall, int]], cycle: tuple[str, ...],
-                 solver: LoopSolver, values: dict):
+    def __init__(self, members: list[tuple[OutputCall, int]], cycle: tuple[str, ...], solver: LoopSolver, values: dict):
         self.members = members
         """``(output call, steps per sample)`` of every block in the loop."""
         self.cycle, self.solver, self.values = cycle, solver, values
@@ -189,5 +222,8 @@ class LoopCall:
                 call.run_relaxed(t, values, solver)
             if all(solver.converged(y, values[n]) for y, n in zip(old, names)):
                 return
-        raise SimulationError(f"algebraic loop {' -> '.join(self.cycle + self.cycle[:1])} did not converge "
-                              f"in {solver.max_iter} iterations at t = {t:.12g} s (tol = {solver.tol:g})", time=t)
+        raise SimulationError(
+            f"algebraic loop {' -> '.join(self.cycle + self.cycle[:1])} did not converge "
+            f"in {solver.max_iter} iterations at t = {t:.12g} s (tol = {solver.tol:g})",
+            time=t,
+        )

@@ -91,8 +91,9 @@ def _check(key: str, value: Any, field: Field, problems: list[str]) -> Any:
     return value
 
 
-def validate(data: Mapping[str, Any], schema: Mapping[str, Field], source: str,
-             required: Sequence[str] = ()) -> dict[str, Any]:
+def validate(
+    data: Mapping[str, Any], schema: Mapping[str, Field], source: str, required: Sequence[str] = ()
+) -> dict[str, Any]:
     """The values of ``data`` checked against ``schema``; raises ``SchemaError`` naming every problem."""
     problems: list[str] = []
     checked: dict[str, Any] = {}
@@ -121,12 +122,15 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise SchemaError(str(path), [f"is not UTF-8 text (byte {brief(data[exc.start:exc.start + 1])} at "
-                                      f"position {exc.start})"]) from exc
+        raise SchemaError(
+            str(path), [f"is not UTF-8 text (byte {brief(data[exc.start : exc.start + 1])} at position {exc.start})"]
+        ) from exc
     try:
         return tomllib.loads(text)
     except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: e.g. an integer of 5000 digits
-        raise SchemaError(str(path), [f"not valid TOML: {cut(str(exc).splitlines()[0] if str(exc) else exc, 200)}"]) from exc
+        raise SchemaError(
+            str(path), [f"not valid TOML: {cut(str(exc).splitlines()[0] if str(exc) else exc, 200)}"]
+        ) from exc
 
 
 def signature_schema(function: Callable, fields: Mapping[str, Field], *, source: str = "") -> dict[str, Field]:
@@ -142,14 +146,22 @@ def signature_schema(function: Callable, fields: Mapping[str, Field], *, source:
         schema[name] = fields.get(name) or Field(kind, name, low=0.0 if kind in (int, float) else None)
     stray = set(fields) - set(schema)
     if stray:
-        raise CosimError(f"{source or function.__name__}: fields name parameters "
-                         f"{function.__name__}() does not have: {sorted(stray)}")
+        raise CosimError(
+            f"{source or function.__name__}: fields name parameters "
+            f"{function.__name__}() does not have: {sorted(stray)}"
+        )
     return schema
 
 
 def check_arguments(arguments: Mapping[str, Any], schema: Mapping[str, Field], source: str) -> None:
     """Check a function's ``arguments`` (``locals()`` at its start) against ``schema``, tuples and
     arrays as lists; ``SchemaError`` (naming ``source``) lists every bad one."""
-    values = {k: v.tolist() if hasattr(v, "tolist") and not isinstance(v, (int, float)) else
-              list(v) if isinstance(v, tuple) else v for k, v in arguments.items()}
+    values = {
+        k: v.tolist()
+        if hasattr(v, "tolist") and not isinstance(v, (int, float))
+        else list(v)
+        if isinstance(v, tuple)
+        else v
+        for k, v in arguments.items()
+    }
     validate(values, schema, source)

@@ -21,6 +21,7 @@ from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulati
 from cosim.loops import LoopSolver
 from cosim.result import Recorder, Result
 
+
 class Simulation:
     """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
 
@@ -35,9 +36,17 @@ class Simulation:
     (``CosimError`` naming the diagram) until ``terminate()`` releases the first.
     """
 
-    def __init__(self, diagram: Diagram, step: float, *, method: str = "jacobi", t0: float = 0.0,
-                 record: Iterable[str] | None = None, record_interval: float | None = None,
-                 loop_solver: LoopSolver | None = None):
+    def __init__(
+        self,
+        diagram: Diagram,
+        step: float,
+        *,
+        method: str = "jacobi",
+        t0: float = 0.0,
+        record: Iterable[str] | None = None,
+        record_interval: float | None = None,
+        loop_solver: LoopSolver | None = None,
+    ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
@@ -48,17 +57,19 @@ class Simulation:
             self.master.release()  # a simulation that failed to start holds nothing
             raise
 
-    def _prepare(self, diagram: Diagram, method: str, record: Iterable[str] | None,
-                 record_interval: float | None) -> None:
+    def _prepare(
+        self, diagram: Diagram, method: str, record: Iterable[str] | None, record_interval: float | None
+    ) -> None:
         """The rest of the constructor: recording, and the blocks initialised at t0."""
         self.diagram = diagram
         self.recorded = self._select(record)
-        self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.step,
-                                                                          "record_interval")
+        self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.step, "record_interval")
         if self.record_every < 1:
             raise CosimError(f"record_interval must be at least one step, got {record_interval!r}")
-        self.recorder = Recorder({name: self.master.sizes[name] for name in self.recorded},
-                                 dtypes={name: self.master.ports[name].dtype for name in self.recorded})
+        self.recorder = Recorder(
+            {name: self.master.sizes[name] for name in self.recorded},
+            dtypes={name: self.master.ports[name].dtype for name in self.recorded},
+        )
         self.k = 0
         self.stopped: dict[str, Any] | None = None
         """Who ended the run early (``StopSimulation``): block, time [s], reason; None while it runs."""
@@ -107,9 +118,13 @@ class Simulation:
             block, port = bad.split(".", 1)
             reached = [n for n, v in self.master.values.items() if n != bad and not np.isfinite(v).all()]
             downstream = f"; also non-finite: {cut(', '.join(reached), 160)}" if reached else ""
-            raise SimulationError(f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
-                                  f"(block '{block}', port '{port}' produced it{downstream})",
-                                  block=block, port=port, time=t)
+            raise SimulationError(
+                f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
+                f"(block '{block}', port '{port}' produced it{downstream})",
+                block=block,
+                port=port,
+                time=t,
+            )
 
     def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
         """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
@@ -179,8 +194,11 @@ class Simulation:
         last = self._off_grid_point
         if last is None or last[0] != self.k or not self.k % self.record_every:
             return result
-        return Result(np.append(result.t, self.t),
-                      {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals}, result.meta)
+        return Result(
+            np.append(result.t, self.t),
+            {n: np.vstack([result[n], last[1][n][None, :]]) for n in result.signals},
+            result.meta,
+        )
 
     def terminate(self) -> None:
         """End the run: let every block release its resources, and release the diagram for
@@ -193,22 +211,38 @@ class Simulation:
     # ----- checkpoints -------------------------------------------------------------------
     def save_checkpoint(self) -> dict[str, Any]:
         """A plain, deep-copied snapshot of the whole simulation at the current communication point."""
-        return snapshot({"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
-                         "method": self.master.method, "record": self.recorded,
-                         "record_every": self.record_every, "k": self.k,
-                         "master": self.master.get_state(), "recorder": self.recorder.get_state()})
+        return snapshot(
+            {
+                "diagram": self.diagram.name,
+                "step": self.step,
+                "t0": self.t0,
+                "method": self.master.method,
+                "record": self.recorded,
+                "record_every": self.record_every,
+                "k": self.k,
+                "master": self.master.get_state(),
+                "recorder": self.recorder.get_state(),
+            }
+        )
 
     def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
         """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
-        mine = {"diagram": self.diagram.name, "step": self.step, "t0": self.t0,
-                "method": self.master.method, "record": self.recorded, "record_every": self.record_every}
-        wrong = [f"{key}: {checkpoint.get(key)!r} against {value!r}" for key, value in mine.items()
-                 if checkpoint.get(key) != value]
+        mine = {
+            "diagram": self.diagram.name,
+            "step": self.step,
+            "t0": self.t0,
+            "method": self.master.method,
+            "record": self.recorded,
+            "record_every": self.record_every,
+        }
+        wrong = [
+            f"{key}: {checkpoint.get(key)!r} against {value!r}"
+            for key, value in mine.items()
+            if checkpoint.get(key) != value
+        ]
         if wrong:
             raise SimulationError("checkpoint is of another simulation (" + "; ".join(wrong) + ")")
         self.master.set_state(checkpoint["master"])
         self.recorder.set_state(snapshot(checkpoint["recorder"]))
         self.k = int(checkpoint["k"])
         self._off_grid_point = None
-
-

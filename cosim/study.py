@@ -59,8 +59,11 @@ class Study:
 
     def __post_init__(self) -> None:
         wrong = [] if callable(self.build) else ["build"]
-        wrong += [name for name in ("metrics", "report", "compare")
-                  if getattr(self, name) is not None and not callable(getattr(self, name))]
+        wrong += [
+            name
+            for name in ("metrics", "report", "compare")
+            if getattr(self, name) is not None and not callable(getattr(self, name))
+        ]
         if self.scenarios is not None and not isinstance(self.scenarios, Scenarios):
             wrong.append("scenarios (a cosim.scenarios.Scenarios, e.g. TomlScenarios)")
         if wrong:
@@ -83,19 +86,29 @@ class Study:
         old_report = getattr(module, "report", None)
         report = None
         if old_report is not None:
+
             def report(result, out_dir, params, scenario):  # the older report takes the scenario's name
                 return old_report(result, out_dir, params, None if scenario is None else scenario.name)
-        return cls(build=build, simulation=getattr(module, "SIMULATION", None) or {},
-                   scenarios=FunctionScenarios(load, names, source) if load or names else None,
-                   report=report, compare=getattr(module, "compare", None),
-                   swap_parameters=getattr(module, "SWAP_PARAMETERS", None) or {},
-                   plant=LEGACY_PLANT, source=source)
+
+        return cls(
+            build=build,
+            simulation=getattr(module, "SIMULATION", None) or {},
+            scenarios=FunctionScenarios(load, names, source) if load or names else None,
+            report=report,
+            compare=getattr(module, "compare", None),
+            swap_parameters=getattr(module, "SWAP_PARAMETERS", None) or {},
+            plant=LEGACY_PLANT,
+            source=source,
+        )
 
     # ----- what the runner asks ------------------------------------------------------------------
     def parameters(self) -> dict[str, Any]:
         """The parameters ``build`` accepts, with their defaults (``inspect.Parameter.empty`` if none)."""
-        return {name: p.default for name, p in inspect.signature(self.build).parameters.items()
-                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        return {
+            name: p.default
+            for name, p in inspect.signature(self.build).parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        }
 
     def accepts_any_keyword(self) -> bool:
         return any(p.kind == p.VAR_KEYWORD for p in inspect.signature(self.build).parameters.values())
@@ -105,23 +118,27 @@ class Study:
         known = self.parameters()
         unknown = [k for k in params if k not in known]
         if unknown and not self.accepts_any_keyword():
-            raise CosimError(f"unknown parameter(s) {', '.join(k if k.isidentifier() else brief(k) for k in unknown)} "
-                             f"for build() of '{self.source}'; it accepts: {', '.join(known) or 'none'}")
+            raise CosimError(
+                f"unknown parameter(s) {', '.join(k if k.isidentifier() else brief(k) for k in unknown)} "
+                f"for build() of '{self.source}'; it accepts: {', '.join(known) or 'none'}"
+            )
         try:
             return self.build(**params)
         except CosimError:
             raise
         except Exception as exc:
-            raise CosimError(f"build() of '{self.source}' failed with {brief(dict(params))}: {type(exc).__name__}: "
-                             f"{one_line(exc)}") from exc
+            raise CosimError(
+                f"build() of '{self.source}' failed with {brief(dict(params))}: {type(exc).__name__}: {one_line(exc)}"
+            ) from exc
 
     def simulation_defaults(self) -> dict[str, Any]:
         """The run defaults, checked for unknown keys."""
         defaults = dict(self.simulation or {})
         unknown = [k for k in defaults if k not in SIMULATION_KEYS]
         if unknown:
-            raise CosimError(f"SIMULATION of '{self.source}' has unknown key(s) {unknown}; "
-                             f"allowed: {', '.join(SIMULATION_KEYS)}")
+            raise CosimError(
+                f"SIMULATION of '{self.source}' has unknown key(s) {unknown}; allowed: {', '.join(SIMULATION_KEYS)}"
+            )
         return defaults
 
     def scenario_names(self) -> list[str]:
@@ -150,12 +167,12 @@ class Study:
     def plant_swap(self, fmu) -> str:
         """``--plant FMU`` as a ``--swap`` pair, or a ``CosimError`` when the study names no plant."""
         if self.plant is None:
-            raise CosimError(f"--plant: '{self.source}' names no plant block (Study(plant=...)); "
-                             "use --swap BLOCK=PATH.fmu")
+            raise CosimError(
+                f"--plant: '{self.source}' names no plant block (Study(plant=...)); use --swap BLOCK=PATH.fmu"
+            )
         return f"{self.plant}={fmu}"
 
-    def summary_entries(self, result, out_dir, params: Mapping[str, Any],
-                        scenario: Scenario | None) -> dict[str, Any]:
+    def summary_entries(self, result, out_dir, params: Mapping[str, Any], scenario: Scenario | None) -> dict[str, Any]:
         """``metrics(result)`` and what ``report`` (drawing into ``out_dir``) returns, for summary.json."""
         entries: dict[str, Any] = dict(self.metrics(result)) if self.metrics is not None else {}
         if self.report is not None:
@@ -165,9 +182,11 @@ class Study:
 
 def _swap_declaration(declared: Any, source: str) -> dict[str, tuple[str, ...]]:
     if not isinstance(declared, Mapping) or not all(
-            isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names) for names in declared.values()):
-        raise CosimError(f"SWAP_PARAMETERS of '{source}' must map block names to lists of parameter "
-                         f"names, got {brief(declared)}")
+        isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names) for names in declared.values()
+    ):
+        raise CosimError(
+            f"SWAP_PARAMETERS of '{source}' must map block names to lists of parameter names, got {brief(declared)}"
+        )
     return {block: tuple(names) for block, names in declared.items()}
 
 

@@ -32,35 +32,64 @@ class Subsystem(Block):
 
     has_state = True
 
-    def __init__(self, name: str, diagram: Diagram, *, inputs: Mapping[str, str | list[str]] | None = None,
-                 outputs: Mapping[str, str] | None = None, step: float | None = None, method: str = "jacobi",
-                 loop_solver: LoopSolver | None = None, period: float | None = None):
+    def __init__(
+        self,
+        name: str,
+        diagram: Diagram,
+        *,
+        inputs: Mapping[str, str | list[str]] | None = None,
+        outputs: Mapping[str, str] | None = None,
+        step: float | None = None,
+        method: str = "jacobi",
+        loop_solver: LoopSolver | None = None,
+        period: float | None = None,
+    ):
         super().__init__(name, period=period)
         self.step = step
-        feeds = {exposed: [targets] if isinstance(targets, str) else list(targets)
-                 for exposed, targets in (inputs or {}).items()}
+        feeds = {
+            exposed: [targets] if isinstance(targets, str) else list(targets)
+            for exposed, targets in (inputs or {}).items()
+        }
         outputs = dict(outputs or {})
         problems = self._port_problems(diagram, feeds, outputs)
         if problems:
             raise DiagramError(diagram.name, problems)
-        self.master = create_master(diagram, step, method, loop_solver,
-                                    exposed_inputs=[t for targets in feeds.values() for t in targets],
-                                    owner=f"subsystem '{name}'")
+        self.master = create_master(
+            diagram,
+            step,
+            method,
+            loop_solver,
+            exposed_inputs=[t for targets in feeds.values() for t in targets],
+            owner=f"subsystem '{name}'",
+        )
         self.t0 = 0.0
         for exposed, targets in feeds.items():
             ports = [diagram.port(t, "input") for t in targets]
             defaults = [p.default for p in ports]
             same = all(d is not None and np.array_equal(d, defaults[0]) for d in defaults)
-            self.add_input(exposed, ports[0].shape, type=ports[0].type, unit=ports[0].unit,
-                           description=ports[0].description, default=defaults[0] if same else None)
+            self.add_input(
+                exposed,
+                ports[0].shape,
+                type=ports[0].type,
+                unit=ports[0].unit,
+                description=ports[0].description,
+                default=defaults[0] if same else None,
+            )
         for exposed, inner in outputs.items():
             port = diagram.port(inner, "output")
             upstream = nx.ancestors(self.master.graph, inner)
-            self.add_output(exposed, port.shape, type=port.type, unit=port.unit, description=port.description,
-                            depends_on=[u for u, targets in feeds.items() if upstream.intersection(targets)])
-        self.exposed_input_targets = [(exposed, [(self.master.inputs[t.split(".", 1)[0]], t.split(".", 1)[1])
-                                                 for t in targets])
-                       for exposed, targets in feeds.items()]
+            self.add_output(
+                exposed,
+                port.shape,
+                type=port.type,
+                unit=port.unit,
+                description=port.description,
+                depends_on=[u for u, targets in feeds.items() if upstream.intersection(targets)],
+            )
+        self.exposed_input_targets = [
+            (exposed, [(self.master.inputs[t.split(".", 1)[0]], t.split(".", 1)[1]) for t in targets])
+            for exposed, targets in feeds.items()
+        ]
         self.exposed_outputs = list(outputs.items())
 
     def _port_problems(self, diagram: Diagram, feeds: dict[str, list[str]], outputs: dict[str, str]) -> list[str]:
@@ -82,11 +111,13 @@ class Subsystem(Block):
                 sizes.add(port.size)
                 types.add(port.type)
             if len(sizes) > 1:
-                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different sizes "
-                                f"{sorted(sizes)}")
+                problems.append(
+                    f"subsystem '{self.name}' input '{exposed}' feeds inputs of different sizes {sorted(sizes)}"
+                )
             if len(types) > 1:
-                problems.append(f"subsystem '{self.name}' input '{exposed}' feeds inputs of different types "
-                                f"{sorted(types)}")
+                problems.append(
+                    f"subsystem '{self.name}' input '{exposed}' feeds inputs of different types {sorted(types)}"
+                )
             if not targets:
                 problems.append(f"subsystem '{self.name}' input '{exposed}' feeds no inner input")
         for exposed, inner in outputs.items():

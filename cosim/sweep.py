@@ -100,14 +100,18 @@ class ProcessExecutor:
                 while pending and len(running) < self.jobs:
                     item = pending.pop(0)
                     reader, writer = context.Pipe(duplex=False)
-                    process = context.Process(target=_worker_main, name=f"cosim-sweep-{item}",
-                                              args=(writer, function, item, os.getpid(), in_main_thread, self.grace))
+                    process = context.Process(
+                        target=_worker_main,
+                        name=f"cosim-sweep-{item}",
+                        args=(writer, function, item, os.getpid(), in_main_thread, self.grace),
+                    )
                     process.start()
                     writer.close()
                     running.append(_Worker(item, process, reader))
                 ready = multiprocessing.connection.wait(
                     [w.reader for w in running if not w.received] + [w.process.sentinel for w in running],
-                    timeout=self._wait(running))
+                    timeout=self._wait(running),
+                )
                 for worker in list(running):
                     if not worker.received and (worker.reader in ready or worker.process.sentinel in ready):
                         self._receive(worker)
@@ -245,9 +249,18 @@ class _RunScenario:
     """The picklable task of one scenario: run it into ``out/NAME`` (or resume it there) and return
     its summary; a scenario that fails returns ``{"status": "failed", "error": ...}`` instead."""
 
-    def __init__(self, path: str, out: Path, overrides: dict[str, Any], t_end: float | None,
-                 swaps: dict[str, str], loop_solver=None, checkpoint_every: float | None = None,
-                 resuming: Iterable[str] = (), isolate_fmus: bool = False):
+    def __init__(
+        self,
+        path: str,
+        out: Path,
+        overrides: dict[str, Any],
+        t_end: float | None,
+        swaps: dict[str, str],
+        loop_solver=None,
+        checkpoint_every: float | None = None,
+        resuming: Iterable[str] = (),
+        isolate_fmus: bool = False,
+    ):
         self.path, self.out, self.overrides, self.t_end, self.swaps = path, out, overrides, t_end, swaps
         self.isolate_fmus = isolate_fmus
         self.loop_solver, self.checkpoint_every, self.resuming = loop_solver, checkpoint_every, set(resuming)
@@ -255,19 +268,33 @@ class _RunScenario:
     def __call__(self, name: str) -> dict[str, Any]:
         from cosim.runner import resume_run, run_file
 
-        options = {"checkpoint_every": self.checkpoint_every, "handle_signals": IN_WORKER,
-                   "figures_when_stopped": False}
+        options = {
+            "checkpoint_every": self.checkpoint_every,
+            "handle_signals": IN_WORKER,
+            "figures_when_stopped": False,
+        }
         try:
             if name in self.resuming:
                 _, summary = resume_run(self.out / name, **options)
             else:
-                _, summary = run_file(self.path, scenario=name, overrides=self.overrides, t_end=self.t_end,
-                                      out=self.out / name, swaps=self.swaps, loop_solver=self.loop_solver,
-                                      isolate_fmus=self.isolate_fmus, **options)
+                _, summary = run_file(
+                    self.path,
+                    scenario=name,
+                    overrides=self.overrides,
+                    t_end=self.t_end,
+                    out=self.out / name,
+                    swaps=self.swaps,
+                    loop_solver=self.loop_solver,
+                    isolate_fmus=self.isolate_fmus,
+                    **options,
+                )
         except Interrupted as exc:
             return {**(exc.summary or {}), "status": "interrupted", "error": str(exc)}
         except Exception as exc:  # reported with the scenario's name once the sweep is done
-            return {"status": "failed", "error": str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}"}
+            return {
+                "status": "failed",
+                "error": str(exc) if isinstance(exc, CosimError) else f"{type(exc).__name__}: {exc}",
+            }
         return summary
 
 
@@ -301,13 +328,25 @@ class _SweepSignals:
         raise _SweepInterrupted(signum)
 
 
-def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jobs: int = 1,
-               overrides: dict[str, Any] | None = None, t_end: float | None = None, executor=None,
-               progress: Callable[[float, float], None] | None = None,
-               swaps: dict[str, str | Path] | None = None, timeout: float | None = None, resume: bool = False,
-               checkpoint_every: float | None = None, loop_solver=None,
-               handle_signals: bool = False, isolate_fmus: bool = False,
-               study: Study | None = None) -> dict[str, dict[str, Any]]:
+def sweep_file(
+    path: str | Path,
+    patterns: Iterable[str],
+    *,
+    out: str | Path,
+    jobs: int = 1,
+    overrides: dict[str, Any] | None = None,
+    t_end: float | None = None,
+    executor=None,
+    progress: Callable[[float, float], None] | None = None,
+    swaps: dict[str, str | Path] | None = None,
+    timeout: float | None = None,
+    resume: bool = False,
+    checkpoint_every: float | None = None,
+    loop_solver=None,
+    handle_signals: bool = False,
+    isolate_fmus: bool = False,
+    study: Study | None = None,
+) -> dict[str, dict[str, Any]]:
     """Run the matching scenarios of ``path``; returns the summaries of those that completed, by name
     (sorted).
 
@@ -335,8 +374,16 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
     resuming: list[str] = []
     for name in names:
         try:
-            _, config = run_config(path, scenario=name, overrides=overrides, t_end=t_end, swaps=swaps,
-                                   loop_solver=loop_solver, module=study, isolate_fmus=isolate_fmus)
+            _, config = run_config(
+                path,
+                scenario=name,
+                overrides=overrides,
+                t_end=t_end,
+                swaps=swaps,
+                loop_solver=loop_solver,
+                module=study,
+                isolate_fmus=isolate_fmus,
+            )
         except CosimError as exc:  # a bad scenario file: that scenario fails, the others run
             failed[name] = str(exc)
             _mark(out / name, {"scenario": name, "status": "failed", "error": cut(exc, 2000)})
@@ -348,9 +395,17 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
             elif stored.get("status") in ("interrupted", "running") and (out / name / CHECKPOINT_FILE).is_file():
                 resuming.append(name)
     to_run = [n for n in names if n not in failed and n not in skipped]
-    task = _RunScenario(str(path), out, dict(overrides or {}), t_end,
-                        {name: str(fmu) for name, fmu in (swaps or {}).items()}, loop_solver, checkpoint_every,
-                        resuming, isolate_fmus)
+    task = _RunScenario(
+        str(path),
+        out,
+        dict(overrides or {}),
+        t_end,
+        {name: str(fmu) for name, fmu in (swaps or {}).items()},
+        loop_solver,
+        checkpoint_every,
+        resuming,
+        isolate_fmus,
+    )
     done: dict[str, dict[str, Any]] = {}
     with _SweepSignals(handle_signals) as signals:
         runs = executor.map_unordered(task, to_run)
@@ -386,14 +441,20 @@ def sweep_file(path: str | Path, patterns: Iterable[str], *, out: str | Path, jo
         _compare(study.compare, results, out, completed)
     finished = {name: everything[name] for name in names if name in completed}
     if signals.signum is not None:
-        raise Interrupted(f"sweep interrupted by {signal_name(signals.signum)}: {len(finished)} of {len(names)} "
-                          f"scenario(s) finished; metrics of every finished scenario in {out}/metrics.md "
-                          f"(continue with --resume)", signal=signals.signum, summary=finished)
+        raise Interrupted(
+            f"sweep interrupted by {signal_name(signals.signum)}: {len(finished)} of {len(names)} "
+            f"scenario(s) finished; metrics of every finished scenario in {out}/metrics.md "
+            f"(continue with --resume)",
+            signal=signals.signum,
+            summary=finished,
+        )
     if failed:
-        lines = "\n".join(f"  - {name}: {cut(error.splitlines()[0] if error else '', 300)}"
-                          for name, error in sorted(failed.items()))
-        raise CosimError(f"{len(failed)} of {len(names)} scenario(s) failed (the others' results and "
-                         f"metrics are in {out}):\n{lines}")
+        lines = "\n".join(
+            f"  - {name}: {cut(error.splitlines()[0] if error else '', 300)}" for name, error in sorted(failed.items())
+        )
+        raise CosimError(
+            f"{len(failed)} of {len(names)} scenario(s) failed (the others' results and metrics are in {out}):\n{lines}"
+        )
     return finished
 
 
@@ -438,8 +499,12 @@ def metric_columns(summaries: dict[str, dict[str, Any]]) -> list[str]:
     ordered = sorted(summaries.values(), key=lambda s: s.get("status") != "completed")
     for summary in ordered:
         for key, value in summary.items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool) and key not in columns \
-                    and key != "exit_code":
+            if (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and key not in columns
+                and key != "exit_code"
+            ):
                 columns.append(key)
     return columns
 
@@ -452,8 +517,9 @@ def write_metrics(summaries: dict[str, dict[str, Any]], out: Path) -> None:
     writer = csv.writer(buffer)
     writer.writerow(["scenario", "status"] + columns + ["error"])
     for name, summary in summaries.items():
-        writer.writerow([name, summary.get("status", "")] + [_number(summary.get(c)) for c in columns]
-                        + [_error(summary, 300)])
+        writer.writerow(
+            [name, summary.get("status", "")] + [_number(summary.get(c)) for c in columns] + [_error(summary, 300)]
+        )
     write_text(out / "metrics.csv", buffer.getvalue())
     lines = ["| scenario | status | " + " | ".join(columns) + " | error |", "|---" * (len(columns) + 3) + "|"]
     for name, summary in summaries.items():

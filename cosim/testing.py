@@ -19,8 +19,9 @@ import numpy as np
 from cosim.result import Result
 
 
-def first_difference(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0.0,
-                     signals: Iterable[str] | None = None) -> str | None:
+def first_difference(
+    a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0.0, signals: Iterable[str] | None = None
+) -> str | None:
     """A sentence naming the first place where ``a`` and ``b`` differ, or None when they agree.
 
     Values agree when ``|a - b| <= atol + rtol |b|`` (NaN equals NaN); exact equality by default.
@@ -32,8 +33,9 @@ def first_difference(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0
         i = bad_t[0]
         return f"time axes differ at index {i}: t = {a.t[i]!r} against {b.t[i]!r}"
     names = list(signals) if signals is not None else a.signals
-    missing = [n for n in names if n not in a or n not in b] + \
-        ([n for n in b.signals if n not in a] if signals is None else [])
+    missing = [n for n in names if n not in a or n not in b] + (
+        [n for n in b.signals if n not in a] if signals is None else []
+    )
     if missing:
         return f"signals present in only one result: {', '.join(missing)}"
     for name in names:
@@ -44,9 +46,11 @@ def first_difference(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0
         if bad.size:
             i, j = bad[0]
             label = name if x.shape[1] == 1 else f"{name}[{j}]"
-            return (f"signal '{label}' differs first at index {i} (t = {a.t[i]:.9g} s): "
-                    f"{x[i, j]!r} against {y[i, j]!r} (|diff| = {abs(x[i, j] - y[i, j]):.3g}, "
-                    f"rtol = {rtol:g}, atol = {atol:g}); {len(np.unique(bad[:, 0]))} of {x.shape[0]} samples differ")
+            return (
+                f"signal '{label}' differs first at index {i} (t = {a.t[i]:.9g} s): "
+                f"{x[i, j]!r} against {y[i, j]!r} (|diff| = {abs(x[i, j] - y[i, j]):.3g}, "
+                f"rtol = {rtol:g}, atol = {atol:g}); {len(np.unique(bad[:, 0]))} of {x.shape[0]} samples differ"
+            )
     return None
 
 
@@ -59,16 +63,24 @@ def _close(x: np.ndarray, y: np.ndarray, rtol: float, atol: float) -> np.ndarray
         return both_nan | (np.abs(x - y) <= atol + rtol * np.abs(y))
 
 
-def assert_results_equal(a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0.0,
-                         signals: Iterable[str] | None = None) -> None:
+def assert_results_equal(
+    a: Result, b: Result, *, rtol: float = 0.0, atol: float = 0.0, signals: Iterable[str] | None = None
+) -> None:
     """Raise AssertionError naming the first signal, index and time where ``a`` and ``b`` differ."""
     message = first_difference(a, b, rtol=rtol, atol=atol, signals=signals)
     if message:
         raise AssertionError(message)
 
 
-def check_golden(result: Result, path: str | Path, *, rtol: float = 1e-9, atol: float = 1e-12,
-                 signals: Iterable[str] | None = None, update: bool | None = None) -> None:
+def check_golden(
+    result: Result,
+    path: str | Path,
+    *,
+    rtol: float = 1e-9,
+    atol: float = 1e-12,
+    signals: Iterable[str] | None = None,
+    update: bool | None = None,
+) -> None:
     """Compare ``result`` with the golden trace at ``path`` (NPZ), or (re)write it when updating.
 
     Updating happens when ``update`` is True, or when it is None and ``COSIM_UPDATE_GOLDEN=1``.
@@ -82,16 +94,25 @@ def check_golden(result: Result, path: str | Path, *, rtol: float = 1e-9, atol: 
         Result(result.t, {n: result[n] for n in chosen}, result.meta).save(path)
         return
     if not path.exists():
-        raise AssertionError(f"golden trace '{path}' does not exist; run once with COSIM_UPDATE_GOLDEN=1 "
-                             "(or check_golden(..., update=True)) to write it")
+        raise AssertionError(
+            f"golden trace '{path}' does not exist; run once with COSIM_UPDATE_GOLDEN=1 "
+            "(or check_golden(..., update=True)) to write it"
+        )
     golden = Result.load(path)
     message = first_difference(result, golden, rtol=rtol, atol=atol, signals=golden.signals)
     if message:
         raise AssertionError(f"drifted from golden trace '{path}': {message}")
 
 
-def drive_block(block, inputs: Callable[[float], Mapping[str, np.ndarray]], n_steps: int, step: float, *,
-                t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
+def drive_block(
+    block,
+    inputs: Callable[[float], Mapping[str, np.ndarray]],
+    n_steps: int,
+    step: float,
+    *,
+    t0: float = 0.0,
+    initialize: bool = True,
+) -> list[dict[str, np.ndarray]]:
     """The outputs of ``block`` at ``t0 + k step``, k = 0..n_steps, stepping it in between with
     ``inputs(t)`` held over each step, as a master does (``initialize(t0)`` first unless told not to)."""
     if initialize:

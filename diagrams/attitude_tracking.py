@@ -63,9 +63,16 @@ def initial_attitude(x_ref_I: np.ndarray, error: float, roll: float) -> np.ndarr
     return rot_to_quat(R_I_b)
 
 
-def build(J=J_DEFAULT, k_P: float = 2.0, k_D: float = 3.0, initial_error_deg: float = 170.0,
-          initial_roll: float = 0.3, half_angle: float = 0.5, rate: float = 0.3,
-          twist_compensation: bool = True) -> Diagram:
+def build(
+    J=J_DEFAULT,
+    k_P: float = 2.0,
+    k_D: float = 3.0,
+    initial_error_deg: float = 170.0,
+    initial_roll: float = 0.3,
+    half_angle: float = 0.5,
+    rate: float = 0.3,
+    twist_compensation: bool = True,
+) -> Diagram:
     """The closed loop of the module docstring."""
     d = Diagram("attitude_tracking")
     reference = d.add(ConeReference("reference", half_angle=half_angle, rate=rate))
@@ -100,8 +107,13 @@ def report(result, out_dir, params, scenario=None) -> dict:
     path = Path(out_dir) / "attitude_tracking.png"
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    return {"phi_final_rad": float(phi[-1]), "V_initial": float(V[0]), "V_final": float(V[-1]),
-            "V_largest_rise": float(max(0.0, np.max(np.diff(V)))), "figure": str(path)}
+    return {
+        "phi_final_rad": float(phi[-1]),
+        "V_initial": float(V[0]),
+        "V_final": float(V[-1]),
+        "V_largest_rise": float(max(0.0, np.max(np.diff(V)))),
+        "figure": str(path),
+    }
 
 
 STUDY = Study(build=build, simulation=SIMULATION, report=report)

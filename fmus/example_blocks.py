@@ -25,8 +25,9 @@ class MassSpringDamper(ContinuousBlock):
     """``m a = f - k x - c v``: mass ``m`` [kg], stiffness ``k`` [N/m], damping ``c`` [N s/m], initial
     state ``x0`` = [position, velocity] [m, m/s]."""
 
-    def __init__(self, name: str, m: float = 1.0, k: float = 4.0, c: float = 0.4,
-                 x0: Any = (1.0, 0.0), **integrator_options: Any):
+    def __init__(
+        self, name: str, m: float = 1.0, k: float = 4.0, c: float = 0.4, x0: Any = (1.0, 0.0), **integrator_options: Any
+    ):
         super().__init__(name, **integrator_options)
         self.add_parameter("m", float(m), unit="kg", description="mass")
         self.add_parameter("k", float(k), unit="N/m", description="spring stiffness")
@@ -76,4 +77,3 @@ class Counter(Block):
         self.n += 1
         if self.stop_at is not None and self.n - self.start >= self.stop_at:
             raise StopSimulation(f"counted to {self.n}")
-

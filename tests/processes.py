@@ -17,8 +17,15 @@ SLOW_LOOP = ROOT / "tests" / "data" / "slow_loop.py"
 def start_cosim(*args: str, **popen) -> subprocess.Popen:
     """``python -m cosim.cli ARGS`` with this work tree first on the path (so it tests this tree)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    return subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **popen,
+    )
 
 
 def wait_for(condition, timeout: float = 30.0, poll: float = 0.05, what: str = "condition"):

@@ -103,10 +103,12 @@ def test_controller_rejects_inertia_violating_assumption_1():
 def test_rigid_body_conserves_energy_and_angular_momentum_without_torque():
     body = RigidBody(J=J_TEST.reshape(-1), omega0=[0.7, -0.4, 1.1], substeps=4)
     body.initialize(0.0)
+
     def invariants():
         out = body.compute_outputs(0.0, {"u": np.zeros(2)})
         omega = out["omega_b"]
         return 0.5 * omega @ J_TEST @ omega, quat_to_rot(out["q"]) @ (J_TEST @ omega), out["q"]
+
     E0, L0, _ = invariants()
     for k in range(1000):
         body.do_step(0.01 * k, 0.01, {"u": np.zeros(2)})
@@ -132,8 +134,7 @@ class ClosedLoop:
 
     def __init__(self, reference, q0, omega0=(0.0, 0.0, 0.0), k_P=2.0, k_D=3.0, twist_compensation=True):
         self.body = RigidBody(J=J_TEST.reshape(-1), q0=q0, omega0=omega0)
-        self.control = AttitudeControl(J=J_TEST.reshape(-1), k_P=k_P, k_D=k_D,
-                                       twist_compensation=twist_compensation)
+        self.control = AttitudeControl(J=J_TEST.reshape(-1), k_P=k_P, k_D=k_D, twist_compensation=twist_compensation)
         self.reference = reference
         self.body.initialize(0.0)
         self.control.initialize(0.0)
@@ -142,8 +143,9 @@ class ClosedLoop:
     def control_outputs(self, t, x):
         plant = self.body.outputs(t, x, {})
         ref = self.reference.compute_outputs(t, {})
-        return self.control.compute_outputs(t, {"q": plant["q"], "omega_b": plant["omega_b"],
-                                                "f_b": plant["f_b"], **ref})
+        return self.control.compute_outputs(
+            t, {"q": plant["q"], "omega_b": plant["omega_b"], "f_b": plant["f_b"], **ref}
+        )
 
     def rhs(self, t, z):
         """[q, omega, E] with E_dot = k_D |w~|^2, so that V + E is constant by (B.15)."""
@@ -224,8 +226,7 @@ def random_states(n, seed):
 def test_lyapunov_rate_pointwise_with_and_without_the_B7_correction(twist_compensation):
     """With the correction V_dot = -k_D |w~|^2 (B.15) at every state; the printed (3.9) misses
     exactly -c w~' J22 H' R~ (x_ref_b x omega_ref_b), which the proof's (B.7) drops."""
-    loop = ClosedLoop(ConeReference(half_angle=0.7, rate=0.4), [1.0, 0, 0, 0],
-                      twist_compensation=twist_compensation)
+    loop = ClosedLoop(ConeReference(half_angle=0.7, rate=0.4), [1.0, 0, 0, 0], twist_compensation=twist_compensation)
     k_D = loop.control.parameter("k_D")
     residuals = []
     for x, t in random_states(20, seed=11):
@@ -252,7 +253,8 @@ def test_printed_law_is_exact_for_a_constant_reference():
     for x, t in random_states(10, seed=5):
         out = loop.control_outputs(t, x)
         assert lyapunov_rate(loop, t, x) == pytest.approx(
-            -loop.control.parameter("k_D") * out["omega_tilde"] @ out["omega_tilde"], rel=1e-6, abs=1e-9)
+            -loop.control.parameter("k_D") * out["omega_tilde"] @ out["omega_tilde"], rel=1e-6, abs=1e-9
+        )
 
 
 def test_printed_law_stalls_on_a_moving_reference_where_the_corrected_one_converges():
@@ -278,7 +280,10 @@ def test_exactly_opposite_stays_put():
     for k in range(200):  # fixed-step RK4 with the control evaluated at every stage
         f = lambda t, xi: loop.rhs(t, np.concatenate([xi, [0.0]]))[:7]
         h, t = 0.05, 0.05 * k
-        k1 = f(t, x); k2 = f(t + h / 2, x + h / 2 * k1); k3 = f(t + h / 2, x + h / 2 * k2); k4 = f(t + h, x + h * k3)
+        k1 = f(t, x)
+        k2 = f(t + h / 2, x + h / 2 * k1)
+        k3 = f(t + h / 2, x + h / 2 * k2)
+        k4 = f(t + h, x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_array_equal(x, [1.0, 0, 0, 0, 0, 0, 0])
     assert loop.control_outputs(10.0, x)["phi"][0] == np.pi

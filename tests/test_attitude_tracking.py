@@ -42,12 +42,14 @@ def test_tracks_the_cone_from_170_degrees_with_V_falling(module):
 @pytest.mark.slow
 def test_sampled_lyapunov_balance_converges_with_the_step(module):
     """V(T) - V(0) + k_D int |w~|^2 dt is O(step) for the zero-order-held controller."""
+
     def imbalance(step):
         result = run(module, step, t_end=10.0)
         V, w = result["attitude_control.V"][:, 0], result["attitude_control.omega_tilde"]
         w2 = np.sum(w**2, axis=1)
         dissipated = 3.0 * np.sum(0.5 * (w2[1:] + w2[:-1]) * np.diff(result.t))
         return abs(V[-1] - V[0] + dissipated)
+
     coarse, fine = imbalance(0.02), imbalance(0.01)
     assert fine < 0.6 * coarse
     assert fine < 0.05

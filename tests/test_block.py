@@ -48,13 +48,16 @@ def test_ports_parameters_and_default_dependencies():
     assert b.direct_dependencies("z") == ("u2",)
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda b: b.add_input("u"), "declared twice"),
-    (lambda b: b.add_output("bad name"), "not a valid identifier"),
-    (lambda b: b.add_output("w", 0), "positive integer"),
-    (lambda b: b.add_input("v", 2, default=[1, 2, 3]), "expected 2 value"),
-    (lambda b: b.parameter("nope"), "has no parameter 'nope'"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda b: b.add_input("u"), "declared twice"),
+        (lambda b: b.add_output("bad name"), "not a valid identifier"),
+        (lambda b: b.add_output("w", 0), "positive integer"),
+        (lambda b: b.add_input("v", 2, default=[1, 2, 3]), "expected 2 value"),
+        (lambda b: b.parameter("nope"), "has no parameter 'nope'"),
+    ],
+)
 def test_declaration_errors_name_the_block(call, match):
     b = Block("blk")
     b.add_input("u")

@@ -34,8 +34,7 @@ from fmus.testmodels import MODELS, build_fmu, spec, variants
 from fmus.testmodels.description import model_description
 from fmus.testmodels.models import INT_TYPES, ball_events
 
-FMI_TYPES = {"cs": ("CoSimulation",), "me": ("ModelExchange",),
-             "both": ("CoSimulation", "ModelExchange")}
+FMI_TYPES = {"cs": ("CoSimulation",), "me": ("ModelExchange",), "both": ("CoSimulation", "ModelExchange")}
 
 
 def cases(model: str) -> list[tuple[str, str, str]]:
@@ -43,7 +42,7 @@ def cases(model: str) -> list[tuple[str, str, str]]:
     and me, FMI 2.0/3.0 "both" run as CS and as ME."""
     out = []
     for version in spec(model).versions:
-        for kind in (("cs", "me") if version == "1.0" else ("both",)):
+        for kind in ("cs", "me") if version == "1.0" else ("both",):
             out += [(version, kind, t) for t in FMI_TYPES[kind]]
     return out
 
@@ -53,8 +52,9 @@ def case_ids(model):
 
 
 # the FMUs these tests compile (besides lag, whose single-interface variants are checked too)
-COMPILED = sorted({(m, v, k) for m in MODELS for v, k, _ in cases(m)}
-                  | {("lag", v, k) for v in ("2.0", "3.0") for k in ("cs", "me")})
+COMPILED = sorted(
+    {(m, v, k) for m in MODELS for v, k, _ in cases(m)} | {("lag", v, k) for v in ("2.0", "3.0") for k in ("cs", "me")}
+)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -69,12 +69,12 @@ def compiled(c_fmu):
 
 # --- fmpy helpers ----------------------------------------------------------------------------------
 
+
 def _fixed_fmu1(fmu):
     """Correct fmpy's return types of the FMI 1.0 co-simulation functions (see the docstring)."""
     if isinstance(fmu, FMU1Slave):
         for name, f in fmu._functions.items():
-            if f.restype is ctypes.c_char_p and name not in ("fmi1GetVersion",
-                                                             "fmi1GetTypesPlatform"):
+            if f.restype is ctypes.c_char_p and name not in ("fmi1GetVersion", "fmi1GetTypesPlatform"):
                 f.restype = ctypes.c_int
     return fmu
 
@@ -96,8 +96,7 @@ def simulate(path, version, fmi_type, **kwargs):
     """fmpy.simulate_fmu; FMI 1.0 co-simulation with the corrected fmpy instance."""
     if version == "1.0" and fmi_type == "CoSimulation":
         with opened(path, fmi_type) as (fmu, md):
-            return fmpy.simulate_fmu(str(path), fmi_type=fmi_type, fmu_instance=fmu,
-                                     model_description=md, **kwargs)
+            return fmpy.simulate_fmu(str(path), fmi_type=fmi_type, fmu_instance=fmu, model_description=md, **kwargs)
     return fmpy.simulate_fmu(str(path), fmi_type=fmi_type, **kwargs)
 
 
@@ -129,8 +128,7 @@ def get(fmu, md, name):
     var, vr, t, method = _accessor(md, name, "get")
     if md.fmiVersion == "3.0":
         n = int(np.prod(var.shape)) if var.shape else 1
-        values = getattr(fmu, method)([vr], nValues=n) if t not in ("String", "Binary") \
-            else getattr(fmu, method)([vr])
+        values = getattr(fmu, method)([vr], nValues=n) if t not in ("String", "Binary") else getattr(fmu, method)([vr])
         return list(values) if var.shape else values[0]
     value = getattr(fmu, method)([vr])[0]
     return value.decode() if isinstance(value, bytes) else value
@@ -153,11 +151,12 @@ def do_step(fmu, version, t, h):
 
 # --- the model descriptions and the archives -------------------------------------------------------
 
-@pytest.mark.parametrize("model,version,kind", variants(),
-                         ids=[f"{m}-{v}-{k}" for m, v, k in variants()])
+
+@pytest.mark.parametrize("model,version,kind", variants(), ids=[f"{m}-{v}-{k}" for m, v, k in variants()])
 def test_every_model_description_validates(tmp_path, model, version, kind):
     (tmp_path / "modelDescription.xml").write_bytes(
-        model_description(spec(model), version, kind, guid="{00000000-0000-0000-0000-0}"))
+        model_description(spec(model), version, kind, guid="{00000000-0000-0000-0000-0}")
+    )
     assert validate_fmu(str(tmp_path)) == []
     md = read_model_description(str(tmp_path / "modelDescription.xml"))
     assert (md.coSimulation is not None) == (kind in ("cs", "both"))
@@ -170,8 +169,7 @@ def test_every_model_description_validates(tmp_path, model, version, kind):
         assert mv.valueReference == v.vr
 
 
-@pytest.mark.parametrize("model,version,kind", COMPILED,
-                         ids=[f"{m}-{v}-{k}" for m, v, k in COMPILED])
+@pytest.mark.parametrize("model,version,kind", COMPILED, ids=[f"{m}-{v}-{k}" for m, v, k in COMPILED])
 def test_compiled_fmu_validates(compiled, model, version, kind):
     path = compiled[(model, version, kind)]
     assert path.name == f"{model}-{version}-{kind}.fmu"
@@ -218,16 +216,23 @@ def test_build_fmu_api(tmp_path, monkeypatch):
 
 # --- ball ------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("version,kind,fmi_type", cases("ball"), ids=case_ids("ball"))
 def test_ball_bounces_as_the_analytic_solution(compiled, version, kind, fmi_type):
     s = spec("ball")
     g, e, h0 = s.start("g"), s.start("e"), s.start("h")
-    t1 = math.sqrt(2 * h0 / g)                # first impact
-    t2 = t1 + 2 * e * (g * t1) / g            # second: v1 = g*t1 upwards after *e
+    t1 = math.sqrt(2 * h0 / g)  # first impact
+    t2 = t1 + 2 * e * (g * t1) / g  # second: v1 = g*t1 upwards after *e
     events = ball_events()
     assert events[0][0] == pytest.approx(t1) and events[1][0] == pytest.approx(t2)
-    r = simulate(compiled[("ball", version, kind)], version, fmi_type, stop_time=3.0,
-                 output_interval=0.01, relative_tolerance=1e-8)
+    r = simulate(
+        compiled[("ball", version, kind)],
+        version,
+        fmi_type,
+        stop_time=3.0,
+        output_interval=0.01,
+        relative_tolerance=1e-8,
+    )
     t = r["time"]
     h_exact, v_exact = s.expected(t)
     if fmi_type == "CoSimulation":
@@ -239,8 +244,7 @@ def test_ball_bounces_as_the_analytic_solution(compiled, version, kind, fmi_type
     else:
         # fmpy records the instant of each event twice (before and after the update)
         assert np.max(np.abs(r["h"] - h_exact)) < 1e-5
-        far = np.all(np.abs(t[:, None] - np.array([ev[0] for ev in events])[None, :]) > 1e-3,
-                     axis=1)
+        far = np.all(np.abs(t[:, None] - np.array([ev[0] for ev in events])[None, :]) > 1e-3, axis=1)
         assert np.max(np.abs(r["v"] - v_exact)[far]) < 1e-4
         bounce_times = t[1:][(r["v"][:-1] < 0) & (r["v"][1:] > 0) & (np.diff(t) == 0)]
         assert bounce_times[:2] == pytest.approx([t1, t2], abs=1e-6)
@@ -251,12 +255,11 @@ def test_ball_bounces_as_the_analytic_solution(compiled, version, kind, fmi_type
 
 # --- staircase -------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("interval", [0.25, 0.3])
-@pytest.mark.parametrize("version,kind,fmi_type", cases("staircase"),
-                         ids=case_ids("staircase"))
+@pytest.mark.parametrize("version,kind,fmi_type", cases("staircase"), ids=case_ids("staircase"))
 def test_staircase_counts_whole_seconds(compiled, version, kind, fmi_type, interval):
-    r = simulate(compiled[("staircase", version, kind)], version, fmi_type, stop_time=4.5,
-                 output_interval=interval)
+    r = simulate(compiled[("staircase", version, kind)], version, fmi_type, stop_time=4.5, output_interval=interval)
     t, counter = r["time"], r["counter"]
     assert counter[-1] == 4
     assert np.all(r["value"] == counter * spec("staircase").start("step_height"))
@@ -273,8 +276,8 @@ def test_staircase_counts_whole_seconds(compiled, version, kind, fmi_type, inter
 
 # --- terminator ------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("version,kind,fmi_type", cases("terminator"),
-                         ids=case_ids("terminator"))
+
+@pytest.mark.parametrize("version,kind,fmi_type", cases("terminator"), ids=case_ids("terminator"))
 def test_terminator_stops_the_simulation_at_stop_at(compiled, version, kind, fmi_type):
     path = compiled[("terminator", version, kind)]
     stop_at = spec("terminator").start("stop_at")
@@ -323,16 +326,27 @@ def test_terminator_reports_the_termination_time_through_the_api(compiled):
 
 # --- types -----------------------------------------------------------------------------------------
 
+
 def _types_signals(version):
     t = np.array([0.0, 0.5, 1.0])
-    cols = {"u.real": (np.float64, [0.0, 1.0, 2.0]), "u.integer": (np.int32, [3, -7, -7]),
-            "u.boolean": (np.bool_, [False, True, True]), "u.enum": (np.int32, [1, 3, 3])}
+    cols = {
+        "u.real": (np.float64, [0.0, 1.0, 2.0]),
+        "u.integer": (np.int32, [3, -7, -7]),
+        "u.boolean": (np.bool_, [False, True, True]),
+        "u.enum": (np.int32, [1, 3, 3]),
+    }
     if version == "3.0":
         cols["u.enum"] = (np.int64, [1, 3, 3])
         cols["u.float32"] = (np.float32, [1.5, -2.25, 4.0])
-        extremes = {"Int8": (126, 127), "UInt8": (254, 255), "Int16": (-5, 32767),
-                    "UInt16": (1, 65535), "UInt32": (7, 2**32 - 1), "Int64": (-1, 2**63 - 1),
-                    "UInt64": (41, 2**64 - 1)}
+        extremes = {
+            "Int8": (126, 127),
+            "UInt8": (254, 255),
+            "Int16": (-5, 32767),
+            "UInt16": (1, 65535),
+            "UInt32": (7, 2**32 - 1),
+            "Int64": (-1, 2**63 - 1),
+            "UInt64": (41, 2**64 - 1),
+        }
         for name, _, _ in INT_TYPES:
             a, b = extremes[name]
             cols[f"u.{name.lower()}"] = (np.dtype(name.lower()), [a, b, b])
@@ -346,27 +360,31 @@ def test_types_outputs_are_the_formulas_of_the_inputs(compiled, version, kind, f
     s = spec("types")
     signals = _types_signals(version)
     inputs = [n for n in signals.dtype.names if n != "time"]
-    outputs = [v.name for v in s.vars_for(version)
-               if v.causality == "output" and v.type not in ("String", "Binary")]
+    outputs = [v.name for v in s.vars_for(version) if v.causality == "output" and v.type not in ("String", "Binary")]
     params = {"k": 3.0, "offset": -1.0, "p.integer": 5, "p.boolean": False}
-    r = simulate(compiled[("types", version, kind)], version, fmi_type, stop_time=1.0,
-                 output_interval=0.1, input=signals, start_values=params,
-                 output=inputs + outputs)
+    r = simulate(
+        compiled[("types", version, kind)],
+        version,
+        fmi_type,
+        stop_time=1.0,
+        output_interval=0.1,
+        input=signals,
+        start_values=params,
+        output=inputs + outputs,
+    )
     assert len(np.unique(r["u.integer"])) == 2  # the input really changed
     for row in r:
         values = {n: row[n].item() for n in inputs} | params
-        expected = s.expected(values | {"u.string": "", "p.string": "", "p.binary": b"",
-                                        "u.binary": b""}, version)
+        expected = s.expected(values | {"u.string": "", "p.string": "", "p.binary": b"", "u.binary": b""}, version)
         for name in outputs:
             assert row[name] == expected[name], (name, row["time"])
     if version == "3.0":
         assert r["y.int8"][-1] == -128 and r["y.uint64"][-1] == 0  # wrapping
-        assert r["y.int64"][-1] == -2**63
+        assert r["y.int64"][-1] == -(2**63)
 
 
 @pytest.mark.parametrize("version,kind,fmi_type", cases("types"), ids=case_ids("types"))
-def test_types_strings_binaries_and_parameters_through_the_api(compiled, version, kind,
-                                                               fmi_type):
+def test_types_strings_binaries_and_parameters_through_the_api(compiled, version, kind, fmi_type):
     with opened(compiled[("types", version, kind)], fmi_type) as (fmu, md):
         assert get(fmu, md, "k") == 2.0
         put(fmu, md, "p.string", "pre-")
@@ -402,6 +420,7 @@ def test_types_strings_binaries_and_parameters_through_the_api(compiled, version
 
 # --- array -----------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
 def test_array_y_is_k_times_u(compiled, fmi_type):
     s = spec("array")
@@ -425,12 +444,19 @@ def test_array_y_is_k_times_u(compiled, fmi_type):
 
 # --- lag and nodeps --------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("model", ["lag", "nodeps"])
 @pytest.mark.parametrize("version,kind,fmi_type", cases("lag"), ids=case_ids("lag"))
 def test_lag_follows_the_exponential(compiled, model, version, kind, fmi_type):
     s = spec(model)
-    r = simulate(compiled[(model, version, kind)], version, fmi_type, stop_time=2.0,
-                 output_interval=0.05, start_values={"u": 2.0, "T": 0.25})
+    r = simulate(
+        compiled[(model, version, kind)],
+        version,
+        fmi_type,
+        stop_time=2.0,
+        output_interval=0.05,
+        start_values={"u": 2.0, "T": 0.25},
+    )
     exact = s.expected(r["time"], u=2.0, T=0.25)
     tol = 1e-12 if fmi_type == "CoSimulation" else 1e-4
     assert np.max(np.abs(r["y"] - exact)) < tol
@@ -454,18 +480,19 @@ def test_dependencies_are_declared_for_lag_and_absent_for_nodeps(version, tmp_pa
 
 # --- stepout ---------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("version", ["1.0", "2.0", "3.0"])
 def test_stepout_outputs_change_only_in_do_step(compiled, version):
     kind = "cs" if version == "1.0" else "both"
     with opened(compiled[("stepout", version, kind)], "CoSimulation") as (fmu, md):
         initialize(fmu, version, "CoSimulation")
-        assert get(fmu, md, "y") == 0.0          # the start value before the first step
+        assert get(fmu, md, "y") == 0.0  # the start value before the first step
         put(fmu, md, "u", 2.0)
         assert get(fmu, md, "y") == 0.0
         do_step(fmu, version, 0.0, 0.1)
         assert get(fmu, md, "y") == pytest.approx(0.2 + 2.0)
         put(fmu, md, "u", 5.0)
-        assert get(fmu, md, "y") == pytest.approx(2.2)   # still the stored value
+        assert get(fmu, md, "y") == pytest.approx(2.2)  # still the stored value
         do_step(fmu, version, 0.1, 0.1)
         assert get(fmu, md, "y") == pytest.approx(0.7 + 5.0)
 
@@ -473,13 +500,20 @@ def test_stepout_outputs_change_only_in_do_step(compiled, version):
 @pytest.mark.parametrize("version", ["1.0", "2.0", "3.0"])
 def test_stepout_model_exchange_is_continuous(compiled, version):
     kind = "me" if version == "1.0" else "both"
-    r = simulate(compiled[("stepout", version, kind)], version, "ModelExchange",
-                 stop_time=1.0, output_interval=0.1, output=["x", "y"])
+    r = simulate(
+        compiled[("stepout", version, kind)],
+        version,
+        "ModelExchange",
+        stop_time=1.0,
+        output_interval=0.1,
+        output=["x", "y"],
+    )
     assert np.allclose(r["x"], r["time"], atol=1e-6)
     assert np.allclose(r["y"], r["x"] + 1.0, atol=1e-12)
 
 
 # --- faulty ----------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("mode", [1, 2, 3, 7])
 @pytest.mark.parametrize("version,kind,fmi_type", cases("faulty"), ids=case_ids("faulty"))
@@ -501,22 +535,23 @@ def test_faulty_fails_in_fmpy(compiled, capsys, version, kind, fmi_type, mode):
         with pytest.raises(FMICallException) as info:
             # Euler: with CVode, fmpy swallows the exception in the right-hand side callback
             # and CVode fails with a RuntimeError after many retries
-            simulate(path, version, fmi_type, stop_time=1.0, output_interval=0.1,
-                     start_values={"mode": mode}, solver="Euler")
+            simulate(
+                path, version, fmi_type, stop_time=1.0, output_interval=0.1, start_values={"mode": mode}, solver="Euler"
+            )
         assert info.value.status == status
         if mode == 7:
             assert "fmi" in info.value.function and "Get" in info.value.function
         else:
-            assert ("DoStep" if fmi_type == "CoSimulation" else "Derivatives") \
-                in info.value.function
+            assert ("DoStep" if fmi_type == "CoSimulation" else "Derivatives") in info.value.function
     out = capsys.readouterr().out
     assert "faulty: failing on purpose at t=0.5" in out
 
 
 @pytest.mark.parametrize("version,kind,fmi_type", cases("faulty"), ids=case_ids("faulty"))
 def test_faulty_mode_0_runs_through(compiled, version, kind, fmi_type):
-    r = simulate(compiled[("faulty", version, kind)], version, fmi_type, stop_time=1.0,
-                 output_interval=0.1, solver="Euler")
+    r = simulate(
+        compiled[("faulty", version, kind)], version, fmi_type, stop_time=1.0, output_interval=0.1, solver="Euler"
+    )
     assert r["time"][-1] == pytest.approx(1.0)
     assert np.allclose(r["y"], r["time"])
 
@@ -531,15 +566,15 @@ _CRASH_SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("mode,fmi_type", [(4, "CoSimulation"), (4, "ModelExchange"),
-                                           (5, "CoSimulation"), (5, "ModelExchange"),
-                                           (6, "CoSimulation")])
+@pytest.mark.parametrize(
+    "mode,fmi_type",
+    [(4, "CoSimulation"), (4, "ModelExchange"), (5, "CoSimulation"), (5, "ModelExchange"), (6, "CoSimulation")],
+)
 def test_faulty_crash_modes_in_a_subprocess(compiled, mode, fmi_type):
     path = compiled[("faulty", "2.0", "both")]
     cmd = [sys.executable, "-c", _CRASH_SCRIPT, str(path), fmi_type, str(mode)]
     if mode == 6:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                text=True)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         try:
             assert proc.stdout.readline().strip() == "simulating"
             with pytest.raises(subprocess.TimeoutExpired):
@@ -554,6 +589,7 @@ def test_faulty_crash_modes_in_a_subprocess(compiled, mode, fmi_type):
 
 
 # --- clocked ---------------------------------------------------------------------------------------
+
 
 def test_clocked_declares_a_clock_and_loads(compiled):
     path = compiled[("clocked", "3.0", "both")]
@@ -570,6 +606,7 @@ def test_clocked_declares_a_clock_and_loads(compiled):
 
 
 # --- FMU state ------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 @pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])

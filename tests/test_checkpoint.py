@@ -43,7 +43,9 @@ def test_checkpoint_is_a_deep_copy(first_order):
     checkpoint = sim.save_checkpoint()
     frozen = copy.deepcopy(checkpoint)
     sim.run(1.0)
-    np.testing.assert_array_equal(checkpoint["master"]["blocks"]["plant"]["x"], frozen["master"]["blocks"]["plant"]["x"])
+    np.testing.assert_array_equal(
+        checkpoint["master"]["blocks"]["plant"]["x"], frozen["master"]["blocks"]["plant"]["x"]
+    )
     assert checkpoint["recorder"]["samples"].keys() == frozen["recorder"]["samples"].keys() == {"float64"}
     for dtype, samples in checkpoint["recorder"]["samples"].items():
         np.testing.assert_array_equal(samples, frozen["recorder"]["samples"][dtype])

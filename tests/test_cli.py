@@ -16,7 +16,7 @@ from cosim.testing import assert_results_equal
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_ORDER = ROOT / "diagrams" / "first_order.py"
 
-SCENARIO_FILE = textwrap.dedent('''
+SCENARIO_FILE = textwrap.dedent("""
     from cosim import Diagram
     from cosim.library import Constant, Gain, Integrator, Sum
 
@@ -36,7 +36,7 @@ SCENARIO_FILE = textwrap.dedent('''
         d.connect("ref.y", "err.u1"); d.connect("plant.y", "err.u2")
         d.connect("err.y", "k.u"); d.connect("k.y", "plant.u")
         return d
-''')
+""")
 
 
 @pytest.fixture
@@ -92,13 +92,44 @@ def test_graph_draws_a_picture(tmp_path):
 
 
 def test_sweep_parallel_equals_serial(scenario_file, tmp_path):
-    assert main(["sweep", str(scenario_file), "--scenarios", "slow", "fast", "--jobs", "1",
-                 "--out", str(tmp_path / "serial"), "--no-progress"]) == 0
-    assert main(["sweep", str(scenario_file), "--scenarios", "*s*", "--jobs", "2",
-                 "--out", str(tmp_path / "parallel"), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                str(scenario_file),
+                "--scenarios",
+                "slow",
+                "fast",
+                "--jobs",
+                "1",
+                "--out",
+                str(tmp_path / "serial"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "sweep",
+                str(scenario_file),
+                "--scenarios",
+                "*s*",
+                "--jobs",
+                "2",
+                "--out",
+                str(tmp_path / "parallel"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     for name in ("slow", "fast"):
-        assert_results_equal(Result.load(tmp_path / "parallel" / name / "result.npz"),
-                             Result.load(tmp_path / "serial" / name / "result.npz"))
+        assert_results_equal(
+            Result.load(tmp_path / "parallel" / name / "result.npz"),
+            Result.load(tmp_path / "serial" / name / "result.npz"),
+        )
     table = (tmp_path / "parallel" / "metrics.md").read_text().splitlines()
     assert table[0].startswith("| scenario | status | step | t_end | t_reached | setup_s | wall_time_s")
     assert [row.split("|")[1].strip() for row in table[2:]] == ["fast", "slow"]
@@ -141,11 +172,14 @@ def test_progress_bar_draws_on_a_terminal_and_ends_at_the_last_report():
 @pytest.mark.filterwarnings("ignore:overflow encountered")
 def test_a_failing_scenario_does_not_stop_the_sweep(scenario_file, tmp_path, capsys):
     out = tmp_path / "sweep"
-    assert main(["sweep", str(scenario_file), "--scenarios", "*", "--jobs", "1", "--out", str(out),
-                 "--no-progress"]) == 1
+    assert (
+        main(["sweep", str(scenario_file), "--scenarios", "*", "--jobs", "1", "--out", str(out), "--no-progress"]) == 1
+    )
     err = capsys.readouterr().err
     assert "1 of 3 scenario(s) failed" in err and "- blowup: " in err and "not finite" in err
-    rows = [[cell.strip() for cell in row.split("|")[1:-1]] for row in (out / "metrics.md").read_text().splitlines()[2:]]
+    rows = [
+        [cell.strip() for cell in row.split("|")[1:-1]] for row in (out / "metrics.md").read_text().splitlines()[2:]
+    ]
     assert [(row[0], row[1]) for row in rows] == [("blowup", "failed"), ("fast", "completed"), ("slow", "completed")]
     assert "not finite" in rows[0][-1] and rows[1][-1] == ""
     assert (out / "fast" / "result.npz").exists() and (out / "blowup" / "summary.json").exists()

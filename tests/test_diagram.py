@@ -42,15 +42,18 @@ def test_valid_diagram_passes_and_add_returns_the_block(first_order):
     assert d.connections[0] == ("ref.y", "err.u1")
 
 
-@pytest.mark.parametrize("source, destination, expected", [
-    ("nope.y", "k.u", "source unknown block 'nope'"),
-    ("ref.y", "nope.u", "destination unknown block 'nope'"),
-    ("ref.z", "k.u", "block 'ref' has no port 'z'"),
-    ("ref.y", "k.v", "block 'k' has no port 'v'"),
-    ("k.u", "plant.u", "'k.u' is an input, not an output"),
-    ("ref.y", "k.y", "'k.y' is an output, not an input"),
-    ("refy", "k.u", "'refy' is not a port name of the form 'block.port'"),
-])
+@pytest.mark.parametrize(
+    "source, destination, expected",
+    [
+        ("nope.y", "k.u", "source unknown block 'nope'"),
+        ("ref.y", "nope.u", "destination unknown block 'nope'"),
+        ("ref.z", "k.u", "block 'ref' has no port 'z'"),
+        ("ref.y", "k.v", "block 'k' has no port 'v'"),
+        ("k.u", "plant.u", "'k.u' is an input, not an output"),
+        ("ref.y", "k.y", "'k.y' is an output, not an input"),
+        ("refy", "k.u", "'refy' is not a port name of the form 'block.port'"),
+    ],
+)
 def test_each_bad_connection_is_named(source, destination, expected):
     d = Diagram("bad")
     d.add(Constant("ref", 1.0))
@@ -106,17 +109,21 @@ def test_every_problem_is_listed_in_one_error():
     d.add(Constant("a", 0.0))
     d.add(Gain("k", 1.0))
     d.add(Gain("m", 1.0))
-    d.connect("a.y", "k.u")            # size mismatch
-    d.connect("ghost.y", "m.u")        # unknown block
-    d.add(Integrator("plant"))         # unconnected input
+    d.connect("a.y", "k.u")  # size mismatch
+    d.connect("ghost.y", "m.u")  # unknown block
+    d.add(Integrator("plant"))  # unconnected input
     with pytest.raises(DiagramError) as info:
         d.validate()
     err = info.value
     assert err.diagram == "many"
     assert len(err.problems) == 4, err.problems
     text = str(err)
-    for fragment in ("duplicate block name 'a'", "size mismatch", "unknown block 'ghost'",
-                     "input plant.u is not connected"):
+    for fragment in (
+        "duplicate block name 'a'",
+        "size mismatch",
+        "unknown block 'ghost'",
+        "input plant.u is not connected",
+    ):
         assert fragment in text
 
 
@@ -144,8 +151,12 @@ def test_port_graph_has_connection_and_declared_feedthrough_edges(first_order):
 def test_evaluation_order_follows_dataflow_with_name_tie_breaks(first_order):
     order = evaluation_order(port_graph(first_order()), "first_order", allow_loops=False)
     # plant.y and ref.y need no input; 'plant' < 'ref' by name; then err (needs both), then k.
-    assert order == [Evaluation("plant", ("y",)), Evaluation("ref", ("y",)),
-                     Evaluation("err", ("y",)), Evaluation("k", ("y",))]
+    assert order == [
+        Evaluation("plant", ("y",)),
+        Evaluation("ref", ("y",)),
+        Evaluation("err", ("y",)),
+        Evaluation("k", ("y",)),
+    ]
 
 
 def test_order_does_not_depend_on_insertion_or_connection_order(first_order):
@@ -246,8 +257,9 @@ def inner_loop() -> Diagram:
 
 
 def test_subsystem_ports_and_exact_direct_dependencies():
-    sub = Subsystem("ctrl", inner_loop(), inputs={"r": "err.u1", "v": "ff.u"},
-                    outputs={"y": "plant.y", "e": "err.y", "f": "ff.y"})
+    sub = Subsystem(
+        "ctrl", inner_loop(), inputs={"r": "err.u1", "v": "ff.u"}, outputs={"y": "plant.y", "e": "err.y", "f": "ff.y"}
+    )
     assert list(sub.input_ports) == ["r", "v"]
     assert list(sub.output_ports) == ["y", "e", "f"]
     assert sub.direct_dependencies("y") == ()
@@ -256,8 +268,7 @@ def test_subsystem_ports_and_exact_direct_dependencies():
 
 
 def test_subsystem_in_an_outer_feedback_makes_no_false_loop():
-    sub = Subsystem("ctrl", inner_loop(), inputs={"r": "err.u1", "v": "ff.u"},
-                    outputs={"y": "plant.y", "f": "ff.y"})
+    sub = Subsystem("ctrl", inner_loop(), inputs={"r": "err.u1", "v": "ff.u"}, outputs={"y": "plant.y", "f": "ff.y"})
     d = Diagram("outer")
     d.add(sub)
     d.add(Constant("ref", 1.0))

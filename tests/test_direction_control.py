@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import BlockError
-from components.direction_control import (DirectionControl, base_angle_limit, joint_references,
-                                          shape_factors)
+from components.direction_control import DirectionControl, base_angle_limit, joint_references, shape_factors
 from components.usm.so3 import axis_rotation, rot_to_quat
 
 TABLE_6_3 = {  # joints 3&4, 5&6, 7&8 (k = 2, 3, 4); joints 1&2 (k = 1) are always 1
@@ -27,13 +26,16 @@ def test_scaling_factors_match_table_6_3_to_two_decimals(shape, alpha):
     np.testing.assert_array_equal(np.round(g[1:], 2), TABLE_6_3[(shape, alpha)])
 
 
-@pytest.mark.parametrize("shape, alpha, expected_deg", [
-    ("uniform", 0.0, 45.0),                               # pi / 4
-    ("linear", 0.0, 72.0),                                # pi / 2.5
-    ("exponential", 0.1, 180.0 / (1 + np.exp(-0.1) + np.exp(-0.2) + np.exp(-0.3))),  # 51.9
-    ("exponential", 0.7, 90.0),                           # pi / 1.82 = 98.8 deg, capped
-    ("exponential", 1.5, 90.0),                           # pi / 1.28 = 140 deg, capped
-])
+@pytest.mark.parametrize(
+    "shape, alpha, expected_deg",
+    [
+        ("uniform", 0.0, 45.0),  # pi / 4
+        ("linear", 0.0, 72.0),  # pi / 2.5
+        ("exponential", 0.1, 180.0 / (1 + np.exp(-0.1) + np.exp(-0.2) + np.exp(-0.3))),  # 51.9
+        ("exponential", 0.7, 90.0),  # pi / 1.82 = 98.8 deg, capped
+        ("exponential", 1.5, 90.0),  # pi / 1.28 = 140 deg, capped
+    ],
+)
 def test_base_angle_saturation_per_shape(shape, alpha, expected_deg):
     limit = base_angle_limit(shape_factors(shape, 4, alpha), np.pi / 2)
     assert np.rad2deg(limit) == pytest.approx(expected_deg, rel=1e-12)
@@ -49,18 +51,34 @@ def test_uniform_shape_at_the_limit_bends_the_body_into_a_u():
 def test_joint_references_place_z_and_y_joints_and_saturate_both_signs():
     g = shape_factors("linear", 4)
     theta_ref = joint_references(np.array([-0.1, 5.0]), g, 1.0)
-    np.testing.assert_allclose(theta_ref[0::2], g * 1.0)      # z-joints 1, 3, 5, 7: saturated
-    np.testing.assert_allclose(theta_ref[1::2], g * -0.1)     # y-joints 2, 4, 6, 8
+    np.testing.assert_allclose(theta_ref[0::2], g * 1.0)  # z-joints 1, 3, 5, 7: saturated
+    np.testing.assert_allclose(theta_ref[1::2], g * -0.1)  # y-joints 2, 4, 6, 8
     assert joint_references(np.array([-3.0, 0.0]), g, 1.0)[1] == -1.0
 
 
-def outputs(roll, x_ref_I, *, heading=0.0, pitch=0.0, omega_e=np.zeros(3), omega_ref_e=np.zeros(3),
-            alpha_ref_e=np.zeros(3), **params):
+def outputs(
+    roll,
+    x_ref_I,
+    *,
+    heading=0.0,
+    pitch=0.0,
+    omega_e=np.zeros(3),
+    omega_ref_e=np.zeros(3),
+    alpha_ref_e=np.zeros(3),
+    **params,
+):
     block = DirectionControl(**params)
     R_I_e = axis_rotation(2, heading) @ axis_rotation(1, pitch) @ axis_rotation(0, roll)
-    out = block.compute_outputs(0.0, {"q_e": rot_to_quat(R_I_e), "nu_e": np.concatenate([np.zeros(3), omega_e]),
-                                      "x_ref_I": np.asarray(x_ref_I, float), "omega_ref_e": omega_ref_e,
-                                      "alpha_ref_e": alpha_ref_e})
+    out = block.compute_outputs(
+        0.0,
+        {
+            "q_e": rot_to_quat(R_I_e),
+            "nu_e": np.concatenate([np.zeros(3), omega_e]),
+            "x_ref_I": np.asarray(x_ref_I, float),
+            "omega_ref_e": omega_ref_e,
+            "alpha_ref_e": alpha_ref_e,
+        },
+    )
     return R_I_e, out
 
 
@@ -136,8 +154,7 @@ def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
     module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
     d = build_diagram(module, {"shape": "linear", "thrust": "surge-ee"})
     assert isinstance(d.blocks["direction"], DirectionControl)
-    result = Simulation(d, 0.001, record=["plant.p_e", "direction.phi", "plant.theta"],
-                        record_interval=0.1).run(20.0)
+    result = Simulation(d, 0.001, record=["plant.p_e", "direction.phi", "plant.theta"], record_interval=0.1).run(20.0)
     p_e, phi, theta = result["plant.p_e"], result["direction.phi"][:, 0], result["plant.theta"]
     assert p_e[-1, 1] < 6.5 and p_e[-1, 2] > -4.4  # from y = 10, z = -5 towards the path
     assert phi[-1] < 0.5 * phi[0]

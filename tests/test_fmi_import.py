@@ -22,8 +22,14 @@ from fmus.testmodels.models import INT_TYPES, ball_events, wrap
 H = 2.0**-6
 """A communication step that both masters pass on exactly."""
 
-ALL = [("1.0", "cs", "cs"), ("1.0", "me", "me"), ("2.0", "both", "cs"), ("2.0", "both", "me"),
-       ("3.0", "both", "cs"), ("3.0", "both", "me")]
+ALL = [
+    ("1.0", "cs", "cs"),
+    ("1.0", "me", "me"),
+    ("2.0", "both", "cs"),
+    ("2.0", "both", "me"),
+    ("3.0", "both", "cs"),
+    ("3.0", "both", "me"),
+]
 """(version, the FMU's kinds, the kind FmuBlock runs): every version x kind."""
 CS = [case for case in ALL if case[2] == "cs"]
 ME = [case for case in ALL if case[2] == "me"]
@@ -46,14 +52,16 @@ def simulate(block: FmuBlock, t_end: float, step: float = H, **options) -> tuple
 
 
 def fmpy_run(path, kind: str, t_end: float, step: float = H, **kwargs):
-    return fmpy.simulate_fmu(str(path), fmi_type=FMI_TYPE[kind], stop_time=t_end, output_interval=step,
-                             record_events=False, **kwargs)
+    return fmpy.simulate_fmu(
+        str(path), fmi_type=FMI_TYPE[kind], stop_time=t_end, output_interval=step, record_events=False, **kwargs
+    )
 
 
 # ----- co-simulation against fmpy, bit for bit ----------------------------------------------------
 @pytest.mark.parametrize("version, fmu_kind, kind", CS, ids=ids(CS))
-@pytest.mark.parametrize("model, outputs", [("lag", ["y"]), ("staircase", ["counter", "value"]),
-                                            ("ball", ["h", "v"]), ("stepout", ["y"])])
+@pytest.mark.parametrize(
+    "model, outputs", [("lag", ["y"]), ("staircase", ["counter", "value"]), ("ball", ["h", "v"]), ("stepout", ["y"])]
+)
 def test_co_simulation_equals_fmpy_bit_for_bit(c_fmu, version, fmu_kind, kind, model, outputs):
     path = c_fmu(model, version, fmu_kind)
     ours, _ = simulate(FmuBlock("m", path, kind=kind), 2.0)
@@ -79,10 +87,10 @@ def test_outputs_computed_only_in_do_step_are_not_silenced(c_fmu, version, fmu_k
 
 # ----- model exchange: events, within tolerances -------------------------------------------------
 @pytest.mark.parametrize("version, fmu_kind, kind", ME, ids=ids(ME))
-@pytest.mark.parametrize("integrator, options, tolerance",
-                         [("cvode", {"rtol": 1e-10}, 2e-6), ("rk4", {"substeps": 8}, 1e-8)])
-def test_bouncing_ball_bounces_at_the_right_times(c_fmu, version, fmu_kind, kind, integrator, options,
-                                                  tolerance):
+@pytest.mark.parametrize(
+    "integrator, options, tolerance", [("cvode", {"rtol": 1e-10}, 2e-6), ("rk4", {"substeps": 8}, 1e-8)]
+)
+def test_bouncing_ball_bounces_at_the_right_times(c_fmu, version, fmu_kind, kind, integrator, options, tolerance):
     """h(t) against the analytic solution on a grid that holds the bounces; the bounce times are
     located to 1e-10 s (rk4 bisection) or by CVODE's root finding."""
     block = FmuBlock("ball", c_fmu("ball", version, fmu_kind), kind=kind, integrator=integrator, **options)
@@ -107,8 +115,9 @@ STAIRCASE = [(*case, integrator) for case in ALL for integrator in (("cvode", "r
 """Every version x kind, model exchange with both integrators (co-simulation has none of ours)."""
 
 
-@pytest.mark.parametrize("version, fmu_kind, kind, integrator", STAIRCASE,
-                         ids=[f"{v}-{k}-{i}" for v, _, k, i in STAIRCASE])
+@pytest.mark.parametrize(
+    "version, fmu_kind, kind, integrator", STAIRCASE, ids=[f"{v}-{k}-{i}" for v, _, k, i in STAIRCASE]
+)
 def test_staircase_counts_time_events(c_fmu, version, fmu_kind, kind, integrator):
     options = {"integrator": integrator} if kind == "me" else {}
     block = FmuBlock("s", c_fmu("staircase", version, fmu_kind), kind=kind, **options)
@@ -143,13 +152,28 @@ def test_fmi1_discard_is_an_error(c_fmu):
 
 # ----- every variable type -----------------------------------------------------------------------
 def typed_inputs(version: str) -> dict[str, np.ndarray]:
-    values = {"u_real": np.array([1.25]), "u_integer": np.array([-7]), "u_boolean": np.array([True]),
-              "u_enum": np.array([3])}
+    values = {
+        "u_real": np.array([1.25]),
+        "u_integer": np.array([-7]),
+        "u_boolean": np.array([True]),
+        "u_enum": np.array([3]),
+    }
     if version == "3.0":
         values["u_float32"] = np.array([0.1])
-        values.update({f"u_{t.lower()}": np.array([v]) for t, v in
-                       (("Int8", 127), ("UInt8", 255), ("Int16", -32768), ("UInt16", 9), ("UInt32", 2**32 - 1),
-                        ("Int64", 2**62 + 1), ("UInt64", 2**62))})
+        values.update(
+            {
+                f"u_{t.lower()}": np.array([v])
+                for t, v in (
+                    ("Int8", 127),
+                    ("UInt8", 255),
+                    ("Int16", -32768),
+                    ("UInt16", 9),
+                    ("UInt32", 2**32 - 1),
+                    ("Int64", 2**62 + 1),
+                    ("UInt64", 2**62),
+                )
+            }
+        )
     return values
 
 
@@ -161,8 +185,9 @@ def test_every_variable_type_in_and_out(c_fmu, version, fmu_kind, kind):
         y = drive_block(block, lambda t: u, 2, 0.5)[-1]
         assert block.output_ports["y_real"].type == "real" and block.output_ports["y_integer"].type == "integer"
         assert block.output_ports["y_boolean"].type == "boolean" and block.output_ports["y_enum"].type == "integer"
-        assert sorted(block.unported) == sorted(["u_string", "y_string"]
-                                                + (["u_binary", "y_binary"] if version == "3.0" else []))
+        assert sorted(block.unported) == sorted(
+            ["u_string", "y_string"] + (["u_binary", "y_binary"] if version == "3.0" else [])
+        )
         assert y["y_real"][0] == 2.0 * 1.25 + 0.5 and y["y_integer"][0] == -7 + 1
         assert y["y_boolean"].tolist() == [False] and y["y_enum"][0] == 1  # high -> off
         assert y["y_integer"].dtype == np.int64 and y["y_boolean"].dtype == bool
@@ -190,8 +215,12 @@ def test_types_agree_with_fmpy(c_fmu, version, fmu_kind, kind):
 
 @pytest.mark.parametrize("version, fmu_kind, kind", ALL, ids=ids(ALL))
 def test_parameters_of_every_type_and_tunable_ones_during_a_run(c_fmu, version, fmu_kind, kind):
-    block = FmuBlock("t", c_fmu("types", version, fmu_kind), kind=kind,
-                     parameters={"p_integer": 5, "p_boolean": False, "p_string": "pre-"})
+    block = FmuBlock(
+        "t",
+        c_fmu("types", version, fmu_kind),
+        kind=kind,
+        parameters={"p_integer": 5, "p_boolean": False, "p_string": "pre-"},
+    )
     try:
         assert block.parameter("p_string") == "pre-" and block.parameter("offset") == 0.5
         with pytest.raises(FmuVariableError, match=r"parameter 'p_integer' \((Integer|Int32)\): 2.5 does not fit"):
@@ -238,8 +267,7 @@ def nodeps_loop(c_fmu, version: str, feedthrough: str = "declared") -> Diagram:
     """Two FMUs without dependency information, each feeding the other through y2 = x + gain u."""
     d = Diagram("loop")
     for name in ("a", "b"):
-        d.add(FmuBlock(name, c_fmu("nodeps", version, "cs" if version == "1.0" else "both"),
-                       feedthrough=feedthrough))
+        d.add(FmuBlock(name, c_fmu("nodeps", version, "cs" if version == "1.0" else "both"), feedthrough=feedthrough))
     d.connect("a.y2", "b.u")
     d.connect("b.y2", "a.u")
     return d
@@ -255,8 +283,9 @@ def reference_jacobi(c_fmu, version: str, steps: int, h: float) -> list[tuple[fl
     fmus = [instantiate_fmu(f, md, "CoSimulation") for f in folders]
     vr = {v.name: v.valueReference for v in md.modelVariables}
     get = (lambda f, n: f.getReal([vr[n]])[0]) if version == "2.0" else (lambda f, n: f.getFloat64([vr[n]])[0])
-    put = (lambda f, n, x: f.setReal([vr[n]], [x])) if version == "2.0" else \
-        (lambda f, n, x: f.setFloat64([vr[n]], [x]))
+    put = (
+        (lambda f, n, x: f.setReal([vr[n]], [x])) if version == "2.0" else (lambda f, n, x: f.setFloat64([vr[n]], [x]))
+    )
     for fmu in fmus:
         if version == "2.0":
             fmu.setupExperiment(startTime=0.0)
@@ -342,8 +371,11 @@ def test_fmi1_has_no_fmu_state(c_fmu):
 
 
 def test_kind_auto_prefers_co_simulation(c_fmu):
-    for path, expected in ((c_fmu("lag", "2.0"), "cs"), (c_fmu("lag", "1.0", "me"), "me"),
-                           (c_fmu("lag", "3.0", "me"), "me")):
+    for path, expected in (
+        (c_fmu("lag", "2.0"), "cs"),
+        (c_fmu("lag", "1.0", "me"), "me"),
+        (c_fmu("lag", "3.0", "me"), "me"),
+    ):
         block = FmuBlock("lag", path)
         assert block.kind == expected, path
         block.terminate()
@@ -355,8 +387,9 @@ def test_clocks_are_refused_clearly(c_fmu):
 
 
 @pytest.mark.parametrize("version, fmu_kind", [("1.0", "cs"), ("2.0", "both"), ("3.0", "both")])
-@pytest.mark.parametrize("mode, call, status", [(1, "DoStep", 2), (2, "DoStep", 3), (3, "DoStep", 4),
-                                                (7, "GetReal", 3)])
+@pytest.mark.parametrize(
+    "mode, call, status", [(1, "DoStep", 2), (2, "DoStep", 3), (3, "DoStep", 4), (7, "GetReal", 3)]
+)
 def test_failing_fmus_name_the_call_and_keep_the_partial_result(c_fmu, version, fmu_kind, mode, call, status):
     prefix = {"1.0": "fmi", "2.0": "fmi2", "3.0": "fmi3"}[version]
     call = f"{prefix}{'GetFloat64' if version == '3.0' and call == 'GetReal' else call}"

@@ -67,9 +67,14 @@ def gone(pid: int, within: float = 5.0) -> bool:
 def loop(block) -> Diagram:
     """ref -> err -> k -> block.u, block.y -> err: a feedback loop through the FMU."""
     d = Diagram("loop")
-    d.add(Constant("ref", value=1.0)); d.add(Sum("err", signs="+-")); d.add(Gain("k", gain=3.0)); d.add(block)
-    d.connect("ref.y", "err.u1"); d.connect(f"{block.name}.y", "err.u2")
-    d.connect("err.y", "k.u"); d.connect("k.y", f"{block.name}.u")
+    d.add(Constant("ref", value=1.0))
+    d.add(Sum("err", signs="+-"))
+    d.add(Gain("k", gain=3.0))
+    d.add(block)
+    d.connect("ref.y", "err.u1")
+    d.connect(f"{block.name}.y", "err.u2")
+    d.connect("err.y", "k.u")
+    d.connect("k.y", f"{block.name}.u")
     return d
 
 
@@ -138,8 +143,9 @@ def test_call_timeout_needs_isolation_and_a_positive_value(c_fmu, private_tempdi
 def test_errors_in_the_host_arrive_as_the_same_exceptions(c_fmu, private_tempdir):
     path = c_fmu("faulty", "2.0")
     for mode in (2, 7):  # an Error status from doStep, from getReal
-        errors = [run_failing(FmuBlock("bad", path, parameters={"mode": mode}, isolate=isolate))
-                  for isolate in (False, True)]
+        errors = [
+            run_failing(FmuBlock("bad", path, parameters={"mode": mode}, isolate=isolate)) for isolate in (False, True)
+        ]
         assert type(errors[1].__cause__) is type(errors[0].__cause__) is FmuCallError
         assert str(errors[1]) == str(errors[0]) and errors[1].__cause__.call == errors[0].__cause__.call
         assert_results_equal(errors[1].result, errors[0].result)
@@ -164,9 +170,19 @@ def test_an_isolated_lag_gives_the_in_process_results_bit_for_bit(c_fmu, private
     results, mirrored = [], []
     for isolate in (False, True):
         block = FmuBlock("lag", path, parameters={"T": 0.3}, isolate=isolate)
-        mirrored.append((block.kind, block.fmi_version, block.input_ports, block.output_ports, block.parameters,
-                         block.undeclared_outputs, block.unported, block.can_get_set_state,
-                         block.model_description.guid))
+        mirrored.append(
+            (
+                block.kind,
+                block.fmi_version,
+                block.input_ports,
+                block.output_ports,
+                block.parameters,
+                block.undeclared_outputs,
+                block.unported,
+                block.can_get_set_state,
+                block.model_description.guid,
+            )
+        )
         sim = Simulation(loop(block), step=0.01)
         results.append(sim.run(2.0))
         sim.terminate()
@@ -179,13 +195,20 @@ def test_an_isolated_lag_gives_the_in_process_results_bit_for_bit(c_fmu, private
 def test_feedthrough_and_model_exchange_through_the_proxy(c_fmu, private_tempdir):
     """Every input type, direct feedthrough, inputs that change or stay (the outputs are not taken
     from a do_step ahead), and model exchange integrated in the host."""
+
     def inputs(t):
         k = int(round(t / 0.1))
-        return {"u_real": np.array([0.5 * (k // 3)]), "u_integer": np.array([k // 2]),
-                "u_boolean": np.array([k % 4 == 0]), "u_enum": np.array([1 + k % 3])}
+        return {
+            "u_real": np.array([0.5 * (k // 3)]),
+            "u_integer": np.array([k // 2]),
+            "u_boolean": np.array([k % 4 == 0]),
+            "u_enum": np.array([1 + k % 3]),
+        }
 
-    for model, kind, options, feed in (("types", "cs", {"parameters": {"k": 3.0}}, inputs),
-                                       ("ball", "me", {"kind": "me", "integrator": "cvode"}, lambda t: {})):
+    for model, kind, options, feed in (
+        ("types", "cs", {"parameters": {"k": 3.0}}, inputs),
+        ("ball", "me", {"kind": "me", "integrator": "cvode"}, lambda t: {}),
+    ):
         traces = []
         for isolate in (False, True):
             block = FmuBlock("m", c_fmu(model, "2.0"), isolate=isolate, **options)
@@ -222,8 +245,7 @@ def test_the_isolated_fmu_plant_gives_the_native_closed_loop_bit_for_bit(tmp_pat
     fmu = export_fmu("components.snake_model:SnakeModel", tmp_path / "SnakeModel.fmu")
     diagram = ROOT / "diagrams" / "path_following.py"
     native, _ = run_file(diagram, scenario="6.2-linear", t_end=0.3)
-    isolated, summary = run_file(diagram, scenario="6.2-linear", t_end=0.3, swaps={"plant": fmu},
-                                 isolate_fmus=True)
+    isolated, summary = run_file(diagram, scenario="6.2-linear", t_end=0.3, swaps={"plant": fmu}, isolate_fmus=True)
     assert summary["swaps"] == {"plant": str(fmu)}
     assert_results_equal(isolated, native, rtol=0, atol=0)
 
@@ -231,8 +253,20 @@ def test_the_isolated_fmu_plant_gives_the_native_closed_loop_bit_for_bit(tmp_pat
 # ----- the command line ---------------------------------------------------------------------------
 def test_cosim_run_isolate_fmus_writes_the_partial_result_of_a_crash(c_fmu, tmp_path, private_tempdir, capsys):
     out = tmp_path / "out"
-    code = main(["run", str(FAULTY_LOOP), "--scenario", "crash", "--plant", str(c_fmu("faulty", "2.0")),
-                 "--isolate-fmus", "--out", str(out), "--no-progress"])
+    code = main(
+        [
+            "run",
+            str(FAULTY_LOOP),
+            "--scenario",
+            "crash",
+            "--plant",
+            str(c_fmu("faulty", "2.0")),
+            "--isolate-fmus",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 1 and "cosim: error:" in err and "fmi2DoStep failed" in err and "SIGSEGV" in err
     result = Result.load(out / "result.npz")
@@ -256,10 +290,30 @@ def test_cosim_sweep_isolate_fmus_reaches_the_runs(monkeypatch):
 def test_a_sweep_with_isolated_fmus_survives_a_crashing_scenario(c_fmu, tmp_path):
     """Without isolation the segfault ends the sweep process (exit -11) with nothing written."""
     out = tmp_path / "sweep"
-    done = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(FAULTY_LOOP), "--scenarios", "*",
-                           "--jobs", "1", "--plant", str(c_fmu("faulty", "2.0")), "--isolate-fmus", "--out", str(out),
-                           "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=120,
-                          env=dict(os.environ, TMPDIR=str(tmp_path)))
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cosim.cli",
+            "sweep",
+            str(FAULTY_LOOP),
+            "--scenarios",
+            "*",
+            "--jobs",
+            "1",
+            "--plant",
+            str(c_fmu("faulty", "2.0")),
+            "--isolate-fmus",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, TMPDIR=str(tmp_path)),
+    )
     assert done.returncode == 1, done.stderr
     assert "crash" in done.stderr and "SIGSEGV" in done.stderr
     assert (out / "ok" / "result.npz").is_file() and Result.load(out / "ok" / "result.npz").t[-1] == 1.0
@@ -283,8 +337,13 @@ time.sleep(120)
 def start_holder(path: Path, isolate: bool, tempdir: Path) -> tuple[subprocess.Popen, int]:
     """A process holding an FMU (isolated or not; a faulty one hangs in doStep), and its host's pid
     (0 when not isolated)."""
-    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(path), "1" if isolate else "0"], cwd=ROOT,
-                              stdout=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tempdir)))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLDER, str(path), "1" if isolate else "0"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, TMPDIR=str(tempdir)),
+    )
     line = holder.stdout.readline()
     assert line, "the holder process did not start"
     return holder, int(line)
@@ -330,10 +389,28 @@ def test_stale_folders_of_killed_processes_are_removed_at_the_next_extraction(c_
 
 @pytest.mark.parametrize("isolate", [False, True], ids=["in-process", "isolated"])
 def test_a_sigtermed_cosim_run_leaves_no_extraction_folder(c_fmu, tmp_path, private_tempdir, isolate):
-    command = [sys.executable, "-m", "cosim.cli", "run", str(FIRST_ORDER), "--swap", f"plant={c_fmu('lag', '2.0')}",
-               "--t-end", "10000", "--no-progress", "--out", str(tmp_path / "out")] + (["--isolate-fmus"] * isolate)
-    run = subprocess.Popen(command, cwd=ROOT, env=dict(os.environ, TMPDIR=str(private_tempdir)),
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    command = [
+        sys.executable,
+        "-m",
+        "cosim.cli",
+        "run",
+        str(FIRST_ORDER),
+        "--swap",
+        f"plant={c_fmu('lag', '2.0')}",
+        "--t-end",
+        "10000",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "out"),
+    ] + (["--isolate-fmus"] * isolate)
+    run = subprocess.Popen(
+        command,
+        cwd=ROOT,
+        env=dict(os.environ, TMPDIR=str(private_tempdir)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while not folders(private_tempdir):
@@ -387,8 +464,9 @@ def test_fmi_variables_by_name_through_the_proxy(c_fmu, private_tempdir):
             block.set_variable("k", 2.5)
             with pytest.raises(FmuVariableError) as info:
                 block.variable_port("nothing")
-            seen.append((block.variable_port("u.real"), block.variable_port("y.uint8"), block.parameter("k"),
-                         str(info.value)))
+            seen.append(
+                (block.variable_port("u.real"), block.variable_port("y.uint8"), block.parameter("k"), str(info.value))
+            )
         finally:
             block.terminate()
     assert seen[1] == seen[0] and seen[0][2] == 2.5

@@ -44,8 +44,10 @@ def make_zip(path: Path, entries: dict[str, str]) -> Path:
 
 
 def fmu_with(tmp_path: Path, version: str = "2.0", interface: str = COSIMULATION, **extra: str) -> Path:
-    return make_zip(tmp_path / "model.fmu",
-                    {"modelDescription.xml": DESCRIPTION.format(version=version, interface=interface), **extra})
+    return make_zip(
+        tmp_path / "model.fmu",
+        {"modelDescription.xml": DESCRIPTION.format(version=version, interface=interface), **extra},
+    )
 
 
 def assert_refused(path: Path, private_tempdir: Path, error: type, words: str, **options) -> None:
@@ -78,32 +80,57 @@ def test_model_description_that_is_not_xml(tmp_path, private_tempdir):
 
 @pytest.mark.parametrize("version", ["4.0", "0.9"])
 def test_fmi_versions_other_than_1_2_3(tmp_path, private_tempdir, version):
-    assert_refused(fmu_with(tmp_path, version=version), private_tempdir, FmuFileError,
-                   f"FMI version '{version}' is not supported \\(FMI 1.0, 2.0 and 3.0 are\\)")
+    assert_refused(
+        fmu_with(tmp_path, version=version),
+        private_tempdir,
+        FmuFileError,
+        f"FMI version '{version}' is not supported \\(FMI 1.0, 2.0 and 3.0 are\\)",
+    )
 
 
 def test_co_simulation_asked_of_a_model_exchange_only_fmu(tmp_path, private_tempdir):
-    assert_refused(fmu_with(tmp_path, interface=MODEL_EXCHANGE), private_tempdir, FmuUnsupportedError,
-                   "kind 'cs' asked for, but the FMU has only model exchange", kind="cs")
+    assert_refused(
+        fmu_with(tmp_path, interface=MODEL_EXCHANGE),
+        private_tempdir,
+        FmuUnsupportedError,
+        "kind 'cs' asked for, but the FMU has only model exchange",
+        kind="cs",
+    )
 
 
 def test_neither_interface(tmp_path, private_tempdir):
-    assert_refused(fmu_with(tmp_path, interface=""), private_tempdir, FmuUnsupportedError,
-                   "neither a co-simulation nor a model-exchange interface")
+    assert_refused(
+        fmu_with(tmp_path, interface=""),
+        private_tempdir,
+        FmuUnsupportedError,
+        "neither a co-simulation nor a model-exchange interface",
+    )
 
 
 def test_unknown_kind_and_feedthrough(tmp_path, private_tempdir):
     assert_refused(fmu_with(tmp_path), private_tempdir, FmuError, "kind must be one of auto, cs, me", kind="both")
-    assert_refused(fmu_with(tmp_path), private_tempdir, FmuError, "feedthrough must be one of declared, none, all",
-                   feedthrough="some")
+    assert_refused(
+        fmu_with(tmp_path),
+        private_tempdir,
+        FmuError,
+        "feedthrough must be one of declared, none, all",
+        feedthrough="some",
+    )
 
 
 def test_missing_binary_for_this_platform(tmp_path, private_tempdir):
     assert_refused(fmu_with(tmp_path), private_tempdir, FmuFileError, "no binary .*binaries/linux64/m.so")
 
 
-@pytest.mark.parametrize("entry", ["/tmp/cosim_evil_absolute.txt", "../cosim_evil_parent.txt",
-                                   "resources/../../cosim_evil_deep.txt", "C:/cosim_evil_drive.txt"])
+@pytest.mark.parametrize(
+    "entry",
+    [
+        "/tmp/cosim_evil_absolute.txt",
+        "../cosim_evil_parent.txt",
+        "resources/../../cosim_evil_deep.txt",
+        "C:/cosim_evil_drive.txt",
+    ],
+)
 def test_archive_entries_outside_the_folder_are_refused(tmp_path, private_tempdir, entry):
     path = fmu_with(tmp_path, **{entry: "evil"})
     assert_refused(path, private_tempdir, FmuFileError, "absolute paths or '..' are refused")

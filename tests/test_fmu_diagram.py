@@ -30,8 +30,10 @@ SNAKE_START = {"p0": [0.0, 10.0, -5.0], "nu0": [0.45, 0.0, 0.0, 0.0, 0.0, 0.0]}
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("diagram_fmus")
-    return {"integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu"),
-            "snake": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu")}
+    return {
+        "integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu"),
+        "snake": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu"),
+    }
 
 
 def first_order(**params) -> Diagram:

@@ -112,14 +112,17 @@ def test_cli_export_fmu_with_set(tmp_path, capsys):
     assert parameters == {"x0[1]": "1.5", "x0[2]": "2.5"}
 
 
-@pytest.mark.parametrize("target, arguments, words", [
-    ("cosim.library", {}, "MODULE:CLASS"),
-    ("cosim.library:NoSuchBlock", {}, "no class 'NoSuchBlock'"),
-    ("cosim.errors:CosimError", {}, "not a subclass of cosim.Block"),
-    ("cosim.library:Integrator", {"no_such_argument": 1}, "no_such_argument"),
-    ("fmus.example_blocks:MassSpringDamper", {"m": -1.0}, "mass m must be positive"),
-    ("cosim.library:Constant", {"value": Fraction(1, 3)}, "must be plain Python literals"),
-])
+@pytest.mark.parametrize(
+    "target, arguments, words",
+    [
+        ("cosim.library", {}, "MODULE:CLASS"),
+        ("cosim.library:NoSuchBlock", {}, "no class 'NoSuchBlock'"),
+        ("cosim.errors:CosimError", {}, "not a subclass of cosim.Block"),
+        ("cosim.library:Integrator", {"no_such_argument": 1}, "no_such_argument"),
+        ("fmus.example_blocks:MassSpringDamper", {"m": -1.0}, "mass m must be positive"),
+        ("cosim.library:Constant", {"value": Fraction(1, 3)}, "must be plain Python literals"),
+    ],
+)
 def test_export_errors_name_the_block_and_the_reason(tmp_path, target, arguments, words):
     with pytest.raises(FmuExportError, match=words):
         export_fmu(target, tmp_path / "x.fmu", arguments)
@@ -138,10 +141,12 @@ def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_pat
         "from fmpy import simulate_fmu\n"
         f"r = simulate_fmu({str(fmus['msd'])!r}, stop_time=1.0, output_interval=0.01, step_size=0.01)\n"
         "print(repr(float(r['x[1]'][-1])))\n"
-        "print(sys.modules['cosim'].__file__)\n")
+        "print(sys.modules['cosim'].__file__)\n"
+    )
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr
     position, cosim_file = done.stdout.split()
     assert "resources" in cosim_file and not cosim_file.startswith(str(PROJECT))
@@ -165,12 +170,15 @@ def test_imported_ports_parameters_and_dependencies(fmus):
         block.terminate()
 
 
-@pytest.mark.parametrize("key, native, inputs", [
-    ("integrator", lambda: Integrator("n", x0=[1.0, 2.0]), lambda t: {"u": np.array([np.sin(t), np.cos(3 * t)])}),
-    ("msd", lambda: MassSpringDamper("n", **MSD_ARGS), force),
-    ("delay", lambda: UnitDelay("n", x0=1.0 / 3.0), lambda t: {"u": np.array([t * t])}),
-    ("gain", lambda: Gain("n", [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]), lambda t: {"u": np.array([t, 1.0 - t])}),
-])
+@pytest.mark.parametrize(
+    "key, native, inputs",
+    [
+        ("integrator", lambda: Integrator("n", x0=[1.0, 2.0]), lambda t: {"u": np.array([np.sin(t), np.cos(3 * t)])}),
+        ("msd", lambda: MassSpringDamper("n", **MSD_ARGS), force),
+        ("delay", lambda: UnitDelay("n", x0=1.0 / 3.0), lambda t: {"u": np.array([t * t])}),
+        ("gain", lambda: Gain("n", [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]), lambda t: {"u": np.array([t, 1.0 - t])}),
+    ],
+)
 def test_round_trip_matches_the_native_block_bit_for_bit(fmus, key, native, inputs):
     block = FmuBlock("imported", fmus[key])
     try:
@@ -252,8 +260,9 @@ def test_unknown_or_misshaped_parameter_is_named(fmus):
 def test_a_failed_fmi_call_names_the_fmu_the_instance_and_the_call(fmus):
     block = FmuBlock("bad_mass", fmus["msd"], parameters={"m": -1.0})
     try:
-        with pytest.raises(FmuCallError, match="MassSpringDamper.fmu' \\(instance 'bad_mass'\\): "
-                                               "fmi2EnterInitializationMode failed") as info:
+        with pytest.raises(
+            FmuCallError, match="MassSpringDamper.fmu' \\(instance 'bad_mass'\\): fmi2EnterInitializationMode failed"
+        ) as info:
             block.initialize(0.0)
         assert info.value.call == "fmi2EnterInitializationMode" and info.value.instance == "bad_mass"
         assert info.value.status == 4 and "mass m must be positive" in str(info.value)
@@ -306,8 +315,11 @@ def patched(fmu: Path, out: Path, edit) -> Path:
 
 def test_outputs_without_dependencies_have_no_feedthrough_unless_told(fmus, tmp_path):
     """As other masters run them: outputs from the last doStep; "all" is FMI 2.0's strict reading."""
-    path = patched(fmus["msd"], tmp_path / "nodeps.fmu",
-                   lambda text: re.sub(r' dependencies="[^"]*"( dependenciesKind="[^"]*")?', "", text))
+    path = patched(
+        fmus["msd"],
+        tmp_path / "nodeps.fmu",
+        lambda text: re.sub(r' dependencies="[^"]*"( dependenciesKind="[^"]*")?', "", text),
+    )
     for feedthrough, expected in (("declared", ()), ("none", ()), ("all", ("f",))):
         block = FmuBlock("msd", path, feedthrough=feedthrough)
         try:
@@ -323,8 +335,11 @@ def test_outputs_without_dependencies_have_no_feedthrough_unless_told(fmus, tmp_
 
 
 def test_fmu_that_can_get_but_not_serialise_its_state(fmus, tmp_path):
-    path = patched(fmus["msd"], tmp_path / "handles.fmu",
-                   lambda text: text.replace('canSerializeFMUstate="true"', 'canSerializeFMUstate="false"'))
+    path = patched(
+        fmus["msd"],
+        tmp_path / "handles.fmu",
+        lambda text: text.replace('canSerializeFMUstate="true"', 'canSerializeFMUstate="false"'),
+    )
     block = FmuBlock("msd", path)
     try:
         run(block, force, 20)
@@ -338,8 +353,11 @@ def test_fmu_that_can_get_but_not_serialise_its_state(fmus, tmp_path):
 
 
 def test_fmu_that_cannot_get_its_state_says_so(fmus, tmp_path):
-    path = patched(fmus["msd"], tmp_path / "stateless.fmu",
-                   lambda text: text.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'))
+    path = patched(
+        fmus["msd"],
+        tmp_path / "stateless.fmu",
+        lambda text: text.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'),
+    )
     block = FmuBlock("msd", path)
     try:
         block.initialize(0.0)
@@ -353,7 +371,11 @@ def test_variable_names_are_grouped_into_identifier_ports():
     names = ["body.v[2]", "body.v[1]", "K[1,2]", "K[1,1]", "K[2,1]", "K[2,2]", "der(h)", "3d"]
     groups = group_variables([SimpleNamespace(name=n, shape=(), type="Real") for n in names], Path("x.fmu"), "x")
     assert {name: group.shape for name, group in groups.items()} == {
-        "body_v": (2,), "K": (2, 2), "der_h_": (), "_3d": ()}
+        "body_v": (2,),
+        "K": (2, 2),
+        "der_h_": (),
+        "_3d": (),
+    }
     assert [v.name for v in groups["body_v"].variables] == ["body.v[1]", "body.v[2]"]
     assert [v.name for v in groups["K"].variables] == ["K[1,1]", "K[1,2]", "K[2,1]", "K[2,2]"]
 

@@ -25,15 +25,17 @@ HEAVY = {**START, "variant": "heavy"}
 @pytest.fixture(scope="module")
 def snake_fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("snake")
-    return {"standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu", START),
-            "heavy": export_fmu("components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", HEAVY,
-                                model_name="SnakeHeavy")}
+    return {
+        "standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu", START),
+        "heavy": export_fmu(
+            "components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", HEAVY, model_name="SnakeHeavy"
+        ),
+    }
 
 
 def actuation(t: float) -> dict[str, np.ndarray]:
     """Thrust on every thruster and a travelling wave of joint torques [N, N m]."""
-    return {"u": 2.0 + np.sin(5.0 * t + np.arange(7.0)),
-            "tau": 3.0 * np.sin(2.0 * np.pi * t - 0.7 * np.arange(8.0))}
+    return {"u": 2.0 + np.sin(5.0 * t + np.arange(7.0)), "tau": 3.0 * np.sin(2.0 * np.pi * t - 0.7 * np.arange(8.0))}
 
 
 def run(block, n_steps: int, t0: float = 0.0, initialize: bool = True) -> list[dict[str, np.ndarray]]:
@@ -105,9 +107,26 @@ def test_snake_fmu_runs_under_fmpy_simulate(snake_fmus, tmp_path):
     """The fmpy command line in a fresh process (numba compiles the bundled sources: ~15 s)."""
     out = tmp_path / "result.csv"
     fmpy = Path(sys.executable).parent / "fmpy"
-    done = subprocess.run([str(fmpy), "simulate", str(snake_fmus["standard"]), "--stop-time", "0.02",
-                           "--output-interval", "0.001", "--start-values", "tau[1]", "2.0",
-                           "--output-file", str(out)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [
+            str(fmpy),
+            "simulate",
+            str(snake_fmus["standard"]),
+            "--stop-time",
+            "0.02",
+            "--output-interval",
+            "0.001",
+            "--start-values",
+            "tau[1]",
+            "2.0",
+            "--output-file",
+            str(out),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 21 and float(rows[-1]["time"]) == pytest.approx(0.02)

@@ -33,26 +33,27 @@ T_END = 2.0
 PLANT_START = ["p0", "q0", "theta0", "nu0", "theta_dot0"]
 
 
-
 def diagram_source(swap_parameters: str) -> str:
     """A diagram file that is ``diagrams/path_following.py`` with ``SWAP_PARAMETERS = <expression>``."""
-    return textwrap.dedent(f'''
+    return textwrap.dedent(f"""
         from cosim.diagram_file import load_diagram_file
 
         _base = load_diagram_file({str(PATH_FOLLOWING)!r})
         build, SIMULATION = _base.build, _base.SIMULATION
         list_scenarios, load_scenario = _base.list_scenarios, _base.load_scenario
         SWAP_PARAMETERS = {swap_parameters}
-    ''')
+    """)
 
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("swap_fmus")
-    return {"standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu"),
-            "heavy": export_fmu("components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", {"variant": "heavy"}),
-            "integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu"),
-            "effort3": export_fmu("components.effort:EffortMeter", out / "Effort3.fmu", {"n_thrusters": 3})}
+    return {
+        "standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu"),
+        "heavy": export_fmu("components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", {"variant": "heavy"}),
+        "integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu"),
+        "effort3": export_fmu("components.effort:EffortMeter", out / "Effort3.fmu", {"n_thrusters": 3}),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -83,15 +84,29 @@ def test_the_fmu_plant_gives_the_native_closed_loop_bit_for_bit(diagram_file, fm
 
 
 def test_cosim_run_with_plant_writes_the_native_results(diagram_file, fmus, native, tmp_path):
-    status = main(["run", str(diagram_file), "--scenario", SCENARIO, "--t-end", str(T_END), "--no-progress",
-                   "--plant", str(fmus["standard"]), "--out", str(tmp_path)])
+    status = main(
+        [
+            "run",
+            str(diagram_file),
+            "--scenario",
+            SCENARIO,
+            "--t-end",
+            str(T_END),
+            "--no-progress",
+            "--plant",
+            str(fmus["standard"]),
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert status == 0
     assert_results_equal(Result.load(tmp_path / "result.npz"), native)
     assert json.loads((tmp_path / "summary.json").read_text())["swaps"] == {"plant": str(fmus["standard"])}
 
 
 def test_the_heavy_fmu_equals_the_native_heavy_plant_and_differs_from_the_standard(
-        diagram_file, fmus, native, native_heavy):
+    diagram_file, fmus, native, native_heavy
+):
     assert_results_equal(run(diagram_file, {"plant": fmus["heavy"]}, variant="heavy"), native_heavy)
     deviation = abs(native_heavy["plant.p"] - native["plant.p"]).max()
     assert deviation > 1e-3, f"heavy and standard plants moved alike (max |dp| = {deviation} m)"
@@ -135,25 +150,33 @@ def test_fmu_without_the_ports_names_block_ports_and_file(diagram_file, fmus):
 
 
 def test_port_of_another_size_names_block_port_and_sizes(diagram_file, fmus):
-    with pytest.raises(FmuVariableError, match=r"Effort3.fmu' \(instance 'effort'\): input 'u' has 3 element\(s\), "
-                                               r"7 needed"):
+    with pytest.raises(
+        FmuVariableError,
+        match=r"Effort3.fmu' \(instance 'effort'\): input 'u' has 3 element\(s\), "
+        r"7 needed",
+    ):
         run(diagram_file, {"effort": fmus["effort3"]})
 
 
 def test_swap_parameters_the_native_block_lacks_are_named(tmp_path, fmus):
     path = tmp_path / "loop.py"
     path.write_text(diagram_source("{'plant': ['p0', 'p_zero']}"))
-    with pytest.raises(CosimError, match=r"SWAP_PARAMETERS of '.*loop.py' names parameters the native blocks do "
-                                         r"not have: 'plant.p_zero'"):
+    with pytest.raises(
+        CosimError,
+        match=r"SWAP_PARAMETERS of '.*loop.py' names parameters the native blocks do "
+        r"not have: 'plant.p_zero'",
+    ):
         run(path, {"plant": fmus["standard"]})
 
 
 def test_swap_parameter_the_fmu_lacks_is_named(tmp_path, fmus):
     # the first-order loop's gain block 'k' has the ports of the Integrator FMU (u, y) but not its parameters
     path = tmp_path / "first_order_swap.py"
-    path.write_text(f"from cosim.diagram_file import load_diagram_file\n"
-                    f"_base = load_diagram_file({str(PATH_FOLLOWING.with_name('first_order.py'))!r})\n"
-                    f"SIMULATION, build = _base.SIMULATION, _base.build\nSWAP_PARAMETERS = {{'k': ['gain']}}\n")
+    path.write_text(
+        f"from cosim.diagram_file import load_diagram_file\n"
+        f"_base = load_diagram_file({str(PATH_FOLLOWING.with_name('first_order.py'))!r})\n"
+        f"SIMULATION, build = _base.SIMULATION, _base.build\nSWAP_PARAMETERS = {{'k': ['gain']}}\n"
+    )
     with pytest.raises(FmuVariableError, match=r"Integrator.fmu' \(instance 'k'\): no parameter 'gain'"):
         run_file(path, t_end=0.01, swaps={"k": fmus["integrator"]})
 
@@ -183,11 +206,14 @@ def test_run_removes_the_extracted_fmu(diagram_file, fmus, tmp_path, monkeypatch
     assert list(private.iterdir()) == []
 
 
-@pytest.mark.parametrize("arguments, words", [
-    (["--swap", "plant"], "--swap expects BLOCK=PATH.fmu, got 'plant'"),
-    (["--swap", "=x.fmu"], "--swap expects BLOCK=PATH.fmu, got '=x.fmu'"),
-    (["--swap", "plant=a.fmu", "--plant", "b.fmu"], "block 'plant' is swapped twice"),
-])
+@pytest.mark.parametrize(
+    "arguments, words",
+    [
+        (["--swap", "plant"], "--swap expects BLOCK=PATH.fmu, got 'plant'"),
+        (["--swap", "=x.fmu"], "--swap expects BLOCK=PATH.fmu, got '=x.fmu'"),
+        (["--swap", "plant=a.fmu", "--plant", "b.fmu"], "block 'plant' is swapped twice"),
+    ],
+)
 def test_cli_refuses_malformed_swaps(diagram_file, arguments, words, capsys, tmp_path):
     status = main(["run", str(diagram_file), "--t-end", "0.01", "--no-progress", "--out", str(tmp_path)] + arguments)
     assert status == 1

@@ -21,8 +21,13 @@ from cosim.runner import run_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = 'description = "a fuzzed scenario, Figure 0"\n'
-FUZZ = settings(max_examples=50, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=50,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 @pytest.fixture(scope="module")
@@ -60,8 +65,22 @@ def check(action, *names: str) -> None:
 
 
 # ----- values, and how TOML writes them -----------------------------------------------------------------
-CHOICES = ["linear", "uniform", "exponential", "allocation", "surge-ee", "none", "longitudinal", "all",
-           "heavy", "standard", "rotate", "zero", "z-step", "direction"]
+CHOICES = [
+    "linear",
+    "uniform",
+    "exponential",
+    "allocation",
+    "surge-ee",
+    "none",
+    "longitudinal",
+    "all",
+    "heavy",
+    "standard",
+    "rotate",
+    "zero",
+    "z-step",
+    "direction",
+]
 scalars = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(min_value=-3.0, max_value=3.0),
@@ -73,8 +92,25 @@ scalars = st.one_of(
     st.integers(min_value=100, max_value=200_000).map(lambda n: "x" * n),  # long strings
 )
 values = st.one_of(scalars, st.lists(scalars, max_size=5))
-RAW = ["9" * 5000, "1e999", "nan", "-nan", "+inf", "[1, [2, 3]]", "{a = 1}", "'''x'''", '"\\ud800"', "",
-       "= 1", "1979-05-27", "0x10", "[", "\"unterminated", "'single'", "true false"]
+RAW = [
+    "9" * 5000,
+    "1e999",
+    "nan",
+    "-nan",
+    "+inf",
+    "[1, [2, 3]]",
+    "{a = 1}",
+    "'''x'''",
+    '"\\ud800"',
+    "",
+    "= 1",
+    "1979-05-27",
+    "0x10",
+    "[",
+    '"unterminated',
+    "'single'",
+    "true false",
+]
 
 
 def toml_value(value) -> str:
@@ -103,8 +139,11 @@ def test_fuzzed_scenario_files_run_or_give_one_clear_line(copy):
     path = diagram.parent / "scenarios" / "fuzz.toml"
 
     @FUZZ
-    @given(key=keys(module), value=st.one_of(values.map(toml_value), st.sampled_from(RAW)),
-           garbage=st.one_of(st.just(b""), st.binary(max_size=20)))
+    @given(
+        key=keys(module),
+        value=st.one_of(values.map(toml_value), st.sampled_from(RAW)),
+        garbage=st.one_of(st.just(b""), st.binary(max_size=20)),
+    )
     def fuzz(key, value, garbage):
         path.write_bytes(GOOD.encode() + f"{toml_key(key)} = {value}\n".encode() + garbage)
         check(lambda: attempt(diagram, module, scenario="fuzz"), str(path))

@@ -18,8 +18,12 @@ from cosim.testing import check_golden
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = Path(__file__).resolve().parent / "golden"
 
-CASES = [("first_order", None, 5.0, 0.01), ("attitude_tracking", None, 10.0, 0.1),
-         ("path_following", "6.2-linear", 1.0, 0.01), ("path_following", "6.5-comb-3", 0.5, 0.01)]
+CASES = [
+    ("first_order", None, 5.0, 0.01),
+    ("attitude_tracking", None, 10.0, 0.1),
+    ("path_following", "6.2-linear", 1.0, 0.01),
+    ("path_following", "6.5-comb-3", 0.5, 0.01),
+]
 """(diagram file, scenario, t_end [s], record interval [s])."""
 
 

@@ -25,16 +25,20 @@ def omega_e(t):
 @pytest.fixture(scope="module")
 def trajectory():
     """p_e_I(t), q_e(t) integrated from the prescribed twist, as a dense solution."""
+
     def rhs(t, z):
         q = z[3:] / np.linalg.norm(z[3:])
         return np.concatenate([quat_to_rot(q) @ v_e(t)[0], quat_rate(q, omega_e(t))])
+
     z0 = np.array([0.0, 8.0, -4.0, 0.9, 0.1, -0.2, 0.3])
     z0[3:] /= np.linalg.norm(z0[3:])
     sol = solve_ivp(rhs, (0.0, 30.0), z0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
     assert sol.success
+
     def state(t):
         z = sol.sol(t)
         return z[:3], quat_to_rot(z[3:] / np.linalg.norm(z[3:]))
+
     return state
 
 

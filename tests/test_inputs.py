@@ -80,8 +80,9 @@ def test_end_times_that_are_not_positive_finite_numbers(tmp_path, capsys, t_end)
 
 def test_an_end_time_shorter_than_one_step_is_refused_not_run_in_zero_steps(tmp_path, capsys):
     assert main(["run", str(FIRST_ORDER), "--t-end", "1e-12", "--out", str(tmp_path)]) == 1
-    assert error_line(capsys) == ("cosim: error: t_end = 1e-12 s is shorter than one step (0.001 s): "
-                                  "nothing to simulate")
+    assert error_line(capsys) == (
+        "cosim: error: t_end = 1e-12 s is shorter than one step (0.001 s): nothing to simulate"
+    )
 
 
 def test_a_scenario_name_cannot_reach_outside_the_scenarios(scenarios, tmp_path, capsys):
@@ -107,24 +108,39 @@ def test_a_huge_bad_value_is_cut_in_the_error(scenarios, tmp_path, capsys):
     line = error_line(capsys)
     assert line.startswith(f"cosim: error: '{path}': shape = 'wwww") and "w...w" in line and "is not one of" in line
     assert len(line) < 400
-    assert main(["run", str(FIRST_ORDER), "--set", "k=" + "9" * 50_000_000, "--set", "x" * 10**6, "--out",
-                 str(tmp_path / "o")]) == 1
+    assert (
+        main(
+            [
+                "run",
+                str(FIRST_ORDER),
+                "--set",
+                "k=" + "9" * 50_000_000,
+                "--set",
+                "x" * 10**6,
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 1
+    )
     assert len(error_line(capsys)) < 400
 
 
 def test_a_diagram_file_imports_a_module_beside_it(tmp_path, capsys):
     (tmp_path / "helpers_beside.py").write_text("GAIN = 3.0\n")
     diagram = tmp_path / "uses_helper.py"
-    diagram.write_text(FIRST_ORDER.read_text().replace(
-        "from cosim import Diagram", "from cosim import Diagram\nfrom helpers_beside import GAIN").replace(
-        "k: float = 2.0", "k: float = GAIN"))
+    diagram.write_text(
+        FIRST_ORDER.read_text()
+        .replace("from cosim import Diagram", "from cosim import Diagram\nfrom helpers_beside import GAIN")
+        .replace("k: float = 2.0", "k: float = GAIN")
+    )
     assert main(["run", str(diagram), "--t-end", "1", "--out", str(tmp_path / "o"), "--no-progress"]) == 0
     assert Result.load(tmp_path / "o" / "result.npz")["plant.y"][-1, 0] == pytest.approx(1 - np.exp(-3.0), abs=1e-3)
     assert str(tmp_path) not in sys.path  # only while the file is imported
     sys.modules.pop("helpers_beside", None)
 
 
-MASS = '''
+MASS = """
 from cosim import Block
 
 
@@ -137,7 +153,7 @@ class Mass(Block):
 
     def compute_outputs(self, t, u):
         return {"a": u["f"] / self.parameter("m")}
-'''
+"""
 
 
 def test_export_fmu_finds_a_module_in_the_working_directory_and_keeps_float_parameters_real(tmp_path, monkeypatch):
@@ -147,8 +163,8 @@ def test_export_fmu_finds_a_module_in_the_working_directory_and_keeps_float_para
     monkeypatch.delitem(sys.modules, "my_mass", raising=False)
     assert main(["export-fmu", "my_mass:Mass", "--out", str(tmp_path / "Mass.fmu"), "--set", "m=2"]) == 0
     description = zipfile.ZipFile(tmp_path / "Mass.fmu").read("modelDescription.xml").decode()
-    variable = description[description.index('name="m"'):]
-    variable = variable[:variable.index("</ScalarVariable>")]
+    variable = description[description.index('name="m"') :]
+    variable = variable[: variable.index("</ScalarVariable>")]
     assert '<Real start="2.0"/>' in variable and "Integer" not in variable
     sys.modules.pop("my_mass", None)
 
@@ -161,7 +177,7 @@ def test_keep_parameter_types_follows_the_blocks_values():
     assert keep_parameter_types("cosim.library:Integrator", {"substeps": 4}) == {"substeps": 4}
 
 
-LOOP = '''
+LOOP = """
 from cosim import Diagram
 from cosim.library import Constant, Gain, Sum
 SIMULATION = {"step": 0.1, "t_end": 1.0}
@@ -171,7 +187,7 @@ def build(gain=0.5):
     d.add(Constant("ref", value=1.0)); d.add(Sum("err", signs="+-")); d.add(Gain("k", gain=gain))
     d.connect("ref.y", "err.u1"); d.connect("err.y", "k.u"); d.connect("k.y", "err.u2")
     return d
-'''
+"""
 
 
 def test_the_cli_enables_the_loop_solver_the_loop_error_points_to(tmp_path, capsys):

@@ -15,8 +15,11 @@ def random_state(seed):
     rng = np.random.default_rng(seed)
     x = np.zeros(29)
     x[0:3] = rng.normal(size=3)
-    x[3:7] = rot_to_quat(axis_rotation(2, rng.uniform(-3, 3)) @ axis_rotation(1, rng.uniform(-1, 1))
-                         @ axis_rotation(0, rng.uniform(-3, 3)))
+    x[3:7] = rot_to_quat(
+        axis_rotation(2, rng.uniform(-3, 3))
+        @ axis_rotation(1, rng.uniform(-1, 1))
+        @ axis_rotation(0, rng.uniform(-3, 3))
+    )
     x[7:15] = rng.uniform(-1.0, 1.0, size=8)
     x[15:21] = rng.normal(size=6) * 0.3
     x[21:29] = rng.normal(size=8) * 0.5
@@ -66,9 +69,9 @@ def test_rate_limit_is_the_same_pd_within_the_limit():
 def test_rate_limit_bounds_the_joint_rate_of_a_large_step():
     """Unit-inertia joints (I theta_ddot = tau) under a 2 rad step with stiff gains: without the
     limit the rate overshoots 30 rpm, with it the rate stays within it and the step completes."""
+
     def peak_rate(limit_rate):
-        block = JointControl(k_theta_P=300.0, k_theta_D=50.0, hydrostatic_compensation=False,
-                             limit_rate=limit_rate)
+        block = JointControl(k_theta_P=300.0, k_theta_D=50.0, hydrostatic_compensation=False, limit_rate=limit_rate)
         x = np.zeros(29)
         x[3] = 1.0
         theta_ref = np.full(8, 2.0)
@@ -79,6 +82,7 @@ def test_rate_limit_bounds_the_joint_rate_of_a_large_step():
             x[7:15] += h * x[21:29]
             peak = max(peak, np.abs(x[21:29]).max())
         return peak, x[7:15]
+
     free_peak, _ = peak_rate(False)
     limited_peak, theta_end = peak_rate(True)
     assert free_peak > 1.5 * 30.0 * RPM
@@ -111,6 +115,7 @@ def test_without_compensation_the_y_joints_stay_short_of_their_references():
     """Thesis 5.3.3 / 7: the robot at rest, y-joint references 0.2 rad, 1 kHz servo: with g_theta
     the joints settle on their references (time constant k_theta,D / k_theta,P = 1.7 s), with PD
     alone they settle short of them."""
+
     def settle(mode):
         plant = SnakeModel("plant")
         control = JointControl.for_mode(mode)
@@ -123,6 +128,7 @@ def test_without_compensation_the_y_joints_stay_short_of_their_references():
             tau = control.compute_outputs(k * h, {"x": x, "theta_ref": theta_ref})["tau"]
             plant.do_step(k * h, h, {"u": np.zeros(7), "tau": tau})
         return plant.compute_outputs(15.0, {"u": np.zeros(7), "tau": np.zeros(8)})["theta"]
+
     compensated, plain = settle(1), settle(2)
     np.testing.assert_allclose(compensated[1::2], 0.2, atol=2e-3)
     assert np.all(plain[1::2] < 0.2 - 0.02)

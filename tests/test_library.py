@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from cosim import BlockError
-from cosim.library import (Constant, Demux, Gain, Integrator, Mux, Saturation, Step, Sum,
-                           TimeSeries, UnitDelay)
+from cosim.library import Constant, Demux, Gain, Integrator, Mux, Saturation, Step, Sum, TimeSeries, UnitDelay
 
 
 def out(block, t=0.0, **u):

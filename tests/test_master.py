@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import (Block, CosimError, Diagram, DiagramError, LoopSolver, Simulation, SimulationError,
-                   Subsystem)
+from cosim import Block, CosimError, Diagram, DiagramError, LoopSolver, Simulation, SimulationError, Subsystem
 from cosim.library import Constant, Gain, Integrator, Step, Sum, UnitDelay
 from cosim.testing import assert_results_equal
 from example_diagrams import Sampler, implicit_sum, rich_diagram
@@ -145,8 +144,7 @@ def test_sampled_block_runs_at_its_rate_sees_sample_time_inputs_and_holds(method
     held = np.where(k < 5, 0.0, ((k // 5) - 1) * 5 * h)
     np.testing.assert_allclose(res["s.y"][:, 0], held, rtol=0, atol=1e-15)
     # the continuous integrator downstream integrates the held (piecewise constant) value
-    np.testing.assert_allclose(res["acc.y"][:, 0], np.concatenate([[0.0], np.cumsum(held[:-1] * h)]),
-                               atol=1e-14)
+    np.testing.assert_allclose(res["acc.y"][:, 0], np.concatenate([[0.0], np.cumsum(held[:-1] * h)]), atol=1e-14)
 
 
 def test_unit_delay_at_its_own_period():
@@ -209,11 +207,23 @@ def test_subsystem_equals_its_flattened_diagram_bit_for_bit():
     outer.connect("sub.y", "out.u")
 
     flat = Diagram("flat")
-    for b in (Step("ref", t_step=0.2, after=1.5), Sum("err", signs="+-"), Gain("k", gain=2.0),
-              Integrator("plant", x0=0.0), UnitDelay("z", period=0.03), Gain("out", gain=-4.0)):
+    for b in (
+        Step("ref", t_step=0.2, after=1.5),
+        Sum("err", signs="+-"),
+        Gain("k", gain=2.0),
+        Integrator("plant", x0=0.0),
+        UnitDelay("z", period=0.03),
+        Gain("out", gain=-4.0),
+    ):
         flat.add(b)
-    for c in [("ref.y", "err.u1"), ("plant.y", "err.u2"), ("err.y", "k.u"), ("k.y", "plant.u"),
-              ("plant.y", "z.u"), ("plant.y", "out.u")]:
+    for c in [
+        ("ref.y", "err.u1"),
+        ("plant.y", "err.u2"),
+        ("err.y", "k.u"),
+        ("k.y", "plant.u"),
+        ("plant.y", "z.u"),
+        ("plant.y", "out.u"),
+    ]:
         flat.connect(*c)
 
     nested = Simulation(outer, step=0.01).run(1.0)
@@ -355,8 +365,11 @@ class Failing(Integrator):
 def test_output_of_the_wrong_shape_is_named():
     d = Diagram("shape")
     d.add(WrongShape("w"))
-    with pytest.raises(SimulationError, match=r"block 'w' output 'y' must be a float64 array of shape \(2,\), "
-                                               r"got float64 array of shape \(3,\)"):
+    with pytest.raises(
+        SimulationError,
+        match=r"block 'w' output 'y' must be a float64 array of shape \(2,\), "
+        r"got float64 array of shape \(3,\)",
+    ):
         Simulation(d, step=0.1)
 
 

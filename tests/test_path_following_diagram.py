@@ -24,8 +24,12 @@ def module():
 def test_every_scenario_records_the_whole_signal_contract(module):
     """Constructing the simulation checks that each SIMULATION['record'] name is an output."""
     for name in module.list_scenarios():
-        sim = Simulation(module.build(**module.load_scenario(name)), module.SIMULATION["step"],
-                         record=module.SIMULATION["record"], record_interval=module.SIMULATION["record_interval"])
+        sim = Simulation(
+            module.build(**module.load_scenario(name)),
+            module.SIMULATION["step"],
+            record=module.SIMULATION["record"],
+            record_interval=module.SIMULATION["record_interval"],
+        )
         assert set(sim.recorded) == set(module.SIMULATION["record"]), name
 
 
@@ -44,15 +48,23 @@ def test_fixed_reference_holds_its_angles_and_reports_the_pointing_error(module)
 def test_z_step_scenario_steps_only_the_z_joints(module):
     d = module.build(**module.load_scenario("7.6.1-joint-coupling"))
     np.testing.assert_array_equal(d.blocks["direction"].theta_ref, [1, 0, 1, 0, 1, 0, 1, 0])
-    np.testing.assert_array_equal(d.blocks["thrusters"].compute_outputs(0.0, {"x": np.r_[np.zeros(3), 1, np.zeros(25)]})["u"], 0.0)
+    np.testing.assert_array_equal(
+        d.blocks["thrusters"].compute_outputs(0.0, {"x": np.r_[np.zeros(3), 1, np.zeros(25)]})["u"], 0.0
+    )
 
 
 def test_metrics_of_a_known_signal(module):
     t = np.arange(0.0, 200.01, 0.05)
     y = np.where(t >= 150.0, 0.3 * np.sin(2 * np.pi * t / 10.0), 5.0)
     z = -1.0 + 0.001 * t
-    result = Result(t, {"plant.p_e": np.column_stack([0.5 * t, y, z]),
-                        "effort.thrust_effort": 2.0 * t, "effort.joint_effort": 3.0 * t})
+    result = Result(
+        t,
+        {
+            "plant.p_e": np.column_stack([0.5 * t, y, z]),
+            "effort.thrust_effort": 2.0 * t,
+            "effort.joint_effort": 3.0 * t,
+        },
+    )
     m = module.metrics(result)
     assert m["y_final"] == pytest.approx(y[-1]) and m["z_final"] == pytest.approx(z[-1])
     assert m["y_peak_to_peak_last_50s"] == pytest.approx(0.6, abs=1e-3)
@@ -66,7 +78,6 @@ def test_the_study_summarises_with_the_metrics_and_lists_what_the_report_wrote(m
     assert summary["y_final"] == module.metrics(res)["y_final"] and set(module.metrics(res)) <= set(summary)
     assert summary["figures"] and all(Path(p).is_file() for p in summary["figures"])
     assert Path(summary["animation"]).is_file()
-
 
 
 def test_report_titles_name_the_scenario_and_the_description_it_is_given(module, tmp_path, monkeypatch):

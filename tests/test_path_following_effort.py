@@ -24,8 +24,10 @@ def effort_diagram(period_u: float) -> Diagram:
 
 def test_integrals_of_held_inputs_are_exact_and_independent_of_the_record_interval():
     expected_thrust = 3.0 * 0.3 + 3.5 * 0.4 + 0.5 * 0.3  # |1|+|-2| over [0, .3), |-3|+|.5| to .7, then .5
-    results = [Simulation(effort_diagram(0.1), 0.001, record=["effort.*"], record_interval=interval).run(1.0)
-               for interval in (0.001, 0.1, 0.5)]
+    results = [
+        Simulation(effort_diagram(0.1), 0.001, record=["effort.*"], record_interval=interval).run(1.0)
+        for interval in (0.001, 0.1, 0.5)
+    ]
     for result in results:
         assert result["effort.thrust_effort"][-1, 0] == pytest.approx(expected_thrust, rel=1e-12)
         assert result["effort.joint_effort"][-1, 0] == pytest.approx(4.0, rel=1e-12)
@@ -50,5 +52,7 @@ def test_state_round_trip_and_restart_from_zero():
 def test_bad_sizes_and_states_are_named():
     with pytest.raises(BlockError, match="n_joints must be a positive integer, got 0"):
         EffortMeter(n_joints=0)
-    with pytest.raises(BlockError, match=r"state has keys \['thrust_effort'\], the block declares \['joint_effort', 'thrust_effort'\]"):
+    with pytest.raises(
+        BlockError, match=r"state has keys \['thrust_effort'\], the block declares \['joint_effort', 'thrust_effort'\]"
+    ):
         EffortMeter().set_state({"thrust_effort": 1.0})

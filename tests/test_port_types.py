@@ -13,6 +13,7 @@ from cosim.library import Gain, Integrator
 from cosim.result import Result
 from fmus.example_blocks import BIG, Counter
 
+
 class Sink(Block):
     """Records what its typed inputs receive."""
 
@@ -185,10 +186,10 @@ def test_element_connection_problems_are_all_named():
 
     d = element_diagram()
     d.add(Gain("g", gain=np.eye(2)))
-    d.connect("src.y[3]", "echo.u[0]")       # out of range
-    d.connect("src.y", "echo.u[1]")          # size 3 into one element
-    d.connect("one.y", "echo.u")             # whole and element
-    d.connect("one.y", "g.u[0]")             # g.u[1] unconnected, no default
+    d.connect("src.y[3]", "echo.u[0]")  # out of range
+    d.connect("src.y", "echo.u[1]")  # size 3 into one element
+    d.connect("one.y", "echo.u")  # whole and element
+    d.connect("one.y", "g.u[0]")  # g.u[1] unconnected, no default
     with pytest.raises(DiagramError) as info:
         d.validate()
     text = str(info.value)

@@ -14,7 +14,7 @@ def python_blocks() -> list[str]:
 
 def test_composition_example_gives_the_analytic_first_order_response(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the example saves a file
-    example = next(b for b in python_blocks() if "Diagram(\"first_order\")" in b)
+    example = next(b for b in python_blocks() if 'Diagram("first_order")' in b)
     scope: dict = {}
     exec(compile(example, "README.md", "exec"), scope)
     res, y = scope["res"], scope["y"]
@@ -37,7 +37,7 @@ def test_block_example_defines_a_working_block():
 
 
 def test_fmu_example_bounces_at_the_analytic_time():
-    example = next(b for b in python_blocks() if "build_fmu(\"ball\"" in b)
+    example = next(b for b in python_blocks() if 'build_fmu("ball"' in b)
     scope: dict = {}
     exec(compile(example, "README.md", "exec"), scope)
     res, gains = scope["res"], scope["gains"]

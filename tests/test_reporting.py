@@ -15,8 +15,16 @@ from components.usm.kinematics import end_effector_pose, link_poses
 from components.usm.params import UsmParams
 from components.usm.so3 import axis_rotation, rot_to_quat
 
-FIGURE_STEMS = ["cross_track_errors", "positions", "velocities", "pointing_direction", "joint_angles",
-                "joint_torques", "thrust", "effort"]
+FIGURE_STEMS = [
+    "cross_track_errors",
+    "positions",
+    "velocities",
+    "pointing_direction",
+    "joint_angles",
+    "joint_torques",
+    "thrust",
+    "effort",
+]
 P = UsmParams()
 
 
@@ -33,15 +41,22 @@ def synthetic_result(t_end=60.0, n=301, y0=10.0, drop=()):
     q_e = np.array([rot_to_quat(h[0]) for h in head])
     twist = np.column_stack([0.5 + 0.01 * np.sin(t), 0.02 * np.cos(t), -0.01 * t / t_end, np.zeros((n, 3))])
     data = {
-        "plant.p": p, "plant.q": q, "plant.theta": theta, "plant.nu": twist,
+        "plant.p": p,
+        "plant.q": q,
+        "plant.theta": theta,
+        "plant.nu": twist,
         "plant.theta_dot": np.gradient(theta, t, axis=0),
-        "plant.p_e": p_e, "plant.q_e": q_e, "plant.nu_e": 1.1 * twist,
-        "guidance.x_ref_I": np.column_stack([np.ones(n), -0.1 * p_e[:, 1], -0.1 * p_e[:, 2]]) / np.sqrt(
-            1.0 + 0.01 * (p_e[:, 1] ** 2 + p_e[:, 2] ** 2))[:, None],
-        "direction.theta_ref": 1.2 * theta, "direction.phi": np.abs(yaw),
+        "plant.p_e": p_e,
+        "plant.q_e": q_e,
+        "plant.nu_e": 1.1 * twist,
+        "guidance.x_ref_I": np.column_stack([np.ones(n), -0.1 * p_e[:, 1], -0.1 * p_e[:, 2]])
+        / np.sqrt(1.0 + 0.01 * (p_e[:, 1] ** 2 + p_e[:, 2] ** 2))[:, None],
+        "direction.theta_ref": 1.2 * theta,
+        "direction.phi": np.abs(yaw),
         "joints.tau": 5.0 * np.cos(0.3 * t[:, None] + np.arange(8)),
         "thrusters.u": 10.0 + np.outer(np.sin(t), np.arange(7)),
-        "effort.thrust_effort": 70.0 * t, "effort.joint_effort": 20.0 * t,
+        "effort.thrust_effort": 70.0 * t,
+        "effort.joint_effort": 20.0 * t,
     }
     return Result(t, {k: v for k, v in data.items() if k not in drop})
 
@@ -61,6 +76,7 @@ def assert_png(path, width=None):
 
 
 # ----- figures of one run --------------------------------------------------------------------
+
 
 def test_write_figures_writes_one_valid_png_per_topic_named_after_it(result, tmp_path):
     paths = write_figures(result, tmp_path, {"scenario": "shape_linear", "description": "6.2 (Fig. 6.4)"})
@@ -113,15 +129,26 @@ def test_joint_panels_split_z_and_y_joints_with_dashed_references_in_the_joints_
 
 
 def test_pointing_direction_is_the_x_axis_of_the_end_effector_rotation():
-    q = np.array([rot_to_quat(axis_rotation(2, np.pi / 2)), rot_to_quat(axis_rotation(1, -np.pi / 6)),
-                  [2.0, 0.0, 0.0, 0.0]])  # a quaternion off unit norm is normalised
-    np.testing.assert_allclose(pointing_directions(q), [[0, 1, 0], [np.cos(np.pi / 6), 0, np.sin(np.pi / 6)],
-                                                        [1, 0, 0]], atol=1e-12)
+    q = np.array(
+        [rot_to_quat(axis_rotation(2, np.pi / 2)), rot_to_quat(axis_rotation(1, -np.pi / 6)), [2.0, 0.0, 0.0, 0.0]]
+    )  # a quaternion off unit norm is normalised
+    np.testing.assert_allclose(
+        pointing_directions(q), [[0, 1, 0], [np.cos(np.pi / 6), 0, np.sin(np.pi / 6)], [1, 0, 0]], atol=1e-12
+    )
 
 
 def test_missing_signals_leave_out_their_curves_panels_and_figures(tmp_path):
-    fewer = synthetic_result(drop=("thrusters.u", "effort.thrust_effort", "effort.joint_effort",
-                                   "direction.theta_ref", "plant.nu", "plant.q_e", "joints.tau"))
+    fewer = synthetic_result(
+        drop=(
+            "thrusters.u",
+            "effort.thrust_effort",
+            "effort.joint_effort",
+            "direction.theta_ref",
+            "plant.nu",
+            "plant.q_e",
+            "joints.tau",
+        )
+    )
     figures = build_figures(fewer)
     assert list(figures) == ["cross_track_errors", "positions", "velocities", "pointing_direction", "joint_angles"]
     assert [len(ax.lines) for ax in figures["velocities"].axes] == [1, 1, 1]
@@ -143,6 +170,7 @@ def test_figures_and_animation_are_bit_for_bit_reproducible(result, tmp_path):
 
 
 # ----- animation ------------------------------------------------------------------------------
+
 
 def test_animation_is_a_gif_with_the_requested_frames_and_size(result, tmp_path):
     path = write_animation(result, tmp_path, {"scenario": "shape_linear"}, n_frames=12)
@@ -235,21 +263,31 @@ def test_joint_count_that_does_not_fit_the_usm_parameters_is_named(result):
 
 # ----- comparison -----------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def runs():
-    return {"shape_uniform": synthetic_result(y0=10.0), "shape_linear": synthetic_result(y0=8.0),
-            "no_phi": synthetic_result(y0=6.0, drop=("direction.phi",))}
+    return {
+        "shape_uniform": synthetic_result(y0=10.0),
+        "shape_linear": synthetic_result(y0=8.0),
+        "no_phi": synthetic_result(y0=6.0, drop=("direction.phi",)),
+    }
 
 
-SUMMARIES = {"shape_uniform": {"thrust_effort": 3000.0, "joint_effort": 500.0},
-             "shape_linear": {"thrust_effort": 2500.0, "joint_effort": 600.0},
-             "no_phi": {"thrust_effort": 2000.0, "error": "blow-up"}}
+SUMMARIES = {
+    "shape_uniform": {"thrust_effort": 3000.0, "joint_effort": 500.0},
+    "shape_linear": {"thrust_effort": 2500.0, "joint_effort": 600.0},
+    "no_phi": {"thrust_effort": 2000.0, "error": "blow-up"},
+}
 
 
 def test_write_comparison_writes_the_overlay_figures(runs, tmp_path):
     paths = write_comparison(runs, tmp_path, SUMMARIES)
-    assert [p.name for p in paths] == ["compare_cross_track.png", "compare_pointing_error.png",
-                                       "compare_effort.png", "compare_y_closeup.png"]
+    assert [p.name for p in paths] == [
+        "compare_cross_track.png",
+        "compare_pointing_error.png",
+        "compare_effort.png",
+        "compare_y_closeup.png",
+    ]
     for path in paths:
         assert_png(path, width=800)
 
@@ -293,6 +331,7 @@ def test_comparison_without_the_signals_keeps_what_it_can(tmp_path):
 
 # ----- a real closed-loop run -----------------------------------------------------------------
 
+
 def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
     """2 s of scenario 6.2's loop (guidance, direction control, 1 kHz joint servo, surge PI): the
     figures come out of the real signals and the drawn head ends at the recorded end-effector."""
@@ -300,10 +339,25 @@ def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
     from cosim.diagram_file import build_diagram, load_diagram_file
 
     module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
-    run = Simulation(build_diagram(module, {"shape": "linear"}), 0.001, record=[
-        "plant.p", "plant.q", "plant.theta", "plant.nu", "plant.p_e", "plant.q_e", "plant.nu_e",
-        "guidance.x_ref_I", "direction.theta_ref", "direction.phi", "joints.tau", "thrusters.u"],
-        record_interval=0.1).run(2.0)
+    run = Simulation(
+        build_diagram(module, {"shape": "linear"}),
+        0.001,
+        record=[
+            "plant.p",
+            "plant.q",
+            "plant.theta",
+            "plant.nu",
+            "plant.p_e",
+            "plant.q_e",
+            "plant.nu_e",
+            "guidance.x_ref_I",
+            "direction.theta_ref",
+            "direction.phi",
+            "joints.tau",
+            "thrusters.u",
+        ],
+        record_interval=0.1,
+    ).run(2.0)
 
     paths = write_figures(run, tmp_path, {"scenario": "shape_linear"})
     assert [p.stem for p in paths] == FIGURE_STEMS[:-1]  # no effort block in this loop

@@ -69,6 +69,7 @@ def test_golden_trace_write_compare_and_drift(tmp_path):
 
 def test_plot_helper(tmp_path):
     import matplotlib
+
     matplotlib.use("Agg")
     fig = sample_result().plot(["b.*"], title="b")
     assert len(fig.axes[0].lines) == 3

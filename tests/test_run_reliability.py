@@ -76,7 +76,9 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
     assert info.value.exit_code == 130 and 1.0 <= info.value.summary["t_reached"] < 1.1
     assert summary(tmp_path / "cut")["status"] == "interrupted"
     resumed, resumed_summary = resume_run(tmp_path / "cut")
-    assert resumed_summary["status"] == "completed" and resumed_summary["resumed_from"] == info.value.summary["t_reached"]
+    assert (
+        resumed_summary["status"] == "completed" and resumed_summary["resumed_from"] == info.value.summary["t_reached"]
+    )
     assert_same_bits(resumed, reference)
     assert_same_bits(Result.load(tmp_path / "cut" / "result.npz"), Result.load(tmp_path / "whole" / "result.npz"))
     assert not (tmp_path / "cut" / "checkpoint.pkl").exists()  # completed: nothing left to resume
@@ -128,8 +130,13 @@ def test_resume_is_refused_when_it_cannot_be_bit_for_bit(tmp_path, capsys):
     diagram = tmp_path / "loop.py"
     diagram.write_text(SLOW_LOOP.read_text())
     with pytest.raises(Interrupted):
-        run_file(diagram, t_end=2.0, out=tmp_path / "run", handle_signals=True,
-                 progress=lambda t, t_end: os.kill(os.getpid(), signal.SIGTERM) if t >= 0.5 else None)
+        run_file(
+            diagram,
+            t_end=2.0,
+            out=tmp_path / "run",
+            handle_signals=True,
+            progress=lambda t, t_end: os.kill(os.getpid(), signal.SIGTERM) if t >= 0.5 else None,
+        )
     diagram.write_text(SLOW_LOOP.read_text() + "\n# edited\n")
     assert main(["run", "--resume", str(tmp_path / "run")]) == 1
     assert "changed or disappeared since the checkpoint" in capsys.readouterr().err
@@ -218,7 +225,7 @@ def test_a_failing_write_keeps_the_previous_file_whole(tmp_path, monkeypatch):
     assert path.read_bytes() == before and no_temporaries(tmp_path)
 
 
-REPORTING = '''
+REPORTING = """
 from pathlib import Path
 from cosim import Diagram
 from cosim.library import Constant, Gain, Integrator, Sum
@@ -236,7 +243,7 @@ def report(result, out_dir, params, scenario):
     for name in params.get("figures", ("a", "b")):
         (Path(out_dir) / f"{name}.png").write_bytes(b"figure of this run")
     return {"figures": [str(Path(out_dir) / f"{n}.png") for n in params.get("figures", ("a", "b"))]}
-'''
+"""
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
@@ -258,8 +265,12 @@ def test_an_earlier_runs_figures_never_pass_for_a_new_runs(tmp_path):
 
 def test_an_off_grid_end_time_is_recorded_exactly(tmp_path):
     diagram = tmp_path / "grid.py"
-    diagram.write_text(FIRST_ORDER.read_text().replace('SIMULATION = {"step": 0.001, "t_end": 5.0}',
-                                                       'SIMULATION = {"step": 0.005, "t_end": 5.0, "record_interval": 0.1}'))
+    diagram.write_text(
+        FIRST_ORDER.read_text().replace(
+            'SIMULATION = {"step": 0.001, "t_end": 5.0}',
+            'SIMULATION = {"step": 0.005, "t_end": 5.0, "record_interval": 0.1}',
+        )
+    )
     assert main(["run", str(diagram), "--t-end", "0.125", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     result = Result.load(tmp_path / "out" / "result.npz")
     np.testing.assert_allclose(result.t, [0.0, 0.1, 0.125])

@@ -15,11 +15,13 @@ from cosim.schema import SchemaError
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 
 SPEC_SECTION_6 = (
-    ["6.2-uniform", "6.2-linear"] + [f"6.2-exp-{a}" for a in ("0.1", "0.3", "0.5", "0.7", "1", "1.5")]
+    ["6.2-uniform", "6.2-linear"]
+    + [f"6.2-exp-{a}" for a in ("0.1", "0.3", "0.5", "0.7", "1", "1.5")]
     + ["6.3a-uniform", "6.3a-linear", "6.3a-exp-1.5", "6.3b-opposite"]
-    + [f"6.4-mode-{m}" for m in (1, 2, 3, 4)] + [f"6.5-comb-{c}" for c in (1, 2, 3, 4)]
-    + ["6.5-comb-1-longitudinal", "6.5-comb-3-longitudinal", "7.6.1-joint-coupling", "7.6.2-acceleration",
-       "E-heavy"])
+    + [f"6.4-mode-{m}" for m in (1, 2, 3, 4)]
+    + [f"6.5-comb-{c}" for c in (1, 2, 3, 4)]
+    + ["6.5-comb-1-longitudinal", "6.5-comb-3-longitudinal", "7.6.1-joint-coupling", "7.6.2-acceleration", "E-heavy"]
+)
 
 
 @pytest.fixture(scope="module")
@@ -73,19 +75,26 @@ def test_schema_has_exactly_the_build_parameters(module):
 def test_a_bad_file_reports_every_problem_with_file_and_key(module, tmp_path, monkeypatch):
     (tmp_path / "bad.toml").write_text(
         'description = "a bad file"\n'
-        'shap = "linear"\n'          # unknown key
-        'alpha = "big"\n'            # wrong type
-        'joint_mode = 7\n'           # out of range
-        'shape = "spiral"\n'         # unknown shape name
-        'p0 = [0.0, 10.0]\n')        # wrong length
+        'shap = "linear"\n'  # unknown key
+        'alpha = "big"\n'  # wrong type
+        "joint_mode = 7\n"  # out of range
+        'shape = "spiral"\n'  # unknown shape name
+        "p0 = [0.0, 10.0]\n"
+    )  # wrong length
     monkeypatch.setattr(module.STUDY.scenarios, "folder", tmp_path)
     with pytest.raises(SchemaError) as info:
         module.load_scenario("bad")
     error = info.value
     assert error.source.endswith("bad.toml") and len(error.problems) == 5
     text = str(error)
-    for fragment in ("unknown key 'shap'", "alpha must be a number", "joint_mode = 7 is above the maximum",
-                     "shape = 'spiral' is not one of", "p0 must have 3 elements", "bad.toml"):
+    for fragment in (
+        "unknown key 'shap'",
+        "alpha must be a number",
+        "joint_mode = 7 is above the maximum",
+        "shape = 'spiral' is not one of",
+        "p0 must have 3 elements",
+        "bad.toml",
+    ):
         assert fragment in text
 
 
@@ -114,7 +123,11 @@ def test_build_checks_arguments_that_bypass_the_files_against_the_same_schema(mo
         module.build(shape="spiral", thrust="jet", joint_mode=2.0, p0=(0.0, 1.0))
     text = str(info.value)
     assert "path_following.build" in text and len(info.value.problems) == 4
-    for fragment in ("shape = 'spiral' is not one of", "thrust = 'jet' is not one of",
-                     "joint_mode must be an integer", "p0 must have 3 elements"):
+    for fragment in (
+        "shape = 'spiral' is not one of",
+        "thrust = 'jet' is not one of",
+        "joint_mode must be an integer",
+        "p0 must have 3 elements",
+    ):
         assert fragment in text
     module.build(p0=np.array([0.0, 0.0, -1.0]), alpha=2)  # arrays and integers where numbers go are fine

@@ -12,8 +12,15 @@ from cosim.schedule import DueTable, steps_per_sample
 
 def test_due_table_lists_the_entries_whose_steps_per_sample_divide_k_in_their_order():
     table = DueTable([("a", 1), ("b", 2), ("c", 3)])
-    assert [table.due(k) for k in range(7)] == [["a", "b", "c"], ["a"], ["a", "b"], ["a", "c"], ["a", "b"],
-                                               ["a"], ["a", "b", "c"]]
+    assert [table.due(k) for k in range(7)] == [
+        ["a", "b", "c"],
+        ["a"],
+        ["a", "b"],
+        ["a", "c"],
+        ["a", "b"],
+        ["a"],
+        ["a", "b", "c"],
+    ]
     assert table.due(6 * 1000 + 4) == ["a", "b"]  # the cached pattern repeats with the period 6
     assert DueTable([]).due(5) == []
 

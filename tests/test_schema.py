@@ -25,9 +25,15 @@ def test_every_problem_is_reported_with_file_and_key():
         validate(bad, SCHEMA, "bad.toml", required=["description"])
     text = str(err.value)
     assert "'bad.toml' has 7 problem(s)" in text
-    for fragment in ("alpha = -1.0 is below", "shape = 'wavy' is not one of", "links must be an integer",
-                     "compensate must be a boolean", "p0 must have 3 elements", "unknown key 'speed'",
-                     "missing required key 'description'"):
+    for fragment in (
+        "alpha = -1.0 is below",
+        "shape = 'wavy' is not one of",
+        "links must be an integer",
+        "compensate must be a boolean",
+        "p0 must have 3 elements",
+        "unknown key 'speed'",
+        "missing required key 'description'",
+    ):
         assert fragment in text
 
 

@@ -16,8 +16,10 @@ H = 1e-3  # the closed loop's plant step (SPEC 5)
 def run(block, duration, h=H, u=None, tau=None, controller=None):
     """Step ``block`` for ``duration`` [s] at communication step h; ``controller(outputs) -> tau``
     closes a joint loop sampled at h (zero-order hold). Returns the final outputs."""
-    inputs = {"u": np.zeros(block.P.n_thrusters) if u is None else np.asarray(u, float),
-              "tau": np.zeros(block.P.n_joints) if tau is None else np.asarray(tau, float)}
+    inputs = {
+        "u": np.zeros(block.P.n_thrusters) if u is None else np.asarray(u, float),
+        "tau": np.zeros(block.P.n_joints) if tau is None else np.asarray(tau, float),
+    }
     for k in range(int(round(duration / h))):
         t = k * h
         if controller is not None:
@@ -37,9 +39,16 @@ def quaternion_about_x(angle):
 
 def moving_start(**options):
     rng = np.random.default_rng(3)
-    return started(SnakeModel("usm", p0=[0.0, 10.0, -5.0], theta0=rng.uniform(-0.5, 0.5, 8),
-                              nu0=[0.4, 0.05, -0.05, 0.2, -0.1, 0.15], theta_dot0=rng.uniform(-0.5, 0.5, 8),
-                              **options))
+    return started(
+        SnakeModel(
+            "usm",
+            p0=[0.0, 10.0, -5.0],
+            theta0=rng.uniform(-0.5, 0.5, 8),
+            nu0=[0.4, 0.05, -0.05, 0.2, -0.1, 0.15],
+            theta_dot0=rng.uniform(-0.5, 0.5, 8),
+            **options,
+        )
+    )
 
 
 # ----- the block contract ----------------------------------------------------------------
@@ -60,8 +69,9 @@ def test_outputs_are_the_state_and_the_end_effector():
     np.testing.assert_allclose(y["p_e"], [0.0, 13.3, -5.0], atol=1e-12)  # SPEC 6.3 (a)
     np.testing.assert_allclose(y["q_e"], [c, 0, 0, c], atol=1e-15)
     np.testing.assert_allclose(y["nu_e"], [0.45, 0, 0, 0, 0, 0], atol=1e-15)
-    np.testing.assert_array_equal(y["x"], np.concatenate([[0, 10, -5, c, 0, 0, c], np.zeros(8),
-                                                          [0.45, 0, 0, 0, 0, 0], np.zeros(8)]))
+    np.testing.assert_array_equal(
+        y["x"], np.concatenate([[0, 10, -5, c, 0, 0, c], np.zeros(8), [0.45, 0, 0, 0, 0, 0], np.zeros(8)])
+    )
     np.testing.assert_array_equal(y["nu"], y["x"][15:21])
 
 
@@ -96,9 +106,10 @@ def test_rigid_inertia_scale_scales_the_rigid_body_inertia_of_the_plant():
     block = SnakeModel("usm", theta0=theta0, damping=False, hydrostatics=False)
     block.set_parameter("rigid_inertia_scale", 2.0)
     P = block.P
-    expected = [2.0 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb) + added_mass_matrix(l, P.radius, P.rho, P.C_a,
-                                                                                           P.alpha)
-                for m, l in zip(P.link_masses, P.link_lengths)]
+    expected = [
+        2.0 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb) + added_mass_matrix(l, P.radius, P.rho, P.C_a, P.alpha)
+        for m, l in zip(P.link_masses, P.link_lengths)
+    ]
     np.testing.assert_allclose(P.arrays.M_links, expected, rtol=1e-14, atol=1e-14)
     u = np.linspace(-5.0, 5.0, 7)
     block.initialize(0.0)
@@ -125,8 +136,10 @@ def test_bad_parameters_raise_naming_them(tmp_path):
     with pytest.raises(BlockError, match="theta0"):
         SnakeModel("usm", theta0=np.zeros(7))
     path = tmp_path / "five.toml"
-    path.write_text("link_masses = [1.0, 1.0, 1.0, 1.0, 1.0]\nlink_lengths = [0.5, 0.1, 0.5, 0.1, 0.5]\n"
-                    "thruster_links = [3, 3, 5, 5, 5, 5, 5]\n")
+    path.write_text(
+        "link_masses = [1.0, 1.0, 1.0, 1.0, 1.0]\nlink_lengths = [0.5, 0.1, 0.5, 0.1, 0.5]\n"
+        "thruster_links = [3, 3, 5, 5, 5, 5, 5]\n"
+    )
     block = SnakeModel("usm")
     with pytest.raises(BlockError, match="5 links"):
         block.set_parameter("params_path", str(path))
@@ -237,14 +250,18 @@ def test_compiled_rk4_step_equals_the_framework_rk4_bit_for_bit(substeps):
     from cosim.integrators import RK4
 
     rng = np.random.default_rng(7)
-    block = SnakeModel("plant", p0=(0.0, 10.0, -5.0), nu0=(0.45, 0.01, -0.02, 0.03, 0.05, 0.02),
-                       theta0=np.linspace(-0.3, 0.3, 8), theta_dot0=np.linspace(0.1, -0.2, 8))
+    block = SnakeModel(
+        "plant",
+        p0=(0.0, 10.0, -5.0),
+        nu0=(0.45, 0.01, -0.02, 0.03, 0.05, 0.02),
+        theta0=np.linspace(-0.3, 0.3, 8),
+        theta_dot0=np.linspace(0.1, -0.2, 8),
+    )
     block.initialize(0.0)
     u = {"u": rng.normal(size=7) * 5.0, "tau": rng.normal(size=8)}
     x = block.x.copy()
     compiled = block.rk4_step(0.0, x, 0.001, u, substeps)
-    framework = RK4(substeps).step(lambda t, xi: block.derivatives(t, xi, u), 0.0, x.copy(), 0.001,
-                                   block.project_state)
+    framework = RK4(substeps).step(lambda t, xi: block.derivatives(t, xi, u), 0.0, x.copy(), 0.001, block.project_state)
     assert np.array_equal(compiled, framework)
     assert np.array_equal(x, block.x)  # the input state is not modified
 

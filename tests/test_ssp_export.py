@@ -74,8 +74,7 @@ def libcosim_run(path: Path, diagram, n_steps: int, *, osp: bool = False) -> dic
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    execution = (CosimExecution.from_osp_config_file(str(path)) if osp
-                 else CosimExecution.from_ssp_file(str(path)))
+    execution = CosimExecution.from_osp_config_file(str(path)) if osp else CosimExecution.from_ssp_file(str(path))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     index = {info.name.decode(): info.index for info in execution.slave_infos()}
@@ -91,7 +90,7 @@ def libcosim_run(path: Path, diagram, n_steps: int, *, osp: bool = False) -> dic
             values = observer.last_real_values(index[name], [r for _, refs in ports for r in refs])
             start = 0
             for port, refs in ports:
-                rows[f"{name}.{port}"].append(values[start:start + len(refs)])
+                rows[f"{name}.{port}"].append(values[start : start + len(refs)])
                 start += len(refs)
     return {k: np.array(v, dtype=float) for k, v in rows.items()}
 
@@ -103,8 +102,10 @@ def _links(diagram):
 
 
 def _start_inputs(block, zero: bool) -> dict[str, np.ndarray]:
-    return {p.name: np.zeros(p.size) if zero or p.default is None else p.default.astype(float)
-            for p in block.input_ports.values()}
+    return {
+        p.name: np.zeros(p.size) if zero or p.default is None else p.default.astype(float)
+        for p in block.input_ports.values()
+    }
 
 
 def emulate_libcosim(diagram, step: float, n_steps: int, t0: float = 0.0) -> dict[str, np.ndarray]:
@@ -113,8 +114,8 @@ def emulate_libcosim(diagram, step: float, n_steps: int, t0: float = 0.0) -> dic
     blocks, links = diagram.blocks, list(_links(diagram))
     h_ns, t0_ns = round(step * 1e9), round(t0 * 1e9)
     decimation = {n: 1 if b.period is None else round(b.period * 1e9) // h_ns for n, b in blocks.items()}
-    held = {n: _start_inputs(b, zero=False) for n, b in blocks.items()}   # what each FMU holds
-    pending: dict[str, dict] = {n: {} for n in blocks}                    # set, applied at its next call
+    held = {n: _start_inputs(b, zero=False) for n, b in blocks.items()}  # what each FMU holds
+    pending: dict[str, dict] = {n: {} for n in blocks}  # set, applied at its next call
     outputs: dict[str, dict] = {}
 
     def apply(name: str) -> dict[str, np.ndarray]:
@@ -129,11 +130,11 @@ def emulate_libcosim(diagram, step: float, n_steps: int, t0: float = 0.0) -> dic
 
     for block in blocks.values():
         block.initialize(t0)
-    for _ in range(len(blocks) + 1):   # N initialization iterations, then start_simulation
+    for _ in range(len(blocks) + 1):  # N initialization iterations, then start_simulation
         for name, block in blocks.items():
             outputs[name] = block.compute_outputs(t0, apply(name))
         transfer(0)
-    visible = dict(outputs)            # what the observer has: outputs of finished steps
+    visible = dict(outputs)  # what the observer has: outputs of finished steps
     rows: dict[str, list] = {f"{b}.{p}": [] for b, blk in blocks.items() for p in blk.output_ports}
     for counter in range(n_steps):
         t = (t0_ns + counter * h_ns) / 1e9
@@ -142,7 +143,7 @@ def emulate_libcosim(diagram, step: float, n_steps: int, t0: float = 0.0) -> dic
                 u = apply(name)
                 h = (t0_ns + (counter + decimation[name]) * h_ns) / 1e9 - t
                 block.do_step(t, h, u)
-                outputs[name] = block.compute_outputs(t + h, u)   # the FMU's own time: t + h
+                outputs[name] = block.compute_outputs(t + h, u)  # the FMU's own time: t + h
         transfer(counter + 1)
         for name in blocks:
             if (counter + 1) % decimation[name] == 0:
@@ -181,8 +182,11 @@ def fmpy_run(path: Path, diagram, step: float, n_steps: int) -> dict[str, np.nda
     from fmpy.ssp.simulation import simulate_ssp
 
     result = simulate_ssp(str(path), stop_time=n_steps * step, step_size=step)
-    return {f"{b}.{p.name}": np.column_stack([result[f"{b}.{n}"][:n_steps] for n in element_names(p)])
-            for b, blk in diagram.blocks.items() for p in blk.output_ports.values()}
+    return {
+        f"{b}.{p.name}": np.column_stack([result[f"{b}.{n}"][:n_steps] for n in element_names(p)])
+        for b, blk in diagram.blocks.items()
+        for p in blk.output_ports.values()
+    }
 
 
 def native(diagram, step: float, n_steps: int) -> dict[str, np.ndarray]:
@@ -212,8 +216,10 @@ def assert_identical(a: dict, b: dict) -> None:
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("ssp_export")
-    return {"first_order": export_ssp(FIRST_ORDER, out / "first_order.ssp", osp=True),
-            "path_following": export_ssp(PATH_FOLLOWING, out / "path_following.ssp", osp=True)}
+    return {
+        "first_order": export_ssp(FIRST_ORDER, out / "first_order.ssp", osp=True),
+        "path_following": export_ssp(PATH_FOLLOWING, out / "path_following.ssp", osp=True),
+    }
 
 
 def read_ssd(path: Path):
@@ -240,19 +246,32 @@ def test_the_archive_holds_the_system_and_is_valid_against_fmpys_ssp_schema(expo
         fmpy_read_ssd(str(path), validate=True)
 
     root, files = read_ssd(exported["first_order"])
-    assert sorted(files) == ["SystemStructure.ssd", "resources/err.fmu", "resources/k.fmu",
-                             "resources/plant.fmu", "resources/ref.fmu"]
+    assert sorted(files) == [
+        "SystemStructure.ssd",
+        "resources/err.fmu",
+        "resources/k.fmu",
+        "resources/plant.fmu",
+        "resources/ref.fmu",
+    ]
     components = {c.get("name"): c for c in root.iter(f"{SSD}Component")}
-    assert {n: c.get("source") for n, c in components.items()} == {n: f"resources/{n}.fmu"
-                                                                  for n in ("ref", "err", "k", "plant")}
-    connections = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-                   for c in root.iter(f"{SSD}Connection")}
-    assert connections == {("ref", "y", "err", "u1"), ("plant", "y", "err", "u2"), ("err", "y", "k", "u"),
-                           ("k", "y", "plant", "u")}
+    assert {n: c.get("source") for n, c in components.items()} == {
+        n: f"resources/{n}.fmu" for n in ("ref", "err", "k", "plant")
+    }
+    connections = {
+        (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+        for c in root.iter(f"{SSD}Connection")
+    }
+    assert connections == {
+        ("ref", "y", "err", "u1"),
+        ("plant", "y", "err", "u2"),
+        ("err", "y", "k", "u"),
+        ("k", "y", "plant", "u"),
+    }
     gain = components["k"].find(f".//{SSV}Parameter[@name='gain']/{SSV}Real")
     assert gain.get("value") == "2.0"
-    algorithm = root.find(f"{SSD}DefaultExperiment/{SSD}Annotations/{SSC}Annotation/{OSPA}Algorithm/"
-                          f"{OSPA}FixedStepAlgorithm")
+    algorithm = root.find(
+        f"{SSD}DefaultExperiment/{SSD}Annotations/{SSC}Annotation/{OSPA}Algorithm/{OSPA}FixedStepAlgorithm"
+    )
     assert algorithm.get("baseStepSize") == "0.001"
     assert root.find(f"{SSD}DefaultExperiment").attrib == {"startTime": "0.0", "stopTime": "5.0"}
 
@@ -260,11 +279,15 @@ def test_the_archive_holds_the_system_and_is_valid_against_fmpys_ssp_schema(expo
     components = {c.get("name"): c for c in root.iter(f"{SSD}Component")}
     plant_connectors = [c.get("name") for c in components["plant"].iter(f"{SSD}Connector")]
     assert plant_connectors[:3] == ["u[1]", "u[2]", "u[3]"] and "x[29]" in plant_connectors
-    assert [c.get("name") for c in components["direction"].iter(f"{SSD}Connector")
-            if c.get("kind") == "output"][-1] == "phi"      # a size-1 port is one variable without index
+    assert [c.get("name") for c in components["direction"].iter(f"{SSD}Connector") if c.get("kind") == "output"][
+        -1
+    ] == "phi"  # a size-1 port is one variable without index
     hints = {n: c.find(f".//{OSPA}StepSizeHint") for n, c in components.items()}
     assert {n: h.get("value") for n, h in hints.items() if h is not None} == {
-        "guidance": "0.01", "direction": "0.002", "thrusters": "0.01"}
+        "guidance": "0.01",
+        "direction": "0.002",
+        "thrusters": "0.01",
+    }
     # 3 + 4 + 6 (guidance) + 4 + 6 + 3 * 3 (direction) + 29 + 8 (joints) + 8 (plant) + 29 (thrusters)
     # + 7 + 7 + 8 (plant.u, effort.u, effort.tau) element connections
     assert len(root.findall(f".//{SSD}Connection")) == 13 + 19 + 37 + 8 + 29 + 22
@@ -309,7 +332,7 @@ def test_path_following_in_libcosim_is_bit_for_bit_libcosims_algorithm_and_withi
     assert difference["plant.theta"] < 3e-3
     assert difference["joints.tau"] < 4.0
     torque_gap = np.abs(ssp["joints.tau"] - native(build(PATH_FOLLOWING), 0.001, n)["joints.tau"]).max(axis=1)
-    assert int(np.argmax(torque_gap)) == 9          # after the step ending at t = 10 ms
+    assert int(np.argmax(torque_gap)) == 9  # after the step ending at t = 10 ms
     assert torque_gap[-1] < 0.05
 
 
@@ -348,7 +371,7 @@ def test_where_the_semantics_coincide_libcosim_equals_our_master(tmp_path, step)
         assert_identical(theirs, ours)
     else:
         relative = max(d / np.abs(ours[k]).max() for k, d in max_difference(theirs, ours).items())
-        assert 0.0 < relative < 1e-15   # measured 2.9e-16: one or two units in the last place
+        assert 0.0 < relative < 1e-15  # measured 2.9e-16: one or two units in the last place
 
 
 def test_a_copied_fmu_keeps_its_file_and_gets_its_changed_parameters_as_bindings(tmp_path):
@@ -358,7 +381,8 @@ def test_a_copied_fmu_keeps_its_file_and_gets_its_changed_parameters_as_bindings
 
     gain_fmu = export_fmu("cosim.library:Gain", tmp_path / "Gain.fmu", {"gain": 1.0})
     path = tmp_path / "copied.py"
-    path.write_text(textwrap.dedent(f'''
+    path.write_text(
+        textwrap.dedent(f"""
         from cosim import Diagram
         from cosim.fmi import FmuBlock
         from cosim.library import Constant, Integrator
@@ -374,7 +398,8 @@ def test_a_copied_fmu_keeps_its_file_and_gets_its_changed_parameters_as_bindings
             d.connect("ref.y", "k.u")
             d.connect("k.y", "plant.u")
             return d
-    '''))
+    """)
+    )
     ssp = export_ssp(path, tmp_path / "copied.ssp")
     with zipfile.ZipFile(ssp) as archive:
         assert archive.read("resources/k.fmu") == gain_fmu.read_bytes()
@@ -467,7 +492,12 @@ def test_cosim_export_ssp(tmp_path, capsys):
     root, _ = read_ssd(out)
     assert root.find(f".//{SSD}Component[@name='k']//{SSV}Parameter[@name='gain']/{SSV}Real").get("value") == "3.0"
     assert sorted(p.name for p in (tmp_path / "fast").iterdir()) == [
-        "OspSystemStructure.xml", "err.fmu", "k.fmu", "plant.fmu", "ref.fmu"]
+        "OspSystemStructure.xml",
+        "err.fmu",
+        "k.fmu",
+        "plant.fmu",
+        "ref.fmu",
+    ]
     assert main(["export-ssp", str(FIRST_ORDER), "--out", str(tmp_path / "fast.zip")]) == 1
     assert "cosim: error: output path" in capsys.readouterr().err
 

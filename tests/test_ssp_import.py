@@ -18,11 +18,13 @@ from cosim.result import Result
 from cosim.ssp import SystemFileError, read_system
 from cosim.testing import assert_results_equal
 
-HEADER = ('<?xml version="1.0" encoding="UTF-8"?>\n'
-          '<ssd:SystemStructureDescription version="1.0" name="{name}" '
-          'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-          'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-          'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">\n')
+HEADER = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n'
+    '<ssd:SystemStructureDescription version="1.0" name="{name}" '
+    'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+    'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+    'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">\n'
+)
 
 
 def connector(name: str, kind: str, unit: str | None = None) -> str:
@@ -31,24 +33,39 @@ def connector(name: str, kind: str, unit: str | None = None) -> str:
 
 
 def component(name: str, fmu: str, connectors: list[str] = (), parameters: str = "") -> str:
-    return (f'<ssd:Component name="{name}" type="application/x-fmu-sharedlibrary" source="resources/{fmu}">'
-            f'<ssd:Connectors>{"".join(connectors)}</ssd:Connectors>{parameters}</ssd:Component>')
+    return (
+        f'<ssd:Component name="{name}" type="application/x-fmu-sharedlibrary" source="resources/{fmu}">'
+        f"<ssd:Connectors>{''.join(connectors)}</ssd:Connectors>{parameters}</ssd:Component>"
+    )
 
 
 def connection(start: str, end: str, inner: str = "", extra: str = "") -> str:
     (se, sc), (ee, ec) = start.split(":"), end.split(":")
-    return (f'<ssd:Connection startElement="{se}" startConnector="{sc}" endElement="{ee}" endConnector="{ec}"{extra}>'
-            f'{inner}</ssd:Connection>')
+    return (
+        f'<ssd:Connection startElement="{se}" startConnector="{sc}" endElement="{ee}" endConnector="{ec}"{extra}>'
+        f"{inner}</ssd:Connection>"
+    )
 
 
-def write_ssd(folder: Path, elements: list[str], connections: list[str], *, units: str = "", step: float = 2**-6,
-              stop: float = 1.0, name: str = "sys", system_connectors: str = "") -> Path:
-    text = (HEADER.format(name=name) + f'<ssd:System name="{name}">{system_connectors}'
-            f'<ssd:Elements>{"".join(elements)}</ssd:Elements>'
-            f'<ssd:Connections>{"".join(connections)}</ssd:Connections>'
-            f'<ssd:SimulationInformation><ssd:FixedStepMaster description="" stepSize="{step!r}"/>'
-            f'</ssd:SimulationInformation></ssd:System>{units}'
-            f'<ssd:DefaultExperiment startTime="0" stopTime="{stop!r}"/></ssd:SystemStructureDescription>\n')
+def write_ssd(
+    folder: Path,
+    elements: list[str],
+    connections: list[str],
+    *,
+    units: str = "",
+    step: float = 2**-6,
+    stop: float = 1.0,
+    name: str = "sys",
+    system_connectors: str = "",
+) -> Path:
+    text = (
+        HEADER.format(name=name) + f'<ssd:System name="{name}">{system_connectors}'
+        f"<ssd:Elements>{''.join(elements)}</ssd:Elements>"
+        f"<ssd:Connections>{''.join(connections)}</ssd:Connections>"
+        f'<ssd:SimulationInformation><ssd:FixedStepMaster description="" stepSize="{step!r}"/>'
+        f"</ssd:SimulationInformation></ssd:System>{units}"
+        f'<ssd:DefaultExperiment startTime="0" stopTime="{stop!r}"/></ssd:SystemStructureDescription>\n'
+    )
     path = folder / "SystemStructure.ssd"
     path.write_text(text, encoding="utf-8")
     return path
@@ -74,8 +91,11 @@ def run(diagram: Diagram, t_end: float = 1.0, step: float = 2**-6) -> Result:
 
 
 def test_a_feedback_loop_across_two_fmus_equals_the_hand_wired_diagram(tmp_path, resources):
-    path = write_ssd(tmp_path, [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-                     [connection("a:y2", "b:u"), connection("b:y2", "a:u")])
+    path = write_ssd(
+        tmp_path,
+        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
+        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
+    )
     system = read_system(path)
     assert system.simulation == {"t0": 0.0, "t_end": 1.0, "step": 2**-6}
     ours = run(system.diagram)
@@ -91,14 +111,20 @@ def test_parameter_sets_inline_and_from_ssv_files(tmp_path, resources):
     (tmp_path / "fast.ssv").write_text(
         '<?xml version="1.0"?><ssv:ParameterSet version="1.0" name="fast" '
         'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"><ssv:Parameters>'
-        '<ssv:Parameter name="T"><ssv:Real value="0.25"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>')
-    inline = ('<ssd:ParameterBindings><ssd:ParameterBinding prefix="p."><ssd:ParameterValues>'
-              '<ssv:ParameterSet version="1.0" name="slow"><ssv:Parameters>'
-              '<ssv:Parameter name="p.T"><ssv:Real value="2.0"/></ssv:Parameter>'
-              '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>')
+        '<ssv:Parameter name="T"><ssv:Real value="0.25"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>'
+    )
+    inline = (
+        '<ssd:ParameterBindings><ssd:ParameterBinding prefix="p."><ssd:ParameterValues>'
+        '<ssv:ParameterSet version="1.0" name="slow"><ssv:Parameters>'
+        '<ssv:Parameter name="p.T"><ssv:Real value="2.0"/></ssv:Parameter>'
+        "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"
+    )
     from_file = '<ssd:ParameterBindings><ssd:ParameterBinding source="fast.ssv"/></ssd:ParameterBindings>'
-    path = write_ssd(tmp_path, [component("slow", "lag.fmu", parameters=inline),
-                                component("fast", "lag.fmu", parameters=from_file)], [])
+    path = write_ssd(
+        tmp_path,
+        [component("slow", "lag.fmu", parameters=inline), component("fast", "lag.fmu", parameters=from_file)],
+        [],
+    )
     system = read_system(path, overrides={"slow.T": 4.0})
     assert system.components["fast"].parameter("T") == 0.25 and system.components["slow"].parameter("T") == 4.0
     res = run(system.diagram)
@@ -107,23 +133,30 @@ def test_parameter_sets_inline_and_from_ssv_files(tmp_path, resources):
 
 
 def test_linear_transformations_and_unit_conversions(tmp_path, resources):
-    units = ('<ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>'
-             '<ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
-             '<ssc:Unit name="degC"><ssc:BaseUnit K="1" offset="273.15"/></ssc:Unit>'
-             '<ssc:Unit name="K"><ssc:BaseUnit K="1"/></ssc:Unit></ssd:Units>')
+    units = (
+        '<ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>'
+        '<ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
+        '<ssc:Unit name="degC"><ssc:BaseUnit K="1" offset="273.15"/></ssc:Unit>'
+        '<ssc:Unit name="K"><ssc:BaseUnit K="1"/></ssc:Unit></ssd:Units>'
+    )
     transform = '<ssc:LinearTransformation factor="2.0" offset="1.0"/>'
-    path = write_ssd(tmp_path, [
-        component("src", "lag.fmu", [connector("y", "output", "mm")]),
-        component("doubled", "lag.fmu"),
-        component("in_m", "lag.fmu", [connector("u", "input", "m")]),
-        component("hot", "lag.fmu", [connector("u", "input", "K")]),
-        component("cold", "lag.fmu", [connector("y", "output", "degC")]),
-    ], [connection("src:y", "doubled:u", transform), connection("src:y", "in_m:u"), connection("cold:y", "hot:u")],
-        units=units)
+    path = write_ssd(
+        tmp_path,
+        [
+            component("src", "lag.fmu", [connector("y", "output", "mm")]),
+            component("doubled", "lag.fmu"),
+            component("in_m", "lag.fmu", [connector("u", "input", "m")]),
+            component("hot", "lag.fmu", [connector("u", "input", "K")]),
+            component("cold", "lag.fmu", [connector("y", "output", "degC")]),
+        ],
+        [connection("src:y", "doubled:u", transform), connection("src:y", "in_m:u"), connection("cold:y", "hot:u")],
+        units=units,
+    )
     system = read_system(path)
     blocks = system.diagram.blocks
-    transforms = {(b.parameter("factor"), b.parameter("offset"))
-                  for n, b in blocks.items() if n.startswith("transform_")}
+    transforms = {
+        (b.parameter("factor"), b.parameter("offset")) for n, b in blocks.items() if n.startswith("transform_")
+    }
     assert transforms == {(2.0, 1.0), (0.001, 0.0), (1.0, 273.15)}
     res = run(system.diagram, t_end=2**-6)
     np.testing.assert_array_equal(res["transform_1.y"][:, 0], 2.0 * res["src.y"][:, 0] + 1.0)
@@ -131,8 +164,11 @@ def test_linear_transformations_and_unit_conversions(tmp_path, resources):
 
 def test_element_wise_connections_into_and_out_of_vector_ports(tmp_path, resources):
     """msd.x[2] (the velocity, element 1 of our port x) drives a lag, whose output drives msd.f."""
-    path = write_ssd(tmp_path, [component("msd", "msd.fmu"), component("lag", "lag.fmu")],
-                     [connection("msd:x[2]", "lag:u"), connection("lag:y", "msd:f")])
+    path = write_ssd(
+        tmp_path,
+        [component("msd", "msd.fmu"), component("lag", "lag.fmu")],
+        [connection("msd:x[2]", "lag:u"), connection("lag:y", "msd:f")],
+    )
     system = read_system(path)
     assert ("msd.x[1]", "lag.u") in system.diagram.connections
     ours = run(system.diagram)
@@ -145,11 +181,22 @@ def test_element_wise_connections_into_and_out_of_vector_ports(tmp_path, resourc
 
 
 def test_nested_systems_become_subsystems(tmp_path, resources):
-    inner = ('<ssd:System name="inner"><ssd:Connectors>' + connector("drive", "input") + connector("out", "output")
-             + '</ssd:Connectors><ssd:Elements>' + component("lag", "lag.fmu") + '</ssd:Elements><ssd:Connections>'
-             + connection(":drive", "lag:u") + connection("lag:y", ":out") + '</ssd:Connections></ssd:System>')
-    path = write_ssd(tmp_path, [component("src", "lag.fmu"), inner, component("sink", "lag.fmu")],
-                     [connection("src:y", "inner:drive"), connection("inner:out", "sink:u")])
+    inner = (
+        '<ssd:System name="inner"><ssd:Connectors>'
+        + connector("drive", "input")
+        + connector("out", "output")
+        + "</ssd:Connectors><ssd:Elements>"
+        + component("lag", "lag.fmu")
+        + "</ssd:Elements><ssd:Connections>"
+        + connection(":drive", "lag:u")
+        + connection("lag:y", ":out")
+        + "</ssd:Connections></ssd:System>"
+    )
+    path = write_ssd(
+        tmp_path,
+        [component("src", "lag.fmu"), inner, component("sink", "lag.fmu")],
+        [connection("src:y", "inner:drive"), connection("inner:out", "sink:u")],
+    )
     system = read_system(path)
     assert type(system.diagram.blocks["inner"]).__name__ == "Subsystem"
     ours = run(system.diagram)
@@ -164,8 +211,11 @@ def test_nested_systems_become_subsystems(tmp_path, resources):
 
 
 def test_an_ssp_archive_runs_as_its_ssd(tmp_path, resources):
-    path = write_ssd(tmp_path, [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-                     [connection("a:y2", "b:u"), connection("b:y2", "a:u")])
+    path = write_ssd(
+        tmp_path,
+        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
+        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
+    )
     archive = tmp_path / "loop.ssp"
     with zipfile.ZipFile(archive, "w") as z:
         z.write(path, "SystemStructure.ssd")
@@ -174,30 +224,49 @@ def test_an_ssp_archive_runs_as_its_ssd(tmp_path, resources):
 
 
 def test_every_problem_of_a_bad_system_file_at_once(tmp_path, resources):
-    units = ('<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
-             '<ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>')
-    path = write_ssd(tmp_path, [
-        component("missing", "nowhere.fmu"),
-        component("lag", "lag.fmu", [connector("y", "output", "m"), connector("nope", "input")]),
-        component("lag", "lag.fmu"),
-        component("t1", "types.fmu"), component("t2", "types.fmu"),
-        component("other", "lag.fmu", [connector("u", "input", "s")]),
-    ], [connection("lag:y", "t1:u.integer"), connection("lag:y", "other:u"), connection("lag:ghost", "other:u"),
-        connection("t1:y.real", "t2:u.real"), connection("t2:y.real", "t1:u.real")], units=units)
+    units = (
+        '<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>'
+        '<ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'
+    )
+    path = write_ssd(
+        tmp_path,
+        [
+            component("missing", "nowhere.fmu"),
+            component("lag", "lag.fmu", [connector("y", "output", "m"), connector("nope", "input")]),
+            component("lag", "lag.fmu"),
+            component("t1", "types.fmu"),
+            component("t2", "types.fmu"),
+            component("other", "lag.fmu", [connector("u", "input", "s")]),
+        ],
+        [
+            connection("lag:y", "t1:u.integer"),
+            connection("lag:y", "other:u"),
+            connection("lag:ghost", "other:u"),
+            connection("t1:y.real", "t2:u.real"),
+            connection("t2:y.real", "t1:u.real"),
+        ],
+        units=units,
+    )
     with pytest.raises(SystemFileError) as info:
         read_system(path)
     text = str(info.value)
     assert str(path) in text
-    for expected in ("component 'missing': FMU", "nowhere.fmu' does not exist",
-                     "component 'lag': connector 'nope' names no input variable of the FMU",
-                     "duplicate name 'lag' in the system",
-                     "connection lag.y -> other.u: unit mismatch (m -> s): the units have different dimensions",
-                     "element 'lag' has no connector 'ghost'",
-                     "lag.y -> t1.u_integer: type mismatch (lag.y is real, t1.u_integer is integer"):
+    for expected in (
+        "component 'missing': FMU",
+        "nowhere.fmu' does not exist",
+        "component 'lag': connector 'nope' names no input variable of the FMU",
+        "duplicate name 'lag' in the system",
+        "connection lag.y -> other.u: unit mismatch (m -> s): the units have different dimensions",
+        "element 'lag' has no connector 'ghost'",
+        "lag.y -> t1.u_integer: type mismatch (lag.y is real, t1.u_integer is integer",
+    ):
         assert expected in text, expected
     assert "algebraic loop" not in text  # the loop is reported once the rest is right
-    good = write_ssd(tmp_path, [component("t1", "types.fmu"), component("t2", "types.fmu")],
-                     [connection("t1:y.real", "t2:u.real"), connection("t2:y.real", "t1:u.real")])
+    good = write_ssd(
+        tmp_path,
+        [component("t1", "types.fmu"), component("t2", "types.fmu")],
+        [connection("t1:y.real", "t2:u.real"), connection("t2:y.real", "t1:u.real")],
+    )
     with pytest.raises(SystemFileError, match=r"algebraic loop .*t1\.y_real -> t2\.u_real"):
         read_system(good)
 
@@ -206,13 +275,14 @@ def test_an_osp_system_structure(tmp_path, resources):
     (tmp_path / "OspSystemStructure.xml").write_text(
         '<?xml version="1.0" encoding="utf-8"?>'
         '<OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
-        '<StartTime>0.0</StartTime><BaseStepSize>0.015625</BaseStepSize><Simulators>'
+        "<StartTime>0.0</StartTime><BaseStepSize>0.015625</BaseStepSize><Simulators>"
         '<Simulator name="a" source="resources/nodeps.fmu" stepSize="0.03125"><InitialValues>'
         '<InitialValue variable="T"><Real value="0.25"/></InitialValue></InitialValues></Simulator>'
         '<Simulator name="b" source="resources/nodeps.fmu"/></Simulators><Connections>'
         '<VariableConnection><Variable simulator="a" name="y2"/><Variable simulator="b" name="u"/></VariableConnection>'
         '<VariableConnection><Variable simulator="a" name="u"/><Variable simulator="b" name="y2"/></VariableConnection>'
-        '</Connections></OspSystemStructure>')
+        "</Connections></OspSystemStructure>"
+    )
     system = read_system(tmp_path / "OspSystemStructure.xml")
     assert system.simulation == {"t0": 0.0, "step": 0.015625}
     a = system.diagram.blocks["a"]
@@ -223,8 +293,12 @@ def test_an_osp_system_structure(tmp_path, resources):
 
 
 def test_cosim_run_and_graph_take_system_files(tmp_path, resources):
-    path = write_ssd(tmp_path, [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-                     [connection("a:y2", "b:u"), connection("b:y2", "a:u")], stop=0.5)
+    path = write_ssd(
+        tmp_path,
+        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
+        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
+        stop=0.5,
+    )
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--set", "a.gain=0.25", "--plot", "a.y", "b.*"]) == 0
     res = Result.load(out / "result.npz")

@@ -19,7 +19,7 @@ from cosim.sweep import sweep_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
-NEW_STYLE = '''
+NEW_STYLE = """
 from pathlib import Path
 
 from cosim import Diagram
@@ -55,7 +55,7 @@ def compare(results, out_dir, summaries):
 STUDY = Study(build=build, simulation={"step": 0.01, "t_end": 0.5},
               scenarios=TomlScenarios(Path(__file__).parent / "cases", {"k": Field(float, "gain", low=0.0)}),
               metrics=metrics, report=report, compare=compare, plant="lag")
-'''
+"""
 
 
 @pytest.fixture
@@ -100,12 +100,14 @@ def test_old_style_attributes_make_the_same_study():
 
 def test_an_old_report_gets_the_scenario_name(tmp_path):
     path = tmp_path / "old.py"
-    path.write_text("from cosim.diagram_file import load_diagram_file\n"
-                    f"_base = load_diagram_file({str(ROOT / 'diagrams' / 'first_order.py')!r})\n"
-                    "build, SIMULATION = _base.build, _base.SIMULATION\n"
-                    "list_scenarios = lambda: ['a']\nload_scenario = lambda name: {'k': 3.0}\n"
-                    "def report(result, out_dir, params, scenario):\n"
-                    "    return {'seen': f'{params}|{scenario}'}\n")
+    path.write_text(
+        "from cosim.diagram_file import load_diagram_file\n"
+        f"_base = load_diagram_file({str(ROOT / 'diagrams' / 'first_order.py')!r})\n"
+        "build, SIMULATION = _base.build, _base.SIMULATION\n"
+        "list_scenarios = lambda: ['a']\nload_scenario = lambda name: {'k': 3.0}\n"
+        "def report(result, out_dir, params, scenario):\n"
+        "    return {'seen': f'{params}|{scenario}'}\n"
+    )
     _, summary = run_file(path, scenario="a", t_end=0.1, out=tmp_path / "out")
     assert summary["seen"] == "{'k': 3.0}|a" and "description" not in summary
 
@@ -137,8 +139,20 @@ def test_plant_swaps_the_block_the_study_names(new_style, tmp_path, capsys):
     with pytest.raises(CosimError, match="--plant: 'x.py' names no plant block"):
         parse_swaps([], Path("a.fmu"), without)
     # through the command line: the swap names the study's block (and the missing FMU file)
-    assert main(["run", str(new_style), "--plant", str(tmp_path / "absent.fmu"), "--out", str(tmp_path / "o"),
-                 "--no-progress"]) == 1
+    assert (
+        main(
+            [
+                "run",
+                str(new_style),
+                "--plant",
+                str(tmp_path / "absent.fmu"),
+                "--out",
+                str(tmp_path / "o"),
+                "--no-progress",
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert "absent.fmu" in err and "'lag'" in err
 
@@ -146,7 +160,7 @@ def test_plant_swaps_the_block_the_study_names(new_style, tmp_path, capsys):
 def test_toml_scenarios_check_names_files_and_descriptions(tmp_path):
     scenarios = TomlScenarios(tmp_path, {"k": Field(float, low=0.0)}, default="a")
     (tmp_path / "a.toml").write_text('description = "one line"\nk = 1\n')
-    (tmp_path / "b.toml").write_text('k = -1\nq = 2\n')
+    (tmp_path / "b.toml").write_text("k = -1\nq = 2\n")
     assert scenarios.names() == ["a", "b"] and set(scenarios.schema) == {"description", "k"}
     assert scenarios.load(None) == Scenario("a", {"k": 1.0}, "one line")
     with pytest.raises(SchemaError) as info:
@@ -169,8 +183,12 @@ def test_signature_schema_follows_the_defaults_and_refuses_stray_fields():
 
 def test_a_study_with_metrics_and_no_report_gets_the_default_figure(tmp_path):
     first_order = load_study(ROOT / "diagrams" / "first_order.py")
-    study = Study(build=first_order.build, simulation=first_order.simulation,
-                  metrics=lambda result: {"y_end": float(result["plant.y"][-1, 0])}, source="m.py")
+    study = Study(
+        build=first_order.build,
+        simulation=first_order.simulation,
+        metrics=lambda result: {"y_end": float(result["plant.y"][-1, 0])},
+        source="m.py",
+    )
     _, summary = run_file(ROOT / "diagrams" / "first_order.py", study=study, t_end=0.5, out=tmp_path)
     assert summary["y_end"] > 0.6 and (tmp_path / "signals.png").is_file()
 

@@ -27,14 +27,34 @@ def metrics_rows(out: Path) -> dict[str, dict[str, str]]:
 def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_path, capsys):
     """--jobs 1 too: before, the whole sweep died silently with exit 139."""
     out = tmp_path / "sweep"
-    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-*", "segfault", "exit", "--jobs", "1",
-                 "--out", str(out), "--no-progress"]) == 1
+    assert (
+        main(
+            [
+                "sweep",
+                str(SLOW_LOOP),
+                "--scenarios",
+                "ok-*",
+                "segfault",
+                "exit",
+                "--jobs",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert "2 of 4 scenario(s) failed" in err
     assert "- segfault: crashed: killed by SIGSEGV" in err and "- exit: exited with code 3 without a result" in err
     rows = metrics_rows(out)
     assert {name: row["status"] for name, row in rows.items()} == {
-        "exit": "failed", "ok-fast": "completed", "ok-slow": "completed", "segfault": "failed"}
+        "exit": "failed",
+        "ok-fast": "completed",
+        "ok-slow": "completed",
+        "segfault": "failed",
+    }
     assert rows["segfault"]["error"] == "crashed: killed by SIGSEGV" and rows["ok-fast"]["t_reached"] == "5"
     crashed = summary(out / "segfault")
     assert crashed["status"] == "failed" and crashed["signal"] == "SIGSEGV" and crashed["exit_code"] == -11
@@ -46,8 +66,25 @@ def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_pa
 @pytest.mark.slow
 def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_result(tmp_path, capsys):
     out = tmp_path / "sweep"
-    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", "4",
-                 "--out", str(out), "--no-progress"]) == 1  # ok-fast takes about 1 s, long 10 s
+    assert (
+        main(
+            [
+                "sweep",
+                str(SLOW_LOOP),
+                "--scenarios",
+                "ok-fast",
+                "long",
+                "--jobs",
+                "2",
+                "--timeout",
+                "4",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 1
+    )  # ok-fast takes about 1 s, long 10 s
     err = capsys.readouterr().err
     assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 4 s; stopped at t = " in err
     stopped = summary(out / "long")
@@ -106,8 +143,22 @@ def test_resume_skips_what_matches_and_the_metrics_cover_every_finished_scenario
 
 def test_an_interrupted_sweep_stops_promptly_and_writes_the_metrics(tmp_path):
     out = tmp_path / "sweep"
-    sweep = start_cosim("sweep", SLOW_LOOP, "--scenarios", "ok-*", "long", "--set", "delay=0.01", "--jobs", "1",
-                        "--out", out, "--no-progress", "--checkpoint-every", "0.2")
+    sweep = start_cosim(
+        "sweep",
+        SLOW_LOOP,
+        "--scenarios",
+        "ok-*",
+        "long",
+        "--set",
+        "delay=0.01",
+        "--jobs",
+        "1",
+        "--out",
+        out,
+        "--no-progress",
+        "--checkpoint-every",
+        "0.2",
+    )
     try:
         wait_for(lambda: status(out / "long") == "running", what="the first scenario to run")
         time.sleep(0.8)
@@ -124,16 +175,46 @@ def test_an_interrupted_sweep_stops_promptly_and_writes_the_metrics(tmp_path):
     assert metrics_rows(out)["long"]["status"] == "interrupted"
     assert not (out / "ok-fast").exists() and not (out / "ok-slow").exists()  # queued ones never started
     assert 0 < summary(out / "long")["t_reached"] < 5 and Result.load(out / "long" / "result.npz")
-    assert main(["sweep", str(SLOW_LOOP), "--scenarios", "long", "--set", "delay=0.0", "--jobs", "1",
-                 "--out", str(out), "--no-progress", "--resume"]) == 0  # other parameters: run anew
+    assert (
+        main(
+            [
+                "sweep",
+                str(SLOW_LOOP),
+                "--scenarios",
+                "long",
+                "--set",
+                "delay=0.0",
+                "--jobs",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--resume",
+            ]
+        )
+        == 0
+    )  # other parameters: run anew
     assert summary(out / "long")["status"] == "completed" and "resumed_from" not in summary(out / "long")
 
 
 @pytest.mark.slow
 def test_an_interrupted_sweep_resumes_its_scenarios_from_their_checkpoints(tmp_path):
     out = tmp_path / "sweep"
-    args = ["sweep", SLOW_LOOP, "--scenarios", "ok-fast", "--set", "delay=0.004", "--jobs", "1",
-            "--out", out, "--no-progress", "--checkpoint-every", "0.2"]
+    args = [
+        "sweep",
+        SLOW_LOOP,
+        "--scenarios",
+        "ok-fast",
+        "--set",
+        "delay=0.004",
+        "--jobs",
+        "1",
+        "--out",
+        out,
+        "--no-progress",
+        "--checkpoint-every",
+        "0.2",
+    ]
     sweep = start_cosim(*args)
     try:
         wait_for(lambda: (out / "ok-fast" / "checkpoint.pkl").is_file(), what="a checkpoint")
@@ -146,8 +227,22 @@ def test_an_interrupted_sweep_resumes_its_scenarios_from_their_checkpoints(tmp_p
     resumed = summary(out / "ok-fast")
     assert resumed["status"] == "completed" and resumed["resumed_from"] > 0
     whole = tmp_path / "whole"
-    assert main(["run", str(SLOW_LOOP), "--scenario", "ok-fast", "--set", "delay=0.004", "--out", str(whole),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(SLOW_LOOP),
+                "--scenario",
+                "ok-fast",
+                "--set",
+                "delay=0.004",
+                "--out",
+                str(whole),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     a, b = Result.load(out / "ok-fast" / "result.npz"), Result.load(whole / "result.npz")
     for name in a.signals:
         np.testing.assert_array_equal(a[name], b[name])
@@ -155,11 +250,14 @@ def test_an_interrupted_sweep_resumes_its_scenarios_from_their_checkpoints(tmp_p
 
 def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
     out = tmp_path / "sweep"
-    sweep = start_cosim("sweep", SLOW_LOOP, "--scenarios", "ok-*", "--set", "delay=0.01", "--jobs", "2",
-                        "--out", out, "--no-progress")
+    sweep = start_cosim(
+        "sweep", SLOW_LOOP, "--scenarios", "ok-*", "--set", "delay=0.01", "--jobs", "2", "--out", out, "--no-progress"
+    )
     try:
-        wait_for(lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
-                 what="both workers to run")
+        wait_for(
+            lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
+            what="both workers to run",
+        )
         time.sleep(0.5)  # past their setup, into the stepping
         workers = children(sweep.pid)
         assert len(workers) >= 2

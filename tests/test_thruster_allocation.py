@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import BlockError
-from components.thruster_allocation import (SurgeControl, ThrustAllocation, damped_allocation,
-                                            longitudinal_thrusters)
+from components.thruster_allocation import SurgeControl, ThrustAllocation, damped_allocation, longitudinal_thrusters
 from components.usm.dynamics import actuation_matrix, mass_matrix
 from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
 from components.usm.params import UsmParams
@@ -26,8 +25,11 @@ def bent_state(seed):
     return x
 
 
-GUIDANCE = {"x_ref_I": np.array([0.9, -0.35, 0.25]) / np.linalg.norm([0.9, -0.35, 0.25]),
-            "omega_ref_e": np.array([0.0, 0.01, -0.02]), "alpha_ref_e": np.array([0.0, -0.003, 0.002])}
+GUIDANCE = {
+    "x_ref_I": np.array([0.9, -0.35, 0.25]) / np.linalg.norm([0.9, -0.35, 0.25]),
+    "omega_ref_e": np.array([0.0, 0.01, -0.02]),
+    "alpha_ref_e": np.array([0.0, -0.003, 0.002]),
+}
 
 
 def allocate(block, x, **inputs):
@@ -97,7 +99,8 @@ def test_no_error_asks_for_no_thrust():
     x[15] = 0.5  # straight, level, on course at u_d
     for k in (1, 2, 3, 4):
         out = ThrustAllocation.for_combination(k).compute_outputs(
-            0.0, {"x": x, "x_ref_I": np.array([1.0, 0, 0]), "omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3)})
+            0.0, {"x": x, "x_ref_I": np.array([1.0, 0, 0]), "omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3)}
+        )
         np.testing.assert_allclose(out["u"], 0.0, atol=1e-15)
 
 
@@ -108,8 +111,14 @@ def test_turning_right_pushes_the_left_longitudinal_thruster_harder():
     x[3] = 1.0
     x[15] = 0.5
     out = ThrustAllocation.for_combination(1, thrusters="longitudinal").compute_outputs(
-        0.0, {"x": x, "x_ref_I": np.array([0.95, -np.sqrt(1 - 0.95**2), 0]), "omega_ref_e": np.zeros(3),
-              "alpha_ref_e": np.zeros(3)})
+        0.0,
+        {
+            "x": x,
+            "x_ref_I": np.array([0.95, -np.sqrt(1 - 0.95**2), 0]),
+            "omega_ref_e": np.zeros(3),
+            "alpha_ref_e": np.zeros(3),
+        },
+    )
     assert out["a_c"][5] < 0.0 and out["u"][3] > out["u"][2]
 
 
@@ -127,8 +136,11 @@ def test_surge_pi_on_the_longitudinal_thrusters(velocity_of):
         block.do_step(0.01 * k, 0.01, {"x": x})
     snap = block.get_state()
     assert snap["integral"] == pytest.approx(0.1 * (surge - 0.5), rel=1e-12)
-    np.testing.assert_allclose(block.compute_outputs(0.1, {"x": x})["u"][LONGITUDINAL],
-                               -100.0 * (surge - 0.5) - 5.0 * snap["integral"], rtol=1e-13)
+    np.testing.assert_allclose(
+        block.compute_outputs(0.1, {"x": x})["u"][LONGITUDINAL],
+        -100.0 * (surge - 0.5) - 5.0 * snap["integral"],
+        rtol=1e-13,
+    )
     block.do_step(0.1, 0.01, {"x": x})
     block.set_state(snap)
     assert block.get_state() == snap
@@ -204,8 +216,9 @@ def locked_joint_acceleration_of_end_effector(u):
     return adjoint_inverse(*pose_of_end_effector_in_base(theta)) @ nu_1_dot
 
 
-@pytest.mark.parametrize("axis, swing, name", [(2, (4, -1.0), "heave up, nose up"),
-                                               (5, (1, 1.0), "yaw left, nose left")])
+@pytest.mark.parametrize(
+    "axis, swing, name", [(2, (4, -1.0), "heave up, nose up"), (5, (1, 1.0), "yaw left, nose left")]
+)
 def test_a_wrench_asked_about_the_end_effector_is_made_there(axis, swing, name):
     """Straight robot at rest, all thrusters, forces w.r.t. e: asking +10 along z_e (heave up) or
     about z_e (yaw left) gives thrusts whose wrench about e, summed from Table C.2, is that wrench;
@@ -231,8 +244,9 @@ def test_longitudinal_thrusters_make_a_yaw_moment_by_differential_thrust():
     assert u[2] == pytest.approx(-u[3], abs=1e-12)
     shrink = 0.02 / (0.02 + 0.02**2)  # sigma^2 / (sigma^2 + lambda^2), sigma^2 = 0.1^2 + 0.1^2 [m^2]
     assert u[2] == pytest.approx(25.0 * shrink, rel=1e-9)
-    np.testing.assert_allclose(thrust_wrench_on_straight_robot_at_end_effector(u), [0, 0, 0, 0, 0, 5.0 * shrink],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        thrust_wrench_on_straight_robot_at_end_effector(u), [0, 0, 0, 0, 0, 5.0 * shrink], atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("velocity_of", ["end", "base"])
@@ -242,8 +256,9 @@ def test_velocity_feedback_opposes_the_velocity_error(velocity_of):
     x = AT_REST_STRAIGHT.copy()
     x[15:18] = [0.3, 0.2, 0.1]  # with theta_dot = 0 and no rotation, v_e = v_1
     block = ThrustAllocation(velocity_of=velocity_of)
-    a_c = block.compute_outputs(0.0, {"x": x, "x_ref_I": np.array([1.0, 0, 0]), "omega_ref_e": np.zeros(3),
-                                      "alpha_ref_e": np.zeros(3)})["a_c"]
+    a_c = block.compute_outputs(
+        0.0, {"x": x, "x_ref_I": np.array([1.0, 0, 0]), "omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3)}
+    )["a_c"]
     np.testing.assert_allclose(a_c, [0.2 * 0.2, -0.1 * 0.2, -0.1 * 0.1, 0, 0, 0], atol=1e-15)
 
 
@@ -256,8 +271,9 @@ def test_angular_feedback_turns_towards_the_reference_and_damps_the_end_effector
     assert a_c[4] < 0.0 and a_c[5] < 0.0 and a_c[4] > a_c[5]
     turning_left = AT_REST_STRAIGHT.copy()
     turning_left[20] = 0.05  # base yaw rate, straight robot: omega_e = omega_1
-    a_c = allocate(block, turning_left, x_ref_I=np.array([1.0, 0, 0]), omega_ref_e=np.zeros(3),
-                   alpha_ref_e=np.zeros(3))["a_c"]
+    a_c = allocate(
+        block, turning_left, x_ref_I=np.array([1.0, 0, 0]), omega_ref_e=np.zeros(3), alpha_ref_e=np.zeros(3)
+    )["a_c"]
     np.testing.assert_allclose(a_c[3:], [0.0, 0.0, -1.0 * 0.05], atol=1e-15)
 
 
@@ -351,7 +367,8 @@ def test_frame_change_none_stacks_a_c_as_computed_and_is_validated():
     np.testing.assert_allclose(a_lit[3:], a_rot[3:], atol=1e-15)
     assert np.linalg.norm(a_lit[:3] - a_rot[:3]) > 1e-3
     x[7:15] = 0.0  # straight: the frames coincide and the two readings agree
-    np.testing.assert_allclose(literal.compute_outputs(0.0, inputs)["a_c"], rotated.compute_outputs(0.0, inputs)["a_c"],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        literal.compute_outputs(0.0, inputs)["a_c"], rotated.compute_outputs(0.0, inputs)["a_c"], atol=1e-15
+    )
     with pytest.raises(BlockError, match="frame_change"):
         ThrustAllocation(frame_change="transport")

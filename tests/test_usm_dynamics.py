@@ -18,13 +18,19 @@ CONSERVATIVE = UsmParams(damping=False, hydrostatics=False)
 def random_state(P, seed, speed=1.0):
     rng = np.random.default_rng(seed)
     q = rng.normal(size=4)
-    return np.concatenate([rng.normal(size=3), q / np.linalg.norm(q), rng.uniform(-1.2, 1.2, P.n_joints),
-                           speed * rng.normal(size=P.n_dof)])
+    return np.concatenate(
+        [
+            rng.normal(size=3),
+            q / np.linalg.norm(q),
+            rng.uniform(-1.2, 1.2, P.n_joints),
+            speed * rng.normal(size=P.n_dof),
+        ]
+    )
 
 
 def parts(P, x):
     n_j = P.n_joints
-    return x[0:3], x[3:7], x[7:7 + n_j], x[7 + n_j:]
+    return x[0:3], x[3:7], x[7 : 7 + n_j], x[7 + n_j :]
 
 
 def potential_energy(P, x):
@@ -68,8 +74,11 @@ def simulate(P, x0, u, tau, duration, h):
 
 
 # ----- mass matrix ------------------------------------------------------------------------
-@pytest.mark.parametrize("P", [P9, UsmParams.chain(5), UsmParams.chain(17), UsmParams.heavy(),
-                               UsmParams(rigid_inertia_scale=2.0)], ids=["n9", "n5", "n17", "heavy", "s2"])
+@pytest.mark.parametrize(
+    "P",
+    [P9, UsmParams.chain(5), UsmParams.chain(17), UsmParams.heavy(), UsmParams(rigid_inertia_scale=2.0)],
+    ids=["n9", "n5", "n17", "heavy", "s2"],
+)
 @pytest.mark.parametrize("seed", range(4))
 def test_mass_matrix_is_symmetric_positive_definite_and_equals_the_jacobian_sum(P, seed):
     _, _, theta, _ = parts(P, random_state(P, seed))
@@ -104,8 +113,9 @@ def test_mdot_minus_two_c_is_skew_along_zeta(seed):
 
 def test_coriolis_vector_is_quadratic_in_zeta():
     _, _, theta, zeta = parts(P9, random_state(P9, 7))
-    np.testing.assert_allclose(Dyn.coriolis_vector(P9, theta, 3 * zeta), 9 * Dyn.coriolis_vector(P9, theta, zeta),
-                               rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        Dyn.coriolis_vector(P9, theta, 3 * zeta), 9 * Dyn.coriolis_vector(P9, theta, zeta), rtol=1e-10, atol=1e-10
+    )
 
 
 # ----- hydrostatics -----------------------------------------------------------------------
@@ -116,7 +126,7 @@ def test_gravity_vector_is_the_gradient_of_the_hydrostatic_potential(seed):
     eps = 1e-6
     # move along zeta: base by its twist (first order), joints by theta_dot
     x_dot = Dyn.state_derivative(CONSERVATIVE, x, np.zeros(7), np.zeros(8))
-    U = [potential_energy(P9, np.concatenate([x[:7 + 8] + s * eps * x_dot[:15], zeta])) for s in (1, -1)]
+    U = [potential_energy(P9, np.concatenate([x[: 7 + 8] + s * eps * x_dot[:15], zeta])) for s in (1, -1)]
     assert (U[0] - U[1]) / (2 * eps) == pytest.approx(zeta @ Dyn.gravity_vector(P9, q, theta), rel=1e-6, abs=1e-8)
 
 
@@ -166,7 +176,8 @@ def test_end_effector_actuation_matrix_gives_the_same_power():
     zeta_e = np.concatenate([K.end_effector_twist(P9, theta, zeta), zeta[6:]])
     u = np.arange(1.0, 8.0)
     assert zeta_e @ Dyn.actuation_matrix(P9, theta, reference="end") @ u == pytest.approx(
-        zeta @ Dyn.actuation_matrix(P9, theta) @ u, rel=1e-12)
+        zeta @ Dyn.actuation_matrix(P9, theta) @ u, rel=1e-12
+    )
 
 
 # ----- damping ----------------------------------------------------------------------------
@@ -180,7 +191,7 @@ def straight_twist(**components):
 def test_surge_and_sway_drag_of_the_straight_robot_are_the_spec_figures():
     surge = Dyn.damping_vector(P9, np.zeros(8), straight_twist(u=0.5))
     r, rho, L = 0.085, 1000.0, 3.3
-    by_hand = 9 * 0.5 * rho * np.pi * r ** 2 * 0.2 * 0.25 + rho * r * L * 0.1 * 1.0 * 0.1 * 0.5
+    by_hand = 9 * 0.5 * rho * np.pi * r**2 * 0.2 * 0.25 + rho * r * L * 0.1 * 1.0 * 0.1 * 0.5
     assert surge[0] == pytest.approx(by_hand, rel=1e-12)
     assert surge[0] == pytest.approx(6.5, abs=0.05)  # SPEC 2.3 sanity figure
     np.testing.assert_allclose(surge[1:], 0.0, atol=1e-12)
@@ -222,8 +233,12 @@ def test_state_derivative_solves_the_equation_of_motion(seed):
     u, tau = rng.normal(size=7) * 10, rng.normal(size=8)
     x_dot = Dyn.state_derivative(P9, x, u, tau)
     zeta_dot = x_dot[15:]
-    lhs = (Dyn.mass_matrix(P9, theta) @ zeta_dot + Dyn.coriolis_vector(P9, theta, zeta)
-           + Dyn.damping_vector(P9, theta, zeta) + Dyn.gravity_vector(P9, q, theta))
+    lhs = (
+        Dyn.mass_matrix(P9, theta) @ zeta_dot
+        + Dyn.coriolis_vector(P9, theta, zeta)
+        + Dyn.damping_vector(P9, theta, zeta)
+        + Dyn.gravity_vector(P9, q, theta)
+    )
     rhs = Dyn.actuation_matrix(P9, theta) @ u + np.concatenate([np.zeros(6), tau])
     np.testing.assert_allclose(lhs, rhs, rtol=1e-10, atol=1e-9)
     R = quat_to_rot(q)
@@ -289,5 +304,4 @@ def test_joint_hydrostatics_from_the_state_equals_the_last_rows_of_g():
         q = rng.normal(size=4)
         theta = rng.uniform(-1.0, 1.0, P.n_joints)
         x = np.concatenate([rng.normal(size=3), q, theta, rng.normal(size=6 + P.n_joints)])
-        np.testing.assert_allclose(joint_hydrostatics(P, x), gravity_vector(P, q, theta)[6:],
-                                   rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(joint_hydrostatics(P, x), gravity_vector(P, q, theta)[6:], rtol=1e-13, atol=1e-12)

@@ -27,8 +27,11 @@ def poses_by_matrix_products(P, p_1_I, q, theta):
     """H_{i+1} = H_i A_i(0) [R(lambda_i, theta_i), 0; 0, 1] (4.2)-(4.3) with 4x4 matrices."""
     H = [homogeneous(quat_to_rot(q), p_1_I)]
     for j, axis in enumerate(P.joint_axes):
-        H.append(H[-1] @ homogeneous(np.eye(3), [P.link_lengths[j], 0, 0])
-                 @ homogeneous(axis_rotation(axis, theta[j]), np.zeros(3)))
+        H.append(
+            H[-1]
+            @ homogeneous(np.eye(3), [P.link_lengths[j], 0, 0])
+            @ homogeneous(axis_rotation(axis, theta[j]), np.zeros(3))
+        )
     return H
 
 
@@ -46,8 +49,11 @@ def moved(P, p_1_I, q, theta, zeta, t):
     H = [H1]
     th = theta + t * zeta[6:]
     for j, axis in enumerate(P.joint_axes):
-        H.append(H[-1] @ homogeneous(np.eye(3), [P.link_lengths[j], 0, 0])
-                 @ homogeneous(axis_rotation(axis, th[j]), np.zeros(3)))
+        H.append(
+            H[-1]
+            @ homogeneous(np.eye(3), [P.link_lengths[j], 0, 0])
+            @ homogeneous(axis_rotation(axis, th[j]), np.zeros(3))
+        )
     return H
 
 

@@ -42,8 +42,9 @@ def test_rigid_inertia_scale_scales_only_the_rigid_body_part():
     np.testing.assert_allclose(M[2.0] - M[1.0], 2.0 * (M[1.0] - M[0.5]), atol=1e-12)
     P = UsmParams()
     for i, (m, l) in enumerate(zip(P.link_masses, P.link_lengths)):
-        np.testing.assert_allclose(M[1.0][i] - M[0.5][i], 0.5 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            M[1.0][i] - M[0.5][i], 0.5 * rigid_body_matrix(m, l, P.radius, P.cg_below_cb), atol=1e-12
+        )
 
 
 def test_rigid_body_matrix_has_the_link_mass_and_centre_of_gravity():
@@ -82,23 +83,26 @@ def test_load_params_reads_toml_and_applies_overrides(tmp_path):
     assert load_params(rigid_inertia_scale=2.0).rigid_inertia_scale == 2.0
 
 
-@pytest.mark.parametrize("change, field", [
-    ({"link_masses": (14.3, 6.0, -1.0, 6.0, 9.8, 6.0, 12.7, 6.0, 7.8)}, "link_masses"),
-    ({"link_lengths": (0.62, 0.104, 0.0, 0.104, 0.726, 0.104, 0.584, 0.104, 0.37)}, "link_lengths"),
-    ({"link_lengths": (0.62, 0.104)}, "link_lengths"),
-    ({"link_masses": (1.0, 1.0), "link_lengths": (1.0, 1.0)}, "link_masses"),
-    ({"thruster_links": (3, 3, 5, 5, 5, 7, 10)}, "thruster_links"),
-    ({"thruster_directions": ((0, 0, 1),)}, "thruster_directions"),
-    ({"thruster_positions": ((0, 0, 0),) * 7, "thruster_directions": ((0, 0, 2),) * 7}, "thruster_directions"),
-    ({"radius": 0.0}, "radius"),
-    ({"rho": -1.0}, "rho"),
-    ({"C_dC": -0.5}, "C_dC"),
-    ({"rigid_inertia_scale": float("nan")}, "rigid_inertia_scale"),
-    ({"cg_below_cb": 0.2}, "cg_below_cb"),
-    ({"gamma0": (0.0, 0.0, -2.0)}, "gamma0"),
-    ({"quadrature_nodes": 1}, "quadrature_nodes"),
-    ({"damping": "yes"}, "damping"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"link_masses": (14.3, 6.0, -1.0, 6.0, 9.8, 6.0, 12.7, 6.0, 7.8)}, "link_masses"),
+        ({"link_lengths": (0.62, 0.104, 0.0, 0.104, 0.726, 0.104, 0.584, 0.104, 0.37)}, "link_lengths"),
+        ({"link_lengths": (0.62, 0.104)}, "link_lengths"),
+        ({"link_masses": (1.0, 1.0), "link_lengths": (1.0, 1.0)}, "link_masses"),
+        ({"thruster_links": (3, 3, 5, 5, 5, 7, 10)}, "thruster_links"),
+        ({"thruster_directions": ((0, 0, 1),)}, "thruster_directions"),
+        ({"thruster_positions": ((0, 0, 0),) * 7, "thruster_directions": ((0, 0, 2),) * 7}, "thruster_directions"),
+        ({"radius": 0.0}, "radius"),
+        ({"rho": -1.0}, "rho"),
+        ({"C_dC": -0.5}, "C_dC"),
+        ({"rigid_inertia_scale": float("nan")}, "rigid_inertia_scale"),
+        ({"cg_below_cb": 0.2}, "cg_below_cb"),
+        ({"gamma0": (0.0, 0.0, -2.0)}, "gamma0"),
+        ({"quadrature_nodes": 1}, "quadrature_nodes"),
+        ({"damping": "yes"}, "damping"),
+    ],
+)
 def test_bad_values_are_rejected_naming_the_field(change, field):
     with pytest.raises(UsmParamsError, match=f"UsmParams.{field}"):
         UsmParams(**change)
@@ -142,8 +146,9 @@ def test_volume_per_mass_makes_the_robot_buoyant_and_zero_inertia_scale_is_refus
     np.testing.assert_allclose(gravity_vector(neutral, q, theta)[:3], 0.0, atol=1e-12)
     # g sits on the left of (4.14b): a net upward force rho V g - m g shows as -0.1 m g along z
     total_mass = sum(neutral.link_masses)
-    np.testing.assert_allclose(gravity_vector(buoyant, q, theta)[:3], [0.0, 0.0, -0.1 * total_mass * neutral.gravity],
-                               rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        gravity_vector(buoyant, q, theta)[:3], [0.0, 0.0, -0.1 * total_mass * neutral.gravity], rtol=1e-12, atol=1e-9
+    )
     with pytest.raises(UsmParamsError, match="rigid_inertia_scale"):
         UsmParams(rigid_inertia_scale=0.0)
 
@@ -155,8 +160,13 @@ def test_the_model_library_does_not_import_the_framework():
 
     for path in sorted((Path(__file__).parents[1] / "components" / "usm").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             assert not [n for n in names if n.split(".")[0] == "cosim"], f"{path.name} imports {names}"
     assert issubclass(UsmParamsError, ValueError)
 

@@ -6,9 +6,13 @@ import numpy as np
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.attitude.error_geometry import (error_rotation_twist, pd_command,
-                                                reduced_attitude_error, reference_angular_velocity,
-                                                velocity_error)
+from components.attitude.error_geometry import (
+    error_rotation_twist,
+    pd_command,
+    reduced_attitude_error,
+    reference_angular_velocity,
+    velocity_error,
+)
 from components.attitude.inertia import check_assumption_1, inertia_matrix
 from components.usm.kinematics import base_rotation
 from components.usm.so3 import cross
@@ -44,15 +48,30 @@ class AttitudeControl(Block):
     default True), ``period`` (s or None: every master step).
     """
 
-    def __init__(self, name: str = "attitude_control", *, k_P: float = 2.0, k_D: float = 3.0,
-                 J=(1.0, 2.0, 1.5), twist_compensation: bool = True, period: float | None = None):
+    def __init__(
+        self,
+        name: str = "attitude_control",
+        *,
+        k_P: float = 2.0,
+        k_D: float = 3.0,
+        J=(1.0, 2.0, 1.5),
+        twist_compensation: bool = True,
+        period: float | None = None,
+    ):
         super().__init__(name, period=period)
         self.add_parameter("k_P", float(k_P), unit="N m/rad", description="proportional gain of (3.9)")
         self.add_parameter("k_D", float(k_D), unit="N m s/rad", description="derivative gain of (3.9)")
-        self.add_parameter("J", np.asarray(J, dtype=float).reshape(-1), unit="kg m2",
-                           description="model inertia, 3 (diagonal) or 9 (row-major) values, Assumption 1")
-        self.add_parameter("twist_compensation", bool(twist_compensation),
-                           description="add the term that the proof's (B.7) misses (see module docs)")
+        self.add_parameter(
+            "J",
+            np.asarray(J, dtype=float).reshape(-1),
+            unit="kg m2",
+            description="model inertia, 3 (diagonal) or 9 (row-major) values, Assumption 1",
+        )
+        self.add_parameter(
+            "twist_compensation",
+            bool(twist_compensation),
+            description="add the term that the proof's (B.7) misses (see module docs)",
+        )
         self.add_input("q", 4, description="attitude quaternion of b in I", default=[1.0, 0.0, 0.0, 0.0])
         self.add_input("omega_b", 3, unit="rad/s", description="angular velocity in b")
         self.add_input("f_b", 3, unit="N m", description="remaining dynamics f of (3.1)")
@@ -84,12 +103,17 @@ class AttitudeControl(Block):
         omega_ref_b = reference_angular_velocity(x_ref_b, R_I_b.T @ u["x_ref_dot_I"])
         alpha_ref_b = R_I_b.T @ cross(x_ref_I, u["x_ref_ddot_I"])
         error = reduced_attitude_error(x_ref_b)
-        command_b = (pd_command(error, u["omega_b"], omega_ref_b, k_P, k_D)
-                     + self.J @ (error.R_tilde @ alpha_ref_b) - u["f_b"])
+        command_b = (
+            pd_command(error, u["omega_b"], omega_ref_b, k_P, k_D) + self.J @ (error.R_tilde @ alpha_ref_b) - u["f_b"]
+        )
         if self.parameter("twist_compensation"):
             c = error_rotation_twist(error, u["omega_b"], omega_ref_b)
             command_b += c * (self.J @ (error.R_tilde @ cross(error.x_ref_b, omega_ref_b)))
         omega_tilde = velocity_error(error, u["omega_b"], omega_ref_b)
         V = 0.5 * k_P * error.phi**2 + 0.5 * omega_tilde @ self.J[1:, 1:] @ omega_tilde
-        return {"u": command_b[1:3].copy(), "phi": np.array([error.phi]), "V": np.array([V]),
-                "omega_tilde": omega_tilde}
+        return {
+            "u": command_b[1:3].copy(),
+            "phi": np.array([error.phi]),
+            "V": np.array([V]),
+            "omega_tilde": omega_tilde,
+        }

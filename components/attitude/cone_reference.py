@@ -16,8 +16,7 @@ class ConeReference(Block):
     Parameters: ``half_angle`` (rad), ``rate`` (rad/s), ``phase`` (rad).
     """
 
-    def __init__(self, name: str = "reference", *, half_angle: float = 0.5, rate: float = 0.3,
-                 phase: float = 0.0):
+    def __init__(self, name: str = "reference", *, half_angle: float = 0.5, rate: float = 0.3, phase: float = 0.0):
         super().__init__(name)
         self.add_parameter("half_angle", float(half_angle), unit="rad", description="cone half-angle b")
         self.add_parameter("rate", float(rate), unit="rad/s", description="sweep rate w about the x-axis")
@@ -31,6 +30,8 @@ class ConeReference(Block):
         angle = w * t + self.parameter("phase")
         c, s = np.cos(angle), np.sin(angle)
         radius = np.sin(b)
-        return {"x_ref_I": np.array([np.cos(b), radius * c, radius * s]),
-                "x_ref_dot_I": np.array([0.0, -radius * w * s, radius * w * c]),
-                "x_ref_ddot_I": np.array([0.0, -radius * w * w * c, -radius * w * w * s])}
+        return {
+            "x_ref_I": np.array([np.cos(b), radius * c, radius * s]),
+            "x_ref_dot_I": np.array([0.0, -radius * w * s, radius * w * c]),
+            "x_ref_ddot_I": np.array([0.0, -radius * w * w * c, -radius * w * w * s]),
+        }

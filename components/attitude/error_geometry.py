@@ -66,8 +66,9 @@ def reduced_attitude_error(x_ref_b: np.ndarray) -> ReducedAttitudeError:
     return ReducedAttitudeError(phi, R_tilde, (phi / sin_phi) * axis, x)
 
 
-def pd_command(error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b: np.ndarray,
-               k_P: float, k_D: float) -> np.ndarray:
+def pd_command(
+    error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b: np.ndarray, k_P: float, k_D: float
+) -> np.ndarray:
     """The feedback part of (3.9), (5.9) and (5.21), in the body frame:
     ``-k_P phi/sin(phi) (x_ref_b x e1) - k_D (omega_b - R_tilde omega_ref_b)``.
 

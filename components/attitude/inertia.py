@@ -28,5 +28,7 @@ def inertia_matrix(J, *, what: str) -> np.ndarray:
 def check_assumption_1(J: np.ndarray, *, what: str) -> None:
     """Raise unless ``J = [[J11, 0], [0, J22]]`` (Assumption 1: no coupling of the unactuated axis)."""
     if np.any(J[0, 1:] != 0.0) or np.any(J[1:, 0] != 0.0):
-        raise ValueError(f"{what}: Assumption 1 needs J[0,1] = J[0,2] = 0 (block-diagonal inertia), "
-                         f"got J[0, 1:] = {J[0, 1:].tolist()}")
+        raise ValueError(
+            f"{what}: Assumption 1 needs J[0,1] = J[0,2] = 0 (block-diagonal inertia), "
+            f"got J[0, 1:] = {J[0, 1:].tolist()}"
+        )

@@ -31,20 +31,25 @@ class RigidBody(ContinuousBlock):
         ``ContinuousBlock``.
     """
 
-    def __init__(self, name: str = "body", *, J=(1.0, 2.0, 1.5), q0=(1.0, 0.0, 0.0, 0.0),
-                 omega0=(0.0, 0.0, 0.0), **integrator):
+    def __init__(
+        self, name: str = "body", *, J=(1.0, 2.0, 1.5), q0=(1.0, 0.0, 0.0, 0.0), omega0=(0.0, 0.0, 0.0), **integrator
+    ):
         super().__init__(name, **integrator)
-        self.add_parameter("J", np.asarray(J, dtype=float).reshape(-1), unit="kg m2",
-                           description="inertia about the body axes: 3 (diagonal) or 9 (row-major) values")
+        self.add_parameter(
+            "J",
+            np.asarray(J, dtype=float).reshape(-1),
+            unit="kg m2",
+            description="inertia about the body axes: 3 (diagonal) or 9 (row-major) values",
+        )
         self.add_parameter("q0", np.asarray(q0, dtype=float), description="initial attitude quaternion [eta, eps]")
-        self.add_parameter("omega0", np.asarray(omega0, dtype=float), unit="rad/s",
-                           description="initial angular velocity in frame b")
+        self.add_parameter(
+            "omega0", np.asarray(omega0, dtype=float), unit="rad/s", description="initial angular velocity in frame b"
+        )
         self.add_input("u", 2, unit="N m", description="torques about body axes e2, e3")
         self.add_output("q", 4, description="attitude quaternion of b in I", depends_on=())
         self.add_output("omega_b", 3, unit="rad/s", description="angular velocity in b", depends_on=())
         self.add_output("x_I", 3, description="reduced attitude R_I_b e1", depends_on=())
-        self.add_output("f_b", 3, unit="N m", description="gyroscopic torque -omega x J omega (3.1)",
-                        depends_on=())
+        self.add_output("f_b", 3, unit="N m", description="gyroscopic torque -omega x J omega (3.1)", depends_on=())
         self.parameters_changed()
 
     def parameters_changed(self) -> None:
@@ -75,8 +80,7 @@ class RigidBody(ContinuousBlock):
 
     def outputs(self, t, x, u):
         q, omega_b = x[:4].copy(), x[4:].copy()
-        return {"q": q, "omega_b": omega_b, "x_I": quat_to_rot(q) @ E1,
-                "f_b": self.gyroscopic_torque(omega_b)}
+        return {"q": q, "omega_b": omega_b, "x_I": quat_to_rot(q) @ E1, "f_b": self.gyroscopic_torque(omega_b)}
 
     def project_state(self, x):
         return np.concatenate([x[:4] / np.linalg.norm(x[:4]), x[4:]])

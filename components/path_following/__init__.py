@@ -16,5 +16,13 @@ from components.path_following.metrics import LAST_WINDOW, metrics
 from components.path_following.parameters import JOINT_REFERENCES, THRUST_MODES, parameter_schema
 from components.path_following.report import Report, compare
 
-__all__ = ["JOINT_REFERENCES", "LAST_WINDOW", "Report", "THRUST_MODES", "compare",
-           "heading_quaternion", "metrics", "parameter_schema"]
+__all__ = [
+    "JOINT_REFERENCES",
+    "LAST_WINDOW",
+    "Report",
+    "THRUST_MODES",
+    "compare",
+    "heading_quaternion",
+    "metrics",
+    "parameter_schema",
+]

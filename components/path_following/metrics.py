@@ -14,8 +14,11 @@ def metrics(result) -> dict[str, float]:
     ``effort.thrust_effort`` and ``effort.joint_effort``."""
     t, p_e_I = result.t, result["plant.p_e"]
     last = t >= t[-1] - LAST_WINDOW
-    return {"y_final": float(p_e_I[-1, 1]), "z_final": float(p_e_I[-1, 2]),
-            "y_peak_to_peak_last_50s": float(np.ptp(p_e_I[last, 1])),
-            "z_mean_last_50s": float(np.mean(p_e_I[last, 2])),
-            "thrust_effort": float(result["effort.thrust_effort"][-1, 0]),
-            "joint_effort": float(result["effort.joint_effort"][-1, 0])}
+    return {
+        "y_final": float(p_e_I[-1, 1]),
+        "z_final": float(p_e_I[-1, 2]),
+        "y_peak_to_peak_last_50s": float(np.ptp(p_e_I[last, 1])),
+        "z_mean_last_50s": float(np.mean(p_e_I[last, 2])),
+        "thrust_effort": float(result["effort.thrust_effort"][-1, 0]),
+        "joint_effort": float(result["effort.joint_effort"][-1, 0]),
+    }

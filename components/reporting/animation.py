@@ -49,20 +49,31 @@ class BodyView:
     indices whose body poses are computed (default all): ``draw`` shows the body only at those.
     """
 
-    def __init__(self, result, P: UsmParams | None = None, params: Mapping[str, Any] | None = None,
-                 size: tuple[int, int] = (480, 360), samples: np.ndarray | None = None):
+    def __init__(
+        self,
+        result,
+        P: UsmParams | None = None,
+        params: Mapping[str, Any] | None = None,
+        size: tuple[int, int] = (480, 360),
+        samples: np.ndarray | None = None,
+    ):
         self.P = P if P is not None else UsmParams()
         self.t = result.t
         self.title = scenario_title(params, "USM along the path", width=0)
         has_body = all(name in result for name in BODY_SIGNALS)
         body = tuple(result[name] for name in BODY_SIGNALS) if has_body else ()
         if has_body and body[2].shape[1] != self.P.n_joints:
-            raise ValueError(f"plant.theta has {body[2].shape[1]} joint angles but the USM parameters "
-                             f"describe {self.P.n_joints} joints")
+            raise ValueError(
+                f"plant.theta has {body[2].shape[1]} joint angles but the USM parameters "
+                f"describe {self.P.n_joints} joints"
+            )
         self.trail = result[TRAIL_SIGNAL] if TRAIL_SIGNAL in result else None
         samples = np.arange(len(self.t)) if samples is None else samples
-        self.segments = {int(k): link_segments(self.P, *(s[k] for s in body)) for k in samples
-                         if has_body and all(np.isfinite(s[k]).all() for s in body)}
+        self.segments = {
+            int(k): link_segments(self.P, *(s[k] for s in body))
+            for k in samples
+            if has_body and all(np.isfinite(s[k]).all() for s in body)
+        }
         self.x_centre = 0.0
 
         self.fig = agg_figure(size[0] / DPI, size[1] / DPI, layout=None)
@@ -74,15 +85,17 @@ class BodyView:
         self.ax.locator_params(nbins=4)  # few tick labels: text dominates the cost of a frame
         self.ax.tick_params(labelsize="x-small", pad=0)
         self._set_extent()
-        self.path_line, = self.ax.plot([], [], [], color="0.4", linestyle="--", linewidth=1.0, label="path")
-        self.trail_line, = self.ax.plot([], [], [], color="C3", linewidth=1.0, label="end-effector trail")
+        (self.path_line,) = self.ax.plot([], [], [], color="0.4", linestyle="--", linewidth=1.0, label="path")
+        (self.trail_line,) = self.ax.plot([], [], [], color="C3", linewidth=1.0, label="end-effector trail")
         shadow = {"color": "0.75", "linewidth": 1.0}
-        self.path_shadow, = self.ax.plot([], [], [], linestyle="--", **shadow)
-        self.trail_shadow, = self.ax.plot([], [], [], **shadow)
-        self.body_shadow, = self.ax.plot([], [], [], **{**shadow, "linewidth": 3.0})
+        (self.path_shadow,) = self.ax.plot([], [], [], linestyle="--", **shadow)
+        (self.trail_shadow,) = self.ax.plot([], [], [], **shadow)
+        (self.body_shadow,) = self.ax.plot([], [], [], **{**shadow, "linewidth": 3.0})
         n_links = self.P.n_links if has_body else 0
-        self.link_lines = [self.ax.plot([], [], [], color="C0" if i % 2 == 0 else "C1", linewidth=4.0,
-                                        solid_capstyle="butt")[0] for i in range(n_links)]
+        self.link_lines = [
+            self.ax.plot([], [], [], color="C0" if i % 2 == 0 else "C1", linewidth=4.0, solid_capstyle="butt")[0]
+            for i in range(n_links)
+        ]
         self.ax.legend(loc="upper left", fontsize="x-small")
         self.heading = self.fig.suptitle("", fontsize="small")
 
@@ -97,8 +110,10 @@ class BodyView:
         self.y_limits = finite_limits(points[:, 1], include=0.0)
         self.z_limits = finite_limits(points[:, 2], include=0.0)
         spans = [max(high - low, MIN_SPAN) for low, high in (self.y_limits, self.z_limits)]
-        self.y_limits, self.z_limits = [((low + high - s) / 2, (low + high + s) / 2)
-                                        for (low, high), s in zip((self.y_limits, self.z_limits), spans)]
+        self.y_limits, self.z_limits = [
+            ((low + high - s) / 2, (low + high + s) / 2)
+            for (low, high), s in zip((self.y_limits, self.z_limits), spans)
+        ]
         body_length = float(np.sum(self.P.link_lengths))
         self.half_x = max(spans[0], 1.5 * body_length) / 2
         self.ax.set_ylim(*self.y_limits)
@@ -139,9 +154,16 @@ class BodyView:
         self.heading.set_text(f"{self.title}\nt = {self.t[k]:.1f} s")
 
 
-def write_animation(result, out_dir: str | Path, params: Mapping[str, Any] | None = None,
-                    usm_params: UsmParams | None = None, *, n_frames: int = 120,
-                    size: tuple[int, int] = (480, 360), fps: int = 15) -> Path | None:
+def write_animation(
+    result,
+    out_dir: str | Path,
+    params: Mapping[str, Any] | None = None,
+    usm_params: UsmParams | None = None,
+    *,
+    n_frames: int = 120,
+    size: tuple[int, int] = (480, 360),
+    fps: int = 15,
+) -> Path | None:
     """Write ``out_dir/animation.gif``: ``n_frames`` frames (fewer if the result has fewer samples)
     of ``size`` pixels (width, height) at ``fps`` frames per second, as the module docstring says.
     ``usm_params`` gives the link lengths (default ``UsmParams()``; the heavy variant has the same

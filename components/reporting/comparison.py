@@ -35,8 +35,12 @@ def run_style(index: int) -> dict[str, str]:
     return {"color": f"C{index % 10}", "linestyle": LINE_STYLES[(index // 10) % len(LINE_STYLES)]}
 
 
-def _overlay(results: Mapping[str, Any], panels: tuple[tuple[str, int, float, str], ...], title: str,
-             window_s: float | None = None):
+def _overlay(
+    results: Mapping[str, Any],
+    panels: tuple[tuple[str, int, float, str], ...],
+    title: str,
+    window_s: float | None = None,
+):
     """One panel per (signal, column, scale, ylabel), one line per run that has the signal; with
     ``window_s``, only the last ``window_s`` seconds, y range fitted to them. None if no line."""
     present = [p for p in panels if any(p[0] in r for r in results.values())]
@@ -68,8 +72,11 @@ def _effort_bars(summaries: Mapping[str, Mapping[str, Any]]):
     """One bar panel per effort metric that some summary holds as a number; None if none does."""
     columns = []
     for key, ylabel in EFFORT_METRICS:
-        values = {name: s[key] for name, s in summaries.items()
-                  if isinstance(s.get(key), (int, float)) and not isinstance(s.get(key), bool)}
+        values = {
+            name: s[key]
+            for name, s in summaries.items()
+            if isinstance(s.get(key), (int, float)) and not isinstance(s.get(key), bool)
+        }
         if values:
             columns.append((ylabel, values))
     if not columns:
@@ -78,8 +85,7 @@ def _effort_bars(summaries: Mapping[str, Mapping[str, Any]]):
     order = list(summaries)
     for ax, (ylabel, values) in zip(axes, columns):
         names = [name for name in order if name in values]
-        ax.bar(range(len(names)), [values[n] for n in names],
-               color=[run_style(order.index(n))["color"] for n in names])
+        ax.bar(range(len(names)), [values[n] for n in names], color=[run_style(order.index(n))["color"] for n in names])
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize="small")
         ax.set_ylabel(ylabel)
         ax.grid(True, axis="y", alpha=0.3)
@@ -87,31 +93,44 @@ def _effort_bars(summaries: Mapping[str, Mapping[str, Any]]):
     return fig
 
 
-def comparison_figures(results: Mapping[str, Any], summaries: Mapping[str, Mapping[str, Any]] | None = None,
-                       closeup_s: float = 50.0) -> dict[str, Any]:
+def comparison_figures(
+    results: Mapping[str, Any], summaries: Mapping[str, Mapping[str, Any]] | None = None, closeup_s: float = 50.0
+) -> dict[str, Any]:
     """The figures of the module docstring by file stem, those with something to show."""
     if closeup_s <= 0:
         raise ValueError(f"closeup_s must be positive, got {closeup_s}")
     figures = {}
     if results:
         figures["compare_cross_track"] = _overlay(
-            results, (("plant.p_e", 1, 1.0, "y_e [m]"), ("plant.p_e", 2, 1.0, "z_e [m]")),
-            "End-effector cross-track errors")
+            results,
+            (("plant.p_e", 1, 1.0, "y_e [m]"), ("plant.p_e", 2, 1.0, "z_e [m]")),
+            "End-effector cross-track errors",
+        )
         figures["compare_pointing_error"] = _overlay(
-            results, (("direction.phi", 0, RAD_TO_DEG, "phi [deg]"),), "End-effector pointing error")
+            results, (("direction.phi", 0, RAD_TO_DEG, "phi [deg]"),), "End-effector pointing error"
+        )
     figures["compare_effort"] = _effort_bars(summaries or {})
     if results:
         figures["compare_y_closeup"] = _overlay(
-            results, (("plant.p_e", 1, 1.0, "y_e [m]"),),
-            f"Close-up of the cross-track error along y, last {closeup_s:g} s", window_s=closeup_s)
+            results,
+            (("plant.p_e", 1, 1.0, "y_e [m]"),),
+            f"Close-up of the cross-track error along y, last {closeup_s:g} s",
+            window_s=closeup_s,
+        )
     return {stem: fig for stem, fig in figures.items() if fig is not None}
 
 
-def write_comparison(results: Mapping[str, Any], out_dir: str | Path,
-                     summaries: Mapping[str, Mapping[str, Any]] | None = None, *,
-                     closeup_s: float = 50.0) -> list[Path]:
+def write_comparison(
+    results: Mapping[str, Any],
+    out_dir: str | Path,
+    summaries: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    closeup_s: float = 50.0,
+) -> list[Path]:
     """Draw the figures of the module docstring for the runs ``results`` (name -> Result) and their
     ``summaries`` (name -> summary dict) into ``out_dir``; returns the PNG paths written."""
     out_dir = Path(out_dir)
-    return [save_figure(fig, out_dir / f"{stem}.png")
-            for stem, fig in comparison_figures(results, summaries, closeup_s).items()]
+    return [
+        save_figure(fig, out_dir / f"{stem}.png")
+        for stem, fig in comparison_figures(results, summaries, closeup_s).items()
+    ]

@@ -110,47 +110,96 @@ def _end_effector_and_base(e_signal: str, base_signal: str, column: int, note: s
 def figure_specs(signals: Mapping[str, np.ndarray]) -> tuple[FigureSpec, ...]:
     """What ``write_figures`` draws, sized by the widths of the recorded signals."""
     pointing = tuple(Curve(POINTING_SIGNAL, i, f"x_e {AXIS_NAMES[i]}", color=f"C{i}") for i in range(3)) + tuple(
-        Curve("guidance.x_ref_I", i, f"x_ref {AXIS_NAMES[i]}", dashed=True, color=f"C{i}") for i in range(3))
+        Curve("guidance.x_ref_I", i, f"x_ref {AXIS_NAMES[i]}", dashed=True, color=f"C{i}") for i in range(3)
+    )
     n_thrusters = _width(signals, ("thrusters.u",), 7)
     return (
-        FigureSpec("cross_track_errors", "End-effector cross-track errors", (
-            Panel("y_e [m]", (Curve("plant.p_e", 1, "end-effector"),), "cross-track error along y"),
-            Panel("z_e [m]", (Curve("plant.p_e", 2, "end-effector"),), "cross-track error along z"))),
-        FigureSpec("positions", "End-effector and base positions", tuple(
-            Panel(f"{AXIS_NAMES[i]} [m]", _end_effector_and_base("plant.p_e", "plant.p", i, ""),
-                  f"{AXIS_NAMES[i]} position, inertial frame")
-            for i in range(3))),
-        FigureSpec("velocities", "Velocities", tuple(
-            Panel(f"{name} [m/s]", _end_effector_and_base("plant.nu_e", "plant.nu", i, " (own frame)"), name)
-            for i, name in enumerate(("surge", "sway", "heave")))),
-        FigureSpec("pointing_direction", "End-effector pointing direction", (
-            Panel("component [-]", pointing, "x axis of R_I_e (solid) and reference x_ref_I (dashed), frame I"),
-            Panel("phi [deg]", (Curve("direction.phi", 0, "phi", RAD_TO_DEG),), "pointing error angle"))),
-        FigureSpec("joint_angles", "Joint angles, references dashed",
-                   _joint_panels(signals, "plant.theta", "direction.theta_ref", "angle [deg]", RAD_TO_DEG)),
+        FigureSpec(
+            "cross_track_errors",
+            "End-effector cross-track errors",
+            (
+                Panel("y_e [m]", (Curve("plant.p_e", 1, "end-effector"),), "cross-track error along y"),
+                Panel("z_e [m]", (Curve("plant.p_e", 2, "end-effector"),), "cross-track error along z"),
+            ),
+        ),
+        FigureSpec(
+            "positions",
+            "End-effector and base positions",
+            tuple(
+                Panel(
+                    f"{AXIS_NAMES[i]} [m]",
+                    _end_effector_and_base("plant.p_e", "plant.p", i, ""),
+                    f"{AXIS_NAMES[i]} position, inertial frame",
+                )
+                for i in range(3)
+            ),
+        ),
+        FigureSpec(
+            "velocities",
+            "Velocities",
+            tuple(
+                Panel(f"{name} [m/s]", _end_effector_and_base("plant.nu_e", "plant.nu", i, " (own frame)"), name)
+                for i, name in enumerate(("surge", "sway", "heave"))
+            ),
+        ),
+        FigureSpec(
+            "pointing_direction",
+            "End-effector pointing direction",
+            (
+                Panel("component [-]", pointing, "x axis of R_I_e (solid) and reference x_ref_I (dashed), frame I"),
+                Panel("phi [deg]", (Curve("direction.phi", 0, "phi", RAD_TO_DEG),), "pointing error angle"),
+            ),
+        ),
+        FigureSpec(
+            "joint_angles",
+            "Joint angles, references dashed",
+            _joint_panels(signals, "plant.theta", "direction.theta_ref", "angle [deg]", RAD_TO_DEG),
+        ),
         FigureSpec("joint_torques", "Joint torques", _joint_panels(signals, "joints.tau", None, "torque [N m]", 1.0)),
-        FigureSpec("thrust", "Thrust", (
-            Panel("force [N]", tuple(Curve("thrusters.u", i, f"thruster {i + 1}", color=f"C{i % 10}")
-                                     for i in range(n_thrusters)), "thrust of each thruster"),)),
-        FigureSpec("effort", "Actuator effort", (
-            Panel("thrust effort [N s]", (Curve("effort.thrust_effort", 0, "integral of sum |u_i|"),)),
-            Panel("joint effort [N m s]", (Curve("effort.joint_effort", 0, "integral of sum |tau_j|"),)))),
+        FigureSpec(
+            "thrust",
+            "Thrust",
+            (
+                Panel(
+                    "force [N]",
+                    tuple(Curve("thrusters.u", i, f"thruster {i + 1}", color=f"C{i % 10}") for i in range(n_thrusters)),
+                    "thrust of each thruster",
+                ),
+            ),
+        ),
+        FigureSpec(
+            "effort",
+            "Actuator effort",
+            (
+                Panel("thrust effort [N s]", (Curve("effort.thrust_effort", 0, "integral of sum |u_i|"),)),
+                Panel("joint effort [N m s]", (Curve("effort.joint_effort", 0, "integral of sum |tau_j|"),)),
+            ),
+        ),
     )
 
 
-def render(spec: FigureSpec, t: np.ndarray, signals: Mapping[str, np.ndarray],
-           params: Mapping[str, Any] | None = None) -> Figure | None:
+def render(
+    spec: FigureSpec, t: np.ndarray, signals: Mapping[str, np.ndarray], params: Mapping[str, Any] | None = None
+) -> Figure | None:
     """The figure of ``spec`` with the curves whose signals (and columns) exist; None if none do."""
-    panels = [(panel, [c for c in panel.curves if c.signal in signals and c.column < signals[c.signal].shape[1]])
-              for panel in spec.panels]
+    panels = [
+        (panel, [c for c in panel.curves if c.signal in signals and c.column < signals[c.signal].shape[1]])
+        for panel in spec.panels
+    ]
     panels = [(panel, curves) for panel, curves in panels if curves]
     if not panels:
         return None
     fig, axes = new_figure(len(panels))
     for ax, (panel, curves) in zip(axes, panels):
         for curve in curves:
-            ax.plot(t, curve.scale * signals[curve.signal][:, curve.column], label=curve.label,
-                    linestyle="--" if curve.dashed else "-", color=curve.color, linewidth=1.2)
+            ax.plot(
+                t,
+                curve.scale * signals[curve.signal][:, curve.column],
+                label=curve.label,
+                linestyle="--" if curve.dashed else "-",
+                color=curve.color,
+                linewidth=1.2,
+            )
         ax.set_ylabel(panel.ylabel)
         ax.set_title(panel.title, fontsize="medium")
         ax.grid(True, alpha=0.3)

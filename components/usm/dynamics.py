@@ -16,8 +16,14 @@ import numpy as np
 from numba import njit
 
 from components.usm.damping import link_damping_kernel
-from components.usm.kinematics import (checked_vector, base_rotation, end_effector_jacobians_kernel,
-                                       chain_twists_kernel, joint_rotations_kernel, link_jacobians_kernel)
+from components.usm.kinematics import (
+    checked_vector,
+    base_rotation,
+    end_effector_jacobians_kernel,
+    chain_twists_kernel,
+    joint_rotations_kernel,
+    link_jacobians_kernel,
+)
 from components.usm.so3 import quat_to_rot
 from components.usm.spatial import child_transform_matrix, matvec6, wrench_to_parent
 
@@ -111,9 +117,26 @@ def actuation_from_jacobians_kernel(J, thruster_link, thruster_wrench):
 
 
 @njit(cache=True)
-def generalized_forces_kernel(lengths, axes, R_joint, R_I_1, zeta, u, M_links, G_links, gamma0,
-                              thruster_link, thruster_wrench, hydro, nodes,
-                              with_coriolis, with_damping, with_gravity, with_thrust, Q_out):
+def generalized_forces_kernel(
+    lengths,
+    axes,
+    R_joint,
+    R_I_1,
+    zeta,
+    u,
+    M_links,
+    G_links,
+    gamma0,
+    thruster_link,
+    thruster_wrench,
+    hydro,
+    nodes,
+    with_coriolis,
+    with_damping,
+    with_gravity,
+    with_thrust,
+    Q_out,
+):
     """Q = sum_i J_i' f_i with the link wrenches (each term switched on by its flag)
     f_i = M_i Jdot_i zeta - W_i(M_i nu_i) nu_i      C zeta (4.18)-(4.19)
         + D_i(nu_i) nu_i                            D zeta (4.20), SPEC 2.3
@@ -202,8 +225,9 @@ def cholesky_solve_kernel(A, b):
 
 
 @njit(cache=True)
-def state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                            thruster_wrench, hydro, damping_on, nodes, x_dot):
+def state_derivative_kernel(
+    x, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, damping_on, nodes, x_dot
+):
     """x_dot for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)]:
     p_1_I' = R(q) v_1, q' = T_q(q) omega_1 (4.13), theta' = theta_dot, and zeta' from (4.14b).
     R(q) uses q/|q|, so integrator stages off the unit sphere stay rotations."""
@@ -211,17 +235,34 @@ def state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, 
     nj = n - 1
     nz = n + 5
     q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
-    theta = x[7:7 + nj]
-    zeta = x[7 + nj:]
+    theta = x[7 : 7 + nj]
+    zeta = x[7 + nj :]
     R_I_1 = quat_to_rot(q)
     R_joint = np.empty((nj, 3, 3))
     joint_rotations_kernel(axes, theta, R_joint)
     M = np.empty((nz, nz))
     mass_matrix_kernel(lengths, R_joint, axes, M_links, M)
     Q = np.empty(nz)
-    generalized_forces_kernel(lengths, axes, R_joint, R_I_1, zeta, u, M_links, G_links, gamma0,
-                              thruster_link, thruster_wrench, hydro, nodes,
-                              True, damping_on, True, True, Q)
+    generalized_forces_kernel(
+        lengths,
+        axes,
+        R_joint,
+        R_I_1,
+        zeta,
+        u,
+        M_links,
+        G_links,
+        gamma0,
+        thruster_link,
+        thruster_wrench,
+        hydro,
+        nodes,
+        True,
+        damping_on,
+        True,
+        True,
+        Q,
+    )
     for a in range(nz):
         Q[a] = -Q[a]
     for j in range(nj):
@@ -243,8 +284,9 @@ def state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, 
 
 
 @njit(cache=True)
-def joint_hydrostatics_kernel(x, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench,
-                              hydro, nodes, g_theta_out):
+def joint_hydrostatics_kernel(
+    x, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, nodes, g_theta_out
+):
     """g_theta = g(q, theta)[6:] (4.21) [N m] straight from the plant state x (the joint servo's
     compensation term, 5.15), with q normalised as in ``state_derivative_kernel``."""
     n = lengths.shape[0]
@@ -252,11 +294,28 @@ def joint_hydrostatics_kernel(x, lengths, axes, M_links, G_links, gamma0, thrust
     nz = n + 5
     q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
     R_joint = np.empty((nj, 3, 3))
-    joint_rotations_kernel(axes, x[7:7 + nj], R_joint)
+    joint_rotations_kernel(axes, x[7 : 7 + nj], R_joint)
     Q = np.empty(nz)
-    generalized_forces_kernel(lengths, axes, R_joint, quat_to_rot(q), np.zeros(nz), np.zeros(thruster_link.shape[0]),
-                              M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, nodes,
-                              False, False, True, False, Q)
+    generalized_forces_kernel(
+        lengths,
+        axes,
+        R_joint,
+        quat_to_rot(q),
+        np.zeros(nz),
+        np.zeros(thruster_link.shape[0]),
+        M_links,
+        G_links,
+        gamma0,
+        thruster_link,
+        thruster_wrench,
+        hydro,
+        nodes,
+        False,
+        False,
+        True,
+        False,
+        Q,
+    )
     for j in range(nj):
         g_theta_out[j] = Q[6 + j]
 
@@ -280,23 +339,40 @@ def mass_matrix(P, theta, reference: str = "base") -> np.ndarray:
     A = P.arrays
     if _reference(reference) == "end":
         theta = checked_vector(theta, P.n_joints, "theta")
-        return congruence_sum_kernel(end_effector_jacobians_kernel(A.lengths, A.axes, theta),
-                                     A.M_links)
+        return congruence_sum_kernel(end_effector_jacobians_kernel(A.lengths, A.axes, theta), A.M_links)
     M = np.empty((P.n_dof, P.n_dof))
     mass_matrix_kernel(A.lengths, _joint_rotations(P, theta), A.axes, A.M_links, M)
     return M
 
 
-def _forces(P, theta, zeta, *, q=None, u=None, coriolis=False, damping=False, gravity=False,
-            thrust=False) -> np.ndarray:
+def _forces(
+    P, theta, zeta, *, q=None, u=None, coriolis=False, damping=False, gravity=False, thrust=False
+) -> np.ndarray:
     A = P.arrays
     zeta = np.zeros(P.n_dof) if zeta is None else checked_vector(zeta, P.n_dof, "zeta")
     R_I_1 = np.eye(3) if q is None else base_rotation(q)
     u = np.zeros(P.n_thrusters) if u is None else checked_vector(u, P.n_thrusters, "u")
     Q = np.empty(P.n_dof)
-    generalized_forces_kernel(A.lengths, A.axes, _joint_rotations(P, theta), R_I_1, zeta, u, A.M_links,
-                              A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro,
-                              A.quadrature_nodes, coriolis, damping, gravity, thrust, Q)
+    generalized_forces_kernel(
+        A.lengths,
+        A.axes,
+        _joint_rotations(P, theta),
+        R_I_1,
+        zeta,
+        u,
+        A.M_links,
+        A.G_links,
+        A.gamma0,
+        A.thruster_link,
+        A.thruster_wrench,
+        A.hydro,
+        A.quadrature_nodes,
+        coriolis,
+        damping,
+        gravity,
+        thrust,
+        Q,
+    )
     return Q
 
 
@@ -322,8 +398,19 @@ def joint_hydrostatics(P, x) -> np.ndarray:
     the hydrostatic joint moments that the joint servo (5.15) compensates. One compiled call."""
     A = P.arrays
     g_theta = np.empty(P.n_joints)
-    joint_hydrostatics_kernel(checked_vector(x, P.n_state, "x"), A.lengths, A.axes, A.M_links, A.G_links,
-                              A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro, A.quadrature_nodes, g_theta)
+    joint_hydrostatics_kernel(
+        checked_vector(x, P.n_state, "x"),
+        A.lengths,
+        A.axes,
+        A.M_links,
+        A.G_links,
+        A.gamma0,
+        A.thruster_link,
+        A.thruster_wrench,
+        A.hydro,
+        A.quadrature_nodes,
+        g_theta,
+    )
     return g_theta
 
 
@@ -343,8 +430,20 @@ def state_derivative(P, x, u, tau) -> np.ndarray:
     thruster forces u [N] and joint torques tau [N m]."""
     A = P.arrays
     x_dot = np.empty(P.n_state)
-    state_derivative_kernel(checked_vector(x, P.n_state, "x"), checked_vector(u, P.n_thrusters, "u"),
-                            checked_vector(tau, P.n_joints, "tau"), A.lengths, A.axes, A.M_links, A.G_links,
-                            A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro, A.damping_on,
-                            A.quadrature_nodes, x_dot)
+    state_derivative_kernel(
+        checked_vector(x, P.n_state, "x"),
+        checked_vector(u, P.n_thrusters, "u"),
+        checked_vector(tau, P.n_joints, "tau"),
+        A.lengths,
+        A.axes,
+        A.M_links,
+        A.G_links,
+        A.gamma0,
+        A.thruster_link,
+        A.thruster_wrench,
+        A.hydro,
+        A.damping_on,
+        A.quadrature_nodes,
+        x_dot,
+    )
     return x_dot

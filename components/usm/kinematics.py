@@ -73,9 +73,9 @@ def end_effector_state_kernel(lengths, axes, x):
     the end-effector position and quaternion (eta >= 0) of H_e (4.27) and its twist (4.28)."""
     nj = lengths.shape[0] - 1
     q = x[3:7] / np.sqrt(x[3:7] @ x[3:7])
-    theta = x[7:7 + nj].copy()
+    theta = x[7 : 7 + nj].copy()
     R_I_e, p_e_I = end_effector_pose_kernel(lengths, axes, x[0:3].copy(), quat_to_rot(q), theta)
-    return p_e_I, rot_to_quat(R_I_e), end_effector_twist_kernel(lengths, axes, theta, x[7 + nj:].copy())
+    return p_e_I, rot_to_quat(R_I_e), end_effector_twist_kernel(lengths, axes, theta, x[7 + nj :].copy())
 
 
 @njit(cache=True)
@@ -181,15 +181,25 @@ def link_poses(P, p_1_I, q, theta) -> tuple[np.ndarray, np.ndarray]:
     """(R_I_i (n,3,3), p_i_I (n,3) [m]) of every link frame (4.1)-(4.3), from the base position
     p_1_I [m], base quaternion q and joint angles theta [rad]."""
     A = P.arrays
-    return link_poses_kernel(A.lengths, A.axes, checked_vector(p_1_I, 3, "p_1_I"), base_rotation(q),
-                             checked_vector(theta, P.n_joints, "theta"))
+    return link_poses_kernel(
+        A.lengths,
+        A.axes,
+        checked_vector(p_1_I, 3, "p_1_I"),
+        base_rotation(q),
+        checked_vector(theta, P.n_joints, "theta"),
+    )
 
 
 def end_effector_pose(P, p_1_I, q, theta) -> tuple[np.ndarray, np.ndarray]:
     """(R_I_e (3,3), p_e_I (3,) [m]) of the end-effector frame H_e = H_n A_e (4.26)-(4.27)."""
     A = P.arrays
-    return end_effector_pose_kernel(A.lengths, A.axes, checked_vector(p_1_I, 3, "p_1_I"), base_rotation(q),
-                                    checked_vector(theta, P.n_joints, "theta"))
+    return end_effector_pose_kernel(
+        A.lengths,
+        A.axes,
+        checked_vector(p_1_I, 3, "p_1_I"),
+        base_rotation(q),
+        checked_vector(theta, P.n_joints, "theta"),
+    )
 
 
 def link_jacobians(P, theta) -> np.ndarray:
@@ -229,5 +239,6 @@ def end_effector_jacobians(P, theta) -> np.ndarray:
 def end_effector_twist(P, theta, zeta) -> np.ndarray:
     """nu_e = Ad^-1(A_e) nu_n (4.28), in frame e [m/s, rad/s]."""
     A = P.arrays
-    return end_effector_twist_kernel(A.lengths, A.axes, checked_vector(theta, P.n_joints, "theta"),
-                                     checked_vector(zeta, P.n_dof, "zeta"))
+    return end_effector_twist_kernel(
+        A.lengths, A.axes, checked_vector(theta, P.n_joints, "theta"), checked_vector(zeta, P.n_dof, "zeta")
+    )

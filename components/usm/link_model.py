@@ -48,10 +48,14 @@ def rigid_body_matrix(mass: float, length: float, radius: float, cg_below_cb: fl
     m_rod = abs(d) / radius * mass
     m_cyl = mass - m_rod
     z_rod = -radius
-    I_cyl = m_cyl * np.diag([radius ** 2 / 2, radius ** 2 / 4 + length ** 2 / 3, radius ** 2 / 4 + length ** 2 / 3])
-    I_rod = m_rod * np.array([[z_rod ** 2, 0.0, -length * z_rod / 2],
-                              [0.0, z_rod ** 2 + length ** 2 / 3, 0.0],
-                              [-length * z_rod / 2, 0.0, length ** 2 / 3]])
+    I_cyl = m_cyl * np.diag([radius**2 / 2, radius**2 / 4 + length**2 / 3, radius**2 / 4 + length**2 / 3])
+    I_rod = m_rod * np.array(
+        [
+            [z_rod**2, 0.0, -length * z_rod / 2],
+            [0.0, z_rod**2 + length**2 / 3, 0.0],
+            [-length * z_rod / 2, 0.0, length**2 / 3],
+        ]
+    )
     r_g = np.array([length / 2, 0.0, d])
     M_R = np.zeros((6, 6))
     M_R[:3, :3] = mass * np.eye(3)
@@ -64,17 +68,23 @@ def rigid_body_matrix(mass: float, length: float, radius: float, cg_below_cb: fl
 def added_mass_matrix(length: float, radius: float, rho: float, C_a: float, alpha: float) -> np.ndarray:
     """M_A (4.17) of a cylinder, with the SPEC 2.2 erratum: entry (5,5) is +l^2/3."""
     l = length
-    A = np.array([[alpha, 0, 0, 0, 0, 0],
-                  [0, 1, 0, 0, 0, l / 2],
-                  [0, 0, 1, 0, -l / 2, 0],
-                  [0, 0, 0, 0, 0, 0],
-                  [0, 0, -l / 2, 0, l ** 2 / 3, 0],
-                  [0, l / 2, 0, 0, 0, l ** 2 / 3]], dtype=float)
-    return rho * np.pi * radius ** 2 * l * C_a * A
+    A = np.array(
+        [
+            [alpha, 0, 0, 0, 0, 0],
+            [0, 1, 0, 0, 0, l / 2],
+            [0, 0, 1, 0, -l / 2, 0],
+            [0, 0, 0, 0, 0, 0],
+            [0, 0, -l / 2, 0, l**2 / 3, 0],
+            [0, l / 2, 0, 0, 0, l**2 / 3],
+        ],
+        dtype=float,
+    )
+    return rho * np.pi * radius**2 * l * C_a * A
 
 
-def hydrostatic_matrix(mass: float, volume: float, length: float, cg_below_cb: float,
-                       rho: float, gravity: float) -> np.ndarray:
+def hydrostatic_matrix(
+    mass: float, volume: float, length: float, cg_below_cb: float, rho: float, gravity: float
+) -> np.ndarray:
     """G (4.23) = [(rho V g - m g) I; rho V g S(r_b) - m g S(r_g)], r_b = [l/2,0,0], r_g = [l/2,0,-d]."""
     r_b = np.array([length / 2, 0.0, 0.0])
     r_g = np.array([length / 2, 0.0, -cg_below_cb])
@@ -94,13 +104,19 @@ def thruster_wrench(direction, position) -> np.ndarray:
 def build_link_model(P) -> LinkModel:
     """The kernel arrays of the parameter object ``P`` (a ``UsmParams``)."""
     volume_per_mass = 1.0 / P.rho if P.volume_per_mass is None else P.volume_per_mass
-    M_links = np.array([
-        P.rigid_inertia_scale * rigid_body_matrix(m, l, P.radius, P.cg_below_cb)
-        + added_mass_matrix(l, P.radius, P.rho, P.C_a, P.alpha)
-        for m, l in zip(P.link_masses, P.link_lengths)])
-    G_links = np.array([
-        hydrostatic_matrix(m, volume_per_mass * m, l, P.cg_below_cb, P.rho, P.gravity)
-        for m, l in zip(P.link_masses, P.link_lengths)])
+    M_links = np.array(
+        [
+            P.rigid_inertia_scale * rigid_body_matrix(m, l, P.radius, P.cg_below_cb)
+            + added_mass_matrix(l, P.radius, P.rho, P.C_a, P.alpha)
+            for m, l in zip(P.link_masses, P.link_lengths)
+        ]
+    )
+    G_links = np.array(
+        [
+            hydrostatic_matrix(m, volume_per_mass * m, l, P.cg_below_cb, P.rho, P.gravity)
+            for m, l in zip(P.link_masses, P.link_lengths)
+        ]
+    )
     if not P.hydrostatics:
         G_links[:] = 0.0
     wrenches = [thruster_wrench(d, r) for d, r in zip(P.thruster_directions, P.thruster_positions)]

@@ -43,24 +43,34 @@ class UsmParams:
 
     link_masses: tuple[float, ...] = field(
         default=(14.3, 6.0, 12.7, 6.0, 9.8, 6.0, 12.7, 6.0, 7.8),
-        metadata=_meta("kg", "thesis Table C.1", "mass m_i of each link, tail (1) to head (n)"))
+        metadata=_meta("kg", "thesis Table C.1", "mass m_i of each link, tail (1) to head (n)"),
+    )
     link_lengths: tuple[float, ...] = field(
         default=(0.62, 0.104, 0.584, 0.104, 0.726, 0.104, 0.584, 0.104, 0.37),
-        metadata=_meta("m", "thesis Table C.1", "length l_i of each link, tail to head"))
+        metadata=_meta("m", "thesis Table C.1", "length l_i of each link, tail to head"),
+    )
     radius: float = field(default=0.085, metadata=_meta("m", "thesis Table C.1", "radius r of every link"))
     cg_below_cb: float = field(
         default=0.0425,
-        metadata=_meta("m", "SPEC 2.1 (r/2)", "depth of the centre of gravity below the centre of buoyancy "
-                       "r_b = [l/2, 0, 0] of each link; at most the radius"))
+        metadata=_meta(
+            "m",
+            "SPEC 2.1 (r/2)",
+            "depth of the centre of gravity below the centre of buoyancy "
+            "r_b = [l/2, 0, 0] of each link; at most the radius",
+        ),
+    )
     volume_per_mass: float | None = field(
         default=None,
-        metadata=_meta("m^3/kg", "SPEC 2.1", "link volume V_i = volume_per_mass * m_i; None means "
-                       "neutral buoyancy, 1/rho"))
+        metadata=_meta(
+            "m^3/kg", "SPEC 2.1", "link volume V_i = volume_per_mass * m_i; None means neutral buoyancy, 1/rho"
+        ),
+    )
     rho: float = field(default=1000.0, metadata=_meta("kg/m^3", "SPEC 3", "density of water"))
     gravity: float = field(default=9.81, metadata=_meta("m/s^2", "SPEC 3", "gravitational acceleration g"))
     gamma0: tuple[float, float, float] = field(
         default=(0.0, 0.0, -1.0),
-        metadata=_meta("1", "SPEC 1", "unit direction of gravity in the inertial frame (z up)"))
+        metadata=_meta("1", "SPEC 1", "unit direction of gravity in the inertial frame (z up)"),
+    )
     C_a: float = field(default=1.0, metadata=_meta("1", "SPEC 3, (4.17)", "added-mass coefficient"))
     alpha: float = field(default=0.2, metadata=_meta("1", "SPEC 3, (4.17)", "surge added-mass factor"))
     C_d1: float = field(default=0.2, metadata=_meta("1", "SPEC 2.3", "quadratic surge drag coefficient"))
@@ -71,19 +81,29 @@ class UsmParams:
     linear_gamma: float = field(default=0.1, metadata=_meta("1", "SPEC 2.3", "roll factor gamma of linear drag"))
     v_ref: float = field(default=1.0, metadata=_meta("m/s", "SPEC 2.3", "reference speed of linear drag"))
     quadrature_nodes: int = field(
-        default=10, metadata=_meta("1", "SPEC 2.3", "trapezoid nodes along each link for cross-flow drag"))
+        default=10, metadata=_meta("1", "SPEC 2.3", "trapezoid nodes along each link for cross-flow drag")
+    )
     thruster_links: tuple[int, ...] = field(
         default=(3, 3, 5, 5, 5, 7, 7),
-        metadata=_meta("1", "thesis Table C.2", "1-based number of the link each thruster sits on"))
+        metadata=_meta("1", "thesis Table C.2", "1-based number of the link each thruster sits on"),
+    )
     thruster_directions: tuple[tuple[float, float, float], ...] = field(
         default=((0, 0, 1), (0, 1, 0), (1, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)),
-        metadata=_meta("1", "thesis Table C.2", "unit thrust direction beta of each thruster, link frame"))
+        metadata=_meta("1", "thesis Table C.2", "unit thrust direction beta of each thruster, link frame"),
+    )
     thruster_positions: tuple[tuple[float, float, float], ...] = field(
-        default=((0.237, 0, 0), (0.347, 0, 0), (0.278, -0.1, 0), (0.278, 0.1, 0), (0.488, 0, 0),
-                 (0.237, 0, 0), (0.347, 0, 0)),
-        metadata=_meta("m", "thesis Table C.2", "point of attack r_t of each thruster, link frame"))
-    rigid_inertia_scale: float = field(
-        default=1.0, metadata=_meta("1", "SPEC 7", "factor s in M_i = s M_R,i + M_A,i"))
+        default=(
+            (0.237, 0, 0),
+            (0.347, 0, 0),
+            (0.278, -0.1, 0),
+            (0.278, 0.1, 0),
+            (0.488, 0, 0),
+            (0.237, 0, 0),
+            (0.347, 0, 0),
+        ),
+        metadata=_meta("m", "thesis Table C.2", "point of attack r_t of each thruster, link frame"),
+    )
+    rigid_inertia_scale: float = field(default=1.0, metadata=_meta("1", "SPEC 7", "factor s in M_i = s M_R,i + M_A,i"))
     damping: bool = field(default=True, metadata=_meta("-", "project", "hydrodynamic damping D on/off"))
     hydrostatics: bool = field(default=True, metadata=_meta("-", "project", "gravity and buoyancy g on/off"))
 
@@ -122,16 +142,20 @@ class UsmParams:
         default = cls.__dataclass_fields__
         masses, lengths = default["link_masses"].default, default["link_lengths"].default
         pattern = [0] + [1 + (i - 1) % 8 for i in range(1, n_links)]
-        values = {"link_masses": tuple(masses[k] for k in pattern),
-                  "link_lengths": tuple(lengths[k] for k in pattern),
-                  "thruster_links": tuple(min(k, n_links) for k in default["thruster_links"].default)}
+        values = {
+            "link_masses": tuple(masses[k] for k in pattern),
+            "link_lengths": tuple(lengths[k] for k in pattern),
+            "thruster_links": tuple(min(k, n_links) for k in default["thruster_links"].default),
+        }
         return cls(**{**values, **overrides})
 
     @classmethod
     def describe(cls) -> str:
         """One line per field: name, default, unit, source and meaning."""
-        return "\n".join(f"{f.name} = {f.default!r} [{f.metadata['unit']}] ({f.metadata['source']}): "
-                         f"{f.metadata['doc']}" for f in fields(cls))
+        return "\n".join(
+            f"{f.name} = {f.default!r} [{f.metadata['unit']}] ({f.metadata['source']}): {f.metadata['doc']}"
+            for f in fields(cls)
+        )
 
     # ----- derived sizes -----------------------------------------------------------------
     @property
@@ -173,6 +197,7 @@ class UsmParams:
     def arrays(self):
         """The per-link matrices the compiled kernels use (``components.usm.link_model.LinkModel``)."""
         from components.usm.link_model import build_link_model
+
         return build_link_model(self)
 
     # ----- validation --------------------------------------------------------------------
@@ -190,8 +215,7 @@ class UsmParams:
                 if not (np.isfinite(v) and v > 0):
                     raise bad(name, f"link {i} has {v!r}; it must be a positive number")
         positive = ("radius", "rho", "gravity", "v_ref", "rigid_inertia_scale")  # s = 0 leaves no roll inertia
-        non_negative = ("C_a", "alpha", "C_d1", "C_d4", "C_dC", "C_dL", "linear_beta", "linear_gamma",
-                        "cg_below_cb")
+        non_negative = ("C_a", "alpha", "C_d1", "C_d4", "C_dC", "C_dL", "linear_beta", "linear_gamma", "cg_below_cb")
         for name in positive + non_negative:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
@@ -202,13 +226,15 @@ class UsmParams:
                 raise bad(name, f"must not be negative, got {v!r}")
         if self.cg_below_cb > self.radius:
             raise bad("cg_below_cb", f"{self.cg_below_cb} m is deeper than the radius {self.radius} m")
-        if self.volume_per_mass is not None and not (np.isfinite(self.volume_per_mass)
-                                                     and self.volume_per_mass >= 0):
+        if self.volume_per_mass is not None and not (np.isfinite(self.volume_per_mass) and self.volume_per_mass >= 0):
             raise bad("volume_per_mass", f"must be None or a non-negative number, got {self.volume_per_mass!r}")
         if len(self.gamma0) != 3 or abs(np.linalg.norm(self.gamma0) - 1.0) > 1e-9:
             raise bad("gamma0", f"must be a unit 3-vector, got {self.gamma0!r}")
-        if isinstance(self.quadrature_nodes, bool) or not isinstance(self.quadrature_nodes, int) \
-                or self.quadrature_nodes < 2:
+        if (
+            isinstance(self.quadrature_nodes, bool)
+            or not isinstance(self.quadrature_nodes, int)
+            or self.quadrature_nodes < 2
+        ):
             raise bad("quadrature_nodes", f"must be an integer >= 2, got {self.quadrature_nodes!r}")
         for name in ("damping", "hydrostatics"):
             if not isinstance(getattr(self, name), bool):
@@ -252,11 +278,9 @@ def load_params(path: str | Path | None = None, *, variant: str | None = None, *
     unknown = sorted(set(values) - set(FIELD_NAMES))
     if unknown:
         where = f" in {str(path)!r}" if path else ""
-        raise UsmParamsError(f"unknown USM parameter(s){where}: {', '.join(unknown)} "
-                             f"(known: {', '.join(FIELD_NAMES)})")
+        raise UsmParamsError(f"unknown USM parameter(s){where}: {', '.join(unknown)} (known: {', '.join(FIELD_NAMES)})")
     if variant == "standard":
         return UsmParams(**values)
     if variant == "heavy":
         return UsmParams.heavy(**values)
     raise UsmParamsError(f"USM parameter 'variant' must be 'standard' or 'heavy', got {variant!r}")
-

@@ -22,8 +22,23 @@ def normalize_quaternion(x):
 
 
 @njit(cache=True)
-def rk4_step_kernel(x, u, tau, h, substeps, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                    thruster_wrench, hydro, damping_on, nodes):
+def rk4_step_kernel(
+    x,
+    u,
+    tau,
+    h,
+    substeps,
+    lengths,
+    axes,
+    M_links,
+    G_links,
+    gamma0,
+    thruster_link,
+    thruster_wrench,
+    hydro,
+    damping_on,
+    nodes,
+):
     """The state after ``substeps`` classical RK4 substeps of h/substeps [s] with u, tau held."""
     n = x.shape[0]
     dt = h / substeps
@@ -36,20 +51,76 @@ def rk4_step_kernel(x, u, tau, h, substeps, lengths, axes, M_links, G_links, gam
     stage = np.empty(n)
     x = x.copy()
     for _ in range(substeps):
-        state_derivative_kernel(x, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                                thruster_wrench, hydro, damping_on, nodes, k1)
+        state_derivative_kernel(
+            x,
+            u,
+            tau,
+            lengths,
+            axes,
+            M_links,
+            G_links,
+            gamma0,
+            thruster_link,
+            thruster_wrench,
+            hydro,
+            damping_on,
+            nodes,
+            k1,
+        )
         for i in range(n):
             stage[i] = x[i] + half * k1[i]
-        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                                thruster_wrench, hydro, damping_on, nodes, k2)
+        state_derivative_kernel(
+            stage,
+            u,
+            tau,
+            lengths,
+            axes,
+            M_links,
+            G_links,
+            gamma0,
+            thruster_link,
+            thruster_wrench,
+            hydro,
+            damping_on,
+            nodes,
+            k2,
+        )
         for i in range(n):
             stage[i] = x[i] + half * k2[i]
-        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                                thruster_wrench, hydro, damping_on, nodes, k3)
+        state_derivative_kernel(
+            stage,
+            u,
+            tau,
+            lengths,
+            axes,
+            M_links,
+            G_links,
+            gamma0,
+            thruster_link,
+            thruster_wrench,
+            hydro,
+            damping_on,
+            nodes,
+            k3,
+        )
         for i in range(n):
             stage[i] = x[i] + dt * k3[i]
-        state_derivative_kernel(stage, u, tau, lengths, axes, M_links, G_links, gamma0, thruster_link,
-                                thruster_wrench, hydro, damping_on, nodes, k4)
+        state_derivative_kernel(
+            stage,
+            u,
+            tau,
+            lengths,
+            axes,
+            M_links,
+            G_links,
+            gamma0,
+            thruster_link,
+            thruster_wrench,
+            hydro,
+            damping_on,
+            nodes,
+            k4,
+        )
         for i in range(n):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         normalize_quaternion(x)

@@ -10,10 +10,20 @@
 """
 
 from cosim.fmi.block import FmuBlock, swap_block
-from cosim.fmi.errors import (FmuCallError, FmuError, FmuFileError, FmuSolverError, FmuUnsupportedError,
-                              FmuVariableError)
+from cosim.fmi.errors import FmuCallError, FmuError, FmuFileError, FmuSolverError, FmuUnsupportedError, FmuVariableError
 from cosim.fmi.isolated import FmuHostError, IsolatedFmuBlock
 from cosim.fmi.variables import group_variables
 
-__all__ = ["FmuBlock", "swap_block", "FmuError", "FmuFileError", "FmuUnsupportedError", "FmuVariableError",
-           "FmuCallError", "FmuSolverError", "FmuHostError", "IsolatedFmuBlock", "group_variables"]
+__all__ = [
+    "FmuBlock",
+    "swap_block",
+    "FmuError",
+    "FmuFileError",
+    "FmuUnsupportedError",
+    "FmuVariableError",
+    "FmuCallError",
+    "FmuSolverError",
+    "FmuHostError",
+    "IsolatedFmuBlock",
+    "group_variables",
+]

@@ -41,10 +41,20 @@ WARNING, DISCARD, FATAL = 1, 2, 4
 no function of the FMU may be called again, not even its free-instance function."""
 
 _CTYPES_1_2 = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Enumeration": ctypes.c_int}
-_CTYPES_3 = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Boolean": ctypes.c_bool,
-             "Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
-             "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32, "Int64": ctypes.c_int64, "UInt64": ctypes.c_uint64,
-             "Enumeration": ctypes.c_int64}
+_CTYPES_3 = {
+    "Float64": ctypes.c_double,
+    "Float32": ctypes.c_float,
+    "Boolean": ctypes.c_bool,
+    "Int8": ctypes.c_int8,
+    "UInt8": ctypes.c_uint8,
+    "Int16": ctypes.c_int16,
+    "UInt16": ctypes.c_uint16,
+    "Int32": ctypes.c_int32,
+    "UInt32": ctypes.c_uint32,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+    "Enumeration": ctypes.c_int64,
+}
 
 
 @dataclass(frozen=True)
@@ -97,9 +107,12 @@ class Adapter:
         self.fatal = False
         binary = folder / "binaries" / self.platform() / f"{self.interface.modelIdentifier}{_library_suffix()}"
         if not binary.is_file():
-            raise FmuFileError(f"no binary for this platform ({binary.relative_to(folder)}; the FMU has: "
-                               f"{', '.join(sorted(p.name for p in (folder / 'binaries').glob('*'))) or 'none'})",
-                               fmu=fmu, instance=instance)
+            raise FmuFileError(
+                f"no binary for this platform ({binary.relative_to(folder)}; the FMU has: "
+                f"{', '.join(sorted(p.name for p in (folder / 'binaries').glob('*'))) or 'none'})",
+                fmu=fmu,
+                instance=instance,
+            )
         self.fmu = self.call(f"{self.prefix}Instantiate", self.load)
         self.call(f"{self.prefix}Instantiate", self.instantiate)
         self.component = self.fmu.component
@@ -121,8 +134,13 @@ class Adapter:
         self.fatal = self.fatal or status == FATAL
         logged = "; ".join(self.log)
         self.log.clear()
-        return FmuCallError(f"{message}{f' (the FMU logged: {logged})' if logged else ''}", fmu=self.fmu_path,
-                            instance=self.instance, call=call, status=status)
+        return FmuCallError(
+            f"{message}{f' (the FMU logged: {logged})' if logged else ''}",
+            fmu=self.fmu_path,
+            instance=self.instance,
+            call=call,
+            status=status,
+        )
 
     def logger_message(self, status: int, message: bytes | None) -> None:
         text = " ".join((message or b"").decode("utf-8", "replace").split())
@@ -144,13 +162,21 @@ class Adapter:
         try:
             return _CTYPES_1_2[fmi_type]
         except KeyError:
-            raise FmuUnsupportedError(f"variables of type {fmi_type} cannot be read or written as numbers",
-                                      fmu=self.fmu_path, instance=self.instance) from None
+            raise FmuUnsupportedError(
+                f"variables of type {fmi_type} cannot be read or written as numbers",
+                fmu=self.fmu_path,
+                instance=self.instance,
+            ) from None
 
     def channel(self, direction: str, fmi_type: str, value_references: list[int], n_values: int) -> Channel:
         """A ``Channel`` that gets ("get") or sets ("set") the numeric variables ``value_references``."""
-        return Channel(self, f"{self.prefix}{direction.capitalize()}{self.type_name(fmi_type)}", self.ctype(fmi_type),
-                       value_references, n_values)
+        return Channel(
+            self,
+            f"{self.prefix}{direction.capitalize()}{self.type_name(fmi_type)}",
+            self.ctype(fmi_type),
+            value_references,
+            n_values,
+        )
 
     def type_name(self, fmi_type: str) -> str:
         return "Integer" if fmi_type == "Enumeration" else fmi_type
@@ -166,8 +192,7 @@ class Adapter:
     # ----- state -----------------------------------------------------------------------------
     def get_state(self, *handle: Any) -> Any:
         """FMU state calls: FMI 1.0 has none (FMI 2.0 and 3.0 override these)."""
-        raise FmuCallError("FMI 1.0 has no FMU state", fmu=self.fmu_path, instance=self.instance,
-                           call="fmiGetFMUstate")
+        raise FmuCallError("FMI 1.0 has no FMU state", fmu=self.fmu_path, instance=self.instance, call="fmiGetFMUstate")
 
     set_state = free_state = serialize_state = deserialize_state = get_state
 
@@ -199,17 +224,26 @@ class Fmi1(Adapter):
         from fmpy.fmi1 import FMU1Model, FMU1Slave
 
         cls = FMU1Slave if self.kind == "cs" else FMU1Model
-        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
-                   unzipDirectory=str(self.folder), instanceName=self.instance)
+        return cls(
+            guid=self.md.guid,
+            modelIdentifier=self.interface.modelIdentifier,
+            unzipDirectory=str(self.folder),
+            instanceName=self.instance,
+        )
 
     def instantiate(self) -> None:
-        from fmpy.fmi1 import (fmi1CallbackAllocateMemoryTYPE, fmi1CallbackFreeMemoryTYPE,
-                               fmi1CallbackFunctions, fmi1CallbackLoggerTYPE)
+        from fmpy.fmi1 import (
+            fmi1CallbackAllocateMemoryTYPE,
+            fmi1CallbackFreeMemoryTYPE,
+            fmi1CallbackFunctions,
+            fmi1CallbackLoggerTYPE,
+        )
         from fmpy import calloc, free
 
         self.callbacks = fmi1CallbackFunctions()
-        self.callbacks.logger = fmi1CallbackLoggerTYPE(lambda c, name, status, category, message:
-                                                       self.logger_message(status, message))
+        self.callbacks.logger = fmi1CallbackLoggerTYPE(
+            lambda c, name, status, category, message: self.logger_message(status, message)
+        )
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
@@ -273,9 +307,14 @@ class Fmi1(Adapter):
         return self.call("fmiCompletedIntegratorStep", self.fmu.completedIntegratorStep), False
 
     def me_functions(self) -> dict[str, Callable]:
-        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
-                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getDerivatives,
-                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalContinuousStates}
+        return {
+            "set_time": self.fmu.setTime,
+            "get_x": self.fmu.getContinuousStates,
+            "set_x": self.fmu.setContinuousStates,
+            "get_dx": self.fmu.getDerivatives,
+            "get_z": self.fmu.getEventIndicators,
+            "get_nominals": self.fmu.getNominalContinuousStates,
+        }
 
 
 def _fmi1_event_info(info: tuple) -> EventInfo:
@@ -292,17 +331,26 @@ class Fmi2(Adapter):
         from fmpy.fmi2 import FMU2Model, FMU2Slave
 
         cls = FMU2Slave if self.kind == "cs" else FMU2Model
-        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
-                   unzipDirectory=str(self.folder), instanceName=self.instance)
+        return cls(
+            guid=self.md.guid,
+            modelIdentifier=self.interface.modelIdentifier,
+            unzipDirectory=str(self.folder),
+            instanceName=self.instance,
+        )
 
     def instantiate(self) -> None:
         from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
 
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message:
-                                                       self.logger_message(status, message))
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, category, message: self.logger_message(status, message)
+        )
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.fmu.instantiate(False, self.callbacks, True)
@@ -359,7 +407,8 @@ class Fmi2(Adapter):
 
     def update_discrete_states(self) -> EventInfo:
         more, terminate, _, values_changed, time_defined, next_time = self.call(
-            "fmi2NewDiscreteStates", self.fmu.newDiscreteStates)
+            "fmi2NewDiscreteStates", self.fmu.newDiscreteStates
+        )
         return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
 
     def enter_continuous_time_mode(self) -> None:
@@ -370,9 +419,14 @@ class Fmi2(Adapter):
         return bool(event), bool(terminate)
 
     def me_functions(self) -> dict[str, Callable]:
-        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
-                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getDerivatives,
-                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalsOfContinuousStates}
+        return {
+            "set_time": self.fmu.setTime,
+            "get_x": self.fmu.getContinuousStates,
+            "set_x": self.fmu.setContinuousStates,
+            "get_dx": self.fmu.getDerivatives,
+            "get_z": self.fmu.getEventIndicators,
+            "get_nominals": self.fmu.getNominalsOfContinuousStates,
+        }
 
 
 class Fmi3(Adapter):
@@ -390,8 +444,12 @@ class Fmi3(Adapter):
         from fmpy.fmi3 import FMU3Model, FMU3Slave
 
         cls = FMU3Slave if self.kind == "cs" else FMU3Model
-        return cls(guid=self.md.guid, modelIdentifier=self.interface.modelIdentifier,
-                   unzipDirectory=str(self.folder), instanceName=self.instance)
+        return cls(
+            guid=self.md.guid,
+            modelIdentifier=self.interface.modelIdentifier,
+            unzipDirectory=str(self.folder),
+            instanceName=self.instance,
+        )
 
     def instantiate(self) -> None:
         logger = lambda env, status, category, message: self.logger_message(status, message)  # noqa: E731
@@ -458,7 +516,8 @@ class Fmi3(Adapter):
 
     def update_discrete_states(self) -> EventInfo:
         more, terminate, _, values_changed, time_defined, next_time = self.call(
-            "fmi3UpdateDiscreteStates", self.fmu.updateDiscreteStates)
+            "fmi3UpdateDiscreteStates", self.fmu.updateDiscreteStates
+        )
         return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
 
     def enter_continuous_time_mode(self) -> None:
@@ -469,9 +528,14 @@ class Fmi3(Adapter):
         return bool(event), bool(terminate)
 
     def me_functions(self) -> dict[str, Callable]:
-        return {"set_time": self.fmu.setTime, "get_x": self.fmu.getContinuousStates,
-                "set_x": self.fmu.setContinuousStates, "get_dx": self.fmu.getContinuousStateDerivatives,
-                "get_z": self.fmu.getEventIndicators, "get_nominals": self.fmu.getNominalsOfContinuousStates}
+        return {
+            "set_time": self.fmu.setTime,
+            "get_x": self.fmu.getContinuousStates,
+            "set_x": self.fmu.setContinuousStates,
+            "get_dx": self.fmu.getContinuousStateDerivatives,
+            "get_z": self.fmu.getEventIndicators,
+            "get_nominals": self.fmu.getNominalsOfContinuousStates,
+        }
 
 
 ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}

@@ -60,8 +60,9 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
     remove_stale_folders()
     _install_signal_cleanup()
     signals = set(_handled_signals)
-    blocked = (signal.pthread_sigmask(signal.SIG_BLOCK, signals)
-               if signals and hasattr(signal, "pthread_sigmask") else None)
+    blocked = (
+        signal.pthread_sigmask(signal.SIG_BLOCK, signals) if signals and hasattr(signal, "pthread_sigmask") else None
+    )
     try:  # no SIGTERM between creating the folder and registering it for removal
         folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}_"))
         register_folder(folder)
@@ -73,15 +74,22 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
             names = archive.namelist()
             unsafe = [n for n in names if _unsafe_entry(n)]
             if unsafe:
-                raise FmuFileError(f"archive entries with absolute paths or '..' are refused: {unsafe[:5]}",
-                                   fmu=path, instance=instance)
+                raise FmuFileError(
+                    f"archive entries with absolute paths or '..' are refused: {unsafe[:5]}",
+                    fmu=path,
+                    instance=instance,
+                )
             if "modelDescription.xml" not in names:
-                raise FmuFileError("the archive has no modelDescription.xml at its top level",
-                                   fmu=path, instance=instance)
+                raise FmuFileError(
+                    "the archive has no modelDescription.xml at its top level", fmu=path, instance=instance
+                )
             size = sum(info.file_size for info in archive.infolist())
             if size > max_bytes:
-                raise FmuFileError(f"the archive expands to {size} bytes, more than the limit of {max_bytes}",
-                                   fmu=path, instance=instance)
+                raise FmuFileError(
+                    f"the archive expands to {size} bytes, more than the limit of {max_bytes}",
+                    fmu=path,
+                    instance=instance,
+                )
             archive.extractall(folder)
     except FmuError:
         remove_folder(folder)

@@ -72,7 +72,7 @@ from cosim.block import PORT_TYPES, Block, Signals
 from cosim.errors import StopSimulation
 from cosim.fmi.adapter import WARNING, Adapter, open_adapter
 from cosim.fmi.archive import extract_fmu
-from cosim.fmi.errors import (FmuCallError, FmuError, FmuFileError, FmuUnsupportedError, FmuVariableError)
+from cosim.fmi.errors import FmuCallError, FmuError, FmuFileError, FmuUnsupportedError, FmuVariableError
 from cosim.fmi.exchange import ModelExchange
 from cosim.fmi.variables import PORT_TYPE, Group, group_variables, output_dependencies, parse_value
 
@@ -90,8 +90,9 @@ def read_description(folder: Path, fmu: Path, instance: str) -> Any:
     except ElementTree.ParseError as exc:
         raise FmuFileError(f"modelDescription.xml is not valid XML: {exc}", fmu=fmu, instance=instance) from exc
     if version is None or version[:3] not in VERSIONS:
-        raise FmuFileError(f"FMI version {version!r} is not supported (FMI 1.0, 2.0 and 3.0 are)",
-                           fmu=fmu, instance=instance)
+        raise FmuFileError(
+            f"FMI version {version!r} is not supported (FMI 1.0, 2.0 and 3.0 are)", fmu=fmu, instance=instance
+        )
     try:
         return read_model_description(str(folder), validate=False)
     except Exception as exc:
@@ -130,14 +131,29 @@ class FmuBlock(Block):
             cls = IsolatedFmuBlock
         return super().__new__(cls)
 
-    def __init__(self, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None, *,
-                 kind: str = "auto", feedthrough: str = "declared", period: float | None = None,
-                 integrator: str = "cvode", substeps: int = 1, rtol: float = 1e-6,
-                 event_tolerance: float = 1e-10, max_event_iterations: int = 100,
-                 isolate: bool = False, call_timeout: float | None = None):
+    def __init__(
+        self,
+        name: str,
+        path: str | Path,
+        parameters: Mapping[str, Any] | None = None,
+        *,
+        kind: str = "auto",
+        feedthrough: str = "declared",
+        period: float | None = None,
+        integrator: str = "cvode",
+        substeps: int = 1,
+        rtol: float = 1e-6,
+        event_tolerance: float = 1e-10,
+        max_event_iterations: int = 100,
+        isolate: bool = False,
+        call_timeout: float | None = None,
+    ):
         if call_timeout is not None:
-            raise FmuError(f"call_timeout={call_timeout!r} needs isolate=True: only a call in a child "
-                           f"process can be ended", fmu=path, instance=name)
+            raise FmuError(
+                f"call_timeout={call_timeout!r} needs isolate=True: only a call in a child process can be ended",
+                fmu=path,
+                instance=name,
+            )
         super().__init__(name, period=period)
         self.path = Path(path)
         self._adapter: Adapter | None = None
@@ -164,9 +180,16 @@ class FmuBlock(Block):
                 needs_completed = self.fmi_version == "1.0" or md.modelExchange.needsCompletedIntegratorStep
                 try:
                     self._exchange = ModelExchange(
-                        self._adapter, nx=md.numberOfContinuousStates, nz=md.numberOfEventIndicators,
-                        integrator=integrator, substeps=substeps, rtol=rtol, event_tolerance=event_tolerance,
-                        max_event_iterations=max_event_iterations, completed_step_needed=needs_completed)
+                        self._adapter,
+                        nx=md.numberOfContinuousStates,
+                        nz=md.numberOfEventIndicators,
+                        integrator=integrator,
+                        substeps=substeps,
+                        rtol=rtol,
+                        event_tolerance=event_tolerance,
+                        max_event_iterations=max_event_iterations,
+                        completed_step_needed=needs_completed,
+                    )
                 except ValueError as exc:
                     raise FmuError(str(exc), fmu=self.path, instance=name) from None
         except BaseException:
@@ -183,17 +206,26 @@ class FmuBlock(Block):
         names = {"cs": "co-simulation", "me": "model exchange"}
         if not have:
             extra = "; scheduled execution is not supported" if md.scheduledExecution is not None else ""
-            raise FmuUnsupportedError(f"the FMU has neither a co-simulation nor a model-exchange interface{extra}",
-                                      fmu=self.path, instance=self.name)
-        raise FmuUnsupportedError(f"kind '{kind}' asked for, but the FMU has only {names[have[0]]} "
-                                  f"(kind='{have[0]}' or 'auto')", fmu=self.path, instance=self.name)
+            raise FmuUnsupportedError(
+                f"the FMU has neither a co-simulation nor a model-exchange interface{extra}",
+                fmu=self.path,
+                instance=self.name,
+            )
+        raise FmuUnsupportedError(
+            f"kind '{kind}' asked for, but the FMU has only {names[have[0]]} (kind='{have[0]}' or 'auto')",
+            fmu=self.path,
+            instance=self.name,
+        )
 
     def _check_supported(self, md: Any) -> None:
         clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
         if clocks:
-            raise FmuUnsupportedError(f"FMI 3.0 clocks are not supported (clock and clocked variables: "
-                                      f"{', '.join(clocks[:5])}{', ...' if len(clocks) > 5 else ''})",
-                                      fmu=self.path, instance=self.name)
+            raise FmuUnsupportedError(
+                f"FMI 3.0 clocks are not supported (clock and clocked variables: "
+                f"{', '.join(clocks[:5])}{', ...' if len(clocks) > 5 else ''})",
+                fmu=self.path,
+                instance=self.name,
+            )
 
     def _declare(self, md: Any, feedthrough: str) -> None:
         by_causality = defaultdict(list)
@@ -212,21 +244,39 @@ class FmuBlock(Block):
         self.undeclared_outputs = undeclared
         """Outputs for which the FMU gives no dependency information."""
         for name, group in self._inputs.items():
-            self.add_input(name, group.shape or 1, type=group.port_type, unit=group.unit,
-                           description=group.description, default=group.starts())
+            self.add_input(
+                name,
+                group.shape or 1,
+                type=group.port_type,
+                unit=group.unit,
+                description=group.description,
+                default=group.starts(),
+            )
         for name, group in self._outputs.items():
-            self.add_output(name, group.shape or 1, type=group.port_type, unit=group.unit,
-                            description=group.description, depends_on=deps[name])
+            self.add_output(
+                name,
+                group.shape or 1,
+                type=group.port_type,
+                unit=group.unit,
+                description=group.description,
+                depends_on=deps[name],
+            )
         self._feedthrough = any(deps.values())
         self._parameter_groups: dict[str, Group] = {}
         self._parameter_starts: dict[str, Any] = {}
         parameters = by_causality["parameter"] + by_causality["structuralParameter"]
         for name, group in group_variables(parameters, self.path, self.name).items():
             starts = group.starts()
-            value = None if starts is None else \
-                (starts[0] if not group.shape else np.array(starts).reshape(group.shape))
-            self.add_parameter(name, value, unit=group.unit, description=group.description,
-                               structural=group.first.causality == "structuralParameter")
+            value = (
+                None if starts is None else (starts[0] if not group.shape else np.array(starts).reshape(group.shape))
+            )
+            self.add_parameter(
+                name,
+                value,
+                unit=group.unit,
+                description=group.description,
+                structural=group.first.causality == "structuralParameter",
+            )
             self._parameter_groups[name] = group
             self._parameter_starts[name] = value
         state = md.coSimulation if self.kind == "cs" else md.modelExchange
@@ -239,8 +289,11 @@ class FmuBlock(Block):
         self._out_channels = self._channels("get", self._outputs, self.output_ports)
         self._out_ports = [port for _, ports, _ in self._out_channels for port in ports]
         self._out_calls = [channel for channel, _, _ in self._out_channels]
-        self._real_out = (self._out_channels[0][0].view if len(self._out_channels) == 1
-                          and all(p.exact for p in self._out_ports) else None)
+        self._real_out = (
+            self._out_channels[0][0].view
+            if len(self._out_channels) == 1 and all(p.exact for p in self._out_ports)
+            else None
+        )
         self._lone_out = self._out_ports[0].name if self._real_out is not None and len(self._out_ports) == 1 else None
         """The name of the only output port when it fills the only (real) output channel."""
         self._real_in = [entry for entry in self._in_channels if entry[2]]
@@ -272,16 +325,22 @@ class FmuBlock(Block):
         """Set an FMU parameter: before ``initialize`` any, during a run only tunable ones (pushed
         to the FMU at once in co-simulation, at the next step's event in model exchange)."""
         if name not in self._parameter_groups:
-            raise FmuVariableError(f"no parameter '{name}' (it has: {', '.join(self.parameters) or 'none'})",
-                                   fmu=self.path, instance=self.name)
+            raise FmuVariableError(
+                f"no parameter '{name}' (it has: {', '.join(self.parameters) or 'none'})",
+                fmu=self.path,
+                instance=self.name,
+            )
         group = self._parameter_groups[name]
         value = self._coerce(group, value)
         if self._running:
             if group.variability != "tunable":
                 tunable = [n for n, g in self._parameter_groups.items() if g.variability == "tunable"]
-                raise FmuVariableError(f"parameter '{name}' is {group.variability}: it can change only before the "
-                                       f"run starts (tunable parameters: {', '.join(tunable) or 'none'})",
-                                       fmu=self.path, instance=self.name)
+                raise FmuVariableError(
+                    f"parameter '{name}' is {group.variability}: it can change only before the "
+                    f"run starts (tunable parameters: {', '.join(tunable) or 'none'})",
+                    fmu=self.path,
+                    instance=self.name,
+                )
             super().set_parameter(name, value)
             if self.kind == "cs":
                 self._push(name)
@@ -301,8 +360,11 @@ class FmuBlock(Block):
                 return np.array(flat).reshape(group.shape)
             return self._scalar(group.fmi_type, value)
         except (TypeError, ValueError) as exc:
-            raise FmuVariableError(f"parameter '{group.name}' ({group.fmi_type}): {value!r} does not fit: {exc}",
-                                   fmu=self.path, instance=self.name) from None
+            raise FmuVariableError(
+                f"parameter '{group.name}' ({group.fmi_type}): {value!r} does not fit: {exc}",
+                fmu=self.path,
+                instance=self.name,
+            ) from None
 
     @staticmethod
     def _scalar(fmi_type: str, value: Any) -> Any:
@@ -337,8 +399,9 @@ class FmuBlock(Block):
     def _push_changed_parameters(self) -> None:
         for name in self._parameter_groups:
             value = self.parameter(name)
-            if value is not None and not np.array_equal(np.asarray(value, dtype=object),
-                                                        np.asarray(self._parameter_starts[name], dtype=object)):
+            if value is not None and not np.array_equal(
+                np.asarray(value, dtype=object), np.asarray(self._parameter_starts[name], dtype=object)
+            ):
                 self._push(name)
 
     def _push_pending(self) -> None:
@@ -358,8 +421,9 @@ class FmuBlock(Block):
                         whole = group.n_values == 1 or len(group.variables) == 1
                         return name, None if whole else index, causality
         known = ", ".join(v.name for g in (*self._inputs.values(), *self._outputs.values()) for v in g.variables)
-        raise FmuVariableError(f"no input or output variable '{variable}' (it has: {known})",
-                               fmu=self.path, instance=self.name)
+        raise FmuVariableError(
+            f"no input or output variable '{variable}' (it has: {known})", fmu=self.path, instance=self.name
+        )
 
     def set_variable(self, variable: str, value: Any) -> None:
         """Set the parameter that holds the FMI variable ``variable`` (one element of an array
@@ -374,13 +438,17 @@ class FmuBlock(Block):
                         array[index] = value
                         self.set_parameter(name, array.reshape(group.shape).tolist())
                     return
-        raise FmuVariableError(f"no parameter variable '{variable}' (it has: "
-                               f"{', '.join(v.name for g in self._parameter_groups.values() for v in g.variables)})",
-                               fmu=self.path, instance=self.name)
+        raise FmuVariableError(
+            f"no parameter variable '{variable}' (it has: "
+            f"{', '.join(v.name for g in self._parameter_groups.values() for v in g.variables)})",
+            fmu=self.path,
+            instance=self.name,
+        )
 
     # ----- ports against another block ---------------------------------------------------------
-    def check_ports(self, inputs: Mapping[str, int], outputs: Mapping[str, int],
-                    types: Mapping[str, str] | None = None) -> None:
+    def check_ports(
+        self, inputs: Mapping[str, int], outputs: Mapping[str, int], types: Mapping[str, str] | None = None
+    ) -> None:
         """Raise ``FmuVariableError`` naming every FMI variable that a diagram needs and the FMU lacks:
         ``inputs``/``outputs`` map port names to sizes (e.g. those of the native block it replaces),
         ``types`` port names to port types (real where not given)."""
@@ -400,17 +468,20 @@ class FmuBlock(Block):
     def check_replaces(self, block: Block) -> None:
         """Check that this FMU has every port of ``block`` (the native block it stands in for)."""
         ports = {**block.input_ports, **block.output_ports}
-        self.check_ports({p.name: p.size for p in block.input_ports.values()},
-                         {p.name: p.size for p in block.output_ports.values()},
-                         {name: p.type for name, p in ports.items()})
+        self.check_ports(
+            {p.name: p.size for p in block.input_ports.values()},
+            {p.name: p.size for p in block.output_ports.values()},
+            {name: p.type for name, p in ports.items()},
+        )
 
     # ----- the block contract ------------------------------------------------------------------
     def initialize(self, t0: float) -> None:
         if self._adapter is None:
             raise FmuError("initialize after terminate", fmu=self.path, instance=self.name)
         if self._adapter.fatal:
-            raise FmuError("the FMU reported a fatal error before; it cannot be used again", fmu=self.path,
-                           instance=self.name)
+            raise FmuError(
+                "the FMU reported a fatal error before; it cannot be used again", fmu=self.path, instance=self.name
+            )
         adapter = self._adapter
         if self._running:
             adapter.reset()
@@ -423,8 +494,9 @@ class FmuBlock(Block):
         self._terminate_at: float | None = None
         """Model exchange: when an event at a communication point asked to terminate."""
         if self._exchange is not None and self._exchange.start(float(t0), info):
-            raise FmuCallError("the FMU asked to terminate during initialisation", fmu=self.path,
-                               instance=self.name, call="initialize")
+            raise FmuCallError(
+                "the FMU asked to terminate during initialisation", fmu=self.path, instance=self.name, call="initialize"
+            )
         if self.kind == "cs":
             adapter.prepare_stepping()
             self._cs_step = adapter.do_step
@@ -447,8 +519,9 @@ class FmuBlock(Block):
                 if value is None or (value is port.given and not first):
                     continue
                 view, part = port.view, port.part
-                if changed or (view[part].tobytes() != value.tobytes() if port.exact
-                               else not np.array_equal(view[part], value)):
+                if changed or (
+                    view[part].tobytes() != value.tobytes() if port.exact else not np.array_equal(view[part], value)
+                ):
                     view[part] = value
                     changed = True
                 port.given = value
@@ -482,8 +555,12 @@ class FmuBlock(Block):
     def _read(self, port: _Port) -> np.ndarray:
         values = port.view[port.part]
         if values.dtype == np.uint64 and values.size and values.max() > _INT64_MAX:
-            raise FmuCallError(f"output '{port.name}' holds the UInt64 {values.max()}, beyond an integer port's "
-                               f"range (2**63 - 1)", fmu=self.path, instance=self.name, call="get outputs")
+            raise FmuCallError(
+                f"output '{port.name}' holds the UInt64 {values.max()}, beyond an integer port's range (2**63 - 1)",
+                fmu=self.path,
+                instance=self.name,
+                call="get outputs",
+            )
         return values.astype(port.dtype)
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
@@ -515,9 +592,11 @@ class FmuBlock(Block):
         self._set_inputs(u, self._real_in)
         discrete = self._discrete_in
         if self._pending or self._discrete_changed(u, discrete):
+
             def action() -> None:
                 self._set_inputs(u, discrete)
                 self._push_pending()
+
             self._terminate_at = t if self._exchange.event(t, action) else self._terminate_at
         self._inputs_sent = True
         return self._terminate_at is not None
@@ -525,17 +604,25 @@ class FmuBlock(Block):
     def _discrete_changed(self, u: Signals, channels: list) -> bool:
         if not self._inputs_sent:
             return bool(channels)
-        return any(u.get(p.name) is not None and not np.array_equal(p.view[p.part], u[p.name])
-                   for _, ports, _ in channels for p in ports)
+        return any(
+            u.get(p.name) is not None and not np.array_equal(p.view[p.part], u[p.name])
+            for _, ports, _ in channels
+            for p in ports
+        )
 
     def get_state(self) -> dict[str, Any]:
         self._require_running("get_state")
         if not self.can_get_set_state:
-            raise FmuCallError("the FMU cannot get and set its state (canGetAndSetFMUstate is false)",
-                               fmu=self.path, instance=self.name,
-                                call=f"{self._adapter.prefix}GetFMUstate")
-        state: dict[str, Any] = {"inputs": [channel.view.copy() for channel, _, _ in self._in_channels],
-                                 "time": self._time}
+            raise FmuCallError(
+                "the FMU cannot get and set its state (canGetAndSetFMUstate is false)",
+                fmu=self.path,
+                instance=self.name,
+                call=f"{self._adapter.prefix}GetFMUstate",
+            )
+        state: dict[str, Any] = {
+            "inputs": [channel.view.copy() for channel, _, _ in self._in_channels],
+            "time": self._time,
+        }
         if self._exchange is not None:
             state["exchange"] = self._exchange.get_state()
         handle = self._adapter.get_state()
@@ -598,8 +685,15 @@ class FmuBlock(Block):
             raise FmuError(f"{what} before initialize (or after terminate)", fmu=self.path, instance=self.name)
 
 
-def swap_block(diagram: Any, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None, *,
-               copy_parameters: tuple[str, ...] = (), **options: Any) -> FmuBlock:
+def swap_block(
+    diagram: Any,
+    name: str,
+    path: str | Path,
+    parameters: Mapping[str, Any] | None = None,
+    *,
+    copy_parameters: tuple[str, ...] = (),
+    **options: Any,
+) -> FmuBlock:
     """Put an ``FmuBlock`` of the FMU at ``path`` in place of the block ``name`` of ``diagram``.
 
     The FMU must have every port of the block it replaces, with the same sizes and types (else

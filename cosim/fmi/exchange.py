@@ -60,11 +60,23 @@ class _Inputs:
 class ModelExchange:
     """The integration of one model-exchange FMU instance (see the module docstring)."""
 
-    def __init__(self, adapter: Adapter, *, nx: int, nz: int, integrator: str, substeps: int, rtol: float,
-                 event_tolerance: float, max_event_iterations: int, completed_step_needed: bool):
+    def __init__(
+        self,
+        adapter: Adapter,
+        *,
+        nx: int,
+        nz: int,
+        integrator: str,
+        substeps: int,
+        rtol: float,
+        event_tolerance: float,
+        max_event_iterations: int,
+        completed_step_needed: bool,
+    ):
         if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)} for a model-exchange FMU, "
-                             f"got {integrator!r}")
+            raise ValueError(
+                f"integrator must be one of {', '.join(INTEGRATORS)} for a model-exchange FMU, got {integrator!r}"
+            )
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         if not (rtol > 0 and event_tolerance > 0 and max_event_iterations >= 1):
@@ -142,9 +154,12 @@ class ModelExchange:
             info = self.adapter.update_discrete_states()
             if info.terminate or not info.more:
                 return info
-        raise FmuSolverError(f"event iteration at t = {t:.12g} s did not converge in {self.max_event_iterations} "
-                             "iterations (the FMU kept asking for new discrete states)",
-                             fmu=self.adapter.fmu_path, instance=self.adapter.instance)
+        raise FmuSolverError(
+            f"event iteration at t = {t:.12g} s did not converge in {self.max_event_iterations} "
+            "iterations (the FMU kept asking for new discrete states)",
+            fmu=self.adapter.fmu_path,
+            instance=self.adapter.instance,
+        )
 
     # ----- integration -----------------------------------------------------------------------
     def step(self, t: float, h: float) -> float | None:
@@ -157,8 +172,9 @@ class ModelExchange:
             if self.next_time is not None and self.next_time < t_end and not _same_time(self.next_time, t_end):
                 target = max(self.next_time, t)
             t, state_event = (self._cvode if self.integrator == "cvode" else self._rk4)(t, target, h)
-            step_event, terminate = (self.adapter.completed_integrator_step() if self.completed_step_needed
-                                     else (False, False))
+            step_event, terminate = (
+                self.adapter.completed_integrator_step() if self.completed_step_needed else (False, False)
+            )
             if terminate:
                 return t
             time_event = self.next_time is not None and _same_time(t, self.next_time)
@@ -174,11 +190,18 @@ class ModelExchange:
 
         guard = self._guard
         self.solver = CVodeSolver(
-            nx=self.nx, nz=self.nz, get_x=guard("getContinuousStates", "get_x"),
-            set_x=guard("setContinuousStates", "set_x"), get_dx=guard("getDerivatives", "get_dx"),
-            get_z=guard("getEventIndicators", "get_z"), get_nominals=guard("getNominalsOfContinuousStates",
-                                                                            "get_nominals"),
-            set_time=guard("setTime", "set_time"), input=_Inputs(), startTime=t, relativeTolerance=self.rtol)
+            nx=self.nx,
+            nz=self.nz,
+            get_x=guard("getContinuousStates", "get_x"),
+            set_x=guard("setContinuousStates", "set_x"),
+            get_dx=guard("getDerivatives", "get_dx"),
+            get_z=guard("getEventIndicators", "get_z"),
+            get_nominals=guard("getNominalsOfContinuousStates", "get_nominals"),
+            set_time=guard("setTime", "set_time"),
+            input=_Inputs(),
+            startTime=t,
+            relativeTolerance=self.rtol,
+        )
 
     def _restart_solver(self, t: float) -> None:
         if self.solver is not None:
@@ -212,8 +235,11 @@ class ModelExchange:
             error, self.pending_error = self.pending_error, None
             if error is not None:
                 raise error from exc
-            raise FmuSolverError(f"CVODE failed on [{t:.12g}, {target:.12g}] s: {exc}",
-                                 fmu=self.adapter.fmu_path, instance=self.adapter.instance) from exc
+            raise FmuSolverError(
+                f"CVODE failed on [{t:.12g}, {target:.12g}] s: {exc}",
+                fmu=self.adapter.fmu_path,
+                instance=self.adapter.instance,
+            ) from exc
         if self.pending_error is not None:
             error, self.pending_error = self.pending_error, None
             raise error

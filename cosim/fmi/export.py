@@ -43,8 +43,9 @@ class FmuExportError(CosimError):
     """A block could not be exported; the message names the block class and the reason."""
 
 
-def export_fmu(target: str, out: str | Path, arguments: Mapping[str, Any] | None = None, *,
-               model_name: str | None = None) -> Path:
+def export_fmu(
+    target: str, out: str | Path, arguments: Mapping[str, Any] | None = None, *, model_name: str | None = None
+) -> Path:
     """Export the block ``MODULE:CLASS`` built with ``arguments`` as the FMU file ``out``.
 
     ``model_name`` (default: the class name) becomes the FMU's model identifier. Returns the path of
@@ -52,18 +53,23 @@ def export_fmu(target: str, out: str | Path, arguments: Mapping[str, Any] | None
     """
     arguments = {name: _literal(value) for name, value in (arguments or {}).items()}
     if not is_literal(arguments):
-        raise FmuExportError(f"cannot export {target}: its arguments must be plain Python literals "
-                             f"(numbers, strings, lists, ...), got {arguments!r}")
+        raise FmuExportError(
+            f"cannot export {target}: its arguments must be plain Python literals "
+            f"(numbers, strings, lists, ...), got {arguments!r}"
+        )
     try:
         cls = load_block_class(target)
         block = build_block(target, arguments)  # fail here, with the block's own message, not inside pythonfmu
     except (ImportError, ValueError, TypeError, CosimError) as exc:
         raise FmuExportError(f"cannot export {target} with {arguments}: {exc}") from exc
-    typed = [f"{p.name} ({p.type})" for p in (*block.input_ports.values(), *block.output_ports.values())
-             if p.type != "real"]
+    typed = [
+        f"{p.name} ({p.type})" for p in (*block.input_ports.values(), *block.output_ports.values()) if p.type != "real"
+    ]
     if typed:
-        raise FmuExportError(f"cannot export {target}: its ports {', '.join(typed)} are not real; the exporter "
-                             "writes Real variables only (FmuBlock imports Integer and Boolean ones)")
+        raise FmuExportError(
+            f"cannot export {target}: its ports {', '.join(typed)} are not real; the exporter "
+            "writes Real variables only (FmuBlock imports Integer and Boolean ones)"
+        )
     model_name = model_name or cls.__name__
     if not model_name.isidentifier():
         raise FmuExportError(f"model name {model_name!r} must be an identifier (it names the FMU's binary)")
@@ -166,12 +172,14 @@ def _stage_package(package: str, staging: Path) -> Path:
 def _slave_script(target: str, model_name: str) -> str:
     # pythonfmu's loader looks for a class whose bases include one named Fmi2Slave, hence the
     # alias; keep_module_alive works around its reference-count bug (see cosim.fmi.slave).
-    return (f'"""FMI 2.0 slave of {target}, written by cosim export-fmu."""\n\n'
-            "from cosim.fmi.slave import BlockSlave as Fmi2Slave\n"
-            "from cosim.fmi.slave import keep_module_alive\n\n"
-            "keep_module_alive(globals())\n\n\n"
-            f"class {model_name}(Fmi2Slave):\n"
-            f'    """{target} as an FMU; the block and its arguments are read from {BLOCK_SPEC_FILE}."""\n')
+    return (
+        f'"""FMI 2.0 slave of {target}, written by cosim export-fmu."""\n\n'
+        "from cosim.fmi.slave import BlockSlave as Fmi2Slave\n"
+        "from cosim.fmi.slave import keep_module_alive\n\n"
+        "keep_module_alive(globals())\n\n\n"
+        f"class {model_name}(Fmi2Slave):\n"
+        f'    """{target} as an FMU; the block and its arguments are read from {BLOCK_SPEC_FILE}."""\n'
+    )
 
 
 def _build(script: Path, out: Path, project_files: list[Path]) -> Path:
@@ -179,8 +187,11 @@ def _build(script: Path, out: Path, project_files: list[Path]) -> Path:
 
     path_before = list(sys.path)
     try:
-        return Path(FmuBuilder.build_FMU(script, dest=out, project_files=project_files,
-                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+        return Path(
+            FmuBuilder.build_FMU(
+                script, dest=out, project_files=project_files, canGetAndSetFMUstate=True, canSerializeFMUstate=True
+            )
+        )
     except Exception as exc:
         raise FmuExportError(f"pythonfmu failed to build {out}: {type(exc).__name__}: {exc}") from exc
     finally:

@@ -100,8 +100,16 @@ class FmuHostError(FmuCallError):
     (negative: killed by that signal, as in ``subprocess``); ``timeout`` the ``call_timeout`` [s]
     that ran out, else None."""
 
-    def __init__(self, message: str, *, fmu: str | Path, instance: str, call: str, returncode: int | None,
-                 timeout: float | None = None):
+    def __init__(
+        self,
+        message: str,
+        *,
+        fmu: str | Path,
+        instance: str,
+        call: str,
+        returncode: int | None,
+        timeout: float | None = None,
+    ):
         self.returncode = returncode
         self.timeout = timeout
         super().__init__(message, fmu=fmu, instance=instance, call=call, status=None)
@@ -153,8 +161,9 @@ def _check_timeout(value: Any, path: Any, name: str) -> float | None:
     except (TypeError, ValueError):
         seconds = float("nan")
     if isinstance(value, bool) or not (np.isfinite(seconds) and seconds > 0):
-        raise FmuError(f"call_timeout must be a positive number of seconds or None, got {value!r}",
-                       fmu=path, instance=name)
+        raise FmuError(
+            f"call_timeout must be a positive number of seconds or None, got {value!r}", fmu=path, instance=name
+        )
     return seconds
 
 
@@ -183,14 +192,26 @@ class IsolatedFmuBlock(FmuBlock):
     child's process id.
     """
 
-    def __init__(self, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None, *,
-                 isolate: bool = True, call_timeout: float | None = None, period: float | None = None,
-                 **options: Any):
+    def __init__(
+        self,
+        name: str,
+        path: str | Path,
+        parameters: Mapping[str, Any] | None = None,
+        *,
+        isolate: bool = True,
+        call_timeout: float | None = None,
+        period: float | None = None,
+        **options: Any,
+    ):
         Block.__init__(self, name, period=period)
         self.path = Path(path)
         if not isolate:
-            raise FmuError("IsolatedFmuBlock always hosts the FMU in a child process; use FmuBlock(...) "
-                           "for an FMU in this process", fmu=path, instance=name)
+            raise FmuError(
+                "IsolatedFmuBlock always hosts the FMU in a child process; use FmuBlock(...) "
+                "for an FMU in this process",
+                fmu=path,
+                instance=name,
+            )
         self.call_timeout = _check_timeout(call_timeout, path, name)
         self.fmi_version: str | None = None
         self.kind: str | None = None
@@ -216,8 +237,10 @@ class IsolatedFmuBlock(FmuBlock):
         self._prefetch = not info.pop("feedthrough")
         for key, value in info.items():
             setattr(self, key, value)
-        self._in_specs = {port.name: (struct.pack("<H", index), port.dtype, (port.size,))
-                          for index, port in enumerate(self.input_ports.values())}
+        self._in_specs = {
+            port.name: (struct.pack("<H", index), port.dtype, (port.size,))
+            for index, port in enumerate(self.input_ports.values())
+        }
         offset, self._out_specs = 0, []
         for port in self.output_ports.values():
             self._out_specs.append((port.name, port.dtype, port.size, offset))
@@ -230,27 +253,41 @@ class IsolatedFmuBlock(FmuBlock):
         env = dict(os.environ, TMPDIR=tempdir)
         root = str(Path(__file__).resolve().parents[2])  # the folder holding the cosim package
         env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-        command = [sys.executable, "-c", "from cosim.fmi.isolated import serve; serve()",
-                   str(theirs.fileno()), str(os.getpid())]
+        command = [
+            sys.executable,
+            "-c",
+            "from cosim.fmi.isolated import serve; serve()",
+            str(theirs.fileno()),
+            str(os.getpid()),
+        ]
         try:
-            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, pass_fds=(theirs.fileno(),), env=env,
-                                       start_new_session=True)
+            process = subprocess.Popen(
+                command, stdin=subprocess.DEVNULL, pass_fds=(theirs.fileno(),), env=env, start_new_session=True
+            )
         except OSError as exc:
             ours.close()
-            raise FmuError(f"cannot start the FMU host process ({sys.executable}): {exc}", fmu=self.path,
-                           instance=self.name) from exc
+            raise FmuError(
+                f"cannot start the FMU host process ({sys.executable}): {exc}", fmu=self.path, instance=self.name
+            ) from exc
         finally:
             theirs.close()
         host = _Host(process, Connection(ours.detach()), tempdir)
         try:
             if not host.connection.poll(STARTUP_TIMEOUT):
                 host.kill()
-                raise FmuError(f"the FMU host process (pid {process.pid}) did not start within {STARTUP_TIMEOUT:g} s",
-                               fmu=self.path, instance=self.name)
+                raise FmuError(
+                    f"the FMU host process (pid {process.pid}) did not start within {STARTUP_TIMEOUT:g} s",
+                    fmu=self.path,
+                    instance=self.name,
+                )
             host.connection.recv_bytes()  # b"K": ready
         except (EOFError, OSError):
-            raise FmuError(f"the FMU host process (pid {process.pid}) could not start: {_ending(host.reap())} "
-                           f"(its messages are above)", fmu=self.path, instance=self.name) from None
+            raise FmuError(
+                f"the FMU host process (pid {process.pid}) could not start: {_ending(host.reap())} "
+                f"(its messages are above)",
+                fmu=self.path,
+                instance=self.name,
+            ) from None
         except BaseException:
             host.kill()
             raise
@@ -271,11 +308,13 @@ class IsolatedFmuBlock(FmuBlock):
             return "instantiate"
         p = _PREFIXES[version]
         names = {
-            "initialize": ("fmiInitializeSlave" if cs else "fmiInitialize") if version == "1.0"
+            "initialize": ("fmiInitializeSlave" if cs else "fmiInitialize")
+            if version == "1.0"
             else f"{p}ExitInitializationMode",
             "compute_outputs": "fmi3GetFloat64" if version == "3.0" else f"{p}GetReal",
-            "do_step": f"{p}DoStep" if cs else
-            ("fmi3GetContinuousStateDerivatives" if version == "3.0" else f"{p}GetDerivatives"),
+            "do_step": f"{p}DoStep"
+            if cs
+            else ("fmi3GetContinuousStateDerivatives" if version == "3.0" else f"{p}GetDerivatives"),
             "get_state": "fmi3GetFMUState" if version == "3.0" else f"{p}GetFMUstate",
             "set_state": "fmi3SetFMUState" if version == "3.0" else f"{p}SetFMUstate",
             "set_parameter": "fmi3SetFloat64" if version == "3.0" else f"{p}SetReal",
@@ -284,15 +323,17 @@ class IsolatedFmuBlock(FmuBlock):
         return names.get(method, method)
 
     # ----- requests ----------------------------------------------------------------------------
-    def _request(self, method: str, message: tuple | bytes, t: float | None = None, *,
-                 keeps_outputs: bool = False) -> Any:
+    def _request(
+        self, method: str, message: tuple | bytes, t: float | None = None, *, keeps_outputs: bool = False
+    ) -> Any:
         """Send ``message`` (a tuple to pickle, or an encoded request), return the child's reply
         value or raise what it raised; a child that ends or overruns ``call_timeout`` meanwhile
         raises ``FmuHostError``. Outputs prefetched after do_step are collected first, and kept
         only when ``keeps_outputs`` (the request does not change the FMU's state)."""
         if self._ended is not None:
-            raise FmuError(f"{method}: {self._ended}; the block cannot be used any more", fmu=self.path,
-                           instance=self.name)
+            raise FmuError(
+                f"{method}: {self._ended}; the block cannot be used any more", fmu=self.path, instance=self.name
+            )
         if self._pending:
             self._pending = False
             self._cached = self._receive("compute_outputs", t)
@@ -303,8 +344,11 @@ class IsolatedFmuBlock(FmuBlock):
                 message = b"P" + pickle.dumps(message, pickle.HIGHEST_PROTOCOL)
             except Exception as exc:  # nothing was sent
                 self._sent = {}
-                raise FmuError(f"{method}: the arguments cannot be sent to the FMU host process: {exc}",
-                               fmu=self.path, instance=self.name) from None
+                raise FmuError(
+                    f"{method}: the arguments cannot be sent to the FMU host process: {exc}",
+                    fmu=self.path,
+                    instance=self.name,
+                ) from None
         try:
             self._host.connection.send_bytes(message)
         except OSError:
@@ -349,18 +393,29 @@ class IsolatedFmuBlock(FmuBlock):
         pid = self._host.process.pid
         if timeout is not None:
             returncode = self._host.kill()
-            message = (f"did not return within {timeout:g} s (call_timeout) in {method}{at}; its host process "
-                       f"(pid {pid}) was killed")
+            message = (
+                f"did not return within {timeout:g} s (call_timeout) in {method}{at}; its host process "
+                f"(pid {pid}) was killed"
+            )
         else:
             returncode = self._host.reap()
-            how = ("the FMU crashed: its host process (pid {pid}) was {how}" if returncode < 0
-                   else "the FMU ended its host process (pid {pid}) with {how}")
+            how = (
+                "the FMU crashed: its host process (pid {pid}) was {how}"
+                if returncode < 0
+                else "the FMU ended its host process (pid {pid}) with {how}"
+            )
             message = f"{how.format(pid=pid, how=_ending(returncode))} in {method}{at}"
         self._finalizer.detach()
         self._ended = f"the FMU host process ended ({message})"
         self._pending, self._cached = False, None
-        return FmuHostError(message, fmu=self.path, instance=self.name, call=self._call_name(method),
-                            returncode=returncode, timeout=timeout)
+        return FmuHostError(
+            message,
+            fmu=self.path,
+            instance=self.name,
+            call=self._call_name(method),
+            returncode=returncode,
+            timeout=timeout,
+        )
 
     def _inputs(self, u: Signals) -> bytes | dict[str, Any]:
         """The inputs of ``u`` that are not the objects sent last time: encoded as (port index,
@@ -559,14 +614,28 @@ class _Server:
             self.who = {"fmu": path, "instance": name}
             self.block = block = FmuBlock(name, path, parameters, **options)
             self.prefetch = not block._feedthrough
-            self.in_specs = [(p.name, p.dtype, p.size, p.size * np.dtype(p.dtype).itemsize)
-                             for p in block.input_ports.values()]
+            self.in_specs = [
+                (p.name, p.dtype, p.size, p.size * np.dtype(p.dtype).itemsize) for p in block.input_ports.values()
+            ]
             self.out_names = list(block.output_ports)
-            info = {"folder": str(block._folder), "input_ports": block.input_ports,
-                    "output_ports": block.output_ports, "parameters": block.parameters,
-                    "feedthrough": block._feedthrough,
-                    **{key: getattr(block, key) for key in ("kind", "fmi_version", "unported", "undeclared_outputs",
-                                                            "can_get_set_state", "can_serialize_state")}}
+            info = {
+                "folder": str(block._folder),
+                "input_ports": block.input_ports,
+                "output_ports": block.output_ports,
+                "parameters": block.parameters,
+                "feedthrough": block._feedthrough,
+                **{
+                    key: getattr(block, key)
+                    for key in (
+                        "kind",
+                        "fmi_version",
+                        "unported",
+                        "undeclared_outputs",
+                        "can_get_set_state",
+                        "can_serialize_state",
+                    )
+                },
+            }
             try:
                 pickle.dumps(block.model_description)
                 info["model_description"] = block.model_description

@@ -199,8 +199,9 @@ class BlockSlave(Fmi2Slave):
         self._reals_array = np.array(self._reals, dtype=float)
         self._index_variables()
         fixed = [n for n in self.block.parameters if n not in self._parameter_layout]
-        self.description = (f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU"
-                            + (f"; fixed at export: {', '.join(fixed)}" if fixed else ""))
+        self.description = f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU" + (
+            f"; fixed at export: {', '.join(fixed)}" if fixed else ""
+        )
 
     # ----- variables -----------------------------------------------------------------------
     def _new_vr(self) -> int:
@@ -215,8 +216,16 @@ class BlockSlave(Fmi2Slave):
                 vrs.append(self._new_vr())
                 self._units[vrs[-1]] = port.unit
                 self._reals.append(float(value))
-                self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                            description=port.description, getter=lambda: None, setter=lambda v: None))
+                self.register_variable(
+                    Real(
+                        name,
+                        causality=Fmi2Causality.input,
+                        variability=Fmi2Variability.continuous,
+                        description=port.description,
+                        getter=lambda: None,
+                        setter=lambda v: None,
+                    )
+                )
             self._inputs[port.name] = np.array(vrs, dtype=np.intp)
         self._outputs: dict[str, np.ndarray] = {}
         for port in self.block.output_ports.values():
@@ -225,9 +234,15 @@ class BlockSlave(Fmi2Slave):
                 vrs.append(self._new_vr())
                 self._units[vrs[-1]] = port.unit
                 self._reals.append(0.0)
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                            variability=Fmi2Variability.continuous,
-                                            description=port.description, getter=lambda: None))
+                self.register_variable(
+                    Real(
+                        name,
+                        causality=Fmi2Causality.output,
+                        variability=Fmi2Variability.continuous,
+                        description=port.description,
+                        getter=lambda: None,
+                    )
+                )
             self._outputs[port.name] = np.array(vrs, dtype=np.intp)
         # a port's value references are consecutive: slices of the value array for the per-step copies
         self._input_slices = {name: slice(int(vrs[0]), int(vrs[-1]) + 1) for name, vrs in self._inputs.items()}
@@ -250,10 +265,17 @@ class BlockSlave(Fmi2Slave):
                 else:
                     self._reals.append(0.0)
                     self._others[vr] = value.item() if isinstance(value, np.generic) else value
-                self.register_variable(kind(name, causality=Fmi2Causality.parameter,
-                                            variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact,
-                                            description=parameter.description, getter=lambda: None,
-                                            setter=lambda v: None))
+                self.register_variable(
+                    kind(
+                        name,
+                        causality=Fmi2Causality.parameter,
+                        variability=Fmi2Variability.fixed,
+                        initial=Fmi2Initial.exact,
+                        description=parameter.description,
+                        getter=lambda: None,
+                        setter=lambda v: None,
+                    )
+                )
             self._parameter_layout[parameter.name] = (np.array(vrs, dtype=np.intp), arr.shape, arr.dtype)
 
     def _parameter_value(self, name: str) -> Any:
@@ -305,8 +327,9 @@ class BlockSlave(Fmi2Slave):
     def _index_variables(self) -> None:
         """Per value reference: its type code and causality, as arrays for vectorised checks."""
         kinds = (Real, Integer, Boolean, String)
-        self._type_code = np.array([next(i for i, k in enumerate(kinds) if isinstance(v, k))
-                                    for v in self.vars.values()])
+        self._type_code = np.array(
+            [next(i for i, k in enumerate(kinds) if isinstance(v, k)) for v in self.vars.values()]
+        )
         causality = [v.causality for v in self.vars.values()]
         self._is_input = np.array([c == Fmi2Causality.input for c in causality], dtype=bool)
         self._is_output = np.array([c == Fmi2Causality.output for c in causality], dtype=bool)
@@ -421,9 +444,16 @@ class BlockSlave(Fmi2Slave):
 
     # ----- FMU state ----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
-        return snapshot({"block": self.block.get_state(), "time": self.time, "reals": self._reals_array,
-                         "others": self._others, "initialized": self.initialized,
-                         "parameters_stale": self._parameters_stale})
+        return snapshot(
+            {
+                "block": self.block.get_state(),
+                "time": self.time,
+                "reals": self._reals_array,
+                "others": self._others,
+                "initialized": self.initialized,
+                "parameters_stale": self._parameters_stale,
+            }
+        )
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         state = snapshot(state)
@@ -442,4 +472,3 @@ class BlockSlave(Fmi2Slave):
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
         return state_from_bytes(state)
-

@@ -30,9 +30,15 @@ import numpy as np
 
 from cosim.fmi.errors import FmuFileError
 
-PORT_TYPE = {"Real": "real", "Float64": "real", "Float32": "real", "Boolean": "boolean",
-             "Integer": "integer", "Enumeration": "integer",
-             **{f"{sign}Int{bits}": "integer" for sign in ("", "U") for bits in (8, 16, 32, 64)}}
+PORT_TYPE = {
+    "Real": "real",
+    "Float64": "real",
+    "Float32": "real",
+    "Boolean": "boolean",
+    "Integer": "integer",
+    "Enumeration": "integer",
+    **{f"{sign}Int{bits}": "integer" for sign in ("", "U") for bits in (8, 16, 32, 64)},
+}
 """FMI variable type -> the type of the port it becomes."""
 
 VALUE_TYPES = ("String", "Binary")
@@ -81,8 +87,11 @@ class Group:
 
     @property
     def unit(self) -> str:
-        unit = self.first.unit or (self.first.declaredType.unit if self.first.declaredType is not None
-                                   and hasattr(self.first.declaredType, "unit") else None)
+        unit = self.first.unit or (
+            self.first.declaredType.unit
+            if self.first.declaredType is not None and hasattr(self.first.declaredType, "unit")
+            else None
+        )
         return unit or "1"
 
     @property
@@ -129,41 +138,54 @@ def group_variables(variables: Iterable[Any], fmu: Path, instance: str) -> dict[
             members[port_name(variable.name)].append(((), variable))
             continue
         match = _ELEMENT.match(variable.name)
-        base, index = (match["base"], tuple(int(i) for i in match["index"].split(","))) if match \
-            else (variable.name, ())
+        base, index = (
+            (match["base"], tuple(int(i) for i in match["index"].split(","))) if match else (variable.name, ())
+        )
         members[port_name(base)].append((index, variable))
     groups = {}
     for name, entries in members.items():
         types = {v.type for _, v in entries}
         if len(types) > 1:
-            raise FmuFileError(f"variables {[v.name for _, v in entries]} of '{name}' mix the types {sorted(types)}",
-                               fmu=fmu, instance=instance)
+            raise FmuFileError(
+                f"variables {[v.name for _, v in entries]} of '{name}' mix the types {sorted(types)}",
+                fmu=fmu,
+                instance=instance,
+            )
         if name in arrays:
             if len(entries) > 1:
-                raise FmuFileError(f"array variable '{arrays[name].name}' shares its name with other variables",
-                                   fmu=fmu, instance=instance)
+                raise FmuFileError(
+                    f"array variable '{arrays[name].name}' shares its name with other variables",
+                    fmu=fmu,
+                    instance=instance,
+                )
             shape = tuple(int(n) for n in arrays[name].shape)
             if not all(n >= 1 for n in shape):
-                raise FmuFileError(f"array variable '{arrays[name].name}' has an empty dimension {shape}",
-                                   fmu=fmu, instance=instance)
+                raise FmuFileError(
+                    f"array variable '{arrays[name].name}' has an empty dimension {shape}", fmu=fmu, instance=instance
+                )
             groups[name] = Group(name, arrays[name].type, shape, (arrays[name],))
             continue
         indices = [index for index, _ in entries]
         if len({len(i) for i in indices}) != 1 or (indices[0] == () and len(entries) > 1):
-            raise FmuFileError(f"variables {[v.name for _, v in entries]} mix scalar and array names",
-                               fmu=fmu, instance=instance)
+            raise FmuFileError(
+                f"variables {[v.name for _, v in entries]} mix scalar and array names", fmu=fmu, instance=instance
+            )
         shape = tuple(max(i[d] for i in indices) for d in range(len(indices[0])))
         expected = {tuple(d + 1 for d in index) for index in np.ndindex(*shape)}
         if set(indices) != expected or len(indices) != len(expected):
-            raise FmuFileError(f"array variables of '{name}' do not cover the indices 1..{shape} exactly once",
-                               fmu=fmu, instance=instance)
+            raise FmuFileError(
+                f"array variables of '{name}' do not cover the indices 1..{shape} exactly once",
+                fmu=fmu,
+                instance=instance,
+            )
         entries.sort(key=lambda entry: entry[0])
         groups[name] = Group(name, entries[0][1].type, shape, tuple(v for _, v in entries))
     return groups
 
 
-def output_dependencies(md: Any, inputs: dict[str, Group], outputs: dict[str, Group],
-                        feedthrough: str) -> tuple[dict[str, tuple[str, ...]], list[str]]:
+def output_dependencies(
+    md: Any, inputs: dict[str, Group], outputs: dict[str, Group], feedthrough: str
+) -> tuple[dict[str, tuple[str, ...]], list[str]]:
     """Output port -> the input ports it depends on directly, and the outputs without dependency
     information in the FMU.
 

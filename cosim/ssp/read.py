@@ -138,8 +138,9 @@ def _ssd_defaults(root: ElementTree.Element) -> dict[str, Any]:
         for key, attribute in (("t0", "startTime"), ("t_end", "stopTime")):
             if experiment.get(attribute) is not None:
                 simulation[key] = float(experiment.get(attribute))
-    algorithm = root.find(f"{SSD}DefaultExperiment/{SSD}Annotations/{SSC}Annotation/{OSPA}Algorithm/"
-                          f"{OSPA}FixedStepAlgorithm")
+    algorithm = root.find(
+        f"{SSD}DefaultExperiment/{SSD}Annotations/{SSC}Annotation/{OSPA}Algorithm/{OSPA}FixedStepAlgorithm"
+    )
     master = root.find(f"{SSD}System/{SSD}SimulationInformation/{SSD}FixedStepMaster")
     if algorithm is not None and algorithm.get("baseStepSize") is not None:
         simulation["step"] = float(algorithm.get("baseStepSize"))
@@ -172,8 +173,12 @@ def as_diagram_file(path: str | Path) -> ModuleType:
     def build(**overrides: Any) -> Diagram:
         return read_system(path, overrides).diagram
 
-    module.STUDY = Study(build=build, simulation=system_defaults(path), plant=LEGACY_PLANT,  # --plant as before
-                         source=str(path))
+    module.STUDY = Study(
+        build=build,
+        simulation=system_defaults(path),
+        plant=LEGACY_PLANT,  # --plant as before
+        source=str(path),
+    )
     module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
     return module
 
@@ -207,8 +212,10 @@ class _Reader:
             return self.read_ssd(root, self.path.parent)
         if root.tag.endswith("OspSystemStructure"):
             return self.read_osp(root, self.path.parent)
-        raise SystemFileError(self.path, [f"root element <{root.tag}> is neither an SSP SystemStructureDescription "
-                                          "nor an OspSystemStructure"])
+        raise SystemFileError(
+            self.path,
+            [f"root element <{root.tag}> is neither an SSP SystemStructureDescription nor an OspSystemStructure"],
+        )
 
     def parse(self, path: Path) -> ElementTree.Element | None:
         try:
@@ -243,8 +250,14 @@ class _Reader:
         diagram = self.read_ssd_system(system_element, base, simulation.get("step"), components, root_level=True)
         return System(diagram, simulation, components)
 
-    def read_ssd_system(self, element: ElementTree.Element, base: Path, step: float | None,
-                        components: dict[str, FmuBlock], root_level: bool = False) -> Diagram:
+    def read_ssd_system(
+        self,
+        element: ElementTree.Element,
+        base: Path,
+        step: float | None,
+        components: dict[str, FmuBlock],
+        root_level: bool = False,
+    ) -> Diagram:
         system_name = element.get("name", "system")
         diagram = Diagram(_identifier(system_name))
         where = f"system '{system_name}'"
@@ -266,15 +279,24 @@ class _Reader:
                 self.bind_parameters(block, child, base, f"{where}, component '{name}'")
             elif child.tag == f"{SSD}System":
                 inner = self.read_ssd_system(child, base, step, components)
-                inputs = {_identifier(c.get("name")): f"in_{_identifier(c.get('name'))}.u"
-                          for c in child.findall(f"{SSD}Connectors/{SSD}Connector") if c.get("kind") == "input"}
-                outputs = {_identifier(c.get("name")): f"out_{_identifier(c.get('name'))}.y"
-                           for c in child.findall(f"{SSD}Connectors/{SSD}Connector") if c.get("kind") == "output"}
+                inputs = {
+                    _identifier(c.get("name")): f"in_{_identifier(c.get('name'))}.u"
+                    for c in child.findall(f"{SSD}Connectors/{SSD}Connector")
+                    if c.get("kind") == "input"
+                }
+                outputs = {
+                    _identifier(c.get("name")): f"out_{_identifier(c.get('name'))}.y"
+                    for c in child.findall(f"{SSD}Connectors/{SSD}Connector")
+                    if c.get("kind") == "output"
+                }
                 for c in child.findall(f"{SSD}Connectors/{SSD}Connector"):
                     connector_units[(name, c.get("name"))] = _unit(c)
                 try:
-                    self.add(diagram, Subsystem(_identifier(name), inner, inputs=inputs, outputs=outputs, step=step),
-                             f"{where}, system '{name}'")
+                    self.add(
+                        diagram,
+                        Subsystem(_identifier(name), inner, inputs=inputs, outputs=outputs, step=step),
+                        f"{where}, system '{name}'",
+                    )
                 except DiagramError as exc:
                     self.problems.extend(f"{where}, system '{name}': {p}" for p in exc.problems)
                 ends[name] = "system"
@@ -336,11 +358,20 @@ class _Reader:
                 self.problem(where, f"connector '{name}' is declared {kind} but the FMU's variable is {causality}")
             declared = next((t.tag.split("}")[-1] for t in connector if t.tag.split("}")[-1] in VALUE_TAGS), None)
             ports = block.input_ports if causality == "input" else block.output_ports
-            expected = {"Real": "real", "Float64": "real", "Float32": "real", "Integer": "integer",
-                        "Int64": "integer", "Int32": "integer", "Enumeration": "integer", "Boolean": "boolean"}
+            expected = {
+                "Real": "real",
+                "Float64": "real",
+                "Float32": "real",
+                "Integer": "integer",
+                "Int64": "integer",
+                "Int32": "integer",
+                "Enumeration": "integer",
+                "Boolean": "boolean",
+            }
             if declared is not None and expected.get(declared) not in (None, ports[port].type):
-                self.problem(where, f"connector '{name}' is declared {declared} but the FMU's variable is "
-                                    f"{ports[port].type}")
+                self.problem(
+                    where, f"connector '{name}' is declared {declared} but the FMU's variable is {ports[port].type}"
+                )
 
     def bind_parameters(self, block: FmuBlock, element: ElementTree.Element, base: Path, where: str) -> None:
         for binding in element.findall(f"{SSD}ParameterBindings/{SSD}ParameterBinding"):
@@ -358,7 +389,7 @@ class _Reader:
                     name = parameter.get("name", "")
                     value = _parameter_value(parameter)
                     if name.startswith(prefix):
-                        name = name[len(prefix):]
+                        name = name[len(prefix) :]
                     self.set(block, name, value, where)
 
     def set(self, block: FmuBlock, name: str, value: Any, where: str) -> None:
@@ -370,8 +401,9 @@ class _Reader:
         except (FmuError, CosimError) as exc:
             self.problem(where, f"parameter '{name}': {exc}")
 
-    def endpoint(self, diagram: Diagram, ends: dict, element: str, connector: str, where: str,
-                 root_level: bool) -> tuple[str, str] | None:
+    def endpoint(
+        self, diagram: Diagram, ends: dict, element: str, connector: str, where: str, root_level: bool
+    ) -> tuple[str, str] | None:
         """The diagram port (with element) for a connection end, and its causality; None to skip."""
         if not element:
             if root_level:
@@ -398,13 +430,16 @@ class _Reader:
         try:
             port, index, causality = block.variable_port(connector)
         except FmuError:
-            self.problem(where, f"element '{element}' has no connector '{connector}' (no such input or output "
-                                "variable in its FMU)")
+            self.problem(
+                where,
+                f"element '{element}' has no connector '{connector}' (no such input or output variable in its FMU)",
+            )
             return None
         return (f"{block.name}.{port}" if index is None else f"{block.name}.{port}[{index}]"), causality
 
-    def connect_ssd(self, diagram: Diagram, connection: ElementTree.Element, ends: dict, units: dict, where: str,
-                    root_level: bool) -> None:
+    def connect_ssd(
+        self, diagram: Diagram, connection: ElementTree.Element, ends: dict, units: dict, where: str, root_level: bool
+    ) -> None:
         start = (connection.get("startElement") or "", connection.get("startConnector") or "")
         end = (connection.get("endElement") or "", connection.get("endConnector") or "")
         label = f"{where}, connection {'.'.join(filter(None, start))} -> {'.'.join(filter(None, end))}"
@@ -413,8 +448,9 @@ class _Reader:
         if source is None or destination is None:
             return
         if source[1] != "output" or destination[1] != "input":
-            self.problem(label, f"runs from an {source[1]} to an {destination[1]}; a connection runs from an "
-                                "output to an input")
+            self.problem(
+                label, f"runs from an {source[1]} to an {destination[1]}; a connection runs from an output to an input"
+            )
             return
         transform = None
         for tag in (f"{SSC}LinearTransformation", f"{SSD}LinearTransformation"):
@@ -431,8 +467,11 @@ class _Reader:
         a, b = self.units.get(unit_from), self.units.get(unit_to)
         if a is None or b is None:
             missing = [u for u, d in ((unit_from, a), (unit_to, b)) if d is None]
-            self.problem(where, f"unit mismatch ({unit_from} -> {unit_to}) without a conversion: no unit "
-                                f"definition for {', '.join(missing)}")
+            self.problem(
+                where,
+                f"unit mismatch ({unit_from} -> {unit_to}) without a conversion: no unit "
+                f"definition for {', '.join(missing)}",
+            )
             return None
         if any(int(a.get(k, 0)) != int(b.get(k, 0)) for k in BASE_UNITS):
             self.problem(where, f"unit mismatch ({unit_from} -> {unit_to}): the units have different dimensions")
@@ -502,8 +541,10 @@ class _Reader:
             component, _, parameter = key.rpartition(".")
             block = system.components.get(component)
             if block is None:
-                self.problem("--set", f"'{key}': no component '{component}' (components: "
-                                      f"{', '.join(system.components) or 'none'})")
+                self.problem(
+                    "--set",
+                    f"'{key}': no component '{component}' (components: {', '.join(system.components) or 'none'})",
+                )
                 continue
             self.set(block, parameter, value, f"--set {key}")
 

@@ -103,8 +103,14 @@ class SspExportError(ProblemsError):
 
 
 # ----- the public function ---------------------------------------------------------------------
-def export_ssp(diagram_file: str | Path, out: str | Path, *, scenario: str | None = None,
-               overrides: Mapping[str, Any] | None = None, osp: bool = False) -> Path:
+def export_ssp(
+    diagram_file: str | Path,
+    out: str | Path,
+    *,
+    scenario: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    osp: bool = False,
+) -> Path:
     """Export the diagram of ``diagram_file`` (with ``scenario`` and ``overrides`` as ``cosim run``
     applies them) as the SSP archive ``out`` (``.ssp``); with ``osp`` also the folder ``out``
     without its suffix, holding ``OspSystemStructure.xml`` and the FMUs. Returns the archive's path.
@@ -123,14 +129,29 @@ def export_ssp(diagram_file: str | Path, out: str | Path, *, scenario: str | Non
     if not isinstance(diagram, Diagram):
         raise CosimError(f"build() of '{diagram_file}' returned {type(diagram).__name__}, not a Diagram")
     diagram.validate()
-    return write_system(diagram, out, step=defaults.get("step"), t0=float(defaults.get("t0", 0.0)),
-                        t_end=defaults.get("t_end"), constructions=calls, osp=osp,
-                        subject=f"export of '{diagram_file}'")
+    return write_system(
+        diagram,
+        out,
+        step=defaults.get("step"),
+        t0=float(defaults.get("t0", 0.0)),
+        t_end=defaults.get("t_end"),
+        constructions=calls,
+        osp=osp,
+        subject=f"export of '{diagram_file}'",
+    )
 
 
-def write_system(diagram: Diagram, out: str | Path, *, step: float | None, t0: float = 0.0,
-                 t_end: float | None = None, constructions: Mapping[int, tuple] | None = None,
-                 osp: bool = False, subject: str | None = None) -> Path:
+def write_system(
+    diagram: Diagram,
+    out: str | Path,
+    *,
+    step: float | None,
+    t0: float = 0.0,
+    t_end: float | None = None,
+    constructions: Mapping[int, tuple] | None = None,
+    osp: bool = False,
+    subject: str | None = None,
+) -> Path:
     """Write ``diagram`` (validated) as the SSP archive ``out`` with master step ``step`` [s];
     ``constructions`` are the recorded constructor calls (``recorded_constructions``) of its blocks.
     See ``export_ssp``."""
@@ -192,10 +213,16 @@ def recorded_constructions() -> Iterator[dict[int, tuple[Block, dict[str, Any]]]
             return
         this = frame.f_locals.get(code.co_varnames[0])
         if isinstance(this, Block) and id(this) not in calls:
-            count = (code.co_argcount + code.co_kwonlyargcount + bool(code.co_flags & inspect.CO_VARARGS)
-                     + bool(code.co_flags & inspect.CO_VARKEYWORDS))
-            calls[id(this)] = (this, {name: frame.f_locals[name] for name in code.co_varnames[:count]
-                                      if name in frame.f_locals})
+            count = (
+                code.co_argcount
+                + code.co_kwonlyargcount
+                + bool(code.co_flags & inspect.CO_VARARGS)
+                + bool(code.co_flags & inspect.CO_VARKEYWORDS)
+            )
+            calls[id(this)] = (
+                this,
+                {name: frame.f_locals[name] for name in code.co_varnames[:count] if name in frame.f_locals},
+            )
 
     sys.setprofile(profile)
     try:
@@ -217,13 +244,13 @@ class _Component:
 
     name: str
     block: Block
-    target: str | None = None            # MODULE:CLASS for cosim.fmi.export (None: copy fmu_file)
+    target: str | None = None  # MODULE:CLASS for cosim.fmi.export (None: copy fmu_file)
     arguments: dict = dataclasses.field(default_factory=dict)
     model_name: str | None = None
     fmu_file: Path | None = None
     inputs: dict[str, list[str]] = dataclasses.field(default_factory=dict)
     outputs: dict[str, list[str]] = dataclasses.field(default_factory=dict)
-    types: dict[str, str] = dataclasses.field(default_factory=dict)   # port -> Real/Integer/Boolean
+    types: dict[str, str] = dataclasses.field(default_factory=dict)  # port -> Real/Integer/Boolean
     bindings: list[tuple[str, str, str]] = dataclasses.field(default_factory=list)  # (variable, type, text)
     period: float | None = None
 
@@ -252,8 +279,12 @@ def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
             reasons.append(str(exc))
         reasons.extend(_nanosecond_problems(f"block '{name}' period", block.period))
     if isinstance(block, Subsystem):
-        raise _Refused([f"block '{name}' is a Subsystem: an SSD of FMUs has no FMU for a diagram inside a "
-                        "block; flatten it into the diagram (or export its blocks as a system of their own)"])
+        raise _Refused(
+            [
+                f"block '{name}' is a Subsystem: an SSD of FMUs has no FMU for a diagram inside a "
+                "block; flatten it into the diagram (or export its blocks as a system of their own)"
+            ]
+        )
     if isinstance(block, FmuBlock):
         component = _copied_fmu(block, reasons)
     else:
@@ -270,11 +301,15 @@ def _copied_fmu(block: Any, reasons: list[str]) -> _Component:
     name = block.name
     version, kind = getattr(block, "fmi_version", None), getattr(block, "kind", None)
     if kind != "cs":
-        reasons.append(f"block '{name}' runs FMU '{block.path}' as model exchange: libcosim and fmpy run "
-                       "co-simulation FMUs in a system")
+        reasons.append(
+            f"block '{name}' runs FMU '{block.path}' as model exchange: libcosim and fmpy run "
+            "co-simulation FMUs in a system"
+        )
     if version not in ("1.0", "2.0"):
-        reasons.append(f"block '{name}' is an FMI {version} FMU ('{block.path}'): SSP 1.0 systems are "
-                       "exported with FMI 1.0 and 2.0 FMUs (fmpy's SSP simulation runs no others)")
+        reasons.append(
+            f"block '{name}' is an FMI {version} FMU ('{block.path}'): SSP 1.0 systems are "
+            "exported with FMI 1.0 and 2.0 FMUs (fmpy's SSP simulation runs no others)"
+        )
     if reasons:
         raise _Refused(reasons)
     component = _Component(name, block, fmu_file=Path(block.path))
@@ -314,8 +349,15 @@ def _copied_fmu(block: Any, reasons: list[str]) -> _Component:
     return component
 
 
-_SSV_OF_FMI = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Enumeration": "Integer",
-               "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+_SSV_OF_FMI = {
+    "Real": "Real",
+    "Float64": "Real",
+    "Integer": "Integer",
+    "Enumeration": "Integer",
+    "Int32": "Integer",
+    "Boolean": "Boolean",
+    "String": "String",
+}
 
 
 def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Component:
@@ -325,15 +367,23 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
 
     name, cls = block.name, type(block)
     target = f"{cls.__module__}:{cls.__qualname__}"
-    typed = [f"{p.name} ({p.type})" for p in (*block.input_ports.values(), *block.output_ports.values())
-             if p.type != "real"]
+    typed = [
+        f"{p.name} ({p.type})" for p in (*block.input_ports.values(), *block.output_ports.values()) if p.type != "real"
+    ]
     if typed:
-        reasons.append(f"block '{name}' ({cls.__name__}): ports {', '.join(typed)} are not real; our FMUs "
-                       "carry Real variables only")
+        reasons.append(
+            f"block '{name}' ({cls.__name__}): ports {', '.join(typed)} are not real; our FMUs "
+            "carry Real variables only"
+        )
     if "<locals>" in cls.__qualname__ or cls.__module__ in ("__main__",) or cls.__module__.startswith("cosim_diagram_"):
         where = "inside a function" if "<locals>" in cls.__qualname__ else f"in '{cls.__module__}'"
-        raise _Refused(reasons + [f"block '{name}': its class {cls.__qualname__} is defined {where}, which an "
-                                  "FMU cannot import by name; define it in an importable module (e.g. in components/)"])
+        raise _Refused(
+            reasons
+            + [
+                f"block '{name}': its class {cls.__qualname__} is defined {where}, which an "
+                "FMU cannot import by name; define it in an importable module (e.g. in components/)"
+            ]
+        )
     try:
         if getattr(importlib.import_module(cls.__module__), cls.__qualname__, None) is not cls:
             raise ImportError(f"module '{cls.__module__}' has no class '{cls.__qualname__}' at its top level")
@@ -345,15 +395,22 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
     try:
         literal = {key: _literal(value, f"argument '{key}'") for key, value in arguments.items()}
     except _NotLiteral as exc:
-        raise _Refused([f"block '{name}' ({cls.__name__}): {exc}; an FMU rebuilds its block from plain "
-                        "literals (numbers, strings, lists, dataclasses of them)"]) from None
+        raise _Refused(
+            [
+                f"block '{name}' ({cls.__name__}): {exc}; an FMU rebuilds its block from plain "
+                "literals (numbers, strings, lists, dataclasses of them)"
+            ]
+        ) from None
     factory = any(_has_dataclass(v) for v in literal.values())
     try:
-        candidate = (Rebuild(name, target=target, arguments=literal) if factory
-                     else cls(name, **literal))
+        candidate = Rebuild(name, target=target, arguments=literal) if factory else cls(name, **literal)
     except Exception as exc:
-        raise _Refused([f"block '{name}' ({cls.__name__}) cannot be rebuilt from its arguments "
-                        f"{_summary(literal)}: {type(exc).__name__}: {exc}"]) from None
+        raise _Refused(
+            [
+                f"block '{name}' ({cls.__name__}) cannot be rebuilt from its arguments "
+                f"{_summary(literal)}: {type(exc).__name__}: {exc}"
+            ]
+        ) from None
     for parameter in block.parameters.values():  # parameters that are no constructor argument
         if parameter.name in passed:
             continue
@@ -361,8 +418,10 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
         if _same(value, candidate.parameter(parameter.name)):
             continue
         if parameter.structural or exposed_value(value) is None:
-            reasons.append(f"block '{name}': parameter '{parameter.name}' = {value!r} is no constructor argument "
-                           "and cannot be set in the FMU (structural or not an FMI value)")
+            reasons.append(
+                f"block '{name}': parameter '{parameter.name}' = {value!r} is no constructor argument "
+                "and cannot be set in the FMU (structural or not an FMI value)"
+            )
             continue
         try:
             candidate.set_parameter(parameter.name, value)
@@ -370,8 +429,10 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
             reasons.append(f"block '{name}': parameter '{parameter.name}' cannot be set to {value!r}: {exc}")
     differences = _differences(block, candidate)
     if differences:
-        reasons.append(f"block '{name}' ({cls.__name__}) rebuilt from {_summary(literal)} differs from the "
-                       f"block in the diagram in: {', '.join(differences)}; it cannot be exported faithfully")
+        reasons.append(
+            f"block '{name}' ({cls.__name__}) rebuilt from {_summary(literal)} differs from the "
+            f"block in the diagram in: {', '.join(differences)}; it cannot be exported faithfully"
+        )
     if reasons:
         raise _Refused(reasons)
     component = _Component(name, block, model_name=cls.__name__)
@@ -406,8 +467,9 @@ def _arguments(block: Block, call: tuple | None, reasons: list[str]) -> tuple[di
             value = recorded[key]
             if parameter.kind is inspect.Parameter.VAR_POSITIONAL:
                 if value:
-                    reasons.append(f"block '{block.name}': positional arguments {value!r} of *{key} cannot be "
-                                   "passed by keyword")
+                    reasons.append(
+                        f"block '{block.name}': positional arguments {value!r} of *{key} cannot be passed by keyword"
+                    )
             elif parameter.kind is inspect.Parameter.VAR_KEYWORD:
                 arguments.update(value)
             else:
@@ -432,8 +494,11 @@ def _keywords(cls: type) -> set[str]:
         if init is None or klass is object:
             continue
         parameters = list(inspect.signature(init).parameters.values())[2:]
-        names.update(p.name for p in parameters
-                     if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY))
+        names.update(
+            p.name
+            for p in parameters
+            if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        )
         if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters):
             break
     return names
@@ -470,8 +535,9 @@ def _literal(value: Any, where: str) -> Any:
         cls = type(value)
         if "<locals>" in cls.__qualname__:
             raise _NotLiteral(f"{where} is a {cls.__qualname__}, a dataclass defined inside a function")
-        fields = {f.name: _literal(getattr(value, f.name), f"{where}.{f.name}")
-                  for f in dataclasses.fields(value) if f.init}
+        fields = {
+            f.name: _literal(getattr(value, f.name), f"{where}.{f.name}") for f in dataclasses.fields(value) if f.init
+        }
         return {_DATACLASS: f"{cls.__module__}:{cls.__qualname__}", "fields": fields}
     raise _NotLiteral(f"{where} is a {type(value).__name__} ({value!r:.60}), not a literal")
 
@@ -528,8 +594,11 @@ def _differences(original: Block, rebuilt: Block) -> list[str]:
     """The attributes of ``rebuilt`` that differ from those of ``original`` (deep comparison)."""
     ours, theirs = vars(original), vars(rebuilt)
     seen: set[tuple[int, int]] = {(id(original), id(rebuilt))}
-    return [key for key in sorted(set(ours) | set(theirs))
-            if key not in ours or key not in theirs or not _same(ours[key], theirs[key], seen)]
+    return [
+        key
+        for key in sorted(set(ours) | set(theirs))
+        if key not in ours or key not in theirs or not _same(ours[key], theirs[key], seen)
+    ]
 
 
 def _same(a: Any, b: Any, seen: set[tuple[int, int]] | None = None) -> bool:
@@ -622,8 +691,9 @@ def _endpoint(text: str) -> tuple[str, str, int | None]:
     return block, port, index
 
 
-def _connections(diagram: Diagram, components: Mapping[str, _Component],
-                 problems: list[str]) -> list[tuple[str, str, str, str]]:
+def _connections(
+    diagram: Diagram, components: Mapping[str, _Component], problems: list[str]
+) -> list[tuple[str, str, str, str]]:
     """The element connections ``(start component, start connector, end component, end connector)``;
     marks the connected inputs of each component (only those get connectors)."""
     pairs: list[tuple[str, str, str, str]] = []
@@ -640,8 +710,10 @@ def _connections(diagram: Diagram, components: Mapping[str, _Component],
         outs = start.outputs[sp] if si is None else [start.outputs[sp][si]]
         ins = end.inputs[dp] if di is None else [end.inputs[dp][di]]
         if start.types[sp] != end.types[dp]:
-            problems.append(f"connection {source} -> {destination}: {start.types[sp]} into {end.types[dp]}; "
-                            "system files connect variables of one type")
+            problems.append(
+                f"connection {source} -> {destination}: {start.types[sp]} into {end.types[dp]}; "
+                "system files connect variables of one type"
+            )
             continue
         for out, into in zip(outs, ins):
             pairs.append((sb, out, db, into))
@@ -656,21 +728,34 @@ def _q(prefix: str, tag: str) -> str:
     return f"{{{_PREFIXES[prefix]}}}{tag}"
 
 
-def _system_description(diagram: Diagram, components: Mapping[str, _Component],
-                        connections: list[tuple[str, str, str, str]], step: float, t0: float,
-                        t_end: float | None) -> bytes:
+def _system_description(
+    diagram: Diagram,
+    components: Mapping[str, _Component],
+    connections: list[tuple[str, str, str, str]],
+    step: float,
+    t0: float,
+    t_end: float | None,
+) -> bytes:
     for prefix, uri in _PREFIXES.items():
         ElementTree.register_namespace(prefix, uri)
     Sub = ElementTree.SubElement
-    root = ElementTree.Element(_q("ssd", "SystemStructureDescription"),
-                               {"version": "1.0", "name": diagram.name, "generationTool": "usm-cosim"})
-    system = Sub(root, _q("ssd", "System"), {"name": diagram.name,
-                                             "description": "exported by usm-cosim (cosim export-ssp)"})
+    root = ElementTree.Element(
+        _q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": diagram.name, "generationTool": "usm-cosim"}
+    )
+    system = Sub(
+        root, _q("ssd", "System"), {"name": diagram.name, "description": "exported by usm-cosim (cosim export-ssp)"}
+    )
     elements = Sub(system, _q("ssd", "Elements"))
     for component in components.values():
-        node = Sub(elements, _q("ssd", "Component"), {"name": component.name,
-                                                      "type": "application/x-fmu-sharedlibrary",
-                                                      "source": f"resources/{component.name}.fmu"})
+        node = Sub(
+            elements,
+            _q("ssd", "Component"),
+            {
+                "name": component.name,
+                "type": "application/x-fmu-sharedlibrary",
+                "source": f"resources/{component.name}.fmu",
+            },
+        )
         connectors = Sub(node, _q("ssd", "Connectors"))
         for kind, mapping in (("input", component.inputs), ("output", component.outputs)):
             for port, names in mapping.items():
@@ -692,25 +777,32 @@ def _system_description(diagram: Diagram, components: Mapping[str, _Component],
     if connections:
         links = Sub(system, _q("ssd", "Connections"))
         for start, out, end, into in connections:
-            Sub(links, _q("ssd", "Connection"), {"startElement": start, "startConnector": out,
-                                                 "endElement": end, "endConnector": into})
+            Sub(
+                links,
+                _q("ssd", "Connection"),
+                {"startElement": start, "startConnector": out, "endElement": end, "endConnector": into},
+            )
     experiment = {"startTime": repr(float(t0))}
     if t_end is not None:
         experiment["stopTime"] = repr(float(t_end))
     experiment_node = Sub(root, _q("ssd", "DefaultExperiment"), experiment)
     annotation = Sub(Sub(experiment_node, _q("ssd", "Annotations")), _q("ssc", "Annotation"), {"type": OSP_ANNOTATION})
-    Sub(Sub(annotation, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
-        {"baseStepSize": seconds_for_libcosim(step)})
+    Sub(
+        Sub(annotation, _q("osp", "Algorithm")),
+        _q("osp", "FixedStepAlgorithm"),
+        {"baseStepSize": seconds_for_libcosim(step)},
+    )
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _osp_structure(components: Mapping[str, _Component], connections: list[tuple[str, str, str, str]],
-                   step: float, t0: float) -> bytes:
+def _osp_structure(
+    components: Mapping[str, _Component], connections: list[tuple[str, str, str, str]], step: float, t0: float
+) -> bytes:
     Sub = ElementTree.SubElement
 
     def q(tag: str) -> str:  # the default namespace is written as an attribute (ElementTree cannot
-        return tag           # write a default namespace with unqualified attributes)
+        return tag  # write a default namespace with unqualified attributes)
 
     root = ElementTree.Element(q("OspSystemStructure"), {"xmlns": OSP_NS, "version": "0.1"})
     Sub(root, q("StartTime")).text = repr(float(t0))

@@ -43,8 +43,7 @@ def model_description(spec: ModelSpec, version: str, kind: str, guid: str) -> by
     if version not in spec.versions:
         raise ValueError(f"model {spec.name!r} does not exist for FMI {version}")
     if kind not in spec.kinds(version):
-        raise ValueError(f"model {spec.name!r}, FMI {version}: kind must be one of "
-                         f"{spec.kinds(version)}, not {kind!r}")
+        raise ValueError(f"model {spec.name!r}, FMI {version}: kind must be one of {spec.kinds(version)}, not {kind!r}")
     build = {"1.0": _fmi1, "2.0": _fmi2, "3.0": _fmi3}[version]
     root = build(spec, kind, guid)
     ET.indent(root)
@@ -56,20 +55,31 @@ def _used_units(variables: list[Var]) -> list[str]:
 
 
 def _experiment(root: ET.Element, spec: ModelSpec, version: str) -> None:
-    _attrs(ET.SubElement(root, "DefaultExperiment"), startTime=repr(spec.start_time),
-           stopTime=repr(spec.stop_time),
-           stepSize=None if version == "1.0" else repr(spec.step_size))
+    _attrs(
+        ET.SubElement(root, "DefaultExperiment"),
+        startTime=repr(spec.start_time),
+        stopTime=repr(spec.stop_time),
+        stepSize=None if version == "1.0" else repr(spec.step_size),
+    )
 
 
 # --- FMI 1.0 -------------------------------------------------------------------------------------
 
+
 def _fmi1(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     variables = spec.vars_for("1.0")
-    root = _attrs(ET.Element("fmiModelDescription"), fmiVersion="1.0", modelName=spec.name,
-                  modelIdentifier=spec.name, guid=guid, description=spec.description,
-                  generationTool=GENERATION_TOOL, variableNamingConvention="structured",
-                  numberOfContinuousStates=str(len(spec.states("1.0"))),
-                  numberOfEventIndicators=str(len(spec.event_indicators("1.0"))))
+    root = _attrs(
+        ET.Element("fmiModelDescription"),
+        fmiVersion="1.0",
+        modelName=spec.name,
+        modelIdentifier=spec.name,
+        guid=guid,
+        description=spec.description,
+        generationTool=GENERATION_TOOL,
+        variableNamingConvention="structured",
+        numberOfContinuousStates=str(len(spec.states("1.0"))),
+        numberOfEventIndicators=str(len(spec.event_indicators("1.0"))),
+    )
     units = _used_units(variables)
     if units:
         ud = ET.SubElement(root, "UnitDefinitions")
@@ -84,12 +94,17 @@ def _fmi1(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     _experiment(root, spec, "1.0")
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
-        causality = {"parameter": "internal", "calculatedParameter": "internal",
-                     "local": "internal"}.get(v.causality, v.causality)
-        sv = _attrs(ET.SubElement(mv, "ScalarVariable"), name=v.name, valueReference=str(v.vr),
-                    description=v.description or None,
-                    variability=_FMI1_VARIABILITY.get(v.variability, v.variability),
-                    causality=causality)
+        causality = {"parameter": "internal", "calculatedParameter": "internal", "local": "internal"}.get(
+            v.causality, v.causality
+        )
+        sv = _attrs(
+            ET.SubElement(mv, "ScalarVariable"),
+            name=v.name,
+            valueReference=str(v.vr),
+            description=v.description or None,
+            variability=_FMI1_VARIABILITY.get(v.variability, v.variability),
+            causality=causality,
+        )
         te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit)
         if v.has_start():
             te.set("start", _start_text(v))
@@ -102,40 +117,56 @@ def _fmi1(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
                     ET.SubElement(dd, "Name").text = name
     if kind == "cs":
         impl = ET.SubElement(ET.SubElement(root, "Implementation"), "CoSimulation_StandAlone")
-        ET.SubElement(impl, "Capabilities", canHandleVariableCommunicationStepSize="true",
-                      canHandleEvents="true", canRejectSteps="false",
-                      canInterpolateInputs="false", maxOutputDerivativeOrder="0",
-                      canRunAsynchronuously="false", canSignalEvents="false",
-                      canBeInstantiatedOnlyOncePerProcess="false",
-                      canNotUseMemoryManagementFunctions="true")
+        ET.SubElement(
+            impl,
+            "Capabilities",
+            canHandleVariableCommunicationStepSize="true",
+            canHandleEvents="true",
+            canRejectSteps="false",
+            canInterpolateInputs="false",
+            maxOutputDerivativeOrder="0",
+            canRunAsynchronuously="false",
+            canSignalEvents="false",
+            canBeInstantiatedOnlyOncePerProcess="false",
+            canNotUseMemoryManagementFunctions="true",
+        )
     return root
 
 
 # --- FMI 2.0 -------------------------------------------------------------------------------------
+
 
 def _unit_definitions(root: ET.Element, variables: list[Var]) -> None:
     units = _used_units(variables)
     if units:
         ud = ET.SubElement(root, "UnitDefinitions")
         for u in units:
-            ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit",
-                          {k: str(e) for k, e in UNITS[u].items()})
+            ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
 
 
 def _fmi2(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     variables = spec.vars_for("2.0")
     index = {v.name: i for i, v in enumerate(variables, start=1)}
-    root = _attrs(ET.Element("fmiModelDescription"), fmiVersion="2.0", modelName=spec.name,
-                  guid=guid, description=spec.description, generationTool=GENERATION_TOOL,
-                  variableNamingConvention="structured",
-                  numberOfEventIndicators=str(len(spec.event_indicators("2.0"))))
-    common = dict(modelIdentifier=spec.name, canNotUseMemoryManagementFunctions="false",
-                  canGetAndSetFMUstate="true", canSerializeFMUstate="true")
+    root = _attrs(
+        ET.Element("fmiModelDescription"),
+        fmiVersion="2.0",
+        modelName=spec.name,
+        guid=guid,
+        description=spec.description,
+        generationTool=GENERATION_TOOL,
+        variableNamingConvention="structured",
+        numberOfEventIndicators=str(len(spec.event_indicators("2.0"))),
+    )
+    common = dict(
+        modelIdentifier=spec.name,
+        canNotUseMemoryManagementFunctions="false",
+        canGetAndSetFMUstate="true",
+        canSerializeFMUstate="true",
+    )
     if kind in ("me", "both"):
         ET.SubElement(root, "ModelExchange", **common, completedIntegratorStepNotNeeded="true")
     if kind in ("cs", "both"):
-        ET.SubElement(root, "CoSimulation", **common,
-                      canHandleVariableCommunicationStepSize="true")
+        ET.SubElement(root, "CoSimulation", **common, canHandleVariableCommunicationStepSize="true")
     _unit_definitions(root, variables)
     if spec.enums:
         td = ET.SubElement(root, "TypeDefinitions")
@@ -146,10 +177,15 @@ def _fmi2(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     _experiment(root, spec, "2.0")
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
-        sv = _attrs(ET.SubElement(mv, "ScalarVariable"), name=v.name, valueReference=str(v.vr),
-                    description=v.description or None, causality=v.causality,
-                    variability=v.variability,
-                    initial=v.initial if v.causality != "input" else None)
+        sv = _attrs(
+            ET.SubElement(mv, "ScalarVariable"),
+            name=v.name,
+            valueReference=str(v.vr),
+            description=v.description or None,
+            causality=v.causality,
+            variability=v.variability,
+            initial=v.initial if v.causality != "input" else None,
+        )
         te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit)
         if v.has_start():
             te.set("start", _start_text(v))
@@ -175,8 +211,9 @@ def _fmi2(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
 def _initial_unknowns(spec: ModelSpec, version: str) -> list[Var]:
     names = set()
     for v in spec.vars_for(version):
-        if (v.causality == "output" and v.effective_initial() in ("approx", "calculated")
-                and not v.clocks) or v.causality == "calculatedParameter":
+        if (
+            v.causality == "output" and v.effective_initial() in ("approx", "calculated") and not v.clocks
+        ) or v.causality == "calculatedParameter":
             names.add(v.name)
     for d in spec.derivatives(version):
         for v in (d, spec.var(d.derivative)):
@@ -187,20 +224,27 @@ def _initial_unknowns(spec: ModelSpec, version: str) -> list[Var]:
 
 # --- FMI 3.0 -------------------------------------------------------------------------------------
 
+
 def _fmi3(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     variables = spec.vars_for("3.0")
     vr = {v.name: v.vr for v in variables}
-    root = _attrs(ET.Element("fmiModelDescription"), fmiVersion="3.0", modelName=spec.name,
-                  instantiationToken=guid, description=spec.description,
-                  generationTool=GENERATION_TOOL, variableNamingConvention="structured")
-    common = dict(modelIdentifier=spec.name, canGetAndSetFMUState="true",
-                  canSerializeFMUState="true")
+    root = _attrs(
+        ET.Element("fmiModelDescription"),
+        fmiVersion="3.0",
+        modelName=spec.name,
+        instantiationToken=guid,
+        description=spec.description,
+        generationTool=GENERATION_TOOL,
+        variableNamingConvention="structured",
+    )
+    common = dict(modelIdentifier=spec.name, canGetAndSetFMUState="true", canSerializeFMUState="true")
     if kind in ("me", "both"):
         ET.SubElement(root, "ModelExchange", **common)
     if kind in ("cs", "both"):
-        _attrs(ET.SubElement(root, "CoSimulation", **common,
-                             canHandleVariableCommunicationStepSize="true"),
-               hasEventMode="true" if spec.cs_event_mode else None)
+        _attrs(
+            ET.SubElement(root, "CoSimulation", **common, canHandleVariableCommunicationStepSize="true"),
+            hasEventMode="true" if spec.cs_event_mode else None,
+        )
     _unit_definitions(root, variables)
     if spec.enums:
         td = ET.SubElement(root, "TypeDefinitions")
@@ -210,17 +254,30 @@ def _fmi3(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
                 ET.SubElement(e, "Item", name=item, value=str(i), description=desc)
     _experiment(root, spec, "3.0")
     mv = ET.SubElement(root, "ModelVariables")
-    ET.SubElement(mv, "Float64", name="time", valueReference="0", causality="independent",
-                  variability="continuous", description="simulation time")
+    ET.SubElement(
+        mv,
+        "Float64",
+        name="time",
+        valueReference="0",
+        causality="independent",
+        variability="continuous",
+        description="simulation time",
+    )
     for v in variables:
-        el = _attrs(ET.SubElement(mv, fmi_type(v, "3.0")), name=v.name,
-                    valueReference=str(v.vr), description=v.description or None,
-                    causality=v.causality, variability=v.variability,
-                    initial=v.initial if v.causality != "input" else None,
-                    declaredType=v.declared_type, unit=v.unit,
-                    intervalVariability=v.interval_variability,
-                    clocks=" ".join(str(vr[c]) for c in v.clocks) or None,
-                    derivative=str(vr[v.derivative]) if v.derivative else None)
+        el = _attrs(
+            ET.SubElement(mv, fmi_type(v, "3.0")),
+            name=v.name,
+            valueReference=str(v.vr),
+            description=v.description or None,
+            causality=v.causality,
+            variability=v.variability,
+            initial=v.initial if v.causality != "input" else None,
+            declaredType=v.declared_type,
+            unit=v.unit,
+            intervalVariability=v.interval_variability,
+            clocks=" ".join(str(vr[c]) for c in v.clocks) or None,
+            derivative=str(vr[v.derivative]) if v.derivative else None,
+        )
         if v.has_start() and v.type != "Clock":
             if v.type in ("String", "Binary"):
                 for x in v.starts():

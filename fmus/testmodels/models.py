@@ -23,11 +23,16 @@ FMI3 = ("3.0",)
 # --- types ---------------------------------------------------------------------------------------
 
 # FMI 3.0 integer types: (name, bits, signed). y = u + 1, wrapping modulo 2**bits.
-INT_TYPES = (("Int8", 8, True), ("UInt8", 8, False), ("Int16", 16, True),
-             ("UInt16", 16, False), ("UInt32", 32, False), ("Int64", 64, True),
-             ("UInt64", 64, False))
-INT_STARTS = {"Int8": 127, "UInt8": 255, "Int16": -5, "UInt16": 65535, "UInt32": 7,
-              "Int64": -1, "UInt64": 41}
+INT_TYPES = (
+    ("Int8", 8, True),
+    ("UInt8", 8, False),
+    ("Int16", 16, True),
+    ("UInt16", 16, False),
+    ("UInt32", 32, False),
+    ("Int64", 64, True),
+    ("UInt64", 64, False),
+)
+INT_STARTS = {"Int8": 127, "UInt8": 255, "Int16": -5, "UInt16": 65535, "UInt32": 7, "Int64": -1, "UInt64": 41}
 
 
 def wrap(value: int, bits: int, signed: bool) -> int:
@@ -63,42 +68,69 @@ def _types_vars() -> list[Var]:
         Var("k", "Real", "parameter", "tunable", 2.0, "gain: y.real = k*u.real + offset"),
         Var("offset", "Real", "parameter", "fixed", 0.5, "offset of y.real and y.float32"),
         Var("p.integer", "Integer", "parameter", "fixed", 1, "added to u.integer"),
-        Var("p.boolean", "Boolean", "parameter", "fixed", True,
-            "y.boolean = u.boolean xor p.boolean"),
+        Var("p.boolean", "Boolean", "parameter", "fixed", True, "y.boolean = u.boolean xor p.boolean"),
         Var("p.string", "String", "parameter", "fixed", "", "prefix of y.string"),
         Var("p.binary", "Binary", "parameter", "fixed", b"", "prefix of y.binary"),
         Var("u.real", "Real", "input", start=0.0, description="Real (FMI 3: Float64) input"),
         Var("u.integer", "Integer", "input", start=0, description="Integer (FMI 3: Int32) input"),
         Var("u.boolean", "Boolean", "input", start=False, description="Boolean input"),
         Var("u.string", "String", "input", start="hello", description="String input"),
-        Var("u.enum", "Enumeration", "input", start=1, declared_type="Level",
-            description="Enumeration input"),
+        Var("u.enum", "Enumeration", "input", start=1, declared_type="Level", description="Enumeration input"),
         Var("u.float32", "Float32", "input", start=1.5, description="Float32 input"),
     ]
     for t, _, _ in INT_TYPES:
-        v.append(Var(f"u.{t.lower()}", t, "input", start=INT_STARTS[t],
-                     description=f"{t} input"))
-    v.append(Var("u.binary", "Binary", "input", start=b"\x01\x02\xff",
-                 description="Binary input"))
+        v.append(Var(f"u.{t.lower()}", t, "input", start=INT_STARTS[t], description=f"{t} input"))
+    v.append(Var("u.binary", "Binary", "input", start=b"\x01\x02\xff", description="Binary input"))
     v += [
-        Var("y.real", "Real", "output", depends=("u.real",),
-            description="k*u.real + offset"),
-        Var("y.integer", "Integer", "output", depends=("u.integer",),
-            description="u.integer + p.integer (wraps modulo 2^32)"),
-        Var("y.boolean", "Boolean", "output", depends=("u.boolean",),
-            description="u.boolean xor p.boolean (by default: not u.boolean)"),
-        Var("y.string", "String", "output", depends=("u.string",),
-            description="p.string + u.string (by default: a copy of u.string)"),
-        Var("y.enum", "Enumeration", "output", depends=("u.enum",), declared_type="Level",
-            description="the item after u.enum (off -> low -> high -> off)"),
-        Var("y.float32", "Float32", "output", depends=("u.float32",),
-            description="k*u.float32 + offset, rounded to Float32"),
+        Var("y.real", "Real", "output", depends=("u.real",), description="k*u.real + offset"),
+        Var(
+            "y.integer",
+            "Integer",
+            "output",
+            depends=("u.integer",),
+            description="u.integer + p.integer (wraps modulo 2^32)",
+        ),
+        Var(
+            "y.boolean",
+            "Boolean",
+            "output",
+            depends=("u.boolean",),
+            description="u.boolean xor p.boolean (by default: not u.boolean)",
+        ),
+        Var(
+            "y.string",
+            "String",
+            "output",
+            depends=("u.string",),
+            description="p.string + u.string (by default: a copy of u.string)",
+        ),
+        Var(
+            "y.enum",
+            "Enumeration",
+            "output",
+            depends=("u.enum",),
+            declared_type="Level",
+            description="the item after u.enum (off -> low -> high -> off)",
+        ),
+        Var(
+            "y.float32",
+            "Float32",
+            "output",
+            depends=("u.float32",),
+            description="k*u.float32 + offset, rounded to Float32",
+        ),
     ]
     for t, bits, _ in INT_TYPES:
-        v.append(Var(f"y.{t.lower()}", t, "output", depends=(f"u.{t.lower()}",),
-                     description=f"u.{t.lower()} + 1, wrapping modulo 2^{bits}"))
-    v.append(Var("y.binary", "Binary", "output", depends=("u.binary",),
-                 description="p.binary followed by u.binary"))
+        v.append(
+            Var(
+                f"y.{t.lower()}",
+                t,
+                "output",
+                depends=(f"u.{t.lower()}",),
+                description=f"u.{t.lower()} + 1, wrapping modulo 2^{bits}",
+            )
+        )
+    v.append(Var("y.binary", "Binary", "output", depends=("u.binary",), description="p.binary followed by u.binary"))
     return v
 
 
@@ -107,15 +139,17 @@ TYPES_SPEC = ModelSpec(
     description="Every variable type in and out, with direct feedthrough and no states",
     variables=_types_vars(),
     enums={"Level": (("off", "nothing"), ("low", "a little"), ("high", "a lot"))},
-    stop_time=1.0, step_size=0.1,
+    stop_time=1.0,
+    step_size=0.1,
     notes="Outputs are exact functions of their own input and the parameters (see the "
-          "descriptions); integer outputs wrap modulo 2^bits; strings and binaries hold at "
-          "most 255 characters / 256 bytes.",
+    "descriptions); integer outputs wrap modulo 2^bits; strings and binaries hold at "
+    "most 255 characters / 256 bytes.",
     expected=_types_expected,
 )
 
 
 # --- ball ----------------------------------------------------------------------------------------
+
 
 def ball_events(h0=1.0, g=9.81, e=0.7, v_min=0.1):
     """Impact times and the velocity right after each impact, until the ball rests."""
@@ -134,12 +168,12 @@ def ball_events(h0=1.0, g=9.81, e=0.7, v_min=0.1):
 def _ball_expected(t, h0=1.0, g=9.81, e=0.7, v_min=0.1):
     """Height and velocity at the times t (array), analytic."""
     t = np.asarray(t, dtype=float)
-    h = h0 - g * t ** 2 / 2
+    h = h0 - g * t**2 / 2
     v = -g * t
     for t_i, v_i in ball_events(h0, g, e, v_min):
         after = t >= t_i
         dt = t - t_i
-        h = np.where(after, v_i * dt - g * dt ** 2 / 2, h)
+        h = np.where(after, v_i * dt - g * dt**2 / 2, h)
         v = np.where(after, v_i - g * dt, v)
         if v_i == 0.0:
             h = np.where(after, 0.0, h)
@@ -151,32 +185,61 @@ BALL_SPEC = ModelSpec(
     name="ball",
     description="Bouncing ball with a state event and a rest condition",
     variables=[
-        Var("h", "Real", "output", start=1.0, initial="exact", unit="m", depends=(),
-            description="height above the floor (state)"),
-        Var("der(h)", "Real", derivative="h", unit="m/s", depends=("v",),
-            description="der(h) = v"),
-        Var("v", "Real", "output", start=0.0, initial="exact", unit="m/s", depends=(),
-            description="velocity, upwards (state)"),
-        Var("der(v)", "Real", derivative="v", unit="m/s2", depends=(),
-            description="der(v) = -g (0 at rest)"),
+        Var(
+            "h",
+            "Real",
+            "output",
+            start=1.0,
+            initial="exact",
+            unit="m",
+            depends=(),
+            description="height above the floor (state)",
+        ),
+        Var("der(h)", "Real", derivative="h", unit="m/s", depends=("v",), description="der(h) = v"),
+        Var(
+            "v",
+            "Real",
+            "output",
+            start=0.0,
+            initial="exact",
+            unit="m/s",
+            depends=(),
+            description="velocity, upwards (state)",
+        ),
+        Var("der(v)", "Real", derivative="v", unit="m/s2", depends=(), description="der(v) = -g (0 at rest)"),
         Var("g", "Real", "parameter", "fixed", 9.81, "gravity", unit="m/s2"),
         Var("e", "Real", "parameter", "fixed", 0.7, "coefficient of restitution"),
-        Var("v_min", "Real", "parameter", "fixed", 0.1,
-            "the ball rests when its speed after a bounce is below v_min", unit="m/s"),
-        Var("z", "Real", event_indicator=True, unit="m",
-            description="event indicator: h (1 at rest)"),
-        Var("resting", "Boolean", variability="discrete", initial="exact", start=False,
-            description="the ball rests on the floor (h = v = 0)"),
+        Var(
+            "v_min",
+            "Real",
+            "parameter",
+            "fixed",
+            0.1,
+            "the ball rests when its speed after a bounce is below v_min",
+            unit="m/s",
+        ),
+        Var("z", "Real", event_indicator=True, unit="m", description="event indicator: h (1 at rest)"),
+        Var(
+            "resting",
+            "Boolean",
+            variability="discrete",
+            initial="exact",
+            start=False,
+            description="the ball rests on the floor (h = v = 0)",
+        ),
     ],
-    stop_time=3.0, step_size=0.01, cs_step=1e-3,
+    stop_time=3.0,
+    step_size=0.01,
+    cs_step=1e-3,
     notes="der(h) = v, der(v) = -g; at h = 0 with v < 0: v := -e*v; if then v < v_min the ball "
-          "rests: h = v = 0, derivatives 0. CS: RK4 on a 1 ms internal step (exact here), "
-          "impacts located by bisection to 1e-10 s.",
+    "rests: h = v = 0, derivatives 0. CS: RK4 on a 1 ms internal step (exact here), "
+    "impacts located by bisection to 1e-10 s.",
     expected=_ball_expected,
 )
 
 
 # --- staircase -----------------------------------------------------------------------------------
+
 
 def _staircase_expected(t, step_height=0.5):
     counter = np.floor(np.asarray(t, dtype=float) + 1e-9).astype(int)
@@ -188,14 +251,21 @@ STAIRCASE_SPEC = ModelSpec(
     description="Time events at t = 1, 2, 3, ... s; no states",
     variables=[
         Var("step_height", "Real", "parameter", "fixed", 0.5, "increment of value per event"),
-        Var("counter", "Integer", "output", initial="exact", start=0, depends=(),
-            description="number of time events so far (incremented at t = 1, 2, 3, ... s)"),
-        Var("value", "Real", "output", "discrete", depends=(),
-            description="counter * step_height"),
+        Var(
+            "counter",
+            "Integer",
+            "output",
+            initial="exact",
+            start=0,
+            depends=(),
+            description="number of time events so far (incremented at t = 1, 2, 3, ... s)",
+        ),
+        Var("value", "Real", "output", "discrete", depends=(), description="counter * step_height"),
     ],
-    stop_time=5.0, step_size=0.1,
+    stop_time=5.0,
+    step_size=0.1,
     notes="nextEventTime = the next whole second after the start time; CS applies every event "
-          "in (t, t+h], the one at t+h included.",
+    "in (t, t+h], the one at t+h included.",
     expected=_staircase_expected,
 )
 
@@ -206,23 +276,31 @@ TERMINATOR_SPEC = ModelSpec(
     name="terminator",
     description="Counts whole seconds and requests termination at stop_at",
     variables=[
-        Var("stop_at", "Real", "parameter", "fixed", 3.5, "time of the termination request",
-            unit="s"),
-        Var("count", "Integer", "output", initial="exact", start=0, depends=(),
-            description="number of time events at t = 1, 2, 3, ... s"),
+        Var("stop_at", "Real", "parameter", "fixed", 3.5, "time of the termination request", unit="s"),
+        Var(
+            "count",
+            "Integer",
+            "output",
+            initial="exact",
+            start=0,
+            depends=(),
+            description="number of time events at t = 1, 2, 3, ... s",
+        ),
         Var("t_out", "Real", "output", unit="s", depends=(), description="time"),
     ],
-    stop_time=5.0, step_size=0.1,
+    stop_time=5.0,
+    step_size=0.1,
     notes="Time events at whole seconds (count += 1) and at stop_at, where the FMU requests "
-          "termination: FMI 1 CS doStep returns fmiDiscard (fmiGetRealStatus(fmiLastSuccessful"
-          "Time) = stop_at); FMI 2 CS fmi2DoStep returns fmi2Discard and fmi2GetBooleanStatus("
-          "fmi2Terminated) is true; FMI 3 CS fmi3DoStep sets *terminateSimulation (and "
-          "lastSuccessfulTime = stop_at); ME: the event update at stop_at sets terminateSimulation.",
+    "termination: FMI 1 CS doStep returns fmiDiscard (fmiGetRealStatus(fmiLastSuccessful"
+    "Time) = stop_at); FMI 2 CS fmi2DoStep returns fmi2Discard and fmi2GetBooleanStatus("
+    "fmi2Terminated) is true; FMI 3 CS fmi3DoStep sets *terminateSimulation (and "
+    "lastSuccessfulTime = stop_at); ME: the event update at stop_at sets terminateSimulation.",
     expected=lambda t: np.floor(np.asarray(t, dtype=float) + 1e-9).astype(int),
 )
 
 
 # --- array (FMI 3 only) --------------------------------------------------------------------------
+
 
 def _array_expected(K, u, n_offset=0):
     K = np.asarray(K, dtype=float).reshape(2, 3)
@@ -234,21 +312,28 @@ ARRAY_SPEC = ModelSpec(
     description="Float64 and Int32 arrays (FMI 3.0 only)",
     versions=FMI3,
     variables=[
-        Var("K", "Real", "parameter", "tunable", [1.0, 2.0, 3.0, 4.0, 5.0, 6.0], dims=(2, 3),
-            description="gains, row-major"),
+        Var(
+            "K",
+            "Real",
+            "parameter",
+            "tunable",
+            [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            dims=(2, 3),
+            description="gains, row-major",
+        ),
         Var("n_offset", "Integer", "parameter", "fixed", 0, "added to n"),
         Var("u", "Real", "input", start=[1.0, 2.0, 3.0], dims=(3,), description="input vector"),
-        Var("y", "Real", "output", dims=(2, 3), depends=("u",),
-            description="y[i,j] = K[i,j]*u[j]"),
-        Var("n", "Integer", "output", dims=(2,), depends=(),
-            description="n = [7, 8] + n_offset"),
+        Var("y", "Real", "output", dims=(2, 3), depends=("u",), description="y[i,j] = K[i,j]*u[j]"),
+        Var("n", "Integer", "output", dims=(2,), depends=(), description="n = [7, 8] + n_offset"),
     ],
-    stop_time=1.0, step_size=0.1,
+    stop_time=1.0,
+    step_size=0.1,
     expected=_array_expected,
 )
 
 
 # --- lag, nodeps ---------------------------------------------------------------------------------
+
 
 def _lag_expected(t, u=1.0, T=0.5, x0=0.0):
     return u + (x0 - u) * np.exp(-np.asarray(t, dtype=float) / T)
@@ -261,11 +346,11 @@ LAG_SPEC = ModelSpec(
         Var("T", "Real", "parameter", "fixed", 0.5, "time constant", unit="s"),
         Var("u", "Real", "input", start=1.0, description="input"),
         Var("x", "Real", initial="exact", start=0.0, description="state"),
-        Var("der(x)", "Real", derivative="x", unit="1/s", depends=("x", "u"),
-            description="(u - x)/T"),
+        Var("der(x)", "Real", derivative="x", unit="1/s", depends=("x", "u"), description="(u - x)/T"),
         Var("y", "Real", "output", depends=(), description="y = x"),
     ],
-    stop_time=2.0, step_size=0.01,
+    stop_time=2.0,
+    step_size=0.01,
     notes="CS doStep is exact for an input held over the step: x := u + (x - u)*exp(-h/T).",
     expected=_lag_expected,
 )
@@ -282,9 +367,10 @@ NODEPS_SPEC = ModelSpec(
         Var("y", "Real", "output", description="y = x (no feedthrough, but not declared)"),
         Var("y2", "Real", "output", description="y2 = x + gain*u (direct feedthrough)"),
     ],
-    stop_time=2.0, step_size=0.01,
+    stop_time=2.0,
+    step_size=0.01,
     notes="Like lag; dependencies are declared nowhere (FMI 2/3 Unknown/Output elements without "
-          "a dependencies attribute, FMI 1 without DirectDependency). CS step exact as lag.",
+    "a dependencies attribute, FMI 1 without DirectDependency). CS step exact as lag.",
     expected=_lag_expected,
 )
 
@@ -298,41 +384,60 @@ STEPOUT_SPEC = ModelSpec(
         Var("u", "Real", "input", start=1.0, description="input"),
         Var("x", "Real", initial="exact", start=0.0, description="state, der(x) = u"),
         Var("der(x)", "Real", derivative="x", depends=("u",), description="u"),
-        Var("y", "Real", "output", initial="exact", start=0.0,
-            description="CS: x + u, stored at the end of each doStep (u as held over the step); "
-                        "ME: x + u"),
+        Var(
+            "y",
+            "Real",
+            "output",
+            initial="exact",
+            start=0.0,
+            description="CS: x + u, stored at the end of each doStep (u as held over the step); ME: x + u",
+        ),
     ],
-    stop_time=1.0, step_size=0.1,
+    stop_time=1.0,
+    step_size=0.1,
     notes="CS: x := x + u*h; at the end of doStep y := x + u; fmiXGetReal returns the stored y, "
-          "also after inputs were set; before the first doStep y is its start value 0. "
-          "ME: y = x + u continuously. Dependencies are not declared.",
+    "also after inputs were set; before the first doStep y is its start value 0. "
+    "ME: y = x + u continuously. Dependencies are not declared.",
 )
 
 
 # --- faulty --------------------------------------------------------------------------------------
 
-FAULTY_MODES = {0: "nothing", 1: "doStep returns Discard", 2: "doStep returns Error",
-                3: "doStep returns Fatal", 4: "segfault in doStep", 5: "exit(3) in doStep",
-                6: "hang in doStep", 7: "fmiXGetReal returns Error"}
+FAULTY_MODES = {
+    0: "nothing",
+    1: "doStep returns Discard",
+    2: "doStep returns Error",
+    3: "doStep returns Fatal",
+    4: "segfault in doStep",
+    5: "exit(3) in doStep",
+    6: "hang in doStep",
+    7: "fmiXGetReal returns Error",
+}
 
 FAULTY_SPEC = ModelSpec(
     name="faulty",
     description="Misbehaves on purpose from time fail_at on",
     variables=[
-        Var("mode", "Integer", "parameter", "fixed", 0,
+        Var(
+            "mode",
+            "Integer",
+            "parameter",
+            "fixed",
+            0,
             "0 nothing, 1 Discard, 2 Error, 3 Fatal, 4 segfault, 5 exit(3), 6 hang "
-            "(in doStep; ME: in getDerivatives), 7 Error from fmiXGetReal/fmi3GetFloat64"),
-        Var("fail_at", "Real", "parameter", "fixed", 0.5, "time from which the FMU fails",
-            unit="s"),
+            "(in doStep; ME: in getDerivatives), 7 Error from fmiXGetReal/fmi3GetFloat64",
+        ),
+        Var("fail_at", "Real", "parameter", "fixed", 0.5, "time from which the FMU fails", unit="s"),
         Var("u", "Real", "input", start=0.0, description="input"),
         Var("x", "Real", initial="exact", start=0.0, description="state, der(x) = u"),
         Var("der(x)", "Real", derivative="x", depends=("u",), description="u"),
         Var("y", "Real", "output", unit="s", depends=(), description="time"),
     ],
-    stop_time=1.0, step_size=0.1,
+    stop_time=1.0,
+    step_size=0.1,
     notes="doStep(t, h) fails when t >= fail_at (so t = fail_at is the last time reached); "
-          "ME getDerivatives and, for mode 7, getReal fail when the time set is >= fail_at. "
-          "Modes 1-3 and 7 log 'faulty: failing on purpose at t=...' (status of the return).",
+    "ME getDerivatives and, for mode 7, getReal fail when the time set is >= fail_at. "
+    "Modes 1-3 and 7 log 'faulty: failing on purpose at t=...' (status of the return).",
 )
 
 
@@ -343,18 +448,29 @@ CLOCKED_SPEC = ModelSpec(
     description="A model with a Clock (FMI 3.0 only), for importers to refuse",
     versions=FMI3,
     variables=[
-        Var("tick", "Clock", "input", "discrete", interval_variability="triggered",
-            description="input clock"),
-        Var("u", "Real", "input", "discrete", start=0.0, clocks=("tick",),
-            description="input clocked by tick"),
-        Var("y", "Real", "output", "discrete", clocks=("tick",), depends=("u",),
-            description="2*u, clocked by tick"),
+        Var("tick", "Clock", "input", "discrete", interval_variability="triggered", description="input clock"),
+        Var("u", "Real", "input", "discrete", start=0.0, clocks=("tick",), description="input clocked by tick"),
+        Var("y", "Real", "output", "discrete", clocks=("tick",), depends=("u",), description="2*u, clocked by tick"),
     ],
-    stop_time=1.0, step_size=0.1, cs_event_mode=True,
+    stop_time=1.0,
+    step_size=0.1,
+    cs_event_mode=True,
     notes="Description-level test: y = 2*u on every evaluation; the clock is stored only.",
 )
 
 
-SPECS: dict[str, ModelSpec] = {s.name: s for s in (
-    TYPES_SPEC, BALL_SPEC, STAIRCASE_SPEC, TERMINATOR_SPEC, ARRAY_SPEC, LAG_SPEC, NODEPS_SPEC,
-    STEPOUT_SPEC, FAULTY_SPEC, CLOCKED_SPEC)}
+SPECS: dict[str, ModelSpec] = {
+    s.name: s
+    for s in (
+        TYPES_SPEC,
+        BALL_SPEC,
+        STAIRCASE_SPEC,
+        TERMINATOR_SPEC,
+        ARRAY_SPEC,
+        LAG_SPEC,
+        NODEPS_SPEC,
+        STEPOUT_SPEC,
+        FAULTY_SPEC,
+        CLOCKED_SPEC,
+    )
+}

@@ -16,11 +16,24 @@ VERSIONS = ("1.0", "2.0", "3.0")
 
 # Types a spec may use. "Real" and "Integer" are Float64 and Int32 in FMI 3.0; the others
 # after "Enumeration" exist only in FMI 3.0.
-TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration",
-         "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64",
-         "Binary", "Clock")
-FMI3_ONLY_TYPES = {"Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64",
-                   "Binary", "Clock"}
+TYPES = (
+    "Real",
+    "Integer",
+    "Boolean",
+    "String",
+    "Enumeration",
+    "Float32",
+    "Int8",
+    "UInt8",
+    "Int16",
+    "UInt16",
+    "UInt32",
+    "Int64",
+    "UInt64",
+    "Binary",
+    "Clock",
+)
+FMI3_ONLY_TYPES = {"Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64", "Binary", "Clock"}
 
 # SI exponents of the units the models use (for <UnitDefinitions>).
 UNITS = {
@@ -37,8 +50,7 @@ INITIAL_DEFAULTS = {
     "fixed": {"parameter": "exact", "calculatedParameter": "calculated", "local": "calculated"},
     "tunable": {"parameter": "exact", "calculatedParameter": "calculated", "local": "calculated"},
     "discrete": {"input": "exact", "output": "calculated", "local": "calculated"},
-    "continuous": {"input": "exact", "output": "calculated", "local": "calculated",
-                   "independent": None},
+    "continuous": {"input": "exact", "output": "calculated", "local": "calculated", "independent": None},
 }
 
 
@@ -133,12 +145,12 @@ class ModelSpec:
     variables: list[Var]
     versions: tuple[str, ...] = VERSIONS
     enums: dict[str, tuple[tuple[str, str], ...]] = field(default_factory=dict)
-    cs_step: float = 1e-3        # internal step of the C engine's co-simulation integrator (RK4)
-    start_time: float = 0.0      # <DefaultExperiment>
+    cs_step: float = 1e-3  # internal step of the C engine's co-simulation integrator (RK4)
+    start_time: float = 0.0  # <DefaultExperiment>
     stop_time: float = 1.0
     step_size: float = 0.01
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
-    notes: str = ""              # the model's behaviour, in words
+    notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
 
     def __post_init__(self):
