@@ -213,21 +213,16 @@ class Simulation:
         """A plain, deep-copied snapshot of the whole simulation at the current communication point."""
         return snapshot(
             {
-                "diagram": self.diagram.name,
-                "step": self.step,
-                "t0": self.t0,
-                "method": self.master.method,
-                "record": self.recorded,
-                "record_every": self.record_every,
+                **self._settings(),
                 "k": self.k,
                 "master": self.master.get_state(),
                 "recorder": self.recorder.get_state(),
             }
         )
 
-    def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
-        """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
-        mine = {
+    def _settings(self) -> dict[str, Any]:
+        """What a checkpoint must share with the simulation that restores it."""
+        return {
             "diagram": self.diagram.name,
             "step": self.step,
             "t0": self.t0,
@@ -235,6 +230,10 @@ class Simulation:
             "record": self.recorded,
             "record_every": self.record_every,
         }
+
+    def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
+        """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
+        mine = self._settings()
         wrong = [
             f"{key}: {checkpoint.get(key)!r} against {value!r}"
             for key, value in mine.items()

@@ -128,12 +128,7 @@ class ModelExchange:
         continuous-time mode and the solver. True when the FMU asks to terminate already."""
         if info is None or info.more:
             info = self._iterate(t0)
-        self.next_time = info.next_time
-        if info.terminate:
-            return True
-        self.adapter.enter_continuous_time_mode()
-        self._start_solver(t0)
-        return False
+        return self._leave_event_mode(t0, info, self._start_solver)
 
     def event(self, t: float, action: Callable[[], None] | None = None) -> bool:
         """Handle an event at ``t``: event mode, ``action`` (e.g. set discrete inputs or tunable
@@ -141,12 +136,16 @@ class ModelExchange:
         self.adapter.enter_event_mode()
         if action is not None:
             action()
-        info = self._iterate(t)
+        return self._leave_event_mode(t, self._iterate(t), self._restart_solver)
+
+    def _leave_event_mode(self, t: float, info: EventInfo, solver: Callable[[float], None]) -> bool:
+        """After event iteration at ``t``: keep the next time event, then (unless the FMU asks to
+        terminate: True) continuous-time mode and ``solver(t)`` (start or restart)."""
         self.next_time = info.next_time
         if info.terminate:
             return True
         self.adapter.enter_continuous_time_mode()
-        self._restart_solver(t)
+        solver(t)
         return False
 
     def _iterate(self, t: float) -> EventInfo:
