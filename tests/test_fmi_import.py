@@ -315,9 +315,9 @@ def test_fmus_without_dependency_information_run_in_a_feedback_loop(c_fmu, versi
     res = sim.run(1.0)
     sim.terminate()
     assert res["a.y"][-1, 0] > 0.1  # it runs, and the loop drives the states up
-    if version != "1.0":
-        reference = reference_jacobi(c_fmu, version, len(res) - 1, H)
-        np.testing.assert_array_equal(np.column_stack([res["a.y"][:, 0], res["b.y"][:, 0]]), reference)
+    # FMI 1.0 against the FMI 2.0 hand-written loop: the same C model, so the same bits
+    reference = reference_jacobi(c_fmu, "2.0" if version == "1.0" else version, len(res) - 1, H)
+    np.testing.assert_array_equal(np.column_stack([res["a.y"][:, 0], res["b.y"][:, 0]]), reference)
 
 
 def test_feedthrough_all_puts_them_in_an_algebraic_loop(c_fmu):
