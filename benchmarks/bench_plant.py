@@ -54,24 +54,7 @@ def evaluation_costs(n: int) -> dict[str, float]:
         mass_matrix_kernel(A.lengths, R_joint, A.axes, A.M_links, M)
 
     def derivative_kernel():
-        state_derivative_kernel(
-            x,
-            u,
-            tau,
-            A.lengths,
-            A.axes,
-            A.M_links,
-            A.G_links,
-            A.gamma0,
-            A.thruster_link,
-            A.thruster_wrench,
-            A.hydro,
-            A.damping_on,
-            A.quadrature_nodes,
-            A.MA_links,
-            A.current_I,
-            x_dot,
-        )
+        state_derivative_kernel(x, u, tau, A, x_dot)
 
     return {
         "M": microseconds(lambda: mass_matrix(P, theta)),

@@ -36,6 +36,8 @@ WATER_DENSITY = 1000.0
 """[kg/m^3] rho of SPEC 2."""
 JOINT_EFFICIENCY = 0.7
 """Assumed efficiency of a joint's motor and gear (mechanical power out over electrical power in)."""
+OUTPUTS = ("thrust_effort", "joint_effort", "thrust_energy", "joint_energy")
+"""The outputs, in the order of the meter's state."""
 
 
 def momentum_theory_coefficient(diameter: float = PROPELLER_DIAMETER, rho: float = WATER_DENSITY) -> float:
@@ -106,28 +108,97 @@ class EffortMeter(Block):
         self.joint_energy = 0.0
 
     def compute_outputs(self, t, u):
-        return {
-            "thrust_effort": np.array([self.thrust_effort]),
-            "joint_effort": np.array([self.joint_effort]),
-            "thrust_energy": np.array([self.thrust_energy]),
-            "joint_energy": np.array([self.joint_energy]),
-        }
+        totals = np.array([self.thrust_effort, self.joint_effort, self.thrust_energy, self.joint_energy])
+        return {name: totals[i : i + 1] for i, name in enumerate(OUTPUTS)}
 
     def do_step(self, t, h, u):
-        self.thrust_effort += h * float(np.abs(u["u"]).sum())
-        self.joint_effort += h * float(np.abs(u["tau"]).sum())
-        thrust_power, joint_power = power_kernel(u["u"], u["tau"], u["theta_dot"])
-        self.thrust_energy += h * self.c_thrust * thrust_power
-        self.joint_energy += h / self.eta_joint * joint_power
+        self.thrust_effort, self.joint_effort, self.thrust_energy, self.joint_energy = effort_step_kernel(
+            u["u"],
+            u["tau"],
+            u["theta_dot"],
+            h,
+            self.c_thrust,
+            self.eta_joint,
+            self.thrust_effort,
+            self.joint_effort,
+            self.thrust_energy,
+            self.joint_energy,
+        )
 
 
 @njit(cache=True)
-def power_kernel(u, tau, theta_dot):
-    """``sum |u_i|^1.5`` [N^1.5] and ``sum |tau_j theta_dot_j|`` [W], in one compiled call."""
-    thrust = 0.0
+def abs_sum(a):
+    """sum |a_i| in numpy's order, ``np.abs(a).sum()`` bit for bit: numpy's pairwise summation
+    (``pairwise_sum``, numpy/_core/src/umath/loops_utils.h.src) splits more than 128 values into halves
+    (the first a multiple of 8) and adds the halves' sums; done here with an explicit stack (numba's
+    cache cannot hold recursive functions)."""
+    start = np.empty(64, np.int64)  # the segments still to sum, depth-first; 2^64 values at most
+    size = np.empty(64, np.int64)
+    stage = np.empty(64, np.int64)  # 0: split, 1: left half summed, 2: both halves summed
+    sums = np.empty(64)
+    start[0], size[0], stage[0] = 0, a.size, 0
+    top = 1
+    done = 0
+    while top > 0:
+        s, n = start[top - 1], size[top - 1]
+        if n <= 128:
+            sums[done] = _block_abs_sum(a, s, n)
+            done += 1
+            top -= 1
+            continue
+        half = n // 2
+        half -= half % 8
+        if stage[top - 1] < 2:
+            first = stage[top - 1] == 0
+            stage[top - 1] += 1
+            start[top], size[top], stage[top] = (s, half, 0) if first else (s + half, n - half, 0)
+            top += 1
+        else:
+            sums[done - 2] = sums[done - 2] + sums[done - 1]
+            done -= 1
+            top -= 1
+    return sums[0]
+
+
+@njit(cache=True)
+def _block_abs_sum(a, start, n):
+    """numpy's sum of |a[start:start+n]| for n <= 128: left to right below 8 values, else 8 running
+    sums (every 8th value) combined as a tree, then the remaining n % 8 values."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += abs(a[i])
+        return res
+    r = np.empty(8)
+    for k in range(8):
+        r[k] = abs(a[start + k])
+    i = 8
+    while i < n - n % 8:
+        for k in range(8):
+            r[k] += abs(a[start + i + k])
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for k in range(i, n):
+        res += abs(a[start + k])
+    return res
+
+
+@njit(cache=True)
+def effort_step_kernel(
+    u, tau, theta_dot, h, c_thrust, eta_joint, thrust_effort, joint_effort, thrust_energy, joint_energy
+):
+    """The four integrals after one step of h [s] (rectangle rule, see the module docstring), in the
+    operations and order of the numpy form ``E += h * np.abs(u).sum()``, ``E += h * c * sum |u_i|^1.5``,
+    ``E += h / eta * sum |tau_j theta_dot_j|``."""
+    thrust_power = 0.0
     for i in range(u.size):
-        thrust += abs(u[i]) * math.sqrt(abs(u[i]))
-    joints = 0.0
+        thrust_power += abs(u[i]) * math.sqrt(abs(u[i]))
+    joint_power = 0.0
     for j in range(tau.size):
-        joints += abs(tau[j] * theta_dot[j])
-    return thrust, joints
+        joint_power += abs(tau[j] * theta_dot[j])
+    return (
+        thrust_effort + h * abs_sum(u),
+        joint_effort + h * abs_sum(tau),
+        thrust_energy + h * c_thrust * thrust_power,
+        joint_energy + h / eta_joint * joint_power,
+    )

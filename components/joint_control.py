@@ -21,6 +21,7 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
+from components.usm.compiled import entry_point
 from components.usm.dynamics import joint_hydrostatics_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
 
@@ -55,36 +56,14 @@ def joint_torques(
 
 
 @njit(cache=True)
-def joint_servo_kernel(
-    x,
-    theta_ref,
-    lengths,
-    axes,
-    M_links,
-    G_links,
-    gamma0,
-    thruster_link,
-    thruster_wrench,
-    hydro,
-    nodes,
-    compensate,
-    k_P,
-    k_D,
-    limit_rate,
-    rate_max,
-    saturate,
-    torque_max,
-    tau_out,
-):
+def joint_servo_kernel(x, theta_ref, model, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max, tau_out):
     """``joint_torques`` of the plant state x = [p_1_I, q, theta, nu_1, theta_dot] in one compiled
     call, bit for bit: the same operations in the same order per joint, with g_theta of
-    ``joint_hydrostatics_kernel`` when ``compensate`` (else 0.0 is added, as the zeros were).
-    Fills tau_out (n-1,) [N m]."""
+    ``joint_hydrostatics_kernel`` of the controller's ``model`` (a ``LinkModel``) when ``compensate``
+    (else 0.0 is added, as the zeros were). Fills tau_out (n-1,) [N m]."""
     nj = theta_ref.shape[0]
     if compensate:
-        joint_hydrostatics_kernel(
-            x, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, nodes, tau_out
-        )
+        joint_hydrostatics_kernel(x, model, tau_out)
     else:
         for j in range(nj):
             tau_out[j] = 0.0
@@ -168,17 +147,8 @@ class JointControl(Block):
                 raise BlockError(f"block '{self.name}': {name} must be finite and >= 0, got {p(name)!r}")
         if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
             raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
-        A = self.model.arrays
         self._law = (
-            A.lengths,
-            A.axes,
-            A.M_links,
-            A.G_links,
-            A.gamma0,
-            A.thruster_link,
-            A.thruster_wrench,
-            A.hydro,
-            A.quadrature_nodes,
+            self.model.arrays,
             bool(p("hydrostatic_compensation")),
             float(p("k_theta_P")),
             float(p("k_theta_D")),
@@ -188,6 +158,9 @@ class JointControl(Block):
             float(p("torque_limit")),
         )
         """The arguments of ``joint_servo_kernel`` after x and theta_ref: the model and the law."""
+        x, theta_ref = np.zeros(self.model.n_state), np.zeros(self.model.n_joints)
+        self._servo = entry_point(joint_servo_kernel, x, theta_ref, *self._law, theta_ref)
+        """``joint_servo_kernel`` for these argument types (``components.usm.compiled``)."""
         self._sizes = (self.model.n_state, self.model.n_joints)
 
     def compute_outputs(self, t, u):
@@ -199,5 +172,5 @@ class JointControl(Block):
                 f"got shapes {x.shape} and {theta_ref.shape}"
             )
         tau = np.empty(n_joints)
-        joint_servo_kernel(x, theta_ref, *self._law, tau)
+        self._servo(x, theta_ref, *self._law, tau)
         return {"tau": tau}

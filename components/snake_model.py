@@ -40,10 +40,11 @@ import numpy as np
 from cosim.block import Signals, as_signal
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
+from components.usm.compiled import entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
-from components.usm.rk4 import normalize_quaternion, rk4_step_kernel
+from components.usm.rk4 import normalize_quaternion, plant_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics", "current_I")
 
@@ -156,6 +157,13 @@ class SnakeModel(ContinuousBlock):
             ("nu_e", slice(n + 7, n + 13)),
         )
         """(output, slice) of the buffer ``plant_outputs_kernel`` fills: [x, p_e, q_e, nu_e]."""
+        x, out, model = np.zeros(n), np.empty(n + 13), self.P.arrays
+        self._derivative_kernel = entry_point(state_derivative_kernel, x, np.zeros(m), np.zeros(n_j), model, x)
+        self._step_kernel = entry_point(plant_step_kernel, x, np.zeros(m), np.zeros(n_j), 0.001, 1, model, out)
+        self._outputs_kernel = entry_point(plant_outputs_kernel, model.lengths, model.axes, x, out)
+        """The kernels for the argument types passed below (every ``UsmParams`` gives the same types)."""
+        self._stepped: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        """(x, output buffer of x) of the last compiled step (``rk4_step``), for ``outputs``."""
         self.initial_state()  # reject a bad initial state now, naming the parameter
 
     # ----- parameters ----------------------------------------------------------------------
@@ -186,6 +194,7 @@ class SnakeModel(ContinuousBlock):
                 "create a new block instead"
             )
         self.P = P
+        self._stepped = (None, None)
 
     # ----- the model -------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -206,27 +215,14 @@ class SnakeModel(ContinuousBlock):
             raise BlockError(f"block '{self.name}': the initial state has non-finite values {x0}")
         return x0
 
+    def _actuation(self, u: Signals) -> tuple[np.ndarray, np.ndarray]:
+        """The inputs u and tau as the contiguous float arrays the kernels take."""
+        return np.ascontiguousarray(u["u"], dtype=float), np.ascontiguousarray(u["tau"], dtype=float)
+
     def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
-        A = self.P.arrays
+        x = np.ascontiguousarray(x, dtype=float)
         x_dot = np.empty_like(x)
-        state_derivative_kernel(
-            x,
-            np.ascontiguousarray(u["u"]),
-            np.ascontiguousarray(u["tau"]),
-            A.lengths,
-            A.axes,
-            A.M_links,
-            A.G_links,
-            A.gamma0,
-            A.thruster_link,
-            A.thruster_wrench,
-            A.hydro,
-            A.damping_on,
-            A.quadrature_nodes,
-            A.MA_links,
-            A.current_I,
-            x_dot,
-        )
+        self._derivative_kernel(x, *self._actuation(u), self.P.arrays, x_dot)
         return x_dot
 
     def project_state(self, x: np.ndarray) -> np.ndarray:
@@ -235,31 +231,21 @@ class SnakeModel(ContinuousBlock):
         return x
 
     def rk4_step(self, t: float, x: np.ndarray, h: float, u: Signals, substeps: int) -> np.ndarray:
-        """The framework's RK4 in one compiled call (``components.usm.rk4``), bit for bit."""
-        A = self.P.arrays
-        return rk4_step_kernel(
-            x,
-            np.ascontiguousarray(u["u"]),
-            np.ascontiguousarray(u["tau"]),
-            h,
-            substeps,
-            A.lengths,
-            A.axes,
-            A.M_links,
-            A.G_links,
-            A.gamma0,
-            A.thruster_link,
-            A.thruster_wrench,
-            A.hydro,
-            A.damping_on,
-            A.quadrature_nodes,
-            A.MA_links,
-            A.current_I,
+        """The framework's RK4 in one compiled call (``components.usm.rk4``), bit for bit. The same call
+        evaluates the outputs of the new state, for ``outputs``."""
+        out = np.empty(x.shape[0] + 13)
+        x_next = self._step_kernel(
+            np.ascontiguousarray(x, dtype=float), *self._actuation(u), float(h), int(substeps), self.P.arrays, out
         )
+        self._stepped = (x_next, out)
+        return x_next
 
     def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
-        """Views of one fresh buffer, never written after this call (the master passes them on)."""
-        A = self.P.arrays
-        out = np.empty(x.shape[0] + 13)
-        plant_outputs_kernel(A.lengths, A.axes, x, out)
+        """Views of one fresh buffer, never written after this call (the master passes them on): the
+        buffer the last compiled step filled when ``x`` is the state it made, else one computed here."""
+        stepped_x, out = self._stepped
+        if x is not stepped_x:
+            A = self.P.arrays
+            out = np.empty(x.shape[0] + 13)
+            self._outputs_kernel(A.lengths, A.axes, np.ascontiguousarray(x, dtype=float), out)
         return {name: out[part] for name, part in self._output_parts}

@@ -35,14 +35,10 @@ def random_state(P, seed):
 
 def open_loop_trace(P, x0, steps=200, h=1e-3):
     """RK4 (the plant's compiled step) with constant thrust and joint torques, one state per step."""
-    A = P.arrays
     u, tau = np.linspace(-20.0, 20.0, P.n_thrusters), np.linspace(-3.0, 3.0, P.n_joints)
-    args = (A.lengths, A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro)
     states = [x0]
     for _ in range(steps):
-        states.append(
-            rk4_step_kernel(states[-1], u, tau, h, 1, *args, A.damping_on, A.quadrature_nodes, A.MA_links, A.current_I)
-        )
+        states.append(rk4_step_kernel(states[-1], u, tau, h, 1, P.arrays))
     return np.array(states)
 
 

@@ -52,12 +52,10 @@ def with_zeta(P, x, zeta):
 
 def simulate(P, x0, duration, h=1e-3, u=None, tau=None):
     """RK4 (the plant's compiled step) with constant inputs, zero by default."""
-    A = P.arrays
     u = np.zeros(P.n_thrusters) if u is None else u
     tau = np.zeros(P.n_joints) if tau is None else tau
     steps = int(round(duration / h))
-    args = (A.lengths, A.axes, A.M_links, A.G_links, A.gamma0, A.thruster_link, A.thruster_wrench, A.hydro)
-    x = rk4_step_kernel(x0, u, tau, steps * h, steps, *args, A.damping_on, A.quadrature_nodes, A.MA_links, A.current_I)
+    x = rk4_step_kernel(x0, u, tau, steps * h, steps, P.arrays)
     return x, steps * h
 
 

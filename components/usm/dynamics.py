@@ -25,7 +25,7 @@ from components.usm.kinematics import (
     link_jacobians_kernel,
 )
 from components.usm.so3 import quat_to_rot
-from components.usm.spatial import child_transform_matrix, matvec6, wrench_to_parent
+from components.usm.spatial import matvec6, wrench_to_parent
 
 REFERENCES = ("base", "end")
 
@@ -36,25 +36,77 @@ def mass_matrix_kernel(lengths, R_joint, axes, M_links, M_out):
     """M (4.15) by the composite-rigid-body algorithm. Composite inertias, tail-ward:
     Ic_n = M_n, Ic_j = M_j + X_j' Ic_{j+1} X_j with X_j = Ad^-1(A_j); then for joint k
     (motion subspace xi_k in frame k+1) the column F = Ic_{k+1} xi_k is carried tail-ward by X'.
-    Fills M_out (n+5, n+5)."""
+    Fills M_out (n+5, n+5).
+
+    X = Ad^-1(A_j) = [R', B; 0, R'] (4.5) with B = -R' S(l e1): B[:, 0] = 0, B[c, 1] = -l R[2, c],
+    B[c, 2] = l R[1, c]. The products T = Ic X and X' T are summed over c = 0..5 in the order of the
+    dense 6x6 products, leaving out the terms of X's zero entries: each left-out term is a finite
+    number times 0.0, i.e. +-0.0, and a sum started at 0.0 is never -0.0, so adding +-0.0 changes no
+    bit (this form gave the dense form's bits on random states of 5-17 links when it replaced it)."""
     n = lengths.shape[0]
     Ic = M_links.copy()
-    X = np.empty((6, 6))
     T = np.empty((6, 6))
     for j in range(n - 2, -1, -1):
-        child_transform_matrix(R_joint[j], lengths[j], X)
-        for a in range(6):
-            for b in range(6):
+        R = R_joint[j]
+        l = lengths[j]
+        C = Ic[j + 1]
+        for a in range(6):  # T = Ic_{j+1} X
+            for b in range(3):
                 acc = 0.0
-                for c in range(6):
-                    acc += Ic[j + 1, a, c] * X[c, b]
+                acc += C[a, 0] * R[b, 0]
+                acc += C[a, 1] * R[b, 1]
+                acc += C[a, 2] * R[b, 2]
                 T[a, b] = acc
-        for a in range(6):
-            for b in range(6):
+            acc = 0.0
+            acc += C[a, 3] * R[0, 0]
+            acc += C[a, 4] * R[0, 1]
+            acc += C[a, 5] * R[0, 2]
+            T[a, 3] = acc
+            acc = 0.0
+            acc += C[a, 0] * (-l * R[2, 0])
+            acc += C[a, 1] * (-l * R[2, 1])
+            acc += C[a, 2] * (-l * R[2, 2])
+            acc += C[a, 3] * R[1, 0]
+            acc += C[a, 4] * R[1, 1]
+            acc += C[a, 5] * R[1, 2]
+            T[a, 4] = acc
+            acc = 0.0
+            acc += C[a, 0] * (l * R[1, 0])
+            acc += C[a, 1] * (l * R[1, 1])
+            acc += C[a, 2] * (l * R[1, 2])
+            acc += C[a, 3] * R[2, 0]
+            acc += C[a, 4] * R[2, 1]
+            acc += C[a, 5] * R[2, 2]
+            T[a, 5] = acc
+        P = Ic[j]
+        for b in range(6):  # Ic_j += X' T
+            for a in range(3):
                 acc = 0.0
-                for c in range(6):
-                    acc += X[c, a] * T[c, b]
-                Ic[j, a, b] += acc
+                acc += R[a, 0] * T[0, b]
+                acc += R[a, 1] * T[1, b]
+                acc += R[a, 2] * T[2, b]
+                P[a, b] += acc
+            acc = 0.0
+            acc += R[0, 0] * T[3, b]
+            acc += R[0, 1] * T[4, b]
+            acc += R[0, 2] * T[5, b]
+            P[3, b] += acc
+            acc = 0.0
+            acc += (-l * R[2, 0]) * T[0, b]
+            acc += (-l * R[2, 1]) * T[1, b]
+            acc += (-l * R[2, 2]) * T[2, b]
+            acc += R[1, 0] * T[3, b]
+            acc += R[1, 1] * T[4, b]
+            acc += R[1, 2] * T[5, b]
+            P[4, b] += acc
+            acc = 0.0
+            acc += (l * R[1, 0]) * T[0, b]
+            acc += (l * R[1, 1]) * T[1, b]
+            acc += (l * R[1, 2]) * T[2, b]
+            acc += R[2, 0] * T[3, b]
+            acc += R[2, 1] * T[4, b]
+            acc += R[2, 2] * T[5, b]
+            P[5, b] += acc
     for a in range(6):
         for b in range(6):
             M_out[a, b] = Ic[0, a, b]
@@ -157,28 +209,10 @@ def current_link_wrench(
 
 @njit(cache=True)
 def generalized_forces_kernel(
-    lengths,
-    axes,
-    R_joint,
-    R_I_1,
-    zeta,
-    u,
-    M_links,
-    G_links,
-    gamma0,
-    thruster_link,
-    thruster_wrench,
-    hydro,
-    nodes,
-    MA_links,
-    current_I,
-    with_coriolis,
-    with_damping,
-    with_gravity,
-    with_thrust,
-    Q_out,
+    model, R_joint, R_I_1, zeta, u, with_coriolis, with_damping, with_gravity, with_thrust, Q_out
 ):
-    """Q = sum_i J_i' f_i with the link wrenches (each term switched on by its flag)
+    """Q = sum_i J_i' f_i of the ``model`` (a ``LinkModel``) with the link wrenches (each term switched
+    on by its flag)
     f_i = M_i Jdot_i zeta - W_i(M_i nu_i) nu_i      C zeta (4.18)-(4.19)
         + D_i(nu_i) nu_i                            D zeta (4.20), SPEC 2.3
         + G_i R_I_i' gamma0                         g (4.21)-(4.23)
@@ -195,6 +229,9 @@ def generalized_forces_kernel(
     M_i Jdot_i zeta + M_A,i [omega_i x v_c,i; 0] - W(h) nu_i - [0; v_c,i x {M_A,i nu_r,i}_v]
     with h = M_i nu_i - M_A,i [v_c,i; 0] (= M_R nu + M_A nu_r), and D_i(nu_r,i) nu_r,i. Without a
     current the arithmetic is the one above, bit for bit."""
+    lengths, axes, M_links, MA_links, G_links = model.lengths, model.axes, model.M_links, model.MA_links, model.G_links
+    hydro, nodes, current_I, gamma0 = model.hydro, model.quadrature_nodes, model.current_I, model.gamma0
+    thruster_link, thruster_wrench = model.thruster_link, model.thruster_wrench
     n = lengths.shape[0]
     nu = np.empty((n, 6))
     c = np.empty((n, 6))
@@ -311,28 +348,13 @@ def cholesky_solve_kernel(A, b):
 
 
 @njit(cache=True)
-def state_derivative_kernel(
-    x,
-    u,
-    tau,
-    lengths,
-    axes,
-    M_links,
-    G_links,
-    gamma0,
-    thruster_link,
-    thruster_wrench,
-    hydro,
-    damping_on,
-    nodes,
-    MA_links,
-    current_I,
-    x_dot,
-):
+def state_derivative_kernel(x, u, tau, model, x_dot):
     """x_dot for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)]:
     p_1_I' = R(q) v_1, q' = T_q(q) omega_1 (4.13), theta' = theta_dot, and zeta' from (4.14b), with the
     ocean current ``current_I`` [m/s] in added mass and damping (see ``generalized_forces_kernel``).
-    R(q) uses q/|q|, so integrator stages off the unit sphere stay rotations."""
+    R(q) uses q/|q|, so integrator stages off the unit sphere stay rotations. ``model`` is a
+    ``LinkModel``."""
+    lengths, axes = model.lengths, model.axes
     n = lengths.shape[0]
     nj = n - 1
     nz = n + 5
@@ -343,30 +365,9 @@ def state_derivative_kernel(
     R_joint = np.empty((nj, 3, 3))
     joint_rotations_kernel(axes, theta, R_joint)
     M = np.empty((nz, nz))
-    mass_matrix_kernel(lengths, R_joint, axes, M_links, M)
+    mass_matrix_kernel(lengths, R_joint, axes, model.M_links, M)
     Q = np.empty(nz)
-    generalized_forces_kernel(
-        lengths,
-        axes,
-        R_joint,
-        R_I_1,
-        zeta,
-        u,
-        M_links,
-        G_links,
-        gamma0,
-        thruster_link,
-        thruster_wrench,
-        hydro,
-        nodes,
-        MA_links,
-        current_I,
-        True,
-        damping_on,
-        True,
-        True,
-        Q,
-    )
+    generalized_forces_kernel(model, R_joint, R_I_1, zeta, u, True, model.damping_on, True, True, Q)
     for a in range(nz):
         Q[a] = -Q[a]
     for j in range(nj):
@@ -388,40 +389,19 @@ def state_derivative_kernel(
 
 
 @njit(cache=True)
-def joint_hydrostatics_kernel(
-    x, lengths, axes, M_links, G_links, gamma0, thruster_link, thruster_wrench, hydro, nodes, g_theta_out
-):
-    """g_theta = g(q, theta)[6:] (4.21) [N m] straight from the plant state x (the joint servo's
-    compensation term, 5.15), with q normalised as in ``state_derivative_kernel``."""
-    n = lengths.shape[0]
+def joint_hydrostatics_kernel(x, model, g_theta_out):
+    """g_theta = g(q, theta)[6:] (4.21) [N m] of the ``model`` (a ``LinkModel``) straight from the plant
+    state x (the joint servo's compensation term, 5.15), with q normalised as in
+    ``state_derivative_kernel``."""
+    n = model.lengths.shape[0]
     nj = n - 1
     nz = n + 5
     q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
     R_joint = np.empty((nj, 3, 3))
-    joint_rotations_kernel(axes, x[7 : 7 + nj], R_joint)
+    joint_rotations_kernel(model.axes, x[7 : 7 + nj], R_joint)
     Q = np.empty(nz)
-    generalized_forces_kernel(
-        lengths,
-        axes,
-        R_joint,
-        quat_to_rot(q),
-        np.zeros(nz),
-        np.zeros(thruster_link.shape[0]),
-        M_links,
-        G_links,
-        gamma0,
-        thruster_link,
-        thruster_wrench,
-        hydro,
-        nodes,
-        M_links,  # added mass and current are unused without velocity terms
-        np.zeros(3),
-        False,
-        False,
-        True,
-        False,
-        Q,
-    )
+    zeta, u = np.zeros(nz), np.zeros(model.thruster_link.shape[0])  # unused without velocity terms and thrust
+    generalized_forces_kernel(model, R_joint, quat_to_rot(q), zeta, u, False, False, True, False, Q)
     for j in range(nj):
         g_theta_out[j] = Q[6 + j]
 
@@ -459,28 +439,7 @@ def _forces(
     R_I_1 = np.eye(3) if q is None else base_rotation(q)
     u = np.zeros(P.n_thrusters) if u is None else checked_vector(u, P.n_thrusters, "u")
     Q = np.empty(P.n_dof)
-    generalized_forces_kernel(
-        A.lengths,
-        A.axes,
-        _joint_rotations(P, theta),
-        R_I_1,
-        zeta,
-        u,
-        A.M_links,
-        A.G_links,
-        A.gamma0,
-        A.thruster_link,
-        A.thruster_wrench,
-        A.hydro,
-        A.quadrature_nodes,
-        A.MA_links,
-        A.current_I,
-        coriolis,
-        damping,
-        gravity,
-        thrust,
-        Q,
-    )
+    generalized_forces_kernel(A, _joint_rotations(P, theta), R_I_1, zeta, u, coriolis, damping, gravity, thrust, Q)
     return Q
 
 
@@ -508,21 +467,8 @@ def gravity_vector(P, q, theta) -> np.ndarray:
 def joint_hydrostatics(P, x) -> np.ndarray:
     """g_theta = g(q, theta)[6:] [N m] of the plant state ``x`` = [p_1_I, q, theta, nu_1, theta_dot]:
     the hydrostatic joint moments that the joint servo (5.15) compensates. One compiled call."""
-    A = P.arrays
     g_theta = np.empty(P.n_joints)
-    joint_hydrostatics_kernel(
-        checked_vector(x, P.n_state, "x"),
-        A.lengths,
-        A.axes,
-        A.M_links,
-        A.G_links,
-        A.gamma0,
-        A.thruster_link,
-        A.thruster_wrench,
-        A.hydro,
-        A.quadrature_nodes,
-        g_theta,
-    )
+    joint_hydrostatics_kernel(checked_vector(x, P.n_state, "x"), P.arrays, g_theta)
     return g_theta
 
 
@@ -540,24 +486,12 @@ def actuation_matrix(P, theta, reference: str = "base") -> np.ndarray:
 def state_derivative(P, x, u, tau) -> np.ndarray:
     """x_dot (4.13)-(4.14) for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)],
     thruster forces u [N] and joint torques tau [N m]."""
-    A = P.arrays
     x_dot = np.empty(P.n_state)
     state_derivative_kernel(
         checked_vector(x, P.n_state, "x"),
         checked_vector(u, P.n_thrusters, "u"),
         checked_vector(tau, P.n_joints, "tau"),
-        A.lengths,
-        A.axes,
-        A.M_links,
-        A.G_links,
-        A.gamma0,
-        A.thruster_link,
-        A.thruster_wrench,
-        A.hydro,
-        A.damping_on,
-        A.quadrature_nodes,
-        A.MA_links,
-        A.current_I,
+        P.arrays,
         x_dot,
     )
     return x_dot

@@ -3,6 +3,7 @@
 Same stages and order of floating-point operations as ``RK4.step``, with the quaternion
 renormalised after every substep as ``SnakeModel.project_state`` does. Saves the Python overhead
 of four derivative calls and the stage arithmetic (about a quarter of a plant step).
+``plant_step_kernel`` also evaluates the plant's outputs at the new state in the same call.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from components.usm.dynamics import state_derivative_kernel
+from components.usm.kinematics import plant_outputs_kernel
 
 
 @njit(cache=True)
@@ -22,26 +24,9 @@ def normalize_quaternion(x):
 
 
 @njit(cache=True)
-def rk4_step_kernel(
-    x,
-    u,
-    tau,
-    h,
-    substeps,
-    lengths,
-    axes,
-    M_links,
-    G_links,
-    gamma0,
-    thruster_link,
-    thruster_wrench,
-    hydro,
-    damping_on,
-    nodes,
-    MA_links,
-    current_I,
-):
-    """The state after ``substeps`` classical RK4 substeps of h/substeps [s] with u, tau held."""
+def rk4_step_kernel(x, u, tau, h, substeps, model):
+    """The state after ``substeps`` classical RK4 substeps of h/substeps [s] with u, tau held;
+    ``model`` is the ``LinkModel`` (``UsmParams.arrays``)."""
     n = x.shape[0]
     dt = h / substeps
     half = 0.5 * dt
@@ -53,85 +38,26 @@ def rk4_step_kernel(
     stage = np.empty(n)
     x = x.copy()
     for _ in range(substeps):
-        state_derivative_kernel(
-            x,
-            u,
-            tau,
-            lengths,
-            axes,
-            M_links,
-            G_links,
-            gamma0,
-            thruster_link,
-            thruster_wrench,
-            hydro,
-            damping_on,
-            nodes,
-            MA_links,
-            current_I,
-            k1,
-        )
+        state_derivative_kernel(x, u, tau, model, k1)
         for i in range(n):
             stage[i] = x[i] + half * k1[i]
-        state_derivative_kernel(
-            stage,
-            u,
-            tau,
-            lengths,
-            axes,
-            M_links,
-            G_links,
-            gamma0,
-            thruster_link,
-            thruster_wrench,
-            hydro,
-            damping_on,
-            nodes,
-            MA_links,
-            current_I,
-            k2,
-        )
+        state_derivative_kernel(stage, u, tau, model, k2)
         for i in range(n):
             stage[i] = x[i] + half * k2[i]
-        state_derivative_kernel(
-            stage,
-            u,
-            tau,
-            lengths,
-            axes,
-            M_links,
-            G_links,
-            gamma0,
-            thruster_link,
-            thruster_wrench,
-            hydro,
-            damping_on,
-            nodes,
-            MA_links,
-            current_I,
-            k3,
-        )
+        state_derivative_kernel(stage, u, tau, model, k3)
         for i in range(n):
             stage[i] = x[i] + dt * k3[i]
-        state_derivative_kernel(
-            stage,
-            u,
-            tau,
-            lengths,
-            axes,
-            M_links,
-            G_links,
-            gamma0,
-            thruster_link,
-            thruster_wrench,
-            hydro,
-            damping_on,
-            nodes,
-            MA_links,
-            current_I,
-            k4,
-        )
+        state_derivative_kernel(stage, u, tau, model, k4)
         for i in range(n):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         normalize_quaternion(x)
     return x
+
+
+@njit(cache=True)
+def plant_step_kernel(x, u, tau, h, substeps, model, out):
+    """``rk4_step_kernel``, and the plant outputs [x, p_e_I, q_e, nu_e] of the new state into ``out``
+    (``kinematics.plant_outputs_kernel``): the whole 1 kHz work of the plant in one call."""
+    x_next = rk4_step_kernel(x, u, tau, h, substeps, model)
+    plant_outputs_kernel(model.lengths, model.axes, x_next, out)
+    return x_next

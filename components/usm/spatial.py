@@ -77,17 +77,3 @@ def matvec6(M, x, out):
         for c in range(6):
             acc += M[r, c] * x[c]
         out[r] = acc
-
-
-@njit(cache=True)
-def child_transform_matrix(R, length, X_out):
-    """X_out = Ad^-1(A) (4.5) as a 6x6 matrix: [R', -R' S(p); 0, R'], p = l e1."""
-    for r in range(3):
-        for c in range(3):
-            X_out[r, c] = R[c, r]
-            X_out[3 + r, 3 + c] = R[c, r]
-            X_out[3 + r, c] = 0.0
-        # -R' S(l e1): S(e1) = [[0,0,0],[0,0,-1],[0,1,0]]
-        X_out[r, 3] = 0.0
-        X_out[r, 4] = -length * R[2, r]
-        X_out[r, 5] = length * R[1, r]
