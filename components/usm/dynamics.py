@@ -24,7 +24,7 @@ from components.usm.kinematics import (
     joint_rotations_kernel,
     link_jacobians_kernel,
 )
-from components.usm.so3 import quat_to_rot
+from components.usm.so3 import quat_to_rot, quat_to_rot_into
 from components.usm.spatial import matvec6, wrench_to_parent
 
 REFERENCES = ("base", "end")
@@ -32,11 +32,24 @@ REFERENCES = ("base", "end")
 
 # ----- kernels -------------------------------------------------------------------------------
 @njit(cache=True)
+def mass_matrix_work(n):
+    """Work arrays of ``mass_matrix_into`` for n links: composite inertias (n, 6, 6), T (6, 6) and the
+    columns in transit W (6, n-1)."""
+    return np.empty((n, 6, 6)), np.empty((6, 6)), np.empty((6, n - 1))
+
+
+@njit(cache=True)
 def mass_matrix_kernel(lengths, R_joint, axes, M_links, M_out):
+    """M (4.15) into M_out (n+5, n+5), see ``mass_matrix_into``."""
+    mass_matrix_into(lengths, R_joint, axes, M_links, M_out, mass_matrix_work(lengths.shape[0]))
+
+
+@njit(cache=True)
+def mass_matrix_into(lengths, R_joint, axes, M_links, M_out, work):
     """M (4.15) by the composite-rigid-body algorithm. Composite inertias, tail-ward:
     Ic_n = M_n, Ic_j = M_j + X_j' Ic_{j+1} X_j with X_j = Ad^-1(A_j); then for joint k
     (motion subspace xi_k in frame k+1) the column F = Ic_{k+1} xi_k is carried tail-ward by X'.
-    Fills M_out (n+5, n+5).
+    Fills M_out (n+5, n+5); ``work`` is ``mass_matrix_work(n)``.
 
     X = Ad^-1(A_j) = [R', B; 0, R'] (4.5) with B = -R' S(l e1): B[:, 0] = 0, B[c, 1] = -l R[2, c],
     B[c, 2] = l R[1, c]. The products T = Ic X and X' T are summed over c = 0..5 in the order of the
@@ -44,8 +57,11 @@ def mass_matrix_kernel(lengths, R_joint, axes, M_links, M_out):
     number times 0.0, i.e. +-0.0, and a sum started at 0.0 is never -0.0, so adding +-0.0 changes no
     bit (this form gave the dense form's bits on random states of 5-17 links when it replaced it)."""
     n = lengths.shape[0]
-    Ic = M_links.copy()
-    T = np.empty((6, 6))
+    Ic, T, W = work
+    for i in range(n):
+        for a in range(6):
+            for b in range(6):
+                Ic[i, a, b] = M_links[i, a, b]
     for j in range(n - 2, -1, -1):
         R = R_joint[j]
         l = lengths[j]
@@ -110,25 +126,36 @@ def mass_matrix_kernel(lengths, R_joint, axes, M_links, M_out):
     for a in range(6):
         for b in range(6):
             M_out[a, b] = Ic[0, a, b]
-    F = np.empty(6)
-    F_parent = np.empty(6)
-    for k in range(n - 1):
+    # column k: F_k = Ic_{k+1} xi_k carried tail-ward by wrench_to_parent; all columns a joint carries
+    # are carried together (W[:, k] = F_k), so that the columns' independent chains overlap
+    nj = n - 1
+    for k in range(nj):
         for a in range(6):
-            F[a] = Ic[k + 1, a, 3 + axes[k]]
-        M_out[6 + k, 6 + k] = F[3 + axes[k]]
-        link = k + 1
-        while link > 0:
-            wrench_to_parent(R_joint[link - 1], lengths[link - 1], F, F_parent)
-            for a in range(6):  # not F[:] = F_parent: a shape-checked copy compiles for seconds
-                F[a] = F_parent[a]
-            link -= 1
-            if link > 0:
-                value = F[3 + axes[link - 1]]
-                M_out[6 + link - 1, 6 + k] = value
-                M_out[6 + k, 6 + link - 1] = value
+            W[a, k] = Ic[k + 1, a, 3 + axes[k]]
+        M_out[6 + k, 6 + k] = W[3 + axes[k], k]
+    for link in range(nj, 0, -1):
+        R = R_joint[link - 1]
+        l = lengths[link - 1]
+        for k in range(link - 1, nj):  # wrench_to_parent(R, l, W[:, k]), the same operations
+            f0, f1, f2, f3, f4, f5 = W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k]
+            o1 = R[1, 0] * f0 + R[1, 1] * f1 + R[1, 2] * f2
+            o2 = R[2, 0] * f0 + R[2, 1] * f1 + R[2, 2] * f2
+            W[0, k] = R[0, 0] * f0 + R[0, 1] * f1 + R[0, 2] * f2
+            W[1, k] = o1
+            W[2, k] = o2
+            W[3, k] = R[0, 0] * f3 + R[0, 1] * f4 + R[0, 2] * f5
+            W[4, k] = (R[1, 0] * f3 + R[1, 1] * f4 + R[1, 2] * f5) - l * o2
+            W[5, k] = (R[2, 0] * f3 + R[2, 1] * f4 + R[2, 2] * f5) + l * o1
+        if link > 1:
+            axis = axes[link - 2]
+            for k in range(link - 1, nj):
+                value = W[3 + axis, k]
+                M_out[6 + link - 2, 6 + k] = value
+                M_out[6 + k, 6 + link - 2] = value
+    for k in range(nj):
         for a in range(6):
-            M_out[a, 6 + k] = F[a]
-            M_out[6 + k, a] = F[a]
+            M_out[a, 6 + k] = W[a, k]
+            M_out[6 + k, a] = W[a, k]
 
 
 @njit(cache=True)
@@ -208,8 +235,26 @@ def current_link_wrench(
 
 
 @njit(cache=True)
+def forces_work(n):
+    """Work arrays of ``generalized_forces_into`` for n links: link twists, Jdot zeta and wrenches
+    (n, 6) each, six 6-vectors (6, 6) and four 3-vectors (4, 3)."""
+    return np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((6, 6)), np.empty((4, 3))
+
+
+@njit(cache=True)
 def generalized_forces_kernel(
     model, R_joint, R_I_1, zeta, u, with_coriolis, with_damping, with_gravity, with_thrust, Q_out
+):
+    """Q into Q_out (n+5,), see ``generalized_forces_into``."""
+    work = forces_work(model.lengths.shape[0])
+    generalized_forces_into(
+        model, R_joint, R_I_1, zeta, u, with_coriolis, with_damping, with_gravity, with_thrust, Q_out, work
+    )
+
+
+@njit(cache=True)
+def generalized_forces_into(
+    model, R_joint, R_I_1, zeta, u, with_coriolis, with_damping, with_gravity, with_thrust, Q_out, work
 ):
     """Q = sum_i J_i' f_i of the ``model`` (a ``LinkModel``) with the link wrenches (each term switched
     on by its flag)
@@ -218,7 +263,8 @@ def generalized_forces_kernel(
         + G_i R_I_i' gamma0                         g (4.21)-(4.23)
         - B_i u_i                                   B u (4.24)-(4.25)
     where -W(h) nu = [omega x h_v; v x h_v + omega x h_w]. Backward recursion: F_n = f_n,
-    Q_joint_j = xi_j' F_{j+1}, F_j = f_j + Ad^-1(A_j)' F_{j+1}, Q_base = F_1. Fills Q_out (n+5,).
+    Q_joint_j = xi_j' F_{j+1}, F_j = f_j + Ad^-1(A_j)' F_{j+1}, Q_base = F_1. Fills Q_out (n+5,);
+    ``work`` is ``forces_work(n)``.
     ``hydro`` (n, 9) holds each link's damping constants (row i for link i, with its own radius).
 
     With a non-zero ocean current ``current_I`` = v_c [m/s] (constant, irrotational, inertial frame)
@@ -233,27 +279,22 @@ def generalized_forces_kernel(
     hydro, nodes, current_I, gamma0 = model.hydro, model.quadrature_nodes, model.current_I, model.gamma0
     thruster_link, thruster_wrench = model.thruster_link, model.thruster_wrench
     n = lengths.shape[0]
-    nu = np.empty((n, 6))
-    c = np.empty((n, 6))
-    f = np.zeros((n, 6))
-    h = np.empty(6)
-    tmp = np.empty(6)
+    nu, c, f, six, three = work
+    h, tmp, nu_r, h_A, F = six[0], six[1], six[2], six[3], six[4]
+    gamma_i, gamma_next, vc_i, vc_next = three[0], three[1], three[2], three[3]  # vc_i = R_I_i' v_c
+    for i in range(n):
+        for a in range(6):
+            f[i, a] = 0.0
     if with_coriolis or with_damping:
         chain_twists_kernel(lengths, R_joint, axes, zeta, nu, c)
-    gamma_i = np.empty(3)
-    gamma_next = np.empty(3)
     for a in range(3):
         gamma_i[a] = R_I_1[0, a] * gamma0[0] + R_I_1[1, a] * gamma0[1] + R_I_1[2, a] * gamma0[2]
     with_current = (with_coriolis or with_damping) and (
         current_I[0] != 0.0 or current_I[1] != 0.0 or current_I[2] != 0.0
     )
-    vc_i = np.empty(3)  # v_c,i = R_I_i' v_c, carried along the chain like gamma_i
-    vc_next = np.empty(3)
     if with_current:
         for a in range(3):
             vc_i[a] = R_I_1[0, a] * current_I[0] + R_I_1[1, a] * current_I[1] + R_I_1[2, a] * current_I[2]
-    nu_r = np.empty(6)
-    h_A = np.empty(6)
     for i in range(n):
         if with_current:
             current_link_wrench(
@@ -307,7 +348,8 @@ def generalized_forces_kernel(
             i = thruster_link[k]
             for a in range(6):
                 f[i, a] -= thruster_wrench[k, a] * u[k]
-    F = f[n - 1].copy()
+    for a in range(6):
+        F[a] = f[n - 1, a]
     for j in range(n - 2, -1, -1):
         Q_out[6 + j] = F[3 + axes[j]]
         wrench_to_parent(R_joint[j], lengths[j], F, tmp)
@@ -348,26 +390,48 @@ def cholesky_solve_kernel(A, b):
 
 
 @njit(cache=True)
+def derivative_work(n):
+    """Work arrays of ``state_derivative_into`` for n links: q/|q|, R_I_1 and its work, R_joint, M, Q and
+    those of the mass matrix and the forces. One set serves any number of derivatives in turn (the RK4 stages)."""
+    return (
+        np.empty(4),
+        np.empty((3, 3)),
+        np.empty((2, 3, 3)),
+        np.empty((n - 1, 3, 3)),
+        np.empty((n + 5, n + 5)),
+        np.empty(n + 5),
+        mass_matrix_work(n),
+        forces_work(n),
+    )
+
+
+@njit(cache=True)
 def state_derivative_kernel(x, u, tau, model, x_dot):
+    """x_dot into x_dot, see ``state_derivative_into``."""
+    state_derivative_into(x, u, tau, model, derivative_work(model.lengths.shape[0]), x_dot)
+
+
+@njit(cache=True)
+def state_derivative_into(x, u, tau, model, work, x_dot):
     """x_dot for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)]:
     p_1_I' = R(q) v_1, q' = T_q(q) omega_1 (4.13), theta' = theta_dot, and zeta' from (4.14b), with the
     ocean current ``current_I`` [m/s] in added mass and damping (see ``generalized_forces_kernel``).
     R(q) uses q/|q|, so integrator stages off the unit sphere stay rotations. ``model`` is a
-    ``LinkModel``."""
+    ``LinkModel``, ``work`` is ``derivative_work(n)``."""
     lengths, axes = model.lengths, model.axes
     n = lengths.shape[0]
     nj = n - 1
     nz = n + 5
-    q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    q, R_I_1, work_R, R_joint, M, Q, work_M, work_Q = work
+    norm = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    for a in range(4):
+        q[a] = x[3 + a] / norm
     theta = x[7 : 7 + nj]
     zeta = x[7 + nj :]
-    R_I_1 = quat_to_rot(q)
-    R_joint = np.empty((nj, 3, 3))
+    quat_to_rot_into(q, work_R, R_I_1)
     joint_rotations_kernel(axes, theta, R_joint)
-    M = np.empty((nz, nz))
-    mass_matrix_kernel(lengths, R_joint, axes, model.M_links, M)
-    Q = np.empty(nz)
-    generalized_forces_kernel(model, R_joint, R_I_1, zeta, u, True, model.damping_on, True, True, Q)
+    mass_matrix_into(lengths, R_joint, axes, model.M_links, M, work_M)
+    generalized_forces_into(model, R_joint, R_I_1, zeta, u, True, model.damping_on, True, True, Q, work_Q)
     for a in range(nz):
         Q[a] = -Q[a]
     for j in range(nj):

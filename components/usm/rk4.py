@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from components.usm.dynamics import state_derivative_kernel
+from components.usm.dynamics import derivative_work, state_derivative_into
 from components.usm.kinematics import plant_outputs_kernel
 
 
@@ -36,18 +36,19 @@ def rk4_step_kernel(x, u, tau, h, substeps, model):
     k3 = np.empty(n)
     k4 = np.empty(n)
     stage = np.empty(n)
+    work = derivative_work(model.lengths.shape[0])
     x = x.copy()
     for _ in range(substeps):
-        state_derivative_kernel(x, u, tau, model, k1)
+        state_derivative_into(x, u, tau, model, work, k1)
         for i in range(n):
             stage[i] = x[i] + half * k1[i]
-        state_derivative_kernel(stage, u, tau, model, k2)
+        state_derivative_into(stage, u, tau, model, work, k2)
         for i in range(n):
             stage[i] = x[i] + half * k2[i]
-        state_derivative_kernel(stage, u, tau, model, k3)
+        state_derivative_into(stage, u, tau, model, work, k3)
         for i in range(n):
             stage[i] = x[i] + dt * k3[i]
-        state_derivative_kernel(stage, u, tau, model, k4)
+        state_derivative_into(stage, u, tau, model, work, k4)
         for i in range(n):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         normalize_quaternion(x)

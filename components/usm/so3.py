@@ -27,9 +27,31 @@ def skew(a):
 @njit(cache=True)
 def quat_to_rot(q):
     """R(q) = I + 2 eta S(eps) + 2 S(eps)^2 (4.11), for a unit quaternion q = [eta, eps]."""
-    eta = q[0]
-    S = skew(q[1:4])
-    return np.eye(3) + 2.0 * eta * S + 2.0 * (S @ S)
+    R = np.empty((3, 3))
+    quat_to_rot_into(q, np.empty((2, 3, 3)), R)
+    return R
+
+
+@njit(cache=True)
+def quat_to_rot_into(q, work, R_out):
+    """``quat_to_rot`` into R_out (3, 3) without allocating; ``work`` (2, 3, 3) receives S(eps) and
+    S(eps)^2. The same operations as the array expression I + 2 eta S + 2 (S @ S): S^2 by the BLAS
+    product ``S @ S`` makes, then (I + (2 eta) S) + 2 S^2 entry by entry."""
+    S, SS = work[0], work[1]
+    for a in range(3):
+        for b in range(3):
+            S[a, b] = 0.0
+    S[0, 1] = -q[3]
+    S[0, 2] = q[2]
+    S[1, 0] = q[3]
+    S[1, 2] = -q[1]
+    S[2, 0] = -q[2]
+    S[2, 1] = q[1]
+    np.dot(S, S, SS)
+    two_eta = 2.0 * q[0]
+    for a in range(3):
+        for b in range(3):
+            R_out[a, b] = ((1.0 if a == b else 0.0) + two_eta * S[a, b]) + 2.0 * SS[a, b]
 
 
 @njit(cache=True)
