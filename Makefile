@@ -19,8 +19,8 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 # numba compiles each kernel at its first call (10-20 s of CPU for the plant and the controllers) and
 # caches the machine code in __pycache__ beside its source: build that cache once here, so that the
 # first run starts in about a second. numba checks only a kernel's own file, not the files of the
-# kernels it calls, so the whole cache is rebuilt whenever a file with kernels changes.
-KERNEL_SOURCES := $(shell grep -rl --include='*.py' '@njit' components)
+# kernels it calls, so the whole cache is rebuilt whenever a file with kernels (or a numba struct type) changes.
+KERNEL_SOURCES := $(shell grep -rlE --include='*.py' '@njit|structref' components)
 $(VENV)/.kernels: $(VENV)/.installed $(KERNEL_SOURCES)
 	find components -name '*.nbi' -delete -o -name '*.nbc' -delete
 	$(BIN)/python -m components.warmup

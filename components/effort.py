@@ -36,8 +36,6 @@ WATER_DENSITY = 1000.0
 """[kg/m^3] rho of SPEC 2."""
 JOINT_EFFICIENCY = 0.7
 """Assumed efficiency of a joint's motor and gear (mechanical power out over electrical power in)."""
-OUTPUTS = ("thrust_effort", "joint_effort", "thrust_energy", "joint_energy")
-"""The outputs, in the order of the meter's state."""
 
 
 def momentum_theory_coefficient(diameter: float = PROPELLER_DIAMETER, rho: float = WATER_DENSITY) -> float:
@@ -108,8 +106,12 @@ class EffortMeter(Block):
         self.joint_energy = 0.0
 
     def compute_outputs(self, t, u):
-        totals = np.array([self.thrust_effort, self.joint_effort, self.thrust_energy, self.joint_energy])
-        return {name: totals[i : i + 1] for i, name in enumerate(OUTPUTS)}
+        return {
+            "thrust_effort": np.array([self.thrust_effort]),
+            "joint_effort": np.array([self.joint_effort]),
+            "thrust_energy": np.array([self.thrust_energy]),
+            "joint_energy": np.array([self.joint_energy]),
+        }
 
     def do_step(self, t, h, u):
         self.thrust_effort, self.joint_effort, self.thrust_energy, self.joint_energy = effort_step_kernel(

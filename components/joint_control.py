@@ -21,8 +21,8 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.usm.compiled import entry_point
-from components.usm.dynamics import joint_hydrostatics_kernel
+from components.usm.compiled import ModelWork, entry_point
+from components.usm.dynamics import derivative_work, joint_hydrostatics_into
 from components.usm.params import UsmParams, UsmParamsError, load_params
 
 JOINT_MODES = {1: (True, False), 2: (False, False), 3: (True, True), 4: (False, True)}
@@ -56,14 +56,14 @@ def joint_torques(
 
 
 @njit(cache=True)
-def joint_servo_kernel(x, theta_ref, model, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max, tau_out):
+def joint_servo_kernel(x, theta_ref, servo, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max, tau_out):
     """``joint_torques`` of the plant state x = [p_1_I, q, theta, nu_1, theta_dot] in one compiled
     call, bit for bit: the same operations in the same order per joint, with g_theta of
-    ``joint_hydrostatics_kernel`` of the controller's ``model`` (a ``LinkModel``) when ``compensate``
-    (else 0.0 is added, as the zeros were). Fills tau_out (n-1,) [N m]."""
+    ``joint_hydrostatics_into`` of the controller's model when ``compensate`` (else 0.0 is added, as
+    the zeros were); ``servo`` is the block's ``servo_model_work``. Fills tau_out (n-1,) [N m]."""
     nj = theta_ref.shape[0]
     if compensate:
-        joint_hydrostatics_kernel(x, model, tau_out)
+        joint_hydrostatics_into(x, servo.model, servo.work, tau_out)
     else:
         for j in range(nj):
             tau_out[j] = 0.0
@@ -77,6 +77,12 @@ def joint_servo_kernel(x, theta_ref, model, compensate, k_P, k_D, limit_rate, ra
         else:
             tau = -k_P * (theta - theta_ref[j]) - k_D * theta_dot + tau_out[j]
         tau_out[j] = min(max(tau, -torque_max), torque_max) if saturate else tau
+
+
+@njit(cache=True)
+def servo_model_work(model):
+    """The ``ModelWork`` of a joint servo: its controller's ``LinkModel`` and ``derivative_work``."""
+    return ModelWork(model, derivative_work(model.lengths.shape[0]))
 
 
 class JointControl(Block):
@@ -148,7 +154,6 @@ class JointControl(Block):
         if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
             raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
         self._law = (
-            self.model.arrays,
             bool(p("hydrostatic_compensation")),
             float(p("k_theta_P")),
             float(p("k_theta_D")),
@@ -157,11 +162,23 @@ class JointControl(Block):
             bool(p("saturate_torque")),
             float(p("torque_limit")),
         )
-        """The arguments of ``joint_servo_kernel`` after x and theta_ref: the model and the law."""
-        x, theta_ref = np.zeros(self.model.n_state), np.zeros(self.model.n_joints)
-        self._servo = entry_point(joint_servo_kernel, x, theta_ref, *self._law, theta_ref)
-        """``joint_servo_kernel`` for these argument types (``components.usm.compiled``)."""
+        """The arguments of ``joint_servo_kernel`` after x, theta_ref and the model: the law."""
         self._sizes = (self.model.n_state, self.model.n_joints)
+        self._compile()
+
+    def _compile(self) -> None:
+        """``joint_servo_kernel`` for the argument types passed below (``components.usm.compiled``) and
+        the block's own model and work arrays (``servo_model_work``)."""
+        self._servo = servo_model_work(self.model.arrays)
+        x, theta_ref = np.zeros(self.model.n_state), np.zeros(self.model.n_joints)
+        self._servo_kernel = entry_point(joint_servo_kernel, x, theta_ref, self._servo, *self._law, theta_ref)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in ("_servo", "_servo_kernel")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._compile()
 
     def compute_outputs(self, t, u):
         x, theta_ref = np.ascontiguousarray(u["x"], dtype=float), np.ascontiguousarray(u["theta_ref"], dtype=float)
@@ -172,5 +189,5 @@ class JointControl(Block):
                 f"got shapes {x.shape} and {theta_ref.shape}"
             )
         tau = np.empty(n_joints)
-        self._servo(x, theta_ref, *self._law, tau)
+        self._servo_kernel(x, theta_ref, self._servo, *self._law, tau)
         return {"tau": tau}

@@ -44,9 +44,11 @@ from components.usm.compiled import entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
-from components.usm.rk4 import normalize_quaternion, plant_step_kernel
+from components.usm.rk4 import normalize_quaternion, plant_model_work, plant_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics", "current_I")
+COMPILED = ("_plant", "_step_kernel", "_derivative_kernel", "_outputs_kernel", "_stepped")
+"""The attributes ``_compile`` makes, which do not pickle (made again when unpickled)."""
 
 
 class SnakeModel(ContinuousBlock):
@@ -157,13 +159,7 @@ class SnakeModel(ContinuousBlock):
             ("nu_e", slice(n + 7, n + 13)),
         )
         """(output, slice) of the buffer ``plant_outputs_kernel`` fills: [x, p_e, q_e, nu_e]."""
-        x, out, model = np.zeros(n), np.empty(n + 13), self.P.arrays
-        self._derivative_kernel = entry_point(state_derivative_kernel, x, np.zeros(m), np.zeros(n_j), model, x)
-        self._step_kernel = entry_point(plant_step_kernel, x, np.zeros(m), np.zeros(n_j), 0.001, 1, model, out)
-        self._outputs_kernel = entry_point(plant_outputs_kernel, model.lengths, model.axes, x, out)
-        """The kernels for the argument types passed below (every ``UsmParams`` gives the same types)."""
-        self._stepped: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
-        """(x, output buffer of x) of the last compiled step (``rk4_step``), for ``outputs``."""
+        self._compile()
         self.initial_state()  # reject a bad initial state now, naming the parameter
 
     # ----- parameters ----------------------------------------------------------------------
@@ -194,7 +190,27 @@ class SnakeModel(ContinuousBlock):
                 "create a new block instead"
             )
         self.P = P
-        self._stepped = (None, None)
+        self._compile()
+
+    # ----- the compiled calls ----------------------------------------------------------------
+    def _compile(self) -> None:
+        """The kernels' entry points for the argument types passed below (``components.usm.compiled``)
+        and the block's own model and work arrays (``rk4.plant_model_work``)."""
+        P, model = self.P, self.P.arrays
+        x, u, tau, out = np.zeros(P.n_state), np.zeros(P.n_thrusters), np.zeros(P.n_joints), np.empty(P.n_state + 13)
+        self._plant = plant_model_work(model)
+        self._step_kernel = entry_point(plant_step_kernel, x, u, tau, 0.001, 1, self._plant, out)
+        self._derivative_kernel = entry_point(state_derivative_kernel, x, u, tau, model, x)
+        self._outputs_kernel = entry_point(plant_outputs_kernel, model.lengths, model.axes, x, out)
+        self._stepped: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        """(x, output buffer of x) of the last compiled step (``rk4_step``), for ``outputs``."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in COMPILED}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._compile()
 
     # ----- the model -------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -235,7 +251,7 @@ class SnakeModel(ContinuousBlock):
         evaluates the outputs of the new state, for ``outputs``."""
         out = np.empty(x.shape[0] + 13)
         x_next = self._step_kernel(
-            np.ascontiguousarray(x, dtype=float), *self._actuation(u), float(h), int(substeps), self.P.arrays, out
+            np.ascontiguousarray(x, dtype=float), *self._actuation(u), float(h), int(substeps), self._plant, out
         )
         self._stepped = (x_next, out)
         return x_next

@@ -160,3 +160,20 @@ def test_inputs_of_the_wrong_size_are_refused_naming_the_block():
     block = JointControl("servo")
     with pytest.raises(BlockError, match="servo.*x and theta_ref"):
         block.compute_outputs(0.0, {"x": np.zeros(28), "theta_ref": np.zeros(8)})
+
+
+def test_a_pickled_servo_and_a_servo_with_a_new_model_compute_with_their_own_model():
+    """The compiled call and its work arrays do not pickle (the copy makes its own), and follow a change
+    of the controller's model."""
+    import pickle
+
+    x, theta_ref = random_state(5)
+    block = JointControl.for_mode(1)
+    copy = pickle.loads(pickle.dumps(block))
+    assert copy._servo is not block._servo
+    np.testing.assert_array_equal(torque(copy, x, theta_ref), torque(block, x, theta_ref))
+    block.set_parameter("variant", "heavy")
+    np.testing.assert_array_equal(
+        torque(block, x, theta_ref), torque(JointControl.for_mode(1, variant="heavy"), x, theta_ref)
+    )
+    assert not np.array_equal(torque(block, x, theta_ref), torque(copy, x, theta_ref))

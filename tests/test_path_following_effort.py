@@ -115,3 +115,16 @@ def test_momentum_theory_power_is_thrust_times_induced_velocity():
     assert momentum_theory_coefficient() == pytest.approx(1.0 / math.sqrt(2000.0 * math.pi * 0.0016))
     with pytest.raises(ValueError, match="propeller diameter and rho must be finite and > 0"):
         momentum_theory_coefficient(0.0)
+
+
+@pytest.mark.parametrize("size", [0, 1, 7, 8, 9, 16, 17, 128, 129, 200, 1000, 4099])
+def test_compiled_sums_have_numpys_summation_order(size):
+    """abs_sum gives the bits of np.abs(a).sum() (pairwise summation: 8 running sums from 8 values,
+    halves above 128), contiguous or strided, so that the compiled meter keeps the numpy form's bits."""
+    from components.effort import abs_sum
+
+    rng = np.random.default_rng(size)
+    for _ in range(20):
+        a = rng.normal(size=2 * size) * 10.0 ** rng.uniform(-6, 6, 2 * size)
+        for values in (a[:size], a[::2]):
+            assert abs_sum(values) == np.abs(values).sum()

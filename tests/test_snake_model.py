@@ -269,3 +269,39 @@ def test_compiled_rk4_step_equals_the_framework_rk4_bit_for_bit(substeps):
 def test_the_compiled_rk4_is_used_only_when_rk4_is_chosen():
     assert SnakeModel("a")._compiled_rk4 is not None
     assert SnakeModel("b", integrator="scipy:RK45")._compiled_rk4 is None
+
+
+def test_outputs_after_a_compiled_step_equal_the_outputs_of_the_state_and_stay_unwritten():
+    """compute_outputs after a step hands out the buffer the step's kernel filled; the same state set
+    through set_state (a new array) gives the outputs computed by plant_outputs_kernel alone."""
+    u = {"u": np.array([2.0, -1.0, 5.0, 4.0, 1.0, 1.0, -2.0]), "tau": np.linspace(-1.0, 1.0, 8)}
+    block = moving_start()
+    block.do_step(0.0, 0.001, u)
+    after_step = block.compute_outputs(0.001, u)
+    kept = {name: value.copy() for name, value in after_step.items()}
+    fresh = moving_start()
+    fresh.set_state(block.get_state())
+    recomputed = fresh.compute_outputs(0.001, u)
+    for name in after_step:
+        assert np.array_equal(after_step[name], recomputed[name]), name
+    block.do_step(0.001, 0.001, u)
+    block.compute_outputs(0.002, u)
+    for name in after_step:  # the master passes outputs on without copying: they are never written again
+        assert np.array_equal(after_step[name], kept[name]), name
+    assert not np.array_equal(block.compute_outputs(0.002, u)["x"], kept["x"])
+
+
+def test_a_pickled_plant_continues_bit_for_bit():
+    """Its compiled calls and work arrays do not pickle: the copy makes its own."""
+    import pickle
+
+    thrust, torques = np.array([2.0, -1.0, 5.0, 4.0, 1.0, 1.0, -2.0]), np.linspace(-1.0, 1.0, 8)
+    block = moving_start()
+    run(block, 0.01, u=thrust, tau=torques)
+    copy = pickle.loads(pickle.dumps(block))
+    assert copy._plant is not block._plant
+    outputs = run(block, 0.01, u=thrust, tau=torques)
+    outputs_of_copy = run(copy, 0.01, u=thrust, tau=torques)
+    assert np.array_equal(copy.x, block.x)
+    for name, value in outputs.items():
+        assert np.array_equal(outputs_of_copy[name], value), name

@@ -24,7 +24,7 @@ from components.usm.kinematics import (
     joint_rotations_kernel,
     link_jacobians_kernel,
 )
-from components.usm.so3 import quat_to_rot, quat_to_rot_into
+from components.usm.so3 import quat_to_rot_into
 from components.usm.spatial import matvec6, wrench_to_parent
 
 REFERENCES = ("base", "end")
@@ -454,18 +454,25 @@ def state_derivative_into(x, u, tau, model, work, x_dot):
 
 @njit(cache=True)
 def joint_hydrostatics_kernel(x, model, g_theta_out):
+    """g_theta into g_theta_out (n-1,), see ``joint_hydrostatics_into``."""
+    joint_hydrostatics_into(x, model, derivative_work(model.lengths.shape[0]), g_theta_out)
+
+
+@njit(cache=True)
+def joint_hydrostatics_into(x, model, work, g_theta_out):
     """g_theta = g(q, theta)[6:] (4.21) [N m] of the ``model`` (a ``LinkModel``) straight from the plant
     state x (the joint servo's compensation term, 5.15), with q normalised as in
-    ``state_derivative_kernel``."""
+    ``state_derivative_into``; ``work`` is ``derivative_work(n)``."""
     n = model.lengths.shape[0]
     nj = n - 1
-    nz = n + 5
-    q = x[3:7] / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
-    R_joint = np.empty((nj, 3, 3))
+    q, R_I_1, work_R, R_joint, _, Q, _, work_Q = work
+    norm = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    for a in range(4):
+        q[a] = x[3 + a] / norm
+    quat_to_rot_into(q, work_R, R_I_1)
     joint_rotations_kernel(model.axes, x[7 : 7 + nj], R_joint)
-    Q = np.empty(nz)
-    zeta, u = np.zeros(nz), np.zeros(model.thruster_link.shape[0])  # unused without velocity terms and thrust
-    generalized_forces_kernel(model, R_joint, quat_to_rot(q), zeta, u, False, False, True, False, Q)
+    zeta, u = x[7 + nj :], x[0:0]  # not read: no velocity terms, no thrust
+    generalized_forces_into(model, R_joint, R_I_1, zeta, u, False, False, True, False, Q, work_Q)
     for j in range(nj):
         g_theta_out[j] = Q[6 + j]
 
