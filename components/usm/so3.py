@@ -14,14 +14,22 @@ from numba import njit
 @njit(cache=True)
 def skew(a):
     """S(a), the 3x3 skew matrix with S(a) b = a x b."""
-    S = np.zeros((3, 3))
-    S[0, 1] = -a[2]
-    S[0, 2] = a[1]
-    S[1, 0] = a[2]
-    S[1, 2] = -a[0]
-    S[2, 0] = -a[1]
-    S[2, 1] = a[0]
+    S = np.empty((3, 3))
+    fill_skew(a, S)
     return S
+
+
+@njit(cache=True)
+def fill_skew(a, S_out):
+    """S_out = S(a) (3, 3) without allocating."""
+    for i in range(3):
+        S_out[i, i] = 0.0
+    S_out[0, 1] = -a[2]
+    S_out[0, 2] = a[1]
+    S_out[1, 0] = a[2]
+    S_out[1, 2] = -a[0]
+    S_out[2, 0] = -a[1]
+    S_out[2, 1] = a[0]
 
 
 @njit(cache=True)
@@ -38,15 +46,7 @@ def quat_to_rot_into(q, work, R_out):
     S(eps)^2. The same operations as the array expression I + 2 eta S + 2 (S @ S): S^2 by the BLAS
     product ``S @ S`` makes, then (I + (2 eta) S) + 2 S^2 entry by entry."""
     S, SS = work[0], work[1]
-    for a in range(3):
-        for b in range(3):
-            S[a, b] = 0.0
-    S[0, 1] = -q[3]
-    S[0, 2] = q[2]
-    S[1, 0] = q[3]
-    S[1, 2] = -q[1]
-    S[2, 0] = -q[2]
-    S[2, 1] = q[1]
+    fill_skew(q[1:4], S)
     np.dot(S, S, SS)
     two_eta = 2.0 * q[0]
     for a in range(3):
