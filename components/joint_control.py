@@ -21,7 +21,7 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.usm.compiled import ModelWork, entry_point
+from components.usm.compiled import CompiledCalls, ModelWork, entry_point
 from components.usm.dynamics import derivative_work, joint_hydrostatics_into
 from components.usm.params import UsmParams, UsmParamsError, load_params
 
@@ -83,6 +83,15 @@ def joint_servo_kernel(x, theta_ref, servo, compensate, k_P, k_D, limit_rate, ra
 def servo_model_work(model):
     """The ``ModelWork`` of a joint servo: its controller's ``LinkModel`` and ``derivative_work``."""
     return ModelWork(model, derivative_work(model.lengths.shape[0]))
+
+
+def servo_calls(model) -> tuple:
+    """A joint servo's ``ModelWork`` for ``model`` (``servo_model_work``) and the entry point of
+    ``joint_servo_kernel`` for the argument types the block passes (``components.usm.compiled``)."""
+    n = model.lengths.shape[0]
+    x, theta_ref, work = np.zeros(2 * n + 11), np.zeros(n - 1), servo_model_work(model)
+    law = (True, 1.0, 1.0, False, 1.0, False, 1.0)  # the types of JointControl._law
+    return work, (entry_point(joint_servo_kernel, x, theta_ref, work, *law, theta_ref),)
 
 
 class JointControl(Block):
@@ -167,18 +176,8 @@ class JointControl(Block):
         self._compile()
 
     def _compile(self) -> None:
-        """``joint_servo_kernel`` for the argument types passed below (``components.usm.compiled``) and
-        the block's own model and work arrays (``servo_model_work``)."""
-        self._servo = servo_model_work(self.model.arrays)
-        x, theta_ref = np.zeros(self.model.n_state), np.zeros(self.model.n_joints)
-        self._servo_kernel = entry_point(joint_servo_kernel, x, theta_ref, self._servo, *self._law, theta_ref)
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k not in ("_servo", "_servo_kernel")}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._compile()
+        self._compiled = CompiledCalls(servo_calls, self.model.arrays)
+        """The block's ``ModelWork`` and ``joint_servo_kernel`` (``servo_calls``)."""
 
     def compute_outputs(self, t, u):
         x, theta_ref = np.ascontiguousarray(u["x"], dtype=float), np.ascontiguousarray(u["theta_ref"], dtype=float)
@@ -189,5 +188,6 @@ class JointControl(Block):
                 f"got shapes {x.shape} and {theta_ref.shape}"
             )
         tau = np.empty(n_joints)
-        self._servo_kernel(x, theta_ref, self._servo, *self._law, tau)
+        compiled = self._compiled
+        compiled.calls[0](x, theta_ref, compiled.work, *self._law, tau)
         return {"tau": tau}

@@ -40,15 +40,13 @@ import numpy as np
 from cosim.block import Signals, as_signal
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
-from components.usm.compiled import entry_point
+from components.usm.compiled import CompiledCalls, entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
 from components.usm.rk4 import normalize_quaternion, plant_model_work, plant_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics", "current_I")
-COMPILED = ("_plant", "_step_kernel", "_derivative_kernel", "_outputs_kernel", "_stepped")
-"""The attributes ``_compile`` makes, which do not pickle (made again when unpickled)."""
 
 
 class SnakeModel(ContinuousBlock):
@@ -192,25 +190,11 @@ class SnakeModel(ContinuousBlock):
         self.P = P
         self._compile()
 
-    # ----- the compiled calls ----------------------------------------------------------------
     def _compile(self) -> None:
-        """The kernels' entry points for the argument types passed below (``components.usm.compiled``)
-        and the block's own model and work arrays (``rk4.plant_model_work``)."""
-        P, model = self.P, self.P.arrays
-        x, u, tau, out = np.zeros(P.n_state), np.zeros(P.n_thrusters), np.zeros(P.n_joints), np.empty(P.n_state + 13)
-        self._plant = plant_model_work(model)
-        self._step_kernel = entry_point(plant_step_kernel, x, u, tau, 0.001, 1, self._plant, out)
-        self._derivative_kernel = entry_point(state_derivative_kernel, x, u, tau, model, x)
-        self._outputs_kernel = entry_point(plant_outputs_kernel, model.lengths, model.axes, x, out)
+        self._compiled = CompiledCalls(plant_calls, self.P.arrays)
+        """The block's ``ModelWork`` and kernels (``plant_calls``)."""
         self._stepped: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
         """(x, output buffer of x) of the last compiled step (``rk4_step``), for ``outputs``."""
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k not in COMPILED}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._compile()
 
     # ----- the model -------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -238,7 +222,7 @@ class SnakeModel(ContinuousBlock):
     def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
         x = np.ascontiguousarray(x, dtype=float)
         x_dot = np.empty_like(x)
-        self._derivative_kernel(x, *self._actuation(u), self.P.arrays, x_dot)
+        self._compiled.calls[1](x, *self._actuation(u), self.P.arrays, x_dot)
         return x_dot
 
     def project_state(self, x: np.ndarray) -> np.ndarray:
@@ -250,8 +234,9 @@ class SnakeModel(ContinuousBlock):
         """The framework's RK4 in one compiled call (``components.usm.rk4``), bit for bit. The same call
         evaluates the outputs of the new state, for ``outputs``."""
         out = np.empty(x.shape[0] + 13)
-        x_next = self._step_kernel(
-            np.ascontiguousarray(x, dtype=float), *self._actuation(u), float(h), int(substeps), self._plant, out
+        compiled = self._compiled
+        x_next = compiled.calls[0](
+            np.ascontiguousarray(x, dtype=float), *self._actuation(u), float(h), int(substeps), compiled.work, out
         )
         self._stepped = (x_next, out)
         return x_next
@@ -263,5 +248,19 @@ class SnakeModel(ContinuousBlock):
         if x is not stepped_x:
             A = self.P.arrays
             out = np.empty(x.shape[0] + 13)
-            self._outputs_kernel(A.lengths, A.axes, np.ascontiguousarray(x, dtype=float), out)
+            self._compiled.calls[2](A.lengths, A.axes, np.ascontiguousarray(x, dtype=float), out)
         return {name: out[part] for name, part in self._output_parts}
+
+
+def plant_calls(model) -> tuple:
+    """A plant block's ``ModelWork`` for ``model`` (``rk4.plant_model_work``) and its kernels' entry points
+    for the argument types the block passes (``components.usm.compiled``): (step with outputs,
+    derivative, outputs)."""
+    n, m = model.lengths.shape[0], model.thruster_link.shape[0]
+    x, u, tau, out = np.zeros(2 * n + 11), np.zeros(m), np.zeros(n - 1), np.empty(2 * n + 24)
+    work = plant_model_work(model)
+    return work, (
+        entry_point(plant_step_kernel, x, u, tau, 0.001, 1, work, out),
+        entry_point(state_derivative_kernel, x, u, tau, model, x),
+        entry_point(plant_outputs_kernel, model.lengths, model.axes, x, out),
+    )

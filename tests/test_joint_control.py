@@ -170,10 +170,17 @@ def test_a_pickled_servo_and_a_servo_with_a_new_model_compute_with_their_own_mod
     x, theta_ref = random_state(5)
     block = JointControl.for_mode(1)
     copy = pickle.loads(pickle.dumps(block))
-    assert copy._servo is not block._servo
+    assert copy._compiled.work is not block._compiled.work and copy._compiled == block._compiled
     np.testing.assert_array_equal(torque(copy, x, theta_ref), torque(block, x, theta_ref))
     block.set_parameter("variant", "heavy")
     np.testing.assert_array_equal(
         torque(block, x, theta_ref), torque(JointControl.for_mode(1, variant="heavy"), x, theta_ref)
     )
     assert not np.array_equal(torque(block, x, theta_ref), torque(copy, x, theta_ref))
+
+
+def test_a_zero_plant_state_gives_nan_torques_not_an_exception():
+    """Before the first plant outputs arrive an FMU master (libcosim) feeds zeros: q / |q| is then NaN,
+    as numpy's division gives, and the master's NaN check names the block (no ZeroDivisionError)."""
+    tau = torque(JointControl.for_mode(1), np.zeros(29), np.zeros(8))
+    assert np.isnan(tau).all()

@@ -299,7 +299,7 @@ def test_a_pickled_plant_continues_bit_for_bit():
     block = moving_start()
     run(block, 0.01, u=thrust, tau=torques)
     copy = pickle.loads(pickle.dumps(block))
-    assert copy._plant is not block._plant
+    assert copy._compiled.work is not block._compiled.work and copy._compiled == block._compiled
     outputs = run(block, 0.01, u=thrust, tau=torques)
     outputs_of_copy = run(copy, 0.01, u=thrust, tau=torques)
     assert np.array_equal(copy.x, block.x)

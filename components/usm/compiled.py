@@ -4,13 +4,14 @@ A call of a numba dispatcher first types every argument and looks up the machine
 about 0.1 us per array argument, 1-3 us for a kernel of a dozen arrays or a ``LinkModel`` (a named tuple
 is typed field by field, in Python). A block that calls the same kernel with the same argument types
 at every step resolves the machine code once (``entry_point``) and calls it directly, passing its model
-and work arrays as one ``ModelWork``. Neither pickles: such a block makes them again when unpickled.
+and work arrays as one ``ModelWork``; ``CompiledCalls`` holds both for a block.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable
 
+import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
@@ -36,7 +37,33 @@ class ModelWork(structref.StructRefProxy):
     argument of a compiled call: unboxed in about 0.1 us, where the model's dozen arrays take about
     1.2 us. Made by a compiled constructor (``rk4.plant_model_work``, ``joint_control.servo_model_work``)
     and held by one block, whose kernels overwrite the work arrays at every call: never share one.
-    Not picklable: a block drops it when pickled and makes a new one when unpickled."""
+    Not picklable (``CompiledCalls`` makes a new one when unpickled)."""
 
 
 structref.define_proxy(ModelWork, ModelWorkType, ["model", "work"])
+
+
+class CompiledCalls:
+    """A block's compiled calls for one ``LinkModel``: ``setup(model)`` returns the block's ``ModelWork``
+    (``work``) and a tuple of entry points (``calls``). Pickles (and copies) as ``setup`` and ``model``,
+    making new ones when unpickled (neither pickles), and equals another made by the same ``setup`` for
+    an equal model (the work arrays are scratch), so a block rebuilt from its arguments is the same
+    block (the SSP and FMU export check that)."""
+
+    __slots__ = ("setup", "model", "work", "calls")
+
+    def __init__(self, setup: Callable, model) -> None:
+        self.setup, self.model = setup, model
+        self.work, self.calls = setup(model)
+
+    def __reduce__(self):
+        return (CompiledCalls, (self.setup, self.model))
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            type(other) is CompiledCalls
+            and self.setup is other.setup
+            and all(np.array_equal(a, b) for a, b in zip(self.model, other.model))
+        )
+
+    __hash__ = None

@@ -411,7 +411,7 @@ def state_derivative_kernel(x, u, tau, model, x_dot):
     state_derivative_into(x, u, tau, model, derivative_work(model.lengths.shape[0]), x_dot)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # q / |q| of a zero q: NaN, as the array division gave
 def state_derivative_into(x, u, tau, model, work, x_dot):
     """x_dot for x = [p_1_I (3), q (4), theta (n-1), nu_1 (6), theta_dot (n-1)]:
     p_1_I' = R(q) v_1, q' = T_q(q) omega_1 (4.13), theta' = theta_dot, and zeta' from (4.14b), with the
@@ -458,7 +458,7 @@ def joint_hydrostatics_kernel(x, model, g_theta_out):
     joint_hydrostatics_into(x, model, derivative_work(model.lengths.shape[0]), g_theta_out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # q / |q| of a zero q: NaN, as the array division gave
 def joint_hydrostatics_into(x, model, work, g_theta_out):
     """g_theta = g(q, theta)[6:] (4.21) [N m] of the ``model`` (a ``LinkModel``) straight from the plant
     state x (the joint servo's compensation term, 5.15), with q normalised as in
