@@ -20,9 +20,9 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 # caches the machine code in __pycache__ beside its source: build that cache once here, so that the
 # first run starts in about a second. numba checks only a kernel's own file, not the files of the
 # kernels it calls, so the whole cache is rebuilt whenever a file with kernels changes.
-KERNEL_SOURCES := $(shell grep -rl --include='*.py' '@njit' components)
+KERNEL_SOURCES := $(shell grep -rl --include='*.py' '@njit' components cosim)
 $(VENV)/.kernels: $(VENV)/.installed $(KERNEL_SOURCES)
-	find components -name '*.nbi' -delete -o -name '*.nbc' -delete
+	find components cosim -name '*.nbi' -delete -o -name '*.nbc' -delete
 	$(BIN)/python -m components.warmup
 	touch $@
 

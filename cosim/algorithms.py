@@ -62,11 +62,11 @@ import numpy as np
 from cosim.block import has_state, snapshot
 from cosim.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation
+from cosim.finite import FiniteCheck
 from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.loops import LoopSolver
 from cosim.schedule import (
     DueTable,
-    FiniteCheck,
     LoopCall,
     OutputCall,
     block_failure,
@@ -278,7 +278,7 @@ class Master:
     def all_finite(self, k: int | None = None) -> bool:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None
-        (``cosim.schedule.FiniteCheck``)."""
+        (``cosim.finite.FiniteCheck``)."""
         return self.finite_check_due.due(k or 0)()
 
     def first_nonfinite(self) -> str | None:

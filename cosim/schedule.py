@@ -11,7 +11,6 @@ order these run per step, and when blocks are stepped, is the algorithm's job
 from __future__ import annotations
 
 import math
-import operator
 from typing import Any, Callable
 
 import numpy as np
@@ -70,32 +69,6 @@ class DueTable:
         if entries is None:
             entries = self._due_by_phase[phase] = self._due_at(k)
         return entries
-
-
-class FiniteCheck:
-    """Whether the real outputs ``names`` hold no NaN or Inf in ``values`` (name -> latest float64
-    array) at the time of the call. One check over the outputs side by side, copied into a buffer
-    made once: the dot product of a vector with itself is finite unless an element is NaN or Inf
-    (or so large that its square overflows, when the exact check decides); a lone scalar is checked
-    as a float."""
-
-    __slots__ = ("names", "_values", "_take", "_buffer")
-
-    def __init__(self, names: list[str], values: dict[str, np.ndarray]):
-        self.names, self._values = names, values
-        self._take = operator.itemgetter(*names) if len(names) > 1 else None
-        self._buffer = np.empty(sum(values[n].size for n in names))
-
-    def __call__(self) -> bool:
-        if self._take is None:
-            if not self.names:
-                return True
-            v = self._values[self.names[0]]
-            if v.size == 1:
-                return math.isfinite(v[0])
-        else:
-            v = np.concatenate(self._take(self._values), out=self._buffer)
-        return math.isfinite(np.dot(v, v)) or bool(np.isfinite(v).all())
 
 
 def block_failure(exc: Exception, block: str, call: str, t: float) -> SimulationError:

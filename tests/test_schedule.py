@@ -9,7 +9,8 @@ from cosim.algorithms import GaussSeidel, Jacobi, create_master
 from cosim.library import Constant, Gain, UnitDelay
 import numpy as np
 
-from cosim.schedule import DueTable, FiniteCheck, steps_per_sample
+from cosim.finite import CHUNK, FiniteCheck
+from cosim.schedule import DueTable, steps_per_sample
 
 
 def test_due_table_lists_the_entries_whose_steps_per_sample_divide_k_in_their_order():
@@ -51,6 +52,27 @@ def test_finite_check_finds_a_nan_or_inf_in_any_output_and_reads_the_latest_valu
     values[names[0]] = np.full(values[names[0]].size, 1e200)  # finite, but its square overflows
     assert check()
     assert FiniteCheck([], values)()
+
+
+def test_finite_check_covers_more_outputs_than_one_compiled_call_takes():
+    values = {f"y{i}": np.full(i % 4 + 1, float(i)) for i in range(2 * CHUNK + 3)}
+    check = FiniteCheck(list(values), values)
+    assert check()
+    for name in ("y0", f"y{CHUNK}", f"y{2 * CHUNK + 2}"):  # first, second and last chunk
+        kept, values[name] = values[name], np.append(values[name][:-1], np.nan)
+        assert not check(), name
+        values[name] = kept
+
+
+def test_finite_check_takes_arrays_the_compiled_call_does_not_fit():
+    strided = np.arange(6.0)[::2]  # not contiguous
+    values = {"a": np.ones(2), "s": strided, "f": np.ones(3, dtype=np.float32)}
+    check = FiniteCheck(["a", "s", "f"], values)
+    assert check()
+    values["s"] = np.array([0.0, np.inf, 1.0, 2.0])[::2]
+    assert check()  # the Inf is not in the view
+    values["f"] = np.array([1.0, np.nan], dtype=np.float32)
+    assert not check()
 
 
 def diagram(period: float | None = 0.3) -> Diagram:
