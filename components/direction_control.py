@@ -18,11 +18,12 @@ attitude error of the end-effector, and joint references shaping the body into a
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.attitude.error_geometry import pd_command, reduced_attitude_error
-from components.usm.kinematics import base_rotation
+from components.attitude.error_geometry import pd_command_kernel, reduced_attitude_error_kernel
+from components.orientation import rotation_of_quaternion
 
 SHAPES = ("uniform", "linear", "exponential", "front-straight", "vector")
 
@@ -78,28 +79,40 @@ def base_angle_limit(factors: np.ndarray, theta_max: float) -> float:
     return float(min(np.pi / np.sum(factors), theta_max))
 
 
-ALTERNATING = (slice(0, None, 2), slice(1, None, 2))
-"""(z-joints, y-joints) of SPEC 1: odd joints (index 0, 2, ..) z, even joints (1, 3, ..) y."""
+def alternating_joints(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(z-joint indices, y-joint indices) of SPEC 1 for 2m joints: odd joints (index 0, 2, ..) z,
+    even joints (1, 3, ..) y."""
+    return np.arange(0, 2 * m, 2), np.arange(1, 2 * m, 2)
 
 
-def joint_references(base_angles: np.ndarray, factors: np.ndarray, limit: float, joints=ALTERNATING) -> np.ndarray:
-    """theta* (5.10)-(5.11) for the 2m joints, from ``base_angles = [theta_y0, theta_z0]`` [rad]:
-    the k-th z-joint from the tail gets g(k) sat(theta_z0), the k-th y-joint g(k) sat(theta_y0);
-    ``joints`` = (z-joint indices, y-joint indices), from ``joints_of_each_axis``."""
-    theta_y0, theta_z0 = (min(max(float(angle), -limit), limit) for angle in base_angles)
+@njit(cache=True)
+def fill_joint_references(theta_y0, theta_z0, factors, limit, z_joints, y_joints, theta_ref):
+    """theta* (5.10)-(5.11) into ``theta_ref`` (2m) [rad]: the k-th z-joint from the tail gets
+    g(k) sat(theta_z0), the k-th y-joint g(k) sat(theta_y0), sat clipping to +-``limit``."""
+    sat_y = min(max(theta_y0, -limit), limit)
+    sat_z = min(max(theta_z0, -limit), limit)
+    for k in range(factors.shape[0]):
+        theta_ref[z_joints[k]] = factors[k] * sat_z
+        theta_ref[y_joints[k]] = factors[k] * sat_y
+
+
+def joint_references(base_angles: np.ndarray, factors: np.ndarray, limit: float, joints=None) -> np.ndarray:
+    """theta* (5.10)-(5.11) for the 2m joints, from ``base_angles = [theta_y0, theta_z0]`` [rad]
+    (``fill_joint_references``); ``joints`` = (z-joint indices, y-joint indices), from
+    ``joints_of_each_axis`` (None: alternating, SPEC 1)."""
+    z_joints, y_joints = alternating_joints(factors.size) if joints is None else joints
     theta_ref = np.empty(2 * factors.size)
-    z_joints, y_joints = joints
-    theta_ref[z_joints] = factors * theta_z0
-    theta_ref[y_joints] = factors * theta_y0
+    theta_y0, theta_z0 = base_angles
+    fill_joint_references(float(theta_y0), float(theta_z0), factors, float(limit), z_joints, y_joints, theta_ref)
     return theta_ref
 
 
-def joints_of_each_axis(joint_axes: str, m: int) -> tuple[np.ndarray | slice, np.ndarray | slice]:
+def joints_of_each_axis(joint_axes: str, m: int) -> tuple[np.ndarray, np.ndarray]:
     """(z-joint indices, y-joint indices), tail to head, of the 2m joints named by ``joint_axes``
     ("" = alternating z, y from joint 1); ``ValueError`` naming joint_axes unless it has 2m letters,
     m of them z and m y (the shapes (5.10) pair the k-th z-joint with the k-th y-joint)."""
     if joint_axes == "":
-        return ALTERNATING
+        return alternating_joints(m)
     axes = np.array(list(str(joint_axes)))
     z_joints, y_joints = np.flatnonzero(axes == "z"), np.flatnonzero(axes == "y")
     if axes.size != 2 * m or z_joints.size != m or y_joints.size != m:
@@ -107,20 +120,38 @@ def joints_of_each_axis(joint_axes: str, m: int) -> tuple[np.ndarray | slice, np
     return z_joints, y_joints
 
 
-def base_angles(
-    R_I_e: np.ndarray,
-    omega_e: np.ndarray,
-    x_ref_I: np.ndarray,
-    omega_ref_e: np.ndarray,
-    alpha_ref_e: np.ndarray,
-    k_P: float,
-    k_D: float,
-) -> tuple[np.ndarray, float]:
+@njit(cache=True)
+def base_angles(R_I_e, omega_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D):
     """([theta_y0, theta_z0] (5.9) [rad], phi [rad]) from the end-effector orientation R_I_e and
-    angular velocity omega_e [rad/s, frame e] and the guidance outputs (frame e where named _e)."""
-    error = reduced_attitude_error(R_I_e.T @ x_ref_I)
-    command_e = pd_command(error, omega_e, omega_ref_e, k_P, k_D) + error.R_tilde @ alpha_ref_e
-    return command_e[1:3].copy(), error.phi
+    angular velocity omega_e [rad/s, frame e] and the guidance outputs (frame e where named _e):
+    ``H'(pd_command + R_tilde alpha_ref_e)`` with the error geometry of ``x_ref_e = R_I_e' x_ref_I``."""
+    x_ref_e = np.empty(3)
+    for a in range(3):
+        x_ref_e[a] = R_I_e[0, a] * x_ref_I[0] + R_I_e[1, a] * x_ref_I[1] + R_I_e[2, a] * x_ref_I[2]
+    phi, R_tilde, axis_scaled, _ = reduced_attitude_error_kernel(x_ref_e)
+    command_e = pd_command_kernel(R_tilde, axis_scaled, omega_e, omega_ref_e, k_P, k_D)
+    angles = np.empty(2)
+    for a in range(2):
+        r = R_tilde[a + 1]
+        angles[a] = command_e[a + 1] + (r[0] * alpha_ref_e[0] + r[1] * alpha_ref_e[1] + r[2] * alpha_ref_e[2])
+    return angles, phi
+
+
+@njit(cache=True)
+def direction_control_kernel(q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, factors, limit, joints, out):
+    """The block's outputs into ``out`` = [theta_ref (2m), base_angles (2), phi] [rad]: (5.9) from the
+    end-effector quaternion q_e and twist nu_e (angular part, frame e), then (5.10)-(5.11) with the
+    shape ``factors`` g(k), the saturation ``limit`` theta_0,max and ``joints`` (2, m) = (z-joint
+    indices, y-joint indices)."""
+    omega_e = np.empty(3)
+    for a in range(3):
+        omega_e[a] = nu_e[3 + a]
+    angles, phi = base_angles(rotation_of_quaternion(q_e), omega_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D)
+    n = 2 * factors.shape[0]
+    fill_joint_references(angles[0], angles[1], factors, limit, joints[0], joints[1], out)
+    out[n] = angles[0]
+    out[n + 1] = angles[1]
+    out[n + 2] = phi
 
 
 class DirectionControl(Block):
@@ -197,7 +228,7 @@ class DirectionControl(Block):
             if p("shape") != "vector" and np.size(p("shape_vector")) > 0:
                 raise ValueError(f"shape_vector: is given, but the shape is {p('shape')!r}, not 'vector'")
             self.factors = shape_factors(p("shape"), m, p("alpha"), p("slope"), p("shape_vector"))
-            self.joints = joints_of_each_axis(p("joint_axes"), m)
+            self.joints = np.array(joints_of_each_axis(p("joint_axes"), m))
         except ValueError as exc:
             raise BlockError(f"block '{self.name}' parameter {exc}") from None
         if not (0.0 < p("theta_max") <= np.pi):
@@ -206,20 +237,23 @@ class DirectionControl(Block):
             if not (np.isfinite(p(gain)) and p(gain) >= 0.0):
                 raise BlockError(f"block '{self.name}': {gain} must be a finite gain >= 0, got {p(gain)!r}")
         self.limit = base_angle_limit(self.factors, p("theta_max"))
+        self.gains = (p("k_P"), p("k_D"))
 
     def compute_outputs(self, t, u):
-        R_I_e = base_rotation(u["q_e"])
-        angles, phi = base_angles(
-            R_I_e,
-            u["nu_e"][3:],
+        n = self.factors.size * 2
+        out = np.empty(n + 3)
+        k_P, k_D = self.gains
+        direction_control_kernel(
+            u["q_e"],
+            u["nu_e"],
             u["x_ref_I"],
             u["omega_ref_e"],
             u["alpha_ref_e"],
-            self.parameter("k_P"),
-            self.parameter("k_D"),
+            k_P,
+            k_D,
+            self.factors,
+            self.limit,
+            self.joints,
+            out,
         )
-        return {
-            "theta_ref": joint_references(angles, self.factors, self.limit, self.joints),
-            "base_angles": angles,
-            "phi": np.array([phi]),
-        }
+        return {"theta_ref": out[:n], "base_angles": out[n : n + 2], "phi": out[n + 2 :]}

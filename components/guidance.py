@@ -44,9 +44,11 @@ from typing import Any, Mapping, NamedTuple
 import math
 
 import numpy as np
+from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
+from components.orientation import rotation_of_quaternion
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
 from components.usm.kinematics import base_rotation
 from components.usm.so3 import cross
@@ -81,20 +83,57 @@ E1 = np.array([1.0, 0.0, 0.0])
 NO_BIAS = np.zeros(3)
 
 
+@njit(cache=True)
+def direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out):
+    """(5.2)-(5.8) into ``out[0:15]`` = [x_ref_I, x_ref_dot_I, x_ref_ddot_I, omega_ref_e, alpha_ref_e]
+    (the fields of ``ReferenceDirection``) from ``mu`` [m/s] (frame I) and its first two time
+    derivatives, for the end-effector orientation R_I_e."""
+    mu_norm = math.sqrt(mu[0] * mu[0] + mu[1] * mu[1] + mu[2] * mu[2])
+    inv_norm_dot = -(mu[0] * mu_dot[0] + mu[1] * mu_dot[1] + mu[2] * mu_dot[2]) / mu_norm**3  # (5.8)
+    x_ref_I, x_dot, x_ddot = np.empty(3), np.empty(3), np.empty(3)
+    for a in range(3):
+        x_ref_I[a] = mu[a] / mu_norm  # (5.2)
+        x_dot[a] = mu_dot[a] / mu_norm  # (5.4)
+        x_ddot[a] = 2.0 * inv_norm_dot * mu_dot[a] + mu_ddot[a] / mu_norm  # (5.7)
+    along_dot = x_ref_I[0] * x_dot[0] + x_ref_I[1] * x_dot[1] + x_ref_I[2] * x_dot[2]
+    along_ddot = x_ref_I[0] * x_ddot[0] + x_ref_I[1] * x_ddot[1] + x_ref_I[2] * x_ddot[2]
+    turn_I = cross(x_ref_I, x_dot)  # (5.5) in frame I
+    alpha_I = cross(x_ref_I, x_ddot)
+    for a in range(3):
+        out[a] = x_ref_I[a]
+        out[3 + a] = x_dot[a] - along_dot * x_ref_I[a]  # (I - x_ref x_ref') x_dot
+        out[6 + a] = x_ddot[a] - along_ddot * x_ref_I[a]
+        out[9 + a] = R_I_e[0, a] * turn_I[0] + R_I_e[1, a] * turn_I[1] + R_I_e[2, a] * turn_I[2]
+        out[12 + a] = R_I_e[0, a] * alpha_I[0] + R_I_e[1, a] * alpha_I[1] + R_I_e[2, a] * alpha_I[2]
+
+
 def direction_derivatives(
     mu: np.ndarray, mu_dot: np.ndarray, mu_ddot: np.ndarray, R_I_e: np.ndarray
 ) -> ReferenceDirection:
     """(5.2)-(5.8): the reference direction and its derivatives from ``mu`` [m/s] (frame I) and its
-    first two time derivatives, for the end-effector orientation R_I_e."""
-    mu_norm = math.sqrt(mu @ mu)
-    x_ref_I = mu / mu_norm
-    inv_norm_dot = -(mu @ mu_dot) / mu_norm**3  # (5.8)
-    x_dot = mu_dot / mu_norm  # (5.4)
-    x_ddot = 2.0 * inv_norm_dot * mu_dot + mu_ddot / mu_norm  # (5.7)
-    perpendicular = np.eye(3) - np.outer(x_ref_I, x_ref_I)
-    omega_ref_e = R_I_e.T @ cross(x_ref_I, x_dot)  # (5.5)
-    alpha_ref_e = R_I_e.T @ cross(x_ref_I, x_ddot)
-    return ReferenceDirection(x_ref_I, perpendicular @ x_dot, perpendicular @ x_ddot, omega_ref_e, alpha_ref_e)
+    first two time derivatives, for the end-effector orientation R_I_e (``direction_derivatives_kernel``)."""
+    out = np.empty(15)
+    direction_derivatives_kernel(mu, mu_dot, mu_ddot, np.ascontiguousarray(R_I_e, dtype=float), out)
+    return ReferenceDirection(*out.reshape(5, 3))
+
+
+@njit(cache=True)
+def x_axis_reference_kernel(p_e_I, R_I_e, nu_e, v_e_dot, u_d, K_diag, e_bias_p, out):
+    """(5.1)-(5.8) for the x-axis path into ``out[0:15]`` (``direction_derivatives_kernel``); the
+    arguments as ``reference_direction``'s."""
+    omega_x_v = cross(nu_e[3:6], nu_e[0:3])
+    mu, mu_dot, mu_ddot = np.empty(3), np.empty(3), np.empty(3)
+    for a in range(3):
+        p_dot = R_I_e[a, 0] * nu_e[0] + R_I_e[a, 1] * nu_e[1] + R_I_e[a, 2] * nu_e[2]  # R_I_e v_e
+        p_ddot = (  # R_I_e (omega_e x v_e + v_e_dot), (5.7) with the sign erratum fixed
+            R_I_e[a, 0] * (omega_x_v[0] + v_e_dot[0])
+            + R_I_e[a, 1] * (omega_x_v[1] + v_e_dot[1])
+            + R_I_e[a, 2] * (omega_x_v[2] + v_e_dot[2])
+        )
+        mu[a] = (u_d if a == 0 else 0.0) - K_diag[a] * (p_e_I[a] + e_bias_p[a])  # (5.1)
+        mu_dot[a] = -K_diag[a] * p_dot
+        mu_ddot[a] = -K_diag[a] * p_ddot
+    direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out)
 
 
 def reference_direction(
@@ -109,12 +148,37 @@ def reference_direction(
     """(5.1)-(5.8) for the x-axis path from the end-effector position p_e_I [m], orientation R_I_e,
     twist nu_e = [v_e; omega_e] [m/s, rad/s] and acceleration v_e_dot [m/s^2] (both in frame e),
     the desired surge u_d [m/s], the gains diag(K) [1/s] and the bias e_bias_p [m] added to the
-    error (zero: the thesis's law)."""
-    v_e, omega_e = nu_e[:3], nu_e[3:]
-    mu = u_d * E1 - K_diag * (p_e_I + e_bias_p)
-    mu_dot = -K_diag * (R_I_e @ v_e)
-    mu_ddot = -K_diag * (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
-    return direction_derivatives(mu, mu_dot, mu_ddot, R_I_e)
+    error (zero: the thesis's law). ``x_axis_reference_kernel``."""
+    out = np.empty(15)
+    arrays = (np.ascontiguousarray(a, dtype=float) for a in (p_e_I, R_I_e, nu_e, v_e_dot, K_diag, e_bias_p))
+    p_e_I, R_I_e, nu_e, v_e_dot, K_diag, e_bias_p = arrays
+    x_axis_reference_kernel(p_e_I, R_I_e, nu_e, v_e_dot, float(u_d), K_diag, e_bias_p, out)
+    return ReferenceDirection(*out.reshape(5, 3))
+
+
+@njit(cache=True)
+def velocity_derivative(v_e, v_e_prev, t, t_prev, has_prev):
+    """Backward difference (v_e(t) - v_e(t_prev)) / (t - t_prev) [m/s^2] of the first 3 values of
+    ``v_e`` (a twist's linear part); 0 without a previous sample (``has_prev`` 0) or for t <= t_prev."""
+    v_e_dot = np.zeros(3)
+    if has_prev and t > t_prev:
+        for a in range(3):
+            v_e_dot[a] = (v_e[a] - v_e_prev[a]) / (t - t_prev)
+    return v_e_dot
+
+
+@njit(cache=True)
+def x_axis_guidance_kernel(p_e_I, q_e, nu_e, e_bias_p, v_e_prev, t, t_prev, has_prev, u_d, K_diag, out):
+    """The outputs of ``Guidance`` on the x-axis into ``out`` (22) = [x_ref_I, x_ref_dot_I, x_ref_ddot_I,
+    omega_ref_e, alpha_ref_e, v_e_dot, e_p, s]: ``x_axis_reference_kernel`` with the orientation of
+    the quaternion q_e and the backward difference of v_e (``velocity_derivative``); e_p = p_e_I and
+    s = its x [m]."""
+    v_e_dot = velocity_derivative(nu_e, v_e_prev, t, t_prev, has_prev)
+    x_axis_reference_kernel(p_e_I, rotation_of_quaternion(q_e), nu_e, v_e_dot, u_d, K_diag, e_bias_p, out)
+    for a in range(3):
+        out[15 + a] = v_e_dot[a]
+        out[18 + a] = p_e_I[a]
+    out[21] = p_e_I[0]
 
 
 class PathError(NamedTuple):
@@ -244,6 +308,7 @@ class Guidance(Block):
             self.K_diag = cross_track_gains(self.parameter("k_e"))
         except ValueError as exc:
             raise BlockError(f"block '{self.name}' parameter {exc}") from None
+        self.u_d = float(u_d)
 
     def initialize(self, t0: float) -> None:
         self.v_e_prev = np.zeros(3)
@@ -251,12 +316,6 @@ class Guidance(Block):
         self.has_prev = 0
         if not isinstance(self.path, StraightLine):
             self.segment, self.s, self.has_path = 0, 0.0, 0
-
-    def velocity_derivative(self, t: float, v_e: np.ndarray) -> np.ndarray:
-        """Backward difference (v_e(t) - v_e(t_prev)) / (t - t_prev) [m/s^2]; 0 without a previous sample."""
-        if not self.has_prev or t <= self.t_prev:
-            return np.zeros(3)
-        return (v_e - self.v_e_prev) / (t - self.t_prev)
 
     def path_position(self, p_e_I: np.ndarray) -> tuple[int, float]:
         """(segment, s [m]) the path point of this sample: the stored ones, a waypoint switch applied,
@@ -272,29 +331,49 @@ class Guidance(Block):
         return self.path.point(s), self.path.along_track_gain
 
     def compute_outputs(self, t, u):
-        R_I_e = base_rotation(u["q_e"])
-        v_e_dot = self.velocity_derivative(t, u["nu_e"][:3])
+        t, t_prev, has_prev = float(t), float(self.t_prev), int(self.has_prev)
         if isinstance(self.path, StraightLine):
-            e_bias_p = u.get("e_bias_p", NO_BIAS)
-            ref = reference_direction(u["p_e"], R_I_e, u["nu_e"], v_e_dot, self.parameter("u_d"), self.K_diag, e_bias_p)
-            e_p, s = u["p_e"].copy(), u["p_e"][0]
-        else:
-            segment, s = self.path_position(u["p_e"])
-            point, k_s = self.path_point(segment, s)
-            ref, error = path_reference_direction(
-                point,
-                k_s,
+            out = np.empty(22)
+            x_axis_guidance_kernel(
                 u["p_e"],
-                R_I_e,
+                u["q_e"],
                 u["nu_e"],
-                v_e_dot,
-                self.parameter("u_d"),
-                self.K_diag,
                 u.get("e_bias_p", NO_BIAS),
+                self.v_e_prev,
+                t,
+                t_prev,
+                has_prev,
+                self.u_d,
+                self.K_diag,
+                out,
             )
-            e_p = error.e_p
-            if k_s is None:
-                s = self.path.starts_s[segment] + e_p[0]
+            return {
+                "x_ref_I": out[0:3],
+                "x_ref_dot_I": out[3:6],
+                "x_ref_ddot_I": out[6:9],
+                "omega_ref_e": out[9:12],
+                "alpha_ref_e": out[12:15],
+                "v_e_dot": out[15:18],
+                "e_p": out[18:21],
+                "s": out[21:22],
+            }
+        v_e_dot = velocity_derivative(u["nu_e"], self.v_e_prev, t, t_prev, has_prev)
+        segment, s = self.path_position(u["p_e"])
+        point, k_s = self.path_point(segment, s)
+        ref, error = path_reference_direction(
+            point,
+            k_s,
+            u["p_e"],
+            base_rotation(u["q_e"]),
+            u["nu_e"],
+            v_e_dot,
+            self.u_d,
+            self.K_diag,
+            u.get("e_bias_p", NO_BIAS),
+        )
+        e_p = error.e_p
+        if k_s is None:
+            s = self.path.starts_s[segment] + e_p[0]
         return {**{k: v.copy() for k, v in ref._asdict().items()}, "v_e_dot": v_e_dot, "e_p": e_p, "s": np.array([s])}
 
     def do_step(self, t, h, u):

@@ -49,6 +49,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
@@ -56,7 +57,7 @@ from components.direction_control import base_angles
 from components.joint_control import controller_model
 from components.usm.centre_of_mass import POINTS, locked_matrices_about
 from components.usm.dynamics import actuation_matrix, mass_matrix
-from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
+from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist, end_effector_twist_kernel
 from components.usm.params import UsmParams
 
 FRAMES = ("end", "base")
@@ -99,6 +100,34 @@ def damped_allocation(B_nu: np.ndarray, tau_c: np.ndarray, lam: float) -> np.nda
     return B_nu.T @ np.linalg.solve(G, tau_c)
 
 
+@njit(cache=True)
+def controlled_velocity_kernel(lengths, axes, x, of_base):
+    """v_e (frame e, (4.28)) or, with ``of_base``, v_1 (frame 1, the linear part of nu_1) [m/s] of
+    the plant state x = [p_1_I, q, theta, nu_1, theta_dot] of the chain ``lengths``, ``axes``."""
+    n_joints = lengths.shape[0] - 1
+    zeta = x[7 + n_joints :].copy()
+    if of_base:
+        return zeta[:3].copy()
+    return end_effector_twist_kernel(lengths, axes, x[7 : 7 + n_joints].copy(), zeta)[:3].copy()
+
+
+@njit(cache=True)
+def surge_speed(lengths, axes, x, of_base):
+    """u [m/s], the surge of the controlled velocity (``controlled_velocity_kernel``)."""
+    return controlled_velocity_kernel(lengths, axes, x, of_base)[0]
+
+
+@njit(cache=True)
+def surge_control_kernel(lengths, axes, x, of_base, mask, k_u_P, k_u_I, u_d, integral, out):
+    """The surge PI (5.16) into ``out`` = [u (one per thruster) [N], surge u [m/s]]:
+    ``-k_u,P (u - u_d) - k_u,I integral`` on the thrusters where ``mask`` is True, 0 on the others."""
+    surge = surge_speed(lengths, axes, x, of_base)
+    force = -k_u_P * (surge - u_d) - k_u_I * integral
+    for i in range(mask.shape[0]):
+        out[i] = force if mask[i] else 0.0
+    out[mask.shape[0]] = surge
+
+
 class SurgeFeedback(Block):
     """What the surge PI and the allocation share: the controller's model, the chosen velocity
     (end-effector or base) and the integral of the surge error ``int (u - u_d) dt`` [m], advanced
@@ -128,20 +157,19 @@ class SurgeFeedback(Block):
             raise BlockError(f"block '{self.name}': velocity_of must be 'end' or 'base', got {p('velocity_of')!r}")
         if not np.isfinite(p("u_d")):
             raise BlockError(f"block '{self.name}': u_d must be finite, got {p('u_d')!r}")
+        self.u_d = float(p("u_d"))
+        self.chain = (self.model.arrays.lengths, self.model.arrays.axes, p("velocity_of") == "base")
 
     def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
-        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]."""
-        layout = self.model.state_layout
-        zeta = x[layout.zeta]
-        if self.parameter("velocity_of") == "base":
-            return zeta[:3].copy()  # v_1, the linear part of nu_1
-        return end_effector_twist(self.model, x[layout.theta], zeta)[:3]
+        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]
+        (``controlled_velocity_kernel``)."""
+        return controlled_velocity_kernel(*self.chain[:2], x, self.chain[2])
 
     def initialize(self, t0: float) -> None:
         self.integral = 0.0
 
     def do_step(self, t, h, u):
-        self.integral += (self.controlled_velocity(u["x"])[0] - self.parameter("u_d")) * h
+        self.integral += (surge_speed(*self.chain[:2], u["x"], self.chain[2]) - self.u_d) * h
 
 
 class SurgeControl(SurgeFeedback):
@@ -179,12 +207,15 @@ class SurgeControl(SurgeFeedback):
         self.mask = longitudinal_thrusters(self.model)
         if not self.mask.any():
             raise BlockError(f"block '{self.name}': the model has no longitudinal thruster (direction e1)")
+        self.gains = (self.parameter("k_u_P"), self.parameter("k_u_I"))
 
     def compute_outputs(self, t, u):
-        p = self.parameter
-        surge = self.controlled_velocity(u["x"])[0]
-        force = -p("k_u_P") * (surge - p("u_d")) - p("k_u_I") * self.integral
-        return {"u": np.where(self.mask, force, 0.0), "surge": np.array([surge])}
+        n = self.mask.size
+        out = np.empty(n + 1)
+        lengths, axes, of_base = self.chain
+        k_u_P, k_u_I = self.gains
+        surge_control_kernel(lengths, axes, u["x"], of_base, self.mask, k_u_P, k_u_I, self.u_d, self.integral, out)
+        return {"u": out[:n], "surge": out[n:]}
 
 
 class ThrustAllocation(SurgeFeedback):

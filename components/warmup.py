@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from components.attitude.error_geometry import pd_command, reduced_attitude_error
 from components.direction_control import DirectionControl
 from components.effort import EffortMeter
 from components.guidance import Guidance
@@ -42,6 +43,7 @@ def _plant_state(plant: SnakeModel) -> dict[str, np.ndarray]:
 def _controllers(y: dict[str, np.ndarray]) -> None:
     """One output call (and step) of each controller block, fed with the plant outputs ``y``."""
     x = y["x"]
+    R_I_e = kinematics.base_rotation(y["q_e"])
     guidance = Guidance("guidance")
     guidance.initialize(0.0)
     g = guidance.compute_outputs(0.0, {k: y[k] for k in ("p_e", "q_e", "nu_e")})
@@ -57,6 +59,13 @@ def _controllers(y: dict[str, np.ndarray]) -> None:
         surge.do_step(0.0, 0.01, {"x": x})
     for combination in COMBINATIONS:
         ThrustAllocation.for_combination(combination, "thrusters").compute_outputs(0.0, {"x": x, **references})
+    error = reduced_attitude_error(R_I_e.T @ references["x_ref_I"])  # the fixed joint reference's phi (7.6)
+    pd_command(error, np.ones(3), np.ones(3), 1.0, 1.0)  # the chapter 3 law (3.9)
+    helix = Guidance(
+        "guidance",
+        path={"type": "helix", "radius": 20.0, "pitch": -10.0, "centre": [0.0, 30.0, -7.5], "axis": [0.0, 0.0, 1.0]},
+    )
+    helix.compute_outputs(0.0, {k: y[k] for k in ("p_e", "q_e", "nu_e")})  # the kernels a path shares
     effort = EffortMeter("effort")
     effort.initialize(0.0)
     effort.do_step(0.0, 0.001, {"u": np.full(7, 1.0), "tau": np.full(8, 0.1), "theta_dot": y["theta_dot"]})

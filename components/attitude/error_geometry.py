@@ -18,6 +18,7 @@ from typing import NamedTuple
 import math
 
 import numpy as np
+from numba import njit
 
 from components.usm.so3 import cross, skew
 
@@ -40,30 +41,59 @@ class ReducedAttitudeError(NamedTuple):
     """The reference direction, normalised."""
 
 
-def reduced_attitude_error(x_ref_b: np.ndarray) -> ReducedAttitudeError:
-    """Error angle (3.6), rotation (3.8) and scaled axis of a reference direction ``x_ref_b``.
+@njit(cache=True)
+def reduced_attitude_error_kernel(x_ref_b):
+    """(phi, R_tilde, axis_scaled, x_ref_b normalised): the fields of ``ReducedAttitudeError``, compiled,
+    for callers inside compiled code (``reduced_attitude_error`` is its checked public form).
 
-    ``x_ref_b`` [1] is normalised first; a zero or non-finite vector is an error. The factor
-    (1 - cos phi) / sin^2 phi of (3.8) equals 1 / (1 + cos phi): that form is used for phi < pi/2
-    (no cancellation near 0), the original one for phi >= pi/2 (no cancellation near pi).
+    ``x_ref_b`` [1] (a 3-vector) is normalised first; a zero or non-finite vector raises ``ValueError``.
+    (3.6) phi = atan2(|x_ref_b x e1|, e1' x_ref_b); (3.8) ``R_tilde = I + S + (1 - cos phi) / sin^2 phi
+    S^2`` with ``S = S(x_ref_b x e1)``; the factor equals 1 / (1 + cos phi): that form is used for
+    phi < pi/2 (no cancellation near 0), the original one for phi >= pi/2 (no cancellation near pi).
     """
-    x_ref_b = np.asarray(x_ref_b, dtype=float).reshape(-1)
-    if x_ref_b.shape != (3,):
-        raise ValueError(f"x_ref_b: expected a 3-vector, got shape {x_ref_b.shape}")
-    norm = math.sqrt(x_ref_b @ x_ref_b)
+    norm = math.sqrt(x_ref_b[0] * x_ref_b[0] + x_ref_b[1] * x_ref_b[1] + x_ref_b[2] * x_ref_b[2])
     if not (math.isfinite(norm) and norm > 0.0):
-        raise ValueError(f"x_ref_b must be a finite non-zero direction, got {x_ref_b}")
-    x = x_ref_b / norm
-    cos_phi, x_1, x_2 = float(x[0]), float(x[1]), float(x[2])
-    axis = np.array([0.0, x_2, -x_1])  # x_ref_b x e1
+        raise ValueError("x_ref_b must be a finite non-zero direction")
+    x = np.empty(3)
+    for a in range(3):
+        x[a] = x_ref_b[a] / norm
+    cos_phi, x_1, x_2 = x[0], x[1], x[2]
     sin_phi = math.hypot(x_1, x_2)
     phi = math.atan2(sin_phi, cos_phi)
-    if sin_phi == 0.0:
-        return ReducedAttitudeError(phi, np.eye(3), np.zeros(3), x)
+    R_tilde = np.eye(3)
+    axis_scaled = np.zeros(3)
+    if sin_phi == 0.0:  # Remarks 2 and 3
+        return phi, R_tilde, axis_scaled, x
     factor = 1.0 / (1.0 + cos_phi) if cos_phi > 0.0 else (1.0 - cos_phi) / sin_phi**2
+    axis = np.array([0.0, x_2, -x_1])  # x_ref_b x e1
     S = skew(axis)
-    R_tilde = np.eye(3) + S + factor * (S @ S)
-    return ReducedAttitudeError(phi, R_tilde, (phi / sin_phi) * axis, x)
+    for a in range(3):
+        for b in range(3):
+            R_tilde[a, b] += S[a, b] + factor * (S[a, 0] * S[0, b] + S[a, 1] * S[1, b] + S[a, 2] * S[2, b])
+    scale = phi / sin_phi
+    for a in range(3):
+        axis_scaled[a] = scale * axis[a]
+    return phi, R_tilde, axis_scaled, x
+
+
+def reduced_attitude_error(x_ref_b: np.ndarray) -> ReducedAttitudeError:
+    """Error angle (3.6), rotation (3.8) and scaled axis of a reference direction ``x_ref_b`` [1]
+    (``reduced_attitude_error_kernel``); ``ValueError`` naming x_ref_b unless it is a finite non-zero
+    3-vector."""
+    x_ref_b = np.ascontiguousarray(x_ref_b, dtype=float).reshape(-1)
+    if x_ref_b.shape != (3,):
+        raise ValueError(f"x_ref_b: expected a 3-vector, got shape {x_ref_b.shape}")
+    return ReducedAttitudeError(*reduced_attitude_error_kernel(x_ref_b))
+
+
+@njit(cache=True)
+def pd_command_kernel(R_tilde, axis_scaled, omega_b, omega_ref_b, k_P, k_D):
+    """``-k_P axis_scaled - k_D (omega_b - R_tilde omega_ref_b)`` (``pd_command``), compiled."""
+    command = np.empty(3)
+    for a in range(3):
+        tracked = R_tilde[a, 0] * omega_ref_b[0] + R_tilde[a, 1] * omega_ref_b[1] + R_tilde[a, 2] * omega_ref_b[2]
+        command[a] = -k_P * axis_scaled[a] - k_D * (omega_b[a] - tracked)
+    return command
 
 
 def pd_command(
@@ -75,7 +105,14 @@ def pd_command(
     ``omega_b``, ``omega_ref_b`` [rad/s] are the body's and the reference's angular velocities
     (3.4), both relative to the inertial frame and expressed in the body frame.
     """
-    return -k_P * error.axis_scaled - k_D * (omega_b - error.R_tilde @ omega_ref_b)
+    return pd_command_kernel(
+        error.R_tilde,
+        error.axis_scaled,
+        np.ascontiguousarray(omega_b, dtype=float),
+        np.ascontiguousarray(omega_ref_b, dtype=float),
+        float(k_P),
+        float(k_D),
+    )
 
 
 def velocity_error(error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b: np.ndarray) -> np.ndarray:
