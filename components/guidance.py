@@ -50,7 +50,6 @@ from cosim.block import Block
 from cosim.errors import BlockError
 from components.orientation import rotation_of_quaternion
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
-from components.usm.kinematics import base_rotation
 from components.usm.so3 import cross
 
 
@@ -192,12 +191,45 @@ class PathError(NamedTuple):
     """[m/s] the update law t' p_dot + k_s e_x (0 for a fixed path point)."""
 
 
+@njit(cache=True)
+def path_error_kernel(p_p_I, R_I_p, p_e_I, p_dot_I, k_s, moving):
+    """(e_p [m], p_dot_p [m/s], s_dot [m/s]) of ``PathError`` at the path point p_p_I with frame R_I_p;
+    ``moving`` False: the path point is fixed (s_dot = 0), else the update law with gain k_s [1/s]."""
+    e_p = R_I_p.T @ (p_e_I - p_p_I)
+    p_dot_p = R_I_p.T @ p_dot_I
+    s_dot = p_dot_p[0] + k_s * e_p[0] if moving else 0.0
+    return e_p, p_dot_p, s_dot
+
+
 def path_error(point: PathPoint, p_e_I: np.ndarray, p_dot_I: np.ndarray, k_s: float | None) -> PathError:
-    """``e_p`` and ``s_dot`` of the module docstring; ``k_s`` [1/s] None: the path point is fixed."""
-    e_p = point.R_I_p.T @ (p_e_I - point.p_I)
-    p_dot_p = point.R_I_p.T @ p_dot_I
-    s_dot = 0.0 if k_s is None else float(p_dot_p[0] + k_s * e_p[0])
-    return PathError(e_p, p_dot_p, s_dot)
+    """``e_p`` and ``s_dot`` of the module docstring (``path_error_kernel``); ``k_s`` [1/s] None: the
+    path point is fixed."""
+    p_e_I, p_dot_I = (np.ascontiguousarray(a, dtype=float) for a in (p_e_I, p_dot_I))
+    return PathError(*path_error_kernel(point.p_I, point.R_I_p, p_e_I, p_dot_I, float(k_s or 0.0), k_s is not None))
+
+
+@njit(cache=True)
+def path_reference_kernel(
+    p_p_I, R_I_p, kappa_p, kappa_rate_p, k_s, moving, p_e_I, R_I_e, nu_e, v_e_dot, u_d, K_diag, e_bias_p, out
+):
+    """(5.1)-(5.8) for a general path into ``out[0:15]`` (``direction_derivatives_kernel``), returning
+    the ``path_error_kernel`` of the path point (p_p_I, R_I_p, kappa_p, kappa_rate_p of ``PathPoint``;
+    ``k_s``, ``moving`` as there); the other arguments as ``path_reference_direction``'s."""
+    v_e, omega_e = nu_e[:3].copy(), nu_e[3:].copy()
+    e_p, p_dot_p, s_dot = path_error_kernel(p_p_I, R_I_p, p_e_I, R_I_e @ v_e, k_s, moving)
+    omega_p = kappa_p * s_dot
+    e_dot = -cross(omega_p, e_p) + p_dot_p - E1 * s_dot
+    p_ddot_p = -cross(omega_p, p_dot_p) + R_I_p.T @ (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
+    s_ddot = p_ddot_p[0] + k_s * e_dot[0] if moving else 0.0
+    omega_p_dot = kappa_rate_p * s_dot**2 + kappa_p * s_ddot
+    e_ddot = -cross(omega_p_dot, e_p) - cross(omega_p, e_dot) + p_ddot_p - E1 * s_ddot
+    m = u_d * E1 - K_diag * (e_p + e_bias_p)
+    m_dot, m_ddot = -K_diag * e_dot, -K_diag * e_ddot
+    mu = R_I_p @ m
+    mu_dot = R_I_p @ (cross(omega_p, m) + m_dot)
+    mu_ddot = R_I_p @ (cross(omega_p, cross(omega_p, m)) + 2.0 * cross(omega_p, m_dot) + cross(omega_p_dot, m) + m_ddot)
+    direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out)
+    return e_p, p_dot_p, s_dot
 
 
 def path_reference_direction(
@@ -213,23 +245,14 @@ def path_reference_direction(
 ) -> tuple[ReferenceDirection, PathError]:
     """(5.1)-(5.8) for a general path at the path point ``point`` (module docstring), its path
     parameter moved by the update law with gain ``k_s`` [1/s] (None: fixed, a straight segment);
-    other arguments as ``reference_direction``'s."""
-    v_e, omega_e = nu_e[:3], nu_e[3:]
-    R_I_p = point.R_I_p
-    error = path_error(point, p_e_I, R_I_e @ v_e, k_s)
-    e_p, p_dot_p, s_dot = error
-    omega_p = point.kappa_p * s_dot
-    e_dot = -cross(omega_p, e_p) + p_dot_p - E1 * s_dot
-    p_ddot_p = -cross(omega_p, p_dot_p) + R_I_p.T @ (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
-    s_ddot = 0.0 if k_s is None else p_ddot_p[0] + k_s * e_dot[0]
-    omega_p_dot = point.kappa_rate_p * s_dot**2 + point.kappa_p * s_ddot
-    e_ddot = -cross(omega_p_dot, e_p) - cross(omega_p, e_dot) + p_ddot_p - E1 * s_ddot
-    m = u_d * E1 - K_diag * (e_p + e_bias_p)
-    m_dot, m_ddot = -K_diag * e_dot, -K_diag * e_ddot
-    mu = R_I_p @ m
-    mu_dot = R_I_p @ (cross(omega_p, m) + m_dot)
-    mu_ddot = R_I_p @ (cross(omega_p, cross(omega_p, m)) + 2.0 * cross(omega_p, m_dot) + cross(omega_p_dot, m) + m_ddot)
-    return direction_derivatives(mu, mu_dot, mu_ddot, R_I_e), error
+    other arguments as ``reference_direction``'s. ``path_reference_kernel``."""
+    out = np.empty(15)
+    arrays = (np.ascontiguousarray(a, dtype=float) for a in (p_e_I, R_I_e, nu_e, v_e_dot, K_diag, e_bias_p))
+    p_e_I, R_I_e, nu_e, v_e_dot, K_diag, e_bias_p = arrays
+    error = path_reference_kernel(
+        *point, float(k_s or 0.0), k_s is not None, p_e_I, R_I_e, nu_e, v_e_dot, float(u_d), K_diag, e_bias_p, out
+    )
+    return ReferenceDirection(*out.reshape(5, 3)), PathError(*error)
 
 
 class Guidance(Block):
@@ -332,56 +355,51 @@ class Guidance(Block):
 
     def compute_outputs(self, t, u):
         t, t_prev, has_prev = float(t), float(self.t_prev), int(self.has_prev)
+        e_bias_p = u.get("e_bias_p", NO_BIAS)
+        out = np.empty(22)
         if isinstance(self.path, StraightLine):
-            out = np.empty(22)
             x_axis_guidance_kernel(
+                u["p_e"], u["q_e"], u["nu_e"], e_bias_p, self.v_e_prev, t, t_prev, has_prev, self.u_d, self.K_diag, out
+            )
+        else:
+            v_e_dot = velocity_derivative(u["nu_e"], self.v_e_prev, t, t_prev, has_prev)
+            segment, s = self.path_position(u["p_e"])
+            point, k_s = self.path_point(segment, s)
+            R_I_e = rotation_of_quaternion(u["q_e"])
+            moving = k_s is not None
+            e_p, _, _ = path_reference_kernel(
+                *point,
+                float(k_s or 0.0),
+                moving,
                 u["p_e"],
-                u["q_e"],
+                R_I_e,
                 u["nu_e"],
-                u.get("e_bias_p", NO_BIAS),
-                self.v_e_prev,
-                t,
-                t_prev,
-                has_prev,
+                v_e_dot,
                 self.u_d,
                 self.K_diag,
+                e_bias_p,
                 out,
             )
-            return {
-                "x_ref_I": out[0:3],
-                "x_ref_dot_I": out[3:6],
-                "x_ref_ddot_I": out[6:9],
-                "omega_ref_e": out[9:12],
-                "alpha_ref_e": out[12:15],
-                "v_e_dot": out[15:18],
-                "e_p": out[18:21],
-                "s": out[21:22],
-            }
-        v_e_dot = velocity_derivative(u["nu_e"], self.v_e_prev, t, t_prev, has_prev)
-        segment, s = self.path_position(u["p_e"])
-        point, k_s = self.path_point(segment, s)
-        ref, error = path_reference_direction(
-            point,
-            k_s,
-            u["p_e"],
-            base_rotation(u["q_e"]),
-            u["nu_e"],
-            v_e_dot,
-            self.u_d,
-            self.K_diag,
-            u.get("e_bias_p", NO_BIAS),
-        )
-        e_p = error.e_p
-        if k_s is None:
-            s = self.path.starts_s[segment] + e_p[0]
-        return {**{k: v.copy() for k, v in ref._asdict().items()}, "v_e_dot": v_e_dot, "e_p": e_p, "s": np.array([s])}
+            out[15:18] = v_e_dot
+            out[18:21] = e_p
+            out[21] = s if moving else self.path.starts_s[segment] + e_p[0]
+        return {
+            "x_ref_I": out[0:3],
+            "x_ref_dot_I": out[3:6],
+            "x_ref_ddot_I": out[6:9],
+            "omega_ref_e": out[9:12],
+            "alpha_ref_e": out[12:15],
+            "v_e_dot": out[15:18],
+            "e_p": out[18:21],
+            "s": out[21:22],
+        }
 
     def do_step(self, t, h, u):
         if not isinstance(self.path, StraightLine):
             self.segment, s = self.path_position(u["p_e"])
             point, k_s = self.path_point(self.segment, s)
             if k_s is not None:
-                p_dot_I = base_rotation(u["q_e"]) @ u["nu_e"][:3]
+                p_dot_I = rotation_of_quaternion(u["q_e"]) @ u["nu_e"][:3]
                 s += h * path_error(point, u["p_e"], p_dot_I, k_s).s_dot
             self.s, self.has_path = float(s), 1
         self.v_e_prev = np.array(u["nu_e"][:3], dtype=float)

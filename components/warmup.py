@@ -65,7 +65,9 @@ def _controllers(y: dict[str, np.ndarray]) -> None:
         "guidance",
         path={"type": "helix", "radius": 20.0, "pitch": -10.0, "centre": [0.0, 30.0, -7.5], "axis": [0.0, 0.0, 1.0]},
     )
-    helix.compute_outputs(0.0, {k: y[k] for k in ("p_e", "q_e", "nu_e")})  # the kernels a path shares
+    helix.initialize(0.0)
+    helix.compute_outputs(0.0, {k: y[k] for k in ("p_e", "q_e", "nu_e")})  # a path's kernels
+    helix.do_step(0.0, 0.01, {k: y[k] for k in ("p_e", "q_e", "nu_e")})
     effort = EffortMeter("effort")
     effort.initialize(0.0)
     effort.do_step(0.0, 0.001, {"u": np.full(7, 1.0), "tau": np.full(8, 0.1), "theta_dot": y["theta_dot"]})
