@@ -165,3 +165,56 @@ def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
 def test_default_period_is_the_diagrams_stable_2_ms():
     """At 10 ms (the old default) the k_D loop of (5.9) flips sign every sample (test_path_following_*)."""
     assert DirectionControl().period == 0.002
+
+
+def numpy_direction_control(R_I_e, omega_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, g, limit):
+    """An independent numpy (5.9)-(5.11): R_tilde in its angle-axis form (3.7), joints alternating."""
+    x = R_I_e.T @ x_ref_I
+    x /= np.linalg.norm(x)
+    axis = np.cross(x, [1.0, 0.0, 0.0])
+    phi = np.arctan2(np.linalg.norm(axis), x[0])
+    k = axis / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    R_tilde = np.eye(3) + np.sin(phi) * K + (1 - np.cos(phi)) * K @ K
+    command = -k_P * phi * k - k_D * (omega_e - R_tilde @ omega_ref_e) + R_tilde @ alpha_ref_e
+    angles = command[1:]
+    theta_ref = np.empty(2 * g.size)
+    theta_ref[0::2] = g * np.clip(angles[1], -limit, limit)
+    theta_ref[1::2] = g * np.clip(angles[0], -limit, limit)
+    return theta_ref, angles, phi
+
+
+def test_the_compiled_block_gives_the_formulas_of_5_9_to_5_11_after_a_gain_change():
+    rng = np.random.default_rng(7)
+    block = DirectionControl(shape="exponential", alpha=0.5)
+    block.set_parameter("k_P", 1.5)  # the kernel gets the gains cached by parameters_changed
+    block.set_parameter("k_D", 0.7)
+    for _ in range(30):
+        R_I_e = axis_rotation(2, rng.uniform(-3, 3)) @ axis_rotation(1, rng.uniform(-1, 1)) @ axis_rotation(0, 2.0)
+        x_ref_I = rng.normal(size=3)
+        omega_e, omega_ref_e, alpha_ref_e = rng.normal(size=(3, 3))
+        u = {
+            "q_e": rot_to_quat(R_I_e) * 1.7,  # not normalised: the block normalises it
+            "nu_e": np.concatenate([rng.normal(size=3), omega_e]),
+            "x_ref_I": x_ref_I,
+            "omega_ref_e": omega_ref_e,
+            "alpha_ref_e": alpha_ref_e,
+        }
+        out = block.compute_outputs(0.0, u)
+        theta_ref, angles, phi = numpy_direction_control(
+            R_I_e, omega_e, x_ref_I, omega_ref_e, alpha_ref_e, 1.5, 0.7, block.factors, block.limit
+        )
+        np.testing.assert_allclose(out["base_angles"], angles, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(out["theta_ref"], theta_ref, rtol=1e-11, atol=1e-13)
+        assert out["phi"][0] == pytest.approx(phi, rel=1e-13)
+
+
+BAD_INPUTS = [("q_e", np.zeros(4), "q"), ("q_e", np.full(4, np.nan), "q"), ("x_ref_I", np.zeros(3), "x_ref")]
+
+
+@pytest.mark.parametrize("port, value, name", BAD_INPUTS)
+def test_bad_inputs_raise_errors_naming_them(port, value, name):
+    u = {"q_e": np.array([1.0, 0, 0, 0]), "nu_e": np.zeros(6), "x_ref_I": np.array([1.0, 0, 0])}
+    u.update({"omega_ref_e": np.zeros(3), "alpha_ref_e": np.zeros(3), port: value})
+    with pytest.raises(ValueError, match=name):
+        DirectionControl().compute_outputs(0.0, u)

@@ -153,3 +153,50 @@ def test_state_round_trip_and_bad_parameters():
         Guidance(k_e=(0.1, 0.2, 0.3))
     with pytest.raises(BlockError, match="has_prev"):
         block.set_state({"v_e_prev": np.zeros(3)})
+
+
+def test_the_compiled_block_gives_the_formulas_of_5_1_to_5_8_after_a_gain_change():
+    """The block on the x-axis against an independent numpy (5.1)-(5.8) with the errata fixed, its
+    v_e_dot the backward difference over the two samples; u_d and k_e changed after construction."""
+    rng = np.random.default_rng(5)
+    block = Guidance()
+    block.set_parameter("u_d", 0.7)
+    block.set_parameter("k_e", (0.04, 0.09))
+    K = np.diag([0.0, 0.04, 0.09])
+    for _ in range(20):
+        block.initialize(0.0)
+        q = rng.normal(size=4)
+        R = quat_to_rot(q / np.linalg.norm(q))
+        p, bias = rng.normal(scale=5.0, size=(2, 3))
+        nu_prev, nu = rng.normal(size=(2, 6))
+        first = {"p_e": p, "q_e": q, "nu_e": nu_prev, "e_bias_p": bias}
+        block.compute_outputs(0.0, first)
+        block.do_step(0.0, 0.01, first)
+        out = block.compute_outputs(0.01, {**first, "nu_e": nu})
+        v, omega = nu[:3], nu[3:]
+        v_dot = (v - nu_prev[:3]) / 0.01
+        mu = np.array([0.7, 0.0, 0.0]) - K @ (p + bias)
+        mu_dot, mu_ddot = -K @ R @ v, -K @ R @ (np.cross(omega, v) + v_dot)
+        n = np.linalg.norm(mu)
+        x = mu / n
+        x_dot = mu_dot / n
+        x_ddot = 2.0 * (-(mu @ mu_dot) / n**3) * mu_dot + mu_ddot / n
+        P = np.eye(3) - np.outer(x, x)
+        expected = {
+            "x_ref_I": x,
+            "x_ref_dot_I": P @ x_dot,
+            "x_ref_ddot_I": P @ x_ddot,
+            "omega_ref_e": R.T @ np.cross(x, x_dot),
+            "alpha_ref_e": R.T @ np.cross(x, x_ddot),
+            "v_e_dot": v_dot,
+            "e_p": p,
+            "s": p[:1],
+        }
+        for name, value in expected.items():
+            np.testing.assert_allclose(out[name], value, rtol=1e-12, atol=1e-15, err_msg=name)
+
+
+def test_a_zero_quaternion_is_an_error_naming_it():
+    u = {"p_e": np.zeros(3), "q_e": np.zeros(4), "nu_e": np.zeros(6)}
+    with pytest.raises(ValueError, match="q: the quaternion has zero norm"):
+        Guidance().compute_outputs(0.0, u)

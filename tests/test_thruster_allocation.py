@@ -433,3 +433,15 @@ def test_bad_reference_and_thruster_set_name_the_choices():
         ThrustAllocation.for_combination(1, forces_wrt="middle")
     with pytest.raises(BlockError, match="longitudinal\\+vertical"):
         ThrustAllocation(thrusters="vertical")
+
+
+def test_surge_pi_gains_changed_after_construction_are_used():
+    block = SurgeControl()
+    block.initialize(0.0)
+    block.set_parameter("k_u_P", 40.0)
+    block.set_parameter("u_d", 0.3)
+    x = bent_state(2)
+    surge = end_effector_twist(P, x[7:15], x[15:29])[0]
+    np.testing.assert_allclose(block.compute_outputs(0.0, {"x": x})["u"][LONGITUDINAL], -40.0 * (surge - 0.3))
+    block.set_parameter("velocity_of", "base")
+    assert block.compute_outputs(0.0, {"x": x})["surge"][0] == x[15]
