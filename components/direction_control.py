@@ -142,7 +142,9 @@ def direction_control_kernel(q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, 
     """The block's outputs into ``out`` = [theta_ref (2m), base_angles (2), phi] [rad]: (5.9) from the
     end-effector quaternion q_e and twist nu_e (angular part, frame e), then (5.10)-(5.11) with the
     shape ``factors`` g(k), the saturation ``limit`` theta_0,max and ``joints`` (2, m) = (z-joint
-    indices, y-joint indices)."""
+    indices, y-joint indices). ``ValueError`` naming the inputs if one has the wrong size."""
+    if q_e.size != 4 or nu_e.size != 6 or x_ref_I.size != 3 or omega_ref_e.size != 3 or alpha_ref_e.size != 3:
+        raise ValueError("inputs: q_e must have 4 values, nu_e 6, x_ref_I, omega_ref_e and alpha_ref_e 3 each")
     omega_e = np.empty(3)
     for a in range(3):
         omega_e[a] = nu_e[3 + a]

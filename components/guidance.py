@@ -34,7 +34,7 @@ optional bias ``e_bias_p`` (held constant in the derivatives):
   its start as path point (``s_dot = 0``, ``omega_p = 0``).
 
 Then (5.2)-(5.8) turn ``mu``, ``mu_dot``, ``mu_ddot`` into the outputs as above
-(``direction_derivatives``, shared with the x-axis formula).
+(``direction_derivatives_kernel``, shared with the x-axis formula).
 """
 
 from __future__ import annotations
@@ -106,16 +106,6 @@ def direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out):
         out[12 + a] = R_I_e[0, a] * alpha_I[0] + R_I_e[1, a] * alpha_I[1] + R_I_e[2, a] * alpha_I[2]
 
 
-def direction_derivatives(
-    mu: np.ndarray, mu_dot: np.ndarray, mu_ddot: np.ndarray, R_I_e: np.ndarray
-) -> ReferenceDirection:
-    """(5.2)-(5.8): the reference direction and its derivatives from ``mu`` [m/s] (frame I) and its
-    first two time derivatives, for the end-effector orientation R_I_e (``direction_derivatives_kernel``)."""
-    out = np.empty(15)
-    direction_derivatives_kernel(mu, mu_dot, mu_ddot, np.ascontiguousarray(R_I_e, dtype=float), out)
-    return ReferenceDirection(*out.reshape(5, 3))
-
-
 @njit(cache=True)
 def x_axis_reference_kernel(p_e_I, R_I_e, nu_e, v_e_dot, u_d, K_diag, e_bias_p, out):
     """(5.1)-(5.8) for the x-axis path into ``out[0:15]`` (``direction_derivatives_kernel``); the
@@ -156,6 +146,14 @@ def reference_direction(
 
 
 @njit(cache=True)
+def check_input_sizes(p_e_I, nu_e, e_bias_p):
+    """``ValueError`` naming the block's inputs unless p_e, nu_e, e_bias_p have 3, 6, 3 values (the
+    kernels do not check their indices; q_e is checked by ``rotation_of_quaternion``)."""
+    if p_e_I.size != 3 or nu_e.size != 6 or e_bias_p.size != 3:
+        raise ValueError("inputs: p_e and e_bias_p must have 3 values, nu_e 6")
+
+
+@njit(cache=True)
 def velocity_derivative(v_e, v_e_prev, t, t_prev, has_prev):
     """Backward difference (v_e(t) - v_e(t_prev)) / (t - t_prev) [m/s^2] of the first 3 values of
     ``v_e`` (a twist's linear part); 0 without a previous sample (``has_prev`` 0) or for t <= t_prev."""
@@ -171,7 +169,8 @@ def x_axis_guidance_kernel(p_e_I, q_e, nu_e, e_bias_p, v_e_prev, t, t_prev, has_
     """The outputs of ``Guidance`` on the x-axis into ``out`` (22) = [x_ref_I, x_ref_dot_I, x_ref_ddot_I,
     omega_ref_e, alpha_ref_e, v_e_dot, e_p, s]: ``x_axis_reference_kernel`` with the orientation of
     the quaternion q_e and the backward difference of v_e (``velocity_derivative``); e_p = p_e_I and
-    s = its x [m]."""
+    s = its x [m]. ``ValueError`` naming the inputs if one has the wrong size."""
+    check_input_sizes(p_e_I, nu_e, e_bias_p)
     v_e_dot = velocity_derivative(nu_e, v_e_prev, t, t_prev, has_prev)
     x_axis_reference_kernel(p_e_I, rotation_of_quaternion(q_e), nu_e, v_e_dot, u_d, K_diag, e_bias_p, out)
     for a in range(3):
@@ -362,6 +361,7 @@ class Guidance(Block):
                 u["p_e"], u["q_e"], u["nu_e"], e_bias_p, self.v_e_prev, t, t_prev, has_prev, self.u_d, self.K_diag, out
             )
         else:
+            check_input_sizes(u["p_e"], u["nu_e"], e_bias_p)
             v_e_dot = velocity_derivative(u["nu_e"], self.v_e_prev, t, t_prev, has_prev)
             segment, s = self.path_position(u["p_e"])
             point, k_s = self.path_point(segment, s)

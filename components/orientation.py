@@ -18,7 +18,9 @@ from components.usm.so3 import quat_to_rot
 @njit(cache=True)
 def rotation_of_quaternion(q):
     """R = R(q / |q|) (4.11) of a quaternion q = [eta, eps] (4 values); ``ValueError`` naming q when it
-    is not finite or has zero norm."""
+    is not 4 finite values or has zero norm."""
+    if q.size != 4:
+        raise ValueError("q: a quaternion must have 4 values")
     norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if not math.isfinite(norm):
         raise ValueError("q: the quaternion contains non-finite values")

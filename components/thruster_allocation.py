@@ -101,27 +101,32 @@ def damped_allocation(B_nu: np.ndarray, tau_c: np.ndarray, lam: float) -> np.nda
 
 
 @njit(cache=True)
-def controlled_velocity_kernel(lengths, axes, x, of_base):
+def controlled_velocity_kernel(x, lengths, axes, theta_start, zeta_start, of_base):
     """v_e (frame e, (4.28)) or, with ``of_base``, v_1 (frame 1, the linear part of nu_1) [m/s] of
-    the plant state x = [p_1_I, q, theta, nu_1, theta_dot] of the chain ``lengths``, ``axes``."""
+    the plant state x of the chain ``lengths``, ``axes``: its joint angles from index ``theta_start``,
+    zeta = [nu_1; theta_dot] from ``zeta_start`` (``StateLayout``). ``ValueError`` naming x if it
+    has the wrong size."""
     n_joints = lengths.shape[0] - 1
-    zeta = x[7 + n_joints :].copy()
+    if x.shape[0] != zeta_start + 6 + n_joints:
+        raise ValueError("x: the plant state does not have the size of the controller's model")
+    zeta = x[zeta_start:].copy()
     if of_base:
         return zeta[:3].copy()
-    return end_effector_twist_kernel(lengths, axes, x[7 : 7 + n_joints].copy(), zeta)[:3].copy()
+    return end_effector_twist_kernel(lengths, axes, x[theta_start : theta_start + n_joints].copy(), zeta)[:3].copy()
 
 
 @njit(cache=True)
-def surge_speed(lengths, axes, x, of_base):
+def surge_speed(x, lengths, axes, theta_start, zeta_start, of_base):
     """u [m/s], the surge of the controlled velocity (``controlled_velocity_kernel``)."""
-    return controlled_velocity_kernel(lengths, axes, x, of_base)[0]
+    return controlled_velocity_kernel(x, lengths, axes, theta_start, zeta_start, of_base)[0]
 
 
 @njit(cache=True)
-def surge_control_kernel(lengths, axes, x, of_base, mask, k_u_P, k_u_I, u_d, integral, out):
+def surge_control_kernel(x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integral, out):
     """The surge PI (5.16) into ``out`` = [u (one per thruster) [N], surge u [m/s]]:
-    ``-k_u,P (u - u_d) - k_u,I integral`` on the thrusters where ``mask`` is True, 0 on the others."""
-    surge = surge_speed(lengths, axes, x, of_base)
+    ``-k_u,P (u - u_d) - k_u,I integral`` on the thrusters where ``mask`` is True, 0 on the others;
+    the other arguments as ``controlled_velocity_kernel``'s."""
+    surge = surge_speed(x, lengths, axes, theta_start, zeta_start, of_base)
     force = -k_u_P * (surge - u_d) - k_u_I * integral
     for i in range(mask.shape[0]):
         out[i] = force if mask[i] else 0.0
@@ -158,18 +163,26 @@ class SurgeFeedback(Block):
         if not np.isfinite(p("u_d")):
             raise BlockError(f"block '{self.name}': u_d must be finite, got {p('u_d')!r}")
         self.u_d = float(p("u_d"))
-        self.chain = (self.model.arrays.lengths, self.model.arrays.axes, p("velocity_of") == "base")
+        layout = self.model.state_layout
+        self.chain = (
+            self.model.arrays.lengths,
+            self.model.arrays.axes,
+            layout.theta.start,
+            layout.zeta.start,
+            p("velocity_of") == "base",
+        )
+        """The arguments of ``controlled_velocity_kernel`` after x: the model and the velocity."""
 
     def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
         """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]
         (``controlled_velocity_kernel``)."""
-        return controlled_velocity_kernel(*self.chain[:2], x, self.chain[2])
+        return controlled_velocity_kernel(x, *self.chain)
 
     def initialize(self, t0: float) -> None:
         self.integral = 0.0
 
     def do_step(self, t, h, u):
-        self.integral += (surge_speed(*self.chain[:2], u["x"], self.chain[2]) - self.u_d) * h
+        self.integral += (surge_speed(u["x"], *self.chain) - self.u_d) * h
 
 
 class SurgeControl(SurgeFeedback):
@@ -212,9 +225,8 @@ class SurgeControl(SurgeFeedback):
     def compute_outputs(self, t, u):
         n = self.mask.size
         out = np.empty(n + 1)
-        lengths, axes, of_base = self.chain
         k_u_P, k_u_I = self.gains
-        surge_control_kernel(lengths, axes, u["x"], of_base, self.mask, k_u_P, k_u_I, self.u_d, self.integral, out)
+        surge_control_kernel(u["x"], *self.chain, self.mask, k_u_P, k_u_I, self.u_d, self.integral, out)
         return {"u": out[:n], "surge": out[n:]}
 
 

@@ -209,7 +209,12 @@ def test_the_compiled_block_gives_the_formulas_of_5_9_to_5_11_after_a_gain_chang
         assert out["phi"][0] == pytest.approx(phi, rel=1e-13)
 
 
-BAD_INPUTS = [("q_e", np.zeros(4), "q"), ("q_e", np.full(4, np.nan), "q"), ("x_ref_I", np.zeros(3), "x_ref")]
+BAD_INPUTS = [
+    ("q_e", np.zeros(4), "q"),
+    ("q_e", np.full(4, np.nan), "q"),
+    ("x_ref_I", np.zeros(3), "x_ref"),
+    ("nu_e", np.zeros(3), "nu_e"),
+]
 
 
 @pytest.mark.parametrize("port, value, name", BAD_INPUTS)

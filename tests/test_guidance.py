@@ -196,7 +196,8 @@ def test_the_compiled_block_gives_the_formulas_of_5_1_to_5_8_after_a_gain_change
             np.testing.assert_allclose(out[name], value, rtol=1e-12, atol=1e-15, err_msg=name)
 
 
-def test_a_zero_quaternion_is_an_error_naming_it():
-    u = {"p_e": np.zeros(3), "q_e": np.zeros(4), "nu_e": np.zeros(6)}
-    with pytest.raises(ValueError, match="q: the quaternion has zero norm"):
+@pytest.mark.parametrize("port, value, name", [("q_e", np.zeros(4), "q: "), ("p_e", np.zeros(2), "p_e")])
+def test_bad_inputs_are_errors_naming_them(port, value, name):
+    u = {"p_e": np.zeros(3), "q_e": np.array([1.0, 0, 0, 0]), "nu_e": np.zeros(6), port: value}
+    with pytest.raises(ValueError, match=name):
         Guidance().compute_outputs(0.0, u)

@@ -445,3 +445,8 @@ def test_surge_pi_gains_changed_after_construction_are_used():
     np.testing.assert_allclose(block.compute_outputs(0.0, {"x": x})["u"][LONGITUDINAL], -40.0 * (surge - 0.3))
     block.set_parameter("velocity_of", "base")
     assert block.compute_outputs(0.0, {"x": x})["surge"][0] == x[15]
+
+
+def test_a_plant_state_of_another_size_is_an_error_naming_x():
+    with pytest.raises(ValueError, match="x: the plant state"):
+        SurgeControl().compute_outputs(0.0, {"x": np.zeros(27)})
