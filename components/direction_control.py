@@ -239,7 +239,7 @@ class DirectionControl(Block):
             if not (np.isfinite(p(gain)) and p(gain) >= 0.0):
                 raise BlockError(f"block '{self.name}': {gain} must be a finite gain >= 0, got {p(gain)!r}")
         self.limit = base_angle_limit(self.factors, p("theta_max"))
-        self.gains = (p("k_P"), p("k_D"))
+        self.gains = (float(p("k_P")), float(p("k_D")))
 
     def compute_outputs(self, t, u):
         n = self.factors.size * 2

@@ -220,13 +220,13 @@ class SurgeControl(SurgeFeedback):
         self.mask = longitudinal_thrusters(self.model)
         if not self.mask.any():
             raise BlockError(f"block '{self.name}': the model has no longitudinal thruster (direction e1)")
-        self.gains = (self.parameter("k_u_P"), self.parameter("k_u_I"))
+        self.gains = (float(self.parameter("k_u_P")), float(self.parameter("k_u_I")))
 
     def compute_outputs(self, t, u):
         n = self.mask.size
         out = np.empty(n + 1)
         k_u_P, k_u_I = self.gains
-        surge_control_kernel(u["x"], *self.chain, self.mask, k_u_P, k_u_I, self.u_d, self.integral, out)
+        surge_control_kernel(u["x"], *self.chain, self.mask, k_u_P, k_u_I, self.u_d, float(self.integral), out)
         return {"u": out[:n], "surge": out[n:]}
 
 
@@ -346,7 +346,7 @@ class ThrustAllocation(SurgeFeedback):
         a_lin[0] -= p("k_u_I") * self.integral
         # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
         pitch_yaw, _ = base_angles(
-            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], p("k_ang_P"), p("k_ang_D")
+            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], float(p("k_ang_P")), float(p("k_ang_D"))
         )
         a_ang_e = np.concatenate([[0.0], pitch_yaw])
         if p("frame_change") == "none":
