@@ -49,6 +49,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
@@ -56,7 +57,7 @@ from components.direction_control import base_angles
 from components.joint_control import controller_model
 from components.usm.centre_of_mass import POINTS, locked_matrices_about
 from components.usm.dynamics import actuation_matrix, mass_matrix
-from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist
+from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist, end_effector_twist_kernel
 from components.usm.params import UsmParams
 
 FRAMES = ("end", "base")
@@ -99,6 +100,39 @@ def damped_allocation(B_nu: np.ndarray, tau_c: np.ndarray, lam: float) -> np.nda
     return B_nu.T @ np.linalg.solve(G, tau_c)
 
 
+@njit(cache=True)
+def controlled_velocity_kernel(x, lengths, axes, theta_start, zeta_start, of_base):
+    """v_e (frame e, (4.28)) or, with ``of_base``, v_1 (frame 1, the linear part of nu_1) [m/s] of
+    the plant state x of the chain ``lengths``, ``axes``: its joint angles from index ``theta_start``,
+    zeta = [nu_1; theta_dot] from ``zeta_start`` (``StateLayout``). ``ValueError`` naming x if it
+    has the wrong size."""
+    n_joints = lengths.shape[0] - 1
+    if x.shape[0] != zeta_start + 6 + n_joints:
+        raise ValueError("x: the plant state does not have the size of the controller's model")
+    zeta = x[zeta_start:].copy()
+    if of_base:
+        return zeta[:3].copy()
+    return end_effector_twist_kernel(lengths, axes, x[theta_start : theta_start + n_joints].copy(), zeta)[:3].copy()
+
+
+@njit(cache=True)
+def surge_speed(x, lengths, axes, theta_start, zeta_start, of_base):
+    """u [m/s], the surge of the controlled velocity (``controlled_velocity_kernel``)."""
+    return controlled_velocity_kernel(x, lengths, axes, theta_start, zeta_start, of_base)[0]
+
+
+@njit(cache=True)
+def surge_control_kernel(x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integral, out):
+    """The surge PI (5.16) into ``out`` = [u (one per thruster) [N], surge u [m/s]]:
+    ``-k_u,P (u - u_d) - k_u,I integral`` on the thrusters where ``mask`` is True, 0 on the others;
+    the other arguments as ``controlled_velocity_kernel``'s."""
+    surge = surge_speed(x, lengths, axes, theta_start, zeta_start, of_base)
+    force = -k_u_P * (surge - u_d) - k_u_I * integral
+    for i in range(mask.shape[0]):
+        out[i] = force if mask[i] else 0.0
+    out[mask.shape[0]] = surge
+
+
 class SurgeFeedback(Block):
     """What the surge PI and the allocation share: the controller's model, the chosen velocity
     (end-effector or base) and the integral of the surge error ``int (u - u_d) dt`` [m], advanced
@@ -128,20 +162,27 @@ class SurgeFeedback(Block):
             raise BlockError(f"block '{self.name}': velocity_of must be 'end' or 'base', got {p('velocity_of')!r}")
         if not np.isfinite(p("u_d")):
             raise BlockError(f"block '{self.name}': u_d must be finite, got {p('u_d')!r}")
+        self.u_d = float(p("u_d"))
+        layout = self.model.state_layout
+        self.chain = (
+            self.model.arrays.lengths,
+            self.model.arrays.axes,
+            layout.theta.start,
+            layout.zeta.start,
+            p("velocity_of") == "base",
+        )
+        """The arguments of ``controlled_velocity_kernel`` after x: the model and the velocity."""
 
     def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
-        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]."""
-        layout = self.model.state_layout
-        zeta = x[layout.zeta]
-        if self.parameter("velocity_of") == "base":
-            return zeta[:3].copy()  # v_1, the linear part of nu_1
-        return end_effector_twist(self.model, x[layout.theta], zeta)[:3]
+        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]
+        (``controlled_velocity_kernel``)."""
+        return controlled_velocity_kernel(x, *self.chain)
 
     def initialize(self, t0: float) -> None:
         self.integral = 0.0
 
     def do_step(self, t, h, u):
-        self.integral += (self.controlled_velocity(u["x"])[0] - self.parameter("u_d")) * h
+        self.integral += (surge_speed(u["x"], *self.chain) - self.u_d) * h
 
 
 class SurgeControl(SurgeFeedback):
@@ -179,12 +220,14 @@ class SurgeControl(SurgeFeedback):
         self.mask = longitudinal_thrusters(self.model)
         if not self.mask.any():
             raise BlockError(f"block '{self.name}': the model has no longitudinal thruster (direction e1)")
+        self.gains = (float(self.parameter("k_u_P")), float(self.parameter("k_u_I")))
 
     def compute_outputs(self, t, u):
-        p = self.parameter
-        surge = self.controlled_velocity(u["x"])[0]
-        force = -p("k_u_P") * (surge - p("u_d")) - p("k_u_I") * self.integral
-        return {"u": np.where(self.mask, force, 0.0), "surge": np.array([surge])}
+        n = self.mask.size
+        out = np.empty(n + 1)
+        k_u_P, k_u_I = self.gains
+        surge_control_kernel(u["x"], *self.chain, self.mask, k_u_P, k_u_I, self.u_d, float(self.integral), out)
+        return {"u": out[:n], "surge": out[n:]}
 
 
 class ThrustAllocation(SurgeFeedback):
@@ -303,7 +346,7 @@ class ThrustAllocation(SurgeFeedback):
         a_lin[0] -= p("k_u_I") * self.integral
         # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
         pitch_yaw, _ = base_angles(
-            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], p("k_ang_P"), p("k_ang_D")
+            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], float(p("k_ang_P")), float(p("k_ang_D"))
         )
         a_ang_e = np.concatenate([[0.0], pitch_yaw])
         if p("frame_change") == "none":
