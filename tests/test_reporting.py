@@ -212,8 +212,8 @@ def test_first_frame_draws_the_link_poses_of_the_first_sample(result):
         np.testing.assert_allclose(end, p_I[i] + P.link_lengths[i] * R_I[i][:, 0], atol=1e-12)
     head_end = links[-1, 1]
     np.testing.assert_allclose(head_end, result["plant.p_e"][0], atol=1e-12)  # the head ends at frame e
-    assert "t = 0.0 s" in view.heading.get_text()
-    assert f"x_body = {np.mean(links[:, :, 0]):.1f} m" in view.heading.get_text()
+    assert "t = 0.0 s" in view.heading
+    assert f"x_body = {np.mean(links[:, :, 0]):.1f} m" in view.heading
     shadow = np.array(view.body_shadow.get_data_3d()).T + [view.x_centre, 0.0, 0.0]
     np.testing.assert_allclose(shadow[:, :2], np.vstack([p_I, head_end])[:, :2], atol=1e-12)
     np.testing.assert_array_equal(shadow[:, 2], view.ax.get_zlim()[0])  # on the floor of the view
@@ -240,7 +240,7 @@ def test_a_frame_drawn_on_the_background_is_the_full_drawing_of_the_figure(resul
     view.draw(200)
     blitted = view.frame()
     moving = [a for a in (*view.ax.get_children(), *view.fig.texts) if a.get_animated()]
-    assert len(moving) == 6  # trail, two shadows, two link lines, the time
+    assert len(moving) == 5  # trail, two shadows, two link lines (the time is written by frame())
     for artist in moving:
         artist.set_animated(False)
     view.fig.canvas.draw()
@@ -248,6 +248,25 @@ def test_a_frame_drawn_on_the_background_is_the_full_drawing_of_the_figure(resul
     assert blitted.shape == (360, 480, 3)
     assert (blitted != 255).any(axis=2).sum() > 1000  # something is drawn
     np.testing.assert_array_equal(blitted, full)
+
+
+def test_each_frame_writes_its_time_line_below_the_title_and_nowhere_else(result):
+    view = BodyView(result, P, {"scenario": "shape_linear"}, samples=np.array([0, 200]))
+    pictures = {}
+    for k in (0, 200):
+        view.draw(k)
+        pictures[k] = view.frame()
+        assert view.heading == f"t = {result.t[k]:.1f} s, x_body = {view.x_centre:.1f} m"
+    view.heading = ""
+    bare = view.frame()  # sample 200 without its time line
+    written = np.argwhere((pictures[200] != bare).any(axis=2))
+    baseline = (1.0 - 0.9) * 360  # [px] from the top, the line's baseline
+    assert len(written) > 100  # some 30 characters
+    assert baseline - 12 <= written[:, 0].min() and written[:, 0].max() <= baseline + 4  # one line of text
+    assert abs(written[:, 1].mean() - 240) < 30  # centred
+    assert (bare[written[:, 0], written[:, 1]] == 255).all()  # on the white above the axes, covering nothing
+    band = slice(int(baseline) - 12, int(baseline) + 4)
+    assert (pictures[0][band] != pictures[200][band]).any()  # another time, another line
 
 
 def test_the_3d_axes_are_drawn_once_per_animation_not_once_per_frame(result, tmp_path, monkeypatch):

@@ -7,8 +7,10 @@ up to that time, with grey shadows of body, trail and path on the floor of the v
 The view follows the body along x: x is drawn relative to the body's middle (the axis reads
 ``x - x_body``, the title gives ``x_body``), so axes, panes, ticks, path and legend are the same in
 every frame. They are drawn once; each frame restores that background and draws only the body,
-the trail, their shadows and the title on it (blitting), and all frames share one palette: about
-10x cheaper than redrawing the 3D axes and quantizing every frame. The y and z ranges hold the
+the trail and their shadows on it (blitting), then writes the time line of the title onto the
+picture with PIL in matplotlib's font (DejaVu Sans at matplotlib's "small" size), about 5x
+cheaper than matplotlib's text drawing; all frames share one palette: about 10x cheaper than
+redrawing the 3D axes and quantizing every frame. The y and z ranges hold the
 whole run and the path, with equal scale on all axes. Given the points of another path
 (``path_points``, issue 14), the view holds the whole run and that path instead, fixed (x is then
 drawn relative to the middle of the whole view).
@@ -20,7 +22,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-from PIL import Image
+from matplotlib.font_manager import FontProperties, findfont
+from PIL import Image, ImageDraw, ImageFont
 
 from components.reporting.canvas import DPI, agg_figure, finite_limits, scenario_title
 from components.usm.kinematics import link_poses
@@ -29,6 +32,7 @@ from components.usm.params import UsmParams
 BODY_SIGNALS = ("plant.p", "plant.q", "plant.theta")
 TRAIL_SIGNAL = "plant.p_e"
 MIN_SPAN = 2.0  # m, smallest extent of a view axis
+HEADING_Y = 0.9  # figure fraction of the time line's baseline, below the title
 PALETTE_COLOURS = 255  # of the one GIF palette shared by every frame (256 at most)
 
 
@@ -116,7 +120,10 @@ class BodyView:
         )
         self.ax.legend(loc="upper left", fontsize="x-small")
         self.fig.suptitle(self.title, fontsize="small", y=0.99)
-        self.heading = self.fig.text(0.5, 0.9, "", ha="center", fontsize="small", animated=True)
+        font = FontProperties(size="small")
+        self.font = ImageFont.truetype(findfont(font), font.get_size_in_points() * DPI / 72.0)
+        self.heading_at = (size[0] / 2, (1.0 - HEADING_Y) * size[1])  # [px] centre of its baseline
+        self.heading = ""
         self.fig.canvas.draw()
         self.background = self.fig.canvas.copy_from_bbox(self.fig.bbox)
 
@@ -173,15 +180,17 @@ class BodyView:
             line.set_data_3d(*broken.reshape(-1, 3).T)
         outline = np.vstack([segments[:, 0], segments[-1:, 1]])
         self.body_shadow.set_data_3d(outline[:, 0], outline[:, 1], np.full(len(outline), floor))
-        self.heading.set_text(f"t = {self.t[k]:.1f} s, x_body = {self.x_centre:.1f} m")
+        self.heading = f"t = {self.t[k]:.1f} s, x_body = {self.x_centre:.1f} m"
         self.fig.canvas.restore_region(self.background)
         for line in (self.trail_line, self.trail_shadow, self.body_shadow, *self.link_lines):  # as a full draw
             self.ax.draw_artist(line)
-        self.fig.draw_artist(self.heading)
 
     def frame(self) -> np.ndarray:
-        """The picture drawn last, (height, width, 3) uint8 RGB."""
-        return np.asarray(self.fig.canvas.buffer_rgba())[:, :, :3].copy()
+        """The picture drawn last with the time line ``heading`` of its title, (height, width, 3)
+        uint8 RGB."""
+        picture = Image.fromarray(np.asarray(self.fig.canvas.buffer_rgba())[:, :, :3])
+        ImageDraw.Draw(picture).text(self.heading_at, self.heading, fill=(0, 0, 0), font=self.font, anchor="ms")
+        return np.asarray(picture)
 
 
 def write_animation(

@@ -27,11 +27,45 @@ def agg_figure(width: float, height: float, layout: str | None = "constrained") 
     return fig
 
 
-def new_figure(n_rows: int, *, width: float = 8.0, row_height: float = 2.6, sharex: bool = True) -> tuple[Figure, list]:
-    """A figure of ``n_rows`` stacked panels (inches ``width`` x ``row_height`` each) and its axes."""
-    fig = agg_figure(width, row_height * n_rows + 0.8)
+def new_figure(
+    n_rows: int, *, width: float = 8.0, row_height: float = 2.6, sharex: bool = True, layout: str | None = "constrained"
+) -> tuple[Figure, list]:
+    """A figure of ``n_rows`` stacked panels (inches ``width`` x ``row_height`` each) and its axes;
+    ``layout=None``: no layout engine, place the panels with ``stack_layout`` once the title is set."""
+    fig = agg_figure(width, row_height * n_rows + 0.8, layout=layout)
     axes = fig.subplots(n_rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
+
+
+STACK_MARGINS = {"left": 0.95, "right": 0.2, "bottom": 0.55, "top": 0.15, "gap": 0.2}
+"""Inches around stacked panels in ``stack_layout``: left of them (y tick labels and label), right,
+below (x tick labels and label), above the first panel besides the figure title, and between
+panels (the x tick labels of the upper one are hidden, x being shared)."""
+TITLE_LINE = 0.25
+"""Inches of one line of a figure title (``suptitle``, 12 pt) and its spacing."""
+PANEL_TITLE = 0.3
+"""Inches added above every panel when the panels have titles."""
+
+
+def stack_layout(fig: Figure) -> None:
+    """Place ``fig``'s stacked panels with the fixed ``STACK_MARGINS`` and room for as many lines of
+    figure title as its ``suptitle`` has: the layout that constrained layout finds for these
+    figures, without the extra drawing of the whole figure it costs at each save."""
+    width, height = fig.get_size_inches()
+    m = STACK_MARGINS
+    title_lines = fig.get_suptitle().count("\n") + 1 if fig.get_suptitle() else 0
+    panel_title = PANEL_TITLE if any(ax.get_title() for ax in fig.axes) else 0.0
+    top = m["top"] + TITLE_LINE * title_lines + panel_title
+    gap = m["gap"] + panel_title
+    n_rows = len(fig.axes)
+    panel = (height - top - m["bottom"] - (n_rows - 1) * gap) / n_rows
+    fig.subplots_adjust(
+        left=m["left"] / width,
+        right=1.0 - m["right"] / width,
+        bottom=m["bottom"] / height,
+        top=1.0 - top / height,
+        hspace=gap / panel,
+    )
 
 
 TITLE_LIMIT = 240

@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
-from components.reporting.canvas import new_figure, save_figure, scenario_title
+from components.reporting.canvas import new_figure, save_figure, scenario_title, stack_layout
 from components.usm.kinematics import base_rotation
 
 RAD_TO_DEG = 180.0 / np.pi
@@ -204,7 +204,7 @@ def render(
     panels = [(panel, curves) for panel, curves in panels if curves]
     if not panels:
         return None
-    fig, axes = new_figure(len(panels))
+    fig, axes = new_figure(len(panels), layout=None)
     for ax, (panel, curves) in zip(axes, panels):
         for curve in curves:
             ax.plot(
@@ -221,6 +221,7 @@ def render(
         ax.legend(loc="best", fontsize="x-small", ncol=2 if len(curves) > 4 else 1)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(scenario_title(params, spec.title))
+    stack_layout(fig)
     return fig
 
 

@@ -1,0 +1,139 @@
+"""What a path-following run costs besides its simulation (issue 15 item 4): CPU seconds of each
+phase a sweep worker goes through before and after ``Simulation.run`` -- imports, loading the
+diagram file, build, writing result.npz / result.csv / summary.json, the metrics, each figure of
+``components.reporting.figures``, the animation -- and of the sweep's comparison step, from the
+recorded results of a finished sweep (``cosim sweep diagrams/path_following.py --scenarios '6.*'``).
+
+Every phase is ``time.process_time`` of this process, the minimum of ``--repeats`` repetitions
+(the imports once, in a fresh interpreter, as a spawned worker pays them). Targets: everything but
+the simulation <= 2.5 s CPU per run, the comparison of the 22 runs <= 10 s.
+
+Run: .venv/bin/python benchmarks/bench_report.py SWEEP_DIR [--run NAME] [--repeats 3] [--skip-comparison]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DIAGRAM = ROOT / "diagrams" / "path_following.py"
+
+IMPORTS = """
+import time
+start = time.process_time()
+import cosim.runner, cosim.diagram_file  # what a sweep worker imports for its task
+from cosim.diagram_file import load_study
+mid = time.process_time()
+study = load_study({diagram!r})
+loaded = time.process_time()
+import components.reporting  # matplotlib, drawn only after the simulation
+end = time.process_time()
+print(mid - start, loaded - mid, end - loaded)
+"""
+
+
+def imports() -> dict[str, float]:
+    """CPU seconds of a fresh interpreter's imports: the runner, the diagram file (with the blocks
+    it builds), and the reporting modules (matplotlib)."""
+    output = subprocess.run(
+        [sys.executable, "-c", IMPORTS.format(diagram=str(DIAGRAM))],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    ).stdout.split()
+    runner, diagram_file, reporting = (float(x) for x in output[-3:])
+    return {"import runner": runner, "load diagram file": diagram_file, "import reporting": reporting}
+
+
+def cpu(function, repeats: int) -> float:
+    """The smallest CPU time [s] of ``repeats`` calls of ``function``."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        function()
+        best = min(best, time.process_time() - start)
+    return best
+
+
+def run_phases(folder: Path, repeats: int) -> dict[str, float]:
+    """CPU seconds of each post-simulation phase of the run recorded in ``folder``."""
+    from components.path_following import metrics
+    from components.path_following.report import Report
+    from components.reporting import animation, figures
+    from cosim.diagram_file import load_study
+    from cosim.files import write_json
+    from cosim.result import Result
+
+    study = load_study(DIAGRAM)
+    summary = json.loads((folder / "summary.json").read_text())
+    params = summary["params"]
+    result = Result.load(folder / "result.npz")
+    report: Report = study.report
+    full = {**report.defaults, **params, "scenario": summary["scenario"], "description": summary.get("description")}
+    costs = {"build": cpu(lambda: study.build_diagram(params), repeats)}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        costs["result.npz"] = cpu(lambda: result.save(out / "result.npz"), repeats)
+        costs["result.csv"] = cpu(lambda: result.save(out / "result.csv"), repeats)
+        costs["summary.json"] = cpu(lambda: write_json(out / "summary.json", summary), repeats)
+        costs["metrics"] = cpu(lambda: metrics(result), repeats)
+        signals = figures.signals_with_derived(result)
+        costs["derived signals"] = cpu(lambda: figures.signals_with_derived(result), repeats)
+        for spec in figures.figure_specs(signals):
+
+            def draw(spec=spec):
+                fig = figures.render(spec, result.t, signals, full)
+                if fig is not None:
+                    figures.save_figure(fig, out / f"{spec.stem}.png")
+
+            costs[f"figure {spec.stem}"] = cpu(draw, repeats)
+        usm = report.model(full)
+        costs["animation.gif"] = cpu(lambda: animation.write_animation(result, out, full, usm), repeats)
+        costs["whole report()"] = cpu(lambda: report(result, out, params), repeats)
+    return costs
+
+
+def comparison(sweep: Path) -> tuple[float, float, int]:
+    """CPU seconds of loading every completed run's result.npz and of the study's ``compare``, and
+    the number of runs."""
+    from cosim.diagram_file import load_study
+    from cosim.metrics_table import collect_summaries
+    from cosim.result import Result
+
+    study = load_study(DIAGRAM)
+    completed = {n: s for n, s in collect_summaries(sweep).items() if s.get("status") == "completed"}
+    start = time.process_time()
+    results = {name: Result.load(sweep / name / "result.npz") for name in completed}
+    loaded = time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        study.compare(results, Path(tmp), completed)
+    return loaded - start, time.process_time() - loaded, len(completed)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", type=Path, help="folder of a finished sweep (one sub-folder per run)")
+    parser.add_argument("--run", default="6.2-linear", help="the run whose report is timed")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--skip-comparison", action="store_true")
+    args = parser.parse_args()
+    costs = {**imports(), **run_phases(args.sweep / args.run, args.repeats)}
+    width = max(map(len, costs))
+    for name, seconds in costs.items():
+        print(f"{name:<{width}}  {seconds:7.3f} s CPU")
+    per_run = sum(v for k, v in costs.items() if not k.startswith(("figure ", "animation", "derived")))
+    print(f"{'non-simulation total per run':<{width}}  {per_run:7.3f} s CPU (target <= 2.5 s)")
+    if not args.skip_comparison:
+        load, draw, n = comparison(args.sweep)
+        print(f"comparison of {n} runs: loading {load:.3f} s + figures {draw:.3f} s CPU (target <= 10 s)")
+
+
+if __name__ == "__main__":
+    main()
