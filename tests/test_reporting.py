@@ -110,6 +110,27 @@ def test_panels_lines_units_and_titles_of_each_figure(result):
         assert all(ax.get_legend() is not None for ax in fig.axes)
 
 
+def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):
+    """The panels are placed with fixed margins (no layout engine): a title wrapped over three lines,
+    panel titles and the tick labels of large values still fit, none on a panel or on the title."""
+    large = Result(result.t, {**{n: result[n] for n in result.signals}, "effort.thrust_effort": -3.0e5 * result.t})
+    description = "a description long enough to be wrapped over more than one line of the title " * 2
+    figures = build_figures(large, {"scenario": "shape_linear", "description": description})
+    for stem, fig in figures.items():
+        assert fig.get_layout_engine() is None
+        assert fig.get_suptitle().count("\n") == 2
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        drawn = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)  # [px] everything drawn
+        assert drawn.x0 >= -0.5 and drawn.y0 >= -0.5, stem
+        assert drawn.x1 <= fig.bbox.x1 + 0.5 and drawn.y1 <= fig.bbox.y1 + 0.5, stem
+        title = fig._suptitle.get_window_extent(renderer)
+        panels = [(ax.get_window_extent(renderer), ax.get_tightbbox(renderer)) for ax in fig.axes]
+        assert not any(title.overlaps(everything) for _, everything in panels), stem
+        for (upper, _), (_, lower) in zip(panels, panels[1:]):  # the lower panel's title and labels
+            assert not lower.overlaps(upper), stem
+
+
 def test_plotted_data_are_the_signals_in_display_units(result):
     figures = build_figures(result)
     y_line = figures["cross_track_errors"].axes[0].lines[0]

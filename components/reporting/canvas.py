@@ -37,10 +37,10 @@ def new_figure(
     return fig, list(axes)
 
 
-STACK_MARGINS = {"left": 0.95, "right": 0.2, "bottom": 0.55, "top": 0.15, "gap": 0.2}
+STACK_MARGINS = {"left": 0.95, "right": 0.2, "bottom": 0.55, "top": 0.3, "gap": 0.2}
 """Inches around stacked panels in ``stack_layout``: left of them (y tick labels and label), right,
-below (x tick labels and label), above the first panel besides the figure title, and between
-panels (the x tick labels of the upper one are hidden, x being shared)."""
+below (x tick labels and label), above the first panel besides the figure title (its offset text
+such as "1e5"), and between panels (the x tick labels of the upper one are hidden, x being shared)."""
 TITLE_LINE = 0.25
 """Inches of one line of a figure title (``suptitle``, 12 pt) and its spacing."""
 PANEL_TITLE = 0.3
