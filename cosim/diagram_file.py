@@ -41,11 +41,12 @@ __all__ = [
 def load_diagram_file(path: str | Path) -> ModuleType:
     """Import the diagram file at ``path`` as a module; it must define ``build``. A system file
     (``.ssp``, ``.ssd``, ``OspSystemStructure.xml``) comes as one too (``cosim.ssp.read``)."""
-    from cosim.ssp.read import as_diagram_file, is_system_file
-
     path = Path(path)
-    if is_system_file(path):
-        return as_diagram_file(path)
+    if path.suffix.lower() != ".py":  # a Python file is no system file: no need to import the SSP reader
+        from cosim.ssp.read import as_diagram_file, is_system_file
+
+        if is_system_file(path):
+            return as_diagram_file(path)
     if not path.is_file():
         raise CosimError(f"diagram file '{path}' does not exist")
     name = f"cosim_diagram_{path.stem}"

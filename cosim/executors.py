@@ -10,6 +10,12 @@ runs complete; a value for a run whose worker died is a dict ``{"status": "faile
   longer than ``timeout`` seconds is marked failed -- with its signal or exit code -- while the
   others run. A worker notices when the sweep's process is gone (it polls ``os.getppid()``; on Linux
   the kernel also sends it SIGTERM) and stops as a run does on SIGTERM, then exits.
+  ``start_method="forkserver"`` (what ``cosim sweep`` uses) forks every worker from a server
+  process that imported the ``preload`` modules once, instead of a new interpreter importing them
+  again for each run (about 1 s of CPU per path-following run: numpy, numba, networkx,
+  matplotlib); each worker still starts clean (the server runs no task), in the sweep's current
+  folder and environment; it watches the sweep's pid (its parent is the server, which outlives
+  the sweep while it has workers).
 * ``cosim.dask_executor.DaskExecutor`` runs them on a Dask cluster, each in its own process there.
 
 Each run is deterministic, so the results do not depend on the executor or on the number of jobs.
@@ -18,6 +24,7 @@ Each run is deterministic, so the results do not depend on the executor or on th
 from __future__ import annotations
 
 import ctypes
+import functools
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -25,10 +32,13 @@ import signal
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 from cosim.errors import CosimError, brief, cut, signal_name
 
+START_METHODS = ("spawn", "forkserver")
+"""How a ``ProcessExecutor`` starts its workers (``multiprocessing`` start methods)."""
 GRACE = 10.0
 """Seconds a worker gets after SIGTERM to write its partial results before it is killed."""
 PARENT_POLL = 0.5
@@ -59,17 +69,32 @@ class ProcessExecutor:
     """Runs every item in a fresh spawned process, at most ``jobs`` at a time (see the module
     docstring); ``timeout`` [s] ends an item's process (SIGTERM, then SIGKILL after ``grace`` s)."""
 
-    def __init__(self, jobs: int, timeout: float | None = None, grace: float = GRACE):
+    def __init__(
+        self,
+        jobs: int,
+        timeout: float | None = None,
+        grace: float = GRACE,
+        *,
+        start_method: str = "spawn",
+        preload: tuple[str, ...] = (),
+    ):
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise CosimError(f"--jobs must be a whole number of at least 1, got {brief(jobs)}")
+        if start_method not in START_METHODS:
+            raise CosimError(f"start_method must be one of {', '.join(START_METHODS)}, got {brief(start_method)}")
         self.jobs, self.timeout, self.grace = jobs, timeout, grace
+        self.start_method, self.preload = start_method, tuple(preload)
 
     def map_unordered(
         self, function: Callable, items: Iterable, stop: Callable[[], bool] | None = None
     ) -> Iterator[tuple[Any, Any]]:
         """``stop()``, asked about once a second, True: start no further item and send SIGTERM to the
         running ones (they stop as on a signal; their values come through)."""
-        context = multiprocessing.get_context("spawn")
+        context = multiprocessing.get_context(self.start_method)
+        if self.start_method == "forkserver" and self.preload:
+            context.set_forkserver_preload(list(self.preload))  # taken when the server starts
+        forked = self.start_method == "forkserver"  # the server's folder and environment may be older:
+        where = (os.getcwd(), dict(os.environ)) if forked else None  # the worker takes the sweep's
         pending = list(items)
         running: list[_Worker] = []
         in_main_thread = threading.current_thread() is threading.main_thread()
@@ -87,7 +112,7 @@ class ProcessExecutor:
                     process = context.Process(
                         target=_worker_main,
                         name=f"cosim-sweep-{item}",
-                        args=(writer, function, item, os.getpid(), in_main_thread, self.grace),
+                        args=(writer, function, item, os.getpid(), in_main_thread, self.grace, where),
                     )
                     process.start()
                     writer.close()
@@ -181,19 +206,36 @@ def _signal(process, signum: int) -> None:
         pass
 
 
-def _worker_main(writer, function: Callable, item, parent: int, parent_in_main_thread: bool, grace: float) -> None:
+def _worker_main(
+    writer,
+    function: Callable,
+    item,
+    sweep: int,
+    parent_in_main_thread: bool,
+    grace: float,
+    where: tuple[str, dict[str, str]] | None = None,
+) -> None:
     """A ``ProcessExecutor`` worker: run ``function(item)``, send the value, exit; stop when the
-    sweep's process ``parent`` disappears."""
+    sweep's process ``sweep`` disappears. Spawned, that is its parent; forked by the server
+    (``where``: the sweep's folder and environment) the parent is the server, which outlives the
+    sweep while it has workers, so the worker watches the sweep's pid."""
     global IN_WORKER
     IN_WORKER = True
-    if sys.platform.startswith("linux") and parent_in_main_thread:  # the kernel's notice of the parent's death
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before that took effect
+    if where is not None:
+        os.chdir(where[0])
+        os.environ.clear()
+        os.environ.update(where[1])
+        sweep_alive = functools.partial(_alive, sweep)
+    else:
+        if sys.platform.startswith("linux") and parent_in_main_thread:  # the kernel's notice of the parent's death
+            try:
+                ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+            except (OSError, AttributeError):
+                pass
+        sweep_alive = functools.partial(_is_parent, sweep)
+    if not sweep_alive():  # the sweep died before that took effect
         os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent, grace), daemon=True).start()
+    threading.Thread(target=_watch_sweep, args=(sweep_alive, grace), daemon=True).start()
     try:
         value = function(item)
     except BaseException as exc:  # noqa: BLE001 -- whatever happens is the item's result
@@ -205,8 +247,27 @@ def _worker_main(writer, function: Callable, item, parent: int, parent_in_main_t
         pass
 
 
-def _watch_parent(parent: int, grace: float) -> None:
-    while os.getppid() == parent:
+def _is_parent(pid: int) -> bool:
+    return os.getppid() == pid
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:  # no /proc: os.kill's answer
+        return True
+    return stat[stat.rindex(")") + 2 :].split()[0] not in ("Z", "X")
+
+
+def _watch_sweep(sweep_alive: Callable[[], bool], grace: float) -> None:
+    while sweep_alive():
         time.sleep(PARENT_POLL)
     os.kill(os.getpid(), signal.SIGTERM)  # stop as on SIGTERM: write the partial result
     time.sleep(grace)

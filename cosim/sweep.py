@@ -37,8 +37,10 @@ import copy
 import fnmatch
 import os
 import signal
+import sys
 import threading
 from pathlib import Path
+from types import ModuleType
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from cosim import executors
@@ -256,7 +258,7 @@ def sweep_file(
     by_name = {run.name: run for run in runs}
     out = check_out(out)
     if executor is None:
-        executor = ProcessExecutor(jobs, timeout=timeout)
+        executor = ProcessExecutor(jobs, timeout=timeout, start_method="forkserver", preload=worker_modules(study))
     elif timeout is not None:
         raise CosimError("timeout is enforced by the executor; give it to the executor (or use the default one)")
     failed: dict[str, str] = {}
@@ -355,6 +357,20 @@ def sweep_file(
             f"{len(failed)} of {len(names)} {what} failed (the others' results and metrics are in {out}):\n{lines}"
         )
     return finished
+
+
+def worker_modules(study: Study) -> tuple[str, ...]:
+    """The modules a sweep's worker imports anyway, for the fork server to import once
+    (``ProcessExecutor(start_method="forkserver")``): the runner, and those whose names the diagram
+    file's module holds (modules, and the modules of its classes and functions), as a diagram file's
+    imports are."""
+    names = {"cosim.runner", __name__}
+    module = sys.modules.get(getattr(study.build, "__module__", None) or "")
+    for value in vars(module).values() if module is not None else ():
+        name = value.__name__ if isinstance(value, ModuleType) else getattr(value, "__module__", None)
+        if isinstance(name, str) and name in sys.modules and not name.startswith("_") and name != module.__name__:
+            names.add(name)
+    return tuple(sorted(names))
 
 
 def _compare(compare: Callable, results, out: Path, summaries) -> None:

@@ -69,3 +69,14 @@ def gone(pid: int) -> bool:
     except OSError:
         return True
     return stat.rsplit(")", 1)[1].split()[0] in ("Z", "X")
+
+
+def where_am_i(item: str) -> dict:
+    """A task for an executor: the worker's folder, ``COSIM_TEST_MARK``, pid and parent's pid."""
+    return {
+        "item": item,
+        "cwd": os.getcwd(),
+        "mark": os.environ.get("COSIM_TEST_MARK"),
+        "pid": os.getpid(),
+        "ppid": os.getppid(),
+    }

@@ -3,6 +3,7 @@ orphan workers, prompt interruption, resume, metrics over the whole folder (issu
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
@@ -14,7 +15,7 @@ from cosim.cli import main
 from cosim.errors import CosimError
 from cosim.result import Result
 from cosim.sweep import ProcessExecutor, SerialExecutor, sweep_file
-from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for
+from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
 
 def metrics_rows(out: Path) -> dict[str, dict[str, str]]:
@@ -259,8 +260,8 @@ def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
             what="both workers to run",
         )
         time.sleep(0.5)  # past their setup, into the stepping
-        workers = children(sweep.pid)
-        assert len(workers) >= 2
+        workers = [pid for child in children(sweep.pid) for pid in (child, *children(child))]  # forked by the server
+        assert len(workers) >= 4  # the fork server, two workers (and the resource tracker)
         sweep.kill()
         sweep.wait(timeout=10)
         wait_for(lambda: all(gone(pid) for pid in workers), timeout=15, what="the workers to exit")
@@ -290,3 +291,19 @@ def test_a_stop_request_ends_the_running_items_as_a_signal_would_and_starts_no_m
     assert list(values) == ["long"] and not (tmp_path / "ok-fast").exists()  # the queued one never started
     assert values["long"]["status"] == "interrupted" and 0 < values["long"]["t_reached"] < 5
     assert status(tmp_path / "long") == "interrupted" and (tmp_path / "long" / "checkpoint.pkl").is_file()
+
+
+def test_a_worker_forked_by_the_server_runs_in_the_sweeps_current_folder_and_environment(tmp_path, monkeypatch):
+    """The fork server keeps the folder and environment it started with; each worker takes the
+    sweep's of the moment, as a spawned one does."""
+    executor = ProcessExecutor(2, start_method="forkserver", preload=("cosim.result",))
+    first = dict(executor.map_unordered(where_am_i, ["a"]))["a"]  # the server runs from here on
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("COSIM_TEST_MARK", "set after the server started")
+    later = dict(executor.map_unordered(where_am_i, ["b", "c"]))
+    for value in later.values():
+        assert (value["cwd"], value["mark"]) == (str(tmp_path), "set after the server started")
+        assert value["ppid"] == first["ppid"] != os.getpid()  # forked by the one server, not by this process
+    assert len({first["pid"], *(v["pid"] for v in later.values())}) == 3  # a fresh process for each item
+    with pytest.raises(CosimError, match="start_method must be one of spawn, forkserver"):
+        ProcessExecutor(1, start_method="fork")
