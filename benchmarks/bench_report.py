@@ -14,6 +14,7 @@ Run: .venv/bin/python benchmarks/bench_report.py SWEEP_DIR [--run NAME] [--repea
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
@@ -50,6 +51,35 @@ def imports() -> dict[str, float]:
     ).stdout.split()
     runner, diagram_file, reporting = (float(x) for x in output[-3:])
     return {"import runner": runner, "load diagram file": diagram_file, "import reporting": reporting}
+
+
+def worker_start_cpu(path: str) -> float:
+    """In an executor's worker: load the diagram file as a run does; the worker's CPU seconds so far."""
+    from cosim.diagram_file import load_study
+
+    load_study(path)
+    return time.process_time()
+
+
+def worker_starts(n: int = 4) -> dict[str, float]:
+    """CPU seconds a sweep worker spends from its start to a loaded diagram file, spawned (a new
+    interpreter importing everything) and forked by the fork server (``cosim sweep``'s), the
+    smallest of ``n`` workers each."""
+    from bench_report import worker_start_cpu  # by module name, so that the workers can unpickle it
+
+    from cosim.diagram_file import load_study
+    from cosim.executors import ProcessExecutor
+    from cosim.sweep import worker_modules
+
+    preload = (*worker_modules(load_study(DIAGRAM)), "bench_report")
+    items = [str(DIAGRAM)] * n
+    costs = {}
+    for method in ("spawn", "forkserver"):
+        executor = ProcessExecutor(1, start_method=method, preload=preload)
+        task = functools.partial(worker_start_cpu)
+        values = [value for _, value in executor.map_unordered(task, items)]
+        costs[f"worker start to loaded diagram ({method})"] = min(values)
+    return costs
 
 
 def cpu(function, repeats: int) -> float:
@@ -124,11 +154,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-comparison", action="store_true")
     args = parser.parse_args()
-    costs = {**imports(), **run_phases(args.sweep / args.run, args.repeats)}
+    costs = {**imports(), **worker_starts(), **run_phases(args.sweep / args.run, args.repeats)}
     width = max(map(len, costs))
     for name, seconds in costs.items():
         print(f"{name:<{width}}  {seconds:7.3f} s CPU")
-    per_run = sum(v for k, v in costs.items() if not k.startswith(("figure ", "animation", "derived")))
+    parts = ("import ", "load ", "figure ", "animation", "derived", "worker start to loaded diagram (spawn)")
+    per_run = sum(v for k, v in costs.items() if not k.startswith(parts))  # forked worker, phases, whole report
     print(f"{'non-simulation total per run':<{width}}  {per_run:7.3f} s CPU (target <= 2.5 s)")
     if not args.skip_comparison:
         load, draw, n = comparison(args.sweep)

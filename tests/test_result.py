@@ -36,6 +36,23 @@ def test_save_load_round_trip_is_exact(tmp_path, suffix):
         assert loaded.meta == {"step": 0.1}
 
 
+def test_csv_is_what_the_csv_module_writes_for_every_kind_of_value(tmp_path):
+    """The rows are joined by hand (cheaper); the file is the one csv.writer writes, byte for byte."""
+    import csv
+    import io
+
+    t = np.array([0.0, 0.1, 1e-300, 2.5e17])
+    reals = np.array([[np.nan, -0.0], [np.inf, -np.inf], [1 / 3, 1e-5], [123456789.0, -2.0]])
+    counts = np.array([0, -3, 2**40, 7], dtype=np.int64)
+    flags = np.array([True, False, True, True])
+    res = Result(t, {"a.x": reals, "b.n": counts, "c.on": flags})
+    expected = io.StringIO(newline="")
+    writer = csv.writer(expected)
+    writer.writerow(["t", "a.x[0]", "a.x[1]", "b.n", "c.on"])
+    writer.writerows([tk, *row, int(n), int(f)] for tk, row, n, f in zip(t.tolist(), reals.tolist(), counts, flags))
+    assert res.save(tmp_path / "r.csv").read_bytes() == expected.getvalue().encode()
+
+
 def test_recorder_state_restores():
     rec = Recorder({"a.y": 2})
     rec.record(0.0, {"a.y": np.array([1.0, 2.0])})
