@@ -10,6 +10,7 @@ from PIL import Image
 from cosim.result import Result
 from components.reporting import write_animation, write_comparison, write_figures
 from components.reporting.animation import BodyView, frame_samples, link_segments
+from components.reporting.canvas import save_figure
 from components.reporting.comparison import group_figures
 from components.reporting.figures import build_figures, pointing_directions
 from components.reporting.grouping import RunGroup
@@ -108,6 +109,18 @@ def test_panels_lines_units_and_titles_of_each_figure(result):
         assert "shape_linear" in fig.get_suptitle() and "linear shape" in fig.get_suptitle()
         assert fig.axes[-1].get_xlabel() == "t [s]"
         assert all(ax.get_legend() is not None for ax in fig.axes)
+
+
+def test_figures_drawn_on_again_are_the_pixels_of_new_ones(tmp_path):
+    """write_figures draws a figure on the one before with as many panels: every PNG is that of a
+    new figure of its own, though the signals before had other ranges and more curves."""
+    first = synthetic_result(y0=400.0)  # the cross-track errors then the pointing direction: 2 panels
+    written = write_figures(first, tmp_path / "again", {"scenario": "shape_linear"})
+    fresh = build_figures(first, {"scenario": "shape_linear"})
+    assert len(written) == len(fresh) == 8
+    for path in written:
+        alone = save_figure(fresh[path.stem], tmp_path / "alone" / path.name)
+        assert path.read_bytes() == alone.read_bytes(), path.stem
 
 
 def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):

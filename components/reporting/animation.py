@@ -185,12 +185,17 @@ class BodyView:
         for line in (self.trail_line, self.trail_shadow, self.body_shadow, *self.link_lines):  # as a full draw
             self.ax.draw_artist(line)
 
-    def frame(self) -> np.ndarray:
-        """The picture drawn last with the time line ``heading`` of its title, (height, width, 3)
-        uint8 RGB."""
-        picture = Image.fromarray(np.asarray(self.fig.canvas.buffer_rgba())[:, :, :3])
+    def picture(self) -> Image.Image:
+        """The picture drawn last with the time line ``heading`` of its title, an RGB image."""
+        canvas = self.fig.canvas
+        picture = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        picture = picture.convert("RGB")
         ImageDraw.Draw(picture).text(self.heading_at, self.heading, fill=(0, 0, 0), font=self.font, anchor="ms")
-        return np.asarray(picture)
+        return picture
+
+    def frame(self) -> np.ndarray:
+        """``picture()`` as an (height, width, 3) uint8 array."""
+        return np.asarray(self.picture())
 
 
 def write_animation(
@@ -220,7 +225,7 @@ def write_animation(
     pictures = []
     for k in samples:
         view.draw(int(k))
-        pictures.append(view.frame())
+        pictures.append(view.picture())
     view.fig.clear()
     path = Path(out_dir) / "animation.gif"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -228,10 +233,14 @@ def write_animation(
     return path
 
 
-def write_gif(pictures: list[np.ndarray], path: Path, fps: float) -> None:
+def write_gif(pictures: list[Image.Image], path: Path, fps: float) -> None:
     """Write the RGB ``pictures`` as a looping GIF at ``fps``, every frame mapped without dithering
     onto one palette made from the first and the last picture (where the body and the whole trail
     are), which is deterministic and far cheaper than a palette per frame."""
-    palette = Image.fromarray(np.concatenate([pictures[0], pictures[-1]])).quantize(PALETTE_COLOURS)
-    frames = [Image.fromarray(p).quantize(palette=palette, dither=Image.Dither.NONE) for p in pictures]
+    first, last = pictures[0], pictures[-1]
+    both = Image.new("RGB", (first.width, first.height + last.height))
+    both.paste(first, (0, 0))
+    both.paste(last, (0, first.height))
+    palette = both.quantize(PALETTE_COLOURS)
+    frames = [p.quantize(palette=palette, dither=Image.Dither.NONE) for p in pictures]
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)

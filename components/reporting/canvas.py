@@ -85,11 +85,12 @@ def scenario_title(params: Mapping[str, Any] | None, what: str, *, width: int = 
     return title
 
 
-def save_figure(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` as PNG to ``path`` at ``DPI`` and release its drawing memory."""
+def save_figure(fig: Figure, path: Path, *, clear: bool = True) -> Path:
+    """Write ``fig`` as PNG to ``path`` at ``DPI`` and (``clear``) release its drawing memory."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
-    fig.clear()
+    if clear:
+        fig.clear()
     return path
 
 

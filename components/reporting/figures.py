@@ -194,9 +194,16 @@ def figure_specs(signals: Mapping[str, np.ndarray]) -> tuple[FigureSpec, ...]:
 
 
 def render(
-    spec: FigureSpec, t: np.ndarray, signals: Mapping[str, np.ndarray], params: Mapping[str, Any] | None = None
+    spec: FigureSpec,
+    t: np.ndarray,
+    signals: Mapping[str, np.ndarray],
+    params: Mapping[str, Any] | None = None,
+    drawn: dict[int, tuple[Figure, list]] | None = None,
 ) -> Figure | None:
-    """The figure of ``spec`` with the curves whose signals (and columns) exist; None if none do."""
+    """The figure of ``spec`` with the curves whose signals (and columns) exist; None if none do.
+    ``drawn`` (figure and axes by number of panels, filled here) are figures to draw on again,
+    cleared of their curves and legends, instead of new ones: the same picture at about two thirds
+    of the cost (the axes, ticks and texts already exist)."""
     panels = [
         (panel, [c for c in panel.curves if c.signal in signals and c.column < signals[c.signal].shape[1]])
         for panel in spec.panels
@@ -204,7 +211,18 @@ def render(
     panels = [(panel, curves) for panel, curves in panels if curves]
     if not panels:
         return None
-    fig, axes = new_figure(len(panels), layout=None)
+    if drawn is not None and len(panels) in drawn:
+        fig, axes = drawn[len(panels)]
+        for ax in axes:
+            for line in list(ax.lines):
+                line.remove()
+            ax.get_legend().remove()
+            ax.relim()  # no data: the limits follow the new curves alone
+            ax.set_prop_cycle(None)  # the colours start again at C0
+    else:
+        fig, axes = new_figure(len(panels), layout=None)
+        if drawn is not None:
+            drawn[len(panels)] = (fig, axes)
     for ax, (panel, curves) in zip(axes, panels):
         for curve in curves:
             ax.plot(
@@ -235,6 +253,15 @@ def build_figures(result, params: Mapping[str, Any] | None = None) -> dict[str, 
 def write_figures(result, out_dir: str | Path, params: Mapping[str, Any] | None = None) -> list[Path]:
     """Draw the figures of the module docstring from ``result`` into ``out_dir``; returns the PNG
     paths written, in the table's order. ``params`` may carry ``scenario`` and ``description``
-    for the titles."""
+    for the titles. Each is saved once drawn, and the next with as many panels drawn on it again."""
     out_dir = Path(out_dir)
-    return [save_figure(fig, out_dir / f"{stem}.png") for stem, fig in build_figures(result, params).items()]
+    signals = signals_with_derived(result)
+    drawn: dict[int, tuple[Figure, list]] = {}
+    paths = []
+    for spec in figure_specs(signals):
+        fig = render(spec, result.t, signals, params, drawn)
+        if fig is not None:
+            paths.append(save_figure(fig, out_dir / f"{spec.stem}.png", clear=False))
+    for fig, _ in drawn.values():
+        fig.clear()
+    return paths
