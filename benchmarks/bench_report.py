@@ -54,15 +54,17 @@ def imports() -> dict[str, float]:
 
 
 def worker_start_cpu(path: str) -> float:
-    """In an executor's worker: load the diagram file as a run does; the worker's CPU seconds so far."""
+    """In an executor's worker: load the diagram file and build its default diagram as a run does;
+    the worker's CPU seconds so far."""
     from cosim.diagram_file import load_study
 
-    load_study(path)
+    study = load_study(path)
+    study.build_diagram(study.scenarios.parameters(None))
     return time.process_time()
 
 
 def worker_starts(n: int = 4) -> dict[str, float]:
-    """CPU seconds a sweep worker spends from its start to a loaded diagram file, spawned (a new
+    """CPU seconds a sweep worker spends from its start to a built diagram, spawned (a new
     interpreter importing everything) and forked by the fork server (``cosim sweep``'s), the
     smallest of ``n`` workers each."""
     from bench_report import worker_start_cpu  # by module name, so that the workers can unpickle it
@@ -78,7 +80,7 @@ def worker_starts(n: int = 4) -> dict[str, float]:
         executor = ProcessExecutor(1, start_method=method, preload=preload)
         task = functools.partial(worker_start_cpu)
         values = [value for _, value in executor.map_unordered(task, items)]
-        costs[f"worker start to loaded diagram ({method})"] = min(values)
+        costs[f"worker start to built diagram ({method})"] = min(values)
     return costs
 
 
@@ -158,8 +160,8 @@ def main() -> None:
     width = max(map(len, costs))
     for name, seconds in costs.items():
         print(f"{name:<{width}}  {seconds:7.3f} s CPU")
-    parts = ("import ", "load ", "figure ", "animation", "derived", "worker start to loaded diagram (spawn)")
-    per_run = sum(v for k, v in costs.items() if not k.startswith(parts))  # forked worker, phases, whole report
+    parts = ("import ", "load ", "build", "figure ", "animation", "derived", "worker start to built diagram (spawn)")
+    per_run = sum(v for k, v in costs.items() if not k.startswith(parts))  # forked worker to built, files, report
     print(f"{'non-simulation total per run':<{width}}  {per_run:7.3f} s CPU (target <= 2.5 s)")
     if not args.skip_comparison:
         load, draw, n = comparison(args.sweep)
