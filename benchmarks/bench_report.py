@@ -9,6 +9,7 @@ Every phase is ``time.process_time`` of this process, the minimum of ``--repeats
 the simulation <= 2.5 s CPU per run, the comparison of the 22 runs <= 10 s.
 
 Run: .venv/bin/python benchmarks/bench_report.py SWEEP_DIR [--run NAME] [--repeats 3] [--skip-comparison]
+[--skip-workers]
 """
 
 from __future__ import annotations
@@ -155,8 +156,10 @@ def main() -> None:
     parser.add_argument("--run", default="6.2-linear", help="the run whose report is timed")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-comparison", action="store_true")
+    parser.add_argument("--skip-workers", action="store_true", help="not the spawned and forked workers' start")
     args = parser.parse_args()
-    costs = {**imports(), **worker_starts(), **run_phases(args.sweep / args.run, args.repeats)}
+    costs = {**imports(), **({} if args.skip_workers else worker_starts())}
+    costs.update(run_phases(args.sweep / args.run, args.repeats))
     width = max(map(len, costs))
     for name, seconds in costs.items():
         print(f"{name:<{width}}  {seconds:7.3f} s CPU")

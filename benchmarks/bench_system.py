@@ -3,10 +3,10 @@ default scenario (6.2 linear; plant, joint servo and effort meter at 1 kHz, dire
 500 Hz, guidance and thrusters at 100 Hz) goes, block by block and in the master, against the plant
 alone; the first run's setup with a cold and a warm numba cache; the real-time factor of the whole
 default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, figures and animations
-included) swept over all cores.
+included) swept with 2 processes.
 
 Targets (issue 15, 2-core machine): the default scenario at >= 25x real time, which is 0.7 of the
-plant alone (36x); the first run's setup under 5 s; the chapter 6 set under 5 minutes.
+plant alone (36x); the first run's setup under 5 s; the chapter 6 set under 120 s with 2 processes.
 
 On a shared machine wall times mean little: the per-step costs are CPU time of this process
 ``time.process_time``), the minimum of ``--repeats`` interleaved repetitions; a block's cost is
@@ -182,16 +182,18 @@ def main() -> None:
     )
     if args.skip_sweep:
         return
-    jobs = os.cpu_count() or 1
+    jobs = 2  # issue 15 item 4: cosim sweep ... --scenarios '6.*' --jobs 2, figures included, under 120 s
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         summaries = sweep_file(DIAGRAM, ["6.*"], out=out, jobs=jobs, t_end=args.t_end)
         wall = time.perf_counter() - start
     slowest = max(summaries, key=lambda n: summaries[n]["wall_time_s"])
+    stepping = sum(s["wall_time_s"] for s in summaries.values())
     print(
         f"chapter 6 set: {len(summaries)} scenarios of {args.t_end:g} s on {jobs} processes in {wall:.0f} s "
-        f"(target < 300 s: {'met' if wall < 300 else 'MISSED'}); slowest {slowest} "
-        f"{summaries[slowest]['wall_time_s']:.1f} s"
+        f"(target < 120 s: {'met' if wall < 120 else 'MISSED'}); slowest {slowest} "
+        f"{summaries[slowest]['wall_time_s']:.1f} s; besides stepping {(jobs * wall - stepping) / len(summaries):.1f} s "
+        f"per run (setup, files, figures, comparison; benchmarks/bench_report.py has each part's CPU time)"
     )
 
 
