@@ -66,8 +66,9 @@ class _Worker:
 
 
 class ProcessExecutor:
-    """Runs every item in a fresh spawned process, at most ``jobs`` at a time (see the module
-    docstring); ``timeout`` [s] ends an item's process (SIGTERM, then SIGKILL after ``grace`` s)."""
+    """Runs every item in a fresh process, at most ``jobs`` at a time (see the module docstring),
+    spawned or (``start_method="forkserver"``) forked by a server that imported ``preload`` (module
+    names) first; ``timeout`` [s] ends an item's process (SIGTERM, then SIGKILL after ``grace`` s)."""
 
     def __init__(
         self,
