@@ -188,11 +188,11 @@ def main() -> None:
         summaries = sweep_file(DIAGRAM, ["6.*"], out=out, jobs=jobs, t_end=args.t_end)
         wall = time.perf_counter() - start
     slowest = max(summaries, key=lambda n: summaries[n]["wall_time_s"])
-    stepping = sum(s["wall_time_s"] for s in summaries.values())
+    besides = (jobs * wall - sum(s["wall_time_s"] for s in summaries.values())) / len(summaries)
     print(
         f"chapter 6 set: {len(summaries)} scenarios of {args.t_end:g} s on {jobs} processes in {wall:.0f} s "
         f"(target < 120 s: {'met' if wall < 120 else 'MISSED'}); slowest {slowest} "
-        f"{summaries[slowest]['wall_time_s']:.1f} s; besides stepping {(jobs * wall - stepping) / len(summaries):.1f} s "
+        f"{summaries[slowest]['wall_time_s']:.1f} s; besides stepping {besides:.1f} s "
         f"per run (setup, files, figures, comparison; benchmarks/bench_report.py has each part's CPU time)"
     )
 

@@ -203,25 +203,36 @@ def test_a_failing_write_keeps_the_previous_file_whole(tmp_path, monkeypatch):
     old = run_file(FIRST_ORDER, t_end=0.5)[0]
     old.save(path)
     before = path.read_bytes()
-    import csv
+    new = run_file(FIRST_ORDER, t_end=1.0)[0]
+    real_open = Path.open
 
-    real_writer = csv.writer
+    class HalfFull:
+        """A CSV file on a disk that fills up half way through the rows, after the header."""
 
-    class HalfWriter:
-        def __init__(self, f, *args, **kwargs):
-            self.f, self.inner = f, real_writer(f, *args, **kwargs)
+        def __init__(self, f):
+            self.f, self.writes = f, 0
 
-        def writerow(self, row):
-            self.inner.writerow(row)
-
-        def writerows(self, rows):
-            self.inner.writerows(list(rows)[:10])
+        def write(self, text):
+            self.writes += 1
+            if self.writes == 1:
+                return self.f.write(text)
+            self.f.write(text[: len(text) // 2])
             self.f.flush()
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(csv, "writer", HalfWriter)
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc_info):
+            self.f.close()
+
+    def open_half_full(self, mode="r", *args, **kwargs):
+        f = real_open(self, mode, *args, **kwargs)
+        return HalfFull(f) if "w" in mode and self.suffix == ".csv" else f
+
+    monkeypatch.setattr(Path, "open", open_half_full)
     with pytest.raises(CosimError, match="cannot write .*result.csv.*No space left on device"):
-        run_file(FIRST_ORDER, t_end=1.0)[0].save(path)
+        new.save(path)
     assert path.read_bytes() == before and no_temporaries(tmp_path)
 
 
