@@ -10,6 +10,7 @@ from PIL import Image
 from cosim.result import Result
 from components.reporting import write_animation, write_comparison, write_figures
 from components.reporting.animation import BodyView, frame_samples, link_segments
+from components.reporting.canvas import save_figure
 from components.reporting.comparison import group_figures
 from components.reporting.figures import build_figures, pointing_directions
 from components.reporting.grouping import RunGroup
@@ -108,6 +109,39 @@ def test_panels_lines_units_and_titles_of_each_figure(result):
         assert "shape_linear" in fig.get_suptitle() and "linear shape" in fig.get_suptitle()
         assert fig.axes[-1].get_xlabel() == "t [s]"
         assert all(ax.get_legend() is not None for ax in fig.axes)
+
+
+def test_figures_drawn_on_again_are_the_pixels_of_new_ones(tmp_path):
+    """write_figures draws a figure on the one before with as many panels: every PNG is that of a
+    new figure of its own, though the signals before had other ranges and more curves."""
+    first = synthetic_result(y0=400.0)  # the cross-track errors then the pointing direction: 2 panels
+    written = write_figures(first, tmp_path / "again", {"scenario": "shape_linear"})
+    fresh = build_figures(first, {"scenario": "shape_linear"})
+    assert len(written) == len(fresh) == 8
+    for path in written:
+        alone = save_figure(fresh[path.stem], tmp_path / "alone" / path.name)
+        assert path.read_bytes() == alone.read_bytes(), path.stem
+
+
+def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):
+    """The panels are placed with fixed margins (no layout engine): a title wrapped over three lines,
+    panel titles and the tick labels of large values still fit, none on a panel or on the title."""
+    large = Result(result.t, {**{n: result[n] for n in result.signals}, "effort.thrust_effort": -3.0e5 * result.t})
+    description = "a description long enough to be wrapped over more than one line of the title " * 2
+    figures = build_figures(large, {"scenario": "shape_linear", "description": description})
+    for stem, fig in figures.items():
+        assert fig.get_layout_engine() is None
+        assert fig.get_suptitle().count("\n") == 2
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        drawn = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)  # [px] everything drawn
+        assert drawn.x0 >= -0.5 and drawn.y0 >= -0.5, stem
+        assert drawn.x1 <= fig.bbox.x1 + 0.5 and drawn.y1 <= fig.bbox.y1 + 0.5, stem
+        title = fig._suptitle.get_window_extent(renderer)
+        panels = [(ax.get_window_extent(renderer), ax.get_tightbbox(renderer)) for ax in fig.axes]
+        assert not any(title.overlaps(everything) for _, everything in panels), stem
+        for (upper, _), (_, lower) in zip(panels, panels[1:]):  # the lower panel's title and labels
+            assert not lower.overlaps(upper), stem
 
 
 def test_plotted_data_are_the_signals_in_display_units(result):
@@ -212,8 +246,8 @@ def test_first_frame_draws_the_link_poses_of_the_first_sample(result):
         np.testing.assert_allclose(end, p_I[i] + P.link_lengths[i] * R_I[i][:, 0], atol=1e-12)
     head_end = links[-1, 1]
     np.testing.assert_allclose(head_end, result["plant.p_e"][0], atol=1e-12)  # the head ends at frame e
-    assert "t = 0.0 s" in view.heading.get_text()
-    assert f"x_body = {np.mean(links[:, :, 0]):.1f} m" in view.heading.get_text()
+    assert "t = 0.0 s" in view.heading
+    assert f"x_body = {np.mean(links[:, :, 0]):.1f} m" in view.heading
     shadow = np.array(view.body_shadow.get_data_3d()).T + [view.x_centre, 0.0, 0.0]
     np.testing.assert_allclose(shadow[:, :2], np.vstack([p_I, head_end])[:, :2], atol=1e-12)
     np.testing.assert_array_equal(shadow[:, 2], view.ax.get_zlim()[0])  # on the floor of the view
@@ -240,7 +274,7 @@ def test_a_frame_drawn_on_the_background_is_the_full_drawing_of_the_figure(resul
     view.draw(200)
     blitted = view.frame()
     moving = [a for a in (*view.ax.get_children(), *view.fig.texts) if a.get_animated()]
-    assert len(moving) == 6  # trail, two shadows, two link lines, the time
+    assert len(moving) == 5  # trail, two shadows, two link lines (the time is written by frame())
     for artist in moving:
         artist.set_animated(False)
     view.fig.canvas.draw()
@@ -248,6 +282,25 @@ def test_a_frame_drawn_on_the_background_is_the_full_drawing_of_the_figure(resul
     assert blitted.shape == (360, 480, 3)
     assert (blitted != 255).any(axis=2).sum() > 1000  # something is drawn
     np.testing.assert_array_equal(blitted, full)
+
+
+def test_each_frame_writes_its_time_line_below_the_title_and_nowhere_else(result):
+    view = BodyView(result, P, {"scenario": "shape_linear"}, samples=np.array([0, 200]))
+    pictures = {}
+    for k in (0, 200):
+        view.draw(k)
+        pictures[k] = view.frame()
+        assert view.heading == f"t = {result.t[k]:.1f} s, x_body = {view.x_centre:.1f} m"
+    view.heading = ""
+    bare = view.frame()  # sample 200 without its time line
+    written = np.argwhere((pictures[200] != bare).any(axis=2))
+    baseline = (1.0 - 0.9) * 360  # [px] from the top, the line's baseline
+    assert len(written) > 100  # some 30 characters
+    assert baseline - 12 <= written[:, 0].min() and written[:, 0].max() <= baseline + 4  # one line of text
+    assert abs(written[:, 1].mean() - 240) < 30  # centred
+    assert (bare[written[:, 0], written[:, 1]] == 255).all()  # on the white above the axes, covering nothing
+    band = slice(int(baseline) - 12, int(baseline) + 4)
+    assert (pictures[0][band] != pictures[200][band]).any()  # another time, another line
 
 
 def test_the_3d_axes_are_drawn_once_per_animation_not_once_per_frame(result, tmp_path, monkeypatch):
