@@ -23,7 +23,7 @@ from numba import njit
 from cosim.block import Block
 from cosim.errors import BlockError
 from components.attitude.error_geometry import pd_command_kernel, reduced_attitude_error_kernel
-from components.orientation import rotation_of_quaternion
+from components.usm.so3 import rotation_of_quaternion
 
 SHAPES = ("uniform", "linear", "exponential", "front-straight", "vector")
 

@@ -48,9 +48,8 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
-from components.orientation import rotation_of_quaternion
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
-from components.usm.so3 import cross
+from components.usm.so3 import cross, rotation_of_quaternion
 
 
 class ReferenceDirection(NamedTuple):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from components.usm.so3 import quat_to_rot, rot_to_quat
+from components.usm.so3 import quat_to_rot, rot_to_quat, rotation_of_quaternion, unit_quaternion
 from components.usm.spatial import fill_axis_rotation, twist_to_child, twist_to_parent
 
 
@@ -74,7 +74,7 @@ def end_effector_state_kernel(lengths, axes, x):
     """(p_e_I [m], q_e, nu_e [m/s, rad/s]) of the plant state x = [p_1_I, q, theta, nu_1, theta_dot]:
     the end-effector position and quaternion (eta >= 0) of H_e (4.27) and its twist (4.28)."""
     nj = lengths.shape[0] - 1
-    q = x[3:7] / np.sqrt(x[3:7] @ x[3:7])
+    q = unit_quaternion(x[3:7])
     theta = x[7 : 7 + nj].copy()
     R_I_e, p_e_I = end_effector_pose_kernel(lengths, axes, x[0:3].copy(), quat_to_rot(q), theta)
     return p_e_I, rot_to_quat(R_I_e), end_effector_twist_kernel(lengths, axes, theta, x[7 + nj :].copy())
@@ -189,11 +189,7 @@ def checked_vector(value, size: int, name: str) -> np.ndarray:
 
 def base_rotation(q) -> np.ndarray:
     """R_I_1 = R(q) (4.11) of a unit quaternion [eta, eps] (normalised here; zero raises)."""
-    q = checked_vector(q, 4, "q")
-    norm = math.sqrt(q @ q)
-    if norm < 1e-12:
-        raise ValueError(f"q: quaternion {q} has zero norm")
-    return quat_to_rot(q / norm)
+    return rotation_of_quaternion(checked_vector(q, 4, "q"))
 
 
 def link_poses(P, p_1_I, q, theta) -> tuple[np.ndarray, np.ndarray]:

@@ -43,15 +43,41 @@ def quat_to_rot(q):
 @njit(cache=True)
 def quat_to_rot_into(q, work, R_out):
     """``quat_to_rot`` into R_out (3, 3) without allocating; ``work`` (2, 3, 3) receives S(eps) and
-    S(eps)^2. The same operations as the array expression I + 2 eta S + 2 (S @ S): S^2 by the BLAS
-    product ``S @ S`` makes, then (I + (2 eta) S) + 2 S^2 entry by entry."""
+    S(eps)^2. S^2 is summed left to right in plain multiplies and adds, not by BLAS (whose kernels,
+    and so whose last bits, depend on the machine's OpenBLAS build and CPU), then
+    (I + (2 eta) S) + 2 S^2 entry by entry."""
     S, SS = work[0], work[1]
     fill_skew(q[1:4], S)
-    np.dot(S, S, SS)
+    for a in range(3):
+        for b in range(3):
+            SS[a, b] = S[a, 0] * S[0, b] + S[a, 1] * S[1, b] + S[a, 2] * S[2, b]
     two_eta = 2.0 * q[0]
     for a in range(3):
         for b in range(3):
             R_out[a, b] = ((1.0 if a == b else 0.0) + two_eta * S[a, b]) + 2.0 * SS[a, b]
+
+
+@njit(cache=True)
+def unit_quaternion(q):
+    """q / |q| with |q|^2 summed left to right (no BLAS: the same bits on every machine)."""
+    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+
+
+@njit(cache=True)
+def rotation_of_quaternion(q):
+    """R = R(q / |q|) (4.11) of a quaternion input q = [eta, eps] (4 values), for compiled and Python
+    callers alike; ``ValueError`` naming q when it is not 4 finite values or has zero norm."""
+    if q.size != 4:
+        raise ValueError("q: a quaternion must have 4 values")
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if not np.isfinite(norm):
+        raise ValueError("q: the quaternion contains non-finite values")
+    if norm < 1e-12:
+        raise ValueError("q: the quaternion has zero norm")
+    unit = np.empty(4)
+    for a in range(4):
+        unit[a] = q[a] / norm
+    return quat_to_rot(unit)
 
 
 @njit(cache=True)
@@ -96,7 +122,7 @@ def rot_to_quat(R):
         q[3] = 0.25 * s
     if q[0] < 0.0:
         q = -q
-    return q / np.sqrt(q @ q)
+    return unit_quaternion(q)
 
 
 @njit(cache=True)
