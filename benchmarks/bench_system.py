@@ -5,8 +5,9 @@ alone; the first run's setup with a cold and a warm numba cache; the real-time f
 default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, figures and animations
 included) swept with 2 processes.
 
-Targets (issue 15, 2-core machine): the default scenario at >= 25x real time, which is 0.7 of the
-plant alone (36x); the first run's setup under 5 s; the chapter 6 set under 120 s with 2 processes.
+Targets (issue 15, 2-core machine): the default scenario at >= 25x real time (when the issue was
+written the plant alone ran at 36x, so 0.7 of it); the first run's setup under 5 s; the chapter 6
+set under 120 s with 2 processes.
 
 On a shared machine wall times mean little: the per-step costs are CPU time of this process
 ``time.process_time``), the minimum of ``--repeats`` interleaved repetitions; a block's cost is
@@ -108,7 +109,7 @@ def step_costs(t_span: float, repeats: int) -> None:
     print(f"  {'not apportioned':28s} {'':10s} {'':8s} {rest:8.1f} {rest / whole:6.1%}")
     print(f"  {'closed loop':28s} {'':10s} {'':8s} {whole:8.1f}: {1e3 / whole:.1f}x real time (CPU)")
     print(f"  {'plant alone (outputs + step)':28s} {'':10s} {'':8s} {alone:8.1f}: {1e3 / alone:.1f}x real time (CPU)")
-    print(f"  closed loop / plant alone speed: {alone / whole:.2f} (target 0.7, 25x against 36x)")
+    print(f"  closed loop / plant alone speed: {alone / whole:.2f}")
 
 
 COLD_CHILD = """
