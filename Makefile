@@ -29,8 +29,15 @@ $(VENV)/.kernels: $(VENV)/.installed $(KERNEL_SOURCES)
 run: $(VENV)/.kernels
 	$(BIN)/cosim run diagrams/path_following.py --out $(RESULTS)
 
+# The tests run on pytest-xdist workers, one per core (-n auto: 2 on CI's machine, which halves the
+# 15 minutes of a serial run). --dist loadgroup hands out whole units: a module, or the modules that
+# share a simulated run (SHARED_RUNS in tests/conftest.py), so module fixtures and shared 200 s runs
+# are computed once; conftest.py orders the units by their slow tests, most first, and
+# --no-loadscope-reorder keeps that order. The kernel cache is built above, before any worker starts.
+# TEST_WORKERS=0 runs them in one process.
+TEST_WORKERS ?= auto
 test: $(VENV)/.kernels
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
 
 bench: $(VENV)/.kernels
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

@@ -2,13 +2,13 @@
 rate convergence check behind the default sampling, determinism, and sweep = serial.
 
 Horizons are shorter than the thesis's 200 s where the finding shows early (said in each test);
-the 200 s runs are the default scenario (shared by the rate check and the joints-only finding) and
-the doubled-inertia pair of the allocation finding.
+the 200 s runs are the default scenario (shared by the rate check and the joints-only finding, and
+with tests/test_thruster_energy_system.py through conftest.py's ``path_following_run``) and the
+doubled-inertia pair of the allocation finding.
 """
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +24,10 @@ DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 pytestmark = pytest.mark.slow
 
 
-@functools.lru_cache(maxsize=None)
-def run(scenario: str, t_end: float, step: float | None = None, **overrides) -> Result:
-    """The result of ``scenario`` (with ``overrides``) over ``t_end`` s, cached within the session."""
-    result, _ = run_file(DIAGRAM, scenario=scenario, overrides=overrides, t_end=t_end, step=step)
-    return result
+@pytest.fixture(scope="module")
+def run(path_following_run):
+    """run(scenario, t_end, step=None, **overrides) -> Result: the session's shared run (conftest.py)."""
+    return lambda *args, **overrides: path_following_run(*args, **overrides)[0]
 
 
 def window(result: Result, signal: str, start: float, end: float = np.inf) -> np.ndarray:
@@ -37,7 +36,7 @@ def window(result: Result, signal: str, start: float, end: float = np.inf) -> np
 
 
 # ----- sampling -------------------------------------------------------------------------------------
-def test_halving_every_step_changes_the_cross_track_errors_at_200_s_by_less_than_0_1_mm():
+def test_halving_every_step_changes_the_cross_track_errors_at_200_s_by_less_than_0_1_mm(run):
     """Plant and joint servo 1 ms -> 0.5 ms, direction 2 -> 1 ms, guidance and thrusters 10 -> 5 ms:
     measured 8 um (y) and 31 um (z), docs/results.md; the bound is the 0.1 mm the README states."""
     coarse = run("6.2-linear", 200.0)
@@ -62,7 +61,7 @@ def test_direction_control_at_2_ms_is_smooth_where_10_ms_flips_its_sign_every_sa
 
 
 # ----- findings (docs/results.md) -------------------------------------------------------------------
-def test_joints_only_the_horizontal_error_stays_near_the_path_while_depth_converges_slowly():
+def test_joints_only_the_horizontal_error_stays_near_the_path_while_depth_converges_slowly(run):
     """6.2 linear, 200 s: y from 10 m to within 0.5 m after 100 s; z from -5 m creeping up, still
     short of the path at 200 s (SPEC 7: about a metre short)."""
     result = run("6.2-linear", 200.0)
@@ -74,7 +73,7 @@ def test_joints_only_the_horizontal_error_stays_near_the_path_while_depth_conver
     assert y[0] > 9.0
 
 
-def test_allocation_over_the_longitudinal_thrusters_shrinks_the_horizontal_oscillation():
+def test_allocation_over_the_longitudinal_thrusters_shrinks_the_horizontal_oscillation(run):
     """With the doubled rigid-body inertia that brings the thesis's oscillation back (SPEC 7), the
     peak-to-peak of y over the last 50 s of 200 s: joints only vs allocation combination 3 over the
     two longitudinal thrusters (same uniform shape). Combination 1 over them diverges in our model:
@@ -84,7 +83,7 @@ def test_allocation_over_the_longitudinal_thrusters_shrinks_the_horizontal_oscil
     assert np.ptp(allocation) < 0.5 * np.ptp(joints_only)
 
 
-def test_from_the_opposite_heading_the_robot_pitches_down_and_turns_back_to_the_path():
+def test_from_the_opposite_heading_the_robot_pitches_down_and_turns_back_to_the_path(run):
     """6.3b: on the path heading -x. The surge PI's thrust tips the nose down (7.6.2), which breaks the
     unstable equilibrium phi = pi; within 100 s the end-effector heads along +x again."""
     result = run("6.3b-opposite", 100.0)
@@ -95,7 +94,7 @@ def test_from_the_opposite_heading_the_robot_pitches_down_and_turns_back_to_the_
     assert result["plant.p_e"][-1, 0] > result.at("plant.p_e", 50.0)[0]  # moving along +x at the end
 
 
-def test_without_hydrostatic_compensation_the_y_joints_stay_short_of_their_references():
+def test_without_hydrostatic_compensation_the_y_joints_stay_short_of_their_references(run):
     """6.4 modes 2 (no compensation) and 1 (with): over the first 60 s, where the y-joint
     references are at least 0.02 rad, the angle reached per unit reference is below 1 without
     compensation and above 1 (overshoot) with it (thesis 6.4, SPEC 7)."""

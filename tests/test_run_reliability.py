@@ -38,15 +38,29 @@ def no_temporaries(folder: Path) -> bool:
 # ----- signals ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_real_run_at_the_next_step_and_writes_what_it_computed(tmp_path, signum, code):
-    out = tmp_path / "run"
-    run = start_cosim("run", SLOW_LOOP, "--t-end", "60", "--set", "delay=0.002", "--out", out, "--no-progress")
+    """The run's own clock, not the wall clock, tells when it stopped (so a loaded machine changes
+    nothing): the loop's block writes the time of every step into ``trace``; read after the signal
+    was sent, it is at or after the step the signal came in, and the run ends at most two steps later."""
+    out, trace = tmp_path / "run", tmp_path / "trace"
+    step = 0.01  # slow_loop's communication step [s]
+    run = start_cosim(
+        "run",
+        SLOW_LOOP,
+        "--t-end",
+        "60",
+        "--set",
+        "delay=0.002",
+        "--set",
+        f"trace={trace}",
+        "--out",
+        out,
+        "--no-progress",
+    )
     try:
-        wait_for(lambda: status(out) == "running", what="the run to start")
-        time.sleep(1.0)
-        sent = time.monotonic()
+        wait_for(lambda: trace.exists() and float(trace.read_text()) >= 0.5, timeout=120, what="the run to reach 0.5 s")
         run.send_signal(signum)
-        _, err = run.communicate(timeout=30)
-        took = time.monotonic() - sent
+        at_signal = float(trace.read_text())
+        _, err = run.communicate(timeout=120)
     finally:
         run.kill()
     assert run.returncode == code, err
@@ -59,7 +73,7 @@ def test_a_signal_stops_a_real_run_at_the_next_step_and_writes_what_it_computed(
     assert_results_equal(Result.load(out / "result.csv"), result)
     assert (out / "signals.png").stat().st_size > 1000 and (out / "checkpoint.pkl").is_file()
     assert set(written["files"]) == {"result.npz", "result.csv", "summary.json", "checkpoint.pkl", "signals.png"}
-    assert took < 10.0, f"{took:.1f} s from the signal to the exit"
+    assert written["t_reached"] <= at_signal + 2 * step + 1e-9, (written["t_reached"], at_signal)  # the next step
     assert no_temporaries(out)
 
 

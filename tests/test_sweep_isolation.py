@@ -12,6 +12,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import CosimError
+from cosim.executors import GRACE
 from cosim.result import Result
 from cosim.sweep import ProcessExecutor, SerialExecutor, sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for
@@ -94,10 +95,17 @@ def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_res
 
 
 def test_a_hung_scenario_is_killed_after_the_grace_period(tmp_path):
+    """The timeout counts from the worker's start, so it is set from what a whole one-scenario sweep
+    takes on this machine now (at least 1 s): the worker is then surely hung in its block, with the
+    run's SIGTERM handler in place, when the SIGTERM comes. The SIGKILL follows after the 0.5 s grace
+    given: the sweep ends before the default grace (10 s) after the timeout would have."""
     started = time.monotonic()
-    with pytest.raises(CosimError, match=r"hang: timed out after 1 s; killed by SIGKILL"):
-        sweep_file(SLOW_LOOP, ["hang"], out=tmp_path, executor=ProcessExecutor(1, timeout=1.0, grace=0.5))
-    assert time.monotonic() - started < 10
+    sweep_file(SLOW_LOOP, ["ok-fast"], out=tmp_path / "warm", executor=ProcessExecutor(1))
+    timeout = max(1.0, round(2.0 * (time.monotonic() - started), 1))
+    started = time.monotonic()
+    with pytest.raises(CosimError, match=rf"hang: timed out after {timeout:g} s; killed by SIGKILL"):
+        sweep_file(SLOW_LOOP, ["hang"], out=tmp_path, executor=ProcessExecutor(1, timeout=timeout, grace=0.5))
+    assert time.monotonic() - started - timeout < GRACE  # the default grace would have ended later
     assert status(tmp_path / "hang") == "failed" and summary(tmp_path / "hang")["signal"] == "SIGKILL"
 
 

@@ -9,7 +9,6 @@ scenario.
 
 from __future__ import annotations
 
-import functools
 import math
 import re
 from pathlib import Path
@@ -17,12 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.runner import run_file
 from components.path_following.metrics import metrics
 from components.thruster_dynamics import MAX_THRUST, RATE_LIMIT
 
 ROOT = Path(__file__).resolve().parents[1]
-DIAGRAM = ROOT / "diagrams" / "path_following.py"
 RESULTS = ROOT / "docs" / "results.md"
 pytestmark = pytest.mark.slow
 
@@ -40,11 +37,16 @@ COLUMNS = {
 """docs/results.md table headers -> summary.json keys."""
 
 
-@functools.lru_cache(maxsize=None)
-def run(scenario: str):
-    """(result, the metrics of summary.json) of ``scenario`` over its 200 s, cached within the session."""
-    result, _ = run_file(DIAGRAM, scenario=scenario, t_end=200.0)
-    return result, metrics(result)
+@pytest.fixture(scope="module")
+def run(path_following_run):
+    """run(scenario) -> (result, the metrics of summary.json) of ``scenario`` over its 200 s: the
+    session's shared run (conftest.py; tests/test_path_following_system.py checks 6.2-linear too)."""
+
+    def summarised(scenario: str):
+        result, _ = path_following_run(scenario, 200.0)
+        return result, metrics(result)
+
+    return summarised
 
 
 def documented(section: str) -> dict[str, dict[str, str]]:
@@ -78,7 +80,7 @@ def assert_as_documented(summary: dict, row: dict[str, str], scenario: str) -> N
 
 
 @pytest.mark.parametrize("scenario", ["variant-8.1-thruster-lag-comb-1", "variant-8.1-thruster-lag-comb-3"])
-def test_allocation_with_thruster_dynamics_gives_the_documented_metrics_within_the_limits(scenario):
+def test_allocation_with_thruster_dynamics_gives_the_documented_metrics_within_the_limits(run, scenario):
     result, summary = run(scenario)
     assert_as_documented(summary, documented("Thruster dynamics")[scenario], scenario)
     assert_as_documented(summary, documented("Energy")[scenario], scenario)
@@ -95,7 +97,7 @@ LAG_SCENARIOS = sorted(p.stem for p in (ROOT / "diagrams" / "scenarios").glob("v
 
 
 @pytest.mark.parametrize("scenario", LAG_SCENARIOS)
-def test_every_thruster_dynamics_scenario_gives_its_documented_rows(scenario):
+def test_every_thruster_dynamics_scenario_gives_its_documented_rows(run, scenario):
     _, summary = run(scenario)
     rows = [documented(section).get(scenario) for section in ("Thruster dynamics", "Energy")]
     assert any(rows), f"{scenario}: no row in docs/results.md"
@@ -103,7 +105,7 @@ def test_every_thruster_dynamics_scenario_gives_its_documented_rows(scenario):
         assert_as_documented(summary, row, scenario)
 
 
-def test_joints_only_energy_is_as_documented_and_almost_all_thrust():
+def test_joints_only_energy_is_as_documented_and_almost_all_thrust(run):
     _, summary = run("6.2-linear")
     assert_as_documented(summary, documented("Energy")["6.2-linear"], "6.2-linear")
     assert summary["energy"] == summary["thrust_energy"] + summary["joint_energy"]
