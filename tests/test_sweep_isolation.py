@@ -66,28 +66,19 @@ def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_pa
 
 @pytest.mark.slow
 def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_result(tmp_path, capsys):
+    """The timeout counts from each worker's start, so it is set from what a one-scenario sweep of
+    ok-fast takes on this machine now (three times that, at least 4 s), and ``long`` sleeps 0.2 s a
+    step (100 s for its 5 s) in this copy of the loop: ok-fast surely ends within it, long surely not."""
+    diagram = tmp_path / "loop.py"
+    diagram.write_text(SLOW_LOOP.read_text() + '\nSCENARIOS["long"] = {"delay": 0.2}\n')
+    started = time.monotonic()
+    sweep_file(diagram, ["ok-fast"], out=tmp_path / "warm", executor=ProcessExecutor(1))
+    timeout = max(4.0, round(3.0 * (time.monotonic() - started), 1))
     out = tmp_path / "sweep"
-    assert (
-        main(
-            [
-                "sweep",
-                str(SLOW_LOOP),
-                "--scenarios",
-                "ok-fast",
-                "long",
-                "--jobs",
-                "2",
-                "--timeout",
-                "4",
-                "--out",
-                str(out),
-                "--no-progress",
-            ]
-        )
-        == 1
-    )  # ok-fast takes about 1 s, long 10 s
+    args = ["sweep", str(diagram), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", f"{timeout:g}"]
+    assert main(args + ["--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 4 s; stopped at t = " in err
+    assert "1 of 2 scenario(s) failed" in err and f"- long: timed out after {timeout:g} s; stopped at t = " in err
     stopped = summary(out / "long")
     assert stopped["status"] == "failed" and 0 < stopped["t_reached"] < 5
     assert Result.load(out / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
