@@ -13,6 +13,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import CosimError
+from cosim.executors import GRACE
 from cosim.result import Result
 from cosim.sweep import ProcessExecutor, SerialExecutor, sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
@@ -66,28 +67,19 @@ def test_a_segfault_and_an_exit_fail_their_scenarios_while_the_others_run(tmp_pa
 
 @pytest.mark.slow
 def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_result(tmp_path, capsys):
+    """The timeout counts from each worker's start, so it is set from what a one-scenario sweep of
+    ok-fast takes on this machine now (three times that, at least 4 s), and ``long`` sleeps 0.2 s a
+    step (100 s for its 5 s) in this copy of the loop: ok-fast surely ends within it, long surely not."""
+    diagram = tmp_path / "loop.py"
+    diagram.write_text(SLOW_LOOP.read_text() + '\nSCENARIOS["long"] = {"delay": 0.2}\n')
+    started = time.monotonic()
+    sweep_file(diagram, ["ok-fast"], out=tmp_path / "warm", executor=ProcessExecutor(1))
+    timeout = max(4.0, round(3.0 * (time.monotonic() - started), 1))
     out = tmp_path / "sweep"
-    assert (
-        main(
-            [
-                "sweep",
-                str(SLOW_LOOP),
-                "--scenarios",
-                "ok-fast",
-                "long",
-                "--jobs",
-                "2",
-                "--timeout",
-                "4",
-                "--out",
-                str(out),
-                "--no-progress",
-            ]
-        )
-        == 1
-    )  # ok-fast takes about 1 s, long 10 s
+    args = ["sweep", str(diagram), "--scenarios", "ok-fast", "long", "--jobs", "2", "--timeout", f"{timeout:g}"]
+    assert main(args + ["--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "1 of 2 scenario(s) failed" in err and "- long: timed out after 4 s; stopped at t = " in err
+    assert "1 of 2 scenario(s) failed" in err and f"- long: timed out after {timeout:g} s; stopped at t = " in err
     stopped = summary(out / "long")
     assert stopped["status"] == "failed" and 0 < stopped["t_reached"] < 5
     assert Result.load(out / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
@@ -95,10 +87,17 @@ def test_a_scenario_over_its_timeout_is_stopped_failed_and_keeps_its_partial_res
 
 
 def test_a_hung_scenario_is_killed_after_the_grace_period(tmp_path):
+    """The timeout counts from the worker's start, so it is set from what a whole one-scenario sweep
+    takes on this machine now (at least 1 s): the worker is then surely hung in its block, with the
+    run's SIGTERM handler in place, when the SIGTERM comes. The SIGKILL follows after the 0.5 s grace
+    given: the sweep ends before the default grace (10 s) after the timeout would have."""
     started = time.monotonic()
-    with pytest.raises(CosimError, match=r"hang: timed out after 1 s; killed by SIGKILL"):
-        sweep_file(SLOW_LOOP, ["hang"], out=tmp_path, executor=ProcessExecutor(1, timeout=1.0, grace=0.5))
-    assert time.monotonic() - started < 10
+    sweep_file(SLOW_LOOP, ["ok-fast"], out=tmp_path / "warm", executor=ProcessExecutor(1))
+    timeout = max(1.0, round(2.0 * (time.monotonic() - started), 1))
+    started = time.monotonic()
+    with pytest.raises(CosimError, match=rf"hang: timed out after {timeout:g} s; killed by SIGKILL"):
+        sweep_file(SLOW_LOOP, ["hang"], out=tmp_path, executor=ProcessExecutor(1, timeout=timeout, grace=0.5))
+    assert time.monotonic() - started - timeout < GRACE  # the default grace would have ended later
     assert status(tmp_path / "hang") == "failed" and summary(tmp_path / "hang")["signal"] == "SIGKILL"
 
 
