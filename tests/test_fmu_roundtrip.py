@@ -134,14 +134,21 @@ def test_export_refuses_an_output_path_without_fmu_suffix(tmp_path):
 
 
 def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_path):
-    """A fresh interpreter without the project on its path runs the FMU from the code bundled in it."""
+    """A fresh interpreter without the project on its path runs the FMU from the code bundled in it.
+
+    The script leaves by ``os._exit`` once it has printed: pythonfmu's binary sometimes corrupts the
+    heap when the interpreter finalizes after fmpy freed the instance (glibc aborts with "corrupted
+    double-linked list" after the results; seen in about one of ten runs under load, the same as
+    PythonFMU issue #228, "free(): corrupted unsorted chunks" after an fmpy run)."""
     script = (
-        "import sys\n"
+        "import os, sys\n"
         f"sys.path = [p for p in sys.path if p.rstrip('/') != {str(PROJECT)!r}]\n"
         "from fmpy import simulate_fmu\n"
         f"r = simulate_fmu({str(fmus['msd'])!r}, stop_time=1.0, output_interval=0.01, step_size=0.01)\n"
         "print(repr(float(r['x[1]'][-1])))\n"
         "print(sys.modules['cosim'].__file__)\n"
+        "sys.stdout.flush()\n"
+        "os._exit(0)\n"
     )
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     done = subprocess.run(
