@@ -129,11 +129,26 @@ def route_elements(element_routes: list, out: dict) -> None:
         target[key] = value
 
 
+def plain_router(routes: list[tuple[str, dict, str]]) -> Callable[[dict], None]:
+    """``route(out)``: ``target[key] = out[port]`` for every ``(port, target, key)`` of ``routes``, as
+    straight-line code made once, one chained assignment per port (``t0['x'] = t1['x'] = out['x']``).
+    A loop over the routes costs about half as much again per route, and this runs for every output
+    of every block at every step (the path-following plant has 17 routes)."""
+    namespace: dict[str, Any] = {}
+    by_port: dict[str, list[str]] = {}
+    for i, (port, target, key) in enumerate(routes):
+        namespace[f"target{i}"] = target
+        by_port.setdefault(port, []).append(f"target{i}[{key!r}]")
+    body = [f"    {' = '.join(targets)} = out[{port!r}]" for port, targets in by_port.items()] or ["    pass"]
+    exec("def route(out):\n" + "\n".join(body), namespace)  # names and keys are repr()'d literals
+    return namespace["route"]
+
+
 class OutputCall:
     """One compiled output evaluation (a ``cosim.graph.Evaluation``): call the block, route the
     outputs it takes to their inputs and to the latest values. ``targets_by_output`` pairs each
     output with its targets ``(dict, key, dtype)``; dtype is None where the value passes as it is,
-    else the type an implicit conversion makes of it (``plain_routes`` and ``converting_routes``
+    else the type an implicit conversion makes of it (``route_plain`` and ``converting_routes``
     split the two, the second mostly empty)."""
 
     __slots__ = (
@@ -141,7 +156,7 @@ class OutputCall:
         "compute",
         "inputs",
         "targets_by_output",
-        "plain_routes",
+        "route_plain",
         "converting_routes",
         "element_routes",
         "signal_names",
@@ -153,12 +168,14 @@ class OutputCall:
         self.compute = block.compute_outputs
         self.inputs = inputs
         self.targets_by_output = [(port, targets[port]) for port in outputs]
-        self.plain_routes = [
+        plain_routes = [
             (port, target, key)
             for port, port_targets in self.targets_by_output
             for target, key, dtype in port_targets
             if dtype is None
         ]
+        self.route_plain = plain_router(plain_routes)
+        """Routes the outputs that pass as they are (``plain_router``)."""
         self.converting_routes = [
             (port, target, key, dtype)
             for port, port_targets in self.targets_by_output
@@ -189,8 +206,7 @@ class OutputCall:
         if self.unchecked:
             check_outputs(self.block, out, t)
             self.unchecked = False
-        for port, target, key in self.plain_routes:
-            target[key] = out[port]
+        self.route_plain(out)
         for port, target, key, dtype in self.converting_routes:
             target[key] = out[port].astype(dtype)
         if self.element_routes:

@@ -10,7 +10,7 @@ from cosim.library import Constant, Gain, UnitDelay
 import numpy as np
 
 from cosim.finite import CHUNK, FiniteCheck
-from cosim.schedule import DueTable, steps_per_sample
+from cosim.schedule import DueTable, plain_router, steps_per_sample
 
 
 def test_due_table_lists_the_entries_whose_steps_per_sample_divide_k_in_their_order():
@@ -73,6 +73,16 @@ def test_finite_check_takes_arrays_the_compiled_call_does_not_fit():
     assert check()  # the Inf is not in the view
     values["f"] = np.array([1.0, np.nan], dtype=np.float32)
     assert not check()
+
+
+def test_plain_router_sends_each_output_to_every_target_of_it():
+    values, a, b = {}, {}, {}
+    route = plain_router([("y", values, "blk.y"), ("y", a, "u"), ("z'", b, 'w"'), ("y", b, "v")])
+    y, z = np.ones(2), np.zeros(1)
+    route({"y": y, "z'": z, "unrouted": np.ones(3)})
+    assert values == {"blk.y": y} and a == {"u": y} and b == {'w"': z, "v": y}
+    assert values["blk.y"] is y and b['w"'] is z  # the arrays themselves, not copies
+    plain_router([])({"y": y})  # nothing to route
 
 
 def diagram(period: float | None = 0.3) -> Diagram:
