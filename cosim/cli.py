@@ -236,6 +236,12 @@ def make_parser() -> argparse.ArgumentParser:
         help="show no progress (by default: one bar on a terminal, else one line per finished run)",
     )
     sweep.add_argument(
+        "--full-report",
+        action="store_true",
+        help="draw each run's full report, as cosim run does (by default the study's sweep report, if it "
+        "has one: the path-following study's leaves out the 3D animation, about 0.8 s of CPU a run)",
+    )
+    sweep.add_argument(
         "--timeout",
         type=float,
         metavar="SECONDS",
@@ -417,6 +423,7 @@ def _sweep(args: argparse.Namespace) -> int:
             seed=args.seed,
             method=args.method,
             sensitivity=args.sensitivity,
+            full_report=args.full_report,
         )
     finally:
         if progress is not None:

@@ -341,6 +341,7 @@ def run_file(
     checkpoint_every: float | None = None,
     handle_signals: bool = False,
     figures_when_stopped: bool = True,
+    sweep_report: bool = False,
     isolate_fmus: bool = False,
     plot: list[str] | None = None,
     study: Study | None = None,
@@ -353,7 +354,8 @@ def run_file(
     ``cosim.LoopSolver``) enables solving algebraic loops, ``checkpoint_every`` [s of wall time]
     writes periodic checkpoints into ``out`` (see the module docstring). A failed run raises its
     ``SimulationError`` (or ``CosimError``) after writing what it computed; an interrupted one
-    raises ``Interrupted``. ``figures_when_stopped=False`` draws no figures for those.
+    raises ``Interrupted``. ``figures_when_stopped=False`` draws no figures for those;
+    ``sweep_report`` draws the study's ``sweep_report`` (a run of a sweep), if it has one.
     ``isolate_fmus`` hosts each swapped-in FMU in a child process (``FmuBlock(..., isolate=True)``):
     a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
     or glob patterns) also draws those signals into ``plot.png``. ``study_parameters`` (the point of a
@@ -381,6 +383,7 @@ def run_file(
         checkpoint_every=checkpoint_every,
         handle_signals=handle_signals,
         figures_when_stopped=figures_when_stopped,
+        sweep_report=sweep_report,
         description=loaded.description if loaded is not None else None,
         study_parameters=study_parameters,
     )
@@ -393,6 +396,7 @@ def resume_run(
     checkpoint_every: float | None = None,
     handle_signals: bool = False,
     figures_when_stopped: bool = True,
+    sweep_report: bool = False,
 ) -> tuple[Result, dict[str, Any]]:
     """Continue the run whose checkpoint is in ``out`` (interrupted or killed) to its end time, bit
     for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed."""
@@ -428,6 +432,7 @@ def resume_run(
         checkpoint_every=checkpoint_every,
         handle_signals=handle_signals,
         figures_when_stopped=figures_when_stopped,
+        sweep_report=sweep_report,
         resume=saved,
         description=description if isinstance(description, str) else None,
         study_parameters=point if isinstance(point, dict) else None,
@@ -443,6 +448,7 @@ def _run(
     checkpoint_every,
     handle_signals: bool,
     figures_when_stopped: bool,
+    sweep_report: bool = False,
     resume: dict[str, Any] | None = None,
     description: str | None = None,
     study_parameters: Mapping[str, Any] | None = None,
@@ -560,7 +566,9 @@ def _run(
             draw = signals.signum is None if status == "completed" else figures_when_stopped and not signals.repeated
             if not draw and signals.signum is not None:
                 summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
-            _write_outputs(study, result, summary, config, out, checkpoints, simulation, signals, draw=draw)
+            _write_outputs(
+                study, result, summary, config, out, checkpoints, simulation, signals, draw=draw, in_sweep=sweep_report
+            )
     if failure is not None:
         raise failure
     if status == "completed" and signals.signum is not None:  # the signal came after the last step
@@ -596,6 +604,7 @@ def _write_outputs(
     simulation,
     signals: _Signals,
     draw: bool,
+    in_sweep: bool = False,
 ) -> None:
     """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
     files = [SUMMARY_FILE]
@@ -642,7 +651,7 @@ def _write_outputs(
             if summary["scenario"] is not None
             else None
         )  # its parameters are in params
-        figures, entries = _draw(study, result, out, summary["params"], scenario, config.get("plot"))
+        figures, entries = _draw(study, result, out, summary["params"], scenario, config.get("plot"), in_sweep)
     except KeyboardInterrupt:
         signals.phase = "writing"
         summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
@@ -665,7 +674,13 @@ def _write_outputs(
 
 
 def _draw(
-    study: Study, result: Result, out: Path, params, scenario: Scenario | None, plot: list[str] | None = None
+    study: Study,
+    result: Result,
+    out: Path,
+    params,
+    scenario: Scenario | None,
+    plot: list[str] | None = None,
+    in_sweep: bool = False,
 ) -> tuple[list[str], dict[str, Any]]:
     """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
     (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
@@ -673,7 +688,7 @@ def _draw(
 
     staging = temporary_folder(out, "figures")
     try:
-        entries = study.summary_entries(result, staging, params, scenario)
+        entries = study.summary_entries(result, staging, params, scenario, in_sweep)
         if study.report is None:
             _default_figure(result, staging / "signals.png")
         if plot:

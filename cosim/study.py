@@ -9,6 +9,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
         scenarios=TomlScenarios(HERE / "scenarios", schema),           # cosim.scenarios: --scenario NAME
         metrics=metrics,                   # metrics(result) -> {name: number}, into summary.json
         report=report,                     # report(result, out_dir, params, scenario) -> summary entries
+        sweep_report=sweep_report,         # the same, for each run of a sweep (default: report)
         compare=compare,                   # compare(results, out_dir, summaries): after a sweep
         swap_parameters={"plant": ["p0"]}, # what a --swap copies from the native block to the FMU
         plant="plant",                     # the block --plant PATH.fmu swaps
@@ -18,7 +19,9 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
 ``cosim.scenarios.Scenario`` (``name`` and ``description``; None without ``--scenario``), so it
 needs to read no scenario file; it draws into
 ``out_dir`` and returns entries for summary.json. ``metrics`` and ``report`` run after the run,
-when its figures are drawn.
+when its figures are drawn. ``sweep_report`` (same signature) is what each run of a sweep draws
+instead, e.g. without the costly parts only a single run needs (``cosim sweep --full-report``
+draws ``report``).
 
 A diagram file defines ``STUDY``, or (the older contract, still read) the module attributes
 ``build``, ``SIMULATION``, ``load_scenario(name) -> dict``, ``list_scenarios()``, ``report(result,
@@ -52,6 +55,7 @@ class Study:
     scenarios: Scenarios | None = None
     metrics: Callable[[Any], Mapping[str, Any]] | None = None
     report: Callable[..., Mapping[str, Any] | None] | None = None
+    sweep_report: Callable[..., Mapping[str, Any] | None] | None = None
     compare: Callable[..., Any] | None = None
     swap_parameters: Mapping[str, Sequence[str]] = field(default_factory=dict)
     plant: str | None = None
@@ -61,7 +65,7 @@ class Study:
         wrong = [] if callable(self.build) else ["build"]
         wrong += [
             name
-            for name in ("metrics", "report", "compare")
+            for name in ("metrics", "report", "sweep_report", "compare")
             if getattr(self, name) is not None and not callable(getattr(self, name))
         ]
         if self.scenarios is not None and not isinstance(self.scenarios, Scenarios):
@@ -172,11 +176,15 @@ class Study:
             )
         return f"{self.plant}={fmu}"
 
-    def summary_entries(self, result, out_dir, params: Mapping[str, Any], scenario: Scenario | None) -> dict[str, Any]:
-        """``metrics(result)`` and what ``report`` (drawing into ``out_dir``) returns, for summary.json."""
+    def summary_entries(
+        self, result, out_dir, params: Mapping[str, Any], scenario: Scenario | None, in_sweep: bool = False
+    ) -> dict[str, Any]:
+        """``metrics(result)`` and what ``report`` (``sweep_report`` for a run of a sweep, when the
+        study has one; drawing into ``out_dir``) returns, for summary.json."""
         entries: dict[str, Any] = dict(self.metrics(result)) if self.metrics is not None else {}
-        if self.report is not None:
-            entries.update(self.report(result, out_dir, params, scenario) or {})
+        report = self.sweep_report if in_sweep and self.sweep_report is not None else self.report
+        if report is not None:
+            entries.update(report(result, out_dir, params, scenario) or {})
         return entries
 
 

@@ -5,10 +5,12 @@ every point of a parameter study (``grid``, ``samples`` in ``ranges``: ``cosim.p
 or the points alone on one base scenario (``scenario``) or on ``build``'s defaults. Each run is
 ``cosim run`` (``cosim.runner.run_file``) into ``out/NAME/``, NAME the scenario's or the point's
 (``k_e=0.02__shape=linear``); the point's parameters go into its summary.json
-(``study_parameters``). After the runs: the metrics table of every run folder in ``out``
-(``cosim.metrics_table``: ``metrics.csv``, ``metrics.md``, ``metrics.parquet`` with pyarrow),
-optionally the sensitivity indices of one metric over a sample (``cosim.sensitivity``), and the
-study's ``compare(results, out, summaries)`` overlay figures of the completed runs.
+(``study_parameters``). Its figures are the study's ``sweep_report`` when it has one (the
+path-following study's leaves out the 3D animation), its ``report`` with ``full_report=True``.
+After the runs: the metrics table of every run folder in ``out`` (``cosim.metrics_table``:
+``metrics.csv``, ``metrics.md``, ``metrics.parquet`` with pyarrow), optionally the sensitivity
+indices of one metric over a sample (``cosim.sensitivity``), and the study's ``compare(results,
+out, summaries)`` overlay figures of the completed runs.
 
 Where the runs execute is the executor's business (``cosim.executors``): each in its own process
 here by default (``ProcessExecutor``: a crash, an exit or ``timeout`` fails that run only, named
@@ -87,9 +89,11 @@ class _RunScenario:
         checkpoint_every: float | None = None,
         resuming: Iterable[str] = (),
         isolate_fmus: bool = False,
+        full_report: bool = False,
     ):
         self.path, self.out, self.runs, self.overrides = path, out, dict(runs), overrides
         self.t_end, self.swaps, self.isolate_fmus = t_end, swaps, isolate_fmus
+        self.full_report = full_report
         self.loop_solver, self.checkpoint_every, self.resuming = loop_solver, checkpoint_every, set(resuming)
 
     def in_folder(self, folder: Path) -> "_RunScenario":
@@ -112,6 +116,7 @@ class _RunScenario:
             "checkpoint_every": self.checkpoint_every,
             "handle_signals": executors.IN_WORKER,
             "figures_when_stopped": False,
+            "sweep_report": not self.full_report,
         }
         try:
             if name in self.resuming:
@@ -221,6 +226,7 @@ def sweep_file(
     seed: int = 0,
     method: str = "lhs",
     sensitivity: str | None = None,
+    full_report: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """Run the sweep's runs (``plan``) of ``path``; returns the summaries of those that completed,
     by name, in the plan's order (scenarios sorted, then the points in their order).
@@ -229,7 +235,8 @@ def sweep_file(
     run in ``out``, and a ``CosimError`` names each failed run of this sweep with its error (an
     interrupted sweep raises ``Interrupted``). ``study`` is the file's, when already loaded;
     ``sensitivity`` names the metric whose sensitivity indices to the sampled parameters are
-    written (``cosim.sensitivity``)."""
+    written (``cosim.sensitivity``); ``full_report`` draws every run's ``report`` instead of the
+    study's ``sweep_report``."""
     from cosim.runner import CHECKPOINT_FILE, check_out, comparable, read_summary, run_config, seconds
 
     if t_end is not None:
@@ -298,6 +305,7 @@ def sweep_file(
         checkpoint_every,
         resuming,
         isolate_fmus,
+        full_report,
     )
     done: dict[str, dict[str, Any]] = {}
     if progress is not None:

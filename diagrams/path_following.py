@@ -417,6 +417,11 @@ def _thruster_block(
 
 
 # ----- the study ---------------------------------------------------------------------------------
+def run_robot(run: dict) -> UsmParams:
+    """The robot a run's figures and animation draw: its ``robot``, ``variant`` and inertia scale."""
+    return robot_model(run["robot"], run["variant"], run["rigid_inertia_scale"])[2]
+
+
 STUDY = Study(
     build=build,
     simulation=SIMULATION,
@@ -424,7 +429,8 @@ STUDY = Study(
         Path(__file__).resolve().parent / "scenarios", parameter_schema(build), default="6.2-linear"
     ),
     metrics=metrics,
-    report=Report(build, model=lambda run: robot_model(run["robot"], run["variant"], run["rigid_inertia_scale"])[2]),
+    report=Report(build, model=run_robot),
+    sweep_report=Report(build, model=run_robot, animation=False),  # cosim sweep --full-report: with it
     compare=compare,
     swap_parameters={"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]},  # the scenario's initial state
     plant="plant",

@@ -86,6 +86,11 @@ def test_the_study_summarises_with_the_metrics_and_lists_what_the_report_wrote(m
     assert summary["y_final"] == module.metrics(res)["y_final"] and set(module.metrics(res)) <= set(summary)
     assert summary["figures"] and all(Path(p).is_file() for p in summary["figures"])
     assert Path(summary["animation"]).is_file()
+    in_sweep = tmp_path / "sweep"  # a run of a sweep: the same figures, no animation
+    in_sweep.mkdir()
+    swept = module.STUDY.summary_entries(res, in_sweep, {"shape": "linear"}, module.STUDY.scenario("6.2-linear"), True)
+    assert [Path(p).name for p in swept["figures"]] == [Path(p).name for p in summary["figures"]]
+    assert "animation" not in swept and not (in_sweep / "animation.gif").exists()
 
 
 def test_report_titles_name_the_scenario_and_the_description_it_is_given(module, tmp_path, monkeypatch):

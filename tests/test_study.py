@@ -87,6 +87,37 @@ def test_a_sweep_of_a_new_style_file_compares_the_runs(new_style, tmp_path):
     assert "y_end" in (tmp_path / "sweep" / "metrics.csv").read_text()
 
 
+SWEEP_REPORT = """
+
+def sweep_report(result, out_dir, params, scenario):
+    (Path(out_dir) / "light.txt").write_text(scenario.name)
+    return {"figures": [str(Path(out_dir) / "light.txt")]}
+
+
+STUDY = Study(**{**{f: getattr(STUDY, f) for f in ("build", "simulation", "scenarios", "metrics", "report",
+                                                   "compare", "plant")}, "sweep_report": sweep_report})
+"""
+
+
+def test_a_sweep_draws_the_sweep_report_and_with_full_report_the_report(new_style, tmp_path):
+    new_style.write_text(new_style.read_text() + SWEEP_REPORT)
+    sweep_file(new_style, ["fast"], out=tmp_path / "light", jobs=1)
+    assert (tmp_path / "light" / "fast" / "light.txt").read_text() == "fast"
+    assert not (tmp_path / "light" / "fast" / "seen.txt").exists()
+    stored = json.loads((tmp_path / "light" / "fast" / "summary.json").read_text())
+    assert stored["figures"] == [str(tmp_path / "light" / "fast" / "light.txt")]
+    sweep_file(new_style, ["fast"], out=tmp_path / "full", jobs=1, full_report=True)
+    assert (tmp_path / "full" / "fast" / "seen.txt").is_file()
+    assert not (tmp_path / "full" / "fast" / "light.txt").exists()
+    _, summary = run_file(new_style, scenario="fast", out=tmp_path / "run")  # a single run: the report
+    assert (tmp_path / "run" / "seen.txt").is_file() and not (tmp_path / "run" / "light.txt").exists()
+
+
+def test_a_sweep_of_a_study_without_a_sweep_report_draws_its_report(new_style, tmp_path):
+    sweep_file(new_style, ["fast"], out=tmp_path / "sweep", jobs=1)
+    assert (tmp_path / "sweep" / "fast" / "seen.txt").is_file()
+
+
 def test_old_style_attributes_make_the_same_study():
     module = load_diagram_file(ROOT / "tests" / "data" / "faulty_loop.py")
     study = Study.from_module(module)
@@ -219,3 +250,5 @@ def test_a_resumed_run_reports_the_description_its_run_read(new_style, tmp_path)
 def test_a_study_of_the_wrong_parts_is_refused_when_made():
     with pytest.raises(CosimError, match="build, scenarios .* of the wrong kind"):
         Study(build=None, scenarios=lambda name: {})
+    with pytest.raises(CosimError, match="sweep_report of the wrong kind"):
+        Study(build=lambda: None, sweep_report="figures")
