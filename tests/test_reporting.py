@@ -536,7 +536,10 @@ def test_a_sweep_of_the_path_following_study_writes_the_grouped_comparison(tmp_p
     assert "## 6.4 joint control modes (Table 6.4)" in index
     assert "| 6.4-mode-1 (joint_mode = 1) |" in index and "| 6.4-mode-2 (joint_mode = 2) |" in index
     assert index.rstrip().endswith("7.6.1-joint-coupling")
-    for name in names:
-        with Image.open(tmp_path / name / "animation.gif") as gif:
-            n_samples = len(Result.load(tmp_path / name / "result.npz"))  # 41: fewer than 120 frames
-            assert gif.n_frames == n_samples and gif.size == (480, 360)  # the GIF is drawn in sweeps too
+    for name in names:  # a sweep draws each run's figures, not its animation (the study's sweep_report)
+        assert (tmp_path / name / "cross_track_errors.png").is_file()
+        assert not (tmp_path / name / "animation.gif").exists()
+    sweep_file(diagram, names[:1], out=tmp_path / "full", executor=SerialExecutor(), t_end=2.0, full_report=True)
+    with Image.open(tmp_path / "full" / names[0] / "animation.gif") as gif:
+        n_samples = len(Result.load(tmp_path / "full" / names[0] / "result.npz"))  # 41: fewer than 120 frames
+        assert gif.n_frames == n_samples and gif.size == (480, 360)  # --full-report: as cosim run draws it
