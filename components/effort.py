@@ -134,6 +134,8 @@ def abs_sum(a):
     (``pairwise_sum``, numpy/_core/src/umath/loops_utils.h.src) splits more than 128 values into halves
     (the first a multiple of 8) and adds the halves' sums; done here with an explicit stack (numba's
     cache cannot hold recursive functions)."""
+    if a.size <= 128:  # one block (every thruster set and joint count): no stack to allocate
+        return _block_abs_sum(a, 0, a.size)
     start = np.empty(64, np.int64)  # the segments still to sum, depth-first; 2^64 values at most
     size = np.empty(64, np.int64)
     stage = np.empty(64, np.int64)  # 0: split, 1: left half summed, 2: both halves summed

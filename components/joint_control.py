@@ -79,6 +79,20 @@ def joint_servo_kernel(x, theta_ref, servo, compensate, k_P, k_D, limit_rate, ra
         tau_out[j] = min(max(tau, -torque_max), torque_max) if saturate else tau
 
 
+SERVO_LAW = (
+    ("hydrostatic_compensation", bool),
+    ("k_theta_P", float),
+    ("k_theta_D", float),
+    ("limit_rate", bool),
+    ("rate_limit", float),
+    ("saturate_torque", bool),
+    ("torque_limit", float),
+)
+"""The parameters that are ``joint_servo_kernel``'s arguments after the model, in its order, with the
+type each is passed as: one list for the block's arguments and for the types its entry point is
+compiled for (the entry point does not check them)."""
+
+
 @njit(cache=True)
 def servo_model_work(model):
     """The ``ModelWork`` of a joint servo: its controller's ``LinkModel`` and ``derivative_work``."""
@@ -90,7 +104,7 @@ def servo_calls(model) -> tuple:
     ``joint_servo_kernel`` for the argument types the block passes (``components.usm.compiled``)."""
     n = model.lengths.shape[0]
     x, theta_ref, work = np.zeros(2 * n + 11), np.zeros(n - 1), servo_model_work(model)
-    law = (True, 1.0, 1.0, False, 1.0, False, 1.0)  # the types of JointControl._law
+    law = tuple(kind(1) for _, kind in SERVO_LAW)  # of the types JointControl._law has
     return work, (entry_point(joint_servo_kernel, x, theta_ref, work, *law, theta_ref),)
 
 
@@ -162,15 +176,7 @@ class JointControl(Block):
                 raise BlockError(f"block '{self.name}': {name} must be finite and >= 0, got {p(name)!r}")
         if p("limit_rate") and not (p("k_theta_D") > 0.0 and p("rate_limit") > 0.0):
             raise BlockError(f"block '{self.name}': limit_rate needs k_theta_D > 0 and rate_limit > 0")
-        self._law = (
-            bool(p("hydrostatic_compensation")),
-            float(p("k_theta_P")),
-            float(p("k_theta_D")),
-            bool(p("limit_rate")),
-            float(p("rate_limit")),
-            bool(p("saturate_torque")),
-            float(p("torque_limit")),
-        )
+        self._law = tuple(kind(p(name)) for name, kind in SERVO_LAW)
         """The arguments of ``joint_servo_kernel`` after x, theta_ref and the model: the law."""
         self._sizes = (self.model.n_state, self.model.n_joints)
         self._compile()
