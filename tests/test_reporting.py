@@ -130,18 +130,27 @@ def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_of
     description = "a description long enough to be wrapped over more than one line of the title " * 2
     figures = build_figures(large, {"scenario": "shape_linear", "description": description})
     for stem, fig in figures.items():
-        assert fig.get_layout_engine() is None
         assert fig.get_suptitle().count("\n") == 2
-        fig.canvas.draw()
-        renderer = fig.canvas.get_renderer()
-        drawn = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)  # [px] everything drawn
-        assert drawn.x0 >= -0.5 and drawn.y0 >= -0.5, stem
-        assert drawn.x1 <= fig.bbox.x1 + 0.5 and drawn.y1 <= fig.bbox.y1 + 0.5, stem
-        title = fig._suptitle.get_window_extent(renderer)
-        panels = [(ax.get_window_extent(renderer), ax.get_tightbbox(renderer)) for ax in fig.axes]
-        assert not any(title.overlaps(everything) for _, everything in panels), stem
-        for (upper, _), (_, lower) in zip(panels, panels[1:]):  # the lower panel's title and labels
-            assert not lower.overlaps(upper), stem
+        assert_laid_out(fig, stem)
+
+
+def assert_laid_out(fig, stem: str) -> None:
+    """``fig`` has no layout engine, and everything it draws is inside it; the title, the legends
+    beside the panels and each panel's labels are off the panels and off each other."""
+    assert fig.get_layout_engine() is None
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    drawn = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)  # [px] everything drawn
+    assert drawn.x0 >= -0.5 and drawn.y0 >= -0.5, stem
+    assert drawn.x1 <= fig.bbox.x1 + 0.5 and drawn.y1 <= fig.bbox.y1 + 0.5, stem
+    title = fig._suptitle.get_window_extent(renderer)
+    panels = [(ax.get_window_extent(renderer), ax.get_tightbbox(renderer)) for ax in fig.axes]
+    assert not any(title.overlaps(everything) for _, everything in panels), stem
+    for legend in fig.legends:
+        box = legend.get_window_extent(renderer)
+        assert not any(box.overlaps(everything) for _, everything in panels), stem
+    for (upper, _), (_, lower) in zip(panels, panels[1:]):  # the lower panel's title and labels
+        assert not lower.overlaps(upper), stem
 
 
 def test_plotted_data_are_the_signals_in_display_units(result):
@@ -435,6 +444,19 @@ def test_a_group_figure_has_one_line_per_run_and_one_legend_beside_the_data(runs
     box = legend.get_window_extent()
     assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)
     assert fig.get_suptitle().startswith("Which shape?\n")
+
+
+def test_group_figures_with_long_names_and_large_values_keep_everything_inside_and_apart(runs):
+    """The comparison's fixed layout (no layout engine): the legend beside the panels and the
+    slanted names below the bars make room for themselves, however long the names are."""
+    names = [f"variant-8.1-cm-straight-comb-{k}-longitudinal-{'x' * 4 * k}" for k in range(1, 9)]
+    long_runs = {name: runs["6.2-uniform"] for name in names}
+    summaries = {name: {"thrust_effort": 10.0**k, "joint_effort": 3.0e5 * k} for k, name in enumerate(names, 1)}
+    group = RunGroup("8.1", "Which centre of mass? " * 8, tuple(names), tuple(f"{n} (a label)" for n in names))
+    figures = group_figures(group, long_runs, summaries)
+    assert sorted(figures) == ["cross_track", "effort", "pointing_error", "y_closeup"]
+    for what, fig in figures.items():
+        assert_laid_out(fig, what)
 
 
 def test_reference_runs_are_black_and_dashed_and_the_others_keep_their_colours(runs):

@@ -92,7 +92,7 @@ class BodyView:
         }
         self.x_centre = 0.0
 
-        self.fig = agg_figure(size[0] / DPI, size[1] / DPI, layout=None)
+        self.fig = agg_figure(size[0] / DPI, size[1] / DPI)
         self.ax = self.fig.add_axes((0.0, 0.0, 1.0, 0.88), projection="3d")
         self.ax.set_xlabel("x - x_body [m]")
         self.ax.set_ylabel("y [m]")

@@ -20,19 +20,18 @@ from cosim.errors import cut
 DPI = 100
 
 
-def agg_figure(width: float, height: float, layout: str | None = "constrained") -> Figure:
-    """An empty figure of ``width`` x ``height`` inches at ``DPI`` on its own Agg canvas."""
-    fig = Figure(figsize=(width, height), dpi=DPI, layout=layout)
+def agg_figure(width: float, height: float) -> Figure:
+    """An empty figure of ``width`` x ``height`` inches at ``DPI`` on its own Agg canvas, without a
+    layout engine (its artists are placed by the caller: ``stack_layout``)."""
+    fig = Figure(figsize=(width, height), dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
 
 
-def new_figure(
-    n_rows: int, *, width: float = 8.0, row_height: float = 2.6, sharex: bool = True, layout: str | None = "constrained"
-) -> tuple[Figure, list]:
-    """A figure of ``n_rows`` stacked panels (inches ``width`` x ``row_height`` each) and its axes;
-    ``layout=None``: no layout engine, place the panels with ``stack_layout`` once the title is set."""
-    fig = agg_figure(width, row_height * n_rows + 0.8, layout=layout)
+def new_figure(n_rows: int, *, width: float = 8.0, row_height: float = 2.6, sharex: bool = True) -> tuple[Figure, list]:
+    """A figure of ``n_rows`` stacked panels (inches ``width`` x ``row_height`` each) and its axes,
+    to be placed with ``stack_layout`` once the titles, labels and legend are set."""
+    fig = agg_figure(width, row_height * n_rows + 0.8)
     axes = fig.subplots(n_rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
 
@@ -47,25 +46,39 @@ PANEL_TITLE = 0.3
 """Inches added above every panel when the panels have titles."""
 
 
-def stack_layout(fig: Figure) -> None:
+def stack_layout(fig: Figure, *, left: float = 0.0, right: float = 0.0, below_each: float = 0.0) -> None:
     """Place ``fig``'s stacked panels with the fixed ``STACK_MARGINS`` and room for as many lines of
     figure title as its ``suptitle`` has: the layout that constrained layout finds for these
-    figures, without the extra drawing of the whole figure it costs at each save."""
+    figures, without the measuring of every text it costs at each save. ``left`` [in] is the room
+    left of the panels when more than ``STACK_MARGINS``' is needed, ``right`` [in] is added right of
+    them (a legend beside them), ``below_each`` [in] below every panel (its own x tick labels, when
+    the panels do not share x)."""
     width, height = fig.get_size_inches()
     m = STACK_MARGINS
     title_lines = fig.get_suptitle().count("\n") + 1 if fig.get_suptitle() else 0
     panel_title = PANEL_TITLE if any(ax.get_title() for ax in fig.axes) else 0.0
     top = m["top"] + TITLE_LINE * title_lines + panel_title
-    gap = m["gap"] + panel_title
+    gap = m["gap"] + panel_title + below_each
+    bottom = m["bottom"] + below_each
     n_rows = len(fig.axes)
-    panel = (height - top - m["bottom"] - (n_rows - 1) * gap) / n_rows
+    panel = (height - top - bottom - (n_rows - 1) * gap) / n_rows
     fig.subplots_adjust(
-        left=m["left"] / width,
-        right=1.0 - m["right"] / width,
-        bottom=m["bottom"] / height,
+        left=max(m["left"], left) / width,
+        right=1.0 - (m["right"] + right) / width,
+        bottom=bottom / height,
         top=1.0 - top / height,
         hspace=gap / panel,
     )
+
+
+def width_of(artist, fig: Figure) -> float:
+    """Inches ``artist`` (a legend, a text) takes across ``fig``, as drawn on its Agg canvas."""
+    return artist.get_window_extent(fig.canvas.get_renderer()).width / fig.dpi
+
+
+def height_of(artist, fig: Figure) -> float:
+    """Inches ``artist`` takes up ``fig``, as drawn on its Agg canvas."""
+    return artist.get_window_extent(fig.canvas.get_renderer()).height / fig.dpi
 
 
 TITLE_LIMIT = 240

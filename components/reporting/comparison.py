@@ -32,7 +32,16 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from components.reporting.canvas import TITLE_LIMIT, finite_limits, new_figure, save_figure
+from components.reporting.canvas import (
+    STACK_MARGINS,
+    TITLE_LIMIT,
+    finite_limits,
+    height_of,
+    new_figure,
+    save_figure,
+    stack_layout,
+    width_of,
+)
 from components.reporting.figures import RAD_TO_DEG
 from components.reporting.grouping import RunGroup, alone, group_runs
 from cosim.errors import cut
@@ -82,15 +91,23 @@ def _title(group: RunGroup, what: str) -> str:
     return textwrap.fill(cut(group.title, TITLE_LIMIT), 90) + "\n" + what
 
 
-def _legend_beside(fig, axes) -> None:
-    """One legend of every labelled line, right of the panels (constrained layout makes room)."""
+LEGEND_PAD = 0.15
+"""Inches between the panels and the legend beside them."""
+
+
+def _legend_beside(fig, axes) -> float:
+    """One legend of every labelled line at the right edge of ``fig``, centred; returns the inches
+    it takes (``stack_layout``'s ``right``: the panels end left of it)."""
     handles, labels = {}, []
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             if label not in handles:
                 handles[label] = handle
                 labels.append(label)
-    fig.legend([handles[label] for label in labels], labels, loc="outside right center", fontsize="small")
+    legend = fig.legend(
+        [handles[label] for label in labels], labels, loc="center right", bbox_to_anchor=(1.0, 0.5), fontsize="small"
+    )
+    return width_of(legend, fig) + LEGEND_PAD
 
 
 def _overlay(
@@ -125,8 +142,9 @@ def _overlay(
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
-    _legend_beside(fig, axes)
+    legend_width = _legend_beside(fig, axes)
     fig.suptitle(_title(group, title), fontsize="medium")
+    stack_layout(fig, right=legend_width)
     return fig
 
 
@@ -152,7 +170,28 @@ def _effort_bars(group: RunGroup, summaries: Mapping[str, Mapping[str, Any]]):
         ax.set_ylabel(ylabel)
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle(_title(group, "Actuator effort over the run"), fontsize="medium")
+    stack_layout(fig, below_each=_names_height(axes, fig), left=_left_for_names(axes, fig))
     return fig
+
+
+def _names_height(axes, fig) -> float:
+    """Inches the slanted run names below every bar panel take (the tallest)."""
+    return max(height_of(label, fig) for ax in axes for label in ax.get_xticklabels())
+
+
+def _left_for_names(axes, fig) -> float:
+    """Inches left of the panels that keep the first bar's slanted name (it ends at its bar,
+    ``ha="right"``) ``LEGEND_PAD`` inside the figure: the left margin L with
+    ``L + f (W - right - L) - w = pad``, f the first bar's place across the panel, W the figure's
+    width, w the name's."""
+    width = fig.get_size_inches()[0]
+    needed = 0.0
+    for ax in axes:
+        low, high = ax.get_xlim()
+        f = (0.0 - low) / (high - low)
+        name = width_of(ax.get_xticklabels()[0], fig)
+        needed = max(needed, (name + LEGEND_PAD - f * (width - STACK_MARGINS["right"])) / (1.0 - f))
+    return needed
 
 
 def group_figures(

@@ -220,7 +220,7 @@ def render(
             ax.relim()  # no data: the limits follow the new curves alone
             ax.set_prop_cycle(None)  # the colours start again at C0
     else:
-        fig, axes = new_figure(len(panels), layout=None)
+        fig, axes = new_figure(len(panels))
         if drawn is not None:
             drawn[len(panels)] = (fig, axes)
     for ax, (panel, curves) in zip(axes, panels):

@@ -54,7 +54,7 @@ def write_path_figure(
     P = usm_params if usm_params is not None else UsmParams()
     p_e_I = result[TRAIL_SIGNAL]
     points = path_points(make_path(params["path"]), p_e_I)
-    fig = agg_figure(7.0, 6.0, layout=None)
+    fig = agg_figure(7.0, 6.0)
     ax = fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d")
     ax.plot(*points.T, color="0.3", linestyle="--", linewidth=1.2, label="path")
     if isinstance(params["path"], Mapping) and params["path"].get("type") == "waypoints":
