@@ -13,6 +13,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
         compare=compare,                   # compare(results, out_dir, summaries): after a sweep
         swap_parameters={"plant": ["p0"]}, # what a --swap copies from the native block to the FMU
         plant="plant",                     # the block --plant PATH.fmu swaps
+        worker_preload=("components.sweep_worker",),  # imported once by a sweep's fork server
     )
 
 ``report`` gets the run's parameters (the scenario's with the ``--set`` overrides) and its
@@ -21,7 +22,10 @@ needs to read no scenario file; it draws into
 ``out_dir`` and returns entries for summary.json. ``metrics`` and ``report`` run after the run,
 when its figures are drawn. ``sweep_report`` (same signature) is what each run of a sweep draws
 instead, e.g. without the costly parts only a single run needs (``cosim sweep --full-report``
-draws ``report``).
+draws ``report``). ``worker_preload`` names modules that a sweep's fork server imports once,
+after the diagram file's own imports, before it forks each run's worker
+(``cosim.sweep.worker_modules``): a module whose import does what every run would otherwise do
+first (load its compiled kernels, lay out a first figure), so that each worker starts with it done.
 
 A diagram file defines ``STUDY``, or (the older contract, still read) the module attributes
 ``build``, ``SIMULATION``, ``load_scenario(name) -> dict``, ``list_scenarios()``, ``report(result,
@@ -59,6 +63,7 @@ class Study:
     compare: Callable[..., Any] | None = None
     swap_parameters: Mapping[str, Sequence[str]] = field(default_factory=dict)
     plant: str | None = None
+    worker_preload: tuple[str, ...] = ()
     source: str = "<study>"
 
     def __post_init__(self) -> None:
@@ -68,6 +73,11 @@ class Study:
             for name in ("metrics", "report", "sweep_report", "compare")
             if getattr(self, name) is not None and not callable(getattr(self, name))
         ]
+        if not isinstance(self.worker_preload, tuple) or not all(
+            isinstance(name, str) and all(part.isidentifier() for part in name.split("."))
+            for name in self.worker_preload
+        ):
+            wrong.append("worker_preload (a tuple of module names)")
         if self.scenarios is not None and not isinstance(self.scenarios, Scenarios):
             wrong.append("scenarios (a cosim.scenarios.Scenarios, e.g. TomlScenarios)")
         if wrong:

@@ -371,14 +371,14 @@ def worker_modules(study: Study) -> tuple[str, ...]:
     """The modules a sweep's worker imports anyway, for the fork server to import once
     (``ProcessExecutor(start_method="forkserver")``): the runner, and those whose names the diagram
     file's module holds (modules, and the modules of its classes and functions), as a diagram file's
-    imports are; then ``cosim.worker_preload``."""
+    imports are; then ``cosim.worker_preload`` and the study's ``worker_preload``."""
     names = {"cosim.runner", __name__}
     module = sys.modules.get(getattr(study.build, "__module__", None) or "")
     for value in vars(module).values() if module is not None else ():
         name = value.__name__ if isinstance(value, ModuleType) else getattr(value, "__module__", None)
         if isinstance(name, str) and name in sys.modules and not name.startswith("_") and name != module.__name__:
             names.add(name)
-    return (*sorted(names), "cosim.worker_preload")  # last: after numba came with the others
+    return (*sorted(names), "cosim.worker_preload", *study.worker_preload)  # after numba came with the others
 
 
 def _compare(compare: Callable, results, out: Path, summaries) -> None:

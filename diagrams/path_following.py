@@ -434,6 +434,7 @@ STUDY = Study(
     compare=compare,
     swap_parameters={"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]},  # the scenario's initial state
     plant="plant",
+    worker_preload=("components.sweep_worker",),  # a sweep's workers start with the kernels loaded
 )
 
 SCENARIO_SCHEMA = STUDY.scenarios.schema

@@ -252,3 +252,15 @@ def test_a_study_of_the_wrong_parts_is_refused_when_made():
         Study(build=None, scenarios=lambda name: {})
     with pytest.raises(CosimError, match="sweep_report of the wrong kind"):
         Study(build=lambda: None, sweep_report="figures")
+    for not_module_names in ("components.sweep_worker", ("a module!",), (3,)):
+        with pytest.raises(CosimError, match=r"worker_preload \(a tuple of module names\) of the wrong kind"):
+            Study(build=lambda: None, worker_preload=not_module_names)
+
+
+def test_a_sweeps_fork_server_imports_the_studys_worker_preload_after_the_diagram_files_modules():
+    from cosim.diagram_file import load_study
+    from cosim.sweep import worker_modules
+
+    modules = worker_modules(load_study(ROOT / "diagrams" / "path_following.py"))
+    assert modules[-2:] == ("cosim.worker_preload", "components.sweep_worker")
+    assert {"cosim.runner", "components.snake_model", "numpy"} <= set(modules)

@@ -63,3 +63,53 @@ def test_after_the_warm_up_a_run_compiles_no_kernel(tmp_path):
         text=True,
     )
     assert json.loads(child.stdout.splitlines()[-1]) == []
+
+
+SWEEP_WORKER = """
+import json, sys
+import components.sweep_worker  # what the fork server of a path-following sweep imports
+from numba.core import sigutils
+from numba.core.dispatcher import Dispatcher
+loaded = []
+compile_signature = Dispatcher.compile
+def counted(self, sig):  # a kernel's first call for its argument types: compiled, or loaded from the cache
+    if tuple(sigutils.normalize_signature(sig)[0]) not in self.overloads:
+        loaded.append(self.py_func.__qualname__)
+    return compile_signature(self, sig)
+Dispatcher.compile = counted
+from cosim.runner import run_file
+for scenario in sys.argv[2:]:
+    run_file("diagrams/path_following.py", scenario=scenario, t_end=0.02, out=sys.argv[1] + "/" + scenario,
+             sweep_report=True)
+print(json.dumps(sorted(set(loaded))))
+"""
+
+
+def test_a_sweep_worker_forked_after_the_preload_loads_no_kernel_itself(tmp_path):
+    """``components.sweep_worker`` (the path-following study's ``worker_preload``) leaves a run and
+    its sweep report nothing to compile or load from the numba cache."""
+    child = subprocess.run(
+        [sys.executable, "-c", SWEEP_WORKER, str(tmp_path), "6.2-linear", "6.5-comb-3"],
+        cwd=ROOT,
+        check=True,
+        timeout=600,
+        capture_output=True,
+        text=True,
+    )
+    assert json.loads(child.stdout.splitlines()[-1]) == []
+    assert "warm-up failed" not in child.stderr
+
+
+def test_a_failing_worker_warm_up_is_reported_and_leaves_the_fork_server_alive():
+    """An exception in the warm-up would end the fork server, and with it every run: it is printed
+    instead, and the import completes."""
+    code = (
+        "import components.warmup as w\n"
+        "def broken(): raise RuntimeError('no cache folder')\n"
+        "w.warm_up = broken\n"
+        "import components.sweep_worker\n"
+        "print('imported')\n"
+    )
+    child = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=120, capture_output=True, text=True)
+    assert child.returncode == 0 and child.stdout.strip() == "imported"
+    assert "the sweep workers' warm-up failed (RuntimeError: no cache folder)" in child.stderr
