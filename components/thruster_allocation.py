@@ -42,11 +42,16 @@ Thruster sets (5.22): ``"longitudinal+vertical"`` keeps the longitudinal thruste
 differentially, yaw) and the transverse ones along their link's z axis (Table C.2: 1, 5 and 7),
 dropping the horizontal transverse ones, thesis 8.1's "only vertical transverse thrusters for
 better depth control". The vertical ones alone would leave surge to nothing.
+
+Speed: ``ThrustAllocation.compute_outputs`` is one compiled call, ``allocation_kernel`` (a_c, the
+frame changes, M_11 and B_nu moved to F, tau_c and the damped least squares), about 7 us where the
+numpy formulas over the model's public functions took about 50 us (docs/results.md, "The thrust
+allocation in one compiled call"). ``damped_allocation`` is (5.18) in numpy, for the tests and figures.
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -55,10 +60,12 @@ from cosim.block import Block
 from cosim.errors import BlockError
 from components.direction_control import base_angles
 from components.joint_control import controller_model
-from components.usm.centre_of_mass import POINTS, locked_matrices_about
-from components.usm.dynamics import actuation_matrix, mass_matrix
-from components.usm.kinematics import base_rotation, end_effector_pose, end_effector_twist, end_effector_twist_kernel
+from components.usm.centre_of_mass import POINTS, point_weights, weighted_point_kernel
+from components.usm.compiled import CompiledCalls, ModelWork, entry_point
+from components.usm.dynamics import cholesky_solve_kernel, mass_matrix_into, mass_matrix_work
+from components.usm.kinematics import end_effector_twist_kernel, joint_rotations_kernel, link_poses_kernel
 from components.usm.params import UsmParams
+from components.usm.so3 import fill_skew, rotation_of_quaternion
 
 FRAMES = ("end", "base")
 WRENCH_REFERENCES = FRAMES + POINTS
@@ -69,6 +76,8 @@ LONGITUDINAL, VERTICAL = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
 FRAME_CHANGES = ("rotate", "none")
 """How a_c's parts reach the frame of ``forces_wrt``: rotated (SPEC 4, the default), or stacked as
 computed, each in its own body's frame (the thesis's literal reading; see the module docstring)."""
+GUIDANCE_INPUTS = ("x_ref_I", "omega_ref_e", "alpha_ref_e")
+"""The allocation's inputs from the guidance, in ``allocation_kernel``'s order."""
 COMBINATIONS = {1: ("end", "end"), 2: ("base", "end"), 3: ("end", "base"), 4: ("base", "base")}
 """Table 6.5: combination -> (velocity of, forces with respect to)."""
 
@@ -133,6 +142,248 @@ def surge_control_kernel(x, lengths, axes, theta_start, zeta_start, of_base, mas
     out[mask.shape[0]] = surge
 
 
+WRT_END, WRT_BASE, WRT_POINT = 0, 1, 2
+"""``allocation_kernel``'s codes of ``forces_wrt``: the end-effector, the base, a point near the CM."""
+
+
+@njit(cache=True)
+def allocation_model_work(model):
+    """The ``ModelWork`` of a thrust allocation: its controller's ``LinkModel`` and the work arrays of
+    ``allocation_kernel``: theta (n-1), zeta (n+5), R_joint (n-1, 3, 3), M (n+5, n+5) and its
+    ``mass_matrix_work``, p_F_1 (3), two 3x3 (R_I_e, S(p_F_1)), four 6x6 (Ad, M Ad, M_11^F, G), two
+    6 x m (B_nu^1, B_nu^F) and y (6)."""
+    n, m = model.lengths.shape[0], model.thruster_link.shape[0]
+    return ModelWork(
+        model,
+        (
+            np.empty(n - 1),
+            np.empty(n + 5),
+            np.empty((n - 1, 3, 3)),
+            np.empty((n + 5, n + 5)),
+            mass_matrix_work(n),
+            np.empty(3),
+            np.empty((2, 3, 3)),
+            np.empty((4, 6, 6)),
+            np.empty((2, 6, m)),
+            np.empty(6),
+        ),
+    )
+
+
+@njit(cache=True)
+def base_actuation_kernel(R_1, p_1, thruster_link, thruster_wrench, B_1):
+    """B_nu^1 (4.24)-(4.25) into B_1 (6, m) [1, m]: column k is J_i[:, :6]' [beta_k; r_k x beta_k] with
+    J_i[:, :6] = Ad^-1(H_1_i) (4.8) of the thruster's link i, i.e. the thrust wrench moved to the base
+    origin: [R_1_i beta; p_i_1 x (R_1_i beta) + R_1_i (r_k x beta_k)], from the link poses (R_1_i, p_i_1)."""
+    for k in range(thruster_link.shape[0]):
+        R, p, w = R_1[thruster_link[k]], p_1[thruster_link[k]], thruster_wrench[k]
+        for a in range(3):
+            B_1[a, k] = R[a, 0] * w[0] + R[a, 1] * w[1] + R[a, 2] * w[2]
+        for a in range(3):
+            b, c = (a + 1) % 3, (a + 2) % 3
+            lever = p[b] * B_1[c, k] - p[c] * B_1[b, k]
+            B_1[3 + a, k] = lever + (R[a, 0] * w[3] + R[a, 1] * w[4] + R[a, 2] * w[5])
+
+
+@njit(cache=True)
+def moved_matrices_kernel(R_1_F, p_F_1, M_1, B_1, S, Ad, M_Ad, M_F, B_F):
+    """M_11^F = Ad' M_11^1 Ad and B_nu^F = Ad' B_nu^1 into M_F (6, 6), B_F (6, m), Ad = Ad(H_1_F) =
+    [R, S(p) R; 0, R] (4.4) of the pose (R_1_F, p_F_1 [m]) of frame F in the base frame: with the
+    joints held nu_1 = Ad nu_F, the way (4.31) moves M and B to e. M_1 is M (n+5, n+5) (its 6x6
+    block is read), B_1 is B_nu^1; S (3, 3), Ad and M_Ad (6, 6) are work arrays."""
+    fill_skew(p_F_1, S)
+    for a in range(6):
+        for b in range(6):
+            Ad[a, b] = 0.0
+    for a in range(3):
+        for b in range(3):
+            Ad[a, b] = R_1_F[a, b]
+            Ad[3 + a, 3 + b] = R_1_F[a, b]
+            Ad[a, 3 + b] = S[a, 0] * R_1_F[0, b] + S[a, 1] * R_1_F[1, b] + S[a, 2] * R_1_F[2, b]
+    for a in range(6):
+        for b in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += M_1[a, c] * Ad[c, b]
+            M_Ad[a, b] = acc
+    for a in range(6):
+        for b in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += Ad[c, a] * M_Ad[c, b]
+            M_F[a, b] = acc
+    for a in range(6):
+        for k in range(B_1.shape[1]):
+            acc = 0.0
+            for c in range(6):
+                acc += Ad[c, a] * B_1[c, k]
+            B_F[a, k] = acc
+
+
+@njit(cache=True)
+def rotate_into(R, v, transpose, out):
+    """out = R v, or R' v with ``transpose`` (3-vectors)."""
+    for a in range(3):
+        if transpose:
+            out[a] = R[0, a] * v[0] + R[1, a] * v[1] + R[2, a] * v[2]
+        else:
+            out[a] = R[a, 0] * v[0] + R[a, 1] * v[1] + R[a, 2] * v[2]
+
+
+@njit(cache=True)
+def allocation_kernel(
+    x,
+    x_ref_I,
+    omega_ref_e,
+    alpha_ref_e,
+    integral,
+    alloc,
+    K_lin_P,
+    k_u_I,
+    k_ang_P,
+    k_ang_D,
+    lam,
+    u_d,
+    of_base,
+    reference,
+    rotate,
+    mask,
+    weights,
+    offsets,
+    out,
+):
+    """The whole of ``ThrustAllocation.compute_outputs`` in one compiled call, into ``out`` = [u (m) [N],
+    tau_c (6) [N, N m], a_c (6) [m/s^2, rad/s^2]], from the plant state x and the guidance outputs,
+    the surge ``integral`` [m] and the law (``allocation_law``); ``alloc`` is the block's
+    ``allocation_model_work``:
+
+    * the poses (R_1_i, p_i_1) of the links in the base frame (4.2), R_I_e = R_I_1 R_1_e, and the twist
+      nu_e (4.28); a_c,lin (5.20) of v_e or v_1, a_c,ang (5.21) by direction control's law kernel
+      ``base_angles``, each rotated by R_1_e into F unless ``rotate`` is False;
+    * M_11^1 (the composite-rigid-body M's 6x6 block) and B_nu^1 (``base_actuation_kernel``) moved to F
+      by Ad(H_1_F) (``moved_matrices_kernel``): F = e with ``reference`` WRT_END (equal to the J_end,i
+      matrices of (4.31), computed without the (n+5)-square congruence sum), the base with WRT_BASE
+      (Ad = I, exact), frame c at ``weighted_point_kernel``'s point (``weights``, ``offsets``) with WRT_POINT;
+    * tau_c = M_11^F a_c (5.19) and u = B' (B B' + lambda^2 I)^-1 tau_c (5.18) with B = B_nu^F T (5.22),
+      T = diag(``mask``): the 6x6 system is solved by Cholesky (``dynamics.cholesky_solve_kernel``),
+      so u differs from ``damped_allocation``'s LU solve (np.linalg.solve) in the last bits.
+
+    ``ValueError`` naming x if it is not finite. The caller checks the sizes (the kernel does not)."""
+    model = alloc.model
+    theta, zeta, R_joint, M, mass_work, p_F_1, three, six, B, y = alloc.work
+    lengths, axes = model.lengths, model.axes
+    n, m = lengths.shape[0], mask.shape[0]
+    nj = n - 1
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i]
+    if not np.isfinite(total) and not np.isfinite(x).all():
+        raise ValueError("x: the plant state contains non-finite values")
+    for j in range(nj):
+        theta[j] = x[7 + j]
+    for a in range(nj + 6):
+        zeta[a] = x[7 + nj + a]
+    R_I_1 = rotation_of_quaternion(x[3:7])
+    R_1, p_1 = link_poses_kernel(lengths, axes, np.zeros(3), np.eye(3), theta)
+    R_1_e, R_I_e, S = R_1[n - 1], three[0], three[1]
+    for a in range(3):
+        for b in range(3):
+            R_I_e[a, b] = R_I_1[a, 0] * R_1_e[0, b] + R_I_1[a, 1] * R_1_e[1, b] + R_I_1[a, 2] * R_1_e[2, b]
+    nu_e = end_effector_twist_kernel(lengths, axes, theta, zeta)
+    # (5.20) in the controlled body's frame
+    a_lin = np.empty(3)
+    for a in range(3):
+        a_lin[a] = -K_lin_P[a] * ((zeta[a] if of_base else nu_e[a]) - (u_d if a == 0 else 0.0))
+    a_lin[0] -= k_u_I * integral
+    # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
+    pitch_yaw, _ = base_angles(R_I_e, nu_e[3:6].copy(), x_ref_I, omega_ref_e, alpha_ref_e, k_ang_P, k_ang_D)
+    a_ang_e = np.empty(3)
+    a_ang_e[0], a_ang_e[1], a_ang_e[2] = 0.0, pitch_yaw[0], pitch_yaw[1]
+    tau_c, a_c = out[m : m + 6], out[m + 6 : m + 12]
+    lin_F, ang_F = a_c[0:3], a_c[3:6]
+    in_e = reference == WRT_END
+    if rotate and (in_e == of_base):  # the controlled body's frame is not F's: 1 -> e or e -> 1
+        rotate_into(R_1_e, a_lin, in_e, lin_F)
+    else:
+        lin_F[:] = a_lin
+    if rotate and not in_e:
+        rotate_into(R_1_e, a_ang_e, False, ang_F)
+    else:
+        ang_F[:] = a_ang_e
+    # M_11^F, B_nu^F: the base's moved to F
+    joint_rotations_kernel(axes, theta, R_joint)
+    mass_matrix_into(lengths, R_joint, axes, model.M_links, M, mass_work)
+    base_actuation_kernel(R_1, p_1, model.thruster_link, model.thruster_wrench, B[0])
+    if in_e:
+        R_1_F = R_1_e
+        for a in range(3):
+            p_F_1[a] = p_1[n - 1, a] + lengths[n - 1] * R_1_e[a, 0]  # (4.27)
+    else:
+        R_1_F = np.eye(3)
+        if reference == WRT_POINT:
+            weighted_point_kernel(R_1, p_1, weights, offsets, p_F_1)
+        else:
+            p_F_1[:] = 0.0
+    Ad, M_Ad, M_F, G = six[0], six[1], six[2], six[3]
+    B_F = B[1]
+    moved_matrices_kernel(R_1_F, p_F_1, M, B[0], S, Ad, M_Ad, M_F, B_F)
+    # (5.19), then (5.18) with B_F T
+    for a in range(6):
+        acc = 0.0
+        for b in range(6):
+            acc += M_F[a, b] * a_c[b]
+        tau_c[a] = acc
+        y[a] = acc
+    for a in range(6):
+        for b in range(6):
+            acc = 0.0
+            for k in range(m):
+                if mask[k]:
+                    acc += B_F[a, k] * B_F[b, k]
+            G[a, b] = acc + lam * lam if a == b else acc
+    cholesky_solve_kernel(G, y)
+    for k in range(m):
+        acc = 0.0
+        if mask[k]:
+            for a in range(6):
+                acc += B_F[a, k] * y[a]
+        out[k] = acc
+
+
+def allocation_law(
+    K_lin_P, k_u_I, k_ang_P, k_ang_D, lam, u_d, of_base, reference, rotate, mask, weights, offsets
+) -> tuple:
+    """The arguments of ``allocation_kernel`` after the model, in its order, with the types its entry
+    point is compiled for (the entry point does not check them): one function for the block's
+    arguments and for the sample ones ``allocation_calls`` compiles with."""
+    floats = (float(k_u_I), float(k_ang_P), float(k_ang_D), float(lam), float(u_d))
+    return (
+        np.ascontiguousarray(K_lin_P, dtype=float),
+        *floats,
+        bool(of_base),
+        int(reference),
+        bool(rotate),
+        np.ascontiguousarray(mask, dtype=np.bool_),
+        np.ascontiguousarray(weights, dtype=float),
+        np.ascontiguousarray(offsets, dtype=float),
+    )
+
+
+def no_point(n_links: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (weights, offsets) of ``point_weights``'s shapes passed for ``forces_wrt`` "end" or "base"
+    (not read)."""
+    return np.zeros(n_links), np.zeros((n_links, 3))
+
+
+def allocation_calls(model) -> tuple:
+    """A thrust allocation's ``ModelWork`` for ``model`` (``allocation_model_work``) and the entry point
+    of ``allocation_kernel`` for the argument types the block passes (``components.usm.compiled``)."""
+    n, m = model.lengths.shape[0], model.thruster_link.shape[0]
+    x, three, work = np.zeros(2 * n + 11), np.zeros(3), allocation_model_work(model)
+    law = allocation_law(three, 0.0, 0.0, 0.0, 1.0, 0.0, False, WRT_BASE, True, np.ones(m, dtype=bool), *no_point(n))
+    return work, (entry_point(allocation_kernel, x, three, three, three, 0.0, work, *law, np.zeros(m + 12)),)
+
+
 class SurgeFeedback(Block):
     """What the surge PI and the allocation share: the controller's model, the chosen velocity
     (end-effector or base) and the integral of the surge error ``int (u - u_d) dt`` [m], advanced
@@ -172,11 +423,6 @@ class SurgeFeedback(Block):
             p("velocity_of") == "base",
         )
         """The arguments of ``controlled_velocity_kernel`` after x: the model and the velocity."""
-
-    def controlled_velocity(self, x: np.ndarray) -> np.ndarray:
-        """v_e (frame e, (4.28) with the controller's model) or v_1 (frame 1) [m/s]
-        (``controlled_velocity_kernel``)."""
-        return controlled_velocity_kernel(x, *self.chain)
 
     def initialize(self, t0: float) -> None:
         self.integral = 0.0
@@ -329,43 +575,36 @@ class ThrustAllocation(SurgeFeedback):
         if not (np.isfinite(p("lam")) and p("lam") > 0.0):  # lam = 0: B_nu B_nu' is singular (too few thrusters)
             raise BlockError(f"block '{self.name}': lam must be finite and > 0, got {p('lam')!r}")
         self.mask = thruster_set(self.model, p("thrusters"))
-
-    def desired_acceleration(self, x: np.ndarray, u: Mapping[str, np.ndarray]) -> np.ndarray:
-        """a_c (5.20)-(5.21) [m/s^2, rad/s^2] expressed in the frame of ``forces_wrt`` (frame 1 for
-        the base and frame c; with ``frame_change="none"``: a_c,lin in the controlled body's frame,
-        a_c,ang in frame e)."""
-        p, P = self.parameter, self.model
-        layout = P.state_layout
-        theta, zeta = x[layout.theta], x[layout.zeta]
-        R_I_1 = base_rotation(x[layout.q])
-        R_I_e = end_effector_pose(P, x[layout.p], x[layout.q], theta)[0]
-        R_1_e = R_I_1.T @ R_I_e
-        omega_e = end_effector_twist(P, theta, zeta)[3:]
-        v = self.controlled_velocity(x)
-        a_lin = -p("K_lin_P") * (v - np.array([p("u_d"), 0.0, 0.0]))
-        a_lin[0] -= p("k_u_I") * self.integral
-        # (5.21) is (5.9)'s law with the allocation's gains, diag(0, 1, 1): no roll acceleration asked
-        pitch_yaw, _ = base_angles(
-            R_I_e, omega_e, u["x_ref_I"], u["omega_ref_e"], u["alpha_ref_e"], float(p("k_ang_P")), float(p("k_ang_D"))
+        reference = p("forces_wrt")
+        weights, offsets = point_weights(self.model, reference) if reference in POINTS else no_point(self.model.n_links)
+        self._law = allocation_law(
+            p("K_lin_P"),
+            p("k_u_I"),
+            p("k_ang_P"),
+            p("k_ang_D"),
+            p("lam"),
+            p("u_d"),
+            p("velocity_of") == "base",
+            {"end": WRT_END, "base": WRT_BASE}.get(reference, WRT_POINT),
+            p("frame_change") == "rotate",
+            self.mask,
+            weights,
+            offsets,
         )
-        a_ang_e = np.concatenate([[0.0], pitch_yaw])
-        if p("frame_change") == "none":
-            return np.concatenate([a_lin, a_ang_e])
-        if p("forces_wrt") == "end":
-            a_lin_F = a_lin if p("velocity_of") == "end" else R_1_e.T @ a_lin
-            return np.concatenate([a_lin_F, a_ang_e])
-        a_lin_F = a_lin if p("velocity_of") == "base" else R_1_e @ a_lin
-        return np.concatenate([a_lin_F, R_1_e @ a_ang_e])
+        """The arguments of ``allocation_kernel`` after the model: the law."""
+        self._compiled = CompiledCalls(allocation_calls, self.model.arrays)
+        """The block's ``ModelWork`` and ``allocation_kernel`` (``allocation_calls``)."""
 
     def compute_outputs(self, t, u):
-        x = u["x"]
-        theta = x[self.model.state_layout.theta]
-        reference = self.parameter("forces_wrt")
-        a_c = self.desired_acceleration(x, u)
-        if reference in FRAMES:
-            M_11 = mass_matrix(self.model, theta, reference)[:6, :6]
-            B_nu = actuation_matrix(self.model, theta, reference)[:6]
-        else:
-            M_11, B_nu = locked_matrices_about(self.model, theta, reference)
-        tau_c = M_11 @ a_c
-        return {"u": damped_allocation(B_nu * self.mask, tau_c, self.parameter("lam")), "tau_c": tau_c, "a_c": a_c}
+        x = np.ascontiguousarray(u["x"], dtype=float)
+        guidance = [np.ascontiguousarray(u[name], dtype=float) for name in GUIDANCE_INPUTS]
+        if x.shape != (self.model.n_state,) or any(v.shape != (3,) for v in guidance):  # the kernel does not check
+            raise BlockError(
+                f"block '{self.name}': inputs x, {', '.join(GUIDANCE_INPUTS)} must have {self.model.n_state}, 3, 3 "
+                f"and 3 values, got shapes {x.shape}, {', '.join(str(v.shape) for v in guidance)}"
+            )
+        m = self.mask.size
+        out = np.empty(m + 12)
+        compiled = self._compiled
+        compiled.calls[0](x, *guidance, float(self.integral), compiled.work, *self._law, out)
+        return {"u": out[:m], "tau_c": out[m : m + 6], "a_c": out[m + 6 :]}

@@ -450,3 +450,87 @@ def test_surge_pi_gains_changed_after_construction_are_used():
 def test_a_plant_state_of_another_size_is_an_error_naming_x():
     with pytest.raises(ValueError, match="x: the plant state"):
         SurgeControl().compute_outputs(0.0, {"x": np.zeros(27)})
+
+
+# ----- the compiled call against the numpy formulas ------------------------------------------------------
+def numpy_allocation(block, x, inputs):
+    """(u, tau_c, a_c) of (5.18)-(5.21) in numpy, independently of ``allocation_kernel``: the model's public
+    functions (M and B w.r.t. e from the congruence sum over J_end,i, 4.31), a_c's rotations as the module
+    docstring states them, and np.linalg.solve of (5.18)."""
+    from components.direction_control import base_angles
+    from components.usm.centre_of_mass import locked_matrices_about
+
+    p = block.parameter
+    p_1, q, theta, zeta = x[0:3], x[3:7], x[7:15], x[15:29]
+    R_I_1 = base_rotation(q)
+    R_I_e = end_effector_pose(P, p_1, q, theta)[0]
+    R_1_e = R_I_1.T @ R_I_e
+    nu_e = end_effector_twist(P, theta, zeta)
+    v = zeta[:3] if p("velocity_of") == "base" else nu_e[:3]
+    a_lin = -p("K_lin_P") * (v - np.array([p("u_d"), 0.0, 0.0]))
+    a_lin[0] -= p("k_u_I") * block.integral
+    pitch_yaw, _ = base_angles(
+        R_I_e, nu_e[3:], inputs["x_ref_I"], inputs["omega_ref_e"], inputs["alpha_ref_e"], p("k_ang_P"), p("k_ang_D")
+    )
+    a_ang_e = np.concatenate([[0.0], pitch_yaw])
+    reference = p("forces_wrt")
+    if p("frame_change") == "none":
+        a_c = np.concatenate([a_lin, a_ang_e])
+    elif reference == "end":
+        a_c = np.concatenate([a_lin if p("velocity_of") == "end" else R_1_e.T @ a_lin, a_ang_e])
+    else:
+        a_c = np.concatenate([a_lin if p("velocity_of") == "base" else R_1_e @ a_lin, R_1_e @ a_ang_e])
+    if reference in ("end", "base"):
+        M_11, B_nu = mass_matrix(P, theta, reference)[:6, :6], actuation_matrix(P, theta, reference)[:6]
+    else:
+        M_11, B_nu = locked_matrices_about(P, theta, reference)
+    tau_c = M_11 @ a_c
+    B_T = B_nu * block.mask
+    condition = np.linalg.cond(B_T @ B_T.T + p("lam") ** 2 * np.eye(6))
+    return damped_allocation(B_T, tau_c, p("lam")), tau_c, a_c, condition
+
+
+EPS = np.finfo(float).eps
+
+
+def random_allocation_state(rng):
+    """A random plant state (any unit quaternion, joints within +-0.8 rad, velocities of a run), guidance
+    outputs (a unit x_ref_I) and surge integral [m]."""
+    x = np.zeros(29)
+    x[0:3] = rng.normal(size=3) * 5.0
+    x[3:7] = rng.normal(size=4)
+    x[3:7] /= np.linalg.norm(x[3:7])
+    x[7:15] = rng.uniform(-0.8, 0.8, size=8)
+    x[15:21] = rng.normal(size=6) * [0.3, 0.1, 0.1, 0.05, 0.1, 0.1] + [0.4, 0, 0, 0, 0, 0]
+    x[21:29] = rng.normal(size=8) * 0.2
+    x_ref = rng.normal(size=3)
+    inputs = {
+        "x_ref_I": x_ref / np.linalg.norm(x_ref),
+        "omega_ref_e": rng.normal(size=3) * 0.05,
+        "alpha_ref_e": rng.normal(size=3) * 0.01,
+    }
+    return x, inputs, rng.normal() * 2.0
+
+
+@pytest.mark.parametrize("forces_wrt", [None, "cm", "cm-straight"])
+@pytest.mark.parametrize("frame_change", ["rotate", "none"])
+@pytest.mark.parametrize("thrusters", ["all", "longitudinal", "longitudinal+vertical"])
+@pytest.mark.parametrize("combination", [1, 2, 3, 4])
+def test_the_compiled_allocation_is_the_numpy_formula(combination, thrusters, frame_change, forces_wrt):
+    """allocation_kernel (one compiled call, Cholesky, M and B moved by Ad) against ``numpy_allocation`` on
+    random states: tau_c and a_c agree to 1e-13 of their largest entry, u to 10 eps cond(G) of it, G = B T
+    (B T)' + lambda^2 I the matrix of (5.18) (the order of the operations and the solver differ, not the
+    formulas; cond(G) is 1e4-1e5 with the longitudinal set's two thrusters, where 1e-12 would be too tight,
+    and the differences seen are under 3 eps cond(G))."""
+    block = ThrustAllocation.for_combination(
+        combination, thrusters=thrusters, frame_change=frame_change, forces_wrt=forces_wrt
+    )
+    rng = np.random.default_rng(combination * 100 + len(thrusters) + len(frame_change))
+    for _ in range(10):
+        x, inputs, integral = random_allocation_state(rng)
+        block.set_state({"integral": integral})
+        out = block.compute_outputs(0.0, {"x": x, **inputs})
+        *expected, condition = numpy_allocation(block, x, inputs)
+        for name, value, tolerance in zip(("u", "tau_c", "a_c"), expected, (10 * EPS * condition, 1e-13, 1e-13)):
+            np.testing.assert_allclose(out[name], value, rtol=0, atol=tolerance * np.abs(value).max(), err_msg=name)
+        np.testing.assert_array_equal(out["u"][~block.mask], 0.0)

@@ -28,6 +28,7 @@ same. Only the origin, about which the moments are taken, changes the thrusts.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from components.usm.dynamics import actuation_matrix, mass_matrix
 from components.usm.kinematics import link_poses
@@ -61,14 +62,18 @@ def middle_link(P) -> int:
     return P.n_links // 2
 
 
+def straight_offset(P) -> np.ndarray:
+    """r_k [m]: the straight robot's CM in the frame of the middle link k (R_1_k = I when straight)."""
+    k = middle_link(P)
+    R_1_straight, p_1_straight = _link_poses_in_base(P, np.zeros(P.n_joints))
+    return R_1_straight[k].T @ (centre_of_mass(P, np.zeros(P.n_joints)) - p_1_straight[k])
+
+
 def straight_centre_of_mass(P, theta) -> np.ndarray:
     """p_c_1 [m] of the point fixed in the middle link where the CM of the straight robot is."""
     k = middle_link(P)
-    R_1_straight, p_1_straight = _link_poses_in_base(P, np.zeros(P.n_joints))
-    # the straight robot's CM in the middle link's frame (R_1_k = I when straight)
-    r_k = R_1_straight[k].T @ (centre_of_mass(P, np.zeros(P.n_joints)) - p_1_straight[k])
     R_1, p_1 = _link_poses_in_base(P, theta)
-    return p_1[k] + R_1[k] @ r_k
+    return p_1[k] + R_1[k] @ straight_offset(P)
 
 
 def reference_point(P, theta, point: str) -> np.ndarray:
@@ -78,6 +83,35 @@ def reference_point(P, theta, point: str) -> np.ndarray:
     if point == "cm-straight":
         return straight_centre_of_mass(P, theta)
     raise ValueError(f"point must be one of {', '.join(POINTS)}, got {point!r}")
+
+
+def point_weights(P, point: str) -> tuple[np.ndarray, np.ndarray]:
+    """(w (n,), r (n, 3) [m]) of ``point`` ("cm" or "cm-straight") for ``weighted_point_kernel``:
+    p_c_1 = sum_i w_i (p_i_1 + R_1_i r_i). "cm": w_i = m_i / sum m, r_i = r_g,i; "cm-straight":
+    w = 1 on the middle link k, 0 elsewhere, r_k = ``straight_offset``."""
+    if point == "cm":
+        masses = np.asarray(P.link_masses, dtype=float)
+        return masses / masses.sum(), link_centres_of_gravity(P)
+    if point == "cm-straight":
+        k = middle_link(P)
+        weights, offsets = np.zeros(P.n_links), np.zeros((P.n_links, 3))
+        weights[k], offsets[k] = 1.0, straight_offset(P)
+        return weights, offsets
+    raise ValueError(f"point must be one of {', '.join(POINTS)}, got {point!r}")
+
+
+@njit(cache=True)
+def weighted_point_kernel(R_1, p_1, weights, offsets, out):
+    """out = sum_i w_i (p_i_1 + R_1_i r_i) [m] (``point_weights``), from the link poses (R_1_i, p_i_1)
+    in the base frame (``kinematics.link_poses_kernel`` from the identity); links of weight 0 add 0."""
+    for a in range(3):
+        out[a] = 0.0
+    for i in range(weights.shape[0]):
+        if weights[i] == 0.0:
+            continue
+        r, R = offsets[i], R_1[i]
+        for a in range(3):
+            out[a] += weights[i] * (p_1[i, a] + (R[a, 0] * r[0] + R[a, 1] * r[1] + R[a, 2] * r[2]))
 
 
 def locked_matrices_about(P, theta, point: str) -> tuple[np.ndarray, np.ndarray]:
