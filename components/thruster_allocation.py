@@ -274,11 +274,9 @@ def allocation_kernel(
     lengths, axes = model.lengths, model.axes
     n, m = lengths.shape[0], mask.shape[0]
     nj = n - 1
-    total = 0.0
     for i in range(x.shape[0]):
-        total += x[i]
-    if not np.isfinite(total) and not np.isfinite(x).all():
-        raise ValueError("x: the plant state contains non-finite values")
+        if not np.isfinite(x[i]):
+            raise ValueError("x: the plant state contains non-finite values")
     for j in range(nj):
         theta[j] = x[7 + j]
     for a in range(nj + 6):
@@ -305,11 +303,13 @@ def allocation_kernel(
     if rotate and (in_e == of_base):  # the controlled body's frame is not F's: 1 -> e or e -> 1
         rotate_into(R_1_e, a_lin, in_e, lin_F)
     else:
-        lin_F[:] = a_lin
+        for a in range(3):  # element loops, not lin_F[:] = a_lin: a shape-checked copy costs seconds of compiling
+            lin_F[a] = a_lin[a]
     if rotate and not in_e:
         rotate_into(R_1_e, a_ang_e, False, ang_F)
     else:
-        ang_F[:] = a_ang_e
+        for a in range(3):
+            ang_F[a] = a_ang_e[a]
     # M_11^F, B_nu^F: the base's moved to F
     joint_rotations_kernel(axes, theta, R_joint)
     mass_matrix_into(lengths, R_joint, axes, model.M_links, M, mass_work)
@@ -323,7 +323,8 @@ def allocation_kernel(
         if reference == WRT_POINT:
             weighted_point_kernel(R_1, p_1, weights, offsets, p_F_1)
         else:
-            p_F_1[:] = 0.0
+            for a in range(3):
+                p_F_1[a] = 0.0
     Ad, M_Ad, M_F, G = six[0], six[1], six[2], six[3]
     B_F = B[1]
     moved_matrices_kernel(R_1_F, p_F_1, M, B[0], S, Ad, M_Ad, M_F, B_F)
@@ -592,13 +593,16 @@ class ThrustAllocation(SurgeFeedback):
             offsets,
         )
         """The arguments of ``allocation_kernel`` after the model: the law."""
+        self._sizes = ((self.model.n_state,), (3,), (3,), (3,))
         self._compiled = CompiledCalls(allocation_calls, self.model.arrays)
         """The block's ``ModelWork`` and ``allocation_kernel`` (``allocation_calls``)."""
 
     def compute_outputs(self, t, u):
         x = np.ascontiguousarray(u["x"], dtype=float)
-        guidance = [np.ascontiguousarray(u[name], dtype=float) for name in GUIDANCE_INPUTS]
-        if x.shape != (self.model.n_state,) or any(v.shape != (3,) for v in guidance):  # the kernel does not check
+        guidance = x_ref_I, omega_ref_e, alpha_ref_e = [
+            np.ascontiguousarray(u[k], dtype=float) for k in GUIDANCE_INPUTS
+        ]
+        if (x.shape, x_ref_I.shape, omega_ref_e.shape, alpha_ref_e.shape) != self._sizes:  # the kernel does not check
             raise BlockError(
                 f"block '{self.name}': inputs x, {', '.join(GUIDANCE_INPUTS)} must have {self.model.n_state}, 3, 3 "
                 f"and 3 values, got shapes {x.shape}, {', '.join(str(v.shape) for v in guidance)}"
