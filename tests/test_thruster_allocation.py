@@ -534,3 +534,16 @@ def test_the_compiled_allocation_is_the_numpy_formula(combination, thrusters, fr
         for name, value, tolerance in zip(("u", "tau_c", "a_c"), expected, (10 * EPS * condition, 1e-13, 1e-13)):
             np.testing.assert_allclose(out[name], value, rtol=0, atol=tolerance * np.abs(value).max(), err_msg=name)
         np.testing.assert_array_equal(out["u"][~block.mask], 0.0)
+
+
+def test_the_allocation_names_a_non_finite_state_and_inputs_of_the_wrong_size():
+    """The compiled call does not index past its arrays: the block checks the sizes, the kernel the values."""
+    block = ThrustAllocation.for_combination(2)
+    x = bent_state(3)
+    x[20] = np.nan
+    with pytest.raises(ValueError, match="x: the plant state contains non-finite values"):
+        allocate(block, x)
+    with pytest.raises(BlockError, match="thrust_allocation.*omega_ref_e must have 29, 3, 3 and 3 values"):
+        allocate(block, bent_state(3), omega_ref_e=np.zeros(2))
+    with pytest.raises(BlockError, match="got shapes \\(27,\\)"):
+        allocate(block, np.zeros(27))
