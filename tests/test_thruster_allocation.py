@@ -543,7 +543,7 @@ def test_the_allocation_names_a_non_finite_state_and_inputs_of_the_wrong_size():
     x[20] = np.nan
     with pytest.raises(ValueError, match="x: the plant state contains non-finite values"):
         allocate(block, x)
-    with pytest.raises(BlockError, match="thrust_allocation.*omega_ref_e must have 29, 3, 3 and 3 values"):
+    with pytest.raises(BlockError, match="thrust_allocation.*alpha_ref_e must have 29, 3, 3 and 3 values"):
         allocate(block, bent_state(3), omega_ref_e=np.zeros(2))
     with pytest.raises(BlockError, match="got shapes \\(27,\\)"):
         allocate(block, np.zeros(27))
