@@ -25,7 +25,7 @@ from components.usm.kinematics import (
     link_jacobians_kernel,
 )
 from components.usm.so3 import quat_to_rot_into
-from components.usm.spatial import matvec6, wrench_to_parent
+from components.usm.spatial import joint_vector_to_child, joint_wrench_to_parent, matvec6
 
 REFERENCES = ("base", "end")
 
@@ -33,8 +33,8 @@ REFERENCES = ("base", "end")
 # ----- kernels -------------------------------------------------------------------------------
 @njit(cache=True)
 def mass_matrix_work(n):
-    """Work arrays of ``mass_matrix_into`` for n links: composite inertias (n, 6, 6), T (6, 6) and the
-    columns in transit W (6, n-1)."""
+    """Work arrays of ``mass_matrix_into`` for n links: composite inertias (n, 6, 6), the turned
+    inertia Y (6, 6) and the columns in transit W (6, n-1)."""
     return np.empty((n, 6, 6)), np.empty((6, 6)), np.empty((6, n - 1))
 
 
@@ -49,15 +49,17 @@ def mass_matrix_into(lengths, R_joint, axes, M_links, M_out, work):
     """M (4.15) by the composite-rigid-body algorithm. Composite inertias, tail-ward:
     Ic_n = M_n, Ic_j = M_j + X_j' Ic_{j+1} X_j with X_j = Ad^-1(A_j); then for joint k
     (motion subspace xi_k in frame k+1) the column F = Ic_{k+1} xi_k is carried tail-ward by X'.
-    Fills M_out (n+5, n+5); ``work`` is ``mass_matrix_work(n)``.
+    Fills M_out (n+5, n+5), exactly symmetric; ``work`` is ``mass_matrix_work(n)``; R_joint[j] is
+    Rot(axes[j], theta_j) (``joint_rotations_kernel``), of which only the cosine and sine are read.
 
-    X = Ad^-1(A_j) = [R', B; 0, R'] (4.5) with B = -R' S(l e1): B[:, 0] = 0, B[c, 1] = -l R[2, c],
-    B[c, 2] = l R[1, c]. The products T = Ic X and X' T are summed over c = 0..5 in the order of the
-    dense 6x6 products, leaving out the terms of X's zero entries: each left-out term is a finite
-    number times 0.0, i.e. +-0.0, and a sum started at 0.0 is never -0.0, so adding +-0.0 changes no
-    bit (this form gave the dense form's bits on random states of 5-17 links when it replaced it)."""
+    X = Ad^-1(A_j) = [R', -R' S(p); 0, R'] (4.5) with p = l e1 factors as X = D T, D = diag(R', R'),
+    T = [I, -S(p); 0, I], so X' Ic X = T' Y T with Y = diag(R, R) Ic diag(R, R)'. R turns two of the
+    three axes in their plane, so Y costs 4 products per entry of two rows/columns of each block, and
+    S(p) has two entries (S[1, 2] = -l, S[2, 1] = l), so T' Y T adds l-multiples of Y's entries:
+    Z11 = Y11, Z12 = Y12 - Y11 S, Z22 = (Y22 - Y21 S) + S Z12. The upper triangle of Ic_j is formed
+    and mirrored (Ic is symmetric; about a third of the dense congruence's products)."""
     n = lengths.shape[0]
-    Ic, T, W = work
+    Ic, Y, W = work
     for i in range(n):
         for a in range(6):
             for b in range(6):
@@ -65,69 +67,43 @@ def mass_matrix_into(lengths, R_joint, axes, M_links, M_out, work):
     for j in range(n - 2, -1, -1):
         R = R_joint[j]
         l = lengths[j]
+        k = axes[j]
+        i1 = (k + 1) % 3
+        i2 = (k + 2) % 3
+        c = R[i1, i1]
+        s = R[i2, i1]
         C = Ic[j + 1]
-        for a in range(6):  # T = Ic_{j+1} X
-            for b in range(3):
-                acc = 0.0
-                acc += C[a, 0] * R[b, 0]
-                acc += C[a, 1] * R[b, 1]
-                acc += C[a, 2] * R[b, 2]
-                T[a, b] = acc
-            acc = 0.0
-            acc += C[a, 3] * R[0, 0]
-            acc += C[a, 4] * R[0, 1]
-            acc += C[a, 5] * R[0, 2]
-            T[a, 3] = acc
-            acc = 0.0
-            acc += C[a, 0] * (-l * R[2, 0])
-            acc += C[a, 1] * (-l * R[2, 1])
-            acc += C[a, 2] * (-l * R[2, 2])
-            acc += C[a, 3] * R[1, 0]
-            acc += C[a, 4] * R[1, 1]
-            acc += C[a, 5] * R[1, 2]
-            T[a, 4] = acc
-            acc = 0.0
-            acc += C[a, 0] * (l * R[1, 0])
-            acc += C[a, 1] * (l * R[1, 1])
-            acc += C[a, 2] * (l * R[1, 2])
-            acc += C[a, 3] * R[2, 0]
-            acc += C[a, 4] * R[2, 1]
-            acc += C[a, 5] * R[2, 2]
-            T[a, 5] = acc
-        P = Ic[j]
-        for b in range(6):  # Ic_j += X' T
-            for a in range(3):
-                acc = 0.0
-                acc += R[a, 0] * T[0, b]
-                acc += R[a, 1] * T[1, b]
-                acc += R[a, 2] * T[2, b]
-                P[a, b] += acc
-            acc = 0.0
-            acc += R[0, 0] * T[3, b]
-            acc += R[0, 1] * T[4, b]
-            acc += R[0, 2] * T[5, b]
-            P[3, b] += acc
-            acc = 0.0
-            acc += (-l * R[2, 0]) * T[0, b]
-            acc += (-l * R[2, 1]) * T[1, b]
-            acc += (-l * R[2, 2]) * T[2, b]
-            acc += R[1, 0] * T[3, b]
-            acc += R[1, 1] * T[4, b]
-            acc += R[1, 2] * T[5, b]
-            P[4, b] += acc
-            acc = 0.0
-            acc += (l * R[1, 0]) * T[0, b]
-            acc += (l * R[1, 1]) * T[1, b]
-            acc += (l * R[1, 2]) * T[2, b]
-            acc += R[2, 0] * T[3, b]
-            acc += R[2, 1] * T[4, b]
-            acc += R[2, 2] * T[5, b]
-            P[5, b] += acc
+        for b in range(6):  # Y = diag(R, R) Ic_{j+1}
+            for o in range(0, 6, 3):
+                x, y = C[o + i1, b], C[o + i2, b]
+                Y[o + k, b] = C[o + k, b]
+                Y[o + i1, b] = c * x - s * y
+                Y[o + i2, b] = s * x + c * y
+        for a in range(6):  # Y = Y diag(R, R)'
+            for o in range(0, 6, 3):
+                x, y = Y[a, o + i1], Y[a, o + i2]
+                Y[a, o + i1] = c * x - s * y
+                Y[a, o + i2] = s * x + c * y
+        P = Ic[j]  # upper triangle of Ic_j += T' Y T
+        for a in range(3):
+            for b in range(a, 4):
+                P[a, b] += Y[a, b]
+            P[a, 4] += Y[a, 4] - l * Y[a, 2]
+            P[a, 5] += Y[a, 5] + l * Y[a, 1]
+        P[3, 3] += Y[3, 3]
+        P[3, 4] += Y[3, 4] - l * Y[3, 2]
+        P[3, 5] += Y[3, 5] + l * Y[3, 1]
+        P[4, 4] += (Y[4, 4] - l * Y[4, 2]) - l * (Y[2, 4] - l * Y[2, 2])
+        P[4, 5] += (Y[4, 5] + l * Y[4, 1]) - l * (Y[2, 5] + l * Y[2, 1])
+        P[5, 5] += (Y[5, 5] + l * Y[5, 1]) + l * (Y[1, 5] + l * Y[1, 1])
+        for a in range(1, 6):
+            for b in range(a):
+                P[a, b] = P[b, a]
     for a in range(6):
         for b in range(6):
             M_out[a, b] = Ic[0, a, b]
-    # column k: F_k = Ic_{k+1} xi_k carried tail-ward by wrench_to_parent; all columns a joint carries
-    # are carried together (W[:, k] = F_k), so that the columns' independent chains overlap
+    # column k: F_k = Ic_{k+1} xi_k carried tail-ward by joint_wrench_to_parent; all columns a joint
+    # carries are carried together (W[:, k] = F_k), so that the columns' independent chains overlap
     nj = n - 1
     for k in range(nj):
         for a in range(6):
@@ -136,16 +112,18 @@ def mass_matrix_into(lengths, R_joint, axes, M_links, M_out, work):
     for link in range(nj, 0, -1):
         R = R_joint[link - 1]
         l = lengths[link - 1]
-        for k in range(link - 1, nj):  # wrench_to_parent(R, l, W[:, k]), the same operations
-            f0, f1, f2, f3, f4, f5 = W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k]
-            o1 = R[1, 0] * f0 + R[1, 1] * f1 + R[1, 2] * f2
-            o2 = R[2, 0] * f0 + R[2, 1] * f1 + R[2, 2] * f2
-            W[0, k] = R[0, 0] * f0 + R[0, 1] * f1 + R[0, 2] * f2
-            W[1, k] = o1
-            W[2, k] = o2
-            W[3, k] = R[0, 0] * f3 + R[0, 1] * f4 + R[0, 2] * f5
-            W[4, k] = (R[1, 0] * f3 + R[1, 1] * f4 + R[1, 2] * f5) - l * o2
-            W[5, k] = (R[2, 0] * f3 + R[2, 1] * f4 + R[2, 2] * f5) + l * o1
+        axis = axes[link - 1]
+        i1 = (axis + 1) % 3
+        i2 = (axis + 2) % 3
+        c = R[i1, i1]
+        s = R[i2, i1]
+        for k in range(link - 1, nj):  # joint_wrench_to_parent(axis, R, l, W[:, k]), the same operations
+            for o in range(0, 6, 3):
+                x, y = W[o + i1, k], W[o + i2, k]
+                W[o + i1, k] = c * x - s * y
+                W[o + i2, k] = s * x + c * y
+            W[4, k] -= l * W[2, k]
+            W[5, k] += l * W[1, k]
         if link > 1:
             axis = axes[link - 2]
             for k in range(link - 1, nj):
@@ -315,9 +293,7 @@ def generalized_forces_into(
                 f[i],
             )
             if i < n - 1:
-                R = R_joint[i]
-                for a in range(3):
-                    vc_next[a] = R[0, a] * vc_i[0] + R[1, a] * vc_i[1] + R[2, a] * vc_i[2]
+                joint_vector_to_child(axes[i], R_joint[i], vc_i, vc_next)
                 vc_i[:] = vc_next
         else:
             if with_coriolis:
@@ -338,9 +314,7 @@ def generalized_forces_into(
             for a in range(6):
                 f[i, a] += G_links[i, a, 0] * gamma_i[0] + G_links[i, a, 1] * gamma_i[1] + G_links[i, a, 2] * gamma_i[2]
             if i < n - 1:
-                R = R_joint[i]
-                for a in range(3):
-                    gamma_next[a] = R[0, a] * gamma_i[0] + R[1, a] * gamma_i[1] + R[2, a] * gamma_i[2]
+                joint_vector_to_child(axes[i], R_joint[i], gamma_i, gamma_next)
                 for a in range(3):  # not gamma_i[:] = gamma_next (see mass_matrix_kernel)
                     gamma_i[a] = gamma_next[a]
     if with_thrust:
@@ -352,7 +326,7 @@ def generalized_forces_into(
         F[a] = f[n - 1, a]
     for j in range(n - 2, -1, -1):
         Q_out[6 + j] = F[3 + axes[j]]
-        wrench_to_parent(R_joint[j], lengths[j], F, tmp)
+        joint_wrench_to_parent(axes[j], R_joint[j], lengths[j], F, tmp)
         for a in range(6):
             F[a] = f[j, a] + tmp[a]
     for a in range(6):

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from components.usm.so3 import quat_to_rot, rot_to_quat, rotation_of_quaternion, unit_quaternion
-from components.usm.spatial import fill_axis_rotation, twist_to_child, twist_to_parent
+from components.usm.spatial import fill_axis_rotation, joint_twist_to_child, twist_to_child, twist_to_parent
 
 
 # ----- kernels -------------------------------------------------------------------------------
@@ -155,17 +155,18 @@ def chain_twists_kernel(lengths, R_joint, axes, zeta, nu, Jdot_zeta):
     """Link twists nu_i = J_i zeta (4.6)-(4.7) and Jdot_i zeta (4.9) by the forward recursion
     nu_{i+1} = Ad^-1(A_i) nu_i + xi_i theta_dot_i,
     Jdot_{i+1} zeta = Ad^-1(A_i) Jdot_i zeta - ad(xi_i) nu_{i+1} theta_dot_i   (ad: 4.10).
-    With xi = [0; e_k]: -ad(xi) nu = [v x e_k; omega x e_k]. Fills nu, Jdot_zeta (n, 6)."""
+    With xi = [0; e_k]: -ad(xi) nu = [v x e_k; omega x e_k]. Fills nu, Jdot_zeta (n, 6);
+    R_joint[j] = Rot(axes[j], theta_j) (``joint_rotations_kernel``)."""
     n = lengths.shape[0]
     for a in range(6):
         nu[0, a] = zeta[a]
         Jdot_zeta[0, a] = 0.0
     for j in range(n - 1):
-        twist_to_child(R_joint[j], lengths[j], nu[j], nu[j + 1])
-        td = zeta[6 + j]
         k = axes[j]
+        joint_twist_to_child(k, R_joint[j], lengths[j], nu[j], nu[j + 1])
+        td = zeta[6 + j]
         nu[j + 1, 3 + k] += td
-        twist_to_child(R_joint[j], lengths[j], Jdot_zeta[j], Jdot_zeta[j + 1])
+        joint_twist_to_child(k, R_joint[j], lengths[j], Jdot_zeta[j], Jdot_zeta[j + 1])
         # x cross e_k has component k1 = x_k2 and component k2 = -x_k1
         k1 = (k + 1) % 3
         k2 = (k + 2) % 3

@@ -4,6 +4,12 @@ A joint transform is A_j = (R_j, l_j e1) (4.3): translate l_j along link j, then
 R_j = Rot(axis_j, theta_j). Twists are nu = [v; omega], wrenches f = [force; moment], both in the
 frame of the body they belong to. Every function writes into ``out`` (no allocation); ``out`` must
 not alias the input.
+
+The ``joint_*`` forms take a joint rotation R = Rot(axis, theta) as ``fill_axis_rotation`` fills it and
+read only its cosine and sine: R v keeps v[axis] and turns the other two components in their plane
+(4 products instead of 9). Each component is the dense product's sum with its terms of R's zero
+entries left out (a finite number times 0.0 is +-0.0, and adding it changes no non-zero bit), so they
+give the dense functions' numbers.
 """
 
 from __future__ import annotations
@@ -65,6 +71,54 @@ def wrench_to_parent(R, length, f, out):
     for r in range(3):
         out[r] = R[r, 0] * f[0] + R[r, 1] * f[1] + R[r, 2] * f[2]
         out[3 + r] = R[r, 0] * f[3] + R[r, 1] * f[4] + R[r, 2] * f[5]
+    out[4] -= length * out[2]
+    out[5] += length * out[1]
+
+
+@njit(cache=True)
+def joint_vector_to_child(axis, R, v, out):
+    """out = R' v (3,) for R = Rot(axis, theta): a vector of link j in link j+1's frame."""
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    c = R[i, i]
+    s = R[j, i]
+    out[axis] = v[axis]
+    out[i] = c * v[i] + s * v[j]
+    out[j] = c * v[j] - s * v[i]
+
+
+@njit(cache=True)
+def joint_twist_to_child(axis, R, length, nu, out):
+    """``twist_to_child`` for R = Rot(axis, theta): out = Ad^-1(A) nu (4.5), (4.6)."""
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    c = R[i, i]
+    s = R[j, i]
+    out[0] = nu[0]
+    out[1] = nu[1] + length * nu[5]
+    out[2] = nu[2] - length * nu[4]
+    x, y = out[i], out[j]
+    out[i] = c * x + s * y
+    out[j] = c * y - s * x
+    x, y = nu[3 + i], nu[3 + j]
+    out[3 + axis] = nu[3 + axis]
+    out[3 + i] = c * x + s * y
+    out[3 + j] = c * y - s * x
+
+
+@njit(cache=True)
+def joint_wrench_to_parent(axis, R, length, f, out):
+    """``wrench_to_parent`` for R = Rot(axis, theta): out = Ad^-1(A)' f."""
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    c = R[i, i]
+    s = R[j, i]
+    out[axis] = f[axis]
+    out[i] = c * f[i] - s * f[j]
+    out[j] = s * f[i] + c * f[j]
+    out[3 + axis] = f[3 + axis]
+    out[3 + i] = c * f[3 + i] - s * f[3 + j]
+    out[3 + j] = s * f[3 + i] + c * f[3 + j]
     out[4] -= length * out[2]
     out[5] += length * out[1]
 
