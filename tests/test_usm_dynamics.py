@@ -8,8 +8,18 @@ from cosim.integrators import RK4
 from components.usm import dynamics as Dyn
 from components.usm import kinematics as K
 from components.usm.damping import link_damping_kernel
-from components.usm.params import UsmParams
+from pathlib import Path
+
+from components.usm.params import UsmParams, load_params
 from components.usm.so3 import axis_rotation, quat_to_rot
+from components.usm.spatial import (
+    fill_axis_rotation,
+    joint_twist_to_child,
+    joint_vector_to_child,
+    joint_wrench_to_parent,
+    twist_to_child,
+    wrench_to_parent,
+)
 
 P9 = UsmParams()
 CONSERVATIVE = UsmParams(damping=False, hydrostatics=False)
@@ -88,6 +98,57 @@ def test_mass_matrix_is_symmetric_positive_definite_and_equals_the_jacobian_sum(
     J = K.link_jacobians(P, theta)
     by_definition = sum(J[i].T @ P.arrays.M_links[i] @ J[i] for i in range(P.n_links))  # (4.15)
     np.testing.assert_allclose(M, by_definition, rtol=1e-12, atol=1e-11)
+
+
+ROBOTS = Path(__file__).resolve().parents[1] / "diagrams" / "robots"
+MODELS = {
+    "n3": UsmParams.chain(3),
+    "n5-yyzz": UsmParams.chain(5, joint_axis_names="yyzz"),
+    "n13": UsmParams.chain(13),
+    "heavy-s2": UsmParams.heavy(rigid_inertia_scale=2.0),
+    "radii": UsmParams(radius=(0.085, 0.085, 0.12, 0.085, 0.085, 0.085, 0.085, 0.085, 0.085)),
+    **{path.stem: load_params(path) for path in sorted(ROBOTS.glob("*.toml"))},
+}
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_fast_mass_matrix_equals_the_dense_jacobian_congruence_on_every_model(name):
+    """mass_matrix_into's factored congruence T' (D' Ic D) T of the composite inertias and its
+    rotation-only column transport against sum_i J_i' M_i J_i of explicit Jacobians (4.8), (4.15),
+    summed densely (``congruence_sum_kernel``), on random joint angles of the whole circle."""
+    P = MODELS[name]
+    rng = np.random.default_rng(len(name))
+    for _ in range(5):
+        theta = rng.uniform(-np.pi, np.pi, P.n_joints)
+        M = Dyn.mass_matrix(P, theta)
+        assert np.array_equal(M, M.T)  # mirrored, not merely close
+        dense = Dyn.congruence_sum_kernel(K.link_jacobians(P, theta), P.arrays.M_links)
+        assert np.abs(M - dense).max() <= 1e-12 * np.abs(dense).max()
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_joint_transforms_give_the_dense_transforms_numbers(axis):
+    """The joint_* transforms read only cos and sin of Rot(axis, theta) and leave out the dense
+    products' zero terms: the same numbers (up to the sign of a zero) as the dense 3x3 forms."""
+    rng = np.random.default_rng(axis)
+    R = np.empty((3, 3))
+    out, dense = np.empty(6), np.empty(6)
+    for _ in range(50):
+        fill_axis_rotation(axis, rng.uniform(-np.pi, np.pi), R)
+        length, nu = rng.uniform(0.1, 1.0), rng.normal(size=6)
+        joint_twist_to_child(axis, R, length, nu, out)
+        twist_to_child(R, length, nu, dense)
+        np.testing.assert_array_equal(out, dense)
+        joint_wrench_to_parent(axis, R, length, nu, out)
+        wrench_to_parent(R, length, nu, dense)
+        np.testing.assert_array_equal(out, dense)
+        joint_vector_to_child(axis, R, nu[:3], out[:3])
+        np.testing.assert_array_equal(out[:3], dense_vector_to_child(R, nu[:3]))
+
+
+def dense_vector_to_child(R, v):
+    """R' v with the sums in index order, as the dense kernels form them."""
+    return np.array([R[0, r] * v[0] + R[1, r] * v[1] + R[2, r] * v[2] for r in range(3)])
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -294,7 +294,8 @@ def generalized_forces_into(
             )
             if i < n - 1:
                 joint_vector_to_child(axes[i], R_joint[i], vc_i, vc_next)
-                vc_i[:] = vc_next
+                for a in range(3):  # not vc_i[:] = vc_next: that copies through a fresh array
+                    vc_i[a] = vc_next[a]
         else:
             if with_coriolis:
                 matvec6(M_links[i], c[i], tmp)

@@ -75,7 +75,7 @@ def wrench_to_parent(R, length, f, out):
     out[5] += length * out[1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_vector_to_child(axis, R, v, out):
     """out = R' v (3,) for R = Rot(axis, theta): a vector of link j in link j+1's frame."""
     i = (axis + 1) % 3
@@ -87,7 +87,7 @@ def joint_vector_to_child(axis, R, v, out):
     out[j] = c * v[j] - s * v[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_twist_to_child(axis, R, length, nu, out):
     """``twist_to_child`` for R = Rot(axis, theta): out = Ad^-1(A) nu (4.5), (4.6)."""
     i = (axis + 1) % 3
@@ -106,7 +106,7 @@ def joint_twist_to_child(axis, R, length, nu, out):
     out[3 + j] = c * y - s * x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_wrench_to_parent(axis, R, length, f, out):
     """``wrench_to_parent`` for R = Rot(axis, theta): out = Ad^-1(A)' f."""
     i = (axis + 1) % 3
@@ -123,7 +123,7 @@ def joint_wrench_to_parent(axis, R, length, f, out):
     out[5] += length * out[1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def matvec6(M, x, out):
     """out = M x for a 6x6 matrix M."""
     for r in range(6):
