@@ -124,3 +124,19 @@ def test_bad_arguments_are_named():
         K.link_poses(P9, np.zeros(3), np.zeros(4), np.zeros(8))
     with pytest.raises(ValueError, match="p_1_I"):
         K.link_poses(P9, [0.0, np.nan, 0.0], [1, 0, 0, 0], np.zeros(8))
+
+
+@pytest.mark.parametrize("P", [P9, UsmParams.chain(3), UsmParams.chain(17)], ids=["n9", "n3", "n17"])
+def test_allocation_free_plant_outputs_give_the_end_effector_state_bit_for_bit(P):
+    """plant_outputs_kernel (one pose at a time, no arrays made) against end_effector_state_kernel
+    (every link pose, the twists, fresh arrays) on random states, some with eta < 0 and turned far."""
+    rng = np.random.default_rng(P.n_links)
+    out = np.empty(P.n_state + 13)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        x = np.concatenate(
+            [rng.normal(size=3), 1.3 * q, rng.uniform(-np.pi, np.pi, P.n_joints), rng.normal(size=P.n_dof)]
+        )
+        K.plant_outputs_kernel(P.arrays.lengths, P.arrays.axes, x, out)
+        p_e_I, q_e, nu_e = K.end_effector_state_kernel(P.arrays.lengths, P.arrays.axes, x)
+        assert np.array_equal(out, np.concatenate([x, p_e_I, q_e, nu_e]))

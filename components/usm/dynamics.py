@@ -337,7 +337,11 @@ def generalized_forces_into(
 @njit(cache=True)
 def cholesky_solve_kernel(A, b):
     """Solve A x = b in place for symmetric positive definite A (A is overwritten by its Cholesky
-    factor, b by x). Raises if A is not positive definite."""
+    factor, b by x). Raises if A is not positive definite.
+
+    Column j of L by L[i, j] = (A[i, j] - sum_k L[i, k] L[j, k]) / L[j, j], four rows i at a time:
+    four independent subtraction chains in flight instead of one, each in the order k = 0, 1, ...
+    of the one-row loop (the same bits)."""
     n = A.shape[0]
     for j in range(n):
         d = A[j, j]
@@ -347,11 +351,25 @@ def cholesky_solve_kernel(A, b):
             raise ValueError("mass matrix is not positive definite")
         d = np.sqrt(d)
         A[j, j] = d
-        for i in range(j + 1, n):
-            s = A[i, j]
+        i = j + 1
+        while i + 3 < n:
+            s0, s1, s2, s3 = A[i, j], A[i + 1, j], A[i + 2, j], A[i + 3, j]
             for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
+                l_jk = A[j, k]
+                s0 -= A[i, k] * l_jk
+                s1 -= A[i + 1, k] * l_jk
+                s2 -= A[i + 2, k] * l_jk
+                s3 -= A[i + 3, k] * l_jk
+            A[i, j] = s0 / d
+            A[i + 1, j] = s1 / d
+            A[i + 2, j] = s2 / d
+            A[i + 3, j] = s3 / d
+            i += 4
+        for r in range(i, n):
+            s = A[r, j]
+            for k in range(j):
+                s -= A[r, k] * A[j, k]
+            A[r, j] = s / d
     for i in range(n):
         s = b[i]
         for k in range(i):

@@ -14,7 +14,14 @@ import math
 import numpy as np
 from numba import njit
 
-from components.usm.so3 import quat_to_rot, rot_to_quat, rotation_of_quaternion, unit_quaternion
+from components.usm.so3 import (
+    quat_to_rot,
+    quat_to_rot_into,
+    rot_to_quat,
+    rot_to_quat_into,
+    rotation_of_quaternion,
+    unit_quaternion,
+)
 from components.usm.spatial import fill_axis_rotation, joint_twist_to_child, twist_to_child, twist_to_parent
 
 
@@ -85,16 +92,54 @@ def plant_outputs_kernel(lengths, axes, x, out):
     """out = [x, p_e_I, q_e, nu_e] (2n+11 + 13 values): the plant state and its end-effector state
     (``end_effector_state_kernel``) in one buffer, so that the plant's outputs are views of one
     fresh array made by one compiled call."""
-    p_e_I, q_e, nu_e = end_effector_state_kernel(lengths, axes, x)
-    n = x.shape[0]
-    for i in range(n):
-        out[i] = x[i]
-    for a in range(3):
-        out[n + a] = p_e_I[a]
+    plant_outputs_into(lengths, axes, x, plant_outputs_work(lengths.shape[0]), out)
+
+
+@njit(cache=True)
+def plant_outputs_work(n):
+    """Work arrays of ``plant_outputs_into`` for n links: q/|q| (4,), R_I of a link and of the next
+    (also the work of ``quat_to_rot_into``) (3, 3, 3), p_I of a link and of the next (2, 3), R_joint
+    (n-1, 3, 3), the twists and Jdot zeta (n, 6) each."""
+    R_joint, nu, Jdot_zeta = np.empty((n - 1, 3, 3)), np.empty((n, 6)), np.empty((n, 6))
+    return np.empty(4), np.empty((3, 3, 3)), np.empty((2, 3)), R_joint, nu, Jdot_zeta
+
+
+@njit(cache=True)
+def plant_outputs_into(lengths, axes, x, work, out):
+    """``plant_outputs_kernel`` without allocating (``work`` is ``plant_outputs_work(n)``): the operations
+    of ``end_effector_state_kernel`` in the same order, with only the current link's pose kept."""
+    n = lengths.shape[0]
+    nj = n - 1
+    q, R, p, R_joint, nu, Jdot_zeta = work
+    norm = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])  # as unit_quaternion
     for a in range(4):
-        out[n + 3 + a] = q_e[a]
-    for a in range(6):
-        out[n + 7 + a] = nu_e[a]
+        q[a] = x[3 + a] / norm
+    quat_to_rot_into(q, R[1:3], R[0])
+    joint_rotations_kernel(axes, x[7 : 7 + nj], R_joint)
+    for a in range(3):  # link_poses_kernel with one pose at a time: (R[0], p[0]) -> (R[1], p[1])
+        p[0, a] = x[a]
+    for j in range(nj):
+        R_j = R_joint[j]
+        for a in range(3):
+            p[1, a] = p[0, a] + lengths[j] * R[0, a, 0]
+            for b in range(3):
+                R[1, a, b] = R[0, a, 0] * R_j[0, b] + R[0, a, 1] * R_j[1, b] + R[0, a, 2] * R_j[2, b]
+        for a in range(3):
+            p[0, a] = p[1, a]
+            for b in range(3):
+                R[0, a, b] = R[1, a, b]
+    m = x.shape[0]
+    for i in range(m):
+        out[i] = x[i]
+    for a in range(3):  # p_e_I = p_n + l_n R_I_n e1 (4.27)
+        out[m + a] = p[0, a] + lengths[n - 1] * R[0, a, 0]
+    rot_to_quat_into(R[0], out[m + 3 : m + 7])
+    chain_twists_kernel(lengths, R_joint, axes, x[7 + nj :], nu, Jdot_zeta)
+    eye = R[1]
+    for a in range(3):
+        for b in range(3):
+            eye[a, b] = 1.0 if a == b else 0.0
+    twist_to_child(eye, lengths[n - 1], nu[n - 1], out[m + 7 : m + 13])  # nu_e (4.28)
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ from numba import njit
 
 from components.usm.compiled import ModelWork
 from components.usm.dynamics import derivative_work, state_derivative_into
-from components.usm.kinematics import plant_outputs_kernel
+from components.usm.kinematics import plant_outputs_into, plant_outputs_work
 
 
 @njit(cache=True)
@@ -26,9 +26,9 @@ def normalize_quaternion(x):
 
 @njit(cache=True)
 def rk4_work(n):
-    """Work arrays of ``rk4_into`` for n links: the stages k1..k4 and the stage state (5, 2n+11), and
-    ``derivative_work(n)``."""
-    return np.empty((5, 2 * n + 11)), derivative_work(n)
+    """Work arrays of ``rk4_into`` for n links: the stages k1..k4 and the stage state (5, 2n+11),
+    ``derivative_work(n)`` and (for ``plant_step_kernel``) ``kinematics.plant_outputs_work(n)``."""
+    return np.empty((5, 2 * n + 11)), derivative_work(n), plant_outputs_work(n)
 
 
 @njit(cache=True)
@@ -45,7 +45,7 @@ def rk4_into(x, u, tau, h, substeps, model, work):
     dt = h / substeps
     half = 0.5 * dt
     sixth = dt / 6.0
-    stages, derivative = work
+    stages, derivative, _ = work
     k1, k2, k3, k4, stage = stages[0], stages[1], stages[2], stages[3], stages[4]
     x = x.copy()
     for _ in range(substeps):
@@ -74,9 +74,9 @@ def plant_model_work(model):
 @njit(cache=True)
 def plant_step_kernel(x, u, tau, h, substeps, plant, out):
     """``rk4_step_kernel`` with the model and work arrays of ``plant`` (``plant_model_work``), and the
-    plant outputs [x, p_e_I, q_e, nu_e] of the new state into ``out`` (``kinematics.plant_outputs_kernel``):
-    the whole 1 kHz work of the plant in one call."""
+    plant outputs [x, p_e_I, q_e, nu_e] of the new state into ``out`` (``kinematics.plant_outputs_kernel``,
+    with the work arrays of ``plant``): the whole 1 kHz work of the plant in one call."""
     model = plant.model
     x_next = rk4_into(x, u, tau, h, substeps, model, plant.work)
-    plant_outputs_kernel(model.lengths, model.axes, x_next, out)
+    plant_outputs_into(model.lengths, model.axes, x_next, plant.work[2], out)
     return x_next

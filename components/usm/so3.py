@@ -94,8 +94,15 @@ def quat_rate(q, omega):
 @njit(cache=True)
 def rot_to_quat(R):
     """The unit quaternion [eta, eps] with eta >= 0 of a rotation matrix (Shepperd's method)."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
     q = np.empty(4)
+    rot_to_quat_into(R, q)
+    return q
+
+
+@njit(cache=True)
+def rot_to_quat_into(R, q):
+    """``rot_to_quat`` into q (4,) without allocating."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
     if tr > 0.0:
         s = 2.0 * np.sqrt(1.0 + tr)
         q[0] = 0.25 * s
@@ -121,8 +128,11 @@ def rot_to_quat(R):
         q[2] = (R[1, 2] + R[2, 1]) / s
         q[3] = 0.25 * s
     if q[0] < 0.0:
-        q = -q
-    return unit_quaternion(q)
+        for a in range(4):
+            q[a] = -q[a]
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])  # as unit_quaternion
+    for a in range(4):
+        q[a] = q[a] / norm
 
 
 @njit(cache=True)
