@@ -24,6 +24,16 @@ from components.usm.link_model import HYDRO_FIELDS
 RHO, RADIUS, C_D1, C_D4, C_DC, C_DL, BETA, GAMMA, V_REF = range(len(HYDRO_FIELDS))
 
 
+@njit(cache=True, inline="always")
+def trapezoid_node(xi, weight, v, w, q, rz):
+    """One node's terms of the cross-flow integrals at station xi [m] with trapezoid weight [m]:
+    (ws a, ws b, ws xi b, ws xi a), ws = weight s(xi), a = v + xi r_z, b = w - xi q."""
+    a = v + xi * rz
+    b = w - xi * q
+    ws = weight * np.sqrt(a * a + b * b)
+    return ws * a, ws * b, ws * xi * b, ws * xi * a
+
+
 @njit(cache=True)
 def link_damping_kernel(nu, length, hydro, nodes, out):
     """out = D(nu) nu (SPEC 2.3) for one link of ``length`` [m]; ``hydro`` is that link's row of
@@ -32,22 +42,38 @@ def link_damping_kernel(nu, length, hydro, nodes, out):
     r = hydro[RADIUS]
     l = length
     u, v, w, p, q, rz = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
-    # cross-flow integrals, trapezoid rule over xi in [0, l]
+    # cross-flow integrals, trapezoid rule over xi_k = k dxi in [0, l], summed k = 0, 1, ..., nodes - 1;
+    # the two end nodes (weight dxi / 2) outside the loop, so that the loop has no branch
     dxi = l / (nodes - 1)
     i_v = 0.0
     i_w = 0.0
     i_m5 = 0.0
     i_m6 = 0.0
-    for k in range(nodes):
-        xi = k * dxi
-        weight = 0.5 * dxi if (k == 0 or k == nodes - 1) else dxi
-        a = v + xi * rz
-        b = w - xi * q
-        s = np.sqrt(a * a + b * b)
-        i_v += weight * s * a
-        i_w += weight * s * b
-        i_m5 -= weight * s * xi * b
-        i_m6 += weight * s * xi * a
+    t_v, t_w, t_5, t_6 = trapezoid_node(0 * dxi, 0.5 * dxi, v, w, q, rz)
+    i_v += t_v
+    i_w += t_w
+    i_m5 -= t_5
+    i_m6 += t_6
+    k = 1
+    while k + 1 < nodes - 1:  # two nodes at a time (their square roots can go together), added in order
+        t_v, t_w, t_5, t_6 = trapezoid_node(k * dxi, dxi, v, w, q, rz)
+        u_v, u_w, u_5, u_6 = trapezoid_node((k + 1) * dxi, dxi, v, w, q, rz)
+        i_v = (i_v + t_v) + u_v
+        i_w = (i_w + t_w) + u_w
+        i_m5 = (i_m5 - t_5) - u_5
+        i_m6 = (i_m6 + t_6) + u_6
+        k += 2
+    if k < nodes - 1:
+        t_v, t_w, t_5, t_6 = trapezoid_node(k * dxi, dxi, v, w, q, rz)
+        i_v += t_v
+        i_w += t_w
+        i_m5 -= t_5
+        i_m6 += t_6
+    t_v, t_w, t_5, t_6 = trapezoid_node((nodes - 1) * dxi, 0.5 * dxi, v, w, q, rz)
+    i_v += t_v
+    i_w += t_w
+    i_m5 -= t_5
+    i_m6 += t_6
     k_c = rho * r * hydro[C_DC]
     k_l = rho * r * l * hydro[C_DL] * hydro[V_REF]
     out[0] = 0.5 * rho * np.pi * r * r * hydro[C_D1] * abs(u) * u + k_l * hydro[BETA] * u
