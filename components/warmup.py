@@ -5,7 +5,7 @@ numba compiles a kernel at its first call for the argument types of that call an
 tree, for the editable install ``make`` makes; numba falls back to a user-wide folder when that is
 not writable). This module calls every kernel the blocks call, through the blocks themselves and the
 public functions, with the argument types the master passes (fresh float64 arrays): on a fresh
-clone that takes 10-20 s of compiling, after which a run starts in about 1-2 s
+clone that takes about 35 s of compiling, after which a run starts in about 1-2 s
 (``benchmarks/bench_system.py`` measures both).
 
 Run: ``python -m components.warmup``. ``tests/test_warmup.py`` checks that a run of the default
