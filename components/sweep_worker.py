@@ -2,7 +2,7 @@
 before it forks the worker of each run: what every run would otherwise do at its start, done once.
 
 * every numba kernel the blocks and the report call, loaded from its cache
-  (``components.warmup.warm_up``; about 0.2 s of CPU a run);
+  (``components.warmup.warm_up``; about 0.2 s a run);
 * one small figure laid out and drawn as the report's are (the fonts, glyph and text caches).
 
 A worker forked from the server inherits both. A warm-up that fails is reported on stderr and

@@ -6,7 +6,7 @@ from scipy.linalg import expm
 
 from components.usm import kinematics as K
 from components.usm.params import UsmParams
-from components.usm.so3 import axis_rotation, quat_to_rot, skew
+from components.usm.so3 import axis_rotation, quat_to_rot, rot_to_quat, skew, unit_quaternion
 
 P9 = UsmParams()
 
@@ -128,8 +128,9 @@ def test_bad_arguments_are_named():
 
 @pytest.mark.parametrize("P", [P9, UsmParams.chain(3), UsmParams.chain(17)], ids=["n9", "n3", "n17"])
 def test_allocation_free_plant_outputs_give_the_end_effector_state_bit_for_bit(P):
-    """plant_outputs_kernel (one pose at a time, no arrays made) against end_effector_state_kernel
-    (every link pose, the twists, fresh arrays) on random states, some with eta < 0 and turned far."""
+    """plant_outputs_kernel (one pose at a time, no arrays made) against the end-effector pose, its
+    quaternion and twist by the public kernels (every link pose, the twists, fresh arrays) on random
+    states, some with eta < 0 and turned far."""
     rng = np.random.default_rng(P.n_links)
     out = np.empty(P.n_state + 13)
     for _ in range(20):
@@ -138,5 +139,9 @@ def test_allocation_free_plant_outputs_give_the_end_effector_state_bit_for_bit(P
             [rng.normal(size=3), 1.3 * q, rng.uniform(-np.pi, np.pi, P.n_joints), rng.normal(size=P.n_dof)]
         )
         K.plant_outputs_kernel(P.arrays.lengths, P.arrays.axes, x, out)
-        p_e_I, q_e, nu_e = K.end_effector_state_kernel(P.arrays.lengths, P.arrays.axes, x)
-        assert np.array_equal(out, np.concatenate([x, p_e_I, q_e, nu_e]))
+        lengths, axes, nj = P.arrays.lengths, P.arrays.axes, P.n_joints
+        theta = x[7 : 7 + nj].copy()
+        R_I_1 = quat_to_rot(unit_quaternion(x[3:7]))
+        R_I_e, p_e_I = K.end_effector_pose_kernel(lengths, axes, x[0:3].copy(), R_I_1, theta)
+        nu_e = K.end_effector_twist_kernel(lengths, axes, theta, x[7 + nj :].copy())
+        assert np.array_equal(out, np.concatenate([x, p_e_I, rot_to_quat(R_I_e), nu_e]))

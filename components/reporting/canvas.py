@@ -71,14 +71,10 @@ def stack_layout(fig: Figure, *, left: float = 0.0, right: float = 0.0, below_ea
     )
 
 
-def width_of(artist, fig: Figure) -> float:
-    """Inches ``artist`` (a legend, a text) takes across ``fig``, as drawn on its Agg canvas."""
-    return artist.get_window_extent(fig.canvas.get_renderer()).width / fig.dpi
-
-
-def height_of(artist, fig: Figure) -> float:
-    """Inches ``artist`` takes up ``fig``, as drawn on its Agg canvas."""
-    return artist.get_window_extent(fig.canvas.get_renderer()).height / fig.dpi
+def size_of(artist, fig: Figure) -> tuple[float, float]:
+    """(width, height) [in] that ``artist`` (a legend, a text) takes on ``fig``, as drawn on its Agg canvas."""
+    box = artist.get_window_extent(fig.canvas.get_renderer())
+    return box.width / fig.dpi, box.height / fig.dpi
 
 
 TITLE_LIMIT = 240

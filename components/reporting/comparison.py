@@ -36,11 +36,10 @@ from components.reporting.canvas import (
     STACK_MARGINS,
     TITLE_LIMIT,
     finite_limits,
-    height_of,
     new_figure,
     save_figure,
+    size_of,
     stack_layout,
-    width_of,
 )
 from components.reporting.figures import RAD_TO_DEG
 from components.reporting.grouping import RunGroup, alone, group_runs
@@ -107,7 +106,7 @@ def _legend_beside(fig, axes) -> float:
     legend = fig.legend(
         [handles[label] for label in labels], labels, loc="center right", bbox_to_anchor=(1.0, 0.5), fontsize="small"
     )
-    return width_of(legend, fig) + LEGEND_PAD
+    return size_of(legend, fig)[0] + LEGEND_PAD
 
 
 def _overlay(
@@ -176,7 +175,7 @@ def _effort_bars(group: RunGroup, summaries: Mapping[str, Mapping[str, Any]]):
 
 def _names_height(axes, fig) -> float:
     """Inches the slanted run names below every bar panel take (the tallest)."""
-    return max(height_of(label, fig) for ax in axes for label in ax.get_xticklabels())
+    return max(size_of(label, fig)[1] for ax in axes for label in ax.get_xticklabels())
 
 
 def _left_for_names(axes, fig) -> float:
@@ -189,7 +188,7 @@ def _left_for_names(axes, fig) -> float:
     for ax in axes:
         low, high = ax.get_xlim()
         f = (0.0 - low) / (high - low)
-        name = width_of(ax.get_xticklabels()[0], fig)
+        name = size_of(ax.get_xticklabels()[0], fig)[0]
         needed = max(needed, (name + LEGEND_PAD - f * (width - STACK_MARGINS["right"])) / (1.0 - f))
     return needed
 

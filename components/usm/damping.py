@@ -25,13 +25,15 @@ RHO, RADIUS, C_D1, C_D4, C_DC, C_DL, BETA, GAMMA, V_REF = range(len(HYDRO_FIELDS
 
 
 @njit(cache=True, inline="always")
-def trapezoid_node(xi, weight, v, w, q, rz):
-    """One node's terms of the cross-flow integrals at station xi [m] with trapezoid weight [m]:
-    (ws a, ws b, ws xi b, ws xi a), ws = weight s(xi), a = v + xi r_z, b = w - xi q."""
+def add_trapezoid_node(sums, xi, weight, v, w, q, rz):
+    """The cross-flow integrals ``sums`` = (i_v, i_w, i_m5, i_m6) with the terms of station xi [m]
+    of trapezoid weight [m] added: ws a, ws b, -ws xi b, ws xi a, ws = weight s(xi), a = v + xi r_z,
+    b = w - xi q."""
     a = v + xi * rz
     b = w - xi * q
     ws = weight * np.sqrt(a * a + b * b)
-    return ws * a, ws * b, ws * xi * b, ws * xi * a
+    i_v, i_w, i_m5, i_m6 = sums
+    return i_v + ws * a, i_w + ws * b, i_m5 - ws * xi * b, i_m6 + ws * xi * a
 
 
 @njit(cache=True)
@@ -45,35 +47,10 @@ def link_damping_kernel(nu, length, hydro, nodes, out):
     # cross-flow integrals, trapezoid rule over xi_k = k dxi in [0, l], summed k = 0, 1, ..., nodes - 1;
     # the two end nodes (weight dxi / 2) outside the loop, so that the loop has no branch
     dxi = l / (nodes - 1)
-    i_v = 0.0
-    i_w = 0.0
-    i_m5 = 0.0
-    i_m6 = 0.0
-    t_v, t_w, t_5, t_6 = trapezoid_node(0 * dxi, 0.5 * dxi, v, w, q, rz)
-    i_v += t_v
-    i_w += t_w
-    i_m5 -= t_5
-    i_m6 += t_6
-    k = 1
-    while k + 1 < nodes - 1:  # two nodes at a time (their square roots can go together), added in order
-        t_v, t_w, t_5, t_6 = trapezoid_node(k * dxi, dxi, v, w, q, rz)
-        u_v, u_w, u_5, u_6 = trapezoid_node((k + 1) * dxi, dxi, v, w, q, rz)
-        i_v = (i_v + t_v) + u_v
-        i_w = (i_w + t_w) + u_w
-        i_m5 = (i_m5 - t_5) - u_5
-        i_m6 = (i_m6 + t_6) + u_6
-        k += 2
-    if k < nodes - 1:
-        t_v, t_w, t_5, t_6 = trapezoid_node(k * dxi, dxi, v, w, q, rz)
-        i_v += t_v
-        i_w += t_w
-        i_m5 -= t_5
-        i_m6 += t_6
-    t_v, t_w, t_5, t_6 = trapezoid_node((nodes - 1) * dxi, 0.5 * dxi, v, w, q, rz)
-    i_v += t_v
-    i_w += t_w
-    i_m5 -= t_5
-    i_m6 += t_6
+    sums = add_trapezoid_node((0.0, 0.0, 0.0, 0.0), 0 * dxi, 0.5 * dxi, v, w, q, rz)
+    for k in range(1, nodes - 1):
+        sums = add_trapezoid_node(sums, k * dxi, dxi, v, w, q, rz)
+    i_v, i_w, i_m5, i_m6 = add_trapezoid_node(sums, (nodes - 1) * dxi, 0.5 * dxi, v, w, q, rz)
     k_c = rho * r * hydro[C_DC]
     k_l = rho * r * l * hydro[C_DL] * hydro[V_REF]
     out[0] = 0.5 * rho * np.pi * r * r * hydro[C_D1] * abs(u) * u + k_l * hydro[BETA] * u

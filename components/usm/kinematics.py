@@ -15,12 +15,9 @@ import numpy as np
 from numba import njit
 
 from components.usm.so3 import (
-    quat_to_rot,
     quat_to_rot_into,
-    rot_to_quat,
     rot_to_quat_into,
     rotation_of_quaternion,
-    unit_quaternion,
 )
 from components.usm.spatial import fill_axis_rotation, joint_twist_to_child, twist_to_child, twist_to_parent
 
@@ -77,21 +74,10 @@ def end_effector_twist_kernel(lengths, axes, theta, zeta):
 
 
 @njit(cache=True)
-def end_effector_state_kernel(lengths, axes, x):
-    """(p_e_I [m], q_e, nu_e [m/s, rad/s]) of the plant state x = [p_1_I, q, theta, nu_1, theta_dot]:
-    the end-effector position and quaternion (eta >= 0) of H_e (4.27) and its twist (4.28)."""
-    nj = lengths.shape[0] - 1
-    q = unit_quaternion(x[3:7])
-    theta = x[7 : 7 + nj].copy()
-    R_I_e, p_e_I = end_effector_pose_kernel(lengths, axes, x[0:3].copy(), quat_to_rot(q), theta)
-    return p_e_I, rot_to_quat(R_I_e), end_effector_twist_kernel(lengths, axes, theta, x[7 + nj :].copy())
-
-
-@njit(cache=True)
 def plant_outputs_kernel(lengths, axes, x, out):
-    """out = [x, p_e_I, q_e, nu_e] (2n+11 + 13 values): the plant state and its end-effector state
-    (``end_effector_state_kernel``) in one buffer, so that the plant's outputs are views of one
-    fresh array made by one compiled call."""
+    """out = [x, p_e_I, q_e, nu_e] (2n+11 + 13 values): the plant state and its end-effector position
+    and quaternion (eta >= 0) of H_e (4.27) and twist (4.28), in one buffer, so that the plant's
+    outputs are views of one fresh array made by one compiled call."""
     plant_outputs_into(lengths, axes, x, plant_outputs_work(lengths.shape[0]), out)
 
 
@@ -107,7 +93,8 @@ def plant_outputs_work(n):
 @njit(cache=True)
 def plant_outputs_into(lengths, axes, x, work, out):
     """``plant_outputs_kernel`` without allocating (``work`` is ``plant_outputs_work(n)``): the operations
-    of ``end_effector_state_kernel`` in the same order, with only the current link's pose kept."""
+    of ``end_effector_pose_kernel``, ``rot_to_quat`` and ``end_effector_twist_kernel`` in the same
+    order, with only the current link's pose kept."""
     n = lengths.shape[0]
     nj = n - 1
     q, R, p, R_joint, nu, Jdot_zeta = work
