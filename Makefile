@@ -8,13 +8,37 @@ RESULTS ?= results/default
 
 .PHONY: run test bench fmus clean
 
+# The venv gets the versions of the lock, constraints.txt (its head says what it is): pip first, then the
+# project with its test and fmu extras. A changed lock reinstalls: pip moves each package to its pin. A
+# package the lock does not pin (a dependency added to pyproject.toml without `make lock`) stops make.
+LOCK := constraints.txt
+FREEZE = -m pip freeze --all --exclude-editable --exclude setuptools
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(VENV)/.installed: $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e ".[test,fmu]"
+$(VENV)/.installed: $(BIN)/python pyproject.toml $(LOCK)
+	$(BIN)/python -m pip install --quiet -c $(LOCK) pip
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e ".[test,fmu]"
+	@unpinned=$$($(BIN)/python $(FREEZE) | grep -vxFf $(LOCK)); if [ -n "$$unpinned" ]; then \
+	  echo "make: $(LOCK) does not pin" $$unpinned "(added to pyproject.toml? make lock; by hand? make clean)"; \
+	  exit 1; fi
 	touch $@
+
+# make lock: resolve pyproject.toml's ranges afresh in a throwaway venv and write every version it installs
+# to $(LOCK), below its comment lines, sorted by name so that the diff shows what moved; then make test, and
+# commit. It needs Python 3.11, requires-python's lowest (make lock PYTHON=python3.11): a newer Python picks
+# releases that have dropped 3.11 (numpy 2.5 has) and leaves out what only 3.11 needs.
+.PHONY: lock
+lock:
+	@$(PYTHON) -c 'import sys, tomllib; lowest = tomllib.load(open("pyproject.toml", "rb"))["project"]["requires-python"].removeprefix(">="); \
+	  sys.exit(None if "%d.%d" % sys.version_info[:2] == lowest else f"make lock: needs Python {lowest} (make lock PYTHON=python{lowest})")'
+	set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	  $(PYTHON) -m venv $$tmp/venv; \
+	  $$tmp/venv/bin/python -m pip install --quiet --upgrade pip; \
+	  $$tmp/venv/bin/python -m pip install --quiet -e ".[test,fmu]"; \
+	  { grep '^#' $(LOCK); $$tmp/venv/bin/python $(FREEZE) | LC_ALL=C sort -f -t= -k1,1; } > $$tmp/lock; \
+	  cp $$tmp/lock $(LOCK)
 
 # numba compiles each kernel at its first call (10-20 s of CPU for the plant and the controllers) and
 # caches the machine code in __pycache__ beside its source: build that cache once here, so that the
