@@ -21,7 +21,8 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml $(LOCK)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) pip
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e ".[test,fmu]"
 	@unpinned=$$($(BIN)/python $(FREEZE) | grep -vxFf $(LOCK)); if [ -n "$$unpinned" ]; then \
-	  echo "make: $(LOCK) does not pin" $$unpinned "(added to pyproject.toml? make lock; by hand? make clean)"; \
+	  echo "make: .venv has" $$unpinned "which $(LOCK) does not pin: make lock after adding a dependency" \
+	    "to pyproject.toml, make clean after installing one by hand"; \
 	  exit 1; fi
 	touch $@
 
