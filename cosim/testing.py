@@ -3,7 +3,11 @@ drive one block alone.
 
 ``assert_results_equal(a, b)`` fails with the first signal, sample index and time at which two
 results differ. ``check_golden(result, path)`` compares a result with a stored trace, or writes
-the trace when asked to (``update=True`` or the environment variable ``COSIM_UPDATE_GOLDEN=1``).
+the trace when asked to (``update=True`` or the environment variable ``COSIM_UPDATE_GOLDEN=1``;
+this project's own traces: ``make golden``). A trace records the versions it was written with
+(``dependency_versions()``: Python, numpy, numba, scipy, fmpy, the machine); a failed comparison
+names those that differ from the running ones, since a new numpy or numba may move the last bits,
+which is a reason to rewrite the traces deliberately, not a regression of the code.
 ``drive_block(block, inputs, n_steps, step)`` steps one block as a master would, with no diagram;
 ``assert_traces_equal(a, b)`` compares two such traces bit for bit.
 """
@@ -11,12 +15,19 @@ the trace when asked to (``update=True`` or the environment variable ``COSIM_UPD
 from __future__ import annotations
 
 import os
+import platform
+from importlib import metadata
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
 from cosim.result import Result
+
+VERSIONS_KEY = "dependency_versions"
+"""The key of a golden trace's ``meta`` under which ``check_golden`` records ``dependency_versions()``."""
+
+_VERSIONED = ("numpy", "numba", "scipy", "fmpy")
 
 
 def first_difference(
@@ -83,15 +94,20 @@ def check_golden(
 ) -> None:
     """Compare ``result`` with the golden trace at ``path`` (NPZ), or (re)write it when updating.
 
-    Updating happens when ``update`` is True, or when it is None and ``COSIM_UPDATE_GOLDEN=1``.
-    A missing golden file fails with a message saying how to create it.
+    Updating happens when ``update`` is True, or when it is None and ``COSIM_UPDATE_GOLDEN=1``; the
+    written trace keeps ``result.meta`` and adds ``meta["dependency_versions"]``
+    (``dependency_versions()``). A missing golden file fails with a message saying how to create it;
+    a drifted result fails with the first difference and the recorded versions that differ from the
+    running ones (or that none differ, or that the trace records none). A passing comparison says
+    nothing, whatever the versions.
     """
     path = Path(path)
     if update is None:
         update = os.environ.get("COSIM_UPDATE_GOLDEN") == "1"
     chosen = list(signals) if signals is not None else result.signals
     if update:
-        Result(result.t, {n: result[n] for n in chosen}, result.meta).save(path)
+        meta = {**result.meta, VERSIONS_KEY: dependency_versions()}
+        Result(result.t, {n: result[n] for n in chosen}, meta).save(path)
         return
     if not path.exists():
         raise AssertionError(
@@ -101,7 +117,50 @@ def check_golden(
     golden = Result.load(path)
     message = first_difference(result, golden, rtol=rtol, atol=atol, signals=golden.signals)
     if message:
-        raise AssertionError(f"drifted from golden trace '{path}': {message}")
+        raise AssertionError(
+            f"drifted from golden trace '{path}': {message}. {_versions_note(golden.meta.get(VERSIONS_KEY))}"
+        )
+
+
+def dependency_versions() -> dict[str, str | None]:
+    """The versions that may decide a run's last bits: Python, the installed numpy, numba, scipy and
+    fmpy (their distributions' versions; None for one not installed) and the machine's architecture
+    (``platform.machine()``, e.g. "x86_64")."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in _VERSIONED:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    versions["machine"] = platform.machine()
+    return versions
+
+
+def _versions_note(recorded: Mapping[str, str | None] | None) -> str:
+    """What a failed comparison says about the versions the trace was written with."""
+    rewrite = (
+        "if the new results are right, rewrite the trace deliberately with COSIM_UPDATE_GOLDEN=1 "
+        "(or check_golden(..., update=True)) and say why in the commit"
+    )
+    if not isinstance(recorded, Mapping) or not recorded:
+        return (
+            "The trace records no dependency versions (written before check_golden recorded them, "
+            f"or not by check_golden); {rewrite}"
+        )
+    running = dependency_versions()
+    changed = [name for name in running if recorded.get(name) != running[name]]
+    if not changed:
+        listed = ", ".join(f"{name} {_shown(running[name])}" for name in running)
+        return (
+            f"It was written with the running versions ({listed}): the difference is a change of results, "
+            "not of dependencies"
+        )
+    changes = "; ".join(f"{name} {_shown(recorded.get(name))}, running {_shown(running[name])}" for name in changed)
+    return f"It was written with {changes}: a change of these can move the last bits; {rewrite}"
+
+
+def _shown(version: str | None) -> str:
+    return version if version is not None else "absent"
 
 
 def drive_block(

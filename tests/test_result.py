@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cosim.result import Recorder, Result
-from cosim.testing import assert_results_equal, check_golden
+from cosim.testing import assert_results_equal, check_golden, dependency_versions
 
 
 def sample_result():
@@ -82,6 +82,94 @@ def test_golden_trace_write_compare_and_drift(tmp_path):
     data = {n: res[n] * (1 + 1e-3) for n in res.signals}
     with pytest.raises(AssertionError, match="drifted from golden"):
         check_golden(Result(res.t, data), path, update=False)
+
+
+def drifted(res):
+    return Result(res.t, {n: res[n] * (1 + 1e-3) for n in res.signals})
+
+
+def rewrite_versions(path, versions):
+    """Rewrite the golden trace at ``path`` with ``meta["dependency_versions"] = versions``
+    (deleted when None), as a file written with other versions, or before they were recorded, is."""
+    golden = Result.load(path)
+    meta = dict(golden.meta)
+    if versions is None:
+        del meta["dependency_versions"]
+    else:
+        meta["dependency_versions"] = versions
+    Result(golden.t, {n: golden[n] for n in golden.signals}, meta).save(path)
+
+
+def test_dependency_versions_names_the_running_ones_and_an_absent_package_as_none(monkeypatch):
+    import platform
+    from importlib import metadata
+
+    import numba
+    import scipy
+
+    versions = dependency_versions()
+    assert versions["numpy"] == np.__version__ and versions["numba"] == numba.__version__
+    assert versions["scipy"] == scipy.__version__
+    assert versions["python"] == platform.python_version() and versions["machine"] == platform.machine()
+    real_version = metadata.version
+
+    def without_fmpy(name):
+        if name == "fmpy":
+            raise metadata.PackageNotFoundError(name)
+        return real_version(name)
+
+    monkeypatch.setattr(metadata, "version", without_fmpy)
+    assert dependency_versions()["fmpy"] is None
+
+
+def test_golden_trace_records_the_versions_it_was_written_with_and_keeps_the_meta(tmp_path):
+    path = tmp_path / "golden.npz"
+    check_golden(sample_result(), path, update=True)
+    meta = Result.load(path).meta
+    assert meta["dependency_versions"] == dependency_versions()
+    assert set(meta["dependency_versions"]) == {"python", "numpy", "numba", "scipy", "fmpy", "machine"}
+    assert meta["step"] == 0.1
+
+
+def test_golden_drift_names_the_versions_that_differ_from_the_running_ones(tmp_path):
+    res = sample_result()
+    path = tmp_path / "golden.npz"
+    check_golden(res, path, update=True)
+    running = dependency_versions()
+    rewrite_versions(path, {**running, "numpy": "1.0.0", "fmpy": None})
+    with pytest.raises(AssertionError) as failure:
+        check_golden(drifted(res), path, update=False)
+    message = str(failure.value)
+    assert "signal 'a.y' differs first at index 1" in message
+    assert f"written with numpy 1.0.0, running {running['numpy']}; fmpy absent, running {running['fmpy']}:" in message
+    assert "numba" not in message and "scipy" not in message
+    assert "COSIM_UPDATE_GOLDEN=1" in message
+
+
+def test_golden_drift_with_the_same_versions_says_the_results_changed(tmp_path):
+    res = sample_result()
+    path = tmp_path / "golden.npz"
+    check_golden(res, path, update=True)
+    with pytest.raises(AssertionError, match="written with the running versions .*numpy .*change of results"):
+        check_golden(drifted(res), path, update=False)
+
+
+def test_golden_drift_from_a_trace_without_versions_says_it_records_none(tmp_path):
+    res = sample_result()
+    path = tmp_path / "golden.npz"
+    check_golden(res, path, update=True)
+    rewrite_versions(path, None)
+    with pytest.raises(AssertionError, match="records no dependency versions.*COSIM_UPDATE_GOLDEN=1"):
+        check_golden(drifted(res), path, update=False)
+
+
+@pytest.mark.parametrize("versions", [{"numpy": "1.0.0", "numba": "0.1", "machine": "riscv"}, None])
+def test_golden_trace_that_agrees_passes_whatever_its_versions(tmp_path, versions):
+    res = sample_result()
+    path = tmp_path / "golden.npz"
+    check_golden(res, path, update=True)
+    rewrite_versions(path, versions)
+    check_golden(res, path, update=False)
 
 
 def test_plot_helper(tmp_path):
