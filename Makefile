@@ -39,6 +39,13 @@ TEST_WORKERS ?= auto
 test: $(VENV)/.kernels
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
 
+# Rewrites tests/golden/*.npz from this checkout's results, recording the versions they were written
+# with (cosim.testing.check_golden). Only deliberately: after a change meant to move results, or a
+# dependency update that moved them; the commit says why.
+.PHONY: golden
+golden: $(VENV)/.kernels
+	COSIM_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q tests/test_golden.py
+
 bench: $(VENV)/.kernels
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 

@@ -1,8 +1,10 @@
 """Golden traces: the product's diagrams give the bits they gave when the traces were written.
 
-A refactoring must leave every recorded signal bit for bit as it was (tolerance zero). To rewrite
-the traces after a change that is meant to change results: COSIM_UPDATE_GOLDEN=1 pytest
-tests/test_golden.py, and say why in the commit.
+A refactoring must leave every recorded signal bit for bit as it was (tolerance zero). Each trace
+records the versions of Python, numpy, numba, scipy and fmpy and the machine it was written with; a
+failure names those that differ from the running ones. To rewrite the traces after a change that is
+meant to change results, or a dependency update that moved them: `make golden`
+(COSIM_UPDATE_GOLDEN=1 on this module), and say why in the commit.
 """
 
 from __future__ import annotations
