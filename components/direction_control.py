@@ -22,6 +22,7 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
+from cosim.portable import exp
 from components.attitude.error_geometry import pd_command_kernel, reduced_attitude_error_kernel
 from components.usm.so3 import rotation_of_quaternion
 
@@ -49,7 +50,7 @@ def shape_factors(
     if shape == "exponential":
         if not (np.isfinite(alpha) and alpha >= 0.0):
             raise ValueError(f"alpha: the exponential shape needs a finite alpha >= 0, got {alpha!r}")
-        return np.exp(-alpha * (k - 1.0))
+        return np.array([exp(-alpha * (k_i - 1.0)) for k_i in k])  # not numpy's per-CPU loops nor libm's variants
     if shape == "front-straight":
         if m < FRONT_STRAIGHT_ACTIVE:
             raise ValueError(f"shape: front-straight needs m >= {FRONT_STRAIGHT_ACTIVE} joints of each kind, m = {m}")

@@ -43,7 +43,7 @@ def momentum_theory_coefficient(diameter: float = PROPELLER_DIAMETER, rho: float
     propeller of ``diameter`` [m] making thrust T [N] at rest in water of density ``rho`` [kg/m^3]."""
     if not (diameter > 0.0 and rho > 0.0 and math.isfinite(diameter) and math.isfinite(rho)):
         raise ValueError(f"propeller diameter and rho must be finite and > 0, got {diameter!r} m, {rho!r} kg/m^3")
-    return 1.0 / math.sqrt(2.0 * rho * math.pi * diameter**2 / 4.0)
+    return 1.0 / math.sqrt(2.0 * rho * math.pi * (diameter * diameter) / 4.0)
 
 
 class EffortMeter(Block):

@@ -48,6 +48,7 @@ from numba import njit
 
 from cosim.block import Block
 from cosim.errors import BlockError
+from cosim.portable import matvec, matvec_transposed
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
 from components.usm.so3 import cross, rotation_of_quaternion
 
@@ -87,7 +88,9 @@ def direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out):
     (the fields of ``ReferenceDirection``) from ``mu`` [m/s] (frame I) and its first two time
     derivatives, for the end-effector orientation R_I_e."""
     mu_norm = math.sqrt(mu[0] * mu[0] + mu[1] * mu[1] + mu[2] * mu[2])
-    inv_norm_dot = -(mu[0] * mu_dot[0] + mu[1] * mu_dot[1] + mu[2] * mu_dot[2]) / mu_norm**3  # (5.8)
+    inv_norm_dot = -(mu[0] * mu_dot[0] + mu[1] * mu_dot[1] + mu[2] * mu_dot[2]) / (
+        mu_norm * mu_norm * mu_norm
+    )  # (5.8); not ** 3, which calls the C library's pow
     x_ref_I, x_dot, x_ddot = np.empty(3), np.empty(3), np.empty(3)
     for a in range(3):
         x_ref_I[a] = mu[a] / mu_norm  # (5.2)
@@ -193,8 +196,8 @@ class PathError(NamedTuple):
 def path_error_kernel(p_p_I, R_I_p, p_e_I, p_dot_I, k_s, moving):
     """(e_p [m], p_dot_p [m/s], s_dot [m/s]) of ``PathError`` at the path point p_p_I with frame R_I_p;
     ``moving`` False: the path point is fixed (s_dot = 0), else the update law with gain k_s [1/s]."""
-    e_p = R_I_p.T @ (p_e_I - p_p_I)
-    p_dot_p = R_I_p.T @ p_dot_I
+    e_p = matvec_transposed(R_I_p, p_e_I - p_p_I)
+    p_dot_p = matvec_transposed(R_I_p, p_dot_I)
     s_dot = p_dot_p[0] + k_s * e_p[0] if moving else 0.0
     return e_p, p_dot_p, s_dot
 
@@ -214,18 +217,20 @@ def path_reference_kernel(
     the ``path_error_kernel`` of the path point (p_p_I, R_I_p, kappa_p, kappa_rate_p of ``PathPoint``;
     ``k_s``, ``moving`` as there); the other arguments as ``path_reference_direction``'s."""
     v_e, omega_e = nu_e[:3].copy(), nu_e[3:].copy()
-    e_p, p_dot_p, s_dot = path_error_kernel(p_p_I, R_I_p, p_e_I, R_I_e @ v_e, k_s, moving)
+    e_p, p_dot_p, s_dot = path_error_kernel(p_p_I, R_I_p, p_e_I, matvec(R_I_e, v_e), k_s, moving)
     omega_p = kappa_p * s_dot
     e_dot = -cross(omega_p, e_p) + p_dot_p - E1 * s_dot
-    p_ddot_p = -cross(omega_p, p_dot_p) + R_I_p.T @ (R_I_e @ (cross(omega_e, v_e) + v_e_dot))
+    p_ddot_p = -cross(omega_p, p_dot_p) + matvec_transposed(R_I_p, matvec(R_I_e, cross(omega_e, v_e) + v_e_dot))
     s_ddot = p_ddot_p[0] + k_s * e_dot[0] if moving else 0.0
     omega_p_dot = kappa_rate_p * s_dot**2 + kappa_p * s_ddot
     e_ddot = -cross(omega_p_dot, e_p) - cross(omega_p, e_dot) + p_ddot_p - E1 * s_ddot
     m = u_d * E1 - K_diag * (e_p + e_bias_p)
     m_dot, m_ddot = -K_diag * e_dot, -K_diag * e_ddot
-    mu = R_I_p @ m
-    mu_dot = R_I_p @ (cross(omega_p, m) + m_dot)
-    mu_ddot = R_I_p @ (cross(omega_p, cross(omega_p, m)) + 2.0 * cross(omega_p, m_dot) + cross(omega_p_dot, m) + m_ddot)
+    mu = matvec(R_I_p, m)
+    mu_dot = matvec(R_I_p, cross(omega_p, m) + m_dot)
+    mu_ddot = matvec(
+        R_I_p, cross(omega_p, cross(omega_p, m)) + 2.0 * cross(omega_p, m_dot) + cross(omega_p_dot, m) + m_ddot
+    )
     direction_derivatives_kernel(mu, mu_dot, mu_ddot, R_I_e, out)
     return e_p, p_dot_p, s_dot
 
@@ -398,7 +403,7 @@ class Guidance(Block):
             self.segment, s = self.path_position(u["p_e"])
             point, k_s = self.path_point(self.segment, s)
             if k_s is not None:
-                p_dot_I = rotation_of_quaternion(u["q_e"]) @ u["nu_e"][:3]
+                p_dot_I = matvec(rotation_of_quaternion(u["q_e"]), u["nu_e"][:3])
                 s += h * path_error(point, u["p_e"], p_dot_I, k_s).s_dot
             self.s, self.has_path = float(s), 1
         self.v_e_prev = np.array(u["nu_e"][:3], dtype=float)

@@ -33,6 +33,8 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from cosim.portable import atan2, cos, dot, hypot, norm, sin
+
 E3 = np.array([0.0, 0.0, 1.0])
 ONE_SWITCHING_RULE = "path: give exactly one of acceptance_radius and along_track_distance [m]"
 
@@ -59,14 +61,14 @@ class PathSpecError(ValueError):
 
 
 def _unit(vector: np.ndarray) -> np.ndarray:
-    return vector / math.sqrt(vector @ vector)
+    return vector / norm(vector)
 
 
 def segment_frame(tangent_I: np.ndarray) -> np.ndarray:
     """R_I_p of a straight segment with unit ``tangent_I``: n = e3 x t normalised (horizontal, to the
     left), b = t x n (up); a vertical tangent takes n = e2. For t = e1 this is the identity."""
     normal = np.cross(E3, tangent_I)
-    if normal @ normal < 1e-18:
+    if dot(normal, normal) < 1e-18:
         normal = np.array([0.0, 1.0, 0.0])
     normal = _unit(normal)
     return np.column_stack([tangent_I, normal, np.cross(tangent_I, normal)])
@@ -112,8 +114,8 @@ class Waypoints:
         """Whether ``p_I`` [m] has reached the end of segment k by the switching rule."""
         if self.acceptance_radius is not None:
             gap = p_I - self.points[k + 1]
-            return bool(math.sqrt(gap @ gap) <= self.acceptance_radius)
-        along = self.frames[k][:, 0] @ (p_I - self.points[k])
+            return bool(norm(gap) <= self.acceptance_radius)
+        along = dot(self.frames[k][:, 0], p_I - self.points[k])
         return bool(along >= self.lengths[k] - self.along_track_distance)
 
     def active_segment(self, k: int, p_I: np.ndarray) -> int:
@@ -146,12 +148,12 @@ class Helix:
         self.phase = math.radians(phase_deg)
         self.along_track_gain = float(along_track_gain)
         reference = np.array([1.0, 0.0, 0.0]) if abs(self.axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        self.u = _unit(reference - (reference @ self.axis) * self.axis)
+        self.u = _unit(reference - dot(reference, self.axis) * self.axis)
         self.v = np.cross(self.axis, self.u)
         self.c = self.pitch / (2.0 * math.pi)
-        self.L = math.hypot(self.radius, self.c)
-        self.curvature = self.radius / self.L**2
-        self.torsion = self.c / self.L**2
+        self.L = hypot(self.radius, self.c)
+        self.curvature = self.radius / (self.L * self.L)
+        self.torsion = self.c / (self.L * self.L)
 
     def angle(self, s: float) -> float:
         return self.phase + s / self.L
@@ -159,8 +161,9 @@ class Helix:
     def point(self, s: float) -> PathPoint:
         """p_p(s) and the Serret-Frenet frame at arc length s [m]."""
         phi = self.angle(s)
-        radial = math.cos(phi) * self.u + math.sin(phi) * self.v
-        around = -math.sin(phi) * self.u + math.cos(phi) * self.v
+        c, s = cos(phi), sin(phi)
+        radial = c * self.u + s * self.v
+        around = -s * self.u + c * self.v
         p_I = self.centre + self.radius * radial + self.c * phi * self.axis
         tangent = (self.radius * around + self.c * self.axis) / self.L
         binormal = (-self.c * around + self.radius * self.axis) / self.L
@@ -171,21 +174,21 @@ class Helix:
         """The arc length s [m] of the point of the helix closest to ``p_I`` [m]: Newton's method on
         t(s)'(p - p_p(s)) = 0 from the angle of p about the axis on the three nearest turns."""
         offset = np.asarray(p_I, dtype=float) - self.centre
-        psi = math.atan2(offset @ self.v, offset @ self.u)
-        turn = round((offset @ self.axis / self.c - psi) / (2.0 * math.pi)) if self.c != 0.0 else 0
+        psi = atan2(dot(offset, self.v), dot(offset, self.u))
+        turn = round((dot(offset, self.axis) / self.c - psi) / (2.0 * math.pi)) if self.c != 0.0 else 0
         best = (math.inf, 0.0)
         for j in (-1, 0, 1):
             s = (psi + 2.0 * math.pi * (turn + j) - self.phase) * self.L
             for _ in range(50):
                 point = self.point(s)
                 gap = p_I - point.p_I
-                g = point.R_I_p[:, 0] @ gap
-                slope = 1.0 - self.curvature * (point.R_I_p[:, 1] @ gap)  # -dg/ds
+                g = dot(point.R_I_p[:, 0], gap)
+                slope = 1.0 - self.curvature * dot(point.R_I_p[:, 1], gap)  # -dg/ds
                 step = g / slope if slope > 0.1 else g
                 s += step
                 if abs(step) < 1e-13 * max(1.0, abs(s)):
                     break
-            distance = float(np.linalg.norm(p_I - self.point(s).p_I))
+            distance = norm(p_I - self.point(s).p_I)
             best = min(best, (distance, s))
         return best[1]
 
@@ -293,7 +296,7 @@ def _helix(spec, problems: list[str]) -> Helix | None:
     pitch = _number(spec, "pitch", problems)
     centre = _vector(spec, "centre", problems)
     axis = _vector(spec, "axis", problems, default=(0.0, 0.0, 1.0))
-    if axis is not None and axis @ axis < 1e-18:
+    if axis is not None and dot(axis, axis) < 1e-18:
         problems.append("path.axis must not be zero")
     phase = _number(spec, "phase_deg", problems, default=0.0)
     gain = _number(spec, "along_track_gain", problems, default=1.0, positive=True)

@@ -40,6 +40,7 @@ import numpy as np
 from cosim.block import Signals, as_signal
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
+from cosim.portable import norm
 from components.usm.compiled import CompiledCalls, entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
@@ -200,12 +201,12 @@ class SnakeModel(ContinuousBlock):
     def initial_state(self) -> np.ndarray:
         p, n_j = self.parameter, self.P.n_joints
         q0 = as_signal(p("q0"), 4, f"block '{self.name}' parameter q0")
-        norm = np.linalg.norm(q0)
-        if not np.isfinite(norm) or norm < 1e-12:
+        q0_norm = norm(q0)
+        if not np.isfinite(q0_norm) or q0_norm < 1e-12:
             raise BlockError(f"block '{self.name}' parameter q0: {q0} is not a quaternion (zero or non-finite norm)")
         parts = [
             as_signal(p("p0"), 3, f"block '{self.name}' parameter p0"),
-            q0 / norm,
+            q0 / q0_norm,
             as_signal(p("theta0"), n_j, f"block '{self.name}' parameter theta0"),
             as_signal(p("nu0"), 6, f"block '{self.name}' parameter nu0"),
             as_signal(p("theta_dot0"), n_j, f"block '{self.name}' parameter theta_dot0"),

@@ -35,6 +35,7 @@ from numba import njit
 
 from cosim.block import Block, as_signal
 from cosim.errors import BlockError
+from cosim.portable import exp
 
 TIME_CONSTANT = 0.2
 """[s] assumed thrust time constant of a small electric thruster (docs/results.md, "Thruster dynamics")."""
@@ -132,7 +133,7 @@ def thruster_step_kernel(u_c, command, thrust, rate_limit, u_max, T, h):
             u1[i] = r1[i]
         else:
             sigma = 0.0 if R == np.inf else math.copysign(R, d)
-            a = math.exp(-tau / T)
+            a = exp(-tau / T)
             e_tau = a * (thrust[i] - r0) - sigma * T * (1.0 - a)
-            u1[i] = r1[i] + math.exp(-(h - tau) / T) * e_tau
+            u1[i] = r1[i] + exp(-(h - tau) / T) * e_tau
     return r1, u1

@@ -15,6 +15,7 @@ from cosim.block import Block, Signals, as_signal
 from cosim.clock import time_reached
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
+from cosim.portable import matvec
 
 
 def _vector(value: Any) -> np.ndarray:
@@ -129,7 +130,7 @@ class Gain(Block):
             )
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
-        return {"y": self._K @ u["u"] if self._matrix else self._K * u["u"]}
+        return {"y": matvec(self._K, u["u"]) if self._matrix else self._K * u["u"]}  # not BLAS: same bits on every CPU
 
 
 class Sum(Block):

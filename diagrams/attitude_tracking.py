@@ -37,11 +37,13 @@ the step. ``report`` plots the error angle and V(t).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from cosim import Diagram
+from cosim.portable import atan2, matmul
 from cosim.study import Study
 from components.attitude.attitude_control import AttitudeControl
 from components.attitude.cone_reference import ConeReference
@@ -57,9 +59,10 @@ def initial_attitude(x_ref_I: np.ndarray, error: float, roll: float) -> np.ndarr
     """A quaternion whose x-axis points along ``x_ref_I`` turned by ``error`` [rad] about the
     inertial z-axis, then rolled by ``roll`` [rad] about its own x-axis. The angle to ``x_ref_I``
     is ``error`` only for a level ``x_ref_I`` (as ``build`` uses: the cone starts level)."""
-    heading = np.arctan2(x_ref_I[1], x_ref_I[0])
-    tilt = np.arcsin(np.clip(x_ref_I[2], -1.0, 1.0))
-    R_I_b = axis_rotation(2, heading + error) @ axis_rotation(1, -tilt) @ axis_rotation(0, roll)
+    z = min(max(float(x_ref_I[2]), -1.0), 1.0)
+    heading = atan2(x_ref_I[1], x_ref_I[0])
+    tilt = atan2(z, math.sqrt((1.0 - z) * (1.0 + z)))  # asin z
+    R_I_b = matmul(matmul(axis_rotation(2, heading + error), axis_rotation(1, -tilt)), axis_rotation(0, roll))
     return rot_to_quat(R_I_b)
 
 

@@ -104,6 +104,7 @@ import numpy as np
 
 from cosim import Block, Diagram
 from cosim.block import as_signal
+from cosim.portable import matvec_transposed
 from cosim.scenarios import TomlScenarios
 from cosim.schema import check_arguments
 from cosim.study import Study
@@ -174,7 +175,7 @@ class FixedJointReference(Block):
         R_I_e = base_rotation(u["q_e"])
         return {
             "theta_ref": self.theta_ref.copy(),
-            "phi": np.array([reduced_attitude_error(R_I_e.T @ u["x_ref_I"]).phi]),
+            "phi": np.array([reduced_attitude_error(matvec_transposed(R_I_e, u["x_ref_I"])).phi]),
         }
 
 

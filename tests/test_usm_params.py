@@ -153,21 +153,29 @@ def test_volume_per_mass_makes_the_robot_buoyant_and_zero_inertia_scale_is_refus
         UsmParams(rigid_inertia_scale=0.0)
 
 
-def test_the_model_library_does_not_import_the_framework():
-    """components/usm/ is plain model code: no import of cosim (UsmParamsError is a ValueError)."""
+def _imported_modules(path) -> list[str]:
     import ast
+
+    names = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names.append(node.module or "")
+    return names
+
+
+def test_the_model_library_does_not_import_the_framework():
+    """components/usm/ is plain model code: no import of cosim (UsmParamsError is a ValueError)
+    but of cosim.portable, the fixed-order numerics that give the same bits on every machine, a
+    leaf that imports nothing of cosim itself."""
     from pathlib import Path
 
-    for path in sorted((Path(__file__).parents[1] / "components" / "usm").glob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            assert not [n for n in names if n.split(".")[0] == "cosim"], f"{path.name} imports {names}"
+    root = Path(__file__).parents[1]
+    for path in sorted((root / "components" / "usm").glob("*.py")):
+        framework = [n for n in _imported_modules(path) if n.split(".")[0] == "cosim" and n != "cosim.portable"]
+        assert not framework, f"{path.name} imports {framework}"
+    assert not [n for n in _imported_modules(root / "cosim" / "portable.py") if n.split(".")[0] == "cosim"]
     assert issubclass(UsmParamsError, ValueError)
 
 

@@ -6,6 +6,7 @@ import numpy as np
 
 from cosim.block import Block
 from cosim.errors import BlockError
+from cosim.portable import matvec, matvec_transposed, quadratic_form
 from components.attitude.error_geometry import (
     error_rotation_twist,
     pd_command,
@@ -89,6 +90,7 @@ class AttitudeControl(Block):
         try:
             self.J = inertia_matrix(self.parameter("J"), what=what)
             check_assumption_1(self.J, what=what)
+            self.J22 = np.ascontiguousarray(self.J[1:, 1:])
         except ValueError as exc:
             raise BlockError(str(exc)) from None
         for gain in ("k_P", "k_D"):
@@ -99,18 +101,17 @@ class AttitudeControl(Block):
         k_P, k_D = self.parameter("k_P"), self.parameter("k_D")
         R_I_b = base_rotation(u["q"])
         x_ref_I = u["x_ref_I"]
-        x_ref_b = R_I_b.T @ x_ref_I
-        omega_ref_b = reference_angular_velocity(x_ref_b, R_I_b.T @ u["x_ref_dot_I"])
-        alpha_ref_b = R_I_b.T @ cross(x_ref_I, u["x_ref_ddot_I"])
+        x_ref_b = matvec_transposed(R_I_b, x_ref_I)
+        omega_ref_b = reference_angular_velocity(x_ref_b, matvec_transposed(R_I_b, u["x_ref_dot_I"]))
+        alpha_ref_b = matvec_transposed(R_I_b, cross(x_ref_I, u["x_ref_ddot_I"]))
         error = reduced_attitude_error(x_ref_b)
-        command_b = (
-            pd_command(error, u["omega_b"], omega_ref_b, k_P, k_D) + self.J @ (error.R_tilde @ alpha_ref_b) - u["f_b"]
-        )
+        feedforward_b = matvec(self.J, matvec(error.R_tilde, alpha_ref_b))
+        command_b = pd_command(error, u["omega_b"], omega_ref_b, k_P, k_D) + feedforward_b - u["f_b"]
         if self.parameter("twist_compensation"):
             c = error_rotation_twist(error, u["omega_b"], omega_ref_b)
-            command_b += c * (self.J @ (error.R_tilde @ cross(error.x_ref_b, omega_ref_b)))
+            command_b += c * matvec(self.J, matvec(error.R_tilde, cross(error.x_ref_b, omega_ref_b)))
         omega_tilde = velocity_error(error, u["omega_b"], omega_ref_b)
-        V = 0.5 * k_P * error.phi**2 + 0.5 * omega_tilde @ self.J[1:, 1:] @ omega_tilde
+        V = 0.5 * k_P * error.phi * error.phi + 0.5 * quadratic_form(omega_tilde, self.J22)
         return {
             "u": command_b[1:3].copy(),
             "phi": np.array([error.phi]),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.block import Block
+from cosim.portable import cos, sin
 
 
 class ConeReference(Block):
@@ -28,10 +29,10 @@ class ConeReference(Block):
     def compute_outputs(self, t, u):
         b, w = self.parameter("half_angle"), self.parameter("rate")
         angle = w * t + self.parameter("phase")
-        c, s = np.cos(angle), np.sin(angle)
-        radius = np.sin(b)
+        c, s = cos(angle), sin(angle)  # cosim.portable's: the same bits on every machine
+        radius = sin(b)
         return {
-            "x_ref_I": np.array([np.cos(b), radius * c, radius * s]),
+            "x_ref_I": np.array([cos(b), radius * c, radius * s]),
             "x_ref_dot_I": np.array([0.0, -radius * w * s, radius * w * c]),
             "x_ref_ddot_I": np.array([0.0, -radius * w * w * c, -radius * w * w * s]),
         }

@@ -20,12 +20,10 @@ import math
 import numpy as np
 from numba import njit
 
+from cosim.portable import atan2, dot, hypot, matvec
 from components.usm.so3 import cross, skew
 
 E1 = np.array([1.0, 0.0, 0.0])
-
-H_ACTUATED = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-"""H = [e2 e3] of (3.1): the actuated body axes as columns; ``H.T @ v`` is ``v[1:3]``."""
 
 
 class ReducedAttitudeError(NamedTuple):
@@ -58,8 +56,8 @@ def reduced_attitude_error_kernel(x_ref_b):
     for a in range(3):
         x[a] = x_ref_b[a] / norm
     cos_phi, x_1, x_2 = x[0], x[1], x[2]
-    sin_phi = math.hypot(x_1, x_2)
-    phi = math.atan2(sin_phi, cos_phi)
+    sin_phi = hypot(x_1, x_2)
+    phi = atan2(sin_phi, cos_phi)
     R_tilde = np.eye(3)
     axis_scaled = np.zeros(3)
     if sin_phi == 0.0:  # Remarks 2 and 3
@@ -117,7 +115,7 @@ def pd_command(
 
 def velocity_error(error: ReducedAttitudeError, omega_b: np.ndarray, omega_ref_b: np.ndarray) -> np.ndarray:
     """The velocity tracking error ``w~ = H'(omega_b - R_tilde omega_ref_b)`` [rad/s] of Theorem 1."""
-    return (omega_b - error.R_tilde @ omega_ref_b)[1:3]
+    return (omega_b - matvec(error.R_tilde, omega_ref_b))[1:3]
 
 
 def reference_angular_velocity(x_ref_b: np.ndarray, x_ref_dot_b: np.ndarray) -> np.ndarray:
@@ -140,4 +138,4 @@ def error_rotation_twist(error: ReducedAttitudeError, omega_b: np.ndarray, omega
     if sin_sq == 0.0:
         return 0.0
     one_plus_cos = 1.0 + x[0] if x[0] > 0.0 else sin_sq / (1.0 - x[0])
-    return float(-((omega_b - omega_ref_b) @ (E1 + x)) / one_plus_cos)
+    return float(-dot(omega_b - omega_ref_b, E1 + x) / one_plus_cos)

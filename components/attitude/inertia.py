@@ -20,9 +20,16 @@ def inertia_matrix(J, *, what: str) -> np.ndarray:
         raise ValueError(f"{what}: expected 3 (diagonal) or 9 (row-major) values, got {arr.size}")
     if not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * np.abs(arr).max()):
         raise ValueError(f"{what}: the inertia matrix must be finite and symmetric, got {arr.tolist()}")
-    if np.linalg.eigvalsh(arr).min() <= 0.0:
+    if not _leading_minors_positive(arr):
         raise ValueError(f"{what}: the inertia matrix must be positive definite, got {arr.tolist()}")
     return arr
+
+
+def _leading_minors_positive(J: np.ndarray) -> bool:
+    """Sylvester's criterion for a symmetric 3x3 ``J``: positive definite iff its three leading
+    principal minors are positive (plain float arithmetic: no LAPACK, the same answer on every CPU)."""
+    (a, b, c), (_, d, e), (_, _, f) = J.tolist()
+    return a > 0.0 and a * d - b * b > 0.0 and a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d) > 0.0
 
 
 def check_assumption_1(J: np.ndarray, *, what: str) -> None:

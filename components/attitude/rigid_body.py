@@ -6,7 +6,7 @@ import numpy as np
 
 from cosim.continuous import ContinuousBlock
 from cosim.errors import BlockError
-from components.attitude.error_geometry import E1, H_ACTUATED
+from cosim.portable import inverse, matvec, norm
 from components.attitude.inertia import inertia_matrix
 from components.usm.so3 import cross, quat_rate, quat_to_rot
 
@@ -58,9 +58,9 @@ class RigidBody(ContinuousBlock):
             self.J = inertia_matrix(self.parameter("J"), what=f"block '{self.name}' parameter J")
         except ValueError as exc:
             raise BlockError(str(exc)) from None
-        self.J_inv = np.linalg.inv(self.J)
+        self.J_inv = inverse(self.J)
         q0 = np.asarray(self.parameter("q0"), dtype=float).reshape(-1)
-        if q0.shape != (4,) or not np.isfinite(q0).all() or abs(np.linalg.norm(q0) - 1.0) > 1e-9:
+        if q0.shape != (4,) or not np.isfinite(q0).all() or abs(norm(q0) - 1.0) > 1e-9:
             raise BlockError(f"block '{self.name}': q0 must be a unit quaternion of 4 values, got {q0.tolist()}")
         omega0 = np.asarray(self.parameter("omega0"), dtype=float).reshape(-1)
         if omega0.shape != (3,) or not np.isfinite(omega0).all():
@@ -71,16 +71,19 @@ class RigidBody(ContinuousBlock):
 
     def gyroscopic_torque(self, omega_b: np.ndarray) -> np.ndarray:
         """``f = -omega_b x (J omega_b)`` [N m] of (3.1)."""
-        return -cross(omega_b, self.J @ omega_b)
+        return -cross(omega_b, matvec(self.J, omega_b))
 
     def derivatives(self, t, x, u):
         q, omega_b = x[:4], x[4:]
-        omega_dot = self.J_inv @ (self.gyroscopic_torque(omega_b) + H_ACTUATED @ u["u"])
+        torque_b = self.gyroscopic_torque(omega_b)
+        torque_b[1:] += u["u"]  # + H u, H = [e2 e3]
+        omega_dot = matvec(self.J_inv, torque_b)
         return np.concatenate([quat_rate(q, omega_b), omega_dot])
 
     def outputs(self, t, x, u):
         q, omega_b = x[:4].copy(), x[4:].copy()
-        return {"q": q, "omega_b": omega_b, "x_I": quat_to_rot(q) @ E1, "f_b": self.gyroscopic_torque(omega_b)}
+        x_I = quat_to_rot(q)[:, 0].copy()  # R_I_b e1
+        return {"q": q, "omega_b": omega_b, "x_I": x_I, "f_b": self.gyroscopic_torque(omega_b)}
 
     def project_state(self, x):
-        return np.concatenate([x[:4] / np.linalg.norm(x[:4]), x[4:]])
+        return np.concatenate([x[:4] / norm(x[:4]), x[4:]])

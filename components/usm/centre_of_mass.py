@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from cosim.portable import matvec, matvec_transposed
 from components.usm.dynamics import actuation_matrix, mass_matrix
 from components.usm.kinematics import link_poses
 from components.usm.link_model import centre_of_gravity
@@ -52,9 +53,9 @@ def _link_poses_in_base(P, theta) -> tuple[np.ndarray, np.ndarray]:
 def centre_of_mass(P, theta) -> np.ndarray:
     """p_c_1 [m]: the CM of the whole USM in the base frame, configuration ``theta`` [rad]."""
     R_1, p_1 = _link_poses_in_base(P, theta)
-    masses = np.asarray(P.link_masses)
-    points = p_1 + np.einsum("iab,ib->ia", R_1, link_centres_of_gravity(P))
-    return masses @ points / masses.sum()
+    p_c_1 = np.empty(3)
+    weighted_point_kernel(R_1, p_1, *point_weights(P, "cm"), p_c_1)
+    return p_c_1
 
 
 def middle_link(P) -> int:
@@ -66,14 +67,14 @@ def straight_offset(P) -> np.ndarray:
     """r_k [m]: the straight robot's CM in the frame of the middle link k (R_1_k = I when straight)."""
     k = middle_link(P)
     R_1_straight, p_1_straight = _link_poses_in_base(P, np.zeros(P.n_joints))
-    return R_1_straight[k].T @ (centre_of_mass(P, np.zeros(P.n_joints)) - p_1_straight[k])
+    return matvec_transposed(R_1_straight[k], centre_of_mass(P, np.zeros(P.n_joints)) - p_1_straight[k])
 
 
 def straight_centre_of_mass(P, theta) -> np.ndarray:
     """p_c_1 [m] of the point fixed in the middle link where the CM of the straight robot is."""
     k = middle_link(P)
     R_1, p_1 = _link_poses_in_base(P, theta)
-    return p_1[k] + R_1[k] @ straight_offset(P)
+    return p_1[k] + matvec(R_1[k], straight_offset(P))
 
 
 def reference_point(P, theta, point: str) -> np.ndarray:

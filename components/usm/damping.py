@@ -56,6 +56,6 @@ def link_damping_kernel(nu, length, hydro, nodes, out):
     out[0] = 0.5 * rho * np.pi * r * r * hydro[C_D1] * abs(u) * u + k_l * hydro[BETA] * u
     out[1] = k_c * i_v + k_l * (v + 0.5 * l * rz)
     out[2] = k_c * i_w + k_l * (w - 0.5 * l * q)
-    out[3] = 0.5 * rho * np.pi * l * r**4 * hydro[C_D4] * abs(p) * p + k_l * hydro[GAMMA] * r * r * p
+    out[3] = 0.5 * rho * np.pi * l * ((r * r) * (r * r)) * hydro[C_D4] * abs(p) * p + k_l * hydro[GAMMA] * r * r * p
     out[4] = k_c * i_m5 + k_l * (-0.5 * l * w + l * l * q / 3.0)
     out[5] = k_c * i_m6 + k_l * (0.5 * l * v + l * l * rz / 3.0)

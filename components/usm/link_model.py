@@ -58,12 +58,14 @@ def rigid_body_matrix(mass: float, length: float, radius: float, cg_below_cb: fl
     m_rod = abs(d) / radius * mass
     m_cyl = mass - m_rod
     z_rod = -radius
-    I_cyl = m_cyl * np.diag([radius**2 / 2, radius**2 / 4 + length**2 / 3, radius**2 / 4 + length**2 / 3])
+    I_cyl = m_cyl * np.diag(
+        [radius * radius / 2, radius * radius / 4 + length * length / 3, radius * radius / 4 + length * length / 3]
+    )
     I_rod = m_rod * np.array(
         [
-            [z_rod**2, 0.0, -length * z_rod / 2],
-            [0.0, z_rod**2 + length**2 / 3, 0.0],
-            [-length * z_rod / 2, 0.0, length**2 / 3],
+            [z_rod * z_rod, 0.0, -length * z_rod / 2],
+            [0.0, z_rod * z_rod + length * length / 3, 0.0],
+            [-length * z_rod / 2, 0.0, length * length / 3],
         ]
     )
     r_g = centre_of_gravity(length, cg_below_cb)
@@ -84,12 +86,12 @@ def added_mass_matrix(length: float, radius: float, rho: float, C_a: float, alph
             [0, 1, 0, 0, 0, l / 2],
             [0, 0, 1, 0, -l / 2, 0],
             [0, 0, 0, 0, 0, 0],
-            [0, 0, -l / 2, 0, l**2 / 3, 0],
-            [0, l / 2, 0, 0, 0, l**2 / 3],
+            [0, 0, -l / 2, 0, l * l / 3, 0],
+            [0, l / 2, 0, 0, 0, l * l / 3],
         ],
         dtype=float,
     )
-    return rho * np.pi * radius**2 * l * C_a * A
+    return rho * np.pi * (radius * radius) * l * C_a * A
 
 
 def hydrostatic_matrix(

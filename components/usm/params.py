@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.portable import norm
 from components.usm.state import StateLayout
 
 Z_AXIS, Y_AXIS = 2, 1
@@ -277,7 +278,7 @@ class UsmParams:
         self._validate_radius(bad)
         if self.volume_per_mass is not None and not (np.isfinite(self.volume_per_mass) and self.volume_per_mass >= 0):
             raise bad("volume_per_mass", f"must be None or a non-negative number, got {self.volume_per_mass!r}")
-        if len(self.gamma0) != 3 or abs(np.linalg.norm(self.gamma0) - 1.0) > 1e-9:
+        if len(self.gamma0) != 3 or abs(norm(np.asarray(self.gamma0, dtype=float)) - 1.0) > 1e-9:
             raise bad("gamma0", f"must be a unit 3-vector, got {self.gamma0!r}")
         if len(self.current_I) != 3 or not np.all(np.isfinite(self.current_I)):
             raise bad("current_I", f"must be 3 finite numbers [m/s], got {self.current_I!r}")
@@ -302,7 +303,7 @@ class UsmParams:
             if not isinstance(link, int) or not 1 <= link <= n:
                 raise bad("thruster_links", f"thruster {k} is on link {link!r}, but the links are 1..{n}")
         for k, d in enumerate(self.thruster_directions, start=1):
-            if abs(np.linalg.norm(d) - 1.0) > 1e-9:
+            if abs(norm(np.asarray(d, dtype=float)) - 1.0) > 1e-9:
                 raise bad("thruster_directions", f"thruster {k} direction {d!r} is not a unit vector")
 
     def _validate_radius(self, bad) -> None:

@@ -14,15 +14,16 @@ give the dense functions' numbers.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
+
+from cosim.portable import cos, sin
 
 
 @njit(cache=True)
 def fill_axis_rotation(axis, angle, R_out):
     """R_out = Rot(axis, angle), the same matrix as ``so3.axis_rotation`` (0 = x, 1 = y, 2 = z)."""
-    c = np.cos(angle)
-    s = np.sin(angle)
+    c = cos(angle)
+    s = sin(angle)
     for a in range(3):
         for b in range(3):
             R_out[a, b] = 0.0
