@@ -12,6 +12,8 @@
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
+    cosim check-determinism FILE.py [--scenario NAME | --scenarios GLOB ...] [--set name=value ...] [--t-end T]
+                            [--libm]
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
@@ -312,6 +314,26 @@ def make_parser() -> argparse.ArgumentParser:
         help="also write the folder SYSTEM/ (beside SYSTEM.ssp): OspSystemStructure.xml and the FMUs",
     )
     ssp.set_defaults(handler=_export_ssp)
+
+    determinism = commands.add_parser(
+        "check-determinism",
+        help="check that a diagram file gives the same bits whatever kernels the CPU selects",
+        description="Run a short slice of a diagram file in child processes, once under each "
+        "choice of BLAS, numpy SIMD and C math library kernels this machine can run (as other "
+        "CPUs would choose them), and compare the results bit for bit; exit 1 naming the first "
+        "signal, sample and time of each difference. See docs/determinism.md.",
+    )
+    _add_common(determinism)
+    determinism.add_argument(
+        "--scenarios", nargs="+", metavar="GLOB", help="every scenario whose name matches a glob, e.g. '6.*'"
+    )
+    determinism.add_argument("--t-end", type=float, default=1.0, help="end time of the slice [s] (1)")
+    determinism.add_argument(
+        "--libm",
+        action="store_true",
+        help="also run with the C math library's plain (non-FMA) variants, as on a CPU without FMA",
+    )
+    determinism.set_defaults(handler=_check_determinism)
     return parser
 
 
@@ -528,6 +550,39 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
     path = export_ssp(args.file, args.out, scenario=args.scenario, overrides=parse_assignments(args.sets), osp=args.osp)
     print(f"wrote {path}" + (f" and {path.with_suffix('')}/OspSystemStructure.xml" if args.osp else ""))
+    return 0
+
+
+def _check_determinism(args: argparse.Namespace) -> int:
+    from fnmatch import fnmatch
+
+    from cosim.determinism import Case, check, kernel_settings
+    from cosim.diagram_file import load_study, parse_assignments
+
+    if args.scenarios and args.scenario:
+        raise CosimError("give --scenario or --scenarios, not both")
+    scenarios: list[str | None] = [args.scenario]
+    if args.scenarios:
+        study = load_study(args.file)
+        if study.scenarios is None:
+            raise CosimError(f"diagram file '{args.file}' defines no scenarios for --scenarios to choose from")
+        names = study.scenario_names()
+        scenarios = [name for name in names if any(fnmatch(name, glob) for glob in args.scenarios)]
+        if not scenarios:
+            raise CosimError(f"no scenario of '{args.file}' matches {' '.join(args.scenarios)}")
+    params = parse_assignments(args.sets)
+    cases = [Case(str(args.file), scenario, args.t_end, params) for scenario in scenarios]
+    settings = kernel_settings(libm=args.libm)
+    print(f"{len(cases)} run(s) of {args.t_end:g} s under {len(settings)} kernel settings:")
+    for setting in settings:
+        print(f"  {setting.label}")
+    differences = check(cases, settings)
+    for difference in differences:
+        print(f"DIFFERS: {cut(difference, LINE_LIMIT)}")
+    if differences:
+        print(f"{len(differences)} difference(s): see docs/determinism.md for what moves bits and how to avoid it")
+        return 1
+    print("same bits under every setting")
     return 0
 
 
