@@ -30,25 +30,23 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Diagram, Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file, simulation_defaults
+from cosim.diagram_file import load_study
 from cosim.fmi import FmuBlock, swap_block
 from cosim.fmi.export import export_fmu
-from cosim.runner import swap_parameters
 from cosim.testing import first_difference
 from components.snake_model import SnakeModel
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 SCENARIO = "6.2-linear"
-PLANT_START = ("p0", "q0", "theta0", "nu0", "theta_dot0")
-"""What the plant swap copies when the diagram file declares no SWAP_PARAMETERS (the initial state)."""
 
 
-def closed_loop_run(module, fmu: Path | None, t_end: float):
-    """Wall time [s] of ``Simulation.run`` of the scenario (plant swapped for ``fmu`` unless None), and the result."""
-    diagram = build_diagram(module, module.load_scenario(SCENARIO))
+def closed_loop_run(study, fmu: Path | None, t_end: float):
+    """Wall time [s] of ``Simulation.run`` of the scenario (plant swapped for ``fmu`` unless None,
+    copying what the study's ``swap_parameters`` names, as ``cosim run --plant`` does), and the result."""
+    diagram = study.build_diagram(study.scenarios.parameters(SCENARIO))
     if fmu is not None:
-        swap_block(diagram, "plant", fmu, copy_parameters=swap_parameters(module).get("plant", PLANT_START))
-    options = simulation_defaults(module)
+        swap_block(diagram, "plant", fmu, copy_parameters=study.swaps()["plant"])
+    options = study.simulation_defaults()
     options.pop("t_end", None)
     sim = Simulation(diagram, **options)
     try:
@@ -207,16 +205,16 @@ def main() -> None:
     bench_isolation(args.repeats)
     if args.only_lag:
         return
-    module = load_diagram_file(DIAGRAM)
+    study = load_study(DIAGRAM)
     with tempfile.TemporaryDirectory() as folder:
         fmu = export_fmu("components.snake_model:SnakeModel", Path(folder) / "SnakeModel.fmu")
-        closed_loop_run(module, None, 0.05)  # compile and warm up both
-        closed_loop_run(module, fmu, 0.05)
+        closed_loop_run(study, None, 0.05)  # compile and warm up both
+        closed_loop_run(study, fmu, 0.05)
         times: dict[str, list[float]] = {"native": [], "fmu": []}
         reference = None
         for _ in range(args.repeats):
             for kind, path in (("native", None), ("fmu", fmu)):
-                wall, result = closed_loop_run(module, path, args.t_end)
+                wall, result = closed_loop_run(study, path, args.t_end)
                 times[kind].append(wall)
                 reference = reference or result
                 difference = first_difference(result, reference)
