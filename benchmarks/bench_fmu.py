@@ -15,7 +15,9 @@ hand: a plain Python loop of fmpy's ``doStep`` and ``getReal`` on the same FMU. 
 Third (issue 11): the cost of isolation, the same lag FMU hosted in a child process
 (``FmuBlock(..., isolate=True)``) against in process, per step.
 
-Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N] [--only-lag]   (numbers for docs/fmu.md)
+Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N] [--only-lag]   (numbers for docs/fmu.md;
+COSIM_BENCH_BUDGET=tiny: one repetition of each, a hundredth of the steps, closed loops of 0.02 s;
+benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -36,8 +38,12 @@ from cosim.fmi.export import export_fmu
 from cosim.testing import first_difference
 from components.snake_model import SnakeModel
 
+from budget import pick  # benchmarks/budget.py
+
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 SCENARIO = "6.2-linear"
+LAG_STEPS, ISOLATED_STEPS, PLANT_STEPS = pick(full=(20000, 5000, 2000), tiny=(200, 100, 50))
+"""Communication steps timed: of the lag FMU (in process, isolated) and of the plant alone."""
 
 
 def closed_loop_run(study, fmu: Path | None, t_end: float):
@@ -57,7 +63,7 @@ def closed_loop_run(study, fmu: Path | None, t_end: float):
         sim.terminate()
 
 
-def plant_alone_us(block, steps: int = 2000, h: float = 1e-3) -> float:
+def plant_alone_us(block, steps: int = PLANT_STEPS, h: float = 1e-3) -> float:
     """Microseconds per master step (compute_outputs + do_step) of the plant alone, with inputs that
     change at every step (so no input transfer is skipped)."""
     block.initialize(0.0)
@@ -133,7 +139,7 @@ def lag_libcosim_us(path: Path, steps: int, h: float = 1e-3) -> float | None:
         return (time.perf_counter() - start) / steps * 1e6
 
 
-def bench_lag(repeats: int, steps: int = 20000) -> None:
+def bench_lag(repeats: int, steps: int = LAG_STEPS) -> None:
     from fmus.testmodels import build_fmu
 
     with tempfile.TemporaryDirectory() as folder:
@@ -158,7 +164,7 @@ def bench_lag(repeats: int, steps: int = 20000) -> None:
         print(f"  DNV libcosim (libcosimpy, fixedStep, its worker threads) on the same FMU: {libcosim:.2f} us a step")
 
 
-def bench_isolation(repeats: int, steps: int = 5000) -> None:
+def bench_isolation(repeats: int, steps: int = ISOLATED_STEPS) -> None:
     """Cost of ``FmuBlock(..., isolate=True)`` (the FMU in a child process, one round trip over a
     socket per step) against the same FMU in process: ``Simulation.run`` of the one C lag FMU (no
     feedthrough, so its outputs come back with each doStep), microseconds per step."""
@@ -197,8 +203,10 @@ def lag_run_us(path: Path, steps: int, isolate: bool, h: float = 1e-3) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--t-end", type=float, default=3.0, help="simulated time of each closed-loop run [s]")
-    parser.add_argument("--repeats", type=int, default=5, help="runs of each kind (interleaved)")
+    parser.add_argument(
+        "--t-end", type=float, default=pick(full=3.0, tiny=0.02), help="simulated time of each closed-loop run [s]"
+    )
+    parser.add_argument("--repeats", type=int, default=pick(full=5, tiny=1), help="runs of each kind (interleaved)")
     parser.add_argument("--only-lag", action="store_true", help="only the one-state FMU overhead")
     args = parser.parse_args()
     bench_lag(args.repeats)
@@ -243,7 +251,7 @@ def main() -> None:
             swapped.terminate()
         best = {kind: min(values) for kind, values in costs.items()}
         print(
-            f"plant alone, compute_outputs + do_step (min of {args.repeats} x 2000 steps): native "
+            f"plant alone, compute_outputs + do_step (min of {args.repeats} x {PLANT_STEPS} steps): native "
             f"{best['native']:.1f} us, FMU {best['fmu']:.1f} us, FMI overhead {best['fmu'] - best['native']:.1f} us "
             f"per step"
         )

@@ -6,7 +6,8 @@ the wall time per block-step minus the cost of calling the blocks' own methods d
 loop (measured alongside). Printed recording one signal and recording every output, at every step.
 Target on the 2-core machine: under 5 us per block-step.
 
-Run: ``.venv/bin/python benchmarks/bench_master.py``
+Run: ``.venv/bin/python benchmarks/bench_master.py`` (``COSIM_BENCH_BUDGET=tiny``: a hundredth of the steps,
+one repetition; benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -16,6 +17,12 @@ import time
 import numpy as np
 
 from cosim import Block, Diagram, Simulation
+
+from budget import pick, verdict  # benchmarks/budget.py
+
+CHAINS = pick(full=((1, 20000), (10, 5000), (100, 1000)), tiny=((1, 200), (10, 50), (100, 10)))
+"""(blocks in the chain, macro steps timed)."""
+REPEATS = pick(full=3, tiny=1)
 
 
 class Pass(Block):
@@ -57,9 +64,9 @@ def bare_cost(diagram: Diagram, steps: int) -> float:
 
 
 def master_cost(n: int, steps: int, record) -> float:
-    """Seconds per macro step of Simulation.run on a chain of n blocks (best of 3)."""
+    """Seconds per macro step of Simulation.run on a chain of n blocks (best of ``REPEATS``)."""
     best = np.inf
-    for _ in range(3):
+    for _ in range(REPEATS):
         sim = Simulation(chain(n), step=1e-3, record=record)
         start = time.perf_counter()
         sim.run(steps * 1e-3)
@@ -70,12 +77,15 @@ def master_cost(n: int, steps: int, record) -> float:
 def main() -> None:
     print("master overhead per block per macro step [us] (target < 5)")
     print(f"{'blocks':>6} {'steps':>6} {'bare call':>10} {'record last':>12} {'record all':>11}")
-    for n, steps in ((1, 20000), (10, 5000), (100, 1000)):
+    worst = 0.0
+    for n, steps in CHAINS:
         bare = bare_cost(chain(n), steps)
         quiet = master_cost(n, steps, record=[f"b{n - 1}.y"])
         loud = master_cost(n, steps, record=None)
         quiet_us, loud_us = (1e6 * (seconds - bare) / n for seconds in (quiet, loud))
+        worst = max(worst, quiet_us, loud_us)
         print(f"{n:>6} {steps:>6} {1e6 * bare / n:>10.2f} {quiet_us:>12.2f} {loud_us:>11.2f}")
+    print(f"largest overhead {worst:.2f} us per block-step (target < 5: {verdict(worst < 5)})")
 
 
 if __name__ == "__main__":

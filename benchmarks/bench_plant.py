@@ -2,7 +2,8 @@
 n = 5, 9, 17, 33 links, their growth with n, and the real-time factor of a 20 s open-loop run of
 the SnakeModel block at 1 kHz with the framework's RK4 (with the cost split into its parts).
 
-Run: .venv/bin/python benchmarks/bench_plant.py   (numbers for docs/plant.md)
+Run: .venv/bin/python benchmarks/bench_plant.py   (numbers for docs/plant.md; COSIM_BENCH_BUDGET=tiny:
+1 x 50 calls and 0.2 s of open loop, benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -16,10 +17,16 @@ from components.usm.dynamics import mass_matrix, mass_matrix_kernel, state_deriv
 from components.usm.kinematics import joint_rotations_kernel
 from components.usm.params import UsmParams
 
+from budget import pick  # benchmarks/budget.py
+
 LINKS = (5, 9, 17, 33)
+CALLS, REPEATS = pick(full=(5000, 5), tiny=(50, 1))
+"""Each cost is the best of REPEATS means of CALLS calls."""
+OPEN_LOOP = pick(full=20.0, tiny=0.2)
+"""[s] simulated in the open-loop run."""
 
 
-def microseconds(fn, calls: int = 5000, repeats: int = 5) -> float:
+def microseconds(fn, calls: int = CALLS, repeats: int = REPEATS) -> float:
     """Best of ``repeats`` of the mean time of ``calls`` calls of ``fn()`` [us]."""
     fn()
     best = np.inf
@@ -64,7 +71,7 @@ def evaluation_costs(n: int) -> dict[str, float]:
     }
 
 
-def open_loop_run(duration: float = 20.0, h: float = 1e-3, compiled: bool = True) -> dict[str, float]:
+def open_loop_run(duration: float = OPEN_LOOP, h: float = 1e-3, compiled: bool = True) -> dict[str, float]:
     """The block stepped as a master steps it: outputs, then one RK4 step, at every millisecond;
     with the block's compiled RK4 step or (``compiled=False``) the framework's Python RK4."""
     block = SnakeModel("usm", nu0=[0.5, 0, 0, 0, 0, 0], theta0=np.full(8, 0.1))
@@ -93,7 +100,7 @@ def open_loop_run(duration: float = 20.0, h: float = 1e-3, compiled: bool = True
 
 
 def main() -> None:
-    print("USM plant, microseconds per call (best of 5 x 5000 calls)")
+    print(f"USM plant, microseconds per call (best of {REPEATS} x {CALLS} calls)")
     print(f"{'n':>4} {'M':>9} {'M kernel':>9} {'x_dot':>9} {'x_dot kernel':>13}")
     costs = {n: evaluation_costs(n) for n in LINKS}
     for n, c in costs.items():
@@ -103,7 +110,7 @@ def main() -> None:
         slope = np.polyfit(np.log(ns[1:]), np.log([costs[n][key] for n in LINKS[1:]]), 1)[0]
         print(f"growth of {key} from n = 9 to 33: ~ n^{slope:.2f}")
     for compiled, label in ((True, "compiled RK4 step (default)"), (False, "framework's Python RK4")):
-        print(f"\nSnakeModel (n = 9), 20 s open loop at 1 kHz, RK4 with one substep: {label}")
+        print(f"\nSnakeModel (n = 9), {OPEN_LOOP:g} s open loop at 1 kHz, RK4 with one substep: {label}")
         for key, value in open_loop_run(compiled=compiled).items():
             print(f"  {key:>36}: {value:8.2f}")
 

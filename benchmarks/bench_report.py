@@ -1,15 +1,18 @@
-"""What a path-following run costs besides its simulation (issue 15 item 4): CPU seconds of each
+"""What a path-following run costs besides its simulation: CPU seconds of each
 phase a sweep worker goes through before and after ``Simulation.run`` -- imports, loading the
 diagram file, build, writing result.npz / result.csv / summary.json, the metrics, each figure of
 ``components.reporting.figures``, the animation -- and of the sweep's comparison step, from the
-recorded results of a finished sweep (``cosim sweep diagrams/path_following.py --scenarios '6.*'``).
+recorded results of a finished sweep (``cosim sweep diagrams/path_following.py --scenarios '6.*'``);
+without SWEEP_DIR it runs that sweep itself first (``--jobs 2``, into a temporary folder).
 
 Every phase is ``time.process_time`` of this process, the minimum of ``--repeats`` repetitions
 (the imports once, in a fresh interpreter, as a spawned worker pays them). Targets: everything but
 the simulation <= 2.5 s CPU per run, the comparison of the 22 runs <= 10 s.
 
-Run: .venv/bin/python benchmarks/bench_report.py SWEEP_DIR [--run NAME] [--repeats 3] [--skip-comparison]
-[--skip-workers]
+Run: .venv/bin/python benchmarks/bench_report.py [SWEEP_DIR] [--run NAME] [--repeats 3] [--skip-comparison]
+[--skip-workers] [--scenarios GLOB ...] [--t-end T]
+(COSIM_BENCH_BUDGET=tiny: one repetition and one worker of each kind, and without SWEEP_DIR a sweep
+of 6.2-linear alone over 0.05 s; benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from budget import pick  # benchmarks/budget.py
 
 ROOT = Path(__file__).resolve().parents[1]
 DIAGRAM = ROOT / "diagrams" / "path_following.py"
@@ -64,7 +69,7 @@ def worker_start_cpu(path: str) -> float:
     return time.process_time()
 
 
-def worker_starts(n: int = 4) -> dict[str, float]:
+def worker_starts(n: int = pick(full=4, tiny=1)) -> dict[str, float]:
     """CPU seconds a sweep worker spends from its start to a built diagram, spawned (a new
     interpreter importing everything) and forked by the fork server (``cosim sweep``'s), the
     smallest of ``n`` workers each."""
@@ -152,12 +157,37 @@ def comparison(sweep: Path) -> tuple[float, float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", type=Path, help="folder of a finished sweep (one sub-folder per run)")
+    parser.add_argument(
+        "sweep", type=Path, nargs="?", help="folder of a finished sweep (one sub-folder per run); none: sweep first"
+    )
     parser.add_argument("--run", default="6.2-linear", help="the run whose report is timed")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=pick(full=3, tiny=1))
     parser.add_argument("--skip-comparison", action="store_true")
     parser.add_argument("--skip-workers", action="store_true", help="not the spawned and forked workers' start")
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=pick(full=["6.*"], tiny=["6.2-linear"]),
+        help="without SWEEP_DIR: the scenarios swept first (default: the chapter 6 set)",
+    )
+    parser.add_argument(
+        "--t-end", type=float, default=pick(full=200.0, tiny=0.05), help="without SWEEP_DIR: their run length [s]"
+    )
     args = parser.parse_args()
+    if args.sweep is not None:
+        measure(args)
+        return
+    from cosim.sweep import sweep_file
+
+    with tempfile.TemporaryDirectory() as folder:
+        args.sweep = Path(folder)
+        print(f"sweeping {' '.join(args.scenarios)} over {args.t_end:g} s with --jobs 2 into a temporary folder first")
+        sweep_file(DIAGRAM, args.scenarios, out=args.sweep, jobs=2, t_end=args.t_end)
+        measure(args)
+
+
+def measure(args: argparse.Namespace) -> None:
+    """Print the CPU time of each part, for the sweep in ``args.sweep``."""
     costs = {**imports(), **({} if args.skip_workers else worker_starts())}
     costs.update(run_phases(args.sweep / args.run, args.repeats))
     width = max(map(len, costs))

@@ -3,7 +3,8 @@ the wall time of a sweep of N small runs (tests/data/gain_study.py, 100 steps ea
 themselves cost little and what is measured is the executors' own cost: a spawned process per run
 on both, plus Dask's scheduling and the return of each run's files to the client).
 
-Run: .venv/bin/python benchmarks/bench_sweep_dask.py [--runs N] [--jobs J]   (numbers for docs/sweeps.md)
+Run: .venv/bin/python benchmarks/bench_sweep_dask.py [--runs N] [--jobs J]   (numbers for docs/sweeps.md;
+COSIM_BENCH_BUDGET=tiny: 2 runs on 1 worker, benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 from cosim.dask_executor import DaskExecutor, start_local_cluster
 from cosim.sweep import sweep_file
 
+from budget import pick  # benchmarks/budget.py
+
 STUDY = Path(__file__).resolve().parents[1] / "tests" / "data" / "gain_study.py"
 
 
@@ -27,8 +30,8 @@ def timed(function) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=16)
-    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--runs", type=int, default=pick(full=16, tiny=2))
+    parser.add_argument("--jobs", type=int, default=pick(full=2, tiny=1))
     args = parser.parse_args()
     options = dict(scenario="slow", ranges={"k": (0.5, 3.0)}, samples=args.runs)
     with tempfile.TemporaryDirectory() as tmp:

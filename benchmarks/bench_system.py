@@ -2,12 +2,11 @@
 default scenario (6.2 linear; plant, joint servo and effort meter at 1 kHz, direction control at
 500 Hz, guidance and thrusters at 100 Hz) goes, block by block and in the master, against the plant
 alone; the first run's setup with a cold and a warm numba cache; the real-time factor of the whole
-default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, figures and animations
-included) swept with 2 processes.
+default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, each run's figures
+included, as a sweep draws them) swept with 2 processes.
 
-Targets (issue 15, 2-core machine): the default scenario at >= 25x real time (when the issue was
-written the plant alone ran at 36x, so 0.7 of it); the first run's setup under 5 s; the chapter 6
-set under 120 s with 2 processes.
+Targets (2-core machine): the default scenario at >= 25x real time; the first run's setup under 5 s;
+the chapter 6 set under 120 s with 2 processes.
 
 On a shared machine wall times mean little: the per-step costs are CPU time of this process
 ``time.process_time``), the minimum of ``--repeats`` interleaved repetitions; a block's cost is
@@ -15,7 +14,9 @@ the whole loop's less that of the loop with the block reduced to constant output
 each call would distort what they measure), and the comparisons are ratios measured in the same
 run.
 
-Run: .venv/bin/python benchmarks/bench_system.py [--t-end T] [--skip-sweep] [--skip-cold-start]
+Run: .venv/bin/python benchmarks/bench_system.py [--t-end T] [--scenarios GLOB ...] [--skip-sweep] [--skip-cold-start]
+(COSIM_BENCH_BUDGET=tiny: one repetition of 0.02 s for the step costs, runs of 0.05 s, a sweep of two
+scenarios; benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -33,9 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file
+from cosim.diagram_file import load_study
 from cosim.runner import run_file
 from cosim.sweep import sweep_file
+
+from budget import is_tiny, pick, verdict  # benchmarks/budget.py
 
 ROOT = Path(__file__).resolve().parents[1]
 DIAGRAM = ROOT / "diagrams" / "path_following.py"
@@ -44,12 +47,17 @@ SETTLE = 0.01
 """[s] simulated before a measurement starts (the first samples of every block)."""
 
 
-def closed_loop(module, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
+def default_diagram(study):
+    """The default scenario's diagram (6.2 linear)."""
+    return study.build_diagram(study.scenarios.parameters(None))
+
+
+def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
     """CPU microseconds per master step of the default scenario over ``t_span`` [s], recording as
     ``cosim run`` does, with the blocks ``stubbed`` reduced to constant outputs (their outputs at
     ``SETTLE``) and no step: the difference to the whole loop is what those blocks cost in it."""
-    diagram = build_diagram(module, module.load_scenario(None))
-    options = module.SIMULATION
+    diagram = default_diagram(study)
+    options = study.simulation_defaults()
     simulation = Simulation(diagram, STEP, record=options["record"], record_interval=options["record_interval"])
     simulation.run(SETTLE)
     for name in stubbed:
@@ -69,11 +77,10 @@ def closed_loop(module, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
     return cpu / (t_span / STEP) * 1e6
 
 
-def plant_alone(module, t_span: float) -> float:
+def plant_alone(study, t_span: float) -> float:
     """CPU microseconds per step of the plant block alone, called as the master calls it (outputs,
     then one RK4 step), with the inputs held at those of the default scenario's start."""
-    diagram = build_diagram(module, module.load_scenario(None))
-    plant = diagram.blocks["plant"]
+    plant = default_diagram(study).blocks["plant"]
     plant.initialize(0.0)
     inputs = {"u": np.array([0.0, 0.0, 3.25, 3.25, 0.0, 0.0, 0.0]), "tau": np.zeros(plant.P.n_joints)}
     steps = int(round(t_span / STEP))
@@ -88,15 +95,15 @@ def step_costs(t_span: float, repeats: int) -> None:
     """Print where the master step goes, as the minimum over ``repeats`` interleaved repetitions:
     each block's cost is the whole loop less the loop with that block stubbed (its calls' own cost
     and what they do to the caches), the master's the loop with every block stubbed."""
-    module = load_diagram_file(DIAGRAM)
-    periods = {name: block.period for name, block in build_diagram(module, module.load_scenario(None)).blocks.items()}
+    study = load_study(DIAGRAM)
+    periods = {name: block.period for name, block in default_diagram(study).blocks.items()}
     blocks = tuple(periods)
     variants = {"whole": (), **{name: (name,) for name in blocks}, "master": blocks}
     best = dict.fromkeys([*variants, "plant alone"], np.inf)
     for _ in range(repeats):
         for name, stubbed in variants.items():
-            best[name] = min(best[name], closed_loop(module, t_span, stubbed))
-        best["plant alone"] = min(best["plant alone"], plant_alone(module, t_span))
+            best[name] = min(best[name], closed_loop(study, t_span, stubbed))
+        best["plant alone"] = min(best["plant alone"], plant_alone(study, t_span))
     whole, master, alone = best["whole"], best["master"], best["plant alone"]
     print(f"one master step of the default scenario, CPU us (min of {repeats} x {t_span:g} s, interleaved):")
     print(f"  {'block (outputs + step)':28s} {'calls/step':>10s} {'us/call':>8s} {'us/step':>8s} {'share':>6s}")
@@ -115,9 +122,9 @@ def step_costs(t_span: float, repeats: int) -> None:
 COLD_CHILD = """
 import json, time
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file
-module = load_diagram_file("diagrams/path_following.py")
-diagram = build_diagram(module, module.load_scenario(None))
+from cosim.diagram_file import load_study
+study = load_study("diagrams/path_following.py")
+diagram = study.build_diagram(study.scenarios.parameters(None))
 stamps = {"built": time.process_time()}
 simulation = Simulation(diagram, 0.001)
 stamps["initialized"] = time.process_time()
@@ -130,7 +137,10 @@ print(json.dumps(stamps))
 def first_run_setup() -> None:
     """Print the CPU time from process start to the first step of the default scenario in a copy of
     the source tree: with no numba cache (a fresh clone before ``make``), and after
-    ``python -m components.warmup`` (what ``make`` runs), which is timed too."""
+    ``python -m components.warmup`` (what ``make`` runs), which is timed too. With the tiny budget the
+    copy keeps this tree's numba cache, so that nothing compiles: the same steps, but not a fresh
+    clone's figures."""
+    fresh = not is_tiny()
 
     def child(tree: Path, *args: str) -> tuple[float, str]:
         start = os.times()
@@ -144,15 +154,21 @@ def first_run_setup() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tree = Path(tmp)
         for folder in ("cosim", "components", "diagrams"):
-            shutil.copytree(ROOT / folder, tree / folder, ignore=shutil.ignore_patterns("__pycache__"))
+            shutil.copytree(
+                ROOT / folder, tree / folder, ignore=shutil.ignore_patterns("__pycache__") if fresh else None
+            )
         cold, _ = child(tree, "-c", COLD_CHILD)
-        for cache in list(tree.glob("components/**/__pycache__")):
+        for cache in list(tree.glob("components/**/__pycache__")) if fresh else ():
             shutil.rmtree(cache)
         warmup, _ = child(tree, "-m", "components.warmup")
         warm, out = child(tree, "-c", COLD_CHILD)
     stamps = json.loads(out.splitlines()[-1])
     initialise, first_step = stamps["initialized"] - stamps["built"], stamps["first step"] - stamps["initialized"]
-    print("first run's setup, CPU s from process start to the first step of the default scenario:")
+    print(
+        "first run's setup, CPU s from process start to the first step of the default scenario"
+        + ("" if fresh else " (tiny budget: the numba cache copied along, so nothing compiled)")
+        + ":"
+    )
     print(f"  cold numba cache (a fresh clone): {cold:5.1f}")
     print(f"  make's warm-up (components.warmup, every kernel): {warmup:5.1f}")
     print(
@@ -163,9 +179,19 @@ def first_run_setup() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--t-end", type=float, default=200.0, help="run length of every scenario [s]")
-    parser.add_argument("--span", type=float, default=2.0, help="simulated time of each step-cost repetition [s]")
-    parser.add_argument("--repeats", type=int, default=5, help="repetitions of the step costs (the minimum counts)")
+    parser.add_argument("--t-end", type=float, default=pick(full=200.0, tiny=0.05), help="run length [s]")
+    parser.add_argument(
+        "--span", type=float, default=pick(full=2.0, tiny=0.02), help="simulated time of each step-cost repetition [s]"
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=pick(full=5, tiny=1), help="repetitions of the step costs (the minimum counts)"
+    )
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=pick(full=["6.*"], tiny=["6.2-linear", "6.5-comb-3"]),
+        help="the set swept with 2 processes (default: the chapter 6 set, '6.*')",
+    )
     parser.add_argument("--skip-sweep", action="store_true", help="not the chapter 6 set")
     parser.add_argument("--skip-cold-start", action="store_true", help="not the first run's setup")
     args = parser.parse_args()
@@ -178,22 +204,24 @@ def main() -> None:
     rtf = summary["real_time_factor"]
     print(
         f"default scenario (6.2-linear), {args.t_end:g} s: wall {summary['wall_time_s']:.1f} s, "
-        f"real-time factor {rtf:.1f} (target >= 25: {'met' if rtf >= 25 else 'MISSED'}); "
+        f"real-time factor {rtf:.1f} (target >= 25: {verdict(rtf >= 25)}); "
         f"{summary['wall_time_s'] / (args.t_end / STEP) * 1e6:.0f} us per 1 ms step (wall)"
     )
     if args.skip_sweep:
         return
-    jobs = 2  # issue 15 item 4: cosim sweep ... --scenarios '6.*' --jobs 2, figures included, under 120 s
+    jobs = 2  # as cosim sweep ... --scenarios '6.*' --jobs 2, figures included: the target is under 120 s
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        summaries = sweep_file(DIAGRAM, ["6.*"], out=out, jobs=jobs, t_end=args.t_end)
+        summaries = sweep_file(DIAGRAM, args.scenarios, out=out, jobs=jobs, t_end=args.t_end)
         wall = time.perf_counter() - start
     slowest = max(summaries, key=lambda n: summaries[n]["wall_time_s"])
     besides = (jobs * wall - sum(s["wall_time_s"] for s in summaries.values())) / len(summaries)
+    chapter_6 = args.scenarios == ["6.*"] and args.t_end == 200.0
     print(
-        f"chapter 6 set: {len(summaries)} scenarios of {args.t_end:g} s on {jobs} processes in {wall:.0f} s "
-        f"(target < 120 s: {'met' if wall < 120 else 'MISSED'}); slowest {slowest} "
-        f"{summaries[slowest]['wall_time_s']:.1f} s; besides stepping {besides:.1f} s "
+        f"{'chapter 6 set' if chapter_6 else ' '.join(args.scenarios)}: {len(summaries)} scenarios of "
+        f"{args.t_end:g} s on {jobs} processes in {wall:.0f} s"
+        + (f" (target < 120 s: {verdict(wall < 120)})" if chapter_6 else "")
+        + f"; slowest {slowest} {summaries[slowest]['wall_time_s']:.1f} s; besides stepping {besides:.1f} s "
         f"per run (setup, files, figures, comparison; benchmarks/bench_report.py has each part's CPU time)"
     )
 
