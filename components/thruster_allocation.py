@@ -45,8 +45,8 @@ better depth control". The vertical ones alone would leave surge to nothing.
 
 Speed: ``ThrustAllocation.compute_outputs`` is one compiled call, ``allocation_kernel`` (a_c, the
 frame changes, M_11 and B_nu moved to F, tau_c and the damped least squares), about 7 us where the
-numpy formulas over the model's public functions took about 50 us (docs/results.md, "The thrust
-allocation in one compiled call"). ``damped_allocation`` is (5.18) in numpy, for the tests and figures.
+numpy formulas over the model's public functions took about 50 us (docs/performance.md, "Where the
+1 ms step goes"). ``damped_allocation`` is (5.18) in numpy, for the tests and figures.
 """
 
 from __future__ import annotations
