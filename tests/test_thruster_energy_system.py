@@ -1,6 +1,6 @@
 """System tests of thesis 8.1 items 2 and 5 in diagrams/path_following.py: the thruster-dynamics
-scenarios and the energy metrics give what docs/results.md reports ("Thruster dynamics",
-"Energy"), and the thrust the plant receives keeps the limits.
+scenarios and the energy metrics give what docs/results.md reports ("8.1 Thruster dynamics",
+"8.1 Energy"), and the thrust the plant receives keeps the limits.
 
 200 s runs (the numbers are those of the 200 s sweep in the docs): every thruster-dynamics
 scenario, two of them with the limits and the lag checked over time, and the joints-only default
@@ -82,8 +82,8 @@ def assert_as_documented(summary: dict, row: dict[str, str], scenario: str) -> N
 @pytest.mark.parametrize("scenario", ["variant-8.1-thruster-lag-comb-1", "variant-8.1-thruster-lag-comb-3"])
 def test_allocation_with_thruster_dynamics_gives_the_documented_metrics_within_the_limits(run, scenario):
     result, summary = run(scenario)
-    assert_as_documented(summary, documented("Thruster dynamics")[scenario], scenario)
-    assert_as_documented(summary, documented("Energy")[scenario], scenario)
+    assert_as_documented(summary, documented("8.1 Thruster dynamics")[scenario], scenario)
+    assert_as_documented(summary, documented("8.1 Energy")[scenario], scenario)
     produced, commanded = result["thruster_dynamics.u"], result["thrusters.u"]
     assert np.abs(produced).max() <= MAX_THRUST
     interval = result.t[1] - result.t[0]
@@ -99,7 +99,7 @@ LAG_SCENARIOS = sorted(p.stem for p in (ROOT / "diagrams" / "scenarios").glob("v
 @pytest.mark.parametrize("scenario", LAG_SCENARIOS)
 def test_every_thruster_dynamics_scenario_gives_its_documented_rows(run, scenario):
     _, summary = run(scenario)
-    rows = [documented(section).get(scenario) for section in ("Thruster dynamics", "Energy")]
+    rows = [documented(section).get(scenario) for section in ("8.1 Thruster dynamics", "8.1 Energy")]
     assert any(rows), f"{scenario}: no row in docs/results.md"
     for row in filter(None, rows):
         assert_as_documented(summary, row, scenario)
@@ -107,7 +107,7 @@ def test_every_thruster_dynamics_scenario_gives_its_documented_rows(run, scenari
 
 def test_joints_only_energy_is_as_documented_and_almost_all_thrust(run):
     _, summary = run("6.2-linear")
-    assert_as_documented(summary, documented("Energy")["6.2-linear"], "6.2-linear")
+    assert_as_documented(summary, documented("8.1 Energy")["6.2-linear"], "6.2-linear")
     assert summary["energy"] == summary["thrust_energy"] + summary["joint_energy"]
     assert summary["joint_energy"] < 0.01 * summary["thrust_energy"]
     assert summary["path_progress"] > 90.0  # about u_d * 200 s = 100 m

@@ -1,5 +1,5 @@
 """The thesis-8.1 scenarios (shapes, tail thrusters, the ref-[39]-like robot) against what
-docs/results.md reports for them: the metrics of its table "Thesis 8.1" as printed (3 significant
+docs/results.md reports for them: the metrics of its tables "8.1 Shapes, ..." as printed (3 significant
 digits), and the findings stated beside it. 200 s runs, like the table; one run per scenario."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from components.path_following import metrics
 ROOT = Path(__file__).resolve().parents[1]
 DIAGRAM = ROOT / "diagrams" / "path_following.py"
 RESULTS = ROOT / "docs" / "results.md"
-SECTION = "## Thesis 8.1"
+SECTION = "## 8.1 Shapes, tail thrusters and your own robot"
 COLUMNS = ("y_final", "z_final", "y_peak_to_peak_last_50s", "z_mean_last_50s", "thrust_effort", "joint_effort")
 TOPICS = ("linear-slope-", "front-straight", "vector-", "tail-thrusters-", "robot-", "ref39-")
 OUR_SCENARIOS = tuple(f"variant-8.1-{topic}" for topic in TOPICS)
