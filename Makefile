@@ -71,6 +71,8 @@ test: $(VENV)/.kernels
 golden: $(VENV)/.kernels
 	COSIM_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q tests/test_golden.py
 
+# Every benchmark's figures (docs/performance.md). COSIM_BENCH_BUDGET=tiny make bench takes the same code
+# paths in seconds, figures meaningless (benchmarks/budget.py); tests/test_benchmarks.py runs them so in CI.
 bench: $(VENV)/.kernels
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 

@@ -12,7 +12,7 @@ the simulation <= 2.5 s CPU per run, the comparison of the 22 runs <= 10 s.
 Run: .venv/bin/python benchmarks/bench_report.py [SWEEP_DIR] [--run NAME] [--repeats 3] [--skip-comparison]
 [--skip-workers] [--scenarios GLOB ...] [--t-end T]
 (COSIM_BENCH_BUDGET=tiny: one repetition and one worker of each kind, and without SWEEP_DIR a sweep
-of 6.2-linear alone over 0.05 s; benchmarks/budget.py)
+of 6.2-linear and 6.2-uniform over 0.05 s; benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -167,7 +167,7 @@ def main() -> None:
     parser.add_argument(
         "--scenarios",
         nargs="+",
-        default=pick(full=["6.*"], tiny=["6.2-linear"]),
+        default=pick(full=["6.*"], tiny=["6.2-linear", "6.2-uniform"]),  # tiny: two, so that a comparison is drawn
         help="without SWEEP_DIR: the scenarios swept first (default: the chapter 6 set)",
     )
     parser.add_argument(

@@ -4,7 +4,7 @@ themselves cost little and what is measured is the executors' own cost: a spawne
 on both, plus Dask's scheduling and the return of each run's files to the client).
 
 Run: .venv/bin/python benchmarks/bench_sweep_dask.py [--runs N] [--jobs J]   (numbers for docs/sweeps.md;
-COSIM_BENCH_BUDGET=tiny: 2 runs on 1 worker, benchmarks/budget.py)
+COSIM_BENCH_BUDGET=tiny: 1 run on 1 worker, benchmarks/budget.py)
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def timed(function) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=pick(full=16, tiny=2))
+    parser.add_argument("--runs", type=int, default=pick(full=16, tiny=1))
     parser.add_argument("--jobs", type=int, default=pick(full=2, tiny=1))
     args = parser.parse_args()
     options = dict(scenario="slow", ranges={"k": (0.5, 3.0)}, samples=args.runs)
