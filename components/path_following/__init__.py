@@ -1,6 +1,8 @@
 """The USM path-following study (thesis chapters 5-7) around the wiring of diagrams/path_following.py.
 
 * ``initial_state``: ``heading_quaternion``, the initial base attitude of a scenario;
+* ``config``: ``configure(params, folder)``, build's flat parameters grouped by block (plant,
+  guidance, direction, joints, thrust, options), what the diagram's block factories take;
 * ``parameters``: the ranges and choices of the diagram's build parameters, ``parameter_schema(build)``
   (what its TOML scenarios and ``--set`` values are checked against);
 * ``metrics``: the summary figures of a run (cross-track errors, oscillation, efforts);
