@@ -88,6 +88,15 @@ cross-track errors at 200 s by less than 0.1 mm (measured 8 um and 31 um, docs/r
 ``tests/test_path_following_system.py`` holds the bound). At a 10 ms direction period the k_D loop
 of (5.9) through the fast joint servo flips sign every sample.
 
+The code reads as the figure, top to bottom: ``CONNECTIONS`` is its arrows as a table, one row
+per wire (source -> destination) in the order the figure reads (guidance -> direction -> joints ->
+plant, thrusters -> plant, the plant's feedback; then integral LOS and the effort meter), each with
+the condition ``when`` it is wired under (``WHEN``: direction control rather than a fixed reference,
+allocation, thruster dynamics or not, compensation). ``build``'s flat keyword arguments, the TOML
+keys and ``--set`` names, are grouped by block in one place (``components.path_following.config``:
+plant, guidance, direction, joints, thrust, and options for the optional blocks); ``wire`` makes each
+block with one small factory taking its group, then connects the table's rows that hold.
+
 ``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.study``): the
 scenarios are the TOML files in ``scenarios/`` beside it, a one-line ``description`` naming the
 thesis figure and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
@@ -99,6 +108,7 @@ it the scenario's initial state.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -114,12 +124,29 @@ from components.current_compensation import IntegralLos
 from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
-from components.path_following import Report, compare, heading_quaternion, metrics, parameter_schema
+from components.path_following import Report, compare, metrics, parameter_schema
+from components.path_following import heading_quaternion  # noqa: F401  (read off this module by tests)
+from components.path_following.config import (
+    CompensationConfig,
+    DirectionConfig,
+    FixedReferenceConfig,
+    GuidanceConfig,
+    JointConfig,
+    PathFollowingConfig,
+    PlantConfig,
+    ThrustConfig,
+    ThrusterDynamicsConfig,
+    configure,
+    robot_model,
+)
 from components.snake_model import SnakeModel
 from components.thruster_allocation import SurgeControl, ThrustAllocation
 from components.thruster_dynamics import MAX_THRUST, RATE_LIMIT, TIME_CONSTANT, ThrusterDynamics
 from components.usm.kinematics import base_rotation
-from components.usm.params import UsmParams, load_params
+from components.usm.params import UsmParams
+
+HERE = Path(__file__).resolve().parent
+"""This file's folder: scenarios and robot files are relative to it."""
 
 SIMULATION = {
     "step": 0.001,
@@ -149,34 +176,67 @@ SIMULATION = {
 }
 
 
-# Defined in the diagram file, so that an SSP export of the fixed-reference scenarios is refused
-# (tests/test_ssp_export.py pins that); in components it would become exportable.
-class FixedJointReference(Block):
-    """A constant joint reference ``theta_ref`` [rad] in place of direction control (thesis 7.6.1,
-    7.6.2), which still reports the end-effector's pointing error ``phi`` (3.6) [rad] with respect to
-    the guidance direction ``x_ref_I``. Inputs: ``q_e`` (4), ``x_ref_I`` (3)."""
+# ----- the wiring of Appendix D, as the code walks it -------------------------------------------
+class Wire(NamedTuple):
+    """One connection of the diagram: output ``source`` -> input ``destination`` ("block.port"),
+    made only when the condition ``when`` of ``WHEN`` holds ("": always)."""
 
-    def __init__(self, name: str, theta_ref: np.ndarray, *, period: float | None):
-        super().__init__(name, period=period)
-        self.theta_ref = np.asarray(
-            self.add_parameter(
-                "theta_ref", np.asarray(theta_ref, float), unit="rad", description="the fixed joint references"
-            )
-        )
-        self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
-        self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
-        self.add_output("theta_ref", self.theta_ref.size, unit="rad", description="joint references", depends_on=())
-        self.add_output("phi", 1, unit="rad", description="end-effector pointing error (3.6)")
+    source: str
+    destination: str
+    when: str = ""
 
-    def parameters_changed(self) -> None:
-        self.theta_ref = as_signal(self.parameter("theta_ref"), self.theta_ref.size, f"block '{self.name}' theta_ref")
 
-    def compute_outputs(self, t, u):
-        R_I_e = base_rotation(u["q_e"])
-        return {
-            "theta_ref": self.theta_ref.copy(),
-            "phi": np.array([reduced_attitude_error(matvec_transposed(R_I_e, u["x_ref_I"])).phi]),
-        }
+# fmt: off
+CONNECTIONS: tuple[Wire, ...] = (
+    # guidance (5.1)-(5.8) -> direction control (5.9)-(5.14): direction, its rate and acceleration
+    Wire("guidance.x_ref_I",       "direction.x_ref_I"),
+    Wire("guidance.omega_ref_e",   "direction.omega_ref_e",   "direction control"),
+    Wire("guidance.alpha_ref_e",   "direction.alpha_ref_e",   "direction control"),
+    # direction control -> joint control (5.15) -> plant (4.14)
+    Wire("direction.theta_ref",    "joints.theta_ref"),
+    Wire("joints.tau",             "plant.tau"),
+    # guidance -> thrust allocation (5.17)-(5.22) -> [thruster dynamics (8.1)] -> plant
+    Wire("guidance.x_ref_I",       "thrusters.x_ref_I",       "allocation"),
+    Wire("guidance.omega_ref_e",   "thrusters.omega_ref_e",   "allocation"),
+    Wire("guidance.alpha_ref_e",   "thrusters.alpha_ref_e",   "allocation"),
+    Wire("thrusters.u",            "plant.u",                 "no thruster dynamics"),
+    Wire("thrusters.u",            "thruster_dynamics.u_c",   "thruster dynamics"),
+    Wire("thruster_dynamics.u",    "plant.u",                 "thruster dynamics"),
+    # plant feedback: the end-effector (4.27)-(4.28) to guidance and direction, the state to the rest
+    Wire("plant.p_e",              "guidance.p_e"),
+    Wire("plant.q_e",              "guidance.q_e"),
+    Wire("plant.nu_e",             "guidance.nu_e"),
+    Wire("plant.q_e",              "direction.q_e"),
+    Wire("plant.nu_e",             "direction.nu_e",          "direction control"),
+    Wire("plant.x",                "joints.x"),
+    Wire("plant.x",                "thrusters.x"),
+    # integral LOS around the guidance (issue 14): no direct feedthrough, so no algebraic loop
+    Wire("guidance.e_p",           "compensation.e_p",        "compensation"),
+    Wire("compensation.e_bias_p",  "guidance.e_bias_p",       "compensation"),
+    # the effort meter, not in Appendix D: it only measures the actuators
+    Wire("thrusters.u",            "effort.u",                "no thruster dynamics"),
+    Wire("thruster_dynamics.u",    "effort.u",                "thruster dynamics"),
+    Wire("joints.tau",             "effort.tau"),
+    Wire("plant.theta_dot",        "effort.theta_dot"),
+)
+"""Appendix D's connections in the order its diagram reads (the figure of the module docstring):
+what ``build`` wires, row by row, when the row's ``when`` holds."""
+# fmt: on
+
+WHEN: dict[str, Callable[[PathFollowingConfig], bool]] = {
+    "": lambda config: True,
+    "direction control": lambda config: config.options.fixed_reference is None,  # not 7.6.1, 7.6.2
+    "allocation": lambda config: config.thrust.allocation,  # the surge PI (5.16) takes no reference
+    "thruster dynamics": lambda config: config.options.thruster_dynamics is not None,
+    "no thruster dynamics": lambda config: config.options.thruster_dynamics is None,
+    "compensation": lambda config: config.options.compensation is not None,
+}
+"""The conditions of ``CONNECTIONS``'s rows, on the grouped configuration."""
+
+
+def connections(config: PathFollowingConfig) -> list[tuple[str, str]]:
+    """The rows of ``CONNECTIONS`` that hold for ``config``, as (source, destination), in order."""
+    return [(row.source, row.destination) for row in CONNECTIONS if WHEN[row.when](config)]
 
 
 def build(
@@ -222,7 +282,7 @@ def build(
     thruster_rate_limit: float = RATE_LIMIT,
     thruster_max: float = MAX_THRUST,
 ) -> Diagram:
-    """The closed loop of the module docstring.
+    """The closed loop of ``CONNECTIONS`` (the figure of the module docstring).
 
     Initial state: base at ``p0`` [m], level, turned ``heading_deg`` [deg] about z, straight, moving
     forward at ``surge0`` [m/s] (base frame). Model: ``variant`` ("standard", Appendix C; "heavy",
@@ -254,181 +314,175 @@ def build(
     [N], rate limit ``thruster_rate_limit`` [N/s], lag ``thruster_time_constant`` [s], 0: none);
     ``effort`` counts the actuators' energy with its default power models (components/effort.py).
     """
-    check_arguments(locals(), SCENARIO_SCHEMA, "path_following.build")
-    robot_path, model_variant, model = robot_model(robot, variant, rigid_inertia_scale)
+    parameters = dict(locals())  # exactly the keyword arguments above: the TOML keys and --set names
+    check_arguments(parameters, SCENARIO_SCHEMA, "path_following.build")
+    return wire(configure(parameters, HERE))
+
+
+def wire(config: PathFollowingConfig) -> Diagram:
+    """The diagram of ``config``: one block per factory (the optional ones when ``config.options``
+    holds them), connected by the rows of ``CONNECTIONS`` that hold."""
+    model, options = config.plant.model, config.options
     d = Diagram("path_following")
-    d.add(
-        SnakeModel(
-            "plant",
-            params_path=robot_path,
-            variant=model_variant,
-            rigid_inertia_scale=rigid_inertia_scale,
-            current_I=current_I,
-            p0=p0,
-            q0=heading_quaternion(heading_deg),
-            nu0=(surge0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        )
-    )
-    k_e_yz = (k_e, k_e_z or k_e)
-    d.add(Guidance("guidance", u_d=u_d, k_e=k_e_yz if k_e_z else k_e, period=control_period, path=path))
-    if joint_reference == "direction":
-        d.add(
-            DirectionControl(
-                "direction",
-                k_P=k_P,
-                k_D=k_D,
-                shape=shape,
-                alpha=alpha,
-                period=direction_period,
-                slope=slope,
-                shape_vector=shape_vector,
-                joints_per_axis=model.n_joints // 2,
-                joint_axes=model.joint_axis_names,
-            )
-        )
-        for signal in ("q_e", "nu_e"):
-            d.connect(f"plant.{signal}", f"direction.{signal}")
-        for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
-            d.connect(f"guidance.{signal}", f"direction.{signal}")
+    d.add(plant_block(config.plant))
+    d.add(guidance_block(config.guidance))
+    if options.fixed_reference is None:
+        d.add(direction_block(config.direction, model))
     else:
-        theta_ref = np.zeros(model.n_joints)
-        if joint_reference == "z-step":
-            theta_ref[[a == "z" for a in model.joint_axis_names]] = 1.0  # unit step on the z-joints (Figure 7.1)
-        d.add(FixedJointReference("direction", theta_ref, period=direction_period))
-        d.connect("plant.q_e", "direction.q_e")
-        d.connect("guidance.x_ref_I", "direction.x_ref_I")
-    d.add(
-        JointControl.for_mode(joint_mode, "joints", k_theta_P=k_theta_P, k_theta_D=k_theta_D, params=model, period=None)
-    )
-    d.add(
-        _thruster_block(
-            thrust,
-            combination,
-            thrusters,
-            frame_change,
-            model,
-            u_d,
-            k_u_P,
-            k_u_I,
-            K_lin_P,
-            k_u_I_allocation,
-            k_ang_P,
-            k_ang_D,
-            lam,
-            control_period,
-            forces_wrt,
-        )
-    )
-    d.add(EffortMeter("effort", n_thrusters=model.n_thrusters, n_joints=model.n_joints, period=None))
-    for signal in ("p_e", "q_e", "nu_e"):
-        d.connect(f"plant.{signal}", f"guidance.{signal}")
-    d.connect("plant.x", "joints.x")
-    d.connect("direction.theta_ref", "joints.theta_ref")
-    d.connect("joints.tau", "plant.tau")
-    d.connect("plant.x", "thrusters.x")
-    thrust_to_plant = "thrusters.u"
-    if thruster_dynamics:  # thesis 8.1: the thrust the plant gets lags the command
-        d.add(
-            ThrusterDynamics(
-                "thruster_dynamics",
-                n_thrusters=model.n_thrusters,
-                time_constant=thruster_time_constant,
-                rate_limit=thruster_rate_limit,
-                u_max=thruster_max,
-                period=None,
-            )
-        )
-        d.connect("thrusters.u", "thruster_dynamics.u_c")
-        thrust_to_plant = "thruster_dynamics.u"
-    d.connect(thrust_to_plant, "plant.u")
-    d.connect(thrust_to_plant, "effort.u")
-    d.connect("joints.tau", "effort.tau")
-    d.connect("plant.theta_dot", "effort.theta_dot")
-    if thrust == "allocation":
-        for signal in ("x_ref_I", "omega_ref_e", "alpha_ref_e"):
-            d.connect(f"guidance.{signal}", f"thrusters.{signal}")
-    if compensation != "none":  # issue 14: integral LOS on the path-frame error
-        sigma = (0.0, ilos_sigma[1]) if compensation == "ilos-depth" else ilos_sigma
-        lookahead = tuple(u_d / k if k > 0 else float("inf") for k in k_e_yz)  # the block rejects inf
-        d.add(IntegralLos("compensation", sigma=sigma, lookahead=lookahead, period=control_period))
-        d.connect("guidance.e_p", "compensation.e_p")
-        d.connect("compensation.e_bias_p", "guidance.e_bias_p")
+        d.add(fixed_reference_block(options.fixed_reference))
+    d.add(joints_block(config.joints, model))
+    d.add(thrusters_block(config.thrust, model))
+    d.add(effort_block(model))
+    if options.thruster_dynamics is not None:
+        d.add(thruster_dynamics_block(options.thruster_dynamics, model))
+    if options.compensation is not None:
+        d.add(compensation_block(options.compensation))
+    for source, destination in connections(config):
+        d.connect(source, destination)
     return d
 
 
-def robot_model(robot: str, variant: str, rigid_inertia_scale: float) -> tuple[str, str, UsmParams]:
-    """(robot file path, plant variant, model) of build's ``robot``, ``variant`` and
-    ``rigid_inertia_scale``: the built-in ``variant`` when ``robot`` is "", else the robot file
-    (relative to this file's folder; absolute as given) with its own variant. ``ValueError`` naming
-    the key if the file does not exist or a variant other than "standard" is given with it."""
-    if robot == "":
-        return "", variant, load_params(None, variant=variant, rigid_inertia_scale=rigid_inertia_scale)
-    path = Path(robot) if Path(robot).is_absolute() else Path(__file__).resolve().parent / robot
-    if not path.is_file():
-        raise ValueError(f"path_following.build: robot = {robot!r}: no such file {str(path)!r}")
-    if variant != "standard":
-        raise ValueError(f"path_following.build: robot = {robot!r} and variant = {variant!r}: give one of them")
-    return str(path), "", load_params(path, rigid_inertia_scale=rigid_inertia_scale)
+# ----- one factory per block, each taking its group ---------------------------------------------
+def plant_block(plant: PlantConfig) -> SnakeModel:
+    """``plant``: the snake model (chapter 4) of the robot, in the current, from its initial state."""
+    return SnakeModel(
+        "plant",
+        params_path=plant.params_path,
+        variant=plant.variant,
+        rigid_inertia_scale=plant.rigid_inertia_scale,
+        current_I=plant.current_I,
+        p0=plant.p0,
+        q0=plant.q0,
+        nu0=plant.nu0,
+    )
 
 
-def _thruster_block(
-    thrust,
-    combination,
-    thrusters,
-    frame_change,
-    model,
-    u_d,
-    k_u_P,
-    k_u_I,
-    K_lin_P,
-    k_u_I_allocation,
-    k_ang_P,
-    k_ang_D,
-    lam,
-    period,
-    forces_wrt,
-) -> Block:
-    """The ``thrusters`` block of the thrust mode (see the module docstring)."""
-    if thrust == "allocation":
+def guidance_block(guidance: GuidanceConfig) -> Guidance:
+    """``guidance`` (5.1)-(5.8) along the path."""
+    return Guidance("guidance", u_d=guidance.u_d, k_e=guidance.k_e, period=guidance.period, path=guidance.path)
+
+
+def direction_block(direction: DirectionConfig, model: UsmParams) -> DirectionControl:
+    """``direction``: direction control (5.9)-(5.14) of the body shape (5.12) on the robot's joints."""
+    return DirectionControl(
+        "direction",
+        k_P=direction.k_P,
+        k_D=direction.k_D,
+        shape=direction.shape,
+        alpha=direction.alpha,
+        period=direction.period,
+        slope=direction.slope,
+        shape_vector=direction.shape_vector,
+        joints_per_axis=model.n_joints // 2,
+        joint_axes=model.joint_axis_names,
+    )
+
+
+def fixed_reference_block(fixed: FixedReferenceConfig) -> FixedJointReference:
+    """``direction`` of thesis 7.6.1 and 7.6.2: a fixed joint reference in place of direction control."""
+    return FixedJointReference("direction", fixed.theta_ref, period=fixed.period)
+
+
+def joints_block(joints: JointConfig, model: UsmParams) -> JointControl:
+    """``joints``: joint control (5.15) in Table 6.4's mode, at the master step."""
+    return JointControl.for_mode(
+        joints.mode, "joints", k_theta_P=joints.k_theta_P, k_theta_D=joints.k_theta_D, params=model, period=None
+    )
+
+
+def thrusters_block(thrust: ThrustConfig, model: UsmParams) -> Block:
+    """``thrusters``: the thrust allocation (5.17)-(5.22) of a Table 6.5 combination, or the surge PI (5.16)."""
+    if thrust.allocation:
         return ThrustAllocation.for_combination(
-            combination,
+            thrust.combination,
             "thrusters",
-            K_lin_P=K_lin_P,
-            k_u_I=k_u_I_allocation,
-            k_ang_P=k_ang_P,
-            k_ang_D=k_ang_D,
-            lam=lam,
-            u_d=u_d,
-            thrusters=thrusters,
-            frame_change=frame_change,
+            K_lin_P=thrust.K_lin_P,
+            k_u_I=thrust.k_u_I_allocation,
+            k_ang_P=thrust.k_ang_P,
+            k_ang_D=thrust.k_ang_D,
+            lam=thrust.lam,
+            u_d=thrust.u_d,
+            thrusters=thrust.thrusters,
+            frame_change=thrust.frame_change,
             params=model,
-            period=period,
-            forces_wrt=None if forces_wrt == "combination" else forces_wrt,
+            period=thrust.period,
+            forces_wrt=thrust.forces_wrt,
         )
-    gains = (0.0, 0.0) if thrust == "none" else (k_u_P, k_u_I)
     return SurgeControl(
         "thrusters",
-        k_u_P=gains[0],
-        k_u_I=gains[1],
-        u_d=u_d,
-        velocity_of="base" if thrust == "surge-base" else "end",
+        k_u_P=thrust.k_u_P,
+        k_u_I=thrust.k_u_I,
+        u_d=thrust.u_d,
+        velocity_of=thrust.velocity_of,
         params=model,
-        period=period,
+        period=thrust.period,
     )
+
+
+def thruster_dynamics_block(dynamics: ThrusterDynamicsConfig, model: UsmParams) -> ThrusterDynamics:
+    """``thruster_dynamics`` (thesis 8.1): the thrust the plant gets lags the command, at the master step."""
+    return ThrusterDynamics(
+        "thruster_dynamics",
+        n_thrusters=model.n_thrusters,
+        time_constant=dynamics.time_constant,
+        rate_limit=dynamics.rate_limit,
+        u_max=dynamics.u_max,
+        period=None,
+    )
+
+
+def compensation_block(compensation: CompensationConfig) -> IntegralLos:
+    """``compensation`` (issue 14): integral LOS on the guidance's path-frame error."""
+    return IntegralLos(
+        "compensation", sigma=compensation.sigma, lookahead=compensation.lookahead, period=compensation.period
+    )
+
+
+def effort_block(model: UsmParams) -> EffortMeter:
+    """``effort``: the actuators' effort and energy, at the master step."""
+    return EffortMeter("effort", n_thrusters=model.n_thrusters, n_joints=model.n_joints, period=None)
+
+
+# Defined in the diagram file, so that an SSP export of the fixed-reference scenarios is refused
+# (tests/test_ssp_export.py pins that); in components it would become exportable.
+class FixedJointReference(Block):
+    """A constant joint reference ``theta_ref`` [rad] in place of direction control (thesis 7.6.1,
+    7.6.2), which still reports the end-effector's pointing error ``phi`` (3.6) [rad] with respect to
+    the guidance direction ``x_ref_I``. Inputs: ``q_e`` (4), ``x_ref_I`` (3)."""
+
+    def __init__(self, name: str, theta_ref: np.ndarray, *, period: float | None):
+        super().__init__(name, period=period)
+        self.theta_ref = np.asarray(
+            self.add_parameter(
+                "theta_ref", np.asarray(theta_ref, float), unit="rad", description="the fixed joint references"
+            )
+        )
+        self.add_input("q_e", 4, description="end-effector quaternion [eta, eps]", default=[1.0, 0.0, 0.0, 0.0])
+        self.add_input("x_ref_I", 3, description="reference direction (5.2)", default=[1.0, 0.0, 0.0])
+        self.add_output("theta_ref", self.theta_ref.size, unit="rad", description="joint references", depends_on=())
+        self.add_output("phi", 1, unit="rad", description="end-effector pointing error (3.6)")
+
+    def parameters_changed(self) -> None:
+        self.theta_ref = as_signal(self.parameter("theta_ref"), self.theta_ref.size, f"block '{self.name}' theta_ref")
+
+    def compute_outputs(self, t, u):
+        R_I_e = base_rotation(u["q_e"])
+        return {
+            "theta_ref": self.theta_ref.copy(),
+            "phi": np.array([reduced_attitude_error(matvec_transposed(R_I_e, u["x_ref_I"])).phi]),
+        }
 
 
 # ----- the study ---------------------------------------------------------------------------------
 def run_robot(run: dict) -> UsmParams:
     """The robot a run's figures and animation draw: its ``robot``, ``variant`` and inertia scale."""
-    return robot_model(run["robot"], run["variant"], run["rigid_inertia_scale"])[2]
+    return robot_model(run["robot"], run["variant"], run["rigid_inertia_scale"], HERE)[2]
 
 
 STUDY = Study(
     build=build,
     simulation=SIMULATION,
-    scenarios=TomlScenarios(
-        Path(__file__).resolve().parent / "scenarios", parameter_schema(build), default="6.2-linear"
-    ),
+    scenarios=TomlScenarios(HERE / "scenarios", parameter_schema(build), default="6.2-linear"),
     metrics=metrics,
     report=Report(build, model=run_robot),
     sweep_report=Report(build, model=run_robot, animation=False),  # cosim sweep --full-report: with it
