@@ -1,5 +1,5 @@
-"""diagrams/path_following.py without long runs: the signal contract, the fixed joint reference,
-the summary metrics and the report."""
+"""diagrams/path_following.py without long runs: the wiring table, the signal contract, the fixed
+joint reference, the summary metrics and the report."""
 
 from __future__ import annotations
 
@@ -19,6 +19,58 @@ DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 @pytest.fixture(scope="module")
 def module():
     return load_diagram_file(DIAGRAM)
+
+
+# build parameters -> (the conditions of CONNECTIONS that hold, the number of connections)
+WIRING_VARIANTS = {
+    "6.2-linear": ({}, {"", "direction control", "no thruster dynamics"}, 16),
+    "7.6.2 fixed reference": ({"joint_reference": "zero"}, {"", "no thruster dynamics"}, 13),
+    "allocation, thruster dynamics": (
+        {"thrust": "allocation", "combination": 3, "thruster_dynamics": True},
+        {"", "direction control", "allocation", "thruster dynamics"},
+        20,
+    ),
+    "integral LOS in depth": (
+        {"compensation": "ilos-depth"},
+        {"", "direction control", "no thruster dynamics", "compensation"},
+        18,
+    ),
+    "7.6.1 z-step, base surge, ILOS, robot": (
+        {
+            "joint_reference": "z-step",
+            "thrust": "surge-base",
+            "compensation": "ilos",
+            "robot": "robots/tail-thrusters.toml",
+        },
+        {"", "no thruster dynamics", "compensation"},
+        15,
+    ),
+}
+
+
+@pytest.mark.parametrize("variant", WIRING_VARIANTS)
+def test_the_diagram_is_wired_from_the_connections_table_alone(module, variant):
+    """The built diagram's connections are exactly CONNECTIONS's rows whose condition holds, in the
+    table's order (no connection made beside the table), and the optional blocks are there exactly
+    when their rows are."""
+    params, holding, count = WIRING_VARIANTS[variant]
+    d = module.build(**params)
+    assert d.connections == [(row.source, row.destination) for row in module.CONNECTIONS if row.when in holding]
+    assert len(d.connections) == count
+    assert ("thruster_dynamics" in d.blocks) == ("thruster dynamics" in holding)
+    assert ("compensation" in d.blocks) == ("compensation" in holding)
+    assert (type(d.blocks["direction"]).__name__ == "DirectionControl") == ("direction control" in holding)
+    d.validate()
+
+
+def test_every_row_of_the_connections_table_has_a_known_condition_and_is_wired_somewhere(module):
+    rows = [(row.source, row.destination) for row in module.CONNECTIONS]
+    assert len(set(rows)) == len(rows)
+    assert {row.when for row in module.CONNECTIONS} == set(module.WHEN)
+    wired = set()
+    for params, _, _ in WIRING_VARIANTS.values():
+        wired |= set(module.build(**params).connections)
+    assert wired == set(rows)
 
 
 def test_every_scenario_records_the_whole_signal_contract(module):
