@@ -7,6 +7,7 @@ differently even where this CPU's kernels happen to agree)."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -112,7 +113,12 @@ def test_the_check_finds_a_block_whose_result_moves_with_the_blas_kernel(tmp_pat
     )
     cores = [s for s in kernel_settings() if s.env.get("OPENBLAS_CORETYPE")]
     if len(cores) < 2:
-        pytest.skip("fewer than two OpenBLAS kernels to choose from on this machine")
+        preset = os.environ.get("OPENBLAS_CORETYPE")
+        pytest.skip(
+            f"OPENBLAS_CORETYPE={preset} is set, so no other kernel is tried"
+            if preset
+            else "fewer than two OpenBLAS kernels to choose from on this machine"
+        )
     differences = check([Case(str(diagram), t_end=1.0)], [KernelSetting("default"), *cores])
     assert differences, "no OpenBLAS kernel moved the bits of a 64x64 matrix-vector product"
     assert "signal 'm.y" in differences[0].message and "differs first at index" in differences[0].message
