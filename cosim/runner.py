@@ -454,7 +454,7 @@ def _run(
     study_parameters: Mapping[str, Any] | None = None,
 ):
     from cosim.loops import LoopSolver
-    from cosim.master import Simulation
+    from cosim.simulation import Simulation
 
     out = check_out(out) if out is not None else None
     params, options, t_end = config["params"], dict(config["options"]), config["t_end"]

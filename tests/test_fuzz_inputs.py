@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E
 
 from cosim.diagram_file import build_diagram, load_diagram_file, parse_assignments  # noqa: E402
 from cosim.errors import CosimError, SimulationError, brief, cut  # noqa: E402
-from cosim.master import Simulation  # noqa: E402
+from cosim.simulation import Simulation  # noqa: E402
 from cosim.runner import run_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

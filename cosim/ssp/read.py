@@ -53,7 +53,7 @@ from cosim.fmi import FmuBlock, FmuError
 from cosim.fmi.variables import port_name
 from cosim.graph import evaluation_order, port_graph
 from cosim.library import Affine, Identity
-from cosim.master import Subsystem
+from cosim.subsystem import Subsystem
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"

@@ -268,7 +268,7 @@ class _Component:
 
 def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
     from cosim.fmi import FmuBlock
-    from cosim.master import Subsystem
+    from cosim.subsystem import Subsystem
 
     name = block.name
     reasons: list[str] = []
