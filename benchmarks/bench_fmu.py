@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Diagram, Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file, simulation_defaults
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, simulation_defaults
 from cosim.fmi import FmuBlock, swap_block
 from cosim.fmi.export import export_fmu
-from cosim.runner import swap_parameters
+from cosim.runs.runner import swap_parameters
 from cosim.testing import first_difference
 from components.snake_model import SnakeModel
 

@@ -29,8 +29,8 @@ DIAGRAM = ROOT / "diagrams" / "path_following.py"
 IMPORTS = """
 import time
 start = time.process_time()
-import cosim.runner, cosim.diagram_file  # what a sweep worker imports for its task
-from cosim.diagram_file import load_study
+import cosim.runs.runner, cosim.runs.diagram_file  # what a sweep worker imports for its task
+from cosim.runs.diagram_file import load_study
 mid = time.process_time()
 study = load_study({diagram!r})
 loaded = time.process_time()
@@ -57,7 +57,7 @@ def imports() -> dict[str, float]:
 def worker_start_cpu(path: str) -> float:
     """In an executor's worker: load the diagram file and build its default diagram as a run does;
     the worker's CPU seconds so far."""
-    from cosim.diagram_file import load_study
+    from cosim.runs.diagram_file import load_study
 
     study = load_study(path)
     study.build_diagram(study.scenarios.parameters(None))
@@ -70,9 +70,9 @@ def worker_starts(n: int = 4) -> dict[str, float]:
     smallest of ``n`` workers each."""
     from bench_report import worker_start_cpu  # by module name, so that the workers can unpickle it
 
-    from cosim.diagram_file import load_study
-    from cosim.executors import ProcessExecutor
-    from cosim.sweep import worker_modules
+    from cosim.runs.diagram_file import load_study
+    from cosim.runs.executors import ProcessExecutor
+    from cosim.runs.sweep import worker_modules
 
     preload = (*worker_modules(load_study(DIAGRAM)), "bench_report")
     items = [str(DIAGRAM)] * n
@@ -100,9 +100,9 @@ def run_phases(folder: Path, repeats: int) -> dict[str, float]:
     from components.path_following import metrics
     from components.path_following.report import Report
     from components.reporting import animation, figures
-    from cosim.diagram_file import load_study
+    from cosim.runs.diagram_file import load_study
     from cosim.files import write_json
-    from cosim.result import Result
+    from cosim.master.result import Result
 
     study = load_study(DIAGRAM)
     summary = json.loads((folder / "summary.json").read_text())
@@ -136,9 +136,9 @@ def run_phases(folder: Path, repeats: int) -> dict[str, float]:
 def comparison(sweep: Path) -> tuple[float, float, int]:
     """CPU seconds of loading every completed run's result.npz and of the study's ``compare``, and
     the number of runs."""
-    from cosim.diagram_file import load_study
-    from cosim.metrics_table import collect_summaries
-    from cosim.result import Result
+    from cosim.runs.diagram_file import load_study
+    from cosim.runs.metrics_table import collect_summaries
+    from cosim.master.result import Result
 
     study = load_study(DIAGRAM)
     completed = {n: s for n, s in collect_summaries(sweep).items() if s.get("status") == "completed"}

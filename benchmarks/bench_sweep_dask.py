@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.dask_executor import DaskExecutor, start_local_cluster
-from cosim.sweep import sweep_file
+from cosim.runs.dask_executor import DaskExecutor, start_local_cluster
+from cosim.runs.sweep import sweep_file
 
 STUDY = Path(__file__).resolve().parents[1] / "tests" / "data" / "gain_study.py"
 

@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file
-from cosim.runner import run_file
-from cosim.sweep import sweep_file
+from cosim.runs.diagram_file import build_diagram, load_diagram_file
+from cosim.runs.runner import run_file
+from cosim.runs.sweep import sweep_file
 
 ROOT = Path(__file__).resolve().parents[1]
 DIAGRAM = ROOT / "diagrams" / "path_following.py"
@@ -115,7 +115,7 @@ def step_costs(t_span: float, repeats: int) -> None:
 COLD_CHILD = """
 import json, time
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file
+from cosim.runs.diagram_file import build_diagram, load_diagram_file
 module = load_diagram_file("diagrams/path_following.py")
 diagram = build_diagram(module, module.load_scenario(None))
 stamps = {"built": time.process_time()}

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 
 

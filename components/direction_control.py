@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 from cosim.portable import exp
 from components.attitude.error_geometry import pd_command_kernel, reduced_attitude_error_kernel

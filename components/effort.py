@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 
 PROPELLER_DIAMETER = 0.08

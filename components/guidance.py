@@ -46,7 +46,7 @@ import math
 import numpy as np
 from numba import njit
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 from cosim.portable import matvec, matvec_transposed
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path

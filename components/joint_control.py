@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 from components.usm.compiled import CompiledCalls, ModelWork, entry_point
 from components.usm.dynamics import derivative_work, joint_hydrostatics_into

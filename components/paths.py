@@ -264,7 +264,7 @@ def make_path(spec: Mapping[str, Any] | None) -> StraightLine | Waypoints | Heli
 
 
 def path_problems(spec: Mapping[str, Any]) -> list[str]:
-    """The problems ``make_path`` finds in ``spec`` (none: a good table), for ``cosim.schema.Field``."""
+    """The problems ``make_path`` finds in ``spec`` (none: a good table), for ``cosim.runs.schema.Field``."""
     try:
         make_path(spec)
     except PathSpecError as exc:

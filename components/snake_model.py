@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.block import Signals, as_signal
-from cosim.continuous import ContinuousBlock
+from cosim.core.block import Signals, as_signal
+from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from cosim.portable import norm
 from components.usm.compiled import CompiledCalls, entry_point

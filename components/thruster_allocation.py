@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 from components.direction_control import base_angles
 from components.joint_control import controller_model

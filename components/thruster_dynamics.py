@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from cosim.block import Block, as_signal
+from cosim.core.block import Block, as_signal
 from cosim.errors import BlockError
 from cosim.portable import exp
 

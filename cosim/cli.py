@@ -18,7 +18,7 @@
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
 stopped by SIGINT or SIGTERM writes what it computed and exits with 130 or 143 (see
-``cosim.runner`` and ``cosim.sweep``).
+``cosim.runs.runner`` and ``cosim.runs.sweep``).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) ->
     parser.add_argument(
         "file",
         nargs="?" if optional_file else None,
-        help="diagram file: a Python file defining STUDY = cosim.study.Study(build=...) or "
+        help="diagram file: a Python file defining STUDY = cosim.runs.study.Study(build=...) or "
         "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml)",
     )
     parser.add_argument(
@@ -78,7 +78,7 @@ def _add_swaps(parser: argparse.ArgumentParser) -> None:
 
 def parse_swaps(pairs: list[str], plant: Path | None = None, study=None) -> dict[str, Path]:
     """``["plant=a.fmu"]`` and ``--plant a.fmu`` -> ``{"plant": Path("a.fmu")}``; each block at most
-    once. ``--plant`` swaps the block ``study`` (a ``cosim.study.Study``) names its plant."""
+    once. ``--plant`` swaps the block ``study`` (a ``cosim.runs.study.Study``) names its plant."""
     swaps: dict[str, Path] = {}
     plant_pair = [] if plant is None else [study.plant_swap(plant) if study is not None else f"plant={plant}"]
     for pair in pairs + plant_pair:
@@ -104,7 +104,7 @@ def _add_loop_solver(parser: argparse.ArgumentParser) -> None:
 
 def parse_loop_solver(args: argparse.Namespace):
     """The ``LoopSolver`` the --loop-* options ask for, or None."""
-    from cosim.loops import LoopSolver
+    from cosim.master.loops import LoopSolver
 
     given = {
         key: value
@@ -338,9 +338,9 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import load_study, parse_assignments
-    from cosim.progress import ProgressBar
-    from cosim.runner import resume_run, run_file
+    from cosim.runs.diagram_file import load_study, parse_assignments
+    from cosim.runs.progress import ProgressBar
+    from cosim.runs.runner import resume_run, run_file
 
     if args.resume is not None:
         given = [
@@ -410,10 +410,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import load_study, parse_assignments
-    from cosim.parameter_study import grid_from_specs, ranges_from_specs
-    from cosim.progress import SweepProgress
-    from cosim.sweep import sweep_file
+    from cosim.runs.diagram_file import load_study, parse_assignments
+    from cosim.runs.parameter_study import grid_from_specs, ranges_from_specs
+    from cosim.runs.progress import SweepProgress
+    from cosim.runs.sweep import sweep_file
 
     grid, ranges = grid_from_specs(args.grid), ranges_from_specs(args.ranges)
     study = load_study(args.file)
@@ -461,16 +461,16 @@ def sweep_executor(args: argparse.Namespace):
         if args.scheduler is not None:
             raise CosimError("--scheduler is the Dask scheduler's address: give it with --executor dask")
         return None, args.timeout
-    from cosim.dask_executor import DaskExecutor
-    from cosim.runner import seconds
+    from cosim.runs.dask_executor import DaskExecutor
+    from cosim.runs.runner import seconds
 
     timeout = seconds("--timeout", args.timeout) if args.timeout is not None else None
     return DaskExecutor(args.scheduler, jobs=args.jobs, timeout=timeout), None
 
 
 def _graph(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import load_study, parse_assignments, scenario_parameters
-    from cosim.drawing import draw_diagram
+    from cosim.runs.diagram_file import load_study, parse_assignments, scenario_parameters
+    from cosim.core.drawing import draw_diagram
     from cosim.files import atomic_path
 
     study = load_study(args.file)
@@ -484,7 +484,7 @@ def _graph(args: argparse.Namespace) -> int:
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import parse_assignments
+    from cosim.runs.diagram_file import parse_assignments
     from cosim.fmi.export import export_fmu
 
     if os.getcwd() not in sys.path:  # MODULE may be a file in the working directory (the console
@@ -545,7 +545,7 @@ def _is_whole(value) -> bool:
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    from cosim.diagram_file import parse_assignments
+    from cosim.runs.diagram_file import parse_assignments
     from cosim.ssp.write import export_ssp
 
     path = export_ssp(args.file, args.out, scenario=args.scenario, overrides=parse_assignments(args.sets), osp=args.osp)
@@ -556,8 +556,8 @@ def _export_ssp(args: argparse.Namespace) -> int:
 def _check_determinism(args: argparse.Namespace) -> int:
     from fnmatch import fnmatch
 
-    from cosim.determinism import Case, check, kernel_settings
-    from cosim.diagram_file import load_study, parse_assignments
+    from cosim.runs.determinism import Case, check, kernel_settings
+    from cosim.runs.diagram_file import load_study, parse_assignments
 
     if args.scenarios and args.scenario:
         raise CosimError("give --scenario or --scenarios, not both")

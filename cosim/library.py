@@ -11,9 +11,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from cosim.block import Block, Signals, as_signal
-from cosim.clock import time_reached
-from cosim.continuous import ContinuousBlock
+from cosim.core.block import Block, Signals, as_signal
+from cosim.core.clock import time_reached
+from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from cosim.portable import matvec
 

@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
-from cosim.result import Result
+from cosim.master.result import Result
 
 VERSIONS_KEY = "dependency_versions"
 """The key of a golden trace's ``meta`` under which ``check_golden`` records ``dependency_versions()``."""

@@ -44,7 +44,7 @@ import numpy as np
 
 from cosim import Diagram
 from cosim.portable import atan2, matmul
-from cosim.study import Study
+from cosim.runs.study import Study
 from components.attitude.attitude_control import AttitudeControl
 from components.attitude.cone_reference import ConeReference
 from components.attitude.rigid_body import RigidBody

@@ -14,7 +14,7 @@
 
 from cosim import Diagram
 from cosim.library import Constant, Gain, Integrator, Sum
-from cosim.study import Study
+from cosim.runs.study import Study
 
 SIMULATION = {"step": 0.001, "t_end": 5.0}
 

@@ -88,7 +88,7 @@ cross-track errors at 200 s by less than 0.1 mm (measured 8 um and 31 um, docs/r
 ``tests/test_path_following_system.py`` holds the bound). At a 10 ms direction period the k_D loop
 of (5.9) through the fast joint servo flips sign every sample.
 
-``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.study``): the
+``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.runs.study``): the
 scenarios are the TOML files in ``scenarios/`` beside it, a one-line ``description`` naming the
 thesis figure and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
 from ``build``'s signature, ``components.path_following.parameters``); metrics, report and sweep
@@ -103,11 +103,11 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Block, Diagram
-from cosim.block import as_signal
+from cosim.core.block import as_signal
 from cosim.portable import matvec_transposed
-from cosim.scenarios import TomlScenarios
-from cosim.schema import check_arguments
-from cosim.study import Study
+from cosim.runs.scenarios import TomlScenarios
+from cosim.runs.schema import check_arguments
+from cosim.runs.study import Study
 from components.attitude.error_geometry import reduced_attitude_error
 from components.direction_control import DirectionControl
 from components.current_compensation import IntegralLos

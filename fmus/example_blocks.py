@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.block import Block, Signals, as_signal
-from cosim.continuous import ContinuousBlock
+from cosim.core.block import Block, Signals, as_signal
+from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError, StopSimulation
 
 BIG = 2**62 + 1

@@ -48,7 +48,7 @@ def first_order():
 
 @functools.lru_cache(maxsize=None)
 def _path_following_run(scenario: str, t_end: float, step: float | None, overrides: tuple):
-    from cosim.runner import run_file
+    from cosim.runs.runner import run_file
 
     return run_file(PATH_FOLLOWING, scenario=scenario, overrides=dict(overrides), t_end=t_end, step=step)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosim import Simulation
-from cosim.diagram_file import load_diagram_file
+from cosim.runs.diagram_file import load_diagram_file
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "attitude_tracking.py"
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cosim import BlockError, ContinuousBlock
-from cosim.block import Block
-from cosim.integrators import make_integrator
+from cosim.core.block import Block
+from cosim.core.integrators import make_integrator
 
 
 class Decay(ContinuousBlock):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.result import Result
+from cosim.master.result import Result
 from cosim.testing import assert_results_equal
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -150,7 +150,7 @@ def test_console_script_help():
 def test_progress_bar_draws_on_a_terminal_and_ends_at_the_last_report():
     import io
 
-    from cosim.progress import ProgressBar
+    from cosim.runs.progress import ProgressBar
 
     class Terminal(io.StringIO):
         def isatty(self):

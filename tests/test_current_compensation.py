@@ -101,7 +101,7 @@ def test_the_path_following_diagram_closes_the_compensation_loop_without_an_alge
     from pathlib import Path
 
     from cosim import Simulation
-    from cosim.diagram_file import load_diagram_file
+    from cosim.runs.diagram_file import load_diagram_file
 
     module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
     assert "compensation" not in module.build().blocks  # the default diagram is today's

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.result import Result
-from cosim.runner import run_file
+from cosim.master.result import Result
+from cosim.runs.runner import run_file
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 pytestmark = pytest.mark.slow

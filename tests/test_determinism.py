@@ -1,6 +1,6 @@
 """Same bits on every machine: every diagram and scenario the project ships, and the README's
 examples, give identical results under every choice of BLAS, numpy SIMD and C math library kernels
-this machine can run (``cosim.determinism``), and none of them calls BLAS or LAPACK while it builds
+this machine can run (``cosim.runs.determinism``), and none of them calls BLAS or LAPACK while it builds
 and runs (``tests/blas_trace``: what a machine with other kernels, e.g. AVX-512, would round
 differently even where this CPU's kernels happen to agree)."""
 
@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 import blas_trace
-from cosim.determinism import Case, KernelSetting, check, kernel_settings
-from cosim.diagram_file import load_study
+from cosim.runs.determinism import Case, KernelSetting, check, kernel_settings
+from cosim.runs.diagram_file import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 DIAGRAMS = ROOT / "diagrams"
@@ -160,7 +160,7 @@ TRACED_RUN = """
 import json, sys
 sys.path.insert(0, {tests!r})
 import blas_trace
-from cosim.determinism import Case, run_cases
+from cosim.runs.determinism import Case, run_cases
 from pathlib import Path
 cases = [Case(**c) for c in json.loads(Path(sys.argv[1]).read_text())]
 report = {{}}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosim import AlgebraicLoopError, Block, Diagram, DiagramError, Simulation, Subsystem
-from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
+from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph
 from cosim.library import Constant, Gain, Integrator, Sum
 
 

@@ -149,7 +149,7 @@ def test_closed_loop_with_the_plant_turns_the_end_effector_towards_the_path():
     from pathlib import Path
 
     from cosim import Simulation
-    from cosim.diagram_file import build_diagram, load_diagram_file
+    from cosim.runs.diagram_file import build_diagram, load_diagram_file
 
     module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
     d = build_diagram(module, {"shape": "linear", "thrust": "surge-ee"})

@@ -1,8 +1,8 @@
-"""The diagram drawing's layout (cosim.drawing.diagram_layout): columns, boxes, ports and arrows."""
+"""The diagram drawing's layout (cosim.core.drawing.diagram_layout): columns, boxes, ports and arrows."""
 
 import itertools
 
-from cosim.drawing import diagram_layout, draw_diagram
+from cosim.core.drawing import diagram_layout, draw_diagram
 
 
 def overlap(a, b) -> bool:

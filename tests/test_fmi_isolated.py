@@ -28,7 +28,7 @@ from cosim.errors import SimulationError, StopSimulation
 from cosim.fmi import FmuBlock, FmuCallError, FmuError, FmuHostError, FmuVariableError, IsolatedFmuBlock
 from cosim.fmi.archive import remove_stale_folders
 from cosim.library import Constant, Gain, Sum
-from cosim.result import Result
+from cosim.master.result import Result
 from cosim.testing import assert_results_equal, drive_block
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -240,7 +240,7 @@ def test_a_checkpoint_resumes_bit_for_bit_through_the_proxy(c_fmu, private_tempd
 @pytest.mark.slow
 def test_the_isolated_fmu_plant_gives_the_native_closed_loop_bit_for_bit(tmp_path):
     from cosim.fmi.export import export_fmu
-    from cosim.runner import run_file
+    from cosim.runs.runner import run_file
 
     fmu = export_fmu("components.snake_model:SnakeModel", tmp_path / "SnakeModel.fmu")
     diagram = ROOT / "diagrams" / "path_following.py"
@@ -282,7 +282,7 @@ def test_cosim_sweep_isolate_fmus_reaches_the_runs(monkeypatch):
         seen.update(kwargs)
         return {}
 
-    monkeypatch.setattr("cosim.sweep.sweep_file", fake_sweep)
+    monkeypatch.setattr("cosim.runs.sweep.sweep_file", fake_sweep)
     assert main(["sweep", str(FAULTY_LOOP), "--scenarios", "*", "--isolate-fmus", "--no-progress"]) == 0
     assert seen["isolate_fmus"] is True
 

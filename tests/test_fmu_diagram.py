@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cosim import Diagram, Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file
+from cosim.runs.diagram_file import build_diagram, load_diagram_file
 from cosim.fmi import FmuBlock, FmuVariableError, swap_block
 from cosim.fmi.export import export_fmu
 from cosim.library import Constant, Gain

@@ -89,7 +89,7 @@ def test_fmu_declares_state_support_and_bundles_the_sources(fmus):
     md = read_model_description(str(fmus["msd"]))
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     names = zipfile.ZipFile(fmus["msd"]).namelist()
-    for module in ("cosim/fmi/slave.py", "cosim/block.py", "fmus/example_blocks.py"):
+    for module in ("cosim/fmi/slave.py", "cosim/core/block.py", "fmus/example_blocks.py"):
         assert f"resources/{module}" in names
     assert not [n for n in names if n.startswith("resources/components/")]  # fmus/ does not import it
     assert not [n for n in names if "__pycache__" in n or n.startswith("resources/fmus/build")]

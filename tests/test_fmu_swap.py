@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters
 from cosim.errors import CosimError
 from cosim.fmi import FmuFileError, FmuVariableError
 from cosim.fmi.export import export_fmu
-from cosim.result import Result
-from cosim.runner import run_file, swap_blocks
-from cosim.sweep import sweep_file
+from cosim.master.result import Result
+from cosim.runs.runner import run_file, swap_blocks
+from cosim.runs.sweep import sweep_file
 from cosim.testing import assert_results_equal
 
 PATH_FOLLOWING = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
@@ -36,7 +36,7 @@ PLANT_START = ["p0", "q0", "theta0", "nu0", "theta_dot0"]
 def diagram_source(swap_parameters: str) -> str:
     """A diagram file that is ``diagrams/path_following.py`` with ``SWAP_PARAMETERS = <expression>``."""
     return textwrap.dedent(f"""
-        from cosim.diagram_file import load_diagram_file
+        from cosim.runs.diagram_file import load_diagram_file
 
         _base = load_diagram_file({str(PATH_FOLLOWING)!r})
         build, SIMULATION = _base.build, _base.SIMULATION
@@ -173,7 +173,7 @@ def test_swap_parameter_the_fmu_lacks_is_named(tmp_path, fmus):
     # the first-order loop's gain block 'k' has the ports of the Integrator FMU (u, y) but not its parameters
     path = tmp_path / "first_order_swap.py"
     path.write_text(
-        f"from cosim.diagram_file import load_diagram_file\n"
+        f"from cosim.runs.diagram_file import load_diagram_file\n"
         f"_base = load_diagram_file({str(PATH_FOLLOWING.with_name('first_order.py'))!r})\n"
         f"SIMULATION, build = _base.SIMULATION, _base.build\nSWAP_PARAMETERS = {{'k': ['gain']}}\n"
     )

@@ -14,10 +14,10 @@ import pytest
 hypothesis = pytest.importorskip("hypothesis")  # the test extra installs it
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
 
-from cosim.diagram_file import build_diagram, load_diagram_file, parse_assignments  # noqa: E402
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, parse_assignments  # noqa: E402
 from cosim.errors import CosimError, SimulationError, brief, cut  # noqa: E402
-from cosim.simulation import Simulation  # noqa: E402
-from cosim.runner import run_config  # noqa: E402
+from cosim.master.simulation import Simulation  # noqa: E402
+from cosim.runs.runner import run_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = 'description = "a fuzzed scenario, Figure 0"\n'

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
 from cosim.testing import check_golden
 
 ROOT = Path(__file__).resolve().parents[1]

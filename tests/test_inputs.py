@@ -14,7 +14,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import BlockError
-from cosim.result import Result
+from cosim.master.result import Result
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_ORDER = ROOT / "diagrams" / "first_order.py"

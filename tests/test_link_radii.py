@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.runner import run_file
+from cosim.runs.runner import run_file
 from components.usm import dynamics as Dyn
 from components.usm import kinematics as K
 from components.usm.damping import link_damping_kernel

@@ -447,7 +447,7 @@ def test_progress_reaches_the_end_of_a_continued_run(first_order):
 
 
 def test_an_end_time_off_the_grid_is_refused_on_long_runs_too():
-    from cosim.clock import whole_steps
+    from cosim.core.clock import whole_steps
 
     assert whole_steps(200.0, 0.001, "t_end") == 200000
     for duration in (2.0004, 30.0004, 200.0004):

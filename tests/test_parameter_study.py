@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.diagram_file import load_study
+from cosim.runs.diagram_file import load_study
 from cosim.errors import CosimError
-from cosim.parameter_study import (
+from cosim.runs.parameter_study import (
     HASH_DIGITS,
     NAME_LIMIT,
     Range,
@@ -28,7 +28,8 @@ from cosim.parameter_study import (
     sample_points,
     study_points,
 )
-from cosim.sweep import SerialExecutor, plan, sweep_file
+from cosim.runs.executors import SerialExecutor
+from cosim.runs.sweep import plan, sweep_file
 
 STUDY_FILE = Path(__file__).resolve().parent / "data" / "gain_study.py"
 STUDY = load_study(STUDY_FILE)
@@ -148,7 +149,7 @@ def test_a_resumed_study_skips_its_completed_points_and_reruns_changed_ones(tmp_
 
 
 def test_sensitivity_indices_of_a_known_function_and_of_a_sampled_sweep(tmp_path):
-    from cosim.sensitivity import indices
+    from cosim.runs.sensitivity import indices
 
     runs = [
         Run(f"r{i}", None, p) for i, p in enumerate(study_points(STUDY, ranges={"k": (0, 1), "x0": (0, 1)}, samples=64))

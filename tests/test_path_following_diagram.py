@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from cosim import Simulation
-from cosim.diagram_file import load_diagram_file
+from cosim.runs.diagram_file import load_diagram_file
 from cosim.errors import CosimError
-from cosim.result import Result
+from cosim.master.result import Result
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 
@@ -97,7 +97,7 @@ def test_report_titles_name_the_scenario_and_the_description_it_is_given(module,
     """The description comes with the scenario (read once, with its parameters): the report reads no
     scenario file, so a description the file does not hold is the one in the title."""
     import components.path_following.report as report_module
-    from cosim.scenarios import Scenario
+    from cosim.runs.scenarios import Scenario
 
     seen = {}
     monkeypatch.setattr(report_module, "write_figures", lambda result, out, params: seen.update(params) or [])

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cosim import Simulation
-from cosim.result import Result
-from cosim.schema import SchemaError
+from cosim.master.result import Result
+from cosim.runs.schema import SchemaError
 from components.path_following import metrics
 from components.paths import make_path
 from components.reporting.animation import BodyView
@@ -21,7 +21,7 @@ RECORD = ["plant.p_e", "plant.p", "plant.q", "plant.theta", "guidance.e_p", "gui
 
 @pytest.fixture(scope="module")
 def module():
-    from cosim.diagram_file import load_diagram_file
+    from cosim.runs.diagram_file import load_diagram_file
 
     return load_diagram_file(DIAGRAM)
 

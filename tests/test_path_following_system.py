@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 from cosim import Simulation
-from cosim.diagram_file import load_diagram_file
-from cosim.result import Result
-from cosim.runner import run_file
-from cosim.sweep import SerialExecutor, sweep_file
+from cosim.runs.diagram_file import load_diagram_file
+from cosim.master.result import Result
+from cosim.runs.runner import run_file
+from cosim.runs.executors import SerialExecutor
+from cosim.runs.sweep import sweep_file
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 pytestmark = pytest.mark.slow

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from cosim import Block, Diagram, DiagramError, Simulation, Subsystem
-from cosim.block import as_signal
+from cosim.core.block import as_signal
 from cosim.errors import BlockError, SimulationError
 from cosim.library import Gain, Integrator
-from cosim.result import Result
+from cosim.master.result import Result
 from fmus.example_blocks import BIG, Counter
 
 

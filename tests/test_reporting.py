@@ -7,7 +7,7 @@ import pytest
 from matplotlib.colors import to_rgb
 from PIL import Image
 
-from cosim.result import Result
+from cosim.master.result import Result
 from components.reporting import write_animation, write_comparison, write_figures
 from components.reporting.animation import BodyView, frame_samples, link_segments
 from components.reporting.canvas import save_figure
@@ -509,7 +509,7 @@ def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
     """2 s of scenario 6.2's loop (guidance, direction control, 1 kHz joint servo, surge PI): the
     figures come out of the real signals and the drawn head ends at the recorded end-effector."""
     from cosim import Simulation
-    from cosim.diagram_file import build_diagram, load_diagram_file
+    from cosim.runs.diagram_file import build_diagram, load_diagram_file
 
     module = load_diagram_file(Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py")
     run = Simulation(
@@ -543,9 +543,10 @@ def test_short_closed_loop_run_draws_the_recorded_body(tmp_path):
 
 @pytest.mark.slow
 def test_a_sweep_of_the_path_following_study_writes_the_grouped_comparison(tmp_path):
-    """Two 6.4 scenarios and a 7.6.1 one for 2 s through cosim.sweep: the study's compare groups
+    """Two 6.4 scenarios and a 7.6.1 one for 2 s through cosim.runs.sweep: the study's compare groups
     them by the parameters their summaries hold (joint_mode differs), and 7.6.1 is left alone."""
-    from cosim.sweep import SerialExecutor, sweep_file
+    from cosim.runs.executors import SerialExecutor
+    from cosim.runs.sweep import sweep_file
 
     diagram = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
     names = ["6.4-mode-1", "6.4-mode-2", "7.6.1-joint-coupling"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cosim.result import Recorder, Result
+from cosim.master.result import Recorder, Result
 from cosim.testing import assert_results_equal, check_golden, dependency_versions
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from cosim.errors import BlockError
-from cosim.diagram_file import load_diagram_file
-from cosim.runner import run_file
-from cosim.schema import SchemaError
+from cosim.runs.diagram_file import load_diagram_file
+from cosim.runs.runner import run_file
+from cosim.runs.schema import SchemaError
 from components.direction_control import DirectionControl, base_angle_limit, joint_references, shape_factors
 from components.snake_model import SnakeModel
 from components.usm.kinematics import link_poses

@@ -16,8 +16,8 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import CosimError, Interrupted
-from cosim.result import Result
-from cosim.runner import resume_run, run_file
+from cosim.master.result import Result
+from cosim.runs.runner import resume_run, run_file
 from cosim.testing import assert_results_equal
 from processes import SLOW_LOOP, start_cosim, status, summary, wait_for
 

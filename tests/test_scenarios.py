@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.diagram_file import build_diagram, load_diagram_file
+from cosim.runs.diagram_file import build_diagram, load_diagram_file
 from cosim.errors import CosimError
-from cosim.schema import SchemaError
+from cosim.runs.schema import SchemaError
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from cosim import CosimError, Diagram, DiagramError
-from cosim.algorithms import GaussSeidel, Jacobi, create_master
+from cosim.master.algorithms import GaussSeidel, Jacobi, create_master
 from cosim.library import Constant, Gain, UnitDelay
 import numpy as np
 
-from cosim.finite import CHUNK, FiniteCheck
-from cosim.schedule import DueTable, plain_router, steps_per_sample
+from cosim.master.finite import CHUNK, FiniteCheck
+from cosim.master.schedule import DueTable, plain_router, steps_per_sample
 
 
 def test_due_table_lists_the_entries_whose_steps_per_sample_divide_k_in_their_order():

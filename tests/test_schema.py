@@ -2,7 +2,7 @@
 
 import pytest
 
-from cosim.schema import Field, SchemaError, load_toml, validate
+from cosim.runs.schema import Field, SchemaError, load_toml, validate
 
 SCHEMA = {
     "description": Field(str),

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cosim import Block, CosimError, Diagram, DiagramError, Simulation, Subsystem
-from cosim.block import has_state
+from cosim.core.block import has_state
 from cosim.library import Constant, Gain, Integrator
 
 

@@ -247,7 +247,7 @@ def test_runs_are_deterministic_and_restartable_from_a_snapshot():
 
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_compiled_rk4_step_equals_the_framework_rk4_bit_for_bit(substeps):
-    from cosim.integrators import RK4
+    from cosim.core.integrators import RK4
 
     rng = np.random.default_rng(7)
     block = SnakeModel(

@@ -45,7 +45,7 @@ import pytest
 
 from cosim import Simulation
 from cosim.cli import main
-from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
 from cosim.errors import CosimError
 from cosim.ssp import SspExportError, export_ssp
 
@@ -510,7 +510,7 @@ def test_export_then_import_gives_the_same_diagram_and_the_same_bits(exported, n
     the same code on the same doubles, see docs/fmu.md); path_following to 1e-12, because an FMU
     keeps its own clock, t_k + h, where the master says t0 + (k + 1) h (they differ in the last bit),
     and guidance reads the time (the plant alone, which does not, swaps bit for bit)."""
-    from cosim.diagram import split_element
+    from cosim.core.diagram import split_element
     from cosim.ssp import read_system
 
     diagram = build(FIRST_ORDER if name == "first_order" else PATH_FOLLOWING)

@@ -14,7 +14,7 @@ from cosim import Diagram, Simulation
 from cosim.cli import main
 from cosim.fmi import FmuBlock
 from cosim.fmi.export import export_fmu
-from cosim.result import Result
+from cosim.master.result import Result
 from cosim.ssp import SystemFileError, read_system
 from cosim.testing import assert_results_equal
 

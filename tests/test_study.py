@@ -1,5 +1,5 @@
-"""cosim.study.Study: what a diagram file offers, from STUDY or from the older module attributes;
-cosim.scenarios.TomlScenarios; and the --plant flag the study names the block of."""
+"""cosim.runs.study.Study: what a diagram file offers, from STUDY or from the older module attributes;
+cosim.runs.scenarios.TomlScenarios; and the --plant flag the study names the block of."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main, parse_swaps
-from cosim.diagram_file import load_diagram_file, load_study
+from cosim.runs.diagram_file import load_diagram_file, load_study
 from cosim.errors import CosimError
-from cosim.runner import run_file
-from cosim.scenarios import Scenario, TomlScenarios
-from cosim.schema import Field, SchemaError, signature_schema
-from cosim.study import Study
-from cosim.sweep import sweep_file
+from cosim.runs.runner import run_file
+from cosim.runs.scenarios import Scenario, TomlScenarios
+from cosim.runs.schema import Field, SchemaError, signature_schema
+from cosim.runs.study import Study
+from cosim.runs.sweep import sweep_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,9 +24,9 @@ from pathlib import Path
 
 from cosim import Diagram
 from cosim.library import Constant, Gain, Integrator, Sum
-from cosim.scenarios import TomlScenarios
-from cosim.schema import Field
-from cosim.study import Study
+from cosim.runs.scenarios import TomlScenarios
+from cosim.runs.schema import Field
+from cosim.runs.study import Study
 
 
 def build(k=2.0):
@@ -132,7 +132,7 @@ def test_old_style_attributes_make_the_same_study():
 def test_an_old_report_gets_the_scenario_name(tmp_path):
     path = tmp_path / "old.py"
     path.write_text(
-        "from cosim.diagram_file import load_diagram_file\n"
+        "from cosim.runs.diagram_file import load_diagram_file\n"
         f"_base = load_diagram_file({str(ROOT / 'diagrams' / 'first_order.py')!r})\n"
         "build, SIMULATION = _base.build, _base.SIMULATION\n"
         "list_scenarios = lambda: ['a']\nload_scenario = lambda name: {'k': 3.0}\n"
@@ -154,7 +154,7 @@ def test_the_diagram_files_offer_a_study():
 def test_a_study_that_is_not_a_study_or_has_no_build_is_refused(tmp_path):
     path = tmp_path / "bad.py"
     path.write_text("STUDY = {'build': None}\n")
-    with pytest.raises(CosimError, match="STUDY of '.*bad.py' is a dict, not a cosim.study.Study"):
+    with pytest.raises(CosimError, match="STUDY of '.*bad.py' is a dict, not a cosim.runs.study.Study"):
         load_diagram_file(path)
     path.write_text("x = 1\n")
     with pytest.raises(CosimError, match="defines no build"):
@@ -229,7 +229,7 @@ def test_a_resumed_run_reports_the_description_its_run_read(new_style, tmp_path)
     import signal
 
     from cosim.errors import Interrupted
-    from cosim.runner import resume_run
+    from cosim.runs.runner import resume_run
 
     out = tmp_path / "out"
     sent = []
@@ -258,9 +258,9 @@ def test_a_study_of_the_wrong_parts_is_refused_when_made():
 
 
 def test_a_sweeps_fork_server_imports_the_studys_worker_preload_after_the_diagram_files_modules():
-    from cosim.diagram_file import load_study
-    from cosim.sweep import worker_modules
+    from cosim.runs.diagram_file import load_study
+    from cosim.runs.sweep import worker_modules
 
     modules = worker_modules(load_study(ROOT / "diagrams" / "path_following.py"))
-    assert modules[-2:] == ("cosim.worker_preload", "components.sweep_worker")
-    assert {"cosim.runner", "components.snake_model", "numpy"} <= set(modules)
+    assert modules[-2:] == ("cosim.runs.worker_preload", "components.sweep_worker")
+    assert {"cosim.runs.runner", "components.snake_model", "numpy"} <= set(modules)

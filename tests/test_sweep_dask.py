@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError, Interrupted
-from cosim.result import Result
-from cosim.runner import run_file
+from cosim.master.result import Result
+from cosim.runs.runner import run_file
 from cosim.cli import main
 from processes import SLOW_LOOP, start_cosim, wait_for
 
 distributed = pytest.importorskip("distributed")
 
-from cosim.dask_executor import DaskExecutor, start_local_cluster  # noqa: E402
-from cosim.sweep import sweep_file  # noqa: E402
+from cosim.runs.dask_executor import DaskExecutor, start_local_cluster  # noqa: E402
+from cosim.runs.sweep import sweep_file  # noqa: E402
 
 STUDY_FILE = Path(__file__).resolve().parent / "data" / "gain_study.py"
 TIMING = ("setup_s", "wall_time_s", "real_time_factor")

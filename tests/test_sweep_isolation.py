@@ -13,9 +13,9 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import CosimError
-from cosim.executors import GRACE
-from cosim.result import Result
-from cosim.sweep import ProcessExecutor, SerialExecutor, sweep_file
+from cosim.master.result import Result
+from cosim.runs.executors import GRACE, ProcessExecutor, SerialExecutor
+from cosim.runs.sweep import sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
 
@@ -274,8 +274,8 @@ def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
 
 def test_a_stop_request_ends_the_running_items_as_a_signal_would_and_starts_no_more(tmp_path):
     """What an interrupted Dask sweep asks of the process executor on each worker."""
-    from cosim.diagram_file import load_study
-    from cosim.sweep import _RunScenario, plan
+    from cosim.runs.diagram_file import load_study
+    from cosim.runs.sweep import _RunScenario, plan
 
     study = load_study(SLOW_LOOP)
     runs = {run.name: run for run in plan(study, ["long", "ok-fast"])}
@@ -295,7 +295,7 @@ def test_a_stop_request_ends_the_running_items_as_a_signal_would_and_starts_no_m
 def test_a_worker_forked_by_the_server_runs_in_the_sweeps_current_folder_and_environment(tmp_path, monkeypatch):
     """The fork server keeps the folder and environment it started with; each worker takes the
     sweep's of the moment, as a spawned one does."""
-    executor = ProcessExecutor(2, start_method="forkserver", preload=("cosim.result",))
+    executor = ProcessExecutor(2, start_method="forkserver", preload=("cosim.master.result",))
     first = dict(executor.map_unordered(where_am_i, ["a"]))["a"]  # the server runs from here on
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("COSIM_TEST_MARK", "set after the server started")

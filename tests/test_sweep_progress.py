@@ -8,7 +8,7 @@ import re
 from pathlib import Path
 
 from cosim.cli import main
-from cosim.progress import SweepProgress
+from cosim.runs.progress import SweepProgress
 
 STUDY_FILE = Path(__file__).resolve().parent / "data" / "gain_study.py"
 

@@ -4,7 +4,7 @@ work, SPEC 2.3 damping figures, and conservation of energy and momentum without 
 import numpy as np
 import pytest
 
-from cosim.integrators import RK4
+from cosim.core.integrators import RK4
 from components.usm import dynamics as Dyn
 from components.usm import kinematics as K
 from components.usm.damping import link_damping_kernel

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.runner import run_file
+from cosim.runs.runner import run_file
 from components.path_following import metrics
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.runner import run_file
+from cosim.runs.runner import run_file
 from components.path_following import metrics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,7 +74,7 @@ def test_with_doubled_inertia_front_straight_removes_most_of_the_horizontal_osci
 
 
 def test_every_8_1_scenario_has_a_row_in_the_first_table():
-    from cosim.diagram_file import load_diagram_file
+    from cosim.runs.diagram_file import load_diagram_file
 
     names = {n for n in load_diagram_file(DIAGRAM).list_scenarios() if n.startswith(OUR_SCENARIOS)}
     assert len(names) == 10

@@ -33,7 +33,7 @@ class Count(event.Listener):
         pass
 event.register("numba:compile", Count())
 from cosim import Simulation
-from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters
+from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters
 module = load_diagram_file("diagrams/path_following.py")
 for scenario in sys.argv[1:]:
     params = scenario_parameters(module, scenario)
@@ -77,7 +77,7 @@ def counted(self, sig):  # a kernel's first call for its argument types: compile
         loaded.append(self.py_func.__qualname__)
     return compile_signature(self, sig)
 Dispatcher.compile = counted
-from cosim.runner import run_file
+from cosim.runs.runner import run_file
 for scenario in sys.argv[2:]:
     run_file("diagrams/path_following.py", scenario=scenario, t_end=0.02, out=sys.argv[1] + "/" + scenario,
              sweep_report=True)

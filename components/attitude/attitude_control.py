@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.errors import BlockError
 from cosim.portable import matvec, matvec_transposed, quadratic_form
 from components.attitude.error_geometry import (

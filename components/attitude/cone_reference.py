@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.block import Block
+from cosim.core.block import Block
 from cosim.portable import cos, sin
 
 

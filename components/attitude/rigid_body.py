@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.continuous import ContinuousBlock
+from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from cosim.portable import inverse, matvec, norm
 from components.attitude.inertia import inertia_matrix

@@ -8,7 +8,7 @@
   scenario's name and description; ``compare``, the comparison figures of a sweep, group by group.
 
 The figures themselves are ``components.reporting``'s; the generic study contract and the TOML
-scenario machinery are ``cosim.study`` and ``cosim.scenarios``.
+scenario machinery are ``cosim.runs.study`` and ``cosim.runs.scenarios``.
 """
 
 from components.path_following.initial_state import heading_quaternion

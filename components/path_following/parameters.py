@@ -1,12 +1,12 @@
 """The build parameters of the path-following diagram: their ranges and choices, from which the
 schema of its TOML scenarios and ``--set`` values is derived (``parameter_schema(build)``: one
-``cosim.schema.Field`` per keyword argument of ``build``, so the two cannot drift apart)."""
+``cosim.runs.schema.Field`` per keyword argument of ``build``, so the two cannot drift apart)."""
 
 from __future__ import annotations
 
 from typing import Callable
 
-from cosim.schema import Field, signature_schema
+from cosim.runs.schema import Field, signature_schema
 from components.direction_control import SHAPES
 from components.paths import path_problems
 from components.thruster_allocation import FRAME_CHANGES, THRUSTER_SETS

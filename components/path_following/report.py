@@ -1,5 +1,5 @@
 """The figures of a path-following run and of a sweep (``components.reporting``), as the study's
-``report`` and ``compare`` (``cosim.study``)."""
+``report`` and ``compare`` (``cosim.runs.study``)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from components.usm.params import UsmParams, load_params
 class Report:
     """``report(result, out_dir, params, scenario)``: thesis-style figures and the 3D animation into
     ``out_dir``, titled with the scenario's name and description (``scenario``, a
-    ``cosim.scenarios.Scenario`` or None); ``params`` are completed with ``build``'s defaults;
+    ``cosim.runs.scenarios.Scenario`` or None); ``params`` are completed with ``build``'s defaults;
     ``model(params)`` gives the robot whose link lengths the animation draws (default: the run's
     model variant); a ``path`` other than the x-axis adds ``path_3d.png`` and is drawn in the
     animation. ``animation=False`` leaves the animation out (0.8 s of CPU a run: the study's

@@ -2,7 +2,7 @@
 
 ``write_figures(result, out_dir, params)`` (``figures``), ``write_animation(result, out_dir, params,
 usm_params=None)`` (``animation``) and ``write_comparison(results, out_dir, summaries)``
-(``comparison``, its runs grouped by ``grouping.group_runs``) read a ``cosim.result.Result`` of
+(``comparison``, its runs grouped by ``grouping.group_runs``) read a ``cosim.master.result.Result`` of
 the path-following diagram with these signals, any of which may be missing (what needs it is then
 left out):
 

@@ -1,4 +1,4 @@
-"""The plant's RK4 step in one compiled call: the framework's ``cosim.integrators.RK4``, bit for bit.
+"""The plant's RK4 step in one compiled call: the framework's ``cosim.core.integrators.RK4``, bit for bit.
 
 Same stages and order of floating-point operations as ``RK4.step``, with the quaternion
 renormalised after every substep as ``SnakeModel.project_state`` does. Saves the Python overhead

@@ -68,7 +68,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from cosim.block import PORT_TYPES, Block, Signals
+from cosim.core.block import PORT_TYPES, Block, Signals
 from cosim.errors import StopSimulation
 from cosim.fmi.adapter import WARNING, Adapter, open_adapter
 from cosim.fmi.archive import extract_fmu

@@ -78,7 +78,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.block import Block, Signals
+from cosim.core.block import Block, Signals
 from cosim.errors import StopSimulation
 from cosim.fmi.archive import register_folder, remove_all_folders, remove_folder, remove_folders_of
 from cosim.fmi.block import FmuBlock

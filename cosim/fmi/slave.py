@@ -38,7 +38,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
 from pythonfmu.fmi2slave import Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from cosim.block import Block, snapshot
+from cosim.core.block import Block, snapshot
 
 BLOCK_SPEC_FILE = "block_spec.txt"
 """Name of the file in the FMU's resources that names the block and its constructor arguments."""

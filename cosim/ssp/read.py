@@ -47,13 +47,13 @@ from typing import Any, Mapping
 from urllib.parse import unquote, urlparse
 from xml.etree import ElementTree
 
-from cosim.diagram import Diagram
+from cosim.core.diagram import Diagram
 from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError
 from cosim.fmi import FmuBlock, FmuError
 from cosim.fmi.variables import port_name
-from cosim.graph import evaluation_order, port_graph
+from cosim.core.graph import evaluation_order, port_graph
 from cosim.library import Affine, Identity
-from cosim.subsystem import Subsystem
+from cosim.master.subsystem import Subsystem
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
@@ -160,11 +160,11 @@ def _osp_defaults(root: ElementTree.Element) -> dict[str, Any]:
 
 
 def as_diagram_file(path: str | Path) -> ModuleType:
-    """A system file in the shape of a diagram file (``cosim.diagram_file``): its ``STUDY`` (a
-    ``cosim.study.Study``) builds it with "component.parameter" overrides and holds its run defaults;
+    """A system file in the shape of a diagram file (``cosim.runs.diagram_file``): its ``STUDY`` (a
+    ``cosim.runs.study.Study``) builds it with "component.parameter" overrides and holds its run defaults;
     so ``cosim run``, ``cosim graph`` and ``cosim sweep`` take system files as they take diagram
     files. ``build`` and ``SIMULATION`` are the study's, for code that reads them off the module."""
-    from cosim.study import LEGACY_PLANT, Study
+    from cosim.runs.study import LEGACY_PLANT, Study
 
     path = Path(path).resolve()
     module = ModuleType(f"cosim_system_{_identifier(path.stem)}")

@@ -78,9 +78,9 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from cosim.block import Block
-from cosim.clock import whole_steps
-from cosim.diagram import Diagram, split_element, split_port
+from cosim.core.block import Block
+from cosim.core.clock import whole_steps
+from cosim.core.diagram import Diagram, split_element, split_port
 from cosim.errors import CosimError, ProblemsError
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -115,7 +115,7 @@ def export_ssp(
     applies them) as the SSP archive ``out`` (``.ssp``); with ``osp`` also the folder ``out``
     without its suffix, holding ``OspSystemStructure.xml`` and the FMUs. Returns the archive's path.
     Raises ``SspExportError`` listing every block that cannot be exported faithfully."""
-    from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
+    from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
 
     out = Path(out)
     if out.suffix != ".ssp":
@@ -268,7 +268,7 @@ class _Component:
 
 def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
     from cosim.fmi import FmuBlock
-    from cosim.subsystem import Subsystem
+    from cosim.master.subsystem import Subsystem
 
     name = block.name
     reasons: list[str] = []

@@ -11,9 +11,9 @@ from pathlib import Path
 
 from cosim import Diagram
 from cosim.library import Constant, Gain, Integrator, Step, Sum
-from cosim.scenarios import TomlScenarios
-from cosim.schema import Field
-from cosim.study import Study
+from cosim.runs.scenarios import TomlScenarios
+from cosim.runs.schema import Field
+from cosim.runs.study import Study
 
 
 def build(k: float = 2.0, ref: float = 1.0, x0: float = 0.0, shape: str = "constant", stages: int = 1) -> Diagram:

@@ -129,8 +129,8 @@ def kernel_settings(*, libm: bool = False) -> list[KernelSetting]:
 
 def run_cases(cases: Sequence[Case], out_dir: Path) -> None:
     """Run every case in this process and save its result to ``out_dir/<index>.npz`` (the child's job)."""
-    from cosim.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
-    from cosim.simulation import Simulation
+    from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
+    from cosim.master.simulation import Simulation
 
     modules: dict[str, Any] = {}
     for index, case in enumerate(cases):
@@ -155,7 +155,7 @@ def _run_child(setting: KernelSetting, cases: Sequence[Case], out_dir: Path, tim
     spec = out_dir / "cases.json"
     spec.write_text(json.dumps([case.__dict__ for case in cases]))
     env = {**os.environ, **setting.env}
-    command = [sys.executable, "-m", "cosim.determinism", str(spec), str(out_dir)]
+    command = [sys.executable, "-m", "cosim.runs.determinism", str(spec), str(out_dir)]
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout)
     if done.returncode != 0:
         raise CosimError(f"the run under {setting.label} failed (exit {done.returncode}):\n{done.stderr[-3000:]}")
@@ -167,7 +167,7 @@ def check(
     """Run ``cases`` in one child process per kernel setting (``kernel_settings()`` by default, the
     first being the reference) and return every case whose result differs in any bit from the
     reference's, naming the first signal, sample and time that differ."""
-    from cosim.result import Result
+    from cosim.master.result import Result
     from cosim.testing import first_difference
 
     cases, settings = list(cases), list(settings or kernel_settings())
@@ -190,7 +190,7 @@ def check(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """The child process: ``python -m cosim.determinism CASES.json OUT_DIR``."""
+    """The child process: ``python -m cosim.runs.determinism CASES.json OUT_DIR``."""
     spec, out_dir = (argv if argv is not None else sys.argv[1:])[:2]
     run_cases([Case(**case) for case in json.loads(Path(spec).read_text())], Path(out_dir))
 

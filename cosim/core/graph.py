@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from cosim.diagram import split_element
+from cosim.core.diagram import split_element
 from cosim.errors import AlgebraicLoopError
 
 

@@ -4,7 +4,7 @@ From the runs of one space-filling sample (``cosim sweep --samples N --range ...
 scenario, no grid) that completed with a finite value of the metric: the RBD-FAST first-order indices
 ``S1`` (Tarantola et al. 2006, bias-corrected by Tissot and Prieur 2012), the share of the metric's
 variance each parameter explains alone, which SALib estimates from any sample and so from the
-Latin-hypercube and Sobol points of ``cosim.parameter_study``; with their 95 % bootstrap
+Latin-hypercube and Sobol points of ``cosim.runs.parameter_study``; with their 95 % bootstrap
 half-widths ``S1_conf``, seeded so the same runs give the same numbers. Written to
 ``out/sensitivity.csv`` and ``out/sensitivity.md`` (one row per parameter). Indices from few runs
 are rough: the half-widths say how rough. (The moment-independent delta of SALib needs a few
@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 from cosim.errors import CosimError, cut
 from cosim.files import write_text
-from cosim.parameter_study import Run
+from cosim.runs.parameter_study import Run
 
 SEED = 0
 """Seed of the bootstrap resampling (the indices are deterministic)."""

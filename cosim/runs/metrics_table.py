@@ -8,7 +8,7 @@ earlier sweeps, so rerunning a subset never shrinks the table -- and the columns
 * ``status``: completed, failed or interrupted;
 * ``base_scenario`` (only when some row is a parameter-study run with a base scenario) and one
   column per parameter of the parameter studies (``study_parameters`` of summary.json,
-  ``cosim.parameter_study``), empty where a run did not set it; lists as JSON text;
+  ``cosim.runs.parameter_study``), empty where a run did not set it; lists as JSON text;
 * one column per summary entry that is a number in some row (``t_end``, ``wall_time_s``, the
   study's metrics, ...), in first-seen order, completed runs first;
 * ``error``: why a run did not complete.
@@ -31,7 +31,7 @@ PARQUET = "metrics.parquet"
 def collect_summaries(out: Path) -> dict[str, dict[str, Any]]:
     """The summary of every run folder in ``out`` (those with a summary.json that has a status),
     by name, sorted."""
-    from cosim.runner import read_summary
+    from cosim.runs.runner import read_summary
 
     found = {}
     for folder in sorted(p for p in Path(out).iterdir() if p.is_dir() and not p.name.startswith(".")):

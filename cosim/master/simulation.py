@@ -1,9 +1,9 @@
 """A run: a diagram on the time grid ``t0 + k * step``, with recording, checks, checkpoints and stop
-requests. How the blocks are stepped between two points is the algorithm's (``cosim.algorithms``).
+requests. How the blocks are stepped between two points is the algorithm's (``cosim.master.algorithms``).
 
 The blocks are the diagram's own objects and hold their state, so one diagram object has at most
 one live ``Simulation`` (or ``Subsystem``): a second one is refused with a ``CosimError`` naming the
-diagram until the first is terminated (``terminate()``) or garbage (see ``cosim.algorithms.Master``).
+diagram until the first is terminated (``terminate()``) or garbage (see ``cosim.master.algorithms.Master``).
 """
 
 from __future__ import annotations
@@ -13,19 +13,19 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from cosim.algorithms import create_master
-from cosim.block import snapshot
-from cosim.clock import whole_steps
-from cosim.diagram import Diagram
+from cosim.master.algorithms import create_master
+from cosim.core.block import snapshot
+from cosim.core.clock import whole_steps
+from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation, cut
-from cosim.loops import LoopSolver
-from cosim.result import Recorder, Result
+from cosim.master.loops import LoopSolver
+from cosim.master.result import Recorder, Result
 
 
 class Simulation:
     """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
 
-    ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.algorithms``). ``record`` is None (every
+    ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``). ``record`` is None (every
     output) or a list of "block.port" names or glob patterns ("plant.*"); ``record_interval`` [s],
     a whole multiple of ``step``, thins the recording (default: every step). ``loop_solver`` (a
     ``LoopSolver``) enables solving algebraic loops.

@@ -5,7 +5,7 @@
 after. Dask is an optional extra: ``pip install 'usm-cosim[dask]'``.
 
 Where the results go: **back to the client**, so no disk is shared. Each run executes on a worker in
-a temporary folder, in its own spawned process there (``cosim.executors.ProcessExecutor``: a segfault,
+a temporary folder, in its own spawned process there (``cosim.runs.executors.ProcessExecutor``: a segfault,
 an exit or ``timeout`` fails that run with its reason, while the worker and the other runs go on);
 then the worker returns every file of the run's folder as bytes and removes the folder, and the
 client writes them into ``out/NAME`` atomically (``cosim.files``), ``summary.json`` last, with the
@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 from cosim.errors import CosimError, brief, cut
-from cosim.executors import GRACE, ProcessExecutor
+from cosim.runs.executors import GRACE, ProcessExecutor
 from cosim.files import TEMP_MARK, json_default, write_bytes
 
 SUMMARY = "summary.json"
@@ -71,7 +71,7 @@ def start_local_cluster(workers: int):
 
 class DaskExecutor:
     """See the module docstring. ``timeout`` [s] and ``grace`` [s] act on each run as in
-    ``ProcessExecutor``. ``map_unordered(task, names)`` takes a sweep's task (``cosim.sweep``:
+    ``ProcessExecutor``. ``map_unordered(task, names)`` takes a sweep's task (``cosim.runs.sweep``:
     ``task.out``, ``task.in_folder``, ``task.inputs``)."""
 
     def __init__(self, address: str | None = None, jobs: int = 1, timeout: float | None = None, grace: float = GRACE):
@@ -183,7 +183,7 @@ def _poll(event) -> Callable[[], bool]:
 def receive(folder: Path, bundle: dict[str, Any]) -> Any:
     """Write a run's files returned by a worker into ``folder`` (see the module docstring); its value,
     paths pointed at ``folder``."""
-    from cosim.runner import _relocated, remove_previous_outputs
+    from cosim.runs.runner import _relocated, remove_previous_outputs
 
     if bundle is None:  # never started
         return None

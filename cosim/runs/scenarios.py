@@ -5,7 +5,7 @@ A ``Scenarios`` object has ``names()`` (sorted, or None when it cannot list them
 
 * ``TomlScenarios(folder, schema, default=None)``: one TOML file per scenario, ``folder/NAME.toml``,
   with a one-line ``description`` (naming the figure it reproduces, say) and any parameters of
-  ``schema`` (``cosim.schema.Field`` by name), every problem of a file reported at once with file
+  ``schema`` (``cosim.runs.schema.Field`` by name), every problem of a file reported at once with file
   and key. A name must be one of ``names()``, so ``--scenario ../../x`` reaches no other file.
 * ``FunctionScenarios(load, names=None)``: the old diagram-file functions ``load_scenario(name) ->
   dict`` and ``list_scenarios()``.
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.errors import CosimError, brief, one_line
-from cosim.schema import Field, SchemaError, load_toml, validate
+from cosim.runs.schema import Field, SchemaError, load_toml, validate
 
 DESCRIPTION = Field(str, "one line saying what the scenario reproduces")
 

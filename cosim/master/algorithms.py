@@ -12,11 +12,11 @@ handled at every communication point.
 What each block sees
 --------------------
 *Outputs.* At every t_k the master computes the outputs of the due blocks in the order fixed by the
-port graph (``cosim.graph``): ``compute_outputs(t_k, u)`` always gets ``u = u(t_k)``, the outputs of
+port graph (``cosim.core.graph``): ``compute_outputs(t_k, u)`` always gets ``u = u(t_k)``, the outputs of
 its sources at t_k (for a sampled source, its held sample). Direct feedthrough is resolved by the
 order; a block whose outputs become computable at different points (a stateful output feeding back
 into its own feedthrough path) is evaluated more than once, each call taking only the outputs it
-can. An algebraic loop is solved by ``cosim.loops.LoopSolver`` when one is given, else it is an
+can. An algebraic loop is solved by ``cosim.master.loops.LoopSolver`` when one is given, else it is an
 error naming its ports.
 
 *Steps*, from t_k to t_{k+1}; the inputs are held constant over the step (zero-order hold):
@@ -31,7 +31,7 @@ error naming its ports.
   the inputs at their sampling time.
 * Blocks without outputs are stepped last (with the newest inputs, in Gauss-Seidel).
 
-Blocks without state (``Block.has_state`` false, see ``cosim.block.has_state``) are not stepped at
+Blocks without state (``Block.has_state`` false, see ``cosim.core.block.has_state``) are not stepped at
 all.
 
 Order
@@ -59,13 +59,13 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from cosim.block import has_state, snapshot
-from cosim.diagram import Diagram, split_element
+from cosim.core.block import has_state, snapshot
+from cosim.core.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation
-from cosim.finite import FiniteCheck
-from cosim.graph import Evaluation, Loop, evaluation_order, port_graph
-from cosim.loops import LoopSolver
-from cosim.schedule import (
+from cosim.master.finite import FiniteCheck
+from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph
+from cosim.master.loops import LoopSolver
+from cosim.master.schedule import (
     DueTable,
     LoopCall,
     OutputCall,
@@ -278,7 +278,7 @@ class Master:
     def all_finite(self, k: int | None = None) -> bool:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None
-        (``cosim.finite.FiniteCheck``)."""
+        (``cosim.master.finite.FiniteCheck``)."""
         return self.finite_check_due.due(k or 0)()
 
     def first_nonfinite(self) -> str | None:

@@ -16,7 +16,7 @@ runs complete; a value for a run whose worker died is a dict ``{"status": "faile
   matplotlib); each worker still starts clean (the server runs no task), in the sweep's current
   folder and environment; it watches the sweep's pid (its parent is the server, which outlives
   the sweep while it has workers).
-* ``cosim.dask_executor.DaskExecutor`` runs them on a Dask cluster, each in its own process there.
+* ``cosim.runs.dask_executor.DaskExecutor`` runs them on a Dask cluster, each in its own process there.
 
 Each run is deterministic, so the results do not depend on the executor or on the number of jobs.
 """

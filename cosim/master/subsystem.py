@@ -7,12 +7,12 @@ from typing import Any, Mapping
 import networkx as nx
 import numpy as np
 
-from cosim.algorithms import create_master
-from cosim.block import Block, Signals, check_name
-from cosim.clock import whole_steps
-from cosim.diagram import Diagram
+from cosim.master.algorithms import create_master
+from cosim.core.block import Block, Signals, check_name
+from cosim.core.clock import whole_steps
+from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, DiagramError
-from cosim.loops import LoopSolver
+from cosim.master.loops import LoopSolver
 
 
 class Subsystem(Block):

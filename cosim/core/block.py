@@ -125,7 +125,7 @@ class Block:
     """Whether the block has a state that ``do_step`` advances: the master steps exactly the blocks
     with state. A class declares it (``has_state = True`` or ``False``); None, the default for
     blocks written before it was declared, infers it: True when the block declares state
-    (``declare_state``) or its class overrides ``do_step``. Ask ``cosim.block.has_state(block)``,
+    (``declare_state``) or its class overrides ``do_step``. Ask ``cosim.core.block.has_state(block)``,
     which resolves the default."""
 
     def __init__(self, name: str, *, period: float | None = None):

@@ -60,7 +60,7 @@ class ProgressBar:
 
 
 class SweepProgress:
-    """The progress of a sweep, called as ``progress(name, value, done, total)`` (``cosim.sweep``):
+    """The progress of a sweep, called as ``progress(name, value, done, total)`` (``cosim.runs.sweep``):
     on a terminal one bar for the whole sweep (runs done of total, failed, ETA), redrawn in place;
     elsewhere (a log file, CI) one line per finished run: ``[done/total] NAME status (simulation T
     s)`` (setup and stepping, not the figures), its error if it did not complete, and the ETA. The

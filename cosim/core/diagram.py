@@ -24,7 +24,7 @@ from __future__ import annotations
 import re
 from typing import Iterable
 
-from cosim.block import IMPLICIT_CONVERSIONS, Block, Port, check_name
+from cosim.core.block import IMPLICIT_CONVERSIONS, Block, Port, check_name
 from cosim.errors import BlockError, DiagramError
 
 

@@ -1,21 +1,21 @@
 """Run a set of runs of one diagram file -- scenarios, a parameter study, or both -- and compare them.
 
 The runs are the matching scenarios (``patterns``, ``cosim sweep --scenarios``), each combined with
-every point of a parameter study (``grid``, ``samples`` in ``ranges``: ``cosim.parameter_study``),
+every point of a parameter study (``grid``, ``samples`` in ``ranges``: ``cosim.runs.parameter_study``),
 or the points alone on one base scenario (``scenario``) or on ``build``'s defaults. Each run is
-``cosim run`` (``cosim.runner.run_file``) into ``out/NAME/``, NAME the scenario's or the point's
+``cosim run`` (``cosim.runs.runner.run_file``) into ``out/NAME/``, NAME the scenario's or the point's
 (``k_e=0.02__shape=linear``); the point's parameters go into its summary.json
 (``study_parameters``). Its figures are the study's ``sweep_report`` when it has one (the
 path-following study's leaves out the 3D animation), its ``report`` with ``full_report=True``.
-After the runs: the metrics table of every run folder in ``out`` (``cosim.metrics_table``:
+After the runs: the metrics table of every run folder in ``out`` (``cosim.runs.metrics_table``:
 ``metrics.csv``, ``metrics.md``, ``metrics.parquet`` with pyarrow), optionally the sensitivity
-indices of one metric over a sample (``cosim.sensitivity``), and the study's ``compare(results,
+indices of one metric over a sample (``cosim.runs.sensitivity``), and the study's ``compare(results,
 out, summaries)`` overlay figures of the completed runs.
 
-Where the runs execute is the executor's business (``cosim.executors``): each in its own process
+Where the runs execute is the executor's business (``cosim.runs.executors``): each in its own process
 here by default (``ProcessExecutor``: a crash, an exit or ``timeout`` fails that run only, named
 with its signal or exit code in ``out/NAME/summary.json``, the metrics and the error), or on a Dask
-cluster (``cosim.dask_executor``, which brings each run's files back into ``out/NAME``). The task
+cluster (``cosim.runs.dask_executor``, which brings each run's files back into ``out/NAME``). The task
 an executor runs (``_RunScenario``) writes ``out/NAME`` and returns the run's summary, so the
 sweep reads every result from ``out``, wherever the runs executed.
 
@@ -26,11 +26,11 @@ partial results, status "interrupted"), writes the metrics of what finished and 
 
 ``resume=True`` (``cosim sweep --resume``) skips every run whose folder holds a completed run of the
 same configuration (the diagram file's SHA-256, the scenario, its parameters, end time, options,
-loop solver and swapped FMUs: ``cosim.runner.run_config``) and continues interrupted or killed ones
+loop solver and swapped FMUs: ``cosim.runs.runner.run_config``) and continues interrupted or killed ones
 from their checkpoints (``checkpoint_every``); the others run again.
 
 ``progress(name, value, done, total)`` is called once with ``name=None`` and ``done=0`` when the
-runs start, then after each run (``value``: its summary or failure dict; ``cosim.progress``).
+runs start, then after each run (``value``: its summary or failure dict; ``cosim.runs.progress``).
 """
 
 from __future__ import annotations
@@ -45,17 +45,17 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from cosim import executors
-from cosim.diagram_file import load_study
+from cosim.runs import executors
+from cosim.runs.diagram_file import load_study
 from cosim.errors import CosimError, Interrupted, brief, cut, signal_name
-from cosim.executors import ProcessExecutor, SerialExecutor
+from cosim.runs.executors import ProcessExecutor
 from cosim.files import temporary_folder, write_json
-from cosim.metrics_table import collect_summaries, write_metrics
-from cosim.parameter_study import Run, plan_runs, study_points
-from cosim.result import Result
-from cosim.study import Study, as_study
+from cosim.runs.metrics_table import collect_summaries, write_metrics
+from cosim.runs.parameter_study import Run, plan_runs, study_points
+from cosim.master.result import Result
+from cosim.runs.study import Study, as_study
 
-__all__ = ["ProcessExecutor", "SerialExecutor", "plan", "select_scenarios", "sweep_file"]  # executors: as before
+__all__ = ["plan", "select_scenarios", "sweep_file", "worker_modules"]
 
 
 def select_scenarios(study, patterns: Iterable[str]) -> list[str]:
@@ -102,14 +102,14 @@ class _RunScenario:
         return task
 
     def inputs(self, name: str) -> dict[str, bytes]:
-        from cosim.runner import CHECKPOINT_FILE, SUMMARY_FILE
+        from cosim.runs.runner import CHECKPOINT_FILE, SUMMARY_FILE
 
         if name not in self.resuming:
             return {}
         return {file: (self.out / name / file).read_bytes() for file in (CHECKPOINT_FILE, SUMMARY_FILE)}
 
     def __call__(self, name: str) -> dict[str, Any]:
-        from cosim.runner import resume_run, run_file
+        from cosim.runs.runner import resume_run, run_file
 
         run = self.runs[name]
         options = {
@@ -235,9 +235,9 @@ def sweep_file(
     run in ``out``, and a ``CosimError`` names each failed run of this sweep with its error (an
     interrupted sweep raises ``Interrupted``). ``study`` is the file's, when already loaded;
     ``sensitivity`` names the metric whose sensitivity indices to the sampled parameters are
-    written (``cosim.sensitivity``); ``full_report`` draws every run's ``report`` instead of the
+    written (``cosim.runs.sensitivity``); ``full_report`` draws every run's ``report`` instead of the
     study's ``sweep_report``."""
-    from cosim.runner import CHECKPOINT_FILE, check_out, comparable, read_summary, run_config, seconds
+    from cosim.runs.runner import CHECKPOINT_FILE, check_out, comparable, read_summary, run_config, seconds
 
     if t_end is not None:
         t_end = seconds("--t-end", t_end)
@@ -258,7 +258,7 @@ def sweep_file(
         method=method,
     )
     if sensitivity is not None:
-        from cosim.sensitivity import check_request
+        from cosim.runs.sensitivity import check_request
 
         check_request(sensitivity, runs, ranges, grid)
     names = [run.name for run in runs]
@@ -344,7 +344,7 @@ def sweep_file(
         results = {name: Result.load(out / name / "result.npz") for name in completed}
         _compare(study.compare, results, out, completed)
     if sensitivity is not None and signals.signum is None:
-        from cosim.sensitivity import write_sensitivity
+        from cosim.runs.sensitivity import write_sensitivity
 
         write_sensitivity(sensitivity, runs, everything, out)
     finished = {name: everything[name] for name in names if name in completed}
@@ -371,14 +371,14 @@ def worker_modules(study: Study) -> tuple[str, ...]:
     """The modules a sweep's worker imports anyway, for the fork server to import once
     (``ProcessExecutor(start_method="forkserver")``): the runner, and those whose names the diagram
     file's module holds (modules, and the modules of its classes and functions), as a diagram file's
-    imports are; then ``cosim.worker_preload`` and the study's ``worker_preload``."""
-    names = {"cosim.runner", __name__}
+    imports are; then ``cosim.runs.worker_preload`` and the study's ``worker_preload``."""
+    names = {"cosim.runs.runner", __name__}
     module = sys.modules.get(getattr(study.build, "__module__", None) or "")
     for value in vars(module).values() if module is not None else ():
         name = value.__name__ if isinstance(value, ModuleType) else getattr(value, "__module__", None)
         if isinstance(name, str) and name in sys.modules and not name.startswith("_") and name != module.__name__:
             names.add(name)
-    return (*sorted(names), "cosim.worker_preload", *study.worker_preload)  # after numba came with the others
+    return (*sorted(names), "cosim.runs.worker_preload", *study.worker_preload)  # after numba came with the others
 
 
 def _compare(compare: Callable, results, out: Path, summaries) -> None:

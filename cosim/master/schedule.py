@@ -5,7 +5,7 @@ answers "which of these entries are due at k". ``OutputCall`` is one compiled ou
 a block (call ``compute_outputs``, route each output to the inputs it feeds and to the latest
 values); ``LoopCall`` iterates the output calls of an algebraic loop to a fixed point. In which
 order these run per step, and when blocks are stepped, is the algorithm's job
-(``cosim.algorithms``).
+(``cosim.master.algorithms``).
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cosim.block import Block, Port
-from cosim.clock import whole_steps
-from cosim.diagram import Diagram
+from cosim.core.block import Block, Port
+from cosim.core.clock import whole_steps
+from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, DiagramError, SimulationError, one_line
-from cosim.loops import LoopSolver
+from cosim.master.loops import LoopSolver
 
 
 def steps_per_sample(diagram: Diagram, step: float | None) -> dict[str, int]:
@@ -145,7 +145,7 @@ def plain_router(routes: list[tuple[str, dict, str]]) -> Callable[[dict], None]:
 
 
 class OutputCall:
-    """One compiled output evaluation (a ``cosim.graph.Evaluation``): call the block, route the
+    """One compiled output evaluation (a ``cosim.core.graph.Evaluation``): call the block, route the
     outputs it takes to their inputs and to the latest values. ``targets_by_output`` pairs each
     output with its targets ``(dict, key, dtype)``; dtype is None where the value passes as it is,
     else the type an implicit conversion makes of it (``route_plain`` and ``converting_routes``
@@ -224,7 +224,7 @@ class OutputCall:
 
 
 class LoopCall:
-    """One compiled algebraic loop (a ``cosim.graph.Loop``): fixed-point iteration over the due
+    """One compiled algebraic loop (a ``cosim.core.graph.Loop``): fixed-point iteration over the due
     output calls of its blocks."""
 
     __slots__ = ("members", "cycle", "solver", "values")

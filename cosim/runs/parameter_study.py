@@ -31,10 +31,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
-from cosim.diagram_file import parse_value
+from cosim.runs.diagram_file import parse_value
 from cosim.errors import CosimError, brief, cut
-from cosim.schema import Field, SchemaError, validate
-from cosim.study import Study
+from cosim.runs.schema import Field, SchemaError, validate
+from cosim.runs.study import Study
 
 SAMPLE_DIGITS = 6
 NAME_LIMIT = 120

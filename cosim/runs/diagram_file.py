@@ -1,8 +1,8 @@
 """Diagram files: Python files that the CLI runs.
 
-A diagram file defines ``STUDY = cosim.study.Study(build=..., ...)``: the diagram's ``build(**params)
+A diagram file defines ``STUDY = cosim.runs.study.Study(build=..., ...)``: the diagram's ``build(**params)
 -> cosim.Diagram`` (its keyword arguments with defaults are the parameters), the run defaults, the
-scenarios (``cosim.scenarios``), metrics, report, comparison and FMU swaps; see ``cosim.study``.
+scenarios (``cosim.runs.scenarios``), metrics, report, comparison and FMU swaps; see ``cosim.runs.study``.
 A file of the older contract (module attributes ``build``, ``SIMULATION``, ``load_scenario``,
 ``list_scenarios``, ``report``, ``compare``, ``SWAP_PARAMETERS``) is read as the same ``Study``.
 
@@ -22,11 +22,9 @@ from types import ModuleType
 from typing import Any
 
 from cosim.errors import CosimError, brief, one_line
-from cosim.study import SIMULATION_KEYS, Study, as_study
+from cosim.runs.study import Study, as_study
 
 __all__ = [
-    "SIMULATION_KEYS",
-    "Study",
     "build_diagram",
     "build_parameters",
     "load_diagram_file",

@@ -6,7 +6,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
     STUDY = Study(
         build=build,                       # required
         simulation={"step": 0.001, "t_end": 200.0, "record": [...]},   # run defaults, SIMULATION_KEYS
-        scenarios=TomlScenarios(HERE / "scenarios", schema),           # cosim.scenarios: --scenario NAME
+        scenarios=TomlScenarios(HERE / "scenarios", schema),           # cosim.runs.scenarios: --scenario NAME
         metrics=metrics,                   # metrics(result) -> {name: number}, into summary.json
         report=report,                     # report(result, out_dir, params, scenario) -> summary entries
         sweep_report=sweep_report,         # the same, for each run of a sweep (default: report)
@@ -17,14 +17,14 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
     )
 
 ``report`` gets the run's parameters (the scenario's with the ``--set`` overrides) and its
-``cosim.scenarios.Scenario`` (``name`` and ``description``; None without ``--scenario``), so it
+``cosim.runs.scenarios.Scenario`` (``name`` and ``description``; None without ``--scenario``), so it
 needs to read no scenario file; it draws into
 ``out_dir`` and returns entries for summary.json. ``metrics`` and ``report`` run after the run,
 when its figures are drawn. ``sweep_report`` (same signature) is what each run of a sweep draws
 instead, e.g. without the costly parts only a single run needs (``cosim sweep --full-report``
 draws ``report``). ``worker_preload`` names modules that a sweep's fork server imports once,
 after the diagram file's own imports, before it forks each run's worker
-(``cosim.sweep.worker_modules``): a module whose import does what every run would otherwise do
+(``cosim.runs.sweep.worker_modules``): a module whose import does what every run would otherwise do
 first (load its compiled kernels, lay out a first figure), so that each worker starts with it done.
 
 A diagram file defines ``STUDY``, or (the older contract, still read) the module attributes
@@ -42,7 +42,7 @@ from types import ModuleType
 from typing import Any, Callable, Mapping, Sequence
 
 from cosim.errors import KEY_LIST_LIMIT, CosimError, brief, cut, one_line
-from cosim.scenarios import FunctionScenarios, Scenario, Scenarios
+from cosim.runs.scenarios import FunctionScenarios, Scenario, Scenarios
 
 SIMULATION_KEYS = ("step", "t_end", "t0", "method", "record", "record_interval")
 LEGACY_PLANT = "plant"
@@ -79,7 +79,7 @@ class Study:
         ):
             wrong.append("worker_preload (a tuple of module names)")
         if self.scenarios is not None and not isinstance(self.scenarios, Scenarios):
-            wrong.append("scenarios (a cosim.scenarios.Scenarios, e.g. TomlScenarios)")
+            wrong.append("scenarios (a cosim.runs.scenarios.Scenarios, e.g. TomlScenarios)")
         if wrong:
             raise CosimError(f"Study of '{self.source}': {', '.join(wrong)} of the wrong kind")
 
@@ -91,7 +91,7 @@ class Study:
         study = getattr(module, "STUDY", None)
         if study is not None:
             if not isinstance(study, Study):
-                raise CosimError(f"STUDY of '{source}' is a {type(study).__name__}, not a cosim.study.Study")
+                raise CosimError(f"STUDY of '{source}' is a {type(study).__name__}, not a cosim.runs.study.Study")
             return study if study.source != "<study>" else dataclasses.replace(study, source=source)
         build = getattr(module, "build", None)
         if not callable(build):

@@ -12,7 +12,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from cosim.diagram import split_element
+from cosim.core.diagram import split_element
 
 
 def block_columns(diagram) -> dict[str, int]:

@@ -1,5 +1,5 @@
-"""Imported last by the fork server of a sweep (``cosim.sweep.worker_modules``,
-``cosim.executors.ProcessExecutor(start_method="forkserver")``), after the diagram file's modules:
+"""Imported last by the fork server of a sweep (``cosim.runs.sweep.worker_modules``,
+``cosim.runs.executors.ProcessExecutor(start_method="forkserver")``), after the diagram file's modules:
 what a worker would otherwise do at its run's first compiled function. numba's CPU target loads
 its registries (numpy support, scipy's BLAS) then, the first time a ``cache=True`` function is
 loaded from its cache -- about 0.3 s of CPU per worker -- so the server does it once, when numba is

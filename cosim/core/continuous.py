@@ -6,9 +6,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.block import Block, Signals
+from cosim.core.block import Block, Signals
 from cosim.errors import BlockError
-from cosim.integrators import make_integrator
+from cosim.core.integrators import make_integrator
 
 
 class ContinuousBlock(Block):
@@ -17,12 +17,12 @@ class ContinuousBlock(Block):
     Subclasses implement ``initial_state()``, ``derivatives(t, x, u)`` and ``outputs(t, x, u)``, and
     may implement ``project_state(x)`` (applied after every integrator step, e.g. to renormalise a
     quaternion). The integrator is chosen by the parameters ``integrator`` ("rk4" or
-    "scipy:METHOD"), ``substeps`` (rk4), ``rtol`` and ``atol`` (scipy); see ``cosim.integrators``.
+    "scipy:METHOD"), ``substeps`` (rk4), ``rtol`` and ``atol`` (scipy); see ``cosim.core.integrators``.
 
     A block whose model is compiled may also implement ``rk4_step(t, x, h, u, substeps)``: the same
     classical RK4 (same stages, same order of operations, ``project_state`` after each substep) in
     one compiled call. It is used when the chosen integrator is "rk4" and must give the bits of
-    ``cosim.integrators.RK4`` (test it against that); the user's choice of method is unchanged.
+    ``cosim.core.integrators.RK4`` (test it against that); the user's choice of method is unchanged.
     """
 
     def __init__(

@@ -2,7 +2,7 @@
 
 Output folder layout (``out``):
 
-* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``), up to the time
+* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.master.result``), up to the time
   reached; an end time off the recording grid is recorded as a last sample;
 * ``summary.json`` -- ``status``: "running" while the run goes on (a folder left "running" belongs
   to a process that was killed), then "completed", "interrupted" (by SIGINT or SIGTERM: ``signal``)
@@ -14,7 +14,7 @@ Output folder layout (``out``):
   simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
   compares; ``description``, the scenario's one line when it has one; ``files``, every file the
   run wrote into ``out``; plus the study's ``metrics`` and whatever its ``report`` returns
-  (``cosim.study``);
+  (``cosim.runs.study``);
 * figures -- those of the study's ``report(result, out, params, scenario)``, or ``signals.png``
   without one; also for an interrupted or failed run (a second signal skips them);
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
@@ -59,13 +59,13 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable, Mapping
 
-from cosim.clock import whole_steps
-from cosim.diagram_file import load_study
+from cosim.core.clock import whole_steps
+from cosim.runs.diagram_file import load_study
 from cosim.errors import CosimError, Interrupted, SimulationError, brief, cut, signal_name
 from cosim.files import json_default, remove_temporaries, temporary_folder, write_bytes, write_json
-from cosim.result import Result
-from cosim.scenarios import Scenario
-from cosim.study import Study, as_study
+from cosim.master.result import Result
+from cosim.runs.scenarios import Scenario
+from cosim.runs.study import Study, as_study
 
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
@@ -359,7 +359,7 @@ def run_file(
     ``isolate_fmus`` hosts each swapped-in FMU in a child process (``FmuBlock(..., isolate=True)``):
     a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
     or glob patterns) also draws those signals into ``plot.png``. ``study_parameters`` (the point of a
-    parameter study that named the run, ``cosim.parameter_study``) goes into summary.json as is.
+    parameter study that named the run, ``cosim.runs.parameter_study``) goes into summary.json as is.
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
@@ -453,8 +453,8 @@ def _run(
     description: str | None = None,
     study_parameters: Mapping[str, Any] | None = None,
 ):
-    from cosim.loops import LoopSolver
-    from cosim.simulation import Simulation
+    from cosim.master.loops import LoopSolver
+    from cosim.master.simulation import Simulation
 
     out = check_out(out) if out is not None else None
     params, options, t_end = config["params"], dict(config["options"]), config["t_end"]

@@ -1,0 +1,28 @@
+"""Diagram files and what is done with them: everything ``cosim`` does beyond parsing its arguments.
+
+What a diagram file is:
+
+* ``study``          -- ``Study``: what a diagram file offers (build, run defaults, scenarios,
+  metrics, report, comparison, FMU swaps), one object;
+* ``scenarios``, ``schema`` -- named parameter sets (one TOML file each) checked against a schema;
+* ``diagram_file``   -- a diagram file (or a system file, read through ``cosim.ssp``) loaded as a
+  ``Study``; ``--set`` values.
+
+What is done with one:
+
+* ``runner``         -- one run into an output folder: results, figures, summary, checkpoints,
+  signals, block swaps (``cosim run``);
+* ``sweep``          -- a set of runs, compared (``cosim sweep``), with ``parameter_study`` (grids,
+  samples, run names), ``executors`` (in this process, or each run in its own), ``dask_executor``
+  (a Dask cluster), ``worker_preload`` (what a fork server does once), ``metrics_table``,
+  ``sensitivity`` and ``progress`` (the bars);
+* ``export``         -- a diagram file's diagram as an SSP system of FMUs (``cosim export-ssp``);
+* ``determinism``    -- ``cosim check-determinism``: the same bits under every CPU kernel choice?
+  A tool users run on diagram files, hence here and not beside the master.
+
+Belongs here: whatever needs a diagram file, a system file taken as one, or an output folder; so
+whatever needs both system files and studies lives here, and ``cosim.ssp`` converts system files
+<-> ``Diagram`` only. A new executor or parameter-study method is a module or a class here. Not
+here: argument parsing (``cosim.cli``), how a diagram is stepped (``cosim.master``). It may import
+every layer below it; only ``cosim.cli`` imports it (tests/test_layers.py).
+"""
