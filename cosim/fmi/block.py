@@ -124,11 +124,22 @@ class FmuBlock(Block):
     limit; isolated FMUs only), becomes an ``FmuCallError`` instead of ending this process.
     """
 
+    _isolated: type[FmuBlock] | None = None
+    """The subclass that hosts the FMU in a child process, ``IsolatedFmuBlock``: it names itself
+    (``class IsolatedFmuBlock(FmuBlock, hosts_in_child=True)``), so that this module need not import
+    ``cosim.fmi.isolated``, which imports it. ``cosim.fmi`` imports both, so the subclass is there
+    whenever this class can be reached."""
+
+    def __init_subclass__(cls, hosts_in_child: bool = False, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if hosts_in_child:
+            FmuBlock._isolated = cls
+
     def __new__(cls, *args: Any, isolate: bool = False, **options: Any) -> "FmuBlock":
         if isolate and cls is FmuBlock:
-            from cosim.fmi.isolated import IsolatedFmuBlock
-
-            cls = IsolatedFmuBlock
+            if FmuBlock._isolated is None:  # only if cosim/fmi/__init__.py stopped importing it
+                raise ImportError("FmuBlock(..., isolate=True) needs cosim.fmi.isolated, which is not imported")
+            cls = FmuBlock._isolated
         return super().__new__(cls)
 
     def __init__(

@@ -184,7 +184,7 @@ def _ending(returncode: int | None) -> str:
 _TERMINATED = "the block was terminated"
 
 
-class IsolatedFmuBlock(FmuBlock):
+class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
     """An FMU hosted in a child process (see the module docstring); made by
     ``FmuBlock(name, path, ..., isolate=True, call_timeout=None)``, with the same arguments.
 
