@@ -546,7 +546,7 @@ def _is_whole(value) -> bool:
 
 def _export_ssp(args: argparse.Namespace) -> int:
     from cosim.runs.diagram_file import parse_assignments
-    from cosim.ssp.write import export_ssp
+    from cosim.runs.export import export_ssp
 
     path = export_ssp(args.file, args.out, scenario=args.scenario, overrides=parse_assignments(args.sets), osp=args.osp)
     print(f"wrote {path}" + (f" and {path.with_suffix('')}/OspSystemStructure.xml" if args.osp else ""))

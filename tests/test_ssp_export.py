@@ -1,4 +1,4 @@
-"""Systems out: ``cosim export-ssp`` / ``cosim.ssp.export_ssp`` writes a diagram file as an SSP
+"""Systems out: ``cosim export-ssp`` / ``cosim.runs.export.export_ssp`` writes a diagram file as an SSP
 archive of our FMUs (and an OSP system structure), and other masters run it.
 
 What is shown, and to which tolerance (docs/fmu.md, "Systems: SSP and OSP export"):
@@ -47,7 +47,8 @@ from cosim import Simulation
 from cosim.cli import main
 from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
 from cosim.errors import CosimError
-from cosim.ssp import SspExportError, export_ssp
+from cosim.runs.export import export_ssp
+from cosim.ssp.write import SspExportError
 
 pytest.importorskip("pythonfmu")
 libcosimpy = pytest.importorskip("libcosimpy")

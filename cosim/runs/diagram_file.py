@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 from cosim.errors import CosimError, brief, one_line
-from cosim.runs.study import Study, as_study
+from cosim.runs.study import LEGACY_PLANT, Study, as_study
 
 __all__ = [
     "build_diagram",
@@ -33,6 +34,7 @@ __all__ = [
     "parse_value",
     "scenario_parameters",
     "simulation_defaults",
+    "system_file_module",
 ]
 
 
@@ -41,10 +43,10 @@ def load_diagram_file(path: str | Path) -> ModuleType:
     (``.ssp``, ``.ssd``, ``OspSystemStructure.xml``) comes as one too (``cosim.ssp.read``)."""
     path = Path(path)
     if path.suffix.lower() != ".py":  # a Python file is no system file: no need to import the SSP reader
-        from cosim.ssp.read import as_diagram_file, is_system_file
+        from cosim.ssp.read import is_system_file
 
         if is_system_file(path):
-            return as_diagram_file(path)
+            return system_file_module(path)
     if not path.is_file():
         raise CosimError(f"diagram file '{path}' does not exist")
     name = f"cosim_diagram_{path.stem}"
@@ -67,6 +69,32 @@ def load_diagram_file(path: str | Path) -> ModuleType:
         except ValueError:  # the file took it off itself
             pass
     Study.from_module(module)  # it defines STUDY or build
+    return module
+
+
+def system_file_module(path: str | Path) -> ModuleType:
+    """A system file (``cosim.ssp.read``) in the shape of a diagram file: its ``STUDY`` builds the
+    diagram with "component.parameter" overrides and holds the file's run defaults; so ``cosim run``,
+    ``cosim graph`` and ``cosim sweep`` take system files as they take diagram files. ``build`` and
+    ``SIMULATION`` are the study's, for code that reads them off the module. Here and not in
+    ``cosim.ssp``, which converts system files <-> ``Diagram`` and knows no ``Study``."""
+    from cosim.ssp.read import read_system, system_defaults
+
+    path = Path(path).resolve()
+    module = ModuleType("cosim_system_" + re.sub(r"\W", "_", path.stem))
+    module.__file__ = str(path)
+
+    def build(**overrides: Any):
+        return read_system(path, overrides).diagram
+
+    module.STUDY = Study(
+        build=build,
+        simulation=system_defaults(path),
+        plant=LEGACY_PLANT,  # --plant as before
+        worker_preload=("cosim.ssp.read",),  # what a worker's build imports: the reader, FMI, fmpy
+        source=str(path),
+    )
+    module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
     return module
 
 

@@ -731,7 +731,7 @@ def swap_blocks(
     """
     if not swaps:
         return {}
-    from cosim.fmi import swap_block
+    from cosim.fmi.block import swap_block
 
     study = as_study(study)
     unknown = [name for name in swaps if name not in diagram.blocks]

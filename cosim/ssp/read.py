@@ -42,14 +42,14 @@ import weakref
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
 from typing import Any, Mapping
 from urllib.parse import unquote, urlparse
 from xml.etree import ElementTree
 
 from cosim.core.diagram import Diagram
 from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError
-from cosim.fmi import FmuBlock, FmuError
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.errors import FmuError
 from cosim.fmi.variables import port_name
 from cosim.core.graph import evaluation_order, port_graph
 from cosim.library import Affine, Identity
@@ -157,30 +157,6 @@ def _osp_defaults(root: ElementTree.Element) -> dict[str, Any]:
         if found is not None and (found.text or "").strip():
             simulation[key] = float(found.text)
     return simulation
-
-
-def as_diagram_file(path: str | Path) -> ModuleType:
-    """A system file in the shape of a diagram file (``cosim.runs.diagram_file``): its ``STUDY`` (a
-    ``cosim.runs.study.Study``) builds it with "component.parameter" overrides and holds its run defaults;
-    so ``cosim run``, ``cosim graph`` and ``cosim sweep`` take system files as they take diagram
-    files. ``build`` and ``SIMULATION`` are the study's, for code that reads them off the module."""
-    from cosim.runs.study import LEGACY_PLANT, Study
-
-    path = Path(path).resolve()
-    module = ModuleType(f"cosim_system_{_identifier(path.stem)}")
-    module.__file__ = str(path)
-
-    def build(**overrides: Any) -> Diagram:
-        return read_system(path, overrides).diagram
-
-    module.STUDY = Study(
-        build=build,
-        simulation=system_defaults(path),
-        plant=LEGACY_PLANT,  # --plant as before
-        source=str(path),
-    )
-    module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
-    return module
 
 
 class _Reader:

@@ -1,9 +1,11 @@
-"""System files out: a diagram file as an SSP archive of FMUs (``cosim export-ssp``).
+"""System files out: a diagram as an SSP archive of FMUs.
 
-    cosim export-ssp diagrams/first_order.py --out build/first_order.ssp [--scenario NAME] [--set k=v] [--osp]
-    export_ssp("diagrams/first_order.py", "build/first_order.ssp", osp=True)   # -> Path of the .ssp
+    with recorded_constructions() as calls:
+        diagram = build()
+    write_system(diagram, "build/first_order.ssp", step=0.01, constructions=calls, osp=True)
 
-The diagram of the file is built as ``cosim run`` builds it (scenario, then ``--set``), every block
+``cosim export-ssp FILE.py`` (``cosim.runs.export.export_ssp``) does this with a diagram file's
+diagram, built as ``cosim run`` builds it, and its run defaults. Every block
 is exported as an FMI 2.0 co-simulation FMU by ``cosim.fmi.export`` (an ``FmuBlock``'s FMU is
 copied as it is), and the archive gets ``SystemStructure.ssd`` (SSP 1.0) and ``resources/NAME.fmu``.
 With ``osp=True`` the folder ``SYSTEM/`` beside ``SYSTEM.ssp`` gets the same FMUs and an
@@ -102,45 +104,7 @@ class SspExportError(ProblemsError):
         super().__init__(subject, problems)
 
 
-# ----- the public function ---------------------------------------------------------------------
-def export_ssp(
-    diagram_file: str | Path,
-    out: str | Path,
-    *,
-    scenario: str | None = None,
-    overrides: Mapping[str, Any] | None = None,
-    osp: bool = False,
-) -> Path:
-    """Export the diagram of ``diagram_file`` (with ``scenario`` and ``overrides`` as ``cosim run``
-    applies them) as the SSP archive ``out`` (``.ssp``); with ``osp`` also the folder ``out``
-    without its suffix, holding ``OspSystemStructure.xml`` and the FMUs. Returns the archive's path.
-    Raises ``SspExportError`` listing every block that cannot be exported faithfully."""
-    from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
-
-    out = Path(out)
-    if out.suffix != ".ssp":
-        raise CosimError(f"output path '{out}' must end in .ssp")
-    module = load_diagram_file(diagram_file)
-    params = scenario_parameters(module, scenario)
-    params.update(overrides or {})
-    with recorded_constructions() as calls:
-        diagram = build_diagram(module, params)
-    defaults = simulation_defaults(module)
-    if not isinstance(diagram, Diagram):
-        raise CosimError(f"build() of '{diagram_file}' returned {type(diagram).__name__}, not a Diagram")
-    diagram.validate()
-    return write_system(
-        diagram,
-        out,
-        step=defaults.get("step"),
-        t0=float(defaults.get("t0", 0.0)),
-        t_end=defaults.get("t_end"),
-        constructions=calls,
-        osp=osp,
-        subject=f"export of '{diagram_file}'",
-    )
-
-
+# ----- the public functions --------------------------------------------------------------------
 def write_system(
     diagram: Diagram,
     out: str | Path,
@@ -154,7 +118,7 @@ def write_system(
 ) -> Path:
     """Write ``diagram`` (validated) as the SSP archive ``out`` with master step ``step`` [s];
     ``constructions`` are the recorded constructor calls (``recorded_constructions``) of its blocks.
-    See ``export_ssp``."""
+    See the module docstring."""
     out = Path(out)
     subject = subject or f"export of diagram '{diagram.name}'"
     if out.suffix != ".ssp":
@@ -267,7 +231,7 @@ class _Component:
 
 
 def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
-    from cosim.fmi import FmuBlock
+    from cosim.fmi.block import FmuBlock
     from cosim.master.subsystem import Subsystem
 
     name = block.name
