@@ -4,8 +4,10 @@ figures, checkpoints and resuming (issue 11, item 1)."""
 from __future__ import annotations
 
 import errno
+import importlib.util
 import json
 import os
+import pickle
 import signal
 import subprocess
 import time
@@ -17,7 +19,8 @@ import pytest
 from cosim.cli import main
 from cosim.errors import CosimError, Interrupted
 from cosim.master.result import Result
-from cosim.runs.runner import resume_run, run_file
+from cosim.master.loops import LoopSolver
+from cosim.runs.runner import CHECKPOINT_FORMAT, MOVED_MODULES, read_checkpoint, resume_run, run_file
 from cosim.testing import assert_results_equal
 from processes import SLOW_LOOP, start_cosim, status, summary, wait_for
 
@@ -138,6 +141,18 @@ def test_periodic_checkpoints_are_written_and_removed_when_the_run_completes(tmp
     stats = written["checkpoints"]
     assert stats["written"] >= 3 and stats["bytes"] > 1000 and stats["seconds"] > 0
     assert not (tmp_path / "checkpoint.pkl").exists() and "checkpoint.pkl" not in written["files"]
+
+
+def test_a_checkpoint_naming_the_module_paths_of_before_the_packages_still_loads(tmp_path):
+    """A checkpoint is a pickle, which names the module of each class it holds; issue 22 moved
+    cosim's modules into packages, and the loader maps their old paths (runner.MOVED_MODULES)."""
+    saved = {"format": CHECKPOINT_FORMAT, "loop_solver": LoopSolver(tol=1e-9)}
+    old = pickle.dumps(saved, protocol=0).replace(b"ccosim.master.loops\n", b"ccosim.loops\n")
+    assert b"cosim.loops\n" in old and b"cosim.master" not in old
+    (tmp_path / "checkpoint.pkl").write_bytes(old)
+    assert read_checkpoint(tmp_path)["loop_solver"] == LoopSolver(tol=1e-9)
+    for before, now in MOVED_MODULES.items():  # each alias leads to a module, none to a module kept alive
+        assert importlib.util.find_spec(now) is not None and importlib.util.find_spec(before) is None, before
 
 
 def test_resume_is_refused_when_it_cannot_be_bit_for_bit(tmp_path, capsys):

@@ -73,6 +73,20 @@ RESULT_FILES = ("result.npz", "result.csv")
 STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
 CHECKPOINT_FORMAT = 1
+_MOVED_INTO = {
+    "core": ("block", "clock", "continuous", "diagram", "drawing", "graph", "integrators"),
+    "master": ("algorithms", "finite", "loops", "result", "schedule", "simulation", "subsystem"),
+    "runs": (
+        *("dask_executor", "determinism", "diagram_file", "executors", "metrics_table", "parameter_study"),
+        *("progress", "runner", "scenarios", "schema", "sensitivity", "study", "sweep", "worker_preload"),
+    ),
+}
+MOVED_MODULES = {f"cosim.{name}": f"cosim.{package}.{name}" for package, names in _MOVED_INTO.items() for name in names}
+"""Where the modules of ``cosim/`` went when they became packages (issue 22): old path -> new. A
+checkpoint is a pickle, and a pickle names the module of every class it holds. Ours hold numpy
+arrays and plain values, but a block's state may hold any object; ``read_checkpoint`` looks the
+old paths up here, so a checkpoint written before the move (format 1, as now) still resumes. An
+alias table for unpickling, not modules under the old names: nothing else can import those."""
 
 
 # ----- configuration -------------------------------------------------------------------------------
@@ -305,6 +319,13 @@ class _Checkpoints:
             self.path.unlink()
 
 
+class _CheckpointUnpickler(pickle.Unpickler):
+    """Unpickles a checkpoint, finding classes under their module paths of before issue 22 too."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
 def read_checkpoint(out: str | Path) -> dict[str, Any]:
     """The checkpoint in ``out`` (see ``resume_run``), checked."""
     out = Path(out)
@@ -318,7 +339,8 @@ def read_checkpoint(out: str | Path) -> dict[str, Any]:
             "--checkpoint-every seconds and when it is interrupted)"
         )
     try:
-        saved = pickle.loads(path.read_bytes())
+        with open(path, "rb") as f:
+            saved = _CheckpointUnpickler(f).load()
     except Exception as exc:
         raise CosimError(f"checkpoint '{path}' cannot be read: {type(exc).__name__}: {cut(exc)}") from exc
     if not isinstance(saved, dict) or saved.get("format") != CHECKPOINT_FORMAT:
