@@ -5,8 +5,9 @@ other (also through others), and every ``cosim`` name the sources and docs write
 its own layer and of the layers below it, never above; read from each module's syntax tree, so
 deferred imports inside functions count as much as those at the top. ``cosim`` imports nothing of
 the project's other folders (the model library and the USM blocks build on the framework, not the
-other way round), and nothing inside ``cosim`` imports its facade, ``cosim/__init__.py``: a module
-names the module it needs, so that this table sees the real arrow.
+other way round), and nothing inside ``cosim`` imports a package's facade (``cosim/__init__.py``,
+``cosim/fmi/__init__.py``, ...): a module names the module it needs, so that this table sees the
+real arrow.
 """
 
 from __future__ import annotations
@@ -99,6 +100,8 @@ def test_imports_run_down_the_layers_only():
     for importer, target, where in EDGES:
         if target.split(".")[0] in NOT_FOR_COSIM:
             wrong.append(f"{where}: {importer} imports {target}, which builds on cosim")
+        elif ROOT.joinpath(*target.split("."), "__init__.py").is_file():  # cosim, cosim.fmi, cosim.ssp, ...
+            wrong.append(f"{where}: {importer} imports the facade {target}: import the module that defines the name")
         elif layer(target) is None:
             wrong.append(f"{where}: {importer} imports {target}, which is no module of cosim")
         elif layer(target) > layer(importer):
