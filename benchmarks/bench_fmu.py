@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Diagram, Simulation
-from cosim.diagram_file import load_study
+from cosim.runs.diagram_file import load_study
 from cosim.fmi import FmuBlock, swap_block
 from cosim.fmi.export import export_fmu
 from cosim.testing import first_difference

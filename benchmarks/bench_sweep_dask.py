@@ -14,8 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.dask_executor import DaskExecutor, start_local_cluster
-from cosim.sweep import sweep_file
+from cosim.runs.dask_executor import DaskExecutor, start_local_cluster
+from cosim.runs.sweep import sweep_file
 
 from budget import pick  # benchmarks/budget.py
 

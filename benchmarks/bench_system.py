@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Simulation
-from cosim.diagram_file import load_study
-from cosim.runner import run_file
-from cosim.sweep import sweep_file
+from cosim.runs.diagram_file import load_study
+from cosim.runs.runner import run_file
+from cosim.runs.sweep import sweep_file
 
 from budget import is_tiny, pick, verdict  # benchmarks/budget.py
 
@@ -122,7 +122,7 @@ def step_costs(t_span: float, repeats: int) -> None:
 COLD_CHILD = """
 import json, time
 from cosim import Simulation
-from cosim.diagram_file import load_study
+from cosim.runs.diagram_file import load_study
 study = load_study("diagrams/path_following.py")
 diagram = study.build_diagram(study.scenarios.parameters(None))
 stamps = {"built": time.process_time()}

@@ -97,7 +97,7 @@ keys and ``--set`` names, are grouped by block in one place (``components.path_f
 plant, guidance, direction, joints, thrust, and options for the optional blocks); ``wire`` makes each
 block with one small factory taking its group, then connects the table's rows that hold.
 
-``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.study``): the
+``STUDY`` is what ``cosim run`` and ``cosim sweep`` get from this file (``cosim.runs.study``): the
 scenarios are the TOML files in ``scenarios/`` beside it, a one-line ``description`` naming the
 thesis figure and any of ``build``'s keyword arguments, checked against ``SCENARIO_SCHEMA`` (derived
 from ``build``'s signature, ``components.path_following.parameters``); metrics, report and sweep
@@ -113,11 +113,11 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from cosim import Block, Diagram
-from cosim.block import as_signal
+from cosim.core.block import as_signal
 from cosim.portable import matvec_transposed
-from cosim.scenarios import TomlScenarios
-from cosim.schema import check_arguments
-from cosim.study import Study
+from cosim.runs.scenarios import TomlScenarios
+from cosim.runs.schema import check_arguments
+from cosim.runs.study import Study
 from components.attitude.error_geometry import reduced_attitude_error
 from components.direction_control import DirectionControl
 from components.current_compensation import IntegralLos

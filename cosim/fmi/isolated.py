@@ -78,7 +78,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.block import Block, Signals
+from cosim.core.block import Block, Signals
 from cosim.errors import StopSimulation
 from cosim.fmi.archive import register_folder, remove_all_folders, remove_folder, remove_folders_of
 from cosim.fmi.block import FmuBlock
@@ -184,7 +184,7 @@ def _ending(returncode: int | None) -> str:
 _TERMINATED = "the block was terminated"
 
 
-class IsolatedFmuBlock(FmuBlock):
+class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
     """An FMU hosted in a child process (see the module docstring); made by
     ``FmuBlock(name, path, ..., isolate=True, call_timeout=None)``, with the same arguments.
 

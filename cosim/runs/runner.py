@@ -2,7 +2,7 @@
 
 Output folder layout (``out``):
 
-* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.result``), up to the time
+* ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.master.result``), up to the time
   reached; an end time off the recording grid is recorded as a last sample;
 * ``summary.json`` -- ``status``: "running" while the run goes on (a folder left "running" belongs
   to a process that was killed), then "completed", "interrupted" (by SIGINT or SIGTERM: ``signal``)
@@ -14,7 +14,7 @@ Output folder layout (``out``):
   simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
   compares; ``description``, the scenario's one line when it has one; ``files``, every file the
   run wrote into ``out``; plus the study's ``metrics`` and whatever its ``report`` returns
-  (``cosim.study``);
+  (``cosim.runs.study``);
 * figures -- those of the study's ``report(result, out, params, scenario)``, or ``signals.png``
   without one; also for an interrupted or failed run (a second signal skips them);
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
@@ -59,13 +59,13 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable, Mapping
 
-from cosim.clock import whole_steps
-from cosim.diagram_file import load_study
+from cosim.core.clock import whole_steps
+from cosim.runs.diagram_file import load_study
 from cosim.errors import CosimError, Interrupted, SimulationError, brief, cut, signal_name
 from cosim.files import json_default, remove_temporaries, temporary_folder, write_bytes, write_json
-from cosim.result import Result
-from cosim.scenarios import Scenario
-from cosim.study import Study, as_study
+from cosim.master.result import Result
+from cosim.runs.scenarios import Scenario
+from cosim.runs.study import Study, as_study
 
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
@@ -73,6 +73,20 @@ RESULT_FILES = ("result.npz", "result.csv")
 STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
 CHECKPOINT_FORMAT = 1
+_MOVED_INTO = {
+    "core": ("block", "clock", "continuous", "diagram", "drawing", "graph", "integrators"),
+    "master": ("algorithms", "finite", "loops", "result", "schedule", "simulation", "subsystem"),
+    "runs": (
+        *("dask_executor", "determinism", "diagram_file", "executors", "metrics_table", "parameter_study"),
+        *("progress", "runner", "scenarios", "schema", "sensitivity", "study", "sweep", "worker_preload"),
+    ),
+}
+MOVED_MODULES = {f"cosim.{name}": f"cosim.{package}.{name}" for package, names in _MOVED_INTO.items() for name in names}
+"""Where the modules of ``cosim/`` went when they became packages (issue 22): old path -> new. A
+checkpoint is a pickle, and a pickle names the module of every class it holds. Ours hold numpy
+arrays and plain values, but a block's state may hold any object; ``read_checkpoint`` looks the
+old paths up here, so a checkpoint written before the move (format 1, as now) still resumes. An
+alias table for unpickling, not modules under the old names: nothing else can import those."""
 
 
 # ----- configuration -------------------------------------------------------------------------------
@@ -305,6 +319,13 @@ class _Checkpoints:
             self.path.unlink()
 
 
+class _CheckpointUnpickler(pickle.Unpickler):
+    """Unpickles a checkpoint, finding classes under their module paths of before issue 22 too."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
 def read_checkpoint(out: str | Path) -> dict[str, Any]:
     """The checkpoint in ``out`` (see ``resume_run``), checked."""
     out = Path(out)
@@ -318,7 +339,8 @@ def read_checkpoint(out: str | Path) -> dict[str, Any]:
             "--checkpoint-every seconds and when it is interrupted)"
         )
     try:
-        saved = pickle.loads(path.read_bytes())
+        with open(path, "rb") as f:
+            saved = _CheckpointUnpickler(f).load()
     except Exception as exc:
         raise CosimError(f"checkpoint '{path}' cannot be read: {type(exc).__name__}: {cut(exc)}") from exc
     if not isinstance(saved, dict) or saved.get("format") != CHECKPOINT_FORMAT:
@@ -359,7 +381,7 @@ def run_file(
     ``isolate_fmus`` hosts each swapped-in FMU in a child process (``FmuBlock(..., isolate=True)``):
     a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
     or glob patterns) also draws those signals into ``plot.png``. ``study_parameters`` (the point of a
-    parameter study that named the run, ``cosim.parameter_study``) goes into summary.json as is.
+    parameter study that named the run, ``cosim.runs.parameter_study``) goes into summary.json as is.
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
@@ -453,8 +475,8 @@ def _run(
     description: str | None = None,
     study_parameters: Mapping[str, Any] | None = None,
 ):
-    from cosim.loops import LoopSolver
-    from cosim.master import Simulation
+    from cosim.master.loops import LoopSolver
+    from cosim.master.simulation import Simulation
 
     out = check_out(out) if out is not None else None
     params, options, t_end = config["params"], dict(config["options"]), config["t_end"]
@@ -731,7 +753,7 @@ def swap_blocks(
     """
     if not swaps:
         return {}
-    from cosim.fmi import swap_block
+    from cosim.fmi.block import swap_block
 
     study = as_study(study)
     unknown = [name for name in swaps if name not in diagram.blocks]
