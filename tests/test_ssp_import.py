@@ -162,6 +162,36 @@ def test_linear_transformations_and_unit_conversions(tmp_path, resources):
     np.testing.assert_array_equal(res["transform_1.y"][:, 0], 2.0 * res["src.y"][:, 0] + 1.0)
 
 
+def test_a_unit_conversion_divides_the_offset_by_the_target_units_factor(tmp_path, resources):
+    """SI = factor x + offset for each unit, so from a to b: x_b = (f_a / f_b) x_a + (o_a - o_b) / f_b.
+    degF (5/9 K, offset 255.372 K) is the target that tells: 0 degC is 32 degF, 0 K is -459.67 degF."""
+    units = (
+        '<ssd:Units><ssc:Unit name="degC"><ssc:BaseUnit K="1" offset="273.15"/></ssc:Unit>'
+        f'<ssc:Unit name="degF"><ssc:BaseUnit K="1" factor="{5 / 9!r}" offset="{273.15 - 32 * 5 / 9!r}"/></ssc:Unit>'
+        '<ssc:Unit name="K"><ssc:BaseUnit K="1"/></ssc:Unit></ssd:Units>'
+    )
+    path = write_ssd(
+        tmp_path,
+        [
+            component("celsius", "lag.fmu", [connector("y", "output", "degC")]),
+            component("kelvin", "lag.fmu", [connector("y", "output", "K")]),
+            component("from_celsius", "lag.fmu", [connector("u", "input", "degF")]),
+            component("from_kelvin", "lag.fmu", [connector("u", "input", "degF")]),
+        ],
+        [connection("celsius:y", "from_celsius:u"), connection("kelvin:y", "from_kelvin:u")],
+        units=units,
+    )
+    diagram = read_system(path).diagram
+    into = {destination.split(".")[0]: source.split(".")[0] for source, destination in diagram.connections}
+    for target, (factor, offset) in {"from_celsius": (1.8, 32.0), "from_kelvin": (1.8, -459.67)}.items():
+        transform = diagram.blocks[into[target]]
+        assert transform.parameter("factor") == pytest.approx(factor, rel=1e-12), target
+        assert transform.parameter("offset") == pytest.approx(offset, rel=1e-12), target
+    res = run(diagram, t_end=2**-6)
+    converted = res[f"{into['from_celsius']}.y"][:, 0]
+    np.testing.assert_allclose(converted, 1.8 * res["celsius.y"][:, 0] + 32.0, rtol=1e-12)
+
+
 def test_element_wise_connections_into_and_out_of_vector_ports(tmp_path, resources):
     """msd.x[2] (the velocity, element 1 of our port x) drives a lag, whose output drives msd.f."""
     path = write_ssd(

@@ -15,6 +15,7 @@ from cosim.cli import main
 from cosim.errors import CosimError
 from cosim.master.result import Result
 from cosim.runs.executors import GRACE, ProcessExecutor, SerialExecutor
+from cosim.runs.runner import file_sha256
 from cosim.runs.sweep import sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
@@ -139,6 +140,32 @@ def test_resume_skips_what_matches_and_the_metrics_cover_every_finished_scenario
     sweep_file(diagram, ["ok-fast"], out=out, resume=True, overrides={"k": 2.5})
     assert (out / "ok-fast" / "result.npz").stat().st_mtime_ns != stamps["ok-fast"]
     assert set(metrics_rows(out)) == {"ok-fast", "ok-slow"}
+
+
+def test_resume_runs_again_a_completed_run_whose_diagram_file_changed(tmp_path):
+    """The fast twin of the test above: a completed run is skipped only while its diagram file's
+    SHA-256 is the one its summary.json holds; in-process, 0.3 s of simulated time."""
+
+    class Recording(SerialExecutor):
+        def __init__(self):
+            self.items = []
+
+        def map_unordered(self, function, items):
+            for item, value in super().map_unordered(function, items):
+                self.items.append(item)
+                yield item, value
+
+    diagram, out = tmp_path / "loop.py", tmp_path / "sweep"
+    diagram.write_text(SLOW_LOOP.read_text())
+    sweep = {"out": out, "t_end": 0.3, "resume": True}
+    sweep_file(diagram, ["ok-fast"], executor=Recording(), **sweep)
+    unchanged, changed = Recording(), Recording()
+    sweep_file(diagram, ["ok-fast"], executor=unchanged, **sweep)
+    assert unchanged.items == []  # the same file: skipped
+    diagram.write_text(SLOW_LOOP.read_text() + "\n# the diagram file changed\n")
+    sweep_file(diagram, ["ok-fast"], executor=changed, **sweep)
+    assert changed.items == ["ok-fast"]
+    assert summary(out / "ok-fast")["config"]["diagram_sha256"] == file_sha256(diagram)
 
 
 def test_an_interrupted_sweep_stops_promptly_and_writes_the_metrics(tmp_path):
