@@ -322,10 +322,94 @@ def _fmi1_event_info(info: tuple) -> EventInfo:
     return EventInfo(not converged, bool(terminate), bool(values_changed), next_time if upcoming else None)
 
 
-class Fmi2(Adapter):
+class SharedApiAdapter(Adapter):
+    """What FMI 2.0 and 3.0 do alike, one method per operation; ``NAMES`` spells each operation in
+    the version's API: (its C function, for messages; fmpy's method of the FMU object)."""
+
+    NAMES: dict[str, tuple[str, str]] = {}
+
+    def named_call(self, operation: str, *args: Any) -> Any:
+        function, method = self.NAMES[operation]
+        return self.call(function, getattr(self.fmu, method), *args)
+
+    def reset(self) -> None:
+        self.named_call("reset")
+
+    def terminate(self) -> None:
+        self.named_call("terminate")
+
+    def get_state(self) -> Any:
+        return self.named_call("get_state")
+
+    def set_state(self, handle: Any) -> None:
+        self.named_call("set_state", handle)
+
+    def free_state(self, handle: Any) -> None:
+        self.named_call("free_state", handle)
+
+    def serialize_state(self, handle: Any) -> bytes:
+        return self.named_call("serialize_state", handle)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        return self.named_call("deserialize_state", data)
+
+    # model exchange
+    def enter_event_mode(self) -> None:
+        self.named_call("enter_event_mode")
+
+    def update_discrete_states(self) -> EventInfo:
+        more, terminate, _, values_changed, time_defined, next_time = self.named_call("update_discrete_states")
+        return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
+
+    def enter_continuous_time_mode(self) -> None:
+        self.named_call("enter_continuous_time_mode")
+
+    def completed_integrator_step(self) -> tuple[bool, bool]:
+        event, terminate = self.named_call("completed_integrator_step")
+        return bool(event), bool(terminate)
+
+    def me_functions(self) -> dict[str, Callable]:
+        return {key: getattr(self.fmu, self.NAMES[key][1]) for key in ME_FUNCTIONS}
+
+
+ME_FUNCTIONS = ("set_time", "get_x", "set_x", "get_dx", "get_z", "get_nominals")
+"""The model-exchange functions the integrator calls directly (``me_functions``)."""
+
+
+def _api_names(prefix: str, state: str, deserialize: str, update: str, derivatives: str) -> dict[str, tuple[str, str]]:
+    """The NAMES table of one version: each C function is the prefix and fmpy's method name
+    capitalised; the arguments are what the versions spell differently (the FMU state's name, the
+    deserialize and discrete-update functions, the derivatives)."""
+    methods = {
+        "reset": "reset",
+        "terminate": "terminate",
+        "get_state": f"get{state}",
+        "set_state": f"set{state}",
+        "free_state": f"free{state}",
+        "serialize_state": f"serialize{state}",
+        "deserialize_state": deserialize,
+        "enter_event_mode": "enterEventMode",
+        "update_discrete_states": update,
+        "enter_continuous_time_mode": "enterContinuousTimeMode",
+        "completed_integrator_step": "completedIntegratorStep",
+    }
+    names = {op: (prefix + method[0].upper() + method[1:], method) for op, method in methods.items()}
+    me = {
+        "set_time": "setTime",
+        "get_x": "getContinuousStates",
+        "set_x": "setContinuousStates",
+        "get_dx": derivatives,
+        "get_z": "getEventIndicators",
+        "get_nominals": "getNominalsOfContinuousStates",
+    }
+    return names | {op: (prefix + method[0].upper() + method[1:], method) for op, method in me.items()}
+
+
+class Fmi2(SharedApiAdapter):
     """FMI 2.0: one API for both kinds, the kind chosen at ``fmi2Instantiate``."""
 
     version, prefix = "2.0", "fmi2"
+    NAMES = _api_names("fmi2", "FMUstate", "deSerializeFMUstate", "newDiscreteStates", "getDerivatives")
 
     def load(self) -> Any:
         from fmpy.fmi2 import FMU2Model, FMU2Slave
@@ -380,60 +464,15 @@ class Fmi2(Adapter):
             raise self.failure("fmi2DoStep", f"status {status}", status)
         return None
 
-    def reset(self) -> None:
-        self.call("fmi2Reset", self.fmu.reset)
 
-    def terminate(self) -> None:
-        self.call("fmi2Terminate", self.fmu.terminate)
-
-    def get_state(self) -> Any:
-        return self.call("fmi2GetFMUstate", self.fmu.getFMUstate)
-
-    def set_state(self, handle: Any) -> None:
-        self.call("fmi2SetFMUstate", self.fmu.setFMUstate, handle)
-
-    def free_state(self, handle: Any) -> None:
-        self.call("fmi2FreeFMUstate", self.fmu.freeFMUstate, handle)
-
-    def serialize_state(self, handle: Any) -> bytes:
-        return self.call("fmi2SerializeFMUstate", self.fmu.serializeFMUstate, handle)
-
-    def deserialize_state(self, data: bytes) -> Any:
-        return self.call("fmi2DeSerializeFMUstate", self.fmu.deSerializeFMUstate, data)
-
-    # model exchange
-    def enter_event_mode(self) -> None:
-        self.call("fmi2EnterEventMode", self.fmu.enterEventMode)
-
-    def update_discrete_states(self) -> EventInfo:
-        more, terminate, _, values_changed, time_defined, next_time = self.call(
-            "fmi2NewDiscreteStates", self.fmu.newDiscreteStates
-        )
-        return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
-
-    def enter_continuous_time_mode(self) -> None:
-        self.call("fmi2EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
-
-    def completed_integrator_step(self) -> tuple[bool, bool]:
-        event, terminate = self.call("fmi2CompletedIntegratorStep", self.fmu.completedIntegratorStep)
-        return bool(event), bool(terminate)
-
-    def me_functions(self) -> dict[str, Callable]:
-        return {
-            "set_time": self.fmu.setTime,
-            "get_x": self.fmu.getContinuousStates,
-            "set_x": self.fmu.setContinuousStates,
-            "get_dx": self.fmu.getDerivatives,
-            "get_z": self.fmu.getEventIndicators,
-            "get_nominals": self.fmu.getNominalsOfContinuousStates,
-        }
-
-
-class Fmi3(Adapter):
+class Fmi3(SharedApiAdapter):
     """FMI 3.0: one API, the kind chosen by the instantiate function; sized integer types and
     arrays (every get/set takes the number of values); platform tuples (``x86_64-linux``)."""
 
     version, prefix = "3.0", "fmi3"
+    NAMES = _api_names(
+        "fmi3", "FMUState", "deserializeFMUState", "updateDiscreteStates", "getContinuousStateDerivatives"
+    )
 
     def platform(self) -> str:
         from fmpy import platform_tuple
@@ -488,54 +527,6 @@ class Fmi3(Adapter):
         if status > WARNING:
             raise self.failure("fmi3DoStep", f"status {status}", status)
         return float(self._reached.value) if self._flags[1].value else None  # terminateSimulation
-
-    def reset(self) -> None:
-        self.call("fmi3Reset", self.fmu.reset)
-
-    def terminate(self) -> None:
-        self.call("fmi3Terminate", self.fmu.terminate)
-
-    def get_state(self) -> Any:
-        return self.call("fmi3GetFMUState", self.fmu.getFMUState)
-
-    def set_state(self, handle: Any) -> None:
-        self.call("fmi3SetFMUState", self.fmu.setFMUState, handle)
-
-    def free_state(self, handle: Any) -> None:
-        self.call("fmi3FreeFMUState", self.fmu.freeFMUState, handle)
-
-    def serialize_state(self, handle: Any) -> bytes:
-        return self.call("fmi3SerializeFMUState", self.fmu.serializeFMUState, handle)
-
-    def deserialize_state(self, data: bytes) -> Any:
-        return self.call("fmi3DeserializeFMUState", self.fmu.deserializeFMUState, data)
-
-    # model exchange
-    def enter_event_mode(self) -> None:
-        self.call("fmi3EnterEventMode", self.fmu.enterEventMode)
-
-    def update_discrete_states(self) -> EventInfo:
-        more, terminate, _, values_changed, time_defined, next_time = self.call(
-            "fmi3UpdateDiscreteStates", self.fmu.updateDiscreteStates
-        )
-        return EventInfo(bool(more), bool(terminate), bool(values_changed), next_time if time_defined else None)
-
-    def enter_continuous_time_mode(self) -> None:
-        self.call("fmi3EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
-
-    def completed_integrator_step(self) -> tuple[bool, bool]:
-        event, terminate = self.call("fmi3CompletedIntegratorStep", self.fmu.completedIntegratorStep)
-        return bool(event), bool(terminate)
-
-    def me_functions(self) -> dict[str, Callable]:
-        return {
-            "set_time": self.fmu.setTime,
-            "get_x": self.fmu.getContinuousStates,
-            "set_x": self.fmu.setContinuousStates,
-            "get_dx": self.fmu.getContinuousStateDerivatives,
-            "get_z": self.fmu.getEventIndicators,
-            "get_nominals": self.fmu.getNominalsOfContinuousStates,
-        }
 
 
 ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}
