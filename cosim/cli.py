@@ -166,7 +166,17 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description="Co-simulation of block diagrams.")
     parser.add_argument("--traceback", action="store_true", help="show the Python traceback on errors")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_run_command(commands)
+    _add_sweep_command(commands)
+    _add_graph_command(commands)
+    _add_export_fmu_command(commands)
+    _add_export_ssp_command(commands)
+    _add_check_determinism_command(commands)
+    return parser
 
+
+def _add_run_command(commands: argparse._SubParsersAction) -> None:
+    """The ``run`` command's arguments."""
     run = commands.add_parser(
         "run",
         help="simulate a diagram file and write its results",
@@ -197,6 +207,9 @@ def make_parser() -> argparse.ArgumentParser:
     _add_swaps(run)
     run.set_defaults(handler=_run)
 
+
+def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
+    """The ``sweep`` command's arguments."""
     sweep = commands.add_parser(
         "sweep",
         help="run a set of scenarios or a parameter study in parallel and compare them",
@@ -273,6 +286,9 @@ def make_parser() -> argparse.ArgumentParser:
     _add_swaps(sweep)
     sweep.set_defaults(handler=_sweep)
 
+
+def _add_graph_command(commands: argparse._SubParsersAction) -> None:
+    """The ``graph`` command's arguments."""
     graph = commands.add_parser(
         "graph",
         help="draw a diagram file's blocks and connections",
@@ -282,6 +298,9 @@ def make_parser() -> argparse.ArgumentParser:
     graph.add_argument("--out", type=Path, default=Path("diagram.png"), help="picture file (.png, .svg, .pdf)")
     graph.set_defaults(handler=_graph)
 
+
+def _add_export_fmu_command(commands: argparse._SubParsersAction) -> None:
+    """The ``export-fmu`` command's arguments."""
     export = commands.add_parser(
         "export-fmu",
         help="export a block class as an FMI 2.0 co-simulation FMU",
@@ -299,6 +318,9 @@ def make_parser() -> argparse.ArgumentParser:
     )
     export.set_defaults(handler=_export_fmu)
 
+
+def _add_export_ssp_command(commands: argparse._SubParsersAction) -> None:
+    """The ``export-ssp`` command's arguments."""
     ssp = commands.add_parser(
         "export-ssp",
         help="export a diagram file as an SSP system of FMUs",
@@ -315,6 +337,9 @@ def make_parser() -> argparse.ArgumentParser:
     )
     ssp.set_defaults(handler=_export_ssp)
 
+
+def _add_check_determinism_command(commands: argparse._SubParsersAction) -> None:
+    """The ``check-determinism`` command's arguments."""
     determinism = commands.add_parser(
         "check-determinism",
         help="check that a diagram file gives the same bits whatever kernels the CPU selects",
@@ -334,7 +359,6 @@ def make_parser() -> argparse.ArgumentParser:
         help="also run with the C math library's plain (non-FMA) variants, as on a CPU without FMA",
     )
     determinism.set_defaults(handler=_check_determinism)
-    return parser
 
 
 def _run(args: argparse.Namespace) -> int:
