@@ -33,7 +33,7 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
-from cosim.portable import atan2, cos, dot, hypot, norm, sin
+from cosim.portable import atan2, dot, hypot, norm, sincos
 
 E3 = np.array([0.0, 0.0, 1.0])
 ONE_SWITCHING_RULE = "path: give exactly one of acceptance_radius and along_track_distance [m]"
@@ -161,7 +161,7 @@ class Helix:
     def point(self, s: float) -> PathPoint:
         """p_p(s) and the Serret-Frenet frame at arc length s [m]."""
         phi = self.angle(s)
-        c, s = cos(phi), sin(phi)
+        s, c = sincos(phi)
         radial = c * self.u + s * self.v
         around = -s * self.u + c * self.v
         p_I = self.centre + self.radius * radial + self.c * phi * self.axis

@@ -209,35 +209,34 @@ def _quadrant(x):
 
 
 @njit(cache=True)
-def sin(x):
-    """sin x [x in rad], the same bits on every machine for |x| <= ``REDUCIBLE``."""
+def sincos(x):
+    """(sin x, cos x) [x in rad] from one reduction, the same bits on every machine for
+    |x| <= ``REDUCIBLE``."""
     if not abs(x) <= REDUCIBLE:
-        return math.sin(x)  # NaN, inf, or beyond the exact reduction
+        return math.sin(x), math.cos(x)  # NaN, inf, or beyond the exact reduction
     if x == 0.0:
-        return x  # keeps the sign of zero
+        return x, 1.0  # keeps the sign of zero
     q, r = _quadrant(x)
+    s, c = _sin_reduced(r), _cos_reduced(r)
     if q == 0:
-        return _sin_reduced(r)
+        return s, c
     if q == 1:
-        return _cos_reduced(r)
+        return c, -s
     if q == 2:
-        return -_sin_reduced(r)
-    return -_cos_reduced(r)
+        return -s, -c
+    return -c, s
+
+
+@njit(cache=True)
+def sin(x):
+    """sin x [x in rad]: ``sincos``'s first value."""
+    return sincos(x)[0]
 
 
 @njit(cache=True)
 def cos(x):
-    """cos x [x in rad], the same bits on every machine for |x| <= ``REDUCIBLE``."""
-    if not abs(x) <= REDUCIBLE:
-        return math.cos(x)
-    q, r = _quadrant(x)
-    if q == 0:
-        return _cos_reduced(r)
-    if q == 1:
-        return -_sin_reduced(r)
-    if q == 2:
-        return -_cos_reduced(r)
-    return _sin_reduced(r)
+    """cos x [x in rad]: ``sincos``'s second value."""
+    return sincos(x)[1]
 
 
 @njit(cache=True)

@@ -121,6 +121,14 @@ def test_special_values_of_sin_cos_and_exp():
     assert portable.exp(709.78) == pytest.approx(math.exp(709.78), rel=1e-15)
 
 
+def test_sincos_is_sin_and_cos_bit_for_bit():
+    """One reduction for both: the same bits as the two apart, signed zero and the fallback included."""
+    x = np.concatenate([rng.uniform(-10.0, 10.0, 2000), [0.0, -0.0, 1e-310, 3.0 * portable.REDUCIBLE]])
+    for v in x:
+        s, c = portable.sincos(v)
+        assert same_value(s, portable.sin(v)) and same_value(c, portable.cos(v))
+
+
 def test_sin_and_cos_of_huge_arguments_fall_back_to_the_c_library():
     x = 2.0 * portable.REDUCIBLE
     assert portable.sin(x) == math.sin(x) and portable.cos(x) == math.cos(x)

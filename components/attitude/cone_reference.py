@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.core.block import Block
-from cosim.portable import cos, sin
+from cosim.portable import sincos
 
 
 class ConeReference(Block):
@@ -29,10 +29,10 @@ class ConeReference(Block):
     def compute_outputs(self, t, u):
         b, w = self.parameter("half_angle"), self.parameter("rate")
         angle = w * t + self.parameter("phase")
-        c, s = cos(angle), sin(angle)  # cosim.portable's: the same bits on every machine
-        radius = sin(b)
+        s, c = sincos(angle)  # cosim.portable's: the same bits on every machine
+        radius, cos_b = sincos(b)
         return {
-            "x_ref_I": np.array([cos(b), radius * c, radius * s]),
+            "x_ref_I": np.array([cos_b, radius * c, radius * s]),
             "x_ref_dot_I": np.array([0.0, -radius * w * s, radius * w * c]),
             "x_ref_ddot_I": np.array([0.0, -radius * w * w * c, -radius * w * w * s]),
         }

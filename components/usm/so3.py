@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from cosim.portable import cos, sin
+from cosim.portable import sincos
 
 
 @njit(cache=True)
@@ -140,8 +140,7 @@ def rot_to_quat_into(R, q):
 @njit(cache=True)
 def axis_rotation(axis, angle):
     """Rotation by ``angle`` [rad] about coordinate axis ``axis`` (0 = x, 1 = y, 2 = z)."""
-    c = cos(angle)
-    s = sin(angle)
+    s, c = sincos(angle)
     R = np.eye(3)
     i = (axis + 1) % 3
     j = (axis + 2) % 3

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 from numba import njit
 
-from cosim.portable import cos, sin
+from cosim.portable import sincos
 
 
 @njit(cache=True)
 def fill_axis_rotation(axis, angle, R_out):
     """R_out = Rot(axis, angle), the same matrix as ``so3.axis_rotation`` (0 = x, 1 = y, 2 = z)."""
-    c = cos(angle)
-    s = sin(angle)
+    s, c = sincos(angle)
     for a in range(3):
         for b in range(3):
             R_out[a, b] = 0.0
