@@ -77,40 +77,40 @@ def test_every_shipped_diagram_and_scenario_gives_the_same_bits_under_every_kern
     assert not differences, f"{len(differences)} differences:\n" + "\n".join(map(str, differences[:20]))
 
 
-def test_the_check_finds_a_block_whose_result_moves_with_the_blas_kernel(tmp_path):
-    """The check can fail: a block that multiplies by a 64x64 matrix with ``@`` (BLAS dgemv, whose
-    kernels sum in different orders) is caught under one of OpenBLAS's other kernels."""
-    diagram = tmp_path / "blas_block.py"
-    diagram.write_text(
-        textwrap.dedent(
-            """
-            import numpy as np
-            from cosim import Block, Diagram
+MIXER = textwrap.dedent(
+    """
+    import numpy as np
+    from cosim import Block, Diagram
 
-            class Mixer(Block):
-                def __init__(self, name):
-                    super().__init__(name)
-                    rng = np.random.default_rng(1)
-                    self.A = rng.standard_normal((64, 64)) / 8.0
-                    self.x = rng.standard_normal(64)
-                    self.add_output("y", 64, depends_on=())
-                    self.declare_state("x")
+    class Mixer(Block):
+        def __init__(self, name):
+            super().__init__(name)
+            rng = np.random.default_rng(1)
+            self.A = rng.standard_normal((64, 64)) / 8.0
+            self.x = rng.standard_normal(64)
+            self.add_output("y", 64, depends_on=())
+            self.declare_state("x")
 
-                def compute_outputs(self, t, u):
-                    return {"y": self.x.copy()}
+        def compute_outputs(self, t, u):
+            return {"y": self.x.copy()}
 
-                def do_step(self, t, h, u):
-                    self.x = np.tanh(self.A @ self.x) + 0.1 * self.x
+        def do_step(self, t, h, u):
+            self.x = np.tanh(self.A @ self.x) + 0.1 * self.x
 
-            def build():
-                d = Diagram("mixer")
-                d.add(Mixer("m"))
-                return d
+    def build():
+        d = Diagram("mixer")
+        d.add(Mixer("m"))
+        return d
 
-            SIMULATION = {"step": 0.01, "t_end": 1.0}
-            """
-        )
-    )
+    SIMULATION = {"step": 0.01, "t_end": 1.0}
+    """
+)
+"""A diagram file whose block multiplies by a 64x64 matrix with ``@`` (BLAS dgemv, whose kernels
+sum in different orders): its results move with OpenBLAS's kernel."""
+
+
+def openblas_cores() -> list[KernelSetting]:
+    """The OpenBLAS kernel settings of this machine; skips the test unless there are two."""
     cores = [s for s in kernel_settings() if s.env.get("OPENBLAS_CORETYPE")]
     if len(cores) < 2:
         preset = os.environ.get("OPENBLAS_CORETYPE")
@@ -119,22 +119,38 @@ def test_the_check_finds_a_block_whose_result_moves_with_the_blas_kernel(tmp_pat
             if preset
             else "fewer than two OpenBLAS kernels to choose from on this machine"
         )
+    return cores
+
+
+def test_the_check_finds_a_block_whose_result_moves_with_the_blas_kernel(tmp_path):
+    """The check can fail: ``MIXER`` is caught under one of OpenBLAS's other kernels."""
+    cores = openblas_cores()
+    diagram = tmp_path / "blas_block.py"
+    diagram.write_text(MIXER)
     differences = check([Case(str(diagram), t_end=1.0)], [KernelSetting("default"), *cores])
     assert differences, "no OpenBLAS kernel moved the bits of a 64x64 matrix-vector product"
     assert "signal 'm.y" in differences[0].message and "differs first at index" in differences[0].message
 
 
-def test_check_determinism_command_exits_1_naming_the_difference_and_0_when_none(tmp_path):
-    diagram = tmp_path / "sine.py"
+def check_determinism(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "check-determinism", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def test_check_determinism_command_exits_0_when_nothing_differs_and_1_on_a_bad_argument(tmp_path):
+    diagram = tmp_path / "gain.py"
     diagram.write_text(
         textwrap.dedent(
             """
-            import numpy as np
             from cosim import Diagram
             from cosim.library import Constant, Gain
 
             def build(k=2.0):
-                d = Diagram("sine")
+                d = Diagram("gain")
                 d.add(Constant("c", value=[0.5, 1.5, 2.5]))
                 d.add(Gain("g", gain=[[k, 1.0, 0.0], [0.0, 1.0, k]]))
                 d.connect("c.y", "g.u")
@@ -144,21 +160,19 @@ def test_check_determinism_command_exits_1_naming_the_difference_and_0_when_none
             """
         )
     )
-    done = subprocess.run(
-        [sys.executable, "-m", "cosim.cli", "check-determinism", str(diagram), "--set", "k=3", "--t-end", "0.5"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    done = check_determinism(str(diagram), "--set", "k=3", "--t-end", "0.5")
     assert done.returncode == 0, done.stdout + done.stderr
     assert "same bits under every setting" in done.stdout and "OPENBLAS_CORETYPE" in done.stdout
-    missing = subprocess.run(
-        [sys.executable, "-m", "cosim.cli", "check-determinism", str(diagram), "--scenarios", "nothing*"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    missing = check_determinism(str(diagram), "--scenarios", "nothing*")
     assert missing.returncode == 1 and "defines no scenarios" in missing.stderr
+
+
+def test_check_determinism_command_exits_1_naming_the_difference(tmp_path):
+    openblas_cores()
+    (tmp_path / "mixer.py").write_text(MIXER)
+    moved = check_determinism(str(tmp_path / "mixer.py"), "--t-end", "0.5")
+    assert moved.returncode == 1, moved.stdout + moved.stderr
+    assert "DIFFERS: mixer.py under OPENBLAS_CORETYPE=" in moved.stdout and "signal 'm.y" in moved.stdout
 
 
 # ----- no BLAS or LAPACK call at all ---------------------------------------------------------------

@@ -134,7 +134,9 @@ def run_cases(cases: Sequence[Case], out_dir: Path) -> None:
 
     modules: dict[str, Any] = {}
     for index, case in enumerate(cases):
-        module = modules.get(case.file) or modules.setdefault(case.file, load_diagram_file(case.file))
+        if case.file not in modules:
+            modules[case.file] = load_diagram_file(case.file)
+        module = modules[case.file]
         options = simulation_defaults(module)
         t_end = case.t_end if case.t_end is not None else options.get("t_end")
         if t_end is None:
@@ -180,9 +182,9 @@ def check(
             runs = [pool.submit(_run_child, s, cases, f, timeout) for s, f in zip(settings, folders)]
             for run in runs:
                 run.result()
+        references = [Result.load(folders[0] / f"{index}.npz") for index in range(len(cases))]
         for setting, folder in zip(settings[1:], folders[1:]):
-            for index, case in enumerate(cases):
-                reference = Result.load(folders[0] / f"{index}.npz")
+            for index, (case, reference) in enumerate(zip(cases, references)):
                 message = first_difference(Result.load(folder / f"{index}.npz"), reference)
                 if message:
                     differences.append(Difference(setting.label, case.label(), message))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.util
 import os
 import platform
 import shutil
@@ -29,15 +30,23 @@ ENV_LIBRARY = "COSIM_BLAS_TRACER"
 """Set to the tracer's path in a traced process (with LD_PRELOAD), so that ``calls()`` finds it."""
 
 
-def openblas_libraries() -> list[Path]:
-    """The OpenBLAS shared libraries of the running environment's numpy and scipy."""
-    libraries = []
+def _package_folders() -> dict[str, Path]:
+    """{package: its folder} of the installed numpy and scipy."""
+    folders = {}
     for package in ("numpy", "scipy"):
-        spec = __import__("importlib.util").util.find_spec(package)
-        if spec is None or spec.origin is None:
-            continue
-        folder = Path(spec.origin).parent.parent / f"{package}.libs"
-        libraries += sorted(folder.glob("libscipy_openblas*.so*")) + sorted(folder.glob("libopenblas*.so*"))
+        spec = importlib.util.find_spec(package)
+        if spec is not None and spec.origin is not None:
+            folders[package] = Path(spec.origin).parent
+    return folders
+
+
+def openblas_libraries() -> list[Path]:
+    """The OpenBLAS shared libraries of the running environment's numpy and scipy (their wheels ship
+    them in ``numpy.libs/``, ``scipy.libs/`` beside the package)."""
+    libraries = []
+    for package, folder in _package_folders().items():
+        shipped = folder.parent / f"{package}.libs"
+        libraries += sorted(shipped.glob("libscipy_openblas*.so*")) + sorted(shipped.glob("libopenblas*.so*"))
     return libraries
 
 
@@ -45,7 +54,8 @@ def _dynamic_symbols(path: Path, kind: str) -> set[str]:
     """The dynamic symbols of ``path``: defined ("T") or undefined ("U")."""
     flags = ["--defined-only"] if kind == "T" else ["--undefined-only"]
     text = subprocess.run(["nm", "-D", *flags, str(path)], capture_output=True, text=True, check=True).stdout
-    return {line.split()[-1].split("@")[0] for line in text.splitlines() if line.split() and line.split()[-2] in "TtUu"}
+    rows = [line.split() for line in text.splitlines()]
+    return {row[-1].split("@")[0] for row in rows if len(row) >= 2 and row[-2] in {"T", "t", "U", "u"}}
 
 
 def imported_symbols(libraries: list[Path]) -> dict[str, Path]:
@@ -53,11 +63,8 @@ def imported_symbols(libraries: list[Path]) -> dict[str, Path]:
     imports: what a Python program can reach."""
     defined = {lib: _dynamic_symbols(lib, "T") for lib in libraries}
     imported: set[str] = set()
-    for package in ("numpy", "scipy"):
-        spec = __import__("importlib.util").util.find_spec(package)
-        if spec is None or spec.origin is None:
-            continue
-        for extension in Path(spec.origin).parent.rglob("*.so"):
+    for folder in _package_folders().values():
+        for extension in folder.rglob("*.so"):
             imported |= _dynamic_symbols(extension, "U")
     symbols = {}
     for lib, names in defined.items():
