@@ -125,7 +125,6 @@ from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
 from components.path_following import Report, compare, metrics, parameter_schema
-from components.path_following import heading_quaternion  # noqa: F401  (read off this module by tests)
 from components.path_following.config import (
     CompensationConfig,
     DirectionConfig,
@@ -210,7 +209,7 @@ CONNECTIONS: tuple[Wire, ...] = (
     Wire("plant.nu_e",             "direction.nu_e",          "direction control"),
     Wire("plant.x",                "joints.x"),
     Wire("plant.x",                "thrusters.x"),
-    # integral LOS around the guidance (issue 14): no direct feedthrough, so no algebraic loop
+    # integral LOS around the guidance (docs/controllers.md): no direct feedthrough, so no algebraic loop
     Wire("guidance.e_p",           "compensation.e_p",        "compensation"),
     Wire("compensation.e_bias_p",  "guidance.e_bias_p",       "compensation"),
     # the effort meter, not in Appendix D: it only measures the actuators
@@ -432,7 +431,7 @@ def thruster_dynamics_block(dynamics: ThrusterDynamicsConfig, model: UsmParams) 
 
 
 def compensation_block(compensation: CompensationConfig) -> IntegralLos:
-    """``compensation`` (issue 14): integral LOS on the guidance's path-frame error."""
+    """``compensation``: integral LOS on the guidance's path-frame error."""
     return IntegralLos(
         "compensation", sigma=compensation.sigma, lookahead=compensation.lookahead, period=compensation.period
     )

@@ -12,6 +12,7 @@ from cosim import Simulation
 from cosim.runs.diagram_file import load_diagram_file
 from cosim.errors import CosimError
 from cosim.master.result import Result
+from components.path_following import heading_quaternion
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 
@@ -90,7 +91,7 @@ def test_every_scenario_records_the_whole_signal_contract(module):
 
 def test_fixed_reference_holds_its_angles_and_reports_the_pointing_error(module):
     block = module.FixedJointReference("direction", np.arange(8.0), period=None)
-    q_e = module.heading_quaternion(90.0)  # end-effector pointing along +y
+    q_e = heading_quaternion(90.0)  # end-effector pointing along +y
     out = block.compute_outputs(0.0, {"q_e": q_e, "x_ref_I": np.array([1.0, 0.0, 0.0])})
     np.testing.assert_array_equal(out["theta_ref"], np.arange(8.0))
     assert out["phi"][0] == pytest.approx(np.pi / 2, abs=1e-12)

@@ -10,7 +10,7 @@ the schema) into one ``PathFollowingConfig`` of
 * ``thrust``: the ``thrusters`` block, the surge PI (5.16) or the allocation (5.17)-(5.22);
 * ``options``: the blocks beyond Appendix D's, each None when the diagram goes without it: a fixed
   joint reference in place of direction control (7.6.1, 7.6.2), thruster dynamics (8.1), integral LOS
-  (issue 14).
+  (Borhaug et al. 2008, docs/controllers.md).
 
 Every translation of a flat option into what a block takes (a heading into a quaternion, ``thrust =
 "none"`` into zero gains, ``k_e_z`` into a pair of gains, ...) is here, once; the block factories of
@@ -125,7 +125,7 @@ class ThrusterDynamicsConfig:
 
 @dataclass(frozen=True)
 class CompensationConfig:
-    """``IntegralLos`` (issue 14): integral gains ``sigma`` (y, z) [m/s] and the lookahead distances
+    """``IntegralLos``: integral gains ``sigma`` (y, z) [m/s] and the lookahead distances
     u_d / k_e (y, z) [m] of the guidance it corrects, sampled every ``period`` [s]."""
 
     sigma: Any
@@ -216,7 +216,7 @@ def _options(p: Mapping[str, Any], model: UsmParams, k_e_yz: tuple[float, float]
             p["thruster_time_constant"], p["thruster_rate_limit"], p["thruster_max"]
         )
     compensation = None
-    if p["compensation"] != "none":  # issue 14: integral LOS on the path-frame error
+    if p["compensation"] != "none":  # integral LOS on the path-frame error
         sigma = (0.0, p["ilos_sigma"][1]) if p["compensation"] == "ilos-depth" else p["ilos_sigma"]
         lookahead = tuple(p["u_d"] / k if k > 0 else float("inf") for k in k_e_yz)  # the block rejects inf
         compensation = CompensationConfig(sigma, lookahead, p["control_period"])
