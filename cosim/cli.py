@@ -486,7 +486,7 @@ def sweep_executor(args: argparse.Namespace):
             raise CosimError("--scheduler is the Dask scheduler's address: give it with --executor dask")
         return None, args.timeout
     from cosim.runs.dask_executor import DaskExecutor
-    from cosim.runs.runner import seconds
+    from cosim.runs.options import seconds
 
     timeout = seconds("--timeout", args.timeout) if args.timeout is not None else None
     return DaskExecutor(args.scheduler, jobs=args.jobs, timeout=timeout), None

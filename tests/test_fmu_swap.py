@@ -23,7 +23,8 @@ from cosim.errors import CosimError
 from cosim.fmi import FmuFileError, FmuVariableError
 from cosim.fmi.export import export_fmu
 from cosim.master.result import Result
-from cosim.runs.runner import run_file, swap_blocks
+from cosim.runs.runner import run_file
+from cosim.runs.swaps import swap_blocks
 from cosim.runs.sweep import sweep_file
 from cosim.testing import assert_results_equal
 

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E
 from cosim.runs.diagram_file import build_diagram, load_diagram_file, parse_assignments  # noqa: E402
 from cosim.errors import CosimError, SimulationError, brief, cut  # noqa: E402
 from cosim.master.simulation import Simulation  # noqa: E402
-from cosim.runs.runner import run_config  # noqa: E402
+from cosim.runs.configuration import run_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = 'description = "a fuzzed scenario, Figure 0"\n'
@@ -42,7 +42,7 @@ def copy(tmp_path_factory):
 
 def attempt(diagram: Path, module, **how) -> None:
     """What ``cosim run`` does up to the first steps, for two steps of 1 ms."""
-    module, config = run_config(diagram, t_end=0.002, module=module, **how)
+    module, config, _ = run_config(diagram, t_end=0.002, study=module, **how)
     Simulation(build_diagram(module, config["params"]), **config["options"]).run(config["t_end"])
 
 

@@ -46,3 +46,14 @@ def test_fmu_example_bounces_at_the_analytic_time():
     assert abs(first_bounce - np.sqrt(2 / 9.81)) < 0.01  # 0.4515 s, within one step
     assert gains.parameter("k") == 3.0
     gains.terminate()
+
+
+def test_run_file_example_runs_the_file_with_its_options(tmp_path, monkeypatch):
+    example = next(b for b in python_blocks() if "RunOptions(" in b)
+    monkeypatch.chdir(README.parent)  # the example names the diagram file from the project's root
+    example = example.replace('out="results/fast"', f'out="{tmp_path / "fast"}"')  # not into the checkout
+    scope: dict = {}
+    exec(compile(example, "README.md", "exec"), scope)
+    result, summary = scope["result"], scope["summary"]
+    assert summary["status"] == "completed" and summary["t_end"] == 2.0 and summary["params"]["k"] == 5
+    assert result.t[-1] == 2.0 and (tmp_path / "fast" / "result.npz").is_file()

@@ -20,7 +20,8 @@ from cosim.cli import main
 from cosim.errors import CosimError, Interrupted
 from cosim.master.result import Result
 from cosim.master.loops import LoopSolver
-from cosim.runs.runner import CHECKPOINT_FORMAT, MOVED_MODULES, read_checkpoint, resume_run, run_file
+from cosim.runs.checkpoints import CHECKPOINT_FORMAT, MOVED_MODULES, read_checkpoint
+from cosim.runs.runner import resume_run, run_file
 from cosim.testing import assert_results_equal
 from processes import SLOW_LOOP, start_cosim, status, summary, wait_for
 
@@ -145,7 +146,7 @@ def test_periodic_checkpoints_are_written_and_removed_when_the_run_completes(tmp
 
 def test_a_checkpoint_naming_the_module_paths_of_before_the_packages_still_loads(tmp_path):
     """A checkpoint is a pickle, which names the module of each class it holds; issue 22 moved
-    cosim's modules into packages, and the loader maps their old paths (runner.MOVED_MODULES)."""
+    cosim's modules into packages, and the loader maps their old paths (checkpoints.MOVED_MODULES)."""
     saved = {"format": CHECKPOINT_FORMAT, "loop_solver": LoopSolver(tol=1e-9)}
     old = pickle.dumps(saved, protocol=0).replace(b"ccosim.master.loops\n", b"ccosim.loops\n")
     assert b"cosim.loops\n" in old and b"cosim.master" not in old

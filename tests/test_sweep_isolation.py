@@ -15,7 +15,7 @@ from cosim.cli import main
 from cosim.errors import CosimError
 from cosim.master.result import Result
 from cosim.runs.executors import GRACE, ProcessExecutor, SerialExecutor
-from cosim.runs.runner import file_sha256
+from cosim.runs.configuration import file_sha256
 from cosim.runs.sweep import sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
@@ -302,11 +302,12 @@ def test_killing_the_sweep_with_sigkill_leaves_no_worker_behind(tmp_path):
 def test_a_stop_request_ends_the_running_items_as_a_signal_would_and_starts_no_more(tmp_path):
     """What an interrupted Dask sweep asks of the process executor on each worker."""
     from cosim.runs.diagram_file import load_study
+    from cosim.runs.options import RunOptions
     from cosim.runs.sweep import _RunScenario, plan
 
     study = load_study(SLOW_LOOP)
     runs = {run.name: run for run in plan(study, ["long", "ok-fast"])}
-    task = _RunScenario(str(SLOW_LOOP), tmp_path, runs, {}, None, {})
+    task = _RunScenario(str(SLOW_LOOP), tmp_path, runs, RunOptions())
     asked_at: list[float] = []
 
     def stop():  # once the first run is stepping

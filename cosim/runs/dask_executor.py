@@ -39,8 +39,7 @@ from typing import Any, Callable, Iterable, Iterator
 from cosim.errors import CosimError, brief, cut
 from cosim.runs.executors import GRACE, ProcessExecutor
 from cosim.files import TEMP_MARK, json_default, write_bytes
-
-SUMMARY = "summary.json"
+from cosim.runs.out_folder import SUMMARY_FILE as SUMMARY, remove_previous_outputs
 
 
 def _dask():
@@ -183,7 +182,7 @@ def _poll(event) -> Callable[[], bool]:
 def receive(folder: Path, bundle: dict[str, Any]) -> Any:
     """Write a run's files returned by a worker into ``folder`` (see the module docstring); its value,
     paths pointed at ``folder``."""
-    from cosim.runs.runner import _relocated, remove_previous_outputs
+    from cosim.runs.outputs import relocated
 
     if bundle is None:  # never started
         return None
@@ -194,7 +193,7 @@ def receive(folder: Path, bundle: dict[str, Any]) -> Any:
     for relative in sorted(files, key=lambda r: r == SUMMARY):  # the summary last
         data = files[relative]
         if relative == SUMMARY:
-            summary = _relocated(json.loads(data), old, new)
+            summary = relocated(json.loads(data), old, new)
             data = (json.dumps(summary, indent=2, default=json_default) + "\n").encode("utf-8")
         write_bytes(folder / relative, data)
-    return _relocated(bundle["value"], old, new)
+    return relocated(bundle["value"], old, new)

@@ -24,6 +24,7 @@ from typing import Any
 
 from cosim.errors import cut
 from cosim.files import atomic_path, write_text
+from cosim.runs.out_folder import read_summary
 
 PARQUET = "metrics.parquet"
 
@@ -31,8 +32,6 @@ PARQUET = "metrics.parquet"
 def collect_summaries(out: Path) -> dict[str, dict[str, Any]]:
     """The summary of every run folder in ``out`` (those with a summary.json that has a status),
     by name, sorted."""
-    from cosim.runs.runner import read_summary
-
     found = {}
     for folder in sorted(p for p in Path(out).iterdir() if p.is_dir() and not p.name.startswith(".")):
         summary = read_summary(folder)

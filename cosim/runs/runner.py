@@ -34,763 +34,279 @@ stop at its next communication step and write everything above, then ``cosim.err
 is raised (the CLI exits with 130 / 143); a second one skips the figures; one during setup ends
 it at once.
 
-Block swaps (``swaps={"plant": "SnakeModel.fmu"}``, ``cosim run --swap plant=SnakeModel.fmu`` or
-``--plant SnakeModel.fmu``, the block the study names its plant) replace blocks of the built diagram
-by ``cosim.fmi.FmuBlock``s of the same name through ``cosim.fmi.swap_block``, before anything is
-simulated. The study's ``swap_parameters`` (block name -> parameter names, e.g. the scenario's
-initial state) says which parameters of the native block are passed on to the FMU; every other parameter is the
-FMU's own (an FMU exported with ``--set variant=heavy`` stays heavy under any scenario).
+What a run takes besides the file and ``out`` is one ``RunOptions`` (``cosim.runs.options``). The
+jobs of a run are modules of their own: ``configuration`` (what the run is, checked), ``out_folder``
+(the folder and its standard names), ``swaps`` (blocks replaced by FMUs), ``signals``,
+``checkpoints``, ``outputs`` (results, summary, figures); this module runs one and reports its
+status and timings.
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import json
-import math
-import os
-import pickle
 import signal
-import sys
-import tempfile
-import threading
 import time
 from pathlib import Path
-from types import ModuleType
-from typing import Any, Callable, Mapping
+from typing import Any
 
-from cosim.core.clock import whole_steps
-from cosim.runs.diagram_file import load_study
-from cosim.errors import CosimError, Interrupted, SimulationError, brief, cut, signal_name
-from cosim.files import json_default, remove_temporaries, temporary_folder, write_bytes, write_json
+from cosim.errors import CosimError, Interrupted, SimulationError, cut, signal_name
 from cosim.master.result import Result
-from cosim.runs.scenarios import Scenario
-from cosim.runs.study import Study, as_study
-
-SUMMARY_FILE = "summary.json"
-CHECKPOINT_FILE = "checkpoint.pkl"
-RESULT_FILES = ("result.npz", "result.csv")
-STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
-"""Files a run writes under fixed names; removed from ``out`` before a new run."""
-CHECKPOINT_FORMAT = 1
-_MOVED_INTO = {
-    "core": ("block", "clock", "continuous", "diagram", "drawing", "graph", "integrators"),
-    "master": ("algorithms", "finite", "loops", "result", "schedule", "simulation", "subsystem"),
-    "runs": (
-        *("dask_executor", "determinism", "diagram_file", "executors", "metrics_table", "parameter_study"),
-        *("progress", "runner", "scenarios", "schema", "sensitivity", "study", "sweep", "worker_preload"),
-    ),
-}
-MOVED_MODULES = {f"cosim.{name}": f"cosim.{package}.{name}" for package, names in _MOVED_INTO.items() for name in names}
-"""Where the modules of ``cosim/`` went when they became packages (issue 22): old path -> new. A
-checkpoint is a pickle, and a pickle names the module of every class it holds. Ours hold numpy
-arrays and plain values, but a block's state may hold any object; ``read_checkpoint`` looks the
-old paths up here, so a checkpoint written before the move (format 1, as now) still resumes. An
-alias table for unpickling, not modules under the old names: nothing else can import those."""
+from cosim.runs.checkpoints import Checkpoints, read_checkpoint
+from cosim.runs.configuration import file_sha256, run_config
+from cosim.runs.diagram_file import load_study
+from cosim.runs.options import RunOptions
+from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary, remove_previous_outputs
+from cosim.runs.outputs import write_figures, write_results, write_summary
+from cosim.runs.signals import RunSignals
+from cosim.runs.study import Study
+from cosim.runs.swaps import swap_blocks
 
 
-# ----- configuration -------------------------------------------------------------------------------
-def seconds(what: str, value: Any, *, positive: bool = True) -> float:
-    """``value`` as a finite number of seconds (> 0 when ``positive``); ``what`` names it in the error."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (positive and value <= 0):
-        raise CosimError(
-            f"{what} must be a {'positive, ' if positive else ''}finite number of seconds, got {brief(value)}"
-        )
-    return float(value)
-
-
-def file_sha256(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
-    if loop_solver is None:
-        return None
-    return {"tol": loop_solver.tol, "max_iter": loop_solver.max_iter, "relaxation": loop_solver.relaxation}
-
-
-def run_config(
-    path: str | Path,
-    *,
-    scenario: str | None = None,
-    overrides: Mapping[str, Any] | None = None,
-    t_end: float | None = None,
-    step: float | None = None,
-    swaps: Mapping[str, str | Path] | None = None,
-    loop_solver=None,
-    module: Study | ModuleType | None = None,
-    isolate_fmus: bool = False,
-    plot: list[str] | None = None,
-) -> tuple[Study, dict[str, Any]]:
-    """The diagram file's ``Study`` (``module``: one already loaded, or its module) and the checked
-    configuration of one run (see the module docstring); every argument is checked here, before any
-    output is touched."""
-    study, config, _ = _run_config(
-        path,
-        scenario=scenario,
-        overrides=overrides,
-        t_end=t_end,
-        step=step,
-        swaps=swaps,
-        loop_solver=loop_solver,
-        study=module,
-        isolate_fmus=isolate_fmus,
-        plot=plot,
-    )
-    return study, config
-
-
-def _run_config(path, *, scenario, overrides, t_end, step, swaps, loop_solver, study, isolate_fmus, plot):
-    """``run_config`` and the loaded ``Scenario`` (or None)."""
-    study = as_study(study) if study is not None else load_study(path)
-    loaded = study.scenario(scenario)
-    params = dict(loaded.params) if loaded is not None else {}
-    params.update(overrides or {})
-    options = study.simulation_defaults()
-    where = f"SIMULATION of '{path}'"
-    default_end = options.pop("t_end", None)
-    if t_end is None and default_end is None:
-        raise CosimError(f"no run length: pass --t-end or set SIMULATION['t_end'] in '{path}'")
-    t_end = seconds(
-        "--t-end" if t_end is not None else f"t_end in {where}", t_end if t_end is not None else default_end
-    )
-    if step is not None:
-        options["step"] = seconds("--step", step)
-    elif "step" not in options:
-        raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
-    else:
-        options["step"] = seconds(f"step in {where}", options["step"])
-    steps = whole_steps(t_end, options["step"], f"t_end (--t-end {t_end:g})")
-    if steps < 1:
-        raise CosimError(f"t_end = {t_end!r} s is shorter than one step ({options['step']!r} s): nothing to simulate")
-    swaps = {name: str(Path(fmu).resolve()) for name, fmu in (swaps or {}).items()}
-    config = {
-        "diagram": str(Path(path).resolve()),
-        "diagram_sha256": file_sha256(path),
-        "scenario": scenario,
-        "params": params,
-        "t_end": t_end,
-        "options": options,
-        "loop_solver": loop_solver_settings(loop_solver),
-        "swaps": swaps,
-        "isolate_fmus": bool(isolate_fmus),
-        "plot": _plot_patterns(plot),
-        "swaps_sha256": {
-            name: file_sha256(fmu) if Path(fmu).is_file() else None  # the FMU layer
-            for name, fmu in swaps.items()
-        },
-    }  # names a missing one
-    return study, config, loaded
-
-
-def _plot_patterns(plot: Any) -> list[str] | None:
-    if plot is None:
-        return None
-    if isinstance(plot, str):
-        plot = [plot]
-    if not all(isinstance(p, str) and p for p in plot):
-        raise CosimError(f"--plot takes signal names or glob patterns, got {brief(plot)}")
-    return list(plot)
-
-
-def comparable(config: Mapping[str, Any]) -> Any:
-    """``config`` as it reads back from summary.json, for comparing a stored one with a new one."""
-    return json.loads(json.dumps(config, default=json_default))
-
-
-# ----- the output folder ---------------------------------------------------------------------------
-def check_out(out: str | Path) -> Path:
-    """``out`` as a folder that exists and can be written, else a ``CosimError`` saying why."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise CosimError(f"--out '{out}' is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CosimError(f"--out '{out}' cannot be created: {exc.strerror or exc}") from exc
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=out)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise CosimError(f"--out '{out}' is not writable: {exc.strerror or exc}") from exc
-    return out
-
-
-def read_summary(out: Path) -> dict[str, Any] | None:
-    """``out/summary.json`` as a dict, or None when there is none or it cannot be read."""
-    try:
-        summary = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return summary if isinstance(summary, dict) else None
-
-
-def remove_previous_outputs(out: Path, keep: tuple[str, ...] = ()) -> None:
-    """Remove what an earlier run wrote into ``out``: the files its summary lists (only inside
-    ``out``), the standard names and leftover temporary files; but not those named in ``keep``."""
-    previous = read_summary(out) or {}
-    ours = isinstance(previous.get("config"), dict) and "diagram_sha256" in previous["config"]
-    listed = previous.get("files") if ours and isinstance(previous.get("files"), list) else []
-    root = out.resolve()
-    for name in [*listed, *STANDARD_FILES]:
-        if not isinstance(name, str) or name in keep:
-            continue
-        path = (out / name).resolve()
-        if root in path.parents and path.is_file():
-            path.unlink()
-    remove_temporaries(out)
-
-
-# ----- signals -------------------------------------------------------------------------------------
-class _Signals:
-    """SIGINT/SIGTERM handling of one run (see the module docstring). ``phase`` is "setup", "stepping",
-    "writing" or "figures": while stepping the first signal asks the simulation to stop at its next
-    step; in setup and figures (and at a second signal while stepping) ``KeyboardInterrupt`` is
-    raised; while the results are written signals are only noted."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and threading.current_thread() is threading.main_thread()
-        self.signum: int | None = None
-        self.repeated = False
-        self.simulation = None
-        self.phase = "setup"
-        self._previous: dict[int, Any] = {}
-
-    def __enter__(self) -> "_Signals":
-        if self.enabled:
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                self._previous[signum] = signal.signal(signum, self._handle)
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-
-    def _handle(self, signum: int, frame) -> None:
-        if self.signum is None:
-            self.signum = signum
-            if self.phase == "stepping" and self.simulation is not None:
-                self.simulation.request_stop()
-                return
-        else:
-            self.repeated = True
-        if self.phase in ("setup", "stepping", "figures"):
-            raise KeyboardInterrupt
-
-
-# ----- checkpoints ---------------------------------------------------------------------------------
-class _Checkpoints:
-    """Writes ``out/checkpoint.pkl`` every ``every`` seconds of wall time (when given) and on demand."""
-
-    def __init__(self, out: Path, config: dict[str, Any], every: float | None):
-        self.path, self.config, self.every = out / CHECKPOINT_FILE, config, every
-        self.due = time.monotonic() + every if every else math.inf
-        self.count, self.seconds, self.size = 0, 0.0, 0
-
-    def tick(self, simulation) -> None:
-        if time.monotonic() >= self.due:
-            self.save(simulation)
-            self.due = time.monotonic() + self.every
-
-    def save(self, simulation) -> None:
-        start = time.perf_counter()
-        data = pickle.dumps(
-            {
-                "format": CHECKPOINT_FORMAT,
-                "config": self.config,
-                "t": simulation.t,
-                "simulation": simulation.save_checkpoint(),
-            },
-            protocol=pickle.HIGHEST_PROTOCOL,
-        )
-        write_bytes(self.path, data)
-        self.count += 1
-        self.seconds += time.perf_counter() - start
-        self.size = len(data)
-
-    def remove(self) -> None:
-        with contextlib.suppress(FileNotFoundError):
-            self.path.unlink()
-
-
-class _CheckpointUnpickler(pickle.Unpickler):
-    """Unpickles a checkpoint, finding classes under their module paths of before issue 22 too."""
-
-    def find_class(self, module: str, name: str) -> Any:
-        return super().find_class(MOVED_MODULES.get(module, module), name)
-
-
-def read_checkpoint(out: str | Path) -> dict[str, Any]:
-    """The checkpoint in ``out`` (see ``resume_run``), checked."""
-    out = Path(out)
-    path = out / CHECKPOINT_FILE
-    summary = read_summary(out) or {}
-    if not path.is_file():
-        if summary.get("status") == "completed":
-            raise CosimError(f"the run in '{out}' is completed: nothing to resume")
-        raise CosimError(
-            f"'{out}' holds no {CHECKPOINT_FILE}: nothing to resume (a run writes one every "
-            "--checkpoint-every seconds and when it is interrupted)"
-        )
-    try:
-        with open(path, "rb") as f:
-            saved = _CheckpointUnpickler(f).load()
-    except Exception as exc:
-        raise CosimError(f"checkpoint '{path}' cannot be read: {type(exc).__name__}: {cut(exc)}") from exc
-    if not isinstance(saved, dict) or saved.get("format") != CHECKPOINT_FORMAT:
-        raise CosimError(f"'{path}' is not a checkpoint of this version of cosim")
-    return saved
-
-
-# ----- running -------------------------------------------------------------------------------------
 def run_file(
     path: str | Path,
+    options: RunOptions | None = None,
     *,
-    scenario: str | None = None,
-    overrides: dict[str, Any] | None = None,
-    t_end: float | None = None,
-    step: float | None = None,
     out: str | Path | None = None,
-    progress: Callable[[float, float], None] | None = None,
-    swaps: Mapping[str, str | Path] | None = None,
-    loop_solver=None,
-    checkpoint_every: float | None = None,
-    handle_signals: bool = False,
-    figures_when_stopped: bool = True,
-    sweep_report: bool = False,
-    isolate_fmus: bool = False,
-    plot: list[str] | None = None,
     study: Study | None = None,
-    study_parameters: Mapping[str, Any] | None = None,
+    **changes: Any,
 ) -> tuple[Result, dict[str, Any]]:
-    """Simulate the diagram file ``path`` (its ``study`` when already loaded); returns the result and
-    the summary (also written to ``out``).
+    """Simulate the diagram file ``path`` (``study``: the file's, already loaded) with ``options``
+    (``cosim.runs.options.RunOptions``; ``changes`` replace its fields: ``run_file(path, t_end=5)``);
+    returns the result and the summary (also written to ``out``, when given).
 
-    ``swaps`` maps block names to FMU files that replace those blocks, ``loop_solver`` (a
-    ``cosim.LoopSolver``) enables solving algebraic loops, ``checkpoint_every`` [s of wall time]
-    writes periodic checkpoints into ``out`` (see the module docstring). A failed run raises its
-    ``SimulationError`` (or ``CosimError``) after writing what it computed; an interrupted one
-    raises ``Interrupted``. ``figures_when_stopped=False`` draws no figures for those;
-    ``sweep_report`` draws the study's ``sweep_report`` (a run of a sweep), if it has one.
-    ``isolate_fmus`` hosts each swapped-in FMU in a child process (``FmuBlock(..., isolate=True)``):
-    a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
-    or glob patterns) also draws those signals into ``plot.png``. ``study_parameters`` (the point of a
-    parameter study that named the run, ``cosim.runs.parameter_study``) goes into summary.json as is.
+    A failed run raises its ``SimulationError`` (or ``CosimError``) after writing what it computed;
+    an interrupted one raises ``Interrupted``. Every option is checked before ``out`` is touched.
     """
-    if checkpoint_every is not None:
-        checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
-    study, config, loaded = _run_config(
-        path,
-        scenario=scenario,
-        overrides=overrides,
-        t_end=t_end,
-        step=step,
-        swaps=swaps,
-        loop_solver=loop_solver,
-        study=study,
-        isolate_fmus=isolate_fmus,
-        plot=plot,
-    )
-    return _run(
-        study,
-        config,
-        out,
-        progress=progress,
-        checkpoint_every=checkpoint_every,
-        handle_signals=handle_signals,
-        figures_when_stopped=figures_when_stopped,
-        sweep_report=sweep_report,
-        description=loaded.description if loaded is not None else None,
-        study_parameters=study_parameters,
-    )
+    options = RunOptions.of(options, changes)
+    study, config, loaded = run_config(path, options, study=study)
+    description = loaded.description if loaded is not None else None
+    return _Run(study, config, out, options, description=description).execute()
 
 
-def resume_run(
-    out: str | Path,
-    *,
-    progress: Callable[[float, float], None] | None = None,
-    checkpoint_every: float | None = None,
-    handle_signals: bool = False,
-    figures_when_stopped: bool = True,
-    sweep_report: bool = False,
-) -> tuple[Result, dict[str, Any]]:
+def resume_run(out: str | Path, options: RunOptions | None = None, **changes: Any) -> tuple[Result, dict[str, Any]]:
     """Continue the run whose checkpoint is in ``out`` (interrupted or killed) to its end time, bit
-    for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed."""
-    if checkpoint_every is not None:
-        checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
+    for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed.
+    ``options`` say how the run goes on (progress, checkpoints, signals, figures); what is run comes
+    from the checkpoint, and options that would change it are refused."""
+    options = RunOptions.of(options, changes)
+    given = options.given_config()
+    if given:
+        raise CosimError(f"resume_run takes the run's configuration from its checkpoint; drop {', '.join(given)}")
     out = Path(out)
     saved = read_checkpoint(out)
     config = saved["config"]
-    changed = (
-        [config["diagram"]]
-        if not Path(config["diagram"]).is_file() or file_sha256(config["diagram"]) != config["diagram_sha256"]
-        else []
-    )
-    changed += [
-        fmu
-        for name, fmu in config["swaps"].items()
-        if not Path(fmu).is_file() or file_sha256(fmu) != config["swaps_sha256"][name]
+    changed = [
+        file
+        for file, sha256 in [
+            (config["diagram"], config["diagram_sha256"]),
+            *((fmu, config["swaps_sha256"][name]) for name, fmu in config["swaps"].items()),
+        ]
+        if not Path(file).is_file() or file_sha256(file) != sha256
     ]
     if changed:
         raise CosimError(
             f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
             "disappeared since the checkpoint"
         )
-    study = load_study(config["diagram"])
     stored = read_summary(out) or {}
     description = stored.get("description")  # as the run read it from its scenario
     point = stored.get("study_parameters")
-    return _run(
-        study,
-        config,
-        out,
-        progress=progress,
-        checkpoint_every=checkpoint_every,
-        handle_signals=handle_signals,
-        figures_when_stopped=figures_when_stopped,
-        sweep_report=sweep_report,
-        resume=saved,
-        description=description if isinstance(description, str) else None,
-        study_parameters=point if isinstance(point, dict) else None,
-    )
+    options = RunOptions.of(options, {"study_parameters": point if isinstance(point, dict) else None})
+    run = _Run(load_study(config["diagram"]), config, out, options, description=description, resume=saved)
+    return run.execute()
 
 
-def _run(
-    study: Study,
-    config: dict[str, Any],
-    out: str | Path | None,
-    *,
-    progress,
-    checkpoint_every,
-    handle_signals: bool,
-    figures_when_stopped: bool,
-    sweep_report: bool = False,
-    resume: dict[str, Any] | None = None,
-    description: str | None = None,
-    study_parameters: Mapping[str, Any] | None = None,
-):
-    from cosim.master.loops import LoopSolver
-    from cosim.master.simulation import Simulation
+class _Run:
+    """One run from its configuration to its outcome (see the module docstring): set up, step,
+    release the blocks, report the status and timings, write the outputs, return or raise."""
 
-    out = check_out(out) if out is not None else None
-    params, options, t_end = config["params"], dict(config["options"]), config["t_end"]
-    loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
-    summary: dict[str, Any] = {
-        "diagram": str(config["diagram"]),
-        "scenario": config["scenario"],
-        "params": params,
-        "step": options["step"],
-        "t_end": t_end,
-        "status": "running",
-    }
-    if description is not None:
-        summary["description"] = description
-    if study_parameters:
-        summary["study_parameters"] = dict(study_parameters)
-    result = simulation = failure = None
-    swapped: dict[str, Any] = {}
-    checkpoints = _Checkpoints(out, config, checkpoint_every) if out is not None else None
-    start = warm = time.perf_counter()
-    t_warm = None
-    prepared = False  # whether out has been cleared for this run: errors before that write nothing
-    with _Signals(handle_signals) as signals:
+    def __init__(
+        self,
+        study: Study,
+        config: dict[str, Any],
+        out: str | Path | None,
+        options: RunOptions,
+        *,
+        description: Any = None,
+        resume: dict[str, Any] | None = None,
+    ):
+        self.study, self.config, self.options, self.resume = study, config, options, resume
+        self.out = check_out(out) if out is not None else None
+        self.t_end, self.step = config["t_end"], config["options"]["step"]
+        self.summary: dict[str, Any] = {
+            "diagram": str(config["diagram"]),
+            "scenario": config["scenario"],
+            "params": config["params"],
+            "step": self.step,
+            "t_end": self.t_end,
+            "status": "running",
+        }
+        if isinstance(description, str):
+            self.summary["description"] = description
+        if options.study_parameters:
+            self.summary["study_parameters"] = dict(options.study_parameters)
+        self.result = self.simulation = self.failure = None
+        self.swapped: dict[str, Any] = {}
+        self.checkpoints = Checkpoints(self.out, config, options.checkpoint_every) if self.out is not None else None
+        self.start = self.warm = time.perf_counter()
+        self.t_warm: float | None = None
+        self.prepared = False  # whether out has been cleared for this run: errors before that write nothing
+        self.signals = RunSignals(options.handle_signals)
+
+    def execute(self) -> tuple[Result, dict[str, Any]]:
+        with self.signals:
+            self._simulate()
+            self._report()
+            if self.prepared:
+                self._write()
+        return self._outcome()
+
+    # ----- simulating --------------------------------------------------------------------------
+    def _simulate(self) -> None:
+        signals = self.signals
         try:
-            diagram = study.build_diagram(params)
-            swapped = swap_blocks(diagram, study, config["swaps"], isolate=config.get("isolate_fmus", False))
-            if swapped:
-                summary["swaps"] = {name: str(block.path) for name, block in swapped.items()}
-            if out is not None:  # from here on the folder is this run's
-                remove_previous_outputs(out, keep=(CHECKPOINT_FILE,) if resume is not None else ())
-                if resume is not None:
-                    summary["resumed_from"] = resume["t"]
-                write_json(
-                    out / SUMMARY_FILE,
-                    {**summary, "config": config, "files": [SUMMARY_FILE] + ([CHECKPOINT_FILE] if resume else [])},
-                )
-                prepared = True
-            start = warm = time.perf_counter()
-            simulation = Simulation(diagram, **options, loop_solver=loop_solver)
-            if resume is not None:
-                simulation.restore_checkpoint(resume["simulation"])
-            signals.simulation = simulation
-            signals.phase = "stepping"
-            if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
-                simulation.run(min(simulation.t + simulation.step, t_end))
-            warm, t_warm = time.perf_counter(), simulation.t
-
-            def tick(t: float, t_end: float) -> None:
-                if progress is not None:
-                    progress(t, t_end)
-                if checkpoints is not None and checkpoint_every:
-                    checkpoints.tick(simulation)
-
-            if signals.signum is None:
-                simulation.run(t_end, progress=tick)
+            self._set_up()
+            self._step()
             signals.phase = "writing"
-            result = simulation.result()
+            self.result = self.simulation.result()
         except SimulationError as exc:
             signals.phase = "writing"
-            failure, result = exc, exc.result
+            self.failure, self.result = exc, exc.result
         except KeyboardInterrupt:  # a signal in setup, or a second one while stepping
             signals.phase = "writing"
             signals.signum = signals.signum or signal.SIGINT
             signals.repeated = True
-            result = simulation.result() if simulation is not None else None
+            self.result = self.simulation.result() if self.simulation is not None else None
         except Exception as exc:
             signals.phase = "writing"
-            failure = exc
-        finally:  # let every block release what it holds (FMU instances and their folders)
-            if (
-                simulation is not None
-                and checkpoints is not None
-                and prepared
-                and failure is None
-                and signals.signum is not None
-                and not signals.repeated
-                and simulation.t < t_end - 0.5 * options["step"]
-            ):
+            self.failure = exc
+        finally:
+            self._release()
+
+    def _set_up(self) -> None:
+        from cosim.master.loops import LoopSolver
+        from cosim.master.simulation import Simulation
+
+        config = self.config
+        diagram = self.study.build_diagram(config["params"])
+        self.swapped = swap_blocks(diagram, self.study, config["swaps"], isolate=config.get("isolate_fmus", False))
+        if self.swapped:
+            self.summary["swaps"] = {name: str(block.path) for name, block in self.swapped.items()}
+        if self.out is not None:  # from here on the folder is this run's
+            remove_previous_outputs(self.out, keep=(CHECKPOINT_FILE,) if self.resume is not None else ())
+            if self.resume is not None:
+                self.summary["resumed_from"] = self.resume["t"]
+            files = [SUMMARY_FILE] + ([CHECKPOINT_FILE] if self.resume else [])
+            write_summary(self.out, {**self.summary, "files": files}, config)
+            self.prepared = True
+        self.start = self.warm = time.perf_counter()
+        loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
+        self.simulation = Simulation(diagram, **config["options"], loop_solver=loop_solver)
+        if self.resume is not None:
+            self.simulation.restore_checkpoint(self.resume["simulation"])
+
+    def _step(self) -> None:
+        simulation, signals, checkpoints = self.simulation, self.signals, self.checkpoints
+        signals.simulation = simulation
+        signals.phase = "stepping"
+        if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
+            simulation.run(min(simulation.t + simulation.step, self.t_end))
+        self.warm, self.t_warm = time.perf_counter(), simulation.t
+
+        def tick(t: float, t_end: float) -> None:
+            if self.options.progress is not None:
+                self.options.progress(t, t_end)
+            if checkpoints is not None and self.options.checkpoint_every:
+                checkpoints.tick(simulation)
+
+        if signals.signum is None:
+            simulation.run(self.t_end, progress=tick)
+
+    def _unfinished(self, t: float | None) -> bool:
+        return t is None or t < self.t_end - 0.5 * self.step
+
+    def _release(self) -> None:
+        """Checkpoint a run stopped by a signal, then let every block release what it holds (FMU
+        instances and their folders)."""
+        simulation, signals = self.simulation, self.signals
+        stopped = signals.signum is not None and not signals.repeated and self.failure is None
+        if simulation is not None and self.checkpoints is not None and self.prepared and stopped:
+            if self._unfinished(simulation.t):
                 try:  # before terminate: an FMU gives its state only while it is running
-                    checkpoints.save(simulation)  # the step where it stopped: resume goes on from here
+                    self.checkpoints.save(simulation)  # the step where it stopped: resume goes on from here
                 except CosimError as exc:
-                    summary["checkpoint_error"] = cut(exc, 2000)
-            if simulation is not None:
-                simulation.terminate()
-            else:
-                for block in swapped.values():
-                    block.terminate()
-        wall = time.perf_counter() - warm
-        stepped = simulation.t - t_warm if simulation is not None and t_warm is not None else 0.0
+                    self.summary["checkpoint_error"] = cut(exc, 2000)
+        if simulation is not None:
+            simulation.terminate()
+        else:
+            for block in self.swapped.values():
+                block.terminate()
+
+    # ----- reporting ---------------------------------------------------------------------------
+    def _report(self) -> None:
+        """The status and the timings into the summary."""
+        wall = time.perf_counter() - self.warm
+        simulation, summary, failure = self.simulation, self.summary, self.failure
+        stepped = simulation.t - self.t_warm if simulation is not None and self.t_warm is not None else 0.0
         t_reached = simulation.t if simulation is not None else None
         if failure is not None:
             status = "failed"
             summary["error"] = cut(
                 failure if isinstance(failure, CosimError) else f"{type(failure).__name__}: {failure}", 2000
             )
-        elif signals.signum is not None and (t_reached is None or t_reached < t_end - 0.5 * options["step"]):
+        elif self.signals.signum is not None and self._unfinished(t_reached):
             status = "interrupted"
-            summary["signal"] = signal_name(signals.signum)
+            summary["signal"] = signal_name(self.signals.signum)
         else:
             status = "completed"
+        warmed = self.t_warm is not None
         summary.update(
             status=status,
             t_reached=t_reached,
-            setup_s=(warm if t_warm is not None else time.perf_counter()) - start,
-            wall_time_s=wall if t_warm is not None else 0.0,
+            setup_s=(self.warm if warmed else time.perf_counter()) - self.start,
+            wall_time_s=wall if warmed else 0.0,
             real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None,
         )
-        if prepared:  # figures: not after a signal came once the run had completed, nor after a second one
-            draw = signals.signum is None if status == "completed" else figures_when_stopped and not signals.repeated
-            if not draw and signals.signum is not None:
-                summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
-            _write_outputs(
-                study, result, summary, config, out, checkpoints, simulation, signals, draw=draw, in_sweep=sweep_report
-            )
-    if failure is not None:
-        raise failure
-    if status == "completed" and signals.signum is not None:  # the signal came after the last step
-        raise Interrupted(
-            f"{signal_name(signals.signum)} after the run completed: "
-            f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
-            signal=signals.signum,
-            result=result,
-            summary=summary,
-        )
-    if status == "interrupted":
-        where = (
-            f"; results so far in {out}/ (continue with: cosim run --resume {out})"
-            if prepared and (out / CHECKPOINT_FILE).exists()
-            else f"; results so far in {out}/"
-            if prepared
-            else ""
-        )
-        at = f" at t = {t_reached:.6g} s of {t_end:g} s" if t_reached is not None else " during setup"
-        raise Interrupted(
-            f"interrupted by {summary['signal']}{at}{where}", signal=signals.signum, result=result, summary=summary
-        )
-    return result, summary
 
+    def _write(self) -> None:
+        """The outputs; figures not after a signal came once the run had completed, nor after a second one."""
+        signals, summary = self.signals, self.summary
+        if summary["status"] == "completed":
+            draw = signals.signum is None
+        else:
+            draw = self.options.figures_when_stopped and not signals.repeated
+        if not draw and signals.signum is not None:
+            summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
+        files = write_results(self.result, summary, self.config, self.out, self.checkpoints)
+        if draw and self.result is not None and len(self.result):
+            in_sweep = self.options.sweep_report
+            write_figures(self.study, self.result, summary, self.config, self.out, signals, files, in_sweep)
 
-def _write_outputs(
-    study: Study,
-    result,
-    summary,
-    config,
-    out: Path,
-    checkpoints: _Checkpoints,
-    simulation,
-    signals: _Signals,
-    draw: bool,
-    in_sweep: bool = False,
-) -> None:
-    """Result files, checkpoint, summary and figures of a run that has ended (see the module docstring)."""
-    files = [SUMMARY_FILE]
-    if result is not None:
-        try:
-            for name in RESULT_FILES:
-                result.save(out / name)
-        except CosimError as exc:  # a full disk: say so in the summary if it still fits (the failed
-            summary.update(
-                status="failed",
-                error=cut(exc, 2000),  # file's temporary copy is gone)
-                files=[n for n in (*RESULT_FILES, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE],
+    def _outcome(self) -> tuple[Result, dict[str, Any]]:
+        """The result and summary of a completed run; else the run's error, or ``Interrupted``."""
+        signals, summary, out = self.signals, self.summary, self.out
+        if self.failure is not None:
+            raise self.failure
+        if summary["status"] == "completed" and signals.signum is not None:  # the signal came after the last step
+            raise Interrupted(
+                f"{signal_name(signals.signum)} after the run completed: "
+                f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
+                signal=signals.signum,
+                result=self.result,
+                summary=summary,
             )
-            with contextlib.suppress(CosimError):
-                write_json(out / SUMMARY_FILE, {**summary, "config": config})
-            raise
-        files[:0] = list(RESULT_FILES)
-    if checkpoints.path.exists():
         if summary["status"] == "interrupted":
-            files.append(CHECKPOINT_FILE)
-            summary["checkpoint"] = CHECKPOINT_FILE
-        else:
-            checkpoints.remove()
-    if checkpoints.count:  # nested: not a metric of the run
-        summary["checkpoints"] = {
-            "written": checkpoints.count,
-            "seconds": checkpoints.seconds,
-            "bytes": checkpoints.size,
-        }
-    summary["files"] = files
-    write_json(out / SUMMARY_FILE, {**summary, "config": config})
-    if not draw or result is None or not len(result):
-        return
-    if signals.enabled and summary["status"] != "completed":
-        print(
-            f"cosim: results written to {out}/; drawing the figures (a second Ctrl-C skips them)",
-            file=sys.stderr,
-            flush=True,
-        )
-    signals.phase = "figures"
-    try:
-        scenario = (
-            Scenario(summary["scenario"], description=summary.get("description"))
-            if summary["scenario"] is not None
-            else None
-        )  # its parameters are in params
-        figures, entries = _draw(study, result, out, summary["params"], scenario, config.get("plot"), in_sweep)
-    except KeyboardInterrupt:
-        signals.phase = "writing"
-        summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
-    except Exception as exc:
-        signals.phase = "writing"
-        if summary["status"] != "completed":  # the run's own failure or interruption stays the news
-            summary["report_error"] = cut(f"{type(exc).__name__}: {exc}", 2000)
-        else:
-            summary.update(status="failed", error=cut(f"report() failed: {type(exc).__name__}: {exc}", 2000))
-            write_json(out / SUMMARY_FILE, {**summary, "config": config})
-            raise CosimError(
-                f"the run completed and its results are in {out}/, but report() of "
-                f"'{config['diagram']}' failed: {type(exc).__name__}: {cut(exc, 300)}"
-            ) from exc
-    else:
-        signals.phase = "writing"
-        summary.update(entries)
-        summary["files"] = files + [name for name in figures if name not in files]
-    write_json(out / SUMMARY_FILE, {**summary, "config": config})
-
-
-def _draw(
-    study: Study,
-    result: Result,
-    out: Path,
-    params,
-    scenario: Scenario | None,
-    plot: list[str] | None = None,
-    in_sweep: bool = False,
-) -> tuple[list[str], dict[str, Any]]:
-    """Draw the figures into a temporary folder in ``out``, then move them in; returns their names
-    (relative to ``out``) and the report's summary entries (its paths pointed at ``out``)."""
-    import shutil
-
-    staging = temporary_folder(out, "figures")
-    try:
-        entries = study.summary_entries(result, staging, params, scenario, in_sweep)
-        if study.report is None:
-            _default_figure(result, staging / "signals.png")
-        if plot:
-            if not result.select(plot):
-                raise CosimError(
-                    f"--plot {' '.join(plot)} matches no recorded signal; recorded: "
-                    f"{cut(', '.join(result.signals), 400)}"
-                )
-            _default_figure(result, staging / "plot.png", plot)
-        names = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
-        entries = _relocated(entries, str(staging), str(out))
-        for name in names:
-            (out / name).parent.mkdir(parents=True, exist_ok=True)
-            os.replace(staging / name, out / name)
-        return names, entries
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
-def _relocated(value: Any, old: str, new: str) -> Any:
-    """``value`` with every string that starts with the folder ``old`` starting with ``new`` instead."""
-    if isinstance(value, str) and (value == old or value.startswith(old + os.sep)):
-        return new + value[len(old) :]
-    if isinstance(value, dict):
-        return {k: _relocated(v, old, new) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return type(value)(_relocated(v, old, new) for v in value)
-    return value
-
-
-def swap_blocks(
-    diagram, study: Study | ModuleType, swaps: Mapping[str, str | Path], isolate: bool = False
-) -> dict[str, Any]:
-    """Replace each block named in ``swaps`` by an ``FmuBlock`` of its FMU file (``swap_block``,
-    in a child process when ``isolate``), copying the parameters the study's ``swap_parameters``
-    names; returns the new blocks by name.
-
-    Every block and parameter name is checked before any FMU is opened; when one swap fails, the FMUs opened before it
-    are terminated and the error (naming block, port and file) is raised.
-    """
-    if not swaps:
-        return {}
-    from cosim.fmi.block import swap_block
-
-    study = as_study(study)
-    unknown = [name for name in swaps if name not in diagram.blocks]
-    if unknown:
-        raise CosimError(
-            f"--swap: diagram '{diagram.name}' of '{study.source}' has no block(s) "
-            f"{', '.join(u if u.isidentifier() else brief(u) for u in unknown)}; "
-            f"its blocks: {', '.join(diagram.blocks)}"
-        )
-    copied = study.swaps()
-    missing = [
-        f"'{name}.{key}'"
-        for name in swaps
-        for key in copied.get(name, ())
-        if key not in diagram.blocks[name].parameters
-    ]
-    if missing:
-        raise CosimError(
-            f"SWAP_PARAMETERS of '{study.source}' names parameters the native blocks do not have: {', '.join(missing)}"
-        )
-    swapped: dict[str, Any] = {}
-    try:
-        for name, fmu in swaps.items():
-            swapped[name] = swap_block(diagram, name, fmu, copy_parameters=copied.get(name, ()), isolate=isolate)
-    except BaseException:
-        for block in swapped.values():
-            block.terminate()
-        raise
-    return swapped
-
-
-def _default_figure(result: Result, path: Path, signals: list[str] | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = result.plot(signals)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+            if not self.prepared:
+                where = ""
+            elif (out / CHECKPOINT_FILE).exists():
+                where = f"; results so far in {out}/ (continue with: cosim run --resume {out})"
+            else:
+                where = f"; results so far in {out}/"
+            t_reached = summary["t_reached"]
+            at = f" at t = {t_reached:.6g} s of {self.t_end:g} s" if t_reached is not None else " during setup"
+            raise Interrupted(
+                f"interrupted by {summary['signal']}{at}{where}",
+                signal=signals.signum,
+                result=self.result,
+                summary=summary,
+            )
+        return self.result, summary

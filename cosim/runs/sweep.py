@@ -26,7 +26,7 @@ partial results, status "interrupted"), writes the metrics of what finished and 
 
 ``resume=True`` (``cosim sweep --resume``) skips every run whose folder holds a completed run of the
 same configuration (the diagram file's SHA-256, the scenario, its parameters, end time, options,
-loop solver and swapped FMUs: ``cosim.runs.runner.run_config``) and continues interrupted or killed ones
+loop solver and swapped FMUs: ``cosim.runs.configuration``) and continues interrupted or killed ones
 from their checkpoints (``checkpoint_every``); the others run again.
 
 ``progress(name, value, done, total)`` is called once with ``name=None`` and ``done=0`` when the
@@ -38,21 +38,22 @@ from __future__ import annotations
 import copy
 import fnmatch
 import os
-import signal
 import sys
-import threading
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+from cosim.errors import CosimError, Interrupted, brief, cut, signal_name
+from cosim.files import temporary_folder, write_json
+from cosim.master.result import Result
 from cosim.runs import executors
 from cosim.runs.diagram_file import load_study
-from cosim.errors import CosimError, Interrupted, brief, cut, signal_name
 from cosim.runs.executors import ProcessExecutor
-from cosim.files import temporary_folder, write_json
 from cosim.runs.metrics_table import collect_summaries, write_metrics
+from cosim.runs.options import CONFIG_FIELDS, RunOptions, seconds
+from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary
 from cosim.runs.parameter_study import Run, plan_runs, study_points
-from cosim.master.result import Result
+from cosim.runs.signals import SweepInterrupted, SweepSignals
 from cosim.runs.study import Study, as_study
 
 __all__ = ["plan", "select_scenarios", "sweep_file", "worker_modules"]
@@ -82,19 +83,12 @@ class _RunScenario:
         path: str,
         out: Path,
         runs: Mapping[str, Run],
-        overrides: dict[str, Any],
-        t_end: float | None,
-        swaps: dict[str, str],
-        loop_solver=None,
-        checkpoint_every: float | None = None,
+        options: RunOptions,
         resuming: Iterable[str] = (),
-        isolate_fmus: bool = False,
         full_report: bool = False,
     ):
-        self.path, self.out, self.runs, self.overrides = path, out, dict(runs), overrides
-        self.t_end, self.swaps, self.isolate_fmus = t_end, swaps, isolate_fmus
-        self.full_report = full_report
-        self.loop_solver, self.checkpoint_every, self.resuming = loop_solver, checkpoint_every, set(resuming)
+        self.path, self.out, self.runs, self.options = path, out, dict(runs), options
+        self.resuming, self.full_report = set(resuming), full_report
 
     def in_folder(self, folder: Path) -> "_RunScenario":
         task = copy.copy(self)
@@ -102,8 +96,6 @@ class _RunScenario:
         return task
 
     def inputs(self, name: str) -> dict[str, bytes]:
-        from cosim.runs.runner import CHECKPOINT_FILE, SUMMARY_FILE
-
         if name not in self.resuming:
             return {}
         return {file: (self.out / name / file).read_bytes() for file in (CHECKPOINT_FILE, SUMMARY_FILE)}
@@ -111,29 +103,17 @@ class _RunScenario:
     def __call__(self, name: str) -> dict[str, Any]:
         from cosim.runs.runner import resume_run, run_file
 
-        run = self.runs[name]
-        options = {
-            "checkpoint_every": self.checkpoint_every,
-            "handle_signals": executors.IN_WORKER,
-            "figures_when_stopped": False,
-            "sweep_report": not self.full_report,
-        }
+        how = RunOptions(
+            checkpoint_every=self.options.checkpoint_every,
+            handle_signals=executors.IN_WORKER,
+            figures_when_stopped=False,
+            sweep_report=not self.full_report,
+        )
         try:
             if name in self.resuming:
-                _, summary = resume_run(self.out / name, **options)
+                _, summary = resume_run(self.out / name, how)
             else:
-                _, summary = run_file(
-                    self.path,
-                    scenario=run.scenario,
-                    overrides={**self.overrides, **run.parameters},
-                    t_end=self.t_end,
-                    out=self.out / name,
-                    swaps=self.swaps,
-                    loop_solver=self.loop_solver,
-                    isolate_fmus=self.isolate_fmus,
-                    study_parameters=run.parameters,
-                    **options,
-                )
+                _, summary = run_file(self.path, self._options(name, how), out=self.out / name)
         except Interrupted as exc:
             return {**(exc.summary or {}), "status": "interrupted", "error": str(exc)}
         except Exception as exc:  # reported with the run's name once the sweep is done
@@ -143,35 +123,12 @@ class _RunScenario:
             }
         return summary
 
-
-class _SweepInterrupted(BaseException):
-    """Raised by the sweep's signal handler (a BaseException, so no task's ``except Exception``
-    swallows it)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
-class _SweepSignals:
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and threading.current_thread() is threading.main_thread()
-        self.signum: int | None = None
-        self._previous: dict[int, Any] = {}
-
-    def __enter__(self) -> "_SweepSignals":
-        if self.enabled:
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                self._previous[signum] = signal.signal(signum, self._handle)
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-
-    def _handle(self, signum: int, frame) -> None:
-        self.signum = self.signum or signum
-        raise _SweepInterrupted(signum)
+    def _options(self, name: str, how: RunOptions) -> RunOptions:
+        """The options of the run ``name``: the sweep's with its scenario and point, carried out ``how``."""
+        run = self.runs[name]
+        what = {field: getattr(self.options, field) for field in CONFIG_FIELDS}
+        what.update(scenario=run.scenario, overrides={**self.options.overrides, **run.parameters})
+        return RunOptions.of(how, {**what, "study_parameters": run.parameters})
 
 
 def plan(
@@ -204,22 +161,16 @@ def plan(
 def sweep_file(
     path: str | Path,
     patterns: Iterable[str] | None = None,
+    options: RunOptions | None = None,
     *,
     out: str | Path,
     jobs: int = 1,
-    overrides: dict[str, Any] | None = None,
-    t_end: float | None = None,
     executor=None,
     progress: Callable[[str | None, Any, int, int], None] | None = None,
-    swaps: dict[str, str | Path] | None = None,
     timeout: float | None = None,
     resume: bool = False,
-    checkpoint_every: float | None = None,
-    loop_solver=None,
     handle_signals: bool = False,
-    isolate_fmus: bool = False,
     study: Study | None = None,
-    scenario: str | None = None,
     grid: Mapping[str, Sequence[Any]] | None = None,
     ranges: Mapping[str, Sequence[Any]] | None = None,
     samples: int | None = None,
@@ -227,30 +178,28 @@ def sweep_file(
     method: str = "lhs",
     sensitivity: str | None = None,
     full_report: bool = False,
+    **changes: Any,
 ) -> dict[str, dict[str, Any]]:
     """Run the sweep's runs (``plan``) of ``path``; returns the summaries of those that completed,
     by name, in the plan's order (scenarios sorted, then the points in their order).
 
-    Every run goes on even when others fail or crash; then the metrics and comparison cover every
-    run in ``out``, and a ``CosimError`` names each failed run of this sweep with its error (an
-    interrupted sweep raises ``Interrupted``). ``study`` is the file's, when already loaded;
-    ``sensitivity`` names the metric whose sensitivity indices to the sampled parameters are
-    written (``cosim.runs.sensitivity``); ``full_report`` draws every run's ``report`` instead of the
-    study's ``sweep_report``."""
-    from cosim.runs.runner import CHECKPOINT_FILE, check_out, comparable, read_summary, run_config, seconds
-
-    if t_end is not None:
-        t_end = seconds("--t-end", t_end)
+    ``options`` (``cosim.runs.options.RunOptions``, with ``changes`` to its fields) are those of
+    every run: ``scenario`` is the base scenario of a parameter study, ``overrides`` apply to every
+    run, ``checkpoint_every`` to each. Every run goes on even when others fail or crash; then the
+    metrics and comparison cover every run in ``out``, and a ``CosimError`` names each failed run of
+    this sweep with its error (an interrupted sweep raises ``Interrupted``). ``study`` is the
+    file's, when already loaded; ``sensitivity`` names the metric whose sensitivity indices to the
+    sampled parameters are written (``cosim.runs.sensitivity``); ``full_report`` draws every run's
+    ``report`` instead of the study's ``sweep_report``."""
+    options = RunOptions.of(options, changes)
     if timeout is not None:
         timeout = seconds("--timeout", timeout)
-    if checkpoint_every is not None:
-        checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
     study = study if study is not None else load_study(path)
     runs = plan(
         study,
         patterns,
-        scenario=scenario,
-        overrides=overrides,
+        scenario=options.scenario,
+        overrides=options.overrides,
         grid=grid,
         ranges=ranges,
         samples=samples,
@@ -261,110 +210,133 @@ def sweep_file(
         from cosim.runs.sensitivity import check_request
 
         check_request(sensitivity, runs, ranges, grid)
-    names = [run.name for run in runs]
-    by_name = {run.name: run for run in runs}
     out = check_out(out)
     if executor is None:
         executor = ProcessExecutor(jobs, timeout=timeout, start_method="forkserver", preload=worker_modules(study))
     elif timeout is not None:
         raise CosimError("timeout is enforced by the executor; give it to the executor (or use the default one)")
-    failed: dict[str, str] = {}
-    skipped: list[str] = []
-    resuming: list[str] = []
-    for run in runs:
-        try:
-            _, config = run_config(
-                path,
-                scenario=run.scenario,
-                overrides={**(overrides or {}), **run.parameters},
-                t_end=t_end,
-                swaps=swaps,
-                loop_solver=loop_solver,
-                module=study,
-                isolate_fmus=isolate_fmus,
-            )
-        except CosimError as exc:  # a bad scenario file: that run fails, the others go on
-            failed[run.name] = str(exc)
-            _mark(out / run.name, {"scenario": run.scenario, "status": "failed", "error": cut(exc, 2000)})
-            continue
-        stored = read_summary(out / run.name) if resume else None
-        if stored is not None and comparable(stored.get("config")) == comparable(config):
-            if stored.get("status") == "completed":
-                skipped.append(run.name)
-            elif stored.get("status") in ("interrupted", "running") and (out / run.name / CHECKPOINT_FILE).is_file():
-                resuming.append(run.name)
-    to_run = [n for n in names if n not in failed and n not in skipped]
-    task = _RunScenario(
-        str(path),
-        out,
-        by_name,
-        dict(overrides or {}),
-        t_end,
-        {name: str(fmu) for name, fmu in (swaps or {}).items()},
-        loop_solver,
-        checkpoint_every,
-        resuming,
-        isolate_fmus,
-        full_report,
-    )
-    done: dict[str, dict[str, Any]] = {}
-    if progress is not None:
-        progress(None, None, 0, len(to_run))
-    with _SweepSignals(handle_signals) as signals:
-        results = executor.map_unordered(task, to_run)
-        try:
-            for name, value in results:
-                done[name] = value
-                if not isinstance(value, dict):
-                    value = {"status": "failed", "error": f"the executor returned {brief(value)}"}
-                if value.get("status", "completed") != "completed":
-                    failed[name] = str(value.get("error"))
-                    stored = read_summary(out / name) or {}
-                    if value["status"] == "failed" and stored.get("status") != "failed":
-                        # crashed, exited or timed out: the run could not say so itself
-                        point = {"study_parameters": by_name[name].parameters} if by_name[name].parameters else {}
-                        _mark(out / name, {**stored, "scenario": by_name[name].scenario, **point, **value})
-                if progress is not None:
-                    progress(name, value, len(done), len(to_run))
-        except _SweepInterrupted:
-            pass
-        finally:
-            close = getattr(results, "close", None)
-            if close is not None:
-                close()  # ends the executor's workers, also when the loop above was interrupted
-    for name in to_run:  # a worker killed while running leaves "running" behind
-        stored = read_summary(out / name)
-        if stored is not None and stored.get("status") == "running":
-            reason = "stopped with the sweep" if signals.signum else "its worker ended without a result"
-            _mark(out / name, {**stored, "status": "interrupted" if signals.signum else "failed", "error": reason})
-    everything = collect_summaries(out)
-    write_metrics(everything, out)
-    completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
-    if study.compare is not None and completed:
-        results = {name: Result.load(out / name / "result.npz") for name in completed}
-        _compare(study.compare, results, out, completed)
-    if sensitivity is not None and signals.signum is None:
-        from cosim.runs.sensitivity import write_sensitivity
+    sweep = _Sweep(path, study, runs, options, out)
+    sweep.sort(resume)
+    sweep.execute(executor, progress, handle_signals, full_report)
+    return sweep.finish(sensitivity)
 
-        write_sensitivity(sensitivity, runs, everything, out)
-    finished = {name: everything[name] for name in names if name in completed}
-    what = "run(s)" if any(run.parameters for run in runs) else "scenario(s)"
-    if signals.signum is not None:
-        raise Interrupted(
-            f"sweep interrupted by {signal_name(signals.signum)}: {len(finished)} of {len(names)} "
-            f"{what} finished; metrics of every finished {what[:-3]} in {out}/metrics.md "
-            f"(continue with --resume)",
-            signal=signals.signum,
-            summary=finished,
-        )
-    if failed:
-        lines = "\n".join(
-            f"  - {name}: {cut(error.splitlines()[0] if error else '', 300)}" for name, error in sorted(failed.items())
-        )
-        raise CosimError(
-            f"{len(failed)} of {len(names)} {what} failed (the others' results and metrics are in {out}):\n{lines}"
-        )
-    return finished
+
+class _Sweep:
+    """The runs of one sweep and what became of them: ``failed`` (name -> error), ``skipped`` (done
+    before, ``--resume``), ``resuming`` (from their checkpoints), ``done`` (name -> what the task
+    returned), ``signum`` (the signal that stopped the sweep)."""
+
+    def __init__(self, path: str | Path, study: Study, runs: list[Run], options: RunOptions, out: Path):
+        self.path, self.study, self.runs, self.options, self.out = path, study, runs, options, out
+        self.by_name = {run.name: run for run in runs}
+        self.failed: dict[str, str] = {}
+        self.skipped: list[str] = []
+        self.resuming: list[str] = []
+        self.done: dict[str, Any] = {}
+        self.signum: int | None = None
+
+    def sort(self, resume: bool) -> None:
+        """Check every run's configuration (a bad one fails that run alone) and, with ``resume``,
+        find those done before and those to continue from their checkpoints."""
+        from cosim.runs.configuration import comparable, run_config
+
+        for run in self.runs:
+            overrides = {**self.options.overrides, **run.parameters}
+            try:
+                _, config, _ = run_config(
+                    self.path, self.options, study=self.study, scenario=run.scenario, overrides=overrides
+                )
+            except CosimError as exc:  # a bad scenario file: that run fails, the others go on
+                self.failed[run.name] = str(exc)
+                _mark(self.out / run.name, {"scenario": run.scenario, "status": "failed", "error": cut(exc, 2000)})
+                continue
+            stored = read_summary(self.out / run.name) if resume else None
+            if stored is None or comparable(stored.get("config")) != comparable(config):
+                continue
+            if stored.get("status") == "completed":
+                self.skipped.append(run.name)
+            elif stored.get("status") in ("interrupted", "running"):
+                if (self.out / run.name / CHECKPOINT_FILE).is_file():
+                    self.resuming.append(run.name)
+
+    @property
+    def to_run(self) -> list[str]:
+        return [run.name for run in self.runs if run.name not in self.failed and run.name not in self.skipped]
+
+    def execute(self, executor, progress, handle_signals: bool, full_report: bool) -> None:
+        """Hand the runs to ``executor``, noting each outcome as it arrives, until all are done or a
+        signal stops the sweep; then mark the runs a killed worker left "running"."""
+        to_run = self.to_run
+        task = _RunScenario(str(self.path), self.out, self.by_name, self.options, self.resuming, full_report)
+        if progress is not None:
+            progress(None, None, 0, len(to_run))
+        with SweepSignals(handle_signals) as signals:
+            results = executor.map_unordered(task, to_run)
+            try:
+                for name, value in results:
+                    self._arrived(name, value)
+                    if progress is not None:
+                        progress(name, value, len(self.done), len(to_run))
+            except SweepInterrupted:
+                pass
+            finally:
+                close = getattr(results, "close", None)
+                if close is not None:
+                    close()  # ends the executor's workers, also when the loop above was interrupted
+        self.signum = signals.signum
+        for name in to_run:  # a worker killed while running leaves "running" behind
+            stored = read_summary(self.out / name)
+            if stored is not None and stored.get("status") == "running":
+                reason = "stopped with the sweep" if self.signum else "its worker ended without a result"
+                status = "interrupted" if self.signum else "failed"
+                _mark(self.out / name, {**stored, "status": status, "error": reason})
+
+    def _arrived(self, name: str, value: Any) -> None:
+        self.done[name] = value
+        if not isinstance(value, dict):
+            value = {"status": "failed", "error": f"the executor returned {brief(value)}"}
+        if value.get("status", "completed") == "completed":
+            return
+        self.failed[name] = str(value.get("error"))
+        stored = read_summary(self.out / name) or {}
+        if value["status"] == "failed" and stored.get("status") != "failed":
+            # crashed, exited or timed out: the run could not say so itself
+            run = self.by_name[name]
+            point = {"study_parameters": run.parameters} if run.parameters else {}
+            _mark(self.out / name, {**stored, "scenario": run.scenario, **point, **value})
+
+    def finish(self, sensitivity: str | None) -> dict[str, dict[str, Any]]:
+        """The metrics of every run in ``out``, the comparison and the sensitivity indices; returns
+        the completed runs of this sweep, or raises naming what failed or that a signal stopped it."""
+        out, names = self.out, [run.name for run in self.runs]
+        everything = collect_summaries(out)
+        write_metrics(everything, out)
+        completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
+        if self.study.compare is not None and completed:
+            results = {name: Result.load(out / name / "result.npz") for name in completed}
+            _compare(self.study.compare, results, out, completed)
+        if sensitivity is not None and self.signum is None:
+            from cosim.runs.sensitivity import write_sensitivity
+
+            write_sensitivity(sensitivity, self.runs, everything, out)
+        finished = {name: everything[name] for name in names if name in completed}
+        what = "run(s)" if any(run.parameters for run in self.runs) else "scenario(s)"
+        if self.signum is not None:
+            raise Interrupted(
+                f"sweep interrupted by {signal_name(self.signum)}: {len(finished)} of {len(names)} "
+                f"{what} finished; metrics of every finished {what[:-3]} in {out}/metrics.md "
+                f"(continue with --resume)",
+                signal=self.signum,
+                summary=finished,
+            )
+        if self.failed:
+            lines = "\n".join(
+                f"  - {name}: {cut(error.splitlines()[0] if error else '', 300)}"
+                for name, error in sorted(self.failed.items())
+            )
+            where = f"the others' results and metrics are in {out}"
+            raise CosimError(f"{len(self.failed)} of {len(names)} {what} failed ({where}):\n{lines}")
+        return finished
 
 
 def worker_modules(study: Study) -> tuple[str, ...]:

@@ -1,0 +1,95 @@
+"""The configuration of one run: what it was built from, as summary.json records it and ``--resume``
+(``cosim run --resume``, ``cosim sweep --resume``) compares it.
+
+``config`` holds the diagram file's path and SHA-256, the scenario and its parameters with the
+overrides applied, the end time, the simulation options (the file's ``SIMULATION`` with the step),
+the loop solver's settings, the swapped FMUs with their SHA-256, FMU isolation and extra plots.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+from cosim.core.clock import whole_steps
+from cosim.errors import CosimError
+from cosim.files import json_default
+from cosim.runs.diagram_file import load_study
+from cosim.runs.options import RunOptions, seconds
+from cosim.runs.scenarios import Scenario
+from cosim.runs.study import Study, as_study
+
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
+    if loop_solver is None:
+        return None
+    return {"tol": loop_solver.tol, "max_iter": loop_solver.max_iter, "relaxation": loop_solver.relaxation}
+
+
+def comparable(config: Mapping[str, Any]) -> Any:
+    """``config`` as it reads back from summary.json, for comparing a stored one with a new one."""
+    return json.loads(json.dumps(config, default=json_default))
+
+
+def run_config(
+    path: str | Path, options: RunOptions | None = None, *, study: Study | None = None, **changes: Any
+) -> tuple[Study, dict[str, Any], Scenario | None]:
+    """The diagram file's ``Study`` (``study``: the file's, already loaded), the checked
+    configuration of a run with ``options`` (and ``changes`` to them), and the loaded ``Scenario``
+    (None without one). Every option is checked here, before any output is touched."""
+    options = RunOptions.of(options, changes)
+    study = as_study(study) if study is not None else load_study(path)
+    loaded = study.scenario(options.scenario)
+    params = dict(loaded.params) if loaded is not None else {}
+    params.update(options.overrides)
+    simulation = study.simulation_defaults()
+    t_end = _t_end(path, options, simulation.pop("t_end", None))
+    simulation["step"] = _step(path, options, simulation.get("step"))
+    steps = whole_steps(t_end, simulation["step"], f"t_end (--t-end {t_end:g})")
+    if steps < 1:
+        raise CosimError(
+            f"t_end = {t_end!r} s is shorter than one step ({simulation['step']!r} s): nothing to simulate"
+        )
+    swaps = {name: str(Path(fmu).resolve()) for name, fmu in options.swaps.items()}
+    config = {
+        "diagram": str(Path(path).resolve()),
+        "diagram_sha256": file_sha256(path),
+        "scenario": options.scenario,
+        "params": params,
+        "t_end": t_end,
+        "options": simulation,
+        "loop_solver": loop_solver_settings(options.loop_solver),
+        "swaps": swaps,
+        "isolate_fmus": bool(options.isolate_fmus),
+        "plot": list(options.plot) if options.plot is not None else None,
+        "swaps_sha256": {  # None for a missing FMU: the FMU layer names it
+            name: file_sha256(fmu) if Path(fmu).is_file() else None for name, fmu in swaps.items()
+        },
+    }
+    return study, config, loaded
+
+
+def _t_end(path, options: RunOptions, default: Any) -> float:
+    if options.t_end is not None:
+        return options.t_end
+    if default is None:
+        raise CosimError(f"no run length: pass --t-end or set SIMULATION['t_end'] in '{path}'")
+    return seconds(f"t_end in SIMULATION of '{path}'", default)
+
+
+def _step(path, options: RunOptions, default: Any) -> float:
+    if options.step is not None:
+        return options.step
+    if default is None:
+        raise CosimError(f"no step: pass --step or set SIMULATION['step'] in '{path}'")
+    return seconds(f"step in SIMULATION of '{path}'", default)

@@ -1,0 +1,110 @@
+"""``RunOptions``: everything one run of a diagram file takes besides the file and its output folder.
+
+Two kinds of option, one object:
+
+* **what is run** (``CONFIG_FIELDS``): the scenario, ``--set`` overrides, end time, step, swapped
+  FMUs, loop solver, FMU isolation and extra plots. They make the run's ``config``
+  (``cosim.runs.configuration``), which summary.json records and ``--resume`` compares, so a resumed
+  run takes them from its checkpoint and refuses new ones;
+* **how it is carried out**: progress callback, checkpoint period, signal handling, which figures
+  are drawn, and the parameter-study point that named the run. They change no result.
+
+``run_file(path, options, out=..., **changes)``, ``resume_run`` and ``sweep_file`` take one, or its
+fields as keywords (``run_file(path, t_end=5.0)``), or both: the keywords replace the fields.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from cosim.errors import CosimError, brief
+
+CONFIG_FIELDS = ("scenario", "overrides", "t_end", "step", "swaps", "loop_solver", "isolate_fmus", "plot")
+"""The fields that say what is run (see the module docstring)."""
+
+
+def seconds(what: str, value: Any, *, positive: bool = True) -> float:
+    """``value`` as a finite number of seconds (> 0 when ``positive``); ``what`` names it in the error."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (positive and value <= 0):
+        raise CosimError(
+            f"{what} must be a {'positive, ' if positive else ''}finite number of seconds, got {brief(value)}"
+        )
+    return float(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunOptions:
+    """The options of one run; every one checked when the object is made (``CosimError``).
+
+    What is run:
+
+    * ``scenario``: the diagram file's scenario to run (None: ``build``'s defaults);
+    * ``overrides``: parameter values over the scenario's (``--set NAME=VALUE``);
+    * ``t_end``, ``step`` [s]: end time and communication step (None: the file's ``SIMULATION``);
+    * ``swaps``: block name -> FMU file replacing that block (``--swap``, ``--plant``);
+    * ``loop_solver``: a ``cosim.LoopSolver`` for algebraic loops (None: loops are an error);
+    * ``isolate_fmus``: host each swapped-in FMU in a child process (a crash is then an error);
+    * ``plot``: signal names or glob patterns also drawn into ``plot.png``.
+
+    How it is carried out:
+
+    * ``progress(t, t_end)``: called after every step;
+    * ``checkpoint_every`` [s of wall time]: period of ``checkpoint.pkl`` (one is always written
+      when the run is interrupted);
+    * ``handle_signals``: SIGINT/SIGTERM stop the run at its next step (``cosim run`` does this);
+    * ``figures_when_stopped``: draw figures for an interrupted or failed run too;
+    * ``sweep_report``: draw the study's ``sweep_report`` (a run of a sweep), if it has one;
+    * ``study_parameters``: the parameter-study point that named the run, into summary.json as is.
+    """
+
+    scenario: str | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    t_end: float | None = None
+    step: float | None = None
+    swaps: Mapping[str, str | Path] = field(default_factory=dict)
+    loop_solver: Any = None
+    isolate_fmus: bool = False
+    plot: tuple[str, ...] | None = None
+
+    progress: Callable[[float, float], None] | None = None
+    checkpoint_every: float | None = None
+    handle_signals: bool = False
+    figures_when_stopped: bool = True
+    sweep_report: bool = False
+    study_parameters: Mapping[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__  # frozen: the checked values replace the given ones once, here
+        if self.scenario is not None and not isinstance(self.scenario, str):
+            raise CosimError(f"--scenario takes a scenario name, got {brief(self.scenario)}")
+        set_(self, "overrides", dict(self.overrides or {}))
+        set_(self, "swaps", dict(self.swaps or {}))
+        for name, flag in (("t_end", "--t-end"), ("step", "--step"), ("checkpoint_every", "--checkpoint-every")):
+            if getattr(self, name) is not None:
+                set_(self, name, seconds(flag, getattr(self, name)))
+        set_(self, "plot", _plot_patterns(self.plot))
+
+    @classmethod
+    def of(cls, options: "RunOptions | None", changes: Mapping[str, Any]) -> "RunOptions":
+        """``options`` (None: the defaults) with the fields named in ``changes`` replaced."""
+        return dataclasses.replace(options if options is not None else cls(), **changes)
+
+    def given_config(self) -> list[str]:
+        """The what-is-run fields that differ from their defaults (refused by ``resume_run``)."""
+        defaults = RunOptions()
+        return [name for name in CONFIG_FIELDS if getattr(self, name) != getattr(defaults, name)]
+
+
+def _plot_patterns(plot: Any) -> tuple[str, ...] | None:
+    if plot is None:
+        return None
+    if isinstance(plot, str):
+        plot = [plot]
+    if not all(isinstance(p, str) and p for p in plot):
+        raise CosimError(f"--plot takes signal names or glob patterns, got {brief(plot)}")
+    return tuple(plot)
