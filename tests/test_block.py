@@ -151,3 +151,38 @@ def test_continuous_block_leaves_parameters_changed_to_the_subclass():
         b.set_parameter("a", -1.0)
     b.set_parameter("integrator", "scipy:RK45")
     assert b._compiled_rk4 is None
+
+
+# ----- constructor arguments (what SSP export rebuilds a block's FMU from) ------------------------
+class _Scaled(Block):
+    def __init__(self, name, gain=2.0, *extra, offset=0.0, **options):
+        super().__init__(name, **options)
+        self.gain, self.offset = gain, offset
+
+    @classmethod
+    def doubled(cls, name, gain):
+        return cls(name, gain=2 * gain)
+
+
+class _Inherits(_Scaled):
+    pass
+
+
+class _Narrower(_Scaled):
+    def __init__(self, name, level):
+        super().__init__(name, gain=level, offset=1.0, period=0.5)
+
+
+def test_a_block_records_the_arguments_of_its_own_class_constructor_with_defaults():
+    block = _Scaled("s", 3.0, period=0.1)
+    assert block.constructor_arguments == {"name": "s", "gain": 3.0, "extra": (), "offset": 0.0, "options": {"period": 0.1}}
+    assert _Scaled.doubled("d", 4.0).constructor_arguments["gain"] == 8.0  # the call the factory makes
+    assert _Inherits("i", offset=1.5).constructor_arguments["offset"] == 1.5  # the inherited constructor's call
+    # the outermost constructor's call, not the super().__init__ calls it makes
+    assert _Narrower("n", 7.0).constructor_arguments == {"name": "n", "level": 7.0}
+    assert _Scaled.__new__(_Scaled).constructor_arguments is None
+
+
+def test_a_wrong_call_fails_with_the_constructors_own_error():
+    with pytest.raises(TypeError, match="level"):
+        _Narrower("n")

@@ -27,6 +27,8 @@ is stepped at every communication point of the master (continuous blocks, algebr
 from __future__ import annotations
 
 import copy
+import functools
+import inspect
 import keyword
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
@@ -109,6 +111,27 @@ def as_signal(value: Any, size: int, what: str, type: str = "real") -> np.ndarra
     return arr.copy()
 
 
+def _recording(init):
+    """``init`` that first records its bound arguments on the block, unless an ``__init__`` that ran
+    before it for the same block (a subclass's) has."""
+    signature = inspect.signature(init)
+
+    @functools.wraps(init)
+    def recording_init(self, *args: Any, **kwargs: Any) -> None:
+        if "_constructor_arguments" not in self.__dict__:
+            try:
+                bound = signature.bind(self, *args, **kwargs)
+            except TypeError:
+                pass  # init itself raises the error, with its own message
+            else:
+                bound.apply_defaults()
+                self.__dict__["_constructor_arguments"] = dict(list(bound.arguments.items())[1:])
+        init(self, *args, **kwargs)
+
+    recording_init.records_arguments = True
+    return recording_init
+
+
 class Block:
     """Base class of every block. Subclasses declare ports and parameters in ``__init__`` and
     override ``compute_outputs`` and, when they have state, ``do_step`` and ``initialize``. The state
@@ -127,6 +150,22 @@ class Block:
     blocks written before it was declared, infers it: True when the block declares state
     (``declare_state``) or its class overrides ``do_step``. Ask ``cosim.core.block.has_state(block)``,
     which resolves the default."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Every block class records the arguments it is made with (``constructor_arguments``): its
+        own ``__init__`` is wrapped once, here, when the class is defined."""
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is not None and not getattr(init, "records_arguments", False):
+            cls.__init__ = _recording(init)
+
+    @property
+    def constructor_arguments(self) -> dict[str, Any] | None:
+        """The arguments of the first ``__init__`` that ran for this block, i.e. its class's own,
+        defaults included, by name (``self`` left out; ``*args`` a tuple, ``**kwargs`` a dict under
+        their names); None for a block made without its constructor (``__new__``). What SSP export
+        rebuilds the block's FMU from (``cosim.ssp.write``). The values are those passed, not copies."""
+        return self.__dict__.get("_constructor_arguments")
 
     def __init__(self, name: str, *, period: float | None = None):
         self.name = check_name("block", name)

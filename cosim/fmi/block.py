@@ -408,12 +408,32 @@ class FmuBlock(Block):
         self._adapter.set_values(group.fmi_type, list(group.value_references), values)
 
     def _push_changed_parameters(self) -> None:
-        for name in self._parameter_groups:
+        for name, *_ in self.changed_parameters():
+            self._push(name)
+
+    # ----- what a system file reads (cosim.ssp.write) --------------------------------------------
+    def changed_parameters(self) -> list[tuple[str, str, tuple[str, ...], list[Any]]]:
+        """The parameters set away from the FMU's start values, as a system file binds them:
+        (parameter, FMI type, its FMI variables, its values in row-major order); as many values as
+        variables, except for an FMI 3.0 array variable (one variable, every value)."""
+        changed = []
+        for name, group in self._parameter_groups.items():
             value = self.parameter(name)
-            if value is not None and not np.array_equal(
+            if value is None or np.array_equal(
                 np.asarray(value, dtype=object), np.asarray(self._parameter_starts[name], dtype=object)
             ):
-                self._push(name)
+                continue
+            values = np.asarray(value, dtype=object).reshape(-1).tolist()
+            changed.append((name, group.fmi_type, tuple(v.name for v in group.variables), values))
+        return changed
+
+    def port_variables(self, port: str) -> tuple[str, ...]:
+        """The FMI variables that carry input or output ``port``, in the port's element order (one
+        for a scalar port, or for an FMI 3.0 array variable that carries the whole port)."""
+        for groups in (self._inputs, self._outputs):
+            if port in groups:
+                return tuple(v.name for v in groups[port].variables)
+        raise FmuVariableError(f"no input or output port '{port}'", fmu=self.path, instance=self.name)
 
     def _push_pending(self) -> None:
         pending, self._pending = self._pending, {}

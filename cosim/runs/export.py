@@ -18,7 +18,7 @@ from typing import Any, Mapping
 from cosim.core.diagram import Diagram
 from cosim.errors import CosimError
 from cosim.runs.diagram_file import build_diagram, load_diagram_file, scenario_parameters, simulation_defaults
-from cosim.ssp.write import recorded_constructions, write_system
+from cosim.ssp.write import write_system
 
 
 def export_ssp(
@@ -39,8 +39,7 @@ def export_ssp(
     module = load_diagram_file(diagram_file)
     params = scenario_parameters(module, scenario)
     params.update(overrides or {})
-    with recorded_constructions() as calls:
-        diagram = build_diagram(module, params)
+    diagram = build_diagram(module, params)
     defaults = simulation_defaults(module)
     if not isinstance(diagram, Diagram):
         raise CosimError(f"build() of '{diagram_file}' returned {type(diagram).__name__}, not a Diagram")
@@ -51,7 +50,6 @@ def export_ssp(
         step=defaults.get("step"),
         t0=float(defaults.get("t0", 0.0)),
         t_end=defaults.get("t_end"),
-        constructions=calls,
         osp=osp,
         subject=f"export of '{diagram_file}'",
     )

@@ -1,8 +1,6 @@
 """System files out: a diagram as an SSP archive of FMUs.
 
-    with recorded_constructions() as calls:
-        diagram = build()
-    write_system(diagram, "build/first_order.ssp", step=0.01, constructions=calls, osp=True)
+    write_system(build(), "build/first_order.ssp", step=0.01, osp=True)
 
 ``cosim export-ssp FILE.py`` (``cosim.runs.export.export_ssp``) does this with a diagram file's
 diagram, built as ``cosim run`` builds it, and its run defaults. Every block
@@ -42,8 +40,9 @@ An FMU rebuilds its block from ``MODULE:CLASS`` and constructor arguments (``blo
 The arguments of a block are found so:
 
 1. the call that made it: while ``build`` runs, the arguments of the first ``__init__`` that runs
-   for each block are recorded (``recorded_constructions``; ``JointControl.for_mode(1, "joints",
-   params=model, ...)`` is recorded as the ``JointControl.__init__`` call it makes);
+   for each block are what it records itself (``Block.constructor_arguments``;
+   ``JointControl.for_mode(1, "joints", params=model, ...)`` records the ``JointControl.__init__``
+   call it makes);
 2. every constructor keyword named like a block parameter takes the parameter's *current* value,
    structural parameters included (so ``set_parameter`` after construction is kept); keywords that
    ``**kwargs`` passes on are followed up the classes' ``__init__`` (``Integrator``'s
@@ -70,12 +69,10 @@ import importlib
 import inspect
 import math
 import shutil
-import sys
 import tempfile
 import zipfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Mapping
 from xml.etree import ElementTree
 
 import numpy as np
@@ -112,12 +109,11 @@ def write_system(
     step: float | None,
     t0: float = 0.0,
     t_end: float | None = None,
-    constructions: Mapping[int, tuple] | None = None,
     osp: bool = False,
     subject: str | None = None,
 ) -> Path:
-    """Write ``diagram`` (validated) as the SSP archive ``out`` with master step ``step`` [s];
-    ``constructions`` are the recorded constructor calls (``recorded_constructions``) of its blocks.
+    """Write ``diagram`` (validated) as the SSP archive ``out`` with master step ``step`` [s]; each
+    block's FMU is rebuilt from the arguments it was made with (``Block.constructor_arguments``).
     See the module docstring."""
     out = Path(out)
     subject = subject or f"export of diagram '{diagram.name}'"
@@ -131,7 +127,7 @@ def write_system(
     components: dict[str, _Component] = {}
     for name, block in diagram.blocks.items():
         try:
-            components[name] = _plan(block, (constructions or {}).get(id(block)), step)
+            components[name] = _plan(block, step)
         except _Refused as exc:
             problems.extend(exc.reasons)
     connections = _connections(diagram, components, problems)
@@ -159,40 +155,6 @@ def write_system(
                 shutil.copyfile(resources / f"{component.name}.fmu", folder / f"{component.name}.fmu")
             (folder / OSP_FILE).write_bytes(_osp_structure(components, connections, float(step), t0))
     return out
-
-
-# ----- recording constructor calls -------------------------------------------------------------
-@contextmanager
-def recorded_constructions() -> Iterator[dict[int, tuple[Block, dict[str, Any]]]]:
-    """While active, the constructor arguments of every block made are recorded: ``id(block) ->
-    (block, {argument: value})``, the arguments (defaults included) of the first ``__init__`` that
-    runs for the block, i.e. its class's own. A profile function (``sys.setprofile``) sees that
-    call; the previous one is restored afterwards. The blocks are held, so ids stay unique."""
-    calls: dict[int, tuple[Block, dict[str, Any]]] = {}
-    previous = sys.getprofile()
-
-    def profile(frame: Any, event: str, arg: Any) -> None:
-        code = frame.f_code
-        if event != "call" or code.co_name != "__init__" or not code.co_argcount:
-            return
-        this = frame.f_locals.get(code.co_varnames[0])
-        if isinstance(this, Block) and id(this) not in calls:
-            count = (
-                code.co_argcount
-                + code.co_kwonlyargcount
-                + bool(code.co_flags & inspect.CO_VARARGS)
-                + bool(code.co_flags & inspect.CO_VARKEYWORDS)
-            )
-            calls[id(this)] = (
-                this,
-                {name: frame.f_locals[name] for name in code.co_varnames[:count] if name in frame.f_locals},
-            )
-
-    sys.setprofile(profile)
-    try:
-        yield calls
-    finally:
-        sys.setprofile(previous)
 
 
 # ----- one component ---------------------------------------------------------------------------
@@ -230,7 +192,7 @@ class _Component:
             raise CosimError(f"block '{self.name}': {exc}") from exc
 
 
-def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
+def _plan(block: Block, step: float | None) -> _Component:
     from cosim.fmi.block import FmuBlock
     from cosim.master.subsystem import Subsystem
 
@@ -252,7 +214,7 @@ def _plan(block: Block, call: tuple | None, step: float | None) -> _Component:
     if isinstance(block, FmuBlock):
         component = _copied_fmu(block, reasons)
     else:
-        component = _exported_block(block, call, reasons)
+        component = _exported_block(block, reasons)
     if reasons:
         raise _Refused(reasons)
     component.period = block.period
@@ -263,7 +225,7 @@ def _copied_fmu(block: Any, reasons: list[str]) -> _Component:
     """An ``FmuBlock``: its FMU file as it is, connectors named as its variables, bindings for the
     parameters set away from the FMU's start values."""
     name = block.name
-    version, kind = getattr(block, "fmi_version", None), getattr(block, "kind", None)
+    version, kind = block.fmi_version, block.kind
     if kind != "cs":
         reasons.append(
             f"block '{name}' runs FMU '{block.path}' as model exchange: libcosim and fmpy run "
@@ -277,37 +239,19 @@ def _copied_fmu(block: Any, reasons: list[str]) -> _Component:
     if reasons:
         raise _Refused(reasons)
     component = _Component(name, block, fmu_file=Path(block.path))
-    elements: dict[tuple[str, int | None], str] = {}
-    for variable in block.model_description.modelVariables:
-        if variable.causality in ("input", "output"):
-            try:
-                port, index, _ = block.variable_port(variable.name)
-            except CosimError:
-                continue  # String inputs/outputs: not ports
-            elements[(port, index)] = variable.name
     for ports, mapping in ((block.input_ports, component.inputs), (block.output_ports, component.outputs)):
         for port in ports.values():
-            if port.size == 1 and (port.name, None) in elements:
-                mapping[port.name] = [elements[(port.name, None)]]
-            else:
-                names = [elements.get((port.name, i)) for i in range(port.size)]
-                if None in names:
-                    reasons.append(f"block '{name}': port '{port.name}' is not made of scalar FMI variables")
-                mapping[port.name] = names
+            names = list(block.port_variables(port.name))
+            if len(names) != port.size:
+                reasons.append(f"block '{name}': port '{port.name}' is not made of scalar FMI variables")
+            mapping[port.name] = names
             component.types[port.name] = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}[port.type]
-    groups = getattr(block, "_parameter_groups", {})
-    starts = getattr(block, "_parameter_starts", {})
-    for parameter, group in groups.items():
-        value = block.parameter(parameter)
-        if parameter in starts and _same(value, starts[parameter]):
+    for parameter, fmi_type, variables, values in block.changed_parameters():
+        ssv = _SSV_OF_FMI.get(fmi_type)
+        if ssv is None or len(values) != len(variables):
+            reasons.append(f"block '{name}': parameter '{parameter}' ({fmi_type}) cannot be bound in an SSD")
             continue
-        ssv = _SSV_OF_FMI.get(group.fmi_type)
-        values = np.asarray(value, dtype=object).reshape(-1)
-        if ssv is None or len(values) != len(group.variables):
-            reasons.append(f"block '{name}': parameter '{parameter}' ({group.fmi_type}) cannot be bound in an SSD")
-            continue
-        for variable, element in zip(group.variables, values):
-            component.bindings.append((variable.name, ssv, _value_text(ssv, element)))
+        component.bindings.extend((variable, ssv, _value_text(ssv, v)) for variable, v in zip(variables, values))
     if reasons:
         raise _Refused(reasons)
     return component
@@ -324,7 +268,7 @@ _SSV_OF_FMI = {
 }
 
 
-def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Component:
+def _exported_block(block: Block, reasons: list[str]) -> _Component:
     """One of our blocks: ``MODULE:CLASS``, constructor arguments by the rule of the module
     docstring, checked by rebuilding the block here."""
     from cosim.fmi.slave import element_names, exposed_value, port_shape
@@ -353,7 +297,7 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
             raise ImportError(f"module '{cls.__module__}' has no class '{cls.__qualname__}' at its top level")
     except ImportError as exc:
         raise _Refused(reasons + [f"block '{name}': its class cannot be imported by name: {exc}"]) from None
-    arguments, passed = _arguments(block, call, reasons)
+    arguments, passed = _arguments(block, reasons)
     if reasons:
         raise _Refused(reasons)
     try:
@@ -418,13 +362,13 @@ def _exported_block(block: Block, call: tuple | None, reasons: list[str]) -> _Co
     return component
 
 
-def _arguments(block: Block, call: tuple | None, reasons: list[str]) -> tuple[dict[str, Any], set[str]]:
+def _arguments(block: Block, reasons: list[str]) -> tuple[dict[str, Any], set[str]]:
     """The constructor arguments of ``block`` by the rule, and the parameter names among them."""
     cls = type(block)
     signature = inspect.signature(cls.__init__)
     arguments: dict[str, Any] = {}
-    if call is not None:
-        _, recorded = call
+    recorded = block.constructor_arguments
+    if recorded is not None:
         for index, (key, parameter) in enumerate(signature.parameters.items()):
             if index < 2 or key not in recorded:
                 continue  # self and the name
@@ -555,8 +499,9 @@ def _summary(arguments: Mapping[str, Any]) -> str:
 
 # ----- comparing a rebuilt block with the original ---------------------------------------------
 def _differences(original: Block, rebuilt: Block) -> list[str]:
-    """The attributes of ``rebuilt`` that differ from those of ``original`` (deep comparison)."""
-    ours, theirs = vars(original), vars(rebuilt)
+    """The attributes of ``rebuilt`` that differ from those of ``original`` (deep comparison), but for
+    the arguments each was made with (the rebuilt one's are literals: how it was made, not what it is)."""
+    ours, theirs = ({k: v for k, v in vars(b).items() if k != "_constructor_arguments"} for b in (original, rebuilt))
     seen: set[tuple[int, int]] = {(id(original), id(rebuilt))}
     return [
         key
