@@ -2,17 +2,17 @@
 scenario 6.2-linear, 1 kHz) with the exported SnakeModel FMU in place of the native plant, against
 the native plant; and the FMI overhead per step of the plant alone.
 
-Target (issue 6): the closed loop with the FMU plant costs at most 1.5x the native one. The runs are
+Target: the closed loop with the FMU plant costs at most 1.5x the native one. The runs are
 interleaved (native, FMU, native, ...) so that the load of other work on the machine hits both
 alike; min and median of the wall times of ``Simulation.run`` (building, FMU instantiation and
 initialisation excluded). The recorded results of all runs are checked to be bit for bit equal.
 
-Second (issue 9): the master's and ``FmuBlock``'s overhead per communication step on a one-state
+Second: the master's and ``FmuBlock``'s overhead per communication step on a one-state
 co-simulation FMU (the C test model ``lag``, FMI 2.0), against the floor a user would write by
 hand: a plain Python loop of fmpy's ``doStep`` and ``getReal`` on the same FMU. Target: at most
 1.5x. Interleaved, min of the repeats.
 
-Third (issue 11): the cost of isolation, the same lag FMU hosted in a child process
+Third: the cost of isolation, the same lag FMU hosted in a child process
 (``FmuBlock(..., isolate=True)``) against in process, per step.
 
 Run: .venv/bin/python benchmarks/bench_fmu.py [--t-end T] [--repeats N] [--only-lag]   (numbers for docs/fmu.md;

@@ -1,4 +1,4 @@
-"""Integral line-of-sight (ILOS) compensation of the cross-track errors (issue 14, items 2-3).
+"""Integral line-of-sight (ILOS) compensation of the cross-track errors.
 
 The guidance (5.1) ``mu = u_d e1 - K (e_p + e_bias_p)`` points the end-effector at an angle
 ``atan(k_e (e + b) / u_d) = atan((e + b) / Delta)`` from the path in each cross-track channel, with the

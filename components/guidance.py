@@ -16,7 +16,7 @@ the parts perpendicular to ``x_ref_I``. For the first derivative that is the exa
 ``x_ref_I`` (a unit vector's derivative is perpendicular to it); for the second it is the exact
 perpendicular part. Only ``x_ref_I x x_ref_ddot_I`` enters the controllers.
 
-General paths (issue 14; ``components.paths``, docs/controllers.md): with the path point ``p_p(s)``
+General paths (``components.paths``, docs/controllers.md): with the path point ``p_p(s)``
 and frame ``R_I_p`` turning at ``omega_p = kappa_p s_dot`` (path frame), the error in the path frame
 ``e_p = R_I_p' (p_e_I - p_p(s))`` (along-track first; ``p_e_I`` itself on the x-axis) and an
 optional bias ``e_bias_p`` (held constant in the derivatives):

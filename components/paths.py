@@ -1,4 +1,4 @@
-"""Paths for the guidance of thesis 5.2 beyond its inertial x-axis (issue 14, item 4).
+"""Paths for the guidance of thesis 5.2 beyond its inertial x-axis.
 
 A path gives, at its parameter ``s`` (arc length [m]), a ``PathPoint``: the point ``p_p(s)`` in I,
 the path frame ``R_I_p = [t, n, b]`` (tangent, normal, binormal as columns) and the frame's rate

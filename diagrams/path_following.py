@@ -30,7 +30,7 @@ The five blocks of Appendix D close the loop around the plant; ``effort`` only m
                    | effort: int sum|u|, sum|tau|, energy   |
                    +----------------------------------------+
 
-With ``compensation`` "ilos" or "ilos-depth" (issue 14) a sixth controller closes a slow loop around the
+With ``compensation`` "ilos" or "ilos-depth" a sixth controller closes a slow loop around the
 guidance; its output is its state only (no direct feedthrough), so the loop is not algebraic::
 
     +----------+  e_p (path-frame error)   +--------------------------+
@@ -294,7 +294,7 @@ def build(
     guidance and thrusters, ``direction_period`` [s] direction control. ``path`` is a table of
     ``components.paths.make_path`` (waypoints or a helix; None: the inertial x-axis of the thesis).
 
-    Ocean current and its compensation (issue 14; docs/plant.md, docs/controllers.md): ``current_I``
+    Ocean current and its compensation (docs/plant.md, docs/controllers.md): ``current_I``
     [m/s] the constant current in the inertial frame (plant only; the controllers do not know it);
     ``compensation`` "none", "ilos" (integral LOS in both cross-track channels, block
     ``compensation``) or "ilos-depth" (in the depth channel only), with the integral gains
@@ -443,7 +443,7 @@ def effort_block(model: UsmParams) -> EffortMeter:
 
 
 # Defined in the diagram file, so that an SSP export of the fixed-reference scenarios is refused
-# (tests/test_ssp_export.py pins that); in components it would become exportable.
+# (tests/test_ssp_write.py pins that); in components it would become exportable.
 class FixedJointReference(Block):
     """A constant joint reference ``theta_ref`` [rad] in place of direction control (thesis 7.6.1,
     7.6.2), which still reports the end-effector's pointing error ``phi`` (3.6) [rad] with respect to

@@ -1,4 +1,4 @@
-"""Closed-loop checks of issue 14 on diagrams/path_following.py: integral LOS removes the cross-track
+"""Closed-loop checks of the ocean current on diagrams/path_following.py: integral LOS removes the cross-track
 error a constant cross current causes, and the depth gain option brings scenario 6.2 linear within
 5 cm of the path in depth at 200 s without making the horizontal worse (docs/results.md, "Ocean
 current and depth").

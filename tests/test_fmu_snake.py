@@ -135,7 +135,7 @@ def test_snake_fmu_runs_under_fmpy_simulate(snake_fmus, tmp_path):
 
 
 def test_the_ocean_current_is_an_fmu_parameter(snake_fmus):
-    """current_I (issue 14) set at the FMU boundary gives the native block's run in that current."""
+    """current_I set at the FMU boundary gives the native block's run in that current."""
     current = {"current_I": [0.0, 0.2, 0.05]}
     block = FmuBlock("plant", snake_fmus["standard"], parameters=current)
     try:

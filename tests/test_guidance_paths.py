@@ -1,4 +1,4 @@
-"""Guidance on curved paths (components.paths, issue 14 item 4): derivatives against finite
+"""Guidance on curved paths (components.paths): derivatives against finite
 differences along a simulated trajectory, the x-axis as a special case, waypoint switching to the
 sample, and bad path tables."""
 

@@ -1,4 +1,4 @@
-"""The smaller holes of issue 11 (item 5): every bad input is one ``cosim: error:`` line that names
+"""Bad inputs: every bad input is one ``cosim: error:`` line that names
 the file, key and value, with long values cut."""
 
 from __future__ import annotations

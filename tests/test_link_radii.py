@@ -1,4 +1,4 @@
-"""Issue 13 item 7: a robot file may give one radius per link (docs/robots.md, "Links"). The radius
+"""A robot file may give one radius per link (docs/robots.md, "Links"). The radius
 enters the rigid-body inertia (4.16) and its rod placement (SPEC 2.1), the added mass (4.17) and the
 damping (SPEC 2.3) of its own link only."""
 

@@ -1,4 +1,4 @@
-"""The path-following diagram on curved paths (issue 14 item 4): scenario tables, the x-axis
+"""The path-following diagram on curved paths: scenario tables, the x-axis
 unchanged, waypoint switching in closed loop to the sample, and closed-loop following of the
 waypoint and helix scenarios (slow)."""
 

@@ -38,7 +38,7 @@ FIELDS = {
     "direction_period": Field(float, "sample period of direction control [s]", low=0.0005, high=0.1),
     "control_period": Field(float, "sample period of guidance and thrusters [s]", low=0.0005, high=0.1),
     "current_I": Field(list, "constant ocean current, inertial frame [m/s]", low=-2.0, high=2.0, length=3),
-    "compensation": Field(str, "cross-track compensation: integral LOS (issue 14)", choices=COMPENSATIONS),
+    "compensation": Field(str, "cross-track compensation: integral LOS", choices=COMPENSATIONS),
     "ilos_sigma": Field(list, "ILOS integral gains (y, z) [m/s]", low=0.0, high=10.0, length=2),
     "k_e_z": Field(float, "depth gain of (5.1) [1/s], 0: k_e", low=0.0, high=10.0),
     "path": Field(dict, "the path (components.paths): waypoints or helix; not given: the x-axis", check=path_problems),

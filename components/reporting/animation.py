@@ -12,7 +12,7 @@ picture with PIL in matplotlib's font (DejaVu Sans at matplotlib's "small" size)
 cheaper than matplotlib's text drawing; all frames share one palette: about 10x cheaper than
 redrawing the 3D axes and quantizing every frame. The y and z ranges hold the
 whole run and the path, with equal scale on all axes. Given the points of another path
-(``path_points``, issue 14), the view holds the whole run and that path instead, fixed (x is then
+(``path_points``), the view holds the whole run and that path instead, fixed (x is then
 drawn relative to the middle of the whole view).
 """
 

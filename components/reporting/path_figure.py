@@ -1,4 +1,4 @@
-"""The 3D figure of a run on a path other than the x-axis (issue 14): the path, the end-effector
+"""The 3D figure of a run on a path other than the x-axis: the path, the end-effector
 trajectory ``plant.p_e`` and the body (links from ``plant.p``, ``plant.q``, ``plant.theta``, as in
 the animation) at a few instants; x and y at equal scale, z up (SPEC 1) and stretched when the
 depth range is small (``MIN_Z_BOX``).

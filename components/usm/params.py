@@ -128,7 +128,7 @@ class UsmParams:
         default=(0.0, 0.0, 0.0),
         metadata=_meta(
             "m/s",
-            "project (issue 14; Fossen 2011 sec. 10.3)",
+            "project (Fossen 2011 sec. 10.3)",
             "constant irrotational ocean current v_c, inertial frame; damping and added mass see the relative velocity",
         ),
     )

@@ -1,4 +1,4 @@
-"""Sweeps on Dask (issue 15, item 1): a real LocalCluster of two worker processes gives the same
+"""Sweeps on Dask: a real LocalCluster of two worker processes gives the same
 outputs as the local executor bit for bit, with the files returned to the client (no shared disk);
 a crashing run fails alone with its reason; a resumed sweep works on Dask too."""
 

@@ -1,4 +1,4 @@
-"""The progress of a sweep (issue 15, item 3): one bar for the whole sweep on a terminal (done,
+"""The progress of a sweep: one bar for the whole sweep on a terminal (done,
 failed, ETA), one line per finished run in a log."""
 
 from __future__ import annotations

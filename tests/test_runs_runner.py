@@ -1,5 +1,5 @@
 """Nothing computed is lost by ``cosim run``: signals, kills, bad or full output folders, stale
-figures, checkpoints and resuming (issue 11, item 1)."""
+figures, checkpoints and resuming."""
 
 from __future__ import annotations
 
@@ -145,8 +145,8 @@ def test_periodic_checkpoints_are_written_and_removed_when_the_run_completes(tmp
 
 
 def test_a_checkpoint_naming_the_module_paths_of_before_the_packages_still_loads(tmp_path):
-    """A checkpoint is a pickle, which names the module of each class it holds; issue 22 moved
-    cosim's modules into packages, and the loader maps their old paths (checkpoints.MOVED_MODULES)."""
+    """A checkpoint is a pickle, which names the module of each class it holds; cosim's modules
+    moved into packages, and the loader maps their old paths (checkpoints.MOVED_MODULES)."""
     saved = {"format": CHECKPOINT_FORMAT, "loop_solver": LoopSolver(tol=1e-9)}
     old = pickle.dumps(saved, protocol=0).replace(b"ccosim.master.loops\n", b"ccosim.loops\n")
     assert b"cosim.loops\n" in old and b"cosim.master" not in old

@@ -1,4 +1,4 @@
-"""Parameter studies (issue 15, item 2): grids and space-filling samples on base scenarios, each
+"""Parameter studies: grids and space-filling samples on base scenarios, each
 run named by its parameters, one tidy table with the parameters as columns, sensitivity indices,
 and a clear error for every bad --grid/--range/--samples."""
 

@@ -175,7 +175,8 @@ class _Narrower(_Scaled):
 
 def test_a_block_records_the_arguments_of_its_own_class_constructor_with_defaults():
     block = _Scaled("s", 3.0, period=0.1)
-    assert block.constructor_arguments == {"name": "s", "gain": 3.0, "extra": (), "offset": 0.0, "options": {"period": 0.1}}
+    expected = {"name": "s", "gain": 3.0, "extra": (), "offset": 0.0, "options": {"period": 0.1}}
+    assert block.constructor_arguments == expected
     assert _Scaled.doubled("d", 4.0).constructor_arguments["gain"] == 8.0  # the call the factory makes
     assert _Inherits("i", offset=1.5).constructor_arguments["offset"] == 1.5  # the inherited constructor's call
     # the outermost constructor's call, not the super().__init__ calls it makes

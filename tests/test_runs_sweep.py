@@ -1,5 +1,5 @@
 """Sweeps lose nothing either: each scenario in its own process, crashes and timeouts named, no
-orphan workers, prompt interruption, resume, metrics over the whole folder (issue 11, item 2)."""
+orphan workers, prompt interruption, resume, metrics over the whole folder."""
 
 from __future__ import annotations
 
