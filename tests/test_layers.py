@@ -160,3 +160,19 @@ def test_every_cosim_name_written_in_the_sources_and_docs_resolves():
             stale += [f"{where}: {m.group()}" for m in DOTTED.finditer(line) if not resolves(m.group())]
             stale += [f"{where}: {m.group()}" for m in SLASHED.finditer(line) if not (ROOT / m.group()).is_file()]
     assert not stale, "names of what does not exist (moved?):\n" + "\n".join(stale)
+
+
+LONGEST_FUNCTION = 100
+"""Lines a function of ``cosim/`` may take at most (docstring included): past that it does more
+than one job, and its jobs want names."""
+
+
+def test_no_function_of_cosim_is_longer_than_the_limit():
+    longer = [
+        f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)"
+        for path in COSIM_FILES
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+        and node.end_lineno - node.lineno + 1 > LONGEST_FUNCTION
+    ]
+    assert not longer, f"functions over {LONGEST_FUNCTION} lines: {', '.join(longer)}"
