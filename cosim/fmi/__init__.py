@@ -10,7 +10,7 @@
 
 Belongs here: every FMI call, name and version difference; a new FMI feature is a change in this
 folder alone. Not here: system files of FMUs (``cosim.ssp``), swapping a block of a diagram file's
-run for an FMU (``cosim.runs.runner``, through ``swap_block``). It imports ``cosim.core`` (an FMU is
+run for an FMU (``cosim.runs.swaps``, through ``swap_block``). It imports ``cosim.core`` (an FMU is
 a ``Block``) and the layers below it, never ``cosim.ssp`` or ``cosim.runs`` (tests/test_layers.py).
 An exported FMU records ``cosim.fmi.slave`` in its slave script and ``MODULE:CLASS`` (e.g.
 ``cosim.library:Integrator``) in ``block_spec.txt``: those paths stay where they are.
