@@ -59,6 +59,7 @@ integration ``FmuSolverError``.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import weakref
 from collections import defaultdict
@@ -172,6 +173,9 @@ class FmuBlock(Block):
         self._running = False
         self._saved_states: list[Any] = []
         self._pending: dict[str, Any] = {}
+        self._starts: dict[str, tuple[str, int, Any]] = {}
+        """Start values set by ``set_variable`` of variables other than parameters and inputs:
+        name -> (FMI type, value reference, value)."""
         self._folder = extract_fmu(self.path, name)
         self._cleanup = weakref.finalize(self, shutil.rmtree, str(self._folder), True)
         try:
@@ -360,8 +364,9 @@ class FmuBlock(Block):
             return
         super().set_parameter(name, value)
 
-    def _coerce(self, group: Group, value: Any) -> Any:
-        """``value`` as the parameter's Python value(s); ``FmuVariableError`` when it does not fit."""
+    def _coerce(self, group: Group, value: Any, what: str = "parameter") -> Any:
+        """``value`` as the Python value(s) of ``group`` (a ``what``: parameter, input or
+        variable); ``FmuVariableError`` when it does not fit."""
         try:
             if group.shape:
                 array = np.asarray(value, dtype=object)
@@ -372,7 +377,7 @@ class FmuBlock(Block):
             return self._scalar(group.fmi_type, value)
         except (TypeError, ValueError) as exc:
             raise FmuVariableError(
-                f"parameter '{group.name}' ({group.fmi_type}): {value!r} does not fit: {exc}",
+                f"{what} '{group.name}' ({group.fmi_type}): {value!r} does not fit: {exc}",
                 fmu=self.path,
                 instance=self.name,
             ) from None
@@ -437,8 +442,11 @@ class FmuBlock(Block):
         )
 
     def set_variable(self, variable: str, value: Any) -> None:
-        """Set the parameter that holds the FMI variable ``variable`` (one element of an array
-        parameter ``K[1,2]``, or a whole FMI 3.0 array)."""
+        """Set the FMI variable ``variable`` before the run, as a system file's start values do:
+        a parameter (one element of an array parameter ``K[1,2]``, or a whole FMI 3.0 array); an
+        input (its start: the port's ``default``, what the input holds while unconnected); or
+        another variable with a settable start (``initial`` exact or approx, e.g. a state), set in
+        the FMU before every initialization."""
         for name, group in self._parameter_groups.items():
             for index, member in enumerate(group.variables):
                 if member.name == variable:
@@ -449,12 +457,45 @@ class FmuBlock(Block):
                         array[index] = value
                         self.set_parameter(name, array.reshape(group.shape).tolist())
                     return
+        for name, group in self._inputs.items():
+            for index, member in enumerate(group.variables):
+                if member.name == variable:
+                    self._set_input_start(name, group, index, value)
+                    return
+        member = next((v for v in self.model_description.modelVariables if v.name == variable), None)
+        if member is not None and self._start_settable(member):
+            group = Group(variable, member.type, (), (member,))
+            self._starts[variable] = (member.type, member.valueReference, self._coerce(group, value, "variable"))
+            return
+        settable = [v.name for g in (*self._parameter_groups.values(), *self._inputs.values()) for v in g.variables]
+        settable += [v.name for v in self.model_description.modelVariables if self._start_settable(v)]
+        reason = (
+            f"no variable '{variable}'"
+            if member is None
+            else f"variable '{variable}' ({member.causality}, initial {member.initial}) has no start that can be set"
+        )
         raise FmuVariableError(
-            f"no parameter variable '{variable}' (it has: "
-            f"{', '.join(v.name for g in self._parameter_groups.values() for v in g.variables)})",
+            f"{reason} (settable: parameters, inputs and variables with initial exact or approx: "
+            f"{', '.join(settable)})",
             fmu=self.path,
             instance=self.name,
         )
+
+    def _start_settable(self, member: Any) -> bool:
+        """A variable other than a parameter or an input whose start the importer may set."""
+        if member.causality in ("parameter", "structuralParameter", "input", "independent"):
+            return False
+        if member.variability == "constant" or member.type in ("Clock", "Binary", "String"):
+            return False
+        if self.fmi_version == "1.0":
+            return member.start is not None
+        return member.initial in ("exact", "approx") or (member.initial is None and member.start is not None)
+
+    def _set_input_start(self, port_name: str, group: Group, index: int, value: Any) -> None:
+        port = self.input_ports[port_name]
+        default = (np.zeros(port.size, port.dtype) if port.default is None else port.default).copy()
+        default[index] = self._coerce(Group(group.variables[index].name, group.fmi_type, (), ()), value, "input")
+        self.input_ports[port_name] = dataclasses.replace(port, default=default)
 
     # ----- ports against another block ---------------------------------------------------------
     def check_ports(
@@ -499,6 +540,8 @@ class FmuBlock(Block):
             self._running = False
         self._pending.clear()
         self._push_changed_parameters()
+        for fmi_type, reference, value in self._starts.values():
+            adapter.set_values(fmi_type, [reference], [value])
         adapter.enter_initialization(float(t0), None)
         info = adapter.exit_initialization()
         self._inputs_sent = False

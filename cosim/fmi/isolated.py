@@ -442,9 +442,12 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
         return self._request("variable_port", ("variable_port", variable), keeps_outputs=True)
 
     def set_variable(self, variable: str, value: Any) -> None:
-        """As ``FmuBlock.set_variable``, in the child; the parameter values it keeps are mirrored here."""
-        for name, kept in self._request("set_variable", ("set_variable", variable, value)).items():
+        """As ``FmuBlock.set_variable``, in the child; the parameter values and the input ports
+        (their defaults: the inputs' starts) it keeps are mirrored here."""
+        parameters, inputs = self._request("set_variable", ("set_variable", variable, value))
+        for name, kept in parameters.items():
             self.parameters[name].value = kept
+        self.input_ports.update(inputs)
 
     def initialize(self, t0: float) -> None:
         if self._ended == _TERMINATED:
@@ -660,7 +663,7 @@ class _Server:
             return block.variable_port(request[1])
         if op == "set_variable":
             block.set_variable(request[1], request[2])
-            return {name: parameter.value for name, parameter in block.parameters.items()}
+            return {name: parameter.value for name, parameter in block.parameters.items()}, block.input_ports
         if op == "get_state":
             return block.get_state()
         if op == "set_state":

@@ -16,6 +16,7 @@ import zipfile
 from pathlib import Path
 
 from .description import model_description
+from .osp import osp_model_description
 from .models import SPECS
 from .spec import ModelSpec, Var
 
@@ -266,7 +267,7 @@ def _inputs(spec: ModelSpec, version: str) -> list[Path]:
     return (
         _sources(spec, version)
         + [C_DIR / "model.h", C_DIR / "engine.h"]
-        + [HERE / f for f in ("spec.py", "models.py", "description.py", "build.py")]
+        + [HERE / f for f in ("spec.py", "models.py", "description.py", "osp.py", "build.py")]
     )
 
 
@@ -280,8 +281,10 @@ def _guid(spec: ModelSpec, version: str, kind: str) -> str:
 def build_fmu(model: str, fmi_version: str, kind: str = "both", out_dir: str | Path | None = None) -> Path:
     """Compile test model ``model`` for FMI ``fmi_version`` ("1.0", "2.0", "3.0") and interface
     ``kind`` ("cs", "me" or, for 2.0/3.0, "both"); writes and returns
-    ``<out_dir>/<model>-<version>-<kind>.fmu`` (default out_dir: fmus/build/testmodels). An
-    existing FMU newer than its sources is returned as it is."""
+    ``<out_dir>/<model>-<version>-<kind>.fmu`` (default out_dir: fmus/build/testmodels), and for
+    a model with OSP variable groups ``<out_dir>/<model>_OspModelDescription.xml`` beside it (the
+    name libcosim looks for: the modelName). An existing FMU newer than its sources is returned
+    as it is."""
     if model not in SPECS:
         raise ValueError(f"unknown test model {model!r}; the models are {', '.join(SPECS)}")
     spec = SPECS[model]
@@ -296,6 +299,8 @@ def build_fmu(model: str, fmi_version: str, kind: str = "both", out_dir: str | P
     out_dir = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu = out_dir / f"{model}-{fmi_version}-{kind}.fmu"
+    if spec.osp_groups:
+        (out_dir / f"{model}_OspModelDescription.xml").write_bytes(osp_model_description(spec))
     if fmu.exists() and fmu.stat().st_mtime > max(p.stat().st_mtime for p in _inputs(spec, fmi_version)):
         return fmu
 

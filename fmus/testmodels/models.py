@@ -7,6 +7,7 @@ Each spec's ``expected`` is the model's behaviour in Python, for the tests:
     terminator: expected(t) -> count (t < stop_at)
     array:      expected(K, u, n_offset=0) -> (y, n)
     lag/nodeps: expected(t, u=1, T=0.5, x0=0) -> x(t) for a constant input
+    body/spring: no ``expected``; they are the two ends of OSP force/velocity bonds (osp_groups)
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import math
 
 import numpy as np
 
-from .spec import ModelSpec, Var
+from .spec import ModelSpec, OspGroup, Var
 
 FMI3 = ("3.0",)
 
@@ -459,6 +460,129 @@ CLOCKED_SPEC = ModelSpec(
 )
 
 
+# --- body, spring (OSP variable groups) ----------------------------------------------------------
+
+
+def _port(kind: str, name: str, *groups: tuple[str, str, tuple[str, ...]]) -> OspGroup:
+    """An OSP port ``kind`` named ``name`` of nested groups: (type, name, variables) each."""
+    return OspGroup(kind, name, tuple(OspGroup(t, n, v) for t, n, v in groups))
+
+
+def _mechanical_ports() -> tuple[OspGroup, OspGroup]:
+    """The linear and the angular mechanical port of body and spring: the same variable names,
+    outputs on one side and inputs on the other."""
+    return (
+        _port(
+            "LinearMechanicalPort",
+            "linear",
+            ("Force", "force", ("F.x", "F.y")),
+            ("LinearVelocity", "velocity", ("v.x", "v.y")),
+        ),
+        _port(
+            "AngularMechanicalPort",
+            "angular",
+            ("Torque", "torque", ("tau",)),
+            ("AngularVelocity", "angular_velocity", ("omega",)),
+        ),
+    )
+
+
+def _planar(name: str, causality: str, unit: str, description: str, **options) -> list[Var]:
+    """The x and y components ``name.x``, ``name.y`` of a planar vector variable."""
+    return [
+        Var(f"{name}.{c}", "Real", causality, unit=unit, description=f"{description}, {c}", **options) for c in "xy"
+    ]
+
+
+def _planar_derivatives(state: str, of: str, unit: str, description: str) -> list[Var]:
+    """``der(state.x)`` and ``der(state.y)``, each depending on the same component of ``of``."""
+    return [
+        Var(
+            f"der({state}.{c})",
+            "Real",
+            derivative=f"{state}.{c}",
+            unit=unit,
+            depends=(f"{of}.{c}",),
+            description=description.replace("*", c),
+        )
+        for c in "xy"
+    ]
+
+
+BODY_SPEC = ModelSpec(
+    name="body",
+    description="Planar rigid body: force and torque in, velocity and angular velocity out",
+    variables=[
+        Var("m", "Real", "parameter", "fixed", 2.0, "mass", unit="kg"),
+        Var("J", "Real", "parameter", "fixed", 0.5, "moment of inertia", unit="kg.m2"),
+        *_planar("F", "input", "N", "force (bond)", start=0.0),
+        *_planar("F_ext", "input", "N", "external force", start=0.0),
+        Var("tau", "Real", "input", start=0.0, unit="N.m", description="torque (bond)"),
+        *_planar("p", "output", "m", "position (state)", start=0.0, initial="exact", depends=()),
+        *_planar("v", "output", "m/s", "velocity (state)", start=0.0, initial="exact", depends=()),
+        Var("theta", "Real", "output", start=0.0, initial="exact", unit="rad", depends=(), description="angle (state)"),
+        Var(
+            "omega",
+            "Real",
+            "output",
+            start=0.0,
+            initial="exact",
+            unit="rad/s",
+            depends=(),
+            description="angular velocity (state)",
+        ),
+        *_planar_derivatives("p", "v", "m/s", "v.*"),
+        *[
+            Var(
+                f"der(v.{c})",
+                "Real",
+                derivative=f"v.{c}",
+                unit="m/s2",
+                depends=(f"F.{c}", f"F_ext.{c}"),
+                description=f"(F.{c} + F_ext.{c})/m",
+            )
+            for c in "xy"
+        ],
+        Var("der(theta)", "Real", derivative="theta", unit="rad/s", depends=("omega",), description="omega"),
+        Var("der(omega)", "Real", derivative="omega", unit="rad/s2", depends=("tau",), description="tau/J"),
+    ],
+    stop_time=2.0,
+    step_size=0.01,
+    notes="der(p) = v, der(v) = (F + F_ext)/m, der(theta) = omega, der(omega) = tau/J; outputs are "
+    "states (no direct feedthrough). CS: RK4 on a 1 ms internal step with the inputs held.",
+    osp_groups=(
+        *_mechanical_ports(),
+        OspGroup("Force", "external_force", ("F_ext.x", "F_ext.y")),
+        OspGroup("Generic", "position", ("p.x", "p.y")),
+    ),
+)
+
+SPRING_SPEC = ModelSpec(
+    name="spring",
+    description="Planar spring and torsion spring to a fixed point: velocity in, force out",
+    variables=[
+        Var("k", "Real", "parameter", "fixed", 8.0, "stiffness", unit="N/m"),
+        Var("kt", "Real", "parameter", "fixed", 2.0, "torsional stiffness", unit="N.m/rad"),
+        *_planar("v", "input", "m/s", "velocity of the free end (bond)", start=0.0),
+        Var("omega", "Real", "input", start=0.0, unit="rad/s", description="angular velocity of the free end (bond)"),
+        *_planar("d", "local", "m", "elongation (state)", start=0.0, initial="exact"),
+        Var("phi", "Real", initial="exact", start=0.0, unit="rad", description="twist (state)"),
+        *_planar_derivatives("d", "v", "m/s", "v.*"),
+        Var("der(phi)", "Real", derivative="phi", unit="rad/s", depends=("omega",), description="omega"),
+        *[
+            Var(f"F.{c}", "Real", "output", unit="N", depends=(), description=f"force on the free end: -k d.{c}")
+            for c in "xy"
+        ],
+        Var("tau", "Real", "output", unit="N.m", depends=(), description="torque on the free end: -kt phi"),
+    ],
+    stop_time=2.0,
+    step_size=0.01,
+    notes="der(d) = v, der(phi) = omega; F = -k d, tau = -kt phi from the states only (no direct "
+    "feedthrough). CS: RK4 on a 1 ms internal step with the inputs held.",
+    osp_groups=(*_mechanical_ports(), OspGroup("Force", "pull", ("F.x", "F.y"))),
+)
+
+
 SPECS: dict[str, ModelSpec] = {
     s.name: s
     for s in (
@@ -472,5 +596,7 @@ SPECS: dict[str, ModelSpec] = {
         STEPOUT_SPEC,
         FAULTY_SPEC,
         CLOCKED_SPEC,
+        BODY_SPEC,
+        SPRING_SPEC,
     )
 }

@@ -42,6 +42,15 @@ UNITS = {
     "m/s2": {"m": 1, "s": -2},
     "s": {"s": 1},
     "1/s": {"s": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
 }
 
 # FMI 2.0/3.0 default of the "initial" attribute, by variability and causality.
@@ -136,6 +145,22 @@ class Var:
         return [self.start]
 
 
+@dataclass(frozen=True)
+class OspGroup:
+    """One variable group of the model's ``<model>_OspModelDescription.xml`` (the OSP interface
+    specification): ``type`` is its element (``Force``, ``LinearVelocity``,
+    ``LinearMechanicalPort``, ``Generic`` ...), ``members`` the names of its variables or its
+    nested groups, in order."""
+
+    type: str
+    name: str
+    members: tuple["str | OspGroup", ...]
+
+    def variables(self) -> list[str]:
+        """The variable names of this group and of its nested groups, depth first."""
+        return [n for m in self.members for n in ([m] if isinstance(m, str) else m.variables())]
+
+
 @dataclass
 class ModelSpec:
     """The description of one test model (see the module docstring)."""
@@ -152,6 +177,7 @@ class ModelSpec:
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
+    osp_groups: tuple[OspGroup, ...] = ()  # the variable groups of its OspModelDescription.xml
 
     def __post_init__(self):
         names = set()
@@ -171,6 +197,10 @@ class ModelSpec:
                 raise ValueError(f"{self.name}.{v.name}: initial=calculated with a start value")
             if v.type == "Enumeration" and v.declared_type not in self.enums:
                 raise ValueError(f"{self.name}.{v.name}: unknown enumeration {v.declared_type}")
+        for group in self.osp_groups:
+            for ref in group.variables():
+                if ref not in by_name:
+                    raise ValueError(f"{self.name}: OSP variable group {group.name} names an unknown variable {ref}")
 
     # --- queries -------------------------------------------------------------------------------
 
