@@ -54,6 +54,7 @@ from cosim.fmi.variables import port_name
 from cosim.core.graph import evaluation_order, port_graph
 from cosim.library import Affine, Identity
 from cosim.master.subsystem import Subsystem
+from cosim.ssp.osp import OspReader
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
@@ -152,7 +153,7 @@ def _ssd_defaults(root: ElementTree.Element) -> dict[str, Any]:
 def _osp_defaults(root: ElementTree.Element) -> dict[str, Any]:
     ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
     simulation: dict[str, Any] = {}
-    for key, tag in (("t0", "StartTime"), ("step", "BaseStepSize")):
+    for key, tag in (("t0", "StartTime"), ("t_end", "EndTime"), ("step", "BaseStepSize")):
         found = root.find(f"{ns}{tag}")
         if found is not None and (found.text or "").strip():
             simulation[key] = float(found.text)
@@ -301,12 +302,17 @@ class _Reader:
         period = float(hint.get("value")) if hint is not None and hint.get("value") else None
         return self.fmu(_source_path(source, base), element.get("name", ""), where, period)
 
-    def fmu(self, path: Path, name: str, where: str, period: float | None = None) -> FmuBlock | None:
+    def fmu(
+        self, path: Path, name: str, where: str, period: float | None = None, isolate: bool | None = None
+    ) -> FmuBlock | None:
+        """The FMU block ``name`` of ``path`` (``isolate``: True hosts it out of process whatever
+        the reader's options say), or None with the problem noted."""
         if not path.is_file():
             self.problem(where, f"FMU '{path}' does not exist")
             return None
+        options = self.fmu_options if isolate is None else {**self.fmu_options, "isolate": isolate}
         try:
-            block = FmuBlock(_identifier(name), path, period=period, **self.fmu_options)
+            block = FmuBlock(_identifier(name), path, period=period, **options)
         except (FmuError, CosimError) as exc:
             self.problem(where, str(exc))
             return None
@@ -468,48 +474,8 @@ class _Reader:
 
     # ----- OSP ---------------------------------------------------------------------------------
     def read_osp(self, root: ElementTree.Element, base: Path) -> System:
-        ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
-        simulation = _osp_defaults(root)
-        diagram, components = Diagram("osp_system"), {}
-        for simulator in root.findall(f"{ns}Simulators/{ns}Simulator"):
-            name = simulator.get("name", "")
-            where = f"simulator '{name}'"
-            period = float(simulator.get("stepSize")) if simulator.get("stepSize") else None
-            block = self.fmu(_source_path(simulator.get("source", ""), base), name, where, period)
-            if block is None or not self.add(diagram, block, where):
-                continue
-            components[name] = block
-            for initial in simulator.findall(f"{ns}InitialValues/{ns}InitialValue"):
-                variable = initial.get("variable", "")
-                self.set(block, variable, _parameter_value(initial), where)  # parameters only
-        connections = root.find(f"{ns}Connections")
-        for connection in list(connections) if connections is not None else []:
-            kind = connection.tag.split("}")[-1]
-            if kind != "VariableConnection":
-                self.problem("connections", f"<{kind}> is not supported (VariableConnection only)")
-                continue
-            ends = []
-            for variable in connection.findall(f"{ns}Variable"):
-                simulator, name = variable.get("simulator", ""), variable.get("name", "")
-                block = components.get(simulator)
-                if block is None:
-                    self.problem("connections", f"unknown simulator '{simulator}' (variable '{name}')")
-                    break
-                try:
-                    port, index, causality = block.variable_port(name)
-                except FmuError:
-                    self.problem("connections", f"simulator '{simulator}' has no input or output variable '{name}'")
-                    break
-                ends.append((f"{block.name}.{port}" if index is None else f"{block.name}.{port}[{index}]", causality))
-            if len(ends) != 2:
-                continue
-            outputs = [e for e in ends if e[1] == "output"]
-            inputs = [e for e in ends if e[1] == "input"]
-            if len(outputs) != 1 or len(inputs) != 1:
-                self.problem("connections", f"{ends[0][0]} -- {ends[1][0]} does not join an output to an input")
-                continue
-            diagram.connect(outputs[0][0], inputs[0][0])
-        return System(diagram, simulation, components)
+        osp = OspReader(self, self.path, _parameter_value).read(root, base, _osp_defaults(root))
+        return System(osp.diagram, osp.simulation, osp.components)
 
     # ----- after reading -----------------------------------------------------------------------
     def apply_overrides(self, system: System, overrides: dict[str, Any]) -> None:
