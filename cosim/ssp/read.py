@@ -17,7 +17,11 @@ connectors of different units       an ``Affine`` block converting through the S
                                     dimensions, or undefined, are an error
                                     (``suppressUnitConversion="true"`` keeps the value as it is)
 ParameterBinding (inline or .ssv)   ``FmuBlock.set_variable`` per parameter (with its ``prefix``)
-OSP InitialValue                    the same, for parameters
+OSP InitialValue                    ``FmuBlock.set_variable``: a parameter, an input's start or
+                                    a state's start (also what an SSD binding of one does)
+OSP variable groups, functions,     ``cosim.ssp.osp`` (its docstring): groups from each model's
+proxyfmu sources, Algorithm         OspModelDescription.xml, ``Affine`` / ``Sum`` blocks,
+                                    ``FmuBlock(..., isolate=True)``, fixedStep only
 nested System                       a ``Subsystem``; its connectors are ``Identity`` blocks inside
 DefaultExperiment start, stop       ``simulation["t0"]``, ``simulation["t_end"]``
 OSP annotations (libcosim's):       ``simulation["step"]``; an SSD component's ``osp:StepSizeHint``
