@@ -398,6 +398,7 @@ def test_bad_sources_and_signals_are_errors_naming_them(folder):
         )
     )
     assert "function 'sum' has no signal 'in[2]' (it has: in[0], in[1], out)" in found
+    assert "function 'sum': input signal(s) in[0], in[1] not connected" in found
 
 
 def test_pair_variables_matches_nested_groups_by_type_whatever_their_order():

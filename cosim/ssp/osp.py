@@ -221,7 +221,8 @@ class OspSystem:
 
 class OspReader:
     """Reads one OspSystemStructure with the services of ``cosim.ssp.read``'s reader: ``fmu``
-    (an ``FmuBlock`` or None), ``add``, ``set`` (a start value), ``problem`` and ``parameter_value``."""
+    (an ``FmuBlock`` or None), ``add``, ``set`` (a start value) and ``problem``;
+    ``parameter_value`` reads an ``<InitialValue>``'s typed value."""
 
     def __init__(self, reader: Any, path: Path, parameter_value: Callable[[ElementTree.Element], Any]):
         self.reader, self.path, self.parameter_value = reader, path, parameter_value
@@ -249,7 +250,18 @@ class OspReader:
                 self.functions[name] = function
         for connection in self.children(root, "Connections"):
             self.connection(diagram, connection)
+        self.check_function_inputs(diagram)
         return OspSystem(diagram, simulation, self.components)
+
+    def check_function_inputs(self, diagram: Diagram) -> None:
+        """Every input signal of a function is connected (libcosim refuses the file otherwise)."""
+        fed = {destination for _, destination in diagram.connections}
+        for name, function in self.functions.items():
+            missing = [
+                s for s, (port, causality) in function.signals.items() if causality == "input" and port not in fed
+            ]
+            if missing:
+                self.reader.problem(f"function '{name}'", f"input signal(s) {', '.join(missing)} not connected")
 
     def children(self, root: ElementTree.Element, tag: str) -> list[ElementTree.Element]:
         """The children of ``root``'s element ``tag`` (none when it is missing)."""
@@ -400,14 +412,12 @@ class OspReader:
 
     def signal_group_pairs(self, signal: tuple[str, str], variable: tuple[str, str], label: str) -> list:
         function, name = signal
-        if function not in self.functions or name not in self.functions[function].groups:
-            known = ", ".join(self.functions[function].groups) if function in self.functions else ""
-            self.reader.problem(
-                label,
-                f"unknown function '{function}'"
-                if function not in self.functions
-                else f"function '{function}' has no signal group '{name}' (it has: {known or 'none'})",
-            )
+        if function not in self.functions:
+            self.reader.problem(label, f"unknown function '{function}' (signal group '{name}')")
+            return []
+        if name not in self.functions[function].groups:
+            known = ", ".join(self.functions[function].groups) or "none: only a VectorSum has signal groups"
+            self.reader.problem(label, f"function '{function}' has no signal group '{name}' (it has: {known})")
             return []
         group = self.group(*variable, label)
         if group is None:
