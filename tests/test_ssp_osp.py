@@ -364,7 +364,9 @@ def test_an_unknown_group_names_the_simulator_and_its_groups(folder):
     found = problems(
         write_osp(folder, BOND_SIMULATORS.format(spring="spring.fmu"), group_link("body.linear", "spring.hull"))
     )
-    assert "simulator 'spring' has no variable group 'hull' (its groups: linear, force, velocity" in found
+    assert (
+        "simulator 'spring' has no variable group 'hull' (its groups: pull, linear, force, velocity, angular" in found
+    )
 
 
 def test_a_missing_osp_model_description_is_an_error_naming_the_file_looked_for(folder):

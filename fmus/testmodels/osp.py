@@ -1,7 +1,8 @@
 """The ``<model>_OspModelDescription.xml`` of a test model with OSP variable groups
 (``ModelSpec.osp_groups``), as the OSP interface specification (osp-is) lays it out: one element
-per group named by its type (``<Force name="force">``), nested groups inside, ``<Variable ref=...
-unit=...>`` for the variables, and the units used under ``<UnitDefinitions>``."""
+per group named by its type (``<Force name="force">``), top-level groups in the schema's order of
+types, nested groups inside, ``<Variable ref=... unit=...>`` for the variables, and the units used
+under ``<UnitDefinitions>``."""
 
 from __future__ import annotations
 
@@ -10,6 +11,26 @@ import xml.etree.ElementTree as ET
 from .spec import UNITS, ModelSpec, OspGroup
 
 NAMESPACE = "http://opensimulationplatform.com/MSMI/OSPModelDescription"
+SCHEMA_ORDER = (
+    "Generic",
+    "Force",
+    "Torque",
+    "Voltage",
+    "Pressure",
+    "LinearVelocity",
+    "AngularVelocity",
+    "Current",
+    "VolumeFlowRate",
+    "LinearDisplacement",
+    "AngularDisplacement",
+    "Charge",
+    "Volume",
+    "LinearMechanicalPort",
+    "AngularMechanicalPort",
+    "ElectromagneticPort",
+    "HydraulicPort",
+)
+"""The order of the group types in the schema's ``<VariableGroups>`` sequence (OspModelDescription.xsd)."""
 
 
 def osp_model_description(spec: ModelSpec) -> bytes:
@@ -24,7 +45,7 @@ def osp_model_description(spec: ModelSpec) -> bytes:
             ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", {k: str(e) for k, e in UNITS[unit].items()}
         )
     groups = ET.SubElement(root, "VariableGroups")
-    for group in spec.osp_groups:
+    for group in sorted(spec.osp_groups, key=lambda g: SCHEMA_ORDER.index(g.type)):
         _group(groups, group, spec)
     ET.indent(root)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
