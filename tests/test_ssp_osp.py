@@ -386,6 +386,8 @@ def test_ecco_and_unknown_algorithms_are_errors_naming_the_file_and_the_algorith
 
 
 def test_bad_sources_and_signals_are_errors_naming_them(folder):
+    found = problems(write_osp(folder, BOND_SIMULATORS.format(spring="spring.fmu").replace("0.0078125", "2 ms"), ""))
+    assert "simulator 'spring': stepSize='2 ms' is not a number [s]" in found
     found = problems(bond_system(folder, spring="proxyfmu://ship-server:9090?file=spring.fmu"))
     assert (
         "simulator 'spring': source 'proxyfmu://ship-server:9090?file=spring.fmu': a proxy on host 'ship-server'"

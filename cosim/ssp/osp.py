@@ -230,6 +230,7 @@ class OspReader:
         self.sources: dict[str, Path] = {}
         self.functions: dict[str, Function] = {}
         self.groups: dict[str, dict[str, VariableGroup] | None] = {}
+        self.ns, self.base = "", path.parent  # the file's namespace ("{...}"), the folder of its sources
 
     def read(self, root: ElementTree.Element, base: Path, simulation: dict[str, Any]) -> OspSystem:
         self.ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
@@ -289,7 +290,12 @@ class OspReader:
             self.reader.problem(where, str(exc))
             return
         step = element.get("stepSize")
-        block = self.reader.fmu(fmu, name, where, float(step) if step else None, isolate=isolate or None)
+        try:
+            period = float(step) if step else None
+        except ValueError:
+            self.reader.problem(where, f"stepSize='{step}' is not a number [s]")
+            return
+        block = self.reader.fmu(fmu, name, where, period, isolate=isolate or None)
         if block is None or not self.reader.add(diagram, block, where):
             return
         self.components[name], self.sources[name] = block, fmu
