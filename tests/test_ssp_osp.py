@@ -10,7 +10,7 @@ a ``LinearMechanicalPort`` (``Force`` + ``LinearVelocity``) and an ``AngularMech
 
 Tolerance: **bit for bit** against libcosim (libcosimpy 0.0.6). No FMU output here has direct
 feedthrough and the base step is 2**-8 s from t0 = 0.5 s (binary fractions, whole nanoseconds),
-where libcosim's fixed-step algorithm and our Jacobi master coincide (tests/test_ssp_export.py
+where libcosim's fixed-step algorithm and our Jacobi master coincide (tests/test_ssp_write.py
 explains why); libcosim computes its functions during the transfer of the step, as our master
 computes the ``Affine`` and ``Sum`` blocks at the same communication point. libcosim cannot run
 ``proxyfmu://`` here: it needs DNV's ``proxyfmu`` server executable beside the Python interpreter,
