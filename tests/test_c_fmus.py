@@ -39,10 +39,11 @@ FMI_TYPES = {"cs": ("CoSimulation",), "me": ("ModelExchange",), "both": ("CoSimu
 
 def cases(model: str) -> list[tuple[str, str, str]]:
     """(version, kind, fmi_type) of the FMUs compiled for a model in these tests: FMI 1.0 cs
-    and me, FMI 2.0/3.0 "both" run as CS and as ME."""
+    and me, FMI 2.0/3.0 "both" run as CS and as ME (a model of one interface: that one)."""
     out = []
     for version in spec(model).versions:
-        for kind in ("cs", "me") if version == "1.0" else ("both",):
+        kinds = spec(model).kinds(version)
+        for kind in kinds if version == "1.0" or len(kinds) == 1 else ("both",):
             out += [(version, kind, t) for t in FMI_TYPES[kind]]
     return out
 

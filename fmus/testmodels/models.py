@@ -7,6 +7,7 @@ Each spec's ``expected`` is the model's behaviour in Python, for the tests:
     terminator: expected(t) -> count (t < stop_at)
     array:      expected(K, u, n_offset=0) -> (y, n)
     lag/nodeps: expected(t, u=1, T=0.5, x0=0) -> x(t) for a constant input
+    dahlquist:  expected(t, k=1, x0=1) -> x(t) = x0*exp(-k*t)
 """
 
 from __future__ import annotations
@@ -459,6 +460,84 @@ CLOCKED_SPEC = ModelSpec(
 )
 
 
+# --- feedthrough (model exchange only, FMI 2 and 3) ------------------------------------------------
+
+FEEDTHROUGH_SPEC = ModelSpec(
+    name="feedthrough",
+    description="Inputs copied to outputs, continuous and discrete, model exchange only (as the reference Feedthrough)",
+    versions=("2.0", "3.0"),
+    interfaces=("me",),
+    variables=[
+        Var("Float64_fixed_parameter", "Real", "parameter", "fixed", 0.0, "added to Float64_continuous_output"),
+        Var("Float64_tunable_parameter", "Real", "parameter", "tunable", 0.0, "added to Float64_discrete_output"),
+        Var("Float64_continuous_input", "Real", "input", "continuous", 0.0, "continuous Float64 input"),
+        Var(
+            "Float64_continuous_output",
+            "Real",
+            "output",
+            depends=("Float64_continuous_input",),
+            description="Float64_continuous_input + Float64_fixed_parameter",
+        ),
+        Var("Float64_discrete_input", "Real", "input", "discrete", 0.0, "discrete Float64 input (event mode only)"),
+        Var(
+            "Float64_discrete_output",
+            "Real",
+            "output",
+            "discrete",
+            depends=("Float64_discrete_input",),
+            description="Float64_discrete_input + Float64_tunable_parameter",
+        ),
+        Var("Int32_input", "Integer", "input", "discrete", 0, "Int32 (FMI 2: Integer) input (event mode only)"),
+        Var("Int32_output", "Integer", "output", "discrete", depends=("Int32_input",), description="Int32_input"),
+        Var("Boolean_input", "Boolean", "input", "discrete", False, "Boolean input (event mode only)"),
+        Var("Boolean_output", "Boolean", "output", "discrete", depends=("Boolean_input",), description="Boolean_input"),
+    ],
+    stop_time=2.0,
+    step_size=0.01,
+    notes="Setting a discrete input (Float64_discrete_input, Int32_input, Boolean_input) after "
+    "initialization outside event mode returns fmi2Error/fmi3Error and logs which variable, as "
+    "the reference FMUs do. No states.",
+)
+
+
+# --- dahlquist, vanderpol: ODEs with known solutions ---------------------------------------------
+
+DAHLQUIST_SPEC = ModelSpec(
+    name="dahlquist",
+    description="Dahlquist's test equation x' = -k*x (as the reference Dahlquist)",
+    variables=[
+        Var("x", "Real", "output", initial="exact", start=1.0, depends=(), description="state, exact exp(-k*t)"),
+        Var("der(x)", "Real", derivative="x", unit="1/s", depends=("x",), description="-k*x"),
+        Var("k", "Real", "parameter", "fixed", 1.0, "decay rate", unit="1/s"),
+    ],
+    stop_time=10.0,
+    step_size=0.1,
+    notes="CS step exact: x := x*exp(-k*h).",
+    expected=lambda t, k=1.0, x0=1.0: x0 * np.exp(-k * np.asarray(t, dtype=float)),
+)
+
+VANDERPOL_SPEC = ModelSpec(
+    name="vanderpol",
+    description="Van der Pol oscillator (as the reference VanDerPol)",
+    variables=[
+        Var("x0", "Real", "output", initial="exact", start=2.0, depends=(), description="position (state)"),
+        Var("der(x0)", "Real", derivative="x0", depends=("x1",), description="x1"),
+        Var("x1", "Real", "output", initial="exact", start=0.0, depends=(), description="velocity (state)"),
+        Var(
+            "der(x1)",
+            "Real",
+            derivative="x1",
+            depends=("x0", "x1"),
+            description="mu*(1 - x0^2)*x1 - x0",
+        ),
+        Var("mu", "Real", "parameter", "fixed", 1.0, "damping"),
+    ],
+    stop_time=20.0,
+    step_size=0.01,
+    notes="der(x0) = x1, der(x1) = mu*(1 - x0^2)*x1 - x0; CS: RK4 on the 1 ms internal step.",
+)
+
+
 SPECS: dict[str, ModelSpec] = {
     s.name: s
     for s in (
@@ -472,5 +551,8 @@ SPECS: dict[str, ModelSpec] = {
         STEPOUT_SPEC,
         FAULTY_SPEC,
         CLOCKED_SPEC,
+        FEEDTHROUGH_SPEC,
+        DAHLQUIST_SPEC,
+        VANDERPOL_SPEC,
     )
 }

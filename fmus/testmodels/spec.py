@@ -150,6 +150,7 @@ class ModelSpec:
     stop_time: float = 1.0
     step_size: float = 0.01
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
+    interfaces: tuple[str, ...] = ("cs", "me")  # ("me",): model exchange only, like the reference Feedthrough
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
 
@@ -207,4 +208,6 @@ class ModelSpec:
         """The values of build_fmu's ``kind`` that exist for a version."""
         if version not in self.versions:
             return ()
+        if len(self.interfaces) == 1:
+            return self.interfaces
         return ("cs", "me") if version == "1.0" else ("both", "cs", "me")

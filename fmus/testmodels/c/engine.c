@@ -32,8 +32,15 @@ const VarInfo *eng_find(unsigned vr) {
     return NULL;
 }
 
+/* Model exchange (FMI 2.0/3.0): a discrete input only in initialization or event mode, as the
+   reference FMUs check it. */
+static int discrete_input_refused(const Model *m, const VarInfo *vi) {
+    return !m->is_cs && m->fmi_version > 1 && m->phase == PH_RUNNING && !m->event_mode &&
+           vi->causality == CA_INPUT && vi->variability == VA_DISCRETE;
+}
+
 static int settable(const Model *m, const VarInfo *vi) {
-    if (vi->causality == CA_INPUT) return 1;
+    if (vi->causality == CA_INPUT) return !discrete_input_refused(m, vi);
     if (vi->causality == CA_INDEPENDENT || vi->variability == VA_CONSTANT) return 0;
     if (m->phase < PH_RUNNING) return vi->has_start;
     return vi->causality == CA_PARAMETER && vi->variability == VA_TUNABLE;
@@ -66,7 +73,9 @@ void *eng_var(Model *m, unsigned vr, int cls, int setting, size_t *n, const char
         if (!settable(m, vi)) {
             model_log(m, ST_ERROR, "%s: variable %s (value reference %u) cannot be set %s",
                       caller, vi->name, vr,
-                      m->phase < PH_RUNNING ? "(no start value)" : "after initialization");
+                      discrete_input_refused(m, vi)
+                          ? "outside initialization and event mode (a discrete input)"
+                          : m->phase < PH_RUNNING ? "(no start value)" : "after initialization");
             return NULL;
         }
         m->dirty = 1;
@@ -112,6 +121,7 @@ static void process_event(Model *m) {
 
 void eng_exit_initialization(Model *m) {
     m->phase = PH_RUNNING;
+    m->event_mode = !m->is_cs; /* model exchange: event mode until enterContinuousTimeMode */
     m->dirty = 1;
     eng_update(m);
     if (MODEL.initialize) MODEL.initialize(m);

@@ -277,7 +277,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2EnterEventMode(fmi2Component c) {
     GET_MODEL(c);
-    (void)m;
+    m->event_mode = 1;
     return fmi2OK;
 }
 
@@ -296,7 +296,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
     GET_MODEL(c);
-    (void)m;
+    m->event_mode = 0;
     return fmi2OK;
 }
 

@@ -139,7 +139,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
     GET_MODEL(c);
-    (void)m;
+    m->event_mode = 1;
     return fmi3OK;
 }
 
@@ -517,7 +517,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
     GET_MODEL(c);
-    (void)m;
+    m->event_mode = 0;
     return fmi3OK;
 }
 

@@ -38,6 +38,7 @@ typedef struct Model {
     int fmi_version;           /* 1, 2 or 3 */
     int is_cs;                 /* co-simulation (1) or model exchange (0) instance */
     int phase;
+    int event_mode;            /* model exchange (FMI 2/3): in event mode (or initialization) */
     int dirty;                 /* time, states, inputs or parameters changed since update */
     int next_event_defined;    /* a time event is pending at next_event_time */
     double next_event_time;
