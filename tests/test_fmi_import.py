@@ -348,6 +348,8 @@ def test_checkpoint_resumes_bit_for_bit(c_fmu, version, fmu_kind, kind):
         return Simulation(d, step=0.01)
 
     once = simulation()
+    once.run(0.7)
+    once.save_checkpoint()  # model exchange: CVODE restarts where a checkpoint is saved (cosim.fmi.exchange)
     whole = once.run(1.5)
     once.terminate()
     sim = simulation()

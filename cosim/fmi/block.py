@@ -25,9 +25,11 @@ terminate, free instance        ``terminate()``, which also removes the extracte
 Kind
 ----
 ``kind="auto"`` takes co-simulation where the FMU has it, else model exchange; "cs" or "me" ask
-for one. A model-exchange FMU is integrated inside the block (``integrator`` "cvode" or "rk4",
-``substeps``, ``rtol``, ``event_tolerance``, ``max_event_iterations``; see
-``cosim.fmi.exchange``).
+for one. A model-exchange FMU is integrated inside the block (``integrator`` "cvode" or "rk4";
+CVODE's ``method`` "bdf" or "adams", ``rtol``, ``atol`` (times each state's nominal value; None:
+``rtol``), ``max_step`` [s]; rk4's ``substeps``; ``event_tolerance`` [s],
+``max_event_iterations``; see ``cosim.fmi.exchange``). ``solver_statistics()`` counts CVODE's
+steps, right-hand side evaluations and restarts.
 
 Dependencies and call order
 ---------------------------
@@ -59,6 +61,7 @@ integration ``FmuSolverError``.
 
 from __future__ import annotations
 
+import math
 import shutil
 import weakref
 from collections import defaultdict
@@ -154,6 +157,9 @@ class FmuBlock(Block):
         integrator: str = "cvode",
         substeps: int = 1,
         rtol: float = 1e-6,
+        atol: float | None = None,
+        max_step: float = math.inf,
+        method: str = "bdf",
         event_tolerance: float = 1e-10,
         max_event_iterations: int = 100,
         isolate: bool = False,
@@ -197,6 +203,9 @@ class FmuBlock(Block):
                         integrator=integrator,
                         substeps=substeps,
                         rtol=rtol,
+                        atol=atol,
+                        max_step=max_step,
+                        method=method,
                         event_tolerance=event_tolerance,
                         max_event_iterations=max_event_iterations,
                         completed_step_needed=needs_completed,
@@ -307,7 +316,7 @@ class FmuBlock(Block):
         )
         self._lone_out = self._out_ports[0].name if self._real_out is not None and len(self._out_ports) == 1 else None
         """The name of the only output port when it fills the only (real) output channel."""
-        self._real_in = [entry for entry in self._in_channels if entry[2]]
+        self._continuous_in = [entry for entry in self._in_channels if entry[2]]
         self._discrete_in = [entry for entry in self._in_channels if not entry[2]]
         for _, ports, _ in self._in_channels:
             for port in ports:
@@ -317,18 +326,21 @@ class FmuBlock(Block):
         """True while the FMU holds the input values of the channels' buffers (the last inputs given)."""
 
     def _channels(self, direction: str, groups: dict[str, Group], ports: dict) -> list:
-        by_type: dict[str, list[Group]] = defaultdict(list)
+        """Channels of (channel, its ports, continuous): one per FMI type and variability, since
+        model exchange sets continuous inputs at any time and discrete ones in event mode only
+        (FMI 1.0/2.0 Integer and Boolean inputs are discrete whatever they declare)."""
+        by_type: dict[tuple[str, bool], list[Group]] = defaultdict(list)
         for group in groups.values():
-            by_type[group.fmi_type].append(group)
+            by_type[group.fmi_type, group.variability == "continuous" and group.port_type == "real"].append(group)
         channels = []
-        for fmi_type, members in by_type.items():
+        for (fmi_type, continuous), members in by_type.items():
             vrs = [vr for g in members for vr in g.value_references]
             channel = self._adapter.channel(direction, fmi_type, vrs, sum(g.n_values for g in members))
             offset, entries = 0, []
             for g in members:
                 entries.append(_Port(g.name, channel.view, slice(offset, offset + g.n_values), ports[g.name].dtype))
                 offset += g.n_values
-            channels.append((channel, entries, PORT_TYPES[g.port_type] is np.float64))
+            channels.append((channel, entries, continuous))
         return channels
 
     # ----- parameters --------------------------------------------------------------------------
@@ -597,10 +609,18 @@ class FmuBlock(Block):
         self._time = t + h if stop is None else stop
         return stop
 
+    def solver_statistics(self) -> dict[str, int]:
+        """Model exchange with CVODE: its ``steps``, ``rhs_evaluations`` and ``restarts`` so far."""
+        if self._exchange is None:
+            raise FmuError("solver statistics exist for model exchange only", fmu=self.path, instance=self.name)
+        return self._exchange.statistics()
+
     def _exchange_inputs(self, t: float, u: Signals) -> bool:
-        """Model exchange: real inputs set directly, changed discrete inputs and tunable parameters
-        in event mode at ``t`` (as FMI asks). True when that event asks to terminate."""
-        self._set_inputs(u, self._real_in)
+        """Model exchange: continuous inputs set directly (CVODE then restarts), changed discrete
+        inputs and tunable parameters in event mode at ``t`` (as FMI asks). True when that event
+        asks to terminate."""
+        if self._set_inputs(u, self._continuous_in):
+            self._exchange.inputs_changed()
         discrete = self._discrete_in
         if self._pending or self._discrete_changed(u, discrete):
 
@@ -667,7 +687,7 @@ class FmuBlock(Block):
                 port.given = None
         self._time = float(state["time"])
         if self._exchange is not None:
-            self._exchange.set_state(state["exchange"], self._time)
+            self._exchange.set_state(state["exchange"])
         self._inputs_sent = True
 
     def terminate(self) -> None:

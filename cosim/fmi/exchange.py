@@ -16,13 +16,19 @@ handles its events as the FMI standard asks:
 
 Two integrators, a parameter of the block (``integrator=``):
 
-* ``"cvode"`` (default): SUNDIALS CVODE (BDF, dense Newton) as bundled with fmpy
-  (``fmpy.sundials.CVodeSolver``), with relative tolerance ``rtol`` and absolute tolerances
-  ``rtol * nominal`` per state, restarted at every communication point (the inputs may jump
-  there, and a run resumed from a checkpoint then gives the same bits). Chosen over scipy's
-  ``solve_ivp`` because it runs in C, locates state events itself by root finding (to about the
-  solver's round-off in time), and is what fmpy's own ``simulate_fmu`` uses, so results can be
-  compared tightly.
+* ``"cvode"`` (default): SUNDIALS CVODE as bundled with fmpy (``cosim.fmi.cvode``), ``method``
+  "bdf" (default, as fmpy) or "adams", relative tolerance ``rtol``, absolute tolerance
+  ``atol * nominal`` per state (``atol`` None: ``rtol``, as fmpy) in the state's unit, and
+  ``max_step`` [s]. CVODE keeps its history across communication points: it is restarted
+  (``CVodeReInit``: order 1, a new first step) only where the model's right-hand side or states
+  may jump, that is after an event (which includes changed discrete inputs and tunable
+  parameters), where a continuous input changed, and where the block's state was saved or
+  restored. Saving a checkpoint is thus a restart point: a run that saves one at t_c and goes on
+  gives the same bits as a run restored from it (both restart CVODE at t_c from the same states);
+  a run that saves none differs from them within the tolerances. CVODE never steps past the next
+  time event (a stop time), finds state events by root finding, and steps over communication
+  points and interpolates back (as fmpy's ``simulate_fmu``), so a communication point where
+  nothing happens costs no step.
 * ``"rk4"``: classical fixed-step RK4 with ``substeps`` equal substeps per communication step
   (shorter where a time event cuts the step); deterministic and cheap. A state event within a
   substep is located by bisection of the substep length to ``event_tolerance`` [s], and the
@@ -38,6 +44,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cosim.fmi.adapter import Adapter, EventInfo
+from cosim.fmi.cvode import METHODS, Cvode, CvodeError
 from cosim.fmi.errors import FmuSolverError
 
 INTEGRATORS = ("cvode", "rk4")
@@ -48,13 +55,6 @@ _Pointer = ctypes.POINTER(ctypes.c_double)
 def _same_time(a: float, b: float) -> bool:
     """Times equal up to round-off (event times are computed by the FMU, step ends by the master)."""
     return abs(a - b) <= 1e-12 * max(1.0, abs(a), abs(b))
-
-
-class _Inputs:
-    """CVodeSolver's input hook: the block's inputs are held over the step, so nothing to apply."""
-
-    def apply(self, time: float, **_: Any) -> None:
-        return None
 
 
 class ModelExchange:
@@ -69,6 +69,9 @@ class ModelExchange:
         integrator: str,
         substeps: int,
         rtol: float,
+        atol: float | None,
+        max_step: float,
+        method: str,
         event_tolerance: float,
         max_event_iterations: int,
         completed_step_needed: bool,
@@ -79,18 +82,27 @@ class ModelExchange:
             )
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        if not (rtol > 0 and event_tolerance > 0 and max_event_iterations >= 1):
-            raise ValueError("rtol and event_tolerance must be positive and max_event_iterations at least 1")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        atol = rtol if atol is None else atol
+        if not (rtol > 0 and atol > 0 and max_step > 0 and event_tolerance > 0 and max_event_iterations >= 1):
+            raise ValueError(
+                "rtol, atol, max_step and event_tolerance must be positive and max_event_iterations at least 1, "
+                f"got rtol={rtol!r}, atol={atol!r}, max_step={max_step!r}, event_tolerance={event_tolerance!r}, "
+                f"max_event_iterations={max_event_iterations!r}"
+            )
         self.adapter, self.nx, self.nz = adapter, nx, nz
         self.integrator, self.substeps, self.rtol = integrator, int(substeps), float(rtol)
+        self.atol, self.max_step, self.method = float(atol), float(max_step), method
         self.event_tolerance, self.max_event_iterations = float(event_tolerance), int(max_event_iterations)
         self.completed_step_needed = completed_step_needed
         self.functions = adapter.me_functions()
         self.x, self.dx, self.z = np.zeros(max(nx, 1)), np.zeros(max(nx, 1)), np.zeros(max(nz, 1))
         self.px, self.pdx, self.pz = (a.ctypes.data_as(_Pointer) for a in (self.x, self.dx, self.z))
         self.next_time: float | None = None
-        self.solver = None
-        self.pending_error: Exception | None = None
+        self.solver: Cvode | None = None
+        self.restart_due = False
+        """CVODE is to restart at the next step's start (see the module docstring)."""
 
     # ----- FMU calls -------------------------------------------------------------------------
     def _checked(self, call: str, function: Callable, *args: Any) -> Any:
@@ -153,11 +165,9 @@ class ModelExchange:
             info = self.adapter.update_discrete_states()
             if info.terminate or not info.more:
                 return info
-        raise FmuSolverError(
+        raise self._solver_error(
             f"event iteration at t = {t:.12g} s did not converge in {self.max_event_iterations} "
-            "iterations (the FMU kept asking for new discrete states)",
-            fmu=self.adapter.fmu_path,
-            instance=self.adapter.instance,
+            "iterations (the FMU kept asking for new discrete states)"
         )
 
     # ----- integration -----------------------------------------------------------------------
@@ -165,7 +175,8 @@ class ModelExchange:
         """Integrate from ``t`` to ``t + h`` [s] handling every event on the way; returns the time
         of a terminate request, or None when the step was completed."""
         t_end = t + h
-        self._restart_solver(t)  # the inputs may jump here; and a restored state resumes bit for bit
+        if self.restart_due:
+            self._restart_solver(t)
         while not _same_time(t, t_end) and t < t_end:
             target = t_end
             if self.next_time is not None and self.next_time < t_end and not _same_time(self.next_time, t_end):
@@ -182,69 +193,73 @@ class ModelExchange:
         self._set_time(t_end)
         return None
 
+    def inputs_changed(self) -> None:
+        """A continuous input was set: the right-hand side may jump, CVODE restarts at the next step."""
+        self.restart_due = True
+
+    def statistics(self) -> dict[str, int]:
+        """CVODE's internal ``steps``, ``rhs_evaluations`` (getDerivatives calls) and ``restarts``
+        so far (zeros for rk4)."""
+        solver = self.solver
+        if solver is None:
+            return {"steps": 0, "rhs_evaluations": 0, "restarts": 0}
+        return {"steps": solver.steps, "rhs_evaluations": solver.rhs_evaluations, "restarts": solver.restarts}
+
     def _start_solver(self, t: float) -> None:
         if self.integrator != "cvode":
             return
-        from fmpy.sundials import CVodeSolver
+        calls = {
+            "set_time": "setTime",
+            "get_x": "getContinuousStates",
+            "set_x": "setContinuousStates",
+            "get_dx": "getDerivatives",
+            "get_z": "getEventIndicators",
+        }
+        nominal = np.ones(max(self.nx, 1))
+        if self.nx:
+            self._checked(
+                "getNominalsOfContinuousStates",
+                self.functions["get_nominals"],
+                nominal.ctypes.data_as(_Pointer),
+                self.nx,
+            )
+        try:
+            self.solver = Cvode(
+                nx=self.nx,
+                nz=self.nz,
+                callbacks={key: self._callback(call, key) for key, call in calls.items()},
+                t0=t,
+                method=self.method,
+                rtol=self.rtol,
+                atol=self.atol * np.abs(nominal),
+                max_step=self.max_step,
+            )
+        except CvodeError as exc:
+            raise self._solver_error(f"CVODE could not start at t = {t:.12g} s: {exc}") from exc
 
-        guard = self._guard
-        self.solver = CVodeSolver(
-            nx=self.nx,
-            nz=self.nz,
-            get_x=guard("getContinuousStates", "get_x"),
-            set_x=guard("setContinuousStates", "set_x"),
-            get_dx=guard("getDerivatives", "get_dx"),
-            get_z=guard("getEventIndicators", "get_z"),
-            get_nominals=guard("getNominalsOfContinuousStates", "get_nominals"),
-            set_time=guard("setTime", "set_time"),
-            input=_Inputs(),
-            startTime=t,
-            relativeTolerance=self.rtol,
-        )
+    def _solver_error(self, message: str) -> FmuSolverError:
+        return FmuSolverError(message, fmu=self.adapter.fmu_path, instance=self.adapter.instance)
+
+    def _callback(self, call: str, key: str) -> Callable:
+        function, adapter = self.functions[key], self.adapter
+        return lambda *args: adapter.call(call, function, *args)
 
     def _restart_solver(self, t: float) -> None:
+        self.restart_due = False
         if self.solver is not None:
-            self.solver.reset(t)
-
-    def _guard(self, call: str, key: str) -> Callable:
-        """The FMU function ``key`` for a callback from CVODE's C code, where an exception cannot
-        propagate: a failure is kept (``_cvode`` raises it once CVODE has returned) and the
-        values CVODE reads are poisoned with NaN, so that it gives up."""
-        function, adapter = self.functions[key], self.adapter
-
-        def guarded(*args: Any) -> Any:
-            try:
-                return adapter.call(call, function, *args)
-            except Exception as exc:
-                self.pending_error = self.pending_error or exc
-                if len(args) == 2:  # (buffer, n)
-                    buffer, n = args
-                    for i in range(n):
-                        buffer[i] = math.nan
-                return None
-
-        return guarded
+            self.solver.restart(t)
 
     def _cvode(self, t: float, target: float, h: float) -> tuple[float, bool]:
         if self.solver is None:
             self._start_solver(t)
+        stop = self.next_time if self.next_time is not None and self.next_time > t else None
         try:
-            state_event, _, reached = self.solver.step(t, target)
-        except RuntimeError as exc:
-            error, self.pending_error = self.pending_error, None
-            if error is not None:
-                raise error from exc
-            raise FmuSolverError(
-                f"CVODE failed on [{t:.12g}, {target:.12g}] s: {exc}",
-                fmu=self.adapter.fmu_path,
-                instance=self.adapter.instance,
-            ) from exc
-        if self.pending_error is not None:
-            error, self.pending_error = self.pending_error, None
-            raise error
-        reached = target if not state_event else float(reached)
+            reached, state_event = self.solver.advance(target, stop)
+        except CvodeError as exc:
+            raise self._solver_error(f"CVODE failed on [{t:.12g}, {target:.12g}] s: {exc}") from exc
+        reached = target if not state_event else reached
         self._set_time(reached)
-        return reached, bool(state_event)
+        return reached, state_event
 
     def _rk4(self, t: float, target: float, h: float) -> tuple[float, bool]:
         n = max(1, math.ceil((target - t) / (h / self.substeps) - 1e-9))
@@ -289,9 +304,12 @@ class ModelExchange:
 
     # ----- state -----------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
+        """What the FMU state lacks; saving it makes the next step restart CVODE (so that a run
+        restored from it takes the same steps)."""
+        self.restart_due = True
         return {"next_time": math.nan if self.next_time is None else self.next_time}
 
-    def set_state(self, state: dict[str, Any], t: float) -> None:
+    def set_state(self, state: dict[str, Any]) -> None:
         next_time = float(state["next_time"])
         self.next_time = None if math.isnan(next_time) else next_time
-        self._restart_solver(t)
+        self.restart_due = True
