@@ -13,7 +13,8 @@ bindings with what the importer needs:
   event: the model's right-hand side may jump there);
 * ``restart(t)``: a new start (order 1, a new first step) from the FMU's states at ``t``, for
   where the states or the right-hand side jumped (events, changed inputs, a restored state);
-* ``steps``, ``rhs_evaluations``, ``restarts``: counters, for tests and reports.
+* ``steps``, ``rhs_evaluations``, ``restarts``: counters, for tests and reports (a restart
+  before CVODE took a step since its start is not counted: it changes nothing).
 
 An exception raised by a callback into the FMU (CVODE's C code cannot pass it on) makes the
 callback report an unrecoverable failure to CVODE; ``advance`` then raises that exception.
@@ -114,8 +115,9 @@ class Cvode:
         self._check(cv.CVodeSetMaxNumSteps(self._mem, _MAX_STEPS_PER_CALL), "CVodeSetMaxNumSteps")
         self._check(cv.CVodeSetNoInactiveRootWarn(self._mem), "CVodeSetNoInactiveRootWarn")
         self._check(s.SUNContext_PushErrHandler(self._context, self._handler, None), "SUNContext_PushErrHandler")
-        self._roots = np.zeros(max(nz, 1), dtype=np.int32)
         self._stop: float | None = None
+        self._advanced = False
+        """CVODE stepped since it started or restarted (a restart before that is not counted)."""
 
     def _check(self, flag: int, call: str) -> None:
         if flag != 0:
@@ -163,6 +165,7 @@ class Cvode:
             self._check(self._cv.CVodeSetStopTime(self._mem, tstop), "CVodeSetStopTime")
             self._stop = tstop
         reached = ctypes.c_double()
+        self._advanced = True
         flag = self._cv.CVode(self._mem, tout, self._x, ctypes.byref(reached), self._cv.CV_NORMAL)
         if flag < 0:
             error, self.error = self.error, None
@@ -183,7 +186,8 @@ class Cvode:
         self._read_states()
         self._check(self._cv.CVodeReInit(self._mem, t, self._x), "CVodeReInit")
         self._stop = None
-        self.restarts += 1
+        self.restarts += self._advanced
+        self._advanced = False
 
     def _counter(self, name: str) -> int:
         value = ctypes.c_long()
