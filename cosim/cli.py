@@ -3,6 +3,7 @@
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
                       [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--checkpoint-every S]
                       [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
+                      [--loop-method fixed-point|newton]
     cosim run --resume DIR [--checkpoint-every S]
     cosim sweep FILE.py [--scenarios GLOB [GLOB ...] | --scenario NAME] [--jobs N] [--set name=value ...]
                         [--grid KEY=V1,V2,... ...] [--samples N --range KEY=LOW:HIGH ... [--seed S]
@@ -95,11 +96,14 @@ def _add_loop_solver(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--loop-solver",
         action="store_true",
-        help="solve algebraic loops by fixed-point iteration (cosim.LoopSolver; any --loop-* option enables it too)",
+        help="solve algebraic loops (cosim.LoopSolver; any --loop-* option enables it too)",
     )
     parser.add_argument("--loop-tol", type=float, metavar="TOL", help="loop tolerance, relative to 1 + |y| (1e-10)")
     parser.add_argument("--loop-max-iter", type=int, metavar="N", help="loop iterations at most (100)")
     parser.add_argument("--loop-relaxation", type=float, metavar="R", help="relaxation in (0, 1] (1)")
+    parser.add_argument(
+        "--loop-method", choices=("fixed-point", "newton"), help="fixed-point (default) or newton (any loop gain)"
+    )
 
 
 def parse_loop_solver(args: argparse.Namespace):
@@ -112,6 +116,7 @@ def parse_loop_solver(args: argparse.Namespace):
             ("tol", args.loop_tol),
             ("max_iter", args.loop_max_iter),
             ("relaxation", args.loop_relaxation),
+            ("method", args.loop_method),
         )
         if value is not None
     }

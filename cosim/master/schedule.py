@@ -3,7 +3,7 @@
 A block with ``period = m * step`` is sampled every m steps (``steps_per_sample``); a ``DueTable``
 answers "which of these entries are due at k". ``OutputCall`` is one compiled output evaluation of
 a block (call ``compute_outputs``, route each output to the inputs it feeds and to the latest
-values); ``LoopCall`` iterates the output calls of an algebraic loop to a fixed point. In which
+values); ``LoopCall`` iterates the output calls of an algebraic loop to its solution (``cosim.master.loops``). In which
 order these run per step, and when blocks are stepped, is the algorithm's job
 (``cosim.master.algorithms``).
 """
@@ -19,7 +19,7 @@ from cosim.core.block import Block, Port
 from cosim.core.clock import whole_steps
 from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, DiagramError, SimulationError, one_line
-from cosim.master.loops import LoopSolver
+from cosim.master.loops import LoopSolver, SingularLoopError, newton
 
 
 def steps_per_sample(diagram: Diagram, step: float | None) -> dict[str, int]:
@@ -212,6 +212,14 @@ class OutputCall:
         if self.element_routes:
             route_elements(self.element_routes, out)
 
+    def route(self, out: dict) -> None:
+        """Route ``out`` (every output of this call) to the inputs it feeds and the latest values."""
+        self.route_plain(out)
+        for port, target, key, dtype in self.converting_routes:
+            target[key] = out[port].astype(dtype)
+        if self.element_routes:
+            route_elements(self.element_routes, out)
+
     def run_relaxed(self, t: float, values: dict, solver: LoopSolver) -> None:
         """Like ``run``, with each output relaxed against its previous value (loop iterations)."""
         out = self._call(t)
@@ -224,8 +232,8 @@ class OutputCall:
 
 
 class LoopCall:
-    """One compiled algebraic loop (a ``cosim.core.graph.Loop``): fixed-point iteration over the due
-    output calls of its blocks."""
+    """One compiled algebraic loop (a ``cosim.core.graph.Loop``): the due output calls of its blocks,
+    iterated to the loop's solution by the ``LoopSolver``'s method."""
 
     __slots__ = ("members", "cycle", "solver", "values")
 
@@ -237,15 +245,63 @@ class LoopCall:
     def run(self, t: float, k: int) -> None:
         due = [call for call, m in self.members if k % m == 0]
         names = [n for call in due for n in call.signal_names]
+        if self.solver.method == "newton":
+            try:
+                if self._newton(t, k, due):
+                    return
+            except SingularLoopError as exc:
+                raise SimulationError(f"algebraic loop {self._path()} at t = {t:.12g} s: {exc}", time=t) from None
+            raise self._not_converged(t, "")
         values, solver = self.values, self.solver
+        changes = []
         for _ in range(solver.max_iter):
             old = [values[n] for n in names]
             for call in due:
                 call.run_relaxed(t, values, solver)
             if all(solver.converged(y, values[n]) for y, n in zip(old, names)):
                 return
-        raise SimulationError(
-            f"algebraic loop {' -> '.join(self.cycle + self.cycle[:1])} did not converge "
-            f"in {solver.max_iter} iterations at t = {t:.12g} s (tol = {solver.tol:g})",
+            changes.append(max(float(np.max(np.abs(values[n] - y))) for y, n in zip(old, names)))
+        diverged = len(changes) > 1 and not changes[-1] < changes[0]
+        raise self._not_converged(
+            t,
+            f"; the fixed-point iteration diverges (its change grew from {changes[0]:.3g} to {changes[-1]:.3g}: "
+            "a loop gain of magnitude 1 or more), LoopSolver(method='newton') solves such loops"
+            if diverged
+            else "",
+        )
+
+    def _path(self) -> str:
+        return " -> ".join(self.cycle + self.cycle[:1])
+
+    def _not_converged(self, t: float, why: str) -> SimulationError:
+        return SimulationError(
+            f"algebraic loop {self._path()} did not converge "
+            f"in {self.solver.max_iter} iterations at t = {t:.12g} s (tol = {self.solver.tol:g}){why}",
             time=t,
         )
+
+    def _newton(self, t: float, k: int, due: list[OutputCall]) -> bool:
+        """Newton over the real outputs of the due calls (``cosim.master.loops.newton``)."""
+        values = self.values
+        real = [
+            (call, port, name)
+            for call in due
+            for (port, _), name in zip(call.targets_by_output, call.signal_names)
+            if values[name].dtype == np.float64
+        ]
+        bounds = np.cumsum([0, *(values[name].size for _, _, name in real)])
+
+        def current() -> np.ndarray:
+            return np.concatenate([values[name] for _, _, name in real]) if real else np.zeros(0)
+
+        def sweep(y: np.ndarray) -> np.ndarray:
+            given: dict[OutputCall, dict] = {}
+            for (call, port, _), low, high in zip(real, bounds[:-1], bounds[1:]):
+                given.setdefault(call, {})[port] = y[low:high].copy()
+            for call, out in given.items():
+                call.route({**{p: values[n] for (p, _), n in zip(call.targets_by_output, call.signal_names)}, **out})
+            for call in due:
+                call.run(t, k)
+            return current()
+
+        return newton(self.solver, sweep, current())
