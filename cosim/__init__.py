@@ -15,10 +15,12 @@ from cosim.errors import (
     AlgebraicLoopError,
     BlockError,
     CosimError,
+    CosimWarning,
     DiagramError,
     Interrupted,
     SimulationError,
     StopSimulation,
+    UndeclaredLoopWarning,
 )
 from cosim.core.graph import port_graph
 from cosim.master.loops import LoopSolver
@@ -32,6 +34,8 @@ __all__ = [
     "Port",
     "ContinuousBlock",
     "CosimError",
+    "CosimWarning",
+    "UndeclaredLoopWarning",
     "BlockError",
     "DiagramError",
     "AlgebraicLoopError",

@@ -95,6 +95,15 @@ class SimulationError(CosimError):
         super().__init__(message)
 
 
+class CosimWarning(UserWarning):
+    """Something a run does that is probably not what was meant, but not an error."""
+
+
+class UndeclaredLoopWarning(CosimWarning):
+    """A feedback loop closes through outputs without dependency information (taken as no direct
+    feedthrough): if they do depend on their inputs, the algebraic loop runs a step late."""
+
+
 class StopSimulation(Exception):
     """Raised by a block's ``do_step`` to end the run after the current step (an FMU that asks to
     terminate). Not an error: ``Simulation.run`` completes the step for every block, records the

@@ -213,6 +213,10 @@ class Block:
         shape = tuple(int(n) for n in shape)
         return int(np.prod(shape)), shape
 
+    undeclared_outputs: list[str] | tuple[str, ...] = ()
+    """Outputs whose dependencies the block does not know and takes as none (an FMU that declares
+    none); the master warns when a loop closes through them (``cosim.UndeclaredLoopWarning``)."""
+
     # ----- queries -----------------------------------------------------------------------
     def direct_dependencies(self, output: str) -> tuple[str, ...]:
         """The inputs that ``output`` depends on directly (all inputs when none were declared)."""

@@ -72,6 +72,32 @@ def loop_cycle(graph: nx.DiGraph, component: set[str]) -> list[str]:
     return cycle[first:] + cycle[:first]
 
 
+def undeclared_loops(diagram, graph: nx.DiGraph) -> list[tuple[list[str], list[str]]]:
+    """The loops that would close if the blocks' ``undeclared_outputs`` depended on all their
+    inputs (loops ``graph`` does not have): per loop, a cycle through such an output (starting at
+    it) and the undeclared outputs on that cycle."""
+    assumed = sorted(
+        (f"{name}.{i}", f"{name}.{o}")
+        for name, block in diagram.blocks.items()
+        for o in block.undeclared_outputs
+        for i in block.input_ports
+    )
+    if not assumed:
+        return []
+    widened = graph.copy()
+    widened.add_edges_from(assumed, kind="assumed")
+    known = {frozenset(c) for c in nx.strongly_connected_components(graph) if len(c) > 1}
+    undeclared = {o for _, o in assumed}
+    loops = []
+    for component in sorted(
+        (c for c in nx.strongly_connected_components(widened) if len(c) > 1 and frozenset(c) not in known), key=min
+    ):
+        source, output = next((i, o) for i, o in assumed if i in component and o in component)
+        cycle = nx.shortest_path(widened.subgraph(component), output, source)
+        loops.append((cycle, [n for n in cycle if n in undeclared]))
+    return loops
+
+
 def evaluation_order(graph: nx.DiGraph, diagram_name: str, allow_loops: bool) -> list[Evaluation | Loop]:
     """The evaluations, in order, that compute every output of the diagram at one time point.
 

@@ -54,6 +54,7 @@ handler) ends a run at the next communication point.
 
 from __future__ import annotations
 
+import warnings
 import weakref
 from typing import Any, Iterable, Mapping
 
@@ -61,9 +62,9 @@ import numpy as np
 
 from cosim.core.block import has_state, snapshot
 from cosim.core.diagram import Diagram, split_element
-from cosim.errors import CosimError, SimulationError, StopSimulation
+from cosim.errors import CosimError, SimulationError, StopSimulation, UndeclaredLoopWarning
 from cosim.master.finite import FiniteCheck
-from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph
+from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph, undeclared_loops
 from cosim.master.loops import LoopSolver
 from cosim.master.schedule import (
     DueTable,
@@ -123,6 +124,16 @@ class Master:
         self.unsampled = all(m == 1 for m in self.steps_per_sample.values())
         self.graph = port_graph(diagram)
         order = evaluation_order(self.graph, diagram.name, allow_loops=loop_solver is not None)
+        for cycle, outputs in undeclared_loops(diagram, self.graph):
+            warnings.warn(
+                UndeclaredLoopWarning(
+                    f"diagram '{diagram.name}': the loop {' -> '.join(cycle + cycle[:1])} closes through "
+                    f"{', '.join(outputs)}, which declare no dependencies and are taken as no direct "
+                    "feedthrough: if they do depend on their inputs, this algebraic loop runs a step late "
+                    "(declare the dependencies, or FmuBlock(feedthrough='all') with a loop_solver)"
+                ),
+                stacklevel=3,
+            )
         blocks = diagram.blocks
         self.inputs = {
             name: {
