@@ -186,6 +186,19 @@ def test_at_equal_tolerances_as_accurate_as_fmpy_at_no_more_cost(c_fmu, rtol):
     assert stats["rhs_evaluations"] <= fmpy_calls
 
 
+@pytest.mark.parametrize(
+    "model, t_end, variable", [("vanderpol", 20.0, "x0"), ("ball", 2.0, "h"), ("dahlquist", 10.0, "x")]
+)
+def test_with_fmpys_settings_we_reproduce_fmpys_default_run(c_fmu, model, t_end, variable):
+    """fmpy's defaults are rtol 1e-5, atol rtol * nominal and a maximum step of a fiftieth of the
+    run; with those ours equals fmpy's simulate_fmu to round-off (1e-14), with fewer calls."""
+    path = c_fmu(model, "2.0")
+    ours, stats = run(FmuBlock("m", path, kind="me", rtol=1e-5, max_step=t_end / 50), t_end)
+    theirs, fmpy_calls = fmpy_run(path, t_end)
+    np.testing.assert_allclose(ours[f"m.{variable}"][:, 0], theirs[variable], rtol=0, atol=1e-13)
+    assert stats["rhs_evaluations"] <= fmpy_calls
+
+
 @pytest.mark.parametrize("version", ["1.0", *VERSIONS])
 @pytest.mark.parametrize("method", ["bdf", "adams"])
 def test_dahlquist_against_its_exact_solution(c_fmu, version, method):

@@ -111,7 +111,12 @@ def file_sha256(path: str | Path) -> str:
 def loop_solver_settings(loop_solver) -> dict[str, Any] | None:
     if loop_solver is None:
         return None
-    return {"tol": loop_solver.tol, "max_iter": loop_solver.max_iter, "relaxation": loop_solver.relaxation}
+    return {
+        "tol": loop_solver.tol,
+        "max_iter": loop_solver.max_iter,
+        "relaxation": loop_solver.relaxation,
+        "method": loop_solver.method,
+    }
 
 
 def run_config(
