@@ -248,6 +248,14 @@ def test_cvode_keeps_its_history_where_nothing_happens(c_fmu):
     assert stats["steps"] < 120
 
 
+def test_an_isolated_model_exchange_fmu_takes_the_options_and_reports_its_statistics(c_fmu):
+    path = c_fmu("dahlquist", "3.0")
+    ours, stats = run(FmuBlock("d", path, kind="me", isolate=True, method="adams", rtol=1e-8), 10.0, step=0.1)
+    alone, alone_stats = run(FmuBlock("d", path, kind="me", method="adams", rtol=1e-8), 10.0, step=0.1)
+    np.testing.assert_array_equal(ours["d.x"], alone["d.x"])
+    assert stats == alone_stats and stats["steps"] > 0
+
+
 def test_max_step_and_adams_are_taken(c_fmu):
     path = c_fmu("vanderpol", "3.0")
     _, free = run(FmuBlock("v", path, kind="me", rtol=1e-8), 20.0)

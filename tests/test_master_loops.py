@@ -105,7 +105,7 @@ def test_a_loop_through_outputs_without_dependency_data_warns_once_naming_the_po
         sim.run(0.1)
         sim.terminate()
     loops = [w for w in caught if issubclass(w.category, UndeclaredLoopWarning)]
-    assert len(loops) == 1
+    assert len(loops) == 1 and loops[0].filename == __file__  # points at the Simulation(...) line
     assert "the loop a.y2 -> b.u -> b.y2 -> a.u -> a.y2 closes through a.y2, b.y2" in str(loops[0].message)
 
 

@@ -326,12 +326,13 @@ class FmuBlock(Block):
         """True while the FMU holds the input values of the channels' buffers (the last inputs given)."""
 
     def _channels(self, direction: str, groups: dict[str, Group], ports: dict) -> list:
-        """Channels of (channel, its ports, continuous): one per FMI type and variability, since
-        model exchange sets continuous inputs at any time and discrete ones in event mode only
-        (FMI 1.0/2.0 Integer and Boolean inputs are discrete whatever they declare)."""
+        """Channels of (channel, its ports, continuous): one per FMI type, and for inputs per
+        variability too, since model exchange sets continuous inputs at any time and discrete ones
+        in event mode only (Integer and Boolean inputs are discrete whatever they declare)."""
         by_type: dict[tuple[str, bool], list[Group]] = defaultdict(list)
         for group in groups.values():
-            by_type[group.fmi_type, group.variability == "continuous" and group.port_type == "real"].append(group)
+            continuous = group.variability == "continuous" and group.port_type == "real"
+            by_type[group.fmi_type, continuous or direction == "get"].append(group)
         channels = []
         for (fmi_type, continuous), members in by_type.items():
             vrs = [vr for g in members for vr in g.value_references]

@@ -441,6 +441,10 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
         """As ``FmuBlock.variable_port``, in the child."""
         return self._request("variable_port", ("variable_port", variable), keeps_outputs=True)
 
+    def solver_statistics(self) -> dict[str, int]:
+        """As ``FmuBlock.solver_statistics``, in the child."""
+        return self._request("solver_statistics", ("solver_statistics",), keeps_outputs=True)
+
     def set_variable(self, variable: str, value: Any) -> None:
         """As ``FmuBlock.set_variable``, in the child; the parameter values it keeps are mirrored here."""
         for name, kept in self._request("set_variable", ("set_variable", variable, value)).items():
@@ -658,6 +662,8 @@ class _Server:
             return block.parameter(request[1])
         if op == "variable_port":
             return block.variable_port(request[1])
+        if op == "solver_statistics":
+            return block.solver_statistics()
         if op == "set_variable":
             block.set_variable(request[1], request[2])
             return {name: parameter.value for name, parameter in block.parameters.items()}

@@ -132,7 +132,7 @@ class Master:
                     "feedthrough: if they do depend on their inputs, this algebraic loop runs a step late "
                     "(declare the dependencies, or FmuBlock(feedthrough='all') with a loop_solver)"
                 ),
-                stacklevel=3,
+                stacklevel=4,  # Master, create_master, Simulation or Subsystem: the caller of those
             )
         blocks = diagram.blocks
         self.inputs = {
