@@ -120,3 +120,24 @@ def test_declared_outputs_in_a_loop_do_not_warn(c_fmu):
         sim = Simulation(d, step=0.01)
         sim.run(0.05)
         sim.terminate()
+
+
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_newton_solves_a_gain_2_loop_through_an_fmu(c_fmu, kind):
+    """The C model types: y.real = k*u.real + offset (k = 2, offset 0.5) fed back to u.real:
+    y = 2 y + 0.5, so y = -0.5; the fixed point diverges."""
+
+    def fmu_loop() -> Diagram:
+        d = Diagram("fmu_loop")
+        d.add(FmuBlock("t", c_fmu("types", "3.0"), kind=kind))
+        d.connect("t.y_real", "t.u_real")
+        return d
+
+    refused = fmu_loop()
+    with pytest.raises(SimulationError, match="diverges"):
+        Simulation(refused, step=0.1, loop_solver=LoopSolver())
+    refused.blocks["t"].terminate()
+    sim = Simulation(fmu_loop(), step=0.1, loop_solver=LoopSolver(method="newton", tol=1e-13))
+    res = sim.run(0.3)
+    sim.terminate()
+    np.testing.assert_allclose(res["t.y_real"][:, 0], -0.5, rtol=1e-12)

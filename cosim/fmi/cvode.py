@@ -142,7 +142,7 @@ class Cvode:
             else:
                 self._data(ydot)[0] = 0.0
             return 0
-        except Exception as exc:
+        except BaseException as exc:  # KeyboardInterrupt too: ctypes would print and drop it
             self.error = self.error or exc
             return -1
 
@@ -153,7 +153,7 @@ class Cvode:
                 self.set_x(self._data(y), self.nx)
             self.get_z(gout, self.nz)
             return 0
-        except Exception as exc:
+        except BaseException as exc:  # KeyboardInterrupt too: ctypes would print and drop it
             self.error = self.error or exc
             return -1
 
