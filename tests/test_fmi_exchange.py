@@ -307,3 +307,17 @@ def test_checkpoint_of_a_model_exchange_fmu_resumes_bit_for_bit(c_fmu, method):
     without = plain.run(12.0)
     plain.terminate()
     np.testing.assert_allclose(without["v.x0"], whole["v.x0"], atol=1e-4)
+
+
+@pytest.mark.parametrize("version", ["1.0", *VERSIONS])
+def test_absolute_tolerances_scale_with_the_nominal_values(c_fmu, version):
+    """scaled is dahlquist with x(0) = 1e6 and nominal 1e6: with atol = rtol * nominal it is
+    integrated as dahlquist scaled by 1e6 (the same steps, the same relative error); with the
+    absolute tolerance of a unit nominal (atol = 1e-12 here) it takes other steps."""
+    kind = "me" if version == "1.0" else "both"
+    unit, unit_stats = run(FmuBlock("d", c_fmu("dahlquist", version, kind), kind="me"), 10.0, step=0.1)
+    big, big_stats = run(FmuBlock("d", c_fmu("scaled", version, kind), kind="me"), 10.0, step=0.1)
+    assert big_stats["steps"] == unit_stats["steps"]
+    np.testing.assert_allclose(big["d.x"][:, 0] / 1e6, unit["d.x"][:, 0], rtol=1e-9, atol=1e-13)
+    _, unscaled = run(FmuBlock("d", c_fmu("scaled", version, kind), kind="me", atol=1e-12), 10.0, step=0.1)
+    assert unscaled["steps"] != unit_stats["steps"]

@@ -202,6 +202,8 @@ def c_headers(spec: ModelSpec, version: str, kind: str, guid: str) -> tuple[str,
     t.append(f"static const int STATE_OFF[NX_ALLOC] = {{{offsets(states)}}};")
     t.append(f"static const int DERIV_OFF[NX_ALLOC] = {{{offsets(derivs)}}};")
     t.append("static const unsigned STATE_VR[NX_ALLOC] = {" + (", ".join(f"{v.vr}u" for v in states) or "0") + "};")
+    nominals = ", ".join(repr(float(v.nominal or 1.0)) for v in states) or "1.0"
+    t.append(f"static const double STATE_NOMINAL[NX_ALLOC] = {{{nominals}}};")
     t.append(f"static const int EI_OFF[NZ_ALLOC] = {{{offsets(indicators)}}};")
     t += ["", "static void set_start_values(Model *m) {"]
     for v in variables:

@@ -31,6 +31,10 @@ def _start_text(var: Var) -> str:
     return " ".join(literal(x, var.type) for x in var.starts())
 
 
+def _nominal(v: Var) -> str | None:
+    return None if v.nominal is None else repr(float(v.nominal))
+
+
 def _attrs(el: ET.Element, **attrs) -> ET.Element:
     for k, v in attrs.items():
         if v is not None:
@@ -105,7 +109,7 @@ def _fmi1(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
             variability=_FMI1_VARIABILITY.get(v.variability, v.variability),
             causality=causality,
         )
-        te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit)
+        te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit, nominal=_nominal(v))
         if v.has_start():
             te.set("start", _start_text(v))
             if v.causality != "input":
@@ -186,7 +190,7 @@ def _fmi2(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
             variability=v.variability,
             initial=v.initial if v.causality != "input" else None,
         )
-        te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit)
+        te = _attrs(ET.SubElement(sv, v.type), declaredType=v.declared_type, unit=v.unit, nominal=_nominal(v))
         if v.has_start():
             te.set("start", _start_text(v))
         if v.derivative:
@@ -274,6 +278,7 @@ def _fmi3(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
             initial=v.initial if v.causality != "input" else None,
             declaredType=v.declared_type,
             unit=v.unit,
+            nominal=_nominal(v),
             intervalVariability=v.interval_variability,
             clocks=" ".join(str(vr[c]) for c in v.clocks) or None,
             derivative=str(vr[v.derivative]) if v.derivative else None,

@@ -516,6 +516,30 @@ DAHLQUIST_SPEC = ModelSpec(
     expected=lambda t, k=1.0, x0=1.0: x0 * np.exp(-k * np.asarray(t, dtype=float)),
 )
 
+SCALED_SPEC = ModelSpec(
+    name="scaled",
+    description="Dahlquist's equation in other units: x(0) = 1e6 with nominal 1e6",
+    variables=[
+        Var(
+            "x",
+            "Real",
+            "output",
+            initial="exact",
+            start=1e6,
+            nominal=1e6,
+            depends=(),
+            description="state, exact 1e6*exp(-k*t)",
+        ),
+        Var("der(x)", "Real", derivative="x", unit="1/s", depends=("x",), description="-k*x"),
+        Var("k", "Real", "parameter", "fixed", 1.0, "decay rate", unit="1/s"),
+    ],
+    stop_time=10.0,
+    step_size=0.1,
+    notes="getNominalsOfContinuousStates returns 1e6: an importer that scales its absolute "
+    "tolerance by it integrates exactly as dahlquist, scaled. CS step exact.",
+    expected=lambda t, k=1.0, x0=1e6: x0 * np.exp(-k * np.asarray(t, dtype=float)),
+)
+
 VANDERPOL_SPEC = ModelSpec(
     name="vanderpol",
     description="Van der Pol oscillator (as the reference VanDerPol)",
@@ -553,6 +577,7 @@ SPECS: dict[str, ModelSpec] = {
         CLOCKED_SPEC,
         FEEDTHROUGH_SPEC,
         DAHLQUIST_SPEC,
+        SCALED_SPEC,
         VANDERPOL_SPEC,
     )
 }

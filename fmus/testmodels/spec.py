@@ -70,6 +70,7 @@ class Var:
         depends on directly (FMI 2 ``dependencies``, FMI 3 ``dependencies``, FMI 1
         ``DirectDependency``); ``()`` declares no dependency, ``None`` declares nothing.
     derivative: the name of the state this variable is the derivative of (makes a state).
+    nominal: the nominal value of a Real state (the ``nominal`` attribute; None: 1).
     start: a scalar, or for arrays (``dims``, FMI 3 only) a flat row-major sequence.
     """
 
@@ -86,6 +87,7 @@ class Var:
     derivative: str | None = None
     declared_type: str | None = None
     event_indicator: bool = False
+    nominal: float | None = None
     clocks: tuple[str, ...] = ()
     interval_variability: str | None = None
     versions: tuple[str, ...] = VERSIONS

@@ -184,7 +184,7 @@ Status eng_get_event_indicators(Model *m, double z[], size_t nz, const char *cal
 Status eng_get_nominals(Model *m, double x[], size_t nx, const char *caller) {
     size_t i;
     if (check_size(m, nx, NX, caller)) return ST_ERROR;
-    for (i = 0; i < nx; i++) x[i] = 1.0;
+    for (i = 0; i < nx; i++) x[i] = STATE_NOMINAL[i];
     return ST_OK;
 }
 
