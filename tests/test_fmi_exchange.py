@@ -93,8 +93,17 @@ def test_the_fmu_refuses_discrete_inputs_outside_event_mode_as_the_reference_fmu
     fmu.enterContinuousTimeMode()
     setter = fmu.setReal if version == "2.0" else fmu.setFloat64
     setter([vr["Float64_continuous_input"]], [1.0])  # continuous: fine
-    with pytest.raises(Exception, match="status 3|fmi.Error|Error"):
+    with pytest.raises(fmpy.fmi1.FMICallException, match=r"fmi[23]Set(Real|Float64) failed with status 3 \(error\)"):
         setter([vr["Float64_discrete_input"]], [1.0])
+    if version == "3.0":  # FMI 2.0: fmpy's own logger callback, not captured here
+        assert (
+            logged[-1]
+            .decode()
+            .endswith(
+                "variable Float64_discrete_input (value reference 5) cannot be set outside initialization "
+                "and event mode (a discrete input)"
+            )
+        )
     fmu.enterEventMode()
     setter([vr["Float64_discrete_input"]], [1.0])  # in event mode: fine
     fmu.terminate()
@@ -109,30 +118,13 @@ def test_feedthrough_with_discrete_inputs_runs_and_equals_fmpy(c_fmu, version):
     trace = drive_block(block, feedthrough_inputs, 200, STEP)
     block.terminate()
     times = np.arange(201) * STEP
-    rows = [
-        (t, *(feedthrough_inputs(t)[n][0] for n in ("Float64_continuous_input", "Float64_discrete_input")))
+    inputs = ("Float64_continuous_input", "Float64_discrete_input", "Int32_input", "Boolean_input")
+    dtype = [("time", np.float64), *((n, t) for n, t in zip(inputs, (np.float64, np.float64, np.int32, np.bool_)))]
+    # fmpy's input signal: a step at every 0.25 s, two rows at the same time (before, after)
+    signal = [
+        (t, *(u[n][0].item() for n in inputs))
         for t in np.arange(0, 2.0001, 0.25)
-    ]
-    # fmpy's input signal: a step at every 0.25 s (two rows at the same time)
-    signal = []
-    for t, *_ in rows:
-        before, after = feedthrough_inputs(t - 1e-9), feedthrough_inputs(t)
-        for u in (before, after) if t > 0 else (after,):
-            signal.append(
-                (
-                    t,
-                    *(
-                        u[n][0].item()
-                        for n in ("Float64_continuous_input", "Float64_discrete_input", "Int32_input", "Boolean_input")
-                    ),
-                )
-            )
-    dtype = [
-        ("time", np.float64),
-        ("Float64_continuous_input", np.float64),
-        ("Float64_discrete_input", np.float64),
-        ("Int32_input", np.int32),
-        ("Boolean_input", np.bool_),
+        for u in ((feedthrough_inputs(t - 1e-9), feedthrough_inputs(t)) if t > 0 else (feedthrough_inputs(t),))
     ]
     theirs, _ = fmpy_run(path, 2.0, input=np.array(signal, dtype=dtype))
     np.testing.assert_array_equal(theirs["time"], times)
