@@ -79,6 +79,7 @@ class Var:
         depends on directly (FMI 2 ``dependencies``, FMI 3 ``dependencies``, FMI 1
         ``DirectDependency``); ``()`` declares no dependency, ``None`` declares nothing.
     derivative: the name of the state this variable is the derivative of (makes a state).
+    nominal: the nominal value of a Real state (the ``nominal`` attribute; None: 1).
     start: a scalar, or for arrays (``dims``, FMI 3 only) a flat row-major sequence.
     """
 
@@ -95,6 +96,7 @@ class Var:
     derivative: str | None = None
     declared_type: str | None = None
     event_indicator: bool = False
+    nominal: float | None = None
     clocks: tuple[str, ...] = ()
     interval_variability: str | None = None
     versions: tuple[str, ...] = VERSIONS
@@ -175,6 +177,7 @@ class ModelSpec:
     stop_time: float = 1.0
     step_size: float = 0.01
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
+    interfaces: tuple[str, ...] = ("cs", "me")  # ("me",): model exchange only, like the reference Feedthrough
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
     osp_groups: tuple[OspGroup, ...] = ()  # the variable groups of its OspModelDescription.xml
@@ -237,4 +240,6 @@ class ModelSpec:
         """The values of build_fmu's ``kind`` that exist for a version."""
         if version not in self.versions:
             return ()
+        if len(self.interfaces) == 1:
+            return self.interfaces
         return ("cs", "me") if version == "1.0" else ("both", "cs", "me")
