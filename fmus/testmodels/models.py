@@ -581,6 +581,9 @@ SPRING_SPEC = ModelSpec(
     notes="der(d) = v, der(phi) = omega; F = -k d, tau = -kt phi from the states only (no direct "
     "feedthrough). CS: RK4 on a 1 ms internal step with the inputs held.",
     osp_groups=(*_mechanical_ports(), OspGroup("Force", "pull", ("F.x", "F.y"))),
+)
+
+
 # --- feedthrough (model exchange only, FMI 2 and 3) ------------------------------------------------
 
 FEEDTHROUGH_SPEC = ModelSpec(
