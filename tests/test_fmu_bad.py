@@ -139,12 +139,6 @@ def test_archive_entries_outside_the_folder_are_refused(tmp_path, private_tempdi
         assert not (place / name).exists(), f"{name} was written to {place}"
 
 
-def test_array_variables_with_a_gap_in_their_indices(tmp_path, private_tempdir):
-    text = DESCRIPTION.format(version="2.0", interface=COSIMULATION).replace('name="u"', 'name="u[2]"')
-    path = make_zip(tmp_path / "gap.fmu", {"modelDescription.xml": text})
-    assert_refused(path, private_tempdir, FmuFileError, "do not cover the indices")
-
-
 def test_a_variable_the_diagram_needs_is_missing(tmp_path, private_tempdir):
     path = export_fmu("cosim.library:Integrator", tmp_path / "Integrator.fmu", {"x0": 0.0})
     block = FmuBlock("plant", path)

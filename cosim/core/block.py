@@ -52,7 +52,9 @@ class Port:
     ``default`` is the start value of an input (used when it is left unconnected); ``depends_on``
     lists, for an output, the inputs it depends on directly (``None``: all of them). ``type`` is a
     key of ``PORT_TYPES``; ``shape`` the array shape whose row-major flattening the ``size`` values
-    are (``(size,)`` for a vector).
+    are (``(size,)`` for a vector). ``element_names``: what the model behind the block calls each
+    value (an FMU's variable names, ``("q[1]", "q[2]")``; None: ``port[i]``, 0-based), which
+    results and connections use (``element_labels``).
     """
 
     name: str
@@ -64,11 +66,19 @@ class Port:
     depends_on: tuple[str, ...] | None = None
     type: str = "real"
     shape: tuple[int, ...] = ()
+    element_names: tuple[str, ...] | None = None
 
     @property
     def dtype(self) -> type:
         """The numpy dtype of the port's values."""
         return PORT_TYPES[self.type]
+
+    def element_labels(self) -> list[str]:
+        """The name of each value after "block.": ``element_names``, else ``port`` (one value) or
+        ``port[0]`` .. ``port[n-1]``."""
+        if self.element_names is not None:
+            return list(self.element_names)
+        return [self.name] if self.size == 1 else [f"{self.name}[{i}]" for i in range(self.size)]
 
 
 @dataclass
@@ -149,12 +159,14 @@ class Block:
         unit: str = "1",
         description: str = "",
         default: Any = None,
+        element_names: Iterable[str] | None = None,
     ) -> Port:
         """Declare an input port of ``size`` values (or of an array ``shape``, a tuple) of ``type``.
-        ``default`` (scalar or array) is used when it is not connected."""
+        ``default`` (scalar or array) is used when it is not connected; ``element_names`` see ``Port``."""
         size, shape = self._check_new_port(name, size, type)
         start = None if default is None else as_signal(default, size, f"{self.name}.{name} default", type)
-        port = Port(name, size, "input", unit, description, start, None, type, shape)
+        names = self._element_names(name, size, element_names)
+        port = Port(name, size, "input", unit, description, start, None, type, shape, names)
         self.input_ports[name] = port
         return port
 
@@ -167,14 +179,24 @@ class Block:
         unit: str = "1",
         description: str = "",
         depends_on: Iterable[str] | None = None,
+        element_names: Iterable[str] | None = None,
     ) -> Port:
-        """Declare an output port (sizes and types as for inputs) and the inputs it depends on
-        directly (``None``: all, ``()``: none)."""
+        """Declare an output port (sizes, types and element names as for inputs) and the inputs it
+        depends on directly (``None``: all, ``()``: none)."""
         size, shape = self._check_new_port(name, size, type)
         deps = None if depends_on is None else tuple(depends_on)
-        port = Port(name, size, "output", unit, description, None, deps, type, shape)
+        names = self._element_names(name, size, element_names)
+        port = Port(name, size, "output", unit, description, None, deps, type, shape, names)
         self.output_ports[name] = port
         return port
+
+    def _element_names(self, port: str, size: int, names: Iterable[str] | None) -> tuple[str, ...] | None:
+        if names is None:
+            return None
+        names = tuple(names)
+        if len(names) != size or len(set(names)) != size or not all(isinstance(n, str) and n for n in names):
+            raise BlockError(f"block '{self.name}': port '{port}' needs {size} distinct element names, got {names!r}")
+        return names
 
     def add_parameter(
         self, name: str, value: Any, *, unit: str = "1", description: str = "", structural: bool = False

@@ -8,8 +8,12 @@
     d.connect("ref.y", "plant.u")
     d.validate()            # raises DiagramError listing every problem at once
 
-A port is named ``"block.port"``; one element of a vector port ``"block.port[i]"`` (0-based, as the
-columns of a result CSV): ``d.connect("a.y[2]", "b.u[0]")`` carries one value. An input fed
+A port is named ``"block.port"``; one element of a vector port ``"block.port[i]"`` (0-based,
+always): ``d.connect("a.y[2]", "b.u[0]")`` carries one value. An element name of a port (an
+FMU's variable, ``Port.element_names``) that is no such port name connects too: ``"n.body.v"``
+(port ``body_v``), ``"n.z[3]"`` (port ``z_3_``); ``connections`` holds the port form. (An FMU
+vector ``q[1]`` .. ``q[n]`` is the port ``q``, and ``"n.q[1]"`` its element 1, the FMU's ``q[2]``:
+``FmuBlock.variable_port`` maps FMU names.) An input fed
 element by element takes its other elements from its default. ``add`` and ``connect`` only record;
 ``validate`` (called by
 ``cosim.Simulation`` and ``cosim.Subsystem``) checks the whole diagram and reports every problem in
@@ -45,6 +49,11 @@ def split_element(name: str) -> tuple[str, int | None]:
     return (match["port"], int(match["index"])) if match else (name, None)
 
 
+def block_of(name: str) -> str:
+    """The block part of ``"block.port"`` (the whole name when there is no dot)."""
+    return name.partition(".")[0]
+
+
 def converts(source_type: str, destination_type: str) -> bool:
     """True when a connection may carry a value of ``source_type`` into an input of ``destination_type``."""
     return source_type == destination_type or (source_type, destination_type) in IMPLICIT_CONVERSIONS
@@ -59,6 +68,8 @@ class Diagram:
         self.blocks: dict[str, Block] = {}
         self.connections: list[tuple[str, str]] = []
         self._duplicates: list[str] = []
+        self._unresolved: set[int] = set()
+        """Connections made before a block they name was added: resolved by ``validate``."""
 
     def add(self, block: Block) -> Block:
         """Add ``block`` and return it (a second block of the same name is reported by ``validate``)."""
@@ -75,7 +86,26 @@ class Diagram:
         for role, name in (("source", source), ("destination", destination)):
             if not isinstance(name, str):
                 raise DiagramError(self.name, [f"connect() {role} must be a 'block.port' string, got {name!r}"])
-        self.connections.append((source, destination))
+        if not all(block_of(name) in self.blocks for name in (source, destination)):
+            self._unresolved.add(len(self.connections))
+        self.connections.append((self.resolve(source), self.resolve(destination)))
+
+    def resolve(self, name: str) -> str:
+        """``name`` as a port of its block ("block.port", "block.port[i]"), or the element name of
+        one ("n.body.v" -> "n.body_v", "n.z[3]" -> "n.z_3_") as that port; else unchanged."""
+        block_name, _, rest = name.partition(".")
+        block = self.blocks.get(block_name)
+        if block is None or not rest:
+            return name
+        if split_element(rest)[0] in block.input_ports or split_element(rest)[0] in block.output_ports:
+            return name  # a port (an element out of range is validate's error)
+        for ports in (block.output_ports, block.input_ports):
+            for port in ports.values():
+                if port.element_names is not None and rest in port.element_names:
+                    if port.size == 1:
+                        return f"{block_name}.{port.name}"
+                    return f"{block_name}.{port.name}[{port.element_names.index(rest)}]"
+        return name
 
     def port(self, name: str, causality: str) -> Port:
         """The ``Port`` called ``name`` ("block.port", or "block.port[i]" for one of its elements)
@@ -107,6 +137,10 @@ class Diagram:
         ``exposed_inputs`` are inputs ("block.port") fed from outside (by an enclosing
         ``Subsystem``): they count as connected.
         """
+        for i in sorted(self._unresolved):
+            source, destination = self.connections[i]
+            self.connections[i] = (self.resolve(source), self.resolve(destination))
+        self._unresolved.clear()
         problems = [f"duplicate block name '{name}'" for name in self._duplicates]
         for block in self.blocks.values():
             for output in block.output_ports:

@@ -262,6 +262,7 @@ class FmuBlock(Block):
                 unit=group.unit,
                 description=group.description,
                 default=group.starts(),
+                element_names=group.element_names,
             )
         for name, group in self._outputs.items():
             self.add_output(
@@ -271,6 +272,7 @@ class FmuBlock(Block):
                 unit=group.unit,
                 description=group.description,
                 depends_on=deps[name],
+                element_names=group.element_names,
             )
         self._feedthrough = any(deps.values())
         self._parameter_groups: dict[str, Group] = {}

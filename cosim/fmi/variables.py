@@ -1,8 +1,13 @@
 """FMI model variables as block ports and parameters: grouping, types, shapes, starts, dependencies.
 
-Scalar variables ``x[1]`` .. ``x[n]`` (or ``K[i,j]``) form one group named ``x``; an FMI 3.0 array
-variable (``<Dimension>``) is a group of its own shape; a lone ``k`` is a scalar group. Names that
-are not identifiers (``body.v``) get ``_`` for the offending characters.
+Scalar variables that form a proper array -- ``x[1]`` .. ``x[n]`` or ``x[0]`` .. ``x[n-1]``
+(``K[i,j]``: a full box from 1 or from 0), one type -- are one group named ``x`` of that shape;
+an FMI 3.0 array variable (``<Dimension>``) is a group of its own shape; any other variable is a
+scalar group of its own: a lone ``k``, and each of indexed names that are no proper array (a gap
+``x[1]``, ``x[3]``; mixed types): ``x_1_``, ``x_3_``. Names that are not identifiers (``body.v``)
+get ``_`` for the offending characters (a name taken already: ``_2``, ...). A group keeps the FMI
+names of its values (``Group.element_names``): ports carry them (``Port.element_names``), so
+results, ``--set``, plots and connections use the FMU's own names (docs/fmu.md, "Names").
 
 =========================================  ============  ====================================
 FMI type                                   port type     values
@@ -20,6 +25,7 @@ Clock (3.0)                                --            unsupported: ``FmuUnsup
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections import defaultdict
 from dataclasses import dataclass
@@ -68,6 +74,14 @@ class Group:
     @property
     def value_references(self) -> tuple[int, ...]:
         return tuple(v.valueReference for v in self.variables)
+
+    @property
+    def element_names(self) -> tuple[str, ...] | None:
+        """The FMI names of the values, row-major (``("q[1]", "q[2]")``, ``("body.v",)``); None
+        for an FMI 3.0 array variable, whose elements have no names of their own."""
+        if len(self.variables) == 1 and self.first.shape:
+            return None
+        return tuple(v.name for v in self.variables)
 
     @property
     def n_values(self) -> int:
@@ -128,59 +142,60 @@ def parse_value(fmi_type: str, text: Any) -> Any:
 def group_variables(variables: Iterable[Any], fmu: Path, instance: str) -> dict[str, Group]:
     """Group the FMI ``variables`` by base name (see the module docstring), in order of appearance.
 
-    Index sets must be complete (1..n in every dimension) and of one type.
+    Scalars ``x[i]`` (``K[i,j]``) of one type whose indices fill a box from 0 or from 1 in every
+    dimension, each index once, form the array group ``x``; any other set of indexed names (a
+    gap, mixed origins or types, a plain ``x`` beside them) stays one scalar group per variable,
+    named ``port_name`` of its whole name (``x[3]`` -> ``x_3_``). Names that collide after that
+    get ``_2``, ``_3``, ... No valid FMU is refused for its names.
     """
     members: dict[str, list[tuple[tuple[int, ...], Any]]] = defaultdict(list)
-    arrays: dict[str, Any] = {}
     for variable in variables:
-        if variable.shape:
-            arrays[port_name(variable.name)] = variable
-            members[port_name(variable.name)].append(((), variable))
+        match = None if variable.shape else _ELEMENT.match(variable.name)
+        if match:
+            members[match["base"]].append((tuple(int(i) for i in match["index"].split(",")), variable))
+        else:
+            members[variable.name].append(((), variable))
+    groups: dict[str, Group] = {}
+    for base, entries in members.items():
+        array = _array_group(entries)
+        if array is not None:
+            shape, ordered = array
+            _add_group(groups, Group(port_name(base), ordered[0].type, shape, tuple(ordered)))
             continue
-        match = _ELEMENT.match(variable.name)
-        base, index = (
-            (match["base"], tuple(int(i) for i in match["index"].split(","))) if match else (variable.name, ())
-        )
-        members[port_name(base)].append((index, variable))
-    groups = {}
-    for name, entries in members.items():
-        types = {v.type for _, v in entries}
-        if len(types) > 1:
-            raise FmuFileError(
-                f"variables {[v.name for _, v in entries]} of '{name}' mix the types {sorted(types)}",
-                fmu=fmu,
-                instance=instance,
-            )
-        if name in arrays:
-            if len(entries) > 1:
-                raise FmuFileError(
-                    f"array variable '{arrays[name].name}' shares its name with other variables",
-                    fmu=fmu,
-                    instance=instance,
-                )
-            shape = tuple(int(n) for n in arrays[name].shape)
+        for _, variable in entries:
+            shape = tuple(int(n) for n in variable.shape) if variable.shape else ()
             if not all(n >= 1 for n in shape):
                 raise FmuFileError(
-                    f"array variable '{arrays[name].name}' has an empty dimension {shape}", fmu=fmu, instance=instance
+                    f"array variable '{variable.name}' has an empty dimension {shape}", fmu=fmu, instance=instance
                 )
-            groups[name] = Group(name, arrays[name].type, shape, (arrays[name],))
-            continue
-        indices = [index for index, _ in entries]
-        if len({len(i) for i in indices}) != 1 or (indices[0] == () and len(entries) > 1):
-            raise FmuFileError(
-                f"variables {[v.name for _, v in entries]} mix scalar and array names", fmu=fmu, instance=instance
-            )
-        shape = tuple(max(i[d] for i in indices) for d in range(len(indices[0])))
-        expected = {tuple(d + 1 for d in index) for index in np.ndindex(*shape)}
-        if set(indices) != expected or len(indices) != len(expected):
-            raise FmuFileError(
-                f"array variables of '{name}' do not cover the indices 1..{shape} exactly once",
-                fmu=fmu,
-                instance=instance,
-            )
-        entries.sort(key=lambda entry: entry[0])
-        groups[name] = Group(name, entries[0][1].type, shape, tuple(v for _, v in entries))
+            _add_group(groups, Group(port_name(variable.name), variable.type, shape, (variable,)))
     return groups
+
+
+def _array_group(entries: list[tuple[tuple[int, ...], Any]]) -> tuple[tuple[int, ...], list[Any]] | None:
+    """(shape, variables in row-major order) when ``entries`` (index, variable) are a proper
+    array: indexed scalars of one type and one number of dimensions that fill a box from 0 or from
+    1, each index once; else None."""
+    indices = [index for index, _ in entries]
+    if not indices[0] or len({len(i) for i in indices}) != 1 or len({v.type for _, v in entries}) != 1:
+        return None
+    origin = min(min(index) for index in indices)
+    if origin not in (0, 1):
+        return None
+    shape = tuple(max(i[d] for i in indices) - origin + 1 for d in range(len(indices[0])))
+    expected = {tuple(d + origin for d in index) for index in np.ndindex(*shape)}
+    if len(indices) != len(expected) or set(indices) != expected:
+        return None
+    return shape, [v for _, v in sorted(entries, key=lambda entry: entry[0])]
+
+
+def _add_group(groups: dict[str, Group], group: Group) -> None:
+    """Add ``group`` under its name, or under ``name_2``, ``name_3``, ... when that is taken."""
+    name, n = group.name, 1
+    while name in groups:
+        n += 1
+        name = f"{group.name}_{n}"
+    groups[name] = dataclasses.replace(group, name=name)
 
 
 def output_dependencies(

@@ -3,7 +3,9 @@
 ``Recorder`` is what the master writes into at each recorded communication point; ``Result`` is
 what the user reads. A signal of size n is stored as an array of shape (len(t), n) of its port's
 type (float64, int64 or bool: integer and boolean signals are recorded exactly); in CSV files its
-columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1).
+columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1), or
+by the element names of its port (``meta["element_names"]``: an FMU's variable names,
+``ship.q[1]`` .., ``ship.body.v``). ``res["ship.q[1]"]`` is then that one column (shape (n, 1)).
 NPZ files keep every type; CSV files write integers as integers and booleans as 0/1, and loading
 one gives int64 columns for those (a real is always written with a '.' or an exponent).
 """
@@ -48,22 +50,44 @@ class Result:
         """The recorded signal names, "block.port", in recording order."""
         return list(self._data)
 
+    @property
+    def element_names(self) -> dict[str, list[str]]:
+        """Signal -> the names of its columns (``block.port[i]`` where the port names none)."""
+        named = self.meta.get("element_names", {})
+        return {name: list(named.get(name) or _csv_columns(name, arr.shape[1])) for name, arr in self._data.items()}
+
+    def _element(self, label: str) -> tuple[str, int] | None:
+        """(signal, column) of a column named ``label`` by its port's element names."""
+        for name, labels in self.meta.get("element_names", {}).items():
+            if label in labels and name in self._data:
+                return name, labels.index(label)
+        return None
+
     def __getitem__(self, name: str) -> np.ndarray:
-        try:
+        if name in self._data:
             return self._data[name]
-        except KeyError:
-            raise KeyError(f"no signal '{name}' in this result; recorded: {', '.join(self._data) or 'none'}") from None
+        element = self._element(name) if isinstance(name, str) else None
+        if element is not None:
+            return self._data[element[0]][:, element[1] : element[1] + 1]
+        raise KeyError(f"no signal '{name}' in this result; recorded: {', '.join(self._data) or 'none'}")
 
     def __contains__(self, name: object) -> bool:
-        return name in self._data
+        return name in self._data or (isinstance(name, str) and self._element(name) is not None)
 
     def __len__(self) -> int:
         return self.t.size
 
     def select(self, patterns: Iterable[str]) -> list[str]:
-        """The signal names that match any of the glob ``patterns`` (e.g. ``"plant.*"``)."""
+        """The signal names that match any of the glob ``patterns`` (e.g. ``"plant.*"``) or equal
+        one; then the element names (``ship.q[1]``) that do, of signals not chosen whole."""
         pats = list(patterns)
-        return [s for s in self._data if any(fnmatch.fnmatchcase(s, p) for p in pats)]
+
+        def matches(name: str) -> bool:
+            return any(name == p or fnmatch.fnmatchcase(name, p) for p in pats)
+
+        chosen = [s for s in self._data if matches(s)]
+        named = self.meta.get("element_names", {})
+        return chosen + [label for s in self._data if s not in chosen for label in named.get(s, ()) if matches(label)]
 
     def at(self, name: str, t: float) -> np.ndarray:
         """The sample of ``name`` at the recorded time nearest to ``t`` [s]."""
@@ -88,7 +112,7 @@ class Result:
             arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
-            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+            header = ["t"] + [col for columns in self.element_names.values() for col in columns]
             columns = [self.t.tolist()] + [
                 column.tolist()
                 for arr in self._data.values()
@@ -129,10 +153,11 @@ class Result:
             fig, ax = plt.subplots(figsize=(8, 4.5))
         else:
             fig = ax.figure
+        labels = self.element_names
         for name in chosen:
-            arr = self._data[name]
+            arr = self[name]
             for i in range(arr.shape[1]):
-                ax.plot(self.t, arr[:, i], label=name if arr.shape[1] == 1 else f"{name}[{i}]")
+                ax.plot(self.t, arr[:, i], label=labels[name][i] if name in labels else name)
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
@@ -156,12 +181,15 @@ def _load_csv(path: Path, cls) -> Result:
     groups: dict[str, list[int]] = {}
     for col, label in enumerate(header[1:], start=1):
         groups.setdefault(_CSV_COLUMN.match(label).group("name"), []).append(col)
-    data = {}
+    data, named = {}, {}
     for name, cols in groups.items():
         cells = text[:, cols]
         integral = cells.size > 0 and all(_INTEGER.match(cell) for cell in cells.reshape(-1))
         data[name] = cells.astype(np.int64 if integral else float)
-    return cls(text[:, 0].astype(float), data)
+        labels = [header[col] for col in cols]
+        if labels != _csv_columns(name, len(cols)):  # an FMU's element names (ship.q[1] ..)
+            named[name] = labels
+    return cls(text[:, 0].astype(float), data, {"element_names": named} if named else None)
 
 
 class Recorder:

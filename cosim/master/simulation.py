@@ -77,6 +77,13 @@ class Simulation:
         self._off_grid_point: tuple[int, dict] | None = None
         """(k, outputs) of the last point reached off the recording grid."""
         self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
+        named = {
+            name: [f"{name.partition('.')[0]}.{label}" for label in port.element_labels()]
+            for name in self.recorded
+            if (port := self.master.ports[name]).element_names is not None
+        }
+        if named:  # an FMU's variable names for the columns of its ports (cosim.master.result)
+            self.meta["element_names"] = named
         try:
             self.master.initialize(self.t0)
             self._check_finite(self.t0)

@@ -195,6 +195,13 @@ def c_headers(spec: ModelSpec, version: str, kind: str, guid: str) -> tuple[str,
             f"{_c_string(v.name.encode())}}},"
         )
     t += ["};", "#define N_VARS ((int)(sizeof VARS / sizeof VARS[0]))", ""]
+    categories = [name for name, _ in spec.log_categories]
+    t.append(
+        "static const char *const LOG_CATEGORIES[] = {"
+        + (", ".join(_c_string(name.encode()) for name in categories) or "NULL")
+        + "};"
+    )
+    t += [f"#define N_LOG_CATEGORIES {len(categories)}", ""]
 
     def offsets(vs):
         return ", ".join(str(layout[v.name][1]) for v in vs) or "0"

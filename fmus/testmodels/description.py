@@ -55,6 +55,11 @@ def _used_units(variables: list[Var]) -> list[str]:
 
 
 def _experiment(root: ET.Element, spec: ModelSpec, version: str) -> None:
+    """<LogCategories> (FMI 2.0/3.0, where the spec has categories), then <DefaultExperiment>."""
+    if spec.log_categories and version != "1.0":
+        categories = ET.SubElement(root, "LogCategories")
+        for name, description in spec.log_categories:
+            ET.SubElement(categories, "Category", name=name, description=description)
     _attrs(
         ET.SubElement(root, "DefaultExperiment"),
         startTime=repr(spec.start_time),

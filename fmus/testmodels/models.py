@@ -441,6 +441,55 @@ FAULTY_SPEC = ModelSpec(
 )
 
 
+# --- names ---------------------------------------------------------------------------------------
+
+NAMES_SPEC = ModelSpec(
+    name="names",
+    description="Vector names as other exporters write them: from 0, from 1, with a gap, with a dot",
+    variables=[
+        Var("k[0]", "Real", "parameter", "fixed", 2.0, "gain of u[0] (a 0-based parameter vector)"),
+        Var("k[1]", "Real", "parameter", "fixed", 3.0, "gain of u[1]"),
+        Var("u[0]", "Real", "input", start=1.0, description="input, 0-based"),
+        Var("u[1]", "Real", "input", start=-1.0, description="input, 0-based"),
+        Var("x", "Real", initial="exact", start=0.0, description="state, der(x) = u[0]"),
+        Var("der(x)", "Real", derivative="x", depends=("u[0]",), description="u[0]"),
+        Var("y[1]", "Real", "output", depends=("u[0]",), description="k[0]*u[0] (1-based)"),
+        Var("y[2]", "Real", "output", depends=("u[1]",), description="k[1]*u[1]"),
+        Var("z[1]", "Real", "output", depends=("u[0]", "u[1]"), description="u[0] + u[1] (z[2] missing)"),
+        Var("z[3]", "Real", "output", unit="s", depends=(), description="time"),
+        Var("body.v", "Real", "output", depends=(), description="x, the integral of u[0]"),
+    ],
+    stop_time=2.0,
+    step_size=0.01,
+    notes="y[i] = k[i-1]*u[i-1], z[1] = u[0] + u[1], z[3] = time, body.v = x with der(x) = u[0] "
+    "(CS step exact for a held input: x += u[0]*h).",
+)
+
+
+# --- chatty --------------------------------------------------------------------------------------
+
+CHATTY_SPEC = ModelSpec(
+    name="chatty",
+    description="Logs in several categories and statuses: for importers' log capture",
+    variables=[
+        Var("limit", "Real", "parameter", "fixed", 1.0, "|u| above which doStep warns"),
+        Var("u", "Real", "input", start=0.0, description="input"),
+        Var("y", "Real", "output", depends=("u",), description="y = u"),
+    ],
+    stop_time=1.0,
+    step_size=0.1,
+    log_categories=(
+        ("logEvents", "one message at the end of every doStep (status OK)"),
+        ("logStep", "one message at the start of every doStep (status OK)"),
+        ("logStatusWarning", "|u| above limit: doStep returns Warning"),
+    ),
+    notes="CS doStep logs 'chatty: doStep from t=T' (OK, logStep), 'chatty: step done at t=T' "
+    "(OK, logEvents) -- both only with debug logging on for their category -- and, when |u| > "
+    "limit, 'chatty: |u| = U is above the limit L' (Warning, logStatusWarning; doStep returns "
+    "Warning). y = u.",
+)
+
+
 # --- clocked (FMI 3 only) ------------------------------------------------------------------------
 
 CLOCKED_SPEC = ModelSpec(
@@ -471,6 +520,8 @@ SPECS: dict[str, ModelSpec] = {
         NODEPS_SPEC,
         STEPOUT_SPEC,
         FAULTY_SPEC,
+        NAMES_SPEC,
+        CHATTY_SPEC,
         CLOCKED_SPEC,
     )
 }

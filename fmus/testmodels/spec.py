@@ -150,6 +150,7 @@ class ModelSpec:
     stop_time: float = 1.0
     step_size: float = 0.01
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
+    log_categories: tuple[tuple[str, str], ...] = ()  # (name, description): <LogCategories>, FMI 2.0/3.0
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
 

@@ -1,5 +1,7 @@
 /* engine.c -- see engine.h. */
 #include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "engine.h"
@@ -15,6 +17,47 @@ static const char *CLASS_NAMES[] = {"Float64", "Float32", "Int8", "UInt8", "Int1
 const char *eng_guid(void) { return MODEL_GUID; }
 int eng_has_cs(void) { return HAS_CS; }
 int eng_has_me(void) { return HAS_ME; }
+
+int eng_log_mask(int on, size_t n, const char *const names[]) {
+    int mask = 0, k;
+    size_t i;
+    if (!on) return 0;
+    if (n == 0) return -1;
+    for (i = 0; i < n; i++)
+        for (k = 0; k < N_LOG_CATEGORIES; k++)
+            if (names[i] && strcmp(names[i], LOG_CATEGORIES[k]) == 0) mask |= 1 << k;
+    return mask;
+}
+
+static int log_enabled(const Model *m, Status status, const char *category) {
+    int k;
+    if (status != ST_OK) return 1;
+    if (category)
+        for (k = 0; k < N_LOG_CATEGORIES; k++)
+            if (strcmp(category, LOG_CATEGORIES[k]) == 0) return ((unsigned)m->logging_on >> k) & 1u;
+    return m->logging_on != 0;
+}
+
+static void vlog(const Model *m, Status status, const char *category, const char *fmt, va_list ap) {
+    char msg[1024];
+    if (!log_enabled(m, status, category)) return;
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    wrapper_log(m, status, category, msg);
+}
+
+void model_log(const Model *m, Status status, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(m, status, NULL, fmt, ap);
+    va_end(ap);
+}
+
+void model_log_in(const Model *m, Status status, const char *category, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(m, status, category, fmt, ap);
+    va_end(ap);
+}
 
 void eng_reset(Model *m, int fmi_version, int is_cs) {
     memset(m, 0, sizeof *m);

@@ -36,6 +36,14 @@ const char *eng_guid(void);
 int eng_has_cs(void);
 int eng_has_me(void);
 
+/* The debug-logging mask (Model.logging_on) for fmiXSetDebugLogging(loggingOn, n, names):
+   0 when off, every category when n == 0, else the bits of the spec's categories named. */
+int eng_log_mask(int on, size_t n, const char *const names[]);
+
+/* Pass one formatted message to the importer's logger, in `category` (NULL: the wrapper's
+   default for the status); implemented by each FMI wrapper, called by model_log(_in). */
+void wrapper_log(const Model *m, Status status, const char *category, const char *msg);
+
 /* Fresh instance: start values, time 0. */
 void eng_reset(Model *m, int fmi_version, int is_cs);
 

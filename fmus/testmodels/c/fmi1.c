@@ -28,17 +28,11 @@ typedef struct {
     fmi1CallbackFunctions cb;
 } Instance;
 
-void model_log(const Model *m, Status status, const char *fmt, ...) {
+void wrapper_log(const Model *m, Status status, const char *category, const char *msg) {
     const Instance *inst = (const Instance *)m;
-    char msg[1024];
-    va_list ap;
-    if (status == ST_OK && !m->logging_on) return;
     if (!inst->cb.logger) return;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status,
-                    status == ST_OK ? "log" : "error", "%s", msg);
+    if (!category) category = status == ST_OK ? "log" : "error";
+    inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status, category, "%s", msg);
 }
 
 #define GET_MODEL(c)                       \
@@ -54,7 +48,7 @@ static Instance *instantiate(fmi1String instanceName, fmi1String guid,
     inst->cb = functions;
     snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : MODEL_NAME);
     eng_reset(&inst->m, 1, is_cs);
-    inst->m.logging_on = loggingOn != fmi1False;
+    inst->m.logging_on = eng_log_mask(loggingOn != fmi1False, 0, NULL);
     if (!guid || strcmp(guid, eng_guid()) != 0) {
         model_log(&inst->m, ST_ERROR, "instantiate: wrong GUID %s (expected %s)",
                   guid ? guid : "NULL", eng_guid());
@@ -75,7 +69,7 @@ FMI1_EXPORT const char *FMI1(fmiGetVersion)(void) { return "1.0"; }
 
 FMI1_EXPORT fmi1Status FMI1(fmiSetDebugLogging)(fmi1Component c, fmi1Boolean loggingOn) {
     GET_MODEL(c);
-    m->logging_on = loggingOn != fmi1False;
+    m->logging_on = eng_log_mask(loggingOn != fmi1False, 0, NULL);
     return fmi1OK;
 }
 

@@ -13,17 +13,11 @@ typedef struct {
     int terminated_status; /* fmi2GetBooleanStatus(fmi2Terminated) */
 } Instance;
 
-void model_log(const Model *m, Status status, const char *fmt, ...) {
+void wrapper_log(const Model *m, Status status, const char *category, const char *msg) {
     const Instance *inst = (const Instance *)m;
-    char msg[1024];
-    va_list ap;
-    if (status == ST_OK && !m->logging_on) return;
     if (!inst->cb.logger) return;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status,
-                    status == ST_OK ? "logAll" : "logStatusError", "%s", msg);
+    if (!category) category = status == ST_OK ? "logAll" : "logStatusError";
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, "%s", msg);
 }
 
 static Model *model_of(fmi2Component c) { return c ? &((Instance *)c)->m : NULL; }
@@ -40,9 +34,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     GET_MODEL(c);
-    (void)nCategories;
-    (void)categories;
-    m->logging_on = loggingOn != fmi2False;
+    m->logging_on = eng_log_mask(loggingOn != fmi2False, nCategories, categories);
     return fmi2OK;
 }
 
@@ -59,7 +51,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->cb = *functions;
     snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : MODEL_NAME);
     eng_reset(&inst->m, 2, fmuType == fmi2CoSimulation);
-    inst->m.logging_on = loggingOn != fmi2False;
+    inst->m.logging_on = eng_log_mask(loggingOn != fmi2False, 0, NULL);
     if (!fmuGUID || strcmp(fmuGUID, eng_guid()) != 0) {
         model_log(&inst->m, ST_ERROR, "fmi2Instantiate: wrong GUID %s (expected %s)",
                   fmuGUID ? fmuGUID : "NULL", eng_guid());

@@ -14,17 +14,11 @@ typedef struct {
     fmi3LogMessageCallback log;
 } Instance;
 
-void model_log(const Model *m, Status status, const char *fmt, ...) {
+void wrapper_log(const Model *m, Status status, const char *category, const char *msg) {
     const Instance *inst = (const Instance *)m;
-    char msg[1024];
-    va_list ap;
-    if (status == ST_OK && !m->logging_on) return;
     if (!inst->log) return;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    inst->log(inst->env, (fmi3Status)status, status == ST_OK ? "logEvents" : "logStatusError",
-              msg);
+    if (!category) category = status == ST_OK ? "logEvents" : "logStatusError";
+    inst->log(inst->env, (fmi3Status)status, category, msg);
 }
 
 #define GET_MODEL(c)                               \
@@ -50,8 +44,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
     GET_MODEL(c);
-    (void)nCategories; (void)categories;
-    m->logging_on = loggingOn;
+    m->logging_on = eng_log_mask(loggingOn, nCategories, categories);
     return fmi3OK;
 }
 
@@ -64,7 +57,7 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, int i
     inst->log = log;
     snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : MODEL_NAME);
     eng_reset(&inst->m, 3, is_cs);
-    inst->m.logging_on = loggingOn;
+    inst->m.logging_on = eng_log_mask(loggingOn, 0, NULL);
     if (!token || strcmp(token, eng_guid()) != 0) {
         model_log(&inst->m, ST_ERROR, "instantiate: wrong instantiationToken %s (expected %s)",
                   token ? token : "NULL", eng_guid());

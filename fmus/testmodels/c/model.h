@@ -42,7 +42,7 @@ typedef struct Model {
     int next_event_defined;    /* a time event is pending at next_event_time */
     double next_event_time;
     int terminate;             /* the model requests the end of the simulation */
-    int logging_on;
+    int logging_on;            /* debug logging: a bit per log category (-1: all), 0: off */
 } Model;
 
 /* Where model->check is called. */
@@ -67,11 +67,18 @@ typedef struct {
 
 extern const ModelInterface MODEL;
 
-/* Log through the importer's logger (implemented by each FMI wrapper). Messages with status
-   ST_OK are passed on only when debug logging is on. */
+/* Log through the importer's logger (engine.c; each FMI wrapper's wrapper_log calls it).
+   Messages with status ST_OK are passed on only when debug logging is on for their category
+   (model_log: the wrapper's default category, passed on when debug logging is on at all);
+   warnings and errors always, as the Reference FMUs do. */
 void model_log(const Model *m, Status status, const char *fmt, ...)
 #ifdef __GNUC__
     __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+void model_log_in(const Model *m, Status status, const char *category, const char *fmt, ...)
+#ifdef __GNUC__
+    __attribute__((format(printf, 4, 5)))
 #endif
     ;
 
