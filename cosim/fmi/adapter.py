@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cosim.fmi.errors import FmuCallError, FmuFileError, FmuUnsupportedError
+from cosim.fmi.logs import emit
 
 WARNING, DISCARD, FATAL = 1, 2, 4
 """FMI status values (the same in every version): a status above WARNING is a failure; after FATAL
@@ -100,8 +101,12 @@ class Adapter:
     version = ""
     prefix = ""
 
-    def __init__(self, md: Any, folder: Path, instance: str, kind: str, fmu: Path):
+    def __init__(
+        self, md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] = False
+    ):
         self.md, self.folder, self.instance, self.kind, self.fmu_path = md, folder, instance, kind, fmu
+        self.debug_logging = debug_logging
+        """False, True (every category) or the log categories to switch on (FMI 2.0/3.0)."""
         self.interface = md.coSimulation if kind == "cs" else md.modelExchange
         self.log: deque[str] = deque(maxlen=5)
         self.fatal = False
@@ -142,9 +147,18 @@ class Adapter:
             status=status,
         )
 
-    def logger_message(self, status: int, message: bytes | None) -> None:
+    def logger_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        """The logger callback: log the message (``cosim.fmi.logs``), and keep the last few for
+        the error of a failing call."""
         text = " ".join((message or b"").decode("utf-8", "replace").split())
+        emit(self.instance, status, (category or b"").decode("utf-8", "replace"), text)
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
+
+    def switch_debug_logging(self) -> None:
+        """After instantiation: debug logging for the categories asked for (FMI 2.0/3.0)."""
+        if not isinstance(self.debug_logging, bool):
+            categories = list(self.debug_logging)
+            self.call(f"{self.prefix}SetDebugLogging", self.fmu.setDebugLogging, True, categories)
 
     def function(self, call: str) -> Any:
         """The binary's C function for ``call`` (e.g. "fmi2GetReal") with fmpy's argument types
@@ -208,6 +222,19 @@ class Adapter:
             self.call(f"{self.prefix}FreeInstance", self.fmu.freeInstance)
 
 
+def format_varargs(callbacks: Any) -> None:
+    """Put fmpy's native proxy in front of an FMI 1.0/2.0 logger callback: it formats the
+    message with its printf arguments (``"%s", text``), which ctypes cannot pass to Python.
+    Without it (fmpy ships it for Linux, macOS and Windows) the logger gets the bare format."""
+    from ctypes import byref
+
+    try:
+        from fmpy.logging import addLoggerProxy
+    except (ImportError, OSError):
+        return
+    addLoggerProxy(byref(callbacks))
+
+
 def _library_suffix() -> str:
     from fmpy import sharedLibraryExtension
 
@@ -242,12 +269,13 @@ class Fmi1(Adapter):
 
         self.callbacks = fmi1CallbackFunctions()
         self.callbacks.logger = fmi1CallbackLoggerTYPE(
-            lambda c, name, status, category, message: self.logger_message(status, message)
+            lambda c, name, status, category, message: self.logger_message(status, category, message)
         )
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
-        self.fmu.instantiate(functions=self.callbacks)
+        format_varargs(self.callbacks)
+        self.fmu.instantiate(functions=self.callbacks, loggingOn=bool(self.debug_logging))
         if not self.fmu.component:
             raise RuntimeError("the FMU returned no instance")
 
@@ -433,11 +461,13 @@ class Fmi2(SharedApiAdapter):
 
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.logger_message(status, message)
+            lambda env, name, status, category, message: self.logger_message(status, category, message)
         )
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu.instantiate(False, self.callbacks, True)
+        format_varargs(self.callbacks)
+        self.fmu.instantiate(False, self.callbacks, bool(self.debug_logging))
+        self.switch_debug_logging()
 
     def ctype(self, fmi_type: str) -> Any:
         return ctypes.c_int if fmi_type == "Boolean" else super().ctype(fmi_type)
@@ -491,11 +521,13 @@ class Fmi3(SharedApiAdapter):
         )
 
     def instantiate(self) -> None:
-        logger = lambda env, status, category, message: self.logger_message(status, message)  # noqa: E731
+        logger = lambda env, status, category, message: self.logger_message(status, category, message)  # noqa: E731
+        on = bool(self.debug_logging)
         if self.kind == "cs":
-            self.fmu.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
+            self.fmu.instantiate(loggingOn=on, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
         else:
-            self.fmu.instantiate(loggingOn=True, logMessage=logger)
+            self.fmu.instantiate(loggingOn=on, logMessage=logger)
+        self.switch_debug_logging()
 
     def ctype(self, fmi_type: str) -> Any:
         try:
@@ -532,6 +564,9 @@ class Fmi3(SharedApiAdapter):
 ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}
 
 
-def open_adapter(md: Any, folder: Path, instance: str, kind: str, fmu: Path) -> Adapter:
-    """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated."""
-    return ADAPTERS[md.fmiVersion[:3]](md, folder, instance, kind, fmu)
+def open_adapter(
+    md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] = False
+) -> Adapter:
+    """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated, with
+    ``debug_logging`` (see ``Adapter.debug_logging``)."""
+    return ADAPTERS[md.fmiVersion[:3]](md, folder, instance, kind, fmu, debug_logging)

@@ -63,7 +63,7 @@ import shutil
 import weakref
 from collections import defaultdict
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 from xml.etree import ElementTree
 
 import numpy as np
@@ -118,6 +118,11 @@ class FmuBlock(Block):
     ``parameters`` overrides start values of FMU parameters by their grouped name (an array for
     ``K[i]``/``K[i,j]``); ``period`` is the block's sample period [s] (None: every master step).
 
+    ``debug_logging`` switches the FMU's debug logging on: True for every category, or a list of
+    the log categories its modelDescription.xml declares (FMI 2.0/3.0); False (the default, as
+    fmpy) leaves it off, and the FMU reports only warnings and errors. Every message goes to the
+    logger ``cosim.fmi.logs`` with its status and category (see that module).
+
     ``isolate=True`` hosts the FMU in a child process and returns a
     ``cosim.fmi.isolated.IsolatedFmuBlock`` (a subclass: ``isinstance(block, FmuBlock)`` holds), so
     that a crash or exit inside the FMU, or a call longer than ``call_timeout`` [s] (None: no
@@ -158,6 +163,7 @@ class FmuBlock(Block):
         max_event_iterations: int = 100,
         isolate: bool = False,
         call_timeout: float | None = None,
+        debug_logging: bool | Sequence[str] = False,
     ):
         if call_timeout is not None:
             raise FmuError(
@@ -185,7 +191,9 @@ class FmuBlock(Block):
             self._declare(md, feedthrough)
             for key, value in (parameters or {}).items():
                 self.set_parameter(key, value)
-            self._adapter = open_adapter(md, self._folder, name, self.kind, self.path)
+            self._adapter = open_adapter(
+                md, self._folder, name, self.kind, self.path, self._debug_logging(md, debug_logging)
+            )
             self._open_channels()
             if self.kind == "me":
                 needs_completed = self.fmi_version == "1.0" or md.modelExchange.needsCompletedIntegratorStep
@@ -227,6 +235,28 @@ class FmuBlock(Block):
             fmu=self.path,
             instance=self.name,
         )
+
+    def _debug_logging(self, md: Any, asked: bool | Sequence[str]) -> bool | tuple[str, ...]:
+        """``debug_logging`` checked: a bool, or log categories the FMU declares (FMI 2.0/3.0)."""
+        if isinstance(asked, (bool, np.bool_)):
+            return bool(asked)
+        if isinstance(asked, str) or not all(isinstance(c, str) for c in asked):
+            raise FmuError(
+                f"debug_logging must be True, False or a list of log categories, got {asked!r}",
+                fmu=self.path,
+                instance=self.name,
+            )
+        declared = [c.name for c in getattr(md, "logCategories", [])]
+        unknown = [c for c in asked if c not in declared]
+        if self.fmi_version == "1.0" or unknown:
+            raise FmuError(
+                f"debug_logging: the FMU has no log categor{'y' if len(unknown) == 1 else 'ies'} "
+                f"{', '.join(unknown or asked)} (it declares: {', '.join(declared) or 'none'}; "
+                f"FMI 1.0 has none: use True)",
+                fmu=self.path,
+                instance=self.name,
+            )
+        return tuple(asked)
 
     def _check_supported(self, md: Any) -> None:
         clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
@@ -437,6 +467,10 @@ class FmuBlock(Block):
         raise FmuVariableError(
             f"no input or output variable '{variable}' (it has: {known})", fmu=self.path, instance=self.name
         )
+
+    def input_variables(self, port: str) -> tuple[Any, ...]:
+        """The FMI variables (fmpy's) of the input port ``port``, in the port's element order."""
+        return self._inputs[port].variables
 
     def set_variable(self, variable: str, value: Any) -> None:
         """Set the parameter that holds the FMI variable ``variable`` (one element of an array

@@ -15,6 +15,8 @@ Output folder layout (``out``):
   compares; ``description``, the scenario's one line when it has one; ``files``, every file the
   run wrote into ``out``; plus the study's ``metrics`` and whatever its ``report`` returns
   (``cosim.runs.study``);
+* ``fmu.log`` -- the messages of the run's FMUs at ``log_level`` and above (``cosim.fmi.logs``),
+  when there were any;
 * figures -- those of the study's ``report(result, out, params, scenario)``, or ``signals.png``
   without one; also for an interrupted or failed run (a second signal skips them);
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
@@ -68,9 +70,10 @@ from cosim.runs.scenarios import Scenario
 from cosim.runs.study import Study, as_study
 
 SUMMARY_FILE = "summary.json"
+FMU_LOG = "fmu.log"
 CHECKPOINT_FILE = "checkpoint.pkl"
 RESULT_FILES = ("result.npz", "result.csv")
-STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
+STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png", FMU_LOG)
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
 CHECKPOINT_FORMAT = 1
 _MOVED_INTO = {
@@ -368,6 +371,7 @@ def run_file(
     plot: list[str] | None = None,
     study: Study | None = None,
     study_parameters: Mapping[str, Any] | None = None,
+    log_level: str = "warning",
 ) -> tuple[Result, dict[str, Any]]:
     """Simulate the diagram file ``path`` (its ``study`` when already loaded); returns the result and
     the summary (also written to ``out``).
@@ -382,6 +386,7 @@ def run_file(
     a crash in the FMU is then an error with the partial result written. ``plot`` (signal names
     or glob patterns) also draws those signals into ``plot.png``. ``study_parameters`` (the point of a
     parameter study that named the run, ``cosim.runs.parameter_study``) goes into summary.json as is.
+    ``log_level`` ("info", "warning", "error"): the FMU messages written to ``fmu.log`` and stderr.
     """
     if checkpoint_every is not None:
         checkpoint_every = seconds("--checkpoint-every", checkpoint_every)
@@ -408,6 +413,7 @@ def run_file(
         sweep_report=sweep_report,
         description=loaded.description if loaded is not None else None,
         study_parameters=study_parameters,
+        log_level=log_level,
     )
 
 
@@ -474,7 +480,9 @@ def _run(
     resume: dict[str, Any] | None = None,
     description: str | None = None,
     study_parameters: Mapping[str, Any] | None = None,
+    log_level: str = "warning",
 ):
+    from cosim.fmi.logs import capture
     from cosim.master.loops import LoopSolver
     from cosim.master.simulation import Simulation
 
@@ -499,7 +507,7 @@ def _run(
     start = warm = time.perf_counter()
     t_warm = None
     prepared = False  # whether out has been cleared for this run: errors before that write nothing
-    with _Signals(handle_signals) as signals:
+    with _Signals(handle_signals) as signals, capture(out / FMU_LOG if out is not None else None, log_level):
         try:
             diagram = study.build_diagram(params)
             swapped = swap_blocks(diagram, study, config["swaps"], isolate=config.get("isolate_fmus", False))
@@ -656,7 +664,7 @@ def _write_outputs(
             "seconds": checkpoints.seconds,
             "bytes": checkpoints.size,
         }
-    summary["files"] = files
+    summary["files"] = files + ([FMU_LOG] if (out / FMU_LOG).exists() else [])
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
     if not draw or result is None or not len(result):
         return
@@ -691,7 +699,7 @@ def _write_outputs(
     else:
         signals.phase = "writing"
         summary.update(entries)
-        summary["files"] = files + [name for name in figures if name not in files]
+        summary["files"] = summary["files"] + [name for name in figures if name not in files]
     write_json(out / SUMMARY_FILE, {**summary, "config": config})
 
 
