@@ -14,6 +14,12 @@
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
     cosim check-determinism FILE.py [--scenario NAME | --scenarios GLOB ...] [--set name=value ...] [--t-end T]
                             [--libm]
+    cosim run X.fmu [--input INPUT.csv] [--set VARIABLE=value ...] [--t-end T] [--step H] [--out DIR]
+    cosim info X.fmu
+    cosim validate X.fmu
+
+``--log-level info|warning|error`` (run, default warning) picks the FMU messages written to the
+run's ``fmu.log`` and shown on stderr (``cosim.fmi.logs``).
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
@@ -172,6 +178,8 @@ def make_parser() -> argparse.ArgumentParser:
     _add_export_fmu_command(commands)
     _add_export_ssp_command(commands)
     _add_check_determinism_command(commands)
+    _add_info_command(commands)
+    _add_validate_command(commands)
     return parser
 
 
@@ -201,6 +209,19 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
         "(its configuration comes from the checkpoint)",
+    )
+    run.add_argument(
+        "--input",
+        type=Path,
+        metavar="INPUT.csv",
+        help="with X.fmu: the FMU's inputs, a CSV file of columns time and input names (as fmpy's)",
+    )
+    run.add_argument(
+        "--log-level",
+        choices=("info", "warning", "error"),
+        default="warning",
+        help="FMU messages at this level and above go to fmu.log in --out and to stderr (default: warning; "
+        "info shows debug messages of FMUs whose debug logging is on, e.g. --set debug_logging=True with X.fmu)",
     )
     _add_checkpoints(run)
     _add_loop_solver(run)
@@ -361,6 +382,56 @@ def _add_check_determinism_command(commands: argparse._SubParsersAction) -> None
     determinism.set_defaults(handler=_check_determinism)
 
 
+def _add_info_command(commands: argparse._SubParsersAction) -> None:
+    """The ``info`` command's arguments."""
+    _add_fmu_command(
+        commands,
+        "info",
+        _info,
+        help="describe an FMU: variables, default experiment, capabilities",
+        description="Print an FMU's model, FMI version, interfaces and capabilities, default experiment, "
+        "log categories and every variable (type, causality, variability, start, unit, and the "
+        "port or parameter it becomes here).",
+    )
+
+
+def _add_validate_command(commands: argparse._SubParsersAction) -> None:
+    """The ``validate`` command's arguments."""
+    _add_fmu_command(
+        commands,
+        "validate",
+        _validate,
+        help="check an FMU: fmpy's validation, duplicate names, dangling references, binaries",
+        description="Check an FMU's modelDescription.xml (fmpy's schema and rules validation, duplicate "
+        "variable names, references to variables that do not exist) and its binary for this platform; "
+        "exit 1 naming each problem.",
+    )
+
+
+def _add_fmu_command(commands: argparse._SubParsersAction, name: str, handler, **texts: str) -> None:
+    """A command whose one argument is an FMU file."""
+    command = commands.add_parser(name, **texts)
+    command.add_argument("fmu", type=Path, metavar="X.fmu")
+    command.set_defaults(handler=handler)
+
+
+def _info(args: argparse.Namespace) -> int:
+    from cosim.fmi.inspect import describe
+
+    print(describe(args.fmu))
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from cosim.fmi.inspect import problems
+
+    found = problems(args.fmu)
+    for problem in found:
+        print(f"PROBLEM: {cut(problem, LINE_LIMIT)}")
+    print(f"{args.fmu}: {len(found)} problem(s)" if found else f"{args.fmu}: valid")
+    return 1 if found else 0
+
+
 def _run(args: argparse.Namespace) -> int:
     from cosim.runs.diagram_file import load_study, parse_assignments
     from cosim.runs.progress import ProgressBar
@@ -380,6 +451,7 @@ def _run(args: argparse.Namespace) -> int:
                 ("--loop-*", parse_loop_solver(args)),
                 ("--isolate-fmus", args.isolate_fmus),
                 ("--plot", args.plot),
+                ("--input", args.input),
             )
             if value
         ]
@@ -403,7 +475,7 @@ def _run(args: argparse.Namespace) -> int:
             _, summary = run_file(
                 args.file,
                 scenario=args.scenario,
-                overrides=parse_assignments(args.sets),
+                overrides={**parse_assignments(args.sets), **({"input_file": str(args.input)} if args.input else {})},
                 t_end=args.t_end,
                 step=args.step,
                 out=out,
@@ -415,6 +487,7 @@ def _run(args: argparse.Namespace) -> int:
                 isolate_fmus=args.isolate_fmus,
                 plot=args.plot,
                 study=study,
+                log_level=args.log_level,
             )
     finally:
         if bar is not None:

@@ -7,7 +7,8 @@ A file of the older contract (module attributes ``build``, ``SIMULATION``, ``loa
 ``list_scenarios``, ``report``, ``compare``, ``SWAP_PARAMETERS``) is read as the same ``Study``.
 
 ``load_study(path)`` gives the ``Study`` of a file (a system file, ``.ssp``, ``.ssd`` or
-``OspSystemStructure.xml``, too: ``cosim.ssp.read``); ``load_diagram_file(path)`` the module.
+``OspSystemStructure.xml``, too: ``cosim.ssp.read``; an FMU, ``.fmu``: ``cosim.fmi.single``);
+``load_diagram_file(path)`` the module.
 While the file is imported its folder is first on ``sys.path``, so it can import modules beside it
 (as ``python FILE.py`` could). The helpers below take a ``Study`` or a diagram file's module.
 """
@@ -35,6 +36,7 @@ __all__ = [
     "scenario_parameters",
     "simulation_defaults",
     "system_file_module",
+    "fmu_file_module",
 ]
 
 
@@ -42,6 +44,8 @@ def load_diagram_file(path: str | Path) -> ModuleType:
     """Import the diagram file at ``path`` as a module; it must define ``build``. A system file
     (``.ssp``, ``.ssd``, ``OspSystemStructure.xml``) comes as one too (``cosim.ssp.read``)."""
     path = Path(path)
+    if path.suffix.lower() == ".fmu":
+        return fmu_file_module(path)
     if path.suffix.lower() != ".py":  # a Python file is no system file: no need to import the SSP reader
         from cosim.ssp.read import is_system_file
 
@@ -94,6 +98,30 @@ def system_file_module(path: str | Path) -> ModuleType:
         worker_preload=("cosim.ssp.read",),  # what a worker's build imports: the reader, FMI, fmpy
         source=str(path),
     )
+    module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
+    return module
+
+
+def fmu_file_module(path: str | Path) -> ModuleType:
+    """An FMU in the shape of a diagram file: its ``STUDY`` builds the FMU alone, fed from an
+    input file (``cosim.fmi.single``), with the FMU's default experiment as its run defaults; so
+    ``cosim run X.fmu`` runs it as ``fmpy simulate`` does and writes the outputs of any run."""
+    from cosim.fmi.errors import FmuError
+    from cosim.fmi.inspect import default_experiment, read
+    from cosim.fmi.single import fmu_diagram
+
+    path = Path(path).resolve()
+    try:
+        simulation = default_experiment(read(path))
+    except FmuError as exc:
+        raise CosimError(str(exc)) from exc
+    module = ModuleType("cosim_fmu_" + re.sub(r"\W", "_", path.stem))
+    module.__file__ = str(path)
+
+    def build(**overrides: Any):
+        return fmu_diagram(path, overrides)
+
+    module.STUDY = Study(build=build, simulation=simulation, worker_preload=("cosim.fmi.single",), source=str(path))
     module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
     return module
 
