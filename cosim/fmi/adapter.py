@@ -149,8 +149,12 @@ class Adapter:
 
     def logger_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
         """The logger callback: log the message (``cosim.fmi.logs``), and keep the last few for
-        the error of a failing call."""
+        the error of a failing call. FMI 1.0/2.0 pass a printf format and arguments, which ctypes
+        cannot take: the format is the text (as FMUs that format their own messages, like the
+        Reference FMUs, pass it), with "%%" read as "%"."""
         text = " ".join((message or b"").decode("utf-8", "replace").split())
+        if self.version != "3.0":
+            text = text.replace("%%", "%")
         emit(self.instance, status, (category or b"").decode("utf-8", "replace"), text)
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
 
@@ -222,19 +226,6 @@ class Adapter:
             self.call(f"{self.prefix}FreeInstance", self.fmu.freeInstance)
 
 
-def format_varargs(callbacks: Any) -> None:
-    """Put fmpy's native proxy in front of an FMI 1.0/2.0 logger callback: it formats the
-    message with its printf arguments (``"%s", text``), which ctypes cannot pass to Python.
-    Without it (fmpy ships it for Linux, macOS and Windows) the logger gets the bare format."""
-    from ctypes import byref
-
-    try:
-        from fmpy.logging import addLoggerProxy
-    except (ImportError, OSError):
-        return
-    addLoggerProxy(byref(callbacks))
-
-
 def _library_suffix() -> str:
     from fmpy import sharedLibraryExtension
 
@@ -274,7 +265,6 @@ class Fmi1(Adapter):
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
-        format_varargs(self.callbacks)
         self.fmu.instantiate(functions=self.callbacks, loggingOn=bool(self.debug_logging))
         if not self.fmu.component:
             raise RuntimeError("the FMU returned no instance")
@@ -465,7 +455,6 @@ class Fmi2(SharedApiAdapter):
         )
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        format_varargs(self.callbacks)
         self.fmu.instantiate(False, self.callbacks, bool(self.debug_logging))
         self.switch_debug_logging()
 

@@ -60,9 +60,11 @@ def level_of(name: str) -> int:
 def capture(path: str | Path | None, level: str = "warning", terminal: bool = True) -> Iterator[None]:
     """Write the FMU messages at ``level`` ("info", "warning", "error") and above to the file
     ``path`` (None: none) and (``terminal``) to standard error while the block runs. The file is
-    created at the first message only, so it exists afterwards exactly when some message reached
-    it; it is appended to message by message (not written atomically: a killed run keeps what
-    its FMUs said), and opened anew when it was removed meanwhile (a run clearing its folder)."""
+    created at the first message only (or appended to), so a new one exists afterwards exactly when
+    some message reached it; it is written message by message (not atomically: a killed run keeps
+    what its FMUs said), and opened anew when it was removed meanwhile (a run clearing its folder
+    after building its diagram, ``cosim.runs.runner``: messages of the build are then lost from
+    the file, not from the terminal)."""
     threshold = level_of(level)
     handlers: list[logging.Handler] = []
     if path is not None:

@@ -29,6 +29,15 @@ int eng_log_mask(int on, size_t n, const char *const names[]) {
     return mask;
 }
 
+void eng_as_format(char *out, size_t size, const char *msg) {
+    size_t n = 0;
+    for (; *msg && n + 2 < size; msg++) {
+        if (*msg == '%') out[n++] = '%';
+        out[n++] = *msg;
+    }
+    out[n] = '\0';
+}
+
 static int log_enabled(const Model *m, Status status, const char *category) {
     int k;
     if (status != ST_OK) return 1;

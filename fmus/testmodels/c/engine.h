@@ -40,6 +40,11 @@ int eng_has_me(void);
    0 when off, every category when n == 0, else the bits of the spec's categories named. */
 int eng_log_mask(int on, size_t n, const char *const names[]);
 
+/* ``msg`` as a printf format that prints it ("%" doubled), into out[size]: FMI 1.0/2.0 loggers
+   take a format and arguments, which importers written in other languages cannot always
+   format; the Reference FMUs pass the formatted text as the format, as the wrappers do. */
+void eng_as_format(char *out, size_t size, const char *msg);
+
 /* Pass one formatted message to the importer's logger, in `category` (NULL: the wrapper's
    default for the status); implemented by each FMI wrapper, called by model_log(_in). */
 void wrapper_log(const Model *m, Status status, const char *category, const char *msg);

@@ -30,9 +30,11 @@ typedef struct {
 
 void wrapper_log(const Model *m, Status status, const char *category, const char *msg) {
     const Instance *inst = (const Instance *)m;
+    char format[2048];
     if (!inst->cb.logger) return;
     if (!category) category = status == ST_OK ? "log" : "error";
-    inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status, category, "%s", msg);
+    eng_as_format(format, sizeof format, msg);
+    inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status, category, format);
 }
 
 #define GET_MODEL(c)                       \

@@ -15,9 +15,11 @@ typedef struct {
 
 void wrapper_log(const Model *m, Status status, const char *category, const char *msg) {
     const Instance *inst = (const Instance *)m;
+    char format[2048];
     if (!inst->cb.logger) return;
     if (!category) category = status == ST_OK ? "logAll" : "logStatusError";
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, "%s", msg);
+    eng_as_format(format, sizeof format, msg);
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, format);
 }
 
 static Model *model_of(fmi2Component c) { return c ? &((Instance *)c)->m : NULL; }

@@ -1,0 +1,94 @@
+"""cosim.fmi.logs: every FMU message captured with its status and category, filtered by level, in a
+run's fmu.log and on stderr; FmuBlock(debug_logging=...) per FMU (the C test models chatty, faulty)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.fmi import FmuBlock, FmuCallError, FmuError
+from cosim.fmi.logs import capture
+
+VERSIONS = [("1.0", "cs"), ("2.0", "both"), ("3.0", "both")]
+
+
+def chatty_lines(path, tmp_path, level, debug_logging):
+    """The log lines of two chatty steps, u = 0.5 then 2 (above its limit 1: a warning)."""
+    log = tmp_path / f"{level}-{debug_logging}.log"
+    with capture(log, level, terminal=False):
+        block = FmuBlock("c", path, debug_logging=debug_logging)
+        try:
+            block.initialize(0.0)
+            block.do_step(0.0, 0.1, {"u": np.array([0.5])})
+            block.do_step(0.1, 0.1, {"u": np.array([2.0])})
+        finally:
+            block.terminate()
+    return log.read_text().splitlines() if log.exists() else []
+
+
+STEP_0 = "OK [c] logStep: chatty: doStep from t=0"
+DONE_1 = "OK [c] logEvents: chatty: step done at t=0.10000000000000001"
+STEP_1 = "OK [c] logStep: chatty: doStep from t=0.10000000000000001"
+WARNING = "Warning [c] logStatusWarning: chatty: |u| = 2 is above the limit 1"
+DONE_2 = "OK [c] logEvents: chatty: step done at t=0.20000000000000001"
+
+
+@pytest.mark.parametrize("version, kind", VERSIONS)
+def test_every_message_with_status_and_category_at_each_level(c_fmu, tmp_path, version, kind):
+    path = c_fmu("chatty", version, kind)
+    assert chatty_lines(path, tmp_path, "info", True) == [STEP_0, DONE_1, STEP_1, WARNING, DONE_2]
+    assert chatty_lines(path, tmp_path, "warning", True) == [WARNING]
+    assert chatty_lines(path, tmp_path, "error", True) == []
+    # debug logging off (the default): the FMU passes its warnings only
+    assert chatty_lines(path, tmp_path, "info", False) == [WARNING]
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_debug_logging_of_some_categories(c_fmu, tmp_path, version):
+    path = c_fmu("chatty", version)
+    assert chatty_lines(path, tmp_path, "info", ["logEvents"]) == [DONE_1, WARNING, DONE_2]
+    with pytest.raises(FmuError, match=r"no log category logAll \(it declares: logEvents, logStep, logStatusWarning"):
+        FmuBlock("c", path, debug_logging=["logAll"])
+
+
+def test_fmi1_has_no_log_categories(c_fmu):
+    with pytest.raises(FmuError, match="FMI 1.0 has none: use True"):
+        FmuBlock("c", c_fmu("chatty", "1.0", "cs"), debug_logging=["logEvents"])
+
+
+@pytest.mark.parametrize("version, kind", VERSIONS)
+def test_an_error_message_is_logged_and_named_in_the_error(c_fmu, tmp_path, version, kind):
+    log = tmp_path / "error.log"
+    with capture(log, "error", terminal=False):
+        block = FmuBlock("bad", c_fmu("faulty", version, kind), {"mode": 2})
+        try:
+            block.initialize(0.0)
+            block.do_step(0.0, 0.5, {})
+            with pytest.raises(FmuCallError, match=r"the FMU logged: \[status 3\] faulty: failing on purpose at t=0.5"):
+                block.do_step(0.5, 0.5, {})
+        finally:
+            block.terminate()
+    category = "error" if version == "1.0" else "logStatusError"
+    assert log.read_text() == f"Error [bad] {category}: faulty: failing on purpose at t=0.5 (mode 2)\n"
+
+
+def test_a_run_writes_fmu_log_lists_it_and_shows_it_on_stderr(c_fmu, tmp_path, capsys):
+    path = c_fmu("chatty", "2.0")
+    (tmp_path / "in.csv").write_text("time,u\n0,0\n0.5,0\n0.55,2\n1,2\n")
+    out = tmp_path / "out"
+    args = ["run", str(path), "--input", str(tmp_path / "in.csv"), "--out", str(out), "--no-progress"]
+    assert main([*args, "--log-level", "info", "--set", "debug_logging=True"]) == 0
+    lines = (out / "fmu.log").read_text().splitlines()
+    assert len(lines) == 2 * 10 + 4  # logStep and logEvents each step; a warning from t = 0.6 to 0.9
+    assert lines[0] == "OK [chatty] logStep: chatty: doStep from t=0"
+    assert [line for line in lines if line.startswith("Warning")] == [
+        "Warning [chatty] logStatusWarning: chatty: |u| = 2 is above the limit 1"
+    ] * 4
+    assert "fmu.log" in json.loads((out / "summary.json").read_text())["files"]
+    assert capsys.readouterr().err.splitlines() == lines
+
+    assert main([*args, "--log-level", "error"]) == 0  # nothing at error: no fmu.log, the old one removed
+    assert not (out / "fmu.log").exists()
+    assert "fmu.log" not in json.loads((out / "summary.json").read_text())["files"]
+    assert capsys.readouterr().err == ""
