@@ -8,12 +8,13 @@ from cosim.errors import CosimError
 
 
 class FmuError(CosimError):
-    """A problem with an FMU; ``fmu`` is the file and ``instance`` the block (instance) name."""
+    """A problem with an FMU; ``fmu`` is the file and ``instance`` the block (instance) name (None
+    for an FMU looked at without an instance: ``cosim info``, ``cosim validate``)."""
 
-    def __init__(self, message: str, *, fmu: str | Path, instance: str):
+    def __init__(self, message: str, *, fmu: str | Path, instance: str | None = None):
         self.fmu = str(fmu)
         self.instance = instance
-        super().__init__(f"FMU '{self.fmu}' (instance '{instance}'): {message}")
+        super().__init__(f"FMU '{self.fmu}'{f' (instance {instance!r})' if instance is not None else ''}: {message}")
 
 
 class FmuFileError(FmuError):

@@ -82,17 +82,27 @@ def read(path: str | Path) -> Any:
 
 def default_experiment(md: Any) -> dict[str, float]:
     """The run defaults of ``cosim run X.fmu``: ``t0``, ``t_end``, ``step`` [s], as fmpy's
-    simulate_fmu takes them: the FMU's DefaultExperiment, else start 0, stop start + 1, and a
-    step of 10**(round(log10(stop - start)) - 3) (1 ms for a stop 1 s after the start)."""
-    import math
+    simulate_fmu chooses a co-simulation's: the DefaultExperiment's start (else 0) and stop (else
+    start + 1 s); the step its ``fixedInternalStepSize`` (FMI 3.0) or ``stepSize``, doubled until
+    at most 1000 steps fill the run, else ``fmpy.util.auto_interval`` (500 to 1000 steps: 2 ms
+    for 1 s, 4 ms for 2 s)."""
+    from fmpy.util import auto_interval
 
     experiment = md.defaultExperiment
-    start = experiment.startTime if experiment is not None and experiment.startTime is not None else 0.0
-    stop = experiment.stopTime if experiment is not None and experiment.stopTime is not None else start + 1.0
-    step = experiment.stepSize if experiment is not None and experiment.stepSize is not None else None
-    if step is None:
-        step = 10 ** (round(math.log10(stop - start)) - 3) if stop > start else 1e-3
-    return {"t0": float(start), "t_end": float(stop), "step": float(step)}
+
+    def given(owner: Any, name: str) -> float | None:
+        value = getattr(owner, name, None) if owner is not None else None
+        return None if value is None else float(value)  # FMI 1.0: fmpy leaves the text
+
+    start = given(experiment, "startTime") if given(experiment, "startTime") is not None else 0.0
+    stop = given(experiment, "stopTime") if given(experiment, "stopTime") is not None else start + 1.0
+    step = given(md.coSimulation, "fixedInternalStepSize") or given(experiment, "stepSize")
+    if step is not None and step > 0:
+        while (stop - start) / step > 1000:
+            step *= 2
+    else:
+        step = float(auto_interval(stop - start)) if stop > start else 1e-3
+    return {"t0": start, "t_end": stop, "step": step}
 
 
 def describe(path: str | Path) -> str:
@@ -118,7 +128,13 @@ def describe(path: str | Path) -> str:
     except (TypeError, ValueError) as exc:
         lines.append(f"{'experiment':15}unreadable ({exc})")
     else:
-        given = "" if md.defaultExperiment is not None else " (no DefaultExperiment: fmpy's defaults)"
+        given = (
+            " (no DefaultExperiment: fmpy's defaults)"
+            if md.defaultExperiment is None
+            else " (no stepSize in the DefaultExperiment: fmpy's rule)"
+            if md.defaultExperiment.stepSize is None
+            else ""
+        )
         lines.append(
             f"{'experiment':15}start {experiment['t0']:g} s, stop {experiment['t_end']:g} s, "
             f"step {experiment['step']:g} s{given}"

@@ -125,12 +125,18 @@ def read_csv(path: Path, fmu: FmuBlock) -> tuple[np.ndarray, dict[str, np.ndarra
         with path.open(newline="") as f:
             rows = [row for row in csv.reader(f) if row]
     except OSError as exc:
-        raise FmuError(f"cannot read the input file '{path}': {exc.strerror or exc}", fmu=fmu.path) from None
+        raise FmuError(
+            f"cannot read the input file '{path}': {exc.strerror or exc}", fmu=fmu.path, instance=fmu.name
+        ) from None
     if len(rows) < 2:
-        raise FmuError(f"input file '{path}' needs a header row and at least one row of values", fmu=fmu.path)
+        raise FmuError(
+            f"input file '{path}' needs a header row and at least one row of values", fmu=fmu.path, instance=fmu.name
+        )
     header = [cell.strip().strip('"') for cell in rows[0]]
     if header[0] != "time":
-        raise FmuError(f"input file '{path}': the first column must be 'time', not {header[0]!r}", fmu=fmu.path)
+        raise FmuError(
+            f"input file '{path}': the first column must be 'time', not {header[0]!r}", fmu=fmu.path, instance=fmu.name
+        )
     inputs = {v.name for port in fmu.input_ports for v in fmu.input_variables(port)}
     unknown = [name for name in header[1:] if name not in inputs]
     if unknown:
@@ -143,15 +149,23 @@ def read_csv(path: Path, fmu: FmuBlock) -> tuple[np.ndarray, dict[str, np.ndarra
     values = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
-            raise FmuError(f"input file '{path}', row {i}: {len(row)} values for {len(header)} columns", fmu=fmu.path)
+            raise FmuError(
+                f"input file '{path}', row {i}: {len(row)} values for {len(header)} columns",
+                fmu=fmu.path,
+                instance=fmu.name,
+            )
         for j, cell in enumerate(row):
             try:
                 values[i - 2, j] = float(cell)
             except ValueError:
                 raise FmuError(
-                    f"input file '{path}', row {i}, column '{header[j]}': {cell!r} is not a number", fmu=fmu.path
+                    f"input file '{path}', row {i}, column '{header[j]}': {cell!r} is not a number",
+                    fmu=fmu.path,
+                    instance=fmu.name,
                 ) from None
     times = values[:, 0]
     if not np.all(np.isfinite(values)) or np.any(np.diff(times) < 0):
-        raise FmuError(f"input file '{path}': times must be non-decreasing and values finite", fmu=fmu.path)
+        raise FmuError(
+            f"input file '{path}': times must be non-decreasing and values finite", fmu=fmu.path, instance=fmu.name
+        )
     return times, {name: values[:, j] for j, name in enumerate(header) if j}
