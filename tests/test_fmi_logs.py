@@ -40,8 +40,10 @@ def test_every_message_with_status_and_category_at_each_level(c_fmu, tmp_path, v
     assert chatty_lines(path, tmp_path, "info", True) == [STEP_0, DONE_1, STEP_1, WARNING, DONE_2]
     assert chatty_lines(path, tmp_path, "warning", True) == [WARNING]
     assert chatty_lines(path, tmp_path, "error", True) == []
-    # debug logging off (the default): the FMU passes its warnings only
+    # debug logging off (fmpy's default): the FMU passes its warnings only
     assert chatty_lines(path, tmp_path, "info", False) == [WARNING]
+    # the default: loggingOn at instantiation, the categories the FMU's own (chatty: every one)
+    assert chatty_lines(path, tmp_path, "info", None) == [STEP_0, DONE_1, STEP_1, WARNING, DONE_2]
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -78,7 +80,7 @@ def test_a_run_writes_fmu_log_lists_it_and_shows_it_on_stderr(c_fmu, tmp_path, c
     (tmp_path / "in.csv").write_text("time,u\n0,0\n0.5,0\n0.55,2\n1,2\n")
     out = tmp_path / "out"
     args = ["run", str(path), "--input", str(tmp_path / "in.csv"), "--out", str(out), "--no-progress"]
-    assert main([*args, "--log-level", "info", "--set", "debug_logging=True"]) == 0
+    assert main([*args, "--log-level", "info"]) == 0
     lines = (out / "fmu.log").read_text().splitlines()
     assert len(lines) == 2 * 10 + 4  # logStep and logEvents each step; a warning from t = 0.6 to 0.9
     assert lines[0] == "OK [chatty] logStep: chatty: doStep from t=0"

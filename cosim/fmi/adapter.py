@@ -102,11 +102,19 @@ class Adapter:
     prefix = ""
 
     def __init__(
-        self, md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] = False
+        self,
+        md: Any,
+        folder: Path,
+        instance: str,
+        kind: str,
+        fmu: Path,
+        debug_logging: bool | tuple[str, ...] | None = None,
     ):
         self.md, self.folder, self.instance, self.kind, self.fmu_path = md, folder, instance, kind, fmu
         self.debug_logging = debug_logging
-        """False, True (every category) or the log categories to switch on (FMI 2.0/3.0)."""
+        """None (``loggingOn`` true, the categories the FMU's), False (off), True (every category)
+        or the log categories to switch on (FMI 2.0/3.0)."""
+        self.logging_on = debug_logging is not False
         self.interface = md.coSimulation if kind == "cs" else md.modelExchange
         self.log: deque[str] = deque(maxlen=5)
         self.fatal = False
@@ -159,9 +167,10 @@ class Adapter:
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
 
     def switch_debug_logging(self) -> None:
-        """After instantiation: debug logging for the categories asked for (FMI 2.0/3.0)."""
-        if not isinstance(self.debug_logging, bool):
-            categories = list(self.debug_logging)
+        """After instantiation: debug logging for every category (True) or those asked for (FMI
+        2.0/3.0; an empty list of categories means every one)."""
+        if self.debug_logging is not None and self.debug_logging is not False:
+            categories = [] if self.debug_logging is True else list(self.debug_logging)
             self.call(f"{self.prefix}SetDebugLogging", self.fmu.setDebugLogging, True, categories)
 
     def function(self, call: str) -> Any:
@@ -265,7 +274,7 @@ class Fmi1(Adapter):
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
-        self.fmu.instantiate(functions=self.callbacks, loggingOn=bool(self.debug_logging))
+        self.fmu.instantiate(functions=self.callbacks, loggingOn=self.logging_on)
         if not self.fmu.component:
             raise RuntimeError("the FMU returned no instance")
 
@@ -455,7 +464,7 @@ class Fmi2(SharedApiAdapter):
         )
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu.instantiate(False, self.callbacks, bool(self.debug_logging))
+        self.fmu.instantiate(False, self.callbacks, self.logging_on)
         self.switch_debug_logging()
 
     def ctype(self, fmi_type: str) -> Any:
@@ -511,7 +520,7 @@ class Fmi3(SharedApiAdapter):
 
     def instantiate(self) -> None:
         logger = lambda env, status, category, message: self.logger_message(status, category, message)  # noqa: E731
-        on = bool(self.debug_logging)
+        on = self.logging_on
         if self.kind == "cs":
             self.fmu.instantiate(loggingOn=on, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
         else:
@@ -554,7 +563,7 @@ ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}
 
 
 def open_adapter(
-    md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] = False
+    md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] | None = None
 ) -> Adapter:
     """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated, with
     ``debug_logging`` (see ``Adapter.debug_logging``)."""

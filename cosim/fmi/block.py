@@ -118,10 +118,13 @@ class FmuBlock(Block):
     ``parameters`` overrides start values of FMU parameters by their grouped name (an array for
     ``K[i]``/``K[i,j]``); ``period`` is the block's sample period [s] (None: every master step).
 
-    ``debug_logging`` switches the FMU's debug logging on: True for every category, or a list of
-    the log categories its modelDescription.xml declares (FMI 2.0/3.0); False (the default, as
-    fmpy) leaves it off, and the FMU reports only warnings and errors. Every message goes to the
-    logger ``cosim.fmi.logs`` with its status and category (see that module).
+    ``debug_logging``: None (the default) instantiates the FMU with ``loggingOn`` true and leaves
+    the categories to it (an FMU that honours ``loggingOn`` for its errors too, as pythonfmu's do,
+    would else fail without saying why); True also switches every category on, a list of the log
+    categories its modelDescription.xml declares only those (FMI 2.0/3.0); False (fmpy's
+    default) switches it off: the FMU then reports warnings and errors only, if it keeps to FMI.
+    Every message goes to the logger ``cosim.fmi.logs`` with its status and category (see that
+    module), messages of status OK at INFO, below the default level of a run's ``fmu.log``.
 
     ``isolate=True`` hosts the FMU in a child process and returns a
     ``cosim.fmi.isolated.IsolatedFmuBlock`` (a subclass: ``isinstance(block, FmuBlock)`` holds), so
@@ -163,7 +166,7 @@ class FmuBlock(Block):
         max_event_iterations: int = 100,
         isolate: bool = False,
         call_timeout: float | None = None,
-        debug_logging: bool | Sequence[str] = False,
+        debug_logging: bool | Sequence[str] | None = None,
     ):
         if call_timeout is not None:
             raise FmuError(
@@ -236,13 +239,13 @@ class FmuBlock(Block):
             instance=self.name,
         )
 
-    def _debug_logging(self, md: Any, asked: bool | Sequence[str]) -> bool | tuple[str, ...]:
-        """``debug_logging`` checked: a bool, or log categories the FMU declares (FMI 2.0/3.0)."""
-        if isinstance(asked, (bool, np.bool_)):
-            return bool(asked)
+    def _debug_logging(self, md: Any, asked: bool | Sequence[str] | None) -> bool | tuple[str, ...] | None:
+        """``debug_logging`` checked: None, a bool, or log categories the FMU declares (FMI 2.0/3.0)."""
+        if asked is None or isinstance(asked, (bool, np.bool_)):
+            return None if asked is None else bool(asked)
         if isinstance(asked, str) or not all(isinstance(c, str) for c in asked):
             raise FmuError(
-                f"debug_logging must be True, False or a list of log categories, got {asked!r}",
+                f"debug_logging must be None, True, False or a list of log categories, got {asked!r}",
                 fmu=self.path,
                 instance=self.name,
             )
@@ -467,10 +470,6 @@ class FmuBlock(Block):
         raise FmuVariableError(
             f"no input or output variable '{variable}' (it has: {known})", fmu=self.path, instance=self.name
         )
-
-    def input_variables(self, port: str) -> tuple[Any, ...]:
-        """The FMI variables (fmpy's) of the input port ``port``, in the port's element order."""
-        return self._inputs[port].variables
 
     def set_variable(self, variable: str, value: Any) -> None:
         """Set the parameter that holds the FMI variable ``variable`` (one element of an array

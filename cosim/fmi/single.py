@@ -11,7 +11,8 @@ their grouped parameter names (``k=[2, 3]``); two keys are the run's own:
   continuous variability is interpolated linearly between rows, any other input (discrete,
   integer, boolean) holds the value of the last row at or before t, and before the first and
   after the last row the end values are held (fmpy's ``Input``);
-* ``debug_logging``: the FMU's ``debug_logging`` (True, or a list of log categories).
+* ``debug_logging``: the FMU's ``debug_logging`` (``FmuBlock``: True, False, or a list of log
+  categories).
 
 The run's defaults (start, stop, step) come from ``cosim.fmi.inspect.default_experiment``.
 """
@@ -48,7 +49,7 @@ def fmu_diagram(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
     path, overrides = Path(path), dict(overrides or {})
     name = block_name(read(path))
-    block = FmuBlock(name, path, debug_logging=overrides.pop("debug_logging", False))
+    block = FmuBlock(name, path, debug_logging=overrides.pop("debug_logging", None))
     try:
         clash = [key for key in RUN_KEYS if any(v.name == key for v in block.model_description.modelVariables)]
         if clash:
@@ -83,6 +84,7 @@ class CsvInputs(Block):
     def __init__(self, name: str, path: Path, fmu: FmuBlock):
         super().__init__(name)
         times, columns = read_csv(path, fmu)
+        variability = {v.name: v.variability for v in fmu.model_description.modelVariables}
         self.times = times
         self.tables: dict[str, tuple[np.ndarray, bool]] = {}
         """Port -> (values, one row per time; whether they are interpolated linearly)."""
@@ -95,10 +97,10 @@ class CsvInputs(Block):
             table = np.tile(target.default, (times.size, 1)).astype(float)
             for element, values in elements.items():
                 table[:, element] = values
-            variables = fmu.input_variables(port)
-            linear = target.type == "real" and all(v.variability == "continuous" for v in variables)
+            names = target.element_names or (port,)
+            linear = target.type == "real" and all(variability[name] == "continuous" for name in names)
             if target.type != "real" and not np.array_equal(table, np.round(table)):
-                bad = [v.name for v in variables if v.name in columns]
+                bad = [name for name in names if name in columns]
                 raise FmuFileError(
                     f"input file '{path}': column(s) {', '.join(bad)} need whole numbers (a {target.type} input)",
                     fmu=fmu.path,
@@ -137,7 +139,7 @@ def read_csv(path: Path, fmu: FmuBlock) -> tuple[np.ndarray, dict[str, np.ndarra
         raise FmuError(
             f"input file '{path}': the first column must be 'time', not {header[0]!r}", fmu=fmu.path, instance=fmu.name
         )
-    inputs = {v.name for port in fmu.input_ports for v in fmu.input_variables(port)}
+    inputs = {name for port in fmu.input_ports.values() for name in port.element_names or (port.name,)}
     unknown = [name for name in header[1:] if name not in inputs]
     if unknown:
         raise FmuVariableError(
