@@ -7,6 +7,7 @@ import zipfile
 import pytest
 
 from cosim.cli import main
+from cosim.fmi import FmuBlock, FmuFileError
 from cosim.fmi.inspect import default_experiment, describe, problems, read
 
 VERSIONS = [("1.0", "cs"), ("2.0", "both"), ("3.0", "both")]
@@ -77,6 +78,11 @@ def test_a_duplicate_name_and_a_dangling_reference_fail_naming_both(c_fmu, tmp_p
     assert "PROBLEM: variable name 'y[1]' is given 2 times" in out
     assert "PROBLEM: ModelStructure <Unknown index='99'>" in out
     assert out.endswith(f"{path}: {len(found)} problem(s)\n")
+    with pytest.raises(FmuFileError, match=r"list index out of range \(variable name 'y\[1\]' is given 2 .*index 99"):
+        FmuBlock("n", path)  # fmpy's reader fails: the error says why
+    duplicate = rewrite(c_fmu("names", "2.0"), tmp_path / "twice.fmu", lambda t: t.replace('"y[2]"', '"y[1]"'))
+    with pytest.raises(FmuFileError, match=r"variable names given more than once: 'y\[1\]' \(2 times\)"):
+        FmuBlock("n", duplicate)  # FMI names are unique: which y[1] is meant would be a guess
 
 
 def test_fmi3_dangling_value_references(c_fmu, tmp_path):

@@ -134,6 +134,8 @@ def test_results_use_the_fmus_names_and_match_fmpy(c_fmu, tmp_path, version, kin
     result.save(tmp_path / "r.npz")
     assert np.array_equal(Result.load(tmp_path / "r.npz")["n.body.v"], result["n.body.v"])
     assert result.select(["n.y[1]"]) == ["n.y[1]"]
+    labels = [[line.get_label() for line in result.plot(names).axes[0].lines] for names in (["n.y"], ["n.y[2]"])]
+    assert labels == [["n.y[1]", "n.y[2]"], ["n.y[2]"]]
 
 
 def test_a_connection_by_a_name_the_block_does_not_have_is_an_error(c_fmu):

@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import shutil
 import weakref
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 from xml.etree import ElementTree
@@ -96,7 +96,14 @@ def read_description(folder: Path, fmu: Path, instance: str) -> Any:
     try:
         return read_model_description(str(folder), validate=False)
     except Exception as exc:
-        raise FmuFileError(f"cannot read modelDescription.xml: {exc}", fmu=fmu, instance=instance) from exc
+        from cosim.fmi.inspect import description_problems
+
+        found = description_problems(ElementTree.parse(folder / "modelDescription.xml").getroot())
+        raise FmuFileError(
+            f"cannot read modelDescription.xml: {exc}" + (f" ({'; '.join(found)})" if found else ""),
+            fmu=fmu,
+            instance=instance,
+        ) from exc
 
 
 class _Port:
@@ -262,6 +269,14 @@ class FmuBlock(Block):
         return tuple(asked)
 
     def _check_supported(self, md: Any) -> None:
+        names = Counter(v.name for v in md.modelVariables)
+        twice = [f"'{name}' ({n} times)" for name, n in names.items() if n > 1]
+        if twice:  # FMI: names are unique; which variable a name means would be a guess
+            raise FmuFileError(
+                f"variable names given more than once: {', '.join(twice)} (cosim validate lists every problem)",
+                fmu=self.path,
+                instance=self.name,
+            )
         clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
         if clocks:
             raise FmuUnsupportedError(

@@ -181,11 +181,17 @@ def problems(path: str | Path) -> list[str]:
     path = Path(path)
     root = _root(path)
     found = [f"fmpy: {problem}" for problem in validate_fmu(str(path))]
-    found += _duplicate_names(root)
-    version = (root.get("fmiVersion") or "")[:3]
-    found += {"1.0": _dangling_1, "2.0": _dangling_2, "3.0": _dangling_3}.get(version, lambda r: [])(root)
-    found += _missing_binaries(path, root, version)
+    found += description_problems(root)
+    found += _missing_binaries(path, root, (root.get("fmiVersion") or "")[:3])
     return found
+
+
+def description_problems(root: ElementTree.Element) -> list[str]:
+    """Our own checks of a modelDescription.xml (its root element): duplicate names, dangling
+    references (see the module docstring)."""
+    version = (root.get("fmiVersion") or "")[:3]
+    dangling = {"1.0": _dangling_1, "2.0": _dangling_2, "3.0": _dangling_3}.get(version, lambda r: [])
+    return _duplicate_names(root) + dangling(root)
 
 
 def _variables(root: ElementTree.Element) -> list[ElementTree.Element]:
