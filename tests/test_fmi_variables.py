@@ -146,3 +146,17 @@ def test_a_connection_by_a_name_the_block_does_not_have_is_an_error(c_fmu):
     with pytest.raises(Exception, match=r"n\.y\[3\].*out of range"):
         Simulation(d, step=0.1)
     d.blocks["n"].terminate()
+
+
+def test_fmu_names_connect_where_they_are_no_port_name_also_before_the_block_is_added(c_fmu):
+    d = Diagram("early")
+    d.connect("n.body.v", "g.u")  # neither block added yet: resolved by validate
+    d.connect("n.z[3]", "h.u")
+    d.add(FmuBlock("n", c_fmu("names", "2.0")))
+    d.add(Gain("g", 1.0))
+    d.add(Gain("h", 1.0))
+    try:
+        d.validate()
+        assert d.connections == [("n.body_v", "g.u"), ("n.z_3_", "h.u")]
+    finally:
+        d.blocks["n"].terminate()
