@@ -94,3 +94,20 @@ def test_a_run_writes_fmu_log_lists_it_and_shows_it_on_stderr(c_fmu, tmp_path, c
     assert not (out / "fmu.log").exists()
     assert "fmu.log" not in json.loads((out / "summary.json").read_text())["files"]
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("version, kind", [("2.0", "both"), ("3.0", "both")])
+def test_an_isolated_fmu_logs_here_too(c_fmu, tmp_path, version, kind):
+    """The host process sends every message ahead of the reply: the same lines as in process."""
+    path = c_fmu("chatty", version, kind)
+    log = tmp_path / "isolated.log"
+    with capture(log, "info", terminal=False):
+        block = FmuBlock("c", path, isolate=True, debug_logging=True)
+        try:
+            block.initialize(0.0)
+            block.do_step(0.0, 0.1, {"u": np.array([0.5])})
+            block.do_step(0.1, 0.1, {"u": np.array([2.0])})
+            block.compute_outputs(0.2, {"u": np.array([2.0])})
+        finally:
+            block.terminate()
+    assert log.read_text().splitlines() == [STEP_0, DONE_1, STEP_1, WARNING, DONE_2]

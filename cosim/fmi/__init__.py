@@ -6,6 +6,9 @@
 * ``adapter``   -- one checked call layer over fmpy's FMU1/FMU2/FMU3 classes (the version differences);
 * ``exchange``  -- model exchange: integration and events inside the block;
 * ``archive``   -- safe extraction of the FMU archive;
+* ``logs``      -- the FMU's log messages as Python log records (a run's ``fmu.log``);
+* ``inspect``   -- an FMU looked at without running it (``cosim info``, ``cosim validate``);
+* ``single``    -- one FMU as a whole diagram, fed from a CSV file (``cosim run X.fmu``);
 * ``export``, ``slave`` -- our blocks as FMI 2.0 co-simulation FMUs (pythonfmu).
 
 Belongs here: every FMI call, name and version difference; a new FMI feature is a change in this

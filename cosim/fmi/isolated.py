@@ -33,7 +33,9 @@ The child is a fresh interpreter (``subprocess``, ``sys.executable -c "...serve(
 re-import of the caller's ``__main__`` as with multiprocessing's spawn), in its own session (a
 Ctrl-C at the terminal reaches only the parent, which decides what happens to the run), with
 SIGINT ignored, the parent's temporary folder as ``TMPDIR`` and ``cosim`` on its ``PYTHONPATH``.
-Its stdout and stderr are the parent's (what the FMU prints shows as before). Parent and child
+Its stdout and stderr are the parent's (what the FMU prints shows as before); the messages the
+FMU passes to its logger come to the parent as frames ahead of each reply and are logged there
+(``cosim.fmi.logs``: a run's ``fmu.log``). Parent and child
 talk over a socket pair with ``multiprocessing.connection`` framing: the parent sends one pickled
 request ``(op, *args)`` and reads one reply, ``("ok", value)`` or ``("error", exception
 description)``. Inputs are sent only when they are not the array object sent last time (the
@@ -60,6 +62,7 @@ POSIX only (the child's socket is passed with ``pass_fds``).
 from __future__ import annotations
 
 import importlib
+import logging
 import os
 import pickle
 import signal
@@ -83,6 +86,7 @@ from cosim.errors import StopSimulation
 from cosim.fmi.archive import register_folder, remove_all_folders, remove_folder, remove_folders_of
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.errors import FmuCallError, FmuError
+from cosim.fmi.logs import LOGGER, emit
 
 STARTUP_TIMEOUT = 120.0
 """Longest wait [s] for a child to start (import numpy, scipy, cosim) before it is given up."""
@@ -361,9 +365,13 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
     def _receive(self, method: str, t: float | None) -> bytes:
         connection = self._host.connection
         try:
-            if self.call_timeout is not None and not connection.poll(self.call_timeout):
-                raise self._host_ended(method, t, timeout=self.call_timeout)
-            return connection.recv_bytes()
+            while True:
+                if self.call_timeout is not None and not connection.poll(self.call_timeout):
+                    raise self._host_ended(method, t, timeout=self.call_timeout)
+                reply = connection.recv_bytes()
+                if reply[:1] != b"L":
+                    return reply
+                emit(*pickle.loads(reply[1:]))  # a message the FMU logged, before the reply
         except (EOFError, OSError):
             raise self._host_ended(method, t) from None
         except FmuError:
@@ -541,8 +549,28 @@ def serve(argv: list[str] | None = None) -> None:
         os._exit(0)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="cosim-fmu-parent").start()
     connection = Connection(fd)
+    LOGGER.addHandler(_ForwardLog(connection))
+    LOGGER.setLevel(logging.INFO)  # every message goes to the parent, whose handlers filter
+    LOGGER.propagate = False
     connection.send_bytes(b"K")
     _Server(connection).run()
+
+
+class _ForwardLog(logging.Handler):
+    """The child's handler of FMU messages (``cosim.fmi.logs``): each goes to the parent as a
+    frame ``b"L"`` + pickled (instance, status, category, text) ahead of the reply of the call
+    that logged it; the parent logs it there as if the FMU ran in its own process."""
+
+    def __init__(self, connection: Connection):
+        super().__init__(logging.INFO)
+        self.connection = connection
+
+    def emit(self, record: logging.LogRecord) -> None:
+        message = (record.fmu_instance, record.fmu_status_code, record.fmu_category, record.getMessage())
+        try:
+            self.connection.send_bytes(b"L" + pickle.dumps(message, pickle.HIGHEST_PROTOCOL))
+        except OSError:  # the parent is gone: the next reply finds out
+            pass
 
 
 class _Server:

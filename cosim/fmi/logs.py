@@ -9,7 +9,8 @@ Warning, Discard                WARNING         info, warning (the default)
 Error, Fatal                    ERROR           info, warning, error
 ==============================  ==============  ====================================
 
-A record's ``fmu_instance``, ``fmu_status`` (the status's name, "Warning") and ``fmu_category``
+A record's ``fmu_instance``, ``fmu_status`` (the status's name, "Warning"; ``fmu_status_code``
+the number) and ``fmu_category``
 (the FMU's log category, "logStatusWarning"; "" in FMI 1.0 when the FMU gives none) are set;
 its message is the FMU's text, whitespace collapsed. ``capture(path, level)`` writes the records
 at ``level`` and above, one line each, to a file (a run's ``fmu.log``) and to standard error for
@@ -44,7 +45,12 @@ def emit(instance: str, status: int, category: str, text: str) -> None:
     """Log one FMU message (see the module docstring)."""
     level = _STATUS_LEVELS[status] if 0 <= status < len(_STATUS_LEVELS) else logging.ERROR
     if LOGGER.isEnabledFor(level):
-        extra = {"fmu_instance": instance, "fmu_status": status_name(status), "fmu_category": category}
+        extra = {
+            "fmu_instance": instance,
+            "fmu_status": status_name(status),
+            "fmu_status_code": status,
+            "fmu_category": category,
+        }
         LOGGER.log(level, "%s", text, extra=extra)
 
 

@@ -6,6 +6,9 @@ type (float64, int64 or bool: integer and boolean signals are recorded exactly);
 columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1), or
 by the element names of its port (``meta["element_names"]``: an FMU's variable names,
 ``ship.q[1]`` .., ``ship.body.v``). ``res["ship.q[1]"]`` is then that one column (shape (n, 1)).
+A CSV file read back groups its columns by the name before ``[i]`` (``ship.q[1]``, ``ship.q[2]``
+-> ``ship.q``, keeping the column names as element names): the signals of an FMU's scalar ports
+``z[1]``, ``z[3]`` (``z_1_``, ``z_3_`` in the NPZ file) come back as one ``ship.z``.
 NPZ files keep every type; CSV files write integers as integers and booleans as 0/1, and loading
 one gives int64 columns for those (a real is always written with a '.' or an exponent).
 """
