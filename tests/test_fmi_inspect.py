@@ -111,3 +111,12 @@ def test_a_file_that_is_no_fmu(tmp_path, capsys):
     (tmp_path / "x.fmu").write_text("not a zip")
     assert main(["validate", str(tmp_path / "x.fmu")]) == 1
     assert "the file is not a zip archive" in capsys.readouterr().err
+
+
+def test_fmi1_direct_dependency_on_no_input(c_fmu, tmp_path):
+    path = rewrite(
+        c_fmu("names", "1.0", "cs"),
+        tmp_path / "broken1.fmu",
+        lambda t: t.replace("<Name>u[1]</Name>", "<Name>w</Name>"),
+    )
+    assert "variable 'y[2]': DirectDependency names 'w', which is no input" in problems(path)
