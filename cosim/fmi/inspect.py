@@ -27,7 +27,7 @@ from typing import Any
 from xml.etree import ElementTree
 
 from cosim.fmi.errors import FmuFileError
-from cosim.fmi.variables import group_variables
+from cosim.fmi.variables import group_variables, variable_unit
 
 INTERFACES = (("coSimulation", "co-simulation"), ("modelExchange", "model exchange"))
 CAPABILITIES = (
@@ -162,7 +162,7 @@ def _variable_table(path: Path, md: Any) -> list[str]:
             v.causality or "",
             v.variability or "",
             "" if v.start is None else str(v.start),
-            v.unit or (getattr(v.declaredType, "unit", None) or "" if v.declaredType is not None else ""),
+            variable_unit(v) or "",
             where.get(id(v), ""),
         )
         for v in md.modelVariables

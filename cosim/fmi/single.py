@@ -59,9 +59,16 @@ def fmu_diagram(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
                 instance=name,
             )
         input_file = overrides.pop("input_file", None)
+        inputs = input_names(block)
         for key, value in overrides.items():
             if key in block.parameters:
                 block.set_parameter(key, value)
+            elif key in inputs:
+                raise FmuVariableError(
+                    f"--set {key}: '{key}' is an input; give it as a column of --input (one row: a constant)",
+                    fmu=path,
+                    instance=name,
+                )
             else:
                 block.set_variable(key, value)
         diagram = Diagram(re.sub(r"\W", "_", f"fmu_{name}"))
@@ -75,6 +82,11 @@ def fmu_diagram(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         block.terminate()
         raise
     return diagram
+
+
+def input_names(fmu: FmuBlock) -> set[str]:
+    """The FMI names of the FMU's inputs (of ports it has: numbers, not strings)."""
+    return {name for port in fmu.input_ports.values() for name in port.element_names or (port.name,)}
 
 
 class CsvInputs(Block):
@@ -139,7 +151,7 @@ def read_csv(path: Path, fmu: FmuBlock) -> tuple[np.ndarray, dict[str, np.ndarra
         raise FmuError(
             f"input file '{path}': the first column must be 'time', not {header[0]!r}", fmu=fmu.path, instance=fmu.name
         )
-    inputs = {name for port in fmu.input_ports.values() for name in port.element_names or (port.name,)}
+    inputs = input_names(fmu)
     unknown = [name for name in header[1:] if name not in inputs]
     if unknown:
         raise FmuVariableError(

@@ -101,12 +101,7 @@ class Group:
 
     @property
     def unit(self) -> str:
-        unit = self.first.unit or (
-            self.first.declaredType.unit
-            if self.first.declaredType is not None and hasattr(self.first.declaredType, "unit")
-            else None
-        )
-        return unit or "1"
+        return variable_unit(self.first) or "1"
 
     @property
     def description(self) -> str:
@@ -122,6 +117,11 @@ class Group:
             parts = text.split() if variable.shape and self.fmi_type not in ("String",) else [text]
             values.extend(parse_value(self.fmi_type, part) for part in parts)
         return values if len(values) == self.n_values else None
+
+
+def variable_unit(variable: Any) -> str | None:
+    """The unit of an FMI variable (fmpy's): its own, else its declared type's; None if neither."""
+    return variable.unit or getattr(variable.declaredType, "unit", None)
 
 
 def parse_value(fmi_type: str, text: Any) -> Any:
