@@ -52,7 +52,8 @@ def _add_common(parser: argparse.ArgumentParser, optional_file: bool = False) ->
         "file",
         nargs="?" if optional_file else None,
         help="diagram file: a Python file defining STUDY = cosim.runs.study.Study(build=...) or "
-        "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml)",
+        "build(**params) -> Diagram; or a system file (.ssp, .ssd, OspSystemStructure.xml); or an "
+        "FMU (.fmu: run alone with its default experiment, --set naming its parameters)",
     )
     parser.add_argument(
         "--set",
@@ -462,6 +463,8 @@ def _run(args: argparse.Namespace) -> int:
         out = args.resume
     elif args.file is None:
         raise CosimError("cosim run needs a diagram FILE (or --resume DIR)")
+    elif args.input is not None and Path(args.file).suffix.lower() != ".fmu":
+        raise CosimError(f"--input feeds the inputs of an FMU run alone (cosim run X.fmu), not of {args.file}")
     else:
         out = args.out if args.out is not None else Path("results")
     study = load_study(args.file) if args.resume is None else None
