@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cosim.fmi.errors import FmuCallError, FmuFileError, FmuUnsupportedError
+from cosim.fmi.logs import emit
 
 WARNING, DISCARD, FATAL = 1, 2, 4
 """FMI status values (the same in every version): a status above WARNING is a failure; after FATAL
@@ -100,8 +101,20 @@ class Adapter:
     version = ""
     prefix = ""
 
-    def __init__(self, md: Any, folder: Path, instance: str, kind: str, fmu: Path):
+    def __init__(
+        self,
+        md: Any,
+        folder: Path,
+        instance: str,
+        kind: str,
+        fmu: Path,
+        debug_logging: bool | tuple[str, ...] | None = None,
+    ):
         self.md, self.folder, self.instance, self.kind, self.fmu_path = md, folder, instance, kind, fmu
+        self.debug_logging = debug_logging
+        """None (``loggingOn`` true, the categories the FMU's), False (off), True (every category)
+        or the log categories to switch on (FMI 2.0/3.0)."""
+        self.logging_on = debug_logging is not False
         self.interface = md.coSimulation if kind == "cs" else md.modelExchange
         self.log: deque[str] = deque(maxlen=5)
         self.fatal = False
@@ -142,9 +155,23 @@ class Adapter:
             status=status,
         )
 
-    def logger_message(self, status: int, message: bytes | None) -> None:
+    def logger_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        """The logger callback: log the message (``cosim.fmi.logs``), and keep the last few for
+        the error of a failing call. FMI 1.0/2.0 pass a printf format and arguments, which ctypes
+        cannot take: the format is the text (as FMUs that format their own messages, like the
+        Reference FMUs, pass it), with "%%" read as "%"."""
         text = " ".join((message or b"").decode("utf-8", "replace").split())
+        if self.version != "3.0":
+            text = text.replace("%%", "%")
+        emit(self.instance, status, (category or b"").decode("utf-8", "replace"), text)
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
+
+    def switch_debug_logging(self) -> None:
+        """After instantiation: debug logging for every category (True) or those asked for (FMI
+        2.0/3.0; an empty list of categories means every one)."""
+        if self.debug_logging is not None and self.debug_logging is not False:
+            categories = [] if self.debug_logging is True else list(self.debug_logging)
+            self.call(f"{self.prefix}SetDebugLogging", self.fmu.setDebugLogging, True, categories)
 
     def function(self, call: str) -> Any:
         """The binary's C function for ``call`` (e.g. "fmi2GetReal") with fmpy's argument types
@@ -242,12 +269,12 @@ class Fmi1(Adapter):
 
         self.callbacks = fmi1CallbackFunctions()
         self.callbacks.logger = fmi1CallbackLoggerTYPE(
-            lambda c, name, status, category, message: self.logger_message(status, message)
+            lambda c, name, status, category, message: self.logger_message(status, category, message)
         )
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
-        self.fmu.instantiate(functions=self.callbacks)
+        self.fmu.instantiate(functions=self.callbacks, loggingOn=self.logging_on)
         if not self.fmu.component:
             raise RuntimeError("the FMU returned no instance")
 
@@ -433,11 +460,12 @@ class Fmi2(SharedApiAdapter):
 
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.logger_message(status, message)
+            lambda env, name, status, category, message: self.logger_message(status, category, message)
         )
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu.instantiate(False, self.callbacks, True)
+        self.fmu.instantiate(False, self.callbacks, self.logging_on)
+        self.switch_debug_logging()
 
     def ctype(self, fmi_type: str) -> Any:
         return ctypes.c_int if fmi_type == "Boolean" else super().ctype(fmi_type)
@@ -491,11 +519,13 @@ class Fmi3(SharedApiAdapter):
         )
 
     def instantiate(self) -> None:
-        logger = lambda env, status, category, message: self.logger_message(status, message)  # noqa: E731
+        logger = lambda env, status, category, message: self.logger_message(status, category, message)  # noqa: E731
+        on = self.logging_on
         if self.kind == "cs":
-            self.fmu.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
+            self.fmu.instantiate(loggingOn=on, eventModeUsed=False, earlyReturnAllowed=False, logMessage=logger)
         else:
-            self.fmu.instantiate(loggingOn=True, logMessage=logger)
+            self.fmu.instantiate(loggingOn=on, logMessage=logger)
+        self.switch_debug_logging()
 
     def ctype(self, fmi_type: str) -> Any:
         try:
@@ -532,6 +562,9 @@ class Fmi3(SharedApiAdapter):
 ADAPTERS = {"1.0": Fmi1, "2.0": Fmi2, "3.0": Fmi3}
 
 
-def open_adapter(md: Any, folder: Path, instance: str, kind: str, fmu: Path) -> Adapter:
-    """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated."""
-    return ADAPTERS[md.fmiVersion[:3]](md, folder, instance, kind, fmu)
+def open_adapter(
+    md: Any, folder: Path, instance: str, kind: str, fmu: Path, debug_logging: bool | tuple[str, ...] | None = None
+) -> Adapter:
+    """The adapter of the FMU's version for interface ``kind`` ("cs" or "me"), instantiated, with
+    ``debug_logging`` (see ``Adapter.debug_logging``)."""
+    return ADAPTERS[md.fmiVersion[:3]](md, folder, instance, kind, fmu, debug_logging)

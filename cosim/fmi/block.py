@@ -65,9 +65,9 @@ import dataclasses
 import math
 import shutil
 import weakref
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 from xml.etree import ElementTree
 
 import numpy as np
@@ -100,7 +100,14 @@ def read_description(folder: Path, fmu: Path, instance: str) -> Any:
     try:
         return read_model_description(str(folder), validate=False)
     except Exception as exc:
-        raise FmuFileError(f"cannot read modelDescription.xml: {exc}", fmu=fmu, instance=instance) from exc
+        from cosim.fmi.inspect import description_problems
+
+        found = description_problems(ElementTree.parse(folder / "modelDescription.xml").getroot())
+        raise FmuFileError(
+            f"cannot read modelDescription.xml: {exc}" + (f" ({'; '.join(found)})" if found else ""),
+            fmu=fmu,
+            instance=instance,
+        ) from exc
 
 
 class _Port:
@@ -121,6 +128,14 @@ class FmuBlock(Block):
 
     ``parameters`` overrides start values of FMU parameters by their grouped name (an array for
     ``K[i]``/``K[i,j]``); ``period`` is the block's sample period [s] (None: every master step).
+
+    ``debug_logging``: None (the default) instantiates the FMU with ``loggingOn`` true and leaves
+    the categories to it (an FMU that honours ``loggingOn`` for its errors too, as pythonfmu's do,
+    would else fail without saying why); True also switches every category on, a list of the log
+    categories its modelDescription.xml declares only those (FMI 2.0/3.0); False (fmpy's
+    default) switches it off: the FMU then reports warnings and errors only, if it keeps to FMI.
+    Every message goes to the logger ``cosim.fmi.logs`` with its status and category (see that
+    module), messages of status OK at INFO, below the default level of a run's ``fmu.log``.
 
     ``isolate=True`` hosts the FMU in a child process and returns a
     ``cosim.fmi.isolated.IsolatedFmuBlock`` (a subclass: ``isinstance(block, FmuBlock)`` holds), so
@@ -165,6 +180,7 @@ class FmuBlock(Block):
         max_event_iterations: int = 100,
         isolate: bool = False,
         call_timeout: float | None = None,
+        debug_logging: bool | Sequence[str] | None = None,
     ):
         if call_timeout is not None:
             raise FmuError(
@@ -195,7 +211,9 @@ class FmuBlock(Block):
             self._declare(md, feedthrough)
             for key, value in (parameters or {}).items():
                 self.set_parameter(key, value)
-            self._adapter = open_adapter(md, self._folder, name, self.kind, self.path)
+            self._adapter = open_adapter(
+                md, self._folder, name, self.kind, self.path, self._debug_logging(md, debug_logging)
+            )
             self._open_channels()
             if self.kind == "me":
                 needs_completed = self.fmi_version == "1.0" or md.modelExchange.needsCompletedIntegratorStep
@@ -241,7 +259,37 @@ class FmuBlock(Block):
             instance=self.name,
         )
 
+    def _debug_logging(self, md: Any, asked: bool | Sequence[str] | None) -> bool | tuple[str, ...] | None:
+        """``debug_logging`` checked: None, a bool, or log categories the FMU declares (FMI 2.0/3.0)."""
+        if asked is None or isinstance(asked, (bool, np.bool_)):
+            return None if asked is None else bool(asked)
+        if isinstance(asked, str) or not all(isinstance(c, str) for c in asked):
+            raise FmuError(
+                f"debug_logging must be None, True, False or a list of log categories, got {asked!r}",
+                fmu=self.path,
+                instance=self.name,
+            )
+        declared = [c.name for c in getattr(md, "logCategories", [])]
+        unknown = [c for c in asked if c not in declared]
+        if self.fmi_version == "1.0" or unknown:
+            raise FmuError(
+                f"debug_logging: the FMU has no log categor{'y' if len(unknown) == 1 else 'ies'} "
+                f"{', '.join(unknown or asked)} (it declares: {', '.join(declared) or 'none'}; "
+                f"FMI 1.0 has none: use True)",
+                fmu=self.path,
+                instance=self.name,
+            )
+        return tuple(asked)
+
     def _check_supported(self, md: Any) -> None:
+        names = Counter(v.name for v in md.modelVariables)
+        twice = [f"'{name}' ({n} times)" for name, n in names.items() if n > 1]
+        if twice:  # FMI: names are unique; which variable a name means would be a guess
+            raise FmuFileError(
+                f"variable names given more than once: {', '.join(twice)} (cosim validate lists every problem)",
+                fmu=self.path,
+                instance=self.name,
+            )
         clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
         if clocks:
             raise FmuUnsupportedError(
@@ -275,6 +323,7 @@ class FmuBlock(Block):
                 unit=group.unit,
                 description=group.description,
                 default=group.starts(),
+                element_names=group.element_names,
             )
         for name, group in self._outputs.items():
             self.add_output(
@@ -284,6 +333,7 @@ class FmuBlock(Block):
                 unit=group.unit,
                 description=group.description,
                 depends_on=deps[name],
+                element_names=group.element_names,
             )
         self._feedthrough = any(deps.values())
         self._parameter_groups: dict[str, Group] = {}

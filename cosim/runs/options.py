@@ -7,7 +7,7 @@ Two kinds of option, one object:
   (``cosim.runs.configuration``), which summary.json records and ``--resume`` compares, so a resumed
   run takes them from its checkpoint and refuses new ones;
 * **how it is carried out**: progress callback, checkpoint period, signal handling, which figures
-  are drawn, and the parameter-study point that named the run. They change no result.
+  are drawn, the parameter-study point that named the run, the FMU log level. They change no result.
 
 ``run_file(path, options, out=..., **changes)``, ``resume_run`` and ``sweep_file`` take one, or its
 fields as keywords (``run_file(path, t_end=5.0)``), or both: the keywords replace the fields.
@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.errors import CosimError, brief
+from cosim.fmi.logs import LEVELS
 
 CONFIG_FIELDS = ("scenario", "overrides", "t_end", "step", "swaps", "loop_solver", "isolate_fmus", "plot")
 """The fields that say what is run (see the module docstring)."""
@@ -59,7 +60,9 @@ class RunOptions:
     * ``handle_signals``: SIGINT/SIGTERM stop the run at its next step (``cosim run`` does this);
     * ``figures_when_stopped``: draw figures for an interrupted or failed run too;
     * ``sweep_report``: draw the study's ``sweep_report`` (a run of a sweep), if it has one;
-    * ``study_parameters``: the parameter-study point that named the run, into summary.json as is.
+    * ``study_parameters``: the parameter-study point that named the run, into summary.json as is;
+    * ``log_level``: "info", "warning" or "error": the FMUs' messages from it up go to ``fmu.log``
+      and standard error (``cosim.fmi.logs``).
     """
 
     scenario: str | None = None
@@ -77,6 +80,7 @@ class RunOptions:
     figures_when_stopped: bool = True
     sweep_report: bool = False
     study_parameters: Mapping[str, Any] | None = None
+    log_level: str = "warning"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: the checked values replace the given ones once, here
@@ -88,6 +92,8 @@ class RunOptions:
             if getattr(self, name) is not None:
                 set_(self, name, seconds(flag, getattr(self, name)))
         set_(self, "plot", _plot_patterns(self.plot))
+        if self.log_level not in LEVELS:
+            raise CosimError(f"--log-level must be one of {', '.join(LEVELS)}, got {brief(self.log_level)}")
 
     @classmethod
     def of(cls, options: "RunOptions | None", changes: Mapping[str, Any]) -> "RunOptions":

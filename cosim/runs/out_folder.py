@@ -14,8 +14,9 @@ from cosim.files import remove_temporaries
 
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
+FMU_LOG = "fmu.log"
 RESULT_FILES = ("result.npz", "result.csv")
-STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
+STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png", FMU_LOG)
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
 
 

@@ -19,7 +19,7 @@ from cosim.errors import CosimError, cut, signal_name
 from cosim.files import temporary_folder, write_json
 from cosim.master.result import Result
 from cosim.runs.checkpoints import Checkpoints
-from cosim.runs.out_folder import CHECKPOINT_FILE, RESULT_FILES, SUMMARY_FILE
+from cosim.runs.out_folder import CHECKPOINT_FILE, FMU_LOG, RESULT_FILES, SUMMARY_FILE
 from cosim.runs.scenarios import Scenario
 from cosim.runs.signals import RunSignals
 from cosim.runs.study import Study
@@ -34,7 +34,7 @@ def write_results(
     result: Result | None, summary: dict[str, Any], config: dict[str, Any], out: Path, checkpoints: Checkpoints
 ) -> list[str]:
     """The result files and the summary (the checkpoint kept only for an interrupted run); returns
-    the files written. A write that fails (a full disk) is said in the summary if it still fits."""
+    the files written, with the FMUs' log when there is one. A write that fails (a full disk) is said in the summary if it still fits."""
     files = [SUMMARY_FILE]
     if result is not None:
         try:
@@ -58,6 +58,8 @@ def write_results(
             checkpoints.remove()
     if checkpoints.count:
         summary["checkpoints"] = checkpoints.statistics()
+    if (out / FMU_LOG).exists():
+        files.append(FMU_LOG)
     summary["files"] = files
     write_summary(out, summary, config)
     return files

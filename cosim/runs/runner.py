@@ -15,6 +15,8 @@ Output folder layout (``out``):
   compares; ``description``, the scenario's one line when it has one; ``files``, every file the
   run wrote into ``out``; plus the study's ``metrics`` and whatever its ``report`` returns
   (``cosim.runs.study``);
+* ``fmu.log`` -- the messages of the run's FMUs at ``log_level`` and above (``cosim.fmi.logs``),
+  when there were any;
 * figures -- those of the study's ``report(result, out, params, scenario)``, or ``signals.png``
   without one; also for an interrupted or failed run (a second signal skips them);
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
@@ -54,7 +56,14 @@ from cosim.runs.checkpoints import Checkpoints, read_checkpoint
 from cosim.runs.configuration import file_sha256, run_config
 from cosim.runs.diagram_file import load_study
 from cosim.runs.options import RunOptions
-from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary, remove_previous_outputs
+from cosim.runs.out_folder import (
+    CHECKPOINT_FILE,
+    FMU_LOG,
+    SUMMARY_FILE,
+    check_out,
+    read_summary,
+    remove_previous_outputs,
+)
 from cosim.runs.outputs import write_figures, write_results, write_summary
 from cosim.runs.signals import RunSignals
 from cosim.runs.study import Study
@@ -153,7 +162,10 @@ class _Run:
         self.signals = RunSignals(options.handle_signals)
 
     def execute(self) -> tuple[Result, dict[str, Any]]:
-        with self.signals:
+        from cosim.fmi.logs import capture
+
+        log = self.out / FMU_LOG if self.out is not None else None
+        with self.signals, capture(log, self.options.log_level):
             self._simulate()
             self._report()
             if self.prepared:

@@ -178,6 +178,7 @@ class ModelSpec:
     step_size: float = 0.01
     cs_event_mode: bool = False  # FMI 3 CoSimulation hasEventMode
     interfaces: tuple[str, ...] = ("cs", "me")  # ("me",): model exchange only, like the reference Feedthrough
+    log_categories: tuple[tuple[str, str], ...] = ()  # (name, description): <LogCategories>, FMI 2.0/3.0
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
     osp_groups: tuple[OspGroup, ...] = ()  # the variable groups of its OspModelDescription.xml

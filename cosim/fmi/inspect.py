@@ -1,0 +1,284 @@
+"""An FMU file looked at without running it: ``cosim info`` and ``cosim validate``.
+
+``describe(path)`` is the text ``cosim info X.fmu`` prints: model, FMI version, interfaces and
+their capabilities, default experiment, log categories, and every variable with type,
+causality, variability, start, unit and the port or parameter it becomes (``cosim.fmi.variables``).
+
+``problems(path)`` lists what ``cosim validate X.fmu`` reports, each naming the offending thing:
+fmpy's validation (``fmpy.validation.validate_fmu``: the XML schema, variable names, model
+structure, start values, causality/variability combinations, units), then our own checks,
+made on the XML itself so that they name the problem even where fmpy's reader fails:
+
+* a variable name given twice;
+* a dangling reference: FMI 2.0 ``ModelStructure`` indices and ``dependencies`` and a
+  ``derivative`` beyond the variables; FMI 3.0 value references in ``ModelStructure``,
+  ``dependencies``, ``derivative``, ``clocks`` and ``<Dimension valueReference>`` that no
+  variable has; FMI 1.0 ``DirectDependency`` names that are no input;
+* no binary for this platform for an interface the FMU declares
+  (``binaries/<platform>/<modelIdentifier>.so``).
+"""
+
+from __future__ import annotations
+
+import zipfile
+from collections import Counter
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree
+
+from cosim.fmi.errors import FmuFileError
+from cosim.fmi.variables import group_variables, variable_unit
+
+INTERFACES = (("coSimulation", "co-simulation"), ("modelExchange", "model exchange"))
+CAPABILITIES = (
+    "canHandleVariableCommunicationStepSize",
+    "canInterpolateInputs",
+    "canGetAndSetFMUstate",
+    "canSerializeFMUstate",
+    "providesDirectionalDerivative",
+    "needsCompletedIntegratorStep",
+    "hasEventMode",
+    "canBeInstantiatedOnlyOncePerProcess",
+)
+"""The capability flags ``describe`` lists (those fmpy reads for the FMU's version)."""
+VARIABLE_TAGS_3 = (
+    *("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"),
+    *("Boolean", "String", "Binary", "Enumeration", "Clock"),
+)
+
+
+def _archive(path: Path) -> zipfile.ZipFile:
+    if not path.is_file():
+        raise FmuFileError("no such file", fmu=path)
+    if not zipfile.is_zipfile(path):
+        raise FmuFileError("the file is not a zip archive (an FMU is a zip file)", fmu=path)
+    return zipfile.ZipFile(path)
+
+
+def _root(path: Path) -> ElementTree.Element:
+    with _archive(path) as archive:
+        try:
+            text = archive.read("modelDescription.xml")
+        except KeyError:
+            raise FmuFileError("the archive has no modelDescription.xml", fmu=path) from None
+    try:
+        return ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        raise FmuFileError(f"modelDescription.xml is not valid XML: {exc}", fmu=path) from exc
+
+
+def read(path: str | Path) -> Any:
+    """fmpy's model description of the FMU at ``path`` (not validated); ``FmuFileError`` when it
+    cannot be read."""
+    from fmpy import read_model_description
+
+    path = Path(path)
+    _root(path)  # a missing file or description named as such
+    try:
+        return read_model_description(str(path), validate=False)
+    except Exception as exc:
+        raise FmuFileError(f"cannot read modelDescription.xml: {exc}", fmu=path) from exc
+
+
+def default_experiment(md: Any) -> dict[str, float]:
+    """The run defaults of ``cosim run X.fmu``: ``t0``, ``t_end``, ``step`` [s], as fmpy's
+    simulate_fmu chooses a co-simulation's: the DefaultExperiment's start (else 0) and stop (else
+    start + 1 s); the step its ``fixedInternalStepSize`` (FMI 3.0) or ``stepSize``, doubled until
+    at most 1000 steps fill the run, else ``fmpy.util.auto_interval`` (500 to 1000 steps: 2 ms
+    for 1 s, 4 ms for 2 s)."""
+    from fmpy.util import auto_interval
+
+    experiment = md.defaultExperiment
+
+    def given(owner: Any, name: str) -> float | None:
+        value = getattr(owner, name, None) if owner is not None else None
+        return None if value is None else float(value)  # FMI 1.0: fmpy leaves the text
+
+    start = given(experiment, "startTime") if given(experiment, "startTime") is not None else 0.0
+    stop = given(experiment, "stopTime") if given(experiment, "stopTime") is not None else start + 1.0
+    step = given(md.coSimulation, "fixedInternalStepSize") or given(experiment, "stepSize")
+    if step is not None and step > 0:
+        while (stop - start) / step > 1000:
+            step *= 2
+    else:
+        step = float(auto_interval(stop - start)) if stop > start else 1e-3
+    return {"t0": start, "t_end": stop, "step": step}
+
+
+def describe(path: str | Path) -> str:
+    """The text of ``cosim info`` (see the module docstring)."""
+    path = Path(path)
+    md = read(path)
+    lines = [
+        f"{'FMU':15}{path}",
+        f"{'model':15}{md.modelName} (FMI {md.fmiVersion}"
+        + (f", generated by {md.generationTool}" if md.generationTool else "")
+        + ")",
+    ]
+    if md.description:
+        lines.append(f"{'description':15}{md.description}")
+    for attribute, label in INTERFACES:
+        interface = getattr(md, attribute)
+        if interface is None:
+            continue
+        flags = [name for name in CAPABILITIES if getattr(interface, name, False)]
+        lines.append(f"{label:15}{interface.modelIdentifier}: {', '.join(flags) or 'no capability flags'}")
+    try:
+        experiment = default_experiment(md)
+    except (TypeError, ValueError) as exc:
+        lines.append(f"{'experiment':15}unreadable ({exc})")
+    else:
+        given = (
+            " (no DefaultExperiment: fmpy's defaults)"
+            if md.defaultExperiment is None
+            else " (no stepSize in the DefaultExperiment: fmpy's rule)"
+            if md.defaultExperiment.stepSize is None
+            else ""
+        )
+        lines.append(
+            f"{'experiment':15}start {experiment['t0']:g} s, stop {experiment['t_end']:g} s, "
+            f"step {experiment['step']:g} s{given}"
+        )
+    categories = [c.name for c in getattr(md, "logCategories", [])]
+    lines.append(f"{'log categories':15}{', '.join(categories) or 'none'}")
+    lines += ["", *_variable_table(path, md)]
+    return "\n".join(lines)
+
+
+def _variable_table(path: Path, md: Any) -> list[str]:
+    """One row per variable: name, type, causality, variability, start, unit, and where it goes."""
+    where: dict[int, str] = {}
+    for causality, label in (("input", "input"), ("output", "output"), ("parameter", "parameter")):
+        chosen = [v for v in md.modelVariables if v.causality == causality]
+        for name, group in group_variables(chosen, path, "info").items():
+            for i, variable in enumerate(group.variables):
+                element = f"[{i}]" if len(group.variables) > 1 else ""
+                where[id(variable)] = f"{label} {name}{element}"
+    header = ("name", "type", "causality", "variability", "start", "unit", "cosim")
+    rows = [
+        (
+            v.name,
+            v.type,
+            v.causality or "",
+            v.variability or "",
+            "" if v.start is None else str(v.start),
+            variable_unit(v) or "",
+            where.get(id(v), ""),
+        )
+        for v in md.modelVariables
+    ]
+    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
+    lines = [f"variables ({len(rows)})"]
+    lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in (header, *rows)]
+    return lines
+
+
+def problems(path: str | Path) -> list[str]:
+    """Everything ``cosim validate`` reports for the FMU at ``path`` (see the module docstring);
+    an empty list for a good FMU."""
+    from fmpy.validation import validate_fmu
+
+    path = Path(path)
+    root = _root(path)
+    found = [f"fmpy: {problem}" for problem in validate_fmu(str(path))]
+    found += description_problems(root)
+    found += _missing_binaries(path, root, (root.get("fmiVersion") or "")[:3])
+    return found
+
+
+def description_problems(root: ElementTree.Element) -> list[str]:
+    """Our own checks of a modelDescription.xml (its root element): duplicate names, dangling
+    references (see the module docstring)."""
+    version = (root.get("fmiVersion") or "")[:3]
+    dangling = {"1.0": _dangling_1, "2.0": _dangling_2, "3.0": _dangling_3}.get(version, lambda r: [])
+    return _duplicate_names(root) + dangling(root)
+
+
+def _variables(root: ElementTree.Element) -> list[ElementTree.Element]:
+    folder = root.find("ModelVariables")
+    return [] if folder is None else list(folder)
+
+
+def _duplicate_names(root: ElementTree.Element) -> list[str]:
+    counts = Counter(v.get("name") for v in _variables(root))
+    return [f"variable name '{name}' is given {n} times" for name, n in counts.items() if n > 1]
+
+
+def _dangling_1(root: ElementTree.Element) -> list[str]:
+    inputs = {v.get("name") for v in _variables(root) if v.get("causality") == "input"}
+    return [
+        f"variable '{v.get('name')}': DirectDependency names '{name.text}', which is no input"
+        for v in _variables(root)
+        for name in v.iterfind("DirectDependency/Name")
+        if name.text not in inputs
+    ]
+
+
+def _dangling_2(root: ElementTree.Element) -> list[str]:
+    """FMI 2.0 refers to variables by index (1-based) in ModelStructure and ``derivative``."""
+    variables = _variables(root)
+    n, found = len(variables), []
+
+    def check(index: str, where: str) -> None:
+        if not index.isdigit() or not 1 <= int(index) <= n:
+            found.append(f"{where} refers to variable index {index}, but there are {n} variables (1..{n})")
+
+    for v in variables:
+        real = v.find("Real")
+        if real is not None and real.get("derivative") is not None:
+            check(real.get("derivative"), f"variable '{v.get('name')}' (derivative)")
+    structure = root.find("ModelStructure")
+    for unknown in structure.iter("Unknown") if structure is not None else ():
+        check(unknown.get("index", ""), f"ModelStructure <Unknown index={unknown.get('index')!r}>")
+        for index in (unknown.get("dependencies") or "").split():
+            check(index, f"ModelStructure <Unknown index={unknown.get('index')!r}> dependencies")
+    return found
+
+
+def _dangling_3(root: ElementTree.Element) -> list[str]:
+    """FMI 3.0 refers to variables by value reference."""
+    variables = [v for v in _variables(root) if v.tag in VARIABLE_TAGS_3]
+    known, found = {v.get("valueReference") for v in variables}, []
+
+    def check(vr: str, where: str) -> None:
+        if vr not in known:
+            found.append(f"{where} refers to value reference {vr}, which no variable has")
+
+    for v in variables:
+        name = f"variable '{v.get('name')}'"
+        for attribute in ("derivative", "clocks"):
+            for vr in (v.get(attribute) or "").split():
+                check(vr, f"{name} ({attribute})")
+        for dimension in v.iterfind("Dimension"):
+            if dimension.get("valueReference") is not None:
+                check(dimension.get("valueReference"), f"{name} (Dimension)")
+    structure = root.find("ModelStructure")
+    for element in list(structure) if structure is not None else ():
+        vr = element.get("valueReference", "")
+        check(vr, f"ModelStructure <{element.tag} valueReference={vr!r}>")
+        for dependency in (element.get("dependencies") or "").split():
+            check(dependency, f"ModelStructure <{element.tag} valueReference={vr!r}> dependencies")
+    return found
+
+
+def _missing_binaries(path: Path, root: ElementTree.Element, version: str) -> list[str]:
+    import fmpy
+
+    platform = fmpy.platform_tuple if version == "3.0" else fmpy.platform
+    with _archive(path) as archive:
+        names = set(archive.namelist())
+    have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+    interfaces = (
+        [root.find(tag) for tag in ("CoSimulation", "ModelExchange")]
+        if version != "1.0"
+        else [root.find("Implementation/CoSimulation_StandAlone") or root.find("Implementation/CoSimulation_Tool")]
+    )
+    identifiers = {e.get("modelIdentifier") for e in interfaces if e is not None and e.get("modelIdentifier")}
+    if version == "1.0":
+        identifiers.add(root.get("modelIdentifier"))
+    return [
+        f"no binary for this platform: binaries/{platform}/{identifier}{fmpy.sharedLibraryExtension} "
+        f"(the FMU has binaries for: {', '.join(have) or 'none'})"
+        for identifier in sorted(filter(None, identifiers))
+        if f"binaries/{platform}/{identifier}{fmpy.sharedLibraryExtension}" not in names
+    ]
