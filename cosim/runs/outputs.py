@@ -34,7 +34,8 @@ def write_results(
     result: Result | None, summary: dict[str, Any], config: dict[str, Any], out: Path, checkpoints: Checkpoints
 ) -> list[str]:
     """The result files and the summary (the checkpoint kept only for an interrupted run); returns
-    the files written, with the FMUs' log when there is one. A write that fails (a full disk) is said in the summary if it still fits."""
+    the files written, with the FMUs' log when there is one. A write that fails (a full disk) is
+    said in the summary if it still fits."""
     files = [SUMMARY_FILE]
     if result is not None:
         try:
