@@ -78,7 +78,9 @@ def test_bad_input_files_and_settings_are_named(c_fmu, tmp_path, capsys):
         assert main(["run", str(fmu), "--input", str(tmp_path / f"in{i}.csv"), "--out", str(tmp_path / "o")]) == 1
         assert message in capsys.readouterr().err
     assert main(["run", str(fmu), "--set", "q=1", "--out", str(tmp_path / "o")]) == 1
-    assert "no parameter variable 'q' (it has: k[0], k[1])" in capsys.readouterr().err
+    assert "no variable 'q' (settable: parameters, inputs and variables with initial exact or approx: k[0], k[1]," in (
+        capsys.readouterr().err
+    )
     assert main(["run", "diagrams/first_order.py", "--input", "in.csv", "--out", str(tmp_path / "o")]) == 1
     assert "--input feeds the inputs of an FMU run alone (cosim run X.fmu)" in capsys.readouterr().err
     assert main(["run", str(fmu), "--set", "u[1]=1", "--out", str(tmp_path / "o")]) == 1

@@ -96,6 +96,8 @@ EXIT_WAIT = 5.0
 """Longest wait [s] for a child to exit after its socket closed, before it is killed."""
 
 _PREFIXES = {"1.0": "fmi", "2.0": "fmi2", "3.0": "fmi3"}
+QUERIES = ("variable_port", "solver_statistics", "changed_parameters", "port_variables")
+"""The read-only methods of ``FmuBlock`` an isolated block asks its child for."""
 
 
 class FmuHostError(FmuCallError):
@@ -447,11 +449,23 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
 
     def variable_port(self, variable: str) -> tuple[str, int | None, str]:
         """As ``FmuBlock.variable_port``, in the child."""
-        return self._request("variable_port", ("variable_port", variable), keeps_outputs=True)
+        return self._ask("variable_port", variable)
 
     def solver_statistics(self) -> dict[str, int]:
         """As ``FmuBlock.solver_statistics``, in the child."""
-        return self._request("solver_statistics", ("solver_statistics",), keeps_outputs=True)
+        return self._ask("solver_statistics")
+
+    def changed_parameters(self) -> list[tuple[str, str, tuple[str, ...], list[Any]]]:
+        """As ``FmuBlock.changed_parameters``, in the child."""
+        return self._ask("changed_parameters")
+
+    def port_variables(self, port: str) -> tuple[str, ...]:
+        """As ``FmuBlock.port_variables``, in the child."""
+        return self._ask("port_variables", port)
+
+    def _ask(self, method: str, *args: Any) -> Any:
+        """The answer of the child's block to one of its read-only methods (``QUERIES``)."""
+        return self._request(method, ("ask", method, *args), keeps_outputs=True)
 
     def set_variable(self, variable: str, value: Any) -> None:
         """As ``FmuBlock.set_variable``, in the child; the parameter values and the input ports
@@ -691,10 +705,8 @@ class _Server:
         if op == "param":
             block.set_parameter(request[1], request[2])
             return block.parameter(request[1])
-        if op == "variable_port":
-            return block.variable_port(request[1])
-        if op == "solver_statistics":
-            return block.solver_statistics()
+        if op == "ask" and request[1] in QUERIES:
+            return getattr(block, request[1])(*request[2:])
         if op == "set_variable":
             block.set_variable(request[1], request[2])
             return {name: parameter.value for name, parameter in block.parameters.items()}, block.input_ports
