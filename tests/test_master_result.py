@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from cosim.errors import CosimError
 from cosim.master.result import Recorder, Result
 from cosim.testing import assert_results_equal, check_golden, dependency_versions
 
@@ -34,6 +35,42 @@ def test_save_load_round_trip_is_exact(tmp_path, suffix):
         assert header == "t,a.y,b.x[0],b.x[1],b.x[2]"
     else:
         assert loaded.meta == {"step": 0.1}
+
+
+def typed_result():
+    t = np.linspace(0.0, 0.3, 4)
+    return Result(
+        t,
+        {
+            "plant.x": np.array([0.1, -0.0, 1 / 3, np.pi]),
+            "plant.q": np.array([[1e-300, 2.0], [3.5, np.nan], [-np.inf, 5.0], [6.0, 7e300]]),
+            "count.n": np.array([0, -3, 2**53, 7], dtype=np.int64),
+            "flag.on": np.array([True, False, True, True]),
+        },
+        {
+            "step": 0.1,
+            "units": {"plant.x": "m", "plant.q": "rad", "count.n": "1", "flag.on": ""},
+            "descriptions": {"plant.x": "position"},
+        },
+    )
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("suffix", ["npz", "mat", "h5"])
+def test_every_value_type_its_units_and_the_meta_come_back_bit_for_bit(tmp_path, suffix):
+    """NaN, -0.0, infinities, subnormal-near and huge floats, int64 up to 2**53, booleans."""
+    if suffix == "h5":
+        pytest.importorskip("h5py")
+    res = typed_result()
+    loaded = Result.load(res.save(tmp_path / f"r.{suffix}"))
+    assert loaded.signals == res.signals and loaded.meta == res.meta
+    assert same_bits(loaded.t, res.t)
+    for name in res.signals:
+        assert same_bits(loaded[name], res[name]), name
+    assert loaded.unit("plant.q") == "rad" and loaded.description("plant.x") == "position"
 
 
 def test_csv_is_what_the_csv_module_writes_for_every_kind_of_value(tmp_path):
@@ -196,3 +233,52 @@ def test_drive_block_steps_like_a_master_and_traces_compare_bit_for_bit():
     assert_traces_equal(trace, drive_block(Integrator("j", x0=1.0), ramp, 10, 0.1))
     with pytest.raises(AssertionError, match="y differs at step 1"):
         assert_traces_equal(trace, drive_block(Integrator("k", x0=1.0), lambda t: {"u": np.ones(1)}, 10, 0.1))
+
+
+# ----- units ---------------------------------------------------------------------------------------
+def test_a_simulation_records_the_units_and_descriptions_of_its_output_ports():
+    from cosim import Diagram
+    from cosim.library import Constant, Step
+    from cosim.master.simulation import Simulation
+
+    d = Diagram("units")
+    d.add(Constant("src", value=[1.0, 2.0], unit="m"))
+    d.add(Step("step", 0.1))
+    sim = Simulation(d, step=0.1, record=["src.*"])
+    try:
+        res = sim.run(0.2)
+    finally:
+        sim.terminate()
+    assert res.unit("src.y") == "m" and res.description("src.y") == "the constant value"
+    assert res.meta["units"] == {"src.y": "m"}  # the recorded signals only
+    with pytest.raises(KeyError, match="no signal 'step.y'"):
+        res.unit("step.y")
+
+
+def test_csv_units_go_to_a_sidecar_that_load_reads_back(tmp_path):
+    res = sample_result()
+    res.meta.update(units={"a.y": "m", "b.x": "N"}, descriptions={"b.x": "force, x y z"})
+    path = res.save(tmp_path / "r.csv")
+    assert (tmp_path / "r.csv").read_text().splitlines()[0] == "t,a.y,b.x[0],b.x[1],b.x[2]"  # as before
+    rows = (tmp_path / "r.units.csv").read_text().splitlines()
+    assert rows[:3] == ["column,unit,description", "t,s,time", "a.y,m,"]
+    assert rows[3] == 'b.x[0],N,"force, x y z"' and len(rows) == 6
+    loaded = Result.load(path)
+    assert loaded.unit("a.y") == "m" and loaded.unit("b.x") == "N" and loaded.description("b.x") == "force, x y z"
+    Result(res.t, {n: res[n] for n in res.signals}).save(path)  # no units: no stale sidecar beside it
+    assert not (tmp_path / "r.units.csv").exists() and Result.load(path).unit("a.y") == ""
+
+
+def test_a_units_sidecar_that_misses_a_column_is_an_error_naming_both_files(tmp_path):
+    res = sample_result()
+    res.meta["units"] = {"a.y": "m", "b.x": "N"}
+    path = res.save(tmp_path / "r.csv")
+    sidecar = tmp_path / "r.units.csv"
+    sidecar.write_text("\n".join(sidecar.read_text().splitlines()[:3]) + "\n")
+    with pytest.raises(CosimError, match=r"r.units.csv' has no row for column 'b.x\[0\]' of '.*r.csv'"):
+        Result.load(path)
+
+
+def test_an_unknown_suffix_is_an_error_listing_the_formats(tmp_path):
+    with pytest.raises(CosimError, match=r"use a .npz, .csv, .mat, .h5 file name"):
+        sample_result().save(tmp_path / "r.parquet")

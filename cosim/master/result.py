@@ -1,4 +1,4 @@
-"""Recorded signals of a run: ``res.t``, ``res["block.port"]``, save/load as NPZ or CSV, plots.
+"""Recorded signals of a run: ``res.t``, ``res["block.port"]``, save/load as NPZ, CSV, MAT or HDF5, plots.
 
 ``Recorder`` is what the master writes into at each recorded communication point; ``Result`` is
 what the user reads. A signal of size n is stored as an array of shape (len(t), n) of its port's
@@ -6,6 +6,13 @@ type (float64, int64 or bool: integer and boolean signals are recorded exactly);
 columns are named ``block.port[0]`` ... ``block.port[n-1]`` (just ``block.port`` when n = 1).
 NPZ files keep every type; CSV files write integers as integers and booleans as 0/1, and loading
 one gives int64 columns for those (a real is always written with a '.' or an exponent).
+
+Units and descriptions: ``meta["units"]`` ("block.port" -> unit, "1" dimensionless) and
+``meta["descriptions"]``, which ``Simulation`` fills from the output ports (``res.unit(name)``).
+NPZ keeps them with the rest of ``meta``; a CSV file gets them in a sidecar ``NAME.units.csv``
+(``column,unit,description``, one row per column of the CSV, ``t`` first), which ``load`` reads
+when it is there. MAT (the Dymola/OpenModelica result layout) and HDF5 files are written by
+``cosim.master.result_mat`` and ``cosim.master.result_h5``, which say what they keep.
 """
 
 from __future__ import annotations
@@ -21,8 +28,11 @@ import numpy as np
 
 from cosim.errors import CosimError
 from cosim.files import atomic_path
+from cosim.master.result_columns import column_labels, group_columns
 
-_CSV_COLUMN = re.compile(r"^(?P<name>.+?)(\[(?P<index>\d+)\])?$")
+SUFFIXES = (".npz", ".csv", ".mat", ".h5")
+"""The result file formats ``save`` writes and ``load`` reads, by file name suffix."""
+
 _INTEGER = re.compile(r"^[-+]?\d+$")
 
 
@@ -65,19 +75,46 @@ class Result:
         pats = list(patterns)
         return [s for s in self._data if any(fnmatch.fnmatchcase(s, p) for p in pats)]
 
+    def unit(self, name: str) -> str:
+        """The unit of the signal ``name`` ("" when the result does not say it)."""
+        self[name]  # a KeyError naming the recorded signals
+        return str((self.meta.get("units") or {}).get(name, ""))
+
+    def description(self, name: str) -> str:
+        """The description of the signal ``name`` ("" when there is none)."""
+        self[name]
+        return str((self.meta.get("descriptions") or {}).get(name, ""))
+
+    def columns(self) -> list[tuple[str, str, int]]:
+        """(column label, signal name, index) of every scalar column, as CSV and MAT files name them:
+        ``block.port`` for a signal of size 1, ``block.port[0]`` ... ``block.port[n-1]`` else."""
+        return [
+            (label, name, i)
+            for name, arr in self._data.items()
+            for i, label in enumerate(column_labels(name, arr.shape[1]))
+        ]
+
     def at(self, name: str, t: float) -> np.ndarray:
         """The sample of ``name`` at the recorded time nearest to ``t`` [s]."""
         return self[name][int(np.argmin(np.abs(self.t - t)))]
 
     # ----- files -------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write to ``path``; the format follows its suffix, ``.npz`` or ``.csv``. The file is
-        written atomically (``cosim.files.atomic_path``): complete under its name, or not at all."""
+        """Write to ``path``; the format follows its suffix (``SUFFIXES``: .npz, .csv, .mat, .h5). The
+        file is written atomically (``cosim.files.atomic_path``): complete under its name, or not at
+        all; so is a CSV file's units sidecar (removed when this result has no units)."""
         path = Path(path)
-        if path.suffix not in (".npz", ".csv"):
-            raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
+        if path.suffix not in SUFFIXES:
+            raise CosimError(f"cannot save a result to '{path}': use a {', '.join(SUFFIXES)} file name")
         with atomic_path(path) as tmp:  # a temporary file of the same suffix, renamed onto path
             self._save_to(tmp)
+        if path.suffix == ".csv":
+            sidecar = units_sidecar(path)
+            if self.meta.get("units") or self.meta.get("descriptions"):
+                with atomic_path(sidecar) as tmp:
+                    self._save_units(tmp)
+            else:
+                sidecar.unlink(missing_ok=True)  # not another result's units beside this one
         return path
 
     def _save_to(self, path: str | Path) -> Path:
@@ -88,7 +125,7 @@ class Result:
             arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
-            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+            header = ["t"] + [label for label, _, _ in self.columns()]
             columns = [self.t.tolist()] + [
                 column.tolist()
                 for arr in self._data.values()
@@ -99,9 +136,25 @@ class Result:
             with path.open("w", newline="") as f:
                 csv.writer(f).writerow(header)
                 f.write("".join(",".join(row) + "\r\n" for row in zip(*cells)))
+        elif path.suffix == ".mat":
+            from cosim.master.result_mat import write_mat
+
+            write_mat(self, path)
+        elif path.suffix == ".h5":
+            from cosim.master.result_h5 import write_h5
+
+            write_h5(self, path)
         else:
-            raise CosimError(f"cannot save a result to '{path}': use a .npz or .csv file name")
+            raise CosimError(f"cannot save a result to '{path}': use a {', '.join(SUFFIXES)} file name")
         return path
+
+    def _save_units(self, path: Path) -> None:
+        """The units sidecar of a CSV file: ``column,unit,description``, ``t`` [s] first."""
+        rows = [("t", "s", "time")] + [
+            (label, self.unit(name), self.description(name)) for label, name, _ in self.columns()
+        ]
+        with path.open("w", newline="") as f:
+            csv.writer(f).writerows([("column", "unit", "description"), *rows])
 
     @classmethod
     def load(cls, path: str | Path) -> "Result":
@@ -115,20 +168,37 @@ class Result:
                 return cls(z["t"], data, json.loads(str(z["__meta__"])))
         if path.suffix == ".csv":
             return _load_csv(path, cls)
-        raise CosimError(f"cannot load a result from '{path}': use a .npz or .csv file")
+        if path.suffix == ".mat":
+            from cosim.master.result_mat import read_mat
+
+            return read_mat(path, cls)
+        if path.suffix == ".h5":
+            from cosim.master.result_h5 import read_h5
+
+            return read_h5(path, cls)
+        raise CosimError(f"cannot load a result from '{path}': use a {', '.join(SUFFIXES)} file")
 
     # ----- plots -------------------------------------------------------------------------
-    def plot(self, names: Iterable[str] | None = None, *, ax=None, title: str | None = None):
-        """Plot the signals ``names`` (glob patterns; default all) against time; returns the figure."""
-        import matplotlib.pyplot as plt
+    def plot(
+        self,
+        names: Iterable[str] | None = None,
+        *,
+        ax=None,
+        title: str | None = None,
+        by: str = "unit",
+        max_curves: int | None = None,
+    ):
+        """Plot the signals ``names`` (glob patterns; default all) against time; returns the figure.
+        Without ``ax``: on stacked axes, the curves grouped ``by`` "unit" or "block", at most
+        ``max_curves`` (6) on one axes, legends outside (``cosim.master.result_plot``); with ``ax``:
+        every curve on that axes."""
+        from cosim.master.result_plot import MAX_CURVES, plot_result
 
         chosen = self.signals if names is None else self.select(names)
         if names is not None and not chosen:
             raise KeyError(f"no signal matches {list(names)}; recorded: {', '.join(self._data)}")
         if ax is None:
-            fig, ax = plt.subplots(figsize=(8, 4.5))
-        else:
-            fig = ax.figure
+            return plot_result(self, chosen, by=by, max_curves=max_curves or MAX_CURVES, title=title)
         for name in chosen:
             arr = self._data[name]
             for i in range(arr.shape[1]):
@@ -138,11 +208,32 @@ class Result:
         ax.legend(loc="best", fontsize="small")
         if title:
             ax.set_title(title)
-        return fig
+        return ax.figure
 
 
-def _csv_columns(name: str, size: int) -> list[str]:
-    return [name] if size == 1 else [f"{name}[{i}]" for i in range(size)]
+def units_sidecar(path: Path) -> Path:
+    """The units sidecar of the CSV file ``path``: ``result.csv`` -> ``result.units.csv``."""
+    return path.with_name(path.stem + ".units.csv")
+
+
+def _read_units(path: Path, groups: Mapping[str, list[int]]) -> dict[str, Any]:
+    """``meta`` entries ``units`` and ``descriptions`` from the sidecar of the CSV file ``path`` (none
+    without one); a sidecar that does not name the CSV's columns is an error naming both files."""
+    sidecar = units_sidecar(path)
+    if not sidecar.is_file():
+        return {}
+    with sidecar.open(newline="") as f:
+        rows = list(csv.reader(f))
+    by_column = {row[0]: row[1:3] for row in rows[1:] if len(row) >= 3}
+    units, descriptions = {}, {}
+    for name in groups:
+        label = name if name in by_column else f"{name}[0]"
+        if label not in by_column:
+            raise CosimError(f"units sidecar '{sidecar}' has no row for column '{label}' of '{path}'")
+        units[name], description = by_column[label]
+        if description:
+            descriptions[name] = description
+    return {"units": units, **({"descriptions": descriptions} if descriptions else {})}
 
 
 def _load_csv(path: Path, cls) -> Result:
@@ -153,15 +244,13 @@ def _load_csv(path: Path, cls) -> Result:
     if not header or header[0] != "t":
         raise CosimError(f"'{path}' is not a result CSV: its first column must be 't'")
     text = np.array(rows, dtype=str).reshape(len(rows), len(header))
-    groups: dict[str, list[int]] = {}
-    for col, label in enumerate(header[1:], start=1):
-        groups.setdefault(_CSV_COLUMN.match(label).group("name"), []).append(col)
+    groups = {name: [col + 1 for col in cols] for name, cols in group_columns(header[1:]).items()}
     data = {}
     for name, cols in groups.items():
         cells = text[:, cols]
         integral = cells.size > 0 and all(_INTEGER.match(cell) for cell in cells.reshape(-1))
         data[name] = cells.astype(np.int64 if integral else float)
-    return cls(text[:, 0].astype(float), data)
+    return cls(text[:, 0].astype(float), data, _read_units(path, groups))
 
 
 class Recorder:

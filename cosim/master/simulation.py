@@ -76,7 +76,15 @@ class Simulation:
         self._stop_requested = False
         self._off_grid_point: tuple[int, dict] | None = None
         """(k, outputs) of the last point reached off the recording grid."""
-        self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
+        ports = self.master.ports
+        self.meta = {
+            "diagram": diagram.name,
+            "step": self.step,
+            "t0": self.t0,
+            "method": method,
+            "units": {name: ports[name].unit for name in self.recorded},
+            "descriptions": {name: ports[name].description for name in self.recorded if ports[name].description},
+        }
         try:
             self.master.initialize(self.t0)
             self._check_finite(self.t0)
