@@ -3,17 +3,25 @@
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
                       [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--checkpoint-every S]
                       [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
-    cosim run --resume DIR [--checkpoint-every S]
+                      [--format npz,csv,mat,h5] [--record PATTERN ...] [--plot SIGNAL ...]
+                      [--real-time [FACTOR]]
+    cosim run --resume DIR [--checkpoint-every S] [--real-time [FACTOR]]
     cosim sweep FILE.py [--scenarios GLOB [GLOB ...] | --scenario NAME] [--jobs N] [--set name=value ...]
                         [--grid KEY=V1,V2,... ...] [--samples N --range KEY=LOW:HIGH ... [--seed S]
                         [--method lhs|sobol] [--sensitivity METRIC]] [--executor process|dask
                         [--scheduler ADDRESS]] [--out DIR] [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
                         [--timeout S] [--resume] [--checkpoint-every S] [--loop-solver ...]
+                        [--format npz,csv,mat,h5] [--record PATTERN ...]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
     cosim check-determinism FILE.py [--scenario NAME | --scenarios GLOB ...] [--set name=value ...] [--t-end T]
                             [--libm]
+
+``--format`` chooses the result files (default npz,csv; mat: the Dymola/OpenModelica layout; h5: HDF5
+with units, needs h5py), ``--record`` the outputs recorded (names or glob patterns, for diagram and
+system files), ``--real-time [FACTOR]`` paces a run to wall-clock time (FACTOR simulated seconds per
+second, default 1; overruns in summary.json), ``--plot`` draws chosen signals into plot.png.
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
@@ -120,6 +128,28 @@ def parse_loop_solver(args: argparse.Namespace):
     return LoopSolver(**given)
 
 
+def _add_results(parser: argparse.ArgumentParser) -> None:
+    """``--format`` and ``--record``: which result files, and which signals in them."""
+    from cosim.runs.options import DEFAULT_FORMATS, FORMATS
+
+    parser.add_argument(
+        "--format",
+        dest="formats",
+        metavar="FORMATS",
+        help=f"result files to write, comma-separated of {','.join(FORMATS)} (default {','.join(DEFAULT_FORMATS)}): "
+        "mat in the Dymola/OpenModelica result layout (scipy.io.loadmat, DyMat), h5 HDF5 with units "
+        "and descriptions as attributes (needs h5py: pip install usm-cosim[hdf5]); csv's units go to "
+        "result.units.csv",
+    )
+    parser.add_argument(
+        "--record",
+        nargs="+",
+        metavar="PATTERN",
+        help="record only these outputs (block.port names or glob patterns, e.g. 'plant.*'), for a "
+        "system file as for a diagram file (default: the file's SIMULATION['record'], else every output)",
+    )
+
+
 def _add_checkpoints(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-every",
@@ -180,7 +210,7 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
     run = commands.add_parser(
         "run",
         help="simulate a diagram file and write its results",
-        description="Simulate a diagram file; write result.npz, result.csv, "
+        description="Simulate a diagram file; write result.npz, result.csv (or the --format files), "
         "summary.json and figures to --out. SIGINT/SIGTERM stop at the next "
         "step and write what was computed (exit 130/143).",
     )
@@ -202,6 +232,17 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
         "(its configuration comes from the checkpoint)",
     )
+    run.add_argument(
+        "--real-time",
+        nargs="?",
+        const=1.0,
+        type=float,
+        metavar="FACTOR",
+        help="pace the run to wall-clock time: at each communication step wait until t_sim/FACTOR of "
+        "wall time has passed (FACTOR 1 if left out; 2 runs twice as fast as real time); steps that "
+        "come late are counted in summary.json's real_time (overruns, worst lag)",
+    )
+    _add_results(run)
     _add_checkpoints(run)
     _add_loop_solver(run)
     _add_swaps(run)
@@ -281,6 +322,7 @@ def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
         help="with --executor dask: the scheduler to use (e.g. tcp://10.0.0.5:8786); default: a "
         "LocalCluster of --jobs worker processes for this sweep",
     )
+    _add_results(sweep)
     _add_checkpoints(sweep)
     _add_loop_solver(sweep)
     _add_swaps(sweep)
@@ -380,6 +422,8 @@ def _run(args: argparse.Namespace) -> int:
                 ("--loop-*", parse_loop_solver(args)),
                 ("--isolate-fmus", args.isolate_fmus),
                 ("--plot", args.plot),
+                ("--format", args.formats),
+                ("--record", args.record),
             )
             if value
         ]
@@ -398,7 +442,13 @@ def _run(args: argparse.Namespace) -> int:
     bar = None if args.no_progress else ProgressBar()
     try:
         if args.resume is not None:
-            _, summary = resume_run(out, progress=bar, checkpoint_every=args.checkpoint_every, handle_signals=True)
+            _, summary = resume_run(
+                out,
+                progress=bar,
+                checkpoint_every=args.checkpoint_every,
+                handle_signals=True,
+                real_time=args.real_time,
+            )
         else:
             _, summary = run_file(
                 args.file,
@@ -415,6 +465,8 @@ def _run(args: argparse.Namespace) -> int:
                 isolate_fmus=args.isolate_fmus,
                 plot=args.plot,
                 study=study,
+                real_time=args.real_time,
+                **result_options(args),
             )
     finally:
         if bar is not None:
@@ -470,12 +522,19 @@ def _sweep(args: argparse.Namespace) -> int:
             method=args.method,
             sensitivity=args.sensitivity,
             full_report=args.full_report,
+            **result_options(args),
         )
     finally:
         if progress is not None:
             progress.close()
     print(f"{len(summaries)} run(s) completed; metrics in {args.out}/metrics.md")
     return 0
+
+
+def result_options(args: argparse.Namespace) -> dict:
+    """The ``RunOptions`` fields ``--format`` and ``--record`` give (none when left out)."""
+    given = {"formats": args.formats, "record": args.record}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def sweep_executor(args: argparse.Namespace):

@@ -76,7 +76,14 @@ def test_a_signal_stops_a_real_run_at_the_next_step_and_writes_what_it_computed(
     assert result.t[-1] == pytest.approx(written["t_reached"])
     assert_results_equal(Result.load(out / "result.csv"), result)
     assert (out / "signals.png").stat().st_size > 1000 and (out / "checkpoint.pkl").is_file()
-    assert set(written["files"]) == {"result.npz", "result.csv", "summary.json", "checkpoint.pkl", "signals.png"}
+    assert set(written["files"]) == {
+        "result.npz",
+        "result.csv",
+        "result.units.csv",
+        "summary.json",
+        "checkpoint.pkl",
+        "signals.png",
+    }
     assert written["t_reached"] <= at_signal + 2 * step + 1e-9, (written["t_reached"], at_signal)  # the next step
     assert no_temporaries(out)
 

@@ -134,10 +134,16 @@ class Simulation:
                 time=t,
             )
 
-    def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
+    def run(
+        self,
+        t_end: float,
+        progress: Callable[[float, float], None] | None = None,
+        pace: Callable[[float], None] | None = None,
+    ) -> Result:
         """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
 
-        ``progress(t, t_end)`` is called about every 0.1 % of the run. On failure the
+        ``progress(t, t_end)`` is called about every 0.1 % of the run; ``pace(t)`` after every
+        communication step, once its outputs are recorded (real-time pacing waits in it). On failure the
         ``SimulationError`` carries the partial result in ``error.result``, up to the last
         communication point completed. After ``request_stop()`` the run returns at the next
         communication point (``self.t`` tells which).
@@ -173,6 +179,8 @@ class Simulation:
                     record(t_next, values)
                 else:  # the arrays, not copies: the master replaces them, never writes into them
                     self._off_grid_point = (k_next, values.copy())
+                if pace is not None:
+                    pace(t_next)
                 if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:

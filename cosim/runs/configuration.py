@@ -2,8 +2,9 @@
 (``cosim run --resume``, ``cosim sweep --resume``) compares it.
 
 ``config`` holds the diagram file's path and SHA-256, the scenario and its parameters with the
-overrides applied, the end time, the simulation options (the file's ``SIMULATION`` with the step),
-the loop solver's settings, the swapped FMUs with their SHA-256, FMU isolation and extra plots.
+overrides applied, the end time, the simulation options (the file's ``SIMULATION`` with the step,
+and ``record`` from ``--record`` when given), the loop solver's settings, the swapped FMUs with their
+SHA-256, FMU isolation, extra plots and the result file formats.
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ def run_config(
     simulation = study.simulation_defaults()
     t_end = _t_end(path, options, simulation.pop("t_end", None))
     simulation["step"] = _step(path, options, simulation.get("step"))
+    if options.record is not None:
+        simulation["record"] = list(options.record)
     steps = whole_steps(t_end, simulation["step"], f"t_end (--t-end {t_end:g})")
     if steps < 1:
         raise CosimError(
@@ -72,6 +75,7 @@ def run_config(
         "swaps": swaps,
         "isolate_fmus": bool(options.isolate_fmus),
         "plot": list(options.plot) if options.plot is not None else None,
+        "formats": list(options.formats),
         "swaps_sha256": {  # None for a missing FMU: the FMU layer names it
             name: file_sha256(fmu) if Path(fmu).is_file() else None for name, fmu in swaps.items()
         },

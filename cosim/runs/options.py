@@ -3,11 +3,14 @@
 Two kinds of option, one object:
 
 * **what is run** (``CONFIG_FIELDS``): the scenario, ``--set`` overrides, end time, step, swapped
-  FMUs, loop solver, FMU isolation and extra plots. They make the run's ``config``
-  (``cosim.runs.configuration``), which summary.json records and ``--resume`` compares, so a resumed
-  run takes them from its checkpoint and refuses new ones;
+  FMUs, loop solver, FMU isolation, extra plots, recorded signals and result file formats. They make
+  the run's ``config`` (``cosim.runs.configuration``), which summary.json records and ``--resume``
+  compares, so a resumed run takes them from its checkpoint and refuses new ones. The formats are
+  among them although they change no number: they change which result files a run folder holds, and
+  ``cosim sweep --resume`` must not skip a completed run whose folder lacks the file now asked for;
 * **how it is carried out**: progress callback, checkpoint period, signal handling, which figures
-  are drawn, and the parameter-study point that named the run. They change no result.
+  are drawn, real-time pacing, and the parameter-study point that named the run. They change no
+  result.
 
 ``run_file(path, options, out=..., **changes)``, ``resume_run`` and ``sweep_file`` take one, or its
 fields as keywords (``run_file(path, t_end=5.0)``), or both: the keywords replace the fields.
@@ -23,8 +26,23 @@ from typing import Any, Callable, Mapping
 
 from cosim.errors import CosimError, brief
 
-CONFIG_FIELDS = ("scenario", "overrides", "t_end", "step", "swaps", "loop_solver", "isolate_fmus", "plot")
+CONFIG_FIELDS = (
+    "scenario",
+    "overrides",
+    "t_end",
+    "step",
+    "swaps",
+    "loop_solver",
+    "isolate_fmus",
+    "plot",
+    "record",
+    "formats",
+)
 """The fields that say what is run (see the module docstring)."""
+
+FORMATS = ("npz", "csv", "mat", "h5")
+"""The result file formats (``--format``): ``result.npz``, ``result.csv``, ``result.mat``, ``result.h5``."""
+DEFAULT_FORMATS = ("npz", "csv")
 
 
 def seconds(what: str, value: Any, *, positive: bool = True) -> float:
@@ -49,7 +67,10 @@ class RunOptions:
     * ``swaps``: block name -> FMU file replacing that block (``--swap``, ``--plant``);
     * ``loop_solver``: a ``cosim.LoopSolver`` for algebraic loops (None: loops are an error);
     * ``isolate_fmus``: host each swapped-in FMU in a child process (a crash is then an error);
-    * ``plot``: signal names or glob patterns also drawn into ``plot.png``.
+    * ``plot``: signal names or glob patterns also drawn into ``plot.png``;
+    * ``record``: the outputs recorded, names or glob patterns (None: the file's
+      ``SIMULATION['record']``, else every output), for system files as for diagram files;
+    * ``formats``: the result files written, of ``FORMATS`` (``--format npz,csv,mat,h5``).
 
     How it is carried out:
 
@@ -59,6 +80,8 @@ class RunOptions:
     * ``handle_signals``: SIGINT/SIGTERM stop the run at its next step (``cosim run`` does this);
     * ``figures_when_stopped``: draw figures for an interrupted or failed run too;
     * ``sweep_report``: draw the study's ``sweep_report`` (a run of a sweep), if it has one;
+    * ``real_time``: pace the run to wall-clock time, FACTOR simulated seconds per second of wall
+      time (``--real-time [FACTOR]``, ``cosim.runs.pacing``; None: as fast as it goes);
     * ``study_parameters``: the parameter-study point that named the run, into summary.json as is.
     """
 
@@ -70,12 +93,15 @@ class RunOptions:
     loop_solver: Any = None
     isolate_fmus: bool = False
     plot: tuple[str, ...] | None = None
+    record: tuple[str, ...] | None = None
+    formats: tuple[str, ...] = DEFAULT_FORMATS
 
     progress: Callable[[float, float], None] | None = None
     checkpoint_every: float | None = None
     handle_signals: bool = False
     figures_when_stopped: bool = True
     sweep_report: bool = False
+    real_time: float | None = None
     study_parameters: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
@@ -87,7 +113,17 @@ class RunOptions:
         for name, flag in (("t_end", "--t-end"), ("step", "--step"), ("checkpoint_every", "--checkpoint-every")):
             if getattr(self, name) is not None:
                 set_(self, name, seconds(flag, getattr(self, name)))
-        set_(self, "plot", _plot_patterns(self.plot))
+        set_(self, "plot", _patterns("--plot", self.plot))
+        set_(self, "record", _patterns("--record", self.record))
+        set_(self, "formats", result_formats(self.formats))
+        if self.real_time is not None:
+            ok = isinstance(self.real_time, (int, float)) and not isinstance(self.real_time, bool)
+            if not ok or not math.isfinite(self.real_time) or self.real_time <= 0:
+                raise CosimError(
+                    f"--real-time takes a positive, finite factor (simulated s per wall-clock s), "
+                    f"got {brief(self.real_time)}"
+                )
+            set_(self, "real_time", float(self.real_time))
 
     @classmethod
     def of(cls, options: "RunOptions | None", changes: Mapping[str, Any]) -> "RunOptions":
@@ -100,11 +136,25 @@ class RunOptions:
         return [name for name in CONFIG_FIELDS if getattr(self, name) != getattr(defaults, name)]
 
 
-def _plot_patterns(plot: Any) -> tuple[str, ...] | None:
-    if plot is None:
+def _patterns(flag: str, patterns: Any) -> tuple[str, ...] | None:
+    if patterns is None:
         return None
-    if isinstance(plot, str):
-        plot = [plot]
-    if not all(isinstance(p, str) and p for p in plot):
-        raise CosimError(f"--plot takes signal names or glob patterns, got {brief(plot)}")
-    return tuple(plot)
+    if isinstance(patterns, str):
+        patterns = [patterns]
+    if not all(isinstance(p, str) and p for p in patterns):
+        raise CosimError(f"{flag} takes signal names or glob patterns, got {brief(patterns)}")
+    return tuple(patterns)
+
+
+def result_formats(formats: Any) -> tuple[str, ...]:
+    """``formats`` ("csv,mat" or a sequence of names, of ``FORMATS``) as a tuple without repeats."""
+    if isinstance(formats, str):
+        formats = formats.split(",")
+    names = [f.strip().lower() if isinstance(f, str) else f for f in (formats or ())]
+    unknown = [f for f in names if f not in FORMATS]
+    if unknown or not names:
+        raise CosimError(
+            f"--format takes a comma-separated list of {', '.join(FORMATS)}; got {brief(formats)}"
+            + (f" ({', '.join(map(brief, unknown))} unknown)" if unknown else "")
+        )
+    return tuple(dict.fromkeys(names))

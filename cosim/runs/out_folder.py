@@ -11,12 +11,31 @@ from typing import Any
 
 from cosim.errors import CosimError
 from cosim.files import remove_temporaries
+from cosim.master.result import SUFFIXES
+from cosim.runs.options import DEFAULT_FORMATS
 
 SUMMARY_FILE = "summary.json"
 CHECKPOINT_FILE = "checkpoint.pkl"
-RESULT_FILES = ("result.npz", "result.csv")
+UNITS_FILE = "result.units.csv"
+"""The units and descriptions of result.csv's columns (``cosim.master.result``)."""
+RESULT_FILES = (*(f"result{suffix}" for suffix in SUFFIXES), UNITS_FILE)
+"""Every result file a run may write, whatever its formats."""
 STANDARD_FILES = (*RESULT_FILES, SUMMARY_FILE, CHECKPOINT_FILE, "signals.png", "plot.png")
 """Files a run writes under fixed names; removed from ``out`` before a new run."""
+
+
+def result_files(formats=DEFAULT_FORMATS) -> list[str]:
+    """The result files of a run with ``formats`` (``RunOptions.formats``), in that order."""
+    return [f"result.{name}" for name in formats]
+
+
+def stored_result(folder: Path, summary: dict[str, Any]) -> Path:
+    """The result file of the run in ``folder`` to read back: result.npz when its ``summary`` lists it
+    (every type exact, quickest), else the first result file it lists."""
+    listed = [name for name in summary.get("files", []) if name in RESULT_FILES and name != UNITS_FILE]
+    if not listed:
+        raise CosimError(f"the run in '{folder}' wrote no result file (summary.json lists none)")
+    return folder / ("result.npz" if "result.npz" in listed else listed[0])
 
 
 def check_out(out: str | Path) -> Path:

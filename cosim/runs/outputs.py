@@ -19,7 +19,8 @@ from cosim.errors import CosimError, cut, signal_name
 from cosim.files import temporary_folder, write_json
 from cosim.master.result import Result
 from cosim.runs.checkpoints import Checkpoints
-from cosim.runs.out_folder import CHECKPOINT_FILE, RESULT_FILES, SUMMARY_FILE
+from cosim.runs.options import DEFAULT_FORMATS
+from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, UNITS_FILE, result_files
 from cosim.runs.scenarios import Scenario
 from cosim.runs.signals import RunSignals
 from cosim.runs.study import Study
@@ -37,19 +38,23 @@ def write_results(
     the files written. A write that fails (a full disk) is said in the summary if it still fits."""
     files = [SUMMARY_FILE]
     if result is not None:
+        names = result_files(config.get("formats", DEFAULT_FORMATS))  # a checkpoint from before --format
+        if "result.csv" in names:
+            names.insert(names.index("result.csv") + 1, UNITS_FILE)
         try:
-            for name in RESULT_FILES:
-                result.save(out / name)
+            for name in names:
+                if name != UNITS_FILE:
+                    result.save(out / name)
         except CosimError as exc:  # the failed file's temporary copy is gone
             summary.update(
                 status="failed",
                 error=cut(exc, 2000),
-                files=[n for n in (*RESULT_FILES, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE],
+                files=[n for n in (*names, SUMMARY_FILE) if (out / n).exists() or n == SUMMARY_FILE],
             )
             with contextlib.suppress(CosimError):
                 write_summary(out, summary, config)
             raise
-        files[:0] = list(RESULT_FILES)
+        files[:0] = [name for name in names if (out / name).exists()]  # no units sidecar without units
     if checkpoints.path.exists():
         if summary["status"] == "interrupted":
             files.append(CHECKPOINT_FILE)

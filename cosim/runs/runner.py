@@ -3,13 +3,16 @@
 Output folder layout (``out``):
 
 * ``result.npz``, ``result.csv`` -- every recorded signal (see ``cosim.master.result``), up to the time
-  reached; an end time off the recording grid is recorded as a last sample;
+  reached; an end time off the recording grid is recorded as a last sample. ``formats`` (``--format``)
+  chooses them among ``result.npz``, ``result.csv`` (with ``result.units.csv``, the units of its
+  columns), ``result.mat`` (Dymola/OpenModelica layout) and ``result.h5`` (HDF5);
 * ``summary.json`` -- ``status``: "running" while the run goes on (a folder left "running" belongs
   to a process that was killed), then "completed", "interrupted" (by SIGINT or SIGTERM: ``signal``)
   or "failed" (``error``); ``t_end`` asked for and ``t_reached``; ``setup_s`` [s], the wall time of
   initialising and of the first step (where compiled kernels are compiled on a fresh machine);
   ``wall_time_s`` [s], that of the rest of the run, and ``real_time_factor``, the simulated time of
-  the rest over it (null when there was no rest); the scenario and parameters; ``config``, what
+  the rest over it (null when there was no rest); ``real_time`` with ``--real-time`` (the pacing's
+  factor, overruns and worst lag, ``cosim.runs.pacing``); the scenario and parameters; ``config``, what
   the run was built from (the diagram file's path and SHA-256, scenario, parameters, end time,
   simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
   compares; ``description``, the scenario's one line when it has one; ``files``, every file the
@@ -56,6 +59,7 @@ from cosim.runs.diagram_file import load_study
 from cosim.runs.options import RunOptions
 from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary, remove_previous_outputs
 from cosim.runs.outputs import write_figures, write_results, write_summary
+from cosim.runs.pacing import Pacer
 from cosim.runs.signals import RunSignals
 from cosim.runs.study import Study
 from cosim.runs.swaps import swap_blocks
@@ -149,6 +153,7 @@ class _Run:
         self.checkpoints = Checkpoints(self.out, config, options.checkpoint_every) if self.out is not None else None
         self.start = self.warm = time.perf_counter()
         self.t_warm: float | None = None
+        self.pacer: Pacer | None = None
         self.prepared = False  # whether out has been cleared for this run: errors before that write nothing
         self.signals = RunSignals(options.handle_signals)
 
@@ -219,7 +224,8 @@ class _Run:
                 checkpoints.tick(simulation)
 
         if signals.signum is None:
-            simulation.run(self.t_end, progress=tick)
+            self.pacer = Pacer(self.options.real_time, simulation.t) if self.options.real_time else None
+            simulation.run(self.t_end, progress=tick, pace=self.pacer)
 
     def _unfinished(self, t: float | None) -> bool:
         return t is None or t < self.t_end - 0.5 * self.step
@@ -266,6 +272,8 @@ class _Run:
             wall_time_s=wall if warmed else 0.0,
             real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None,
         )
+        if self.pacer is not None:
+            summary["real_time"] = self.pacer.statistics()
 
     def _write(self) -> None:
         """The outputs; figures not after a signal came once the run had completed, nor after a second one."""

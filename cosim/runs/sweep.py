@@ -26,8 +26,9 @@ partial results, status "interrupted"), writes the metrics of what finished and 
 
 ``resume=True`` (``cosim sweep --resume``) skips every run whose folder holds a completed run of the
 same configuration (the diagram file's SHA-256, the scenario, its parameters, end time, options,
-loop solver and swapped FMUs: ``cosim.runs.configuration``) and continues interrupted or killed ones
-from their checkpoints (``checkpoint_every``); the others run again.
+recorded signals, loop solver, swapped FMUs and result formats: ``cosim.runs.configuration``) and
+continues interrupted or killed ones from their checkpoints (``checkpoint_every``); the others run
+again.
 
 ``progress(name, value, done, total)`` is called once with ``name=None`` and ``done=0`` when the
 runs start, then after each run (``value``: its summary or failure dict; ``cosim.runs.progress``).
@@ -51,7 +52,7 @@ from cosim.runs.diagram_file import load_study
 from cosim.runs.executors import ProcessExecutor
 from cosim.runs.metrics_table import collect_summaries, write_metrics
 from cosim.runs.options import CONFIG_FIELDS, RunOptions, seconds
-from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary
+from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary, stored_result
 from cosim.runs.parameter_study import Run, plan_runs, study_points
 from cosim.runs.signals import SweepInterrupted, SweepSignals
 from cosim.runs.study import Study, as_study
@@ -313,7 +314,7 @@ class _Sweep:
         write_metrics(everything, out)
         completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
         if self.study.compare is not None and completed:
-            results = {name: Result.load(out / name / "result.npz") for name in completed}
+            results = {name: Result.load(stored_result(out / name, s)) for name, s in completed.items()}
             _compare(self.study.compare, results, out, completed)
         if sensitivity is not None and self.signum is None:
             from cosim.runs.sensitivity import write_sensitivity
