@@ -55,3 +55,17 @@ def test_seconds_names_what_it_checks():
     for bad in (True, "1", math.inf, None):
         with pytest.raises(CosimError, match="^offset must be a finite number of seconds"):
             seconds("offset", bad, positive=False)
+
+
+def test_formats_are_normalised_and_checked_and_record_and_formats_say_what_is_run():
+    assert RunOptions().formats == ("npz", "csv")
+    assert RunOptions(formats="MAT, h5,mat").formats == ("mat", "h5")
+    assert RunOptions(formats=["csv"]).formats == ("csv",)
+    for bad in ("", "csv,parquet", ["npz", 5]):
+        with pytest.raises(CosimError, match="--format takes a comma-separated list of npz, csv, mat, h5"):
+            RunOptions(formats=bad)
+    assert RunOptions(record="plant.*").record == ("plant.*",)
+    with pytest.raises(CosimError, match="--record takes signal names or glob patterns"):
+        RunOptions(record=[""])
+    assert RunOptions(record=["a.*"], formats="mat", real_time=2).given_config() == ["record", "formats"]
+    assert RunOptions(real_time=2).real_time == 2.0
