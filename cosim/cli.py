@@ -482,6 +482,12 @@ def _run(args: argparse.Namespace) -> int:
         f"({summary['setup_s']:.2f} s of it setup and first step; then "
         f"{'%.1fx' % factor if factor is not None else 'no time at'} real time); results in {out}/"
     )
+    paced = summary.get("real_time")
+    if paced is not None:
+        late = f"{paced['overruns']} of {paced['steps']} steps late"
+        if paced["overruns"]:
+            late += f", the worst by {paced['worst_lag_s'] * 1e3:.1f} ms at t = {paced['worst_lag_at_s']:g} s"
+        print(f"paced at {paced['factor']:g}x real time: {late}")
     return 0
 
 

@@ -83,10 +83,12 @@ def test_an_unpaced_run_says_nothing_of_pacing_and_bad_factors_are_refused(tmp_p
     assert "--real-time takes a positive, finite factor" in capsys.readouterr().err
 
 
-def test_the_cli_flag_alone_means_factor_one(tmp_path):
+def test_the_cli_flag_alone_means_factor_one_and_says_how_many_steps_came_late(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["run", str(FIRST_ORDER), "--t-end", "0.2", "--step", "0.01", "--out", str(out), "--no-progress"]
     assert main([*args, "--real-time"]) == 0
-    assert json.loads((out / "summary.json").read_text())["real_time"]["factor"] == 1.0
+    paced = json.loads((out / "summary.json").read_text())["real_time"]
+    assert paced["factor"] == 1.0
+    assert f"paced at 1x real time: {paced['overruns']} of 19 steps late" in capsys.readouterr().out
     assert main([*args, "--real-time", "4"]) == 0
     assert json.loads((out / "summary.json").read_text())["real_time"]["factor"] == 4.0

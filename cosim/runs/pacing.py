@@ -50,7 +50,7 @@ class Pacer:
             self.slept += wait
             return
         self.overruns += 1
-        if -wait > self.worst_lag:
+        if self.worst_at is None or -wait > self.worst_lag:
             self.worst_lag, self.worst_at = -wait, t
 
     def statistics(self) -> dict[str, Any]:
