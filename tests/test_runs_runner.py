@@ -222,7 +222,7 @@ def test_unwritable_out_is_refused(small_mount, capsys):
 
 
 def test_a_full_disk_leaves_no_truncated_file_and_says_so(small_mount, capsys):
-    out = small_mount("size=48k")  # room for summary.json and result.npz, not for result.csv
+    out = small_mount("size=52k")  # room for summary.json and result.npz (41 kB), not for result.csv (76 kB)
     assert main(["run", str(SLOW_LOOP), "--t-end", "40", "--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left on device" in err and "cannot write" in err
