@@ -120,3 +120,16 @@ def test_the_flags_are_in_the_help_and_the_cli_docstring(capsys):
         text = capsys.readouterr().out
         for flag in flags:
             assert flag in text and flag in cosim.cli.__doc__, (command, flag)
+
+
+def test_fmpy_reads_our_csv_as_it_was_with_the_units_beside_it(tmp_path):
+    """The units go to a sidecar so that readers of FMI cross-check CSV files (fmpy.util.read_csv)
+    read result.csv as before: the same columns and the same bits."""
+    from fmpy.util import read_csv
+
+    res, _ = run_file(FIRST_ORDER, t_end=0.05, out=tmp_path, formats=("csv",))
+    theirs = read_csv(tmp_path / "result.csv")
+    assert list(theirs.dtype.names) == ["t", *res.signals]
+    assert same_bits(theirs["t"], res.t)
+    for name in res.signals:
+        assert same_bits(theirs[name], res[name][:, 0]), name
