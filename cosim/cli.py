@@ -223,7 +223,8 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         "--plot",
         nargs="+",
         metavar="SIGNAL",
-        help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png",
+        help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png: stacked "
+        "axes over time, grouped by unit, at most 6 curves and one legend (outside) each",
     )
     run.add_argument(
         "--resume",
