@@ -3,13 +3,15 @@
     cosim run FILE.py [--scenario NAME] [--set name=value ...] [--t-end T] [--step H] [--out DIR]
                       [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu] [--checkpoint-every S]
                       [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
-                      [--loop-method fixed-point|newton]
-    cosim run --resume DIR [--checkpoint-every S]
+                      [--loop-method fixed-point|newton] [--format npz,csv,mat,h5] [--record PATTERN ...]
+                      [--plot SIGNAL ...] [--real-time [FACTOR]] [--log-level info|warning|error]
+    cosim run --resume DIR [--checkpoint-every S] [--real-time [FACTOR]] [--log-level LEVEL]
     cosim sweep FILE.py [--scenarios GLOB [GLOB ...] | --scenario NAME] [--jobs N] [--set name=value ...]
                         [--grid KEY=V1,V2,... ...] [--samples N --range KEY=LOW:HIGH ... [--seed S]
                         [--method lhs|sobol] [--sensitivity METRIC]] [--executor process|dask
                         [--scheduler ADDRESS]] [--out DIR] [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
                         [--timeout S] [--resume] [--checkpoint-every S] [--loop-solver ...]
+                        [--format npz,csv,mat,h5] [--record PATTERN ...] [--log-level LEVEL]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
@@ -19,8 +21,13 @@
     cosim info X.fmu
     cosim validate X.fmu
 
-``--log-level info|warning|error`` (run, default warning) picks the FMU messages written to the
+``--log-level info|warning|error`` (run and sweep, default warning) picks the FMU messages written to the
 run's ``fmu.log`` and shown on stderr (``cosim.fmi.logs``).
+
+``--format`` chooses the result files (default npz,csv; mat: the Dymola/OpenModelica layout; h5: HDF5
+with units, needs h5py), ``--record`` the outputs recorded (names or glob patterns, for diagram and
+system files), ``--real-time [FACTOR]`` paces a run to wall-clock time (FACTOR simulated seconds per
+second, default 1; overruns in summary.json), ``--plot`` draws chosen signals into plot.png.
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
@@ -132,6 +139,39 @@ def parse_loop_solver(args: argparse.Namespace):
     return LoopSolver(**given)
 
 
+def _add_results(parser: argparse.ArgumentParser) -> None:
+    """``--format`` and ``--record``: which result files, and which signals in them."""
+    from cosim.runs.options import DEFAULT_FORMATS, FORMATS
+
+    parser.add_argument(
+        "--format",
+        dest="formats",
+        metavar="FORMATS",
+        help=f"result files to write, comma-separated of {','.join(FORMATS)} (default {','.join(DEFAULT_FORMATS)}): "
+        "mat in the Dymola/OpenModelica result layout (scipy.io.loadmat, DyMat), h5 HDF5 with units "
+        "and descriptions as attributes (needs h5py: pip install usm-cosim[hdf5]); csv's units go to "
+        "result.units.csv",
+    )
+    parser.add_argument(
+        "--record",
+        nargs="+",
+        metavar="PATTERN",
+        help="record only these outputs (block.port names or glob patterns, e.g. 'plant.*'), for a "
+        "system file as for a diagram file (default: the file's SIMULATION['record'], else every output)",
+    )
+
+
+def _add_log_level(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--log-level",
+        choices=("info", "warning", "error"),
+        default="warning",
+        help="FMU messages at this level and above go to fmu.log in the run's folder and to stderr (default: "
+        "warning; info shows debug messages of FMUs whose debug logging is on, e.g. --set debug_logging=True "
+        "with X.fmu)",
+    )
+
+
 def _add_checkpoints(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-every",
@@ -194,7 +234,7 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
     run = commands.add_parser(
         "run",
         help="simulate a diagram file and write its results",
-        description="Simulate a diagram file; write result.npz, result.csv, "
+        description="Simulate a diagram file; write result.npz, result.csv (or the --format files), "
         "summary.json and figures to --out. SIGINT/SIGTERM stop at the next "
         "step and write what was computed (exit 130/143).",
     )
@@ -207,7 +247,8 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         "--plot",
         nargs="+",
         metavar="SIGNAL",
-        help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png",
+        help="also draw these signals (names or glob patterns, e.g. 'plant.*') into plot.png: stacked "
+        "axes over time, grouped by unit, at most 6 curves and one legend (outside) each",
     )
     run.add_argument(
         "--resume",
@@ -222,13 +263,18 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         metavar="INPUT.csv",
         help="with X.fmu: the FMU's inputs, a CSV file of columns time and input names (as fmpy's)",
     )
+    _add_log_level(run)
     run.add_argument(
-        "--log-level",
-        choices=("info", "warning", "error"),
-        default="warning",
-        help="FMU messages at this level and above go to fmu.log in --out and to stderr (default: warning; "
-        "info shows debug messages of FMUs whose debug logging is on, e.g. --set debug_logging=True with X.fmu)",
+        "--real-time",
+        nargs="?",
+        const=1.0,
+        type=float,
+        metavar="FACTOR",
+        help="pace the run to wall-clock time: at each communication step wait until t_sim/FACTOR of "
+        "wall time has passed (FACTOR 1 if left out; 2 runs twice as fast as real time); steps that "
+        "come late are counted in summary.json's real_time (overruns, worst lag)",
     )
+    _add_results(run)
     _add_checkpoints(run)
     _add_loop_solver(run)
     _add_swaps(run)
@@ -308,7 +354,9 @@ def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
         help="with --executor dask: the scheduler to use (e.g. tcp://10.0.0.5:8786); default: a "
         "LocalCluster of --jobs worker processes for this sweep",
     )
+    _add_results(sweep)
     _add_checkpoints(sweep)
+    _add_log_level(sweep)
     _add_loop_solver(sweep)
     _add_swaps(sweep)
     sweep.set_defaults(handler=_sweep)
@@ -458,6 +506,8 @@ def _run(args: argparse.Namespace) -> int:
                 ("--isolate-fmus", args.isolate_fmus),
                 ("--plot", args.plot),
                 ("--input", args.input),
+                ("--format", args.formats),
+                ("--record", args.record),
             )
             if value
         ]
@@ -478,7 +528,14 @@ def _run(args: argparse.Namespace) -> int:
     bar = None if args.no_progress else ProgressBar()
     try:
         if args.resume is not None:
-            _, summary = resume_run(out, progress=bar, checkpoint_every=args.checkpoint_every, handle_signals=True)
+            _, summary = resume_run(
+                out,
+                progress=bar,
+                checkpoint_every=args.checkpoint_every,
+                log_level=args.log_level,
+                handle_signals=True,
+                real_time=args.real_time,
+            )
         else:
             _, summary = run_file(
                 args.file,
@@ -496,6 +553,8 @@ def _run(args: argparse.Namespace) -> int:
                 plot=args.plot,
                 study=study,
                 log_level=args.log_level,
+                real_time=args.real_time,
+                **result_options(args),
             )
     finally:
         if bar is not None:
@@ -511,6 +570,12 @@ def _run(args: argparse.Namespace) -> int:
         f"({summary['setup_s']:.2f} s of it setup and first step; then "
         f"{'%.1fx' % factor if factor is not None else 'no time at'} real time); results in {out}/"
     )
+    paced = summary.get("real_time")
+    if paced is not None:
+        late = f"{paced['overruns']} of {paced['steps']} steps late"
+        if paced["overruns"]:
+            late += f", the worst by {paced['worst_lag_s'] * 1e3:.1f} ms at t = {paced['worst_lag_at_s']:g} s"
+        print(f"paced at {paced['factor']:g}x real time: {late}")
     return 0
 
 
@@ -551,12 +616,20 @@ def _sweep(args: argparse.Namespace) -> int:
             method=args.method,
             sensitivity=args.sensitivity,
             full_report=args.full_report,
+            log_level=args.log_level,
+            **result_options(args),
         )
     finally:
         if progress is not None:
             progress.close()
     print(f"{len(summaries)} run(s) completed; metrics in {args.out}/metrics.md")
     return 0
+
+
+def result_options(args: argparse.Namespace) -> dict:
+    """The ``RunOptions`` fields ``--format`` and ``--record`` give (none when left out)."""
+    given = {"formats": args.formats, "record": args.record}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def sweep_executor(args: argparse.Namespace):

@@ -76,7 +76,14 @@ def test_a_signal_stops_a_real_run_at_the_next_step_and_writes_what_it_computed(
     assert result.t[-1] == pytest.approx(written["t_reached"])
     assert_results_equal(Result.load(out / "result.csv"), result)
     assert (out / "signals.png").stat().st_size > 1000 and (out / "checkpoint.pkl").is_file()
-    assert set(written["files"]) == {"result.npz", "result.csv", "summary.json", "checkpoint.pkl", "signals.png"}
+    assert set(written["files"]) == {
+        "result.npz",
+        "result.csv",
+        "result.units.csv",
+        "summary.json",
+        "checkpoint.pkl",
+        "signals.png",
+    }
     assert written["t_reached"] <= at_signal + 2 * step + 1e-9, (written["t_reached"], at_signal)  # the next step
     assert no_temporaries(out)
 
@@ -215,7 +222,7 @@ def test_unwritable_out_is_refused(small_mount, capsys):
 
 
 def test_a_full_disk_leaves_no_truncated_file_and_says_so(small_mount, capsys):
-    out = small_mount("size=48k")  # room for summary.json and result.npz, not for result.csv
+    out = small_mount("size=52k")  # room for summary.json and result.npz (41 kB), not for result.csv (76 kB)
     assert main(["run", str(SLOW_LOOP), "--t-end", "40", "--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left on device" in err and "cannot write" in err

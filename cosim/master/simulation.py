@@ -76,11 +76,19 @@ class Simulation:
         self._stop_requested = False
         self._off_grid_point: tuple[int, dict] | None = None
         """(k, outputs) of the last point reached off the recording grid."""
-        self.meta = {"diagram": diagram.name, "step": self.step, "t0": self.t0, "method": method}
+        ports = self.master.ports
+        self.meta = {
+            "diagram": diagram.name,
+            "step": self.step,
+            "t0": self.t0,
+            "method": method,
+            "units": {name: ports[name].unit for name in self.recorded},
+            "descriptions": {name: ports[name].description for name in self.recorded if ports[name].description},
+        }
         named = {
-            name: [f"{name.partition('.')[0]}.{label}" for label in port.element_labels()]
+            name: [f"{name.partition('.')[0]}.{label}" for label in ports[name].element_labels()]
             for name in self.recorded
-            if (port := self.master.ports[name]).element_names is not None
+            if ports[name].element_names is not None
         }
         if named:  # an FMU's variable names for the columns of its ports (cosim.master.result)
             self.meta["element_names"] = named
@@ -133,10 +141,16 @@ class Simulation:
                 time=t,
             )
 
-    def run(self, t_end: float, progress: Callable[[float, float], None] | None = None) -> Result:
+    def run(
+        self,
+        t_end: float,
+        progress: Callable[[float, float], None] | None = None,
+        pace: Callable[[float], None] | None = None,
+    ) -> Result:
         """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
 
-        ``progress(t, t_end)`` is called about every 0.1 % of the run. On failure the
+        ``progress(t, t_end)`` is called about every 0.1 % of the run; ``pace(t)`` after every
+        communication step, once its outputs are recorded (real-time pacing waits in it). On failure the
         ``SimulationError`` carries the partial result in ``error.result``, up to the last
         communication point completed. After ``request_stop()`` the run returns at the next
         communication point (``self.t`` tells which).
@@ -172,6 +186,8 @@ class Simulation:
                     record(t_next, values)
                 else:  # the arrays, not copies: the master replaces them, never writes into them
                     self._off_grid_point = (k_next, values.copy())
+                if pace is not None:
+                    pace(t_next)
                 if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                     progress(t_next, t_end)
         except SimulationError as exc:
