@@ -107,6 +107,7 @@ it the scenario's initial state.
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -125,6 +126,9 @@ from components.effort import EffortMeter
 from components.guidance import Guidance
 from components.joint_control import JointControl
 from components.path_following import Report, compare, metrics, parameter_schema
+from components.paths import make_path
+from components.reporting.animation import BODY_SIGNALS, TRAIL_SIGNAL, link_segments
+from components.reporting.path_figure import path_points
 from components.path_following.config import (
     CompensationConfig,
     DirectionConfig,
@@ -478,6 +482,28 @@ def run_robot(run: dict) -> UsmParams:
     return robot_model(run["robot"], run["variant"], run["rigid_inertia_scale"], HERE)[2]
 
 
+def scene(result, params: dict, samples: np.ndarray) -> dict:
+    """What ``cosim view`` plays in 3D (``cosim.runs.study``): every link as a segment from its frame
+    origin p_i_I to p_i_I + l_i R_I_i e1 [m] at each sample of ``samples`` (NaN where the body's signals
+    are not finite), as the animation draws it (``components.reporting.animation``), the end-effector
+    trail ``plant.p_e`` [m] and the path [m] (the x-axis over the run's x range, or the scenario's path)."""
+    full = {**{k: v.default for k, v in inspect.signature(build).parameters.items()}, **params}
+    usm = run_robot(full)
+    body = [result[name] for name in BODY_SIGNALS]
+    segments = np.full((len(samples), len(usm.link_lengths), 2, 3), np.nan)
+    for row, k in enumerate(samples):
+        if all(np.isfinite(signal[k]).all() for signal in body):
+            segments[row] = link_segments(usm, *(signal[k] for signal in body))
+    trail = result[TRAIL_SIGNAL]
+    if full.get("path") is not None:
+        path = path_points(make_path(full["path"]), trail)
+    else:
+        x = np.concatenate([segments[..., 0].reshape(-1), trail[:, 0]])
+        x = x[np.isfinite(x)]
+        path = np.array([[x.min() if x.size else 0.0, 0.0, 0.0], [x.max() if x.size else 1.0, 0.0, 0.0]])
+    return {"segments": segments, "trail": trail, "path": path}
+
+
 STUDY = Study(
     build=build,
     simulation=SIMULATION,
@@ -486,6 +512,7 @@ STUDY = Study(
     report=Report(build, model=run_robot),
     sweep_report=Report(build, model=run_robot, animation=False),  # cosim sweep --full-report: with it
     compare=compare,
+    scene=scene,
     swap_parameters={"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]},  # the scenario's initial state
     plant="plant",
     worker_preload=("components.sweep_worker",),  # a sweep's workers start with the kernels loaded

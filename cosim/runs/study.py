@@ -11,6 +11,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
         report=report,                     # report(result, out_dir, params, scenario) -> summary entries
         sweep_report=sweep_report,         # the same, for each run of a sweep (default: report)
         compare=compare,                   # compare(results, out_dir, summaries): after a sweep
+        scene=scene,                       # scene(result, params, samples) -> 3D lines: cosim view
         swap_parameters={"plant": ["p0"]}, # what a --swap copies from the native block to the FMU
         plant="plant",                     # the block --plant PATH.fmu swaps
         worker_preload=("components.sweep_worker",),  # imported once by a sweep's fork server
@@ -26,6 +27,10 @@ draws ``report``). ``worker_preload`` names modules that a sweep's fork server i
 after the diagram file's own imports, before it forks each run's worker
 (``cosim.runs.sweep.worker_modules``): a module whose import does what every run would otherwise do
 first (load its compiled kernels, lay out a first figure), so that each worker starts with it done.
+``scene(result, params, samples)`` is what ``cosim view`` plays in 3D (``cosim.runs.view_data``): a
+mapping with ``"segments"``, an array (len(samples), n, 2, 3) of the start and end [m] of n line
+segments at each sample index of ``samples`` (NaN where not drawn), and optionally ``"trail"``
+((len(result.t), 3) [m], a point drawn as the trace of its past) and ``"path"`` ((m, 3) [m], fixed).
 
 A diagram file defines ``STUDY``, or (the older contract, still read) the module attributes
 ``build``, ``SIMULATION``, ``load_scenario(name) -> dict``, ``list_scenarios()``, ``report(result,
@@ -61,6 +66,7 @@ class Study:
     report: Callable[..., Mapping[str, Any] | None] | None = None
     sweep_report: Callable[..., Mapping[str, Any] | None] | None = None
     compare: Callable[..., Any] | None = None
+    scene: Callable[..., Mapping[str, Any]] | None = None
     swap_parameters: Mapping[str, Sequence[str]] = field(default_factory=dict)
     plant: str | None = None
     worker_preload: tuple[str, ...] = ()
@@ -70,7 +76,7 @@ class Study:
         wrong = [] if callable(self.build) else ["build"]
         wrong += [
             name
-            for name in ("metrics", "report", "sweep_report", "compare")
+            for name in ("metrics", "report", "sweep_report", "compare", "scene")
             if getattr(self, name) is not None and not callable(getattr(self, name))
         ]
         if not isinstance(self.worker_preload, tuple) or not all(
