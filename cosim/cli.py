@@ -14,6 +14,7 @@
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
     cosim check-determinism FILE.py [--scenario NAME | --scenarios GLOB ...] [--set name=value ...] [--t-end T]
                             [--libm]
+    cosim view RUN_OR_SWEEP_DIR [--port PORT] [--no-browser] [--html OUT.html]
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep
@@ -172,6 +173,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_export_fmu_command(commands)
     _add_export_ssp_command(commands)
     _add_check_determinism_command(commands)
+    _add_view_command(commands)
     return parser
 
 
@@ -359,6 +361,30 @@ def _add_check_determinism_command(commands: argparse._SubParsersAction) -> None
         help="also run with the C math library's plain (non-FMA) variants, as on a CPU without FMA",
     )
     determinism.set_defaults(handler=_check_determinism)
+
+
+def _add_view_command(commands: argparse._SubParsersAction) -> None:
+    """The ``view`` command's arguments."""
+    view = commands.add_parser(
+        "view",
+        help="browse a run or a sweep in the browser: zoomable plots, metrics table, 3D motion",
+        description="Serve, on 127.0.0.1 only, a page (plotly.js, no internet needed) with zoomable plots "
+        "of every recorded signal of the run folder DIR, or of each run of the sweep folder DIR (choose, "
+        "overlay, compare runs), the sweep's metrics table (sortable, linked to its runs) and the 3D "
+        "motion of a study that defines a scene (the USM along its path), playable. Ctrl-C stops it. "
+        "See docs/view.md.",
+    )
+    view.add_argument("folder", type=Path, metavar="RUN_OR_SWEEP_DIR", help="a run's --out folder or a sweep's")
+    view.add_argument("--port", type=int, default=0, help="the port on 127.0.0.1 (default 0: a free one, printed)")
+    view.add_argument("--no-browser", action="store_true", help="only print the address; open no browser")
+    view.add_argument(
+        "--html",
+        type=Path,
+        metavar="OUT.html",
+        help="write the page with every signal and plotly.js into the one self-contained file OUT.html "
+        "instead of serving it (opens from disk, offline)",
+    )
+    view.set_defaults(handler=_view)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -607,6 +633,21 @@ def _check_determinism(args: argparse.Namespace) -> int:
         print(f"{len(differences)} difference(s): see docs/determinism.md for what moves bits and how to avoid it")
         return 1
     print("same bits under every setting")
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from cosim.runs.view import export_html, serve
+
+    if args.html is not None:
+        given = [flag for flag, value in (("--port", args.port), ("--no-browser", args.no_browser)) if value]
+        if given:
+            raise CosimError(f"--html writes a file and serves nothing; drop {', '.join(given)}")
+        print(f"wrote {export_html(args.folder, args.html)}")
+        return 0
+    if not 0 <= args.port <= 65535:
+        raise CosimError(f"--port must be in 0..65535 (0: a free port), got {args.port}")
+    serve(args.folder, port=args.port, open_browser=not args.no_browser)
     return 0
 
 

@@ -88,7 +88,7 @@ class Result:
             arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
-            header = ["t"] + [col for name, arr in self._data.items() for col in _csv_columns(name, arr.shape[1])]
+            header = ["t"] + [col for name, arr in self._data.items() for col in column_labels(name, arr.shape[1])]
             columns = [self.t.tolist()] + [
                 column.tolist()
                 for arr in self._data.values()
@@ -141,7 +141,8 @@ class Result:
         return fig
 
 
-def _csv_columns(name: str, size: int) -> list[str]:
+def column_labels(name: str, size: int) -> list[str]:
+    """The labels of a signal's columns, as CSV files name them: ``name``, or ``name[0]`` ... ``name[size-1]``."""
     return [name] if size == 1 else [f"{name}[{i}]" for i in range(size)]
 
 

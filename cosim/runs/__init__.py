@@ -18,6 +18,8 @@ What is done with one:
   samples, run names), ``executors`` (in this process, or each run in its own), ``dask_executor``
   (a Dask cluster), ``worker_preload`` (what a fork server does once), ``metrics_table``,
   ``sensitivity`` and ``progress`` (the bars);
+* ``view``           -- ``cosim view``: a run or sweep folder in the browser, served or exported as
+  one HTML file (``view_page.html``), with ``view_data`` (what it shows, read from the folder);
 * ``export``         -- a diagram file's diagram as an SSP system of FMUs (``cosim export-ssp``);
 * ``determinism``    -- ``cosim check-determinism``: the same bits under every CPU kernel choice?
   A tool users run on diagram files, hence here and not beside the master.
