@@ -145,6 +145,7 @@ def test_cli_help_lists_the_view_flags(capsys):
 needs_chromium = pytest.mark.skipif(
     CHROMIUM is None, reason="no chromium on PATH (Debian: apt-get install chromium; .ci/run installs it)"
 )
+"""The browser tests: marked slow too (a few seconds each), so that xdist hands this module out early."""
 
 
 @pytest.fixture(scope="module")
@@ -180,6 +181,7 @@ def pixel_spread(png: bytes) -> float:
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_the_page_lists_the_signals_and_draws_a_chosen_one_with_every_sample(browser, servers, folders):
     result = Result.load(folders["run"] / "result.npz")
     page, errors = open_page(browser, servers["run"].url)
@@ -198,6 +200,7 @@ def test_the_page_lists_the_signals_and_draws_a_chosen_one_with_every_sample(bro
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_the_sweep_table_sorts_and_its_runs_overlay(browser, servers):
     page, errors = open_page(browser, servers["sweep"].url)
     header = page.eval_on_selector_all("#metrics th", "cells => cells.map(c => c.dataset.column)")
@@ -224,6 +227,7 @@ def test_the_sweep_table_sorts_and_its_runs_overlay(browser, servers):
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_the_3d_motion_plays(browser, servers):
     page, errors = open_page(browser, servers["usm"].url)
     page.wait_for_selector("#motion .main-svg", timeout=30000)
@@ -240,6 +244,7 @@ def test_the_3d_motion_plays(browser, servers):
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_the_exported_file_opens_from_disk_with_no_server(browser, folders, tmp_path):
     out = export_html(folders["run"], tmp_path / "run.html")
     page, errors = open_page(browser, out.as_uri())
