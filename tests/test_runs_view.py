@@ -115,6 +115,15 @@ def test_the_usm_scene_is_the_chain_of_links_from_the_base_position(folders, ser
     assert np.array_equal(np.array(scene["trail"]), result["plant.p_e"])
 
 
+def test_the_usm_scene_draws_the_scenarios_path_when_it_has_one(folders):
+    from cosim.runs.diagram_file import load_study
+
+    helix = {"type": "helix", "radius": 20.0, "pitch": -10.0, "centre": [0.0, 30.0, -7.5], "axis": [0.0, 0.0, 1.0]}
+    result = Result.load(folders["usm"] / "result.npz")
+    path = load_study(PATH_FOLLOWING).scene(result, {"path": helix}, np.array([0, 5]))["path"]
+    assert len(path) > 2 and np.allclose(np.hypot(path[:, 0], path[:, 1] - 30.0), 20.0)
+
+
 def test_a_study_without_a_scene_says_so_instead_of_a_3d_view(servers):
     missing = get(servers["run"], "api/scene?run=.")["missing"]
     assert "first_order.py" in missing and "defines no scene" in missing
@@ -129,6 +138,55 @@ def test_html_export_is_one_file_with_plotly_and_every_signal_inlined(folders, t
     result = Result.load(folders["sweep"] / "k=2.0" / "result.npz")
     assert np.array_equal(np.array(embedded["signal|k=2.0|plant.y"]["columns"]).T, result["plant.y"])
     assert main(["view", str(folders["sweep"]), "--html", str(out), "--port", "8000"]) == 1
+
+
+def test_cosim_view_serves_on_the_free_port_it_prints_until_ctrl_c(folders):
+    import signal
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("cosim")
+    command = [str(exe), "view", str(folders["run"]), "--port", "0", "--no-browser"]
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as server:
+        try:
+            line = server.stdout.readline()
+            url = re.search(r"at (http://127\.0\.0\.1:(\d+)/) ", line)
+            assert url and int(url.group(2)) > 0, line
+            with urllib.request.urlopen(url.group(1) + "api/signals?run=.", timeout=30) as response:
+                assert [s["name"] for s in json.loads(response.read())] == Result.load(
+                    folders["run"] / "result.npz"
+                ).signals
+        finally:
+            server.send_signal(signal.SIGINT)
+        assert server.wait(timeout=30) == 0, server.stderr.read()
+
+
+def test_a_port_in_use_is_an_error_naming_it(folders):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(CosimError, match=f"cannot listen on 127.0.0.1:{port}"):
+            ViewServer(ViewData(folders["run"]), port)
+
+
+def test_a_scene_of_the_wrong_shape_is_refused_naming_the_diagram_file(tmp_path):
+    diagram = tmp_path / "bad_scene.py"
+    diagram.write_text(
+        FIRST_ORDER.read_text()
+        .replace(
+            "STUDY = Study(build=build, simulation=SIMULATION)",
+            "STUDY = Study(build=build, simulation=SIMULATION, scene=lambda r, p, s: {'segments': np.zeros((2, 3))})",
+        )
+        .replace("from cosim import Diagram", "import numpy as np\nfrom cosim import Diagram")
+    )
+    assert main(["run", str(diagram), "--t-end", "0.1", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    with pytest.raises(
+        CosimError, match=r"scene\(\) of '.*bad_scene.py' gave segments of shape \(2, 3\), not \(101, n, 2, 3\)"
+    ):
+        ViewData(tmp_path / "out").scene(".")
 
 
 def test_cli_help_lists_the_view_flags(capsys):
