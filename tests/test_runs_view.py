@@ -310,3 +310,28 @@ def test_the_exported_file_opens_from_disk_with_no_server(browser, folders, tmp_
     page.wait_for_selector('#plot[data-traces="1"]')
     assert errors == []
     page.close()
+
+
+@needs_chromium
+@pytest.mark.slow
+def test_compared_runs_list_every_signal_of_any_of_them_and_draw_it_where_recorded(browser, tmp_path):
+    t = np.linspace(0.0, 1.0, 11)
+    Result(t, {"a.y": t}).save(tmp_path / "one" / "result.npz")
+    Result(t, {"a.y": 2 * t, "b.y": np.stack([t, -t], axis=1)}).save(tmp_path / "two" / "result.csv")
+    Result(t, {"a.y": t}).save(tmp_path / ".staging" / "result.npz")  # a hidden folder is no run
+    data = ViewData(tmp_path)
+    assert (data.kind, list(data.runs)) == ("sweep", ["one", "two"])
+    server = ViewServer(data, port=0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        page, errors = open_page(browser, server.url)
+        page.check('#run-list input[data-run="two"]')
+        page.wait_for_selector('#signal-list input[data-signal="b.y"]')
+        page.check('#signal-list input[data-signal="b.y"]')
+        page.wait_for_selector('#plot[data-traces="2"]')  # b.y[0], b.y[1] of run two; run one has no b.y
+        names = page.evaluate("document.getElementById('plot').data.map(trace => trace.name)")
+        assert names == ["two: b.y[0]", "two: b.y[1]"] and errors == []
+        page.close()
+    finally:
+        server.shutdown()
+        server.server_close()

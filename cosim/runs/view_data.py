@@ -53,7 +53,11 @@ class ViewData:
         if result_file(self.folder) is not None:
             self.kind, self.runs = "run", {".": self.folder}
         else:
-            found = sorted(p for p in self.folder.iterdir() if p.is_dir() and result_file(p) is not None)
+            found = sorted(
+                p
+                for p in self.folder.iterdir()
+                if p.is_dir() and not p.name.startswith(".") and result_file(p) is not None
+            )
             self.kind, self.runs = "sweep", {p.name: p for p in found}
         if not self.runs:
             raise CosimError(
