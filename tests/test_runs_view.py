@@ -74,6 +74,15 @@ def test_a_run_folder_lists_every_recorded_signal_and_serves_its_samples_exactly
         assert np.array_equal(np.array(answer["columns"]).T, result[name])
 
 
+def test_non_finite_samples_are_nulls_the_plot_leaves_out(tmp_path):
+    t = np.arange(4.0)
+    Result(t, {"x.y": [0.0, np.nan, np.inf, 3.0], "x.n": [1, 2, 3, 4]}).save(tmp_path / "result.npz")
+    data = ViewData(tmp_path)
+    assert data.signal(".", "x.y")["columns"] == [[0.0, None, None, 3.0]]
+    assert data.signal(".", "x.n")["columns"] == [[1.0, 2.0, 3.0, 4.0]]  # integers as JSON numbers
+    json.dumps(data.signal(".", "x.y"), allow_nan=False)  # valid JSON: no NaN token
+
+
 def test_an_unknown_run_or_signal_is_a_404_naming_it_and_what_there_is(servers):
     for path, named in (("api/signal?run=.&name=plant.z", "plant.z"), ("api/signals?run=nope", "nope")):
         with pytest.raises(urllib.error.HTTPError) as caught:

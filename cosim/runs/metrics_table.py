@@ -26,6 +26,7 @@ from cosim.errors import cut
 from cosim.files import atomic_path, write_text
 from cosim.runs.out_folder import read_summary
 
+CSV = "metrics.csv"
 PARQUET = "metrics.parquet"
 
 
@@ -91,7 +92,7 @@ def write_metrics(summaries: dict[str, dict[str, Any]], out: Path) -> None:
     writer = csv.writer(buffer)
     writer.writerow(header)
     writer.writerows(table)
-    write_text(out / "metrics.csv", buffer.getvalue())
+    write_text(out / CSV, buffer.getvalue())
     error_at = len(header) - 1
     lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
     for row in table:

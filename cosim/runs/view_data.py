@@ -21,11 +21,11 @@ import numpy as np
 
 from cosim.errors import CosimError, brief, cut
 from cosim.master.result import Result, column_labels
+from cosim.runs.metrics_table import CSV as METRICS_CSV
 from cosim.runs.out_folder import RESULT_FILES, read_summary
 
 SCENE_FRAMES = 200
 """Samples of the 3D motion at most, spread evenly over the run."""
-METRICS_FILE = "metrics.csv"
 
 
 def result_file(folder: Path) -> Path | None:
@@ -90,7 +90,7 @@ class ViewData:
     def metrics(self) -> dict[str, Any] | None:
         """metrics.csv as ``{"header": [...], "rows": [[...], ...]}``: numbers where a cell reads
         as one, else its text ("" empty)."""
-        path = self.folder / METRICS_FILE
+        path = self.folder / METRICS_CSV
         if self.kind != "sweep" or not path.is_file():
             return None
         with path.open(newline="", encoding="utf-8") as f:
