@@ -196,6 +196,8 @@ def test_a_scene_of_the_wrong_shape_is_refused_naming_the_diagram_file(tmp_path)
         CosimError, match=r"scene\(\) of '.*bad_scene.py' gave segments of shape \(2, 3\), not \(101, n, 2, 3\)"
     ):
         ViewData(tmp_path / "out").scene(".")
+    page = export_html(tmp_path / "out", tmp_path / "view.html").read_text()  # the export says it on the page
+    assert "gave segments of shape (2, 3), not (101, n, 2, 3)" in page
 
 
 def test_cli_help_lists_the_view_flags(capsys):

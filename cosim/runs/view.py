@@ -73,7 +73,10 @@ def export_html(folder: str | Path, out: str | Path) -> Path:
     embedded = {answer_key("index"): data.index()}
     for run in data.runs:
         embedded[answer_key("signals", run)] = data.signals(run)
-        embedded[answer_key("scene", run)] = data.scene(run)
+        try:
+            embedded[answer_key("scene", run)] = data.scene(run)
+        except CosimError as exc:  # said on the page, as the server says it (a 404 with the message)
+            embedded[answer_key("scene", run)] = {"missing": str(exc)}
         for signal in data.result(run).signals:
             embedded[answer_key("signal", run, signal)] = data.signal(run, signal)
     write_text(Path(out), page(embedded))

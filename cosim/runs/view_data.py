@@ -127,19 +127,26 @@ class ViewData:
     def scene(self, run: str) -> dict[str, Any]:
         """The study's 3D motion of ``run`` (``Study.scene``): ``t`` [s] of each frame, ``segments``
         (frames x n x 2 x 3 [m]), ``trail`` (its points up to each frame's sample) and ``path``; or
-        ``{"missing": why}`` when the run's diagram file has no scene or cannot be loaded."""
+        ``{"missing": why}`` when the run's diagram file has no scene or cannot be loaded; a scene()
+        that fails or gives segments of another shape is a ``CosimError`` naming the diagram file."""
         scene, why = self._scene_function(run)
         if scene is None:
             return {"missing": why}
         result = self.result(run)
         samples = np.unique(np.linspace(0, len(result.t) - 1, min(SCENE_FRAMES, len(result.t))).round().astype(int))
         summary = read_summary(self.run_folder(run)) or {}
-        drawn = scene(result, dict(summary.get("params") or {}), samples)
-        segments = np.asarray(drawn["segments"], dtype=float)
+        diagram = summary["config"]["diagram"]  # _scene_function found it there
+        try:
+            drawn = scene(result, dict(summary.get("params") or {}), samples)
+            segments = np.asarray(drawn["segments"], dtype=float)
+        except Exception as exc:
+            raise CosimError(
+                f"cosim view: scene() of '{diagram}' failed on run {brief(run)}: {type(exc).__name__}: {cut(exc, 300)}"
+            ) from exc
         if segments.ndim != 4 or segments.shape[0] != len(samples) or segments.shape[2:] != (2, 3):
             raise CosimError(
-                f"cosim view: scene() of '{summary['config']['diagram']}' gave segments of shape "
-                f"{segments.shape}, not ({len(samples)}, n, 2, 3)"
+                f"cosim view: scene() of '{diagram}' gave segments of shape {segments.shape}, "
+                f"not ({len(samples)}, n, 2, 3)"
             )
         trail = drawn.get("trail")
         return {
