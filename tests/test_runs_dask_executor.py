@@ -96,11 +96,21 @@ def test_a_crashing_run_fails_alone_with_its_reason_and_the_workers_go_on(cluste
 
 
 def test_a_timeout_on_dask_stops_the_run_and_keeps_its_partial_result(cluster, tmp_path):
-    with pytest.raises(CosimError, match=r"long: timed out after 4 s; stopped at t = "):
-        sweep_file(SLOW_LOOP, ["long"], out=tmp_path, executor=dask(cluster, timeout=4.0))
-    stopped = json.loads((tmp_path / "long" / "summary.json").read_text())
+    """The timeout is set from what one ok-fast run takes on the cluster now (three times that, at
+    least 4 s): on a loaded machine a worker that is still starting when the timeout comes is killed
+    before it handles signals, and that is a different case. ``long`` sleeps 0.2 s a step in this copy
+    of the loop (100 s for its 5 s), so it surely outlasts the timeout."""
+    diagram = tmp_path / "loop.py"
+    diagram.write_text(SLOW_LOOP.read_text() + '\nSCENARIOS["long"] = {"delay": 0.2}\n')
+    started = time.monotonic()
+    sweep_file(diagram, ["ok-fast"], out=tmp_path / "warm", executor=dask(cluster))
+    timeout = max(4.0, round(3.0 * (time.monotonic() - started), 1))
+    out = tmp_path / "sweep"
+    with pytest.raises(CosimError, match=rf"long: timed out after {timeout:g} s; stopped at t = "):
+        sweep_file(diagram, ["long"], out=out, executor=dask(cluster, timeout=timeout))
+    stopped = json.loads((out / "long" / "summary.json").read_text())
     assert stopped["status"] == "failed" and 0 < stopped["t_reached"] < 5
-    assert Result.load(tmp_path / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
+    assert Result.load(out / "long" / "result.npz").t[-1] == pytest.approx(stopped["t_reached"])
 
 
 def test_a_resumed_sweep_on_dask_skips_what_completed_and_continues_from_a_checkpoint(cluster, tmp_path):
