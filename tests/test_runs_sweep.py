@@ -334,3 +334,30 @@ def test_a_worker_forked_by_the_server_runs_in_the_sweeps_current_folder_and_env
     assert len({first["pid"], *(v["pid"] for v in later.values())}) == 3  # a fresh process for each item
     with pytest.raises(CosimError, match="start_method must be one of spawn, forkserver"):
         ProcessExecutor(1, start_method="fork")
+
+
+def test_a_terminal_ctrl_c_checkpoints_the_running_runs_and_resume_continues_them(tmp_path):
+    """Ctrl-C in a terminal sends SIGINT to the whole process group: each worker must still stop once
+    (a checkpoint at its step), not count the group's signal and the sweep's stop as two."""
+    out = tmp_path / "sweep"
+    args = ["sweep", SLOW_LOOP, "--scenarios", "ok-*", "--set", "delay=0.01", "--jobs", "2", "--out", out]
+    sweep = start_cosim(*args, "--no-progress", start_new_session=True)  # its own group, as a terminal's job
+    try:
+        wait_for(
+            lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
+            what="both workers to run",
+        )
+        time.sleep(1.0)  # past their setup, into the stepping
+        os.killpg(sweep.pid, signal.SIGINT)
+        _, err = sweep.communicate(timeout=30)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 130, err
+    for name in ("ok-fast", "ok-slow"):
+        stopped = summary(out / name)
+        assert stopped["status"] == "interrupted" and "twice" not in stopped["figures_skipped"], stopped
+        assert 0 < stopped["t_reached"] < 5 and (out / name / "checkpoint.pkl").is_file()
+    assert main([str(a) for a in args] + ["--no-progress", "--resume"]) == 0
+    for name in ("ok-fast", "ok-slow"):
+        resumed = summary(out / name)
+        assert resumed["status"] == "completed" and resumed["resumed_from"] > 0

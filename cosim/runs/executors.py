@@ -16,6 +16,9 @@ runs complete; a value for a run whose worker died is a dict ``{"status": "faile
   matplotlib); each worker still starts clean (the server runs no task), in the sweep's current
   folder and environment; it watches the sweep's pid (its parent is the server, which outlives
   the sweep while it has workers).
+  A worker blocks SIGINT: a terminal's Ctrl-C, sent to the whole process group, reaches the sweep,
+  which stops each running worker with one SIGTERM (its first signal: it checkpoints and writes its
+  partial result); a second Ctrl-C kills them.
 * ``cosim.runs.dask_executor.DaskExecutor`` runs them on a Dask cluster, each in its own process there.
 
 Each run is deterministic, so the results do not depend on the executor or on the number of jobs.
@@ -222,6 +225,9 @@ def _worker_main(
     sweep while it has workers, so the worker watches the sweep's pid."""
     global IN_WORKER
     IN_WORKER = True
+    # A terminal's Ctrl-C reaches the whole process group: the sweep's too, which then stops this
+    # worker with one SIGTERM. Counted here as well, it would be a second signal (no checkpoint).
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     if where is not None:
         os.chdir(where[0])
         os.environ.clear()

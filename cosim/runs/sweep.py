@@ -284,7 +284,10 @@ class _Sweep:
             finally:
                 close = getattr(results, "close", None)
                 if close is not None:
-                    close()  # ends the executor's workers, also when the loop above was interrupted
+                    try:
+                        close()  # ends the executor's workers, also when the loop above was interrupted
+                    except SweepInterrupted:  # a further signal while they stop: they were killed
+                        pass
         self.signum = signals.signum
         for name in to_run:  # a worker killed while running leaves "running" behind
             stored = read_summary(self.out / name)
