@@ -111,17 +111,93 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
         resume_run(tmp_path / "cut")
 
 
-def test_a_signal_after_the_last_step_skips_the_figures_and_still_reports_the_signal(tmp_path):
+def test_a_signal_after_the_last_step_leaves_the_figures_pending_and_resume_only_draws_them(tmp_path):
     def at_the_end(t, t_end):
         if t >= t_end:
             os.kill(os.getpid(), signal.SIGTERM)
 
-    with pytest.raises(Interrupted, match="SIGTERM after the run completed: figures skipped") as info:
+    with pytest.raises(Interrupted, match="SIGTERM after the run's last step, before its figures") as info:
         run_file(FIRST_ORDER, t_end=0.5, out=tmp_path, progress=at_the_end, handle_signals=True)
-    assert info.value.exit_code == 143
+    assert info.value.exit_code == 143 and f"cosim run --resume {tmp_path}" in str(info.value)
     written = summary(tmp_path)
-    assert written["status"] == "completed" and written["figures_skipped"] == "SIGTERM"
+    assert written["status"] == "interrupted" and written["figures_pending"] is True and written["signal"] == "SIGTERM"
     assert len(Result.load(tmp_path / "result.npz")) == 501 and not (tmp_path / "signals.png").exists()
+    assert not (tmp_path / "checkpoint.pkl").exists()  # nothing to simulate again
+    simulated = (tmp_path / "result.npz").stat().st_mtime_ns
+    assert main(["run", "--resume", str(tmp_path), "--no-progress"]) == 0
+    drawn = summary(tmp_path)
+    assert drawn["status"] == "completed" and "figures_pending" not in drawn and "signal" not in drawn
+    assert "signals.png" in drawn["files"] and (tmp_path / "signals.png").stat().st_size > 1000
+    assert (tmp_path / "result.npz").stat().st_mtime_ns == simulated  # drawn from the result, not run again
+    with pytest.raises(CosimError, match="is completed: nothing to resume"):
+        resume_run(tmp_path)
+
+
+LOOP = """
+import os, signal, time
+from pathlib import Path
+from cosim import Diagram
+from cosim.library import Constant, Gain, Integrator, Sum
+SIMULATION = {"step": 0.01, "t_end": 0.5}
+
+def build(k=2.0, figures=("a", "b"), interrupt=""):
+    d = Diagram("loop")
+    d.add(Constant("ref", value=1.0)); d.add(Sum("err", signs="+-"))
+    d.add(Gain("k", gain=k)); d.add(Integrator("plant", x0=0.0))
+    d.connect("ref.y", "err.u1"); d.connect("plant.y", "err.u2")
+    d.connect("err.y", "k.u"); d.connect("k.y", "plant.u")
+    return d
+"""
+"""A diagram file of a small loop; each test adds its own report (``figures``, ``interrupt``: their parameters)."""
+
+INTERRUPTED_REPORT = (
+    LOOP
+    + """
+def report(result, out_dir, params, scenario):
+    if os.path.exists(params["interrupt"]):  # a Ctrl-C while drawing, once
+        os.remove(params["interrupt"])
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)
+    (Path(out_dir) / "y.png").write_bytes(b"figure of this run")
+    return {"figures": [str(Path(out_dir) / "y.png")], "metrics": {"y_end": float(result["plant.y"][-1, 0])}}
+"""
+)
+
+
+def test_a_run_interrupted_while_drawing_is_not_completed_and_resume_draws_its_figures(tmp_path):
+    diagram, out, marker = tmp_path / "drawing.py", tmp_path / "run", tmp_path / "interrupt"
+    diagram.write_text(INTERRUPTED_REPORT)
+    marker.touch()
+    with pytest.raises(Interrupted, match="SIGINT after the run's last step, before its figures"):
+        run_file(diagram, out=out, overrides={"interrupt": str(marker)}, handle_signals=True)
+    written = summary(out)
+    assert written["status"] == "interrupted" and written["figures_pending"] is True
+    assert "metrics" not in written and not (out / "y.png").exists() and no_temporaries(out)
+    result, drawn = resume_run(out, handle_signals=True)
+    assert drawn["status"] == "completed" and drawn["metrics"]["y_end"] == pytest.approx(1 - np.exp(-1.0), abs=1e-2)
+    assert "y.png" in drawn["files"] and (out / "y.png").read_bytes() == b"figure of this run"
+    assert drawn == {k: v for k, v in summary(out).items() if k != "config"}
+    assert_same_bits(result, Result.load(out / "result.npz"))
+
+
+def test_a_second_run_into_an_output_folder_in_use_is_refused_naming_the_first(tmp_path, capsys):
+    out = tmp_path / "run"
+    first = start_cosim("run", SLOW_LOOP, "--scenario", "long", "--out", out, "--no-progress")
+    try:
+        wait_for(lambda: status(out) == "running", what="the first run to start")
+        before = (out / "summary.json").read_bytes()
+        assert main(["run", str(SLOW_LOOP), "--t-end", "0.1", "--out", str(out), "--no-progress"]) == 1
+        err = capsys.readouterr().err
+        assert f"'{out}' is in use by a run (PID {first.pid}, started " in err, err
+        assert main(["sweep", str(SLOW_LOOP), "--scenarios", "ok-fast", "--out", str(out), "--no-progress"]) == 1
+        assert f"PID {first.pid}" in capsys.readouterr().err
+        assert (out / "summary.json").read_bytes() == before  # the refused ones touched nothing
+        first.kill()  # SIGKILL: the kernel drops its lock
+        first.wait(timeout=10)
+    finally:
+        first.kill()
+    assert main(["run", str(SLOW_LOOP), "--t-end", "0.1", "--out", str(out), "--no-progress"]) == 0
+    assert status(out) == "completed" and not (out / ".cosim.lock").exists()
 
 
 @pytest.mark.slow
@@ -222,7 +298,7 @@ def test_unwritable_out_is_refused(small_mount, capsys):
 
 
 def test_a_full_disk_leaves_no_truncated_file_and_says_so(small_mount, capsys):
-    out = small_mount("size=52k")  # room for summary.json and result.npz (41 kB), not for result.csv (76 kB)
+    out = small_mount("size=56k")  # room for the lock, summary.json and result.npz (41 kB), not result.csv (76 kB)
     assert main(["run", str(SLOW_LOOP), "--t-end", "40", "--out", str(out), "--no-progress"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left on device" in err and "cannot write" in err
@@ -273,25 +349,15 @@ def test_a_failing_write_keeps_the_previous_file_whole(tmp_path, monkeypatch):
     assert path.read_bytes() == before and no_temporaries(tmp_path)
 
 
-REPORTING = """
-from pathlib import Path
-from cosim import Diagram
-from cosim.library import Constant, Gain, Integrator, Sum
-SIMULATION = {"step": 0.01, "t_end": 0.5}
-
-def build(k=2.0, figures=("a", "b")):
-    d = Diagram("loop")
-    d.add(Constant("ref", value=1.0)); d.add(Sum("err", signs="+-"))
-    d.add(Gain("k", gain=k)); d.add(Integrator("plant", x0=0.0))
-    d.connect("ref.y", "err.u1"); d.connect("plant.y", "err.u2")
-    d.connect("err.y", "k.u"); d.connect("k.y", "plant.u")
-    return d
-
+REPORTING = (
+    LOOP
+    + """
 def report(result, out_dir, params, scenario):
     for name in params.get("figures", ("a", "b")):
         (Path(out_dir) / f"{name}.png").write_bytes(b"figure of this run")
     return {"figures": [str(Path(out_dir) / f"{n}.png") for n in params.get("figures", ("a", "b"))]}
 """
+)
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")

@@ -34,7 +34,8 @@ def write_summary(out: Path, summary: dict[str, Any], config: dict[str, Any]) ->
 def write_results(
     result: Result | None, summary: dict[str, Any], config: dict[str, Any], out: Path, checkpoints: Checkpoints
 ) -> list[str]:
-    """The result files and the summary (the checkpoint kept only for an interrupted run); returns
+    """The result files and the summary (the checkpoint kept only for a run interrupted before its
+    end, not for one whose figures are pending); returns
     the files written, with the FMUs' log when there is one. A write that fails (a full disk) is
     said in the summary if it still fits."""
     files = [SUMMARY_FILE]
@@ -57,7 +58,7 @@ def write_results(
             raise
         files[:0] = [name for name in names if (out / name).exists()]  # no units sidecar without units
     if checkpoints.path.exists():
-        if summary["status"] == "interrupted":
+        if summary["status"] == "interrupted" and not summary.get("figures_pending"):
             files.append(CHECKPOINT_FILE)
             summary["checkpoint"] = CHECKPOINT_FILE
         else:
@@ -82,7 +83,8 @@ def write_figures(
     in_sweep: bool = False,
 ) -> None:
     """Draw the figures of a run whose results are written, and list them in the summary. A signal
-    while drawing skips them; a report that fails fails a completed run (its results stay)."""
+    while drawing skips them: a completed run is then "interrupted" with its ``figures_pending``
+    (resuming it draws them); a report that fails fails a completed run (its results stay)."""
     if signals.enabled and summary["status"] != "completed":
         print(
             f"cosim: results written to {out}/; drawing the figures (a second Ctrl-C skips them)",
@@ -99,7 +101,11 @@ def write_figures(
         figures, entries = draw(study, result, out, summary["params"], scenario, config.get("plot"), in_sweep)
     except KeyboardInterrupt:
         signals.phase = "writing"
-        summary["figures_skipped"] = signal_name(signals.signum or signal.SIGINT)
+        signals.signum = signals.signum or signal.SIGINT
+        if summary["status"] == "completed":
+            summary.update(status="interrupted", signal=signal_name(signals.signum), figures_pending=True)
+        else:
+            summary["figures_skipped"] = signal_name(signals.signum)
     except Exception as exc:
         signals.phase = "writing"
         if summary["status"] != "completed":  # the run's own failure or interruption stays the news

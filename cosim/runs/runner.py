@@ -7,9 +7,11 @@ Output folder layout (``out``):
   chooses them among ``result.npz``, ``result.csv`` (with ``result.units.csv``, the units of its
   columns), ``result.mat`` (Dymola/OpenModelica layout) and ``result.h5`` (HDF5);
 * ``summary.json`` -- ``status``: "running" while the run goes on (a folder left "running" belongs
-  to a process that was killed), then "completed", "interrupted" (by SIGINT or SIGTERM: ``signal``)
-  or "failed" (``error``); ``t_end`` asked for and ``t_reached``; ``setup_s`` [s], the wall time of
-  initialising and of the first step (where compiled kernels are compiled on a fresh machine);
+  to a process that was killed), then "completed" (result, metrics and figures written),
+  "interrupted" (by SIGINT or SIGTERM: ``signal``; ``figures_pending`` when the signal came after the
+  last step, before the figures were drawn) or "failed" (``error``); ``t_end`` asked for and
+  ``t_reached``; ``setup_s`` [s], the wall time of initialising and of the first step (where
+  compiled kernels are compiled on a fresh machine);
   ``wall_time_s`` [s], that of the rest of the run, and ``real_time_factor``, the simulated time of
   the rest over it (null when there was no rest); ``real_time`` with ``--real-time`` (the pacing's
   factor, overruns and worst lag, ``cosim.runs.pacing``); the scenario and parameters; ``config``, what
@@ -25,7 +27,10 @@ Output folder layout (``out``):
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
   and after it is interrupted: the whole simulation state and the run's ``config``, from which
   ``resume_run`` (``cosim run --resume DIR``) continues bit for bit, also after a SIGKILL. It is
-  removed when the run completes or fails. It is a pickle: resume only folders you wrote.
+  removed when the run reaches its end or fails (a run whose figures are pending resumes by drawing
+  them from its result files). It is a pickle: resume only folders you wrote;
+* ``.cosim.lock`` -- while the run goes on (``cosim.runs.folder_lock``): a second run into ``out``
+  is refused, naming this one.
 
 Every file is written atomically (``cosim.files``): a temporary name in the folder, then a rename,
 so a kill or a full disk never leaves a truncated file under a final name; figures are drawn into a
@@ -37,11 +42,11 @@ stale figure stands beside a new partial result.
 Signals (``handle_signals=True``, as ``cosim run`` does): the first SIGINT or SIGTERM makes the run
 stop at its next communication step and write everything above, then ``cosim.errors.Interrupted``
 is raised (the CLI exits with 130 / 143); a second one skips the figures; one during setup ends
-it at once.
+it at once; one after the last step (or while the figures are drawn) leaves them pending.
 
 What a run takes besides the file and ``out`` is one ``RunOptions`` (``cosim.runs.options``). The
 jobs of a run are modules of their own: ``configuration`` (what the run is, checked), ``out_folder``
-(the folder and its standard names), ``swaps`` (blocks replaced by FMUs), ``signals``,
+(the folder and its standard names), ``folder_lock``, ``swaps`` (blocks replaced by FMUs), ``signals``,
 ``checkpoints``, ``outputs`` (results, summary, figures); this module runs one and reports its
 status and timings.
 """
@@ -50,6 +55,7 @@ from __future__ import annotations
 
 import signal
 import time
+import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +64,7 @@ from cosim.master.result import Result
 from cosim.runs.checkpoints import Checkpoints, read_checkpoint
 from cosim.runs.configuration import file_sha256, run_config
 from cosim.runs.diagram_file import load_study
+from cosim.runs.folder_lock import FolderLock
 from cosim.runs.options import RunOptions
 from cosim.runs.out_folder import (
     CHECKPOINT_FILE,
@@ -66,6 +73,7 @@ from cosim.runs.out_folder import (
     check_out,
     read_summary,
     remove_previous_outputs,
+    stored_result,
 )
 from cosim.runs.outputs import write_figures, write_results, write_summary
 from cosim.runs.pacing import Pacer
@@ -105,7 +113,9 @@ def resume_run(out: str | Path, options: RunOptions | None = None, **changes: An
     if given:
         raise CosimError(f"resume_run takes the run's configuration from its checkpoint; drop {', '.join(given)}")
     out = Path(out)
-    saved = read_checkpoint(out)
+    stored = read_summary(out) or {}
+    pending = stored.get("figures_pending") is True and isinstance(stored.get("config"), dict)
+    saved = {"config": stored["config"]} if pending else read_checkpoint(out)
     config = saved["config"]
     changed = [
         file
@@ -118,14 +128,15 @@ def resume_run(out: str | Path, options: RunOptions | None = None, **changes: An
     if changed:
         raise CosimError(
             f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
-            "disappeared since the checkpoint"
+            f"disappeared since {'the run' if pending else 'the checkpoint'}"
         )
-    stored = read_summary(out) or {}
     description = stored.get("description")  # as the run read it from its scenario
     point = stored.get("study_parameters")
     options = RunOptions.of(options, {"study_parameters": point if isinstance(point, dict) else None})
-    run = _Run(load_study(config["diagram"]), config, out, options, description=description, resume=saved)
-    return run.execute()
+    study = load_study(config["diagram"])
+    if pending:  # stopped after its last step, before its figures: only they are left to draw
+        return _Run(study, config, out, options, description=description, drawing=stored).execute()
+    return _Run(study, config, out, options, description=description, resume=saved).execute()
 
 
 class _Run:
@@ -141,8 +152,9 @@ class _Run:
         *,
         description: Any = None,
         resume: dict[str, Any] | None = None,
+        drawing: dict[str, Any] | None = None,
     ):
-        self.study, self.config, self.options, self.resume = study, config, options, resume
+        self.study, self.config, self.options, self.resume, self.drawing = study, config, options, resume, drawing
         self.out = check_out(out) if out is not None else None
         self.t_end, self.step = config["t_end"], config["options"]["step"]
         self.summary: dict[str, Any] = {
@@ -170,12 +182,25 @@ class _Run:
         from cosim.fmi.logs import capture
 
         log = self.out / FMU_LOG if self.out is not None else None
-        with self.signals, capture(log, self.options.log_level):
-            self._simulate()
-            self._report()
-            if self.prepared:
-                self._write()
+        lock = FolderLock(self.out, "a run") if self.out is not None else contextlib.nullcontext()
+        with lock, self.signals, capture(log, self.options.log_level):
+            if self.drawing is not None:
+                self._draw_pending()
+            else:
+                self._simulate()
+                self._report()
+                if self.prepared:
+                    self._write()
         return self._outcome()
+
+    def _draw_pending(self) -> None:
+        """Draw the figures of a run that stopped after its last step, before them (``drawing``: its
+        summary), from its result files; then it is completed."""
+        stored = self.drawing
+        self.summary = {k: v for k, v in stored.items() if k not in ("config", "signal", "figures_pending")}
+        self.summary["status"] = "completed"
+        self.result, self.prepared = Result.load(stored_result(self.out, stored)), True
+        self._draw(list(stored["files"]))
 
     # ----- simulating --------------------------------------------------------------------------
     def _simulate(self) -> None:
@@ -288,28 +313,35 @@ class _Run:
             summary["real_time"] = self.pacer.statistics()
 
     def _write(self) -> None:
-        """The outputs; figures not after a signal came once the run had completed, nor after a second one."""
+        """The outputs. A signal that came once the run had reached its end leaves its figures
+        pending (``figures_pending``: the run is "interrupted", and resuming it only draws them); an
+        interrupted run draws them with ``figures_when_stopped``, not after a second signal."""
         signals, summary = self.signals, self.summary
         if summary["status"] == "completed":
             draw = signals.signum is None
+            if not draw:
+                summary.update(status="interrupted", signal=signal_name(signals.signum), figures_pending=True)
         else:
             draw = self.options.figures_when_stopped and not signals.repeated
-        if not draw and signals.signum is not None:
-            summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
+            if not draw and signals.signum is not None:
+                summary["figures_skipped"] = f"{signal_name(signals.signum)}{' (twice)' if signals.repeated else ''}"
         files = write_results(self.result, summary, self.config, self.out, self.checkpoints)
         if draw and self.result is not None and len(self.result):
-            in_sweep = self.options.sweep_report
-            write_figures(self.study, self.result, summary, self.config, self.out, signals, files, in_sweep)
+            self._draw(files)
+
+    def _draw(self, files: list[str]) -> None:
+        out, summary, signals = self.out, self.summary, self.signals
+        write_figures(self.study, self.result, summary, self.config, out, signals, files, self.options.sweep_report)
 
     def _outcome(self) -> tuple[Result, dict[str, Any]]:
         """The result and summary of a completed run; else the run's error, or ``Interrupted``."""
         signals, summary, out = self.signals, self.summary, self.out
         if self.failure is not None:
             raise self.failure
-        if summary["status"] == "completed" and signals.signum is not None:  # the signal came after the last step
+        if summary.get("figures_pending"):  # the signal came after the last step
             raise Interrupted(
-                f"{signal_name(signals.signum)} after the run completed: "
-                f"{'figures skipped; ' if 'figures_skipped' in summary else ''}results in {out}/",
+                f"{summary['signal']} after the run's last step, before its figures: results in {out}/ "
+                f"(draw the figures with: cosim run --resume {out})",
                 signal=signals.signum,
                 result=self.result,
                 summary=summary,

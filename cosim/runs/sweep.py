@@ -26,9 +26,12 @@ partial results, status "interrupted"), writes the metrics of what finished and 
 
 ``resume=True`` (``cosim sweep --resume``) skips every run whose folder holds a completed run of the
 same configuration (the diagram file's SHA-256, the scenario, its parameters, end time, options,
-recorded signals, loop solver, swapped FMUs and result formats: ``cosim.runs.configuration``) and
-continues interrupted or killed ones from their checkpoints (``checkpoint_every``); the others run
-again.
+recorded signals, loop solver, swapped FMUs and result formats: ``cosim.runs.configuration``),
+continues interrupted or killed ones from their checkpoints (``checkpoint_every``) and draws the
+figures of those stopped after their last step (``figures_pending``); the others run again.
+
+``out`` is locked while the sweep runs (``cosim.runs.folder_lock``), as each run locks its folder:
+a second sweep or run into it is refused.
 
 ``progress(name, value, done, total)`` is called once with ``name=None`` and ``done=0`` when the
 runs start, then after each run (``value``: its summary or failure dict; ``cosim.runs.progress``).
@@ -50,6 +53,7 @@ from cosim.master.result import Result
 from cosim.runs import executors
 from cosim.runs.diagram_file import load_study
 from cosim.runs.executors import ProcessExecutor
+from cosim.runs.folder_lock import FolderLock
 from cosim.runs.metrics_table import collect_summaries, write_metrics
 from cosim.runs.options import CONFIG_FIELDS, RunOptions, seconds
 from cosim.runs.out_folder import CHECKPOINT_FILE, SUMMARY_FILE, check_out, read_summary, stored_result
@@ -99,7 +103,13 @@ class _RunScenario:
     def inputs(self, name: str) -> dict[str, bytes]:
         if name not in self.resuming:
             return {}
-        return {file: (self.out / name / file).read_bytes() for file in (CHECKPOINT_FILE, SUMMARY_FILE)}
+        folder = self.out / name
+        summary = read_summary(folder) or {}
+        if summary.get("figures_pending") is True:  # drawn from its result files
+            files = [f for f in summary.get("files", []) if isinstance(f, str) and (folder / f).is_file()]
+        else:
+            files = [CHECKPOINT_FILE, SUMMARY_FILE]
+        return {file: (folder / file).read_bytes() for file in files}
 
     def __call__(self, name: str) -> dict[str, Any]:
         from cosim.runs.runner import resume_run, run_file
@@ -217,10 +227,11 @@ def sweep_file(
         executor = ProcessExecutor(jobs, timeout=timeout, start_method="forkserver", preload=worker_modules(study))
     elif timeout is not None:
         raise CosimError("timeout is enforced by the executor; give it to the executor (or use the default one)")
-    sweep = _Sweep(path, study, runs, options, out)
-    sweep.sort(resume)
-    sweep.execute(executor, progress, handle_signals, full_report)
-    return sweep.finish(sensitivity)
+    with FolderLock(out, "a sweep"):
+        sweep = _Sweep(path, study, runs, options, out)
+        sweep.sort(resume)
+        sweep.execute(executor, progress, handle_signals, full_report)
+        return sweep.finish(sensitivity)
 
 
 class _Sweep:
@@ -258,7 +269,7 @@ class _Sweep:
             if stored.get("status") == "completed":
                 self.skipped.append(run.name)
             elif stored.get("status") in ("interrupted", "running"):
-                if (self.out / run.name / CHECKPOINT_FILE).is_file():
+                if stored.get("figures_pending") is True or (self.out / run.name / CHECKPOINT_FILE).is_file():
                     self.resuming.append(run.name)
 
     @property
