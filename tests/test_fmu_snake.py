@@ -28,7 +28,7 @@ def snake_fmus(tmp_path_factory) -> dict[str, Path]:
     return {
         "standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu", START),
         "heavy": export_fmu(
-            "components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", HEAVY, model_name="SnakeHeavy"
+            "components.snake_model:SnakeModel", out / "SnakeModelHeavy.fmu", HEAVY, model_name="SnakeModelHeavy"
         ),
     }
 

@@ -1,9 +1,13 @@
-"""The README's Python examples run as written and do what the README says."""
+"""The README's Python examples and shell commands run as written and do what the README says."""
 
 import re
+import shlex
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+from cosim.cli import main
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -57,3 +61,71 @@ def test_run_file_example_runs_the_file_with_its_options(tmp_path, monkeypatch):
     result, summary = scope["result"], scope["summary"]
     assert summary["status"] == "completed" and summary["t_end"] == 2.0 and summary["params"]["k"] == 5
     assert result.t[-1] == 2.0 and (tmp_path / "fast" / "result.npz").is_file()
+
+
+# ----- the shell commands ------------------------------------------------------------------------
+LONG = ("diagrams/path_following.py", "components.snake_model")
+"""What makes a command long: the path-following diagram (200 s of a 1 kHz plant by default; its runs
+get ``--t-end 1``) and exporting the snake model (about 10 s each)."""
+
+
+def sh_blocks() -> list[list[str]]:
+    """The ``cosim`` lines of each ```sh block, in the README's order (a block's lines may use
+    what the lines before them wrote)."""
+    blocks = re.findall(r"```sh\n(.*?)```", README.read_text(), flags=re.S)
+    found = [[line for line in block.splitlines() if line.startswith("cosim ")] for block in blocks]
+    return [lines for lines in found if lines]
+
+
+def relocated(line: str, tmp: Path, written: list[str]) -> list[str]:
+    """The arguments of ``line`` with every ``--out`` (and every path under what an earlier line wrote,
+    ``written``: updated) in ``tmp``; a run or sweep without ``--out`` gets one there; a run of
+    the path-following diagram gets ``--t-end 1``."""
+    words = shlex.split(line, comments=True)[1:]
+    args: list[str] = []
+    for i, word in enumerate(words):
+        if i and words[i - 1] == "--out":
+            parent = str(Path(word).parent)
+            written.append(word if parent == "." else parent)
+            word = str(tmp / word)
+        elif any(word == w or word.startswith(w + "/") for w in written):
+            word = str(tmp / word)
+        args.append(word)
+    if args[0] in ("run", "sweep") and "--out" not in args:
+        args += ["--out", str(tmp / f"out-{len(written)}")]
+        written.append(f"out-{len(written)}")
+    if args[0] in ("run", "sweep") and LONG[0] in args:
+        if "--t-end" in args:
+            del args[args.index("--t-end") : args.index("--t-end") + 2]
+        args += ["--t-end", "1"]
+    return args
+
+
+@pytest.mark.parametrize(
+    "lines",
+    [
+        pytest.param(
+            lines, id=lines[0][:60], marks=[pytest.mark.slow] if any(k in " ".join(lines) for k in LONG) else []
+        )
+        for lines in sh_blocks()
+    ],
+)
+def test_the_shell_commands_run_as_written(lines, tmp_path, monkeypatch):
+    monkeypatch.chdir(README.parent)  # they name the project's files from its root
+    written: list[str] = []
+    for line in lines:
+        args = relocated(line, tmp_path, written)
+        assert main(args) == 0, line
+
+
+def test_the_commands_write_where_the_test_says(tmp_path):
+    """The relocation itself: outputs and what later lines read of them go to ``tmp``; sources stay."""
+    written: list[str] = []
+    export = relocated("cosim export-ssp diagrams/first_order.py --out build/f.ssp --osp", tmp_path, written)
+    assert export == ["export-ssp", "diagrams/first_order.py", "--out", str(tmp_path / "build/f.ssp"), "--osp"]
+    run = relocated("cosim run build/f/OspSystemStructure.xml --t-end 60  # a comment", tmp_path, written)
+    assert run[:4] == ["run", str(tmp_path / "build/f/OspSystemStructure.xml"), "--t-end", "60"]
+    assert run[4] == "--out" and Path(run[5]).parent == tmp_path
+    long = relocated("cosim run diagrams/path_following.py --t-end 400", tmp_path, written)
+    assert long[:2] == ["run", "diagrams/path_following.py"] and long[-2:] == ["--t-end", "1"]
+    assert long.count("--t-end") == 1

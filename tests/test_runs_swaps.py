@@ -51,7 +51,7 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("swap_fmus")
     return {
         "standard": export_fmu("components.snake_model:SnakeModel", out / "SnakeModel.fmu"),
-        "heavy": export_fmu("components.snake_model:SnakeModel", out / "SnakeHeavy.fmu", {"variant": "heavy"}),
+        "heavy": export_fmu("components.snake_model:SnakeModel", out / "SnakeModelHeavy.fmu", {"variant": "heavy"}),
         "integrator": export_fmu("cosim.library:Integrator", out / "Integrator.fmu"),
         "effort3": export_fmu("components.effort:EffortMeter", out / "Effort3.fmu", {"n_thrusters": 3}),
     }

@@ -16,6 +16,7 @@ from cosim.errors import CosimError
 from cosim.master.result import Result
 from cosim.runs.executors import GRACE, ProcessExecutor, SerialExecutor
 from cosim.runs.configuration import file_sha256
+from cosim.runs.runner import run_file
 from cosim.runs.sweep import sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
@@ -361,3 +362,21 @@ def test_a_terminal_ctrl_c_checkpoints_the_running_runs_and_resume_continues_the
     for name in ("ok-fast", "ok-slow"):
         resumed = summary(out / name)
         assert resumed["status"] == "completed" and resumed["resumed_from"] > 0
+
+
+def test_resume_draws_the_figures_of_a_run_stopped_after_its_last_step_without_running_it_again(tmp_path):
+    out = tmp_path / "sweep"
+
+    def at_the_end(t, t_end):
+        if t >= t_end:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(CosimError, match="before its figures"):  # as the sweep's worker would have run it
+        run_file(SLOW_LOOP, scenario="ok-fast", out=out / "ok-fast", progress=at_the_end, handle_signals=True)
+    assert summary(out / "ok-fast")["figures_pending"] is True
+    simulated = (out / "ok-fast" / "result.npz").stat().st_mtime_ns
+    sweep_file(SLOW_LOOP, ["ok-fast"], out=out, resume=True)
+    drawn = summary(out / "ok-fast")
+    assert drawn["status"] == "completed" and "signals.png" in drawn["files"] and "figures_pending" not in drawn
+    assert (out / "ok-fast" / "result.npz").stat().st_mtime_ns == simulated  # not simulated again
+    assert metrics_rows(out)["ok-fast"]["status"] == "completed"
