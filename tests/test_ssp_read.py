@@ -14,7 +14,9 @@ from cosim import Diagram, Simulation
 from cosim.cli import main
 from cosim.fmi import FmuBlock
 from cosim.fmi.export import export_fmu
+from cosim.errors import CosimError
 from cosim.master.result import Result
+from cosim.runs.runner import run_file
 from cosim.ssp import SystemFileError, read_system
 from cosim.testing import assert_results_equal
 
@@ -320,6 +322,9 @@ def test_an_osp_system_structure(tmp_path, resources):
     assert sorted(system.diagram.connections) == [("a.y2", "b.u"), ("b.y2", "a.u")]
     res = run(system.diagram)
     assert res["a.y"][-1, 0] > 0.3
+    with pytest.raises(CosimError, match=r"no run length: pass --t-end \('.*OspSystemStructure.xml' is an OSP system"):
+        run_file(tmp_path / "OspSystemStructure.xml")  # it holds no end time
+    assert run_file(tmp_path / "OspSystemStructure.xml", t_end=0.5)[1]["t_reached"] == 0.5
 
 
 def test_cosim_run_and_graph_take_system_files(tmp_path, resources):

@@ -520,6 +520,7 @@ def test_export_then_import_gives_the_same_diagram_and_the_same_bits(exported, n
         system = read_system(path)
         imported = system.diagram
         assert system.simulation["step"] == defaults["step"]
+        assert system.simulation["t_end"] == defaults["t_end"]  # the OSP file's EndTime too: runs as exported
         assert list(imported.blocks) == list(diagram.blocks)
         assert {n: b.period for n, b in imported.blocks.items()} == {n: b.period for n, b in diagram.blocks.items()}
         wired = {(split_element(s)[0], split_element(d)[0]) for s, d in imported.connections}

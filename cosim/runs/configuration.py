@@ -92,7 +92,11 @@ def _t_end(path, options: RunOptions, default: Any) -> float:
     if options.t_end is not None:
         return options.t_end
     if default is None:
-        raise CosimError(f"no run length: pass --t-end or set SIMULATION['t_end'] in '{path}'")
+        suffix = Path(path).suffix.lower()
+        if suffix == ".xml":  # an OspSystemStructure: libcosim too takes the end time from its caller
+            raise CosimError(f"no run length: pass --t-end ('{path}' is an OSP system structure, which holds none)")
+        where = "the stopTime of its DefaultExperiment" if suffix in (".ssp", ".ssd") else "SIMULATION['t_end']"
+        raise CosimError(f"no run length: pass --t-end or set {where} in '{path}'")
     return seconds(f"t_end in SIMULATION of '{path}'", default)
 
 

@@ -26,7 +26,8 @@ parameters                      one inline ``ParameterBinding`` per component wi
 ``SIMULATION["step"]``          ``DefaultExperiment`` annotation ``com.opensimulationplatform``:
                                 ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize`` (libcosim)
 ``block.period``                component annotation ``osp:StepSizeHint value`` (libcosim)
-``t0``, ``t_end``               ``DefaultExperiment startTime``, ``stopTime``
+``t0``, ``t_end``               ``DefaultExperiment startTime``, ``stopTime``; OSP: ``StartTime``,
+                                ``EndTime``
 ==============================  ==================================================================
 
 SSP 1.0 has no element for the master step or a component's rate (``SimulationInformation`` is not
@@ -153,7 +154,7 @@ def write_system(
             folder.mkdir(parents=True, exist_ok=True)
             for component in components.values():
                 shutil.copyfile(resources / f"{component.name}.fmu", folder / f"{component.name}.fmu")
-            (folder / OSP_FILE).write_bytes(_osp_structure(components, connections, float(step), t0))
+            (folder / OSP_FILE).write_bytes(_osp_structure(components, connections, float(step), t0, t_end))
     return out
 
 
@@ -706,7 +707,11 @@ def _system_description(
 
 
 def _osp_structure(
-    components: Mapping[str, _Component], connections: list[tuple[str, str, str, str]], step: float, t0: float
+    components: Mapping[str, _Component],
+    connections: list[tuple[str, str, str, str]],
+    step: float,
+    t0: float,
+    t_end: float | None,
 ) -> bytes:
     Sub = ElementTree.SubElement
 
@@ -715,6 +720,8 @@ def _osp_structure(
 
     root = ElementTree.Element(q("OspSystemStructure"), {"xmlns": OSP_NS, "version": "0.1"})
     Sub(root, q("StartTime")).text = repr(float(t0))
+    if t_end is not None:  # optional in the OSP schema, which libcosim validates against
+        Sub(root, q("EndTime")).text = repr(float(t_end))
     Sub(root, q("BaseStepSize")).text = seconds_for_libcosim(step)
     Sub(root, q("Algorithm")).text = "fixedStep"  # libcosim 0.11 needs it (its schema default is not applied)
     simulators = Sub(root, q("Simulators"))
