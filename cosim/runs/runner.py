@@ -53,9 +53,9 @@ status and timings.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
-import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -105,7 +105,8 @@ def run_file(
 
 def resume_run(out: str | Path, options: RunOptions | None = None, **changes: Any) -> tuple[Result, dict[str, Any]]:
     """Continue the run whose checkpoint is in ``out`` (interrupted or killed) to its end time, bit
-    for bit as if it had not stopped; refused when the diagram file or a swapped FMU changed.
+    for bit as if it had not stopped, or draw the figures of one stopped after its last step
+    (``figures_pending``: no step again); refused when the diagram file or a swapped FMU changed.
     ``options`` say how the run goes on (progress, checkpoints, signals, figures); what is run comes
     from the checkpoint, and options that would change it are refused."""
     options = RunOptions.of(options, changes)
