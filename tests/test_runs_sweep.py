@@ -16,6 +16,7 @@ from cosim.errors import CosimError
 from cosim.master.result import Result
 from cosim.runs.executors import GRACE, ProcessExecutor, SerialExecutor
 from cosim.runs.configuration import file_sha256
+from cosim.runs.runner import run_file
 from cosim.runs.sweep import sweep_file
 from processes import SLOW_LOOP, children, gone, start_cosim, status, summary, wait_for, where_am_i
 
@@ -334,3 +335,48 @@ def test_a_worker_forked_by_the_server_runs_in_the_sweeps_current_folder_and_env
     assert len({first["pid"], *(v["pid"] for v in later.values())}) == 3  # a fresh process for each item
     with pytest.raises(CosimError, match="start_method must be one of spawn, forkserver"):
         ProcessExecutor(1, start_method="fork")
+
+
+def test_a_terminal_ctrl_c_checkpoints_the_running_runs_and_resume_continues_them(tmp_path):
+    """Ctrl-C in a terminal sends SIGINT to the whole process group: each worker must still stop once
+    (a checkpoint at its step), not count the group's signal and the sweep's stop as two."""
+    out = tmp_path / "sweep"
+    args = ["sweep", SLOW_LOOP, "--scenarios", "ok-*", "--set", "delay=0.01", "--jobs", "2", "--out", out]
+    sweep = start_cosim(*args, "--no-progress", start_new_session=True)  # its own group, as a terminal's job
+    try:
+        wait_for(
+            lambda: status(out / "ok-fast") == "running" and status(out / "ok-slow") == "running",
+            what="both workers to run",
+        )
+        time.sleep(1.0)  # past their setup, into the stepping
+        os.killpg(sweep.pid, signal.SIGINT)
+        _, err = sweep.communicate(timeout=30)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 130, err
+    for name in ("ok-fast", "ok-slow"):
+        stopped = summary(out / name)
+        assert stopped["status"] == "interrupted" and "twice" not in stopped["figures_skipped"], stopped
+        assert 0 < stopped["t_reached"] < 5 and (out / name / "checkpoint.pkl").is_file()
+    assert main([str(a) for a in args] + ["--no-progress", "--resume"]) == 0
+    for name in ("ok-fast", "ok-slow"):
+        resumed = summary(out / name)
+        assert resumed["status"] == "completed" and resumed["resumed_from"] > 0
+
+
+def test_resume_draws_the_figures_of_a_run_stopped_after_its_last_step_without_running_it_again(tmp_path):
+    out = tmp_path / "sweep"
+
+    def at_the_end(t, t_end):
+        if t >= t_end:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(CosimError, match="before its figures"):  # as the sweep's worker would have run it
+        run_file(SLOW_LOOP, scenario="ok-fast", out=out / "ok-fast", progress=at_the_end, handle_signals=True)
+    assert summary(out / "ok-fast")["figures_pending"] is True
+    simulated = (out / "ok-fast" / "result.npz").stat().st_mtime_ns
+    sweep_file(SLOW_LOOP, ["ok-fast"], out=out, resume=True)
+    drawn = summary(out / "ok-fast")
+    assert drawn["status"] == "completed" and "signals.png" in drawn["files"] and "figures_pending" not in drawn
+    assert (out / "ok-fast" / "result.npz").stat().st_mtime_ns == simulated  # not simulated again
+    assert metrics_rows(out)["ok-fast"]["status"] == "completed"
