@@ -227,7 +227,7 @@ class Result:
         for name in chosen:
             arr = self[name]
             for i in range(arr.shape[1]):
-                ax.plot(self.t, arr[:, i], label=labels[name][i])
+                ax.plot(self.t, arr[:, i], label=labels[name][i] if name in labels else name)
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")

@@ -55,7 +55,7 @@ def plot_result(result, names: list[str], *, by: str = "unit", max_curves: int =
     labels = result.element_names
     for ax, (label, curves) in zip(axes[:, 0], layout):
         for name, i in curves:
-            ax.plot(result.t, result[name][:, i], label=labels[name][i])
+            ax.plot(result.t, result[name][:, i], label=labels[name][i] if name in labels else name)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0)
