@@ -8,6 +8,8 @@ import importlib.util
 import json
 import os
 import pickle
+import re
+import shutil
 import signal
 import subprocess
 import time
@@ -20,7 +22,8 @@ from cosim.cli import main
 from cosim.errors import CosimError, Interrupted
 from cosim.master.result import Result
 from cosim.master.loops import LoopSolver
-from cosim.runs.checkpoints import CHECKPOINT_FORMAT, MOVED_MODULES, read_checkpoint
+from cosim.runs import checkpoints
+from cosim.runs.checkpoints import MOVED_MODULES, SealedCheckpoint
 from cosim.runs.runner import resume_run, run_file
 from cosim.testing import assert_results_equal
 from processes import SLOW_LOOP, start_cosim, status, summary, wait_for
@@ -154,11 +157,11 @@ def test_periodic_checkpoints_are_written_and_removed_when_the_run_completes(tmp
 def test_a_checkpoint_naming_the_module_paths_of_before_the_packages_still_loads(tmp_path):
     """A checkpoint is a pickle, which names the module of each class it holds; cosim's modules
     moved into packages, and the loader maps their old paths (checkpoints.MOVED_MODULES)."""
-    saved = {"format": CHECKPOINT_FORMAT, "loop_solver": LoopSolver(tol=1e-9)}
+    saved = {"config": {}, "t": 0.0, "simulation": LoopSolver(tol=1e-9)}
     old = pickle.dumps(saved, protocol=0).replace(b"ccosim.master.loops\n", b"ccosim.loops\n")
     assert b"cosim.loops\n" in old and b"cosim.master" not in old
-    (tmp_path / "checkpoint.pkl").write_bytes(old)
-    assert read_checkpoint(tmp_path)["loop_solver"] == LoopSolver(tol=1e-9)
+    sealed = SealedCheckpoint(tmp_path / "checkpoint.pkl", {"config": {}, "scenario_params": None}, old)
+    assert sealed.load()["simulation"] == LoopSolver(tol=1e-9)
     for before, now in MOVED_MODULES.items():  # each alias leads to a module, none to a module kept alive
         assert importlib.util.find_spec(now) is not None and importlib.util.find_spec(before) is None, before
 
@@ -181,6 +184,89 @@ def test_resume_is_refused_when_it_cannot_be_bit_for_bit(tmp_path, capsys):
     assert "--resume takes the run's configuration from its checkpoint; drop --set" in capsys.readouterr().err
     assert main(["run", "--resume", str(tmp_path / "nothing")]) == 1
     assert "holds no checkpoint.pkl: nothing to resume" in capsys.readouterr().err
+
+
+def interrupted_run(diagram: Path, out: Path, **options) -> Path:
+    """Run ``diagram`` (with more ``options``) into ``out`` and stop it by SIGTERM at t >= 0.5 s."""
+    with pytest.raises(Interrupted):
+        run_file(
+            diagram,
+            t_end=2.0,
+            out=out,
+            handle_signals=True,
+            progress=lambda t, t_end: os.kill(os.getpid(), signal.SIGTERM) if t >= 0.5 else None,
+            **options,
+        )
+    assert (out / "checkpoint.pkl").is_file()
+    return out
+
+
+class Marker:
+    """Unpickled, it creates the file ``path``: what a crafted checkpoint could do."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __reduce__(self):
+        return (Path.touch, (self.path,))
+
+
+@pytest.mark.parametrize("where", ["digest", "header", "header end", "payload", "payload middle", "last"])
+def test_one_changed_byte_anywhere_in_a_checkpoint_is_refused_before_it_is_unpickled(tmp_path, capsys, where):
+    out = interrupted_run(SLOW_LOOP, tmp_path / "run")
+    path = out / "checkpoint.pkl"
+    data = bytearray(path.read_bytes())
+    first, header = data.index(b"\n"), data.index(b"\n", data.index(b"\n") + 1)
+    at = {"digest": 40, "header": first + 5, "header end": header - 2, "payload": header + 3}.get(where)
+    at = {"payload middle": (header + len(data)) // 2, "last": len(data) - 1}.get(where, at)
+    data[at] ^= 0x01
+    path.write_bytes(bytes(data))
+    assert main(["run", "--resume", str(out), "--no-progress"]) == 1
+    assert f"checkpoint '{path}' is damaged: its content's SHA-256 is" in capsys.readouterr().err
+
+
+def test_a_crafted_checkpoint_runs_no_code_before_it_is_refused(tmp_path):
+    out = interrupted_run(SLOW_LOOP, tmp_path / "run")
+    marker, path = tmp_path / "ran", out / "checkpoint.pkl"
+    crafted = pickle.dumps({"config": {}, "t": 0.0, "simulation": Marker(marker)})
+    lines = path.read_bytes().split(b"\n", 2)
+    for data, words in (
+        (b"\n".join([lines[0], lines[1], crafted]), "is damaged"),
+        (crafted, "is a checkpoint of format 1 (a bare pickle, without the digest that shows it intact)"),
+    ):
+        path.write_bytes(data)
+        with pytest.raises(CosimError, match=re.escape(words)):
+            resume_run(out)
+        assert not marker.exists()
+    pickle.loads(crafted)  # the test's own check that the payload would have run
+    assert marker.exists()
+
+
+def test_a_checkpoint_of_another_run_or_other_versions_is_refused_naming_what_differs(tmp_path, monkeypatch):
+    ours = interrupted_run(SLOW_LOOP, tmp_path / "ours", overrides={"delay": 0.0})
+    other = interrupted_run(SLOW_LOOP, tmp_path / "other", overrides={"delay": 0.001})
+    written = (ours / "checkpoint.pkl").read_bytes()
+    (ours / "checkpoint.pkl").write_bytes((other / "checkpoint.pkl").read_bytes())
+    with pytest.raises(CosimError, match=r"belongs to another run than its folder's summary.json: params .*'delay'"):
+        resume_run(ours)
+    (ours / "checkpoint.pkl").write_bytes(written)
+    now = checkpoints.versions()
+    monkeypatch.setattr(checkpoints, "versions", lambda: {**now, "numpy": "0.0"})
+    with pytest.raises(CosimError, match=rf"was written with numpy {now['numpy']} \(now 0.0\): it resumes"):
+        resume_run(ours)
+
+
+def test_a_checkpoint_is_refused_after_its_scenario_file_was_edited(tmp_path):
+    diagram = tmp_path / "gain_study.py"
+    diagram.write_text((Path(__file__).parent / "data" / "gain_study.py").read_text())
+    shutil.copytree(Path(__file__).parent / "data" / "gain_cases", tmp_path / "gain_cases")
+    out = interrupted_run(diagram, tmp_path / "run", scenario="fast")
+    (tmp_path / "gain_cases" / "fast.toml").write_text('description = "a fast loop"\nk = 5.0\n')
+    with pytest.raises(CosimError, match=r"scenario 'fast' changed since the checkpoint \(its parameters were"):
+        resume_run(out)
+    (tmp_path / "gain_cases" / "fast.toml").write_text('description = "a fast loop"\nk = 4.0\n')
+    _, written = resume_run(out)
+    assert written["status"] == "completed"
 
 
 # ----- the output folder -----------------------------------------------------------------------------

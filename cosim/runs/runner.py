@@ -25,7 +25,9 @@ Output folder layout (``out``):
 * ``checkpoint.pkl`` -- while the run goes on (every ``checkpoint_every`` seconds of wall time)
   and after it is interrupted: the whole simulation state and the run's ``config``, from which
   ``resume_run`` (``cosim run --resume DIR``) continues bit for bit, also after a SIGKILL. It is
-  removed when the run completes or fails. It is a pickle: resume only folders you wrote.
+  removed when the run completes or fails. A digest, the run it belongs to and the versions that
+  wrote it are checked before it is unpickled (``cosim.runs.checkpoints``); it is a pickle, which
+  can carry code: resume only folders you wrote.
 
 Every file is written atomically (``cosim.files``): a temporary name in the folder, then a rename,
 so a kill or a full disk never leaves a truncated file under a final name; figures are drawn into a
@@ -55,8 +57,8 @@ from typing import Any
 
 from cosim.errors import CosimError, Interrupted, SimulationError, cut, signal_name
 from cosim.master.result import Result
-from cosim.runs.checkpoints import Checkpoints, read_checkpoint
-from cosim.runs.configuration import file_sha256, run_config
+from cosim.runs.checkpoints import Checkpoints, open_checkpoint
+from cosim.runs.configuration import comparable, run_config
 from cosim.runs.diagram_file import load_study
 from cosim.runs.options import RunOptions
 from cosim.runs.out_folder import (
@@ -92,7 +94,8 @@ def run_file(
     options = RunOptions.of(options, changes)
     study, config, loaded = run_config(path, options, study=study)
     description = loaded.description if loaded is not None else None
-    return _Run(study, config, out, options, description=description).execute()
+    scenario_params = dict(loaded.params) if loaded is not None else None
+    return _Run(study, config, out, options, description=description, scenario_params=scenario_params).execute()
 
 
 def resume_run(out: str | Path, options: RunOptions | None = None, **changes: Any) -> tuple[Result, dict[str, Any]]:
@@ -105,26 +108,22 @@ def resume_run(out: str | Path, options: RunOptions | None = None, **changes: An
     if given:
         raise CosimError(f"resume_run takes the run's configuration from its checkpoint; drop {', '.join(given)}")
     out = Path(out)
-    saved = read_checkpoint(out)
-    config = saved["config"]
-    changed = [
-        file
-        for file, sha256 in [
-            (config["diagram"], config["diagram_sha256"]),
-            *((fmu, config["swaps_sha256"][name]) for name, fmu in config["swaps"].items()),
-        ]
-        if not Path(file).is_file() or file_sha256(file) != sha256
-    ]
-    if changed:
+    sealed = open_checkpoint(out)
+    study = load_study(sealed.config["diagram"])
+    loaded = study.scenario(sealed.config["scenario"])
+    scenario_params = dict(loaded.params) if loaded is not None else None
+    if comparable(scenario_params) != sealed.scenario_params:
         raise CosimError(
-            f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
-            "disappeared since the checkpoint"
+            f"cannot resume '{out}' bit for bit: scenario {sealed.config['scenario']!r} changed since the "
+            f"checkpoint (its parameters were {cut(sealed.scenario_params, 200)}, now {cut(scenario_params, 200)})"
         )
+    saved = sealed.load()
+    config = saved["config"]
     stored = read_summary(out) or {}
     description = stored.get("description")  # as the run read it from its scenario
     point = stored.get("study_parameters")
     options = RunOptions.of(options, {"study_parameters": point if isinstance(point, dict) else None})
-    run = _Run(load_study(config["diagram"]), config, out, options, description=description, resume=saved)
+    run = _Run(study, config, out, options, description=description, resume=saved, scenario_params=scenario_params)
     return run.execute()
 
 
@@ -141,6 +140,7 @@ class _Run:
         *,
         description: Any = None,
         resume: dict[str, Any] | None = None,
+        scenario_params: dict[str, Any] | None = None,
     ):
         self.study, self.config, self.options, self.resume = study, config, options, resume
         self.out = check_out(out) if out is not None else None
@@ -159,7 +159,9 @@ class _Run:
             self.summary["study_parameters"] = dict(options.study_parameters)
         self.result = self.simulation = self.failure = None
         self.swapped: dict[str, Any] = {}
-        self.checkpoints = Checkpoints(self.out, config, options.checkpoint_every) if self.out is not None else None
+        self.checkpoints = (
+            Checkpoints(self.out, config, options.checkpoint_every, scenario_params) if self.out is not None else None
+        )
         self.start = self.warm = time.perf_counter()
         self.t_warm: float | None = None
         self.pacer: Pacer | None = None
