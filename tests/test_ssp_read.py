@@ -4,6 +4,7 @@ SSP archives and OSP system structures become diagrams that run like the hand-wi
 from __future__ import annotations
 
 import shutil
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import pytest
 from cosim import Diagram, Simulation
 from cosim.cli import main
 from cosim.fmi import FmuBlock
+from cosim.fmi import archive as archive_module
 from cosim.fmi.export import export_fmu
 from cosim.master.result import Result
 from cosim.ssp import SystemFileError, read_system
@@ -71,6 +73,16 @@ def write_ssd(
     return path
 
 
+def loop_ssd(folder: Path, **options) -> Path:
+    """A system of two nodeps FMUs in a loop, a.y2 -> b.u and b.y2 -> a.u (``options``: write_ssd's)."""
+    return write_ssd(
+        folder,
+        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
+        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
+        **options,
+    )
+
+
 @pytest.fixture()
 def resources(tmp_path, c_fmu):
     """tmp_path/resources with the FMUs the systems name."""
@@ -91,11 +103,7 @@ def run(diagram: Diagram, t_end: float = 1.0, step: float = 2**-6) -> Result:
 
 
 def test_a_feedback_loop_across_two_fmus_equals_the_hand_wired_diagram(tmp_path, resources):
-    path = write_ssd(
-        tmp_path,
-        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
-    )
+    path = loop_ssd(tmp_path)
     system = read_system(path)
     assert system.simulation == {"t0": 0.0, "t_end": 1.0, "step": 2**-6}
     ours = run(system.diagram)
@@ -241,16 +249,53 @@ def test_nested_systems_become_subsystems(tmp_path, resources):
 
 
 def test_an_ssp_archive_runs_as_its_ssd(tmp_path, resources):
-    path = write_ssd(
-        tmp_path,
-        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
-    )
+    path = loop_ssd(tmp_path)
     archive = tmp_path / "loop.ssp"
     with zipfile.ZipFile(archive, "w") as z:
         z.write(path, "SystemStructure.ssd")
         z.write(resources / "nodeps.fmu", "resources/nodeps.fmu")
     assert_results_equal(run(read_system(archive).diagram), run(read_system(path).diagram))
+
+
+def loop_archive(tmp_path: Path, resources: Path, **extra: bytes) -> Path:
+    """loop.ssp: two nodeps FMUs in a loop (``extra``: more entries, name -> content)."""
+    path = loop_ssd(tmp_path, stop=0.25)
+    archive = tmp_path / "loop.ssp"
+    with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.write(path, "SystemStructure.ssd")
+        z.write(resources / "nodeps.fmu", "resources/nodeps.fmu")
+        for name, content in extra.items():
+            z.writestr(name, content)
+    return archive
+
+
+def test_a_sweep_of_an_ssp_leaves_no_extracted_folder(tmp_path, resources, monkeypatch):
+    """Each worker extracts the archive (and its FMUs); none of those folders outlives its run."""
+    private = tmp_path / "tmp"
+    private.mkdir()
+    monkeypatch.setenv("TMPDIR", str(private))
+    monkeypatch.setattr(tempfile, "tempdir", None)  # read $TMPDIR again, here and in the workers
+    archive = loop_archive(tmp_path, resources)
+    out = tmp_path / "sweep"
+    assert (
+        main(["sweep", str(archive), "--grid", "a.gain=0.25,0.5", "--jobs", "1", "--out", str(out), "--no-progress"])
+        == 0
+    )
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["a.gain=0.25", "a.gain=0.5"]
+    assert [p.name for p in private.iterdir() if p.name.startswith("cosim_")] == []
+
+
+def test_an_ssp_that_expands_beyond_the_limit_is_refused_before_anything_is_extracted(tmp_path, resources, monkeypatch):
+    private = tmp_path / "tmp"
+    private.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(private))
+    monkeypatch.setattr(archive_module, "MAX_EXTRACTED_BYTES", 1 << 24)  # 16 MiB, so the test writes little
+    archive = loop_archive(tmp_path, resources, **{"resources/zeros.bin": bytes(1 << 24)})
+    assert archive.stat().st_size < 1 << 20  # a small file expanding 16 times and more
+    with pytest.raises(SystemFileError, match=rf"expands to \d+ bytes, more than the limit of {1 << 24}") as info:
+        read_system(archive)
+    assert str(archive) in str(info.value)
+    assert list(private.iterdir()) == []
 
 
 def test_every_problem_of_a_bad_system_file_at_once(tmp_path, resources):
@@ -323,12 +368,7 @@ def test_an_osp_system_structure(tmp_path, resources):
 
 
 def test_cosim_run_and_graph_take_system_files(tmp_path, resources):
-    path = write_ssd(
-        tmp_path,
-        [component("a", "nodeps.fmu"), component("b", "nodeps.fmu")],
-        [connection("a:y2", "b:u"), connection("b:y2", "a:u")],
-        stop=0.5,
-    )
+    path = loop_ssd(tmp_path, stop=0.5)
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--set", "a.gain=0.25", "--plot", "a.y", "b.*"]) == 0
     res = Result.load(out / "result.npz")

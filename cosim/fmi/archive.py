@@ -1,16 +1,20 @@
-"""The FMU archive: extracted into a private temporary folder, safely and within a size limit.
+"""Zip archives (FMUs, and SSP system archives, ``cosim.ssp.read``): extracted into a private
+temporary folder, safely and within a size limit (``extract_archive``).
 
 Extraction folders live in the temporary folder (``tempfile.gettempdir()``, i.e. ``$TMPDIR``) as
-``cosim_fmu_<pid>_<random>``, ``<pid>`` being the process that extracted them, and are removed:
+``cosim_fmu_<pid>_<random>`` (FMUs) and ``cosim_ssp_<pid>_<random>`` (system archives), ``<pid>``
+being the process that extracted them, and are removed:
 
 * by their owner: ``FmuBlock.terminate`` or, when it is never called, its ``weakref.finalize``
-  (also at interpreter exit, ``atexit``);
+  (also at interpreter exit, ``atexit``); a system archive's when its diagram is freed;
+* when a sweep's worker process has run its scenario (``cosim.runs.executors``): every folder it
+  still holds;
 * on SIGTERM and SIGHUP while their default action (end the process) is in place: the handler
   installed at the first extraction removes every folder this process still holds, then ends the
   process by the same signal as before (a program that installs its own handler keeps it, and
   then ends its runs through the normal paths above);
 * after SIGKILL (or any death that runs no code): by the next extraction in any process of the
-  same user, which removes the ``cosim_fmu_<pid>_*`` folders of processes that no longer exist
+  same user, which removes the ``cosim_fmu_<pid>_*`` and ``cosim_ssp_<pid>_*`` folders of processes that no longer exist
   (``remove_stale_folders``). Folders of live processes, of other users, and any other name are
   never touched.
 """
@@ -25,17 +29,20 @@ import tempfile
 import threading
 import zipfile
 from pathlib import Path, PurePosixPath
+from typing import Callable
 
 from cosim.fmi.errors import FmuError, FmuFileError
 
 MAX_EXTRACTED_BYTES = 1 << 30
-"""Largest total size [bytes] of an archive's files once extracted (1 GiB): a larger FMU is refused
-before anything is written (a small zip file can expand to fill the disk)."""
+"""Largest total size [bytes] of an archive's files once extracted (1 GiB): a larger FMU or system
+archive is refused before anything is written (a small zip file can expand to fill the disk)."""
 
 PREFIX = "cosim_fmu_"
-"""Extraction folders are ``<tempdir>/cosim_fmu_<pid>_<random>``."""
+"""FMU extraction folders are ``<tempdir>/cosim_fmu_<pid>_<random>``."""
+SSP_PREFIX = "cosim_ssp_"
+"""System archive extraction folders are ``<tempdir>/cosim_ssp_<pid>_<random>``."""
 
-_FOLDER = re.compile(rf"^{PREFIX}(\d+)_")
+_FOLDER = re.compile(rf"^(?:{PREFIX}|{SSP_PREFIX})(\d+)_")
 _live: set[str] = set()
 """Folders this process extracted (or, for an isolated FMU, its host process did) that may still exist."""
 _handled_signals: dict[int, object] = {}
@@ -46,17 +53,33 @@ def _unsafe_entry(name: str) -> bool:
     return path.is_absolute() or ".." in path.parts or re.match(r"^[A-Za-z]:", name) is not None
 
 
-def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES) -> Path:
-    """Extract the FMU at ``path`` into a new private temporary folder and return the folder.
+def extract_fmu(path: Path, instance: str, max_bytes: int | None = None) -> Path:
+    """Extract the FMU at ``path`` into a new private temporary folder and return the folder
+    (``extract_archive``; errors are ``FmuFileError`` naming the FMU and ``instance``)."""
 
-    Nothing is extracted when any entry has an absolute path or ``..``, or when the entries add up
-    to more than ``max_bytes``; on any error the folder is removed before the error is raised.
-    Stale folders of dead processes are removed first (``remove_stale_folders``).
-    """
+    def error(message: str) -> FmuError:
+        return FmuFileError(message, fmu=path, instance=instance)
+
     if not path.is_file():
-        raise FmuFileError("no such file", fmu=path, instance=instance)
+        raise error("no such file")
+    return extract_archive(path, PREFIX, "modelDescription.xml", "an FMU", error, max_bytes)
+
+
+def extract_archive(
+    path: Path, prefix: str, top: str, what: str, error: Callable[[str], Exception], max_bytes: int | None = None
+) -> Path:
+    """Extract the zip archive ``path`` (``what`` it is: "an FMU") into a new private temporary
+    folder ``<tempdir>/<prefix><pid>_<random>`` and return the folder.
+
+    Nothing is extracted when the file is not a zip archive, lacks the file ``top`` at its top
+    level, has an entry with an absolute path or ``..``, or when its entries add up to more than
+    ``max_bytes`` [bytes] (default ``MAX_EXTRACTED_BYTES``); each is ``error(message)``, raised
+    after the folder is removed. Stale folders of dead processes are removed first
+    (``remove_stale_folders``).
+    """
+    max_bytes = MAX_EXTRACTED_BYTES if max_bytes is None else max_bytes
     if not zipfile.is_zipfile(path):
-        raise FmuFileError("the file is not a zip archive (an FMU is a zip file)", fmu=path, instance=instance)
+        raise error(f"the file is not a zip archive ({what} is a zip file)")
     remove_stale_folders()
     _install_signal_cleanup()
     signals = set(_handled_signals)
@@ -64,7 +87,7 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
         signal.pthread_sigmask(signal.SIG_BLOCK, signals) if signals and hasattr(signal, "pthread_sigmask") else None
     )
     try:  # no SIGTERM between creating the folder and registering it for removal
-        folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}_"))
+        folder = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}_"))
         register_folder(folder)
     finally:
         if blocked is not None:
@@ -74,29 +97,19 @@ def extract_fmu(path: Path, instance: str, max_bytes: int = MAX_EXTRACTED_BYTES)
             names = archive.namelist()
             unsafe = [n for n in names if _unsafe_entry(n)]
             if unsafe:
-                raise FmuFileError(
-                    f"archive entries with absolute paths or '..' are refused: {unsafe[:5]}",
-                    fmu=path,
-                    instance=instance,
-                )
-            if "modelDescription.xml" not in names:
-                raise FmuFileError(
-                    "the archive has no modelDescription.xml at its top level", fmu=path, instance=instance
-                )
+                raise error(f"archive entries with absolute paths or '..' are refused: {unsafe[:5]}")
+            if top not in names:
+                raise error(f"the archive has no {top} at its top level")
             size = sum(info.file_size for info in archive.infolist())
             if size > max_bytes:
-                raise FmuFileError(
-                    f"the archive expands to {size} bytes, more than the limit of {max_bytes}",
-                    fmu=path,
-                    instance=instance,
-                )
+                raise error(f"the archive expands to {size} bytes, more than the limit of {max_bytes}")
             archive.extractall(folder)
-    except FmuError:
-        remove_folder(folder)
-        raise
     except (zipfile.BadZipFile, OSError) as exc:
         remove_folder(folder)
-        raise FmuFileError(f"cannot extract the archive: {exc}", fmu=path, instance=instance) from exc
+        raise error(f"cannot extract the archive: {exc}") from exc
+    except BaseException:
+        remove_folder(folder)
+        raise
     return folder
 
 

@@ -15,7 +15,8 @@ runs complete; a value for a run whose worker died is a dict ``{"status": "faile
   again for each run (about 1 s of CPU per path-following run: numpy, numba, networkx,
   matplotlib); each worker still starts clean (the server runs no task), in the sweep's current
   folder and environment; it watches the sweep's pid (its parent is the server, which outlives
-  the sweep while it has workers).
+  the sweep while it has workers). A worker removes the extraction folders it still holds (FMUs,
+  system archives: ``cosim.fmi.archive``) before it sends its value and exits.
 * ``cosim.runs.dask_executor.DaskExecutor`` runs them on a Dask cluster, each in its own process there.
 
 Each run is deterministic, so the results do not depend on the executor or on the number of jobs.
@@ -36,6 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 from cosim.errors import CosimError, brief, cut, signal_name
+from cosim.fmi.archive import remove_all_folders
 
 START_METHODS = ("spawn", "forkserver")
 """How a ``ProcessExecutor`` starts its workers (``multiprocessing`` start methods)."""
@@ -241,6 +243,7 @@ def _worker_main(
         value = function(item)
     except BaseException as exc:  # noqa: BLE001 -- whatever happens is the item's result
         value = {"status": "failed", "error": f"{type(exc).__name__}: {cut(exc, 500)}"}
+    remove_all_folders()  # os._exit follows, which runs no atexit or weakref.finalize
     try:
         writer.send(value)
         writer.close()

@@ -40,8 +40,6 @@ applies no unit conversions; the SSD is small enough to read here with ``xml.etr
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import weakref
 import zipfile
 from dataclasses import dataclass, field
@@ -52,6 +50,7 @@ from xml.etree import ElementTree
 
 from cosim.core.diagram import Diagram
 from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError
+from cosim.fmi.archive import SSP_PREFIX, extract_archive, remove_folder
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.errors import FmuError
 from cosim.fmi.variables import port_name
@@ -176,7 +175,7 @@ class _Reader:
         for block in self.blocks:
             block.terminate()
         if self.folder is not None:
-            shutil.rmtree(self.folder, ignore_errors=True)
+            remove_folder(self.folder)
 
     def problem(self, where: str, message: str) -> None:
         self.problems.append(f"{where}: {message}")
@@ -205,19 +204,16 @@ class _Reader:
             raise SystemFileError(self.path, [f"'{path.name}' is not readable XML: {exc}"]) from None
 
     def read_ssp(self) -> System:
-        if not zipfile.is_zipfile(self.path):
-            raise SystemFileError(self.path, ["not a zip archive (an .ssp file is one)"])
-        self.folder = Path(tempfile.mkdtemp(prefix="cosim_ssp_"))
-        with zipfile.ZipFile(self.path) as archive:
-            unsafe = [n for n in archive.namelist() if n.startswith("/") or ".." in Path(n).parts]
-            if unsafe:
-                raise SystemFileError(self.path, [f"archive entries outside the archive are refused: {unsafe[:5]}"])
-            if "SystemStructure.ssd" not in archive.namelist():
-                raise SystemFileError(self.path, ["the archive has no SystemStructure.ssd at its top level"])
-            archive.extractall(self.folder)
+        self.folder = extract_archive(
+            self.path,
+            SSP_PREFIX,
+            "SystemStructure.ssd",
+            "an .ssp file",
+            lambda message: SystemFileError(self.path, [message]),
+        )
         system = self.read_ssd(self.parse(self.folder / "SystemStructure.ssd"), self.folder)
         # the blocks extract their FMUs again; the archive's folder lives as long as the diagram
-        weakref.finalize(system.diagram, shutil.rmtree, str(self.folder), True)
+        weakref.finalize(system.diagram, remove_folder, self.folder)
         return system
 
     # ----- SSP ---------------------------------------------------------------------------------
