@@ -111,3 +111,39 @@ def test_an_isolated_fmu_logs_here_too(c_fmu, tmp_path, version, kind):
         finally:
             block.terminate()
     assert log.read_text().splitlines() == [STEP_0, DONE_1, STEP_1, WARNING, DONE_2]
+
+
+@pytest.mark.parametrize("version", ["1.0", "2.0", "3.0"])
+def test_a_printf_format_with_arguments_is_logged_formatted_in_every_fmi_version(c_fmu, tmp_path, version):
+    """FMI 1.0/2.0 exporters pass the logger a format and variadic arguments ('%s', '%d', '%%'),
+    which fmpy's native proxy formats; FMI 3.0 passes the text. The messages read the same in all
+    three, in fmu.log and in the error of a failing call alike."""
+    log = tmp_path / "fmu.log"
+    with capture(log, "warning", terminal=False):
+        block = FmuBlock("p", c_fmu("printf", version, "cs"))
+        try:
+            block.initialize(0.0)
+            for k in range(2):
+                block.do_step(0.25 * k, 0.25, {"u": np.array([1.0])})
+            logged = list(block._adapter.log)
+        finally:
+            block.terminate()
+    texts = [f"printf: 'printf' finished step {k} (100% of it)" for k in (1, 2)]
+    assert log.read_text().splitlines() == [f"Warning [p] logStatusWarning: {text}" for text in texts]
+    assert logged == texts
+
+
+def test_fmpy_reads_the_same_formatted_text_of_a_printf_fmu(c_fmu, tmp_path):
+    """fmpy's own FMI 2.0 run of the printf FMU: its messages pass through the same native proxy
+    and read as cosim's (``cosim.fmi.log_proxy`` logs those of instances it does not own)."""
+    import fmpy
+
+    path = c_fmu("printf", "2.0", "cs")
+    FmuBlock("p", path).terminate()  # cosim's logger registered first, as in a run that uses fmpy too
+    log = tmp_path / "fmpy.log"
+    with capture(log, "warning", terminal=False):
+        fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=0.25, fmi_type="CoSimulation")
+    lines = log.read_text().splitlines()
+    assert [line.split("] ", 1)[1] for line in lines] == [
+        f"logStatusWarning: printf: 'printf' finished step {k} (100% of it)" for k in (1, 2)
+    ]

@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cosim.fmi.errors import FmuCallError, FmuFileError, FmuUnsupportedError
+from cosim.fmi import log_proxy
 from cosim.fmi.logs import emit
 
 WARNING, DISCARD, FATAL = 1, 2, 4
@@ -157,12 +158,8 @@ class Adapter:
 
     def logger_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
         """The logger callback: log the message (``cosim.fmi.logs``), and keep the last few for
-        the error of a failing call. FMI 1.0/2.0 pass a printf format and arguments, which ctypes
-        cannot take: the format is the text (as FMUs that format their own messages, like the
-        Reference FMUs, pass it), with "%%" read as "%"."""
+        the error of a failing call. FMI 1.0/2.0 messages arrive formatted (``cosim.fmi.log_proxy``)."""
         text = " ".join((message or b"").decode("utf-8", "replace").split())
-        if self.version != "3.0":
-            text = text.replace("%%", "%")
         emit(self.instance, status, (category or b"").decode("utf-8", "replace"), text)
         self.log.append(text if status <= WARNING else f"[status {status}] {text}")
 
@@ -259,18 +256,11 @@ class Fmi1(Adapter):
         )
 
     def instantiate(self) -> None:
-        from fmpy.fmi1 import (
-            fmi1CallbackAllocateMemoryTYPE,
-            fmi1CallbackFreeMemoryTYPE,
-            fmi1CallbackFunctions,
-            fmi1CallbackLoggerTYPE,
-        )
+        from fmpy.fmi1 import fmi1CallbackAllocateMemoryTYPE, fmi1CallbackFreeMemoryTYPE, fmi1CallbackFunctions
         from fmpy import calloc, free
 
         self.callbacks = fmi1CallbackFunctions()
-        self.callbacks.logger = fmi1CallbackLoggerTYPE(
-            lambda c, name, status, category, message: self.logger_message(status, category, message)
-        )
+        log_proxy.connect(self.callbacks, self, self.instance, fmi1=True)
         self.callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
         self.callbacks.stepFinished = None
@@ -451,17 +441,10 @@ class Fmi2(SharedApiAdapter):
 
     def instantiate(self) -> None:
         from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
 
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.logger_message(status, category, message)
-        )
+        log_proxy.connect(self.callbacks, self, self.instance, fmi1=False)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.fmu.instantiate(False, self.callbacks, self.logging_on)

@@ -492,6 +492,25 @@ CHATTY_SPEC = ModelSpec(
 )
 
 
+# --- printf --------------------------------------------------------------------------------------
+
+PRINTF_SPEC = ModelSpec(
+    name="printf",
+    description="Logs a printf format with arguments, as most FMI 1.0/2.0 exporters do",
+    variables=[
+        Var("u", "Real", "input", start=0.0, description="input"),
+        Var("y", "Real", "output", depends=("u",), description="y = u"),
+        Var("steps", "Integer", "output", initial="exact", start=0, depends=(), description="doStep calls so far"),
+    ],
+    stop_time=1.0,
+    step_size=0.25,
+    log_categories=(("logStatusWarning", "one message at the end of every doStep (status Warning)"),),
+    notes="CS doStep ends by logging the format \"printf: '%s' finished step %d (100%% of it)\" with the "
+    'arguments "printf" and the new steps (Warning, logStatusWarning): FMI 1.0/2.0 pass format and '
+    "arguments to the importer's variadic logger, FMI 3.0 formats them. y = u.",
+)
+
+
 # --- clocked (FMI 3 only) ------------------------------------------------------------------------
 
 CLOCKED_SPEC = ModelSpec(
@@ -749,6 +768,7 @@ SPECS: dict[str, ModelSpec] = {
         FAULTY_SPEC,
         NAMES_SPEC,
         CHATTY_SPEC,
+        PRINTF_SPEC,
         CLOCKED_SPEC,
         BODY_SPEC,
         SPRING_SPEC,

@@ -37,6 +37,11 @@ void wrapper_log(const Model *m, Status status, const char *category, const char
     inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status, category, format);
 }
 
+void model_log_args(const Model *m, Status status, const char *category, const char *fmt, const char *s, int d) {
+    const Instance *inst = (const Instance *)m;
+    if (inst->cb.logger) inst->cb.logger((fmi1Component)inst, inst->name, (fmi1Status)status, category, fmt, s, d);
+}
+
 #define GET_MODEL(c)                       \
     Model *m = c ? &((Instance *)c)->m : NULL; \
     if (!m) return fmi1Error

@@ -22,6 +22,11 @@ void wrapper_log(const Model *m, Status status, const char *category, const char
     inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, format);
 }
 
+void model_log_args(const Model *m, Status status, const char *category, const char *fmt, const char *s, int d) {
+    const Instance *inst = (const Instance *)m;
+    if (inst->cb.logger) inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, fmt, s, d);
+}
+
 static Model *model_of(fmi2Component c) { return c ? &((Instance *)c)->m : NULL; }
 
 #define GET_MODEL(c)                       \

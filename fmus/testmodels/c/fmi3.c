@@ -21,6 +21,14 @@ void wrapper_log(const Model *m, Status status, const char *category, const char
     inst->log(inst->env, (fmi3Status)status, category, msg);
 }
 
+void model_log_args(const Model *m, Status status, const char *category, const char *fmt, const char *s, int d) {
+    const Instance *inst = (const Instance *)m;
+    char msg[1024];
+    if (!inst->log) return;
+    snprintf(msg, sizeof msg, fmt, s, d);
+    inst->log(inst->env, (fmi3Status)status, category, msg);
+}
+
 #define GET_MODEL(c)                               \
     Model *m = c ? &((Instance *)c)->m : NULL;     \
     if (!m) return fmi3Error

@@ -82,6 +82,10 @@ void model_log_in(const Model *m, Status status, const char *category, const cha
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
+/* Log the printf format `fmt` with the arguments `s` and `d` (in that order) as most FMI 1.0/2.0
+   exporters do: the FMI 1.0/2.0 wrappers pass the format and its arguments to the importer's
+   variadic logger, which formats them; FMI 3.0 (text only) formats here. Always passed on. */
+void model_log_args(const Model *m, Status status, const char *category, const char *fmt, const char *s, int d);
 
 /* Relative tolerance used to decide that a time event is due at time t. */
 #define EVENT_EPS(t) (1e-9 * (1.0 + ((t) < 0 ? -(t) : (t))))
