@@ -49,6 +49,43 @@ class BlowingState(Block):
         self.x = state["x"]
 
 
+class Refuses(Block):
+    """``y = 0``; raises on a non-finite input ``u``, as the USM's direction block does on a NaN
+    quaternion."""
+
+    def __init__(self, name):
+        super().__init__(name)
+        self.add_input("u")
+        self.add_output("y")
+
+    def compute_outputs(self, t, u):
+        if not np.isfinite(u["u"]).all():
+            raise ValueError("u: the input contains non-finite values")
+        return {"y": np.zeros(1)}
+
+
+@pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
+def test_a_block_that_raises_on_a_nan_it_consumes_is_named_after_its_producer(method):
+    """The producer's NaN reaches a consumer that raises before the master checks the outputs: the
+    error names the producer's block and port, then the consumer's failure."""
+    d = Diagram("blame")
+    d.add(Constant("c", 1.0))
+    d.add(BadAfter("z_source", t_bad=0.05))
+    d.add(Refuses("a_consumer"))
+    d.connect("c.y", "z_source.u")
+    d.connect("z_source.y", "a_consumer.u")
+    with pytest.raises(SimulationError) as info:
+        Simulation(d, step=0.01, method=method).run(1.0)
+    assert (info.value.block, info.value.port, info.value.time) == ("z_source", "y", pytest.approx(0.05))
+    message = str(info.value)
+    assert message.startswith("output z_source.y is not finite ([nan]) at t = 0.05 s (block 'z_source', port 'y'")
+    assert message.endswith(
+        "then block 'a_consumer' failed in compute_outputs at t = 0.05 s: ValueError: u: the input contains "
+        "non-finite values"
+    )
+    assert info.value.result.t[-1] == pytest.approx(0.04)
+
+
 @pytest.mark.parametrize("method", ["jacobi", "gauss-seidel"])
 def test_the_block_that_makes_the_nan_is_named_not_its_consumers(method):
     """The consumers 'a_*' come first by name: the old check named a_gain.y, a consumer."""
@@ -115,3 +152,19 @@ def test_request_stop_returns_at_the_next_point_and_the_run_continues_bit_for_bi
     stopped = sim.run(1.0, progress=stop_after_a_third)
     assert 0.3333 < sim.t < 0.34 and stopped.t[-1] == pytest.approx(sim.t)
     assert_results_equal(sim.run(1.0), Simulation(first_order(), step=0.001, record_interval=0.01).run(1.0))
+
+
+@pytest.mark.parametrize("gain", ["k_theta_D=1e4", "k_u_P=3e4"])
+def test_the_path_following_plant_is_named_when_a_gain_makes_it_diverge(gain, capsys, tmp_path):
+    """k_theta_D = 1e4 overflowed the plant's quaternion into a ZeroDivisionError inside its compiled
+    step; k_u_P = 3e4 made the direction block refuse the plant's NaN quaternion. Both name the
+    plant's output now."""
+    from pathlib import Path
+
+    from cosim.cli import main
+
+    diagram = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
+    assert main(["run", str(diagram), "--set", gain, "--t-end", "0.1", "--out", str(tmp_path), "--no-progress"]) == 1
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert err.startswith("cosim: error: output plant.") and "is not finite" in err, err
+    assert "(block 'plant', port '" in err and "ZeroDivisionError" not in err

@@ -305,3 +305,19 @@ def test_a_pickled_plant_continues_bit_for_bit():
     assert np.array_equal(copy.x, block.x)
     for name, value in outputs.items():
         assert np.array_equal(outputs_of_copy[name], value), name
+
+
+def test_a_state_that_overflows_gives_nan_outputs_not_a_zero_division_error():
+    """A diverging plant (--set k_theta_D=1e4 on the path-following loop) overflows its quaternion:
+    the squares sum to Inf, q / |q| is 0, the next substep's |q| is 0. The compiled step divides
+    as numpy does (NaN, not numba's ZeroDivisionError), so the master names the plant's output."""
+    block = started(SnakeModel("plant"))
+    x = block.x.copy()
+    x[3:7] = 1e200  # |q|^2 overflows
+    u = {"u": np.zeros(block.P.n_thrusters), "tau": np.zeros(block.P.n_joints)}
+    x_next = block.rk4_step(0.0, x, 0.001, u, 2)
+    assert np.isnan(x_next[3:7]).all()
+    block.x = x_next
+    assert np.isnan(block.compute_outputs(0.001, u)["q_e"]).all()
+    x[3:7] = 0.0
+    assert np.isnan(block.rk4_step(0.0, x, 0.001, u, 1)[3:7]).all()

@@ -90,7 +90,7 @@ def plant_outputs_work(n):
     return np.empty(4), np.empty((3, 3, 3)), np.empty((2, 3)), R_joint, nu, Jdot_zeta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # q / |q| of a zero q: NaN, as the array division gave
 def plant_outputs_into(lengths, axes, x, work, out):
     """``plant_outputs_kernel`` without allocating (``work`` is ``plant_outputs_work(n)``): the operations
     of ``end_effector_pose_kernel``, ``rot_to_quat`` and ``end_effector_twist_kernel`` in the same

@@ -16,7 +16,7 @@ from components.usm.dynamics import derivative_work, state_derivative_into
 from components.usm.kinematics import plant_outputs_into, plant_outputs_work
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / |x| of a zero q: NaN (a non-finite output), as the array division gave
 def normalize_quaternion(x):
     """x[3:7] /= |x[3:7]| in place, summing the squares left to right."""
     norm = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])

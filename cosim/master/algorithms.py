@@ -46,7 +46,9 @@ Determinism
 The order depends only on block and port names, never on insertion or connection order; the same
 diagram and inputs give the same bits. A NaN or Inf in any output stops the run with
 ``SimulationError`` naming the block and port that produced it (the first non-finite output in
-evaluation order, not a consumer downstream) and the time; ``error.result`` holds everything
+evaluation order, not a consumer downstream) and the time, also when a consumer raised on the
+value before the outputs were checked (``Simulation.run`` names the producer, then the consumer's
+error); ``error.result`` holds everything
 recorded until the last completed communication point, which is appended when it is off the
 recording grid (as is an end time off the grid). ``Simulation.request_stop()`` (e.g. from a signal
 handler) ends a run at the next communication point.

@@ -127,19 +127,23 @@ class Simulation:
         """The current communication point [s]."""
         return self.t0 + self.k * self.step
 
-    def _check_finite(self, t: float, k: int | None = None) -> None:
+    def _check_finite(self, t: float, k: int | None = None, failure: SimulationError | None = None) -> None:
+        """Raise a ``SimulationError`` naming the block and port that produced the first NaN or Inf
+        among the outputs computed at communication point ``k`` (every output when None); with
+        ``failure``, the error of a block that raised on such a value, which it then names too."""
         if not self.master.all_finite(k):
             bad = self.master.first_nonfinite()
             block, port = bad.split(".", 1)
             reached = [n for n, v in self.master.values.items() if n != bad and not np.isfinite(v).all()]
             downstream = f"; also non-finite: {cut(', '.join(reached), 160)}" if reached else ""
+            then = f"; then {failure}" if failure is not None else ""
             raise SimulationError(
                 f"output {bad} is not finite ({cut(self.master.values[bad], 80)}) at t = {t:.12g} s "
-                f"(block '{block}', port '{port}' produced it{downstream})",
+                f"(block '{block}', port '{port}' produced it{downstream}){then}",
                 block=block,
                 port=port,
                 time=t,
-            )
+            ) from failure
 
     def run(
         self,
@@ -179,6 +183,9 @@ class Simulation:
                 except StopSimulation as stop:
                     self._stop(stop, t_next)
                     break
+                except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
+                    self._check_finite(t_next if failure.time is None else failure.time, None, failure)
+                    raise
                 if not all_finite(k_next):
                     self._check_finite(t_next, k_next)
                 self.k = k_next
