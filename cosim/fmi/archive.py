@@ -14,9 +14,9 @@ being the process that extracted them, and are removed:
   process by the same signal as before (a program that installs its own handler keeps it, and
   then ends its runs through the normal paths above);
 * after SIGKILL (or any death that runs no code): by the next extraction in any process of the
-  same user, which removes the ``cosim_fmu_<pid>_*`` and ``cosim_ssp_<pid>_*`` folders of processes that no longer exist
-  (``remove_stale_folders``). Folders of live processes, of other users, and any other name are
-  never touched.
+  same user, which removes the ``cosim_fmu_<pid>_*`` and ``cosim_ssp_<pid>_*`` folders of
+  processes that no longer exist (``remove_stale_folders``). Folders of live processes, of other
+  users, and any other name are never touched.
 """
 
 from __future__ import annotations
@@ -171,8 +171,9 @@ def _alive(pid: int) -> bool:
 
 
 def remove_stale_folders(tempdir: str | Path | None = None) -> list[Path]:
-    """Remove the ``cosim_fmu_<pid>_*`` folders in ``tempdir`` (default: the temporary folder)
-    whose process ``<pid>`` no longer exists and that belong to this user; returns them.
+    """Remove the ``cosim_fmu_<pid>_*`` and ``cosim_ssp_<pid>_*`` folders in ``tempdir`` (default:
+    the temporary folder) whose process ``<pid>`` no longer exists and that belong to this user;
+    returns them.
 
     A folder of a live process is never removed (a pid reused by another process keeps its dead
     predecessor's folder until that process ends too)."""

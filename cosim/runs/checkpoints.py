@@ -53,9 +53,9 @@ _MOVED_INTO = {
 MOVED_MODULES = {f"cosim.{name}": f"cosim.{package}.{name}" for package, names in _MOVED_INTO.items() for name in names}
 """Where the modules of ``cosim/`` went when they became packages: old path -> new. A checkpoint is
 a pickle, and a pickle names the module of every class it holds. Ours hold numpy arrays and plain
-values, but a block's state may hold any object; ``read_checkpoint`` looks the old paths up here, so
-a checkpoint whose state names the old paths still resumes. An alias table for
-unpickling, not modules under the old names: nothing else can import those."""
+values, but a block's state may hold any object; ``SealedCheckpoint.load`` looks the old paths up
+here, so a checkpoint whose state names the old paths still resumes. An alias table for unpickling,
+not modules under the old names: nothing else can import those."""
 
 
 class Checkpoints:

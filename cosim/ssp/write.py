@@ -134,7 +134,8 @@ def write_system(
     if problems:
         raise SspExportError(subject, problems)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="cosim_ssp_") as staging:
+    # not cosim_ssp_<pid>_*, the extraction folders that cosim.fmi.archive removes when <pid> is dead
+    with tempfile.TemporaryDirectory(prefix="cosim_ssp_export_") as staging:
         staging = Path(staging)
         resources = staging / "resources"
         resources.mkdir()
