@@ -18,6 +18,7 @@ from cosim.fmi import archive as archive_module
 from cosim.fmi.export import export_fmu
 from cosim.master.result import Result
 from cosim.ssp import SystemFileError, read_system
+from cosim.ssp.read import system_defaults
 from cosim.testing import assert_results_equal
 
 HEADER = (
@@ -292,9 +293,12 @@ def test_an_ssp_that_expands_beyond_the_limit_is_refused_before_anything_is_extr
     monkeypatch.setattr(archive_module, "MAX_EXTRACTED_BYTES", 1 << 24)  # 16 MiB, so the test writes little
     archive = loop_archive(tmp_path, resources, **{"resources/zeros.bin": bytes(1 << 24)})
     assert archive.stat().st_size < 1 << 20  # a small file expanding 16 times and more
-    with pytest.raises(SystemFileError, match=rf"expands to \d+ bytes, more than the limit of {1 << 24}") as info:
+    limit = rf"the archive expands to \d+ bytes, more than the limit of {1 << 24}"
+    with pytest.raises(SystemFileError, match=limit) as info:
         read_system(archive)
     assert str(archive) in str(info.value)
+    with pytest.raises(SystemFileError, match=limit):  # what cosim run reads first, the run defaults
+        system_defaults(archive)
     assert list(private.iterdir()) == []
 
 

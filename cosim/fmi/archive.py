@@ -77,7 +77,6 @@ def extract_archive(
     after the folder is removed. Stale folders of dead processes are removed first
     (``remove_stale_folders``).
     """
-    max_bytes = MAX_EXTRACTED_BYTES if max_bytes is None else max_bytes
     if not zipfile.is_zipfile(path):
         raise error(f"the file is not a zip archive ({what} is a zip file)")
     remove_stale_folders()
@@ -100,9 +99,7 @@ def extract_archive(
                 raise error(f"archive entries with absolute paths or '..' are refused: {unsafe[:5]}")
             if top not in names:
                 raise error(f"the archive has no {top} at its top level")
-            size = sum(info.file_size for info in archive.infolist())
-            if size > max_bytes:
-                raise error(f"the archive expands to {size} bytes, more than the limit of {max_bytes}")
+            check_expanded_size(archive, error, max_bytes)
             archive.extractall(folder)
     except (zipfile.BadZipFile, OSError) as exc:
         remove_folder(folder)
@@ -111,6 +108,17 @@ def extract_archive(
         remove_folder(folder)
         raise
     return folder
+
+
+def check_expanded_size(
+    archive: zipfile.ZipFile, error: Callable[[str], Exception], max_bytes: int | None = None
+) -> None:
+    """Raise ``error(message)`` when the entries of ``archive`` add up to more than ``max_bytes``
+    [bytes] (default ``MAX_EXTRACTED_BYTES``) once extracted."""
+    max_bytes = MAX_EXTRACTED_BYTES if max_bytes is None else max_bytes
+    size = sum(info.file_size for info in archive.infolist())
+    if size > max_bytes:
+        raise error(f"the archive expands to {size} bytes, more than the limit of {max_bytes}")
 
 
 # ----- removal on every exit the process survives -----------------------------------------------

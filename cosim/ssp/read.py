@@ -50,7 +50,7 @@ from xml.etree import ElementTree
 
 from cosim.core.diagram import Diagram
 from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError
-from cosim.fmi.archive import SSP_PREFIX, extract_archive, remove_folder
+from cosim.fmi.archive import SSP_PREFIX, check_expanded_size, extract_archive, remove_folder
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.errors import FmuError
 from cosim.fmi.variables import port_name
@@ -127,6 +127,7 @@ def system_defaults(path: str | Path) -> dict[str, Any]:
     try:
         if path.suffix.lower() == ".ssp":
             with zipfile.ZipFile(path) as archive:
+                check_expanded_size(archive, lambda message: SystemFileError(path, [message]))
                 root = ElementTree.fromstring(archive.read("SystemStructure.ssd"))
         else:
             root = ElementTree.parse(path).getroot()
