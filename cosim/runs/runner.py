@@ -28,7 +28,9 @@ Output folder layout (``out``):
   and after it is interrupted: the whole simulation state and the run's ``config``, from which
   ``resume_run`` (``cosim run --resume DIR``) continues bit for bit, also after a SIGKILL. It is
   removed when the run reaches its end or fails (a run whose figures are pending resumes by drawing
-  them from its result files). It is a pickle: resume only folders you wrote;
+  them from its result files). A digest, the run it belongs to and the versions that wrote it are
+  checked before it is unpickled (``cosim.runs.checkpoints``); it is a pickle, which can carry code:
+  resume only folders you wrote;
 * ``.cosim.lock`` -- while the run goes on (``cosim.runs.folder_lock``): a second run into ``out``
   is refused, naming this one.
 
@@ -61,8 +63,8 @@ from typing import Any
 
 from cosim.errors import CosimError, Interrupted, SimulationError, cut, signal_name
 from cosim.master.result import Result
-from cosim.runs.checkpoints import Checkpoints, read_checkpoint
-from cosim.runs.configuration import file_sha256, run_config
+from cosim.runs.checkpoints import Checkpoints, check_sources, open_checkpoint
+from cosim.runs.configuration import comparable, run_config
 from cosim.runs.diagram_file import load_study
 from cosim.runs.folder_lock import FolderLock
 from cosim.runs.options import RunOptions
@@ -100,7 +102,8 @@ def run_file(
     options = RunOptions.of(options, changes)
     study, config, loaded = run_config(path, options, study=study)
     description = loaded.description if loaded is not None else None
-    return _Run(study, config, out, options, description=description).execute()
+    scenario_params = dict(loaded.params) if loaded is not None else None
+    return _Run(study, config, out, options, description=description, scenario_params=scenario_params).execute()
 
 
 def resume_run(out: str | Path, options: RunOptions | None = None, **changes: Any) -> tuple[Result, dict[str, Any]]:
@@ -115,29 +118,29 @@ def resume_run(out: str | Path, options: RunOptions | None = None, **changes: An
         raise CosimError(f"resume_run takes the run's configuration from its checkpoint; drop {', '.join(given)}")
     out = Path(out)
     stored = read_summary(out) or {}
-    pending = stored.get("figures_pending") is True and isinstance(stored.get("config"), dict)
-    saved = {"config": stored["config"]} if pending else read_checkpoint(out)
-    config = saved["config"]
-    changed = [
-        file
-        for file, sha256 in [
-            (config["diagram"], config["diagram_sha256"]),
-            *((fmu, config["swaps_sha256"][name]) for name, fmu in config["swaps"].items()),
-        ]
-        if not Path(file).is_file() or file_sha256(file) != sha256
-    ]
-    if changed:
-        raise CosimError(
-            f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "
-            f"disappeared since {'the run' if pending else 'the checkpoint'}"
-        )
     description = stored.get("description")  # as the run read it from its scenario
     point = stored.get("study_parameters")
     options = RunOptions.of(options, {"study_parameters": point if isinstance(point, dict) else None})
-    study = load_study(config["diagram"])
-    if pending:  # stopped after its last step, before its figures: only they are left to draw
-        return _Run(study, config, out, options, description=description, drawing=stored).execute()
-    return _Run(study, config, out, options, description=description, resume=saved).execute()
+    if stored.get("figures_pending") is True and isinstance(stored.get("config"), dict):
+        config = stored["config"]  # stopped after its last step, before its figures: only they are left to draw
+        check_sources(out, config, since="the run")
+        return _Run(
+            load_study(config["diagram"]), config, out, options, description=description, drawing=stored
+        ).execute()
+    sealed = open_checkpoint(out)
+    study = load_study(sealed.config["diagram"])
+    loaded = study.scenario(sealed.config["scenario"])
+    scenario_params = dict(loaded.params) if loaded is not None else None
+    if comparable(scenario_params) != sealed.scenario_params:
+        raise CosimError(
+            f"cannot resume '{out}' bit for bit: scenario {sealed.config['scenario']!r} changed since the "
+            f"checkpoint (its parameters were {cut(sealed.scenario_params, 200)}, now {cut(scenario_params, 200)})"
+        )
+    saved = sealed.load()
+    run = _Run(
+        study, saved["config"], out, options, description=description, resume=saved, scenario_params=scenario_params
+    )
+    return run.execute()
 
 
 class _Run:
@@ -154,6 +157,7 @@ class _Run:
         description: Any = None,
         resume: dict[str, Any] | None = None,
         drawing: dict[str, Any] | None = None,
+        scenario_params: dict[str, Any] | None = None,
     ):
         self.study, self.config, self.options, self.resume, self.drawing = study, config, options, resume, drawing
         self.out = check_out(out) if out is not None else None
@@ -172,7 +176,9 @@ class _Run:
             self.summary["study_parameters"] = dict(options.study_parameters)
         self.result = self.simulation = self.failure = None
         self.swapped: dict[str, Any] = {}
-        self.checkpoints = Checkpoints(self.out, config, options.checkpoint_every) if self.out is not None else None
+        self.checkpoints = (
+            Checkpoints(self.out, config, options.checkpoint_every, scenario_params) if self.out is not None else None
+        )
         self.start = self.warm = time.perf_counter()
         self.t_warm: float | None = None
         self.pacer: Pacer | None = None
