@@ -227,6 +227,76 @@ class Integrator(ContinuousBlock):
         return {"y": x.copy()}
 
 
+class Mass(ContinuousBlock):
+    """A mass on a spring and damper to the ground, pulled by the force ``F`` [N]:
+    ``m x'' = F - k x - d x'`` with ``x(t0) = x0`` [m], ``x'(t0) = v0`` [m/s]. Outputs ``x`` [m] and
+    ``v`` [m/s], no direct feedthrough (the displacement end of a force/displacement coupling)."""
+
+    def __init__(
+        self,
+        name: str,
+        m: float = 1.0,
+        k: float = 0.0,
+        d: float = 0.0,
+        x0: float = 0.0,
+        v0: float = 0.0,
+        **options: Any,
+    ):
+        super().__init__(name, **options)
+        self.add_parameter("m", m, description="mass [kg]")
+        self.add_parameter("k", k, description="stiffness to the ground [N/m]")
+        self.add_parameter("d", d, description="damping to the ground [N s/m]")
+        self.add_parameter("x0", x0, description="initial position [m]")
+        self.add_parameter("v0", v0, description="initial velocity [m/s]")
+        self.add_output("x", 1, unit="m", description="position", depends_on=())
+        self.add_output("v", 1, unit="m/s", description="velocity", depends_on=())
+        self._declare_coupling()
+
+    def _declare_coupling(self) -> None:
+        self.add_input("F", 1, unit="N", description="force on the mass")
+
+    def force(self, x: np.ndarray, u: Signals) -> float:
+        """The force [N] on the mass besides its own spring and damper."""
+        return u["F"][0]
+
+    def initial_state(self) -> np.ndarray:
+        return np.array([self.parameter("x0"), self.parameter("v0")], dtype=float)
+
+    def derivatives(self, t: float, x: np.ndarray, u: Signals) -> np.ndarray:
+        p = self.parameter
+        return np.array([x[1], (self.force(x, u) - p("k") * x[0] - p("d") * x[1]) / p("m")])
+
+    def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
+        return {"x": x[:1].copy(), "v": x[1:].copy()}
+
+
+class CoupledMass(Mass):
+    """A ``Mass`` joined to another body by a spring ``kc`` [N/m] and damper ``dc`` [N s/m]: inputs
+    the other body's position ``x_c`` [m] and velocity ``v_c`` [m/s]; output ``F_c`` [N], the force
+    of the coupling on the other body, ``kc (x - x_c) + dc (v - v_c)`` (direct feedthrough: the
+    force end of a force/displacement coupling). The mass itself feels ``-F_c``."""
+
+    def __init__(self, name: str, kc: float = 0.0, dc: float = 0.0, **mass: Any):
+        super().__init__(name, **mass)
+        self.add_parameter("kc", kc, description="coupling stiffness [N/m]")
+        self.add_parameter("dc", dc, description="coupling damping [N s/m]")
+
+    def _declare_coupling(self) -> None:
+        self.add_input("x_c", 1, unit="m", description="position of the other body")
+        self.add_input("v_c", 1, unit="m/s", description="velocity of the other body")
+        self.add_output("F_c", 1, unit="N", description="force of the coupling on the other body")
+
+    def _coupling_force(self, x: np.ndarray, u: Signals) -> np.ndarray:
+        p = self.parameter
+        return p("kc") * (x[:1] - u["x_c"]) + p("dc") * (x[1:] - u["v_c"])
+
+    def force(self, x: np.ndarray, u: Signals) -> float:
+        return -self._coupling_force(x, u)[0]
+
+    def outputs(self, t: float, x: np.ndarray, u: Signals) -> dict[str, np.ndarray]:
+        return {**super().outputs(t, x, u), "F_c": self._coupling_force(x, u)}
+
+
 class UnitDelay(Block):
     """``y[k] = u[k-1]``, ``y[0] = x0``: holds its input for one sample ``period`` (None: one step)."""
 

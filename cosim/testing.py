@@ -22,6 +22,8 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
+from cosim.core.diagram import Diagram
+from cosim.library import CoupledMass, Mass
 from cosim.master.result import Result
 
 VERSIONS_KEY = "dependency_versions"
@@ -196,3 +198,68 @@ def assert_traces_equal(a: list[Mapping[str, np.ndarray]], b: list[Mapping[str, 
         for port in ya:
             if not np.array_equal(ya[port], yb[port]):
                 raise AssertionError(f"{port} differs at step {k}: {ya[port]} against {yb[port]}")
+
+
+# ----- a reference problem of co-simulation: the two-mass oscillator --------------------------
+TWO_MASS_VARIANTS: dict[str, dict[str, float]] = {
+    "stiff": {"k1": 10.0, "k2": 1000.0, "kc": 100.0, "dc": 1.0},
+    "non-stiff": {"k1": 10.0, "k2": 10.0, "kc": 10.0, "dc": 1.0},
+}
+"""The two-mass oscillator's springs [N/m] and coupling damper [N s/m] (m1 = m2 = 1 kg, no damping
+to the ground): the stiff one is the benchmark of the co-simulation literature."""
+
+TWO_MASS_START = {"x1": 1.0, "v1": 0.0, "x2": 0.0, "v2": 0.0}
+"""Its initial positions [m] and velocities [m/s]."""
+
+
+def two_mass_oscillator(variant: str = "stiff", **integrator_options) -> Diagram:
+    """Two mass-spring systems joined by a spring-damper, force/displacement coupled: ``mass1``
+    (``cosim.library.Mass``) gives its position and velocity, ``mass2``
+    (``cosim.library.CoupledMass``) the coupling force back::
+
+        mass1 --x, v--> mass2.x_c, v_c      mass2.F_c --> mass1.F
+    """
+    p = TWO_MASS_VARIANTS[variant]
+    d = Diagram("two_mass_" + variant.replace("-", "_"))
+    d.add(Mass("mass1", k=p["k1"], x0=TWO_MASS_START["x1"], v0=TWO_MASS_START["v1"], **integrator_options))
+    d.add(
+        CoupledMass(
+            "mass2",
+            k=p["k2"],
+            kc=p["kc"],
+            dc=p["dc"],
+            x0=TWO_MASS_START["x2"],
+            v0=TWO_MASS_START["v2"],
+            **integrator_options,
+        )
+    )
+    d.connect("mass1.x", "mass2.x_c")
+    d.connect("mass1.v", "mass2.v_c")
+    d.connect("mass2.F_c", "mass1.F")
+    return d
+
+
+def two_mass_exact(t: np.ndarray, variant: str = "stiff") -> np.ndarray:
+    """The exact positions [m] of ``two_mass_oscillator``, shape (len(t), 2): z(t) = expm(A t) z(0)
+    of the linear system z = (x1, v1, x2, v2)."""
+    from scipy.linalg import expm
+
+    p = TWO_MASS_VARIANTS[variant]
+    k1, k2, kc, dc = p["k1"], p["k2"], p["kc"], p["dc"]
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-(k1 + kc), -dc, kc, dc],
+            [0.0, 0.0, 0.0, 1.0],
+            [kc, dc, -(k2 + kc), -dc],
+        ]
+    )
+    z0 = np.array([TWO_MASS_START[n] for n in ("x1", "v1", "x2", "v2")])
+    return (expm(np.asarray(t, dtype=float)[:, None, None] * A) @ z0)[:, [0, 2]]
+
+
+def two_mass_error(result: Result, variant: str = "stiff") -> float:
+    """The largest error of both positions over the run, relative to the largest exact position."""
+    exact = two_mass_exact(result.t, variant)
+    simulated = np.column_stack([result["mass1.x"][:, 0], result["mass2.x"][:, 0]])
+    return float(np.abs(simulated - exact).max() / np.abs(exact).max())

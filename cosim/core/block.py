@@ -10,6 +10,7 @@ fmi2Instantiate         the constructor (parameters as keyword arguments)
 fmi2Set (parameter)     ``set_parameter``
 fmi2ExitInitialization  ``initialize(t0)``
 fmi2Set/GetReal         ``compute_outputs(t, u)`` (outputs from state, time and inputs)
+fmi2SetRealInputDer*    ``set_input_derivatives(t, derivatives)`` (``input_derivative_order`` > 0)
 fmi2DoStep              ``do_step(t, h, u)``
 fmi2Terminate           ``terminate()``
 fmi2Get/SetFMUstate     ``get_state()`` / ``set_state(state)``
@@ -160,6 +161,11 @@ class Block:
     blocks written before it was declared, infers it: True when the block declares state
     (``declare_state``) or its class overrides ``do_step``. Ask ``cosim.core.block.has_state(block)``,
     which resolves the default."""
+
+    input_derivative_order: int = 0
+    """The highest time derivative of its real inputs the block can use over a step (FMI 2.0
+    ``canInterpolateInputs``): 0 holds the inputs over each step whatever the run's extrapolation
+    (see ``set_input_derivatives``)."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Every block class records the arguments it is made with (``constructor_arguments``): its
@@ -325,7 +331,19 @@ class Block:
         raise NotImplementedError(f"block '{self.name}' ({type(self).__name__}) does not implement compute_outputs")
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
-        """Advance the state from ``t`` to ``t + h`` [s] with the inputs ``u`` held constant."""
+        """Advance the state from ``t`` to ``t + h`` [s] with the inputs ``u`` held constant (or
+        along the polynomials of the last ``set_input_derivatives``)."""
+
+    def set_input_derivatives(self, t: float, derivatives: Mapping[str, tuple[np.ndarray, ...]]) -> None:
+        """Called by a run with input extrapolation just before ``do_step(t, ...)``, every step, for
+        a block with ``input_derivative_order`` > 0: per extrapolated input port, its derivatives at
+        ``t`` [s], ``(du/dt [unit/s], d2u/dt2 [unit/s^2])`` up to the order asked (at most
+        ``input_derivative_order``), so that over the step u(t + s) = u + s du/dt + s^2/2 d2u/dt2
+        (``cosim.core.extrapolation.taylor_inputs``). Ports not listed are held."""
+        raise NotImplementedError(
+            f"block '{self.name}' ({type(self).__name__}) declares input_derivative_order = "
+            f"{self.input_derivative_order} but does not implement set_input_derivatives"
+        )
 
     def terminate(self) -> None:
         """Release resources at the end of a run."""

@@ -8,6 +8,7 @@ import numpy as np
 
 from cosim.core.block import Block, Signals
 from cosim.errors import BlockError
+from cosim.core.extrapolation import taylor_inputs
 from cosim.core.integrators import make_integrator
 
 
@@ -23,7 +24,13 @@ class ContinuousBlock(Block):
     classical RK4 (same stages, same order of operations, ``project_state`` after each substep) in
     one compiled call. It is used when the chosen integrator is "rk4" and must give the bits of
     ``cosim.core.integrators.RK4`` (test it against that); the user's choice of method is unchanged.
+
+    With input extrapolation (``Simulation(..., extrapolation=1 or 2)``) the integrator evaluates
+    ``derivatives(ti, x, u(ti))`` with the inputs along their Taylor polynomials over the step
+    (``set_input_derivatives``; the compiled ``rk4_step`` is then not used, it holds its inputs).
     """
+
+    input_derivative_order = 2
 
     def __init__(
         self,
@@ -41,6 +48,8 @@ class ContinuousBlock(Block):
         self.add_parameter("rtol", rtol, description="relative tolerance of scipy integrators")
         self.add_parameter("atol", atol, description="absolute tolerance of scipy integrators")
         self.x = np.zeros(0)
+        self._input_derivatives: Mapping[str, tuple[np.ndarray, ...]] = {}
+        """The latest ``set_input_derivatives`` (reset by ``initialize``)."""
         # Only the integrator's own part: a subclass's parameters_changed runs after its parameters
         # are declared, so the subclass calls it at the end of its __init__ (no "still declaring" guards).
         self._configure_integrator()
@@ -79,11 +88,21 @@ class ContinuousBlock(Block):
 
     def initialize(self, t0: float) -> None:
         self.x = np.array(self.initial_state(), dtype=float).reshape(-1)
+        self._input_derivatives = {}
+
+    def set_input_derivatives(self, t: float, derivatives: Mapping[str, tuple[np.ndarray, ...]]) -> None:
+        self._input_derivatives = derivatives
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return self.outputs(t, self.x, u)
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
+        if self._input_derivatives:
+            inputs_at = taylor_inputs(u, self._input_derivatives, t)
+            self.x = self.integrator.step(
+                lambda ti, xi: self.derivatives(ti, xi, inputs_at(ti)), t, self.x, h, self.project_state
+            )
+            return
         if self._compiled_rk4 is not None:
             self.x = self._compiled_rk4(t, self.x, h, u, self.integrator.substeps)
             return

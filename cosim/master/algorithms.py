@@ -19,7 +19,8 @@ into its own feedthrough path) is evaluated more than once, each call taking onl
 can. An algebraic loop is solved by ``cosim.master.loops.LoopSolver`` when one is given, else it is an
 error naming its ports.
 
-*Steps*, from t_k to t_{k+1}; the inputs are held constant over the step (zero-order hold):
+*Steps*, from t_k to t_{k+1}; the inputs are held constant over the step (zero-order hold), or,
+with ``extrapolation`` (see below), follow a polynomial through their last values:
 
 * ``method="jacobi"``: every block is stepped with ``do_step(t_k, step, u(t_k))``, the inputs of the
   output phase at t_k. The blocks are independent of each other within a step.
@@ -36,10 +37,21 @@ all.
 
 Order
 -----
-Because inputs are held over each step, the master is **first order**: for a closed loop through
+When inputs are held over each step, the master is **first order**: for a closed loop through
 continuous blocks, the error over a fixed horizon falls as O(step) for both methods, whatever the
 integrator inside the blocks (``tests/test_master.py`` measures an error ratio of 2.0 per halving of
 the step). The block integrators (e.g. rk4) only decide the error of the open-loop step.
+
+``extrapolation`` p = 1 or 2 (``cosim.master.extrapolation``) raises that to order p + 1: before a
+block steps from t_k it gets, per extrapolated input, the derivatives at t_k of the polynomial
+through the input's values at t_k, ..., t_{k-p} (``Block.set_input_derivatives``; fewer points at
+the start of a run), and integrates with u(t) along it. In Gauss-Seidel an input whose source has
+already been stepped to t_{k+1} follows the polynomial through u(t_{k+1}), u(t_k), ...
+(interpolation; the block steps from u(t_k)). The first step of a run has only u(t0): with order 2,
+its inputs that are not interpolated would be held over it, a local error that alone would keep
+the run at order 2; so the first step is taken twice, as a predictor with held inputs, and again
+from the saved state (``get_state``/``set_state`` of every block) with the inputs along the line
+through u(t0) and the predicted u(t1). p = 0 leaves every step as described above, bit for bit.
 
 Determinism
 -----------
@@ -63,6 +75,7 @@ import numpy as np
 from cosim.core.block import has_state, snapshot
 from cosim.core.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation, UndeclaredLoopWarning
+from cosim.master.extrapolation import InputExtrapolation, extrapolated_inputs, input_sources
 from cosim.master.finite import FiniteCheck
 from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph, undeclared_loops
 from cosim.master.loops import LoopSolver
@@ -79,6 +92,11 @@ from cosim.master.schedule import (
 
 _live_masters: weakref.WeakKeyDictionary[Diagram, weakref.ref] = weakref.WeakKeyDictionary()
 """Diagram -> (a weak reference to) the one live ``Master`` that steps its blocks."""
+
+
+def evaluations(call: OutputCall | LoopCall) -> list[OutputCall]:
+    """The output calls of ``call``: its members for a loop, else itself."""
+    return [c for c, _ in call.members] if isinstance(call, LoopCall) else [call]
 
 
 class Master:
@@ -105,6 +123,7 @@ class Master:
         loop_solver: LoopSolver | None = None,
         exposed_inputs: Iterable[str] = (),
         owner: str = "Simulation",
+        extrapolation: int | Mapping[str, int] = 0,
     ):
         if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
@@ -117,6 +136,8 @@ class Master:
             )
         diagram.validate(exposed_inputs)
         self.diagram, self.owner = diagram, owner
+        self.extrapolated = extrapolated_inputs(diagram, extrapolation)
+        """Block name -> {input port -> extrapolation order} (empty: every input held)."""
         self.stop: StopSimulation | None = None
         """A block's request to end the run, raised again at the end of the step that made it."""
         self.steps_per_sample = steps_per_sample(diagram, step)
@@ -156,6 +177,17 @@ class Master:
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
         )
         """The blocks with state, in the order of their first output call (those without outputs last)."""
+        extrapolated = {name: self._extrapolated_ports(name) for name in self.stepped_blocks}
+        self.extrapolations = {
+            name: InputExtrapolation(blocks[name], self.inputs[name], ports, fresh)
+            for name, (ports, fresh) in extrapolated.items()
+            if ports
+        }
+        """Block name -> its ``InputExtrapolation``, for the stepped blocks with extrapolated inputs."""
+        if any(
+            order == 2 and port not in e.fresh for e in self.extrapolations.values() for port, order in e.orders.items()
+        ):
+            self.advance = self._advance_with_predicted_start
         self._compile_steps()
         _live_masters[diagram] = weakref.ref(self)
 
@@ -231,6 +263,30 @@ class Master:
         """Build the lists of ``do_step`` calls the algorithm's ``advance`` runs."""
         raise NotImplementedError
 
+    def _extrapolated_ports(self, name: str) -> tuple[dict[str, int], set[str]]:
+        """Input port -> order of the inputs of block ``name`` that follow a polynomial, and those
+        of them that are fresh (at t_{k+1} when it steps; Jacobi: none)."""
+        return self.extrapolated.get(name, {}), set()
+
+    def _advance_with_predicted_start(self, k: int, t: float, t_next: float, h: float) -> None:
+        """``advance``, the first step taken twice (see the module docstring, Order)."""
+        advance = type(self).advance.__get__(self)
+        if k:
+            return advance(k, t, t_next, h)
+        saved = self.get_state()
+        try:
+            advance(k, t, t_next, h)
+        except StopSimulation:
+            pass  # the corrector steps again and stops again if it must
+        predicted = {
+            name: {port: np.array(e.inputs[port], dtype=float) for port in e.orders if port not in e.fresh}
+            for name, e in self.extrapolations.items()
+        }
+        self.set_state(saved)
+        for name, extrapolation in self.extrapolations.items():
+            extrapolation.predicted = predicted[name]
+        advance(k, t, t_next, h)
+
     def _step_call(self, name: str) -> tuple:
         """``(do_step, inputs, period)`` of block ``name``."""
         block = self.diagram.blocks[name]
@@ -244,6 +300,8 @@ class Master:
             except Exception as exc:
                 raise block_failure(exc, name, "initialize", t0) from exc
         self.evaluate(0, t0)
+        for extrapolation in self.extrapolations.values():
+            extrapolation.start()
 
     def evaluate(self, k: int, t: float) -> None:
         """Compute the outputs due at communication point ``k`` (time ``t`` [s])."""
@@ -296,10 +354,9 @@ class Master:
         """The output that made a NaN or Inf, or None when all are finite: the first non-finite
         one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
         it (finite), so the block that produced the value is named, not one that consumed it."""
-        order: list[str] = []
-        for call, _ in self.output_calls:
-            for member in [c for c, _ in call.members] if isinstance(call, LoopCall) else [call]:
-                order.extend(member.signal_names)
+        order = [
+            signal for call, _ in self.output_calls for member in evaluations(call) for signal in member.signal_names
+        ]
         return next(
             (n for n in dict.fromkeys(order + sorted(self.values)) if not np.isfinite(self.values[n]).all()), None
         )
@@ -309,8 +366,12 @@ class Master:
             block.terminate()
 
     def get_state(self) -> dict[str, Any]:
-        """The states of all blocks and the latest outputs (the inputs follow from them)."""
-        return snapshot({"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()}, "outputs": self.values})
+        """The states of all blocks and the latest outputs (the inputs follow from them); with
+        extrapolation also the inputs' histories."""
+        state = {"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()}, "outputs": self.values}
+        if self.extrapolations:
+            state["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
+        return snapshot(state)
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore a snapshot of ``get_state``; routes the restored outputs to their inputs."""
@@ -321,8 +382,16 @@ class Master:
                 f"{sorted(state['blocks'])} against {sorted(self.diagram.blocks)}, outputs "
                 f"{sorted(set(state['outputs']) ^ set(self.sizes))} in only one of them"
             )
+        if set(state.get("input_history", {})) != set(self.extrapolations):
+            raise SimulationError(
+                f"state does not fit diagram '{self.diagram.name}': input histories of "
+                f"{sorted(state.get('input_history', {}))} against the extrapolated blocks "
+                f"{sorted(self.extrapolations)}"
+            )
         for name, block in self.diagram.blocks.items():
             block.set_state(state["blocks"][name])
+        for name, extrapolation in self.extrapolations.items():
+            extrapolation.set_state(state["input_history"][name])
         self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
         for src, i, target, key, j, dtype in self.connections:
             if i is None and j is None:
@@ -345,6 +414,8 @@ class Jacobi(Master):
         that run at every step, so that the hot path makes no rate lookups."""
 
     def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+        for extrapolation in self.extrapolations.values():  # unsampled blocks only: due at every k
+            extrapolation.before_step(t, h)
         if self.calls_every_step is not None:
             steps, output_calls = self.calls_every_step
             for do_step, inputs, _ in steps:
@@ -371,6 +442,20 @@ class GaussSeidel(Master):
 
     method = "gauss-seidel"
 
+    def _extrapolated_ports(self, name: str) -> tuple[dict[str, int], set[str]]:
+        """The fresh inputs of block ``name`` are those whose sources are computed before its own
+        first output call (a block without outputs steps last: all of them)."""
+        ports = self.extrapolated.get(name, {})
+        first = self.first_call_of.get(name, len(self.output_calls))
+        call_of = {
+            signal: i
+            for i, (call, _) in enumerate(self.output_calls)
+            for member in evaluations(call)
+            for signal in member.signal_names
+        }
+        sources = input_sources(self.diagram)
+        return ports, {port for port in ports if call_of[sources[f"{name}.{port}"]] < first}
+
     def _compile_steps(self) -> None:
         blocks = self.diagram.blocks
         self.sampled_steps_due = DueTable(
@@ -385,26 +470,40 @@ class GaussSeidel(Master):
         steps_before: list[list] = [[] for _ in self.output_calls]
         for n in unsampled:
             if n in self.first_call_of:
-                steps_before[self.first_call_of[n]].append((blocks[n].do_step, self.inputs[n]))
+                steps_before[self.first_call_of[n]].append(
+                    (blocks[n].do_step, self.inputs[n], self.extrapolations.get(n))
+                )
         self.sweep_due = DueTable(
             [((tuple(before), call), m) for before, (call, m) in zip(steps_before, self.output_calls)]
         )
-        """Per output call due at k + 1: the ``(do_step, inputs)`` to run just before it, and the call."""
+        """Per output call due at k + 1: the ``(do_step, inputs, extrapolation or None)`` to run just
+        before it, and the call."""
         self.steps_without_outputs = [
-            (blocks[n].do_step, self.inputs[n]) for n in unsampled if n not in self.first_call_of
+            (blocks[n].do_step, self.inputs[n], self.extrapolations.get(n))
+            for n in unsampled
+            if n not in self.first_call_of
         ]
-        """``(do_step, inputs)`` of the unsampled blocks no output call evaluates: stepped last."""
+        """``(do_step, inputs, extrapolation or None)`` of the unsampled blocks no output call
+        evaluates: stepped last."""
 
     def advance(self, k: int, t: float, t_next: float, h: float) -> None:
         self._run_sampled_steps(self.sampled_steps_due.due(k), t, h)
         for steps, call in self.sweep_due.due(k + 1):
-            for do_step, inputs in steps:
-                self._step(do_step, t, h, inputs)
+            self._run_steps(steps, t, h)
             call.run(t_next, k + 1)
-        for do_step, inputs in self.steps_without_outputs:
-            self._step(do_step, t, h, inputs)
+        self._run_steps(self.steps_without_outputs, t, h)
         if self.stop is not None:
             self._raise_stop()
+
+    def _run_steps(self, steps: list, t: float, h: float) -> None:
+        """Run ``(do_step, inputs, extrapolation or None)`` calls from ``t`` [s] over ``h`` [s]."""
+        for do_step, inputs, extrapolation in steps:
+            if extrapolation is None:
+                self._step(do_step, t, h, inputs)
+            else:
+                extrapolation.before_step(t, h)
+                self._step(do_step, t, h, inputs)
+                extrapolation.after_step()
 
 
 ALGORITHMS: dict[str, type[Master]] = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
@@ -420,10 +519,12 @@ def create_master(
     loop_solver: LoopSolver | None = None,
     exposed_inputs: Iterable[str] = (),
     owner: str = "Simulation",
+    extrapolation: int | Mapping[str, int] = 0,
 ) -> Master:
     """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")
-    on behalf of ``owner`` (named in the error when the diagram is already in use)."""
+    on behalf of ``owner`` (named in the error when the diagram is already in use), its inputs
+    extrapolated with ``extrapolation`` (``cosim.master.extrapolation``)."""
     algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None
     if algorithm is None:
         raise CosimError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    return algorithm(diagram, step, loop_solver, exposed_inputs, owner)
+    return algorithm(diagram, step, loop_solver, exposed_inputs, owner, extrapolation)

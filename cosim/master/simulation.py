@@ -28,7 +28,10 @@ class Simulation:
     ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``). ``record`` is None (every
     output) or a list of "block.port" names or glob patterns ("plant.*"); ``record_interval`` [s],
     a whole multiple of ``step``, thins the recording (default: every step). ``loop_solver`` (a
-    ``LoopSolver``) enables solving algebraic loops.
+    ``LoopSolver``) enables solving algebraic loops. ``extrapolation`` (0, 1 or 2, or a mapping of
+    input "block.port" -> order) makes the inputs follow, over each step, the polynomial through
+    their values at the last 1-3 communication points instead of being held (blocks that can use
+    it: ``cosim.master.extrapolation``); 0, the default, holds them.
 
     The constructor initialises every block at t0 and computes and records the outputs at t0;
     ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
@@ -46,11 +49,12 @@ class Simulation:
         record: Iterable[str] | None = None,
         record_interval: float | None = None,
         loop_solver: LoopSolver | None = None,
+        extrapolation: int | Mapping[str, int] = 0,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
-        self.master = create_master(diagram, self.step, method, loop_solver)
+        self.master = create_master(diagram, self.step, method, loop_solver, extrapolation=extrapolation)
         try:
             self._prepare(diagram, method, record, record_interval)
         except BaseException:
@@ -82,6 +86,7 @@ class Simulation:
             "step": self.step,
             "t0": self.t0,
             "method": method,
+            "extrapolation": self.master.extrapolated,
             "units": {name: ports[name].unit for name in self.recorded},
             "descriptions": {name: ports[name].description for name in self.recorded if ports[name].description},
         }
@@ -250,6 +255,7 @@ class Simulation:
             "step": self.step,
             "t0": self.t0,
             "method": self.master.method,
+            "extrapolation": self.master.extrapolated,
             "record": self.recorded,
             "record_every": self.record_every,
         }
