@@ -9,12 +9,14 @@ derivatives (``Block.input_derivative_order`` > 0: ``ContinuousBlock``, an FMI 2
 FMU that declares ``canInterpolateInputs``); the order is at most the block's. Every other input is
 held, as with order 0.
 
-Zero-stability: extrapolating from the past amplifies what the inputs carried through an
-algebraic loop by the sum of the weights' magnitudes (1 for the hold, 3 for order 1, 7 for
-order 2: Kübler and Schiehlen, Arnold), so the loop gain that still converges shrinks from 1 to
-1/3 and 1/7. Order 3 and above are refused: through 4 points the extrapolation's growth factor
-(15) makes the scheme unstable on the two-mass benchmark at every step we tried
-(``benchmarks/bench_coupling.py``).
+Zero-stability: the extrapolated value at the end of a step is 2 u_k - u_{k-1} (order 1) or
+3 u_k - 3 u_{k-1} + u_{k-2} (order 2), so a value that comes back through a loop one step late
+(an undeclared algebraic loop, or a stiff coupling) with gain -a obeys
+u_{k+1} = -a (2 u_k - u_{k-1}), whose roots stay in the unit circle only for a < 1/3 (1/7 for
+order 2, 1/15 for order 3; 1 for the hold): each order shrinks the stable loop gain about twice
+over. Orders above 2 are refused. On the two-mass oscillator (no algebraic loop) extrapolation is the
+more stable: ZOH diverges from h = 20 ms,
+orders 1 and 2 stay bounded to 50 ms (``benchmarks/bench_coupling.py``).
 """
 
 from __future__ import annotations
