@@ -492,6 +492,21 @@ class Fmi2(SharedApiAdapter):
             raise self.failure("fmi2DoStep", f"status {status}", status)
         return None
 
+    def set_input_derivatives(self, value_references: list[int], orders: list[int], values: list[float]) -> None:
+        """``fmi2SetRealInputDerivatives``: the ``orders``-th time derivatives of the real inputs
+        ``value_references`` at the current communication point (an FMU with canInterpolateInputs)."""
+        n = len(value_references)
+        call = "fmi2SetRealInputDerivatives"
+        status = self.function(call)(
+            self.component,
+            (ctypes.c_uint * n)(*value_references),
+            ctypes.c_size_t(n),
+            (ctypes.c_int * n)(*orders),
+            (ctypes.c_double * n)(*values),
+        )
+        if status > WARNING:
+            raise self.failure(call, f"status {status}", status)
+
 
 class Fmi3(SharedApiAdapter):
     """FMI 3.0: one API, the kind chosen by the instantiate function; sized integer types and

@@ -215,6 +215,8 @@ class FmuBlock(Block):
                 md, self._folder, name, self.kind, self.path, self._debug_logging(md, debug_logging)
             )
             self._open_channels()
+            self.input_derivative_order = self._interpolation_order(md)
+            self._input_derivatives: tuple[list[int], list[int], list[float]] | None = None
             if self.kind == "me":
                 needs_completed = self.fmi_version == "1.0" or md.modelExchange.needsCompletedIntegratorStep
                 try:
@@ -258,6 +260,25 @@ class FmuBlock(Block):
             fmu=self.path,
             instance=self.name,
         )
+
+    def _interpolation_order(self, md: Any) -> int:
+        """2 for an FMI 2.0 co-simulation FMU that declares ``canInterpolateInputs`` (it gets
+        ``fmi2SetRealInputDerivatives`` of orders 1 and 2), else 0: the inputs are held. FMI 3.0
+        has no input derivatives (``fmi3SetInputDerivatives`` was dropped; its intermediate update
+        is not used here), and FMI 1.0's are not used."""
+        interpolates = self.kind == "cs" and self.fmi_version == "2.0" and md.coSimulation.canInterpolateInputs
+        return 2 if interpolates else 0
+
+    def set_input_derivatives(self, t: float, derivatives: Mapping[str, tuple[np.ndarray, ...]]) -> None:
+        """Kept for the next ``do_step``, which sends them after the inputs."""
+        vrs, orders, values = [], [], []
+        for port, ders in derivatives.items():
+            references = self._inputs[port].value_references
+            for order, d in enumerate(ders, start=1):
+                vrs += references
+                orders += [order] * len(references)
+                values += [float(v) for v in d]
+        self._input_derivatives = (vrs, orders, values)
 
     def _debug_logging(self, md: Any, asked: bool | Sequence[str] | None) -> bool | tuple[str, ...] | None:
         """``debug_logging`` checked: None, a bool, or log categories the FMU declares (FMI 2.0/3.0)."""
@@ -706,6 +727,9 @@ class FmuBlock(Block):
         if self._exchange is None:  # co-simulation
             self._set_inputs(u, self._in_channels)
             self._inputs_sent = True
+            if self._input_derivatives is not None:
+                self._adapter.set_input_derivatives(*self._input_derivatives)
+                self._input_derivatives = None
             outcome = self._cs_step(t, h)
             if outcome is not None:
                 raise StopSimulation(f"FMU '{self.path}' asked to terminate at t = {outcome:.12g} s", time=outcome)

@@ -175,7 +175,8 @@ def _fmi2(spec: ModelSpec, kind: str, guid: str) -> ET.Element:
     if kind in ("me", "both"):
         ET.SubElement(root, "ModelExchange", **common, completedIntegratorStepNotNeeded="true")
     if kind in ("cs", "both"):
-        ET.SubElement(root, "CoSimulation", **common, canHandleVariableCommunicationStepSize="true")
+        interpolation = {"canInterpolateInputs": "true"} if spec.interpolates_inputs else {}
+        ET.SubElement(root, "CoSimulation", **common, canHandleVariableCommunicationStepSize="true", **interpolation)
     _unit_definitions(root, variables)
     if spec.enums:
         td = ET.SubElement(root, "TypeDefinitions")

@@ -689,6 +689,25 @@ DAHLQUIST_SPEC = ModelSpec(
     expected=lambda t, k=1.0, x0=1.0: x0 * np.exp(-k * np.asarray(t, dtype=float)),
 )
 
+INTERP_SPEC = ModelSpec(
+    name="interp",
+    description="Integrator y = x, x' = u that follows the input derivatives it is given",
+    versions=("2.0",),
+    interfaces=("cs",),
+    interpolates_inputs=True,
+    variables=[
+        Var("u", "Real", "input", start=0.0, unit="m/s", description="rate of change"),
+        Var("x", "Real", initial="exact", start=0.0, unit="m", description="state"),
+        Var("der(x)", "Real", derivative="x", unit="m/s", depends=("u",), description="u"),
+        Var("y", "Real", "output", unit="m", depends=(), description="y = x"),
+    ],
+    stop_time=1.0,
+    step_size=0.01,
+    notes="canInterpolateInputs: over a doStep of h, u(t + s) = u + s du + s^2/2 d2u with the derivatives "
+    "of fmi2SetRealInputDerivatives (kept until set again; 0 before), and the step is exact for it: "
+    "x += u h + du h^2/2 + d2u h^3/6.",
+)
+
 SCALED_SPEC = ModelSpec(
     name="scaled",
     description="Dahlquist's equation in other units: x(0) = 1e6 with nominal 1e6",
@@ -754,6 +773,7 @@ SPECS: dict[str, ModelSpec] = {
         SPRING_SPEC,
         FEEDTHROUGH_SPEC,
         DAHLQUIST_SPEC,
+        INTERP_SPEC,
         SCALED_SPEC,
         VANDERPOL_SPEC,
     )

@@ -182,6 +182,7 @@ class ModelSpec:
     notes: str = ""  # the model's behaviour, in words
     expected: Callable | None = None  # analytic behaviour (see the model's docstring)
     osp_groups: tuple[OspGroup, ...] = ()  # the variable groups of its OspModelDescription.xml
+    interpolates_inputs: bool = False  # FMI 2.0 CS canInterpolateInputs: fmi2SetRealInputDerivatives, order 1-2
 
     def __post_init__(self):
         names = set()
@@ -190,6 +191,8 @@ class ModelSpec:
                 raise ValueError(f"{self.name}: duplicate variable {v.name}")
             names.add(v.name)
             v.vr = i
+        if self.interpolates_inputs and self.versions != ("2.0",):
+            raise ValueError(f"{self.name}: interpolates_inputs is for FMI 2.0 (FMI 3.0 has no input derivatives)")
         by_name = {v.name: v for v in self.variables}
         for v in self.variables:
             for ref in (v.depends or ()) + v.clocks + ((v.derivative,) if v.derivative else ()):

@@ -84,6 +84,24 @@ const VarInfo *eng_find(unsigned vr) {
     return NULL;
 }
 
+Status eng_set_input_derivatives(Model *m, const unsigned vr[], size_t nvr, const int order[],
+                                 const double value[], const char *caller) {
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *vi = eng_find(vr[i]);
+        if (!vi || vi->cls != C_F64 || vi->causality != CA_INPUT || vi->variability != VA_CONTINUOUS) {
+            model_log(m, ST_ERROR, "%s: value reference %u is not a continuous real input", caller, vr[i]);
+            return ST_ERROR;
+        }
+        if (order[i] < 1 || order[i] > 2) {
+            model_log(m, ST_ERROR, "%s: order %d of %s is not 1 or 2", caller, order[i], vi->name);
+            return ST_ERROR;
+        }
+        m->input_der[vr[i]][order[i] - 1] = value[i];
+    }
+    return ST_OK;
+}
+
 /* Model exchange (FMI 2.0/3.0): a discrete input only in initialization or event mode, as the
    reference FMUs check it. */
 static int discrete_input_refused(const Model *m, const VarInfo *vi) {

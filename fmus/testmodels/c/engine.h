@@ -59,6 +59,11 @@ void eng_reset(Model *m, int fmi_version, int is_cs);
 void *eng_var(Model *m, unsigned vr, int cls, int setting, size_t *n, const char *caller);
 const VarInfo *eng_find(unsigned vr);
 
+/* Co-simulation: store the time derivatives (order 1 or 2) of continuous real inputs for the
+   next steps (Model.input_der; the model's cs_step reads them with DER). */
+Status eng_set_input_derivatives(Model *m, const unsigned vr[], size_t nvr, const int order[],
+                                 const double value[], const char *caller);
+
 /* Recompute outputs and derivatives if anything changed. */
 void eng_update(Model *m);
 Status eng_check(Model *m, int where);

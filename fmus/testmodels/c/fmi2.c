@@ -342,9 +342,13 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
     GET_MODEL(c);
+#if CAN_INTERPOLATE_INPUTS
+    return (fmi2Status)eng_set_input_derivatives(m, vr, nvr, order, value, "fmi2SetRealInputDerivatives");
+#else
     (void)vr; (void)nvr; (void)order; (void)value;
     model_log(m, ST_ERROR, "fmi2SetRealInputDerivatives: canInterpolateInputs is false");
     return fmi2Error;
+#endif
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],

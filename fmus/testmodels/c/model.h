@@ -23,6 +23,9 @@
 #define N(name) N_##name
 #define VR(name) VR_##name
 #define BINLEN(name) BINLEN_##name
+/* DER(name, order): the order-th (1 or 2) time derivative of real input `name` at the start of the
+   co-simulation step, as the importer set it (an FMU that declares canInterpolateInputs). */
+#define DER(name, order) (m->input_der[VR_##name][(order) - 1])
 
 /* Same numbering as fmi1Status, fmi2Status and fmi3Status. */
 typedef enum { ST_OK, ST_WARNING, ST_DISCARD, ST_ERROR, ST_FATAL } Status;
@@ -44,6 +47,8 @@ typedef struct Model {
     double next_event_time;
     int terminate;             /* the model requests the end of the simulation */
     int logging_on;            /* debug logging: a bit per log category (-1: all), 0: off */
+    double input_der[N_VR_ALLOC][2]; /* CS: d/dt and d2/dt2 of a real input at the step's start,
+                                        by value reference (SetRealInputDerivatives; 0 if unset) */
 } Model;
 
 /* Where model->check is called. */
