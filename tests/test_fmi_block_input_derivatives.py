@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim import Simulation
-from cosim.fmi import FmuBlock, FmuCallError
+from cosim.fmi import FmuBlock, FmuCallError, FmuUnsupportedError
 from cosim.library import Integrator
 from cosim.testing import two_mass_oscillator
 
@@ -61,3 +61,17 @@ def test_the_fmu_refuses_a_derivative_of_an_order_it_does_not_have(c_fmu):
     with pytest.raises(FmuCallError, match="fmi2SetRealInputDerivatives.*order 3 of u is not 1 or 2"):
         block.do_step(0.0, 0.01, {"u": np.array([0.0])})
     block.terminate()
+
+
+def test_an_isolated_fmu_holds_its_inputs_and_refuses_derivatives(c_fmu):
+    d = two_mass_oscillator("stiff")
+    d.add(FmuBlock("fmu", c_fmu("interp", "2.0", "cs"), isolate=True))
+    d.connect("mass1.v", "fmu.u")
+    sim = Simulation(d, 2e-3, extrapolation=2)
+    try:
+        assert "fmu" not in sim.master.extrapolated
+        sim.run(0.01)
+        with pytest.raises(FmuUnsupportedError, match="input derivatives are not sent to an isolated FMU"):
+            d.blocks["fmu"].set_input_derivatives(0.01, {"u": (np.array([1.0]),)})
+    finally:
+        sim.terminate()

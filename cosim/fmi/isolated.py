@@ -85,7 +85,7 @@ from cosim.core.block import Block, Signals
 from cosim.errors import StopSimulation
 from cosim.fmi.archive import register_folder, remove_all_folders, remove_folder, remove_folders_of
 from cosim.fmi.block import FmuBlock
-from cosim.fmi.errors import FmuCallError, FmuError
+from cosim.fmi.errors import FmuCallError, FmuError, FmuUnsupportedError
 from cosim.fmi.logs import LOGGER, emit
 
 STARTUP_TIMEOUT = 120.0
@@ -197,6 +197,10 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
     ``call_timeout`` [s]: the longest any call may take (None: no limit). ``host_pid`` is the
     child's process id.
     """
+
+    input_derivative_order = 0
+    """An isolated FMU holds its inputs under extrapolation: input derivatives are not sent to the
+    child (``set_input_derivatives`` refuses them)."""
 
     def __init__(
         self,
@@ -474,6 +478,14 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
         for name, kept in parameters.items():
             self.parameters[name].value = kept
         self.input_ports.update(inputs)
+
+    def set_input_derivatives(self, t: float, derivatives: Mapping[str, tuple[np.ndarray, ...]]) -> None:
+        """Refused: input derivatives are not forwarded to the child (``input_derivative_order`` 0)."""
+        raise FmuUnsupportedError(
+            "input derivatives are not sent to an isolated FMU: it holds its inputs (input_derivative_order 0)",
+            fmu=self.path,
+            instance=self.name,
+        )
 
     def initialize(self, t0: float) -> None:
         if self._ended == _TERMINATED:
