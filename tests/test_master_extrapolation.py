@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from cosim import Simulation
 from cosim.core.extrapolation import polynomial_derivatives, taylor_inputs
-from cosim.errors import CosimError
+from cosim.errors import CosimError, SimulationError
 from cosim.testing import TWO_MASS_START, TWO_MASS_VARIANTS, two_mass_error, two_mass_exact, two_mass_oscillator
 
 STEPS = (4e-3, 2e-3, 1e-3)
@@ -130,3 +130,13 @@ def test_a_short_history_uses_the_points_there_are_and_zero_beyond():
     d1, d2 = polynomial_derivatives([np.array([3.0]), np.array([1.0])], 2, 0.5)
     assert d1[0] == 4.0 and d2[0] == 0.0
     assert [d[0] for d in polynomial_derivatives([np.array([3.0])], 2, 0.5)] == [0.0, 0.0]
+
+
+def test_a_checkpoint_of_another_extrapolation_is_refused_and_held_runs_say_nothing_of_it():
+    held = Simulation(two_mass_oscillator(), 2e-3)
+    checkpoint = held.save_checkpoint()
+    assert "extrapolation" not in checkpoint and "extrapolation" not in held.result().meta
+    held.terminate()
+    extrapolated = Simulation(two_mass_oscillator(), 2e-3, extrapolation=1)
+    with pytest.raises(SimulationError, match="checkpoint is of another simulation.*extrapolation: None against"):
+        extrapolated.restore_checkpoint(checkpoint)

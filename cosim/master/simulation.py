@@ -86,7 +86,7 @@ class Simulation:
             "step": self.step,
             "t0": self.t0,
             "method": method,
-            "extrapolation": self.master.extrapolated,
+            **self._extrapolation(),
             "units": {name: ports[name].unit for name in self.recorded},
             "descriptions": {name: ports[name].description for name in self.recorded if ports[name].description},
         }
@@ -255,10 +255,15 @@ class Simulation:
             "step": self.step,
             "t0": self.t0,
             "method": self.master.method,
-            "extrapolation": self.master.extrapolated,
+            **self._extrapolation(),
             "record": self.recorded,
             "record_every": self.record_every,
         }
+
+    def _extrapolation(self) -> dict[str, Any]:
+        """``{"extrapolation": block -> {input -> order}}`` when any input is extrapolated, else
+        nothing (results and checkpoints of held runs are as they always were)."""
+        return {"extrapolation": self.master.extrapolated} if self.master.extrapolated else {}
 
     def restore_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
         """Continue from ``checkpoint`` (of a simulation of the same diagram and settings)."""
