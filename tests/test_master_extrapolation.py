@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cosim import Simulation
+from cosim import Diagram, Simulation
+from cosim.core.continuous import ContinuousBlock
 from cosim.core.extrapolation import polynomial_derivatives, taylor_inputs
 from cosim.errors import CosimError, SimulationError
+from cosim.library import Gain
 from cosim.testing import TWO_MASS_START, TWO_MASS_VARIANTS, two_mass_error, two_mass_exact, two_mass_oscillator
 
 STEPS = (4e-3, 2e-3, 1e-3)
@@ -140,3 +142,40 @@ def test_a_checkpoint_of_another_extrapolation_is_refused_and_held_runs_say_noth
     extrapolated = Simulation(two_mass_oscillator(), 2e-3, extrapolation=1)
     with pytest.raises(SimulationError, match="checkpoint is of another simulation.*extrapolation: None against"):
         extrapolated.restore_checkpoint(checkpoint)
+
+
+class FastLag(ContinuousBlock):
+    """x' = (u - x)/T with T a hundredth of the step: at the end of a step x is the input there."""
+
+    def __init__(self, name: str, T: float = 1e-4):
+        super().__init__(name, integrator="scipy:Radau", rtol=1e-8, atol=1e-12)
+        self.add_parameter("T", T, description="time constant [s]")
+        self.add_input("u", 1)
+        self.add_output("y", 1, depends_on=())
+
+    def initial_state(self):
+        return np.array([1.0])
+
+    def derivatives(self, t, x, u):
+        return (u["u"] - x) / self.parameter("T")
+
+    def outputs(self, t, x, u):
+        return {"y": x.copy()}
+
+
+@pytest.mark.parametrize("order, stable, unstable", [(0, 0.9, None), (1, 0.3, 0.5), (2, 0.1, 0.2)])
+def test_a_loop_gain_a_step_late_is_stable_below_one_third_and_one_seventh(order, stable, unstable):
+    """y_{k+1} = -a (2 y_k - y_{k-1}) with order 1 is stable for a < 1/3; order 2 for a < 1/7
+    (cosim.master.extrapolation); the hold for a < 1."""
+
+    def final(a: float) -> float:
+        d = Diagram("late_loop")
+        d.add(FastLag("lag"))
+        d.add(Gain("gain", gain=-a))
+        d.connect("lag.y", "gain.u")
+        d.connect("gain.y", "lag.u")
+        return abs(Simulation(d, 0.01, extrapolation=order).run(0.6)["lag.y"][-1, 0])
+
+    assert final(stable) < 1e-3
+    if unstable is not None:
+        assert final(unstable) > 1e3
