@@ -133,17 +133,15 @@ def test_a_printf_format_with_arguments_is_logged_formatted_in_every_fmi_version
     assert logged == texts
 
 
-def test_fmpy_reads_the_same_formatted_text_of_a_printf_fmu(c_fmu, tmp_path):
-    """fmpy's own FMI 2.0 run of the printf FMU: its messages pass through the same native proxy
-    and read as cosim's (``cosim.fmi.log_proxy`` logs those of instances it does not own)."""
+def test_fmpy_reads_the_same_formatted_text_of_a_printf_fmu(c_fmu, capsys):
+    """fmpy's own FMI 2.0 run of the printf FMU after cosim registered its logger: the messages pass
+    through the same native proxy, formatted, and fmpy prints them as it does without cosim
+    (``cosim.fmi.log_proxy`` hands back those of instances it does not own)."""
     import fmpy
 
     path = c_fmu("printf", "2.0", "cs")
     FmuBlock("p", path).terminate()  # cosim's logger registered first, as in a run that uses fmpy too
-    log = tmp_path / "fmpy.log"
-    with capture(log, "warning", terminal=False):
-        fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=0.25, fmi_type="CoSimulation")
-    lines = log.read_text().splitlines()
-    assert [line.split("] ", 1)[1] for line in lines] == [
-        f"logStatusWarning: printf: 'printf' finished step {k} (100% of it)" for k in (1, 2)
-    ]
+    capsys.readouterr()
+    fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=0.25, fmi_type="CoSimulation")
+    printed = [line for line in capsys.readouterr().out.splitlines() if "finished step" in line]
+    assert printed == [f"[WARNING] printf: 'printf' finished step {k} (100% of it)" for k in (1, 2)]

@@ -8,7 +8,9 @@ one registered). So ``connect`` registers one callback that lives as long as the
 ``_dispatch``, and each adapter's callbacks struct gets the proxy: a message reaches the adapter
 of its FMI 2.0 ``componentEnvironment`` (a key handed out here) or, in FMI 1.0 (which has none), of
 its instance name. A message of an instance no adapter claims (fmpy's own FMUs, whose messages
-also pass through the proxy once cosim registered) is logged under its instance name.
+also pass through the proxy once cosim registered) is printed as fmpy's default logger prints it
+(``fmpy.fmi1.printLogMessage``), so that fmpy's runs in the same process show what they show
+without cosim.
 
 Where the proxy is missing (no fmpy binary for the platform), ``_dispatch`` itself is the logger
 and the format is logged as the text, as the Reference FMUs pass it.
@@ -20,8 +22,6 @@ import ctypes
 import itertools
 import weakref
 from typing import Any, Protocol
-
-from cosim.fmi.logs import emit
 
 
 class Receiver(Protocol):
@@ -37,9 +37,10 @@ def _dispatch(environment: int | None, instance: bytes | None, status: int, cate
     receiver = receiver if receiver is not None else _receivers.get(instance)
     if receiver is not None:
         receiver.logger_message(status, category, message)
-    else:
-        text = " ".join((message or b"").decode("utf-8", "replace").split())
-        emit((instance or b"").decode("utf-8", "replace"), status, (category or b"").decode("utf-8", "replace"), text)
+    else:  # an FMU of fmpy's own, which fmpy's default callbacks log so
+        from fmpy.fmi1 import printLogMessage
+
+        printLogMessage(environment, instance, status, category, message or b"")
 
 
 _callback = None
