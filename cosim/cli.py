@@ -5,6 +5,7 @@
                       [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
                       [--loop-method fixed-point|newton] [--format npz,csv,mat,h5] [--record PATTERN ...]
                       [--plot SIGNAL ...] [--real-time [FACTOR]] [--log-level info|warning|error]
+                      [--isolate-fmus] [--no-progress]
     cosim run --resume DIR [--checkpoint-every S] [--real-time [FACTOR]] [--log-level LEVEL]
     cosim sweep FILE.py [--scenarios GLOB [GLOB ...] | --scenario NAME] [--jobs N] [--set name=value ...]
                         [--grid KEY=V1,V2,... ...] [--samples N --range KEY=LOW:HIGH ... [--seed S]
@@ -12,6 +13,7 @@
                         [--scheduler ADDRESS]] [--out DIR] [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
                         [--timeout S] [--resume] [--checkpoint-every S] [--loop-solver ...]
                         [--format npz,csv,mat,h5] [--record PATTERN ...] [--log-level LEVEL]
+                        [--isolate-fmus] [--full-report] [--no-progress]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
@@ -20,6 +22,11 @@
     cosim run X.fmu [--input INPUT.csv] [--set VARIABLE=value ...] [--t-end T] [--step H] [--out DIR]
     cosim info X.fmu
     cosim validate X.fmu
+    cosim view RUN_OR_SWEEP_DIR [--port PORT] [--no-browser] [--html OUT.html]
+
+``--isolate-fmus`` hosts each swapped-in FMU in a child process (a crash in it fails the run, with
+its partial result written); ``--full-report`` draws each sweep run's full report (with the 3D
+animation) instead of the study's lighter sweep report; ``--no-progress`` shows no progress bar.
 
 ``--log-level info|warning|error`` (run and sweep, default warning) picks the FMU messages written to the
 run's ``fmu.log`` and shown on stderr (``cosim.fmi.logs``).
@@ -28,7 +35,6 @@ run's ``fmu.log`` and shown on stderr (``cosim.fmi.logs``).
 with units, needs h5py), ``--record`` the outputs recorded (names or glob patterns, for diagram and
 system files), ``--real-time [FACTOR]`` paces a run to wall-clock time (FACTOR simulated seconds per
 second, default 1; overruns in summary.json), ``--plot`` draws chosen signals into plot.png.
-    cosim view RUN_OR_SWEEP_DIR [--port PORT] [--no-browser] [--html OUT.html]
 
 Errors are reported as one ``cosim: error: ...`` message and exit status 1 (``--traceback`` shows
 the Python traceback); no line of it is longer than ``LINE_LIMIT`` characters. A run or sweep

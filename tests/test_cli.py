@@ -183,3 +183,27 @@ def test_a_failing_scenario_does_not_stop_the_sweep(scenario_file, tmp_path, cap
     assert [(row[0], row[1]) for row in rows] == [("blowup", "failed"), ("fast", "completed"), ("slow", "completed")]
     assert "not finite" in rows[0][-1] and rows[1][-1] == ""
     assert (out / "fast" / "result.npz").exists() and (out / "blowup" / "summary.json").exists()
+
+
+def test_the_module_docstring_lists_every_command_and_flag():
+    """The synopsis users read (``cosim/cli.py``'s docstring) names every command and every long
+    option of each, so no flag is added without its line."""
+    import argparse
+    import re
+
+    import cosim.cli as cli
+
+    def listed(option: str) -> bool:
+        return re.search(re.escape(option) + r"(?![\w-])", cli.__doc__) is not None
+
+    parser = cli.make_parser()
+    [commands] = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    missing = [
+        f"{name} {option}"
+        for name, command in commands.choices.items()
+        for action in command._actions
+        for option in action.option_strings
+        if option.startswith("--") and option != "--help" and not listed(option)
+    ]
+    missing += [f"cosim {name}" for name in commands.choices if f"cosim {name} " not in cli.__doc__]
+    assert not missing, f"not in cosim/cli.py's docstring: {', '.join(missing)}"
