@@ -122,6 +122,11 @@ def as_signal(value: Any, size: int, what: str, type: str = "real") -> np.ndarra
     return arr.copy()
 
 
+CONSTRUCTOR_ARGUMENTS = "_constructor_arguments"
+"""The instance attribute that holds a block's recorded constructor arguments
+(``Block.constructor_arguments``): how the block was made, not part of what it is."""
+
+
 def _recording(init):
     """``init`` that first records its bound arguments on the block, unless an ``__init__`` that ran
     before it for the same block (a subclass's) has."""
@@ -129,14 +134,14 @@ def _recording(init):
 
     @functools.wraps(init)
     def recording_init(self, *args: Any, **kwargs: Any) -> None:
-        if "_constructor_arguments" not in self.__dict__:
+        if CONSTRUCTOR_ARGUMENTS not in self.__dict__:
             try:
                 bound = signature.bind(self, *args, **kwargs)
             except TypeError:
                 pass  # init itself raises the error, with its own message
             else:
                 bound.apply_defaults()
-                self.__dict__["_constructor_arguments"] = dict(list(bound.arguments.items())[1:])
+                self.__dict__[CONSTRUCTOR_ARGUMENTS] = dict(list(bound.arguments.items())[1:])
         init(self, *args, **kwargs)
 
     recording_init.records_arguments = True
@@ -181,7 +186,7 @@ class Block:
         defaults included, by name (``self`` left out; ``*args`` a tuple, ``**kwargs`` a dict under
         their names); None for a block made without its constructor (``__new__``). What SSP export
         rebuilds the block's FMU from (``cosim.ssp.write``). The values are those passed, not copies."""
-        return self.__dict__.get("_constructor_arguments")
+        return self.__dict__.get(CONSTRUCTOR_ARGUMENTS)
 
     def __init__(self, name: str, *, period: float | None = None):
         self.name = check_name("block", name)

@@ -78,7 +78,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from cosim.core.block import Block
+from cosim.core.block import CONSTRUCTOR_ARGUMENTS, Block
 from cosim.core.clock import whole_steps
 from cosim.core.diagram import Diagram, split_element, split_port
 from cosim.errors import CosimError, ProblemsError
@@ -503,7 +503,7 @@ def _summary(arguments: Mapping[str, Any]) -> str:
 def _differences(original: Block, rebuilt: Block) -> list[str]:
     """The attributes of ``rebuilt`` that differ from those of ``original`` (deep comparison), but for
     the arguments each was made with (the rebuilt one's are literals: how it was made, not what it is)."""
-    ours, theirs = ({k: v for k, v in vars(b).items() if k != "_constructor_arguments"} for b in (original, rebuilt))
+    ours, theirs = ({k: v for k, v in vars(b).items() if k != CONSTRUCTOR_ARGUMENTS} for b in (original, rebuilt))
     seen: set[tuple[int, int]] = {(id(original), id(rebuilt))}
     return [
         key
