@@ -8,7 +8,8 @@ the matrix exponential of the linear system), the number of macro steps and the 
 convergence order fitted over the steps (slope of log error against log h). Targets: the fitted
 order is above 0.9, 1.8 and 2.7 for extrapolation 0, 1 and 2. It also scans larger steps of the
 stiff variant for where each scheme stops being bounded (an error above 1, or a non-finite output),
-and draws error against step (``--figure``, default docs/results/coupling_convergence.png).
+runs the adaptive method (``method="adaptive"``) at three tolerances against the fixed grid with
+as many steps, and draws error against step (``--figure``, default docs/results/coupling_convergence.png).
 
 Run: ``.venv/bin/python benchmarks/bench_coupling.py`` (``COSIM_BENCH_BUDGET=tiny``: 0.2 s runs at
 two steps, no figure; benchmarks/budget.py)
@@ -24,7 +25,13 @@ import numpy as np
 
 from cosim import Simulation
 from cosim.errors import SimulationError
-from cosim.testing import TWO_MASS_VARIANTS, two_mass_error, two_mass_oscillator
+from cosim.testing import (
+    TWO_MASS_VARIANTS,
+    first_order_error,
+    first_order_loop,
+    two_mass_error,
+    two_mass_oscillator,
+)
 
 from budget import is_tiny, pick, verdict  # benchmarks/budget.py
 
@@ -78,6 +85,39 @@ def stability(steps: list[float], t_end: float) -> None:
             print(f"  {method:>12} extrapolation {order}: {cells}")
 
 
+PROBLEMS = {
+    "first-order transient": (first_order_loop, first_order_error),
+    "two-mass stiff": (lambda: two_mass_oscillator("stiff"), lambda r: two_mass_error(r, "stiff")),
+    "two-mass non-stiff": (lambda: two_mass_oscillator("non-stiff"), lambda r: two_mass_error(r, "non-stiff")),
+}
+"""Name -> (diagram builder, error of a result against the exact solution)."""
+
+
+def adaptive_steps(tolerances: list[float], t_end: float) -> None:
+    """``method="adaptive"`` per tolerance: error, macro and rejected steps, wall time; and the
+    fixed grid with as many steps (its error). Target: on the transient, the fixed grid's error
+    at equal steps is at least 4 times the adaptive one's."""
+    print(f"adaptive steps (first step 1 ms, atol 1e-6), {t_end:g} s, against the fixed grid at equal steps")
+    for name, (build, error_of) in PROBLEMS.items():
+        for rtol in tolerances:
+            start = time.perf_counter()
+            sim = Simulation(build(), 1e-3, method="adaptive", rtol=rtol)
+            result = sim.run(t_end)
+            wall = time.perf_counter() - start
+            steps = result.meta["steps"]
+            start = time.perf_counter()
+            fixed = error_of(Simulation(build(), t_end / steps["macro_steps"]).run(t_end))
+            fixed_wall = time.perf_counter() - start
+            error = error_of(result)
+            judged = f" (target >= 4: {verdict(fixed >= 4 * error)})" if name.startswith("first") else ""
+            print(
+                f"  {name:>21} rtol {rtol:g}: error {error:.3e}, {steps['macro_steps']} steps "
+                f"({steps['rejected_steps']} rejected, {steps['steps_at_min_step']} at min_step, "
+                f"h {steps['step_min']:.3g}..{steps['step_max']:.3g} s), {wall:.3f} s; fixed grid: "
+                f"{fixed:.3e}, {fixed_wall:.3f} s; ratio {fixed / error:.2f}{judged}"
+            )
+
+
 def figure(steps: list[float], errors: dict[tuple[str, str, int], list[float]], path: Path) -> None:
     import matplotlib
 
@@ -113,6 +153,7 @@ def main() -> None:
     args = parser.parse_args()
     errors = convergence(args.steps, args.t_end)
     stability(pick(full=[0.01, 0.02, 0.04, 0.05], tiny=[0.02]), args.t_end)
+    adaptive_steps(pick(full=[1e-1, 1e-2, 1e-3], tiny=[1e-1]), args.t_end)
     if not is_tiny():
         figure(args.steps, errors, args.figure)
 

@@ -173,6 +173,9 @@ COS_COEFFICIENTS = tuple((1.0 if n % 2 == 0 else -1.0) / _factorial(2 * n) for n
 """(-1)^n / (2n)! for n = 9 .. 2: cos r = 1 - r^2/2 + r^4 (...) through r^18."""
 EXP_COEFFICIENTS = tuple(1.0 / _factorial(n) for n in range(14, 2, -1))
 """1/n! for n = 14 .. 3: e^r = 1 + (r + (r^2/2 + r^3 (...))) through r^14."""
+LOG_COEFFICIENTS = tuple(1.0 / (2 * n + 1) for n in range(11, 0, -1))
+"""1/(2n+1) for n = 11 .. 1: log m = 2 atanh z = 2 (z + z^3 (...)) through z^23, z = (m-1)/(m+1)."""
+SQRT_HALF = float.fromhex("0x1.6a09e667f3bcdp-1")
 ATAN_COEFFICIENTS = tuple((1.0 if n % 2 == 0 else -1.0) / (2 * n + 1) for n in range(13, 0, -1))
 """(-1)^n / (2n+1) for n = 13 .. 1: atan u = u + u^3 (...) through u^27."""
 
@@ -252,6 +255,25 @@ def exp(x):
     r = (x - k * LN2_HI) - k * LN2_LO
     s = r * r
     return math.ldexp(1.0 + (r + (0.5 * s + (r * s) * _horner(EXP_COEFFICIENTS, r))), int(k))
+
+
+@njit(cache=True)
+def log(x):
+    """The natural logarithm: x = m 2^k with m in [sqrt(1/2), sqrt(2)), log m from the series of
+    2 atanh((m - 1)/(m + 1)) (|z| <= 0.172, truncation below 2^-60 z), plus k ln 2 in two parts."""
+    if x != x or x < 0.0:
+        return math.nan
+    if x == 0.0:
+        return -math.inf
+    if math.isinf(x):
+        return x
+    m, k = math.frexp(x)  # m in [0.5, 1), exact
+    if m < SQRT_HALF:
+        m, k = 2.0 * m, k - 1
+    z = (m - 1.0) / (m + 1.0)
+    s = z * z
+    series = 2.0 * z + (2.0 * z * s) * _horner(LOG_COEFFICIENTS, s)
+    return k * LN2_HI + (series + k * LN2_LO)
 
 
 @njit(cache=True)

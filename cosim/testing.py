@@ -23,7 +23,7 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from cosim.core.diagram import Diagram
-from cosim.library import CoupledMass, Mass
+from cosim.library import Constant, CoupledMass, Gain, Integrator, Mass, Sum
 from cosim.master.result import Result
 
 VERSIONS_KEY = "dependency_versions"
@@ -198,6 +198,27 @@ def assert_traces_equal(a: list[Mapping[str, np.ndarray]], b: list[Mapping[str, 
         for port in ya:
             if not np.array_equal(ya[port], yb[port]):
                 raise AssertionError(f"{port} differs at step {k}: {ya[port]} against {yb[port]}")
+
+
+# ----- a loop with a transient: the README's first-order loop ---------------------------------
+def first_order_loop(k: float = 2.0) -> Diagram:
+    """The README's loop ref -> err -> k -> plant (an integrator) with plant.y fed back to err:
+    y' = k (1 - y), y(0) = 0, so y(t) = 1 - exp(-k t) [1], a transient that settles."""
+    d = Diagram("first_order")
+    d.add(Constant("ref", value=1.0))
+    d.add(Sum("err", signs="+-"))
+    d.add(Gain("k", gain=k))
+    d.add(Integrator("plant", x0=0.0))
+    d.connect("ref.y", "err.u1")
+    d.connect("plant.y", "err.u2")
+    d.connect("err.y", "k.u")
+    d.connect("k.y", "plant.u")
+    return d
+
+
+def first_order_error(result: Result, k: float = 2.0) -> float:
+    """The largest error [1] of ``first_order_loop``'s plant.y against 1 - exp(-k t)."""
+    return float(np.abs(result["plant.y"][:, 0] - (1.0 - np.exp(-k * result.t))).max())
 
 
 # ----- a reference problem of co-simulation: the two-mass oscillator --------------------------

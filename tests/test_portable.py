@@ -78,9 +78,13 @@ def ulps(ours: np.ndarray, reference: np.ndarray) -> np.ndarray:
         ("exp", -1.0, 1.0, 1),
         ("exp", -700.0, 700.0, 1),
         ("exp", -745.0, -708.0, 1),  # subnormal results
+        ("log", 0.5, 2.0, 2),  # near 1: the result is small, its unit in the last place too
+        ("log", 1e-3, 1e3, 2),
+        ("log", 1e300, 1.7e308, 1),
+        ("log", 1e-310, 1e-300, 1),  # subnormal arguments
     ],
 )
-def test_sin_cos_and_exp_are_within_a_unit_or_two_in_the_last_place_of_the_c_library(name, low, high, limit):
+def test_sin_cos_exp_and_log_are_within_a_unit_or_two_in_the_last_place_of_the_c_library(name, low, high, limit):
     """The C library's are within about half a unit of the exact value, so this bounds ours."""
     ours, reference = getattr(portable, name), getattr(math, name)
     x = rng.uniform(low, high, 20000)
@@ -119,6 +123,12 @@ def test_special_values_of_sin_cos_and_exp():
     assert portable.exp(0.0) == 1.0 and portable.exp(-math.inf) == 0.0 and portable.exp(math.inf) == math.inf
     assert portable.exp(710.0) == math.inf and portable.exp(-746.0) == 0.0 and math.isnan(portable.exp(math.nan))
     assert portable.exp(709.78) == pytest.approx(math.exp(709.78), rel=1e-15)
+
+
+def test_special_values_of_log():
+    assert portable.log(1.0) == 0.0 and portable.log(0.0) == -math.inf and portable.log(math.inf) == math.inf
+    assert math.isnan(portable.log(-1.0)) and math.isnan(portable.log(math.nan))
+    assert portable.log(2.0) == math.log(2.0) and portable.log(math.e) == pytest.approx(1.0, rel=2e-16)
 
 
 def test_sincos_is_sin_and_cos_bit_for_bit():

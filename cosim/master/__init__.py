@@ -3,6 +3,8 @@
 * ``schedule``    -- rates (a block's ``period`` in whole steps), the calls due at point k, compiled;
 * ``algorithms``  -- ``Master`` and one class per method (``Jacobi``, ``GaussSeidel``), each saying
   exactly which input values a block sees; ``create_master`` picks one by name (``METHODS``);
+* ``extrapolation`` -- which inputs follow a polynomial over each step, and their derivatives;
+* ``adaptive``    -- ``method="adaptive"``: steps sized by the coupling error, rejected ones rolled back;
 * ``loops``       -- ``LoopSolver``: the fixed-point iteration for algebraic loops;
 * ``finite``      -- the NaN/Inf check of the outputs computed at a communication point;
 * ``simulation``  -- ``Simulation``: a run on the grid, with recording, checkpoints, stop requests;

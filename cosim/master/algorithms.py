@@ -112,7 +112,9 @@ class Master:
     ``values`` maps every output "block.port" to its latest array. The caller owns the time grid:
     ``evaluate(k, t_k)`` computes the outputs due at k, ``advance(k, t_k, t_k+1, h)`` steps from k to
     k + 1 and computes the outputs at k + 1 (``Jacobi`` and ``GaussSeidel`` define it). ``step=None``
-    (allowed only without sampled blocks) leaves the step size to each ``advance``.
+    (allowed only without sampled blocks) leaves the step size to each ``advance``. With adaptive
+    steps (``cosim.master.adaptive``) ``step`` is the base tick, k counts ticks, and each
+    ``advance(k, t_k, t_next, h, k_next)`` goes to the point ``k_next`` (no sample time in between).
     """
 
     method = ""
@@ -270,14 +272,16 @@ class Master:
         of them that are fresh (at t_{k+1} when it steps; Jacobi: none)."""
         return self.extrapolated.get(name, {}), set()
 
-    def _advance_with_predicted_start(self, k: int, t: float, t_next: float, h: float) -> None:
+    def _advance_with_predicted_start(
+        self, k: int, t: float, t_next: float, h: float, k_next: int | None = None
+    ) -> None:
         """``advance``, the first step taken twice (see the module docstring, Order)."""
         advance = type(self).advance.__get__(self)
         if k:
-            return advance(k, t, t_next, h)
+            return advance(k, t, t_next, h, k_next)
         saved = self.get_state()
         try:
-            advance(k, t, t_next, h)
+            advance(k, t, t_next, h, k_next)
         except StopSimulation:
             pass  # the corrector steps again and stops again if it must
         predicted = {
@@ -287,7 +291,7 @@ class Master:
         self.set_state(saved)
         for name, extrapolation in self.extrapolations.items():
             extrapolation.predicted = predicted[name]
-        advance(k, t, t_next, h)
+        advance(k, t, t_next, h, k_next)
 
     def _step_call(self, name: str) -> tuple:
         """``(do_step, inputs, period)`` of block ``name``."""
@@ -310,9 +314,10 @@ class Master:
         for call in self.output_calls_due.due(k):
             call.run(t, k)
 
-    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
-        """Step every block from ``t`` (point k) to ``t_next`` (point k + 1), ``h`` [s] apart, and
-        compute the outputs at ``t_next`` (see the module docstring for what each block sees).
+    def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
+        """Step every block from ``t`` (point k) to ``t_next`` (point ``k_next``, by default k + 1),
+        ``h`` [s] apart, and compute the outputs at ``t_next`` (see the module docstring for what
+        each block sees).
 
         A block that raises ``StopSimulation`` ends the run after this step: every other block is
         still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
@@ -390,10 +395,28 @@ class Master:
                 f"{sorted(state.get('input_history', {}))} against the extrapolated blocks "
                 f"{sorted(self.extrapolations)}"
             )
-        for name, block in self.diagram.blocks.items():
-            block.set_state(state["blocks"][name])
-        for name, extrapolation in self.extrapolations.items():
-            extrapolation.set_state(state["input_history"][name])
+        self._restore(state)
+
+    def save_point(self) -> dict[str, Any]:
+        """A point to roll back to (``restore_point``): the states of the blocks with state (a
+        block's ``get_state`` is a copy by contract, so nothing is copied twice) and the outputs."""
+        blocks = self.diagram.blocks
+        point = {"blocks": {n: blocks[n].get_state() for n in self.stepped_blocks}, "outputs": dict(self.values)}
+        if self.extrapolations:
+            point["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
+        return point
+
+    def restore_point(self, point: Mapping[str, Any]) -> None:
+        """Go back to a ``save_point`` (copied first: a point may be restored more than once)."""
+        self._restore(snapshot(point))
+
+    def _restore(self, state: Mapping[str, Any]) -> None:
+        """Put the blocks of ``state`` back, and its outputs, routed to their inputs."""
+        blocks = self.diagram.blocks
+        for name, block_state in state["blocks"].items():
+            blocks[name].set_state(block_state)
+        for name, history in state.get("input_history", {}).items():
+            self.extrapolations[name].set_state(history)
         self.values.update((n, np.asarray(v, dtype=self.ports[n].dtype)) for n, v in state["outputs"].items())
         for src, i, target, key, j, dtype in self.connections:
             if i is None and j is None:
@@ -415,9 +438,11 @@ class Jacobi(Master):
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
 
-    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+    def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
         for extrapolation in self.extrapolations.values():  # unsampled blocks only: due at every k
             extrapolation.before_step(t, h)
+        if k_next is None:
+            k_next = k + 1
         if self.calls_every_step is not None:
             steps, output_calls = self.calls_every_step
             for do_step, inputs, _ in steps:
@@ -425,12 +450,10 @@ class Jacobi(Master):
                     do_step(t, h, inputs)
                 except Exception as exc:
                     self._step_failed(exc, do_step, t, h)
-            k_next = k + 1
             for call in output_calls:
                 call.run(t_next, k_next)
         else:
             self._run_sampled_steps(self.steps_due.due(k), t, h)
-            k_next = k + 1
             for call in self.output_calls_due.due(k_next):
                 call.run(t_next, k_next)
         if self.stop is not None:
@@ -488,11 +511,13 @@ class GaussSeidel(Master):
         """``(do_step, inputs, extrapolation or None)`` of the unsampled blocks no output call
         evaluates: stepped last."""
 
-    def advance(self, k: int, t: float, t_next: float, h: float) -> None:
+    def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
+        if k_next is None:
+            k_next = k + 1
         self._run_sampled_steps(self.sampled_steps_due.due(k), t, h)
-        for steps, call in self.sweep_due.due(k + 1):
+        for steps, call in self.sweep_due.due(k_next):
             self._run_steps(steps, t, h)
-            call.run(t_next, k + 1)
+            call.run(t_next, k_next)
         self._run_steps(self.steps_without_outputs, t, h)
         if self.stop is not None:
             self._raise_stop()

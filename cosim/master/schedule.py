@@ -43,6 +43,10 @@ def steps_per_sample(diagram: Diagram, step: float | None) -> dict[str, int]:
     return result
 
 
+MAX_CACHED_PHASES = 4096
+"""Phases a ``DueTable`` keeps: adaptive steps (k counts ticks) visit a new phase at nearly every step."""
+
+
 class DueTable:
     """The entries due at communication point k: those whose steps per sample divide k. The lists
     are cached per k modulo the least common multiple of the steps per sample (the pattern of due
@@ -67,7 +71,9 @@ class DueTable:
         phase = k % self._pattern_period
         entries = self._due_by_phase.get(phase)
         if entries is None:
-            entries = self._due_by_phase[phase] = self._due_at(k)
+            entries = self._due_at(k)
+            if len(self._due_by_phase) < MAX_CACHED_PHASES:
+                self._due_by_phase[phase] = entries
         return entries
 
 

@@ -13,6 +13,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from cosim.master.adaptive import AdaptiveSteps, StepControl
 from cosim.master.algorithms import create_master
 from cosim.core.block import snapshot
 from cosim.core.clock import whole_steps
@@ -25,7 +26,10 @@ from cosim.master.result import Recorder, Result
 class Simulation:
     """Simulate ``diagram`` with the master step ``step`` [s] from ``t0`` [s].
 
-    ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``). ``record`` is None (every
+    ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``), or "adaptive": steps
+    sized by an estimate of the coupling error, rejected and repeated when it is above the
+    tolerance (``cosim.master.adaptive``: ``step`` is then the first step, and ``rtol``, ``atol``,
+    ``min_step``, ``max_step`` [s], ``rollback`` and ``tick`` [s] are its settings). ``record`` is None (every
     output) or a list of "block.port" names or glob patterns ("plant.*"); ``record_interval`` [s],
     a whole multiple of ``step``, thins the recording (default: every step). ``loop_solver`` (a
     ``LoopSolver``) enables solving algebraic loops. ``extrapolation`` (0, 1 or 2, or a mapping of
@@ -50,16 +54,42 @@ class Simulation:
         record_interval: float | None = None,
         loop_solver: LoopSolver | None = None,
         extrapolation: int | Mapping[str, int] = 0,
+        **step_control: Any,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
-        self.master = create_master(diagram, self.step, method, loop_solver, extrapolation=extrapolation)
+        control = self._step_control(method, extrapolation, step_control)
+        self.tick = self.step if control is None else control.tick
+        """The unit of ``k`` [s]: the step, or the adaptive method's tick."""
+        algorithm = "jacobi" if control is not None else method
+        self.master = create_master(diagram, self.tick, algorithm, loop_solver, extrapolation=extrapolation)
         try:
+            self.adaptive = None if control is None else AdaptiveSteps(self.master, control, self.step, self.t0)
+            """The adaptive method's step control, or None on the fixed grid."""
             self._prepare(diagram, method, record, record_interval)
         except BaseException:
             self.master.release()  # a simulation that failed to start holds nothing
             raise
+
+    @staticmethod
+    def _step_control(
+        method: str, extrapolation: int | Mapping[str, int], settings: Mapping[str, Any]
+    ) -> StepControl | None:
+        """The adaptive method's settings (None for the fixed-step methods, which take none)."""
+        known = set(StepControl.__dataclass_fields__)
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise CosimError(f"Simulation got unexpected keyword arguments {', '.join(map(repr, unknown))}")
+        if method != "adaptive":
+            if settings:
+                raise CosimError(
+                    f"{', '.join(sorted(settings))} apply to method='adaptive' only, not to method={method!r}"
+                )
+            return None
+        if extrapolation:
+            raise CosimError("method='adaptive' holds the inputs over each step: give extrapolation=0")
+        return StepControl(**settings)
 
     def _prepare(
         self, diagram: Diagram, method: str, record: Iterable[str] | None, record_interval: float | None
@@ -67,7 +97,7 @@ class Simulation:
         """The rest of the constructor: recording, and the blocks initialised at t0."""
         self.diagram = diagram
         self.recorded = self._select(record)
-        self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.step, "record_interval")
+        self.record_every = 1 if record_interval is None else whole_steps(record_interval, self.tick, "record_interval")
         if self.record_every < 1:
             raise CosimError(f"record_interval must be at least one step, got {record_interval!r}")
         self.recorder = Recorder(
@@ -87,6 +117,7 @@ class Simulation:
             "t0": self.t0,
             "method": method,
             **self._extrapolation(),
+            **self._adaptive_settings(),
             "units": {name: ports[name].unit for name in self.recorded},
             "descriptions": {name: ports[name].description for name in self.recorded if ports[name].description},
         }
@@ -103,6 +134,8 @@ class Simulation:
         except SimulationError as exc:
             exc.result = self.result()
             raise
+        if self.adaptive is not None:
+            self.adaptive.check_rollback()
         self.recorder.record(self.t0, self.master.values)
 
     @staticmethod
@@ -130,7 +163,7 @@ class Simulation:
     @property
     def t(self) -> float:
         """The current communication point [s]."""
-        return self.t0 + self.k * self.step
+        return self.t0 + self.k * self.tick
 
     def _check_finite(self, t: float, k: int | None = None, failure: SimulationError | None = None) -> None:
         """Raise a ``SimulationError`` naming the block and port that produced the first NaN or Inf
@@ -155,63 +188,110 @@ class Simulation:
         t_end: float,
         progress: Callable[[float, float], None] | None = None,
         pace: Callable[[float], None] | None = None,
+        max_steps: int | None = None,
     ) -> Result:
-        """Advance to ``t_end`` [s] (a communication point); returns everything recorded since t0.
+        """Advance to ``t_end`` [s] (a communication point), or by ``max_steps`` steps if that comes
+        first; returns everything recorded since t0.
 
         ``progress(t, t_end)`` is called about every 0.1 % of the run; ``pace(t)`` after every
         communication step, once its outputs are recorded (real-time pacing waits in it). On failure the
         ``SimulationError`` carries the partial result in ``error.result``, up to the last
         communication point completed. After ``request_stop()`` the run returns at the next
-        communication point (``self.t`` tells which).
+        communication point (``self.t`` tells which). With the adaptive method ``t_end`` is a
+        breakpoint (the last step ends there), so ``run(0.4); run(1)`` is not the grid of ``run(1)``;
+        a run stopped at one of its own points (``request_stop``, ``max_steps``) continues on it.
         """
-        k_end = whole_steps(t_end - self.t0, self.step, f"t_end - t0 (t_end = {t_end!r} s)")
+        k_end = whole_steps(t_end - self.t0, self.tick, f"t_end - t0 (t_end = {t_end!r} s)")
         if k_end < self.k:
             raise SimulationError(f"t_end = {t_end!r} s is before the current time {self.t:.12g} s")
-        master, recorder, values = self.master, self.recorder, self.master.values
-        advance, all_finite, record = master.advance, master.all_finite, recorder.record
-        t0, step, every = self.t0, self.step, self.record_every
-        k_start = self.k
-        report_every = max(1, (k_end - k_start) // 1000)
         if self.stopped is not None:
             return self.result()
-        if self.k % every:
-            self._off_grid_point = (self.k, values.copy())
+        if self.k % self.record_every:
+            self._off_grid_point = (self.k, self.master.values.copy())
+        if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
+            raise CosimError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         try:
-            for k in range(self.k, k_end):
-                if self._stop_requested:
-                    self._stop_requested = False
-                    break
-                k_next = k + 1
-                t_next = t0 + k_next * step
-                try:
-                    advance(k, t0 + k * step, t_next, step)
-                except StopSimulation as stop:
-                    self._stop(stop, t_next)
-                    break
-                except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
-                    self._check_finite(t_next if failure.time is None else failure.time, None, failure)
-                    raise
-                if not all_finite(k_next):
-                    self._check_finite(t_next, k_next)
-                self.k = k_next
-                if k_next % every == 0:
-                    record(t_next, values)
-                else:  # the arrays, not copies: the master replaces them, never writes into them
-                    self._off_grid_point = (k_next, values.copy())
-                if pace is not None:
-                    pace(t_next)
-                if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
-                    progress(t_next, t_end)
+            if self.adaptive is None:
+                k_stop = k_end if max_steps is None else min(k_end, self.k + max_steps)
+                self._run_fixed(k_stop, t_end, progress, pace)
+            else:
+                self._run_adaptive(k_end, t_end, progress, pace, max_steps)
         except SimulationError as exc:
             exc.result = self.result()
             raise
         return self.result()
 
-    def _stop(self, stop: StopSimulation, t_next: float) -> None:
-        """End the run at ``t_next`` as a block asked: the outputs there are recorded (also off the
-        recording grid) and later ``run`` calls return the same result."""
+    def _run_fixed(self, k_end: int, t_end: float, progress, pace) -> None:
+        """``run`` on the grid t0 + k * step."""
+        master, values = self.master, self.master.values
+        advance, all_finite, record = master.advance, master.all_finite, self.recorder.record
+        t0, step, every = self.t0, self.step, self.record_every
+        k_start = self.k
+        report_every = max(1, (k_end - k_start) // 1000)
+        for k in range(self.k, k_end):
+            if self._stop_requested:
+                self._stop_requested = False
+                break
+            k_next = k + 1
+            t_next = t0 + k_next * step
+            try:
+                advance(k, t0 + k * step, t_next, step)
+            except StopSimulation as stop:
+                self._stop(stop, k_next)
+                break
+            except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
+                self._check_finite(t_next if failure.time is None else failure.time, None, failure)
+                raise
+            if not all_finite(k_next):
+                self._check_finite(t_next, k_next)
+            self.k = k_next
+            if k_next % every == 0:
+                record(t_next, values)
+            else:  # the arrays, not copies: the master replaces them, never writes into them
+                self._off_grid_point = (k_next, values.copy())
+            if pace is not None:
+                pace(t_next)
+            if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
+                progress(t_next, t_end)
+
+    def _run_adaptive(self, k_end: int, t_end: float, progress, pace, max_steps: int | None) -> None:
+        """``run`` with the adaptive method: steps of whole ticks, each up to the next breakpoint."""
+        adaptive, values, every = self.adaptive, self.master.values, self.record_every
+        report_every, next_report = max(1, (k_end - self.k) // 1000), self.k
+        steps_left = -1 if max_steps is None else max_steps
+        while self.k < k_end and steps_left:
+            steps_left -= 1
+            if self._stop_requested:
+                self._stop_requested = False
+                break
+            try:
+                k_next, stop = adaptive.step(self.k, adaptive.next_breakpoint(self.k, k_end, every))
+            except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
+                self._check_finite(self.t if failure.time is None else failure.time, None, failure)
+                raise
+            t_next = self.t0 + k_next * self.tick
+            if stop is not None:
+                self._stop(stop, k_next)
+                break
+            if not self.master.all_finite(k_next):
+                self._check_finite(t_next, k_next)
+            self.k = k_next
+            if k_next % every == 0:
+                self.recorder.record(t_next, values)
+            else:
+                self._off_grid_point = (k_next, values.copy())
+            if pace is not None:
+                pace(t_next)
+            if progress is not None and (k_next >= next_report or k_next == k_end):
+                next_report = k_next + report_every
+                progress(t_next, t_end)
+
+    def _stop(self, stop: StopSimulation, k_next: int) -> None:
+        """End the run at point ``k_next`` as a block asked: the outputs there are recorded (also
+        off the recording grid) and later ``run`` calls return the same result."""
+        t_next = self.t0 + k_next * self.tick
         self._check_finite(t_next)
-        self.k += 1
+        self.k = k_next
         self.recorder.record(t_next, self.master.values)
         self._off_grid_point = None
         self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
@@ -225,7 +305,8 @@ class Simulation:
     def result(self) -> Result:
         """Everything recorded so far, ending at the current communication point: a point off the
         recording grid (an end time or a failure between two recording points) is appended."""
-        result = self.recorder.result(meta=self.meta)
+        meta = self.meta if self.adaptive is None else {**self.meta, "steps": self.statistics()}
+        result = self.recorder.result(meta=meta)
         last = self._off_grid_point
         if last is None or last[0] != self.k or not self.k % self.record_every:
             return result
@@ -250,6 +331,7 @@ class Simulation:
             {
                 **self._settings(),
                 "k": self.k,
+                **({"step_control_state": self.adaptive.get_state()} if self.adaptive is not None else {}),
                 "master": self.master.get_state(),
                 "recorder": self.recorder.get_state(),
             }
@@ -263,9 +345,19 @@ class Simulation:
             "t0": self.t0,
             "method": self.master.method,
             **self._extrapolation(),
+            **self._adaptive_settings(),
             "record": self.recorded,
             "record_every": self.record_every,
         }
+
+    def _adaptive_settings(self) -> dict[str, Any]:
+        """``{"step_control": settings}`` with the adaptive method, else nothing."""
+        return {"step_control": self.adaptive.control.settings()} if self.adaptive is not None else {}
+
+    def statistics(self) -> dict[str, Any]:
+        """The adaptive method's ``macro_steps``, ``rejected_steps``, ``steps_at_min_step``,
+        ``step_min`` and ``step_max`` [s] so far; empty on the fixed grid (k steps of ``step``)."""
+        return self.adaptive.report() if self.adaptive is not None else {}
 
     def _extrapolation(self) -> dict[str, Any]:
         """``{"extrapolation": block -> {input -> order}}`` when any input is extrapolated, else
@@ -285,4 +377,6 @@ class Simulation:
         self.master.set_state(checkpoint["master"])
         self.recorder.set_state(snapshot(checkpoint["recorder"]))
         self.k = int(checkpoint["k"])
+        if self.adaptive is not None:
+            self.adaptive.set_state(checkpoint["step_control_state"])
         self._off_grid_point = None

@@ -258,7 +258,7 @@ class _Run:
         signals.simulation = simulation
         signals.phase = "stepping"
         if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
-            simulation.run(min(simulation.t + simulation.step, self.t_end))
+            simulation.run(self.t_end, max_steps=1)
         self.warm, self.t_warm = time.perf_counter(), simulation.t
 
         def tick(t: float, t_end: float) -> None:
@@ -316,6 +316,8 @@ class _Run:
             wall_time_s=wall if warmed else 0.0,
             real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None,
         )
+        if simulation is not None:
+            summary.update(simulation.statistics())  # the adaptive method's steps
         if self.pacer is not None:
             summary["real_time"] = self.pacer.statistics()
 

@@ -49,7 +49,16 @@ from typing import Any, Callable, Mapping, Sequence
 from cosim.errors import KEY_LIST_LIMIT, CosimError, brief, cut, one_line
 from cosim.runs.scenarios import FunctionScenarios, Scenario, Scenarios
 
-SIMULATION_KEYS = ("step", "t_end", "t0", "method", "record", "record_interval")
+SIMULATION_KEYS = (
+    "step",
+    "t_end",
+    "t0",
+    "method",
+    "record",
+    "record_interval",
+    "extrapolation",
+    *("rtol", "atol", "min_step", "max_step", "rollback", "tick"),  # method="adaptive" (cosim.master.adaptive)
+)
 LEGACY_PLANT = "plant"
 """The block ``--plant`` swaps in a diagram file without ``STUDY`` (as it always did)."""
 
