@@ -5,7 +5,8 @@
                       [--loop-solver] [--loop-tol TOL] [--loop-max-iter N] [--loop-relaxation R]
                       [--loop-method fixed-point|newton] [--format npz,csv,mat,h5] [--record PATTERN ...]
                       [--plot SIGNAL ...] [--real-time [FACTOR]] [--log-level info|warning|error]
-                      [--isolate-fmus] [--no-progress]
+                      [--isolate-fmus] [--no-progress] [--input INPUT.csv] [--start INPUT=VALUE ...]
+                      [--scenario-events SCENARIO.json|.yaml]
     cosim run --resume DIR [--checkpoint-every S] [--real-time [FACTOR]] [--log-level LEVEL]
     cosim sweep FILE.py [--scenarios GLOB [GLOB ...] | --scenario NAME] [--jobs N] [--set name=value ...]
                         [--grid KEY=V1,V2,... ...] [--samples N --range KEY=LOW:HIGH ... [--seed S]
@@ -20,6 +21,7 @@
     cosim check-determinism FILE.py [--scenario NAME | --scenarios GLOB ...] [--set name=value ...] [--t-end T]
                             [--libm]
     cosim run X.fmu [--input INPUT.csv] [--set VARIABLE=value ...] [--t-end T] [--step H] [--out DIR]
+                    [--start INPUT=VALUE ...] [--scenario-events FILE]
     cosim info X.fmu
     cosim validate X.fmu
     cosim view RUN_OR_SWEEP_DIR [--port PORT] [--no-browser] [--html OUT.html]
@@ -27,6 +29,12 @@
 ``--isolate-fmus`` hosts each swapped-in FMU in a child process (a crash in it fails the run, with
 its partial result written); ``--full-report`` draws each sweep run's full report (with the 3D
 animation) instead of the study's lighter sweep report; ``--no-progress`` shows no progress bar.
+
+``--input INPUT.csv`` feeds unconnected inputs over time (diagram files, system files and FMUs
+alike), ``--start INPUT=VALUE`` gives an unconnected input its start value, ``--scenario-events``
+reads a libcosim scenario (JSON or YAML) of timed events; a TOML scenario's ``start`` and
+``[[events]]`` do the same (docs/inputs.md). Events have a flag of their own, not ``--input``: they
+set parameters as well as inputs, at instants, and a run may take both files at once.
 
 ``--log-level info|warning|error`` (run and sweep, default warning) picks the FMU messages written to the
 run's ``fmu.log`` and shown on stderr (``cosim.fmi.logs``).
@@ -269,7 +277,25 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         "--input",
         type=Path,
         metavar="INPUT.csv",
-        help="with X.fmu: the FMU's inputs, a CSV file of columns time and input names (as fmpy's)",
+        help="feed unconnected inputs from a CSV file: first column time [s], the others named by "
+        "inputs (block.port, block.port[2], an FMU variable as the system names it; X.fmu: the bare "
+        "names, as fmpy's); real inputs interpolated linearly, integer/boolean ones (and columns "
+        "ending in :hold) held; end values held outside the file's times (docs/inputs.md)",
+    )
+    run.add_argument(
+        "--scenario-events",
+        type=Path,
+        metavar="FILE",
+        help="a libcosim scenario file (.json, .yaml) of timed events: at time t set a model's input "
+        "or tunable parameter (override, bias, reset); times must be communication points",
+    )
+    run.add_argument(
+        "--start",
+        dest="starts",
+        action="append",
+        metavar="INPUT=VALUE",
+        default=[],
+        help="the start value of an unconnected input (block.port, block.port[2], an FMU input variable; repeatable)",
     )
     _add_log_level(run)
     run.add_argument(
@@ -538,6 +564,8 @@ def _run(args: argparse.Namespace) -> int:
                 ("--isolate-fmus", args.isolate_fmus),
                 ("--plot", args.plot),
                 ("--input", args.input),
+                ("--scenario-events", args.scenario_events),
+                ("--start", args.starts),
                 ("--format", args.formats),
                 ("--record", args.record),
             )
@@ -550,8 +578,6 @@ def _run(args: argparse.Namespace) -> int:
         out = args.resume
     elif args.file is None:
         raise CosimError("cosim run needs a diagram FILE (or --resume DIR)")
-    elif args.input is not None and Path(args.file).suffix.lower() != ".fmu":
-        raise CosimError(f"--input feeds the inputs of an FMU run alone (cosim run X.fmu), not of {args.file}")
     else:
         out = args.out if args.out is not None else Path("results")
     study = load_study(args.file) if args.resume is None else None
@@ -572,7 +598,10 @@ def _run(args: argparse.Namespace) -> int:
             _, summary = run_file(
                 args.file,
                 scenario=args.scenario,
-                overrides={**parse_assignments(args.sets), **({"input_file": str(args.input)} if args.input else {})},
+                overrides=parse_assignments(args.sets),
+                inputs=args.input,
+                scenario_events=args.scenario_events,
+                starts=parse_assignments(args.starts, flag="--start"),
                 t_end=args.t_end,
                 step=args.step,
                 out=out,

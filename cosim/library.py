@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from cosim.core.block import Block, Signals, as_signal
-from cosim.core.clock import time_reached
+from cosim.core.clock import rows_reached, time_reached
 from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError
 from cosim.portable import matvec
@@ -96,9 +96,88 @@ class TimeSeries(Block):
         if self.interpolation == "linear":
             y = np.array([np.interp(t, self.times, col) for col in self.values.T])
         else:
-            reached = [time_reached(t, ti) for ti in self.times]
-            y = self.values[max(sum(reached) - 1, 0)].copy()
+            y = self.values[max(rows_reached(self.times, t) - 1, 0)].copy()
         return {"y": y}
+
+
+class TableInput(Block):
+    """Scalar outputs from one table: ``times`` [s] (non-decreasing: a time given twice is a jump,
+    the later row holding from it on) and ``values``, one row per time and one column per name of
+    ``outputs``. An output of ``hold`` (and every integer or boolean one, ``types``: output ->
+    "real", "integer" or "boolean") holds the last row at or before t; the others are interpolated
+    linearly. Before the first and after the last time the end rows are held; a time within the
+    grid's rounding (``cosim.core.clock``) of a row's is that row's. ``labels``: output
+    -> the name its value is recorded under (``block.LABEL``; an input file's column, say);
+    ``units``: output -> unit. What ``cosim run --input`` feeds inputs from (``cosim.runs.input_file``).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        times: Sequence[float],
+        values: Any,
+        outputs: Sequence[str],
+        *,
+        hold: Sequence[str] = (),
+        types: dict[str, str] | None = None,
+        labels: dict[str, str] | None = None,
+        units: dict[str, str] | None = None,
+    ):
+        super().__init__(name)
+        types, labels, units = dict(types or {}), dict(labels or {}), dict(units or {})
+        self.add_parameter("times", np.asarray(times, dtype=float), unit="s", description="sample times")
+        self.add_parameter("values", np.asarray(values, dtype=float), description="one row per time")
+        self.add_parameter("outputs", tuple(outputs), structural=True, description="one output per column")
+        self.add_parameter("hold", tuple(hold), description="outputs held (zero-order) instead of interpolated")
+        unknown = sorted(set(hold) - set(outputs))
+        if unknown:
+            raise BlockError(f"block '{name}': hold names no output: {', '.join(unknown)}")
+        for output in outputs:
+            label = labels.get(output)
+            self.add_output(
+                output,
+                1,
+                type=types.get(output, "real"),
+                unit=units.get(output, "1"),
+                description="a column of the table",
+                depends_on=(),
+                element_names=None if label is None else (label,),
+            )
+        self.parameters_changed()
+
+    def parameters_changed(self) -> None:
+        name, outputs = self.name, self.parameter("outputs")
+        times = np.asarray(self.parameter("times"), dtype=float)
+        table = np.asarray(self.parameter("values"), dtype=float)
+        if times.ndim != 1 or times.size < 1 or not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+            raise BlockError(
+                f"block '{name}': times must be a non-empty, non-decreasing 1-D sequence of finite numbers"
+            )
+        if table.shape != (times.size, len(outputs)) or not np.all(np.isfinite(table)):
+            raise BlockError(
+                f"block '{name}': values must be finite, one row of {len(outputs)} per time ({times.size}), "
+                f"got shape {table.shape}"
+            )
+        hold = set(self.parameter("hold"))
+        self.held, self.linear = [], []  # (output, column, dtype)
+        for j, output in enumerate(outputs):
+            port = self.output_ports[output]
+            if port.type != "real" and not np.array_equal(table[:, j], np.round(table[:, j])):
+                raise BlockError(f"block '{name}': output '{output}' is {port.type} and needs whole numbers")
+            (self.held if output in hold or port.type != "real" else self.linear).append((output, j, port.dtype))
+        self.times, self.values = times, table
+
+    def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
+        times, table = self.times, self.values
+        reached = rows_reached(times, t)
+        if reached and t < times[reached - 1]:  # at a row's time within the grid's rounding: at it
+            t = times[reached - 1]
+        out = {output: np.array([np.interp(t, times, table[:, j])]) for output, j, _ in self.linear}
+        if self.held:
+            row = table[max(reached - 1, 0)]
+            for output, j, dtype in self.held:
+                out[output] = np.array([row[j]]).astype(dtype)
+        return out
 
 
 class Gain(Block):

@@ -446,7 +446,7 @@ def test_array_y_is_k_times_u(compiled, fmi_type):
 # --- lag and nodeps --------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("model", ["lag", "nodeps"])
+@pytest.mark.parametrize("model", ["lag", "nodeps", "gainlag"])
 @pytest.mark.parametrize("version,kind,fmi_type", cases("lag"), ids=case_ids("lag"))
 def test_lag_follows_the_exponential(compiled, model, version, kind, fmi_type):
     s = spec(model)

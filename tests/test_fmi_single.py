@@ -68,10 +68,10 @@ def test_discrete_inputs_hold_and_flags_override_the_experiment(c_fmu, tmp_path)
 def test_bad_input_files_and_settings_are_named(c_fmu, tmp_path, capsys):
     fmu = c_fmu("names", "2.0")
     cases = {
-        "time,u[0],v\n0,1,2\n": "column(s) v name no input of the FMU (its inputs: u[0], u[1])",
-        "t,u[0]\n0,1\n": "the first column must be 'time', not 't'",
+        "time,u[0],v\n0,1,2\n": "column 'v' names no input (the inputs it can feed: names.u[0], names.u[1])",
+        "t,u[0]\n0,1\n": "the first column must be 'time' [s], not 't'",
         "time,u[0]\n0,1\n1,x\n": "row 3, column 'u[0]': 'x' is not a number",
-        "time,u[0]\n1,1\n0,2\n": "times must be non-decreasing",
+        "time,u[0]\n1,1\n0,2\n": "row 3: time 0.0 s is before the row above's (times must not decrease)",
     }
     for i, (text, message) in enumerate(cases.items()):
         (tmp_path / f"in{i}.csv").write_text(text)
@@ -81,7 +81,5 @@ def test_bad_input_files_and_settings_are_named(c_fmu, tmp_path, capsys):
     assert "no variable 'q' (settable: parameters, inputs and variables with initial exact or approx: k[0], k[1]," in (
         capsys.readouterr().err
     )
-    assert main(["run", "diagrams/first_order.py", "--input", "in.csv", "--out", str(tmp_path / "o")]) == 1
-    assert "--input feeds the inputs of an FMU run alone (cosim run X.fmu)" in capsys.readouterr().err
     assert main(["run", str(fmu), "--set", "u[1]=1", "--out", str(tmp_path / "o")]) == 1
-    assert "'u[1]' is an input; give it as a column of --input" in capsys.readouterr().err
+    assert "'u[1]' is an input; give its start value with --start u[1]=VALUE, or its values" in capsys.readouterr().err

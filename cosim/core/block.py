@@ -28,6 +28,7 @@ is stepped at every communication point of the master (continuous blocks, algebr
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import inspect
 import keyword
@@ -326,6 +327,23 @@ class Block:
 
     def parameters_changed(self) -> None:
         """Hook: re-derive anything computed from parameters. Called by ``set_parameter``."""
+
+    def set_input_default(self, port: str, value: Any, element: int | None = None) -> None:
+        """Set the start value of input ``port`` (its ``default``, what it holds while unconnected),
+        before a run: the whole port, or one ``element`` (from 0; the others keep theirs, 0 where
+        the port had none)."""
+        if port not in self.input_ports:
+            raise BlockError(
+                f"block '{self.name}' has no input '{port}' (its inputs: {', '.join(self.input_ports) or 'none'})"
+            )
+        given = self.input_ports[port]
+        what = f"block '{self.name}' input '{port}'" + (f"[{element}]" if element is not None else "")
+        if element is None:
+            default = as_signal(value, given.size, what, given.type)
+        else:
+            default = (np.zeros(given.size, given.dtype) if given.default is None else given.default).copy()
+            default[element] = as_signal(value, 1, what, given.type)[0]
+        self.input_ports[port] = dataclasses.replace(given, default=default)
 
     # ----- lifecycle ---------------------------------------------------------------------
     def initialize(self, t0: float) -> None:

@@ -7,6 +7,8 @@ least 1 s): this absorbs the rounding of ``k * step`` and nothing more.
 
 from __future__ import annotations
 
+import numpy as np
+
 from cosim.errors import CosimError
 
 TIME_TOLERANCE = 1e-9
@@ -19,6 +21,13 @@ def _slack(*times: float) -> float:
 def time_reached(t: float, t_event: float) -> bool:
     """True when ``t`` is at or after ``t_event`` [s] on the grid."""
     return t >= t_event - _slack(t, t_event)
+
+
+def rows_reached(times: np.ndarray, t: float) -> int:
+    """How many of ``times`` [s] (an array) ``t`` [s] is at or after on the grid (``time_reached``
+    of each): the row a zero-order hold of a table sorted by time is at is this minus 1."""
+    slack = TIME_TOLERANCE * np.maximum(1.0, np.maximum(abs(t), np.abs(times)))
+    return int(np.count_nonzero(t >= times - slack))
 
 
 def whole_steps(duration: float, step: float, what: str) -> int:

@@ -61,7 +61,6 @@ integration ``FmuSolverError``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import shutil
 import weakref
@@ -530,6 +529,16 @@ class FmuBlock(Block):
             self._push(name)
 
     # ----- FMI variables by name (system files connect and set those) ---------------------------
+    def parameter_variables(self) -> dict[str, tuple[str, int | None, str]]:
+        """The FMI variable names of the parameters -> (the parameter, by its grouped name, the
+        variable's index in it in row-major order, None for a scalar or a whole FMI 3.0 array; its
+        variability: fixed, tunable, ...)."""
+        return {
+            member.name: (name, None if not group.shape or len(group.variables) == 1 else i, group.variability)
+            for name, group in self._parameter_groups.items()
+            for i, member in enumerate(group.variables)
+        }
+
     def variable_port(self, variable: str) -> tuple[str, int | None, str]:
         """The port carrying the FMI variable ``variable``: (port, element or None, "input" or
         "output"); the element is 0-based, None when the variable is the whole port. Raises
@@ -596,10 +605,8 @@ class FmuBlock(Block):
         return member.initial in ("exact", "approx") or (member.initial is None and member.start is not None)
 
     def _set_input_start(self, port_name: str, group: Group, index: int, value: Any) -> None:
-        port = self.input_ports[port_name]
-        default = (np.zeros(port.size, port.dtype) if port.default is None else port.default).copy()
-        default[index] = self._coerce(Group(group.variables[index].name, group.fmi_type, (), ()), value, "input")
-        self.input_ports[port_name] = dataclasses.replace(port, default=default)
+        value = self._coerce(Group(group.variables[index].name, group.fmi_type, (), ()), value, "input")
+        self.set_input_default(port_name, value, index)
 
     # ----- ports against another block ---------------------------------------------------------
     def check_ports(

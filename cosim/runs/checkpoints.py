@@ -222,16 +222,15 @@ def _check_run(path: Path, config: dict[str, Any], folder: Any) -> None:
 
 
 def check_sources(out: Path, config: dict[str, Any], since: str = "the checkpoint") -> None:
-    """Refuse to go on with the run of ``out`` when its diagram file or swapped FMUs changed or
-    disappeared ``since``."""
-    changed = [
-        file
-        for file, sha256 in [
-            (config["diagram"], config["diagram_sha256"]),
-            *((fmu, config["swaps_sha256"][name]) for name, fmu in config["swaps"].items()),
-        ]
-        if not Path(file).is_file() or file_sha256(file) != sha256
+    """Refuse to go on with the run of ``out`` when its diagram file, swapped FMUs or input file
+    changed or disappeared ``since``."""
+    sources = [
+        (config["diagram"], config["diagram_sha256"]),
+        *((fmu, config["swaps_sha256"][name]) for name, fmu in config["swaps"].items()),
     ]
+    if config.get("input") is not None:  # read again when the run goes on
+        sources.append((config["input"]["path"], config["input"]["sha256"]))
+    changed = [file for file, sha256 in sources if not Path(file).is_file() or file_sha256(file) != sha256]
     if changed:
         raise CosimError(
             f"cannot resume '{out}' bit for bit: {', '.join(repr(c) for c in changed)} changed or "

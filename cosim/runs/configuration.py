@@ -4,7 +4,11 @@
 ``config`` holds the diagram file's path and SHA-256, the scenario and its parameters with the
 overrides applied, the end time, the simulation options (the file's ``SIMULATION`` with the step,
 and ``record`` from ``--record`` when given), the loop solver's settings, the swapped FMUs with their
-SHA-256, FMU isolation, extra plots and the result file formats.
+SHA-256, FMU isolation, extra plots and the result file formats; and, only when a run has them
+(so that the configs of runs without them stay as they were), ``input`` (the input file's path
+and SHA-256), ``events`` (the scenario's ``[[events]]`` and those of ``scenario_events``, whose
+path and SHA-256 are ``events_file``) and ``starts`` (start values of inputs, the scenario's with
+``--start`` over them).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from cosim.core.clock import whole_steps
 from cosim.errors import CosimError
 from cosim.files import json_default
 from cosim.runs.diagram_file import load_study
+from cosim.runs.events import read_libcosim_events
 from cosim.runs.options import RunOptions, seconds
 from cosim.runs.scenarios import Scenario
 from cosim.runs.study import Study, as_study
@@ -85,7 +90,32 @@ def run_config(
             name: file_sha256(fmu) if Path(fmu).is_file() else None for name, fmu in swaps.items()
         },
     }
+    config.update(_inputs_config(options, loaded))
     return study, config, loaded
+
+
+def _inputs_config(options: RunOptions, loaded: Scenario | None) -> dict[str, Any]:
+    """The input file, events and start values of a run, the keys only when there are any."""
+    config: dict[str, Any] = {}
+    if options.inputs is not None:
+        if not options.inputs.is_file():
+            raise CosimError(f"input file '{options.inputs}' (--input) does not exist")
+        config["input"] = {"path": str(options.inputs.resolve()), "sha256": file_sha256(options.inputs)}
+    events = list(loaded.events) if loaded is not None else []
+    if options.scenario_events is not None:
+        if not options.scenario_events.is_file():
+            raise CosimError(f"scenario events file '{options.scenario_events}' (--scenario-events) does not exist")
+        events += read_libcosim_events(options.scenario_events)
+        config["events_file"] = {
+            "path": str(options.scenario_events.resolve()),
+            "sha256": file_sha256(options.scenario_events),
+        }
+    if events:
+        config["events"] = [event.as_config() for event in events]
+    starts = {**(loaded.starts if loaded is not None else {}), **options.starts}
+    if starts:
+        config["starts"] = starts
+    return config
 
 
 def _t_end(path, options: RunOptions, default: Any) -> float:

@@ -103,9 +103,10 @@ def system_file_module(path: str | Path) -> ModuleType:
 
 
 def fmu_file_module(path: str | Path) -> ModuleType:
-    """An FMU in the shape of a diagram file: its ``STUDY`` builds the FMU alone, fed from an
-    input file (``cosim.fmi.single``), with the FMU's default experiment as its run defaults; so
-    ``cosim run X.fmu`` runs it as ``fmpy simulate`` does and writes the outputs of any run."""
+    """An FMU in the shape of a diagram file: its ``STUDY`` builds the FMU alone
+    (``cosim.fmi.single``; ``--input`` feeds it as any run's inputs), with the FMU's default
+    experiment as its run defaults; so ``cosim run X.fmu`` runs it as ``fmpy simulate`` does and
+    writes the outputs of any run."""
     from cosim.fmi.errors import FmuError
     from cosim.fmi.inspect import default_experiment, read
     from cosim.fmi.single import fmu_diagram
@@ -137,13 +138,14 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def parse_assignments(pairs: list[str] | None) -> dict[str, Any]:
-    """``["k=2", "name=fast"]`` -> ``{"k": 2, "name": "fast"}``; a pair without '=' is an error."""
+def parse_assignments(pairs: list[str] | None, flag: str = "--set") -> dict[str, Any]:
+    """``["k=2", "name=fast"]`` -> ``{"k": 2, "name": "fast"}``; a pair without '=' is an error
+    naming ``flag``."""
     params: dict[str, Any] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
-            raise CosimError(f"--set expects name=value, got {brief(pair)}")
+            raise CosimError(f"{flag} expects name=value, got {brief(pair)}")
         params[key.strip()] = parse_value(value.strip())
     return params
 

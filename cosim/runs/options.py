@@ -38,6 +38,9 @@ CONFIG_FIELDS = (
     "plot",
     "record",
     "formats",
+    "inputs",
+    "scenario_events",
+    "starts",
 )
 """The fields that say what is run (see the module docstring)."""
 
@@ -71,7 +74,12 @@ class RunOptions:
     * ``plot``: signal names or glob patterns also drawn into ``plot.png``;
     * ``record``: the outputs recorded, names or glob patterns (None: the file's
       ``SIMULATION['record']``, else every output), for system files as for diagram files;
-    * ``formats``: the result files written, of ``FORMATS`` (``--format npz,csv,mat,h5``).
+    * ``formats``: the result files written, of ``FORMATS`` (``--format npz,csv,mat,h5``);
+    * ``inputs``: a CSV file feeding unconnected inputs over time (``--input``,
+      ``cosim.runs.input_file``);
+    * ``scenario_events``: a libcosim scenario file (JSON or YAML) of timed events
+      (``--scenario-events``, ``cosim.runs.events``);
+    * ``starts``: start values of unconnected inputs, "block.input" -> value (``--start``).
 
     How it is carried out:
 
@@ -98,6 +106,9 @@ class RunOptions:
     plot: tuple[str, ...] | None = None
     record: tuple[str, ...] | None = None
     formats: tuple[str, ...] = DEFAULT_FORMATS
+    inputs: str | Path | None = None
+    scenario_events: str | Path | None = None
+    starts: Mapping[str, Any] = field(default_factory=dict)
 
     progress: Callable[[float, float], None] | None = None
     checkpoint_every: float | None = None
@@ -120,6 +131,15 @@ class RunOptions:
         set_(self, "plot", _patterns("--plot", self.plot))
         set_(self, "record", _patterns("--record", self.record))
         set_(self, "formats", result_formats(self.formats))
+        set_(self, "starts", dict(self.starts or {}))
+        for name in ("inputs", "scenario_events"):
+            if getattr(self, name) is not None:
+                set_(self, name, Path(getattr(self, name)))
+        if self.inputs is not None and self.inputs.suffix.lower() in (".json", ".yaml", ".yml"):
+            raise CosimError(
+                f"--input takes a CSV file of input signals; '{self.inputs}' is a scenario of events: "
+                "give it with --scenario-events"
+            )
         if self.real_time is not None:
             ok = isinstance(self.real_time, (int, float)) and not isinstance(self.real_time, bool)
             if not ok or not math.isfinite(self.real_time) or self.real_time <= 0:

@@ -61,6 +61,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cosim.core.clock import time_reached
 from cosim.errors import CosimError, Interrupted, SimulationError, cut, signal_name
 from cosim.master.result import Result
 from cosim.runs.checkpoints import Checkpoints, check_sources, open_checkpoint
@@ -79,6 +80,7 @@ from cosim.runs.out_folder import (
 )
 from cosim.runs.outputs import write_figures, write_results, write_summary
 from cosim.runs.pacing import Pacer
+from cosim.runs.run_inputs import prepare_inputs
 from cosim.runs.signals import RunSignals
 from cosim.runs.study import Study
 from cosim.runs.swaps import swap_blocks
@@ -176,6 +178,7 @@ class _Run:
             self.summary["study_parameters"] = dict(options.study_parameters)
         self.result = self.simulation = self.failure = None
         self.swapped: dict[str, Any] = {}
+        self.events = None  # the run's EventSchedule, when it has events
         self.checkpoints = (
             Checkpoints(self.out, config, options.checkpoint_every, scenario_params) if self.out is not None else None
         )
@@ -238,6 +241,7 @@ class _Run:
         config = self.config
         diagram = self.study.build_diagram(config["params"])
         self.swapped = swap_blocks(diagram, self.study, config["swaps"], isolate=config.get("isolate_fmus", False))
+        self.events = prepare_inputs(diagram, config)  # input file, start values, events: checked here
         if self.swapped:
             self.summary["swaps"] = {name: str(block.path) for name, block in self.swapped.items()}
         if self.out is not None:  # from here on the folder is this run's
@@ -249,6 +253,8 @@ class _Run:
             self.prepared = True
         self.start = self.warm = time.perf_counter()
         loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
+        if self.resume is not None and self.events is not None:
+            self.events.replay(self.resume["t"])  # the parameters as they were at the checkpoint
         self.simulation = Simulation(diagram, **config["options"], loop_solver=loop_solver)
         if self.resume is not None:
             self.simulation.restore_checkpoint(self.resume["simulation"])
@@ -258,18 +264,35 @@ class _Run:
         signals.simulation = simulation
         signals.phase = "stepping"
         if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
-            simulation.run(min(simulation.t + simulation.step, self.t_end))
+            self._run_to(min(simulation.t + simulation.step, self.t_end))
         self.warm, self.t_warm = time.perf_counter(), simulation.t
 
-        def tick(t: float, t_end: float) -> None:
+        def tick(t: float, t_end: float) -> None:  # t_end: that of the run, not of a stretch between events
             if self.options.progress is not None:
-                self.options.progress(t, t_end)
+                self.options.progress(t, self.t_end)
             if checkpoints is not None and self.options.checkpoint_every:
                 checkpoints.tick(simulation)
 
         if signals.signum is None:
             self.pacer = Pacer(self.options.real_time, simulation.t) if self.options.real_time else None
-            simulation.run(self.t_end, progress=tick, pace=self.pacer)
+            self._run_to(self.t_end, progress=tick, pace=self.pacer)
+
+    def _run_to(self, t_stop: float, **run: Any) -> None:
+        """Run to ``t_stop`` [s], applying the events on the way, each at its time before the step
+        from it (``cosim.runs.event_schedule``); stop early as the simulation does."""
+        simulation, events = self.simulation, self.events
+        while True:
+            target = t_stop
+            if events is not None:
+                events.fire(simulation.t)
+                t_event = events.next_time(simulation.t)
+                if t_event is not None and not time_reached(t_event, t_stop):
+                    target = t_event
+            simulation.run(target, **run)
+            if target == t_stop or simulation.stopped is not None or self.signals.signum is not None:
+                return
+            if simulation.t < target - 0.5 * self.step:  # stopped by a request
+                return
 
     def _unfinished(self, t: float | None) -> bool:
         return t is None or t < self.t_end - 0.5 * self.step

@@ -7,6 +7,8 @@ A ``Scenarios`` object has ``names()`` (sorted, or None when it cannot list them
   with a one-line ``description`` (naming the figure it reproduces, say) and any parameters of
   ``schema`` (``cosim.runs.schema.Field`` by name), every problem of a file reported at once with file
   and key. A name must be one of ``names()``, so ``--scenario ../../x`` reaches no other file.
+  Besides the parameters a file may give ``start``, a table of start values of unconnected
+  inputs (``"block.input" = value``), and ``[[events]]``, timed events (``cosim.runs.events``).
 * ``FunctionScenarios(load, names=None)``: the old diagram-file functions ``load_scenario(name) ->
   dict`` and ``list_scenarios()``.
 """
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.errors import CosimError, brief, one_line
+from cosim.runs.events import Event, toml_events
 from cosim.runs.schema import Field, SchemaError, load_toml, validate
 
 DESCRIPTION = Field(str, "one line saying what the scenario reproduces")
@@ -25,11 +28,14 @@ DESCRIPTION = Field(str, "one line saying what the scenario reproduces")
 
 @dataclass(frozen=True)
 class Scenario:
-    """One scenario: its ``name``, the ``params`` it gives ``build`` and a one-line ``description``."""
+    """One scenario: its ``name``, the ``params`` it gives ``build``, a one-line ``description``,
+    start values of inputs (``starts``: "block.input" -> value) and timed ``events``."""
 
     name: str
     params: dict[str, Any] = field(default_factory=dict)
     description: str | None = None
+    starts: dict[str, Any] = field(default_factory=dict)
+    events: tuple[Event, ...] = ()
 
 
 class Scenarios:
@@ -66,8 +72,13 @@ class TomlScenarios(Scenarios):
         """Scenario ``name`` (None: ``default``), validated; ``SchemaError`` lists every problem."""
         name = name if name is not None else self.default
         path = self.file(name)
-        params, description = self.validate(load_toml(path), str(path))
-        return Scenario(name, params, description)
+        data = load_toml(path)
+        events = tuple(toml_events(data.pop("events"), str(path))) if "events" in data else ()
+        starts = data.pop("start", {})
+        if not isinstance(starts, dict):
+            raise SchemaError(str(path), [f'start must be a table of "block.input" = value, got {brief(starts)}'])
+        params, description = self.validate(data, str(path))
+        return Scenario(name, params, description, starts, events)
 
     def parameters(self, name: str | None = None) -> dict[str, Any]:
         """The build parameters of scenario ``name`` (the old ``load_scenario``)."""

@@ -7,6 +7,7 @@ Each spec's ``expected`` is the model's behaviour in Python, for the tests:
     terminator: expected(t) -> count (t < stop_at)
     array:      expected(K, u, n_offset=0) -> (y, n)
     lag/nodeps: expected(t, u=1, T=0.5, x0=0) -> x(t) for a constant input
+    gainlag:    expected(t, u=1, T=0.5, x0=0, K=1) -> x(t) for a constant input and gain
     body/spring: no ``expected``; they are the two ends of OSP force/velocity bonds (osp_groups)
     dahlquist:  expected(t, k=1, x0=1) -> x(t) = x0*exp(-k*t)
 """
@@ -374,6 +375,28 @@ NODEPS_SPEC = ModelSpec(
     notes="Like lag; dependencies are declared nowhere (FMI 2/3 Unknown/Output elements without "
     "a dependencies attribute, FMI 1 without DirectDependency). CS step exact as lag.",
     expected=_lag_expected,
+)
+
+
+def _gainlag_expected(t, u=1.0, T=0.5, x0=0.0, K=1.0):
+    return _lag_expected(t, K * u, T, x0)
+
+
+GAINLAG_SPEC = ModelSpec(
+    name="gainlag",
+    description="First-order lag with a tunable gain x' = (K*u - x)/T, y = x (no direct feedthrough)",
+    variables=[
+        Var("K", "Real", "parameter", "tunable", 1.0, "gain, may change during a run"),
+        Var("T", "Real", "parameter", "fixed", 0.5, "time constant", unit="s"),
+        Var("u", "Real", "input", start=1.0, description="input"),
+        Var("x", "Real", initial="exact", start=0.0, description="state"),
+        Var("der(x)", "Real", derivative="x", unit="1/s", depends=("x", "u"), description="(K*u - x)/T"),
+        Var("y", "Real", "output", depends=(), description="y = x"),
+    ],
+    stop_time=2.0,
+    step_size=0.01,
+    notes="CS doStep is exact for an input and a gain held over the step: x := K*u + (x - K*u)*exp(-h/T).",
+    expected=_gainlag_expected,
 )
 
 
@@ -783,6 +806,7 @@ SPECS: dict[str, ModelSpec] = {
         ARRAY_SPEC,
         LAG_SPEC,
         NODEPS_SPEC,
+        GAINLAG_SPEC,
         STEPOUT_SPEC,
         FAULTY_SPEC,
         NAMES_SPEC,
