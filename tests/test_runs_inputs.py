@@ -12,15 +12,19 @@ bit: ``gainlag`` has no direct feedthrough (tests/test_ssp_osp.py says why that 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cosim.errors import CosimError
+from cosim.errors import CosimError, Interrupted
 from cosim.library import TableInput
 from cosim.master.result import Result
-from cosim.runs.runner import run_file
+from cosim.master.simulation import Simulation
+from cosim.runs.runner import resume_run, run_file
 
 STEP = 2.0**-6
 TIMES = [0.0, 0.25, 0.5, 0.75, 1.0]
@@ -28,7 +32,7 @@ RATE = [0.0, 1.0, 2.0, -1.0, 0.5]  # plant.u: linear
 MODE = [0.0, 3.0, 1.0, 1.0, 2.0]  # mode.u (real) held: column mode.u:hold
 COUNT = [0, 3, -2, 7, 7]  # count.u (integer): held
 
-DIAGRAM = f'''
+DIAGRAM = f"""
 from pathlib import Path
 
 from cosim import Diagram
@@ -65,7 +69,7 @@ STUDY = Study(
     ),
     source=__file__,
 )
-'''
+"""
 
 
 @pytest.fixture
@@ -142,3 +146,242 @@ def test_bad_input_files_are_errors_naming_file_row_and_column(diagram, tmp_path
         run_file(diagram, inputs="missing.csv")
     with pytest.raises(CosimError, match="is a scenario of events: give it with --scenario-events"):
         run_file(diagram, inputs="events.json")
+
+
+# ----- start values and events of a TOML scenario ------------------------------------------------
+SCENARIO = """
+description = "the gain steps to 3 at 0.5 s and to 5 at 1 s; mode.u is set to 4 at 0.25 s"
+gain = 2.0
+start = {"plant.u" = 1.0, "mode.u" = -1.0, "count.u" = 5}
+
+[[events]]
+time = 0.25
+set = {"mode.u" = 4.0}
+
+[[events]]
+time = 0.5
+set = {"g.gain" = 3.0}
+
+[[events]]
+time = 1.0
+set = {"g.gain" = 5.0}
+"""
+
+
+def by_hand(diagram_file: Path, t_end: float) -> Result:
+    """The scenario of ``SCENARIO`` done by hand: start values as input defaults, mode.u from a
+    TimeSeries, the gain changed between two ``Simulation.run`` calls."""
+    from cosim.library import TimeSeries
+    from cosim.runs.diagram_file import load_study
+
+    d = load_study(diagram_file).build_diagram({"gain": 2.0})
+    for block, value in (("plant", 1.0), ("count", 5)):
+        d.blocks[block].set_input_default("u", value)
+    d.add(TimeSeries("mode_u", [0.0, 0.25], [-1.0, 4.0], interpolation="hold"))
+    d.connect("mode_u.y", "mode.u")
+    simulation = Simulation(d, STEP)
+    try:
+        simulation.run(0.5)
+        d.blocks["g"].set_parameter("gain", 3.0)
+        simulation.run(1.0)
+        d.blocks["g"].set_parameter("gain", 5.0)
+        return simulation.run(t_end)
+    finally:
+        simulation.terminate()
+
+
+def test_toml_start_values_and_events_run_as_set_parameter_between_runs_bit_for_bit(diagram, tmp_path):
+    (tmp_path / "scenarios" / "steps.toml").write_text(SCENARIO)
+    ours, _ = run_file(diagram, scenario="steps", out=tmp_path / "toml")
+    assert_same(ours, by_hand(diagram, 1.5), ["plant.y", "g.y", "mode.y", "count.y"])
+    assert ours["g.y"][np.searchsorted(ours.t, 0.5), 0] == 2.0 * ours["plant.y"][np.searchsorted(ours.t, 0.5), 0]
+    config = json.loads((tmp_path / "toml" / "summary.json").read_text())["config"]
+    assert config["starts"] == {"plant.u": 1.0, "mode.u": -1.0, "count.u": 5} and len(config["events"]) == 3
+    # --start over the scenario's start value: the same run with plant.u = 2
+    other, _ = run_file(diagram, scenario="steps", starts={"plant.u": 2.0})
+    assert np.array_equal(other["plant.y"][:, 0], 2.0 * ours["plant.y"][:, 0])
+
+
+def test_a_run_interrupted_between_two_events_resumes_bit_for_bit(diagram, tmp_path):
+    """The SIGINT comes at 0.75 s, after the event at 0.5 s and before the one at 1 s: the
+    resumed run replays the first before it restores the checkpoint and applies the second."""
+    (tmp_path / "scenarios" / "steps.toml").write_text(SCENARIO)
+    whole, _ = run_file(diagram, scenario="steps", out=tmp_path / "whole")
+
+    def interrupt(t, t_end):
+        if t >= 0.75:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run_file(diagram, scenario="steps", out=tmp_path / "cut", progress=interrupt, handle_signals=True)
+    assert 0.75 <= info.value.summary["t_reached"] < 1.0
+    resumed, summary = resume_run(tmp_path / "cut")
+    assert summary["status"] == "completed" and summary["resumed_from"] == info.value.summary["t_reached"]
+    assert_same(resumed, whole, whole.signals)
+
+
+def test_bad_events_and_start_values_are_errors_naming_them(diagram, tmp_path):
+    cases = {
+        'time = 0.3\nset = {"g.gain" = 3.0}': "[[events]] 1, 'g.gain': time 0.3 s is not a communication point "
+        "(t0 = 0.0 s, step 0.015625 s); the nearest are 0.296875 s and 0.3125 s",
+        'time = -1.0\nset = {"g.gain" = 3.0}': "time -1.0 s is before the run's start t0 = 0.0 s",
+        'time = 0.5\nset = {"g.nothing" = 3.0}': "'g.nothing': block 'g' has no input or parameter 'nothing'",
+        'time = 0.5\nset = {"g.u" = 3.0}': "input g.u is connected (to plant.y); events set unconnected inputs only",
+        'time = 0.5\nset = {"mode.u" = "fast"}': "input mode.u takes a number, got 'fast'",
+        'time = 0.5\nset = {"mode.size" = 2}': "parameter 'size' of block 'mode' fixes the block's ports",
+        "time = 0.5\nvalue = 1": "unknown key(s) value (an event has time and set)",
+        "time = 0.5\nset = {}": 'set must be a table of "block.name" = value',
+        'time = 0.5\nset = {"g.gain" = "x"}': "'g.gain', at t = 0.5 s: ",
+    }
+    for i, (event, message) in enumerate(cases.items()):
+        (tmp_path / "scenarios" / f"bad{i}.toml").write_text(f'description = "bad"\n[[events]]\n{event}\n')
+        with pytest.raises(CosimError) as info:
+            run_file(
+                diagram, scenario=f"bad{i}", out=tmp_path / "o", starts={"plant.u": 0.0, "mode.u": 0.0, "count.u": 0}
+            )
+        assert "[[events]] 1" in str(info.value) and message in str(info.value), (event, str(info.value))
+    for starts, message in (
+        ({"g.u": 1.0}, "start value 'g.u': input g.u is connected (to plant.y)"),
+        ({"g.gain": 1.0}, "start value 'g.gain' names no input (a start value is an input's; parameters are set"),
+        ({"count.u": 1.5}, "start value 'count.u': block 'count' input 'u': 1.5 is not integer exactly"),
+    ):
+        with pytest.raises(CosimError, match=re_escape(message)):
+            run_file(diagram, starts=starts)
+
+
+def re_escape(text: str) -> str:
+    import re
+
+    return re.escape(text)
+
+
+# ----- OSP systems of the C test FMUs --------------------------------------------------------------
+OSP = """<?xml version="1.0" encoding="UTF-8"?>
+<OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">
+  <StartTime>0.0</StartTime>
+  <BaseStepSize>{step}</BaseStepSize>
+  <Algorithm>fixedStep</Algorithm>
+  <Simulators>
+    <Simulator name="a" source="gainlag.fmu"/>
+    <Simulator name="b" source="gainlag.fmu"/>
+  </Simulators>
+  <Connections>
+    <VariableConnection><Variable simulator="a" name="y"/><Variable simulator="b" name="u"/></VariableConnection>
+  </Connections>
+</OspSystemStructure>
+"""
+N_STEPS = 96
+
+
+@pytest.fixture
+def system(tmp_path, c_fmu) -> Path:
+    """Two gainlag FMUs (FMI 2.0), a.y -> b.u; a.u unconnected."""
+    shutil.copy(c_fmu("gainlag", "2.0"), tmp_path / "gainlag.fmu")
+    path = tmp_path / "OspSystemStructure.xml"
+    path.write_text(OSP.format(step=STEP))
+    return path
+
+
+def test_a_csv_file_drives_an_osp_system_as_a_python_block_does_bit_for_bit(system, tmp_path):
+    from cosim.library import TimeSeries
+    from cosim.ssp.read import read_system
+
+    csv = write_csv(tmp_path / "in.csv", ["time", "a.u"], [TIMES, RATE])
+    ours, _ = run_file(system, inputs=csv, t_end=N_STEPS * STEP, out=tmp_path / "csv")
+    built = read_system(system)
+    built.diagram.add(TimeSeries("rate", TIMES, RATE))
+    built.diagram.connect("rate.y", "a.u")
+    simulation = Simulation(built.diagram, **built.simulation)
+    try:
+        python = simulation.run(N_STEPS * STEP)
+    finally:
+        simulation.terminate()
+    assert_same(ours, python, ["a.y", "b.y"])
+    bad = write_csv(tmp_path / "bad.csv", ["time", "b.u"], [TIMES, RATE])
+    with pytest.raises(CosimError, match=re_escape("column 'b.u': input b.u is connected (to a.y)")):
+        run_file(system, inputs=bad, t_end=1.0)
+
+
+SCENARIO_EVENTS = {
+    "description": "a.u up and back, a.K overridden, b.K biased; reset at the scenario's end",
+    "defaults": {"action": "override"},
+    "events": [
+        {"time": 0.25, "model": "a", "variable": "u", "value": 2.0},
+        {"time": 0.5, "model": "a", "variable": "u", "action": "reset"},
+        {"time": 0.75, "model": "a", "variable": "K", "value": 3.0},
+        {"time": 0.8125, "model": "b", "variable": "K", "action": "bias", "value": 0.5},
+    ],
+    "end": 1.25,
+}
+
+
+def libcosim_run(system: Path, scenario: Path) -> dict[str, np.ndarray]:
+    """a.y and b.y after each of N_STEPS steps, from libcosim running ``scenario``
+    (``CosimExecution.load_scenario`` with a scenario manager)."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_osp_config_file(str(system))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    manager = CosimManipulator.create_scenario_manager()
+    execution.add_manipulator(manager)
+    assert execution.load_scenario(manager, str(scenario))
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    rows: dict[str, list[float]] = {"a.y": [], "b.y": []}
+    for _ in range(N_STEPS):
+        assert execution.step(1)
+        for name in rows:
+            simulator = index[name[0]]
+            reference = {v.name.decode(): v.reference for v in execution.slave_variables(simulator)}["y"]
+            rows[name] += observer.last_real_values(simulator, [reference])
+    return {name: np.array(values) for name, values in rows.items()}
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+def test_a_libcosim_scenario_runs_as_libcosim_runs_it_bit_for_bit(system, tmp_path, suffix):
+    """Override, reset and bias of an input and of tunable parameters, and the reset of all at the
+    scenario's end, 1.25 s (within the 1.5 s run); libcosim reads the YAML file as well."""
+    import yaml
+
+    scenario = tmp_path / f"scenario{suffix}"
+    scenario.write_text(json.dumps(SCENARIO_EVENTS) if suffix == ".json" else yaml.safe_dump(SCENARIO_EVENTS))
+    ours, _ = run_file(system, scenario_events=scenario, t_end=N_STEPS * STEP, out=tmp_path / "ours")
+    theirs = libcosim_run(system, scenario)
+    for name in ("a.y", "b.y"):
+        assert np.array_equal(ours[name][1:, 0], theirs[name]), name
+    k_changed = np.searchsorted(ours.t, 0.75)  # the gain's event changes the slope after its step
+    assert not np.allclose(np.diff(ours["a.y"][k_changed - 2 : k_changed + 2, 0], 2), 0)
+
+
+def test_bad_scenario_event_files_are_errors_naming_file_event_and_key(system, tmp_path):
+    def event(**entry):
+        return {"events": [{"time": 0.5, "model": "a", "variable": "K", "action": "override", "value": 2.0, **entry}]}
+
+    cases = {
+        "{": "not valid JSON",
+        json.dumps([1]): "needs a list 'events' at the top",
+        json.dumps(event(when=1)): "event 1: unknown key(s) when (known: time, model, variable, action, value)",
+        json.dumps(event(action="scale")): "event 1: action 'scale' is none of override, bias, reset",
+        json.dumps({"events": [{"time": 0.5, "model": "a", "value": 1}]}): "event 1: no variable, action, neither",
+        json.dumps(event(time="soon")): "event 1: time must be a finite number of seconds, got 'soon'",
+        json.dumps(event(model="c")): "event 1 (c.K): 'c.K' names no block of the diagram",
+        json.dumps(event(variable="T")): "event 1 (a.T): parameter 'T' of block 'a' is fixed: only tunable",
+        json.dumps(event(variable="y")): "event 1 (a.y): 'a.y' is an output of block 'a': only inputs and",
+        json.dumps(event(variable="q")): "event 1 (a.q): 'a.q': block 'a' has no input or parameter 'q' (its inputs",
+        json.dumps(event(variable="u", value=[1, 2])): "input a.u takes a number, got [1, 2]",
+        json.dumps(event(time=0.3)): "event 1 (a.K): time 0.3 s is not a communication point",
+    }
+    for i, (text, message) in enumerate(cases.items()):
+        path = tmp_path / f"bad{i}.json"
+        path.write_text(text)
+        with pytest.raises(CosimError) as info:
+            run_file(system, scenario_events=path, t_end=1.0, out=tmp_path / "o")
+        assert f"'{path}'" in str(info.value) and message in str(info.value), (text, str(info.value))
+    (tmp_path / "events.csv").write_text("time,a.u\n0,1\n")
+    with pytest.raises(CosimError, match="must be JSON \\(.json\\) or YAML"):
+        run_file(system, scenario_events=tmp_path / "events.csv", t_end=1.0)

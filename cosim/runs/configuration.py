@@ -90,11 +90,11 @@ def run_config(
             name: file_sha256(fmu) if Path(fmu).is_file() else None for name, fmu in swaps.items()
         },
     }
-    config.update(_inputs_config(options, loaded))
+    config.update(_inputs_config(options, loaded, simulation))
     return study, config, loaded
 
 
-def _inputs_config(options: RunOptions, loaded: Scenario | None) -> dict[str, Any]:
+def _inputs_config(options: RunOptions, loaded: Scenario | None, simulation: Mapping[str, Any]) -> dict[str, Any]:
     """The input file, events and start values of a run, the keys only when there are any."""
     config: dict[str, Any] = {}
     if options.inputs is not None:
@@ -105,7 +105,7 @@ def _inputs_config(options: RunOptions, loaded: Scenario | None) -> dict[str, An
     if options.scenario_events is not None:
         if not options.scenario_events.is_file():
             raise CosimError(f"scenario events file '{options.scenario_events}' (--scenario-events) does not exist")
-        events += read_libcosim_events(options.scenario_events)
+        events += read_libcosim_events(options.scenario_events, float(simulation.get("t0", 0.0)), simulation["step"])
         config["events_file"] = {
             "path": str(options.scenario_events.resolve()),
             "sha256": file_sha256(options.scenario_events),

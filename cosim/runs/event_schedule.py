@@ -88,6 +88,8 @@ def _apply(planned: _Planned, t: float) -> None:
         planned.apply()
     except CosimError as exc:
         raise CosimError(f"{planned.event.where}, at t = {t:.12g} s: {exc}") from exc
+    except (TypeError, ValueError) as exc:  # a value the block's parameters_changed cannot take
+        raise CosimError(f"{planned.event.where}, at t = {t:.12g} s: {type(exc).__name__}: {exc}") from exc
     planned.done = True
 
 

@@ -14,7 +14,11 @@ Two sources, one ``Event`` list (``cosim.runs.event_schedule`` applies it):
   ``override`` (set to ``value``), ``bias`` (set to the value before the first event plus
   ``value``) or ``reset`` (back to the value before the first event); ``model`` names a
   simulator of the system (its block), ``variable`` one of its FMU's variables; ``description``
-  and ``end`` (the scenario's own end, not the run's) are read and not used.
+  is not used. As libcosim's scenario manager does, times count from the run's start t0 (where
+  libcosim loads the scenario), and once every event has been applied and ``end`` [s] (the
+  scenario's own end, not the run's) is reached, every variable the scenario set is reset (at the
+  later of ``end`` and one step after the last event; without ``end``, one step after the last
+  event): a scenario's changes last until its end.
 
 Every problem is a ``CosimError`` naming the file, the event (numbered from 1) and the key.
 """
@@ -92,8 +96,10 @@ def toml_events(tables: Any, source: str) -> list[Event]:
     return events
 
 
-def read_libcosim_events(path: str | Path) -> list[Event]:
-    """The events of a libcosim scenario file (JSON, or YAML: needs PyYAML); see the module docstring."""
+def read_libcosim_events(path: str | Path, t0: float, step: float) -> list[Event]:
+    """The events of a libcosim scenario file (JSON, or YAML: needs PyYAML) of a run from ``t0``
+    [s] with the communication step ``step`` [s], its resets at its end included; see the module
+    docstring."""
     path = Path(path)
     if path.suffix.lower() not in LIBCOSIM_SUFFIXES:
         raise CosimError(
@@ -136,10 +142,20 @@ def read_libcosim_events(path: str | Path) -> list[Event]:
             raise CosimError(f"{where}: action {action} needs a value")
         name = f"{_block_name(given['model'])}.{given['variable']}"
         value = None if action == "reset" else _value(f"{where}, value", given["value"])
-        events.append(
-            Event(_time(where, given["time"]), name, value, action, f"{where} ({given['model']}.{given['variable']})")
-        )
-    return events
+        time = t0 + _time(where, given["time"])
+        events.append(Event(time, name, value, action, f"{where} ({given['model']}.{given['variable']})"))
+    return events + _cleanup(path, data, events, t0, step)
+
+
+def _cleanup(path: Path, data: Mapping[str, Any], events: list[Event], t0: float, step: float) -> list[Event]:
+    """The resets of every variable ``events`` set, at the scenario's end (see the module docstring)."""
+    if not events:
+        return []
+    end = t0 + _time(f"'{path}', end", data["end"]) if data.get("end") is not None else None
+    after_last = max(event.time for event in events) + step
+    time = after_last if end is None else max(end, after_last)
+    names = dict.fromkeys(event.name for event in events)
+    return [Event(time, name, None, "reset", f"'{path}', the scenario's end (reset of {name})") for name in names]
 
 
 def _block_name(model: Any) -> str:

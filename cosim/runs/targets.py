@@ -153,6 +153,11 @@ def parameter_of(diagram: Diagram, name: str, default_block: str | None = None) 
     block, rest = split_name(diagram, name, default_block)
     if rest in block.parameters or _fmu_parameter(block, rest):
         return block, rest
+    if split_element(diagram.resolve(f"{block.name}.{rest}").partition(".")[2])[0] in block.output_ports:
+        raise CosimError(
+            f"'{name}' is an output of block '{block.name}': only inputs and parameters can be set "
+            "(libcosim's output modifiers are not supported)"
+        )
     raise CosimError(
         f"'{name}': block '{block.name}' has no input or parameter '{rest}' (its inputs: "
         f"{cut(', '.join(block.input_ports), 200) or 'none'}; its parameters: "
