@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cosim.cli import main
 from cosim.errors import CosimError, Interrupted
 from cosim.library import TableInput
 from cosim.master.result import Result
@@ -385,3 +386,21 @@ def test_bad_scenario_event_files_are_errors_naming_file_event_and_key(system, t
     (tmp_path / "events.csv").write_text("time,a.u\n0,1\n")
     with pytest.raises(CosimError, match="must be JSON \\(.json\\) or YAML"):
         run_file(system, scenario_events=tmp_path / "events.csv", t_end=1.0)
+
+
+# ----- the command line ----------------------------------------------------------------------------
+def test_the_command_line_takes_the_files_and_start_values_and_resume_refuses_them(diagram, tmp_path, c_fmu, capsys):
+    csv = write_csv(tmp_path / "in.csv", ["time", "plant.u", "mode.u", "count.u"], [TIMES, RATE, MODE, COUNT])
+    out = tmp_path / "cli"
+    assert main(["run", str(diagram), "--input", str(csv), "--out", str(out), "--no-progress"]) == 0
+    by_api, _ = run_file(diagram, inputs=csv)
+    assert_same(Result.load(out / "result.npz"), by_api, ["plant.y", "mode.y", "count.y"])
+    assert main(["run", "--resume", str(out), "--start", "plant.u=1", "--scenario-events", "x.json"]) == 1
+    assert "drop --scenario-events, --start" in capsys.readouterr().err
+    assert main(["run", str(diagram), "--start", "plant.u", "--out", str(tmp_path / "o")]) == 1
+    assert "--start expects name=value, got 'plant.u'" in capsys.readouterr().err
+    # one FMU: the bare FMI name, as fmpy's; names: y[1] = k[0]*u[0] with k[0] = 2
+    fmu_out = tmp_path / "fmu"
+    args = ["run", str(c_fmu("names", "2.0")), "--start", "u[0]=3", "--t-end", "0.1", "--out", str(fmu_out)]
+    assert main([*args, "--no-progress"]) == 0
+    assert np.all(Result.load(fmu_out / "result.npz")["names.y[1]"][:, 0] == 6.0)
