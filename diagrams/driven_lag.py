@@ -1,6 +1,7 @@
-"""A first-order lag driven from outside: its input ``drive.u`` is connected to nothing, so a run
-feeds it from a file (``--input``), gives it a start value (``--start``) or sets it at events
-(a scenario's ``[[events]]``, ``--scenario-events``); see docs/inputs.md.
+"""A first-order lag driven from outside: its input ``drive.u`` is connected to nothing (it holds
+0 unless a run feeds it), so a run feeds it from a file (``--input``), gives it a start value
+(``--start``) or sets it at events (a scenario's ``[[events]]``, ``--scenario-events``); see
+docs/inputs.md.
 
     u --> [ K ] --> (+) --> [ 1/T ] --> [ 1/s ] --+--> y
                      ^ -                          |
@@ -29,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 def build(K: float = 1.0, T: float = 0.5) -> Diagram:
     """The lag with gain ``K`` and time constant ``T`` [s]; ``drive.u`` is left unconnected."""
     d = Diagram("driven_lag")
-    d.add(Gain("drive", gain=K))
+    d.add(Gain("drive", gain=K)).set_input_default("u", 0.0)
     d.add(Sum("err", signs="+-"))
     d.add(Gain("rate", gain=1.0 / T))
     d.add(Integrator("lag", x0=0.0))

@@ -50,10 +50,13 @@ def build(python_sources: bool = False, gain: float = 2.0):
     d.add(Integrator("plant", 0.0))
     d.add(Gain("g", gain))
     d.add(Identity("mode", 1))
+    d.add(Identity("vec", 2))
     d.connect("plant.y", "g.u")
     if not python_sources:  # an integer input, for files only (a TimeSeries is real)
         d.add(Identity("count", 1, type="integer"))
     else:
+        d.add(TimeSeries("pair", TIMES, [list(row) for row in zip({RATE!r}, {MODE!r})]))
+        d.connect("pair.y", "vec.u")
         d.add(TimeSeries("rate", TIMES, {RATE!r}))
         d.add(TimeSeries("held", TIMES, {MODE!r}, interpolation="hold"))
         d.connect("rate.y", "plant.u")
@@ -111,10 +114,14 @@ def test_table_input_interpolates_holds_jumps_and_holds_its_end_values():
 def test_a_csv_file_drives_a_diagram_as_python_blocks_do_bit_for_bit(diagram, tmp_path):
     """Linear for the real input, hold for the :hold column and the integer one, the end values
     held after the file's last time (1 s of 1.5 s)."""
-    csv = write_csv(tmp_path / "in.csv", ["time", "plant.u", "mode.u:hold", "count.u"], [TIMES, RATE, MODE, COUNT])
+    csv = write_csv(
+        tmp_path / "in.csv",
+        ["time", "plant.u", "mode.u:hold", "count.u", "vec.u[0]", "vec.u[1]"],
+        [TIMES, RATE, MODE, COUNT, RATE, MODE],
+    )
     ours, _ = run_file(diagram, inputs=csv, out=tmp_path / "csv")
     python, _ = run_file(diagram, overrides={"python_sources": True}, out=tmp_path / "python")
-    assert_same(ours, python, ["plant.y", "g.y", "mode.y"])
+    assert_same(ours, python, ["plant.y", "g.y", "mode.y", "vec.y"])  # vec.u element by element
     rows = np.searchsorted(TIMES, ours.t, side="right") - 1  # hold: the last row at or before t
     assert np.array_equal(ours["count.y"][:, 0], np.array(COUNT)[rows])
     config = json.loads((tmp_path / "csv" / "summary.json").read_text())["config"]
@@ -131,7 +138,9 @@ def test_bad_input_files_are_errors_naming_file_row_and_column(diagram, tmp_path
         "t,plant.u\n0,1\n": "the first column must be 'time' [s], not 't'",
         "time,plant.u,plant.u\n0,1,1\n": "column 'plant.u' is given twice (columns 2 and 3)",
         "time,g.u\n0,1\n": "column 'g.u': input g.u is connected (to plant.y); a file feeds unconnected inputs only",
-        "time,plant.v\n0,1\n": "column 'plant.v' names no input (the inputs it can feed: plant.u, mode.u, count.u)",
+        "time,plant.v\n0,1\n": "column 'plant.v' names no input (the inputs it can feed: plant.u, mode.u, vec.u[0],",
+        "time,vec.u\n0,1\n": "'vec.u' is the input 'vec.u' of 2 elements: name one ('vec.u[0]' .. '[1]'",
+        "time,vec.u[2]\n0,1\n": "'vec.u[2]': element 2 is out of range (input 'vec.u' has 2 element(s), numbered",
         "time,nothing.u\n0,1\n": "column 'nothing.u': 'nothing.u' names no block of the diagram",
         "time,count.u\n0,1.5\n": "row 2, column 'count.u': 1.5 does not fit: input count.u is integer",
         "time,plant.u\n0,inf\n": "row 2, column 'plant.u': 'inf' is not a finite number",
@@ -153,7 +162,7 @@ def test_bad_input_files_are_errors_naming_file_row_and_column(diagram, tmp_path
 SCENARIO = """
 description = "the gain steps to 3 at 0.5 s and to 5 at 1 s; mode.u is set to 4 at 0.25 s"
 gain = 2.0
-start = {"plant.u" = 1.0, "mode.u" = -1.0, "count.u" = 5}
+start = {"plant.u" = 1.0, "mode.u" = -1.0, "count.u" = 5, "vec.u[1]" = 2.0}
 
 [[events]]
 time = 0.25
@@ -176,7 +185,7 @@ def by_hand(diagram_file: Path, t_end: float) -> Result:
     from cosim.runs.diagram_file import load_study
 
     d = load_study(diagram_file).build_diagram({"gain": 2.0})
-    for block, value in (("plant", 1.0), ("count", 5)):
+    for block, value in (("plant", 1.0), ("count", 5), ("vec", [0.0, 2.0])):
         d.blocks[block].set_input_default("u", value)
     d.add(TimeSeries("mode_u", [0.0, 0.25], [-1.0, 4.0], interpolation="hold"))
     d.connect("mode_u.y", "mode.u")
@@ -194,10 +203,11 @@ def by_hand(diagram_file: Path, t_end: float) -> Result:
 def test_toml_start_values_and_events_run_as_set_parameter_between_runs_bit_for_bit(diagram, tmp_path):
     (tmp_path / "scenarios" / "steps.toml").write_text(SCENARIO)
     ours, _ = run_file(diagram, scenario="steps", out=tmp_path / "toml")
-    assert_same(ours, by_hand(diagram, 1.5), ["plant.y", "g.y", "mode.y", "count.y"])
+    assert_same(ours, by_hand(diagram, 1.5), ["plant.y", "g.y", "mode.y", "count.y", "vec.y"])
     assert ours["g.y"][np.searchsorted(ours.t, 0.5), 0] == 2.0 * ours["plant.y"][np.searchsorted(ours.t, 0.5), 0]
     config = json.loads((tmp_path / "toml" / "summary.json").read_text())["config"]
-    assert config["starts"] == {"plant.u": 1.0, "mode.u": -1.0, "count.u": 5} and len(config["events"]) == 3
+    assert config["starts"] == {"plant.u": 1.0, "mode.u": -1.0, "count.u": 5, "vec.u[1]": 2.0}
+    assert len(config["events"]) == 3
     # --start over the scenario's start value: the same run with plant.u = 2
     other, _ = run_file(diagram, scenario="steps", starts={"plant.u": 2.0})
     assert np.array_equal(other["plant.y"][:, 0], 2.0 * ours["plant.y"][:, 0])
@@ -221,6 +231,9 @@ def test_a_run_interrupted_between_two_events_resumes_bit_for_bit(diagram, tmp_p
     assert_same(resumed, whole, whole.signals)
 
 
+ALL_STARTS = {"plant.u": 0.0, "mode.u": 0.0, "count.u": 0, "vec.u[0]": 0.0, "vec.u[1]": 0.0}
+
+
 def test_bad_events_and_start_values_are_errors_naming_them(diagram, tmp_path):
     cases = {
         'time = 0.3\nset = {"g.gain" = 3.0}': "[[events]] 1, 'g.gain': time 0.3 s is not a communication point "
@@ -237,9 +250,7 @@ def test_bad_events_and_start_values_are_errors_naming_them(diagram, tmp_path):
     for i, (event, message) in enumerate(cases.items()):
         (tmp_path / "scenarios" / f"bad{i}.toml").write_text(f'description = "bad"\n[[events]]\n{event}\n')
         with pytest.raises(CosimError) as info:
-            run_file(
-                diagram, scenario=f"bad{i}", out=tmp_path / "o", starts={"plant.u": 0.0, "mode.u": 0.0, "count.u": 0}
-            )
+            run_file(diagram, scenario=f"bad{i}", out=tmp_path / "o", starts=ALL_STARTS)
         assert "[[events]] 1" in str(info.value) and message in str(info.value), (event, str(info.value))
     for starts, message in (
         ({"g.u": 1.0}, "start value 'g.u': input g.u is connected (to plant.y)"),
@@ -298,6 +309,10 @@ def test_a_csv_file_drives_an_osp_system_as_a_python_block_does_bit_for_bit(syst
     finally:
         simulation.terminate()
     assert_same(ours, python, ["a.y", "b.y"])
+    started, _ = run_file(system, starts={"a.u": 2.0}, t_end=N_STEPS * STEP)  # as a system file's start value
+    by_set, _ = run_file(system, overrides={"a.u": 2.0}, t_end=N_STEPS * STEP)
+    assert_same(started, by_set, ["a.y", "b.y"])
+    assert started["a.y"][-1, 0] > 1.5  # towards K u = 2
     bad = write_csv(tmp_path / "bad.csv", ["time", "b.u"], [TIMES, RATE])
     with pytest.raises(CosimError, match=re_escape("column 'b.u': input b.u is connected (to a.y)")):
         run_file(system, inputs=bad, t_end=1.0)
@@ -390,7 +405,8 @@ def test_bad_scenario_event_files_are_errors_naming_file_event_and_key(system, t
 
 # ----- the command line ----------------------------------------------------------------------------
 def test_the_command_line_takes_the_files_and_start_values_and_resume_refuses_them(diagram, tmp_path, c_fmu, capsys):
-    csv = write_csv(tmp_path / "in.csv", ["time", "plant.u", "mode.u", "count.u"], [TIMES, RATE, MODE, COUNT])
+    header = ["time", "plant.u", "mode.u", "count.u", "vec.u[0]", "vec.u[1]"]
+    csv = write_csv(tmp_path / "in.csv", header, [TIMES, RATE, MODE, COUNT, RATE, MODE])
     out = tmp_path / "cli"
     assert main(["run", str(diagram), "--input", str(csv), "--out", str(out), "--no-progress"]) == 0
     by_api, _ = run_file(diagram, inputs=csv)
