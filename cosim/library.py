@@ -166,13 +166,15 @@ class TableInput(Block):
                 raise BlockError(f"block '{name}': output '{output}' is {port.type} and needs whole numbers")
             (self.held if output in hold or port.type != "real" else self.linear).append((output, j, port.dtype))
         self.times, self.values = times, table
+        self.columns = [np.ascontiguousarray(table[:, j]) for j in range(len(outputs))]  # np.interp copies views
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         times, table = self.times, self.values
         reached = rows_reached(times, t)
         if reached and t < times[reached - 1]:  # at a row's time within the grid's rounding: at it
             t = times[reached - 1]
-        out = {output: np.array([np.interp(t, times, table[:, j])]) for output, j, _ in self.linear}
+        columns = self.columns
+        out = {output: np.array([np.interp(t, times, columns[j])]) for output, j, _ in self.linear}
         if self.held:
             row = table[max(reached - 1, 0)]
             for output, j, dtype in self.held:

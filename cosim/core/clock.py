@@ -24,10 +24,18 @@ def time_reached(t: float, t_event: float) -> bool:
 
 
 def rows_reached(times: np.ndarray, t: float) -> int:
-    """How many of ``times`` [s] (an array) ``t`` [s] is at or after on the grid (``time_reached``
-    of each): the row a zero-order hold of a table sorted by time is at is this minus 1."""
-    slack = TIME_TOLERANCE * np.maximum(1.0, np.maximum(abs(t), np.abs(times)))
-    return int(np.count_nonzero(t >= times - slack))
+    """How many of ``times`` [s] (a non-decreasing array) ``t`` [s] is at or after on the grid
+    (``time_reached`` of each): the row a zero-order hold of the table is at is this minus 1.
+    Two binary searches bound the count; only the times between them (within the grid's rounding
+    of t) are compared one by one."""
+    if not times.size:
+        return 0
+    surely = int(np.searchsorted(times, t + _slack(t), side="right"))  # a row's own slack is no less
+    maybe = int(np.searchsorted(times, t + _slack(t, times[0], times[-1]), side="right"))
+    near = times[surely:maybe]
+    return surely + int(
+        np.count_nonzero(t >= near - TIME_TOLERANCE * np.maximum(1.0, np.maximum(abs(t), np.abs(near))))
+    )
 
 
 def whole_steps(duration: float, step: float, what: str) -> int:
