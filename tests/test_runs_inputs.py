@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
+from cosim.core.clock import rows_reached, time_reached
 from cosim.errors import CosimError, Interrupted
 from cosim.library import TableInput
 from cosim.master.result import Result
@@ -108,6 +109,18 @@ def test_table_input_interpolates_holds_jumps_and_holds_its_end_values():
         TableInput("t", [0.0], [[0.0, 0.5]], ["a", "b"], types={"b": "integer"})
     with pytest.raises(CosimError, match="non-decreasing"):
         TableInput("t", [1.0, 0.0], [[0.0], [1.0]], ["a"])
+
+
+def test_rows_reached_counts_the_times_that_time_reached_counts():
+    """The two binary searches against ``time_reached`` of each time, on random tables and on
+    times within the grid's rounding of a row's (above, below, beyond it)."""
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        times = np.sort(np.concatenate([rng.uniform(-5.0, 1e4, 20), rng.choice([0.0, 1.0, 3.0, 1e4], 5)]))
+        t = float(rng.choice(times)) * (1 + rng.choice([0.0, 1e-10, -1e-10, 1e-8, -1e-8]))
+        t += float(rng.choice([0.0, 1e-10, -1e-10]))
+        assert rows_reached(times, t) == sum(time_reached(t, ti) for ti in times), (times, t)
+    assert rows_reached(np.array([]), 1.0) == 0
 
 
 # ----- CSV inputs on a diagram ----------------------------------------------------------------------

@@ -13,7 +13,9 @@ What is done with one:
 * ``runner``         -- one run into an output folder (``cosim run``), taking one ``RunOptions``
   (``options``); its jobs each in a module: ``configuration`` (what the run is, checked, as
   ``--resume`` compares it), ``out_folder``, ``swaps`` (blocks replaced by FMUs), ``signals``,
-  ``checkpoints``, ``outputs`` (results, summary, figures);
+  ``checkpoints``, ``outputs`` (results, summary, figures), ``run_inputs`` (what feeds the
+  unconnected inputs: ``input_file``, start values, ``events`` applied by ``event_schedule``,
+  the names resolved by ``targets``);
 * ``sweep``          -- a set of runs, compared (``cosim sweep``), with ``parameter_study`` (grids,
   samples, run names), ``executors`` (in this process, or each run in its own), ``dask_executor``
   (a Dask cluster), ``worker_preload`` (what a fork server does once), ``metrics_table``,
