@@ -433,3 +433,29 @@ def test_the_command_line_takes_the_files_and_start_values_and_resume_refuses_th
     args = ["run", str(c_fmu("names", "2.0")), "--start", "u[0]=3", "--t-end", "0.1", "--out", str(fmu_out)]
     assert main([*args, "--no-progress"]) == 0
     assert np.all(Result.load(fmu_out / "result.npz")["names.y[1]"][:, 0] == 6.0)
+
+
+def test_an_fmu_system_interrupted_between_its_events_resumes_bit_for_bit(system, tmp_path):
+    """The SIGINT comes after a.K's override (0.75 s, pushed into the FMU while it runs) and before
+    the scenario's end (1.25 s): the resumed run sets a.K before the FMU is initialised, then the
+    checkpoint's FMU state, and applies the resets at the end."""
+    scenario = tmp_path / "scenario.json"
+    scenario.write_text(json.dumps(SCENARIO_EVENTS))
+    whole, _ = run_file(system, scenario_events=scenario, t_end=N_STEPS * STEP, out=tmp_path / "whole")
+
+    def interrupt(t, t_end):
+        if t >= 1.0:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run_file(
+            system,
+            scenario_events=scenario,
+            t_end=N_STEPS * STEP,
+            out=tmp_path / "cut",
+            progress=interrupt,
+            handle_signals=True,
+        )
+    assert 1.0 <= info.value.summary["t_reached"] < 1.25
+    resumed, _ = resume_run(tmp_path / "cut")
+    assert_same(resumed, whole, whole.signals)
