@@ -228,7 +228,7 @@ def test_toml_start_values_and_events_run_as_set_parameter_between_runs_bit_for_
 
 def test_a_run_interrupted_between_two_events_resumes_bit_for_bit(diagram, tmp_path):
     """The SIGINT comes at 0.75 s, after the event at 0.5 s and before the one at 1 s: the
-    resumed run replays the first before it restores the checkpoint and applies the second."""
+    resumed run applies the first again once it has restored the checkpoint, and then the second."""
     (tmp_path / "scenarios" / "steps.toml").write_text(SCENARIO)
     whole, _ = run_file(diagram, scenario="steps", out=tmp_path / "whole")
 
@@ -437,8 +437,8 @@ def test_the_command_line_takes_the_files_and_start_values_and_resume_refuses_th
 
 def test_an_fmu_system_interrupted_between_its_events_resumes_bit_for_bit(system, tmp_path):
     """The SIGINT comes after a.K's override (0.75 s, pushed into the FMU while it runs) and before
-    the scenario's end (1.25 s): the resumed run sets a.K before the FMU is initialised, then the
-    checkpoint's FMU state, and applies the resets at the end."""
+    the scenario's end (1.25 s): the resumed run restores the FMUs' states, sets a.K again (to the
+    value the state holds) and applies the resets at the end."""
     scenario = tmp_path / "scenario.json"
     scenario.write_text(json.dumps(SCENARIO_EVENTS))
     whole, _ = run_file(system, scenario_events=scenario, t_end=N_STEPS * STEP, out=tmp_path / "whole")
@@ -459,3 +459,60 @@ def test_an_fmu_system_interrupted_between_its_events_resumes_bit_for_bit(system
     assert 1.0 <= info.value.summary["t_reached"] < 1.25
     resumed, _ = resume_run(tmp_path / "cut")
     assert_same(resumed, whole, whole.signals)
+
+
+ME_DIAGRAM = """
+from pathlib import Path
+
+from cosim import Diagram
+from cosim.fmi.block import FmuBlock
+from cosim.runs.scenarios import TomlScenarios
+from cosim.runs.study import Study
+
+HERE = Path(__file__).parent
+
+
+def build():
+    d = Diagram("me")
+    d.add(FmuBlock("lag", HERE / "gainlag.fmu", kind="me"))
+    return d
+
+
+STUDY = Study(
+    build=build,
+    simulation={"t_end": 1.5, "step": 2.0**-6},
+    scenarios=TomlScenarios(HERE / "scenarios", {}),
+    source=__file__,
+)
+"""
+
+
+def test_a_model_exchange_fmu_resumes_across_a_parameter_event_as_a_run_checkpointed_there(tmp_path, c_fmu):
+    """CVODE restarts where a checkpoint is saved (docs/fmu.md), so the reference is a run that
+    saves one at the same time: K set at 0.5 s (pushed at the next step's event), SIGINT at 0.75 s."""
+    shutil.copy(c_fmu("gainlag", "2.0"), tmp_path / "gainlag.fmu")
+    (tmp_path / "me.py").write_text(ME_DIAGRAM)
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "k.toml").write_text('description = "K"\n[[events]]\ntime = 0.5\nset = {"lag.K" = 3.0}\n')
+    from cosim.runs.diagram_file import load_study
+
+    d = load_study(tmp_path / "me.py").build_diagram({})
+    simulation = Simulation(d, STEP)
+    try:
+        simulation.run(0.5)
+        d.blocks["lag"].set_parameter("K", 3.0)
+        simulation.run(0.75)
+        simulation.save_checkpoint()
+        reference = simulation.run(1.5)
+    finally:
+        simulation.terminate()
+
+    def interrupt(t, t_end):
+        if t >= 0.75:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run_file(tmp_path / "me.py", scenario="k", out=tmp_path / "cut", progress=interrupt, handle_signals=True)
+    assert info.value.summary["t_reached"] == 0.75
+    resumed, _ = resume_run(tmp_path / "cut")
+    assert_same(resumed, reference, ["lag.y"])

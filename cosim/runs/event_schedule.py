@@ -13,8 +13,10 @@
   is an error naming the event and its source.
 * **Parameters.** Events that set a parameter call ``Block.set_parameter`` (an FMU's: tunable
   ones only, ``cosim.fmi.block.FmuBlock.set_parameter``; checked before the run starts) between two
-  ``Simulation.run`` calls. A resumed run applies, before its simulation restores the checkpoint,
-  every parameter event before the checkpoint's time (``replay``), so it goes on bit for bit.
+  ``Simulation.run`` calls. A resumed run starts with no event applied, so at its first
+  communication point ``fire`` applies every parameter event before it again, in time order, after
+  the checkpoint is restored: the blocks take the values they had (an FMU's state holds them
+  already), and the run goes on bit for bit (tests/test_runs_inputs.py).
 * **Actions.** override sets the value; bias sets the value before the first event plus the
   event's; reset sets the value before the first event.
 """
@@ -70,12 +72,6 @@ class EventSchedule:
         for planned in self.planned:
             if not planned.done and time_reached(t, planned.event.time):
                 _apply(planned, t)
-
-    def replay(self, t: float) -> None:
-        """Apply, before the simulation starts, every event before ``t`` [s] (a checkpoint's time)."""
-        for planned in self.planned:
-            if not planned.done and not time_reached(planned.event.time, t):
-                _apply(planned, planned.event.time)
 
     def next_time(self, t: float) -> float | None:
         """The time [s] of the first event not applied yet after ``t``, None when there is none."""

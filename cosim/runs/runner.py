@@ -253,8 +253,6 @@ class _Run:
             self.prepared = True
         self.start = self.warm = time.perf_counter()
         loop_solver = LoopSolver(**config["loop_solver"]) if config["loop_solver"] else None
-        if self.resume is not None and self.events is not None:
-            self.events.replay(self.resume["t"])  # the parameters as they were at the checkpoint
         self.simulation = Simulation(diagram, **config["options"], loop_solver=loop_solver)
         if self.resume is not None:
             self.simulation.restore_checkpoint(self.resume["simulation"])
