@@ -255,6 +255,7 @@ def test_bad_events_and_start_values_are_errors_naming_them(diagram, tmp_path):
         'time = 0.5\nset = {"g.nothing" = 3.0}': "'g.nothing': block 'g' has no input or parameter 'nothing'",
         'time = 0.5\nset = {"g.u" = 3.0}': "input g.u is connected (to plant.y); events set unconnected inputs only",
         'time = 0.5\nset = {"mode.u" = "fast"}': "input mode.u takes a number, got 'fast'",
+        'time = 0.5\nset = {"count.u" = 2.5}': "'count.u': input count.u is integer, got 2.5",
         'time = 0.5\nset = {"mode.size" = 2}': "parameter 'size' of block 'mode' fixes the block's ports",
         "time = 0.5\nvalue = 1": "unknown key(s) value (an event has time and set)",
         "time = 0.5\nset = {}": 'set must be a table of "block.name" = value',

@@ -29,7 +29,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cosim.core.block import Block
 from cosim.core.clock import TIME_TOLERANCE, time_reached
 from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, brief
@@ -51,7 +50,6 @@ class EventSchedule:
     ``t0 + k * step`` [s] here (``CosimError`` naming the event)."""
 
     def __init__(self, diagram: Diagram, events: list[Event], t0: float, step: float, default_block: str | None = None):
-        self.t0, self.step = t0, step
         self.planned: list[_Planned] = []
         inputs: list[tuple[Event, InputTarget]] = []
         for event in events:
@@ -65,7 +63,8 @@ class EventSchedule:
             else:
                 inputs.append((event, target))
         self.planned.sort(key=lambda p: p.event.time)  # stable: ties keep their order
-        self.block = _input_block(diagram, inputs, t0) if inputs else None
+        if inputs:
+            _input_block(diagram, inputs, t0)
 
     def fire(self, t: float) -> None:
         """Apply every event not applied yet whose time ``t`` [s] has reached."""
@@ -141,7 +140,7 @@ def _acted(event: Event, base: Any, where: str) -> Any:
     return base + event.value
 
 
-def _input_block(diagram: Diagram, inputs: list[tuple[Event, InputTarget]], t0: float) -> Block:
+def _input_block(diagram: Diagram, inputs: list[tuple[Event, InputTarget]], t0: float) -> None:
     """The ``TableInput`` that holds each input from its start value and changes it at its events."""
     columns: dict[str, list] = {}  # destination -> [label, target, base, {time: value}]
     for event, target in inputs:
@@ -160,7 +159,11 @@ def _input_block(diagram: Diagram, inputs: list[tuple[Event, InputTarget]], t0: 
                 f"{event.where}: input {target.destination} has no start value before this event: give one "
                 "(--start, or an event at t0)"
             )
-        changes[event.time] = _acted(event, base, f"{event.where}: input {target.destination}")
+        value = _acted(event, base, f"{event.where}: input {target.destination}")
+        whole = float(value) == round(float(value)) and (target.type != "boolean" or float(value) in (0.0, 1.0))
+        if target.type != "real" and not whole:
+            raise CosimError(f"{event.where}: input {target.destination} is {target.type}, got {brief(value)}")
+        changes[event.time] = value
     times = sorted({t0, *(t for *_, changes in columns.values() for t in changes)})
     values = np.empty((len(times), len(columns)))
     for j, (_, _, base, changes) in enumerate(columns.values()):
@@ -170,4 +173,4 @@ def _input_block(diagram: Diagram, inputs: list[tuple[Event, InputTarget]], t0: 
             values[i, j] = float(current)
     labels = [label for label, *_ in columns.values()]
     targets = [(target, True) for _, target, *_ in columns.values()]
-    return table_block(diagram, free_name(diagram, "events"), labels, targets, np.array(times), values)
+    table_block(diagram, free_name(diagram, "events"), labels, targets, np.array(times), values)
