@@ -3,7 +3,8 @@
 Two kinds of option, one object:
 
 * **what is run** (``CONFIG_FIELDS``): the scenario, ``--set`` overrides, end time, step, swapped
-  FMUs, loop solver, FMU isolation, extra plots, recorded signals and result file formats. They make
+  FMUs, loop solver, FMU isolation, extra plots, recorded signals, result file formats, the input
+  file, the scenario events file and the inputs' start values. They make
   the run's ``config`` (``cosim.runs.configuration``), which summary.json records and ``--resume``
   compares, so a resumed run takes them from its checkpoint and refuses new ones. The formats are
   among them although they change no number: they change which result files a run folder holds, and
