@@ -7,7 +7,8 @@ run relative to the largest exact position, ``cosim.testing.two_mass_error``; th
 the matrix exponential of the linear system), the number of macro steps and the wall time, then the
 convergence order fitted over the steps (slope of log error against log h). Targets: the fitted
 order is above 0.9, 1.8 and 2.7 for extrapolation 0, 1 and 2. It also scans larger steps of the
-stiff variant for where each scheme stops being bounded (an error above 1, or a non-finite output),
+stiff variant for where each scheme stops being bounded, with one pass per step and iterated
+(an error above 1, or a non-finite output),
 runs the adaptive method (``method="adaptive"``) at three tolerances against the fixed grid with
 as many steps, and draws error against step (``--figure``, default docs/results/coupling_convergence.png).
 
@@ -41,15 +42,17 @@ TARGET_ORDER = {0: 0.9, 1: 1.8, 2: 2.7}
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(variant: str, method: str, order: int, h: float, t_end: float) -> tuple[float, int, float]:
-    """(error, macro steps, wall time [s]) of one run; error inf when it blew up."""
+def run(variant: str, method: str, order: int, h: float, t_end: float, iterate: bool = False) -> tuple:
+    """(error, macro steps, wall time [s]) of one run, error inf when it blew up; iterated, also
+    the passes made over all steps."""
     start = time.perf_counter()
-    sim = Simulation(two_mass_oscillator(variant), h, method=method, extrapolation=order)
+    sim = Simulation(two_mass_oscillator(variant), h, method=method, extrapolation=order, iterate=iterate)
     try:
         error = two_mass_error(sim.run(t_end), variant)
     except SimulationError:
         error = np.inf
-    return error, sim.k, time.perf_counter() - start
+    measured = error, sim.k, time.perf_counter() - start
+    return (*measured, sim.statistics()["iterations"]) if iterate else measured
 
 
 def fitted_order(steps: list[float], errors: list[float]) -> float:
@@ -77,12 +80,21 @@ def convergence(steps: list[float], t_end: float) -> dict[tuple[str, str, int], 
 
 
 def stability(steps: list[float], t_end: float) -> None:
-    """The stiff variant at large steps: the error, inf where the run blew up."""
+    """The stiff variant at large steps: the error, inf where the run blew up; with one pass per
+    step at each extrapolation order, and iterated (``iterate=True``) with the passes it took.
+    Target: iterated Jacobi stays below 0.1 at 40 ms, where the hold is unbounded."""
     print(f"stiff variant, {t_end:g} s, larger steps (error > 1: unbounded)")
     for method in METHODS:
         for order in ORDERS:
             cells = ", ".join(f"{h * 1e3:g} ms: {run('stiff', method, order, h, t_end)[0]:.2g}" for h in steps)
             print(f"  {method:>12} extrapolation {order}: {cells}")
+        cells = []
+        for h in steps:
+            error, n, wall, passes = run("stiff", method, 0, h, t_end, iterate=True)
+            cells.append(f"{h * 1e3:g} ms: {error:.2g} ({passes / n:.1f} passes a step, {wall:.2f} s)")
+            if method == "jacobi" and h == 0.04:
+                cells[-1] += f" (target < 0.1: {verdict(error < 0.1)})"
+        print(f"  {method:>12} iterated: {', '.join(cells)}")
 
 
 PROBLEMS = {

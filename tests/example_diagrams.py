@@ -8,7 +8,9 @@ import random
 import numpy as np
 
 from cosim import Block, Diagram, Subsystem
+from cosim.fmi import FmuBlock
 from cosim.library import Constant, Gain, Integrator, Step, Sum
+from cosim.testing import two_mass_oscillator
 
 
 class Sampler(Block):
@@ -84,4 +86,17 @@ def implicit_sum(loop_gain: float) -> Diagram:
     d.connect("r.y", "s.u1")
     d.connect("s.y", "g.u")
     d.connect("g.y", "s.u2")
+    return d
+
+
+def with_integrators(fmu_path) -> object:
+    """The two-mass oscillator with mass1's velocity integrated twice: by the C FMU ``interp``
+    (x' = u, its doStep exact for a quadratic input) and by ``cosim.library.Integrator`` (rk4,
+    exact for it too), both evaluated before mass1 (the order goes by name), so that in Gauss-Seidel
+    both see its outputs at t_k."""
+    d = two_mass_oscillator("stiff")
+    d.add(FmuBlock("fmu", fmu_path))
+    d.add(Integrator("fmu_native"))
+    d.connect("mass1.v", "fmu.u")
+    d.connect("mass1.v", "fmu_native.u")
     return d

@@ -9,21 +9,8 @@ import pytest
 
 from cosim import Simulation
 from cosim.fmi import FmuBlock, FmuCallError, FmuUnsupportedError
-from cosim.library import Integrator
 from cosim.testing import two_mass_oscillator
-
-
-def with_integrators(fmu_path) -> object:
-    """The two-mass oscillator with mass1's velocity integrated twice: by the C FMU ``interp``
-    (x' = u, its doStep exact for a quadratic input) and by ``cosim.library.Integrator`` (rk4,
-    exact for it too), both evaluated before mass1 (the order goes by name), so that in Gauss-Seidel
-    both see its outputs at t_k."""
-    d = two_mass_oscillator("stiff")
-    d.add(FmuBlock("fmu", fmu_path))
-    d.add(Integrator("fmu_native"))
-    d.connect("mass1.v", "fmu.u")
-    d.connect("mass1.v", "fmu_native.u")
-    return d
+from example_diagrams import with_integrators
 
 
 @pytest.mark.parametrize("order", [0, 1, 2])

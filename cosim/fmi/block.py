@@ -216,6 +216,8 @@ class FmuBlock(Block):
             self._open_channels()
             self.input_derivative_order = self._interpolation_order(md)
             self._input_derivatives: tuple[list[int], list[int], list[float]] | None = None
+            self._derivatives_sent: set[tuple[str, int]] = set()
+            """(port, order) of the derivatives last set (the FMU keeps them until set again)."""
             if self.kind == "me":
                 needs_completed = self.fmi_version == "1.0" or md.modelExchange.needsCompletedIntegratorStep
                 try:
@@ -269,14 +271,24 @@ class FmuBlock(Block):
         return 2 if interpolates else 0
 
     def set_input_derivatives(self, t: float, derivatives: Mapping[str, tuple[np.ndarray, ...]]) -> None:
-        """Kept for the next ``do_step``, which sends them after the inputs."""
+        """Kept for the next ``do_step``, which sends them after the inputs. The FMU keeps
+        derivatives until they are set again, so the ports and orders of the last call that are
+        not given now are sent as zeros: a port not listed is held, as the block contract says."""
         vrs, orders, values = [], [], []
+        given = set()
         for port, ders in derivatives.items():
             references = self._inputs[port].value_references
             for order, d in enumerate(ders, start=1):
                 vrs += references
                 orders += [order] * len(references)
                 values += [float(v) for v in d]
+                given.add((port, order))
+        for port, order in sorted(self._derivatives_sent - given):
+            references = self._inputs[port].value_references
+            vrs += references
+            orders += [order] * len(references)
+            values += [0.0] * len(references)
+        self._derivatives_sent = given
         self._input_derivatives = (vrs, orders, values)
 
     def _debug_logging(self, md: Any, asked: bool | Sequence[str] | None) -> bool | tuple[str, ...] | None:

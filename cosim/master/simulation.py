@@ -15,6 +15,7 @@ import numpy as np
 
 from cosim.master.adaptive import AdaptiveSteps, StepControl
 from cosim.master.algorithms import create_master
+from cosim.master.iteration import CouplingIteration
 from cosim.core.block import snapshot
 from cosim.core.clock import whole_steps
 from cosim.core.diagram import Diagram
@@ -29,7 +30,10 @@ class Simulation:
     ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``), or "adaptive": steps
     sized by an estimate of the coupling error, rejected and repeated when it is above the
     tolerance (``cosim.master.adaptive``: ``step`` is then the first step, and ``rtol``, ``atol``,
-    ``min_step``, ``max_step`` [s], ``rollback`` and ``tick`` [s] are its settings). ``record`` is None (every
+    ``min_step``, ``max_step`` [s], ``rollback`` and ``tick`` [s] are its settings). ``iterate=True``
+    (with "jacobi" or "gauss-seidel") repeats each step from the blocks' saved states until the
+    coupling inputs converge to ``coupling_tol`` or ``max_iterations`` passes are made
+    (``cosim.master.iteration``). ``record`` is None (every
     output) or a list of "block.port" names or glob patterns ("plant.*"); ``record_interval`` [s],
     a whole multiple of ``step``, thins the recording (default: every step). ``loop_solver`` (a
     ``LoopSolver``) enables solving algebraic loops. ``extrapolation`` (0, 1 or 2, or a mapping of
@@ -54,6 +58,9 @@ class Simulation:
         record_interval: float | None = None,
         loop_solver: LoopSolver | None = None,
         extrapolation: int | Mapping[str, int] = 0,
+        iterate: bool = False,
+        coupling_tol: float = 1e-8,
+        max_iterations: int = 20,
         **step_control: Any,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
@@ -67,6 +74,8 @@ class Simulation:
         try:
             self.adaptive = None if control is None else AdaptiveSteps(self.master, control, self.step, self.t0)
             """The adaptive method's step control, or None on the fixed grid."""
+            self.iteration = self._iteration(iterate, coupling_tol, max_iterations)
+            """The iteration of each step until the coupling converges, or None (one pass)."""
             self._prepare(diagram, method, record, record_interval)
         except BaseException:
             self.master.release()  # a simulation that failed to start holds nothing
@@ -90,6 +99,15 @@ class Simulation:
         if extrapolation:
             raise CosimError("method='adaptive' holds the inputs over each step: give extrapolation=0")
         return StepControl(**settings)
+
+    def _iteration(self, iterate: bool, coupling_tol: float, max_iterations: int) -> CouplingIteration | None:
+        if not isinstance(iterate, bool):
+            raise CosimError(f"iterate must be True or False, got {iterate!r}")
+        if not iterate:
+            return None
+        if self.adaptive is not None:
+            raise CosimError("iterate=True repeats steps of a fixed size: use method 'jacobi' or 'gauss-seidel'")
+        return CouplingIteration(self.master, coupling_tol, max_iterations)
 
     def _prepare(
         self, diagram: Diagram, method: str, record: Iterable[str] | None, record_interval: float | None
@@ -224,7 +242,8 @@ class Simulation:
     def _run_fixed(self, k_end: int, t_end: float, progress, pace) -> None:
         """``run`` on the grid t0 + k * step."""
         master, values = self.master, self.master.values
-        advance, all_finite, record = master.advance, master.all_finite, self.recorder.record
+        advance = master.advance if self.iteration is None else self.iteration.advance
+        all_finite, record = master.all_finite, self.recorder.record
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
@@ -305,7 +324,8 @@ class Simulation:
     def result(self) -> Result:
         """Everything recorded so far, ending at the current communication point: a point off the
         recording grid (an end time or a failure between two recording points) is appended."""
-        meta = self.meta if self.adaptive is None else {**self.meta, "steps": self.statistics()}
+        statistics = self.statistics()
+        meta = {**self.meta, "steps": statistics} if statistics else self.meta
         result = self.recorder.result(meta=meta)
         last = self._off_grid_point
         if last is None or last[0] != self.k or not self.k % self.record_every:
@@ -332,6 +352,7 @@ class Simulation:
                 **self._settings(),
                 "k": self.k,
                 **({"step_control_state": self.adaptive.get_state()} if self.adaptive is not None else {}),
+                **({"iteration_state": self.iteration.get_state()} if self.iteration is not None else {}),
                 "master": self.master.get_state(),
                 "recorder": self.recorder.get_state(),
             }
@@ -351,13 +372,20 @@ class Simulation:
         }
 
     def _adaptive_settings(self) -> dict[str, Any]:
-        """``{"step_control": settings}`` with the adaptive method, else nothing."""
-        return {"step_control": self.adaptive.control.settings()} if self.adaptive is not None else {}
+        """``{"step_control": settings}`` with the adaptive method, ``{"iteration": settings}`` with
+        ``iterate``, else nothing."""
+        if self.adaptive is not None:
+            return {"step_control": self.adaptive.control.settings()}
+        return {"iteration": self.iteration.settings()} if self.iteration is not None else {}
 
     def statistics(self) -> dict[str, Any]:
         """The adaptive method's ``macro_steps``, ``rejected_steps``, ``steps_at_min_step``,
-        ``step_min`` and ``step_max`` [s] so far; empty on the fixed grid (k steps of ``step``)."""
-        return self.adaptive.report() if self.adaptive is not None else {}
+        ``step_min`` and ``step_max`` [s] so far, or the iteration's ``macro_steps``,
+        ``iterations``, ``max_iterations_per_step`` and ``unconverged_steps``; empty on the
+        fixed grid with one pass per step (k steps of ``step``)."""
+        if self.adaptive is not None:
+            return self.adaptive.report()
+        return {"macro_steps": self.k, **self.iteration.report()} if self.iteration is not None else {}
 
     def _extrapolation(self) -> dict[str, Any]:
         """``{"extrapolation": block -> {input -> order}}`` when any input is extrapolated, else
@@ -379,4 +407,6 @@ class Simulation:
         self.k = int(checkpoint["k"])
         if self.adaptive is not None:
             self.adaptive.set_state(checkpoint["step_control_state"])
+        if self.iteration is not None:
+            self.iteration.set_state(checkpoint["iteration_state"])
         self._off_grid_point = None

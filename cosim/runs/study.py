@@ -58,6 +58,7 @@ SIMULATION_KEYS = (
     "record_interval",
     "extrapolation",
     *("rtol", "atol", "min_step", "max_step", "rollback", "tick"),  # method="adaptive" (cosim.master.adaptive)
+    *("iterate", "coupling_tol", "max_iterations"),  # cosim.master.iteration
 )
 LEGACY_PLANT = "plant"
 """The block ``--plant`` swaps in a diagram file without ``STUDY`` (as it always did)."""
