@@ -6,46 +6,35 @@ is), ``cosim.master`` (how it is stepped), ``cosim.fmi`` (FMUs in and out), ``co
 files <-> Diagram), ``cosim.runs`` (diagram files and what is done with them), ``cosim.cli``; and
 the modules ``errors``, ``files``, ``portable``, ``library`` and ``testing``. Nothing inside
 ``cosim`` imports this facade; its modules import each other by their real paths.
+
+The names are imported at their first use (``cosim.facade``): importing a module of ``cosim``, as an
+exported FMU does, does not import all of them.
 """
 
-from cosim.core.block import Block, Parameter, Port
-from cosim.core.continuous import ContinuousBlock
-from cosim.core.diagram import Diagram
-from cosim.errors import (
-    AlgebraicLoopError,
-    BlockError,
-    CosimError,
-    CosimWarning,
-    DiagramError,
-    Interrupted,
-    SimulationError,
-    StopSimulation,
-    UndeclaredLoopWarning,
-)
-from cosim.core.graph import port_graph
-from cosim.master.loops import LoopSolver
-from cosim.master.simulation import Simulation
-from cosim.master.subsystem import Subsystem
-from cosim.master.result import Result
+from cosim.facade import lazy_names
 
-__all__ = [
-    "Block",
-    "Parameter",
-    "Port",
-    "ContinuousBlock",
-    "CosimError",
-    "CosimWarning",
-    "UndeclaredLoopWarning",
-    "BlockError",
-    "DiagramError",
-    "AlgebraicLoopError",
-    "SimulationError",
-    "StopSimulation",
-    "Interrupted",
-    "Diagram",
-    "Simulation",
-    "Subsystem",
-    "LoopSolver",
-    "Result",
-    "port_graph",
-]
+_HOME = {
+    "Block": "cosim.core.block",
+    "Parameter": "cosim.core.block",
+    "Port": "cosim.core.block",
+    "ContinuousBlock": "cosim.core.continuous",
+    "CosimError": "cosim.errors",
+    "CosimWarning": "cosim.errors",
+    "UndeclaredLoopWarning": "cosim.errors",
+    "BlockError": "cosim.errors",
+    "DiagramError": "cosim.errors",
+    "AlgebraicLoopError": "cosim.errors",
+    "SimulationError": "cosim.errors",
+    "StopSimulation": "cosim.errors",
+    "Interrupted": "cosim.errors",
+    "Diagram": "cosim.core.diagram",
+    "Simulation": "cosim.master.simulation",
+    "Subsystem": "cosim.master.subsystem",
+    "LoopSolver": "cosim.master.loops",
+    "Result": "cosim.master.result",
+    "port_graph": "cosim.core.graph",
+}
+"""Each public name -> the module that defines it."""
+
+__all__ = list(_HOME)
+__getattr__ = lazy_names(__name__, _HOME, globals())

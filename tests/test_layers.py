@@ -22,6 +22,7 @@ import networkx as nx
 ROOT = Path(__file__).resolve().parents[1]
 
 LAYERS = (
+    "cosim.facade",  # first-use imports of the facades cosim and cosim.fmi (exported FMUs import little)
     "cosim.errors",  # the exception hierarchy
     "cosim.files",  # atomic writes
     "cosim.portable",  # same-bits numerics; components/usm may import it, it imports nothing of cosim's

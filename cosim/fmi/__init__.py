@@ -17,23 +17,27 @@ run for an FMU (``cosim.runs.swaps``, through ``swap_block``). It imports ``cosi
 a ``Block``) and the layers below it, never ``cosim.ssp`` or ``cosim.runs`` (tests/test_layers.py).
 An exported FMU records ``cosim.fmi.slave`` in its slave script and ``MODULE:CLASS`` (e.g.
 ``cosim.library:Integrator``) in ``block_spec.txt``: those paths stay where they are.
+
+The names below are imported at their first use (``cosim.facade``): an exported FMU imports
+``cosim.fmi.slave``, which must not import fmpy and the importer's modules.
 """
 
-from cosim.fmi.block import FmuBlock, swap_block
-from cosim.fmi.errors import FmuCallError, FmuError, FmuFileError, FmuSolverError, FmuUnsupportedError, FmuVariableError
-from cosim.fmi.isolated import FmuHostError, IsolatedFmuBlock
-from cosim.fmi.variables import group_variables
+from cosim.facade import lazy_names
 
-__all__ = [
-    "FmuBlock",
-    "swap_block",
-    "FmuError",
-    "FmuFileError",
-    "FmuUnsupportedError",
-    "FmuVariableError",
-    "FmuCallError",
-    "FmuSolverError",
-    "FmuHostError",
-    "IsolatedFmuBlock",
-    "group_variables",
-]
+_HOME = {
+    "FmuBlock": "cosim.fmi.block",
+    "swap_block": "cosim.fmi.block",
+    "FmuError": "cosim.fmi.errors",
+    "FmuFileError": "cosim.fmi.errors",
+    "FmuUnsupportedError": "cosim.fmi.errors",
+    "FmuVariableError": "cosim.fmi.errors",
+    "FmuCallError": "cosim.fmi.errors",
+    "FmuSolverError": "cosim.fmi.errors",
+    "FmuHostError": "cosim.fmi.isolated",
+    "IsolatedFmuBlock": "cosim.fmi.isolated",
+    "group_variables": "cosim.fmi.variables",
+}
+"""Each public name -> the module that defines it."""
+
+__all__ = list(_HOME)
+__getattr__ = lazy_names(__name__, _HOME, globals())
