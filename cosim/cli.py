@@ -695,7 +695,7 @@ def _graph(args: argparse.Namespace) -> int:
 
 def _export_fmu(args: argparse.Namespace) -> int:
     from cosim.runs.diagram_file import parse_assignments
-    from cosim.fmi.export import export_fmu
+    from cosim.fmi.export import export_fmu, export_summary
 
     if os.getcwd() not in sys.path:  # MODULE may be a file in the working directory (the console
         sys.path.insert(0, os.getcwd())  # script, unlike python -m, does not put it on sys.path)
@@ -704,7 +704,7 @@ def _export_fmu(args: argparse.Namespace) -> int:
     arguments = keep_parameter_types(args.target, parse_assignments(args.sets))
     with atomic_path(args.out) as tmp:  # no half-written archive under its name
         export_fmu(args.target, tmp, arguments)
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out}: {export_summary(args.out)}")
     return 0
 
 

@@ -3,6 +3,9 @@
 Each block's constructor arguments are its parameters. Ports are named as in Simulink-style
 diagrams: sources have an output ``y``; single-input blocks map ``u`` to ``y``; ``Sum`` and ``Mux``
 take ``u1``, ``u2``, ...; ``Demux`` gives ``y1``, ``y2``, ...
+
+``Gain`` imports ``cosim.portable`` (numba's kernels) only for a matrix gain, when it computes:
+an exported FMU of any other block of this module runs in a Python without numba.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from cosim.core.block import Block, Signals, as_signal
 from cosim.core.clock import time_reached
 from cosim.core.continuous import ContinuousBlock
 from cosim.errors import BlockError
-from cosim.portable import matvec
 
 
 def _vector(value: Any) -> np.ndarray:
@@ -130,7 +132,11 @@ class Gain(Block):
             )
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
-        return {"y": matvec(self._K, u["u"]) if self._matrix else self._K * u["u"]}  # not BLAS: same bits on every CPU
+        if self._matrix:  # not BLAS: same bits on every CPU. Deferred: only a matrix gain needs numba,
+            from cosim.portable import matvec  # so an exported FMU of the other blocks runs without it
+
+            return {"y": matvec(self._K, u["u"])}
+        return {"y": self._K * u["u"]}
 
 
 class Sum(Block):

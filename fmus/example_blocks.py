@@ -1,4 +1,4 @@
-"""Small blocks with state, exported in the FMU tests and docs/fmu.md (``Counter``: typed ports).
+"""Small blocks exported in the FMU tests and docs/fmu.md (``Counter`` and ``Switch``: Integer and Boolean ports).
 
 ::
 
@@ -77,3 +77,29 @@ class Counter(Block):
         self.n += 1
         if self.stop_at is not None and self.n - self.start >= self.stop_at:
             raise StopSimulation(f"counted to {self.n}")
+
+
+class Switch(Block):
+    """Integer and Boolean ports both ways, direct feedthrough, no state: ``shifted = count + offset``
+    (integers, 2 values), ``state = on xor invert`` (booleans), ``level = gain * (count[0] + count[1])``
+    when ``on``, else 0 (a real, no unit)."""
+
+    def __init__(self, name: str, offset: int = 1, invert: bool = False, gain: float = 0.5):
+        super().__init__(name)
+        self.add_parameter("offset", int(offset), description="added to each count")
+        self.add_parameter("invert", bool(invert), description="inverts on")
+        self.add_parameter("gain", float(gain), description="level per count")
+        self.add_input("count", 2, type="integer", description="two counts", default=[3, -4])
+        self.add_input("on", 1, type="boolean", description="switch", default=True)
+        self.add_output("shifted", 2, type="integer", description="count + offset", depends_on=("count",))
+        self.add_output("state", 1, type="boolean", description="on xor invert", depends_on=("on",))
+        self.add_output("level", 1, description="gain * sum of counts when on", depends_on=("count", "on"))
+
+    def compute_outputs(self, t, u):
+        p = self.parameter
+        level = p("gain") * float(u["count"].sum()) if u["on"][0] else 0.0
+        return {
+            "shifted": u["count"] + p("offset"),
+            "state": np.array([bool(u["on"][0]) != p("invert")]),
+            "level": np.array([level]),
+        }

@@ -433,10 +433,3 @@ def test_bad_model_exchange_options_are_named(c_fmu):
         FmuBlock("b", c_fmu("ball", "2.0"), kind="me", integrator="euler")
     with pytest.raises(FmuError, match="substeps must be a positive integer"):
         FmuBlock("b", c_fmu("ball", "2.0"), kind="me", integrator="rk4", substeps=0)
-
-
-def test_export_of_typed_ports_is_refused_clearly(tmp_path):
-    from cosim.fmi.export import FmuExportError, export_fmu
-
-    with pytest.raises(FmuExportError, match=r"ports n \(integer\), odd \(boolean\) are not real"):
-        export_fmu("fmus.example_blocks:Counter", tmp_path / "Counter.fmu")

@@ -14,15 +14,17 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from cosim.cli import main
 from cosim.fmi import FmuBlock, FmuCallError, FmuError, FmuVariableError, group_variables
-from cosim.fmi.export import FmuExportError, bundled_packages, export_fmu
+from cosim.fmi.bundle import bundle
+from cosim.fmi.export import SLAVE_MODULES, FmuExportError, export_fmu
 from cosim.library import Gain, Integrator, UnitDelay
 from cosim.testing import assert_traces_equal, drive_block
-from fmus.example_blocks import MassSpringDamper
+from fmus.example_blocks import Counter, MassSpringDamper, Switch
 
 PROJECT = Path(__file__).resolve().parents[1]
 H = 0.01
@@ -37,6 +39,8 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
         "msd": export_fmu("fmus.example_blocks:MassSpringDamper", out / "MassSpringDamper.fmu", MSD_ARGS),
         "delay": export_fmu("cosim.library:UnitDelay", out / "UnitDelay.fmu", {"x0": 1.0 / 3.0}),
         "gain": export_fmu("cosim.library:Gain", out / "Gain.fmu", {"gain": [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]}),
+        "switch": export_fmu("fmus.example_blocks:Switch", out / "Switch.fmu", {"offset": 2}),
+        "counter": export_fmu("fmus.example_blocks:Counter", out / "Counter.fmu", {"start": 2**31 - 3}),
     }
 
 
@@ -91,22 +95,34 @@ def test_fmu_declares_state_support_and_bundles_the_sources(fmus):
     names = zipfile.ZipFile(fmus["msd"]).namelist()
     for module in ("cosim/fmi/slave.py", "cosim/core/block.py", "fmus/example_blocks.py"):
         assert f"resources/{module}" in names
-    assert not [n for n in names if n.startswith("resources/components/")]  # fmus/ does not import it
+    assert not [n for n in names if n.startswith(("resources/components/", "resources/cosim/master"))]
     assert not [n for n in names if "__pycache__" in n or n.startswith("resources/fmus/build")]
 
 
-def test_bundled_packages_follow_the_imports_not_a_fixed_list():
-    """What an FMU carries is derived from the exported class's package and its imports: cosim
-    always, components for the plant (it imports cosim only), nothing installed (numpy, fmpy, ...)."""
-    assert bundled_packages("cosim") == ["cosim"]
-    assert bundled_packages("components") == ["cosim", "components"]
-    assert bundled_packages("fmus") == ["cosim", "fmus"]
+def test_bundled_modules_follow_the_imports_not_a_fixed_list():
+    """What an FMU carries is derived from the slave's and the block's imports, module by module:
+    the plant brings components.usm, numpy and numba; a block of fmus/ needs numpy only; none of
+    them carries the master, the FMU importer or the runs (networkx, matplotlib, fmpy)."""
+    plant = bundle([*SLAVE_MODULES, "components.snake_model"])
+    assert "components.usm.dynamics" in plant.modules and "cosim.core.block" in plant.modules
+    assert [r.module for r in plant.required] == ["numba", "numpy"]
+    msd = bundle([*SLAVE_MODULES, "fmus.example_blocks"])
+    assert [r.module for r in msd.required] == ["numpy"]
+    assert [r.module for r in msd.optional] == ["scipy"]  # only ContinuousBlock's integrator="scipy:..." imports it
+    assert not [m for m in msd.modules if m.startswith("components")]
+    for contents in (plant, msd):
+        assert not [m for m in contents.modules if m.startswith(("cosim.master", "cosim.runs", "cosim.fmi.block"))]
+        assert not {"networkx", "matplotlib", "fmpy"} & {r.module for r in contents.required + contents.optional}
 
 
 def test_cli_export_fmu_with_set(tmp_path, capsys):
     out = tmp_path / "Delay.fmu"
     assert main(["export-fmu", "cosim.library:UnitDelay", "--out", str(out), "--set", "x0=[1.5, 2.5]"]) == 0
-    assert "wrote" in capsys.readouterr().out
+    printed = capsys.readouterr().out  # the size and what the importer's Python needs
+    assert re.fullmatch(
+        rf"wrote {re.escape(str(out))}: \d+ kB; needs numpy==\S+ \(on use: numba==\S+, scipy==\S+\)\n", printed
+    )
+    assert f"{round(out.stat().st_size / 1000)} kB" in printed
     md = read_model_description(str(out))
     parameters = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
     assert parameters == {"x0[1]": "1.5", "x0[2]": "2.5"}
@@ -161,6 +177,129 @@ def test_fmpy_simulate_runs_the_bundled_sources_in_a_fresh_process(fmus, tmp_pat
     x_native = run(native, lambda t: {"f": np.zeros(1)}, 100)[-1]["x"][0]
     # fmpy steps by differences of communication points (t_{k+1} - t_k, not exactly h): equal to rounding
     assert float(position) == pytest.approx(x_native, rel=1e-12, abs=1e-15)
+
+
+# ----- Integer and Boolean ports ----------------------------------------------------------------
+def switch_inputs(t: float) -> dict[str, np.ndarray]:
+    k = round(t / H)
+    return {"count": np.array([k - 7, 3 * k + 1], dtype=np.int64), "on": np.array([k % 3 != 0])}
+
+
+def test_integer_and_boolean_ports_become_integer_and_boolean_variables(fmus):
+    md = read_model_description(str(fmus["switch"]))
+    kinds = {v.name: (v.type, v.causality, v.variability, v.start) for v in md.modelVariables}
+    assert kinds["count[1]"] == ("Integer", "input", "discrete", "3")
+    assert kinds["count[2]"] == ("Integer", "input", "discrete", "-4")
+    assert kinds["on"] == ("Boolean", "input", "discrete", "true")
+    assert kinds["shifted[2]"][:3] == ("Integer", "output", "discrete")
+    assert kinds["state"][:3] == ("Boolean", "output", "discrete")
+    assert kinds["level"][:2] == ("Real", "output")
+    deps = {u.variable.name: [v.name for v in u.dependencies] for u in md.outputs}
+    assert deps["shifted[1]"] == ["count[1]", "count[2]"] and deps["state"] == ["on"]
+    assert deps["level"] == ["count[1]", "count[2]", "on"]
+
+
+@pytest.mark.parametrize(
+    "key, native, inputs, parameters",
+    [
+        ("switch", lambda: Switch("n", offset=2), switch_inputs, {}),
+        ("switch", lambda: Switch("n", offset=-9, invert=True), switch_inputs, {"offset": -9, "invert": True}),
+        ("counter", lambda: Counter("n", start=2**31 - 3), lambda t: {}, {}),
+    ],
+)
+def test_typed_round_trip_matches_the_native_block(fmus, key, native, inputs, parameters):
+    """Integers and booleans cross FMI as fmi2Integer / fmi2Boolean and come back as the native
+    block's, parameters set through FMI included; the counter reaches 2**31 - 1, FMI's largest."""
+    block = FmuBlock("imported", fmus[key], parameters=parameters)
+    try:
+        assert {n: p.type for n, p in block.output_ports.items()} == {
+            n: p.type for n, p in native().output_ports.items()
+        }
+        trace = run(block, inputs, 2 if key == "counter" else 60)
+        assert_traces_equal(trace, run(native(), inputs, len(trace) - 1))
+        assert all(y[name].dtype == native().output_ports[name].dtype for y in trace for name in y)
+    finally:
+        block.terminate()
+
+
+def test_fmpy_reads_and_writes_the_typed_ports(fmus, tmp_path):
+    """fmpy's own FMU2Slave sets fmi2Integer/fmi2Boolean inputs and reads the outputs back: equal
+    to the native block at every step."""
+    md = read_model_description(str(fmus["switch"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmus["switch"]), unzipdir=str(tmp_path / "switch")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="fmpy_switch",
+    )
+    native = Switch("n", offset=2)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    for k in range(30):
+        u = switch_inputs(k * H)
+        fmu.setInteger([vr["count[1]"], vr["count[2]"]], [int(c) for c in u["count"]])
+        fmu.setBoolean([vr["on"]], [bool(u["on"][0])])
+        expected = native.compute_outputs(k * H, u)
+        assert fmu.getInteger([vr["shifted[1]"], vr["shifted[2]"]]) == expected["shifted"].tolist()
+        assert fmu.getBoolean([vr["state"]]) == [bool(expected["state"][0])]
+        assert fmu.getReal([vr["level"]]) == [float(expected["level"][0])]
+        fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_an_integer_output_beyond_32_bits_is_named(tmp_path):
+    """FMI 2.0 Integers are 32 bits: the Counter's default start (2**62 + 1) cannot cross."""
+    block = FmuBlock("big", export_fmu("fmus.example_blocks:Counter", tmp_path / "Big.fmu"))
+    try:
+        block.initialize(0.0)
+        with pytest.raises(FmuCallError, match=r"fmi2GetInteger failed.*n = 4611686018427387905 does not fit"):
+            block.compute_outputs(0.0, {})
+    finally:
+        block.terminate()
+
+
+# ----- what the FMU needs ------------------------------------------------------------------------
+def test_model_description_names_the_python_modules_it_needs(fmus):
+    root = ElementTree.fromstring(zipfile.ZipFile(fmus["msd"]).read("modelDescription.xml"))
+    tool = root.find("VendorAnnotations/Tool[@name='usm-cosim']/Python")
+    assert tool.get("version") == "%d.%d" % sys.version_info[:2]
+    modules = {m.get("name"): (m.get("requirement"), m.get("needed")) for m in tool.findall("Module")}
+    assert modules == {"numpy": (f"numpy=={np.__version__}", "always"), "scipy": (modules["scipy"][0], "on use")}
+    assert f"with numpy=={np.__version__}" in root.get("description")
+    assert [child.tag for child in root].index("VendorAnnotations") < [child.tag for child in root].index(
+        "ModelVariables"
+    )
+
+
+def requiring(fmu: Path, out: Path, module: str) -> Path:
+    """A copy of ``fmu`` whose python_requirements.txt also requires ``module`` (version 1.0)."""
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "resources/python_requirements.txt":
+                data = data.replace(b"'required': [", f"'required': [('{module}', '{module}==1.0'), ".encode())
+            dst.writestr(item, data)
+    return out
+
+
+def test_a_missing_module_is_named_through_the_fmi_logger(fmus, tmp_path, capfd):
+    """pythonfmu drops every log message unless debug logging is on; the FMU calls the importer's
+    logger itself (fmi2Error), so fmpy prints the name without --debug-logging, and FmuBlock's error
+    carries it."""
+    from fmpy import simulate_fmu
+
+    path = requiring(fmus["msd"], tmp_path / "needs.fmu", "no_such_module_here")
+    with pytest.raises(Exception, match="Failed to instantiate model"):
+        simulate_fmu(str(path), stop_time=0.1)
+    printed = capfd.readouterr().out
+    assert "[ERROR] FMU 'MassSpringDamper' needs the Python module(s) no_such_module_here" in printed
+    assert "pip install no_such_module_here==1.0" in printed
+    with pytest.raises(FmuCallError, match="fmi2Instantiate failed.*needs the Python module.*no_such_module_here"):
+        FmuBlock("needs", path)
 
 
 # ----- import: round trip -------------------------------------------------------------------------

@@ -62,6 +62,7 @@ integration ``FmuSolverError``.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import shutil
 import weakref
@@ -146,8 +147,9 @@ class FmuBlock(Block):
     _isolated: type[FmuBlock] | None = None
     """The subclass that hosts the FMU in a child process, ``IsolatedFmuBlock``: it names itself
     (``class IsolatedFmuBlock(FmuBlock, hosts_in_child=True)``), so that this module need not import
-    ``cosim.fmi.isolated``, which imports it. ``cosim.fmi`` imports both, so the subclass is there
-    whenever this class can be reached."""
+    ``cosim.fmi.isolated``, which imports it. The first ``FmuBlock(..., isolate=True)`` loads that
+    module by name if nothing has yet (the facade ``cosim.fmi`` imports at first use only, so that
+    an exported FMU's slave does not load this module and fmpy)."""
 
     def __init_subclass__(cls, hosts_in_child: bool = False, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -156,8 +158,8 @@ class FmuBlock(Block):
 
     def __new__(cls, *args: Any, isolate: bool = False, **options: Any) -> "FmuBlock":
         if isolate and cls is FmuBlock:
-            if FmuBlock._isolated is None:  # only if cosim/fmi/__init__.py stopped importing it
-                raise ImportError("FmuBlock(..., isolate=True) needs cosim.fmi.isolated, which is not imported")
+            if FmuBlock._isolated is None:
+                importlib.import_module("cosim.fmi.isolated")  # defines and registers the subclass
             cls = FmuBlock._isolated
         return super().__new__(cls)
 

@@ -29,8 +29,9 @@ from __future__ import annotations
 import ast
 import importlib
 import json
+import sys
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, NoReturn
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -38,25 +39,12 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
 from pythonfmu.fmi2slave import Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from cosim.core.block import Block, snapshot
+from cosim.core.block import PORT_TYPES, Block, snapshot
+from cosim.fmi.runtime import keep_module_alive as keep_module_alive  # FMUs exported before runtime.py import it here
+from cosim.fmi.runtime import add_bundled_packages, fail_for_missing, read_requirements
 
 BLOCK_SPEC_FILE = "block_spec.txt"
 """Name of the file in the FMU's resources that names the block and its constructor arguments."""
-
-
-_LOADER_REFERENCES: list[dict] = []
-
-
-def keep_module_alive(module_globals: dict) -> None:
-    """Hold one more reference to a slave script's module dict.
-
-    pythonfmu 0.7.0 loads the slave class (``findClass`` in its binary) by executing the script in
-    the module's dict and then releases a reference to that dict it never owned
-    (``Py_DECREF(PyModule_GetDict(...))``). After a few instantiations the dict is freed while the
-    module still uses it: "module has no attribute", then a segmentation fault. The slave script
-    calls this at its top level, so every execution adds the reference the loader will drop.
-    """
-    _LOADER_REFERENCES.append(module_globals)
 
 
 class SlaveError(RuntimeError):
@@ -171,6 +159,27 @@ def exposed_value(value: Any) -> np.ndarray | None:
     return arr
 
 
+_PORT_VARIABLES = {"real": Real, "integer": Integer, "boolean": Boolean}
+"""Port type -> the FMI 2.0 variable type of its elements."""
+
+INT32 = (-(2**31), 2**31 - 1)
+"""The range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
+
+
+def _fmi_value(kind: type, value: Any, name: str) -> int | bool:
+    """``value`` as the Python value of an FMI Integer or Boolean called ``name``."""
+    if kind is Boolean:
+        return bool(value)
+    number = int(value)
+    if not INT32[0] <= number <= INT32[1]:
+        raise SlaveError(f"{name} = {number} does not fit an FMI 2.0 Integer (32 bits)")
+    return number
+
+
+def _span(vrs: np.ndarray) -> slice:
+    return slice(int(vrs[0]), int(vrs[-1]) + 1)
+
+
 class Selection(NamedTuple):
     """Value references checked for one type: their index array, whether any of them is an
     output, and whether all of them are inputs."""
@@ -185,8 +194,14 @@ class BlockSlave(Fmi2Slave):
 
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)
+        self._host = dict(kwargs)  # the importer's logger, for the missing modules (cosim.fmi.runtime)
         target, arguments = read_block_spec(Path(self.resources) / BLOCK_SPEC_FILE)
-        self.block = build_block(target, arguments)
+        fail_for_missing(kwargs, type(self).__name__)  # before the block's module imports them
+        add_bundled_packages(self.resources)
+        try:
+            self.block = build_block(target, arguments)
+        except ModuleNotFoundError as exc:  # one the block imports only when it is built (scipy)
+            self._missing(exc)
         self.time = 0.0
         self.initialized = False
         self._outputs_stale = True
@@ -198,9 +213,14 @@ class BlockSlave(Fmi2Slave):
         self._register_parameters()
         self._reals_array = np.array(self._reals, dtype=float)
         self._index_variables()
+        self._requirements = read_requirements(self.resources)
         fixed = [n for n in self.block.parameters if n not in self._parameter_layout]
-        self.description = f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU" + (
-            f"; fixed at export: {', '.join(fixed)}" if fixed else ""
+        needs = [pin for _, pin in self._requirements["required"]]
+        self.description = (
+            f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU; runs in the importer's Python "
+            f"{sys.version_info.major}.{sys.version_info.minor}"
+            + (f" with {', '.join(needs)}" if needs else "")
+            + (f"; fixed at export: {', '.join(fixed)}" if fixed else "")
         )
 
     # ----- variables -----------------------------------------------------------------------
@@ -208,45 +228,47 @@ class BlockSlave(Fmi2Slave):
         return len(self.vars)
 
     def _register_ports(self) -> None:
+        """One variable per port element, of the port's type; Real values live in the value array
+        (a port's value references are consecutive: slices for the per-step copies), Integer and
+        Boolean ones in ``_others``."""
         self._inputs: dict[str, np.ndarray] = {}
         for port in self.block.input_ports.values():
-            start = np.zeros(port.size) if port.default is None else port.default
-            vrs = []
-            for name, value in zip(element_names(port.name, port_shape(port.size)), start):
-                vrs.append(self._new_vr())
-                self._units[vrs[-1]] = port.unit
-                self._reals.append(float(value))
-                self.register_variable(
-                    Real(
-                        name,
-                        causality=Fmi2Causality.input,
-                        variability=Fmi2Variability.continuous,
-                        description=port.description,
-                        getter=lambda: None,
-                        setter=lambda v: None,
-                    )
-                )
-            self._inputs[port.name] = np.array(vrs, dtype=np.intp)
+            start = np.zeros(port.size, dtype=port.dtype) if port.default is None else port.default
+            self._inputs[port.name] = self._register_port(port, Fmi2Causality.input, start)
         self._outputs: dict[str, np.ndarray] = {}
         for port in self.block.output_ports.values():
-            vrs = []
-            for name in element_names(port.name, port_shape(port.size)):
-                vrs.append(self._new_vr())
-                self._units[vrs[-1]] = port.unit
+            self._outputs[port.name] = self._register_port(port, Fmi2Causality.output, np.zeros(port.size, port.dtype))
+        ports = {**self.block.input_ports, **self.block.output_ports}
+        real = {name for name, port in ports.items() if port.type == "real"}
+        self._input_slices = {name: _span(vrs) for name, vrs in self._inputs.items() if name in real}
+        self._output_slices = {name: _span(vrs) for name, vrs in self._outputs.items() if name in real}
+        self._typed_inputs = {name: vrs for name, vrs in self._inputs.items() if name not in real}
+        self._typed_outputs = {name: vrs for name, vrs in self._outputs.items() if name not in real}
+
+    def _register_port(self, port: Any, causality: Fmi2Causality, start: np.ndarray) -> np.ndarray:
+        kind = _PORT_VARIABLES[port.type]
+        vrs = []
+        for name, value in zip(element_names(port.name, port_shape(port.size)), start):
+            vr = self._new_vr()
+            vrs.append(vr)
+            if kind is Real:
+                self._units[vr] = port.unit
+                self._reals.append(float(value))
+            else:
                 self._reals.append(0.0)
-                self.register_variable(
-                    Real(
-                        name,
-                        causality=Fmi2Causality.output,
-                        variability=Fmi2Variability.continuous,
-                        description=port.description,
-                        getter=lambda: None,
-                    )
+                self._others[vr] = _fmi_value(kind, value, name)
+            setter = {"setter": lambda v: None} if causality == Fmi2Causality.input else {}
+            self.register_variable(
+                kind(
+                    name,
+                    causality=causality,
+                    variability=Fmi2Variability.continuous if kind is Real else Fmi2Variability.discrete,
+                    description=port.description,
+                    getter=lambda: None,
+                    **setter,
                 )
-            self._outputs[port.name] = np.array(vrs, dtype=np.intp)
-        # a port's value references are consecutive: slices of the value array for the per-step copies
-        self._input_slices = {name: slice(int(vrs[0]), int(vrs[-1]) + 1) for name, vrs in self._inputs.items()}
-        self._output_slices = {name: slice(int(vrs[0]), int(vrs[-1]) + 1) for name, vrs in self._outputs.items()}
+            )
+        return np.array(vrs, dtype=np.intp)
 
     def _register_parameters(self) -> None:
         self._parameter_layout: dict[str, tuple[np.ndarray, tuple[int, ...], np.dtype]] = {}
@@ -307,6 +329,7 @@ class BlockSlave(Fmi2Slave):
             for unit in units:
                 SubElement(definitions, "Unit", {"name": unit})
             root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+        root.insert(list(root).index(root.find("ModelVariables")), self._vendor_annotations())
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
@@ -322,6 +345,18 @@ class BlockSlave(Fmi2Slave):
                     SubElement(outputs, "Unknown", attrib)
                     SubElement(initial, "Unknown", {"index": str(index_of[int(vr)])})
         return root
+
+    def _vendor_annotations(self) -> Element:
+        """``<VendorAnnotations><Tool name="usm-cosim"><Python version=...>``: the interpreter version
+        of the export and one ``<Module>`` per installed module the FMU imports, ``needed`` "always"
+        (at instantiation) or "on use" (by some code paths only), with its pip requirement."""
+        annotations = Element("VendorAnnotations")
+        tool = SubElement(annotations, "Tool", {"name": "usm-cosim"})
+        python = SubElement(tool, "Python", {"version": "%d.%d" % sys.version_info[:2]})
+        for key, needed in (("required", "always"), ("optional", "on use")):
+            for module, pin in self._requirements[key]:
+                SubElement(python, "Module", {"name": module, "requirement": pin, "needed": needed})
+        return annotations
 
     # ----- values -------------------------------------------------------------------------------
     def _index_variables(self) -> None:
@@ -377,13 +412,19 @@ class BlockSlave(Fmi2Slave):
         self._outputs_stale = True
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, Integer).idx]
+        return self._get_other(vrs, Integer)
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, Boolean).idx]
+        return self._get_other(vrs, Boolean)
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        return [self._others[int(vr)] for vr in self._indices(vrs, String).idx]
+        return self._get_other(vrs, String)
+
+    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
+        selection = self._indices(vrs, kind)
+        if self._outputs_stale and selection.any_output:
+            self._update_outputs()
+        return [self._others[int(vr)] for vr in selection.idx]
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._set_other(vrs, values, Integer, int)
@@ -399,6 +440,7 @@ class BlockSlave(Fmi2Slave):
         self._check_settable(selection)
         for vr, value in zip(selection.idx, values):
             self._others[int(vr)] = convert(value)
+        self._outputs_stale = True
 
     # ----- lifecycle ----------------------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None):
@@ -418,29 +460,53 @@ class BlockSlave(Fmi2Slave):
             value = self._parameter_value(name)
             if not np.array_equal(np.asarray(value), np.asarray(self.block.parameter(name))):
                 self.block.set_parameter(name, value)
-        self.block.initialize(self.time)
+        try:
+            self.block.initialize(self.time)
+        except ModuleNotFoundError as exc:
+            self._missing(exc)
         self._parameters_stale = False
         self._outputs_stale = True
 
     def _input_signals(self) -> dict[str, np.ndarray]:
-        return {name: self._reals_array[part].copy() for name, part in self._input_slices.items()}
+        signals = {name: self._reals_array[part].copy() for name, part in self._input_slices.items()}
+        for name, vrs in self._typed_inputs.items():
+            dtype = PORT_TYPES[self.block.input_ports[name].type]
+            signals[name] = np.array([self._others[int(vr)] for vr in vrs], dtype=dtype)
+        return signals
 
     def _update_outputs(self) -> None:
         if self._parameters_stale:
             self._apply_parameters()
-        outputs = self.block.compute_outputs(self.time, self._input_signals())
+        try:
+            outputs = self.block.compute_outputs(self.time, self._input_signals())
+        except ModuleNotFoundError as exc:
+            self._missing(exc)
         for name, part in self._output_slices.items():
             self._reals_array[part] = outputs[name]
+        for name, vrs in self._typed_outputs.items():
+            kind = _PORT_VARIABLES[self.block.output_ports[name].type]
+            for vr, value in zip(vrs, np.asarray(outputs[name]).reshape(-1)):
+                self._others[int(vr)] = _fmi_value(kind, value, self.vars[int(vr)].name)
         self._outputs_stale = False
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        self.block.do_step(current_time, step_size, self._input_signals())
+        try:
+            self.block.do_step(current_time, step_size, self._input_signals())
+        except ModuleNotFoundError as exc:
+            self._missing(exc)
         self.time = current_time + step_size
         self._outputs_stale = True
         return True
 
     def terminate(self) -> None:
         self.block.terminate()
+
+    def _missing(self, exc: ModuleNotFoundError) -> NoReturn:
+        """A module the block imports on use (``needed="on use"``) is missing: name it, and every
+        missing required one, to the importer (pythonfmu would pass the exception on only with
+        debug logging on)."""
+        fail_for_missing(self._host, type(self).__name__, exc.name or str(exc))
+        raise exc
 
     # ----- FMU state ----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
