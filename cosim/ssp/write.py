@@ -282,8 +282,8 @@ def _exported_block(block: Block, reasons: list[str]) -> _Component:
     ]
     if typed:
         reasons.append(
-            f"block '{name}' ({cls.__name__}): ports {', '.join(typed)} are not real; our FMUs "
-            "carry Real variables only"
+            f"block '{name}' ({cls.__name__}): ports {', '.join(typed)} are not real; the SSP export "
+            "connects the Real ports of our blocks only (cosim export-fmu exports the block alone)"
         )
     if "<locals>" in cls.__qualname__ or cls.__module__ in ("__main__",) or cls.__module__.startswith("cosim_diagram_"):
         where = "inside a function" if "<locals>" in cls.__qualname__ else f"in '{cls.__module__}'"
