@@ -302,6 +302,22 @@ def test_a_missing_module_is_named_through_the_fmi_logger(fmus, tmp_path, capfd)
         FmuBlock("needs", path)
 
 
+def test_libcosim_logs_the_missing_module_too(fmus, tmp_path):
+    """libcosim (libcosimpy) gets the same message through its FMI logger, at error (it logs to
+    stdout). In a child process: libcosimpy 0.0.6 crashes (SIGSEGV) after any failed fmi2Instantiate
+    of a slave it adds, with or without that message (tried by hand)."""
+    path = requiring(fmus["msd"], tmp_path / "needs.fmu", "no_such_module_here")
+    script = (
+        "from libcosimpy.CosimExecution import CosimExecution\n"
+        "from libcosimpy.CosimSlave import CosimLocalSlave\n"
+        "execution = CosimExecution.from_step_size(step_size=10**7)\n"
+        f"execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path={str(path)!r}, instance_name='needs'))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    logged = "[FMI status=error, category=logStatusError] FMU 'MassSpringDamper' needs the Python module(s)"
+    assert logged in done.stdout
+
+
 # ----- import: round trip -------------------------------------------------------------------------
 def test_imported_ports_parameters_and_dependencies(fmus):
     block = FmuBlock("msd", fmus["msd"])

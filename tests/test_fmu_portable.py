@@ -146,6 +146,50 @@ def test_a_module_missing_in_the_plain_venv_is_named_by_fmpy(plain_python, tmp_p
     assert f"pip install numba=={numba.__version__}" in result["printed"]
 
 
+DYNAMIC_BLOCK = """
+import importlib
+
+import numpy as np
+
+from cosim import Block
+
+
+class Dynamic(Block):
+    def __init__(self, name):
+        super().__init__(name)
+        self.add_output("y", depends_on=())
+
+    def compute_outputs(self, t, u):
+        return {"y": np.array([importlib.import_module("dynpkg.helper").VALUE])}
+"""
+
+
+def test_a_project_module_imported_by_name_is_named_as_not_bundled(plain_python, tmp_path, monkeypatch):
+    """The bundle follows import statements: a module of the block's package that the block imports
+    only by name (importlib) is not in the FMU, and the FMU says so instead of "pip install"."""
+    package = tmp_path / "src" / "dynpkg"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "block.py").write_text(DYNAMIC_BLOCK)
+    (package / "helper.py").write_text("VALUE = 1.5\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "src"))
+    path = export_fmu("dynpkg.block:Dynamic", tmp_path / "Dynamic.fmu")
+    for name in ("dynpkg", "dynpkg.block", "dynpkg.helper"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    result = run_plain(
+        plain_python,
+        "from fmpy import simulate_fmu\n"
+        "try:\n"
+        f"    simulate_fmu({str(path)!r}, stop_time=0.1)\n"
+        "except Exception as exc:\n"
+        "    result['error'] = str(exc)\n",
+        tmp_path,
+    )
+    assert "error" in result
+    assert "[ERROR] FMU 'Dynamic' cannot import dynpkg.helper: it carries only the modules" in result["printed"]
+    assert "pip install" not in result["printed"]
+
+
 def test_an_exported_fmu_is_compressed_and_carries_only_what_it_imports(tmp_path):
     path = export_fmu("cosim.library:Constant", tmp_path / "Constant.fmu", {"value": 1.0})
     with zipfile.ZipFile(path) as fmu:

@@ -85,6 +85,13 @@ def missing_message(resources: str | Path, model: str, missing: str | None = Non
         absent.append(missing.split(".")[0])
     if not absent:
         return None
+    unbundled = [m for m in absent if (Path(resources) / m).is_dir() or (Path(resources) / f"{m}.py").is_file()]
+    if unbundled:  # a project package the FMU carries, but not that module of it
+        return (
+            f"FMU '{model}' cannot import {missing}: it carries only the modules that import statements of "
+            "its block name (cosim.fmi.bundle), and this one is imported by name at run time; import it "
+            "in the block's module"
+        )
     known = {**dict(listed["optional"]), **required}
     pins = [known.get(module, module) for module in absent]
     return (
