@@ -8,8 +8,9 @@ arguments fixed at export; ``BlockSlave`` builds the block and exposes it as FMI
 ==========================  ==================================================================
 block                       FMI 2.0 variables (value references in this order)
 ==========================  ==================================================================
-input port ``u`` (size n)   ``u[1]`` .. ``u[n]``, Real, causality input, start = the default
-output port ``y``           ``y[1]`` .. ``y[n]``, Real, causality output (a size-1 port: ``y``)
+input port ``u`` (size n)   ``u[1]`` .. ``u[n]``, causality input, start = the default
+output port ``y``           ``y[1]`` .. ``y[n]``, causality output (a size-1 port: ``y``)
+port type                   real / integer / boolean: Real / Integer (32 bits) / Boolean
 parameter, float/int/bool   Real / Integer / Boolean, causality parameter, variability fixed
 parameter, str              String parameter
 parameter, array            one scalar per element: ``p[i]`` (1-D) or ``p[i,j]`` (n-D), 1-based
@@ -218,7 +219,7 @@ class BlockSlave(Fmi2Slave):
         needs = [pin for _, pin in self._requirements["required"]]
         self.description = (
             f"{target} exported by usm-cosim as an FMI 2.0 co-simulation FMU; runs in the importer's Python "
-            f"{sys.version_info.major}.{sys.version_info.minor}"
+            f"(exported with {sys.version_info.major}.{sys.version_info.minor})"
             + (f" with {', '.join(needs)}" if needs else "")
             + (f"; fixed at export: {', '.join(fixed)}" if fixed else "")
         )
@@ -238,12 +239,12 @@ class BlockSlave(Fmi2Slave):
         self._outputs: dict[str, np.ndarray] = {}
         for port in self.block.output_ports.values():
             self._outputs[port.name] = self._register_port(port, Fmi2Causality.output, np.zeros(port.size, port.dtype))
-        ports = {**self.block.input_ports, **self.block.output_ports}
-        real = {name for name, port in ports.items() if port.type == "real"}
-        self._input_slices = {name: _span(vrs) for name, vrs in self._inputs.items() if name in real}
-        self._output_slices = {name: _span(vrs) for name, vrs in self._outputs.items() if name in real}
-        self._typed_inputs = {name: vrs for name, vrs in self._inputs.items() if name not in real}
-        self._typed_outputs = {name: vrs for name, vrs in self._outputs.items() if name not in real}
+        real_in = {name for name, port in self.block.input_ports.items() if port.type == "real"}
+        real_out = {name for name, port in self.block.output_ports.items() if port.type == "real"}
+        self._input_slices = {name: _span(vrs) for name, vrs in self._inputs.items() if name in real_in}
+        self._output_slices = {name: _span(vrs) for name, vrs in self._outputs.items() if name in real_out}
+        self._typed_inputs = {name: vrs for name, vrs in self._inputs.items() if name not in real_in}
+        self._typed_outputs = {name: vrs for name, vrs in self._outputs.items() if name not in real_out}
 
     def _register_port(self, port: Any, causality: Fmi2Causality, start: np.ndarray) -> np.ndarray:
         kind = _PORT_VARIABLES[port.type]
