@@ -50,8 +50,12 @@ def plain_python(request) -> Path:
             timeout=600,
             capture_output=True,
         )
-        shutil.rmtree(folder, ignore_errors=True)
-        building.rename(folder)  # whole or not at all: a session killed while building leaves no venv
+        try:
+            building.rename(folder)  # whole or not at all: a session killed while building leaves no venv
+        except OSError:  # another session finished it first
+            shutil.rmtree(building, ignore_errors=True)
+            if not python.is_file():
+                raise
     return python
 
 
