@@ -9,13 +9,14 @@
 * ``logs``      -- the FMU's log messages as Python log records (a run's ``fmu.log``);
 * ``inspect``   -- an FMU looked at without running it (``cosim info``, ``cosim validate``);
 * ``single``    -- one FMU as a whole diagram, fed from a CSV file (``cosim run X.fmu``);
-* ``export``, ``slave`` -- our blocks as FMI 2.0 co-simulation FMUs (pythonfmu).
+* ``export``, ``slave`` -- our blocks as FMI 2.0 co-simulation FMUs (pythonfmu); ``bundle`` -- what
+  such an FMU carries and needs; ``runtime`` -- its first code (standard library only).
 
 Belongs here: every FMI call, name and version difference; a new FMI feature is a change in this
 folder alone. Not here: system files of FMUs (``cosim.ssp``), swapping a block of a diagram file's
 run for an FMU (``cosim.runs.swaps``, through ``swap_block``). It imports ``cosim.core`` (an FMU is
 a ``Block``) and the layers below it, never ``cosim.ssp`` or ``cosim.runs`` (tests/test_layers.py).
-An exported FMU records ``cosim.fmi.slave`` in its slave script and ``MODULE:CLASS`` (e.g.
+An exported FMU records ``cosim.fmi.runtime`` and ``cosim.fmi.slave`` in its slave script and ``MODULE:CLASS`` (e.g.
 ``cosim.library:Integrator``) in ``block_spec.txt``: those paths stay where they are.
 
 The names below are imported at their first use (``cosim.facade``): an exported FMU imports
