@@ -96,7 +96,7 @@ EXIT_WAIT = 5.0
 """Longest wait [s] for a child to exit after its socket closed, before it is killed."""
 
 _PREFIXES = {"1.0": "fmi", "2.0": "fmi2", "3.0": "fmi3"}
-QUERIES = ("variable_port", "solver_statistics", "changed_parameters", "port_variables")
+QUERIES = ("variable_port", "solver_statistics", "changed_parameters", "port_variables", "parameter_variables")
 """The read-only methods of ``FmuBlock`` an isolated block asks its child for."""
 
 
@@ -466,6 +466,10 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
     def port_variables(self, port: str) -> tuple[str, ...]:
         """As ``FmuBlock.port_variables``, in the child."""
         return self._ask("port_variables", port)
+
+    def parameter_variables(self) -> dict[str, tuple[str, int | None, str]]:
+        """As ``FmuBlock.parameter_variables``, in the child."""
+        return self._ask("parameter_variables")
 
     def _ask(self, method: str, *args: Any) -> Any:
         """The answer of the child's block to one of its read-only methods (``QUERIES``)."""
