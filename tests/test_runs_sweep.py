@@ -333,7 +333,7 @@ def test_a_worker_forked_by_the_server_runs_in_the_sweeps_current_folder_and_env
         assert (value["cwd"], value["mark"]) == (str(tmp_path), "set after the server started")
         assert value["ppid"] == first["ppid"] != os.getpid()  # forked by the one server, not by this process
     assert len({first["pid"], *(v["pid"] for v in later.values())}) == 3  # a fresh process for each item
-    with pytest.raises(CosimError, match="start_method must be one of spawn, forkserver"):
+    with pytest.raises(CosimError, match="start_method must be one of spawn, forkserver, subprocess"):
         ProcessExecutor(1, start_method="fork")
 
 

@@ -5,16 +5,17 @@
 after. Dask is an optional extra: ``pip install 'usm-cosim[dask]'``.
 
 Where the results go: **back to the client**, so no disk is shared. Each run executes on a worker in
-a temporary folder, in its own spawned process there (``cosim.runs.executors.ProcessExecutor``: a segfault,
-an exit or ``timeout`` fails that run with its reason, while the worker and the other runs go on);
+a temporary folder, in its own process there, started as a new program
+(``cosim.runs.executors.ProcessExecutor(start_method="subprocess")``: a segfault, an exit or
+``timeout`` fails that run with its reason, while the worker and the other runs go on);
 then the worker returns every file of the run's folder as bytes and removes the folder, and the
 client writes them into ``out/NAME`` atomically (``cosim.files``), ``summary.json`` last, with the
 paths in it pointed at ``out/NAME`` -- the same layout and the same bits as a local sweep. A run
 ``--resume`` continues gets its checkpoint and summary sent along. What the workers must have is
 the code: the same Python packages, the diagram file at the same absolute path (its SHA-256 is
-checked) and any swapped FMU. Workers must not be daemon processes, since each run is a child
-process: ``LocalCluster``s started here are not; start others with
-``DASK_DISTRIBUTED__WORKER__DAEMON=False``.
+checked) and any swapped FMU. The workers may be stock ``dask worker`` processes: they are
+daemonic, which ``multiprocessing`` refuses a child, but they may start a program
+(``cosim.runs.subprocess_worker``), and the ``LocalCluster`` started here has such workers too.
 
 Interruption: the sweep's SIGINT/SIGTERM sets a Dask ``Event`` (runs not started yet then return at once)
 that the running ones poll, so they stop at their next step as on SIGTERM, and their partial
@@ -28,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import multiprocessing
 import shutil
 import tempfile
 import time
@@ -52,20 +52,18 @@ def _dask():
 
 
 def start_local_cluster(workers: int):
-    """A ``LocalCluster`` of ``workers`` non-daemon worker processes with one thread each, on the
-    loopback interface (the scheduler's HTTP server on a free port)."""
+    """A ``LocalCluster`` of ``workers`` worker processes with one thread each, on the loopback
+    interface (the scheduler's HTTP server on a free port); Dask's own worker settings, so
+    daemonic workers, as ``dask worker`` starts them."""
     distributed = _dask()
-    import dask
-
-    with dask.config.set({"distributed.worker.daemon": False}):
-        return distributed.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address="127.0.0.1:0",  # its HTTP server (always there) on a free loopback port
-            silence_logs=logging.ERROR,
-        )
+    return distributed.LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",  # its HTTP server (always there) on a free loopback port
+        silence_logs=logging.ERROR,
+    )
 
 
 class DaskExecutor:
@@ -140,13 +138,9 @@ class DaskExecutor:
 
 
 def _run_on_worker(task, name: str, inputs: dict[str, bytes], timeout, grace, stop_event: str) -> dict[str, Any]:
-    """On a worker: the run ``name`` in a temporary folder, in its own process; its value, its
-    files (relative path -> bytes) and the folder they came from."""
-    if multiprocessing.current_process().daemon:
-        raise CosimError(
-            "the Dask worker is a daemon process, which cannot start the run's own process; start "
-            "the workers with DASK_DISTRIBUTED__WORKER__DAEMON=False"
-        )
+    """On a worker: the run ``name`` in a temporary folder, in its own process (a program, which
+    a daemonic worker may start); its value, its files (relative path -> bytes) and the folder they
+    came from."""
     import distributed
 
     stop = distributed.Event(stop_event)
@@ -157,7 +151,7 @@ def _run_on_worker(task, name: str, inputs: dict[str, bytes], timeout, grace, st
         folder = root / name
         for relative, data in inputs.items():
             write_bytes(folder / relative, data)
-        executor = ProcessExecutor(1, timeout=timeout, grace=grace)
+        executor = ProcessExecutor(1, timeout=timeout, grace=grace, start_method="subprocess")
         [(_, value)] = executor.map_unordered(task.in_folder(root), [name], stop=_poll(stop))
         files = {
             str(path.relative_to(folder)): path.read_bytes()

@@ -42,8 +42,9 @@ from typing import Any, Callable, Iterable, Iterator
 from cosim.errors import CosimError, brief, cut, signal_name
 from cosim.fmi.archive import remove_all_folders
 
-START_METHODS = ("spawn", "forkserver")
-"""How a ``ProcessExecutor`` starts its workers (``multiprocessing`` start methods)."""
+START_METHODS = ("spawn", "forkserver", "subprocess")
+"""How a ``ProcessExecutor`` starts its workers (``multiprocessing`` start methods, or a new
+program: ``cosim.runs.subprocess_worker``)."""
 GRACE = 10.0
 """Seconds a worker gets after SIGTERM to write its partial results before it is killed."""
 PARENT_POLL = 0.5
@@ -72,8 +73,9 @@ class _Worker:
 
 class ProcessExecutor:
     """Runs every item in a fresh process, at most ``jobs`` at a time (see the module docstring),
-    spawned or (``start_method="forkserver"``) forked by a server that imported ``preload`` (module
-    names) first; ``timeout`` [s] ends an item's process (SIGTERM, then SIGKILL after ``grace`` s)."""
+    spawned, (``start_method="forkserver"``) forked by a server that imported ``preload`` (module
+    names) first, or (``"subprocess"``) started as a program; ``timeout`` [s] ends an item's
+    process (SIGTERM, then SIGKILL after ``grace`` s)."""
 
     def __init__(
         self,
@@ -96,7 +98,7 @@ class ProcessExecutor:
     ) -> Iterator[tuple[Any, Any]]:
         """``stop()``, asked about once a second, True: start no further item and send SIGTERM to the
         running ones (they stop as on a signal; their values come through)."""
-        context = multiprocessing.get_context(self.start_method)
+        context = self._context()
         if self.start_method == "forkserver" and self.preload:
             context.set_forkserver_preload(list(self.preload))  # taken when the server starts
         forked = self.start_method == "forkserver"  # the server's folder and environment may be older:
@@ -138,6 +140,13 @@ class ProcessExecutor:
                 self._enforce_timeouts(running)
         finally:
             self._stop(running)
+
+    def _context(self):
+        if self.start_method == "subprocess":
+            from cosim.runs.subprocess_worker import SUBPROCESS
+
+            return SUBPROCESS
+        return multiprocessing.get_context(self.start_method)
 
     def _wait(self, running: list[_Worker]) -> float:
         """Seconds until the next timeout or kill is due (at most 1)."""
