@@ -4,6 +4,7 @@ Messages quote the values they are about through ``brief`` (at most ``VALUE_LIMI
 cut with "..."), so a 50 MB bad value never ends up whole in an error line.
 """
 
+import difflib
 import reprlib
 import signal as _signal
 
@@ -35,6 +36,13 @@ def brief(value) -> str:
         return cut(_REPR.repr(value))
     except Exception:  # e.g. an int too long to print (ValueError past 4300 digits)
         return f"<{type(value).__name__}>"
+
+
+def did_you_mean(word: str, known) -> str:
+    """ "; did you mean 'a', 'b'?" naming the (at most three) names of ``known`` closest to
+    ``word`` (``difflib``'s ratio of at least 0.6), or "" when none is close."""
+    near = difflib.get_close_matches(word, list(known), n=3)
+    return f"; did you mean {', '.join(repr(cut(n)) for n in near)}?" if near else ""
 
 
 class CosimError(Exception):

@@ -24,7 +24,7 @@ from types import ModuleType
 from typing import Any
 
 from cosim.errors import CosimError, brief, one_line
-from cosim.runs.study import LEGACY_PLANT, Study, as_study
+from cosim.runs.study import Study, as_study
 
 __all__ = [
     "build_diagram",
@@ -77,27 +77,18 @@ def load_diagram_file(path: str | Path) -> ModuleType:
 
 
 def system_file_module(path: str | Path) -> ModuleType:
-    """A system file (``cosim.ssp.read``) in the shape of a diagram file: its ``STUDY`` builds the
-    diagram with "component.parameter" overrides and holds the file's run defaults; so ``cosim run``,
-    ``cosim graph`` and ``cosim sweep`` take system files as they take diagram files. ``build`` and
-    ``SIMULATION`` are the study's, for code that reads them off the module. Here and not in
-    ``cosim.ssp``, which converts system files <-> ``Diagram`` and knows no ``Study``."""
-    from cosim.ssp.read import read_system, system_defaults
+    """A system file (``cosim.ssp.read``) in the shape of a diagram file: its ``STUDY``
+    (``cosim.runs.system_study``) builds the diagram with "component.parameter" overrides and holds
+    the file's run defaults and its sidecar's metrics; so ``cosim run``, ``cosim graph`` and ``cosim
+    sweep`` take system files as they take diagram files. ``build`` and ``SIMULATION`` are the
+    study's, for code that reads them off the module. Here and not in ``cosim.ssp``, which
+    converts system files <-> ``Diagram`` and knows no ``Study``."""
+    from cosim.runs.system_study import system_study
 
     path = Path(path).resolve()
     module = ModuleType("cosim_system_" + re.sub(r"\W", "_", path.stem))
     module.__file__ = str(path)
-
-    def build(**overrides: Any):
-        return read_system(path, overrides).diagram
-
-    module.STUDY = Study(
-        build=build,
-        simulation=system_defaults(path),
-        plant=LEGACY_PLANT,  # --plant as before
-        worker_preload=("cosim.ssp.read",),  # what a worker's build imports: the reader, FMI, fmpy
-        source=str(path),
-    )
+    module.STUDY = system_study(path)
     module.build, module.SIMULATION = module.STUDY.build, module.STUDY.simulation
     return module
 

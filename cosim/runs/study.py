@@ -15,6 +15,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
         swap_parameters={"plant": ["p0"]}, # what a --swap copies from the native block to the FMU
         plant="plant",                     # the block --plant PATH.fmu swaps
         worker_preload=("components.sweep_worker",),  # imported once by a sweep's fork server
+        preflight=preflight,               # preflight(keys): a sweep's parameter keys checked at once
     )
 
 ``report`` gets the run's parameters (the scenario's with the ``--set`` overrides) and its
@@ -31,6 +32,10 @@ first (load its compiled kernels, lay out a first figure), so that each worker s
 mapping with ``"segments"``, an array (len(samples), n, 2, 3) of the start and end [m] of n line
 segments at each sample index of ``samples`` (NaN where not drawn), and optionally ``"trail"``
 ((len(result.t), 3) [m], a point drawn as the trace of its past) and ``"path"`` ((m, 3) [m], fixed).
+``preflight(keys)`` (keys: parameter name -> the flag that set it, ``--set``, ``--grid``,
+``--range``) is called once before a sweep's runs start, for a study whose ``build`` takes any
+keyword (a system file's: ``cosim.runs.system_study``); it raises a ``CosimError`` naming every
+unknown key, so that a misspelt one is not found by each run failing.
 
 A diagram file defines ``STUDY``, or (the older contract, still read) the module attributes
 ``build``, ``SIMULATION``, ``load_scenario(name) -> dict``, ``list_scenarios()``, ``report(result,
@@ -70,13 +75,14 @@ class Study:
     swap_parameters: Mapping[str, Sequence[str]] = field(default_factory=dict)
     plant: str | None = None
     worker_preload: tuple[str, ...] = ()
+    preflight: Callable[[Mapping[str, str]], None] | None = None
     source: str = "<study>"
 
     def __post_init__(self) -> None:
         wrong = [] if callable(self.build) else ["build"]
         wrong += [
             name
-            for name in ("metrics", "report", "sweep_report", "compare", "scene")
+            for name in ("metrics", "report", "sweep_report", "compare", "scene", "preflight")
             if getattr(self, name) is not None and not callable(getattr(self, name))
         ]
         if not isinstance(self.worker_preload, tuple) or not all(

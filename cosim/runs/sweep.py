@@ -218,6 +218,9 @@ def sweep_file(
         seed=seed,
         method=method,
     )
+    if study.preflight is not None:  # keys build() takes as any keyword, checked once for every run
+        keys = {key: "--set" for key in options.overrides}
+        study.preflight({**keys, **{key: "--grid" for key in grid or {}}, **{key: "--range" for key in ranges or {}}})
     if sensitivity is not None:
         from cosim.runs.sensitivity import check_request
 

@@ -49,7 +49,7 @@ from urllib.parse import unquote, urlparse
 from xml.etree import ElementTree
 
 from cosim.core.diagram import Diagram
-from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError
+from cosim.errors import AlgebraicLoopError, CosimError, DiagramError, ProblemsError, did_you_mean
 from cosim.fmi.archive import SSP_PREFIX, check_expanded_size, extract_archive, remove_folder
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.errors import FmuError
@@ -481,15 +481,12 @@ class _Reader:
     # ----- after reading -----------------------------------------------------------------------
     def apply_overrides(self, system: System, overrides: dict[str, Any]) -> None:
         for key, value in overrides.items():
-            component, _, parameter = key.rpartition(".")
-            block = system.components.get(component)
-            if block is None:
-                self.problem(
-                    "--set",
-                    f"'{key}': no component '{component}' (components: {', '.join(system.components) or 'none'})",
-                )
+            problem = override_problem(key, system.components)
+            if problem is not None:
+                self.problem("--set", problem)
                 continue
-            self.set(block, parameter, value, f"--set {key}")
+            component, parameter = split_override(key, system.components)
+            self.set(system.components[component], parameter, value, f"--set {key}")
 
     def check(self, diagram: Diagram) -> None:
         try:
@@ -501,6 +498,37 @@ class _Reader:
             evaluation_order(port_graph(diagram), diagram.name, allow_loops=False)
         except AlgebraicLoopError as exc:
             self.problems.extend(exc.problems)
+
+
+def split_override(key: str, components: Mapping[str, FmuBlock]) -> tuple[str, str]:
+    """The component and the parameter (or FMI variable) of the key "component.parameter": the
+    longest component name the key starts with, so that a dotted variable (``body.p.x``) or a
+    dotted component name splits right; else at the first dot."""
+    for name in sorted(components, key=len, reverse=True):
+        if key.startswith(name + ".") and len(key) > len(name) + 1:
+            return name, key[len(name) + 1 :]
+    component, _, parameter = key.partition(".")
+    return component, parameter
+
+
+def override_problem(key: str, components: Mapping[str, FmuBlock]) -> str | None:
+    """What is wrong with the override key ``key`` of a system of ``components`` (None: nothing):
+    no such component, or no such block parameter or FMI variable, with the closest keys."""
+    component, parameter = split_override(key, components)
+    block = components.get(component)
+    hint = did_you_mean(key, (f"{c}.{n}" for c, b in components.items() for n in _settable_names(b)))
+    if block is None:
+        return f"'{key}': no component '{component}' (components: {', '.join(components) or 'none'}){hint}"
+    if parameter not in _settable_names(block):
+        return f"'{key}': component '{component}' has no parameter or variable '{parameter}'{hint}"
+    return None
+
+
+def _settable_names(block: FmuBlock) -> list[str]:
+    """The block's parameters and its FMU's variable names (which of these take a value is for
+    ``FmuBlock.set_variable`` to say)."""
+    names = list(block.parameters)
+    return names + [v.name for v in block.model_description.modelVariables if v.name not in names]
 
 
 def _identifier(name: str | None) -> str:
