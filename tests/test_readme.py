@@ -1,13 +1,13 @@
 """The README's Python examples and shell commands run as written and do what the README says."""
 
 import re
-import shlex
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cosim.cli import main
+from doc_commands import LONG, relocated
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -64,41 +64,12 @@ def test_run_file_example_runs_the_file_with_its_options(tmp_path, monkeypatch):
 
 
 # ----- the shell commands ------------------------------------------------------------------------
-LONG = ("diagrams/path_following.py", "components.snake_model")
-"""What makes a command long: the path-following diagram (200 s of a 1 kHz plant by default; its runs
-get ``--t-end 1``) and exporting the snake model (about 10 s each)."""
-
-
 def sh_blocks() -> list[list[str]]:
     """The ``cosim`` lines of each ```sh block, in the README's order (a block's lines may use
     what the lines before them wrote)."""
     blocks = re.findall(r"```sh\n(.*?)```", README.read_text(), flags=re.S)
     found = [[line for line in block.splitlines() if line.startswith("cosim ")] for block in blocks]
     return [lines for lines in found if lines]
-
-
-def relocated(line: str, tmp: Path, written: list[str]) -> list[str]:
-    """The arguments of ``line`` with every ``--out`` (and every path under what an earlier line wrote,
-    ``written``: updated) in ``tmp``; a run or sweep without ``--out`` gets one there; a run of
-    the path-following diagram gets ``--t-end 1``."""
-    words = shlex.split(line, comments=True)[1:]
-    args: list[str] = []
-    for i, word in enumerate(words):
-        if i and words[i - 1] == "--out":
-            parent = str(Path(word).parent)
-            written.append(word if parent == "." else parent)
-            word = str(tmp / word)
-        elif any(word == w or word.startswith(w + "/") for w in written):
-            word = str(tmp / word)
-        args.append(word)
-    if args[0] in ("run", "sweep") and "--out" not in args:
-        args += ["--out", str(tmp / f"out-{len(written)}")]
-        written.append(f"out-{len(written)}")
-    if args[0] in ("run", "sweep") and LONG[0] in args:
-        if "--t-end" in args:
-            del args[args.index("--t-end") : args.index("--t-end") + 2]
-        args += ["--t-end", "1"]
-    return args
 
 
 @pytest.mark.parametrize(
