@@ -83,6 +83,21 @@ def expected(T: float) -> dict[str, float]:
     }
 
 
+def lag_ssd(annotations: str = "") -> str:
+    """An SSD of the lag FMU at resources/lag.fmu, with ``annotations`` (XML) on its root."""
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription version="1.0" name="sys" '
+        'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"><ssd:System name="sys"><ssd:Elements>'
+        '<ssd:Component name="lag" type="application/x-fmu-sharedlibrary" source="resources/lag.fmu">'
+        '<ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>'
+        "</ssd:Component></ssd:Elements>"
+        f'<ssd:SimulationInformation><ssd:FixedStepMaster description="" stepSize="{STEP!r}"/>'
+        '</ssd:SimulationInformation></ssd:System><ssd:DefaultExperiment startTime="0" '
+        f'stopTime="{T_END!r}"/>{annotations}</ssd:SystemStructureDescription>\n'
+    )
+
+
 def test_cosim_run_writes_the_sidecars_metrics_into_summary_json(lag_osp, tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(lag_osp), "--t-end", str(T_END), "--out", str(out)]) == 0
@@ -103,20 +118,9 @@ def test_cosim_run_writes_the_sidecars_metrics_into_summary_json(lag_osp, tmp_pa
 def test_a_sweep_of_an_ssp_tabulates_the_metrics_of_every_run(lag_osp, tmp_path):
     """The same system as an .ssp archive with its sidecar beside it: metrics.csv has a column per
     metric and a row per run, each the analytic value for its T."""
-    ssd = (
-        '<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription version="1.0" name="sys" '
-        'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"><ssd:System name="sys"><ssd:Elements>'
-        '<ssd:Component name="lag" type="application/x-fmu-sharedlibrary" source="resources/lag.fmu">'
-        '<ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>'
-        "</ssd:Component></ssd:Elements>"
-        f'<ssd:SimulationInformation><ssd:FixedStepMaster description="" stepSize="{STEP!r}"/>'
-        '</ssd:SimulationInformation></ssd:System><ssd:DefaultExperiment startTime="0" '
-        f'stopTime="{T_END!r}"/></ssd:SystemStructureDescription>\n'
-    )
     archive = tmp_path / "lag.ssp"
     with zipfile.ZipFile(archive, "w") as z:
-        z.writestr("SystemStructure.ssd", ssd)
+        z.writestr("SystemStructure.ssd", lag_ssd())
         z.write(tmp_path / "lag.fmu", "resources/lag.fmu")
     shutil.copy(tmp_path / "OspSystemStructure.cosim.toml", tmp_path / "lag.cosim.toml")
     out = tmp_path / "sweep"
@@ -186,3 +190,30 @@ def test_a_metric_of_a_signal_the_run_did_not_record_names_both():
     assert compute([SignalMetric("m", "a.y", "mean")], result) == {"m": 1.5}
     with pytest.raises(CosimError, match=r"metric m: signal 'b.y' was not recorded \(recorded: a.y\)"):
         compute([SignalMetric("m", "b.y", "final")], result)
+
+
+def test_an_ssp_file_declares_metrics_in_its_own_annotation(tmp_path, c_fmu):
+    """The SSD's annotation of type org.usm-cosim.metrics (a Metric element per metric, in any
+    namespace): the same metrics as a sidecar; a name in both, or a band that is no number, is an
+    error naming where."""
+    (tmp_path / "resources").mkdir()
+    shutil.copy(c_fmu("lag", "2.0"), tmp_path / "resources" / "lag.fmu")
+    path = tmp_path / "SystemStructure.ssd"
+    metrics = (
+        '<m:Metric xmlns:m="urn:example" name="y_end" signal="lag.y" kind="final"/>'
+        '<Metric name="y_settled" signal="lag.y" kind="settling_time" band="{band}"/>'
+    )
+    annotation = '<ssd:Annotations><ssc:Annotation type="org.usm-cosim.metrics">{}</ssc:Annotation></ssd:Annotations>'
+    path.write_text(lag_ssd(annotation.format(metrics.format(band="0.05"))))
+    _, summary = run_file(path, out=tmp_path / "out")
+    want = expected(0.5)
+    assert summary["y_end"] == pytest.approx(want["y_end"], rel=1e-12) and summary["y_settled"] == want["y_settled"]
+    (tmp_path / "SystemStructure.cosim.toml").write_text('[metrics.y_end]\nsignal = "lag.y"\nkind = "max"\n')
+    with pytest.raises(SchemaError, match=r"metrics.y_end: declared in '.*SystemStructure.ssd' too; keep one"):
+        run_file(path, out=tmp_path / "out")
+    (tmp_path / "SystemStructure.cosim.toml").unlink()
+    path.write_text(lag_ssd(annotation.format(metrics.format(band="wide"))))
+    with pytest.raises(
+        SchemaError, match=r"annotation org.usm-cosim.metrics.*metrics.y_settled: band must be a number"
+    ):
+        run_file(path, out=tmp_path / "out")

@@ -48,12 +48,14 @@ _FIELDS = {
 
 @dataclass(frozen=True)
 class SignalMetric:
-    """One declared metric: ``name`` (its key in summary.json), ``signal``, ``kind`` and ``band``."""
+    """One declared metric: ``name`` (its key in summary.json), ``signal``, ``kind``, ``band`` and
+    the ``source`` that declared it (a file, for messages)."""
 
     name: str
     signal: str
     kind: str
     band: float = BAND
+    source: str = ""
 
 
 def read_metrics(table: Any, source: str) -> list[SignalMetric]:
@@ -75,7 +77,7 @@ def read_metrics(table: Any, source: str) -> list[SignalMetric]:
         if "band" in checked and checked["kind"] != "settling_time":
             problems.append(f"metrics.{name}: band is for kind 'settling_time', not {checked['kind']!r}")
             continue
-        found.append(SignalMetric(name, checked["signal"], checked["kind"], checked.get("band", BAND)))
+        found.append(SignalMetric(name, checked["signal"], checked["kind"], checked.get("band", BAND), source))
     if problems:
         raise SchemaError(source, problems)
     return found
@@ -83,13 +85,15 @@ def read_metrics(table: Any, source: str) -> list[SignalMetric]:
 
 def check_signals(metrics: Iterable[SignalMetric], columns: Iterable[str], source: str) -> None:
     """Every metric's signal is one of ``columns`` (the single columns a run records); a
-    ``SchemaError`` naming ``source``, each metric and its signal, with close matches."""
+    ``SchemaError`` naming ``source``, each metric, its signal and where it was declared, with
+    close matches."""
     known = list(columns)
     problems = []
     for metric in metrics:
         if metric.signal not in known:
             hint = did_you_mean(metric.signal, known) or f"; the system has: {cut(', '.join(known), KEY_LIST_LIMIT)}"
-            problems.append(f"metrics.{metric.name}: no signal '{metric.signal}'{hint}")
+            declared = f" (declared in '{metric.source}')" if metric.source and metric.source != source else ""
+            problems.append(f"metrics.{metric.name}: no signal '{metric.signal}'{hint}{declared}")
     if problems:
         raise SchemaError(source, problems)
 

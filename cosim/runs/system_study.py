@@ -10,9 +10,22 @@ into summary.json and a sweep's metrics table tabulates (``cosim.runs.signal_met
     signal = "body.p.x"
     kind = "final"          # final, max, min, mean, rms, settling_time (band = 0.02)
 
-The sidecar is checked when the file is loaded (every problem at once, naming the sidecar and
-the metric), its signals when the diagram is built (before the run starts, close matches
-suggested). ``preflight(keys)`` checks the override keys of a sweep (``--set``, ``--grid``,
+An SSP file (``.ssp``, ``.ssd``) may declare them itself, in an annotation of its own type on the
+``SystemStructureDescription`` or its ``System`` (SSP lets any tool add one; tools that do not
+know the type skip it), one element ``Metric`` per metric with the same keys as attributes::
+
+    <ssd:Annotations>
+      <ssc:Annotation type="org.usm-cosim.metrics">
+        <Metric name="x_end" signal="body.p.x" kind="final"/>
+      </ssc:Annotation>
+    </ssd:Annotations>
+
+An OspSystemStructure.xml has no such place (libcosim checks it against its schema): its metrics
+are the sidecar's. A metric named by both the file and the sidecar is an error naming both.
+
+The metrics are checked when the file is loaded (every problem at once, naming the sidecar or
+the file and the metric), their signals when the diagram is built (before the run starts, close
+matches suggested). ``preflight(keys)`` checks the override keys of a sweep (``--set``, ``--grid``,
 ``--range``) against the system's components and their parameters and variables once, before
 any run starts: every bad key at once, naming the flag, the key and the file, with close matches.
 """
@@ -23,12 +36,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from cosim.master.result_columns import column_labels
-from cosim.runs.schema import Field, load_toml, validate
+from cosim.runs.schema import Field, SchemaError, load_toml, validate
 from cosim.runs.signal_metrics import SignalMetric, check_signals, compute, read_metrics
 from cosim.runs.study import LEGACY_PLANT, Study
 
 SIDECAR = ".cosim.toml"
 """What follows the system file's stem in the name of its sidecar."""
+ANNOTATION = "org.usm-cosim.metrics"
+"""The type of an SSP annotation declaring metrics."""
 
 
 def sidecar_path(path: str | Path) -> Path:
@@ -44,6 +59,42 @@ def read_sidecar(path: str | Path) -> list[SignalMetric]:
         return []
     data = validate(load_toml(file), {"metrics": Field(dict, "the metrics, by name")}, str(file))
     return read_metrics(data.get("metrics") or {}, str(file))
+
+
+def declared_metrics(path: str | Path) -> list[SignalMetric]:
+    """The metrics the SSP file ``path`` declares in its ``ANNOTATION`` annotations (none for an
+    OSP file), checked as the sidecar's; the source named is the file and the annotation."""
+    from cosim.ssp.read import SSC, SSD, system_root
+
+    root = system_root(path)
+    if root.tag.endswith("OspSystemStructure"):
+        return []
+    entries: dict[str, dict[str, Any]] = {}
+    for where in (f"{SSD}Annotations/{SSC}Annotation", f"{SSD}System/{SSD}Annotations/{SSC}Annotation"):
+        for annotation in root.findall(where):
+            if annotation.get("type") == ANNOTATION:
+                for element in annotation.iter():
+                    if element.tag.rpartition("}")[2] == "Metric":
+                        attributes = dict(element.attrib)
+                        entries[attributes.pop("name", f"<Metric without a name, #{len(entries) + 1}>")] = attributes
+    for entry in entries.values():
+        if "band" in entry:
+            try:
+                entry["band"] = float(entry["band"])
+            except ValueError:
+                pass  # read_metrics names it: band must be a number
+    return read_metrics(entries, f"{path} (annotation {ANNOTATION})")
+
+
+def system_metrics(path: Path) -> list[SignalMetric]:
+    """The file's declared metrics and its sidecar's; a name in both is a ``SchemaError``."""
+    declared, sidecar = declared_metrics(path), read_sidecar(path)
+    twice = sorted({m.name for m in declared} & {m.name for m in sidecar})
+    if twice:
+        raise SchemaError(
+            str(sidecar_path(path)), [f"metrics.{name}: declared in '{path}' too; keep one" for name in twice]
+        )
+    return declared + sidecar
 
 
 def recorded_columns(diagram) -> list[str]:
@@ -64,11 +115,11 @@ def system_study(path: str | Path) -> Study:
     from cosim.ssp.read import read_system, system_defaults
 
     path = Path(path).resolve()
-    metrics = read_sidecar(path)
+    metrics = system_metrics(path)
 
     def build(**overrides: Any):
         diagram = read_system(path, overrides).diagram
-        check_signals(metrics, recorded_columns(diagram), str(sidecar_path(path)))
+        check_signals(metrics, recorded_columns(diagram), str(path))
         return diagram
 
     return Study(

@@ -123,6 +123,12 @@ def read_system(path: str | Path, overrides: Mapping[str, Any] | None = None, **
 
 def system_defaults(path: str | Path) -> dict[str, Any]:
     """The run defaults of a system file (``step``, ``t0``, ``t_end`` where given), without its FMUs."""
+    root = system_root(path)
+    return _osp_defaults(root) if root.tag.endswith("OspSystemStructure") else _ssd_defaults(root)
+
+
+def system_root(path: str | Path) -> ElementTree.Element:
+    """The XML root of a system file (an archive's ``SystemStructure.ssd``), without its FMUs."""
     path = Path(path)
     try:
         if path.suffix.lower() == ".ssp":
@@ -133,7 +139,7 @@ def system_defaults(path: str | Path) -> dict[str, Any]:
             root = ElementTree.parse(path).getroot()
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as exc:
         raise SystemFileError(path, [f"cannot read it: {exc}"]) from None
-    return _osp_defaults(root) if root.tag.endswith("OspSystemStructure") else _ssd_defaults(root)
+    return root
 
 
 def _ssd_defaults(root: ElementTree.Element) -> dict[str, Any]:
