@@ -172,6 +172,8 @@ def test_a_sweeps_misspelt_keys_are_all_found_before_any_run_with_close_matches(
     assert "--set 'lagg.u': no component 'lagg' (components: lag); did you mean 'lag.u'" in message
     assert "--grid 'lag.uu': component 'lag' has no parameter or variable 'uu'; did you mean 'lag.u'" in message
     assert not out.exists() or not any(p.is_dir() for p in out.iterdir())  # no run started
+    with pytest.raises(CosimError, match=r"--set: 'lag.TT': component 'lag' has no parameter or variable 'TT'; did"):
+        run_file(lag_osp, t_end=T_END, out=tmp_path / "run", overrides={"lag.TT": 0.3})  # cosim run: the same
 
 
 def test_a_dotted_fmu_variable_is_set_on_its_component(tmp_path, c_fmu):
