@@ -219,3 +219,16 @@ def test_an_ssp_file_declares_metrics_in_its_own_annotation(tmp_path, c_fmu):
         SchemaError, match=r"annotation org.usm-cosim.metrics.*metrics.y_settled: band must be a number"
     ):
         run_file(path, out=tmp_path / "out")
+
+
+def test_a_changed_sidecar_makes_resume_run_the_sweep_again(lag_osp, tmp_path):
+    out = tmp_path / "sweep"
+    sweep_file(lag_osp, out=out, t_end=T_END, grid={"lag.T": [0.5]})
+    stamp = (out / "lag.T=0.5" / "result.npz").stat().st_mtime_ns
+    sweep_file(lag_osp, out=out, t_end=T_END, grid={"lag.T": [0.5]}, resume=True)
+    assert (out / "lag.T=0.5" / "result.npz").stat().st_mtime_ns == stamp  # the same configuration: skipped
+    (tmp_path / "OspSystemStructure.cosim.toml").write_text('[metrics.y_peak]\nsignal = "lag.y"\nkind = "max"\n')
+    sweep_file(lag_osp, out=out, t_end=T_END, grid={"lag.T": [0.5]}, resume=True)
+    summary = json.loads((out / "lag.T=0.5" / "summary.json").read_text())
+    assert summary["y_peak"] == pytest.approx(expected(0.5)["y_max"], rel=1e-12) and "y_end" not in summary
+    assert "y_peak" in (out / "metrics.csv").read_text().splitlines()[0]

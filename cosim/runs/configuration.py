@@ -4,7 +4,8 @@
 ``config`` holds the diagram file's path and SHA-256, the scenario and its parameters with the
 overrides applied, the end time, the simulation options (the file's ``SIMULATION`` with the step,
 and ``record`` from ``--record`` when given), the loop solver's settings, the swapped FMUs with their
-SHA-256, FMU isolation, extra plots and the result file formats.
+SHA-256, FMU isolation, extra plots and the result file formats; for a system file with a sidecar
+(``cosim.runs.system_study``), the sidecar's SHA-256, since its metrics are the run's.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from cosim.runs.diagram_file import load_study
 from cosim.runs.options import RunOptions, seconds
 from cosim.runs.scenarios import Scenario
 from cosim.runs.study import Study, as_study
+from cosim.runs.system_study import sidecar_path
 
 
 def file_sha256(path: str | Path) -> str:
@@ -85,6 +87,9 @@ def run_config(
             name: file_sha256(fmu) if Path(fmu).is_file() else None for name, fmu in swaps.items()
         },
     }
+    sidecar = sidecar_path(path)
+    if Path(path).suffix.lower() in (".ssp", ".ssd", ".xml") and sidecar.is_file():
+        config["sidecar_sha256"] = file_sha256(sidecar)  # its metrics are the run's
     return study, config, loaded
 
 
