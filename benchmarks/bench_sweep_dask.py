@@ -1,7 +1,8 @@
 """Overhead of the Dask executor against the local one: the start of a two-worker LocalCluster, and
 the wall time of a sweep of N small runs (tests/data/gain_study.py, 100 steps each, so the runs
-themselves cost little and what is measured is the executors' own cost: a spawned process per run
-on both, plus Dask's scheduling and the return of each run's files to the client).
+themselves cost little and what is measured is the executors' own cost: a fresh process per run
+on both (spawned here, a program started by the worker on Dask), plus Dask's scheduling and the
+return of each run's files to the client).
 
 Run: .venv/bin/python benchmarks/bench_sweep_dask.py [--runs N] [--jobs J]   (numbers for docs/sweeps.md;
 COSIM_BENCH_BUDGET=tiny: 1 run on 1 worker, benchmarks/budget.py)
