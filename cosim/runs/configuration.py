@@ -7,8 +7,9 @@ and ``record`` from ``--record`` when given), the loop solver's settings, the sw
 SHA-256, FMU isolation, extra plots and the result file formats; and, only when a run has them
 (so that the configs of runs without them stay as they were), ``input`` (the input file's path
 and SHA-256), ``events`` (the scenario's ``[[events]]`` and those of ``scenario_events``, whose
-path and SHA-256 are ``events_file``) and ``starts`` (start values of inputs, the scenario's with
-``--start`` over them).
+path and SHA-256 are ``events_file``), ``starts`` (start values of inputs, the scenario's with
+``--start`` over them) and, for a system file with a sidecar (``cosim.runs.system_study``),
+``sidecar_sha256``, since its metrics are the run's.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from cosim.runs.events import read_libcosim_events
 from cosim.runs.options import RunOptions, seconds
 from cosim.runs.scenarios import Scenario
 from cosim.runs.study import Study, as_study
+from cosim.runs.system_study import sidecar_path
 
 
 def file_sha256(path: str | Path) -> str:
@@ -91,6 +93,9 @@ def run_config(
         },
     }
     config.update(_inputs_config(options, loaded, simulation))
+    sidecar = sidecar_path(path)
+    if Path(path).suffix.lower() in (".ssp", ".ssd", ".xml") and sidecar.is_file():
+        config["sidecar_sha256"] = file_sha256(sidecar)  # its metrics are the run's
     return study, config, loaded
 
 
