@@ -272,12 +272,12 @@ def loop_archive(tmp_path: Path, resources: Path, **extra: bytes) -> Path:
     return archive
 
 
-def test_a_sweep_of_an_ssp_leaves_no_extracted_folder(tmp_path, resources, monkeypatch, request):
+def test_a_sweep_of_an_ssp_leaves_no_extracted_folder(tmp_path, tmp_path_factory, resources, monkeypatch):
     """Each worker extracts the archive (and its FMUs); none of those folders outlives its run."""
     # Short: multiprocessing puts its sockets in $TMPDIR, and a socket path has at most 107 bytes
-    # (pytest's own tmp_path with xdist's popen-gwN and a long test name leaves too few).
-    private = Path(tempfile.mkdtemp(prefix="ssp-", dir=tempfile.gettempdir()))
-    request.addfinalizer(lambda: shutil.rmtree(private, ignore_errors=True))
+    # (pytest's tmp_path with xdist's popen-gwN and a long test name leaves too few). Kept after the
+    # test: a forkserver started here keeps its socket in it for later tests.
+    private = Path(tempfile.mkdtemp(prefix="ssp-", dir=tmp_path_factory.getbasetemp()))
     monkeypatch.setenv("TMPDIR", str(private))
     monkeypatch.setattr(tempfile, "tempdir", None)  # read $TMPDIR again, here and in the workers
     archive = loop_archive(tmp_path, resources)

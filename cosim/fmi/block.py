@@ -61,7 +61,6 @@ integration ``FmuSolverError``.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import math
 import shutil
