@@ -14,7 +14,8 @@
                         [--scheduler ADDRESS]] [--out DIR] [--swap BLOCK=PATH.fmu ...] [--plant PATH.fmu]
                         [--timeout S] [--resume] [--checkpoint-every S] [--loop-solver ...]
                         [--format npz,csv,mat,h5] [--record PATTERN ...] [--log-level LEVEL]
-                        [--isolate-fmus] [--full-report] [--no-progress]
+                        [--isolate-fmus] [--full-report] [--no-progress] [--input INPUT.csv]
+                        [--start INPUT=VALUE ...] [--scenario-events SCENARIO.json|.yaml]
     cosim graph FILE.py [--set name=value ...] --out diagram.png
     cosim export-fmu MODULE:CLASS --out PATH.fmu [--set name=value ...]
     cosim export-ssp FILE.py [--scenario NAME] [--set name=value ...] --out SYSTEM.ssp [--osp]
@@ -176,6 +177,34 @@ def _add_results(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_inputs(parser: argparse.ArgumentParser) -> None:
+    """--input, --scenario-events and --start: what feeds the unconnected inputs (run and sweep)."""
+    parser.add_argument(
+        "--input",
+        type=Path,
+        metavar="INPUT.csv",
+        help="feed unconnected inputs from a CSV file: first column time [s], the others named by "
+        "inputs (block.port, block.port[2], an FMU variable as the system names it; X.fmu: the bare "
+        "names, as fmpy's); real inputs interpolated linearly, integer/boolean ones (and columns "
+        "ending in :hold) held; end values held outside the file's times (docs/inputs.md)",
+    )
+    parser.add_argument(
+        "--scenario-events",
+        type=Path,
+        metavar="FILE",
+        help="a libcosim scenario file (.json, .yaml) of timed events: at time t set a model's input "
+        "or tunable parameter (override, bias, reset); times must be communication points",
+    )
+    parser.add_argument(
+        "--start",
+        dest="starts",
+        action="append",
+        metavar="INPUT=VALUE",
+        default=[],
+        help="the start value of an unconnected input (block.port, block.port[2], an FMU input variable; repeatable)",
+    )
+
+
 def _add_log_level(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--log-level",
@@ -273,30 +302,7 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
         help="continue the interrupted or killed run in DIR from its checkpoint, bit for bit "
         "(its configuration comes from the checkpoint)",
     )
-    run.add_argument(
-        "--input",
-        type=Path,
-        metavar="INPUT.csv",
-        help="feed unconnected inputs from a CSV file: first column time [s], the others named by "
-        "inputs (block.port, block.port[2], an FMU variable as the system names it; X.fmu: the bare "
-        "names, as fmpy's); real inputs interpolated linearly, integer/boolean ones (and columns "
-        "ending in :hold) held; end values held outside the file's times (docs/inputs.md)",
-    )
-    run.add_argument(
-        "--scenario-events",
-        type=Path,
-        metavar="FILE",
-        help="a libcosim scenario file (.json, .yaml) of timed events: at time t set a model's input "
-        "or tunable parameter (override, bias, reset); times must be communication points",
-    )
-    run.add_argument(
-        "--start",
-        dest="starts",
-        action="append",
-        metavar="INPUT=VALUE",
-        default=[],
-        help="the start value of an unconnected input (block.port, block.port[2], an FMU input variable; repeatable)",
-    )
+    _add_inputs(run)
     _add_log_level(run)
     run.add_argument(
         "--real-time",
@@ -389,6 +395,7 @@ def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
         "LocalCluster of --jobs worker processes for this sweep",
     )
     _add_results(sweep)
+    _add_inputs(sweep)  # the same inputs and events in every run
     _add_checkpoints(sweep)
     _add_log_level(sweep)
     _add_loop_solver(sweep)
@@ -599,9 +606,7 @@ def _run(args: argparse.Namespace) -> int:
                 args.file,
                 scenario=args.scenario,
                 overrides=parse_assignments(args.sets),
-                inputs=args.input,
-                scenario_events=args.scenario_events,
-                starts=parse_assignments(args.starts, flag="--start"),
+                **input_options(args),
                 t_end=args.t_end,
                 step=args.step,
                 out=out,
@@ -678,6 +683,7 @@ def _sweep(args: argparse.Namespace) -> int:
             sensitivity=args.sensitivity,
             full_report=args.full_report,
             log_level=args.log_level,
+            **input_options(args),
             **result_options(args),
         )
     finally:
@@ -685,6 +691,17 @@ def _sweep(args: argparse.Namespace) -> int:
             progress.close()
     print(f"{len(summaries)} run(s) completed; metrics in {args.out}/metrics.md")
     return 0
+
+
+def input_options(args: argparse.Namespace) -> dict:
+    """The ``RunOptions`` fields ``--input``, ``--scenario-events`` and ``--start`` give."""
+    from cosim.runs.diagram_file import parse_assignments
+
+    return {
+        "inputs": args.input,
+        "scenario_events": args.scenario_events,
+        "starts": parse_assignments(args.starts, flag="--start"),
+    }
 
 
 def result_options(args: argparse.Namespace) -> dict:

@@ -436,6 +436,43 @@ def test_the_command_line_takes_the_files_and_start_values_and_resume_refuses_th
     assert np.all(Result.load(fmu_out / "result.npz")["names.y[1]"][:, 0] == 6.0)
 
 
+def test_a_sweep_gives_every_run_the_input_file_start_values_and_events(diagram, tmp_path, capsys):
+    """``cosim sweep`` takes --input, --start and --scenario-events as ``cosim run`` does: each run of
+    the grid equals the run of the same point by hand, bit for bit; a missing file stops the sweep
+    before any run starts."""
+    csv = write_csv(
+        tmp_path / "in.csv",
+        ["time", "mode.u:hold", "count.u", "vec.u[0]", "vec.u[1]"],
+        [TIMES, MODE, COUNT, RATE, MODE],
+    )
+    events = tmp_path / "events.json"
+    events.write_text(
+        json.dumps({"events": [{"time": 0.5, "model": "g", "variable": "gain", "action": "override", "value": 5.0}]})
+    )
+    out = tmp_path / "sweep"
+    flags = ["--input", str(csv), "--start", "plant.u=0.5", "--scenario-events", str(events)]
+    args = ["sweep", str(diagram), "--grid", "gain=1,3", *flags, "--out", str(out), "--no-progress"]
+    assert main(args) == 0, capsys.readouterr().err
+    runs = sorted(path for path in out.iterdir() if (path / "result.npz").is_file())
+    assert len(runs) == 2
+    for path, gain in zip(runs, (1.0, 3.0)):
+        swept = Result.load(path / "result.npz")
+        alone, _ = run_file(
+            diagram,
+            overrides={"gain": gain},
+            inputs=csv,
+            starts={"plant.u": 0.5},
+            scenario_events=events,
+            out=tmp_path / f"alone-{gain}",
+        )
+        assert_same(swept, alone, ["plant.y", "g.y", "mode.y", "count.y", "vec.y"])
+    assert np.all(swept["plant.y"][1:, 0] > 0)  # the start value fed the integrator
+    missing = ["sweep", str(diagram), "--grid", "gain=1,3", "--input", str(tmp_path / "nope.csv")]
+    assert main([*missing, "--out", str(tmp_path / "missing"), "--no-progress"]) == 1
+    assert f"input file '{tmp_path / 'nope.csv'}' (--input) does not exist" in capsys.readouterr().err
+    assert not any((tmp_path / "missing").glob("*/result.npz"))
+
+
 def test_an_fmu_system_interrupted_between_its_events_resumes_bit_for_bit(system, tmp_path):
     """The SIGINT comes after a.K's override (0.75 s, pushed into the FMU while it runs) and before
     the scenario's end (1.25 s): the resumed run restores the FMUs' states, sets a.K again (to the
