@@ -103,6 +103,38 @@ def test_an_intermediate_end_time_is_a_breakpoint():
     assert 0.4 in split.run(1.0).t
 
 
+def test_a_step_that_would_stop_just_short_of_a_breakpoint_is_stretched_to_it():
+    """An end 5 ns after an accepted point: the step that would reach that point ends at the end
+    instead, and no 5 ns step is left (the USM's runs ended with one of 8 ns before)."""
+    reference = adaptive(two_mass_oscillator(), 1.0, rtol=1e-2)
+    k = len(reference.t) // 2
+    t_end = float(reference.t[k]) + 5e-9
+    result = adaptive(two_mass_oscillator(), t_end, rtol=1e-2)
+    np.testing.assert_array_equal(result.t[:k], reference.t[:k])
+    assert result.t[k] == t_end and len(result.t) == k + 1
+    assert result.meta["steps"]["step_min"] == pytest.approx(np.diff(reference.t[: k + 1]).min(), abs=1e-9)
+
+
+def test_a_step_rejected_just_before_a_breakpoint_is_retried_shorter():
+    """A sampler at 1 ms and a tight tolerance: steps rejected a little before a sample time. Each
+    retry is shorter than its rejected try (a stretch to the breakpoint is for first tries only;
+    with it on retries too, this run repeated one rejected step for ever)."""
+    simulation = Simulation(with_sampler(1e-3), 1e-3, method="adaptive", rtol=1e-3)
+    tries = []
+    advance = simulation.master.advance
+
+    def counted(k, t, t_next, h, k_next=None):
+        tries.append(k_next - k)
+        assert len(tries) < 100_000, "the same step rejected again and again"
+        return advance(k, t, t_next, h, k_next)
+
+    simulation.master.advance = counted
+    result = simulation.run(0.2)
+    steps = result.meta["steps"]
+    assert result.t[-1] == 0.2 and steps["rejected_steps"] > 0
+    assert len(tries) == steps["macro_steps"] + steps["rejected_steps"]
+
+
 def test_steps_are_whole_ticks_of_three_significant_digits():
     result = adaptive(two_mass_oscillator(), 1.0, rtol=1e-2)
     ticks = np.rint(result.t / 1e-9).astype(np.int64)

@@ -35,7 +35,10 @@ of the held input's error: after an accepted step, h_new = h * 0.9 * err^(-0.7/k
 err_prev^(0.4/k); after a rejected one, h_new = h * max(0.2, 0.9 * err^(-1/k)); the factor stays
 in [0.2, 5] and h_new in [min_step, max_step]. The powers are computed with ``cosim.portable``'s
 ``exp`` and ``log``, not the C library's (whose last bits depend on the CPU), so the step sizes are
-the same on every machine. A step shortened by a breakpoint does not shrink the next proposal.
+the same on every machine. A step shortened by a breakpoint does not shrink the next proposal, and
+a step that would stop short of a breakpoint by less than a tenth of itself is stretched to it (on a
+first try: a retry is always shorter than the rejected step), one that would leave less than
+``min_step`` before it is halved: no sliver of a step is left before a breakpoint.
 
 ``rollback=False`` never rejects: each step is taken once and only the next one is sized by its
 error (for blocks that cannot save their state; without rollback the tolerance is a target, not a
@@ -59,6 +62,8 @@ from cosim.portable import exp, log
 
 SAFETY = 0.9
 """The fraction of the step the error estimate allows that the controller proposes."""
+STRETCH_FRACTION = 10
+"""A step that would stop short of a breakpoint by less than 1/STRETCH_FRACTION of itself ends there."""
 GAIN_INTEGRAL, GAIN_PROPORTIONAL = 0.7, 0.4
 """The PI controller's exponents, times the error's order k (Gustafsson's values)."""
 SHRINK_MAX, GROW_MAX = 0.2, 5.0
@@ -189,8 +194,9 @@ class AdaptiveSteps:
         master, tick, t0 = self.master, self.control.tick, self.t0
         if self.magnitudes is None:
             self.magnitudes = np.abs(self.watched_values())
+        retry = False
         while True:
-            m = min(self.ticks, n_limit - n)
+            m = self.size(n, n_limit, retry)
             saved = master.save_point() if self.control.rollback else None
             held = self.watched_values()
             stop = None
@@ -206,8 +212,21 @@ class AdaptiveSteps:
                 return n + m, stop
             master.restore_point(saved)
             self.statistics["rejected_steps"] += 1
+            retry = True
             factor = max(SHRINK_MAX, SAFETY * _power(error, -1.0))
             self.ticks = max(self.min_ticks, round_down(int(m * factor)))
+
+    def size(self, n: int, n_limit: int, retry: bool) -> int:
+        """The size of the step from tick ``n`` [ticks]: the proposal, cut at ``n_limit``; on a
+        first try stretched to ``n_limit`` when it would stop short of it by less than a tenth of
+        itself; halved when it would leave less than ``min_step`` before it. No sliver of a step is
+        left before a breakpoint, and a retry after a rejection is always shorter than the try."""
+        left, proposal = n_limit - n, self.ticks
+        if left <= proposal or (not retry and left <= proposal + proposal // STRETCH_FRACTION):
+            return left
+        if left - proposal < self.min_ticks:
+            return left // 2
+        return proposal
 
     def watched_values(self) -> np.ndarray:
         """The watched inputs' current values, one vector (float64)."""
