@@ -28,6 +28,7 @@ from components.snake_model import SnakeModel
 from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAllocation
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
+from cosim.master.finite import FiniteCheck
 
 
 def _plant_state(plant: SnakeModel) -> dict[str, np.ndarray]:
@@ -100,6 +101,7 @@ def warm_up() -> None:
     y = _plant_state(SnakeModel("plant", nu0=[0.45, 0, 0, 0, 0, 0], theta0=np.full(8, 0.1)))
     _controllers(y)
     _public_functions(UsmParams(), y["x"].copy())
+    FiniteCheck(sorted(y), y)()  # the master's check of every step's outputs (cosim.master.finite)
 
 
 def main() -> None:
