@@ -180,6 +180,7 @@ TRACED_RUN = """
 import json, sys
 sys.path.insert(0, {tests!r})
 import blas_trace
+import numpy  # before the counting: its import checks a float32 dot (numpy's _sanity_check), no run's
 from cosim.runs.determinism import Case, run_cases
 from pathlib import Path
 cases = [Case(**c) for c in json.loads(Path(sys.argv[1]).read_text())]

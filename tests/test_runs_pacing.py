@@ -61,7 +61,8 @@ def test_a_paced_run_takes_its_simulated_time_over_the_factor(tmp_path, factor, 
     assert time.perf_counter() - start >= least and summary["wall_time_s"] >= least
     paced = summary["real_time"]
     assert paced["factor"] == factor and paced["steps"] == 49 and paced["overruns"] < 49
-    assert paced["slept_s"] > 0.5 * least and summary["real_time_factor"] <= factor * 1.001
+    # it slept (how much depends on how long the steps took: the machine's load), never longer than the run
+    assert 0 < paced["slept_s"] <= summary["wall_time_s"] and summary["real_time_factor"] <= factor * 1.001
 
 
 def test_a_block_slower_than_real_time_makes_every_step_an_overrun_written_to_the_summary(tmp_path):
