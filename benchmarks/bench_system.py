@@ -3,10 +3,12 @@ default scenario (6.2 linear; plant, joint servo and effort meter at 1 kHz, dire
 500 Hz, guidance and thrusters at 100 Hz) goes, block by block and in the master, against the plant
 alone; the first run's setup with a cold and a warm numba cache; the real-time factor of the whole
 default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, each run's figures
-included, as a sweep draws them) swept with 2 processes.
+included, as a sweep draws them) swept with one process per core (``cosim sweep``'s default), also as
+a ratio to the runs' simulation CPU time (``cpu_time_s`` of their summaries) over the processes.
 
 Targets (2-core machine): the default scenario at >= 25x real time; the first run's setup under 5 s;
-the chapter 6 set under 120 s with 2 processes.
+the chapter 6 set under 120 s with 2 processes, and its wall time at most 1.2x the runs' simulation CPU
+time over the processes (startup, figures, animations and metrics within 20 %).
 
 On a shared machine wall times mean little: the per-step costs are CPU time of this process
 ``time.process_time``), the minimum of ``--repeats`` interleaved repetitions; a block's cost is
@@ -34,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import Simulation
+from cosim.cli import usable_cores
 from cosim.runs.diagram_file import load_study
 from cosim.runs.runner import run_file
 from cosim.runs.sweep import sweep_file
@@ -209,13 +212,14 @@ def main() -> None:
     )
     if args.skip_sweep:
         return
-    jobs = 2  # as cosim sweep ... --scenarios '6.*' --jobs 2, figures included: the target is under 120 s
+    jobs = usable_cores()  # cosim sweep's default --jobs
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         summaries = sweep_file(DIAGRAM, args.scenarios, out=out, jobs=jobs, t_end=args.t_end)
         wall = time.perf_counter() - start
     slowest = max(summaries, key=lambda n: summaries[n]["wall_time_s"])
     besides = (jobs * wall - sum(s["wall_time_s"] for s in summaries.values())) / len(summaries)
+    bound = sum(s["cpu_time_s"] for s in summaries.values()) / jobs
     chapter_6 = args.scenarios == ["6.*"] and args.t_end == 200.0
     print(
         f"{'chapter 6 set' if chapter_6 else ' '.join(args.scenarios)}: {len(summaries)} scenarios of "
@@ -223,6 +227,10 @@ def main() -> None:
         + (f" (target < 120 s: {verdict(wall < 120)})" if chapter_6 else "")
         + f"; slowest {slowest} {summaries[slowest]['wall_time_s']:.1f} s; besides stepping {besides:.1f} s "
         f"per run (setup, files, figures, comparison; benchmarks/bench_report.py has each part's CPU time)"
+    )
+    print(
+        f"  wall {wall:.1f} s against the runs' simulation CPU time over the processes, {bound:.1f} s: "
+        f"{wall / bound:.2f}x (target <= 1.2x: {verdict(wall <= 1.2 * bound)})"
     )
 
 

@@ -321,6 +321,15 @@ def _add_run_command(commands: argparse._SubParsersAction) -> None:
     run.set_defaults(handler=_run)
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, which a container or ``taskset`` limits;
+    the machine's count where the system does not say)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
     """The ``sweep`` command's arguments."""
     sweep = commands.add_parser(
@@ -344,8 +353,8 @@ def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
     sweep.add_argument(
         "--jobs",
         type=int,
-        default=max(1, os.cpu_count() or 1),
-        help="worker processes, also of the Dask LocalCluster (default: the number of cores)",
+        default=usable_cores(),
+        help="worker processes, also of the Dask LocalCluster (default: the cores this process may use)",
     )
     _add_parameter_study(sweep)
     sweep.add_argument(

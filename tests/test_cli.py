@@ -55,7 +55,11 @@ def test_run_writes_results_and_summary(tmp_path, capsys):
     assert_results_equal(Result.load(out / "result.csv"), res)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["params"] == {"k": 3} and summary["t_end"] == 2.0 and summary["real_time_factor"] > 0
-    assert summary["setup_s"] > 0 and summary["wall_time_s"] > 0
+    assert (
+        summary["setup_s"] > 0
+        and summary["wall_time_s"] > 0
+        and 0 < summary["cpu_time_s"] < 2 * summary["wall_time_s"] + 0.1
+    )
     assert (out / "signals.png").stat().st_size > 1000
     assert "results in" in capsys.readouterr().out
 

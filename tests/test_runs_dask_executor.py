@@ -26,7 +26,7 @@ from cosim.runs.dask_executor import DaskExecutor, start_local_cluster  # noqa: 
 from cosim.runs.sweep import sweep_file  # noqa: E402
 
 STUDY_FILE = Path(__file__).resolve().parent / "data" / "gain_study.py"
-TIMING = ("setup_s", "wall_time_s", "real_time_factor")
+TIMING = ("setup_s", "wall_time_s", "cpu_time_s", "real_time_factor")
 
 
 @pytest.fixture(scope="module")

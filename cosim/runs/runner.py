@@ -12,8 +12,9 @@ Output folder layout (``out``):
   last step, before the figures were drawn) or "failed" (``error``); ``t_end`` asked for and
   ``t_reached``; ``setup_s`` [s], the wall time of initialising and of the first step (where
   compiled kernels are compiled on a fresh machine);
-  ``wall_time_s`` [s], that of the rest of the run, and ``real_time_factor``, the simulated time of
-  the rest over it (null when there was no rest); ``real_time`` with ``--real-time`` (the pacing's
+  ``wall_time_s`` [s], that of the rest of the run, ``cpu_time_s`` [s], the CPU time this process
+  spent in it (an isolated FMU's child not counted), and ``real_time_factor``, the simulated time of
+  the rest over its wall time (null when there was no rest); ``real_time`` with ``--real-time`` (the pacing's
   factor, overruns and worst lag, ``cosim.runs.pacing``); the scenario and parameters; ``config``, what
   the run was built from (the diagram file's path and SHA-256, scenario, parameters, end time,
   simulation options, loop solver, swapped FMUs and their SHA-256), which ``cosim sweep --resume``
@@ -183,6 +184,7 @@ class _Run:
             Checkpoints(self.out, config, options.checkpoint_every, scenario_params) if self.out is not None else None
         )
         self.start = self.warm = time.perf_counter()
+        self.warm_cpu = time.process_time()
         self.t_warm: float | None = None
         self.pacer: Pacer | None = None
         self.prepared = False  # whether out has been cleared for this run: errors before that write nothing
@@ -263,7 +265,7 @@ class _Run:
         signals.phase = "stepping"
         if signals.signum is None:  # the first step compiles the blocks' kernels: timed apart
             self._run_to(self.t_end, max_steps=1)  # a point of the run's own grid (also adaptive)
-        self.warm, self.t_warm = time.perf_counter(), simulation.t
+        self.warm, self.warm_cpu, self.t_warm = time.perf_counter(), time.process_time(), simulation.t
 
         def tick(t: float, t_end: float) -> None:  # t_end: that of the run, not of a stretch between events
             if self.options.progress is not None:
@@ -335,6 +337,7 @@ class _Run:
             t_reached=t_reached,
             setup_s=(self.warm if warmed else time.perf_counter()) - self.start,
             wall_time_s=wall if warmed else 0.0,
+            cpu_time_s=time.process_time() - self.warm_cpu if warmed else 0.0,
             real_time_factor=stepped / wall if stepped > 0 and wall > 0 else None,
         )
         if simulation is not None:
