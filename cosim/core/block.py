@@ -33,7 +33,7 @@ import functools
 import inspect
 import keyword
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -370,6 +370,19 @@ class Block:
 
     def terminate(self) -> None:
         """Release resources at the end of a run."""
+
+    def step_group(self) -> Callable[..., Any] | None:
+        """None (the default), or the factory of a group that steps this block and its like in one
+        compiled call per phase: the master (Jacobi) hands over each run of consecutive output calls
+        in its order whose blocks return the same factory, have the same sample period, take no
+        extrapolated inputs and are evaluated once per point (no direct feedthrough), as
+        ``factory(members, connections, values, step_failed)``: ``members`` the (block, its
+        ``OutputCall``) pairs in order, ``connections`` and ``values`` the master's
+        (``cosim.master.algorithms.Master``), ``step_failed(exc, do_step, t, h)`` what the master does
+        with a block's failed step. The group (``name``, ``signal_names``, ``do_step(t, h, inputs)``,
+        ``run(t, k)``) then stands for the members' steps and output calls, making the same block
+        calls in the same order (``cosim.fmi.step_group`` for FMUs)."""
+        return None
 
     def get_state(self) -> dict[str, Any]:
         """A plain, deep-copied snapshot of the state: a dict of floats, ints, strings and arrays

@@ -89,11 +89,37 @@ class Channel:
         pointer = ctypes.cast(buffer, ctypes.POINTER(ctypes.c_char)) if ctype is ctypes.c_char else buffer
         self.args = adapter.value_call_args(vr, len(value_references), pointer, n_values)
 
+    def native(self) -> tuple[int, ...]:
+        """The call as addresses, for compiled code (``cosim.fmi.step_group``): (3 for FMI 3.0's
+        signature else 1, function, component, value references, their number, values, their number)."""
+        component, vr, nvr, values = self.args[:4]
+        return (
+            3 if self.adapter.version == "3.0" else 1,
+            address(self.function),
+            address(component),
+            address(vr),
+            nvr,
+            address(values),
+            int(self.view.size),
+        )
+
     def __call__(self) -> None:
         """Move the values: into ``view`` (a get channel) or from it (a set channel)."""
         status = self.function(*self.args)
         if status > WARNING:
             raise self.adapter.failure(self.call, f"status {status}", status)
+
+
+def address(pointer: Any) -> int:
+    """The address that an int (a ``c_void_p`` result), a ``c_void_p``, a ctypes function or pointer
+    stands for, or where a ctypes array or value lies."""
+    if pointer is None or isinstance(pointer, int):
+        return pointer or 0
+    if isinstance(pointer, ctypes.c_void_p):
+        return pointer.value or 0
+    if isinstance(pointer, (ctypes.Array, ctypes._SimpleCData)):
+        return ctypes.addressof(pointer)
+    return ctypes.cast(pointer, ctypes.c_void_p).value or 0
 
 
 class Adapter:
@@ -289,13 +315,21 @@ class Fmi1(Adapter):
     def do_step(self, t: float, h: float) -> float | None:
         """One co-simulation step from ``t`` over ``h`` [s]; None, or the time [s] the FMU's state is
         at when it asks to end the simulation (FMI 1.0 has no such request)."""
-        status = self._do_step(self.component, t, h, b"\x01")
+        return self.step_outcome(self._do_step(self.component, t, h, b"\x01"))
+
+    def step_outcome(self, status: int) -> float | None:
+        """What a doStep that returned ``status`` means: None (go on), or raise ``FmuCallError``."""
         if status > WARNING:
             raise self.failure("fmiDoStep", f"status {status}", status)
         return None
 
     def prepare_stepping(self) -> None:
         self._do_step = self.function("fmiDoStep")
+
+    def native_step(self) -> tuple[int, ...]:
+        """doStep as addresses, for compiled code (``cosim.fmi.step_group``): (FMI version 1, 2 or
+        3, the function, the component, the three flags and the last successful time (FMI 3.0; else 0))."""
+        return (1, address(self._do_step), address(self.component), 0, 0)
 
     def reset(self) -> None:
         if self.kind == "cs":
@@ -464,8 +498,15 @@ class Fmi2(SharedApiAdapter):
     def prepare_stepping(self) -> None:
         self._do_step = self.function("fmi2DoStep")
 
+    def native_step(self) -> tuple[int, ...]:
+        return (2, address(self._do_step), address(self.component), 0, 0)
+
     def do_step(self, t: float, h: float) -> float | None:
-        status = self._do_step(self.component, t, h, 1)
+        return self.step_outcome(self._do_step(self.component, t, h, 1))
+
+    def step_outcome(self, status: int) -> float | None:
+        """What a doStep that returned ``status`` means: None (go on), the time [s] the FMU's state
+        is at when it asks to end the simulation (a Discard with fmi2Terminated), or raise ``FmuCallError``."""
         if status == DISCARD:
             from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
@@ -546,12 +587,20 @@ class Fmi3(SharedApiAdapter):
 
     def prepare_stepping(self) -> None:
         self._do_step = self.function("fmi3DoStep")
-        self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
+        self._flag_block = (ctypes.c_bool * 3)()  # side by side, so compiled code passes one address
+        self._flags = [ctypes.c_bool.from_buffer(self._flag_block, i) for i in range(3)]
         self._reached = ctypes.c_double()
         self._flag_refs = [ctypes.byref(flag) for flag in self._flags] + [ctypes.byref(self._reached)]
 
+    def native_step(self) -> tuple[int, ...]:
+        return (3, address(self._do_step), address(self.component), address(self._flag_block), address(self._reached))
+
     def do_step(self, t: float, h: float) -> float | None:
-        status = self._do_step(self.component, t, h, True, *self._flag_refs)
+        return self.step_outcome(self._do_step(self.component, t, h, True, *self._flag_refs))
+
+    def step_outcome(self, status: int) -> float | None:
+        """What a doStep that returned ``status`` means: None (go on), the time [s] it reached when
+        it asks to end the simulation (terminateSimulation), or raise ``FmuCallError``."""
         if status > WARNING:
             raise self.failure("fmi3DoStep", f"status {status}", status)
         return float(self._reached.value) if self._flags[1].value else None  # terminateSimulation

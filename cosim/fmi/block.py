@@ -193,6 +193,9 @@ class FmuBlock(Block):
         self.path = Path(path)
         self._adapter: Adapter | None = None
         self._exchange: ModelExchange | None = None
+        self.group: Any = None
+        """The ``cosim.fmi.step_group.FmuStepGroup`` that steps this FMU in compiled code, if any
+        (told of every initialize, set_state and terminate)."""
         self._running = False
         self._saved_states: list[Any] = []
         self._pending: dict[str, Any] = {}
@@ -681,6 +684,8 @@ class FmuBlock(Block):
             self._cs_step = adapter.do_step
         self._time = float(t0)
         self._running = True
+        if self.group is not None:
+            self.group.member_initialized(self)
 
     def _set_inputs(self, u: Signals, channels: list) -> bool:
         """Set the inputs of ``channels`` that changed (all at the first call); True when any was set.
@@ -724,6 +729,10 @@ class FmuBlock(Block):
             status = channel.function(*channel.args)
             if status > WARNING:
                 raise self._adapter.failure(channel.call, f"status {status}", status)
+        return self.buffered_outputs()
+
+    def buffered_outputs(self) -> dict[str, np.ndarray]:
+        """The outputs the last get calls left in the channels' buffers, as fresh arrays."""
         if self._real_out is not None:
             y = self._real_out.copy()
             if self._lone_out is not None:
@@ -753,11 +762,15 @@ class FmuBlock(Block):
                 self._input_derivatives = None
             outcome = self._cs_step(t, h)
             if outcome is not None:
-                raise StopSimulation(f"FMU '{self.path}' asked to terminate at t = {outcome:.12g} s", time=outcome)
+                raise self.stop_request(outcome)
             return
         stop = self._step_exchange(t, h, u)
         if stop is not None:
-            raise StopSimulation(f"FMU '{self.path}' asked to terminate at t = {stop:.12g} s", time=stop)
+            raise self.stop_request(stop)
+
+    def stop_request(self, time: float) -> StopSimulation:
+        """The request to end the run that the FMU made, its state at ``time`` [s]."""
+        return StopSimulation(f"FMU '{self.path}' asked to terminate at t = {time:.12g} s", time=time)
 
     def _step_exchange(self, t: float, h: float, u: Signals) -> float | None:
         """Model exchange: the inputs (see ``_exchange_inputs``), then the integration; the time
@@ -767,6 +780,43 @@ class FmuBlock(Block):
         stop = self._exchange.step(t, h)
         self._time = t + h if stop is None else stop
         return stop
+
+    def step_group(self) -> Any:
+        """``FmuStepGroup`` (``cosim.fmi.step_group``) for a co-simulation FMU in this process whose
+        outputs have no direct feedthrough: the master steps runs of such FMUs in compiled code,
+        making the FMI calls this block would make. Else None (the Python path, ``do_step``)."""
+        if self.kind != "cs" or self._feedthrough or self._adapter is None:
+            return None
+        from cosim.fmi.step_group import FmuStepGroup
+
+        return FmuStepGroup
+
+    def native_channels(self) -> tuple[list, list]:
+        """The set and the get channels that move values, each with its ports (``_Port``: name,
+        view of the buffer, part, exact), for compiled code (``Channel.native``)."""
+        ins = [(channel, ports) for channel, ports, _ in self._in_channels if channel.view.size]
+        outs = [(channel, ports) for channel, ports, _ in self._out_channels if channel.view.size]
+        return ins, outs
+
+    def native_step(self) -> tuple[int, ...]:
+        """doStep as addresses for compiled code (``Adapter.native_step``), valid from ``initialize``
+        to the next ``initialize`` or ``terminate``."""
+        self._require_running("native_step")
+        return self._adapter.native_step()
+
+    def step_outcome(self, status: int) -> StopSimulation | None:
+        """What a doStep of this FMU that returned ``status`` means: None (go on), a stop request to
+        raise, or ``FmuCallError`` raised (``Adapter.step_outcome``)."""
+        time = self._adapter.step_outcome(status)
+        return None if time is None else self.stop_request(time)
+
+    def call_failure(self, channel: Any, status: int) -> FmuCallError:
+        """The error of ``channel``'s get or set call that returned ``status``."""
+        return self._adapter.failure(channel.call, f"status {status}", status)
+
+    def mark_inputs_sent(self) -> None:
+        """The FMU holds the inputs of the channels' buffers (compiled code sent them)."""
+        self._inputs_sent = True
 
     def solver_statistics(self) -> dict[str, int]:
         """Model exchange with CVODE: its ``steps``, ``rhs_evaluations`` and ``restarts`` so far."""
@@ -848,11 +898,15 @@ class FmuBlock(Block):
         if self._exchange is not None:
             self._exchange.set_state(state["exchange"])
         self._inputs_sent = True
+        if self.group is not None:
+            self.group.member_restored(self)
 
     def terminate(self) -> None:
         """Terminate, free the instance and remove the extracted folder (safe to call twice; after a
         fatal status no FMI function is called)."""
         adapter, self._adapter = self._adapter, None
+        if self.group is not None:
+            self.group.member_terminated(self)
         try:
             if adapter is not None and not adapter.fatal:
                 try:

@@ -491,6 +491,10 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
             instance=self.name,
         )
 
+    def step_group(self) -> None:
+        """None: an isolated FMU's calls go to its child process, so it steps through Python."""
+        return None
+
     def initialize(self, t0: float) -> None:
         if self._ended == _TERMINATED:
             raise FmuError("initialize after terminate", fmu=self.path, instance=self.name)

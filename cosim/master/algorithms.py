@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import warnings
 import weakref
+from collections import Counter
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -119,6 +120,9 @@ class Master:
 
     method = ""
     """The name ``create_master`` knows the algorithm by."""
+
+    step_groups: list = []
+    """The groups that step runs of blocks in one call each (``Block.step_group``; Jacobi only)."""
 
     def __init__(
         self,
@@ -344,7 +348,10 @@ class Master:
     def _step_failed(self, exc: Exception, do_step, t: float, h: float) -> None:
         """Keep a ``StopSimulation`` for the end of the step; raise any other failure as a
         ``SimulationError`` naming the block."""
-        name = do_step.__self__.name
+        owner = do_step.__self__
+        if any(owner is group for group in self.step_groups):
+            raise exc  # a step group reports its member's failure through this method itself
+        name = owner.name
         if not isinstance(exc, StopSimulation):
             raise block_failure(exc, name, "do_step", t) from exc
         exc.block = name if exc.block is None else f"{name}.{exc.block}"  # inside a subsystem
@@ -427,16 +434,63 @@ class Master:
 
 class Jacobi(Master):
     """Every block with state steps from t_k with the inputs at t_k; then every output at t_{k+1}
-    is computed in evaluation order."""
+    is computed in evaluation order. Runs of consecutive blocks that step as one group
+    (``Block.step_group``, e.g. co-simulation FMUs in compiled code) are handed to their group."""
 
     method = "jacobi"
 
     def _compile_steps(self) -> None:
-        self.steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks])
+        grouped = self._hand_over_step_groups()
+        steps, handed = [], set()
+        for n in self.stepped_blocks:
+            group = grouped.get(n)
+            if group is None:
+                steps.append((self._step_call(n), self.steps_per_sample[n]))
+            elif id(group) not in handed:  # the members are consecutive here: stepped in one call
+                handed.add(id(group))
+                steps.append(((group.do_step, None, self.diagram.blocks[n].period), self.steps_per_sample[n]))
+        self.steps_due = DueTable(steps)
         """``(do_step, inputs, period)`` of the blocks to step from point k."""
         self.calls_every_step = (self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled else None
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
+
+    def _hand_over_step_groups(self) -> dict[str, Any]:
+        """Replace each run of consecutive output calls whose blocks return the same
+        ``Block.step_group()`` factory (one call per point, the same period, state, no extrapolated
+        input) by the call of the group the factory makes of them; block name -> its group."""
+        evaluated = Counter(call.block.name for call, _ in self.output_calls if isinstance(call, OutputCall))
+
+        def factory(call: Any) -> Any:
+            if not isinstance(call, OutputCall) or evaluated[call.block.name] != 1:
+                return None
+            if call.block.name in self.extrapolations or not has_state(call.block):
+                return None
+            return call.block.step_group()
+
+        calls, run, grouped = [], [], {}
+
+        def hand_over() -> None:
+            if run:
+                make, m = run[0][2], run[0][1]
+                group = make([(c.block, c) for c, _, _ in run], self.connections, self.values, self._step_failed)
+                grouped.update((c.block.name, group) for c, _, _ in run)
+                calls.append((group, m))
+                run.clear()
+
+        for call, m in self.output_calls:
+            make = factory(call)
+            if run and (make is not run[0][2] or m != run[0][1]):
+                hand_over()
+            if make is None:
+                calls.append((call, m))
+            else:
+                run.append((call, m, make))
+        hand_over()
+        if grouped:
+            self.output_calls, self.output_calls_due = calls, DueTable(calls)
+            self.step_groups = list({id(group): group for group in grouped.values()}.values())
+        return grouped
 
     def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
         for extrapolation in self.extrapolations.values():  # unsampled blocks only: due at every k
