@@ -729,9 +729,9 @@ class FmuBlock(Block):
             status = channel.function(*channel.args)
             if status > WARNING:
                 raise self._adapter.failure(channel.call, f"status {status}", status)
-        return self.buffered_outputs()
+        return self._buffered_outputs()
 
-    def buffered_outputs(self) -> dict[str, np.ndarray]:
+    def _buffered_outputs(self) -> dict[str, np.ndarray]:
         """The outputs the last get calls left in the channels' buffers, as fresh arrays."""
         if self._real_out is not None:
             y = self._real_out.copy()
@@ -762,13 +762,13 @@ class FmuBlock(Block):
                 self._input_derivatives = None
             outcome = self._cs_step(t, h)
             if outcome is not None:
-                raise self.stop_request(outcome)
+                raise self._stop_request(outcome)
             return
         stop = self._step_exchange(t, h, u)
         if stop is not None:
-            raise self.stop_request(stop)
+            raise self._stop_request(stop)
 
-    def stop_request(self, time: float) -> StopSimulation:
+    def _stop_request(self, time: float) -> StopSimulation:
         """The request to end the run that the FMU made, its state at ``time`` [s]."""
         return StopSimulation(f"FMU '{self.path}' asked to terminate at t = {time:.12g} s", time=time)
 
@@ -783,39 +783,24 @@ class FmuBlock(Block):
 
     def step_group(self) -> Any:
         """``FmuStepGroup`` (``cosim.fmi.step_group``) for a co-simulation FMU in this process whose
-        outputs have no direct feedthrough: the master steps runs of such FMUs in compiled code,
-        making the FMI calls this block would make. Else None (the Python path, ``do_step``)."""
-        if self.kind != "cs" or self._feedthrough or self._adapter is None:
+        outputs have no direct feedthrough and that takes no input derivatives (no
+        ``canInterpolateInputs``): the master steps runs of such FMUs in compiled code, making the
+        FMI calls this block would make. Else None (the Python path, ``do_step``)."""
+        if self.kind != "cs" or self._feedthrough or self._adapter is None or self.input_derivative_order:
             return None
         from cosim.fmi.step_group import FmuStepGroup
 
         return FmuStepGroup
 
-    def native_channels(self) -> tuple[list, list]:
-        """The set and the get channels that move values, each with its ports (``_Port``: name,
-        view of the buffer, part, exact), for compiled code (``Channel.native``)."""
+    def native(self) -> Any:
+        """A ``cosim.fmi.native_fmu.NativeFmu`` of this FMU, for compiled stepping (``step_group``)."""
+        from cosim.fmi.native_fmu import NativeFmu
+
         ins = [(channel, ports) for channel, ports, _ in self._in_channels if channel.view.size]
         outs = [(channel, ports) for channel, ports, _ in self._out_channels if channel.view.size]
-        return ins, outs
+        return NativeFmu(self._adapter, ins, outs, self._buffered_outputs, self._stop_request, self._mark_inputs_sent)
 
-    def native_step(self) -> tuple[int, ...]:
-        """doStep as addresses for compiled code (``Adapter.native_step``), valid from ``initialize``
-        to the next ``initialize`` or ``terminate``."""
-        self._require_running("native_step")
-        return self._adapter.native_step()
-
-    def step_outcome(self, status: int) -> StopSimulation | None:
-        """What a doStep of this FMU that returned ``status`` means: None (go on), a stop request to
-        raise, or ``FmuCallError`` raised (``Adapter.step_outcome``)."""
-        time = self._adapter.step_outcome(status)
-        return None if time is None else self.stop_request(time)
-
-    def call_failure(self, channel: Any, status: int) -> FmuCallError:
-        """The error of ``channel``'s get or set call that returned ``status``."""
-        return self._adapter.failure(channel.call, f"status {status}", status)
-
-    def mark_inputs_sent(self) -> None:
-        """The FMU holds the inputs of the channels' buffers (compiled code sent them)."""
+    def _mark_inputs_sent(self) -> None:
         self._inputs_sent = True
 
     def solver_statistics(self) -> dict[str, int]:

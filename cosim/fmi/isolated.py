@@ -495,6 +495,14 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
         """None: an isolated FMU's calls go to its child process, so it steps through Python."""
         return None
 
+    def native(self) -> Any:
+        """Refused: the FMU's functions live in the child process."""
+        raise FmuUnsupportedError(
+            "an isolated FMU is stepped in its child process, not by compiled code here",
+            fmu=self.path,
+            instance=self.name,
+        )
+
     def initialize(self, t0: float) -> None:
         if self._ended == _TERMINATED:
             raise FmuError("initialize after terminate", fmu=self.path, instance=self.name)

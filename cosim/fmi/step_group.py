@@ -48,6 +48,7 @@ class FmuStepGroup:
         self, members: list[tuple[Any, OutputCall]], connections: list[tuple], values: dict, step_failed: Callable
     ):
         self.blocks = [block for block, _ in members]
+        self._natives = [block.native() for block in self.blocks]
         self.output_calls = [call for _, call in members]
         self.name = "+".join(block.name for block in self.blocks)
         self.signal_names = [name for call in self.output_calls for name in call.signal_names]
@@ -55,7 +56,7 @@ class FmuStepGroup:
         self._index = {id(block): i for i, block in enumerate(self.blocks)}
         self._inputs = [call.inputs for call in self.output_calls]
         self._plan = self._build(connections)
-        self._header, self._fmus, self._first = sections(self._plan)
+        self._header, self._fmus, self._copies, self._first = sections(self._plan)
         self._address = self._plan.ctypes.data
         self._step_kernel, self._get_kernel = entry_points()
         self._ready = [False] * len(self.blocks)
@@ -72,7 +73,7 @@ class FmuStepGroup:
     def _build(self, connections: list[tuple]) -> np.ndarray:
         """The kernels' plan (``cosim.fmi.step_kernel.plan``); also the staged inputs, the gathered
         outputs and their publisher."""
-        channels = [block.native_channels() for block in self.blocks]
+        channels = [(native.inputs, native.outputs) for native in self._natives]
         get_buffers = {
             (i, port.name): (_part_address(port), port.view.dtype)
             for i, (_, outs) in enumerate(channels)
@@ -89,7 +90,11 @@ class FmuStepGroup:
         self._call_channels: list[Any] = []
         """The ``Channel`` of each row of the calls table."""
         self._staged: list[list] = []
-        """(inputs dict, port, staging buffer, the array staged last) of inputs from outside the group."""
+        """Per input from outside the group: [inputs dict, port, staging buffer, the array staged last]."""
+        self._routed: list[list] = []
+        """Per input that a member's output feeds: [inputs dict, port, the source "block.port", its
+        row in the copies table, its get buffer's address, staging buffer, the array staged last,
+        whether the copy reads the staging buffer]."""
         self._out_ports: list[tuple[Any, str]] = []
         """(``_Port``, "block.port") of every member output."""
         for i, block in enumerate(self.blocks):
@@ -97,7 +102,9 @@ class FmuStepGroup:
             set_begin = len(calls)
             for channel, ports in ins:
                 copy_begin = len(copies)
-                copies += [self._copy_into(i, port, source_of, get_buffers) for port in ports]
+                copies += [
+                    self._copy_into(i, port, source_of, get_buffers, len(copies) + n) for n, port in enumerate(ports)
+                ]
                 calls.append([*channel.native(), copy_begin, len(copies)])
                 self._call_channels.append(channel)
             get_begin = len(calls)
@@ -109,18 +116,20 @@ class FmuStepGroup:
         gathers = self._gather_outputs(channels)
         return plan(fmus, calls, copies, gathers)
 
-    def _copy_into(self, i: int, port: Any, source_of: dict, get_buffers: dict) -> list[int]:
-        """The copy (source, destination, bytes) that fills ``port`` of member ``i`` before its set
-        call: from a member's get buffer (a whole output of the same type), else from a staging buffer."""
+    def _copy_into(self, i: int, port: Any, source_of: dict, get_buffers: dict, row: int) -> list[int]:
+        """The copy (source, destination, bytes), row ``row`` of the copies table, that fills
+        ``port`` of member ``i`` before its set call: from a member's get buffer (a whole output of
+        the same type), else from a staging buffer."""
         destination, nbytes = _part_address(port), port.view[port.part].nbytes
+        staging = np.zeros(port.view[port.part].shape, dtype=port.view.dtype)
         source = source_of.get((id(self._inputs[i]), port.name))
         if source is not None and port.exact:
             block, output = source.split(".", 1)
             members = [m for m, b in enumerate(self.blocks) if b.name == block]
             found = get_buffers.get((members[0], output)) if members else None
             if found is not None and found[1] == port.view.dtype:
+                self._routed.append([self._inputs[i], port.name, source, row, found[0], staging, None, False])
                 return [found[0], destination, nbytes]
-        staging = np.zeros(port.view[port.part].shape, dtype=port.view.dtype)
         self._staged.append([self._inputs[i], port.name, staging, None])
         return [staging.ctypes.data, destination, nbytes]
 
@@ -130,14 +139,14 @@ class FmuStepGroup:
         by code made once (``slice_router``); the other members publish through their output calls."""
         gathers, routes, offset = [], [], 0
         self._routed_by_call: list[tuple[Any, OutputCall]] = []
-        for (_, outs), block, call in zip(channels, self.blocks, self.output_calls):
+        for (_, outs), native, call in zip(channels, self._natives, self.output_calls):
             ports = [port for _, ports in outs for port in ports]
             if (
                 call.converting_routes
                 or call.element_routes
                 or not all(p.exact and p.view.dtype == np.float64 for p in ports)
             ):
-                self._routed_by_call.append((block, call))
+                self._routed_by_call.append((native, call))
                 continue
             targets = dict(call.targets_by_output)
             for port in ports:
@@ -155,7 +164,7 @@ class FmuStepGroup:
     def member_initialized(self, block: Any) -> None:
         """``block`` was (re)initialised: its doStep addresses are new and it has had no inputs yet."""
         i = self._index[id(block)]
-        self._fmus[i, :5] = block.native_step()
+        self._fmus[i, :5] = self._natives[i].step()
         self._first[i] = 1
         self._fresh = True
         self._ready[i] = True
@@ -182,6 +191,8 @@ class FmuStepGroup:
             if value is not staged[3]:
                 staged[2][:] = value
                 staged[3] = value
+        if self._routed:
+            self._check_routed()
         start = 0
         try:
             while self._step_kernel(self._address, start, t, h):
@@ -189,18 +200,18 @@ class FmuStepGroup:
         finally:
             if self._fresh:
                 self._fresh = False
-                for block, first in zip(self.blocks, self._first):
+                for native, first in zip(self._natives, self._first):
                     if not first:
-                        block.mark_inputs_sent()
+                        native.inputs_sent()
 
     def _handle_step_outcome(self, t: float, h: float) -> int:
         """Handle what stopped the kernel as the member's ``do_step`` would; the member's index."""
         i, c, status = (int(v) for v in self._header[OUTCOME : OUTCOME + 3])
-        block = self.blocks[i]
+        block, native = self.blocks[i], self._natives[i]
         try:
             if c >= 0:
-                raise block.call_failure(self._call_channels[c], status)
-            stop = block.step_outcome(status)
+                raise native.call_failure(self._call_channels[c], status)
+            stop = native.step_outcome(status)
         except Exception as exc:
             self._broken = self._python_path = True
             self._step_failed(exc, block.do_step, t, h)
@@ -219,18 +230,34 @@ class FmuStepGroup:
         if self._get_kernel(self._address):
             self._get_failed(t)
         self._publish(self._gathered.copy())
-        for block, call in self._routed_by_call:
-            call.route(block.buffered_outputs())
+        for native, call in self._routed_by_call:
+            call.route(native.buffered_outputs())
 
     def _get_failed(self, t: float) -> None:
         """A get call failed: the members before it publish their outputs, as in the Python path, then the error."""
         i, c, status = (int(v) for v in self._header[OUTCOME : OUTCOME + 3])
         self._broken = self._python_path = True
-        for block, call in zip(self.blocks[:i], self.output_calls[:i]):
-            call.route(block.buffered_outputs())
+        for native, call in zip(self._natives[:i], self.output_calls[:i]):
+            call.route(native.buffered_outputs())
+        exc = self._natives[i].call_failure(self._call_channels[c], status)
         block = self.blocks[i]
-        exc = block.call_failure(self._call_channels[c], status)
         raise block_failure(exc, block.name, "compute_outputs", t) from exc
+
+    def _check_routed(self) -> None:
+        """The routing inside the group holds while each routed input is the array its source
+        member published; where the master put another there (``cosim.master.iteration`` sets
+        iterates), that input is staged from it instead, until the member's output is back."""
+        values, copies = self._values, self._copies
+        for routed in self._routed:
+            value = routed[0][routed[1]]
+            if value is values[routed[2]]:
+                if routed[7]:
+                    copies[routed[3], 0], routed[7] = routed[4], False
+            elif value is not routed[6] or not routed[7]:
+                routed[5][:] = value
+                routed[6] = value
+                if not routed[7]:
+                    copies[routed[3], 0], routed[7] = routed[5].ctypes.data, True
 
     def _python_steps(self, t: float, h: float) -> None:
         for block, inputs in zip(self.blocks, self._inputs):
@@ -245,6 +272,8 @@ class FmuStepGroup:
             port.view[port.part] = self._values[name]
         for staged in self._staged:
             staged[3] = None
+        for routed in self._routed:
+            routed[6] = None
         self._restored = False
 
 

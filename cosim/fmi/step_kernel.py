@@ -173,10 +173,11 @@ def plan(fmus: list, calls: list, copies: list, gathers: list) -> np.ndarray:
 
 
 def sections(whole: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Views of ``plan``'s header, fmus table and first flags (what Python writes between steps)."""
-    n, m, r, g = (int(v) for v in whole[:4])
+    """Views of ``plan``'s header, fmus and copies tables and first flags (what Python writes between steps)."""
+    n, m, r, _ = (int(v) for v in whole[:4])
     fmus = whole[HEADER : HEADER + 9 * n].reshape(n, 9)
-    return whole[:HEADER], fmus, whole[whole.size - n :]
+    at = HEADER + 9 * n + 9 * m
+    return whole[:HEADER], fmus, whole[at : at + 3 * r].reshape(r, 3), whole[whole.size - n :]
 
 
 STEP_SIGNATURE = types.boolean(types.int64, types.int64, types.float64, types.float64)
