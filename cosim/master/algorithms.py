@@ -121,8 +121,11 @@ class Master:
     method = ""
     """The name ``create_master`` knows the algorithm by."""
 
+    groups_apply = False
+    """Whether the algorithm hands runs of blocks to step groups (``Block.step_group``)."""
+
     step_groups: list = []
-    """The groups that step runs of blocks in one call each (``Block.step_group``; Jacobi only)."""
+    """The groups that step runs of blocks in one call each (``Block.step_group``)."""
 
     def __init__(
         self,
@@ -180,6 +183,8 @@ class Master:
         """Per connection: (source "block.port", source element or None, the inputs dict, input
         name, destination element or None, dtype of a conversion or None)."""
         self._compile_output_calls(order, loop_solver)
+        self.grouped = self._hand_over_step_groups() if self.groups_apply else {}
+        """Block name -> the step group (``Block.step_group``) that steps and evaluates it."""
         self.stepped_blocks = sorted(
             (n for n, b in blocks.items() if has_state(b)),
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
@@ -266,6 +271,43 @@ class Master:
             combine=lambda names: FiniteCheck(names, self.values),
         )
         """The check for NaN and Inf of the real outputs computed at k."""
+
+    def _hand_over_step_groups(self) -> dict[str, Any]:
+        """Replace each run of consecutive output calls whose blocks return the same
+        ``Block.step_group()`` factory (one call per point, the same period, state, no extrapolated
+        input) by the call of the group the factory makes of them; block name -> its group."""
+        evaluated = Counter(call.block.name for call, _ in self.output_calls if isinstance(call, OutputCall))
+
+        def factory(call: Any) -> Any:
+            if not isinstance(call, OutputCall) or evaluated[call.block.name] != 1:
+                return None
+            if self.extrapolated.get(call.block.name) or not has_state(call.block):
+                return None
+            return call.block.step_group()
+
+        calls, run, grouped = [], [], {}
+
+        def hand_over() -> None:
+            if run:
+                make, m = run[0][2], run[0][1]
+                group = make([(c.block, c) for c, _, _ in run], self.connections, self.values, self._step_failed)
+                grouped.update((c.block.name, group) for c, _, _ in run)
+                calls.append((group, m))
+                run.clear()
+
+        for call, m in self.output_calls:
+            make = factory(call)
+            if run and (make is not run[0][2] or m != run[0][1]):
+                hand_over()
+            if make is None:
+                calls.append((call, m))
+            else:
+                run.append((call, m, make))
+        hand_over()
+        if grouped:
+            self.output_calls, self.output_calls_due = calls, DueTable(calls)
+            self.step_groups = list({id(group): group for group in grouped.values()}.values())
+        return grouped
 
     def _compile_steps(self) -> None:
         """Build the lists of ``do_step`` calls the algorithm's ``advance`` runs."""
@@ -439,11 +481,12 @@ class Jacobi(Master):
 
     method = "jacobi"
 
+    groups_apply = True
+
     def _compile_steps(self) -> None:
-        grouped = self._hand_over_step_groups()
         steps, handed = [], set()
         for n in self.stepped_blocks:
-            group = grouped.get(n)
+            group = self.grouped.get(n)
             if group is None:
                 steps.append((self._step_call(n), self.steps_per_sample[n]))
             elif id(group) not in handed:  # the members are consecutive here: stepped in one call
@@ -454,43 +497,6 @@ class Jacobi(Master):
         self.calls_every_step = (self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled else None
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
-
-    def _hand_over_step_groups(self) -> dict[str, Any]:
-        """Replace each run of consecutive output calls whose blocks return the same
-        ``Block.step_group()`` factory (one call per point, the same period, state, no extrapolated
-        input) by the call of the group the factory makes of them; block name -> its group."""
-        evaluated = Counter(call.block.name for call, _ in self.output_calls if isinstance(call, OutputCall))
-
-        def factory(call: Any) -> Any:
-            if not isinstance(call, OutputCall) or evaluated[call.block.name] != 1:
-                return None
-            if call.block.name in self.extrapolations or not has_state(call.block):
-                return None
-            return call.block.step_group()
-
-        calls, run, grouped = [], [], {}
-
-        def hand_over() -> None:
-            if run:
-                make, m = run[0][2], run[0][1]
-                group = make([(c.block, c) for c, _, _ in run], self.connections, self.values, self._step_failed)
-                grouped.update((c.block.name, group) for c, _, _ in run)
-                calls.append((group, m))
-                run.clear()
-
-        for call, m in self.output_calls:
-            make = factory(call)
-            if run and (make is not run[0][2] or m != run[0][1]):
-                hand_over()
-            if make is None:
-                calls.append((call, m))
-            else:
-                run.append((call, m, make))
-        hand_over()
-        if grouped:
-            self.output_calls, self.output_calls_due = calls, DueTable(calls)
-            self.step_groups = list({id(group): group for group in grouped.values()}.values())
-        return grouped
 
     def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
         for extrapolation in self.extrapolations.values():  # unsampled blocks only: due at every k
