@@ -7,10 +7,13 @@ interleaved (native, FMU, native, ...) so that the load of other work on the mac
 alike; min and median of the wall times of ``Simulation.run`` (building, FMU instantiation and
 initialisation excluded). The recorded results of all runs are checked to be bit for bit equal.
 
-Second: the master's and ``FmuBlock``'s overhead per communication step on a one-state
-co-simulation FMU (the C test model ``lag``, FMI 2.0), against the floor a user would write by
-hand: a plain Python loop of fmpy's ``doStep`` and ``getReal`` on the same FMU. Target: at most
-1.5x. Interleaved, min of the repeats.
+Second: the overhead per FMU step on one-state co-simulation FMUs (the C test model ``lag``, FMI
+2.0, whose own step is a few arithmetic operations), one alone and a chain of 10: ``Simulation`` +
+``FmuBlock`` in the compiled step group (``cosim.fmi.step_group``) and on the Python path, a plain
+Python loop of fmpy's ``getReal``, ``setReal`` and ``doStep``, and DNV's libcosim (libcosimpy) on
+the same FMUs. Targets (issue 26): the compiled path at most half the fmpy loop, and below
+libcosim; moonshot within 2x of NTNU ecos's 0.26 us (quoted, not measured). Interleaved, min of
+the repeats; the compiled and the Python runs are checked to be bit for bit equal.
 
 Third: the cost of isolation, the same lag FMU hosted in a child process
 (``FmuBlock(..., isolate=True)``) against in process, per step.
@@ -28,6 +31,7 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +42,7 @@ from cosim.fmi.export import export_fmu
 from cosim.testing import first_difference
 from components.snake_model import SnakeModel
 
-from budget import pick  # benchmarks/budget.py
+from budget import pick, verdict  # benchmarks/budget.py
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 SCENARIO = "6.2-linear"
@@ -76,92 +80,226 @@ def plant_alone_us(block, steps: int = PLANT_STEPS, h: float = 1e-3) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def lag_master_us(path: Path, steps: int, h: float = 1e-3) -> float:
-    """Microseconds per communication step of ``Simulation.run`` on a diagram of the one FMU."""
-    diagram = Diagram("lag")
-    diagram.add(FmuBlock("lag", path))
+CHAIN = 10
+"""FMUs in the chain of the per-step comparison (lag0.y -> lag1.u -> ...), besides one FMU alone."""
+
+
+def lag_diagram(path: Path, n: int) -> Diagram:
+    """``n`` lag FMUs in a chain, lag0's input held at 1."""
+    diagram = Diagram("lags")
+    for i in range(n):
+        diagram.add(FmuBlock(f"lag{i}", path))
+    diagram.blocks["lag0"].set_input_default("u", [1.0])
+    for i in range(1, n):
+        diagram.connect(f"lag{i - 1}.y", f"lag{i}.u")
+    return diagram
+
+
+def lag_master_us(path: Path, n: int, steps: int, compiled: bool, h: float = 1e-3) -> tuple[float, Any]:
+    """Microseconds per FMU step of ``Simulation.run`` on a chain of ``n`` lag FMUs, recording every
+    output: in the compiled step group, or with every FMU on the Python path; and the result."""
+    diagram = lag_diagram(path, n)
+    if not compiled:
+        for block in diagram.blocks.values():
+            block.step_group = lambda: None  # this instance takes the Python path
     sim = Simulation(diagram, step=h)
     try:
+        assert bool(sim.master.step_groups) is compiled
         start = time.perf_counter()
-        sim.run(steps * h)
-        return (time.perf_counter() - start) / steps * 1e6
+        result = sim.run(steps * h)
+        return (time.perf_counter() - start) / steps / n * 1e6, result
     finally:
         sim.terminate()
 
 
-def lag_plain_us(path: Path, steps: int, h: float = 1e-3) -> float:
-    """Microseconds per step of a plain loop of fmpy's doStep and getReal on the same FMU."""
+def lag_plain_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float:
+    """Microseconds per FMU step of a plain loop over fmpy's FMU2Slave objects of a chain of ``n``
+    lag FMUs: per step and FMU getReal of its output, setReal of it into the next one's input
+    (Jacobi: all outputs first), doStep."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(str(path))
-    folder = extract(str(path))
-    fmu = FMU2Slave(
-        guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="lag"
-    )
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    vr = [v.valueReference for v in md.modelVariables if v.name == "y"]
+    reference = {v.name: v.valueReference for v in md.modelVariables}
+    y, u = [reference["y"]], [reference["u"]]
+    folders, fmus = [], []
     try:
+        for i in range(n):
+            folders.append(extract(str(path)))
+            fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=folders[-1],
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=f"lag{i}",
+            )
+            fmu.instantiate()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            fmus.append(fmu)
+        fmus[0].setReal(u, [1.0])
         start = time.perf_counter()
         for k in range(steps):
-            fmu.doStep(k * h, h)
-            fmu.getReal(vr)
-        return (time.perf_counter() - start) / steps * 1e6
+            outputs = [fmu.getReal(y) for fmu in fmus]
+            for fmu, value in zip(fmus[1:], outputs):
+                fmu.setReal(u, value)
+            for fmu in fmus:
+                fmu.doStep(k * h, h)
+        return (time.perf_counter() - start) / steps / n * 1e6
     finally:
-        fmu.terminate()
-        fmu.freeInstance()
-        shutil.rmtree(folder, ignore_errors=True)
+        for fmu in fmus:
+            fmu.terminate()
+            fmu.freeInstance()
+        for folder in folders:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
-def lag_libcosim_us(path: Path, steps: int, h: float = 1e-3) -> float | None:
-    """Microseconds per step of DNV's libcosim (libcosimpy, fixed-step algorithm) on the same FMU,
-    or None when libcosimpy is not installed."""
+def write_lag_chain_osp(folder: Path, path: Path, n: int, h: float) -> Path:
+    """An OSP system of ``n`` lag FMUs in a chain (lag{i-1}.y -> lag{i}.u) in ``folder``: its
+    OspSystemStructure.xml, which libcosim and ``cosim.ssp.read.read_system`` both read."""
+    shutil.copy(path, folder / "lag.fmu")
+    simulators = "".join(f'<Simulator name="lag{i}" source="lag.fmu"/>' for i in range(n))
+    connections = "".join(
+        f'<VariableConnection><Variable simulator="lag{i - 1}" name="y"/><Variable simulator="lag{i}" name="u"/>'
+        "</VariableConnection>"
+        for i in range(1, n)
+    )
+    structure = folder / "OspSystemStructure.xml"
+    structure.write_text(
+        '<?xml version="1.0" encoding="utf-8"?><OspSystemStructure '
+        'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
+        f"<StartTime>0.0</StartTime><BaseStepSize>{h!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>"
+        f"<Simulators>{simulators}</Simulators><Connections>{connections}</Connections></OspSystemStructure>"
+    )
+    return structure
+
+
+def libcosim_execution(folder: Path) -> Any:
+    """libcosim's execution of the OSP system in ``folder``, or None without libcosimpy."""
     try:
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     except ImportError:
         return None
     log_output_level(CosimLogLevel.ERROR)
+    return CosimExecution.from_osp_config_file(str(folder))
+
+
+def lag_libcosim_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float | None:
+    """Microseconds per FMU step of DNV's libcosim (libcosimpy, fixed-step algorithm, its worker
+    threads) on the same chain of ``n`` lag FMUs, or None when libcosimpy is not installed."""
     with tempfile.TemporaryDirectory() as folder:
-        shutil.copy(path, Path(folder) / "lag.fmu")
-        (Path(folder) / "OspSystemStructure.xml").write_text(
-            '<?xml version="1.0" encoding="utf-8"?><OspSystemStructure '
-            'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
-            f"<StartTime>0.0</StartTime><BaseStepSize>{h!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>"
-            '<Simulators><Simulator name="lag" source="lag.fmu"/></Simulators><Connections/></OspSystemStructure>'
-        )
-        execution = CosimExecution.from_osp_config_file(folder)
+        execution = libcosim_execution(write_lag_chain_osp(Path(folder), path, n, h).parent)
+        if execution is None:
+            return None
+        execution.simulate_until(round(10 * h * 1e9))  # the first steps start its threads: not timed
         start = time.perf_counter()
-        execution.simulate_until(round(steps * h * 1e9))
-        return (time.perf_counter() - start) / steps * 1e6
+        execution.simulate_until(round((steps + 10) * h * 1e9))
+        return (time.perf_counter() - start) / steps / n * 1e6
+
+
+def bench_system(folder: Path, t_end: float, repeats: int) -> None:
+    """Wall time of a whole OSP system (``folder``/OspSystemStructure.xml, e.g. DNV's dp-ship) over
+    ``t_end`` [s]: ours (``read_system``, compiled step groups and the Python path) against
+    libcosim on the same file, interleaved, min of the repeats (reading and instantiating not timed)."""
+    from cosim.ssp.read import read_system
+
+    def ours(compiled: bool) -> float:
+        system = read_system(folder / "OspSystemStructure.xml")
+        if not compiled:
+            for block in system.components.values():
+                block.step_group = lambda: None
+        options = {key: value for key, value in system.simulation.items() if key != "t_end"}
+        sim = Simulation(system.diagram, **options)
+        try:
+            start = time.perf_counter()
+            sim.run(t_end)
+            return time.perf_counter() - start
+        finally:
+            sim.terminate()
+
+    def theirs() -> float | None:
+        execution = libcosim_execution(folder)
+        if execution is None:
+            return None
+        start = time.perf_counter()
+        execution.simulate_until(round(t_end * 1e9))
+        return time.perf_counter() - start
+
+    walls: dict[str, list[float]] = {"compiled": [], "python": [], "libcosim": []}
+    for _ in range(repeats):
+        walls["compiled"].append(ours(True))
+        walls["python"].append(ours(False))
+        libcosim = theirs()
+        if libcosim is not None:
+            walls["libcosim"].append(libcosim)
+    best = {kind: min(values) for kind, values in walls.items() if values}
+    print(f"OSP system {folder.name}, {t_end:g} s, wall time of the run, min of {repeats} interleaved runs:")
+    print("  " + ", ".join(f"{kind} {wall:.3f} s" for kind, wall in best.items()))
+    if "libcosim" in best:
+        print(
+            f"  compiled / libcosim {best['compiled'] / best['libcosim']:.2f}x, target < 1x: "
+            f"{verdict(best['compiled'] < best['libcosim'])}"
+        )
+
+
+ECOS_US = 0.26
+"""NTNU's ecos on a one-state FMU, as issue 26 quotes it (not measured here): the moonshot is 2x that."""
 
 
 def bench_lag(repeats: int, steps: int = LAG_STEPS) -> None:
+    """Overhead per FMU step, one lag FMU alone and a chain of ``CHAIN``: our compiled step group,
+    our Python path, a plain fmpy loop, libcosim; interleaved, min of the repeats."""
     from fmus.testmodels import build_fmu
 
+    kinds = ("compiled", "python", "fmpy", "libcosim")
     with tempfile.TemporaryDirectory() as folder:
         path = build_fmu("lag", "2.0", "cs", folder)
-        lag_master_us(path, 200), lag_plain_us(path, 200)  # warm up
-        ours, plain = [], []
-        for _ in range(repeats):
-            ours.append(lag_master_us(path, steps))
-            plain.append(lag_plain_us(path, steps))
-    print(f"one-state CS FMU (C lag, FMI 2.0), {steps} steps, min of {repeats} interleaved runs:")
+        for n in (1, CHAIN):
+            lag_master_us(path, n, 200, True), lag_master_us(path, n, 200, False), lag_plain_us(path, n, 200)
+            costs: dict[str, list[float]] = {kind: [] for kind in kinds}
+            for _ in range(repeats):
+                compiled, ours = lag_master_us(path, n, steps, True)
+                python, theirs = lag_master_us(path, n, steps, False)
+                if first_difference(ours, theirs):
+                    raise SystemExit(
+                        f"the compiled path differs from the Python path: {first_difference(ours, theirs)}"
+                    )
+                costs["compiled"].append(compiled)
+                costs["python"].append(python)
+                costs["fmpy"].append(lag_plain_us(path, n, steps))
+                libcosim = lag_libcosim_us(path, n, steps)
+                if libcosim is not None:
+                    costs["libcosim"].append(libcosim)
+            report_lag(n, steps, repeats, {kind: values for kind, values in costs.items() if values})
+
+
+def report_lag(n: int, steps: int, repeats: int, costs: dict[str, list[float]]) -> None:
+    best = {kind: min(values) for kind, values in costs.items()}
+    what = "one FMU" if n == 1 else f"a chain of {n} FMUs (each output into the next one's input)"
+    print(f"C lag FMU (FMI 2.0, CS), {what}, {steps} steps, us per FMU step, min of {repeats} interleaved runs:")
+    names = {
+        "compiled": "Simulation + FmuBlock, compiled step group",
+        "python": "Simulation + FmuBlock, Python path",
+        "fmpy": "plain fmpy loop (getReal, doStep; setReal in a chain)",
+        "libcosim": "DNV libcosim (libcosimpy, fixedStep)",
+    }
+    for kind, values in costs.items():
+        print(f"  {names[kind]:<52} {best[kind]:6.2f} us (median {statistics.median(values):.2f})")
+    compiled = best["compiled"]
     print(
-        f"  Simulation + FmuBlock {min(ours):.2f} us a step (median {statistics.median(ours):.2f}); "
-        f"plain fmpy doStep + getReal loop {min(plain):.2f} us (median {statistics.median(plain):.2f})"
+        f"  compiled / Python path {compiled / best['python']:.2f}x; compiled / fmpy loop "
+        f"{compiled / best['fmpy']:.2f}x, target <= 0.5x: {verdict(compiled <= 0.5 * best['fmpy'])}"
     )
+    if "libcosim" in best:
+        print(
+            f"  compiled / libcosim {compiled / best['libcosim']:.2f}x, target < 1x: "
+            f"{verdict(compiled < best['libcosim'])}"
+        )
     print(
-        f"  ratio {min(ours) / min(plain):.2f}x (min/min), "
-        f"{statistics.median(ours) / statistics.median(plain):.2f}x (median/median); target <= 1.5x"
+        f"  moonshot, within 2x of ecos's {ECOS_US} us (quoted): {compiled / ECOS_US:.1f}x, "
+        f"{verdict(compiled <= 2 * ECOS_US)}"
     )
-    with tempfile.TemporaryDirectory() as folder:
-        libcosim = lag_libcosim_us(build_fmu("lag", "2.0", "cs", folder), steps)
-    if libcosim is not None:
-        print(f"  DNV libcosim (libcosimpy, fixedStep, its worker threads) on the same FMU: {libcosim:.2f} us a step")
 
 
 def bench_isolation(repeats: int, steps: int = ISOLATED_STEPS) -> None:
@@ -208,8 +346,27 @@ def main() -> None:
     )
     parser.add_argument("--repeats", type=int, default=pick(full=5, tiny=1), help="runs of each kind (interleaved)")
     parser.add_argument("--only-lag", action="store_true", help="only the one-state FMU overhead")
+    parser.add_argument(
+        "--osp",
+        type=Path,
+        help="a folder with an OspSystemStructure.xml (e.g. DNV's dp-ship, not shipped here) to time "
+        "against libcosim; default: a chain of 10 lag FMUs written as one",
+    )
+    parser.add_argument(
+        "--system-t-end", type=float, default=pick(full=20.0, tiny=0.05), help="simulated time of the OSP system [s]"
+    )
     args = parser.parse_args()
     bench_lag(args.repeats)
+    if args.osp is not None:
+        bench_system(args.osp, args.system_t_end, args.repeats)
+    else:
+        from fmus.testmodels import build_fmu
+
+        with tempfile.TemporaryDirectory() as folder:
+            lag = build_fmu("lag", "2.0", "cs", folder)
+            system = Path(folder) / "lag_chain"
+            system.mkdir()
+            bench_system(write_lag_chain_osp(system, lag, CHAIN, 1e-3).parent, args.system_t_end, args.repeats)
     bench_isolation(args.repeats)
     if args.only_lag:
         return
