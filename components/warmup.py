@@ -28,6 +28,7 @@ from components.snake_model import SnakeModel
 from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAllocation
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
+from cosim.fmi.step_kernel import entry_points as step_kernels
 
 
 def _plant_state(plant: SnakeModel) -> dict[str, np.ndarray]:
@@ -100,6 +101,7 @@ def warm_up() -> None:
     y = _plant_state(SnakeModel("plant", nu0=[0.45, 0, 0, 0, 0, 0], theta0=np.full(8, 0.1)))
     _controllers(y)
     _public_functions(UsmParams(), y["x"].copy())
+    step_kernels()  # the compiled stepping of FMUs (cosim.fmi.step_group): about 2 s cold
 
 
 def main() -> None:

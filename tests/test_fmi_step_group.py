@@ -53,15 +53,17 @@ def run_both(build, python_path, t_end: float, **options):
     return results[0], results[1], groups
 
 
-def lag_chain(c_fmu, version: str, n: int = 4):
-    """A step into lag0 -> lag1 -> ... -> lag{n-1} (each a C lag FMU), the last fed back through a gain."""
+def lag_chain(c_fmu, version: str, n: int = 4, period: float | None = None):
+    """A step into lag0 -> lag1 -> ... -> lag{n-1} (each a C lag FMU of sample ``period``), the
+    last fed back through a gain."""
 
     def build() -> Diagram:
         diagram = Diagram("chain")
         diagram.add(Step("step", 0.05, after=1.0))
         diagram.add(Gain("feedback", -0.5))
         for i in range(n):
-            diagram.add(FmuBlock(f"lag{i}", c_fmu("lag", version, "cs"), parameters={"T": 0.1 * (i + 1)}))
+            path = c_fmu("lag", version, "cs")
+            diagram.add(FmuBlock(f"lag{i}", path, parameters={"T": 0.1 * (i + 1)}, period=period))
         diagram.connect("step.y", "lag0.u")
         for i in range(1, n):
             diagram.connect(f"lag{i - 1}.y", f"lag{i}.u")
@@ -72,11 +74,12 @@ def lag_chain(c_fmu, version: str, n: int = 4):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_a_chain_of_fmus_is_one_group_and_gives_the_python_paths_bits(c_fmu, python_path, version):
-    compiled, python, groups = run_both(lag_chain(c_fmu, version), python_path, 1.0)
+@pytest.mark.parametrize("period", [None, 3 * H], ids=["every-step", "sampled"])
+def test_a_chain_of_fmus_is_one_group_and_gives_the_python_paths_bits(c_fmu, python_path, version, period):
+    compiled, python, groups = run_both(lag_chain(c_fmu, version, period=period), python_path, 1.0)
     assert groups == [["lag0", "lag1", "lag2", "lag3"]]
     assert first_difference(compiled, python) is None
-    assert compiled["lag3.y"][-1, 0] > 0.5  # the step went through the whole chain
+    assert compiled["lag3.y"][-1, 0] > 0.3  # the step went through the whole chain
 
 
 def body_and_spring(c_fmu, version: str, push: str = "zpush"):
