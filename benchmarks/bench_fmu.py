@@ -112,6 +112,22 @@ def lag_master_us(path: Path, n: int, steps: int, compiled: bool, h: float = 1e-
         sim.terminate()
 
 
+def lag_group_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float:
+    """Microseconds per FMU step of the step group's own two calls per point (``do_step``, then
+    ``run``: the kernels, the staging and the publishing of the outputs) in a plain loop, without
+    the rest of ``Simulation``'s step (recording, the finiteness check, the run loop)."""
+    sim = Simulation(lag_diagram(path, n), step=h)
+    try:
+        (group,) = sim.master.step_groups
+        start = time.perf_counter()
+        for k in range(steps):
+            group.do_step(k * h, h)
+            group.run((k + 1) * h, k + 1)
+        return (time.perf_counter() - start) / steps / n * 1e6
+    finally:
+        sim.terminate()
+
+
 def lag_plain_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float:
     """Microseconds per FMU step of a plain loop over fmpy's FMU2Slave objects of a chain of ``n``
     lag FMUs: per step and FMU getReal of its output, setReal of it into the next one's input
@@ -252,7 +268,7 @@ def bench_lag(repeats: int, steps: int = LAG_STEPS) -> None:
     our Python path, a plain fmpy loop, libcosim; interleaved, min of the repeats."""
     from fmus.testmodels import build_fmu
 
-    kinds = ("compiled", "python", "fmpy", "libcosim")
+    kinds = ("compiled", "group", "python", "fmpy", "libcosim")
     with tempfile.TemporaryDirectory() as folder:
         path = build_fmu("lag", "2.0", "cs", folder)
         for n in (1, CHAIN):
@@ -267,6 +283,7 @@ def bench_lag(repeats: int, steps: int = LAG_STEPS) -> None:
                     )
                 costs["compiled"].append(compiled)
                 costs["python"].append(python)
+                costs["group"].append(lag_group_us(path, n, steps))
                 costs["fmpy"].append(lag_plain_us(path, n, steps))
                 libcosim = lag_libcosim_us(path, n, steps)
                 if libcosim is not None:
@@ -280,6 +297,7 @@ def report_lag(n: int, steps: int, repeats: int, costs: dict[str, list[float]]) 
     print(f"C lag FMU (FMI 2.0, CS), {what}, {steps} steps, us per FMU step, min of {repeats} interleaved runs:")
     names = {
         "compiled": "Simulation + FmuBlock, compiled step group",
+        "group": "  of which the step group's calls alone",
         "python": "Simulation + FmuBlock, Python path",
         "fmpy": "plain fmpy loop (getReal, doStep; setReal in a chain)",
         "libcosim": "DNV libcosim (libcosimpy, fixedStep)",
