@@ -251,3 +251,13 @@ def test_the_group_is_an_fmu_step_group_and_tells_its_members(c_fmu):
         sim.terminate()
     with pytest.raises(SimulationError, match="before initialize"):  # after terminate: Python's error, no crash
         group.do_step(1.0, H)
+
+
+def test_adaptive_steps_over_a_group_give_the_python_paths_bits(c_fmu, python_path):
+    """Adaptive steps roll rejected steps back (``restore_point``) and step again with another h."""
+    compiled, python, groups = run_both(
+        body_and_spring(c_fmu, "2.0"), python_path, 0.5, method="adaptive", rtol=1e-6, atol=1e-9
+    )
+    assert groups == [["body", "spring", "tick"]]
+    assert first_difference(compiled, python) is None
+    assert len(np.unique(np.diff(compiled.t))) > 1  # the steps did change

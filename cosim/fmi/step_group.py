@@ -138,7 +138,8 @@ class FmuStepGroup:
         routed whole, without conversion, into one array (``_gathered``), published as its slices
         by code made once (``slice_router``); the other members publish through their output calls."""
         gathers, routes, offset = [], [], 0
-        self._routed_by_call: list[tuple[Any, OutputCall]] = []
+        self._published_by_call: list[tuple[Any, OutputCall]] = []
+        """(``NativeFmu``, its output call) of the members that publish through their output call."""
         for (_, outs), native, call in zip(channels, self._natives, self.output_calls):
             ports = [port for _, ports in outs for port in ports]
             if (
@@ -146,7 +147,7 @@ class FmuStepGroup:
                 or call.element_routes
                 or not all(p.exact and p.view.dtype == np.float64 for p in ports)
             ):
-                self._routed_by_call.append((native, call))
+                self._published_by_call.append((native, call))
                 continue
             targets = dict(call.targets_by_output)
             for port in ports:
@@ -230,7 +231,7 @@ class FmuStepGroup:
         if self._get_kernel(self._address):
             self._get_failed(t)
         self._publish(self._gathered.copy())
-        for native, call in self._routed_by_call:
+        for native, call in self._published_by_call:
             call.route(native.buffered_outputs())
 
     def _get_failed(self, t: float) -> None:
