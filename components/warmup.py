@@ -28,6 +28,7 @@ from components.snake_model import SnakeModel
 from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAllocation
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
+from cosim.fmi.step_kernel import entry_points as step_kernels
 from cosim.master.finite import FiniteCheck
 
 
@@ -102,6 +103,7 @@ def warm_up() -> None:
     _controllers(y)
     _public_functions(UsmParams(), y["x"].copy())
     FiniteCheck(sorted(y), y)()  # the master's check of every step's outputs (cosim.master.finite)
+    step_kernels()  # the compiled stepping of FMUs (cosim.fmi.step_group): about 2 s cold
 
 
 def main() -> None:
