@@ -144,9 +144,7 @@ class AdaptiveSteps:
         if self.max_ticks is not None:
             self.ticks = min(self.ticks, self.max_ticks)
         self.ticks = max(self.ticks, self.min_ticks)
-        self.periods = sorted(
-            {control.ticks(b.period, f"block '{n}' period") for n, b in master.diagram.blocks.items() if b.period}
-        )
+        self.periods = sample_periods(master, tick)
         """The sample periods of the sampled blocks [ticks]: their sample times are breakpoints."""
         self.watched = coupled_inputs(master)
         """``(label, inputs dict, port)`` of every input whose coupling error is estimated."""
@@ -178,10 +176,11 @@ class AdaptiveSteps:
 
     def next_breakpoint(self, n: int, n_end: int, every: int) -> int:
         """The first breakpoint after tick ``n``: the end ``n_end``, a sample time, a recording point."""
-        limit = n_end
-        for period in self.periods + ([every] if every > 1 else []):
-            limit = min(limit, (n // period + 1) * period)
-        return limit
+        return next_breakpoint(n, n_end, self.periods, every)
+
+    def time(self, n: int) -> float:
+        """The time of tick ``n`` [s]."""
+        return self.t0 + n * self.control.tick
 
     def step(self, n: int, n_limit: int) -> tuple[int, StopSimulation | None]:
         """Take one accepted step from tick ``n`` (not past ``n_limit``); returns the tick reached
@@ -270,6 +269,21 @@ class AdaptiveSteps:
         self.error_before = state["error_before"]
         self.statistics = dict(state["statistics"])
         self.step_range = list(state["step_range"])
+
+
+def sample_periods(master, tick: float) -> list[int]:
+    """The sample periods of the sampled blocks of ``master``'s diagram [ticks of ``tick`` s]."""
+    blocks = master.diagram.blocks
+    return sorted({whole_steps(b.period, tick, f"block '{n}' period") for n, b in blocks.items() if b.period})
+
+
+def next_breakpoint(n: int, n_end: int, periods: list[int], every: int) -> int:
+    """The first breakpoint after tick ``n``: ``n_end``, a multiple of one of ``periods`` (sample
+    times) or of ``every`` (recording points; 1: every tick, no breakpoint) [ticks]."""
+    limit = n_end
+    for period in periods + ([every] if every > 1 else []):
+        limit = min(limit, (n // period + 1) * period)
+    return limit
 
 
 def coupled_inputs(master) -> list[tuple[str, dict, str]]:

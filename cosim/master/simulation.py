@@ -14,6 +14,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from cosim.master.adaptive import AdaptiveSteps, StepControl
+from cosim.master.ecco import NANOSECOND, EccoConfiguration, EccoSteps, power_bonds as as_power_bonds
 from cosim.master.algorithms import create_master
 from cosim.master.iteration import CouplingIteration
 from cosim.core.block import snapshot
@@ -30,7 +31,9 @@ class Simulation:
     ``method`` is "jacobi" or "gauss-seidel" (see ``cosim.master.algorithms``), or "adaptive": steps
     sized by an estimate of the coupling error, rejected and repeated when it is above the
     tolerance (``cosim.master.adaptive``: ``step`` is then the first step, and ``rtol``, ``atol``,
-    ``min_step``, ``max_step`` [s], ``rollback`` and ``tick`` [s] are its settings). ``iterate=True``
+    ``min_step``, ``max_step`` [s], ``rollback`` and ``tick`` [s] are its settings), or "ecco":
+    libcosim's energy-conservation step control over the ``power_bonds`` (``cosim.master.ecco``:
+    ``step`` is the first step, the fields of ``EccoConfiguration`` its settings). ``iterate=True``
     (with "jacobi" or "gauss-seidel") repeats each step from the blocks' saved states until the
     coupling inputs converge to ``coupling_tol`` or ``max_iterations`` passes are made
     (``cosim.master.iteration``). ``record`` is None (every
@@ -61,19 +64,25 @@ class Simulation:
         iterate: bool = False,
         coupling_tol: float = 1e-8,
         max_iterations: int = 20,
+        power_bonds: Iterable[Any] | None = None,
         **step_control: Any,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
         if not self.step > 0:
             raise CosimError(f"step must be a positive number of seconds, got {step!r}")
         control = self._step_control(method, extrapolation, step_control)
-        self.tick = self.step if control is None else control.tick
-        """The unit of ``k`` [s]: the step, or the adaptive method's tick."""
+        if power_bonds is not None and method != "ecco":
+            raise CosimError(f"power_bonds apply to method='ecco' only, not to method={method!r}")
+        bonds = as_power_bonds(power_bonds) if method == "ecco" else None
+        self.tick = (
+            self.step if control is None else NANOSECOND if isinstance(control, EccoConfiguration) else control.tick
+        )
+        """The unit of ``k`` [s]: the step, or the adaptive method's tick, or ecco's nanosecond."""
         algorithm = "jacobi" if control is not None else method
         self.master = create_master(diagram, self.tick, algorithm, loop_solver, extrapolation=extrapolation)
         try:
-            self.adaptive = None if control is None else AdaptiveSteps(self.master, control, self.step, self.t0)
-            """The adaptive method's step control, or None on the fixed grid."""
+            self.adaptive = self._variable_steps(control, bonds)
+            """The step control of the adaptive or the ecco method, or None on the fixed grid."""
             self.iteration = self._iteration(iterate, coupling_tol, max_iterations)
             """The iteration of each step until the coupling converges, or None (one pass)."""
             self._prepare(diagram, method, record, record_interval)
@@ -84,21 +93,33 @@ class Simulation:
     @staticmethod
     def _step_control(
         method: str, extrapolation: int | Mapping[str, int], settings: Mapping[str, Any]
-    ) -> StepControl | None:
-        """The adaptive method's settings (None for the fixed-step methods, which take none)."""
-        known = set(StepControl.__dataclass_fields__)
-        unknown = sorted(set(settings) - known)
+    ) -> StepControl | EccoConfiguration | None:
+        """The adaptive or the ecco method's settings (None for the fixed-step methods, which take none)."""
+        kinds = {"adaptive": StepControl, "ecco": EccoConfiguration}
+        unknown = sorted(
+            set(settings) - set(StepControl.__dataclass_fields__) - set(EccoConfiguration.__dataclass_fields__)
+        )
         if unknown:
             raise CosimError(f"Simulation got unexpected keyword arguments {', '.join(map(repr, unknown))}")
-        if method != "adaptive":
+        if method not in kinds:
             if settings:
                 raise CosimError(
-                    f"{', '.join(sorted(settings))} apply to method='adaptive' only, not to method={method!r}"
+                    f"{', '.join(sorted(settings))} apply to method='adaptive' or 'ecco' only, not to method={method!r}"
                 )
             return None
+        foreign = sorted(set(settings) - set(kinds[method].__dataclass_fields__))
+        if foreign:
+            raise CosimError(f"{', '.join(foreign)} do not apply to method={method!r}")
         if extrapolation:
-            raise CosimError("method='adaptive' holds the inputs over each step: give extrapolation=0")
-        return StepControl(**settings)
+            raise CosimError(f"method={method!r} holds the inputs over each step: give extrapolation=0")
+        return kinds[method](**settings)
+
+    def _variable_steps(self, control, bonds) -> AdaptiveSteps | EccoSteps | None:
+        if control is None:
+            return None
+        if isinstance(control, EccoConfiguration):
+            return EccoSteps(self.master, control, bonds, self.step, self.t0)
+        return AdaptiveSteps(self.master, control, self.step, self.t0)
 
     def _iteration(self, iterate: bool, coupling_tol: float, max_iterations: int) -> CouplingIteration | None:
         if not isinstance(iterate, bool):
@@ -152,7 +173,7 @@ class Simulation:
         except SimulationError as exc:
             exc.result = self.result()
             raise
-        if self.adaptive is not None:
+        if isinstance(self.adaptive, AdaptiveSteps):
             self.adaptive.check_rollback()
         self.recorder.record(self.t0, self.master.values)
 
@@ -181,7 +202,11 @@ class Simulation:
     @property
     def t(self) -> float:
         """The current communication point [s]."""
-        return self.t0 + self.k * self.tick
+        return self._time(self.k)
+
+    def _time(self, k: int) -> float:
+        """The time of point ``k`` [s]: t0 + k * step, or the step control's tick ``k``."""
+        return self.t0 + k * self.tick if self.adaptive is None else self.adaptive.time(k)
 
     def _check_finite(self, t: float, k: int | None = None, failure: SimulationError | None = None) -> None:
         """Raise a ``SimulationError`` naming the block and port that produced the first NaN or Inf
@@ -274,7 +299,7 @@ class Simulation:
                 progress(t_next, t_end)
 
     def _run_adaptive(self, k_end: int, t_end: float, progress, pace, max_steps: int | None) -> None:
-        """``run`` with the adaptive method: steps of whole ticks, each up to the next breakpoint."""
+        """``run`` with the adaptive or the ecco method: steps of whole ticks, each up to the next breakpoint."""
         adaptive, values, every = self.adaptive, self.master.values, self.record_every
         report_every, next_report = max(1, (k_end - self.k) // 1000), self.k
         steps_left = -1 if max_steps is None else max_steps
@@ -288,7 +313,7 @@ class Simulation:
             except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
                 self._check_finite(self.t if failure.time is None else failure.time, None, failure)
                 raise
-            t_next = self.t0 + k_next * self.tick
+            t_next = adaptive.time(k_next)
             if stop is not None:
                 self._stop(stop, k_next)
                 break
@@ -308,7 +333,7 @@ class Simulation:
     def _stop(self, stop: StopSimulation, k_next: int) -> None:
         """End the run at point ``k_next`` as a block asked: the outputs there are recorded (also
         off the recording grid) and later ``run`` calls return the same result."""
-        t_next = self.t0 + k_next * self.tick
+        t_next = self._time(k_next)
         self._check_finite(t_next)
         self.k = k_next
         self.recorder.record(t_next, self.master.values)
@@ -374,6 +399,8 @@ class Simulation:
     def _adaptive_settings(self) -> dict[str, Any]:
         """``{"step_control": settings}`` with the adaptive method, ``{"iteration": settings}`` with
         ``iterate``, else nothing."""
+        if isinstance(self.adaptive, EccoSteps):
+            return {"step_control": self.adaptive.settings()}
         if self.adaptive is not None:
             return {"step_control": self.adaptive.control.settings()}
         return {"iteration": self.iteration.settings()} if self.iteration is not None else {}
