@@ -135,12 +135,27 @@ class EccoConfiguration:
 @dataclass(frozen=True)
 class PowerBond:
     """A power bond (see the module docstring): ``name`` and its two sides, each ``(input,
-    output)`` of "block.port" or "block.port[i]" names; the power of a side is the dot product of
-    its input and output. ``a``'s input must be fed by ``b``'s output, and ``b``'s input by ``a``'s."""
+    output)`` of "block.port" or "block.port[i]" names, or of lists of them (a planar force and
+    velocity: ``(["body.F_x", "body.F_y"], ["body.v_x", "body.v_y"])``); the power of a side is the
+    dot product of its inputs and outputs, element by element. ``a``'s inputs must be fed by ``b``'s
+    outputs, and ``b``'s inputs by ``a``'s."""
 
     name: str
-    a: tuple[str, str]
-    b: tuple[str, str]
+    a: tuple[Any, Any]
+    b: tuple[Any, Any]
+
+    def __post_init__(self) -> None:
+        for side in ("a", "b"):
+            ends = getattr(self, side)
+            if isinstance(ends, str) or not isinstance(ends, (list, tuple)) or len(ends) != 2:
+                raise CosimError(
+                    f"power bond '{self.name}': side {side} must be (input, output), each a \"block.port\" "
+                    f"name or a list of them, got {ends!r}"
+                )
+            names = tuple((end,) if isinstance(end, str) else tuple(end) for end in ends)
+            if not all(names) or not all(isinstance(n, str) for end in names for n in end):
+                raise CosimError(f"power bond '{self.name}': side {side} names no port: {ends!r}")
+            object.__setattr__(self, side, names)
 
     @classmethod
     def of(cls, value: Any, position: int) -> "PowerBond":
@@ -153,19 +168,11 @@ class PowerBond:
                 f"power bond {position} must be a cosim.PowerBond or a mapping with the keys name, a and b "
                 f"(each side [input, output]), got {value!r}"
             )
-        sides = []
-        for side in ("a", "b"):
-            ends = value[side]
-            if isinstance(ends, str) or not isinstance(ends, (list, tuple)) or len(ends) != 2:
-                raise CosimError(
-                    f"power bond '{value['name']}': side {side} must be [input, output] (two \"block.port\" "
-                    f"names), got {ends!r}"
-                )
-            sides.append((str(ends[0]), str(ends[1])))
-        return cls(str(value["name"]), sides[0], sides[1])
+        return cls(str(value["name"]), value["a"], value["b"])
 
     def plain(self) -> dict[str, Any]:
-        return {"name": self.name, "a": list(self.a), "b": list(self.b)}
+        """The mapping ``of`` reads: lists of names."""
+        return {"name": self.name, "a": [list(end) for end in self.a], "b": [list(end) for end in self.b]}
 
 
 def power_bonds(values: Iterable[Any] | None) -> list[PowerBond]:
@@ -235,17 +242,18 @@ class BondValues:
         self.name = bond.name
         ends = {}
         for side in ("a", "b"):
-            given = getattr(bond, side)
+            inputs, outputs = getattr(bond, side)
             ends[side] = (
-                _elements(diagram, given[0], "input", bond.name),
-                _elements(diagram, given[1], "output", bond.name),
+                [e for name in inputs for e in _elements(diagram, name, "input", bond.name)],
+                [e for name in outputs for e in _elements(diagram, name, "output", bond.name)],
             )
         for side, other in (("a", "b"), ("b", "a")):
             inputs, outputs = ends[side][0], ends[other][1]
             if len(inputs) != len(outputs):
                 raise CosimError(
-                    f"power bond '{bond.name}': side {side}'s input {getattr(bond, side)[0]} has {len(inputs)} "
-                    f"element(s) and side {other}'s output {getattr(bond, other)[1]} {len(outputs)}"
+                    f"power bond '{bond.name}': side {side}'s inputs {', '.join(getattr(bond, side)[0])} have "
+                    f"{len(inputs)} element(s) and side {other}'s outputs {', '.join(getattr(bond, other)[1])} "
+                    f"{len(outputs)}"
                 )
             for element, feeder in zip(inputs, outputs):
                 found = sources.get(element)

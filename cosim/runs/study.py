@@ -64,6 +64,7 @@ SIMULATION_KEYS = (
     "extrapolation",
     *("rtol", "atol", "min_step", "max_step", "rollback", "tick"),  # method="adaptive" (cosim.master.adaptive)
     *("iterate", "coupling_tol", "max_iterations"),  # cosim.master.iteration
+    *("power_bonds", "safety_factor", "min_change_rate", "max_change_rate", "p_gain", "i_gain"),  # method="ecco"
 )
 LEGACY_PLANT = "plant"
 """The block ``--plant`` swaps in a diagram file without ``STUDY`` (as it always did)."""

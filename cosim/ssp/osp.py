@@ -6,8 +6,26 @@ OspSystemStructure.xml                      diagram
 ==========================================  ======================================================
 ``<StartTime>``, ``<EndTime>``              ``simulation["t0"]``, ``simulation["t_end"]`` [s]
 ``<BaseStepSize>``                          ``simulation["step"]`` [s]
-``<Algorithm>``                             ``fixedStep`` (case as libcosim: any); ``ecco`` and
-                                            anything else are an error naming the file and it
+``<Algorithm>``                             ``fixedStep`` or ``ecco`` (case as libcosim: any);
+                                            anything else is an error naming the file and it
+``<Algorithm>ecco`` with                    ``simulation["method"] = "ecco"`` (``cosim.master.ecco``):
+``<EccoConfiguration>``                     ``StepSize`` -> ``step`` (``BaseStepSize`` is then unused,
+                                            as in libcosim), ``SafetyFactor`` -> ``safety_factor``,
+                                            ``Minimum/MaximumStepSize`` -> ``min_step``/``max_step``,
+                                            ``Minimum/MaximumChangeRate`` -> ``min_change_rate``/
+                                            ``max_change_rate``, ``Proportional/IntegralGain`` ->
+                                            ``p_gain``/``i_gain``, ``Relative/AbsoluteTolerance`` ->
+                                            ``rtol``/``atol``; all ten required, as libcosim's schema
+                                            asks; another element is an error naming it
+``powerBond="name"`` on two                 ``simulation["power_bonds"]``: a ``PowerBond`` of the two
+``<VariableConnection>`` (or                connections of that name. The first one's input is side
+``<VariableGroupConnection>``)              a's input and its output side b's output; the second's
+                                            input is b's, its output a's (libcosim's assignment). A
+                                            ``causality`` attribute must match the FMU's; libcosim
+                                            requires it on both variables of a VariableConnection
+                                            and cannot read group bonds (ours: optional, and groups
+                                            pair element by element); libcosim 0.0.6 refuses a file
+                                            with more than one bond, ours reads any number
 ``<Simulator source= stepSize=>``           ``FmuBlock`` (``period`` = ``stepSize`` [s]); source a
                                             path relative to the file, a ``file:`` URI, or
                                             ``proxyfmu://localhost?file=X.fmu``: hosted out of
@@ -46,11 +64,25 @@ from xml.etree import ElementTree
 
 from cosim.core.diagram import Diagram
 from cosim.fmi.block import FmuBlock
+from cosim.master.ecco import PowerBond
 from cosim.fmi.errors import FmuError
 from cosim.fmi.variables import port_name
 from cosim.library import Affine, Sum
 
 LOCAL_HOSTS = ("localhost", "127.0.0.1", "::1")
+ECCO_ELEMENTS = {
+    "SafetyFactor": "safety_factor",
+    "StepSize": "step",
+    "MinimumStepSize": "min_step",
+    "MaximumStepSize": "max_step",
+    "MinimumChangeRate": "min_change_rate",
+    "MaximumChangeRate": "max_change_rate",
+    "ProportionalGain": "p_gain",
+    "IntegralGain": "i_gain",
+    "RelativeTolerance": "rtol",
+    "AbsoluteTolerance": "atol",
+}
+"""``<EccoConfiguration>``'s elements (libcosim's schema: each once) -> the ``Simulation`` keys."""
 
 
 def local(tag: str) -> str:
@@ -231,11 +263,13 @@ class OspReader:
         self.functions: dict[str, Function] = {}
         self.groups: dict[str, dict[str, VariableGroup] | None] = {}
         self.ns, self.base = "", path.parent  # the file's namespace ("{...}"), the folder of its sources
+        self.bond_ends: dict[str, list[tuple[str, list[str], list[str]]]] = {}
+        """Power bond name -> per connection of that name: (label, its inputs, its outputs)."""
 
     def read(self, root: ElementTree.Element, base: Path, simulation: dict[str, Any]) -> OspSystem:
         self.ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
         self.base = base
-        self.check_algorithm(root)
+        ecco = self.check_algorithm(root)
         diagram = Diagram("osp_system")
         for simulator in root.findall(f"{self.ns}Simulators/{self.ns}Simulator"):
             self.simulator(diagram, simulator)
@@ -252,6 +286,8 @@ class OspReader:
         for connection in self.children(root, "Connections"):
             self.connection(diagram, connection)
         self.check_function_inputs(diagram)
+        if ecco:
+            simulation = {**simulation, **self.ecco_configuration(root), "power_bonds": self.power_bonds()}
         return OspSystem(diagram, simulation, self.components)
 
     def check_function_inputs(self, diagram: Diagram) -> None:
@@ -269,17 +305,59 @@ class OspReader:
         found = root.find(f"{self.ns}{tag}")
         return [] if found is None else list(found)
 
-    def check_algorithm(self, root: ElementTree.Element) -> None:
-        algorithm = root.find(f"{self.ns}Algorithm")
-        name = (algorithm.text or "").strip() if algorithm is not None else "fixedStep"
-        if name.lower() == "ecco":
+    def check_algorithm(self, root: ElementTree.Element) -> bool:
+        """True for ``ecco``, False for ``fixedStep`` (and, after a problem, for anything else)."""
+        name = osp_algorithm(root)
+        if name.lower() not in ("fixedstep", "ecco"):
+            self.reader.problem("<Algorithm>", f"unknown algorithm '{name}' (libcosim's: fixedStep, ecco)")
+        return name.lower() == "ecco"
+
+    def ecco_configuration(self, root: ElementTree.Element) -> dict[str, Any]:
+        """The ``Simulation`` settings of ``<EccoConfiguration>`` (see the module docstring)."""
+        where = "<EccoConfiguration>"
+        element = root.find(f"{self.ns}EccoConfiguration")
+        if element is None:
+            self.reader.problem(where, "missing: <Algorithm>ecco</Algorithm> needs its ten settings (as libcosim does)")
+            return {"method": "ecco"}
+        settings: dict[str, Any] = {"method": "ecco"}
+        for child in element:
+            tag, text = local(child.tag), (child.text or "").strip()
+            if tag not in ECCO_ELEMENTS:
+                self.reader.problem(where, f"unknown element <{tag}> (libcosim's: {', '.join(ECCO_ELEMENTS)})")
+            elif ECCO_ELEMENTS[tag] in settings:
+                self.reader.problem(where, f"<{tag}> is given more than once")
+            else:
+                try:
+                    settings[ECCO_ELEMENTS[tag]] = float(text)
+                except ValueError:
+                    self.reader.problem(where, f"<{tag}> '{text}' is not a number")
+                    settings[ECCO_ELEMENTS[tag]] = None
+        missing = [tag for tag, key in ECCO_ELEMENTS.items() if key not in settings]
+        if missing:
+            self.reader.problem(where, f"missing {', '.join(f'<{t}>' for t in missing)} (libcosim requires all ten)")
+        return {key: value for key, value in settings.items() if value is not None}
+
+    def power_bonds(self) -> list[dict[str, Any]]:
+        """The bonds of the ``powerBond`` connections, as plain mappings (``PowerBond.plain``)."""
+        bonds = []
+        for name, connections in self.bond_ends.items():
+            where = f"power bond '{name}'"
+            if len(connections) != 2:
+                self.reader.problem(
+                    where,
+                    f"named on {len(connections)} connection(s) ({'; '.join(c[0] for c in connections)}); a bond is "
+                    "exactly two: the effort one way and the flow the other",
+                )
+                continue
+            (_, inputs_1, outputs_1), (_, inputs_2, outputs_2) = connections
+            bonds.append(PowerBond(name, (inputs_1, outputs_2), (inputs_2, outputs_1)).plain())
+        if not bonds and not self.bond_ends:
             self.reader.problem(
                 "<Algorithm>",
-                "the algorithm 'ecco' (libcosim's energy-conservation step control) is not supported "
-                "yet; only fixedStep is (a fixed step is never taken in its place)",
+                "ecco needs power bonds: no connection has a powerBond attribute (two connections of one bond "
+                "name, with the causality of each variable)",
             )
-        elif name.lower() != "fixedstep":
-            self.reader.problem("<Algorithm>", f"unknown algorithm '{name}' (libcosim's: fixedStep, ecco)")
+        return bonds
 
     def simulator(self, diagram: Diagram, element: ElementTree.Element) -> None:
         name = element.get("name", "")
@@ -333,6 +411,37 @@ class OspReader:
             pairs = self.group_pairs(ends[0], ends[1], label)
         for a, b in pairs:
             self.join(diagram, a, b, label)
+        bond = element.get("powerBond")
+        if bond is not None and kind in ("VariableConnection", "VariableGroupConnection"):
+            self.bond_connection(bond, element, pairs, label)
+
+    def bond_connection(self, bond: str, element: ElementTree.Element, pairs: list, label: str) -> None:
+        """Keep the inputs and outputs of a ``powerBond`` connection; its ``causality`` attributes
+        checked against the FMUs (the variables of a pair are in the order of the file)."""
+        if any(a is None or b is None for a, b in pairs) or not pairs:
+            return  # a problem is already reported
+        given = [child.get("causality") for child in element]
+        wrong = [
+            f"'{c}' given for {ends[0]} ({ends[1]})"
+            for c, ends in zip(given, pairs[0])
+            if c is not None and c not in ("input", "output")
+        ]
+        if wrong:
+            self.reader.problem(label, f"power bond '{bond}': causality {'; '.join(wrong)}: input or output only")
+            return
+        mismatch = [f"{e[0]} is an {e[1]}, not an {c}" for c, e in zip(given, pairs[0]) if c is not None and c != e[1]]
+        if mismatch:
+            self.reader.problem(label, f"power bond '{bond}': {'; '.join(mismatch)}")
+            return
+        inputs = [a[0] if a[1] == "input" else b[0] for a, b in pairs]
+        outputs = [a[0] if a[1] == "output" else b[0] for a, b in pairs]
+        sides = {(x.split(".", 1)[0], y.split(".", 1)[0]) for x, y in zip(inputs, outputs)}
+        if len(sides) != 1:
+            self.reader.problem(
+                label, f"power bond '{bond}': the group's pairs do not all run from one simulator to the other"
+            )
+            return
+        self.bond_ends.setdefault(bond, []).append((label, inputs, outputs))
 
     def join(self, diagram: Diagram, a: tuple[str, str] | None, b: tuple[str, str] | None, label: str) -> None:
         """Connect the output of the two ends to the input."""
@@ -439,6 +548,13 @@ class OspReader:
             )
             return []
         return [(end, self.variable_end(variable[0], v, label)) for end, v in zip(ends, variables)]
+
+
+def osp_algorithm(root: ElementTree.Element) -> str:
+    """The ``<Algorithm>`` of an OspSystemStructure root, as written ("fixedStep" when absent)."""
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    algorithm = root.find(f"{ns}Algorithm")
+    return (algorithm.text or "").strip() if algorithm is not None else "fixedStep"
 
 
 def _names(groups: dict[str, VariableGroup]) -> list[str]:

@@ -57,7 +57,7 @@ from cosim.fmi.variables import port_name
 from cosim.core.graph import evaluation_order, port_graph
 from cosim.library import Affine, Identity
 from cosim.master.subsystem import Subsystem
-from cosim.ssp.osp import OspReader
+from cosim.ssp.osp import OspReader, osp_algorithm
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
@@ -122,9 +122,18 @@ def read_system(path: str | Path, overrides: Mapping[str, Any] | None = None, **
 
 
 def system_defaults(path: str | Path) -> dict[str, Any]:
-    """The run defaults of a system file (``step``, ``t0``, ``t_end`` where given), without its FMUs."""
+    """The run defaults of a system file (``step``, ``t0``, ``t_end`` where given), without its FMUs;
+    of an OSP file with ``<Algorithm>ecco``, also the ecco settings and power bonds, for which the
+    file is read with its FMUs (a bond's variables are named by the FMUs' ports)."""
     root = system_root(path)
-    return _osp_defaults(root) if root.tag.endswith("OspSystemStructure") else _ssd_defaults(root)
+    if not root.tag.endswith("OspSystemStructure"):
+        return _ssd_defaults(root)
+    if osp_algorithm(root).lower() != "ecco":
+        return _osp_defaults(root)
+    system = read_system(path)
+    for block in system.components.values():
+        block.terminate()
+    return system.simulation
 
 
 def system_root(path: str | Path) -> ElementTree.Element:
