@@ -201,7 +201,7 @@ def test_bad_settings_are_named(settings, message):
 
 
 def test_settings_of_the_adaptive_method_are_refused_for_the_fixed_grid():
-    with pytest.raises(CosimError, match="rtol apply to method='adaptive' only, not to method='jacobi'"):
+    with pytest.raises(CosimError, match="rtol apply to method='adaptive' or 'ecco' only, not to method='jacobi'"):
         Simulation(two_mass_oscillator(), 1e-3, rtol=1e-3)
 
 

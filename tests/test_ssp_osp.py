@@ -376,11 +376,13 @@ def test_a_missing_osp_model_description_is_an_error_naming_the_file_looked_for(
     )
 
 
-def test_ecco_and_unknown_algorithms_are_errors_naming_the_file_and_the_algorithm(folder):
+def test_ecco_without_its_configuration_and_unknown_algorithms_are_errors_naming_the_file(folder):
+    """(The ecco method itself: tests/test_master_ecco.py.)"""
     path = write_osp(folder, BOND_SIMULATORS.format(spring="spring.fmu"), BOND_CONNECTIONS, algorithm="ecco")
     with pytest.raises(SystemFileError) as error:
         read_system(path)
-    assert str(path) in str(error.value) and "the algorithm 'ecco'" in str(error.value)
+    assert str(path) in str(error.value) and "<EccoConfiguration>: missing" in str(error.value)
+    assert "ecco needs power bonds" in str(error.value)
     path = write_osp(folder, BOND_SIMULATORS.format(spring="spring.fmu"), BOND_CONNECTIONS, algorithm="rk4")
     assert "unknown algorithm 'rk4' (libcosim's: fixedStep, ecco)" in problems(path)
 
