@@ -31,6 +31,7 @@ _HOME = {
     "Simulation": "cosim.master.simulation",
     "Subsystem": "cosim.master.subsystem",
     "LoopSolver": "cosim.master.loops",
+    "PowerBond": "cosim.master.ecco",
     "Result": "cosim.master.result",
     "port_graph": "cosim.core.graph",
 }
