@@ -218,6 +218,33 @@ def test_reruns_and_a_resumed_checkpoint_give_the_same_bits():
         assert one.meta["steps"] == other.meta["steps"]
 
 
+def test_an_interrupted_cosim_run_of_the_osp_file_resumes_bit_for_bit(system, tmp_path):
+    """``cosim run`` of the ecco file, stopped by a signal mid-run and resumed from its checkpoint
+    (the FMUs' states and the controller's): the same points and values as the whole run."""
+    import os
+    import signal
+
+    from cosim.errors import Interrupted
+    from cosim.runs.runner import resume_run, run_file
+
+    path = system()
+    whole, _ = run_file(path, t_end=2.0, out=tmp_path / "whole")
+
+    def interrupt(t, t_end):
+        if t >= 0.8:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run_file(path, t_end=2.0, out=tmp_path / "cut", progress=interrupt, handle_signals=True)
+    assert 0.8 <= info.value.summary["t_reached"] < 2.0
+    resumed, _ = resume_run(tmp_path / "cut")
+    np.testing.assert_array_equal(resumed.t, whole.t)
+    for signal_name in whole.signals:
+        np.testing.assert_array_equal(resumed[signal_name], whole[signal_name], err_msg=signal_name)
+    summary = json.loads((tmp_path / "cut" / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["macro_steps"] == whole.meta["steps"]["macro_steps"]
+
+
 def test_a_sweep_in_two_processes_equals_the_serial_one_and_reports_its_steps(system, tmp_path):
     from cosim.master.result import Result
     from cosim.runs.executors import SerialExecutor
