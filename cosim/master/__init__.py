@@ -5,6 +5,7 @@
   exactly which input values a block sees; ``create_master`` picks one by name (``METHODS``);
 * ``extrapolation`` -- which inputs follow a polynomial over each step, and their derivatives;
 * ``adaptive``    -- ``method="adaptive"``: steps sized by the coupling error, rejected ones rolled back;
+* ``ecco``        -- ``method="ecco"``: libcosim's energy-conservation step control over power bonds;
 * ``loops``       -- ``LoopSolver``: the fixed-point iteration for algebraic loops;
 * ``finite``      -- the NaN/Inf check of the outputs computed at a communication point;
 * ``simulation``  -- ``Simulation``: a run on the grid, with recording, checkpoints, stop requests;
