@@ -288,6 +288,10 @@ def test_a_sweep_in_two_processes_equals_the_serial_one_and_reports_its_steps(sy
             "power bond 'x': no block 'mass9'",
         ),
         ({"power_bonds": [{"name": "x", "a": ["mass1.F"]}]}, "power bond 0 must be a cosim.PowerBond or a mapping"),
+        (
+            {"power_bonds": [PowerBond("x", ("mass1.F", ["mass1.v", "mass1.x"]), ("mass2.v_c", "mass2.F_c"))]},
+            "power bond 'x': side a's inputs mass1.F have 1 element\\(s\\) and its outputs mass1.v, mass1.x 2",
+        ),
         ({"min_step": 1e-2, "max_step": 1e-3}, "min_step = 0.01 s is above max_step = 0.001 s"),
         ({"min_step": 1e-2}, "step = 0.001 s \\(the first step of the ecco method\\) must lie within"),
         ({"min_change_rate": 2.0, "max_change_rate": 1.5}, "min_change_rate = 2.0 is above max_change_rate"),

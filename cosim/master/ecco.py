@@ -247,6 +247,12 @@ class BondValues:
                 [e for name in inputs for e in _elements(diagram, name, "input", bond.name)],
                 [e for name in outputs for e in _elements(diagram, name, "output", bond.name)],
             )
+            if len(ends[side][0]) != len(ends[side][1]):
+                raise CosimError(
+                    f"power bond '{bond.name}': side {side}'s inputs {', '.join(inputs)} have {len(ends[side][0])} "
+                    f"element(s) and its outputs {', '.join(outputs)} {len(ends[side][1])}: the power is their "
+                    "product, element by element"
+                )
         for side, other in (("a", "b"), ("b", "a")):
             inputs, outputs = ends[side][0], ends[other][1]
             if len(inputs) != len(outputs):
