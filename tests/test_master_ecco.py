@@ -368,3 +368,30 @@ def test_a_fixed_step_file_ignores_its_bonds_and_ecco_configuration_as_libcosim_
     assert built.simulation == {"t0": 0.0, "step": 1e-3}
     for block in built.components.values():
         block.terminate()
+
+
+def test_a_bond_of_two_group_connections_pairs_their_variables_and_runs_as_the_variable_bond(system):
+    """Our extension (libcosim cannot read a group bond): the Force groups one way, the
+    LinearVelocity groups the other; y stays at rest, so x runs as the one-variable bond does."""
+    from fmus.testmodels.oscillator import BOND
+
+    groups = (
+        '\n    <VariableGroupConnection powerBond="linear"><VariableGroup simulator="body" name="force"/>'
+        '<VariableGroup simulator="spring" name="force"/></VariableGroupConnection>'
+        '\n    <VariableGroupConnection powerBond="linear"><VariableGroup simulator="spring" name="velocity"/>'
+        '<VariableGroup simulator="body" name="velocity"/></VariableGroupConnection>'
+    )
+    path = edit(system("groups"), BOND, groups)
+    built = read_system(path)
+    for block in built.components.values():
+        block.terminate()
+    assert built.simulation["power_bonds"] == [
+        {
+            "name": "linear",
+            "a": [["body.F_x", "body.F_y"], ["body.v_x", "body.v_y"]],
+            "b": [["spring.v_x", "spring.v_y"], ["spring.F_x", "spring.F_y"]],
+        }
+    ]
+    by_groups, by_variables = our_run(path, 1.0), our_run(system(), 1.0)
+    np.testing.assert_array_equal(by_groups.t, by_variables.t)
+    np.testing.assert_array_equal(by_groups["body.p_x"], by_variables["body.p_x"])
