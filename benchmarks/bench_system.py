@@ -65,6 +65,7 @@ def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
         outputs = block.compute_outputs(SETTLE, simulation.master.inputs[name])
         block.compute_outputs = lambda t, u, outputs=outputs: outputs
         block.do_step = lambda t, h, u: None
+        block.native_member = lambda: None  # a stub is Python: not in the compiled group
     simulation.terminate()  # a new master takes the stubs in
     simulation = Simulation(diagram, STEP, record=options["record"], record_interval=options["record_interval"])
     try:

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 from cosim.portable import exp
 from components.attitude.error_geometry import pd_command_kernel, reduced_attitude_error_kernel
@@ -157,6 +158,29 @@ def direction_control_kernel(q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, 
     out[n + 2] = phi
 
 
+@njit(cache=True)
+def direction_member_context(q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, factors, limit, joints, out):
+    """The ``MemberContext`` of direction control: the input buffers, the law and the output buffer."""
+    return MemberContext((q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, factors, limit, joints, out))
+
+
+DIRECTION_CONTEXT = None
+"""The numba type of direction control's context (set by ``DIRECTION_MEMBER`` before it compiles)."""
+
+
+def direction_outputs(address, t, h):
+    """out <- ``direction_control_kernel`` of the input buffers; 0."""
+    q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, factors, limit, joints, out = struct_at(
+        address, DIRECTION_CONTEXT
+    ).data
+    direction_control_kernel(q_e, nu_e, x_ref_I, omega_ref_e, alpha_ref_e, k_P, k_D, factors, limit, joints, out)
+    return 0
+
+
+DIRECTION_MEMBER = MemberKind(None, direction_outputs, "DIRECTION_CONTEXT")
+"""Direction control's native member (stateless: outputs only)."""
+
+
 class DirectionControl(Block):
     """Joint-angle references that turn the end-effector towards ``x_ref_I`` (thesis 5.3); see the
     module docstring for the equations.
@@ -241,6 +265,19 @@ class DirectionControl(Block):
                 raise BlockError(f"block '{self.name}': {gain} must be a finite gain >= 0, got {p(gain)!r}")
         self.limit = base_angle_limit(self.factors, p("theta_max"))
         self.gains = (float(p("k_P")), float(p("k_D")))
+
+    def native_member(self) -> NativeMember:
+        """Direction control evaluated from compiled code (``direction_outputs``), as
+        ``compute_outputs`` calls ``direction_control_kernel``."""
+        n = self.factors.size * 2
+        out = np.empty(n + 3)
+
+        def context(inputs):  # the law of the block's parameters when bound
+            ports = (inputs[p] for p in ("q_e", "nu_e", "x_ref_I", "omega_ref_e", "alpha_ref_e"))
+            return direction_member_context(*ports, *self.gains, self.factors, self.limit, self.joints, out)
+
+        outputs = {"theta_ref": out[:n], "base_angles": out[n : n + 2], "phi": out[n + 2 :]}
+        return NativeMember(outputs, context, DIRECTION_MEMBER)
 
     def compute_outputs(self, t, u):
         n = self.factors.size * 2

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 
 PROPELLER_DIAMETER = 0.08
@@ -84,11 +85,9 @@ class EffortMeter(Block):
         self.add_output("joint_effort", 1, unit="N m s", description="int sum |tau_j| dt", depends_on=())
         self.add_output("thrust_energy", 1, unit="J", description="int sum c |u_i|^1.5 dt", depends_on=())
         self.add_output("joint_energy", 1, unit="J", description="int sum |tau_j theta_dot_j| / eta dt", depends_on=())
-        self.thrust_effort = 0.0
-        self.joint_effort = 0.0
-        self.thrust_energy = 0.0
-        self.joint_energy = 0.0
-        self.declare_state("thrust_effort", "joint_effort", "thrust_energy", "joint_energy")
+        self.integrals = np.zeros(4)
+        """[thrust_effort, joint_effort, thrust_energy, joint_energy], the state (written in place)."""
+        self.declare_state(*INTEGRALS)
         self.parameters_changed()
 
     def parameters_changed(self) -> None:
@@ -99,11 +98,13 @@ class EffortMeter(Block):
             raise BlockError(f"block '{self.name}': eta_joint must be in (0, 1], got {eta!r}")
         self.c_thrust, self.eta_joint = float(c), float(eta)
 
+    thrust_effort = property(lambda self: float(self.integrals[0]), lambda self, v: self.integrals.__setitem__(0, v))
+    joint_effort = property(lambda self: float(self.integrals[1]), lambda self, v: self.integrals.__setitem__(1, v))
+    thrust_energy = property(lambda self: float(self.integrals[2]), lambda self, v: self.integrals.__setitem__(2, v))
+    joint_energy = property(lambda self: float(self.integrals[3]), lambda self, v: self.integrals.__setitem__(3, v))
+
     def initialize(self, t0: float) -> None:
-        self.thrust_effort = 0.0
-        self.joint_effort = 0.0
-        self.thrust_energy = 0.0
-        self.joint_energy = 0.0
+        self.integrals[:] = 0.0
 
     def compute_outputs(self, t, u):
         return {
@@ -114,18 +115,35 @@ class EffortMeter(Block):
         }
 
     def do_step(self, t, h, u):
-        self.thrust_effort, self.joint_effort, self.thrust_energy, self.joint_energy = effort_step_kernel(
+        integrals = self.integrals
+        integrals[0], integrals[1], integrals[2], integrals[3] = effort_step_kernel(
             u["u"],
             u["tau"],
             u["theta_dot"],
             h,
             self.c_thrust,
             self.eta_joint,
-            self.thrust_effort,
-            self.joint_effort,
-            self.thrust_energy,
-            self.joint_energy,
+            integrals[0],
+            integrals[1],
+            integrals[2],
+            integrals[3],
         )
+
+    def native_member(self) -> NativeMember:
+        """The meter stepped from compiled code (``effort_member_step``: ``effort_step_kernel`` on the
+        block's ``integrals``); its four outputs are views of one buffer."""
+        out = np.empty(4)
+
+        def context(inputs):
+            return effort_member_context(
+                inputs["u"], inputs["tau"], inputs["theta_dot"], self.c_thrust, self.eta_joint, self.integrals, out
+            )
+
+        return NativeMember({name: out[i : i + 1] for i, name in enumerate(INTEGRALS)}, context, EFFORT_MEMBER)
+
+
+INTEGRALS = ("thrust_effort", "joint_effort", "thrust_energy", "joint_energy")
+"""The meter's outputs and state, in the order of ``EffortMeter.integrals``."""
 
 
 @njit(cache=True)
@@ -206,3 +224,33 @@ def effort_step_kernel(
         thrust_energy + h * c_thrust * thrust_power,
         joint_energy + h / eta_joint * joint_power,
     )
+
+
+@njit(cache=True)
+def effort_member_context(u, tau, theta_dot, c_thrust, eta_joint, integrals, out):
+    """The ``MemberContext`` of an effort meter: the buffers u, tau, theta_dot, the coefficients, its
+    ``integrals`` and the output buffer."""
+    return MemberContext((u, tau, theta_dot, c_thrust, eta_joint, integrals, out))
+
+
+EFFORT_CONTEXT = None
+"""The numba type of an effort meter's context (set by ``EFFORT_MEMBER`` before it compiles)."""
+
+
+def effort_member_step(address, t, h):
+    """integrals <- ``effort_step_kernel`` over h [s]; 0."""
+    u, tau, theta_dot, c_thrust, eta_joint, i, _ = struct_at(address, EFFORT_CONTEXT).data
+    i[0], i[1], i[2], i[3] = effort_step_kernel(u, tau, theta_dot, h, c_thrust, eta_joint, i[0], i[1], i[2], i[3])
+    return 0
+
+
+def effort_member_outputs(address, t, h):
+    """out <- integrals; 0."""
+    integrals, out = struct_at(address, EFFORT_CONTEXT).data[5:]
+    for k in range(4):
+        out[k] = integrals[k]
+    return 0
+
+
+EFFORT_MEMBER = MemberKind(effort_member_step, effort_member_outputs, "EFFORT_CONTEXT")
+"""The effort meter's native member."""

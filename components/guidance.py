@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 from cosim.portable import matvec, matvec_transposed
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
@@ -318,8 +319,8 @@ class Guidance(Block):
         self.add_output("e_p", 3, unit="m", description="end-effector error, path frame", depends_on=("p_e",))
         self.add_output("s", 1, unit="m", description="path parameter (arc length)", depends_on=("p_e",))
         self.v_e_prev = np.zeros(3)
-        self.t_prev = 0.0
-        self.has_prev = 0
+        self.previous = np.zeros(2)
+        """[t_prev [s], has_prev] (the ``t_prev`` and ``has_prev`` of the state, written in place)."""
         self.declare_state("v_e_prev", "t_prev", "has_prev")
         if not isinstance(self.path, StraightLine):
             self.segment, self.s, self.has_path = 0, 0.0, 0
@@ -335,6 +336,9 @@ class Guidance(Block):
         except ValueError as exc:
             raise BlockError(f"block '{self.name}' parameter {exc}") from None
         self.u_d = float(u_d)
+
+    t_prev = property(lambda self: float(self.previous[0]), lambda self, t: self.previous.__setitem__(0, t))
+    has_prev = property(lambda self: int(self.previous[1]), lambda self, flag: self.previous.__setitem__(1, flag))
 
     def initialize(self, t0: float) -> None:
         self.v_e_prev = np.zeros(3)
@@ -355,6 +359,19 @@ class Guidance(Block):
         if self.path.kind == "waypoints":
             return self.path.segment(segment), None
         return self.path.point(s), self.path.along_track_gain
+
+    def native_member(self) -> NativeMember | None:
+        """The guidance on the x-axis path from compiled code (``guidance_outputs``, ``guidance_step``:
+        ``x_axis_guidance_kernel`` as ``compute_outputs`` calls it); None on another path."""
+        if not isinstance(self.path, StraightLine):
+            return None
+        out = np.empty(22)
+
+        def context(inputs):  # the state arrays and gains of the block when bound
+            ports = (inputs[p] for p in ("p_e", "q_e", "nu_e", "e_bias_p"))
+            return guidance_member_context(*ports, self.v_e_prev, self.previous, self.u_d, self.K_diag, out)
+
+        return NativeMember({port: out[part] for port, part in OUTPUT_PARTS.items()}, context, GUIDANCE_MEMBER)
 
     def compute_outputs(self, t, u):
         t, t_prev, has_prev = float(t), float(self.t_prev), int(self.has_prev)
@@ -387,16 +404,7 @@ class Guidance(Block):
             out[15:18] = v_e_dot
             out[18:21] = e_p
             out[21] = s if moving else self.path.starts_s[segment] + e_p[0]
-        return {
-            "x_ref_I": out[0:3],
-            "x_ref_dot_I": out[3:6],
-            "x_ref_ddot_I": out[6:9],
-            "omega_ref_e": out[9:12],
-            "alpha_ref_e": out[12:15],
-            "v_e_dot": out[15:18],
-            "e_p": out[18:21],
-            "s": out[21:22],
-        }
+        return {port: out[part] for port, part in OUTPUT_PARTS.items()}
 
     def do_step(self, t, h, u):
         if not isinstance(self.path, StraightLine):
@@ -409,3 +417,48 @@ class Guidance(Block):
         self.v_e_prev = np.array(u["nu_e"][:3], dtype=float)
         self.t_prev = float(t)
         self.has_prev = 1
+
+
+OUTPUT_PARTS = {
+    "x_ref_I": slice(0, 3),
+    "x_ref_dot_I": slice(3, 6),
+    "x_ref_ddot_I": slice(6, 9),
+    "omega_ref_e": slice(9, 12),
+    "alpha_ref_e": slice(12, 15),
+    "v_e_dot": slice(15, 18),
+    "e_p": slice(18, 21),
+    "s": slice(21, 22),
+}
+"""Each output of ``Guidance`` in its buffer of 22 values (``x_axis_guidance_kernel``'s ``out``)."""
+
+
+@njit(cache=True)
+def guidance_member_context(p_e, q_e, nu_e, e_bias_p, v_e_prev, previous, u_d, K_diag, out):
+    """The ``MemberContext`` of an x-axis guidance: the input buffers, the state arrays ``v_e_prev``
+    and ``previous`` = [t_prev, has_prev], the gains and the output buffer."""
+    return MemberContext((p_e, q_e, nu_e, e_bias_p, v_e_prev, previous, u_d, K_diag, out))
+
+
+GUIDANCE_CONTEXT = None
+"""The numba type of the guidance's context (set by ``GUIDANCE_MEMBER`` before it compiles)."""
+
+
+def guidance_outputs(address, t, h):
+    """out <- ``x_axis_guidance_kernel`` at t [s]; 0."""
+    p_e, q_e, nu_e, e_bias_p, v_e_prev, previous, u_d, K_diag, out = struct_at(address, GUIDANCE_CONTEXT).data
+    x_axis_guidance_kernel(p_e, q_e, nu_e, e_bias_p, v_e_prev, t, previous[0], int(previous[1]), u_d, K_diag, out)
+    return 0
+
+
+def guidance_step(address, t, h):
+    """The sample at t [s] kept for the next backward difference (``Guidance.do_step``); 0."""
+    nu_e, _, v_e_prev, previous = struct_at(address, GUIDANCE_CONTEXT).data[2:6]
+    for a in range(3):
+        v_e_prev[a] = nu_e[a]
+    previous[0] = t
+    previous[1] = 1.0
+    return 0
+
+
+GUIDANCE_MEMBER = MemberKind(guidance_step, guidance_outputs, "GUIDANCE_CONTEXT")
+"""The x-axis guidance's native member."""

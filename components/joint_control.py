@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 from components.usm.compiled import CompiledCalls, ModelWork, entry_point
 from components.usm.dynamics import derivative_work, joint_hydrostatics_into
@@ -108,6 +109,29 @@ def servo_calls(model) -> tuple:
     return work, (entry_point(joint_servo_kernel, x, theta_ref, work, *law, theta_ref),)
 
 
+@njit(cache=True)
+def servo_member_context(servo, x, theta_ref, tau, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max):
+    """The ``MemberContext`` of a joint servo: its ``ModelWork``, the buffers x, theta_ref, tau, the law."""
+    return MemberContext((servo, x, theta_ref, tau, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max))
+
+
+SERVO_CONTEXT = None
+"""The numba type of a joint servo's context (set by ``SERVO_MEMBER`` before it compiles)."""
+
+
+def servo_outputs(address, t, h):
+    """tau <- ``joint_servo_kernel`` of the buffers x and theta_ref; 0."""
+    servo, x, theta_ref, tau, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max = struct_at(
+        address, SERVO_CONTEXT
+    ).data
+    joint_servo_kernel(x, theta_ref, servo, compensate, k_P, k_D, limit_rate, rate_max, saturate, torque_max, tau)
+    return 0
+
+
+SERVO_MEMBER = MemberKind(None, servo_outputs, "SERVO_CONTEXT")
+"""The joint servo's native member (stateless: outputs only)."""
+
+
 class JointControl(Block):
     """The joint servo (5.15); see the module docstring.
 
@@ -184,6 +208,19 @@ class JointControl(Block):
     def _compile(self) -> None:
         self._compiled = CompiledCalls(servo_calls, self.model.arrays)
         """The block's ``ModelWork`` and ``joint_servo_kernel`` (``servo_calls``)."""
+
+    def native_member(self) -> NativeMember | None:
+        """The servo evaluated from compiled code (``servo_outputs``): ``joint_servo_kernel``, as
+        ``compute_outputs`` calls it."""
+        tau = np.empty(self.model.n_joints)
+
+        def context(x, theta_ref):  # the law and model of the block's parameters when bound
+            return servo_member_context(self._compiled.work, x, theta_ref, tau, *self._law)
+
+        if SERVO_MEMBER.addresses(context(np.zeros(self._sizes[0]), np.zeros(self._sizes[1]))) is None:
+            return None
+
+        return NativeMember({"tau": tau}, lambda inputs: context(inputs["x"], inputs["theta_ref"]), SERVO_MEMBER)
 
     def compute_outputs(self, t, u):
         x, theta_ref = np.ascontiguousarray(u["x"], dtype=float), np.ascontiguousarray(u["theta_ref"], dtype=float)

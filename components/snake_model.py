@@ -39,12 +39,14 @@ import numpy as np
 
 from cosim.core.block import Signals, as_signal
 from cosim.core.continuous import ContinuousBlock
+from cosim.core.native import NativeMember
 from cosim.errors import BlockError
 from cosim.portable import norm
 from components.usm.compiled import CompiledCalls, entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
+from components.usm.plant_member import PLANT_MEMBER, plant_member_context
 from components.usm.rk4 import normalize_quaternion, plant_model_work, plant_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics", "current_I")
@@ -251,6 +253,25 @@ class SnakeModel(ContinuousBlock):
             out = np.empty(x.shape[0] + 13)
             self._compiled.calls[2](A.lengths, A.axes, np.ascontiguousarray(x, dtype=float), out)
         return {name: out[part] for name, part in self._output_parts}
+
+    def native_member(self) -> NativeMember | None:
+        """The plant stepped from compiled code (``components.usm.plant_member``): the compiled RK4
+        of ``rk4_step``, so only with the integrator "rk4"; its outputs are views of one buffer."""
+        if self._compiled_rk4 is None:
+            return None
+        out = np.empty(self.P.n_state + 13)
+
+        def context(x, u, tau):  # the model and substeps of the block's parameters when bound
+            return plant_member_context(self._compiled.work, x, u, tau, out, int(self.integrator.substeps))
+
+        probe = context(np.zeros(self.P.n_state), np.zeros(self.P.n_thrusters), np.zeros(self.P.n_joints))
+        if PLANT_MEMBER.addresses(probe) is None:  # a model of other array types than the compiled member's
+            return None
+        return NativeMember(
+            {name: out[part] for name, part in self._output_parts},
+            lambda inputs: context(self.x, inputs["u"], inputs["tau"]),
+            PLANT_MEMBER,
+        )
 
 
 def plant_calls(model) -> tuple:

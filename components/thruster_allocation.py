@@ -57,6 +57,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 from components.direction_control import base_angles
 from components.joint_control import controller_model
@@ -403,8 +404,11 @@ class SurgeFeedback(Block):
             description="controller model: 'standard', 'heavy' ('python': given as params)",
         )
         self.add_input("x", self.model.n_state, unit="mixed", description="plant state [p, q, theta, nu, theta_dot]")
-        self.integral = 0.0
+        self.integrals = np.zeros(1)
+        """[int (u - u_d) dt] [m]: the state, written in place (``integral``)."""
         self.declare_state("integral")
+
+    integral = property(lambda self: float(self.integrals[0]), lambda self, value: self.integrals.__setitem__(0, value))
 
     def check_common_parameters(self) -> None:
         p = self.parameter
@@ -475,6 +479,51 @@ class SurgeControl(SurgeFeedback):
         k_u_P, k_u_I = self.gains
         surge_control_kernel(u["x"], *self.chain, self.mask, k_u_P, k_u_I, self.u_d, float(self.integral), out)
         return {"u": out[:n], "surge": out[n:]}
+
+    def native_member(self) -> NativeMember:
+        """The surge PI from compiled code (``surge_outputs``, ``surge_step``: ``surge_control_kernel``
+        and the integral's forward Euler step as the block's calls)."""
+        n = self.mask.size
+        out = np.empty(n + 1)
+
+        def context(inputs):  # the gains and model of the block when bound
+            law = (self.mask, *self.gains, self.u_d, self.integrals)
+            return surge_member_context(inputs["x"], *self.chain, *law, out)
+
+        return NativeMember({"u": out[:n], "surge": out[n:]}, context, SURGE_MEMBER)
+
+
+@njit(cache=True)
+def surge_member_context(x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integrals, out):
+    """The ``MemberContext`` of a surge PI: the input buffer x, the controlled velocity's model, the
+    law, the state array ``integrals`` and the output buffer."""
+    return MemberContext((x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integrals, out))
+
+
+SURGE_CONTEXT = None
+"""The numba type of the surge PI's context (set by ``SURGE_MEMBER`` before it compiles)."""
+
+
+def surge_outputs(address, t, h):
+    """out <- ``surge_control_kernel``; 0."""
+    x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integrals, out = struct_at(
+        address, SURGE_CONTEXT
+    ).data
+    surge_control_kernel(x, lengths, axes, theta_start, zeta_start, of_base, mask, k_u_P, k_u_I, u_d, integrals[0], out)
+    return 0
+
+
+def surge_step(address, t, h):
+    """integral <- integral + (u - u_d) h (``SurgeFeedback.do_step``); 0."""
+    x, lengths, axes, theta_start, zeta_start, of_base, _, _, _, u_d, integrals, _ = struct_at(
+        address, SURGE_CONTEXT
+    ).data
+    integrals[0] = integrals[0] + (surge_speed(x, lengths, axes, theta_start, zeta_start, of_base) - u_d) * h
+    return 0
+
+
+SURGE_MEMBER = MemberKind(surge_step, surge_outputs, "SURGE_CONTEXT")
+"""The surge PI's native member."""
 
 
 class ThrustAllocation(SurgeFeedback):

@@ -77,6 +77,7 @@ import numpy as np
 from cosim.core.block import has_state, snapshot
 from cosim.core.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation, UndeclaredLoopWarning
+from cosim.master.compiled_group import fast_path
 from cosim.master.extrapolation import InputExtrapolation, extrapolated_inputs, input_sources
 from cosim.master.finite import FiniteCheck
 from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph, undeclared_loops
@@ -120,6 +121,9 @@ class Master:
     method = ""
     """The name ``create_master`` knows the algorithm by."""
 
+    groups_apply = False
+    """Whether the algorithm steps a compiled group (``cosim.master.compiled_group``) when asked."""
+
     def __init__(
         self,
         diagram: Diagram,
@@ -128,6 +132,7 @@ class Master:
         exposed_inputs: Iterable[str] = (),
         owner: str = "Simulation",
         extrapolation: int | Mapping[str, int] = 0,
+        compiled_group: bool = False,
     ):
         if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
@@ -176,6 +181,10 @@ class Master:
         """Per connection: (source "block.port", source element or None, the inputs dict, input
         name, destination element or None, dtype of a conversion or None)."""
         self._compile_output_calls(order, loop_solver)
+        self.fast = fast_path(self) if compiled_group and self.groups_apply and not self.extrapolated else None
+        """The compiled group and its schedule (``cosim.master.compiled_group``), or None."""
+        self.finite_check_due = self._finite_check_due()
+        """The check for NaN and Inf of the real outputs computed at k (the group checks its own)."""
         self.stepped_blocks = sorted(
             (n for n, b in blocks.items() if has_state(b)),
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
@@ -252,16 +261,19 @@ class Master:
             else:
                 self.output_calls.append((compiled(item), self.steps_per_sample[item.block]))
         self.output_calls_due = DueTable(self.output_calls)
-        self.finite_check_due = DueTable(
+
+    def _finite_check_due(self) -> DueTable:
+        """Per point k, the check for NaN and Inf of the real outputs computed there, but the group's."""
+        grouped = set() if self.fast is None else set(self.fast.group.outputs)
+        return DueTable(
             [
                 (f"{name}.{port.name}", self.steps_per_sample[name])
-                for name, block in sorted(blocks.items())
+                for name, block in sorted(self.diagram.blocks.items())
                 for port in block.output_ports.values()
-                if port.type == "real"
+                if port.type == "real" and f"{name}.{port.name}" not in grouped
             ],
             combine=lambda names: FiniteCheck(names, self.values),
         )
-        """The check for NaN and Inf of the real outputs computed at k."""
 
     def _compile_steps(self) -> None:
         """Build the lists of ``do_step`` calls the algorithm's ``advance`` runs."""
@@ -305,13 +317,16 @@ class Master:
                 block.initialize(t0)
             except Exception as exc:
                 raise block_failure(exc, name, "initialize", t0) from exc
+        if self.fast is not None:
+            self.fast.bind()
         self.evaluate(0, t0)
         for extrapolation in self.extrapolations.values():
             extrapolation.start()
 
     def evaluate(self, k: int, t: float) -> None:
         """Compute the outputs due at communication point ``k`` (time ``t`` [s])."""
-        for call in self.output_calls_due.due(k):
+        calls = self.output_calls_due.due(k) if self.fast is None else self.fast.due(k)[1]
+        for call in calls:
             call.run(t, k)
 
     def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
@@ -354,13 +369,32 @@ class Master:
     def all_finite(self, k: int | None = None) -> bool:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None
-        (``cosim.master.finite.FiniteCheck``)."""
-        return self.finite_check_due.due(k or 0)()
+        (``cosim.master.finite.FiniteCheck``; the group's outputs checked by the group)."""
+        if self.fast is None:
+            return self.finite_check_due.due(k or 0)()
+        if k is None:
+            self.publish()
+            return self.finite_check_due.due(0)() and all(
+                np.isfinite(self.values[name]).all() for name in self.fast.group.outputs
+            )
+        return self.fast.group.nonfinite_point != k and self.finite_check_due.due(k)()
+
+    def publish(self) -> None:
+        """Bring ``values`` (and the inputs they feed) up to date with the compiled group's outputs,
+        which it holds in its own buffers between the points that need them (a no-op without one)."""
+        if self.fast is not None:
+            self.fast.publish()
+
+    def point_values(self) -> Mapping[str, np.ndarray]:
+        """The outputs at the current point, kept through the next ``advance`` (a copy of ``values``;
+        with a compiled group, its outputs read from the group when asked)."""
+        return self.values.copy() if self.fast is None else self.fast.point_values()
 
     def first_nonfinite(self) -> str | None:
         """The output that made a NaN or Inf, or None when all are finite: the first non-finite
         one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
         it (finite), so the block that produced the value is named, not one that consumed it."""
+        self.publish()
         order = [
             signal for call, _ in self.output_calls for member in evaluations(call) for signal in member.signal_names
         ]
@@ -375,6 +409,7 @@ class Master:
     def get_state(self) -> dict[str, Any]:
         """The states of all blocks and the latest outputs (the inputs follow from them); with
         extrapolation also the inputs' histories."""
+        self.publish()
         state = {"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()}, "outputs": self.values}
         if self.extrapolations:
             state["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
@@ -401,6 +436,7 @@ class Master:
         """A point to roll back to (``restore_point``): the states of the blocks with state (a
         block's ``get_state`` is a copy by contract, so nothing is copied twice) and the outputs."""
         blocks = self.diagram.blocks
+        self.publish()
         point = {"blocks": {n: blocks[n].get_state() for n in self.stepped_blocks}, "outputs": dict(self.values)}
         if self.extrapolations:
             point["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
@@ -423,6 +459,8 @@ class Master:
                 target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
             else:
                 route_elements([(src, i, target, key, j)], self.values)
+        if self.fast is not None:
+            self.fast.reload()
 
 
 class Jacobi(Master):
@@ -430,10 +468,24 @@ class Jacobi(Master):
     is computed in evaluation order."""
 
     method = "jacobi"
+    groups_apply = True
 
     def _compile_steps(self) -> None:
+        fast = self.fast
+        if fast is not None:
+            self.steps_due = DueTable(
+                [
+                    (fast.step_call(n, self._step_call(n)), self.steps_per_sample[n])
+                    for n in self.stepped_blocks
+                    if n not in fast.group.members
+                ]
+            )
+            self.calls_every_step = None
+            self.advance = self._advance_grouped
+            return
         self.steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks])
-        """``(do_step, inputs, period)`` of the blocks to step from point k."""
+        """``(do_step, inputs, period)`` of the blocks to step from point k (with a compiled group:
+        those outside it)."""
         self.calls_every_step = (self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled else None
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
@@ -456,6 +508,19 @@ class Jacobi(Master):
             self._run_sampled_steps(self.steps_due.due(k), t, h)
             for call in self.output_calls_due.due(k_next):
                 call.run(t_next, k_next)
+        if self.stop is not None:
+            self._raise_stop()
+
+    def _advance_grouped(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
+        """``advance`` with a compiled group (no extrapolation): the other blocks step, then the
+        point's schedule runs, the group's first call stepping its members."""
+        if k_next is None:
+            k_next = k + 1
+        group = self.fast.group
+        group.t, group.h = t, h
+        self._run_sampled_steps(self.steps_due.due(k), t, h)
+        for call in self.fast.due(k_next)[0]:
+            call.run(t_next, k_next)
         if self.stop is not None:
             self._raise_stop()
 
@@ -547,11 +612,14 @@ def create_master(
     exposed_inputs: Iterable[str] = (),
     owner: str = "Simulation",
     extrapolation: int | Mapping[str, int] = 0,
+    compiled_group: bool = False,
 ) -> Master:
     """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")
     on behalf of ``owner`` (named in the error when the diagram is already in use), its inputs
-    extrapolated with ``extrapolation`` (``cosim.master.extrapolation``)."""
+    extrapolated with ``extrapolation`` (``cosim.master.extrapolation``); ``compiled_group``: the
+    blocks that can be stepped by one compiled call per point are, where the algorithm allows it
+    (``cosim.master.compiled_group``)."""
     algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None
     if algorithm is None:
         raise CosimError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    return algorithm(diagram, step, loop_solver, exposed_inputs, owner, extrapolation)
+    return algorithm(diagram, step, loop_solver, exposed_inputs, owner, extrapolation, compiled_group)

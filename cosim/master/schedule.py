@@ -165,6 +165,7 @@ class OutputCall:
         "route_plain",
         "converting_routes",
         "element_routes",
+        "buffer_routes",
         "signal_names",
         "unchecked",
     )
@@ -190,6 +191,9 @@ class OutputCall:
         ]
         self.element_routes = element_routes
         """Element connections ``(port, i, target, key, j)`` (see ``route_elements``)."""
+        self.buffer_routes: list[tuple[str, np.ndarray]] = []
+        """``(port, buffer)``: the output copied into the input buffer of a compiled group's member
+        (``cosim.master.compiled_group``) as well."""
         self.signal_names = [f"{block.name}.{port}" for port in outputs]
         self.unchecked = True
         """True until the first result was checked against the declared ports."""
@@ -217,6 +221,8 @@ class OutputCall:
             target[key] = out[port].astype(dtype)
         if self.element_routes:
             route_elements(self.element_routes, out)
+        for port, buffer in self.buffer_routes:
+            buffer[:] = out[port]
 
     def route(self, out: dict) -> None:
         """Route ``out`` (every output of this call) to the inputs it feeds and the latest values."""
@@ -225,16 +231,21 @@ class OutputCall:
             target[key] = out[port].astype(dtype)
         if self.element_routes:
             route_elements(self.element_routes, out)
+        for port, buffer in self.buffer_routes:
+            buffer[:] = out[port]
 
     def run_relaxed(self, t: float, values: dict, solver: LoopSolver) -> None:
         """Like ``run``, with each output relaxed against its previous value (loop iterations)."""
         out = self._call(t)
+        relaxed = {}
         for (port, targets), name in zip(self.targets_by_output, self.signal_names):
-            y = solver.relax(values[name], out[port])
+            y = relaxed[port] = solver.relax(values[name], out[port])
             for target, key, dtype in targets:
                 target[key] = y if dtype is None else y.astype(dtype)
         if self.element_routes:
             route_elements(self.element_routes, out)
+        for port, buffer in self.buffer_routes:
+            buffer[:] = relaxed[port]
 
 
 class LoopCall:

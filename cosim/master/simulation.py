@@ -70,7 +70,14 @@ class Simulation:
         self.tick = self.step if control is None else control.tick
         """The unit of ``k`` [s]: the step, or the adaptive method's tick."""
         algorithm = "jacobi" if control is not None else method
-        self.master = create_master(diagram, self.tick, algorithm, loop_solver, extrapolation=extrapolation)
+        self.master = create_master(
+            diagram,
+            self.tick,
+            algorithm,
+            loop_solver,
+            extrapolation=extrapolation,
+            compiled_group=control is None and iterate is False,  # those roll steps back: the Python path
+        )
         try:
             self.adaptive = None if control is None else AdaptiveSteps(self.master, control, self.step, self.t0)
             """The adaptive method's step control, or None on the fixed grid."""
@@ -154,6 +161,7 @@ class Simulation:
             raise
         if self.adaptive is not None:
             self.adaptive.check_rollback()
+        self.master.publish()
         self.recorder.record(self.t0, self.master.values)
 
     @staticmethod
@@ -225,7 +233,7 @@ class Simulation:
         if self.stopped is not None:
             return self.result()
         if self.k % self.record_every:
-            self._off_grid_point = (self.k, self.master.values.copy())
+            self._off_grid_point = (self.k, self.master.point_values())
         if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
             raise CosimError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         try:
@@ -237,6 +245,8 @@ class Simulation:
         except SimulationError as exc:
             exc.result = self.result()
             raise
+        finally:
+            self.master.publish()  # values and inputs as the Python path leaves them
         return self.result()
 
     def _run_fixed(self, k_end: int, t_end: float, progress, pace) -> None:
@@ -244,6 +254,7 @@ class Simulation:
         master, values = self.master, self.master.values
         advance = master.advance if self.iteration is None else self.iteration.advance
         all_finite, record = master.all_finite, self.recorder.record
+        publish, point_values = master.publish, master.point_values
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
@@ -265,9 +276,10 @@ class Simulation:
                 self._check_finite(t_next, k_next)
             self.k = k_next
             if k_next % every == 0:
+                publish()
                 record(t_next, values)
             else:  # the arrays, not copies: the master replaces them, never writes into them
-                self._off_grid_point = (k_next, values.copy())
+                self._off_grid_point = (k_next, point_values())
             if pace is not None:
                 pace(t_next)
             if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
@@ -311,6 +323,7 @@ class Simulation:
         t_next = self.t0 + k_next * self.tick
         self._check_finite(t_next)
         self.k = k_next
+        self.master.publish()
         self.recorder.record(t_next, self.master.values)
         self._off_grid_point = None
         self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}

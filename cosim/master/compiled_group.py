@@ -1,0 +1,526 @@
+"""The compiled fast path: blocks with native members stepped by one compiled call per communication point.
+
+Blocks that offer a ``cosim.core.native.NativeMember`` (machine code for their step and outputs,
+called by address) and are handled at every communication point form the run's *group*. The
+group's blocks read each other's outputs from the members' own output buffers (no copies, no
+dicts) and are stepped, evaluated and checked for NaN and Inf by ``run_program``, one compiled
+call that walks a small table of instructions (``STEP``, ``OUTPUTS``, ``CHECK``, ``SAVE``). Between
+two group calls of a point run the output calls of the other blocks that are due (the schedule,
+``GroupSchedule``, orders the due calls so that group members come as early as their inputs allow:
+on the path-following system the 1 kHz points where nothing else is due take one call).
+
+Where the group meets Python:
+
+* an output of another block that feeds a member is also copied into the member's input buffer
+  (``OutputCall.buffer_routes``);
+* a block outside the group that reads a member's output gets a fresh copy of it just before its
+  own call (``refresh``), so it may keep its inputs as it may today;
+* ``Master.values`` holds the members' outputs only after ``publish`` (recording points, checkpoints,
+  failures, the end of ``Simulation.run``); ``point_values`` is the values at the last completed
+  point, held without copying each output.
+
+When it applies (``group_members``): ``Simulation`` with method "jacobi" (the default), no
+``extrapolation``, no ``iterate``, not "adaptive"; a member is a block with period None, whose
+``native_member()`` gives one, evaluated once per point (not in an algebraic loop), whose ports are
+real and whose connections carry whole ports without conversion. Everything else takes the
+Python path as before, bit for bit the same: a member does the arithmetic of its block's Python
+calls (tests/test_compiled_group.py checks both paths against each other).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, Iterable
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+from cosim.core.block import Block, has_state
+from cosim.core.diagram import split_element
+from cosim.core.native import offers_native_member
+from cosim.errors import SimulationError
+from cosim.master.schedule import conversion
+
+STEP, OUTPUTS, CHECK, SAVE = 0, 1, 2, 3
+"""The instructions of a group program (rows of (instruction, a, b, c)): ``STEP`` member a from t
+over h; ``OUTPUTS`` of member a at t_out; ``CHECK`` that the n = b float64 values at address a are
+finite; ``SAVE`` copies n = b values from address a to address c (the outputs of the last point)."""
+
+
+@intrinsic
+def _call_member(typingctx, function, context, t, h):
+    """``function(context, t, h)`` for the address of a C function int32(int64, double, double)."""
+
+    def codegen(cg_context, builder, signature, arguments):
+        c_type = ir.FunctionType(ir.IntType(32), [ir.IntType(64), ir.DoubleType(), ir.DoubleType()])
+        return builder.call(builder.inttoptr(arguments[0], c_type.as_pointer()), arguments[1:])
+
+    return types.int32(types.int64, types.int64, types.float64, types.float64), codegen
+
+
+@intrinsic
+def _double_at(typingctx, address, index):
+    """The float64 at ``address`` + 8 ``index``."""
+
+    def codegen(cg_context, builder, signature, arguments):
+        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
+        return builder.load(builder.gep(pointer, [arguments[1]]))
+
+    return types.float64(types.int64, types.int64), codegen
+
+
+@intrinsic
+def _set_double_at(typingctx, address, index, value):
+    """Store ``value`` at ``address`` + 8 ``index``."""
+
+    def codegen(cg_context, builder, signature, arguments):
+        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
+        builder.store(arguments[2], builder.gep(pointer, [arguments[1]]))
+        return cg_context.get_dummy_value()
+
+    return types.none(types.int64, types.int64, types.float64), codegen
+
+
+@njit(cache=True)
+def run_program(program, members, periods, t, h, t_out, status):
+    """Run the instructions ``program`` (rows (instruction, a, b, c)) over the ``members`` (rows
+    (step address, outputs address, context address)), a member with a period > 0 [s] stepping
+    over it, the others over h [s]; returns -1, or the row that failed: a member call that returned
+    ``status[0]`` != 0, or a ``CHECK`` that found a NaN or Inf."""
+    for row in range(program.shape[0]):
+        op, a, b = program[row, 0], program[row, 1], program[row, 2]
+        if op == STEP:
+            code = _call_member(members[a, 0], members[a, 2], t, periods[a] if periods[a] > 0.0 else h)
+            if code != 0:
+                status[0] = code
+                return row
+        elif op == OUTPUTS:
+            code = _call_member(members[a, 1], members[a, 2], t_out, h)
+            if code != 0:
+                status[0] = code
+                return row
+        elif op == CHECK:
+            for i in range(b):
+                if not np.isfinite(_double_at(a, i)):
+                    status[0] = 0
+                    return row
+        else:  # SAVE
+            target = program[row, 3]
+            for i in range(b):
+                _set_double_at(target, i, _double_at(a, i))
+    return -1
+
+
+_PROGRAM_TYPES = (
+    types.int64[:, ::1],
+    types.int64[:, ::1],
+    types.float64[::1],
+    types.float64,
+    types.float64,
+    types.float64,
+    types.int32[::1],
+)
+
+
+def eligible(block: Block, evaluations: int, connections: Iterable[tuple]) -> bool:
+    """Whether ``block`` may join the group: evaluated once per point where it is due
+    (``evaluations``), real ports only, offering a native member; ``connections`` are its
+    connections (source, element, ..., destination element, conversion) in or out."""
+    if evaluations != 1 or not offers_native_member(block):
+        return False
+    ports = [*block.input_ports.values(), *block.output_ports.values()]
+    if any(p.type != "real" for p in ports):
+        return False
+    return all(i is None and j is None and dtype is None for _, i, _, _, j, dtype in connections)
+
+
+class GroupFailure(SimulationError):
+    """A member's compiled call returned an error status."""
+
+
+class CompiledGroup:
+    """The members of a run's group, their buffers and their compiled calls (module docstring).
+
+    ``members``: block name -> its ``NativeMember`` (in evaluation order); ``input_buffers``: block
+    name -> input port -> the array the member reads it from (a source member's output buffer, or
+    a buffer of its own that routes and ``reload`` fill)."""
+
+    def __init__(self, blocks: Mapping[str, Block], members: Mapping[str, Any], input_buffers: Mapping[str, dict]):
+        self.blocks = {name: blocks[name] for name in members}
+        self.members = dict(members)
+        self.input_buffers = {name: dict(buffers) for name, buffers in input_buffers.items()}
+        self.index = {name: i for i, name in enumerate(self.members)}
+        self.table = np.zeros((len(self.members), 3), np.int64)
+        """Per member: (step address or 0, outputs address, context address)."""
+        self.periods = np.array([self.blocks[name].period or 0.0 for name in self.members])
+        """Per member: its period [s], 0 for a block handled at every point (stepped over h)."""
+        self.status = np.zeros(1, np.int32)
+        outputs = [(name, port, buf) for name, m in self.members.items() for port, buf in m.outputs.items()]
+        self.outputs = {f"{name}.{port}": buf for name, port, buf in outputs}
+        """Every member output "block.port" -> its buffer."""
+        self.parents = _parent_buffers([buf for _, _, buf in outputs])
+        """The distinct arrays the output buffers are views of (what ``SAVE`` keeps)."""
+        self.saved = [np.empty_like(parent) for parent in self.parents]
+        """The parents' values at the previous point, saved at the start of each advance."""
+        self.point = 0
+        """The point k whose outputs the buffers hold (the saved copies hold k - 1 once an advance started)."""
+        self.nonfinite_point = -1
+        """The point at which a ``CHECK`` found a NaN or Inf (-1: none)."""
+        self._run = run_program.compile(_PROGRAM_TYPES)
+        self.t, self.h = 0.0, 0.0
+        """The step of the current advance, for the ``STEP`` instructions."""
+
+    def bind(self) -> None:
+        """Make every member's context for its block's current state (after initialize, set_state)."""
+        for name, member in self.members.items():
+            self.table[self.index[name]] = member.bind(self.input_buffers[name])
+
+    def program(self, steps: list[str] | None, calls: list[str]) -> np.ndarray:
+        """The instructions: with ``steps`` (the start of an advance), the saving of the last point's
+        outputs and the ``STEP`` of those members; then the ``OUTPUTS`` of the members ``calls``,
+        then the ``CHECK`` of their outputs (each stretch of memory once)."""
+        rows = []
+        if steps is not None:
+            rows += [(SAVE, p.ctypes.data, p.size, s.ctypes.data) for p, s in zip(self.parents, self.saved)]
+            rows += [(STEP, self.index[name], 0, 0) for name in steps]
+        rows += [(OUTPUTS, self.index[name], 0, 0) for name in calls]
+        spans = sorted(
+            (b.ctypes.data, b.ctypes.data + 8 * b.size) for n in calls for b in self.members[n].outputs.values()
+        )
+        merged: list[list[int]] = []
+        for start, end in spans:
+            if merged and start <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], end)
+            else:
+                merged.append([start, end])
+        rows += [(CHECK, start, (end - start) // 8, 0) for start, end in merged]
+        return np.array(rows, np.int64).reshape(-1, 4)
+
+    def run(self, program: np.ndarray, t_out: float, k_out: int, starts_point: bool) -> None:
+        """Run ``program`` at the output time ``t_out`` of point ``k_out``."""
+        if starts_point:
+            self.point = k_out
+        row = self._run(program, self.table, self.periods, self.t, self.h, t_out, self.status)
+        if row >= 0:
+            self._failed(program[row], t_out, k_out)
+
+    def _failed(self, row: np.ndarray, t_out: float, k_out: int) -> None:
+        op = int(row[0])
+        if op == CHECK:
+            self.nonfinite_point = k_out  # named by the master's check after the advance
+            return
+        name = list(self.members)[int(row[1])]
+        call, t = ("do_step", self.t) if op == STEP else ("compute_outputs", t_out)
+        raise GroupFailure(
+            f"block '{name}' failed in {call} at t = {t:.12g} s: "
+            f"its compiled call returned status {int(self.status[0])}",
+            block=name,
+            time=t,
+        )
+
+    def values_at(self, k: int) -> dict[str, np.ndarray]:
+        """Fresh copies of the members' outputs at point ``k``: the buffers' (k the current point) or
+        the saved ones (k the point before it, while an advance runs)."""
+        if k == self.point:
+            parents = [parent.copy() for parent in self.parents]
+        elif k == self.point - 1:
+            parents = [saved.copy() for saved in self.saved]
+        else:
+            raise SimulationError(f"the compiled group holds points {self.point - 1} and {self.point}, not {k}")
+        by_id = {id(parent): copy for parent, copy in zip(self.parents, parents)}
+        return {name: _same_view(buf, by_id[id(_parent(buf))]) for name, buf in self.outputs.items()}
+
+
+def _parent(array: np.ndarray) -> np.ndarray:
+    """The array that owns ``array``'s memory (itself when it owns it)."""
+    while isinstance(array.base, np.ndarray):
+        array = array.base
+    return array
+
+
+def _parent_buffers(buffers: list[np.ndarray]) -> list[np.ndarray]:
+    parents: dict[int, np.ndarray] = {}
+    for buf in buffers:
+        parent = _parent(buf)
+        if not (parent.dtype == np.float64 and parent.flags.c_contiguous and parent.ndim == 1):
+            raise SimulationError("a native member's output buffers must be views of 1-D float64 C arrays")
+        parents.setdefault(id(parent), parent)
+    return list(parents.values())
+
+
+def _same_view(view: np.ndarray, copy: np.ndarray) -> np.ndarray:
+    """The part of ``copy`` (a copy of ``view``'s parent) that ``view`` is of its parent."""
+    offset = (view.ctypes.data - _parent(view).ctypes.data) // 8
+    return copy[offset : offset + view.size]
+
+
+class Segment:
+    """One compiled call of the group in a point's schedule (the interface of an output call)."""
+
+    __slots__ = ("group", "program", "starts_point")
+
+    def __init__(self, group: CompiledGroup, program: np.ndarray, starts_point: bool):
+        self.group, self.program, self.starts_point = group, program, starts_point
+
+    def run(self, t: float, k: int) -> None:
+        self.group.run(self.program, t, k, self.starts_point)
+
+
+class Refreshed:
+    """An output call of a block outside the group whose inputs from members are copied fresh first."""
+
+    __slots__ = ("call", "refresh")
+
+    def __init__(self, call: Any, refresh):
+        self.call, self.refresh = call, refresh
+
+    def run(self, t: float, k: int) -> None:
+        self.refresh()
+        self.call.run(t, k)
+
+
+class RefreshedStep:
+    """``do_step`` of a block outside the group that reads members' outputs: its inputs copied fresh
+    first (``name`` for the master's messages, as a block's)."""
+
+    def __init__(self, block: Block, refresh):
+        self.name, self._do_step, self._refresh = block.name, block.do_step, refresh
+
+    def do_step(self, t: float, h: float, u: dict) -> None:
+        self._refresh()
+        self._do_step(t, h, u)
+
+
+def refresher(reads: list[tuple[dict, str, np.ndarray]]):
+    """``refresh()``: ``inputs[key] = buffer.copy()`` for every ``(inputs, key, buffer)`` of ``reads``."""
+
+    def refresh() -> None:
+        for inputs, key, buffer in reads:
+            inputs[key] = buffer.copy()
+
+    return refresh
+
+
+def call_blocks(call: Any) -> list[str]:
+    """The blocks an output call (or a loop of them) evaluates."""
+    members = getattr(call, "members", None)
+    return [c.block.name for c, _ in members] if members is not None else [call.block.name]
+
+
+def call_reads(call: Any) -> set[str]:
+    """The inputs "block.port" the outputs of ``call`` depend on directly."""
+    members = getattr(call, "members", None)
+    calls = [c for c, _ in members] if members is not None else [call]
+    return {
+        f"{c.block.name}.{dep}"
+        for c in calls
+        for port, _ in c.targets_by_output
+        for dep in c.block.direct_dependencies(port)
+    }
+
+
+class FastPath:
+    """A Jacobi master's group and the schedule around it (module docstring); None from ``fast_path``
+    when no block joins."""
+
+    def __init__(self, group: CompiledGroup, master: Any, sources: Mapping[str, str]):
+        self.group, self.master = group, master
+        self.sources = sources
+        """Every connected input "block.port" -> its source output "block.port" (whole ports)."""
+        members = set(group.members)
+        self.reads: dict[str, list] = {}
+        """Block outside the group -> its (inputs, key, member output buffer) to refresh."""
+        for destination, source in sorted(sources.items()):
+            block, port = destination.split(".", 1)
+            if source in group.outputs and block not in members:
+                self.reads.setdefault(block, []).append((master.inputs[block], port, group.outputs[source]))
+        self.refreshers = {block: refresher(reads) for block, reads in self.reads.items()}
+        self.steps_per_sample = {name: master.steps_per_sample[name] for name in group.members}
+        self.pattern = math.lcm(*(m for _, m in master.output_calls), *self.steps_per_sample.values())
+        """The schedule repeats with this many points (every rate divides it)."""
+        self._by_phase: dict[int, tuple[list, list]] = {}
+
+    def due(self, k: int) -> tuple[list, list]:
+        """The calls at point k: (those of the advance to k, stepping the members due at k - 1; those
+        of an evaluation at k), made once per phase of the pattern."""
+        phase = k % self.pattern
+        calls = self._by_phase.get(phase)
+        if calls is None:
+            due = [call for call, m in self.master.output_calls if k % m == 0]
+            order = self._order(due)
+            stepping = [
+                name
+                for name, m in self.steps_per_sample.items()
+                if (k - 1) % m == 0 and has_state(self.group.blocks[name])
+            ]
+            calls = self._by_phase[phase] = (self._calls(order, stepping), self._calls(order, None))
+        return calls
+
+    def step_call(self, name: str, step: tuple) -> tuple:
+        """A ``(do_step, inputs, period)`` of a block outside the group, refreshing its inputs first
+        when it reads a member's output that none of its own outputs depends on (those its output
+        calls depend on were refreshed just before them, after the member's call, at its sampling
+        point), or when it has no outputs."""
+        block = self.master.diagram.blocks[name]
+        if name not in self.refreshers:
+            return step
+        used = {dep for port in block.output_ports for dep in block.direct_dependencies(port)}
+        if block.output_ports and all(port in used for _, port, _ in self.reads[name]):
+            return step
+        return (RefreshedStep(block, self.refreshers[name]).do_step, *step[1:])
+
+    def _order(self, due: list) -> list:
+        """``due`` in an order its dependencies allow, members as early as they can (results do not
+        depend on it: each call gets the same inputs in any order the dependencies allow)."""
+        members = set(self.group.members)
+        blocks = self.master.diagram.blocks
+        needs = [{self.sources[r] for r in call_reads(call) if r in self.sources} for call in due]
+        makes = [{f"{b}.{p}" for b in call_blocks(call) for p in blocks[b].output_ports} for call in due]
+        evaluates = [set(call_blocks(call)) for call in due]
+        before = [  # the calls whose outputs call i needs, and the earlier evaluations of its blocks
+            {j for j in range(len(due)) if j != i and (makes[j] & needs[i] or (j < i and evaluates[j] & evaluates[i]))}
+            for i in range(len(due))
+        ]
+        done: list[int] = []
+        while len(done) < len(due):
+            ready = [i for i in range(len(due)) if i not in done and before[i] <= set(done)]
+            in_group = [i for i in ready if set(call_blocks(due[i])) <= members]
+            done.append((in_group or ready)[0])
+        return [due[i] for i in done]
+
+    def _calls(self, order: list, stepping: list[str] | None) -> list:
+        """The order as runnable calls: runs of members merged into one ``Segment``, the others with
+        their inputs refreshed. With ``stepping`` (an advance) the first call is a ``Segment`` that
+        saves the last point and steps those members, before any call can write their inputs."""
+        group, members = self.group, set(self.group.members)
+        calls: list = []
+        run: list[str] = []
+        steps = stepping
+
+        def close() -> None:
+            nonlocal steps
+            if run or steps is not None:
+                calls.append(Segment(group, group.program(steps, list(run)), steps is not None))
+            steps = None
+            run.clear()
+
+        for call in order:
+            blocks = call_blocks(call)
+            if set(blocks) <= members:
+                run.extend(blocks)
+                continue
+            close()
+            refreshes = [self.refreshers[b] for b in dict.fromkeys(blocks) if b in self.refreshers]
+            calls.append(Refreshed(call, _chained(refreshes)) if refreshes else call)
+        close()
+        return calls
+
+    def bind(self) -> None:
+        """After the blocks' ``initialize`` or ``set_state``: the members' contexts made again."""
+        self.group.bind()
+
+    def reload(self) -> None:
+        """After a restore: the members' states bound, their outputs and inputs from ``values`` and
+        the master's inputs."""
+        self.group.bind()
+        for name, buffer in self.group.outputs.items():
+            buffer[:] = self.master.values[name]
+        for name, buffers in self.group.input_buffers.items():
+            for port, buffer in buffers.items():
+                if f"{name}.{port}" not in self.sources or self.sources[f"{name}.{port}"] not in self.group.outputs:
+                    buffer[:] = self.master.inputs[name][port]
+
+    def publish(self) -> None:
+        """The members' outputs, fresh copies, into ``values`` and every input they feed."""
+        fresh = self.group.values_at(self.group.point)
+        self.master.values.update(fresh)
+        for destination, source in self.sources.items():
+            if source in fresh:
+                block, port = destination.split(".", 1)
+                self.master.inputs[block][port] = fresh[source]
+
+    def point_values(self) -> "PointValues":
+        """The values at the current point, the members' read only if asked (``PointValues``)."""
+        return PointValues(self.master.values.copy(), self.group, self.group.point)
+
+
+class PointValues(Mapping):
+    """The outputs at point ``k``: those of the blocks outside the group as they were, the members'
+    from the group's buffers (or their saved copies, while the next advance runs) when read."""
+
+    def __init__(self, values: dict, group: CompiledGroup, k: int):
+        self._values, self._group, self._k = values, group, k
+        self._members: dict | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._group.outputs:
+            if self._members is None:
+                self._members = self._group.values_at(self._k)
+            return self._members[name]
+        return self._values[name]
+
+    def __iter__(self):
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+def _chained(refreshes: list):
+    if len(refreshes) == 1:
+        return refreshes[0]
+    return lambda: [refresh() for refresh in refreshes]
+
+
+def fast_path(master: Any) -> FastPath | None:
+    """The group of ``master``'s blocks that may join it (``eligible``) with its schedule, or None
+    when none does; routes the outputs of the other blocks into the members' input buffers."""
+    diagram = master.diagram
+    evaluations: dict[str, int] = {}
+    for call, _ in master.output_calls:
+        looped = getattr(call, "members", None) is not None
+        for name in call_blocks(call):
+            evaluations[name] = evaluations.get(name, 0) + (2 if looped else 1)  # a loop's blocks stay out
+    touching: dict[str, list] = {name: [] for name in diagram.blocks}
+    sources: dict[str, str] = {}
+    for src, dst in diagram.connections:
+        (source, i), (destination, j) = split_element(src), split_element(dst)
+        dtype = conversion(master.ports[source], diagram.port(destination, "input"))
+        row = (source, i, None, None, j, dtype)
+        touching[source.split(".", 1)[0]].append(row)
+        touching[destination.split(".", 1)[0]].append(row)
+        if i is None and j is None:
+            sources[destination] = source
+    members = {}
+    for name, block in diagram.blocks.items():
+        if eligible(block, evaluations.get(name, 0), touching[name]):
+            member = block.native_member()
+            if member is not None:
+                members[name] = member
+    if not members:
+        return None
+    outputs = {f"{name}.{port}": buf for name, m in members.items() for port, buf in m.outputs.items()}
+    input_buffers = {
+        name: {
+            port: outputs.get(sources.get(f"{name}.{port}"))
+            if sources.get(f"{name}.{port}") in outputs
+            else np.array(master.inputs[name][port], dtype=np.float64)
+            for port in diagram.blocks[name].input_ports
+        }
+        for name in members
+    }
+    order = sorted(members, key=lambda n: master.first_call_of.get(n, len(master.output_calls)))
+    group = CompiledGroup(diagram.blocks, {n: members[n] for n in order}, input_buffers)
+    for call, _ in master.output_calls:
+        for c in [c for c, _ in call.members] if getattr(call, "members", None) is not None else [call]:
+            for port, _ in c.targets_by_output:
+                source = f"{c.block.name}.{port}"
+                c.buffer_routes.extend(
+                    (port, input_buffers[d.split(".", 1)[0]][d.split(".", 1)[1]])
+                    for d, s in sorted(sources.items())
+                    if s == source and d.split(".", 1)[0] in members and source not in outputs
+                )
+    return FastPath(group, master, sources)
