@@ -2,9 +2,10 @@
 
 The context (``plant_member_context``, a ``MemberContext``) holds the block's ``ModelWork``, its state
 array x (stepped in place), the buffers of the inputs u [N] and tau [N m] and of the outputs
-[x, p_e_I, q_e, nu_e], and the RK4 substeps. ``plant_step`` is ``plant_step_kernel``'s RK4 (``rk4_into``, the same operations)
-with the new state written back into x; ``plant_outputs`` is ``kinematics.plant_outputs_into`` of x,
-which ``plant_step_kernel`` and ``plant_outputs_kernel`` evaluate too: the bits of the Python path.
+[x, p_e_I, q_e, nu_e], and the RK4 substeps. ``plant_step`` is ``plant_step_kernel``'s RK4
+(``rk4_into``, the same operations) with the new state written back into x; ``plant_outputs`` is
+``kinematics.plant_outputs_into`` of x, which ``plant_step_kernel`` and ``plant_outputs_kernel``
+evaluate too: the bits of the Python path.
 """
 
 from __future__ import annotations
