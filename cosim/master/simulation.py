@@ -39,7 +39,10 @@ class Simulation:
     ``LoopSolver``) enables solving algebraic loops. ``extrapolation`` (0, 1 or 2, or a mapping of
     input "block.port" -> order) makes the inputs follow, over each step, the polynomial through
     their values at the last 1-3 communication points instead of being held (blocks that can use
-    it: ``cosim.master.extrapolation``); 0, the default, holds them.
+    it: ``cosim.master.extrapolation``); 0, the default, holds them. ``compiled_group`` (default True)
+    lets the blocks that offer native members be stepped by one compiled call per communication
+    point where the method allows it (``cosim.master.compiled_group``: "jacobi", no extrapolation,
+    no iteration); the results are the same bits either way, False keeps every block in Python.
 
     The constructor initialises every block at t0 and computes and records the outputs at t0;
     ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
@@ -61,6 +64,7 @@ class Simulation:
         iterate: bool = False,
         coupling_tol: float = 1e-8,
         max_iterations: int = 20,
+        compiled_group: bool = True,
         **step_control: Any,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
@@ -76,7 +80,7 @@ class Simulation:
             algorithm,
             loop_solver,
             extrapolation=extrapolation,
-            compiled_group=control is None and iterate is False,  # those roll steps back: the Python path
+            compiled_group=bool(compiled_group) and control is None and not iterate,  # those roll steps back
         )
         try:
             self.adaptive = None if control is None else AdaptiveSteps(self.master, control, self.step, self.t0)
