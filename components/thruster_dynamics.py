@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block, as_signal
+from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
 from cosim.errors import BlockError
 from cosim.portable import exp
 
@@ -110,6 +111,16 @@ class ThrusterDynamics(Block):
             u["u_c"], self.command, self.thrust, self.R, self.u_max, self.T, h
         )
 
+    def native_member(self) -> NativeMember:
+        """The thrusters stepped from compiled code (``thruster_member_step``: ``thruster_step_kernel``
+        written into the block's ``command`` and ``thrust``)."""
+        out = np.empty(self.n)
+
+        def context(inputs):  # the state arrays and limits of the block when bound
+            return thruster_member_context(inputs["u_c"], self.command, self.thrust, self.R, self.u_max, self.T, out)
+
+        return NativeMember({"u": out}, context, THRUSTER_MEMBER)
+
 
 @njit(cache=True)
 def thruster_step_kernel(u_c, command, thrust, rate_limit, u_max, T, h):
@@ -137,3 +148,36 @@ def thruster_step_kernel(u_c, command, thrust, rate_limit, u_max, T, h):
             e_tau = a * (thrust[i] - r0) - sigma * T * (1.0 - a)
             u1[i] = r1[i] + exp(-(h - tau) / T) * e_tau
     return r1, u1
+
+
+@njit(cache=True)
+def thruster_member_context(u_c, command, thrust, rate_limit, u_max, T, out):
+    """The ``MemberContext`` of thruster dynamics: the input buffer, the state arrays, the limits
+    and the output buffer."""
+    return MemberContext((u_c, command, thrust, rate_limit, u_max, T, out))
+
+
+THRUSTER_CONTEXT = None
+"""The numba type of the thruster dynamics' context (set by ``THRUSTER_MEMBER`` before it compiles)."""
+
+
+def thruster_member_step(address, t, h):
+    """command, thrust <- ``thruster_step_kernel`` over h [s]; 0."""
+    u_c, command, thrust, rate_limit, u_max, T, _ = struct_at(address, THRUSTER_CONTEXT).data
+    r1, u1 = thruster_step_kernel(u_c, command, thrust, rate_limit, u_max, T, h)
+    for i in range(r1.size):
+        command[i] = r1[i]
+        thrust[i] = u1[i]
+    return 0
+
+
+def thruster_member_outputs(address, t, h):
+    """out <- thrust; 0."""
+    thrust, _, _, _, out = struct_at(address, THRUSTER_CONTEXT).data[2:]
+    for i in range(out.size):
+        out[i] = thrust[i]
+    return 0
+
+
+THRUSTER_MEMBER = MemberKind(thruster_member_step, thruster_member_outputs, "THRUSTER_CONTEXT")
+"""The thruster dynamics' native member."""

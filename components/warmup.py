@@ -26,8 +26,10 @@ from components.joint_control import JointControl
 from components.path_following import heading_quaternion
 from components.snake_model import SnakeModel
 from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAllocation
+from components.thruster_dynamics import ThrusterDynamics
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
+from cosim.master.compiled_group import compile_program
 
 
 def _plant_state(plant: SnakeModel) -> dict[str, np.ndarray]:
@@ -73,6 +75,24 @@ def _controllers(y: dict[str, np.ndarray]) -> None:
     effort.do_step(0.0, 0.001, {"u": np.full(7, 1.0), "tau": np.full(8, 0.1), "theta_dot": y["theta_dot"]})
 
 
+def _native_members() -> None:
+    """Every block's native member made and bound (``cosim.core.native``: its compiled calls and its
+    context's constructor), and the compiled group's ``run_program``."""
+    blocks = [
+        SnakeModel("plant"),
+        Guidance("guidance"),
+        DirectionControl("direction"),
+        JointControl("joints"),
+        SurgeControl("thrusters"),
+        ThrusterDynamics("thruster_dynamics"),
+        EffortMeter("effort"),
+    ]
+    for block in blocks:
+        block.initialize(0.0)
+        block.native_member().bind({name: np.zeros(port.size) for name, port in block.input_ports.items()})
+    compile_program()
+
+
 def _public_functions(P: UsmParams, x: np.ndarray) -> None:
     """The public model functions (metrics, figures, tests), with their checked argument types."""
     layout = P.state_layout
@@ -99,6 +119,7 @@ def warm_up() -> None:
     """Call every kernel once (compiling it, or loading it from the cache)."""
     y = _plant_state(SnakeModel("plant", nu0=[0.45, 0, 0, 0, 0, 0], theta0=np.full(8, 0.1)))
     _controllers(y)
+    _native_members()
     _public_functions(UsmParams(), y["x"].copy())
 
 

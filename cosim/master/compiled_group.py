@@ -125,6 +125,11 @@ _PROGRAM_TYPES = (
 )
 
 
+def compile_program() -> None:
+    """Load (or compile) ``run_program`` for the types the group passes (``components.warmup``)."""
+    run_program.compile(_PROGRAM_TYPES)
+
+
 def eligible(block: Block, evaluations: int, connections: Iterable[tuple]) -> bool:
     """Whether ``block`` may join the group: evaluated once per point where it is due
     (``evaluations``), real ports only, offering a native member; ``connections`` are its
