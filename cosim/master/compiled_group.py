@@ -168,6 +168,13 @@ class CompiledGroup:
         """Every member output "block.port" -> its buffer."""
         self.parents = _parent_buffers([buf for _, _, buf in outputs])
         """The distinct arrays the output buffers are views of (what ``SAVE`` keeps)."""
+        where = {id(parent): i for i, parent in enumerate(self.parents)}
+        self.parts = [
+            (name, where[id(_parent(buf))], slice(offset, offset + buf.size))
+            for name, buf in self.outputs.items()
+            for offset in [(buf.ctypes.data - _parent(buf).ctypes.data) // 8]
+        ]
+        """Per output: (name, index of its parent, its slice of the parent)."""
         self.saved = [np.empty_like(parent) for parent in self.parents]
         """The parents' values at the previous point, saved at the start of each advance."""
         self.point = 0
@@ -235,8 +242,7 @@ class CompiledGroup:
             parents = [saved.copy() for saved in self.saved]
         else:
             raise SimulationError(f"the compiled group holds points {self.point - 1} and {self.point}, not {k}")
-        by_id = {id(parent): copy for parent, copy in zip(self.parents, parents)}
-        return {name: _same_view(buf, by_id[id(_parent(buf))]) for name, buf in self.outputs.items()}
+        return {name: parents[i][part] for name, i, part in self.parts}
 
 
 def _parent(array: np.ndarray) -> np.ndarray:
@@ -255,11 +261,6 @@ def _parent_buffers(buffers: list[np.ndarray]) -> list[np.ndarray]:
         parents.setdefault(id(parent), parent)
     return list(parents.values())
 
-
-def _same_view(view: np.ndarray, copy: np.ndarray) -> np.ndarray:
-    """The part of ``copy`` (a copy of ``view``'s parent) that ``view`` is of its parent."""
-    offset = (view.ctypes.data - _parent(view).ctypes.data) // 8
-    return copy[offset : offset + view.size]
 
 
 class Segment:
@@ -343,6 +344,12 @@ class FastPath:
             if source in group.outputs and block not in members:
                 self.reads.setdefault(block, []).append((master.inputs[block], port, group.outputs[source]))
         self.refreshers = {block: refresher(reads) for block, reads in self.reads.items()}
+        self.fed = [
+            (master.inputs[destination.split(".", 1)[0]], destination.split(".", 1)[1], source)
+            for destination, source in sorted(sources.items())
+            if source in group.outputs
+        ]
+        """(inputs, port, member output) of every input a member's output feeds (``publish``)."""
         self.steps_per_sample = {name: master.steps_per_sample[name] for name in group.members}
         self.pattern = math.lcm(*(m for _, m in master.output_calls), *self.steps_per_sample.values())
         """The schedule repeats with this many points (every rate divides it)."""
@@ -442,10 +449,8 @@ class FastPath:
         """The members' outputs, fresh copies, into ``values`` and every input they feed."""
         fresh = self.group.values_at(self.group.point)
         self.master.values.update(fresh)
-        for destination, source in self.sources.items():
-            if source in fresh:
-                block, port = destination.split(".", 1)
-                self.master.inputs[block][port] = fresh[source]
+        for inputs, port, source in self.fed:
+            inputs[port] = fresh[source]
 
     def point_values(self) -> "PointValues":
         """The values at the current point, the members' read only if asked (``PointValues``)."""
