@@ -262,7 +262,6 @@ def _parent_buffers(buffers: list[np.ndarray]) -> list[np.ndarray]:
     return list(parents.values())
 
 
-
 class Segment:
     """One compiled call of the group in a point's schedule (the interface of an output call)."""
 
