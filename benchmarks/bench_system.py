@@ -52,13 +52,15 @@ def default_diagram(study):
     return study.build_diagram(study.scenarios.parameters(None))
 
 
-def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
+def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = (), compiled: bool = True) -> float:
     """CPU microseconds per master step of the default scenario over ``t_span`` [s], recording as
     ``cosim run`` does, with the blocks ``stubbed`` reduced to constant outputs (their outputs at
-    ``SETTLE``) and no step: the difference to the whole loop is what those blocks cost in it."""
+    ``SETTLE``) and no step: the difference to the whole loop is what those blocks cost in it.
+    ``compiled``: with the compiled group (``cosim.master.compiled_group``), else every block in Python."""
     diagram = default_diagram(study)
     options = study.simulation_defaults()
-    simulation = Simulation(diagram, STEP, record=options["record"], record_interval=options["record_interval"])
+    settings = {"record": options["record"], "record_interval": options["record_interval"], "compiled_group": compiled}
+    simulation = Simulation(diagram, STEP, **settings)
     simulation.run(SETTLE)
     for name in stubbed:
         block = diagram.blocks[name]
@@ -67,7 +69,7 @@ def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
         block.do_step = lambda t, h, u: None
         block.native_member = lambda: None  # a stub is Python: not in the compiled group
     simulation.terminate()  # a new master takes the stubs in
-    simulation = Simulation(diagram, STEP, record=options["record"], record_interval=options["record_interval"])
+    simulation = Simulation(diagram, STEP, **settings)
     try:
         simulation.run(SETTLE)
         start = time.process_time()
@@ -76,6 +78,32 @@ def closed_loop(study, t_span: float, stubbed: tuple[str, ...] = ()) -> float:
     finally:
         simulation.terminate()
     return cpu / (t_span / STEP) * 1e6
+
+
+def member_costs(study, t_span: float) -> dict[str, float]:
+    """CPU microseconds per master step of each member of the default scenario's compiled group: its
+    compiled calls alone (step and outputs, at its rate) over ``t_span`` [s], from the state after
+    ``SETTLE`` with its inputs held, less the cost of calling an empty program from Python."""
+    simulation = Simulation(default_diagram(study), STEP, record=[])
+    try:
+        simulation.run(SETTLE)
+        group, per_sample = simulation.master.fast.group, simulation.master.steps_per_sample
+        group.t, group.h = SETTLE, STEP
+        steps, empty = int(round(t_span / STEP)), np.zeros((0, 4), np.int64)
+        start = time.process_time()
+        for _ in range(steps):
+            group.run(empty, SETTLE, 0, False)
+        call = (time.process_time() - start) / steps  # the call from Python itself, counted in the rest
+        costs = {}
+        for name in group.members:
+            program, calls = group.member_program(name), steps // per_sample[name]
+            start = time.process_time()
+            for _ in range(calls):
+                group.run(program, SETTLE, 0, False)
+            costs[name] = max(0.0, time.process_time() - start - calls * call) / steps * 1e6
+    finally:
+        simulation.terminate()
+    return costs
 
 
 def plant_alone(study, t_span: float) -> float:
@@ -93,31 +121,53 @@ def plant_alone(study, t_span: float) -> float:
 
 
 def step_costs(t_span: float, repeats: int) -> None:
-    """Print where the master step goes, as the minimum over ``repeats`` interleaved repetitions:
-    each block's cost is the whole loop less the loop with that block stubbed (its calls' own cost
-    and what they do to the caches), the master's the loop with every block stubbed."""
+    """Print where the master step goes, as the minimum over ``repeats`` interleaved repetitions: on
+    the compiled path each member's compiled calls alone and the rest (master, recorder, the
+    group's call); on the Python path (every block in Python) each block's cost as the whole loop
+    less the loop with that block stubbed (its calls' own cost and what they do to the caches), the
+    master's the loop with every block stubbed."""
     study = load_study(DIAGRAM)
     periods = {name: block.period for name, block in default_diagram(study).blocks.items()}
     blocks = tuple(periods)
     variants = {"whole": (), **{name: (name,) for name in blocks}, "master": blocks}
-    best = dict.fromkeys([*variants, "plant alone"], np.inf)
+    best = dict.fromkeys([*variants, "compiled", "plant alone"], np.inf)
+    members: dict[str, float] = {}
     for _ in range(repeats):
+        best["compiled"] = min(best["compiled"], closed_loop(study, t_span))
+        for name, cost in member_costs(study, t_span).items():
+            members[name] = min(members.get(name, np.inf), cost)
         for name, stubbed in variants.items():
-            best[name] = min(best[name], closed_loop(study, t_span, stubbed))
+            best[name] = min(best[name], closed_loop(study, t_span, stubbed, compiled=False))
         best["plant alone"] = min(best["plant alone"], plant_alone(study, t_span))
-    whole, master, alone = best["whole"], best["master"], best["plant alone"]
+    compiled, whole, master, alone = best["compiled"], best["whole"], best["master"], best["plant alone"]
+
+    def row(name: str, rate: float | str, cost: float, of: float) -> None:
+        per_call = f"{cost / rate:8.1f}" if isinstance(rate, float) else f"{'':8s}"
+        rate = f"{rate:10.2f}" if isinstance(rate, float) else f"{rate:10s}"
+        print(f"  {name:28s} {rate} {per_call} {cost:8.1f} {cost / of:6.1%}")
+
+    def rate_of(name: str) -> float:
+        return 1.0 if periods[name] is None else STEP / periods[name]
+
     print(f"one master step of the default scenario, CPU us (min of {repeats} x {t_span:g} s, interleaved):")
+    print("compiled group (the default): each member's compiled calls alone, and the rest")
     print(f"  {'block (outputs + step)':28s} {'calls/step':>10s} {'us/call':>8s} {'us/step':>8s} {'share':>6s}")
+    for name in sorted(members, key=members.get, reverse=True):
+        row(name, rate_of(name), members[name], compiled)
+    row("master, recorder, the call", "", compiled - sum(members.values()), compiled)
+    print(f"  {'closed loop':28s} {'':10s} {'':8s} {compiled:8.1f}: {1e3 / compiled:.1f}x real time (CPU)")
+    print("every block in Python (compiled_group=False): the loop less the loop with the block stubbed")
     costs = {name: whole - best[name] for name in blocks}
     for name in sorted(costs, key=costs.get, reverse=True):
-        rate = 1.0 if periods[name] is None else STEP / periods[name]
-        print(f"  {name:28s} {rate:10.2f} {costs[name] / rate:8.1f} {costs[name]:8.1f} {costs[name] / whole:6.1%}")
-    print(f"  {'master and recorder':28s} {'':10s} {'':8s} {master:8.1f} {master / whole:6.1%}")
-    rest = whole - master - sum(costs.values())
-    print(f"  {'not apportioned':28s} {'':10s} {'':8s} {rest:8.1f} {rest / whole:6.1%}")
+        row(name, rate_of(name), costs[name], whole)
+    row("master and recorder", "", master, whole)
+    row("not apportioned", "", whole - master - sum(costs.values()), whole)
     print(f"  {'closed loop':28s} {'':10s} {'':8s} {whole:8.1f}: {1e3 / whole:.1f}x real time (CPU)")
     print(f"  {'plant alone (outputs + step)':28s} {'':10s} {'':8s} {alone:8.1f}: {1e3 / alone:.1f}x real time (CPU)")
-    print(f"  closed loop / plant alone speed: {alone / whole:.2f}")
+    print(
+        f"  closed loop / plant alone speed: {alone / compiled:.2f} compiled (target >= 0.8: "
+        f"{verdict(alone / compiled >= 0.8)}), {alone / whole:.2f} in Python"
+    )
 
 
 COLD_CHILD = """

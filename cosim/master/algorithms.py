@@ -185,6 +185,8 @@ class Master:
         """The compiled group and its schedule (``cosim.master.compiled_group``), or None."""
         self.finite_check_due = self._finite_check_due()
         """The check for NaN and Inf of the real outputs computed at k (the group checks its own)."""
+        self._checks_outside = bool(self.finite_check_due.entries)
+        """Whether any real output is checked outside the group."""
         self.stepped_blocks = sorted(
             (n for n, b in blocks.items() if has_state(b)),
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
@@ -377,13 +379,17 @@ class Master:
             return self.finite_check_due.due(0)() and all(
                 np.isfinite(self.values[name]).all() for name in self.fast.group.outputs
             )
-        return self.fast.group.nonfinite_point != k and self.finite_check_due.due(k)()
+        return self.fast.group.nonfinite_point != k and (not self._checks_outside or self.finite_check_due.due(k)())
 
     def publish(self) -> None:
         """Bring ``values`` (and the inputs they feed) up to date with the compiled group's outputs,
         which it holds in its own buffers between the points that need them (a no-op without one)."""
         if self.fast is not None:
             self.fast.publish()
+
+    def publisher(self, names: Iterable[str]):
+        """``publish`` for the outputs ``names`` only (what a recording point needs), as a function."""
+        return (lambda: None) if self.fast is None else self.fast.publisher(names)
 
     def point_values(self) -> Mapping[str, np.ndarray]:
         """The outputs at the current point, kept through the next ``advance`` (a copy of ``values``;
@@ -516,10 +522,11 @@ class Jacobi(Master):
         point's schedule runs, the group's first call stepping its members."""
         if k_next is None:
             k_next = k + 1
-        group = self.fast.group
-        group.t, group.h = t, h
-        self._run_sampled_steps(self.steps_due.due(k), t, h)
-        for call in self.fast.due(k_next)[0]:
+        fast = self.fast
+        fast.group.t, fast.group.h = t, h
+        if self.steps_due.entries:
+            self._run_sampled_steps(self.steps_due.due(k), t, h)
+        for call in fast.due(k_next)[0]:
             call.run(t_next, k_next)
         if self.stop is not None:
             self._raise_stop()

@@ -211,6 +211,13 @@ class CompiledGroup:
         rows += [(CHECK, start, (end - start) // 8, 0) for start, end in merged]
         return np.array(rows, np.int64).reshape(-1, 4)
 
+    def member_program(self, name: str) -> np.ndarray:
+        """The instructions of member ``name`` alone: its step (if it has state), then its outputs
+        (``benchmarks/bench_system.py`` times each member so)."""
+        i = self.index[name]
+        rows = [(STEP, i, 0, 0)] if has_state(self.blocks[name]) else []
+        return np.array([*rows, (OUTPUTS, i, 0, 0)], np.int64)
+
     def run(self, program: np.ndarray, t_out: float, k_out: int, starts_point: bool) -> None:
         """Run ``program`` at the output time ``t_out`` of point ``k_out``."""
         if starts_point:
@@ -271,7 +278,12 @@ class Segment:
         self.group, self.program, self.starts_point = group, program, starts_point
 
     def run(self, t: float, k: int) -> None:
-        self.group.run(self.program, t, k, self.starts_point)
+        group = self.group  # CompiledGroup.run inlined: this runs at every point
+        if self.starts_point:
+            group.point = k
+        row = group._run(self.program, group.table, group.periods, group.t, group.h, t, group.status)
+        if row >= 0:
+            group._failed(self.program[row], t, k)
 
 
 class Refreshed:
@@ -450,6 +462,24 @@ class FastPath:
         self.master.values.update(fresh)
         for inputs, port, source in self.fed:
             inputs[port] = fresh[source]
+
+    def publisher(self, names: Iterable[str]):
+        """``publish()`` of the members' outputs among ``names`` only, into ``values`` (a recording
+        point needs no more): each parent they lie in copied once, then sliced."""
+        group = self.group
+        parts = [(name, i, part) for name, i, part in group.parts if name in set(names)]
+        parents = sorted({i for _, i, _ in parts})
+        values = self.master.values
+
+        parts = [(name, parents.index(i), part) for name, i, part in parts]
+        sources = [group.parents[i] for i in parents]
+
+        def publish() -> None:
+            copies = [parent.copy() for parent in sources]
+            for name, i, part in parts:
+                values[name] = copies[i][part]
+
+        return publish if parts else (lambda: None)
 
     def point_values(self) -> "PointValues":
         """The values at the current point, the members' read only if asked (``PointValues``)."""

@@ -258,7 +258,7 @@ class Simulation:
         master, values = self.master, self.master.values
         advance = master.advance if self.iteration is None else self.iteration.advance
         all_finite, record = master.all_finite, self.recorder.record
-        publish, point_values = master.publish, master.point_values
+        publish, point_values = master.publisher(self.recorded), master.point_values
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
