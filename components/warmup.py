@@ -29,7 +29,8 @@ from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAll
 from components.thruster_dynamics import ThrusterDynamics
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
-from cosim.master.compiled_group import compile_program
+from cosim.master.finite import FiniteCheck
+from cosim.master.group_call import compile_program
 
 
 def _plant_state(plant: SnakeModel) -> dict[str, np.ndarray]:
@@ -77,7 +78,7 @@ def _controllers(y: dict[str, np.ndarray]) -> None:
 
 def _native_members() -> None:
     """Every block's native member made and bound (``cosim.core.native``: its compiled calls and its
-    context's constructor), and the compiled group's ``run_program``."""
+    context's constructor), the compiled group's ``run_program`` and the master's finite check."""
     blocks = [
         SnakeModel("plant"),
         Guidance("guidance"),
@@ -91,6 +92,7 @@ def _native_members() -> None:
         block.initialize(0.0)
         block.native_member().bind({name: np.zeros(port.size) for name, port in block.input_ports.items()})
     compile_program()
+    FiniteCheck(["y"], {"y": np.zeros(1)})()  # the master's check of the outputs outside the group
 
 
 def _public_functions(P: UsmParams, x: np.ndarray) -> None:

@@ -4,6 +4,8 @@
   inputs it depends on directly, declared state (one block maps onto one FMI co-simulation slave);
 * ``continuous``  -- ``ContinuousBlock``: the author writes ``derivatives(t, x, u)``, an integrator
   of ``integrators`` (a parameter of the block) steps it over one communication interval;
+* ``native``      -- ``NativeMember``: what a block with compiled step and outputs offers the
+  master's compiled group (one C ABI, called by address);
 * ``clock``       -- time on the communication grid ``t0 + k * step``, compared in one place;
 * ``diagram``     -- ``Diagram``: blocks connected by port name, validated as a whole;
 * ``graph``       -- the port graph and the order of output evaluations it fixes (algebraic loops);

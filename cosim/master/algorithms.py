@@ -185,8 +185,6 @@ class Master:
         """The compiled group and its schedule (``cosim.master.compiled_group``), or None."""
         self.finite_check_due = self._finite_check_due()
         """The check for NaN and Inf of the real outputs computed at k (the group checks its own)."""
-        self._checks_outside = bool(self.finite_check_due.entries)
-        """Whether any real output is checked outside the group."""
         self.stepped_blocks = sorted(
             (n for n, b in blocks.items() if has_state(b)),
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
@@ -372,14 +370,7 @@ class Master:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None
         (``cosim.master.finite.FiniteCheck``; the group's outputs checked by the group)."""
-        if self.fast is None:
-            return self.finite_check_due.due(k or 0)()
-        if k is None:
-            self.publish()
-            return self.finite_check_due.due(0)() and all(
-                np.isfinite(self.values[name]).all() for name in self.fast.group.outputs
-            )
-        return self.fast.group.nonfinite_point != k and (not self._checks_outside or self.finite_check_due.due(k)())
+        return self.finite_check_due.due(k or 0)() if self.fast is None else self.fast.all_finite(k)
 
     def publish(self) -> None:
         """Bring ``values`` (and the inputs they feed) up to date with the compiled group's outputs,
@@ -477,17 +468,8 @@ class Jacobi(Master):
     groups_apply = True
 
     def _compile_steps(self) -> None:
-        fast = self.fast
-        if fast is not None:
-            self.steps_due = DueTable(
-                [
-                    (fast.step_call(n, self._step_call(n)), self.steps_per_sample[n])
-                    for n in self.stepped_blocks
-                    if n not in fast.group.members
-                ]
-            )
-            self.calls_every_step = None
-            self.advance = self._advance_grouped
+        if self.fast is not None:  # the steps outside the group, and the advance with it
+            self.steps_due, self.calls_every_step, self.advance = self.fast.steps_outside(), None, self.fast.advance
             return
         self.steps_due = DueTable([(self._step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks])
         """``(do_step, inputs, period)`` of the blocks to step from point k (with a compiled group:
@@ -514,20 +496,6 @@ class Jacobi(Master):
             self._run_sampled_steps(self.steps_due.due(k), t, h)
             for call in self.output_calls_due.due(k_next):
                 call.run(t_next, k_next)
-        if self.stop is not None:
-            self._raise_stop()
-
-    def _advance_grouped(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
-        """``advance`` with a compiled group (no extrapolation): the other blocks step, then the
-        point's schedule runs, the group's first call stepping its members."""
-        if k_next is None:
-            k_next = k + 1
-        fast = self.fast
-        fast.group.t, fast.group.h = t, h
-        if self.steps_due.entries:
-            self._run_sampled_steps(self.steps_due.due(k), t, h)
-        for call in fast.due(k_next)[0]:
-            call.run(t_next, k_next)
         if self.stop is not None:
             self._raise_stop()
 

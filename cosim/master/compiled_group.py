@@ -3,10 +3,10 @@
 Blocks that offer a ``cosim.core.native.NativeMember`` (machine code for their step and outputs,
 called by address) and are handled at every communication point form the run's *group*. The
 group's blocks read each other's outputs from the members' own output buffers (no copies, no
-dicts) and are stepped, evaluated and checked for NaN and Inf by ``run_program``, one compiled
-call that walks a small table of instructions (``STEP``, ``OUTPUTS``, ``CHECK``, ``SAVE``). Between
+dicts) and are stepped, evaluated and checked for NaN and Inf by one compiled call that walks a
+small table of instructions (``cosim.master.group_call``). Between
 two group calls of a point run the output calls of the other blocks that are due (the schedule,
-``GroupSchedule``, orders the due calls so that group members come as early as their inputs allow:
+``FastPath``, orders the due calls so that group members come as early as their inputs allow:
 on the path-following system the 1 kHz points where nothing else is due take one call).
 
 Where the group meets Python:
@@ -24,7 +24,7 @@ When it applies (``group_members``): ``Simulation`` with method "jacobi" (the de
 ``native_member()`` gives one, evaluated once per point (not in an algebraic loop), whose ports are
 real and whose connections carry whole ports without conversion. Everything else takes the
 Python path as before, bit for bit the same: a member does the arithmetic of its block's Python
-calls (tests/test_compiled_group.py checks both paths against each other).
+calls (tests/test_master_compiled_group.py checks both paths against each other).
 """
 
 from __future__ import annotations
@@ -34,100 +34,12 @@ from collections.abc import Mapping
 from typing import Any, Iterable
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
 
 from cosim.core.block import Block, has_state
 from cosim.core.diagram import split_element
 from cosim.core.native import offers_native_member
-from cosim.errors import SimulationError
-from cosim.master.schedule import conversion
-
-STEP, OUTPUTS, CHECK, SAVE = 0, 1, 2, 3
-"""The instructions of a group program (rows of (instruction, a, b, c)): ``STEP`` member a from t
-over h; ``OUTPUTS`` of member a at t_out; ``CHECK`` that the n = b float64 values at address a are
-finite; ``SAVE`` copies n = b values from address a to address c (the outputs of the last point)."""
-
-
-@intrinsic
-def _call_member(typingctx, function, context, t, h):
-    """``function(context, t, h)`` for the address of a C function int32(int64, double, double)."""
-
-    def codegen(cg_context, builder, signature, arguments):
-        c_type = ir.FunctionType(ir.IntType(32), [ir.IntType(64), ir.DoubleType(), ir.DoubleType()])
-        return builder.call(builder.inttoptr(arguments[0], c_type.as_pointer()), arguments[1:])
-
-    return types.int32(types.int64, types.int64, types.float64, types.float64), codegen
-
-
-@intrinsic
-def _double_at(typingctx, address, index):
-    """The float64 at ``address`` + 8 ``index``."""
-
-    def codegen(cg_context, builder, signature, arguments):
-        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
-        return builder.load(builder.gep(pointer, [arguments[1]]))
-
-    return types.float64(types.int64, types.int64), codegen
-
-
-@intrinsic
-def _set_double_at(typingctx, address, index, value):
-    """Store ``value`` at ``address`` + 8 ``index``."""
-
-    def codegen(cg_context, builder, signature, arguments):
-        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
-        builder.store(arguments[2], builder.gep(pointer, [arguments[1]]))
-        return cg_context.get_dummy_value()
-
-    return types.none(types.int64, types.int64, types.float64), codegen
-
-
-@njit(cache=True)
-def run_program(program, members, periods, t, h, t_out, status):
-    """Run the instructions ``program`` (rows (instruction, a, b, c)) over the ``members`` (rows
-    (step address, outputs address, context address)), a member with a period > 0 [s] stepping
-    over it, the others over h [s]; returns -1, or the row that failed: a member call that returned
-    ``status[0]`` != 0, or a ``CHECK`` that found a NaN or Inf."""
-    for row in range(program.shape[0]):
-        op, a, b = program[row, 0], program[row, 1], program[row, 2]
-        if op == STEP:
-            code = _call_member(members[a, 0], members[a, 2], t, periods[a] if periods[a] > 0.0 else h)
-            if code != 0:
-                status[0] = code
-                return row
-        elif op == OUTPUTS:
-            code = _call_member(members[a, 1], members[a, 2], t_out, h)
-            if code != 0:
-                status[0] = code
-                return row
-        elif op == CHECK:
-            for i in range(b):
-                if not np.isfinite(_double_at(a, i)):
-                    status[0] = 0
-                    return row
-        else:  # SAVE
-            target = program[row, 3]
-            for i in range(b):
-                _set_double_at(target, i, _double_at(a, i))
-    return -1
-
-
-_PROGRAM_TYPES = (
-    types.int64[:, ::1],
-    types.int64[:, ::1],
-    types.float64[::1],
-    types.float64,
-    types.float64,
-    types.float64,
-    types.int32[::1],
-)
-
-
-def compile_program() -> None:
-    """Load (or compile) ``run_program`` for the types the group passes (``components.warmup``)."""
-    run_program.compile(_PROGRAM_TYPES)
+from cosim.master.group_call import CompiledGroup
+from cosim.master.schedule import DueTable, conversion
 
 
 def eligible(block: Block, evaluations: int, connections: Iterable[tuple]) -> bool:
@@ -140,133 +52,6 @@ def eligible(block: Block, evaluations: int, connections: Iterable[tuple]) -> bo
     if any(p.type != "real" for p in ports):
         return False
     return all(i is None and j is None and dtype is None for _, i, _, _, j, dtype in connections)
-
-
-class GroupFailure(SimulationError):
-    """A member's compiled call returned an error status."""
-
-
-class CompiledGroup:
-    """The members of a run's group, their buffers and their compiled calls (module docstring).
-
-    ``members``: block name -> its ``NativeMember`` (in evaluation order); ``input_buffers``: block
-    name -> input port -> the array the member reads it from (a source member's output buffer, or
-    a buffer of its own that routes and ``reload`` fill)."""
-
-    def __init__(self, blocks: Mapping[str, Block], members: Mapping[str, Any], input_buffers: Mapping[str, dict]):
-        self.blocks = {name: blocks[name] for name in members}
-        self.members = dict(members)
-        self.input_buffers = {name: dict(buffers) for name, buffers in input_buffers.items()}
-        self.index = {name: i for i, name in enumerate(self.members)}
-        self.table = np.zeros((len(self.members), 3), np.int64)
-        """Per member: (step address or 0, outputs address, context address)."""
-        self.periods = np.array([self.blocks[name].period or 0.0 for name in self.members])
-        """Per member: its period [s], 0 for a block handled at every point (stepped over h)."""
-        self.status = np.zeros(1, np.int32)
-        outputs = [(name, port, buf) for name, m in self.members.items() for port, buf in m.outputs.items()]
-        self.outputs = {f"{name}.{port}": buf for name, port, buf in outputs}
-        """Every member output "block.port" -> its buffer."""
-        self.parents = _parent_buffers([buf for _, _, buf in outputs])
-        """The distinct arrays the output buffers are views of (what ``SAVE`` keeps)."""
-        where = {id(parent): i for i, parent in enumerate(self.parents)}
-        self.parts = [
-            (name, where[id(_parent(buf))], slice(offset, offset + buf.size))
-            for name, buf in self.outputs.items()
-            for offset in [(buf.ctypes.data - _parent(buf).ctypes.data) // 8]
-        ]
-        """Per output: (name, index of its parent, its slice of the parent)."""
-        self.saved = [np.empty_like(parent) for parent in self.parents]
-        """The parents' values at the previous point, saved at the start of each advance."""
-        self.point = 0
-        """The point k whose outputs the buffers hold (the saved copies hold k - 1 once an advance started)."""
-        self.nonfinite_point = -1
-        """The point at which a ``CHECK`` found a NaN or Inf (-1: none)."""
-        self._run = run_program.compile(_PROGRAM_TYPES)
-        self.t, self.h = 0.0, 0.0
-        """The step of the current advance, for the ``STEP`` instructions."""
-
-    def bind(self) -> None:
-        """Make every member's context for its block's current state (after initialize, set_state)."""
-        for name, member in self.members.items():
-            self.table[self.index[name]] = member.bind(self.input_buffers[name])
-
-    def program(self, steps: list[str] | None, calls: list[str]) -> np.ndarray:
-        """The instructions: with ``steps`` (the start of an advance), the saving of the last point's
-        outputs and the ``STEP`` of those members; then the ``OUTPUTS`` of the members ``calls``,
-        then the ``CHECK`` of their outputs (each stretch of memory once)."""
-        rows = []
-        if steps is not None:
-            rows += [(SAVE, p.ctypes.data, p.size, s.ctypes.data) for p, s in zip(self.parents, self.saved)]
-            rows += [(STEP, self.index[name], 0, 0) for name in steps]
-        rows += [(OUTPUTS, self.index[name], 0, 0) for name in calls]
-        spans = sorted(
-            (b.ctypes.data, b.ctypes.data + 8 * b.size) for n in calls for b in self.members[n].outputs.values()
-        )
-        merged: list[list[int]] = []
-        for start, end in spans:
-            if merged and start <= merged[-1][1]:
-                merged[-1][1] = max(merged[-1][1], end)
-            else:
-                merged.append([start, end])
-        rows += [(CHECK, start, (end - start) // 8, 0) for start, end in merged]
-        return np.array(rows, np.int64).reshape(-1, 4)
-
-    def member_program(self, name: str) -> np.ndarray:
-        """The instructions of member ``name`` alone: its step (if it has state), then its outputs
-        (``benchmarks/bench_system.py`` times each member so)."""
-        i = self.index[name]
-        rows = [(STEP, i, 0, 0)] if has_state(self.blocks[name]) else []
-        return np.array([*rows, (OUTPUTS, i, 0, 0)], np.int64)
-
-    def run(self, program: np.ndarray, t_out: float, k_out: int, starts_point: bool) -> None:
-        """Run ``program`` at the output time ``t_out`` of point ``k_out``."""
-        if starts_point:
-            self.point = k_out
-        row = self._run(program, self.table, self.periods, self.t, self.h, t_out, self.status)
-        if row >= 0:
-            self._failed(program[row], t_out, k_out)
-
-    def _failed(self, row: np.ndarray, t_out: float, k_out: int) -> None:
-        op = int(row[0])
-        if op == CHECK:
-            self.nonfinite_point = k_out  # named by the master's check after the advance
-            return
-        name = list(self.members)[int(row[1])]
-        call, t = ("do_step", self.t) if op == STEP else ("compute_outputs", t_out)
-        raise GroupFailure(
-            f"block '{name}' failed in {call} at t = {t:.12g} s: "
-            f"its compiled call returned status {int(self.status[0])}",
-            block=name,
-            time=t,
-        )
-
-    def values_at(self, k: int) -> dict[str, np.ndarray]:
-        """Fresh copies of the members' outputs at point ``k``: the buffers' (k the current point) or
-        the saved ones (k the point before it, while an advance runs)."""
-        if k == self.point:
-            parents = [parent.copy() for parent in self.parents]
-        elif k == self.point - 1:
-            parents = [saved.copy() for saved in self.saved]
-        else:
-            raise SimulationError(f"the compiled group holds points {self.point - 1} and {self.point}, not {k}")
-        return {name: parents[i][part] for name, i, part in self.parts}
-
-
-def _parent(array: np.ndarray) -> np.ndarray:
-    """The array that owns ``array``'s memory (itself when it owns it)."""
-    while isinstance(array.base, np.ndarray):
-        array = array.base
-    return array
-
-
-def _parent_buffers(buffers: list[np.ndarray]) -> list[np.ndarray]:
-    parents: dict[int, np.ndarray] = {}
-    for buf in buffers:
-        parent = _parent(buf)
-        if not (parent.dtype == np.float64 and parent.flags.c_contiguous and parent.ndim == 1):
-            raise SimulationError("a native member's output buffers must be views of 1-D float64 C arrays")
-        parents.setdefault(id(parent), parent)
-    return list(parents.values())
 
 
 class Segment:
@@ -365,6 +150,36 @@ class FastPath:
         self.pattern = math.lcm(*(m for _, m in master.output_calls), *self.steps_per_sample.values())
         """The schedule repeats with this many points (every rate divides it)."""
         self._by_phase: dict[int, tuple[list, list]] = {}
+        self.checks_outside = any(
+            port.type == "real" and name not in members
+            for name, block in master.diagram.blocks.items()
+            for port in block.output_ports.values()
+        )
+        """Whether any real output is checked outside the group (by the master's ``FiniteCheck``)."""
+
+    def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
+        """``Jacobi.advance`` with the group: the blocks outside it that are due step, then the
+        point's calls run, the first of them stepping the members that are due."""
+        if k_next is None:
+            k_next = k + 1
+        master = self.master
+        self.group.t, self.group.h = t, h
+        if master.steps_due.entries:
+            master._run_sampled_steps(master.steps_due.due(k), t, h)
+        for call in self.due(k_next)[0]:
+            call.run(t_next, k_next)
+        if master.stop is not None:
+            master._raise_stop()
+
+    def all_finite(self, k: int | None) -> bool:
+        """``Master.all_finite``: the group's ``CHECK`` of point k and the master's check of the
+        other outputs; every output (published) when ``k`` is None."""
+        master = self.master
+        if k is None:
+            master.publish()
+            finite = all(np.isfinite(master.values[name]).all() for name in self.group.outputs)
+            return finite and master.finite_check_due.due(0)()
+        return self.group.nonfinite_point != k and (not self.checks_outside or master.finite_check_due.due(k)())
 
     def due(self, k: int) -> tuple[list, list]:
         """The calls at point k: (those of the advance to k, stepping the members due at k - 1; those
@@ -381,6 +196,17 @@ class FastPath:
             ]
             calls = self._by_phase[phase] = (self._calls(order, stepping), self._calls(order, None))
         return calls
+
+    def steps_outside(self) -> DueTable:
+        """The Jacobi master's ``(do_step, inputs, period)`` of the blocks with state outside the group."""
+        master = self.master
+        return DueTable(
+            [
+                (self.step_call(n, master._step_call(n)), master.steps_per_sample[n])
+                for n in master.stepped_blocks
+                if n not in self.group.members
+            ]
+        )
 
     def step_call(self, name: str, step: tuple) -> tuple:
         """A ``(do_step, inputs, period)`` of a block outside the group, refreshing its inputs first
