@@ -166,17 +166,18 @@ def test_a_nan_made_by_a_member_is_named_with_its_block_and_port():
     simulation.terminate()
 
 
-def test_a_checkpoint_of_the_fast_path_continues_with_the_bits_of_an_uninterrupted_run():
-    whole = run(ramp_loop(0.03), 1.0)[1]
-    first = Simulation(ramp_loop(0.03), 0.01)
+@pytest.mark.parametrize("interval", [None, 0.1])
+def test_a_checkpoint_of_the_fast_path_continues_with_the_bits_of_an_uninterrupted_run(interval):
+    whole = run(ramp_loop(0.03), 0.97, record_interval=interval)[1]
+    first = Simulation(ramp_loop(0.03), 0.01, record_interval=interval)
     first.run(0.41)
     checkpoint = first.save_checkpoint()
     first.terminate()
-    second = Simulation(ramp_loop(0.03), 0.01)
+    second = Simulation(ramp_loop(0.03), 0.01, record_interval=interval)
     second.restore_checkpoint(checkpoint)
-    same_bits(second.run(1.0), whole)
+    same_bits(second.run(0.97), whole)  # an end off the recording grid reads the group's last point
     second.terminate()
-    python = Simulation(ramp_loop(0.03, native=False), 0.01)
+    python = Simulation(ramp_loop(0.03, native=False), 0.01, record_interval=interval)
     python.run(0.41)
     state, fast_state = python.save_checkpoint()["master"], checkpoint["master"]
     python.terminate()

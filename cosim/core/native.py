@@ -2,7 +2,8 @@
 
 A block whose work is numba kernels can hand the master a member of a compiled group
 (``cosim.master.compiled_group``): machine code the group calls by address, with no Python in
-between. The contract, one C ABI for every member (native blocks here, FMUs in ``cosim.fmi``)::
+between. The contract, one C ABI for every member (the native blocks' numba functions here; a
+member written in C, or one calling an FMU's functions by address, fits it too)::
 
     int32 step(int64 context, float64 t, float64 h)     advance the state from t over h [s]
     int32 outputs(int64 context, float64 t, float64 h)  the outputs at t [s] from state and inputs (h unused)

@@ -65,7 +65,7 @@ class Segment:
     def run(self, t: float, k: int) -> None:
         group = self.group  # CompiledGroup.run inlined: this runs at every point
         if self.starts_point:
-            group.point = k
+            group.point += 1
         row = group._run(self.program, group.table, group.periods, group.t, group.h, t, group.status)
         if row >= 0:
             group._failed(self.program[row], t, k)
@@ -313,8 +313,10 @@ class FastPath:
 
 
 class PointValues(Mapping):
-    """The outputs at point ``k``: those of the blocks outside the group as they were, the members'
-    from the group's buffers (or their saved copies, while the next advance runs) when read."""
+    """The outputs at a point: those of the blocks outside the group as they were, the members'
+    from the group's buffers (or their saved copies, while the next advance runs) when read;
+    ``k`` counts the group's advances (``CompiledGroup.point``), not the points of a run, so that a
+    restored checkpoint needs no renumbering."""
 
     def __init__(self, values: dict, group: CompiledGroup, k: int):
         self._values, self._group, self._k = values, group, k

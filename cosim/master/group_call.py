@@ -141,7 +141,8 @@ class CompiledGroup:
         self.saved = [np.empty_like(parent) for parent in self.parents]
         """The parents' values at the previous point, saved at the start of each advance."""
         self.point = 0
-        """The point k whose outputs the buffers hold (the saved copies hold k - 1 once an advance started)."""
+        """How many advances the group has started: the buffers hold the outputs of the latest, the
+        saved copies those of the one before (``values_at``)."""
         self.nonfinite_point = -1
         """The point at which a ``CHECK`` found a NaN or Inf (-1: none)."""
         self._run = run_program.compile(_PROGRAM_TYPES)
@@ -184,7 +185,7 @@ class CompiledGroup:
     def run(self, program: np.ndarray, t_out: float, k_out: int, starts_point: bool) -> None:
         """Run ``program`` at the output time ``t_out`` of point ``k_out``."""
         if starts_point:
-            self.point = k_out
+            self.point += 1
         row = self._run(program, self.table, self.periods, self.t, self.h, t_out, self.status)
         if row >= 0:
             self._failed(program[row], t_out, k_out)
@@ -204,14 +205,14 @@ class CompiledGroup:
         )
 
     def values_at(self, k: int) -> dict[str, np.ndarray]:
-        """Fresh copies of the members' outputs at point ``k``: the buffers' (k the current point) or
-        the saved ones (k the point before it, while an advance runs)."""
+        """Fresh copies of the members' outputs after ``k`` advances (``point``): the buffers' (k the
+        latest) or the saved ones (the one before, while the next advance runs)."""
         if k == self.point:
             parents = [parent.copy() for parent in self.parents]
         elif k == self.point - 1:
             parents = [saved.copy() for saved in self.saved]
         else:
-            raise SimulationError(f"the compiled group holds points {self.point - 1} and {self.point}, not {k}")
+            raise SimulationError(f"the compiled group holds advances {self.point - 1} and {self.point}, not {k}")
         return {name: parents[i][part] for name, i, part in self.parts}
 
 
