@@ -1,13 +1,12 @@
 """The compiled fast path: blocks with native members stepped by one compiled call per communication point.
 
 Blocks that offer a ``cosim.core.native.NativeMember`` (machine code for their step and outputs,
-called by address) and are handled at every communication point form the run's *group*. The
-group's blocks read each other's outputs from the members' own output buffers (no copies, no
-dicts) and are stepped, evaluated and checked for NaN and Inf by one compiled call that walks a
-small table of instructions (``cosim.master.group_call``). Between
-two group calls of a point run the output calls of the other blocks that are due (the schedule,
-``FastPath``, orders the due calls so that group members come as early as their inputs allow:
-on the path-following system the 1 kHz points where nothing else is due take one call).
+called by address) form the run's *group*, sampled blocks included. The members read each other's
+outputs from the producers' own output buffers (no copies, no dicts) and are stepped, evaluated and
+checked for NaN and Inf by one compiled call that walks a small table of instructions
+(``cosim.master.group_call``). Between two group calls of a point run the output calls of the other
+blocks that are due (the schedule, ``FastPath``, orders the due calls so that members come as early
+as their inputs allow: on the path-following system every point is one call).
 
 Where the group meets Python:
 
@@ -19,10 +18,10 @@ Where the group meets Python:
   failures, the end of ``Simulation.run``); ``point_values`` is the values at the last completed
   point, held without copying each output.
 
-When it applies (``group_members``): ``Simulation`` with method "jacobi" (the default), no
-``extrapolation``, no ``iterate``, not "adaptive"; a member is a block with period None, whose
-``native_member()`` gives one, evaluated once per point (not in an algebraic loop), whose ports are
-real and whose connections carry whole ports without conversion. Everything else takes the
+When it applies (``fast_path``): ``Simulation`` with method "jacobi" (the default), no input
+extrapolation, no ``iterate``, not "adaptive"; a member is a block whose ``native_member()`` gives
+one, evaluated once per point where it is due (not in an algebraic loop), whose ports are real and
+whose connections carry whole ports without conversion (``eligible``). Everything else takes the
 Python path as before, bit for bit the same: a member does the arithmetic of its block's Python
 calls (tests/test_master_compiled_group.py checks both paths against each other).
 """
@@ -66,9 +65,9 @@ class Segment:
         group = self.group  # CompiledGroup.run inlined: this runs at every point
         if self.starts_point:
             group.point += 1
-        row = group._run(self.program, group.table, group.periods, group.t, group.h, t, group.status)
+        row = group.entry(self.program, group.table, group.periods, group.t, group.h, t, group.status)
         if row >= 0:
-            group._failed(self.program[row], t, k)
+            group.failed(self.program[row], t, k)
 
 
 class Refreshed:

@@ -145,7 +145,8 @@ class CompiledGroup:
         saved copies those of the one before (``values_at``)."""
         self.nonfinite_point = -1
         """The point at which a ``CHECK`` found a NaN or Inf (-1: none)."""
-        self._run = run_program.compile(_PROGRAM_TYPES)
+        self.entry = run_program.compile(_PROGRAM_TYPES)
+        """``run_program``'s machine code for the group's argument types (no type dispatch per call)."""
         self.t, self.h = 0.0, 0.0
         """The step of the current advance, for the ``STEP`` instructions."""
 
@@ -186,11 +187,13 @@ class CompiledGroup:
         """Run ``program`` at the output time ``t_out`` of point ``k_out``."""
         if starts_point:
             self.point += 1
-        row = self._run(program, self.table, self.periods, self.t, self.h, t_out, self.status)
+        row = self.entry(program, self.table, self.periods, self.t, self.h, t_out, self.status)
         if row >= 0:
-            self._failed(program[row], t_out, k_out)
+            self.failed(program[row], t_out, k_out)
 
-    def _failed(self, row: np.ndarray, t_out: float, k_out: int) -> None:
+    def failed(self, row: np.ndarray, t_out: float, k_out: int) -> None:
+        """What the instruction ``row`` that failed at point ``k_out`` means: a NaN or Inf noted for
+        the master's check, or a member's error status raised as ``GroupFailure``."""
         op = int(row[0])
         if op == CHECK:
             self.nonfinite_point = k_out  # named by the master's check after the advance
