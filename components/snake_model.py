@@ -46,7 +46,7 @@ from components.usm.compiled import CompiledCalls, entry_point
 from components.usm.dynamics import state_derivative_kernel
 from components.usm.kinematics import plant_outputs_kernel
 from components.usm.params import UsmParams, UsmParamsError, load_params
-from components.usm.plant_member import PLANT_MEMBER, plant_member_context
+from components.plant_member import PLANT_MEMBER, plant_member_context
 from components.usm.rk4 import normalize_quaternion, plant_model_work, plant_step_kernel
 
 MODEL_OVERRIDES = ("rigid_inertia_scale", "damping", "hydrostatics", "current_I")
@@ -255,7 +255,7 @@ class SnakeModel(ContinuousBlock):
         return {name: out[part] for name, part in self._output_parts}
 
     def native_member(self) -> NativeMember | None:
-        """The plant stepped from compiled code (``components.usm.plant_member``): the compiled RK4
+        """The plant stepped from compiled code (``components.plant_member``): the compiled RK4
         of ``rk4_step``, so only with the integrator "rk4"; its outputs are views of one buffer."""
         if self._compiled_rk4 is None:
             return None
