@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
-from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
+from cosim.core.native import MemberContext, MemberKind, NativeMember, state_element, struct_at
 from cosim.errors import BlockError
 
 PROPELLER_DIAMETER = 0.08
@@ -98,10 +98,10 @@ class EffortMeter(Block):
             raise BlockError(f"block '{self.name}': eta_joint must be in (0, 1], got {eta!r}")
         self.c_thrust, self.eta_joint = float(c), float(eta)
 
-    thrust_effort = property(lambda self: float(self.integrals[0]), lambda self, v: self.integrals.__setitem__(0, v))
-    joint_effort = property(lambda self: float(self.integrals[1]), lambda self, v: self.integrals.__setitem__(1, v))
-    thrust_energy = property(lambda self: float(self.integrals[2]), lambda self, v: self.integrals.__setitem__(2, v))
-    joint_energy = property(lambda self: float(self.integrals[3]), lambda self, v: self.integrals.__setitem__(3, v))
+    thrust_effort = state_element("integrals", 0)
+    joint_effort = state_element("integrals", 1)
+    thrust_energy = state_element("integrals", 2)
+    joint_energy = state_element("integrals", 3)
 
     def initialize(self, t0: float) -> None:
         self.integrals[:] = 0.0

@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
-from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
+from cosim.core.native import MemberContext, MemberKind, NativeMember, state_element, struct_at
 from cosim.errors import BlockError
 from cosim.portable import matvec, matvec_transposed
 from components.paths import PathPoint, PathSpecError, StraightLine, make_path
@@ -337,8 +337,8 @@ class Guidance(Block):
             raise BlockError(f"block '{self.name}' parameter {exc}") from None
         self.u_d = float(u_d)
 
-    t_prev = property(lambda self: float(self.previous[0]), lambda self, t: self.previous.__setitem__(0, t))
-    has_prev = property(lambda self: int(self.previous[1]), lambda self, flag: self.previous.__setitem__(1, flag))
+    t_prev = state_element("previous", 0)
+    has_prev = state_element("previous", 1, int)
 
     def initialize(self, t0: float) -> None:
         self.v_e_prev = np.zeros(3)

@@ -57,7 +57,7 @@ import numpy as np
 from numba import njit
 
 from cosim.core.block import Block
-from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
+from cosim.core.native import MemberContext, MemberKind, NativeMember, state_element, struct_at
 from cosim.errors import BlockError
 from components.direction_control import base_angles
 from components.joint_control import controller_model
@@ -408,7 +408,7 @@ class SurgeFeedback(Block):
         """[int (u - u_d) dt] [m]: the state, written in place (``integral``)."""
         self.declare_state("integral")
 
-    integral = property(lambda self: float(self.integrals[0]), lambda self, value: self.integrals.__setitem__(0, value))
+    integral = state_element("integrals", 0)
 
     def check_common_parameters(self) -> None:
         p = self.parameter

@@ -109,6 +109,20 @@ class MemberKind:
         return (*self._addresses, struct_address(context))
 
 
+def state_element(array: str, index: int, kind: type = float) -> property:
+    """A property for a scalar of a block's declared state kept in one of its arrays: reads
+    ``kind(self.<array>[index])``, writes into the array in place, so that a member's compiled
+    calls and ``get_state`` / ``set_state`` see the same value."""
+
+    def read(block: Any) -> Any:
+        return kind(getattr(block, array)[index])
+
+    def write(block: Any, value: Any) -> None:
+        getattr(block, array)[index] = value
+
+    return property(read, write)
+
+
 def offers_native_member(block: Any) -> bool:
     """Whether ``block`` implements ``native_member``."""
     return callable(getattr(block, "native_member", None))
