@@ -78,6 +78,7 @@ import numpy as np
 from cosim.core.block import has_state, snapshot
 from cosim.core.diagram import Diagram, split_element
 from cosim.errors import CosimError, SimulationError, StopSimulation, UndeclaredLoopWarning
+from cosim.master.compiled_group import fast_path
 from cosim.master.extrapolation import InputExtrapolation, extrapolated_inputs, input_sources
 from cosim.master.finite import FiniteCheck
 from cosim.core.graph import Evaluation, Loop, evaluation_order, port_graph, undeclared_loops
@@ -122,7 +123,9 @@ class Master:
     """The name ``create_master`` knows the algorithm by."""
 
     groups_apply = False
-    """Whether the algorithm hands runs of blocks to step groups (``Block.step_group``)."""
+    """Whether the algorithm hands blocks to groups stepped by one compiled call each: the native
+    members' compiled group (``cosim.master.compiled_group``) when asked, else runs of FMUs
+    (``Block.step_group``)."""
 
     step_groups: list = []
     """The groups that step runs of blocks in one call each (``Block.step_group``)."""
@@ -135,6 +138,7 @@ class Master:
         exposed_inputs: Iterable[str] = (),
         owner: str = "Simulation",
         extrapolation: int | Mapping[str, int] = 0,
+        compiled_group: bool = False,
     ):
         if loop_solver is not None and not isinstance(loop_solver, LoopSolver):
             raise CosimError(f"loop_solver must be a cosim.LoopSolver or None, got {type(loop_solver).__name__}")
@@ -183,8 +187,14 @@ class Master:
         """Per connection: (source "block.port", source element or None, the inputs dict, input
         name, destination element or None, dtype of a conversion or None)."""
         self._compile_output_calls(order, loop_solver)
-        self.grouped = self._hand_over_step_groups() if self.groups_apply else {}
-        """Block name -> the step group (``Block.step_group``) that steps and evaluates it."""
+        self.fast = fast_path(self) if compiled_group and self.groups_apply and not self.extrapolated else None
+        """The compiled group and its schedule (``cosim.master.compiled_group``), or None."""
+        self.grouped = self._hand_over_step_groups() if self.groups_apply and self.fast is None else {}
+        """Block name -> the step group (``Block.step_group``) that steps and evaluates it: runs of
+        FMUs, when no compiled group of native members is built (the two do not mix: the FMUs of a
+        diagram with native members take the Python path)."""
+        self.finite_check_due = self._finite_check_due()
+        """The check for NaN and Inf of the real outputs computed at k (the group checks its own)."""
         self.stepped_blocks = sorted(
             (n for n, b in blocks.items() if has_state(b)),
             key=lambda n: (self.first_call_of.get(n, len(self.output_calls)), n),
@@ -261,16 +271,19 @@ class Master:
             else:
                 self.output_calls.append((compiled(item), self.steps_per_sample[item.block]))
         self.output_calls_due = DueTable(self.output_calls)
-        self.finite_check_due = DueTable(
+
+    def _finite_check_due(self) -> DueTable:
+        """Per point k, the check for NaN and Inf of the real outputs computed there, but the group's."""
+        grouped = set() if self.fast is None else set(self.fast.group.outputs)
+        return DueTable(
             [
                 (f"{name}.{port.name}", self.steps_per_sample[name])
-                for name, block in sorted(blocks.items())
+                for name, block in sorted(self.diagram.blocks.items())
                 for port in block.output_ports.values()
-                if port.type == "real"
+                if port.type == "real" and f"{name}.{port.name}" not in grouped
             ],
             combine=lambda names: FiniteCheck(names, self.values),
         )
-        """The check for NaN and Inf of the real outputs computed at k."""
 
     def _hand_over_step_groups(self) -> dict[str, Any]:
         """Replace each run of consecutive output calls whose blocks return the same
@@ -351,13 +364,16 @@ class Master:
                 block.initialize(t0)
             except Exception as exc:
                 raise block_failure(exc, name, "initialize", t0) from exc
+        if self.fast is not None:
+            self.fast.bind()
         self.evaluate(0, t0)
         for extrapolation in self.extrapolations.values():
             extrapolation.start()
 
     def evaluate(self, k: int, t: float) -> None:
         """Compute the outputs due at communication point ``k`` (time ``t`` [s])."""
-        for call in self.output_calls_due.due(k):
+        calls = self.output_calls_due.due(k) if self.fast is None else self.fast.due(k)[1]
+        for call in calls:
             call.run(t, k)
 
     def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
@@ -403,13 +419,29 @@ class Master:
     def all_finite(self, k: int | None = None) -> bool:
         """True when no real output computed at communication point ``k`` holds a NaN or Inf (held
         outputs were checked when they were computed); every real output when ``k`` is None
-        (``cosim.master.finite.FiniteCheck``)."""
-        return self.finite_check_due.due(k or 0)()
+        (``cosim.master.finite.FiniteCheck``; the group's outputs checked by the group)."""
+        return self.finite_check_due.due(k or 0)() if self.fast is None else self.fast.all_finite(k)
+
+    def publish(self) -> None:
+        """Bring ``values`` (and the inputs they feed) up to date with the compiled group's outputs,
+        which it holds in its own buffers between the points that need them (a no-op without one)."""
+        if self.fast is not None:
+            self.fast.publish()
+
+    def publisher(self, names: Iterable[str]):
+        """``publish`` for the outputs ``names`` only (what a recording point needs), as a function."""
+        return (lambda: None) if self.fast is None else self.fast.publisher(names)
+
+    def point_values(self) -> Mapping[str, np.ndarray]:
+        """The outputs at the current point, kept through the next ``advance`` (a copy of ``values``;
+        with a compiled group, its outputs read from the group when asked)."""
+        return self.values.copy() if self.fast is None else self.fast.point_values()
 
     def first_nonfinite(self) -> str | None:
         """The output that made a NaN or Inf, or None when all are finite: the first non-finite
         one in evaluation order, whose direct-feedthrough inputs come from outputs evaluated before
         it (finite), so the block that produced the value is named, not one that consumed it."""
+        self.publish()
         order = [
             signal for call, _ in self.output_calls for member in evaluations(call) for signal in member.signal_names
         ]
@@ -424,6 +456,7 @@ class Master:
     def get_state(self) -> dict[str, Any]:
         """The states of all blocks and the latest outputs (the inputs follow from them); with
         extrapolation also the inputs' histories."""
+        self.publish()
         state = {"blocks": {n: b.get_state() for n, b in self.diagram.blocks.items()}, "outputs": self.values}
         if self.extrapolations:
             state["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
@@ -450,6 +483,7 @@ class Master:
         """A point to roll back to (``restore_point``): the states of the blocks with state (a
         block's ``get_state`` is a copy by contract, so nothing is copied twice) and the outputs."""
         blocks = self.diagram.blocks
+        self.publish()
         point = {"blocks": {n: blocks[n].get_state() for n in self.stepped_blocks}, "outputs": dict(self.values)}
         if self.extrapolations:
             point["input_history"] = {n: e.get_state() for n, e in self.extrapolations.items()}
@@ -472,6 +506,8 @@ class Master:
                 target[key] = self.values[src] if dtype is None else self.values[src].astype(dtype)
             else:
                 route_elements([(src, i, target, key, j)], self.values)
+        if self.fast is not None:
+            self.fast.reload()
 
 
 class Jacobi(Master):
@@ -480,10 +516,12 @@ class Jacobi(Master):
     (``Block.step_group``, e.g. co-simulation FMUs in compiled code) are handed to their group."""
 
     method = "jacobi"
-
     groups_apply = True
 
     def _compile_steps(self) -> None:
+        if self.fast is not None:  # the steps outside the group, and the advance with it
+            self.steps_due, self.calls_every_step, self.advance = self.fast.steps_outside(), None, self.fast.advance
+            return
         steps, handed = [], set()
         for n in self.stepped_blocks:
             group = self.grouped.get(n)
@@ -493,7 +531,8 @@ class Jacobi(Master):
                 handed.add(id(group))
                 steps.append(((group.do_step, None, self.diagram.blocks[n].period), self.steps_per_sample[n]))
         self.steps_due = DueTable(steps)
-        """``(do_step, inputs, period)`` of the blocks to step from point k."""
+        """``(do_step, inputs, period)`` of the blocks to step from point k (runs of FMUs in their
+        step group's one call; with a compiled group, ``fast.steps_outside()`` instead)."""
         self.calls_every_step = (self.steps_due.due(0), self.output_calls_due.due(0)) if self.unsampled else None
         """Without sampled blocks (the common case): the fixed lists of step calls and output calls
         that run at every step, so that the hot path makes no rate lookups."""
@@ -607,11 +646,14 @@ def create_master(
     exposed_inputs: Iterable[str] = (),
     owner: str = "Simulation",
     extrapolation: int | Mapping[str, int] = 0,
+    compiled_group: bool = False,
 ) -> Master:
     """``diagram`` compiled for stepping with the algorithm ``method`` ("jacobi" or "gauss-seidel")
     on behalf of ``owner`` (named in the error when the diagram is already in use), its inputs
-    extrapolated with ``extrapolation`` (``cosim.master.extrapolation``)."""
+    extrapolated with ``extrapolation`` (``cosim.master.extrapolation``); ``compiled_group``: the
+    blocks that can be stepped by one compiled call per point are, where the algorithm allows it
+    (``cosim.master.compiled_group``)."""
     algorithm = ALGORITHMS.get(method) if isinstance(method, str) else None
     if algorithm is None:
         raise CosimError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    return algorithm(diagram, step, loop_solver, exposed_inputs, owner, extrapolation)
+    return algorithm(diagram, step, loop_solver, exposed_inputs, owner, extrapolation, compiled_group)

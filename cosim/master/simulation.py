@@ -42,7 +42,10 @@ class Simulation:
     ``LoopSolver``) enables solving algebraic loops. ``extrapolation`` (0, 1 or 2, or a mapping of
     input "block.port" -> order) makes the inputs follow, over each step, the polynomial through
     their values at the last 1-3 communication points instead of being held (blocks that can use
-    it: ``cosim.master.extrapolation``); 0, the default, holds them.
+    it: ``cosim.master.extrapolation``); 0, the default, holds them. ``compiled_group`` (default True)
+    lets the blocks that offer native members be stepped by one compiled call per communication
+    point where the method allows it (``cosim.master.compiled_group``: "jacobi", no extrapolation,
+    no iteration); the results are the same bits either way, False keeps every block in Python.
 
     The constructor initialises every block at t0 and computes and records the outputs at t0;
     ``run(t_end)`` advances to ``t_end`` and may be called again to continue. The blocks are the
@@ -65,6 +68,7 @@ class Simulation:
         coupling_tol: float = 1e-8,
         max_iterations: int = 20,
         power_bonds: Iterable[Any] | None = None,
+        compiled_group: bool = True,
         **step_control: Any,
     ):
         self.step, self.t0 = self._seconds("step", step), self._seconds("t0", t0)
@@ -79,7 +83,14 @@ class Simulation:
         )
         """The unit of ``k`` [s]: the step, or the adaptive method's tick, or ecco's nanosecond."""
         algorithm = "jacobi" if control is not None else method
-        self.master = create_master(diagram, self.tick, algorithm, loop_solver, extrapolation=extrapolation)
+        self.master = create_master(
+            diagram,
+            self.tick,
+            algorithm,
+            loop_solver,
+            extrapolation=extrapolation,
+            compiled_group=bool(compiled_group) and control is None and not iterate,  # those roll steps back
+        )
         try:
             self.adaptive = self._variable_steps(control, bonds)
             """The step control of the adaptive or the ecco method, or None on the fixed grid."""
@@ -175,6 +186,7 @@ class Simulation:
             raise
         if isinstance(self.adaptive, AdaptiveSteps):
             self.adaptive.check_rollback()
+        self.master.publish()
         self.recorder.record(self.t0, self.master.values)
 
     @staticmethod
@@ -250,7 +262,7 @@ class Simulation:
         if self.stopped is not None:
             return self.result()
         if self.k % self.record_every:
-            self._off_grid_point = (self.k, self.master.values.copy())
+            self._off_grid_point = (self.k, self.master.point_values())
         if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
             raise CosimError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         try:
@@ -262,6 +274,8 @@ class Simulation:
         except SimulationError as exc:
             exc.result = self.result()
             raise
+        finally:
+            self.master.publish()  # values and inputs as the Python path leaves them
         return self.result()
 
     def _run_fixed(self, k_end: int, t_end: float, progress, pace) -> None:
@@ -269,6 +283,7 @@ class Simulation:
         master, values = self.master, self.master.values
         advance = master.advance if self.iteration is None else self.iteration.advance
         all_finite, record = master.all_finite, self.recorder.record
+        publish, point_values = master.publisher(self.recorded), master.point_values
         t0, step, every = self.t0, self.step, self.record_every
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
@@ -290,9 +305,10 @@ class Simulation:
                 self._check_finite(t_next, k_next)
             self.k = k_next
             if k_next % every == 0:
+                publish()
                 record(t_next, values)
             else:  # the arrays, not copies: the master replaces them, never writes into them
-                self._off_grid_point = (k_next, values.copy())
+                self._off_grid_point = (k_next, point_values())
             if pace is not None:
                 pace(t_next)
             if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
@@ -336,6 +352,7 @@ class Simulation:
         t_next = self._time(k_next)
         self._check_finite(t_next)
         self.k = k_next
+        self.master.publish()
         self.recorder.record(t_next, self.master.values)
         self._off_grid_point = None
         self.stopped = {"block": stop.block, "time": stop.time, "reason": stop.reason}
