@@ -2,7 +2,10 @@
 Python path gives, bit for bit, with the same statuses, messages, logs, stop requests and checkpoints.
 
 Every test runs the same diagram twice: as the master hands it over (the FMUs in a ``FmuStepGroup``,
-checked to be there) and with ``FmuBlock.step_group`` returning None (today's Python path).
+checked to be there) and with ``FmuBlock.step_group`` returning None (today's Python path). The FMUs
+are kept out of the compiled group here (``FmuBlock.native_member`` returning None, as where that
+group does not apply), so that the master hands them to step groups: tests/test_fmi_native_member.py
+checks them as members of the compiled group.
 """
 
 from __future__ import annotations
@@ -22,6 +25,14 @@ from cosim.testing import first_difference
 
 VERSIONS = ("1.0", "2.0", "3.0")
 H = 0.01
+
+
+@pytest.fixture(autouse=True)
+def outside_the_compiled_group():
+    """Every FmuBlock of these tests without a native member (its own patch: ``python_path`` undoes its own)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(FmuBlock, "native_member", lambda self: None)
+        yield
 
 
 @pytest.fixture

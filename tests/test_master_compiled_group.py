@@ -13,8 +13,10 @@ from numba import njit
 
 from cosim import Block, Diagram, LoopSolver, Simulation, SimulationError
 from cosim.core.native import MemberContext, MemberKind, NativeMember, struct_at
+from cosim.errors import StopSimulation
 from cosim.master.compiled_group import Segment
 from cosim.runs.diagram_file import load_study
+from cosim.testing import first_difference
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -249,3 +251,45 @@ def test_the_default_scenario_takes_one_compiled_call_at_every_point(study):
         "a point with Python between the compiled calls"
     )
     simulation.terminate()
+
+
+class StoppingKind:
+    """``RAMP_MEMBER``'s functions with a failure hook (as an FMU member's kind has one) that reads
+    a failed step as the block's request to end the run."""
+
+    addresses = staticmethod(RAMP_MEMBER.addresses)
+
+    @staticmethod
+    def failure(context, call, status):
+        return StopSimulation(f"ramp stops in {call} (status {status})")
+
+
+class StoppingRamp(Ramp):
+    """A ``Ramp`` that asks to end the run from ``fail_after`` on, in Python and through its member's hook."""
+
+    def do_step(self, t, h, u):
+        if t >= self.fail_after:
+            raise StopSimulation("ramp stops in do_step (status 7)")
+        super().do_step(t, h, u)
+
+    def native_member(self):
+        member = super().native_member()
+        return None if member is None else NativeMember(member.outputs, member._context, StoppingKind)
+
+
+def test_a_members_stop_request_through_its_failure_hook_stops_as_on_the_python_path():
+    """The group keeps the request, runs the rest of the point's program (every other member steps,
+    every output at the point), and the master stops after the step, as the Python path does."""
+    results = []
+    for compiled in (True, False):
+        d = ramp_loop()
+        d.blocks["b"] = StoppingRamp("b", gain=-2.0, fail_after=0.35)
+        sim = Simulation(d, 0.1, compiled_group=compiled)
+        assert (sim.master.fast is not None) is compiled
+        try:
+            results.append(sim.run(1.0))
+        finally:
+            sim.terminate()
+    assert results[0].meta["stopped"] == results[1].meta["stopped"]
+    assert "ramp stops in do_step" in str(results[0].meta["stopped"])
+    assert results[0].t[-1] == pytest.approx(0.5) and first_difference(results[0], results[1]) is None

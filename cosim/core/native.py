@@ -8,7 +8,8 @@ member written in C, or one calling an FMU's functions by address, fits it too):
     int32 step(int64 context, float64 t, float64 h)     advance the state from t over h [s]
     int32 outputs(int64 context, float64 t, float64 h)  the outputs at t [s] from state and inputs (h unused)
 
-Both return 0 on success (any other value stops the run, naming the block and the call). The
+Both return 0 on success (any other value stops the run, naming the block and the call, unless the
+member's kind has a ``failure`` hook that says what the value means: ``NativeMember.failure``). The
 ``context`` is an opaque address the functions were made for; the outputs are written into fixed
 float64 buffers (``NativeMember.outputs``, one C-contiguous array per output port, the same arrays
 for the life of the member), the inputs read from the buffers ``bind`` was given. A member reads
@@ -76,6 +77,14 @@ class NativeMember:
         """``(step address or 0, outputs address, context address)`` for the block's current state."""
         self._alive = self._context(inputs)  # the context lives as long as the member (not the block: it pickles)
         return self._kind.addresses(self._alive)
+
+    def failure(self, call: str, status: int) -> BaseException | None:
+        """What a nonzero ``status`` of the member's compiled ``call`` ("do_step" or
+        "compute_outputs") means, when its kind has a ``failure(context, call, status)`` hook (an
+        FMU's: ``cosim.fmi.native_member``): the error to raise as the block's, or a
+        ``StopSimulation`` to keep for the end of the step. None (no hook): the group names the status."""
+        hook = getattr(self._kind, "failure", None)
+        return None if hook is None else hook(self._alive, call, status)
 
 
 class MemberKind:

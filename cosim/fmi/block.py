@@ -800,6 +800,19 @@ class FmuBlock(Block):
         outs = [(channel, ports) for channel, ports, _ in self._out_channels if channel.view.size]
         return NativeFmu(self._adapter, ins, outs, self._buffered_outputs, self._stop_request, self._mark_inputs_sent)
 
+    def native_member(self) -> Any:
+        """A ``cosim.core.native.NativeMember`` (``cosim.fmi.native_member``) for the compiled group,
+        of an FMU that ``step_group`` accepts whose ports all hold float64 values in the FMU's own
+        buffers (FMI Real, Float64); else None (it steps through Python, or in its step group)."""
+        if self.step_group() is None:
+            return None
+        ports = [port for _, ports, _ in (*self._in_channels, *self._out_channels) for port in ports]
+        if not all(p.exact and p.view.dtype == np.float64 for p in ports):
+            return None
+        from cosim.fmi.native_member import fmu_member
+
+        return fmu_member(self.native(), lambda: self._inputs_sent)
+
     def _mark_inputs_sent(self) -> None:
         self._inputs_sent = True
 

@@ -67,7 +67,7 @@ class Segment:
             group.point += 1
         row = group.entry(self.program, group.table, group.periods, group.t, group.h, t, group.status)
         if row >= 0:
-            group.failed(self.program[row], t, k)
+            group.failed(self.program, row, t, k)
 
 
 class Refreshed:
@@ -167,6 +167,8 @@ class FastPath:
             master._run_sampled_steps(master.steps_due.due(k), t, h)
         for call in self.due(k_next)[0]:
             call.run(t_next, k_next)
+        if self.group.stop is not None:  # a member's request (an FMU's), kept as a block's
+            master.stop, self.group.stop = master.stop or self.group.stop, None
         if master.stop is not None:
             master._raise_stop()
 

@@ -17,7 +17,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from cosim.core.block import Block, has_state
-from cosim.errors import SimulationError
+from cosim.errors import SimulationError, StopSimulation
+from cosim.master.schedule import block_failure
 
 STEP, OUTPUTS, CHECK, SAVE = 0, 1, 2, 3
 """The instructions of a group program (rows of (instruction, a, b, c)): ``STEP`` member a from t
@@ -149,6 +150,8 @@ class CompiledGroup:
         """``run_program``'s machine code for the group's argument types (no type dispatch per call)."""
         self.t, self.h = 0.0, 0.0
         """The step of the current advance, for the ``STEP`` instructions."""
+        self.stop: StopSimulation | None = None
+        """A member's request to end the run (``failed``), for the master at the end of the step."""
 
     def bind(self) -> None:
         """Make every member's context for its block's current state (after initialize, set_state)."""
@@ -189,17 +192,34 @@ class CompiledGroup:
             self.point += 1
         row = self.entry(program, self.table, self.periods, self.t, self.h, t_out, self.status)
         if row >= 0:
-            self.failed(program[row], t_out, k_out)
+            self.failed(program, row, t_out, k_out)
 
-    def failed(self, row: np.ndarray, t_out: float, k_out: int) -> None:
-        """What the instruction ``row`` that failed at point ``k_out`` means: a NaN or Inf noted for
-        the master's check, or a member's error status raised as ``GroupFailure``."""
-        op = int(row[0])
-        if op == CHECK:
-            self.nonfinite_point = k_out  # named by the master's check after the advance
+    def failed(self, program: np.ndarray, row: int, t_out: float, k_out: int) -> None:
+        """What the instruction ``row`` of ``program`` that failed at point ``k_out`` means: a NaN or
+        Inf noted for the master's check; a stop request of the member (its ``failure`` hook) kept in
+        ``stop`` and the rest of the program run, as the master steps every block before it stops;
+        or the member's error raised as the block's (``block_failure``, as on the Python path), else
+        its status as ``GroupFailure``."""
+        while row >= 0:
+            instruction = program[row]
+            op = int(instruction[0])
+            if op == CHECK:
+                self.nonfinite_point = k_out  # named by the master's check after the advance
+                return
+            name = list(self.members)[int(instruction[1])]
+            call, t = ("do_step", self.t) if op == STEP else ("compute_outputs", t_out)
+            cause = self.members[name].failure(call, int(self.status[0]))
+            if cause is None:
+                break
+            if not isinstance(cause, StopSimulation):
+                raise block_failure(cause, name, call, t) from cause
+            cause.block = name if cause.block is None else f"{name}.{cause.block}"
+            cause.time = t + (self.periods[int(instruction[1])] or self.h) if cause.time is None else cause.time
+            self.stop = self.stop or cause
+            program = program[row + 1 :]
+            row = self.entry(program, self.table, self.periods, self.t, self.h, t_out, self.status)
+        if row < 0:
             return
-        name = list(self.members)[int(row[1])]
-        call, t = ("do_step", self.t) if op == STEP else ("compute_outputs", t_out)
         raise GroupFailure(
             f"block '{name}' failed in {call} at t = {t:.12g} s: "
             f"its compiled call returned status {int(self.status[0])}",
