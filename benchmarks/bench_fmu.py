@@ -9,11 +9,12 @@ initialisation excluded). The recorded results of all runs are checked to be bit
 
 Second: the overhead per FMU step on one-state co-simulation FMUs (the C test model ``lag``, FMI
 2.0, whose own step is a few arithmetic operations), one alone and a chain of 10: ``Simulation`` +
-``FmuBlock`` in the compiled step group (``cosim.fmi.step_group``) and on the Python path, a plain
+``FmuBlock`` as members of the compiled group (``cosim.fmi.native_member``, the default), in the
+compiled step group (``cosim.fmi.step_group``) and on the Python path, a plain
 Python loop of fmpy's ``getReal``, ``setReal`` and ``doStep``, and DNV's libcosim (libcosimpy) on
 the same FMUs. Targets (issue 26): the compiled path at most half the fmpy loop, and below
 libcosim; moonshot within 2x of NTNU ecos's 0.26 us (quoted, not measured). Interleaved, min of
-the repeats; the compiled and the Python runs are checked to be bit for bit equal.
+the repeats; the member and step-group runs are checked to be bit for bit those of the Python path.
 
 Third: the cost of isolation, the same lag FMU hosted in a child process
 (``FmuBlock(..., isolate=True)``) against in process, per step.
@@ -95,16 +96,35 @@ def lag_diagram(path: Path, n: int) -> Diagram:
     return diagram
 
 
-def lag_master_us(path: Path, n: int, steps: int, compiled: bool, h: float = 1e-3) -> tuple[float, Any]:
+PATHS = ("member", "step group", "python")
+"""How our runs step the FMUs: members of the compiled group (``cosim.fmi.native_member``), in a
+step group (``cosim.fmi.step_group``), or through their blocks' Python calls."""
+
+
+def take_path(blocks, path: str) -> None:
+    """Make these FmuBlock instances take ``path`` (one of ``PATHS``)."""
+    for block in blocks:
+        if path != "member":
+            block.native_member = lambda: None  # this instance stays out of the compiled group
+        if path == "python":
+            block.step_group = lambda: None
+
+
+def on_path(sim: Simulation, path: str) -> bool:
+    """Whether ``sim``'s master steps its FMUs as ``path`` says."""
+    fmus = {name for name, block in sim.diagram.blocks.items() if isinstance(block, FmuBlock)}
+    members = set() if sim.master.fast is None else set(sim.master.fast.group.members)
+    return (fmus <= members, bool(sim.master.step_groups)) == (path == "member", path == "step group")
+
+
+def lag_master_us(path: Path, n: int, steps: int, kind: str, h: float = 1e-3) -> tuple[float, Any]:
     """Microseconds per FMU step of ``Simulation.run`` on a chain of ``n`` lag FMUs, recording every
-    output: in the compiled step group, or with every FMU on the Python path; and the result."""
+    output, the FMUs on path ``kind`` (``PATHS``); and the result."""
     diagram = lag_diagram(path, n)
-    if not compiled:
-        for block in diagram.blocks.values():
-            block.step_group = lambda: None  # this instance takes the Python path
+    take_path(diagram.blocks.values(), kind)
     sim = Simulation(diagram, step=h)
     try:
-        assert bool(sim.master.step_groups) is compiled
+        assert on_path(sim, kind), kind
         start = time.perf_counter()
         result = sim.run(steps * h)
         return (time.perf_counter() - start) / steps / n * 1e6, result
@@ -116,7 +136,9 @@ def lag_group_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float:
     """Microseconds per FMU step of the step group's own two calls per point (``do_step``, then
     ``run``: the kernels, the staging and the publishing of the outputs) in a plain loop, without
     the rest of ``Simulation``'s step (recording, the finiteness check, the run loop)."""
-    sim = Simulation(lag_diagram(path, n), step=h)
+    diagram = lag_diagram(path, n)
+    take_path(diagram.blocks.values(), "step group")
+    sim = Simulation(diagram, step=h)
     try:
         (group,) = sim.master.step_groups
         start = time.perf_counter()
@@ -216,15 +238,13 @@ def lag_libcosim_us(path: Path, n: int, steps: int, h: float = 1e-3) -> float | 
 
 def bench_system(folder: Path, t_end: float, repeats: int) -> None:
     """Wall time of a whole OSP system (``folder``/OspSystemStructure.xml, e.g. DNV's dp-ship) over
-    ``t_end`` [s]: ours (``read_system``, compiled step groups and the Python path) against
+    ``t_end`` [s]: ours (``read_system``, on each of ``PATHS``) against
     libcosim on the same file, interleaved, min of the repeats (reading and instantiating not timed)."""
     from cosim.ssp.read import read_system
 
-    def ours(compiled: bool) -> float:
+    def ours(kind: str) -> float:
         system = read_system(folder / "OspSystemStructure.xml")
-        if not compiled:
-            for block in system.components.values():
-                block.step_group = lambda: None
+        take_path(system.components.values(), kind)
         options = {key: value for key, value in system.simulation.items() if key != "t_end"}
         sim = Simulation(system.diagram, **options)
         try:
@@ -242,10 +262,10 @@ def bench_system(folder: Path, t_end: float, repeats: int) -> None:
         execution.simulate_until(round(t_end * 1e9))
         return time.perf_counter() - start
 
-    walls: dict[str, list[float]] = {"compiled": [], "python": [], "libcosim": []}
+    walls: dict[str, list[float]] = {kind: [] for kind in (*PATHS, "libcosim")}
     for _ in range(repeats):
-        walls["compiled"].append(ours(True))
-        walls["python"].append(ours(False))
+        for kind in PATHS:
+            walls[kind].append(ours(kind))
         libcosim = theirs()
         if libcosim is not None:
             walls["libcosim"].append(libcosim)
@@ -253,10 +273,11 @@ def bench_system(folder: Path, t_end: float, repeats: int) -> None:
     print(f"OSP system {folder.name}, {t_end:g} s, wall time of the run, min of {repeats} interleaved runs:")
     print("  " + ", ".join(f"{kind} {wall:.3f} s" for kind, wall in best.items()))
     if "libcosim" in best:
-        print(
-            f"  compiled / libcosim {best['compiled'] / best['libcosim']:.2f}x, target < 1x: "
-            f"{verdict(best['compiled'] < best['libcosim'])}"
-        )
+        for kind in ("member", "step group"):
+            print(
+                f"  {kind} / libcosim {best[kind] / best['libcosim']:.2f}x, target < 1x: "
+                f"{verdict(best[kind] < best['libcosim'])}"
+            )
 
 
 ECOS_US = 0.26
@@ -264,26 +285,28 @@ ECOS_US = 0.26
 
 
 def bench_lag(repeats: int, steps: int = LAG_STEPS) -> None:
-    """Overhead per FMU step, one lag FMU alone and a chain of ``CHAIN``: our compiled step group,
-    our Python path, a plain fmpy loop, libcosim; interleaved, min of the repeats."""
+    """Overhead per FMU step, one lag FMU alone and a chain of ``CHAIN``: ours on each of ``PATHS``
+    (members, step group, Python path), a plain fmpy loop, libcosim; interleaved, min of the repeats."""
     from fmus.testmodels import build_fmu
 
-    kinds = ("compiled", "group", "python", "fmpy", "libcosim")
+    kinds = (*PATHS, "group calls", "fmpy", "libcosim")
     with tempfile.TemporaryDirectory() as folder:
         path = build_fmu("lag", "2.0", "cs", folder)
         for n in (1, CHAIN):
-            lag_master_us(path, n, 200, True), lag_master_us(path, n, 200, False), lag_plain_us(path, n, 200)
+            for kind in PATHS:
+                lag_master_us(path, n, 200, kind)
+            lag_plain_us(path, n, 200)
             costs: dict[str, list[float]] = {kind: [] for kind in kinds}
             for _ in range(repeats):
-                compiled, ours = lag_master_us(path, n, steps, True)
-                python, theirs = lag_master_us(path, n, steps, False)
-                if first_difference(ours, theirs):
-                    raise SystemExit(
-                        f"the compiled path differs from the Python path: {first_difference(ours, theirs)}"
-                    )
-                costs["compiled"].append(compiled)
-                costs["python"].append(python)
-                costs["group"].append(lag_group_us(path, n, steps))
+                results = {}
+                for kind in PATHS:
+                    cost, results[kind] = lag_master_us(path, n, steps, kind)
+                    costs[kind].append(cost)
+                for kind in PATHS[:2]:
+                    difference = first_difference(results[kind], results["python"])
+                    if difference:
+                        raise SystemExit(f"the {kind} path differs from the Python path: {difference}")
+                costs["group calls"].append(lag_group_us(path, n, steps))
                 costs["fmpy"].append(lag_plain_us(path, n, steps))
                 libcosim = lag_libcosim_us(path, n, steps)
                 if libcosim is not None:
@@ -296,28 +319,28 @@ def report_lag(n: int, steps: int, repeats: int, costs: dict[str, list[float]]) 
     what = "one FMU" if n == 1 else f"a chain of {n} FMUs (each output into the next one's input)"
     print(f"C lag FMU (FMI 2.0, CS), {what}, {steps} steps, us per FMU step, min of {repeats} interleaved runs:")
     names = {
-        "compiled": "Simulation + FmuBlock, compiled step group",
-        "group": "  of which the step group's calls alone",
+        "member": "Simulation + FmuBlock, member of the compiled group",
+        "step group": "Simulation + FmuBlock, compiled step group",
+        "group calls": "  of which the step group's calls alone",
         "python": "Simulation + FmuBlock, Python path",
         "fmpy": "plain fmpy loop (getReal, doStep; setReal in a chain)",
         "libcosim": "DNV libcosim (libcosimpy, fixedStep)",
     }
     for kind, values in costs.items():
         print(f"  {names[kind]:<52} {best[kind]:6.2f} us (median {statistics.median(values):.2f})")
-    compiled = best["compiled"]
-    print(
-        f"  compiled / Python path {compiled / best['python']:.2f}x; compiled / fmpy loop "
-        f"{compiled / best['fmpy']:.2f}x, target <= 0.5x: {verdict(compiled <= 0.5 * best['fmpy'])}"
-    )
-    if "libcosim" in best:
+    for kind in ("member", "step group"):
+        ours = best[kind]
         print(
-            f"  compiled / libcosim {compiled / best['libcosim']:.2f}x, target < 1x: "
-            f"{verdict(compiled < best['libcosim'])}"
+            f"  {kind}: / Python path {ours / best['python']:.2f}x; / fmpy loop {ours / best['fmpy']:.2f}x, "
+            f"target <= 0.5x: {verdict(ours <= 0.5 * best['fmpy'])}"
+            + (
+                f"; / libcosim {ours / best['libcosim']:.2f}x, target < 1x: {verdict(ours < best['libcosim'])}"
+                if "libcosim" in best
+                else ""
+            )
+            + f"; moonshot, within 2x of ecos's {ECOS_US} us (quoted): {ours / ECOS_US:.1f}x, "
+            f"{verdict(ours <= 2 * ECOS_US)}"
         )
-    print(
-        f"  moonshot, within 2x of ecos's {ECOS_US} us (quoted): {compiled / ECOS_US:.1f}x, "
-        f"{verdict(compiled <= 2 * ECOS_US)}"
-    )
 
 
 def bench_isolation(repeats: int, steps: int = ISOLATED_STEPS) -> None:
