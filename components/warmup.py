@@ -29,6 +29,7 @@ from components.thruster_allocation import COMBINATIONS, SurgeControl, ThrustAll
 from components.thruster_dynamics import ThrusterDynamics
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
+from cosim.fmi.native_member import FMU_MEMBER
 from cosim.fmi.step_kernel import entry_points as step_kernels
 from cosim.master.finite import FiniteCheck
 from cosim.master.group_call import compile_program
@@ -125,6 +126,7 @@ def warm_up() -> None:
     _native_members()
     _public_functions(UsmParams(), y["x"].copy())
     step_kernels()  # the compiled stepping of FMUs (cosim.fmi.step_group): about 2 s cold
+    FMU_MEMBER.compile()  # an FMU's member functions in the compiled group (cosim.fmi.native_member)
 
 
 def main() -> None:

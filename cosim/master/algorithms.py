@@ -191,8 +191,8 @@ class Master:
         """The compiled group and its schedule (``cosim.master.compiled_group``), or None."""
         self.grouped = self._hand_over_step_groups() if self.groups_apply and self.fast is None else {}
         """Block name -> the step group (``Block.step_group``) that steps and evaluates it: runs of
-        FMUs, when no compiled group of native members is built (the two do not mix: the FMUs of a
-        diagram with native members take the Python path)."""
+        FMUs, when no compiled group is built (where one is, the FMUs that offer a native member are
+        in it, ``cosim.fmi.native_member``, and the others take the Python path)."""
         self.finite_check_due = self._finite_check_due()
         """The check for NaN and Inf of the real outputs computed at k (the group checks its own)."""
         self.stepped_blocks = sorted(
