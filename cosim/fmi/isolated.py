@@ -495,6 +495,10 @@ class IsolatedFmuBlock(FmuBlock, hosts_in_child=True):
         """None: an isolated FMU's calls go to its child process, so it steps through Python."""
         return None
 
+    def native_member(self) -> None:
+        """None: an isolated FMU is no member of the compiled group (its calls go to its child process)."""
+        return None
+
     def native(self) -> Any:
         """Refused: the FMU's functions live in the child process."""
         raise FmuUnsupportedError(
