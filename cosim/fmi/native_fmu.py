@@ -1,5 +1,6 @@
 """``NativeFmu``: what compiled code needs of one in-process co-simulation ``FmuBlock``, and what it
-hands back to the block's own code (``FmuBlock.native()`` makes it; ``cosim.fmi.step_group`` uses it).
+hands back to the block's own code (``FmuBlock.native()`` makes it; ``cosim.fmi.step_group`` and
+``cosim.fmi.native_member`` use it).
 
 The block passes its adapter, its channels and the few of its methods the compiled path must run as
 the Python path runs them (its outputs from the buffers, a stop request, "the FMU holds the inputs
