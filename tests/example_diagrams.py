@@ -1,4 +1,4 @@
-"""Diagrams and blocks shared by the master's and the checkpoint tests (a helper, not a test module;
+"""Diagrams and blocks shared by the master's, the checkpoint and the compiled FMU tests (a helper, not a test module;
 the first-order loop is the ``first_order`` fixture of conftest.py)."""
 
 from __future__ import annotations
@@ -100,3 +100,18 @@ def with_integrators(fmu_path) -> object:
     d.connect("mass1.v", "fmu.u")
     d.connect("mass1.v", "fmu_native.u")
     return d
+
+
+def faulty_chain(c_fmu, version: str, mode: int):
+    """A builder of lag -> faulty (``mode``) -> lag, co-simulation FMUs of FMI ``version``."""
+
+    def build() -> Diagram:
+        diagram = Diagram("faulty")
+        diagram.add(FmuBlock("a", c_fmu("lag", version, "cs")))
+        diagram.add(FmuBlock("bad", c_fmu("faulty", version, "cs"), parameters={"mode": mode}))
+        diagram.add(FmuBlock("c", c_fmu("lag", version, "cs")))
+        diagram.connect("a.y", "bad.u")
+        diagram.connect("bad.y", "c.u")
+        return diagram
+
+    return build

@@ -23,6 +23,7 @@ from cosim.library import Gain, Step, Sum
 from cosim.runs.diagram_file import build_diagram, load_diagram_file
 from cosim.runs.swaps import swap_blocks
 from cosim.testing import first_difference
+from example_diagrams import faulty_chain
 
 ROOT = Path(__file__).resolve().parents[1]
 VERSIONS = ("1.0", "2.0", "3.0")
@@ -134,19 +135,6 @@ def test_the_fmu_plant_among_the_native_blocks_gives_the_python_paths_bits(snake
     assert "plant" in names and len(names) > 1  # the FMU plant with the native controllers
     assert first_difference(grouped, python) is None
     assert np.abs(grouped["plant.theta_dot"][-1]).max() > 0.0
-
-
-def faulty_chain(c_fmu, version: str, mode: int):
-    def build() -> Diagram:
-        diagram = Diagram("faulty")
-        diagram.add(FmuBlock("a", c_fmu("lag", version, "cs")))
-        diagram.add(FmuBlock("bad", c_fmu("faulty", version, "cs"), parameters={"mode": mode}))
-        diagram.add(FmuBlock("c", c_fmu("lag", version, "cs")))
-        diagram.connect("a.y", "bad.u")
-        diagram.connect("bad.y", "c.u")
-        return diagram
-
-    return build
 
 
 @pytest.mark.parametrize("version", VERSIONS)

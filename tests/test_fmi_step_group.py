@@ -22,6 +22,7 @@ from cosim.fmi.errors import FmuCallError
 from cosim.fmi.step_group import FmuStepGroup
 from cosim.library import Gain, Step
 from cosim.testing import first_difference
+from example_diagrams import faulty_chain
 
 VERSIONS = ("1.0", "2.0", "3.0")
 H = 0.01
@@ -140,19 +141,6 @@ def test_fmus_with_feedthrough_or_isolated_stay_on_the_python_path(c_fmu):
         assert sim.master.step_groups == []
     finally:
         sim.terminate()
-
-
-def faulty_chain(c_fmu, version: str, mode: int):
-    def build() -> Diagram:
-        diagram = Diagram("faulty")
-        diagram.add(FmuBlock("a", c_fmu("lag", version, "cs")))
-        diagram.add(FmuBlock("bad", c_fmu("faulty", version, "cs"), parameters={"mode": mode}))
-        diagram.add(FmuBlock("c", c_fmu("lag", version, "cs")))
-        diagram.connect("a.y", "bad.u")
-        diagram.connect("bad.y", "c.u")
-        return diagram
-
-    return build
 
 
 @pytest.mark.parametrize("version", VERSIONS)
