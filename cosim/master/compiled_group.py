@@ -167,7 +167,23 @@ class FastPath:
             master._run_sampled_steps(master.steps_due.due(k), t, h)
         for call in self.due(k_next)[0]:
             call.run(t_next, k_next)
-        if self.group.stop is not None:  # a member's request (an FMU's), kept as a block's
+        self._end_advance()
+
+    def finish_failed(self, row: int, k: int, t: float, t_next: float, h: float) -> None:
+        """The rest of the advance from point ``k`` (time ``t``, by ``h`` [s]) whose program failed
+        at ``row`` in a compiled run of points (``cosim.master.compiled_run``): what its ``Segment``
+        and ``advance`` do after such a failure."""
+        group = self.group
+        group.point += 1
+        group.t, group.h = t, h
+        (segment,) = self.due(k + 1)[0]
+        group.failed(segment.program, row, t_next, k + 1)
+        self._end_advance()
+
+    def _end_advance(self) -> None:
+        """A stop request of a member (an FMU's, kept as a block's) or of a block: raised now."""
+        master = self.master
+        if self.group.stop is not None:
             master.stop, self.group.stop = master.stop or self.group.stop, None
         if master.stop is not None:
             master._raise_stop()

@@ -61,12 +61,9 @@ def _set_double_at(typingctx, address, index, value):
 
 
 @njit(cache=True)
-def run_program(program, members, periods, t, h, t_out, status):
-    """Run the instructions ``program`` (rows (instruction, a, b, c)) over the ``members`` (rows
-    (step address, outputs address, context address)), a member with a period > 0 [s] stepping
-    over it, the others over h [s]; returns -1, or the row that failed: a member call that returned
-    ``status[0]`` != 0, or a ``CHECK`` that found a NaN or Inf."""
-    for row in range(program.shape[0]):
+def _run_rows(program, first, last, members, periods, t, h, t_out, status):
+    """Rows ``first`` to ``last`` - 1 of ``program`` (``run_program``); returns -1 or the row that failed."""
+    for row in range(first, last):
         op, a, b = program[row, 0], program[row, 1], program[row, 2]
         if op == STEP:
             code = _call_member(members[a, 0], members[a, 2], t, periods[a] if periods[a] > 0.0 else h)
@@ -90,6 +87,45 @@ def run_program(program, members, periods, t, h, t_out, status):
     return -1
 
 
+@njit(cache=True)
+def run_program(program, members, periods, t, h, t_out, status):
+    """Run the instructions ``program`` (rows (instruction, a, b, c)) over the ``members`` (rows
+    (step address, outputs address, context address)), a member with a period > 0 [s] stepping
+    over it, the others over h [s]; returns -1, or the row that failed: a member call that returned
+    ``status[0]`` != 0, or a ``CHECK`` that found a NaN or Inf."""
+    return _run_rows(program, 0, program.shape[0], members, periods, t, h, t_out, status)
+
+
+@njit(cache=True)
+def run_points(programs, starts, members, periods, t0, step, k, k_stop, every, spans, times, samples, status):
+    """Advance from point ``k`` to point ``k_stop`` on the grid t0 + k step [s], as the master's
+    advances do: the advance to point n runs the program of its phase, rows ``starts[p]`` to
+    ``starts[p + 1]`` - 1 of ``programs`` for p = n mod (``starts.size`` - 1) (``run_program``),
+    stepping from t0 + (n - 1) step over ``step``; at every point n that ``every`` divides, the
+    time goes into ``times`` and the ``spans`` (rows (address, n float64 values, first column)) into
+    a row of ``samples``, from row 0 on. Returns (points completed, the row of the program that
+    failed in the next one, relative to its phase's first row, or -1, rows recorded)."""
+    pattern = starts.size - 1
+    recorded = 0
+    n = k
+    while n < k_stop:
+        n_next = n + 1
+        t_next = t0 + n_next * step
+        p = n_next % pattern
+        row = _run_rows(programs, starts[p], starts[p + 1], members, periods, t0 + n * step, step, t_next, status)
+        if row >= 0:
+            return n - k, row - starts[p], recorded
+        if n_next % every == 0:
+            for s in range(spans.shape[0]):
+                address, size, column = spans[s, 0], spans[s, 1], spans[s, 2]
+                for i in range(size):
+                    samples[recorded, column + i] = _double_at(address, i)
+            times[recorded] = t_next
+            recorded += 1
+        n = n_next
+    return n - k, -1, recorded
+
+
 _PROGRAM_TYPES = (
     types.int64[:, ::1],
     types.int64[:, ::1],
@@ -101,9 +137,29 @@ _PROGRAM_TYPES = (
 )
 
 
+POINTS_TYPES = (
+    types.int64[:, ::1],
+    types.int64[::1],
+    types.int64[:, ::1],
+    types.float64[::1],
+    types.float64,
+    types.float64,
+    types.int64,
+    types.int64,
+    types.int64,
+    types.int64[:, ::1],
+    types.float64[::1],
+    types.float64[:, ::1],
+    types.int32[::1],
+)
+"""The types of ``run_points``' arguments (``cosim.master.compiled_run`` passes these)."""
+
+
 def compile_program() -> None:
-    """Load (or compile) ``run_program`` for the types the group passes (``components.warmup``)."""
+    """Load (or compile) ``run_program`` and ``run_points`` for the types the group passes
+    (``components.warmup``)."""
     run_program.compile(_PROGRAM_TYPES)
+    run_points.compile(POINTS_TYPES)
 
 
 class GroupFailure(SimulationError):

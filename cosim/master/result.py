@@ -319,6 +319,27 @@ class Recorder:
         self._t[n] = t
         self._n = n + 1
 
+    def float_columns(self) -> list[tuple[str, slice]] | None:
+        """Every recorded signal with its columns of the samples ``reserve`` gives, when all of them
+        are float64 (None otherwise: the compiled run loop then records nothing itself)."""
+        if set(self._groups) - {np.dtype(np.float64)}:
+            return None
+        return list(self._groups.get(np.dtype(np.float64), []))
+
+    def reserve(self, rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """Room for ``rows`` more samples: (times, float64 samples), views of the buffers from the
+        next sample on, for code that writes samples itself and then calls ``commit``."""
+        while self._n + rows > self._t.size:
+            self._grow()
+        samples = self._bufs.get(np.dtype(np.float64))
+        if samples is None:
+            samples = np.empty((self._t.size, 0))
+        return self._t[self._n :], samples[self._n :]
+
+    def commit(self, rows: int) -> None:
+        """Count the ``rows`` samples written into the views of ``reserve`` as recorded."""
+        self._n += rows
+
     def _grow(self) -> None:
         size = 2 * self._t.size
         self._t = np.resize(self._t, size)

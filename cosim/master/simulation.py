@@ -22,6 +22,7 @@ from cosim.core.clock import whole_steps
 from cosim.core.diagram import Diagram
 from cosim.errors import CosimError, DiagramError, SimulationError, StopSimulation, cut
 from cosim.master.loops import LoopSolver
+from cosim.master.compiled_run import CHUNK, compiled_run
 from cosim.master.result import Recorder, Result
 
 
@@ -188,6 +189,11 @@ class Simulation:
             self.adaptive.check_rollback()
         self.master.publish()
         self.recorder.record(self.t0, self.master.values)
+        self._publish_recorded = self.master.publisher(self.recorded)
+        """``values`` of the recorded outputs brought up to date (the compiled group's own buffers)."""
+        fixed_steps = self.adaptive is None and self.iteration is None
+        self.compiled_run = compiled_run(self.master.fast, self.recorder) if fixed_steps else None
+        """The run loop in compiled code (``cosim.master.compiled_run``), or None: point by point."""
 
     @staticmethod
     def _seconds(what: str, value: Any) -> float:
@@ -280,11 +286,12 @@ class Simulation:
 
     def _run_fixed(self, k_end: int, t_end: float, progress, pace) -> None:
         """``run`` on the grid t0 + k * step."""
-        master, values = self.master, self.master.values
+        if self.compiled_run is not None and pace is None:
+            self._run_compiled(k_end, t_end, progress)
+            return
+        master = self.master
         advance = master.advance if self.iteration is None else self.iteration.advance
-        all_finite, record = master.all_finite, self.recorder.record
-        publish, point_values = master.publisher(self.recorded), master.point_values
-        t0, step, every = self.t0, self.step, self.record_every
+        t0, step = self.t0, self.step
         k_start = self.k
         report_every = max(1, (k_end - k_start) // 1000)
         for k in range(self.k, k_end):
@@ -293,26 +300,68 @@ class Simulation:
                 break
             k_next = k + 1
             t_next = t0 + k_next * step
-            try:
-                advance(k, t0 + k * step, t_next, step)
-            except StopSimulation as stop:
-                self._stop(stop, k_next)
+            if not self._advanced(advance, k, t0 + k * step, k_next, t_next):
                 break
-            except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
-                self._check_finite(t_next if failure.time is None else failure.time, None, failure)
-                raise
-            if not all_finite(k_next):
-                self._check_finite(t_next, k_next)
-            self.k = k_next
-            if k_next % every == 0:
-                publish()
-                record(t_next, values)
-            else:  # the arrays, not copies: the master replaces them, never writes into them
-                self._off_grid_point = (k_next, point_values())
+            self._reached(k_next, t_next)
             if pace is not None:
                 pace(t_next)
             if progress is not None and ((k_next - k_start) % report_every == 0 or k_next == k_end):
                 progress(t_next, t_end)
+
+    def _run_compiled(self, k_end: int, t_end: float, progress) -> None:
+        """``_run_fixed`` with the run loop in compiled code, stretches of points ending where
+        ``progress`` is due (``cosim.master.compiled_run``)."""
+        compiled, fast = self.compiled_run, self.master.fast
+        t0, step, every = self.t0, self.step, self.record_every
+        k_start = self.k
+        report_every = max(1, (k_end - k_start) // 1000)
+        while self.k < k_end:
+            if self._stop_requested:
+                self._stop_requested = False
+                break
+            k_stop = min(k_end, self.k + CHUNK)
+            if progress is not None:
+                k_stop = min(k_stop, k_start + ((self.k - k_start) // report_every + 1) * report_every)
+            done, row = compiled.run(self.k, k_stop, t0, step, every)
+            self.k += done
+            if row >= 0:  # the next point's program failed: finished as the loop point by point would
+
+                def finish(k, t, t_next, h, row=row):
+                    fast.finish_failed(row, k, t, t_next, h)
+
+                k_next = self.k + 1
+                t_next = t0 + k_next * step
+                if not self._advanced(finish, self.k, t0 + self.k * step, k_next, t_next):
+                    break
+                self._reached(k_next, t_next)
+            elif self.k % every:
+                self._off_grid_point = (self.k, self.master.point_values())
+            if progress is not None and ((self.k - k_start) % report_every == 0 or self.k == k_end):
+                progress(t0 + self.k * step, t_end)
+
+    def _advanced(self, advance, k: int, t: float, k_next: int, t_next: float) -> bool:
+        """``advance`` from point ``k`` (time ``t`` [s]) to point ``k_next`` and the check of its
+        outputs; False when a block asked to stop (the run has ended at ``k_next``)."""
+        try:
+            advance(k, t, t_next, self.step)
+        except StopSimulation as stop:
+            self._stop(stop, k_next)
+            return False
+        except SimulationError as failure:  # a block that consumed a NaN or Inf: name its producer
+            self._check_finite(t_next if failure.time is None else failure.time, None, failure)
+            raise
+        if not self.master.all_finite(k_next):
+            self._check_finite(t_next, k_next)
+        return True
+
+    def _reached(self, k: int, t: float) -> None:
+        """Point ``k`` (time ``t`` [s]) completed: recorded when it is on the recording grid."""
+        self.k = k
+        if k % self.record_every == 0:
+            self._publish_recorded()
+            self.recorder.record(t, self.master.values)
+        else:  # the arrays, not copies: the master replaces them, never writes into them
+            self._off_grid_point = (k, self.master.point_values())
 
     def _run_adaptive(self, k_end: int, t_end: float, progress, pace, max_steps: int | None) -> None:
         """``run`` with the adaptive or the ecco method: steps of whole ticks, each up to the next breakpoint."""
