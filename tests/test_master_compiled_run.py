@@ -87,15 +87,26 @@ def test_progress_is_reported_at_the_same_points_and_a_stop_it_requests_ends_the
     assert reports["compiled"] == reports["point by point"] == reports["python"]
     assert len(reports["compiled"]) == 1000 and stretches["compiled"] == 1000  # every 2 points of 2000
 
-    results = []
-    for loop in LOOPS:
+    results, seen = [], []
+    for loop in LOOPS:  # a stop requested by progress; the recorded outputs it reads in values
         sim = Simulation(ramps(0.03, native=loop != "python"), 0.01, compiled_group=loop != "python")
         if loop == "point by point":
             sim.compiled_run = None
-        results.append(sim.run(20.0, progress=lambda t, t_end, sim=sim: t >= 7.0 and sim.request_stop()))
+        values = []
+
+        def progress(t, t_end, sim=sim, values=values):
+            values.append(sim.master.values["c.y"].copy())
+            if t >= 7.0:
+                sim.request_stop()
+
+        results.append(sim.run(20.0, progress=progress))
+        seen.append(np.array(values))
         assert sim.t == pytest.approx(7.0)
         sim.terminate()
     same_bits(results)
+    assert len(seen[0]) == 350 and seen[0][-1, 0] != 0.0
+    np.testing.assert_array_equal(seen[0], seen[1])
+    np.testing.assert_array_equal(seen[0], seen[2])
 
 
 def test_a_member_failing_inside_a_stretch_fails_as_in_the_loop_point_by_point():

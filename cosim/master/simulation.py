@@ -336,6 +336,8 @@ class Simulation:
                 self._reached(k_next, t_next)
             elif self.k % every:
                 self._off_grid_point = (self.k, self.master.point_values())
+            else:  # the recorded outputs in values, as the loop point by point leaves them
+                self._publish_recorded()
             if progress is not None and ((self.k - k_start) % report_every == 0 or self.k == k_end):
                 progress(t0 + self.k * step, t_end)
 
