@@ -10,6 +10,7 @@
 * ``finite``      -- the NaN/Inf check of the outputs computed at a communication point;
 * ``compiled_group`` -- the fast path: blocks with native members stepped by one compiled call per
   point (``group_call``: that call), where the method allows it;
+* ``compiled_run`` -- the run loop in compiled code, where the group is the whole run;
 * ``simulation``  -- ``Simulation``: a run on the grid, with recording, checkpoints, stop requests;
 * ``subsystem``   -- ``Subsystem``: a diagram stepped by its own master, as one block;
 * ``result``      -- ``Recorder`` (what the master writes into) and ``Result`` (the recorded

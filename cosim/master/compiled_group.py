@@ -15,7 +15,8 @@ Where the group meets Python:
 * a block outside the group that reads a member's output gets a fresh copy of it just before its
   own call (``refresh``), so it may keep its inputs as it may today;
 * ``Master.values`` holds the members' outputs only after ``publish`` (recording points, checkpoints,
-  failures, the end of ``Simulation.run``); ``point_values`` is the values at the last completed
+  failures, the end of ``Simulation.run``; in a compiled run loop, ``cosim.master.compiled_run``, the
+  recording points that end its stretches); ``point_values`` is the values at the last completed
   point, held without copying each output.
 
 When it applies (``fast_path``): ``Simulation`` with method "jacobi" (the default), no input
