@@ -352,7 +352,7 @@ class Master:
             extrapolation.predicted = predicted[name]
         advance(k, t, t_next, h, k_next)
 
-    def _step_call(self, name: str) -> tuple:
+    def step_call(self, name: str) -> tuple:
         """``(do_step, inputs, period)`` of block ``name``."""
         block = self.diagram.blocks[name]
         return block.do_step, self.inputs[name], block.period
@@ -385,11 +385,12 @@ class Master:
         still stepped and the outputs at ``t_next`` computed, then the request is raised again."""
         raise NotImplementedError
 
-    def _raise_stop(self) -> None:
+    def raise_stop(self) -> None:
+        """Raise the ``StopSimulation`` a block asked for during this step, and forget it."""
         stop, self.stop = self.stop, None
         raise stop
 
-    def _run_sampled_steps(self, steps: list, t: float, h: float) -> None:
+    def run_sampled_steps(self, steps: list, t: float, h: float) -> None:
         """Run ``(do_step, inputs, period)`` calls: a sampled block steps over its period."""
         for do_step, inputs, period in steps:
             try:  # _step inlined: this runs at every step of every block
@@ -526,7 +527,7 @@ class Jacobi(Master):
         for n in self.stepped_blocks:
             group = self.grouped.get(n)
             if group is None:
-                steps.append((self._step_call(n), self.steps_per_sample[n]))
+                steps.append((self.step_call(n), self.steps_per_sample[n]))
             elif id(group) not in handed:  # the members are consecutive here: stepped in one call
                 handed.add(id(group))
                 steps.append(((group.do_step, None, self.diagram.blocks[n].period), self.steps_per_sample[n]))
@@ -552,11 +553,11 @@ class Jacobi(Master):
             for call in output_calls:
                 call.run(t_next, k_next)
         else:
-            self._run_sampled_steps(self.steps_due.due(k), t, h)
+            self.run_sampled_steps(self.steps_due.due(k), t, h)
             for call in self.output_calls_due.due(k_next):
                 call.run(t_next, k_next)
         if self.stop is not None:
-            self._raise_stop()
+            self.raise_stop()
 
 
 class GaussSeidel(Master):
@@ -583,11 +584,7 @@ class GaussSeidel(Master):
     def _compile_steps(self) -> None:
         blocks = self.diagram.blocks
         self.sampled_steps_due = DueTable(
-            [
-                (self._step_call(n), self.steps_per_sample[n])
-                for n in self.stepped_blocks
-                if blocks[n].period is not None
-            ]
+            [(self.step_call(n), self.steps_per_sample[n]) for n in self.stepped_blocks if blocks[n].period is not None]
         )
         """``(do_step, inputs, period)`` of the sampled blocks due to step from point k."""
         unsampled = [n for n in self.stepped_blocks if blocks[n].period is None]
@@ -613,13 +610,13 @@ class GaussSeidel(Master):
     def advance(self, k: int, t: float, t_next: float, h: float, k_next: int | None = None) -> None:
         if k_next is None:
             k_next = k + 1
-        self._run_sampled_steps(self.sampled_steps_due.due(k), t, h)
+        self.run_sampled_steps(self.sampled_steps_due.due(k), t, h)
         for steps, call in self.sweep_due.due(k_next):
             self._run_steps(steps, t, h)
             call.run(t_next, k_next)
         self._run_steps(self.steps_without_outputs, t, h)
         if self.stop is not None:
-            self._raise_stop()
+            self.raise_stop()
 
     def _run_steps(self, steps: list, t: float, h: float) -> None:
         """Run ``(do_step, inputs, extrapolation or None)`` calls from ``t`` [s] over ``h`` [s]."""

@@ -165,7 +165,7 @@ class FastPath:
         master = self.master
         self.group.t, self.group.h = t, h
         if master.steps_due.entries:
-            master._run_sampled_steps(master.steps_due.due(k), t, h)
+            master.run_sampled_steps(master.steps_due.due(k), t, h)
         for call in self.due(k_next)[0]:
             call.run(t_next, k_next)
         self._end_advance()
@@ -187,7 +187,7 @@ class FastPath:
         if self.group.stop is not None:
             master.stop, self.group.stop = master.stop or self.group.stop, None
         if master.stop is not None:
-            master._raise_stop()
+            master.raise_stop()
 
     def all_finite(self, k: int | None) -> bool:
         """``Master.all_finite``: the group's ``CHECK`` of point k and the master's check of the
@@ -220,13 +220,13 @@ class FastPath:
         master = self.master
         return DueTable(
             [
-                (self.step_call(n, master._step_call(n)), master.steps_per_sample[n])
+                (self.with_fresh_inputs(n, master.step_call(n)), master.steps_per_sample[n])
                 for n in master.stepped_blocks
                 if n not in self.group.members
             ]
         )
 
-    def step_call(self, name: str, step: tuple) -> tuple:
+    def with_fresh_inputs(self, name: str, step: tuple) -> tuple:
         """A ``(do_step, inputs, period)`` of a block outside the group, refreshing its inputs first
         when it reads a member's output that none of its own outputs depends on (those its output
         calls depend on were refreshed just before them, after the member's call, at its sampling
