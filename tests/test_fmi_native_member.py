@@ -68,12 +68,42 @@ def run_both(build, python_path, t_end: float, step: float = H):
     return results[0], results[1], grouped
 
 
-def one_lag(c_fmu, version: str, period: float | None = None):
+def compiled_run(build) -> bool:
+    """Whether a run of ``build()`` has its run loop compiled (``cosim.master.compiled_run``: every
+    block a member), as the runs of these tests with FMUs alone do."""
+    sim = Simulation(build(), step=H)
+    try:
+        return sim.compiled_run is not None
+    finally:
+        sim.terminate()
+
+
+def one_lag(c_fmu, version: str, period: float | None = None, held: bool = False):
+    """A step into a lag FMU; ``held``: its input held at 0.05 instead (the FMU alone)."""
+
     def build() -> Diagram:
         diagram = Diagram("one")
-        diagram.add(Step("step", 0.05, after=1.0))
         diagram.add(FmuBlock("lag", c_fmu("lag", version, "cs"), parameters={"T": 0.2}, period=period))
-        diagram.connect("step.y", "lag.u")
+        if held:
+            diagram.blocks["lag"].set_input_default("u", [0.05])
+        else:
+            diagram.add(Step("step", 0.05, after=1.0))
+            diagram.connect("step.y", "lag.u")
+        return diagram
+
+    return build
+
+
+def lag_chain(c_fmu, version: str, n: int = 3):
+    """lag0 (its input held at 1) -> lag1 -> ... -> lag{n-1}: FMUs alone."""
+
+    def build() -> Diagram:
+        diagram = Diagram("lags")
+        for i in range(n):
+            diagram.add(FmuBlock(f"lag{i}", c_fmu("lag", version, "cs"), parameters={"T": 0.1 * (i + 1)}))
+        diagram.blocks["lag0"].set_input_default("u", [1.0])
+        for i in range(1, n):
+            diagram.connect(f"lag{i - 1}.y", f"lag{i}.u")
         return diagram
 
     return build
@@ -102,8 +132,11 @@ def chain_with_feedback(c_fmu, version: str, n: int = 3):
 
 @pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("period", [None, 3 * H], ids=["every-step", "sampled"])
-def test_one_fmu_is_a_member_and_gives_the_python_paths_bits(c_fmu, python_path, version, period):
-    grouped, python, names = run_both(one_lag(c_fmu, version, period), python_path, 1.5)
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+def test_one_fmu_is_a_member_and_gives_the_python_paths_bits(c_fmu, python_path, version, period, held):
+    build = one_lag(c_fmu, version, period, held)
+    assert compiled_run(build) is held
+    grouped, python, names = run_both(build, python_path, 1.5)
     assert names == ["lag"]
     assert first_difference(grouped, python) is None
     assert grouped["lag.y"][-1, 0] > 0.04  # the step went through
@@ -182,17 +215,22 @@ def test_a_terminate_request_beside_the_members_stops_after_every_member_stepped
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, python_path, version, caplog):
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, python_path, version, held, caplog):
     def build() -> Diagram:
         diagram = Diagram("chatty")
-        diagram.add(Step("step", 0.03, after=2.0))  # above the limit 1 from 0.03 s: Warning
         talk = FmuBlock("talk", c_fmu("chatty", version, "cs"), debug_logging=True, feedthrough="none")
         diagram.add(talk)  # y = u read after doStep: no direct feedthrough, a member
         diagram.add(FmuBlock("lag", c_fmu("lag", version, "cs")))
-        diagram.connect("step.y", "talk.u")
+        if held:  # above the limit 1 from the start: Warnings, logged from inside the compiled run
+            talk.set_input_default("u", [2.0])
+        else:
+            diagram.add(Step("step", 0.03, after=2.0))  # above the limit 1 from 0.03 s: Warning
+            diagram.connect("step.y", "talk.u")
         diagram.connect("talk.y", "lag.u")
         return diagram
 
+    assert compiled_run(build) is held
     logs = []
     for python in (False, True):
         python_path(python)
@@ -214,8 +252,10 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
 
 
 @pytest.mark.parametrize("version", ("2.0", "3.0"))
-def test_a_checkpoint_restored_mid_run_resumes_bit_for_bit(c_fmu, version):
-    build = chain_with_feedback(c_fmu, version)
+@pytest.mark.parametrize("chain", [chain_with_feedback, lag_chain], ids=["with-native-blocks", "alone"])
+def test_a_checkpoint_restored_mid_run_resumes_bit_for_bit(c_fmu, version, chain):
+    build = chain(c_fmu, version)
+    assert compiled_run(build) is (chain is lag_chain)
     whole = Simulation(build(), step=H)
     expected = whole.run(2.0)
     whole.terminate()
