@@ -272,17 +272,51 @@ def test_a_checkpoint_restored_mid_run_resumes_bit_for_bit(c_fmu, version, chain
     assert first_difference(resumed, expected) is None
 
 
-def test_fmus_with_feedthrough_or_integer_ports_have_no_member(c_fmu):
+def test_fmus_with_integer_ports_or_input_derivatives_have_no_member(c_fmu):
     blocks = [
         FmuBlock("lag", c_fmu("lag", "2.0", "cs")),
         FmuBlock("through", c_fmu("lag", "2.0", "cs"), feedthrough="all"),
         FmuBlock("tick", c_fmu("terminator", "2.0", "cs")),  # an Integer output
+        FmuBlock("smooth", c_fmu("interp", "2.0", "cs")),  # canInterpolateInputs: takes derivatives
     ]
     try:
-        assert [block.native_member() is None for block in blocks] == [False, True, True]
+        assert [block.native_member() is None for block in blocks] == [False, False, True, True]
     finally:
         for block in blocks:
             block.terminate()
+
+
+def through_chain(c_fmu, version: str, held: bool):
+    """A step (or, ``held``, nothing: lag0's input held at 1) -> lag0 -> nodeps -> lag1, nodeps's
+    y2 = x + 0.5 u with direct feedthrough (``feedthrough="all"``: its dependencies are undeclared)
+    into lag1, so that lag1 sees lag0's output of the same point through it."""
+
+    def build() -> Diagram:
+        diagram = Diagram("through")
+        diagram.add(FmuBlock("lag0", c_fmu("lag", version, "cs"), parameters={"T": 0.1}))
+        diagram.add(FmuBlock("mid", c_fmu("nodeps", version, "cs"), feedthrough="all"))
+        diagram.add(FmuBlock("lag1", c_fmu("lag", version, "cs"), parameters={"T": 0.2}))
+        if held:
+            diagram.blocks["lag0"].set_input_default("u", [1.0])
+        else:
+            diagram.add(Step("step", 1.0, after=0.5))
+            diagram.connect("step.y", "lag0.u")
+        diagram.connect("lag0.y", "mid.u")
+        diagram.connect("mid.y2", "lag1.u")
+        return diagram
+
+    return build
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+def test_an_fmu_with_direct_feedthrough_is_a_member_and_gives_the_python_paths_bits(c_fmu, python_path, version, held):
+    build = through_chain(c_fmu, version, held)
+    assert compiled_run(build) is held
+    grouped, python, names = run_both(build, python_path, 1.5)
+    assert sorted(names) == ["lag0", "lag1", "mid"]
+    assert first_difference(grouped, python) is None
+    np.testing.assert_array_equal(grouped["mid.y2"], grouped["mid.y"] + 0.5 * grouped["lag0.y"])  # this point's u
 
 
 @pytest.mark.parametrize("version", VERSIONS)

@@ -786,7 +786,7 @@ class FmuBlock(Block):
         outputs have no direct feedthrough and that takes no input derivatives (no
         ``canInterpolateInputs``): the master steps runs of such FMUs in compiled code, making the
         FMI calls this block would make. Else None (the Python path, ``do_step``)."""
-        if self.kind != "cs" or self._feedthrough or self._adapter is None or self.input_derivative_order:
+        if self._feedthrough or not self._steps_natively():
             return None
         from cosim.fmi.step_group import FmuStepGroup
 
@@ -800,18 +800,24 @@ class FmuBlock(Block):
         outs = [(channel, ports) for channel, ports, _ in self._out_channels if channel.view.size]
         return NativeFmu(self._adapter, ins, outs, self._buffered_outputs, self._stop_request, self._mark_inputs_sent)
 
+    def _steps_natively(self) -> bool:
+        """Whether compiled code may make this FMU's calls: co-simulation, in this process, without
+        input derivatives."""
+        return self.kind == "cs" and self._adapter is not None and not self.input_derivative_order
+
     def native_member(self) -> Any:
         """A ``cosim.core.native.NativeMember`` (``cosim.fmi.native_member``) for the compiled group,
-        of an FMU that ``step_group`` accepts whose ports all hold float64 values in the FMU's own
-        buffers (FMI Real, Float64); else None (it steps through Python, or in its step group)."""
-        if self.step_group() is None:
+        of a co-simulation FMU in this process without input derivatives whose ports all hold float64
+        values in the FMU's own buffers (FMI Real, Float64), with or without direct feedthrough; else
+        None (it steps through Python, or in its step group)."""
+        if not self._steps_natively():
             return None
         ports = [port for _, ports, _ in (*self._in_channels, *self._out_channels) for port in ports]
         if not all(p.exact and p.view.dtype == np.float64 for p in ports):
             return None
         from cosim.fmi.native_member import fmu_member
 
-        return fmu_member(self.native(), lambda: self._inputs_sent)
+        return fmu_member(self.native(), lambda: self._inputs_sent, self._feedthrough)
 
     def _mark_inputs_sent(self) -> None:
         self._inputs_sent = True

@@ -16,9 +16,11 @@ The group's tables (``cosim.fmi.step_group`` builds them) hold addresses, so one
 ``step_members`` does, member after member, what ``FmuBlock.do_step`` does: copy each set call's
 inputs, call it when any byte changed (or when ``first`` says the FMU has had no inputs yet), then
 doStep. ``get_members`` does ``compute_outputs`` of FMUs without direct feedthrough: each get
-call. Both stop at the first status above Warning (and at an FMI 3.0 terminate request), write
-(member, call or -1 for doStep, status) into ``outcome`` and return True, so that Python handles it
-exactly as the Python path does (``cosim.fmi.adapter``'s ``step_outcome`` and ``failure``).
+call; ``set_members`` then ``get_members`` that of an FMU with direct feedthrough (its compiled
+group member's, ``cosim.fmi.native_member``). All three stop at the first status above Warning
+(and at an FMI 3.0 terminate request), write (member, call or -1 for doStep, status) into
+``outcome`` and return True, so that Python handles it exactly as the Python path does
+(``cosim.fmi.adapter``'s ``step_outcome`` and ``failure``).
 """
 
 from __future__ import annotations
@@ -117,20 +119,29 @@ def _tables(address):
 
 
 @njit(cache=True)
+def _set_changed(header, fmus, calls, copies, first, i):
+    """Member i's set calls whose inputs changed (all of them while ``first[i]``); True (with the
+    outcome in the header) at the first status above Warning."""
+    for c in range(fmus[i, SET_BEGIN], fmus[i, SET_END]):
+        changed = _copy_changed(copies, calls[c, COPY_BEGIN], calls[c, COPY_END])
+        if changed or first[i]:
+            status = _values(calls, c)
+            if status > WARNING:
+                header[OUTCOME], header[OUTCOME + 1], header[OUTCOME + 2] = i, c, status
+                return True
+    first[i] = 0
+    return False
+
+
+@njit(cache=True)
 def step_members(address, start, t, h):
     """Set the changed inputs of members ``start``, ``start + 1``, ... and step each from ``t`` over
     ``h`` [s]; True (with the outcome in the header) at the first status above Warning or
     termination request. ``address``: the plan's (``plan``)."""
     header, fmus, calls, copies, _, first = _tables(address)
     for i in range(start, fmus.shape[0]):
-        for c in range(fmus[i, SET_BEGIN], fmus[i, SET_END]):
-            changed = _copy_changed(copies, calls[c, COPY_BEGIN], calls[c, COPY_END])
-            if changed or first[i]:
-                status = _values(calls, c)
-                if status > WARNING:
-                    header[OUTCOME], header[OUTCOME + 1], header[OUTCOME + 2] = i, c, status
-                    return True
-        first[i] = 0
+        if _set_changed(header, fmus, calls, copies, first, i):
+            return True
         version = fmus[i, VERSION]
         if version == 2:
             status = do_step2(fmus[i, STEP], fmus[i, COMPONENT], t, h)
@@ -140,6 +151,18 @@ def step_members(address, start, t, h):
             status = do_step1(fmus[i, STEP], fmus[i, COMPONENT], t, h)
         if status > WARNING or (version == 3 and carray(_bytes_at(fmus[i, FLAGS]), 3)[1] != 0):
             header[OUTCOME], header[OUTCOME + 1], header[OUTCOME + 2] = i, -1, status
+            return True
+    return False
+
+
+@njit(cache=True)
+def set_members(address):
+    """Set the changed inputs of every member (``compute_outputs`` of an FMU with direct
+    feedthrough, before its get calls); True (with the outcome in the header) at the first status
+    above Warning."""
+    header, fmus, calls, copies, _, first = _tables(address)
+    for i in range(fmus.shape[0]):
+        if _set_changed(header, fmus, calls, copies, first, i):
             return True
     return False
 
