@@ -178,3 +178,64 @@ def test_the_default_path_following_scenario_runs_in_stretches_with_the_bits_of_
         assert stretches == (2 if loop == "compiled" else 0)
         results.append(result)
     same_bits(results)
+
+
+class TunedRamp(Ramp):
+    """A ``Ramp`` whose gain is a parameter (as the USM blocks' gains are); no compiled member for
+    a gain of 0 (as guidance has none on some paths)."""
+
+    def __init__(self, name, gain=1.0, native=True):
+        super().__init__(name, gain=gain, native=native)
+        self.add_parameter("gain", gain)
+
+    def parameters_changed(self):
+        self.gain = float(self.parameter("gain"))
+
+    def native_member(self):
+        return None if self.gain == 0.0 else super().native_member()
+
+
+def tuned(native: bool) -> Diagram:
+    d = Diagram("tuned")
+    d.add(Ramp("a", native=native))
+    d.add(TunedRamp("b", gain=-2.0, native=native))
+    d.connect("a.y", "b.u")
+    return d
+
+
+@pytest.mark.parametrize("loop", ["compiled", "point by point"])
+def test_a_parameter_set_between_two_runs_reaches_the_compiled_member(loop):
+    results = []
+    for native in (True, False):
+        sim = Simulation(tuned(native), 0.01)
+        if loop == "point by point":
+            sim.compiled_run = None
+        sim.run(0.5)
+        sim.diagram.blocks["b"].set_parameter("gain", 3.0)
+        results.append(sim.run(1.0))
+        sim.terminate()
+    assert first_difference(results[0], results[1]) is None
+    assert results[0]["b.y"][-1, 0] > 0.0  # the new gain (3) took over from -2
+
+
+def test_a_parameter_with_no_compiled_form_set_between_two_runs_is_an_error_naming_the_block():
+    sim = Simulation(tuned(True), 0.01)
+    sim.run(0.5)
+    sim.diagram.blocks["b"].set_parameter("gain", 0.0)
+    with pytest.raises(SimulationError, match="block 'b': its parameters changed .* compiled_group=False"):
+        sim.run(1.0)
+    sim.terminate()
+
+
+def test_a_parameter_event_on_the_path_following_controllers_gives_the_python_paths_bits():
+    study = load_study(ROOT / "diagrams" / "path_following.py")
+    results = []
+    for compiled in (True, False):
+        diagram = study.build_diagram(study.scenarios.parameters(study.scenarios.default))
+        sim = Simulation(diagram, 1e-3, compiled_group=compiled)
+        sim.run(0.5)
+        for block, name, value in [("guidance", "u_d", 0.8), ("direction", "k_P", 4.0), ("joints", "k_theta_P", 60.0)]:
+            diagram.blocks[block].set_parameter(name, value)
+        results.append(sim.run(1.0))
+        sim.terminate()
+    same_bits(results)

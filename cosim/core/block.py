@@ -199,6 +199,9 @@ class Block:
         self.parameters: dict[str, Parameter] = {}
         self.state_names: tuple[str, ...] = ()
         """The attributes that hold the block's state (``declare_state``)."""
+        self.parameter_changes = 0
+        """How many times ``set_parameter`` has changed a parameter (the master binds a block's
+        compiled member again when this moves: ``cosim.master.group_call``)."""
 
     # ----- declaration -------------------------------------------------------------------
     def add_input(
@@ -324,6 +327,7 @@ class Block:
         except Exception:
             self.parameters[name].value = old  # a rejected value is not kept
             raise
+        self.parameter_changes += 1
 
     def parameters_changed(self) -> None:
         """Hook: re-derive anything computed from parameters. Called by ``set_parameter``."""

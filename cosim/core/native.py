@@ -64,14 +64,23 @@ class NativeMember:
     it from) makes the numba struct of the block's current state that the functions of ``kind`` (a
     ``MemberKind``, already compiled for that struct's type) take. ``bind(inputs)`` makes it and
     returns ``(step address or 0 for a stateless block, outputs address, context address)``,
-    keeping the struct alive until the next ``bind`` (after ``initialize`` or ``set_state``).
+    keeping the struct alive until the next ``bind`` (after ``initialize`` or ``set_state``, and
+    after a ``set_parameter`` of the block between two runs when ``holds_parameters``: the context
+    holds parameter values; an FMU's live in the FMU).
     """
 
-    def __init__(self, outputs: Mapping[str, np.ndarray], context: Callable[[Mapping[str, np.ndarray]], Any], kind):
+    def __init__(
+        self,
+        outputs: Mapping[str, np.ndarray],
+        context: Callable[[Mapping[str, np.ndarray]], Any],
+        kind,
+        holds_parameters: bool = True,
+    ):
         self.outputs = dict(outputs)
         self._context = context
         self._kind = kind
         self._alive = None
+        self.holds_parameters = holds_parameters
 
     def bind(self, inputs: Mapping[str, np.ndarray]) -> tuple[int, int, int]:
         """``(step address or 0, outputs address, context address)`` for the block's current state."""

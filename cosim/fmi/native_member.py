@@ -124,4 +124,4 @@ def fmu_member(native: NativeFmu, holds_inputs: Callable[[], bool], feedthrough:
     def context(inputs: dict[str, np.ndarray]) -> Any:
         return FmuContext(native, inputs, holds_inputs(), feedthrough)
 
-    return NativeMember(outputs, context, FMU_MEMBER)
+    return NativeMember(outputs, context, FMU_MEMBER, holds_parameters=False)  # set in the FMU itself

@@ -423,6 +423,12 @@ class Master:
         (``cosim.master.finite.FiniteCheck``; the group's outputs checked by the group)."""
         return self.finite_check_due.due(k or 0)() if self.fast is None else self.fast.all_finite(k)
 
+    def bind_changed_members(self) -> None:
+        """Before a run continues: the compiled group's members whose blocks' parameters changed
+        since the last run bound again (``CompiledGroup.bind_changed``; a no-op without a group)."""
+        if self.fast is not None:
+            self.fast.group.bind_changed()
+
     def publish(self) -> None:
         """Bring ``values`` (and the inputs they feed) up to date with the compiled group's outputs,
         which it holds in its own buffers between the points that need them (a no-op without one)."""

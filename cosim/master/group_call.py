@@ -208,11 +208,33 @@ class CompiledGroup:
         """The step of the current advance, for the ``STEP`` instructions."""
         self.stop: StopSimulation | None = None
         """A member's request to end the run (``failed``), for the master at the end of the step."""
+        self.bound_changes = {name: -1 for name in self.members}
+        """Per member: its block's ``parameter_changes`` when it was last bound."""
 
     def bind(self) -> None:
         """Make every member's context for its block's current state (after initialize, set_state)."""
         for name, member in self.members.items():
-            self.table[self.index[name]] = member.bind(self.input_buffers[name])
+            self._bind(name, member)
+
+    def _bind(self, name: str, member: Any) -> None:
+        self.table[self.index[name]] = member.bind(self.input_buffers[name])
+        self.bound_changes[name] = self.blocks[name].parameter_changes
+
+    def bind_changed(self) -> None:
+        """Bind again the members whose contexts hold parameters that their blocks' ``set_parameter``
+        has changed since (between two runs: a parameter event); a block that has no compiled member
+        for its new parameters (e.g. guidance on another kind of path) is an error naming it."""
+        for name, member in self.members.items():
+            block = self.blocks[name]
+            if not member.holds_parameters or block.parameter_changes == self.bound_changes[name]:
+                continue
+            if block.native_member() is None:
+                raise SimulationError(
+                    f"block '{name}': its parameters changed during the run to values it has no compiled "
+                    "member for, and it cannot leave the compiled group now; run with compiled_group=False",
+                    block=name,
+                )
+            self._bind(name, member)
 
     def program(self, steps: list[str] | None, calls: list[str]) -> np.ndarray:
         """The instructions: with ``steps`` (the start of an advance), the saving of the last point's

@@ -272,6 +272,7 @@ class Simulation:
         if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
             raise CosimError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         try:
+            self.master.bind_changed_members()
             if self.adaptive is None:
                 k_stop = k_end if max_steps is None else min(k_end, self.k + max_steps)
                 self._run_fixed(k_stop, t_end, progress, pace)
