@@ -38,6 +38,12 @@ class Constant(Block):
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": self.value.copy()}
 
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``)."""
+        from cosim.library_native import constant_member
+
+        return constant_member(self)
+
 
 class Step(Block):
     """Output ``y`` jumps from ``before`` to ``after`` at ``t_step`` [s] (``after`` from t_step on)."""
@@ -59,6 +65,12 @@ class Step(Block):
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": (self.after if time_reached(t, self.t_step) else self.before).copy()}
+
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``)."""
+        from cosim.library_native import step_member
+
+        return step_member(self)
 
 
 class TimeSeries(Block):
@@ -219,6 +231,15 @@ class Gain(Block):
             return {"y": matvec(self._K, u["u"])}
         return {"y": self._K * u["u"]}
 
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``), for a scalar or per-element
+        gain; None for a matrix (its call stays in Python)."""
+        if self._matrix:
+            return None
+        from cosim.library_native import gain_member
+
+        return gain_member(self)
+
 
 class Sum(Block):
     """``y = s1 u1 + s2 u2 + ...`` with the signs ``signs`` (a string of '+' and '-')."""
@@ -238,6 +259,12 @@ class Sum(Block):
         for port, sign in self._terms:
             y = y + u[port] if sign > 0 else y - u[port]
         return {"y": y}
+
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``)."""
+        from cosim.library_native import sum_member
+
+        return sum_member(self, self._terms)
 
 
 class Saturation(Block):

@@ -49,8 +49,10 @@ def members(sim: Simulation) -> list[str]:
     return [] if fast is None else list(fast.group.members)
 
 
-def run_both(build, python_path, t_end: float, step: float = H):
-    """(grouped result, Python result, the grouped run's members) of ``build()`` run to ``t_end``."""
+def run_both(build, python_path, t_end: float, step: float = H, point_by_point: bool = False):
+    """(grouped result, Python result, the FMUs among the grouped run's members) of ``build()`` run
+    to ``t_end``; ``point_by_point``: the grouped run's loop in Python, the group called at each point
+    (else the run loop is compiled where every block is a member: ``cosim.master.compiled_run``)."""
     results, grouped = [], None
     for python in (False, True):
         python_path(python)
@@ -60,7 +62,9 @@ def run_both(build, python_path, t_end: float, step: float = H):
             if python:
                 assert names == [] and not sim.master.step_groups
             else:
-                grouped = members(sim)
+                grouped = names
+            if point_by_point:
+                sim.compiled_run = None
             results.append(sim.run(t_end))
         finally:
             sim.terminate()
@@ -68,10 +72,10 @@ def run_both(build, python_path, t_end: float, step: float = H):
     return results[0], results[1], grouped
 
 
-def compiled_run(build) -> bool:
+def compiled_run(build, step: float = H) -> bool:
     """Whether a run of ``build()`` has its run loop compiled (``cosim.master.compiled_run``: every
     block a member), as the runs of these tests with FMUs alone do."""
-    sim = Simulation(build(), step=H)
+    sim = Simulation(build(), step=step)
     try:
         return sim.compiled_run is not None
     finally:
@@ -132,11 +136,11 @@ def chain_with_feedback(c_fmu, version: str, n: int = 3):
 
 @pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("period", [None, 3 * H], ids=["every-step", "sampled"])
-@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block-point-by-point", "alone-compiled-run"])
 def test_one_fmu_is_a_member_and_gives_the_python_paths_bits(c_fmu, python_path, version, period, held):
     build = one_lag(c_fmu, version, period, held)
-    assert compiled_run(build) is held
-    grouped, python, names = run_both(build, python_path, 1.5)
+    assert compiled_run(build)
+    grouped, python, names = run_both(build, python_path, 1.5, point_by_point=not held)
     assert names == ["lag"]
     assert first_difference(grouped, python) is None
     assert grouped["lag.y"][-1, 0] > 0.04  # the step went through
@@ -164,8 +168,9 @@ def test_the_fmu_plant_among_the_native_blocks_gives_the_python_paths_bits(snake
         swap_blocks(diagram, module, {"plant": snake_fmu})
         return diagram
 
+    assert compiled_run(build, step=1e-3)  # the FMU plant with the native controllers: every block a member
     grouped, python, names = run_both(build, python_path, 0.1, step=1e-3)
-    assert "plant" in names and len(names) > 1  # the FMU plant with the native controllers
+    assert names == ["plant"]
     assert first_difference(grouped, python) is None
     assert np.abs(grouped["plant.theta_dot"][-1]).max() > 0.0
 
@@ -215,14 +220,14 @@ def test_a_terminate_request_beside_the_members_stops_after_every_member_stepped
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block-point-by-point", "alone-compiled-run"])
 def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, python_path, version, held, caplog):
     def build() -> Diagram:
         diagram = Diagram("chatty")
         talk = FmuBlock("talk", c_fmu("chatty", version, "cs"), debug_logging=True, feedthrough="none")
         diagram.add(talk)  # y = u read after doStep: no direct feedthrough, a member
         diagram.add(FmuBlock("lag", c_fmu("lag", version, "cs")))
-        if held:  # above the limit 1 from the start: Warnings, logged from inside the compiled run
+        if held:  # above the limit 1 from the start: Warnings
             talk.set_input_default("u", [2.0])
         else:
             diagram.add(Step("step", 0.03, after=2.0))  # above the limit 1 from 0.03 s: Warning
@@ -230,7 +235,7 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
         diagram.connect("talk.y", "lag.u")
         return diagram
 
-    assert compiled_run(build) is held
+    assert compiled_run(build)
     logs = []
     for python in (False, True):
         python_path(python)
@@ -238,7 +243,9 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
         with caplog.at_level(logging.INFO, logger="cosim.fmi.logs"):
             sim = Simulation(build(), step=H)
             try:
-                assert (sorted(members(sim)) == ["lag", "talk"]) is not python
+                assert ({"lag", "talk"} <= set(members(sim))) is not python
+                if not held:
+                    sim.compiled_run = None  # the group called point by point
                 sim.run(0.06)
             finally:
                 sim.terminate()
@@ -255,13 +262,13 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
 @pytest.mark.parametrize("chain", [chain_with_feedback, lag_chain], ids=["with-native-blocks", "alone"])
 def test_a_checkpoint_restored_mid_run_resumes_bit_for_bit(c_fmu, version, chain):
     build = chain(c_fmu, version)
-    assert compiled_run(build) is (chain is lag_chain)
+    assert compiled_run(build)
     whole = Simulation(build(), step=H)
     expected = whole.run(2.0)
     whole.terminate()
     sim = Simulation(build(), step=H)
     try:
-        assert members(sim) == ["lag0", "lag1", "lag2"]
+        assert {"lag0", "lag1", "lag2"} <= set(members(sim))
         sim.run(0.8)
         checkpoint = sim.save_checkpoint()
         sim.run(1.5)  # on past the checkpoint (over the step at 1 s), then back
@@ -309,11 +316,11 @@ def through_chain(c_fmu, version: str, held: bool):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block", "alone"])
+@pytest.mark.parametrize("held", [False, True], ids=["after-a-step-block-point-by-point", "alone-compiled-run"])
 def test_an_fmu_with_direct_feedthrough_is_a_member_and_gives_the_python_paths_bits(c_fmu, python_path, version, held):
     build = through_chain(c_fmu, version, held)
-    assert compiled_run(build) is held
-    grouped, python, names = run_both(build, python_path, 1.5)
+    assert compiled_run(build)
+    grouped, python, names = run_both(build, python_path, 1.5, point_by_point=not held)
     assert sorted(names) == ["lag0", "lag1", "mid"]
     assert first_difference(grouped, python) is None
     np.testing.assert_array_equal(grouped["mid.y2"], grouped["mid.y"] + 0.5 * grouped["lag0.y"])  # this point's u

@@ -3,8 +3,8 @@ Python path gives, bit for bit, with the same statuses, messages, logs, stop req
 
 Every test runs the same diagram twice: as the master hands it over (the FMUs in a ``FmuStepGroup``,
 checked to be there) and with ``FmuBlock.step_group`` returning None (today's Python path). The FMUs
-are kept out of the compiled group here (``FmuBlock.native_member`` returning None, as where that
-group does not apply), so that the master hands them to step groups: tests/test_fmi_native_member.py
+are kept out of the compiled group here (the master builds none, as where that group does not
+apply), so that the master hands them to step groups: tests/test_fmi_native_member.py
 checks them as members of the compiled group.
 """
 
@@ -30,9 +30,10 @@ H = 0.01
 
 @pytest.fixture(autouse=True)
 def outside_the_compiled_group():
-    """Every FmuBlock of these tests without a native member (its own patch: ``python_path`` undoes its own)."""
+    """No compiled group in these runs, as where it does not apply (its own patch: ``python_path``
+    undoes its own)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(FmuBlock, "native_member", lambda self: None)
+        patch.setattr("cosim.master.algorithms.fast_path", lambda master: None)
         yield
 
 

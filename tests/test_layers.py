@@ -28,6 +28,7 @@ LAYERS = (
     "cosim.portable",  # same-bits numerics; components/usm may import it, it imports nothing of cosim's
     "cosim.core",  # what a diagram is
     "cosim.master",  # how it is stepped, and what a run records
+    "cosim.library_native",  # the library blocks' compiled members (imported by cosim.library when used)
     "cosim.library",  # generic blocks (exported FMUs name cosim.library:CLASS)
     "cosim.testing",  # helpers for users' tests
     "cosim.fmi",  # FMUs as blocks, blocks as FMUs

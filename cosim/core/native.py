@@ -30,6 +30,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 import numpy as np
+from llvmlite import ir
 from numba import cfunc, njit, typeof, types
 from numba.core import cgutils
 from numba.experimental import structref
@@ -180,3 +181,14 @@ def struct_at(typingctx, address, struct_class):
         return value
 
     return struct_type(address, struct_class), codegen
+
+
+@intrinsic
+def double_at(typingctx, address, index):
+    """Inside compiled code: the float64 at ``address`` + 8 ``index`` (a buffer known by address)."""
+
+    def codegen(cg_context, builder, signature, arguments):
+        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
+        return builder.load(builder.gep(pointer, [arguments[1]]))
+
+    return types.float64(types.int64, types.int64), codegen

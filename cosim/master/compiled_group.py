@@ -112,6 +112,14 @@ def call_blocks(call: Any) -> list[str]:
     return [c.block.name for c, _ in members] if members is not None else [call.block.name]
 
 
+def call_makes(call: Any) -> set[str]:
+    """The outputs "block.port" that ``call`` (or a loop of calls) computes: a block evaluated in
+    two calls (a false loop through it) makes some of its outputs in each."""
+    members = getattr(call, "members", None)
+    calls = [c for c, _ in members] if members is not None else [call]
+    return {f"{c.block.name}.{port}" for c in calls for port, _ in c.targets_by_output}
+
+
 def call_reads(call: Any) -> set[str]:
     """The inputs "block.port" the outputs of ``call`` depend on directly."""
     members = getattr(call, "members", None)
@@ -243,9 +251,8 @@ class FastPath:
         """``due`` in an order its dependencies allow, members as early as they can (results do not
         depend on it: each call gets the same inputs in any order the dependencies allow)."""
         members = set(self.group.members)
-        blocks = self.master.diagram.blocks
         needs = [{self.sources[r] for r in call_reads(call) if r in self.sources} for call in due]
-        makes = [{f"{b}.{p}" for b in call_blocks(call) for p in blocks[b].output_ports} for call in due]
+        makes = [call_makes(call) for call in due]
         evaluates = [set(call_blocks(call)) for call in due]
         before = [  # the calls whose outputs call i needs, and the earlier evaluations of its blocks
             {j for j in range(len(due)) if j != i and (makes[j] & needs[i] or (j < i and evaluates[j] & evaluates[i]))}

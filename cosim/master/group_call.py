@@ -17,6 +17,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from cosim.core.block import Block, has_state
+from cosim.core.native import double_at
 from cosim.errors import SimulationError, StopSimulation
 from cosim.master.schedule import block_failure
 
@@ -35,17 +36,6 @@ def _call_member(typingctx, function, context, t, h):
         return builder.call(builder.inttoptr(arguments[0], c_type.as_pointer()), arguments[1:])
 
     return types.int32(types.int64, types.int64, types.float64, types.float64), codegen
-
-
-@intrinsic
-def _double_at(typingctx, address, index):
-    """The float64 at ``address`` + 8 ``index``."""
-
-    def codegen(cg_context, builder, signature, arguments):
-        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
-        return builder.load(builder.gep(pointer, [arguments[1]]))
-
-    return types.float64(types.int64, types.int64), codegen
 
 
 @intrinsic
@@ -77,13 +67,13 @@ def _run_rows(program, first, last, members, periods, t, h, t_out, status):
                 return row
         elif op == CHECK:
             for i in range(b):
-                if not np.isfinite(_double_at(a, i)):
+                if not np.isfinite(double_at(a, i)):
                     status[0] = 0
                     return row
         else:  # SAVE
             target = program[row, 3]
             for i in range(b):
-                _set_double_at(target, i, _double_at(a, i))
+                _set_double_at(target, i, double_at(a, i))
     return -1
 
 
@@ -119,7 +109,7 @@ def run_points(programs, starts, members, periods, t0, step, k, k_stop, every, s
             for s in range(spans.shape[0]):
                 address, size, column = spans[s, 0], spans[s, 1], spans[s, 2]
                 for i in range(size):
-                    samples[recorded, column + i] = _double_at(address, i)
+                    samples[recorded, column + i] = double_at(address, i)
             times[recorded] = t_next
             recorded += 1
         n = n_next
