@@ -30,7 +30,6 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from llvmlite import ir
 from numba import cfunc, njit, typeof, types
 from numba.core import cgutils
 from numba.experimental import structref
@@ -188,7 +187,7 @@ def double_at(typingctx, address, index):
     """Inside compiled code: the float64 at ``address`` + 8 ``index`` (a buffer known by address)."""
 
     def codegen(cg_context, builder, signature, arguments):
-        pointer = builder.inttoptr(arguments[0], ir.DoubleType().as_pointer())
+        pointer = builder.inttoptr(arguments[0], cg_context.get_value_type(types.float64).as_pointer())
         return builder.load(builder.gep(pointer, [arguments[1]]))
 
     return types.float64(types.int64, types.int64), codegen
