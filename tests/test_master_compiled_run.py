@@ -169,6 +169,13 @@ def test_the_loop_goes_point_by_point_with_pacing_or_blocks_outside_the_group():
         sim.terminate()
 
 
+@pytest.mark.parametrize("record", [["b.y"], ["c.*", "a.y"], []], ids=["one", "some", "none"])
+def test_a_recorded_subset_is_recorded_as_in_the_loop_point_by_point(record):
+    runs = [simulate(ramps(0.03, native=loop != "python"), loop, 12.34, record=record) for loop in LOOPS]
+    same_bits([result for _, result, _ in runs])
+    assert len(runs[0][1].t) == 1235 and runs[0][2] == 2
+
+
 def test_the_default_path_following_scenario_runs_in_stretches_with_the_bits_of_the_loop_point_by_point():
     study = load_study(ROOT / "diagrams" / "path_following.py")
     results = []
