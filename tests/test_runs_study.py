@@ -4,6 +4,8 @@ cosim.runs.scenarios.TomlScenarios; and the --plant flag the study names the blo
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -263,4 +265,28 @@ def test_a_sweeps_fork_server_imports_the_studys_worker_preload_after_the_diagra
 
     modules = worker_modules(load_study(ROOT / "diagrams" / "path_following.py"))
     assert modules[-2:] == ("cosim.runs.worker_preload", "components.sweep_worker")
-    assert {"cosim.runs.runner", "components.snake_model", "numpy"} <= set(modules)
+    assert {"cosim.runs.runner", "cosim.master.simulation", "components.snake_model", "numpy"} <= set(modules)
+
+
+IMPORTED_BY_A_RUN = """
+import importlib, json, sys, tempfile
+from cosim.runs.diagram_file import load_study
+from cosim.runs.runner import run_file
+from cosim.runs.sweep import worker_modules
+for name in worker_modules(load_study("diagrams/path_following.py")):
+    importlib.import_module(name)
+before = set(sys.modules)
+with tempfile.TemporaryDirectory() as out:
+    run_file("diagrams/path_following.py", scenario="6.2-linear", t_end=0.05, out=out, sweep_report=True)
+ours = ("cosim", "components", "networkx")
+print(json.dumps(sorted(m for m in set(sys.modules) - before if m.split(".")[0] in ours)))
+"""
+
+
+def test_a_run_forked_from_a_sweeps_fork_server_imports_no_module_of_its_own():
+    """Every module of cosim and components a run needs (and networkx, which the simulation
+    imports) is among the fork server's: no run pays for importing one."""
+    child = subprocess.run(
+        [sys.executable, "-c", IMPORTED_BY_A_RUN], cwd=ROOT, check=True, timeout=600, capture_output=True, text=True
+    )
+    assert json.loads(child.stdout.splitlines()[-1]) == []

@@ -360,10 +360,11 @@ class _Sweep:
 
 def worker_modules(study: Study) -> tuple[str, ...]:
     """The modules a sweep's worker imports anyway, for the fork server to import once
-    (``ProcessExecutor(start_method="forkserver")``): the runner, and those whose names the diagram
-    file's module holds (modules, and the modules of its classes and functions), as a diagram file's
-    imports are; then ``cosim.runs.worker_preload`` and the study's ``worker_preload``."""
-    names = {"cosim.runs.runner", __name__}
+    (``ProcessExecutor(start_method="forkserver")``): the runner and the simulation it imports when
+    a run starts (with networkx: about 0.15 s of CPU a run), and those whose names the diagram
+    file's module holds (modules, and the modules of its classes and functions), as a diagram
+    file's imports are; then ``cosim.runs.worker_preload`` and the study's ``worker_preload``."""
+    names = {"cosim.runs.runner", "cosim.master.simulation", __name__}
     module = sys.modules.get(getattr(study.build, "__module__", None) or "")
     for value in vars(module).values() if module is not None else ():
         name = value.__name__ if isinstance(value, ModuleType) else getattr(value, "__module__", None)
