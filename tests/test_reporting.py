@@ -12,7 +12,7 @@ from components.reporting import write_animation, write_comparison, write_figure
 from components.reporting.animation import BodyView, frame_samples, link_segments
 from components.reporting.canvas import save_figure
 from components.reporting.comparison import group_figures
-from components.reporting.figures import build_figures, pointing_directions
+from components.reporting.figures import build_figures, keep_figures, pointing_directions
 from components.reporting.grouping import RunGroup
 from components.usm.kinematics import end_effector_pose, link_poses
 from components.usm.params import UsmParams
@@ -123,10 +123,33 @@ def test_figures_drawn_on_again_are_the_pixels_of_new_ones(tmp_path):
         assert path.read_bytes() == alone.read_bytes(), path.stem
 
 
+def test_kept_figures_drawn_on_by_a_later_call_are_the_pixels_of_new_ones(tmp_path):
+    """After ``keep_figures`` (a sweep's fork server) every call draws on the figures of the calls
+    before, another run's with other ranges and signals: each PNG is still that of a new figure."""
+    kept = keep_figures()
+    try:
+        write_figures(synthetic_result(y0=400.0, drop=("thruster_dynamics.u",)), tmp_path / "before")
+        assert sorted(kept) == [1, 2, 3]  # the figures of 1, 2 and 3 panels stay
+        drawn_on = write_figures(synthetic_result(t_end=200.0), tmp_path / "kept", {"scenario": "shape_linear"})
+    finally:
+        assert keep_figures(False) is None
+    fresh = write_figures(synthetic_result(t_end=200.0), tmp_path / "fresh", {"scenario": "shape_linear"})
+    assert [p.name for p in drawn_on] == [p.name for p in fresh] == [f"{stem}.png" for stem in FIGURE_STEMS]
+    for kept_png, fresh_png in zip(drawn_on, fresh):
+        assert kept_png.read_bytes() == fresh_png.read_bytes(), kept_png.stem
+
+
 def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):
     """The panels are placed with fixed margins (no layout engine): a title wrapped over three lines,
     panel titles and the tick labels of large values still fit, none on a panel or on the title."""
-    large = Result(result.t, {**{n: result[n] for n in result.signals}, "effort.thrust_effort": -3.0e5 * result.t})
+    large = Result(
+        result.t,
+        {
+            **{n: result[n] for n in result.signals},
+            "effort.thrust_effort": -3.0e5 * result.t,
+            "plant.p_e": 1.0e6 * result["plant.p_e"],  # titled panels with an offset text above them
+        },
+    )
     description = "a description long enough to be wrapped over more than one line of the title " * 2
     figures = build_figures(large, {"scenario": "shape_linear", "description": description})
     for stem, fig in figures.items():
@@ -151,6 +174,10 @@ def assert_laid_out(fig, stem: str) -> None:
         assert not any(box.overlaps(everything) for _, everything in panels), stem
     for (upper, _), (_, lower) in zip(panels, panels[1:]):  # the lower panel's title and labels
         assert not lower.overlaps(upper), stem
+    for ax in fig.axes:  # the panel title stays where it is put (y=1.0), clear of the axis's "1e6" above the panel
+        offset = ax.yaxis.offsetText
+        if ax.get_title() and offset.get_visible() and offset.get_text():
+            assert not offset.get_window_extent(renderer).overlaps(ax.title.get_window_extent(renderer)), stem
 
 
 def test_plotted_data_are_the_signals_in_display_units(result):

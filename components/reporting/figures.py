@@ -234,7 +234,9 @@ def render(
                 linewidth=1.2,
             )
         ax.set_ylabel(panel.ylabel)
-        ax.set_title(panel.title, fontsize="medium")
+        # y=1.0: just above the panel, where matplotlib's automatic placement puts it too (the x tick
+        # labels are below), without measuring the y axis's ticks at every draw to find that out
+        ax.set_title(panel.title, fontsize="medium", y=1.0)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="x-small", ncol=2 if len(curves) > 4 else 1)
     axes[-1].set_xlabel("t [s]")
@@ -253,15 +255,34 @@ def build_figures(result, params: Mapping[str, Any] | None = None) -> dict[str, 
 def write_figures(result, out_dir: str | Path, params: Mapping[str, Any] | None = None) -> list[Path]:
     """Draw the figures of the module docstring from ``result`` into ``out_dir``; returns the PNG
     paths written, in the table's order. ``params`` may carry ``scenario`` and ``description``
-    for the titles. Each is saved once drawn, and the next with as many panels drawn on it again."""
+    for the titles. Each is saved once drawn, and the next with as many panels drawn on it again
+    (after ``keep_figures``: on those of the calls before)."""
     out_dir = Path(out_dir)
     signals = signals_with_derived(result)
-    drawn: dict[int, tuple[Figure, list]] = {}
+    drawn = _kept if _kept is not None else {}
     paths = []
     for spec in figure_specs(signals):
         fig = render(spec, result.t, signals, params, drawn)
         if fig is not None:
-            paths.append(save_figure(fig, out_dir / f"{spec.stem}.png", clear=False))
-    for fig, _ in drawn.values():
-        fig.clear()
+            paths.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
     return paths
+
+
+_kept: dict[int, tuple[Figure, list]] | None = None
+"""The figures every ``write_figures`` call of this process draws on, by number of panels, once
+``keep_figures`` was called; None: each call draws on new ones."""
+
+
+def keep_figures(keep: bool = True) -> dict[int, tuple[Figure, list]] | None:
+    """Keep the figures of ``write_figures`` in this process and draw every later call's on them
+    (``render``'s ``drawn``: the same pixels); returns them, by number of panels, for a warm-up
+    to draw. ``keep=False``: drop them, each call draws on new ones again (returns None). A
+    sweep's fork server keeps them and draws them once (``components.sweep_worker``), so that each
+    forked run finds its figures, axes and ticks made: about 0.15 s of CPU less a run. Kept
+    figures stay in memory (three, about 3 MB each)."""
+    global _kept
+    if not keep:
+        _kept = None
+    elif _kept is None:
+        _kept = {}
+    return _kept
