@@ -3,7 +3,10 @@ phase a sweep worker goes through before and after ``Simulation.run`` -- imports
 diagram file, build, writing result.npz / result.csv / summary.json, the metrics, each figure of
 ``components.reporting.figures``, the animation -- and of the sweep's comparison step, from the
 recorded results of a finished sweep (``cosim sweep diagrams/path_following.py --scenarios '6.*'``);
-without SWEEP_DIR it runs that sweep itself first (``--jobs 2``, into a temporary folder).
+without SWEEP_DIR it runs that sweep itself first (``--jobs 2``, into a temporary folder), and then
+also prints what each of its forked workers spent besides stepping: the worker's whole CPU time
+(fork, setup, first step, result files, figures) less the run's ``cpu_time_s`` -- the figure the
+sweep's wall time pays per run, every warm-up of the fork server included.
 
 Every phase is ``time.process_time`` of this process, the minimum of ``--repeats`` repetitions
 (the imports once, in a fresh interpreter, as a spawned worker pays them). Targets: everything but
@@ -88,6 +91,46 @@ def worker_starts(n: int = pick(full=4, tiny=1)) -> dict[str, float]:
         values = [value for _, value in executor.map_unordered(task, items)]
         costs[f"worker start to built diagram ({method})"] = min(values)
     return costs
+
+
+class TimedTask:
+    """A sweep's task that adds to the run's summary the CPU time [s] its worker process spent in all
+    (``worker_cpu_s``: from its fork to the summary)."""
+
+    def __init__(self, task):
+        self.task = task
+
+    def __call__(self, name: str):
+        value = self.task(name)
+        return {**value, "worker_cpu_s": time.process_time()} if isinstance(value, dict) else value
+
+
+class TimedExecutor:
+    """An executor whose workers run ``TimedTask``s; ``values`` holds what each returned, by run."""
+
+    def __init__(self, executor):
+        self.executor, self.values = executor, {}
+
+    def map_unordered(self, task, items):
+        for name, value in self.executor.map_unordered(TimedTask(task), items):
+            self.values[name] = value
+            yield name, value
+
+
+def sweep_workers(scenarios: list[str], t_end: float, out: Path) -> dict[str, dict]:
+    """Sweep ``scenarios`` over ``t_end`` [s] into ``out`` as ``cosim sweep --jobs 2`` does (its fork
+    server, its preload); returns what each run's worker returned, ``worker_cpu_s`` added."""
+    from bench_report import TimedExecutor  # by module name, so that the workers can unpickle its task
+
+    from cosim.runs.diagram_file import load_study
+    from cosim.runs.executors import ProcessExecutor
+    from cosim.runs.sweep import sweep_file, worker_modules
+
+    study = load_study(DIAGRAM)
+    preload = (*worker_modules(study), "bench_report")
+    executor = TimedExecutor(ProcessExecutor(2, start_method="forkserver", preload=preload))
+    sweep_file(DIAGRAM, scenarios, out=out, executor=executor, study=study, t_end=t_end)
+    return executor.values
 
 
 def cpu(function, repeats: int) -> float:
@@ -177,12 +220,15 @@ def main() -> None:
     if args.sweep is not None:
         measure(args)
         return
-    from cosim.runs.sweep import sweep_file
-
     with tempfile.TemporaryDirectory() as folder:
         args.sweep = Path(folder)
         print(f"sweeping {' '.join(args.scenarios)} over {args.t_end:g} s with --jobs 2 into a temporary folder first")
-        sweep_file(DIAGRAM, args.scenarios, out=args.sweep, jobs=2, t_end=args.t_end)
+        workers = sweep_workers(args.scenarios, args.t_end, args.sweep)
+        besides = sorted(v["worker_cpu_s"] - v["cpu_time_s"] for v in workers.values())
+        print(
+            f"a sweep worker's CPU besides stepping, {len(besides)} runs: mean {sum(besides) / len(besides):.3f} s, "
+            f"min {besides[0]:.3f} s, max {besides[-1]:.3f} s"
+        )
         measure(args)
 
 
