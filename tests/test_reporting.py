@@ -139,6 +139,26 @@ def test_kept_figures_drawn_on_by_a_later_call_are_the_pixels_of_new_ones(tmp_pa
         assert kept_png.read_bytes() == fresh_png.read_bytes(), kept_png.stem
 
 
+def test_calls_from_two_threads_draw_on_the_kept_figures_in_turn(tmp_path):
+    """The kept figures are shared by the process: two threads' calls wait for each other, and
+    each writes the PNGs of new figures."""
+    import threading
+
+    runs = {"a": synthetic_result(y0=400.0), "b": synthetic_result(t_end=200.0)}
+    fresh = {name: write_figures(run, tmp_path / f"fresh_{name}") for name, run in runs.items()}
+    keep_figures()
+    try:
+        threads = [threading.Thread(target=write_figures, args=(run, tmp_path / name)) for name, run in runs.items()]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        keep_figures(False)
+    for name, paths in fresh.items():
+        assert [(tmp_path / name / p.name).read_bytes() for p in paths] == [p.read_bytes() for p in paths], name
+
+
 def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):
     """The panels are placed with fixed margins (no layout engine): a title wrapped over three lines,
     panel titles and the tick labels of large values still fit, none on a panel or on the title."""

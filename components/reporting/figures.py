@@ -25,6 +25,8 @@ figure without panels is not written: a result that recorded fewer signals gets 
 
 from __future__ import annotations
 
+import contextlib
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -259,18 +261,22 @@ def write_figures(result, out_dir: str | Path, params: Mapping[str, Any] | None 
     (after ``keep_figures``: on those of the calls before)."""
     out_dir = Path(out_dir)
     signals = signals_with_derived(result)
-    drawn = _kept if _kept is not None else {}
-    paths = []
-    for spec in figure_specs(signals):
-        fig = render(spec, result.t, signals, params, drawn)
-        if fig is not None:
-            paths.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
+    kept = _kept
+    with _kept_in_use if kept is not None else contextlib.nullcontext():  # kept figures: one call at a time
+        drawn = kept if kept is not None else {}
+        paths = []
+        for spec in figure_specs(signals):
+            fig = render(spec, result.t, signals, params, drawn)
+            if fig is not None:
+                paths.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
     return paths
 
 
 _kept: dict[int, tuple[Figure, list]] | None = None
 """The figures every ``write_figures`` call of this process draws on, by number of panels, once
 ``keep_figures`` was called; None: each call draws on new ones."""
+_kept_in_use = threading.Lock()
+"""Held by the ``write_figures`` call drawing on the kept figures (calls from two threads wait in turn)."""
 
 
 def keep_figures(keep: bool = True) -> dict[int, tuple[Figure, list]] | None:
