@@ -30,7 +30,7 @@ from components.thruster_dynamics import ThrusterDynamics
 from components.usm import dynamics, kinematics, so3
 from components.usm.params import UsmParams
 from cosim.fmi.native_member import FMU_MEMBER
-from cosim.library import Constant, Gain, Step, Sum
+from cosim.library import Constant, Demux, Gain, Mux, Step, Sum, UnitDelay
 from cosim.fmi.step_kernel import entry_points as step_kernels
 from cosim.master.finite import FiniteCheck
 from cosim.master.group_call import compile_program
@@ -91,7 +91,7 @@ def _native_members() -> None:
         ThrusterDynamics("thruster_dynamics"),
         EffortMeter("effort"),
     ]
-    blocks += [Constant("constant"), Step("step"), Gain("gain"), Sum("sum")]  # cosim.library_native
+    blocks += [Constant("c"), Step("s"), Gain("g"), Sum("sum"), Mux("m"), Demux("d"), UnitDelay("z")]  # library_native
     for block in blocks:
         block.initialize(0.0)
         block.native_member().bind({name: np.zeros(port.size) for name, port in block.input_ports.items()})

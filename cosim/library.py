@@ -303,6 +303,12 @@ class Mux(Block):
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {"y": np.concatenate([u[p] for p in self._ports])}
 
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``)."""
+        from cosim.library_native import mux_member
+
+        return mux_member(self, self._ports)
+
 
 class Demux(Block):
     """Split ``u`` into ``y1``, ``y2``, ... of ``sizes``."""
@@ -320,6 +326,12 @@ class Demux(Block):
 
     def compute_outputs(self, t: float, u: Signals) -> dict[str, np.ndarray]:
         return {port: u["u"][part].copy() for port, part in self._parts}
+
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``)."""
+        from cosim.library_native import demux_member
+
+        return demux_member(self, self._parts)
 
 
 class Integrator(ContinuousBlock):
@@ -430,6 +442,12 @@ class UnitDelay(Block):
 
     def do_step(self, t: float, h: float, u: Signals) -> None:
         self.x = u["u"].copy()
+
+    def native_member(self) -> Any:
+        """Its member of the compiled group (``cosim.library_native``): the state ``x`` written in place."""
+        from cosim.library_native import delay_member
+
+        return delay_member(self)
 
 
 class Affine(Block):

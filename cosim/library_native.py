@@ -1,12 +1,12 @@
-"""The library's sources and static maps as members of the compiled group (``cosim.core.native``).
+"""The library's sources, static maps, routing and delays as compiled members (``cosim.core.native``).
 
-``Constant``, ``Step``, ``Gain`` (a scalar or per-element gain) and ``Sum`` of ``cosim.library``
-offer a ``NativeMember`` whose ``outputs`` does the arithmetic of the block's ``compute_outputs``,
-operation for operation, so both give the same bits: a diagram of FMUs or native blocks fed by
-such sources, or joined through gains and sums, is stepped by the compiled group (and, with every
-block a member, by the compiled run loop: ``cosim.master.compiled_run``) instead of calling these
-blocks from Python at every point. A matrix gain keeps its Python call (its kernel is
-``cosim.portable.matvec``).
+``Constant``, ``Step``, ``Gain`` (a scalar or per-element gain), ``Sum``, ``Mux``, ``Demux`` and
+``UnitDelay`` of ``cosim.library`` offer a ``NativeMember`` whose functions do the arithmetic of the
+block's calls, operation for operation, so both give the same bits: a diagram of FMUs or native
+blocks fed by such sources, or joined through gains, sums, multiplexers and delays, is stepped by
+the compiled group (and, with every block a member, by the compiled run loop:
+``cosim.master.compiled_run``) instead of calling these blocks from Python at every point. A
+matrix gain keeps its Python call (its kernel is ``cosim.portable.matvec``).
 
 ``cosim.library`` imports this module only in ``native_member()``: an exported FMU of a library
 block runs in a Python without numba. Each member's context holds its parameters; the master binds
@@ -150,3 +150,83 @@ def sum_member(block, terms: list[tuple[str, float]]) -> NativeMember:
         return sum_context(addresses, signs, y)
 
     return NativeMember({"y": y}, context, SUM_MEMBER)
+
+
+# ----- Mux: y = the inputs, concatenated; Demux: the outputs, parts of the input ---------------------
+@njit(cache=True)
+def copy_context(addresses, sizes, y):
+    return MemberContext((addresses, sizes, y))
+
+
+COPY_CONTEXT = None
+
+
+def copy_outputs(address, t, h):
+    addresses, sizes, y = struct_at(address, COPY_CONTEXT).data
+    at = 0
+    for part in range(addresses.size):
+        for i in range(sizes[part]):
+            y[at + i] = double_at(addresses[part], i)
+        at += sizes[part]
+    return 0
+
+
+COPY_MEMBER = MemberKind(None, copy_outputs, "COPY_CONTEXT")
+
+
+def mux_member(block, ports: list[str]) -> NativeMember:
+    """``Mux.compute_outputs``: the inputs ``ports`` one after the other into ``y``."""
+    y = np.empty(block.output_ports["y"].size)
+
+    def context(inputs):
+        addresses = np.array([inputs[port].ctypes.data for port in ports], dtype=np.int64)
+        sizes = np.array([inputs[port].size for port in ports], dtype=np.int64)
+        return copy_context(addresses, sizes, y)
+
+    return NativeMember({"y": y}, context, COPY_MEMBER)
+
+
+def demux_member(block, parts: list[tuple[str, slice]]) -> NativeMember:
+    """``Demux.compute_outputs``: the input copied into one array whose ``parts`` are the outputs."""
+    whole = np.empty(block.input_ports["u"].size)
+
+    def context(inputs):
+        return copy_context(np.array([inputs["u"].ctypes.data], dtype=np.int64), np.array([whole.size]), whole)
+
+    return NativeMember({port: whole[part] for port, part in parts}, context, COPY_MEMBER)
+
+
+# ----- UnitDelay: y = x, then x = u at each step -----------------------------------------------------
+@njit(cache=True)
+def delay_context(u_address, x, y):
+    return MemberContext((u_address, x, y))
+
+
+DELAY_CONTEXT = None
+
+
+def delay_step(address, t, h):
+    u_address, x, _ = struct_at(address, DELAY_CONTEXT).data
+    for i in range(x.size):
+        x[i] = double_at(u_address, i)
+    return 0
+
+
+def delay_outputs(address, t, h):
+    _, x, y = struct_at(address, DELAY_CONTEXT).data
+    for i in range(x.size):
+        y[i] = x[i]
+    return 0
+
+
+DELAY_MEMBER = MemberKind(delay_step, delay_outputs, "DELAY_CONTEXT")
+
+
+def delay_member(block) -> NativeMember:
+    """``UnitDelay``: its state ``x`` (written in place) the input of the last step, its output ``x``."""
+    y = np.empty(block.output_ports["y"].size)
+
+    def context(inputs):
+        return delay_context(inputs["u"].ctypes.data, block.x, y)
+
+    return NativeMember({"y": y}, context, DELAY_MEMBER)

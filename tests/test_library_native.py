@@ -9,7 +9,7 @@ import pytest
 
 from cosim import Diagram, Simulation
 from cosim.core.clock import TIME_TOLERANCE
-from cosim.library import Constant, Gain, Step, Sum
+from cosim.library import Constant, Demux, Gain, Mux, Step, Sum, UnitDelay
 from cosim.library_native import TIME_TOLERANCE as MEMBER_TIME_TOLERANCE
 from cosim.testing import first_difference
 
@@ -91,3 +91,67 @@ def test_a_sum_of_any_signs_is_one_compiled_function(signs):
         results.append(sim.run(0.3))
         sim.terminate()
     assert first_difference(results[0], results[1]) is None
+
+
+def routed_and_delayed(with_sum: bool = True) -> Diagram:
+    """step -> mux (with a constant) -> delay (sampled) -> demux (-> sum)."""
+    d = Diagram("routing")
+    d.add(Step("step", 0.3, before=[0.5, -0.0], after=[2.0, -3.0]))
+    d.add(Constant("c", 7.25))
+    d.add(Mux("mux", sizes=(2, 1)))
+    d.add(UnitDelay("delay", x0=[1.0, 2.0, 3.0], period=0.2))
+    d.add(Demux("demux", sizes=(1, 2)))
+    d.connect("step.y", "mux.u1")
+    d.connect("c.y", "mux.u2")
+    d.connect("mux.y", "delay.u")
+    d.connect("delay.y", "demux.u")
+    if with_sum:
+        d.add(Sum("sum", "+-", size=1))
+        d.connect("demux.y1", "sum.u1")
+        d.connect("demux.y2[1]", "sum.u2")  # an element: demux and sum stay in Python, fed by members
+    return d
+
+
+@pytest.mark.parametrize(
+    "with_sum, members",
+    [(False, {"step", "c", "mux", "delay", "demux"}), (True, {"step", "c", "mux", "delay"})],
+    ids=["all-members", "demux-and-sum-in-python"],
+)
+def test_mux_demux_and_a_sampled_unit_delay_give_the_bits_of_their_python_calls(with_sum, members):
+    results = []
+    for compiled in (True, False):
+        sim = Simulation(routed_and_delayed(with_sum), 0.1, compiled_group=compiled)
+        if compiled:
+            assert set(sim.master.fast.group.members) == members
+            assert (sim.compiled_run is not None) is not with_sum
+        results.append(sim.run(1.0))
+        sim.terminate()
+    assert first_difference(results[0], results[1]) is None
+    np.testing.assert_array_equal(results[0]["delay.y"][0], [1.0, 2.0, 3.0])  # x0 until the first sample
+    np.testing.assert_array_equal(results[0]["demux.y2"][-1], [-3.0, 7.25])  # the step's, delayed
+
+
+def test_a_delay_alone_runs_compiled_and_checkpoints_its_state():
+    def build() -> Diagram:
+        d = Diagram("delays")
+        d.add(Step("step", 0.25, after=[4.0, 5.0]))
+        d.add(UnitDelay("z1", x0=[-1.0, -2.0]))
+        d.add(UnitDelay("z2", x0=[0.5, 0.5]))
+        d.connect("step.y", "z1.u")
+        d.connect("z1.y", "z2.u")
+        return d
+
+    whole = Simulation(build(), 0.05)
+    assert whole.compiled_run is not None
+    expected = whole.run(1.0)
+    whole.terminate()
+    sim = Simulation(build(), 0.05)
+    sim.run(0.4)
+    checkpoint = sim.save_checkpoint()
+    sim.run(0.8)
+    sim.restore_checkpoint(checkpoint)
+    assert first_difference(sim.run(1.0), expected) is None
+    sim.terminate()
+    python = Simulation(build(), 0.05, compiled_group=False)
+    assert first_difference(python.run(1.0), expected) is None
+    python.terminate()
