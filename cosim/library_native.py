@@ -18,10 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from cosim.core.clock import TIME_TOLERANCE
 from cosim.core.native import MemberContext, MemberKind, NativeMember, double_at, struct_at
-
-TIME_TOLERANCE = 1e-9
-"""``cosim.core.clock.TIME_TOLERANCE``, as ``Step`` compares the time with it (checked equal in tests)."""
 
 
 # ----- Constant: y = value --------------------------------------------------------------------------

@@ -7,7 +7,7 @@ import random
 
 import numpy as np
 
-from cosim import Block, Diagram, Subsystem
+from cosim import Block, Diagram, Simulation, Subsystem
 from cosim.fmi import FmuBlock
 from cosim.library import Constant, Gain, Integrator, Step, Sum
 from cosim.testing import two_mass_oscillator
@@ -115,3 +115,25 @@ def faulty_chain(c_fmu, version: str, mode: int):
         return diagram
 
     return build
+
+
+def resumed_after_a_detour(build, step: float, t_save: float, t_detour: float, t_end: float, check=None):
+    """(the run of ``build()`` to ``t_end`` uninterrupted, the same run saved at ``t_save``, taken
+    on to ``t_detour``, restored and run to ``t_end``): a checkpoint resumes bit for bit when the two
+    results are equal. ``check(simulation)`` asserts what the resumed run's simulation is like."""
+    whole = Simulation(build(), step=step)
+    try:
+        expected = whole.run(t_end)
+    finally:
+        whole.terminate()
+    sim = Simulation(build(), step=step)
+    try:
+        if check is not None:
+            check(sim)
+        sim.run(t_save)
+        checkpoint = sim.save_checkpoint()
+        sim.run(t_detour)
+        sim.restore_checkpoint(checkpoint)
+        return expected, sim.run(t_end)
+    finally:
+        sim.terminate()

@@ -23,7 +23,7 @@ from cosim.library import Gain, Step, Sum
 from cosim.runs.diagram_file import build_diagram, load_diagram_file
 from cosim.runs.swaps import swap_blocks
 from cosim.testing import first_difference
-from example_diagrams import faulty_chain
+from example_diagrams import faulty_chain, resumed_after_a_detour
 
 ROOT = Path(__file__).resolve().parents[1]
 VERSIONS = ("1.0", "2.0", "3.0")
@@ -263,19 +263,12 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
 def test_a_checkpoint_restored_mid_run_resumes_bit_for_bit(c_fmu, version, chain):
     build = chain(c_fmu, version)
     assert compiled_run(build)
-    whole = Simulation(build(), step=H)
-    expected = whole.run(2.0)
-    whole.terminate()
-    sim = Simulation(build(), step=H)
-    try:
+
+    def check(sim):
         assert {"lag0", "lag1", "lag2"} <= set(members(sim))
-        sim.run(0.8)
-        checkpoint = sim.save_checkpoint()
-        sim.run(1.5)  # on past the checkpoint (over the step at 1 s), then back
-        sim.restore_checkpoint(checkpoint)
-        resumed = sim.run(2.0)
-    finally:
-        sim.terminate()
+
+    # saved at 0.8 s, on past the checkpoint (over the step at 1 s), then back
+    expected, resumed = resumed_after_a_detour(build, H, 0.8, 1.5, 2.0, check)
     assert first_difference(resumed, expected) is None
 
 

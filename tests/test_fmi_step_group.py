@@ -22,7 +22,7 @@ from cosim.fmi.errors import FmuCallError
 from cosim.fmi.step_group import FmuStepGroup
 from cosim.library import Gain, Step
 from cosim.testing import first_difference
-from example_diagrams import faulty_chain
+from example_diagrams import faulty_chain, resumed_after_a_detour
 
 VERSIONS = ("1.0", "2.0", "3.0")
 H = 0.01
@@ -217,20 +217,10 @@ def test_warnings_and_debug_messages_are_logged_as_on_the_python_path(c_fmu, pyt
 
 @pytest.mark.parametrize("version", ("2.0", "3.0"))
 def test_a_checkpoint_restored_in_the_compiled_path_resumes_bit_for_bit(c_fmu, version):
-    build = body_and_spring(c_fmu, version)
-    whole = Simulation(build(), step=H)
-    expected = whole.run(1.0)
-    whole.terminate()
-    sim = Simulation(build(), step=H)
-    try:
+    def check(sim):
         assert sim.master.step_groups
-        sim.run(0.4)
-        checkpoint = sim.save_checkpoint()
-        sim.run(0.7)  # on past the checkpoint, then back
-        sim.restore_checkpoint(checkpoint)
-        resumed = sim.run(1.0)
-    finally:
-        sim.terminate()
+
+    expected, resumed = resumed_after_a_detour(body_and_spring(c_fmu, version), H, 0.4, 0.7, 1.0, check)
     assert first_difference(resumed, expected) is None
 
 

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from cosim import Diagram, Simulation
-from cosim.core.clock import TIME_TOLERANCE
 from cosim.library import Constant, Demux, Gain, Mux, Step, Sum, UnitDelay
-from cosim.library_native import TIME_TOLERANCE as MEMBER_TIME_TOLERANCE
 from cosim.testing import first_difference
+from example_diagrams import resumed_after_a_detour
 
 
 def sources_and_maps() -> Diagram:
@@ -52,10 +51,6 @@ def test_the_library_members_give_the_bits_of_the_python_calls():
     sign = np.signbit(compiled["sum.y"])
     np.testing.assert_array_equal(sign, np.signbit(python["sum.y"]))  # the signs of zeros too
     assert compiled["step.y"][3, 0] == 1.0 and compiled["step.y"][2, 0] == 0.0  # switched at 0.3 s
-
-
-def test_the_step_member_compares_times_with_the_clocks_tolerance():
-    assert MEMBER_TIME_TOLERANCE == TIME_TOLERANCE
 
 
 def test_parameters_set_between_two_runs_reach_the_library_members():
@@ -141,17 +136,11 @@ def test_a_delay_alone_runs_compiled_and_checkpoints_its_state():
         d.connect("z1.y", "z2.u")
         return d
 
-    whole = Simulation(build(), 0.05)
-    assert whole.compiled_run is not None
-    expected = whole.run(1.0)
-    whole.terminate()
-    sim = Simulation(build(), 0.05)
-    sim.run(0.4)
-    checkpoint = sim.save_checkpoint()
-    sim.run(0.8)
-    sim.restore_checkpoint(checkpoint)
-    assert first_difference(sim.run(1.0), expected) is None
-    sim.terminate()
+    def check(sim):
+        assert sim.compiled_run is not None
+
+    expected, resumed = resumed_after_a_detour(build, 0.05, 0.4, 0.8, 1.0, check)
+    assert first_difference(resumed, expected) is None
     python = Simulation(build(), 0.05, compiled_group=False)
     assert first_difference(python.run(1.0), expected) is None
     python.terminate()

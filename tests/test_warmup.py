@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from test_reporting import FIGURE_STEMS
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCENARIOS = ["6.2-linear", "6.5-comb-1", "6.5-comb-2", "6.5-comb-3", "6.5-comb-4", "7.6.1-joint-coupling"]
@@ -152,14 +154,5 @@ def test_the_sweep_workers_warm_up_keeps_a_drawn_figure_of_each_size_a_run_draws
     assert json.loads(child.stdout.splitlines()[-1]) == {
         "kept": [1, 2, 3],
         "drawn": [2, 3, 1],  # made in the order the figures come: cross-track errors, positions, thrust
-        "written": [
-            "cross_track_errors",
-            "positions",
-            "velocities",
-            "pointing_direction",
-            "joint_angles",
-            "joint_torques",
-            "thrust",
-            "effort",
-        ],
+        "written": FIGURE_STEMS,
     }
