@@ -73,21 +73,51 @@ def test_every_value_type_its_units_and_the_meta_come_back_bit_for_bit(tmp_path,
     assert loaded.unit("plant.q") == "rad" and loaded.description("plant.x") == "position"
 
 
-def test_csv_is_what_the_csv_module_writes_for_every_kind_of_value(tmp_path):
-    """The rows are joined by hand (cheaper); the file is the one csv.writer writes, byte for byte."""
+def test_csv_cells_read_back_to_the_same_bits_for_every_kind_of_value(tmp_path):
+    """Each number is the shortest decimal that reads back to its bits (orjson's formatting, not
+    repr's: 1e-5 is 0.00001), integers and flags as integers, NaN and infinities as repr writes
+    them; the file is one csv.reader reads, with csv.writer's header and CRLF line ends."""
     import csv
-    import io
 
-    t = np.array([0.0, 0.1, 1e-300, 2.5e17])
-    reals = np.array([[np.nan, -0.0], [np.inf, -np.inf], [1 / 3, 1e-5], [123456789.0, -2.0]])
-    counts = np.array([0, -3, 2**40, 7], dtype=np.int64)
-    flags = np.array([True, False, True, True])
+    t = np.array([0.0, 0.1, 1e-300, 2.5e17, 5e-324])
+    reals = np.array(
+        [[np.nan, -0.0], [np.inf, -np.inf], [1 / 3, 1e-5], [123456789.0, -2.0], [1e-7, 1.7976931348623157e308]]
+    )
+    counts = np.array([0, -3, 2**40, 7, -(2**62)], dtype=np.int64)
+    flags = np.array([True, False, True, True, False])
     res = Result(t, {"a.x": reals, "b.n": counts, "c.on": flags})
-    expected = io.StringIO(newline="")
-    writer = csv.writer(expected)
-    writer.writerow(["t", "a.x[0]", "a.x[1]", "b.n", "c.on"])
-    writer.writerows([tk, *row, int(n), int(f)] for tk, row, n, f in zip(t.tolist(), reals.tolist(), counts, flags))
-    assert res.save(tmp_path / "r.csv").read_bytes() == expected.getvalue().encode()
+    raw = res.save(tmp_path / "r.csv").read_bytes()
+    assert raw.startswith(b"t,a.x[0],a.x[1],b.n,c.on\r\n") and raw.endswith(b"\r\n") and raw.count(b"\r\n") == 6
+    with (tmp_path / "r.csv").open(newline="") as f:
+        header, *rows = list(csv.reader(f))
+    assert rows[0] == ["0.0", "nan", "-0.0", "0", "1"] and rows[1] == ["0.1", "inf", "-inf", "-3", "0"]
+    assert rows[2][2] == "0.00001" and rows[4][1] == "1e-7" and rows[3][0] == "2.5e+17"
+    cells = np.array(rows, dtype=float)
+    assert same_bits(cells[:, 0], t) and same_bits(cells[:, 1:3], reals)
+    assert [int(row[3]) for row in rows] == counts.tolist() and [row[4] for row in rows] == ["1", "0", "1", "1", "0"]
+    loaded = Result.load(tmp_path / "r.csv")
+    assert same_bits(loaded["a.x"], reals) and loaded["b.n"][:, 0].tolist() == counts.tolist()
+
+
+def test_csv_of_long_runs_of_each_kind_keeps_every_column_in_place(tmp_path):
+    """Float and integer signals interleaved, one signal of no column, rows with and without a NaN:
+    every cell where csv.writer would put it, every value read back bit for bit."""
+    rng = np.random.default_rng(7)
+    n = 257
+    data = {
+        "a.x": rng.standard_normal((n, 3)) * 10.0 ** rng.integers(-30, 30, (n, 3)),
+        "b.k": rng.integers(-(2**40), 2**40, (n, 2)),
+        "c.none": np.zeros((n, 0)),
+        "d.y": rng.standard_normal(n),
+        "e.on": rng.random(n) > 0.5,
+    }
+    data["d.y"][[3, 100]] = [np.nan, -np.inf]
+    res = Result(np.arange(n) * 0.001, data)
+    loaded = Result.load(res.save(tmp_path / "r.csv"))
+    for name in ("a.x", "d.y"):
+        assert same_bits(loaded[name], res[name]), name
+    assert loaded["b.k"].tolist() == res["b.k"].tolist() and loaded["e.on"].tolist() == res["e.on"].astype(int).tolist()
+    assert same_bits(loaded.t, res.t)
 
 
 def test_recorder_state_restores():

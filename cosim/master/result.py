@@ -23,6 +23,7 @@ when it is there. MAT (the Dymola/OpenModelica result layout) and HDF5 files are
 from __future__ import annotations
 
 import csv
+import io
 import fnmatch
 import json
 import re
@@ -34,6 +35,7 @@ import numpy as np
 from cosim.errors import CosimError
 from cosim.files import atomic_path
 from cosim.master.result_columns import column_labels, group_columns
+from cosim.master.result_csv import csv_rows
 
 SUFFIXES = (".npz", ".csv", ".mat", ".h5")
 """The result file formats ``save`` writes and ``load`` reads, by file name suffix."""
@@ -149,17 +151,14 @@ class Result:
             arrays = {f"signal:{name}": arr for name, arr in self._data.items()}
             np.savez(path, t=self.t, __meta__=np.array(json.dumps(self.meta, default=str)), **arrays)
         elif path.suffix == ".csv":
-            header = ["t"] + [label for label, _, _ in self.columns()]
-            columns = [self.t.tolist()] + [
-                column.tolist()
-                for arr in self._data.values()
-                for column in (arr.astype(np.int8) if arr.dtype == bool else arr).T
+            header = io.StringIO(newline="")
+            csv.writer(header).writerow(["t"] + [label for label, _, _ in self.columns()])
+            blocks = [self.t[:, None]] + [
+                arr.astype(np.int8) if arr.dtype == bool else arr for arr in self._data.values()
             ]
-            # the cells as csv.writer writes numbers (repr: shortest round trip), joined here: 30 % cheaper
-            cells = [list(map(repr, column)) for column in columns]
-            with path.open("w", newline="") as f:
-                csv.writer(f).writerow(header)
-                f.write("".join(",".join(row) + "\r\n" for row in zip(*cells)))
+            with path.open("wb") as f:
+                f.write(header.getvalue().encode())
+                f.write(csv_rows(blocks))
         elif path.suffix == ".mat":
             from cosim.master.result_mat import write_mat
 
@@ -177,7 +176,7 @@ class Result:
         rows = [("t", "s", "time")] + [
             (label, self.unit(name), self.description(name)) for label, name, _ in self.columns()
         ]
-        with path.open("w", newline="") as f:
+        with path.open("w", newline="", encoding="utf-8") as f:
             csv.writer(f).writerows([("column", "unit", "description"), *rows])
 
     @classmethod
@@ -248,7 +247,7 @@ def _read_units(path: Path, first_labels: Mapping[str, str]) -> dict[str, Any]:
     sidecar = units_sidecar(path)
     if not sidecar.is_file():
         return {}
-    with sidecar.open(newline="") as f:
+    with sidecar.open(newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))
     by_column = {row[0]: row[1:3] for row in rows[1:] if len(row) >= 3}
     units, descriptions = {}, {}
@@ -262,7 +261,7 @@ def _read_units(path: Path, first_labels: Mapping[str, str]) -> dict[str, Any]:
 
 
 def _load_csv(path: Path, cls) -> Result:
-    with path.open(newline="") as f:
+    with path.open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         rows = list(reader)
