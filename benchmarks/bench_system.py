@@ -2,9 +2,10 @@
 default scenario (6.2 linear; plant, joint servo and effort meter at 1 kHz, direction control at
 500 Hz, guidance and thrusters at 100 Hz) goes, block by block and in the master, against the plant
 alone; the first run's setup with a cold and a warm numba cache; the real-time factor of the whole
-default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, each run's figures
-included, as a sweep draws them) swept with one process per core (``cosim sweep``'s default), also as
-a ratio to the runs' simulation CPU time (``cpu_time_s`` of their summaries) over the processes.
+default scenario and the wall time of the chapter 6 set (the '6.*' scenarios, with what a sweep
+writes: each run's results and metrics, then the comparison) swept with one process per core
+(``cosim sweep``'s default), also as a ratio to the runs' simulation CPU time (``cpu_time_s`` of
+their summaries) over the processes.
 
 Targets (2-core machine): the default scenario at >= 25x real time; the first run's setup under 5 s;
 the chapter 6 set under 120 s with 2 processes, and its wall time at most 1.2x the runs' simulation CPU

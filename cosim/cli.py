@@ -28,8 +28,9 @@
     cosim view RUN_OR_SWEEP_DIR [--port PORT] [--no-browser] [--html OUT.html]
 
 ``--isolate-fmus`` hosts each swapped-in FMU in a child process (a crash in it fails the run, with
-its partial result written); ``--full-report`` draws each sweep run's full report (with the 3D
-animation) instead of the study's lighter sweep report; ``--no-progress`` shows no progress bar.
+its partial result written); ``--full-report`` draws each sweep run's full report (figures and the
+3D animation) instead of the study's sweep report (the path-following study's: no figures);
+``--no-progress`` shows no progress bar.
 
 ``--input INPUT.csv`` feeds unconnected inputs over time (diagram files, system files and FMUs
 alike), ``--start INPUT=VALUE`` gives an unconnected input its start value, ``--scenario-events``
@@ -376,7 +377,8 @@ def _add_sweep_command(commands: argparse._SubParsersAction) -> None:
         "--full-report",
         action="store_true",
         help="draw each run's full report, as cosim run does (by default the study's sweep report, if it "
-        "has one: the path-following study's leaves out the 3D animation, about 0.8 s of CPU a run)",
+        "has one: the path-following study's draws no figures, about 2 s of CPU a run; the comparison "
+        "and cosim view show the runs)",
     )
     sweep.add_argument(
         "--timeout",

@@ -127,8 +127,7 @@ from components.guidance import Guidance
 from components.joint_control import JointControl
 from components.path_following import Report, compare, metrics, parameter_schema
 from components.paths import make_path
-from components.reporting.animation import BODY_SIGNALS, TRAIL_SIGNAL, link_segments
-from components.reporting.path_figure import path_points
+from components.reporting.scene_geometry import BODY_SIGNALS, TRAIL_SIGNAL, link_segments, path_points
 from components.path_following.config import (
     CompensationConfig,
     DirectionConfig,
@@ -510,7 +509,7 @@ STUDY = Study(
     scenarios=TomlScenarios(HERE / "scenarios", parameter_schema(build), default="6.2-linear"),
     metrics=metrics,
     report=Report(build, model=run_robot),
-    sweep_report=Report(build, model=run_robot, animation=False),  # cosim sweep --full-report: with it
+    sweep_report=False,  # a sweep's runs draw no figures: compare draws the sweep's (--full-report: each run's)
     compare=compare,
     scene=scene,
     swap_parameters={"plant": ["p0", "q0", "theta0", "nu0", "theta_dot0"]},  # the scenario's initial state

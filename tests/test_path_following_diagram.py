@@ -139,22 +139,21 @@ def test_the_study_summarises_with_the_metrics_and_lists_what_the_report_wrote(m
     assert summary["y_final"] == module.metrics(res)["y_final"] and set(module.metrics(res)) <= set(summary)
     assert summary["figures"] and all(Path(p).is_file() for p in summary["figures"])
     assert Path(summary["animation"]).is_file()
-    in_sweep = tmp_path / "sweep"  # a run of a sweep: the same figures, no animation
+    in_sweep = tmp_path / "sweep"  # a run of a sweep: the metrics, no figure (compare draws the sweep's)
     in_sweep.mkdir()
     swept = module.STUDY.summary_entries(res, in_sweep, {"shape": "linear"}, module.STUDY.scenario("6.2-linear"), True)
-    assert [Path(p).name for p in swept["figures"]] == [Path(p).name for p in summary["figures"]]
-    assert "animation" not in swept and not (in_sweep / "animation.gif").exists()
+    assert swept == module.metrics(res) and not list(in_sweep.iterdir())
 
 
 def test_report_titles_name_the_scenario_and_the_description_it_is_given(module, tmp_path, monkeypatch):
     """The description comes with the scenario (read once, with its parameters): the report reads no
     scenario file, so a description the file does not hold is the one in the title."""
-    import components.path_following.report as report_module
+    from components import reporting
     from cosim.runs.scenarios import Scenario
 
     seen = {}
-    monkeypatch.setattr(report_module, "write_figures", lambda result, out, params: seen.update(params) or [])
-    monkeypatch.setattr(report_module, "write_animation", lambda result, out, params, usm, **options: None)
+    monkeypatch.setattr(reporting, "write_figures", lambda result, out, params: seen.update(params) or [])
+    monkeypatch.setattr(reporting, "write_animation", lambda result, out, params, usm, **options: None)
     res = Simulation(module.build(), 0.001, record=module.SIMULATION["record"], record_interval=0.05).run(0.1)
     report = module.STUDY.report
     report(res, tmp_path, {}, module.STUDY.scenario("6.4-mode-2"))

@@ -13,7 +13,8 @@ from cosim.runs.schema import SchemaError
 from components.path_following import metrics
 from components.paths import make_path
 from components.reporting.animation import BodyView
-from components.reporting.path_figure import path_points, write_path_figure
+from components.reporting.path_figure import write_path_figure
+from components.reporting.scene_geometry import path_points
 
 DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "path_following.py"
 RECORD = ["plant.p_e", "plant.p", "plant.q", "plant.theta", "guidance.e_p", "guidance.s"]

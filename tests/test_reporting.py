@@ -1,5 +1,6 @@
 """components.reporting: thesis-style figures, the 3D animation and the scenario overlays."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -9,10 +10,11 @@ from PIL import Image
 
 from cosim.master.result import Result
 from components.reporting import write_animation, write_comparison, write_figures
-from components.reporting.animation import BodyView, frame_samples, link_segments
+from components.reporting.animation import BodyView, frame_samples
+from components.reporting.scene_geometry import link_segments
 from components.reporting.canvas import save_figure
 from components.reporting.comparison import group_figures
-from components.reporting.figures import build_figures, keep_figures, pointing_directions
+from components.reporting.figures import build_figures, pointing_directions
 from components.reporting.grouping import RunGroup
 from components.usm.kinematics import end_effector_pose, link_poses
 from components.usm.params import UsmParams
@@ -121,42 +123,6 @@ def test_figures_drawn_on_again_are_the_pixels_of_new_ones(tmp_path):
     for path in written:
         alone = save_figure(fresh[path.stem], tmp_path / "alone" / path.name)
         assert path.read_bytes() == alone.read_bytes(), path.stem
-
-
-def test_kept_figures_drawn_on_by_a_later_call_are_the_pixels_of_new_ones(tmp_path):
-    """After ``keep_figures`` (a sweep's fork server) every call draws on the figures of the calls
-    before, another run's with other ranges and signals: each PNG is still that of a new figure."""
-    kept = keep_figures()
-    try:
-        write_figures(synthetic_result(y0=400.0, drop=("thruster_dynamics.u",)), tmp_path / "before")
-        assert sorted(kept) == [1, 2, 3]  # the figures of 1, 2 and 3 panels stay
-        drawn_on = write_figures(synthetic_result(t_end=200.0), tmp_path / "kept", {"scenario": "shape_linear"})
-    finally:
-        assert keep_figures(False) is None
-    fresh = write_figures(synthetic_result(t_end=200.0), tmp_path / "fresh", {"scenario": "shape_linear"})
-    assert [p.name for p in drawn_on] == [p.name for p in fresh] == [f"{stem}.png" for stem in FIGURE_STEMS]
-    for kept_png, fresh_png in zip(drawn_on, fresh):
-        assert kept_png.read_bytes() == fresh_png.read_bytes(), kept_png.stem
-
-
-def test_calls_from_two_threads_draw_on_the_kept_figures_in_turn(tmp_path):
-    """The kept figures are shared by the process: two threads' calls wait for each other, and
-    each writes the PNGs of new figures."""
-    import threading
-
-    runs = {"a": synthetic_result(y0=400.0), "b": synthetic_result(t_end=200.0)}
-    fresh = {name: write_figures(run, tmp_path / f"fresh_{name}") for name, run in runs.items()}
-    keep_figures()
-    try:
-        threads = [threading.Thread(target=write_figures, args=(run, tmp_path / name)) for name, run in runs.items()]
-        for thread in threads:
-            thread.start()
-        for thread in threads:
-            thread.join()
-    finally:
-        keep_figures(False)
-    for name, paths in fresh.items():
-        assert [(tmp_path / name / p.name).read_bytes() for p in paths] == [p.read_bytes() for p in paths], name
 
 
 def test_the_fixed_layout_keeps_titles_labels_and_ticks_inside_the_figure_and_off_the_panels(result):
@@ -473,6 +439,27 @@ def test_write_comparison_writes_each_groups_figures_and_an_index(runs, tmp_path
     assert [p.read_bytes() for p in paths] == [p.read_bytes() for p in again]  # deterministic PNGs
 
 
+@pytest.mark.parametrize("jobs", [2, 3])
+def test_the_comparison_drawn_in_processes_writes_the_same_files(runs, tmp_path, jobs):
+    """Its groups shared out among forked processes (one of them idle with 3 for 2 groups): the same
+    files in the same order, byte for byte, as drawn in this process."""
+    alone = write_comparison(runs, tmp_path / "alone", SUMMARIES, references={"6.4": ["6.2-uniform"]})
+    shared = write_comparison(runs, tmp_path / "shared", SUMMARIES, references={"6.4": ["6.2-uniform"]}, jobs=jobs)
+    assert [p.name for p in shared] == [p.name for p in alone]
+    assert [p.read_bytes() for p in shared] == [p.read_bytes() for p in alone]
+
+
+def test_a_failure_in_a_comparison_process_is_raised_here(runs, tmp_path, monkeypatch):
+    import components.reporting.comparison as comparison
+
+    def broken(*args):
+        raise RuntimeError("no font")
+
+    monkeypatch.setattr(comparison, "_effort_bars", broken)  # inherited by the forked processes
+    with pytest.raises(RuntimeError, match="no font"):
+        write_comparison(runs, tmp_path, SUMMARIES, jobs=2)
+
+
 def test_a_group_figure_has_one_line_per_run_and_one_legend_beside_the_data(runs):
     figures = group_figures(FAMILY, runs, SUMMARIES)
     y_ax, z_ax = figures["cross_track"].axes
@@ -606,9 +593,9 @@ def test_a_sweep_of_the_path_following_study_writes_the_grouped_comparison(tmp_p
     assert "## 6.4 joint control modes (Table 6.4)" in index
     assert "| 6.4-mode-1 (joint_mode = 1) |" in index and "| 6.4-mode-2 (joint_mode = 2) |" in index
     assert index.rstrip().endswith("7.6.1-joint-coupling")
-    for name in names:  # a sweep draws each run's figures, not its animation (the study's sweep_report)
-        assert (tmp_path / name / "cross_track_errors.png").is_file()
-        assert not (tmp_path / name / "animation.gif").exists()
+    for name in names:  # a sweep's runs draw no figures (the study's sweep_report=False), metrics yes
+        assert not list((tmp_path / name).glob("*.png")) and not (tmp_path / name / "animation.gif").exists()
+        assert "y_final" in json.loads((tmp_path / name / "summary.json").read_text())
     sweep_file(diagram, names[:1], out=tmp_path / "full", executor=SerialExecutor(), t_end=2.0, full_report=True)
     with Image.open(tmp_path / "full" / names[0] / "animation.gif") as gif:
         n_samples = len(Result.load(tmp_path / "full" / names[0] / "result.npz"))  # 41: fewer than 120 frames

@@ -115,6 +115,25 @@ def test_a_sweep_draws_the_sweep_report_and_with_full_report_the_report(new_styl
     assert (tmp_path / "run" / "seen.txt").is_file() and not (tmp_path / "run" / "light.txt").exists()
 
 
+NO_SWEEP_REPORT = """
+
+STUDY = Study(**{**{f: getattr(STUDY, f) for f in ("build", "simulation", "scenarios", "metrics", "report",
+                                                   "compare", "plant")}, "sweep_report": False})
+"""
+
+
+def test_a_sweep_of_a_study_with_sweep_report_false_draws_no_run_figure_but_compares(new_style, tmp_path):
+    new_style.write_text(new_style.read_text() + NO_SWEEP_REPORT)
+    sweep_file(new_style, ["*"], out=tmp_path / "sweep", jobs=1)
+    stored = json.loads((tmp_path / "sweep" / "fast" / "summary.json").read_text())
+    assert "y_end" in stored and "figures" not in stored  # the metrics, not the report's entries
+    assert not (tmp_path / "sweep" / "fast" / "seen.txt").exists()
+    assert not (tmp_path / "sweep" / "fast" / "signals.png").exists()  # nor the default figure
+    assert (tmp_path / "sweep" / "compared.txt").read_text() == "fast,slow"
+    sweep_file(new_style, ["fast"], out=tmp_path / "full", jobs=1, full_report=True)
+    assert (tmp_path / "full" / "fast" / "seen.txt").is_file()
+
+
 def test_a_sweep_of_a_study_without_a_sweep_report_draws_its_report(new_style, tmp_path):
     sweep_file(new_style, ["fast"], out=tmp_path / "sweep", jobs=1)
     assert (tmp_path / "sweep" / "fast" / "seen.txt").is_file()

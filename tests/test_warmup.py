@@ -18,7 +18,6 @@ from pathlib import Path
 
 import pytest
 
-from test_reporting import FIGURE_STEMS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -115,44 +114,3 @@ def test_a_failing_worker_warm_up_is_reported_and_leaves_the_fork_server_alive()
     child = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=120, capture_output=True, text=True)
     assert child.returncode == 0 and child.stdout.strip() == "imported"
     assert "the sweep workers' warm-up failed (RuntimeError: no cache folder)" in child.stderr
-
-
-def test_a_warm_up_that_fails_while_drawing_keeps_no_half_drawn_figure():
-    """The runs would draw on what a failed warm-up left: it keeps nothing, each run draws its own."""
-    code = (
-        "import components.reporting.canvas as canvas\n"
-        "def broken(fig, path): raise OSError('disk full')\n"
-        "canvas.save_figure = broken\n"
-        "import components.sweep_worker\n"
-        "from components.reporting import figures\n"
-        "print(len(figures.keep_figures()))\n"  # a new, empty set: none of the warm-up's
-    )
-    child = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=120, capture_output=True, text=True)
-    assert child.returncode == 0 and child.stdout.strip() == "0", child.stderr
-    assert "the sweep workers' warm-up failed (OSError: disk full)" in child.stderr
-
-
-KEPT_FIGURES = """
-import json, sys, tempfile
-import components.sweep_worker as worker  # what the fork server of a path-following sweep imports
-from components.reporting import figures
-kept = figures.keep_figures()
-with tempfile.TemporaryDirectory() as folder:
-    written = figures.write_figures(worker.warm_up_result(), folder)
-print(json.dumps({"kept": sorted(kept), "drawn": [len(fig.axes) for fig, _ in kept.values()],
-                  "written": [p.stem for p in written]}))
-"""
-
-
-def test_the_sweep_workers_warm_up_keeps_a_drawn_figure_of_each_size_a_run_draws():
-    """The fork server's warm-up leaves the figures of 1, 2 and 3 panels kept for the runs to draw
-    on, from a made-up run that has every signal of every figure."""
-    child = subprocess.run(
-        [sys.executable, "-c", KEPT_FIGURES], cwd=ROOT, check=True, timeout=300, capture_output=True, text=True
-    )
-    assert "warm-up failed" not in child.stderr
-    assert json.loads(child.stdout.splitlines()[-1]) == {
-        "kept": [1, 2, 3],
-        "drawn": [2, 3, 1],  # made in the order the figures come: cross-track errors, positions, thrust
-        "written": FIGURE_STEMS,
-    }

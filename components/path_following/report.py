@@ -7,9 +7,9 @@ import inspect
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from components import reporting  # its writers (and matplotlib) imported when a report first draws
 from components.paths import make_path
-from components.reporting import write_animation, write_comparison, write_figures
-from components.reporting.path_figure import path_points, write_path_figure
+from components.reporting.scene_geometry import path_points
 from components.usm.params import UsmParams, load_params
 
 
@@ -39,15 +39,15 @@ class Report:
         if scenario is not None:
             full.update(scenario=scenario.name, description=scenario.description)
         usm_params = self.model(full)
-        figures = write_figures(result, Path(out_dir), full)
-        path_figure = write_path_figure(result, Path(out_dir), full, usm_params)
+        figures = reporting.write_figures(result, Path(out_dir), full)
+        path_figure = reporting.write_path_figure(result, Path(out_dir), full, usm_params)
         figures += [] if path_figure is None else [path_figure]
         if not self.animation:
             return {"figures": [str(p) for p in figures]}
         points = None
         if full.get("path") is not None and "plant.p_e" in result:
             points = path_points(make_path(full["path"]), result["plant.p_e"])
-        animation = write_animation(result, Path(out_dir), full, usm_params, path_points=points)
+        animation = reporting.write_animation(result, Path(out_dir), full, usm_params, path_points=points)
         return {"figures": [str(p) for p in figures], "animation": None if animation is None else str(animation)}
 
 
@@ -62,8 +62,10 @@ REFERENCES = {"6.5": ("6.2-uniform",)}
 """Baseline runs drawn in a family's figures: the allocation runs beside joints only with their shape."""
 
 
-def compare(results, out_dir, summaries) -> list[Path]:
+def compare(results, out_dir, summaries, jobs: int = 1) -> list[Path]:
     """The comparison figures of a sweep (thesis Figures 6.2-6.6) grouped by family, variant or swept
     parameter (``components.reporting.comparison``), with ``QUESTIONS`` as the families' titles and
-    ``REFERENCES`` as their baselines."""
-    return write_comparison(results, Path(out_dir), summaries, questions=QUESTIONS, references=REFERENCES)
+    ``REFERENCES`` as their baselines, drawn in ``jobs`` processes."""
+    return reporting.write_comparison(
+        results, Path(out_dir), summaries, questions=QUESTIONS, references=REFERENCES, jobs=jobs
+    )

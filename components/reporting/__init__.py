@@ -1,8 +1,9 @@
 """Figures, 3D animation and scenario comparisons of the path-following system (thesis chapter 6).
 
 ``write_figures(result, out_dir, params)`` (``figures``), ``write_animation(result, out_dir, params,
-usm_params=None)`` (``animation``) and ``write_comparison(results, out_dir, summaries)``
-(``comparison``, its runs grouped by ``grouping.group_runs``) read a ``cosim.master.result.Result`` of
+usm_params=None)`` (``animation``), ``write_path_figure(result, out_dir, params, usm_params)``
+(``path_figure``) and ``write_comparison(results, out_dir, summaries)`` (``comparison``, its runs
+grouped by ``grouping.group_runs``) read a ``cosim.master.result.Result`` of
 the path-following diagram with these signals, any of which may be missing (what needs it is then
 left out):
 
@@ -13,10 +14,26 @@ left out):
 ``joints.tau`` (8, N m), ``thrusters.u`` (7, N), ``thruster_dynamics.u`` (7, N, with thruster
 dynamics), ``effort.thrust_effort`` (1, N s), ``effort.joint_effort`` (1, N m s),
 ``effort.thrust_energy`` and ``effort.joint_energy`` (1, J). The path is the inertial x axis, z up (SPEC section 1).
+
+Importing the package imports no matplotlib: the writers are looked up when first used (PEP 562),
+so that what only needs ``scene_geometry`` (a sweep's workers, which draw nothing) does not pay
+about 0.7 s of CPU for matplotlib's import.
 """
 
-from components.reporting.animation import write_animation
-from components.reporting.comparison import write_comparison
-from components.reporting.figures import write_figures
+import importlib
 
-__all__ = ["write_animation", "write_comparison", "write_figures"]
+WRITERS = {
+    "write_animation": "components.reporting.animation",
+    "write_comparison": "components.reporting.comparison",
+    "write_figures": "components.reporting.figures",
+    "write_path_figure": "components.reporting.path_figure",
+}
+"""Each writer's module."""
+
+__all__ = sorted(WRITERS)
+
+
+def __getattr__(name: str):
+    if name not in WRITERS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(WRITERS[name]), name)

@@ -26,22 +26,12 @@ from matplotlib.font_manager import FontProperties, findfont
 from PIL import Image, ImageDraw, ImageFont
 
 from components.reporting.canvas import DPI, agg_figure, finite_limits, scenario_title
-from components.usm.kinematics import link_poses
+from components.reporting.scene_geometry import BODY_SIGNALS, TRAIL_SIGNAL, link_segments
 from components.usm.params import UsmParams
 
-BODY_SIGNALS = ("plant.p", "plant.q", "plant.theta")
-TRAIL_SIGNAL = "plant.p_e"
 MIN_SPAN = 2.0  # m, smallest extent of a view axis
 HEADING_Y = 0.9  # figure fraction of the time line's baseline, below the title
 PALETTE_COLOURS = 255  # of the one GIF palette shared by every frame (256 at most)
-
-
-def link_segments(P: UsmParams, p_1_I, q, theta) -> np.ndarray:
-    """(n, 2, 3) start p_i_I and end p_i_I + l_i R_I_i e1 [m] of every link, from the base position
-    p_1_I [m], the base quaternion q and the joint angles theta [rad] (4.1)-(4.3)."""
-    R_I, p_I = link_poses(P, p_1_I, q, theta)
-    ends = p_I + np.asarray(P.link_lengths)[:, None] * R_I[:, :, 0]
-    return np.stack([p_I, ends], axis=1)
 
 
 def frame_samples(n_samples: int, n_frames: int) -> np.ndarray:

@@ -26,7 +26,10 @@ path frame) when every run recorded it, else ``plant.p_e``'s (the same on the x-
 
 from __future__ import annotations
 
+import multiprocessing
+import sys
 import textwrap
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -273,11 +276,13 @@ def write_comparison(
     defaults: Mapping[str, Any] | None = None,
     questions: Mapping[str, str] | None = None,
     references: Mapping[str, Iterable[str]] | None = None,
+    jobs: int = 1,
 ) -> list[Path]:
     """Draw the figures of the module docstring for the runs ``results`` (name -> Result) and their
     ``summaries`` (name -> summary dict; its ``params`` group the runs) into ``out_dir/comparison``;
-    returns the paths written (PNGs, then README.md; nothing without a group). ``max_curves``,
-    ``defaults``, ``questions`` and ``references``: see ``group_runs``."""
+    returns the paths written (PNGs group by group, then README.md; nothing without a group).
+    ``max_curves``, ``defaults``, ``questions`` and ``references``: see ``group_runs``; ``jobs``:
+    the processes the groups' figures are drawn in (``_draw_groups``)."""
     if closeup_s <= 0:
         raise ValueError(f"closeup_s must be positive, got {closeup_s}")
     summaries = summaries or {}
@@ -286,13 +291,46 @@ def write_comparison(
         parameters, max_curves=max_curves, defaults=defaults, questions=questions, references=references
     )
     folder = Path(out_dir) / FOLDER
-    paths, files = [], {}
-    for group in groups:
-        for what, fig in group_figures(group, results, summaries, closeup_s).items():
-            paths.append(save_figure(fig, folder / f"{group.stem}_{what}.png"))
-            files.setdefault(group.stem, []).append(paths[-1].name)
+    files = _draw_groups(groups, results, summaries, closeup_s, folder, jobs)
+    paths = [folder / name for group in groups for name in files.get(group.stem, [])]
     if not paths:
         return []
     index = folder / "README.md"
     write_text(index, index_text(groups, files, summaries, alone(parameters, groups)))
     return paths + [index]
+
+
+_SHARED: tuple | None = None
+"""What the processes forked by ``_draw_groups`` draw from: (groups, results, summaries, closeup_s,
+folder), set before they are forked (they inherit it; nothing is pickled)."""
+
+
+def _draw(indices: list[int], groups, results, summaries, closeup_s: float, folder: Path) -> dict[str, list[str]]:
+    """The figures of ``groups[i]`` for i in ``indices`` saved into ``folder``: group stem -> file names."""
+    files: dict[str, list[str]] = {}
+    for group in (groups[i] for i in indices):
+        for what, fig in group_figures(group, results, summaries, closeup_s).items():
+            files.setdefault(group.stem, []).append(save_figure(fig, folder / f"{group.stem}_{what}.png").name)
+    return files
+
+
+def _draw_forked(indices: list[int]) -> dict[str, list[str]]:
+    """``_draw`` in a process forked by ``_draw_groups``, of what it shared."""
+    return _draw(indices, *_SHARED)
+
+
+def _draw_groups(groups, results, summaries, closeup_s: float, folder: Path, jobs: int) -> dict[str, list[str]]:
+    """Each group's figures saved into ``folder``: group stem -> file names. With ``jobs`` > 1 (and
+    fork, on Linux) the groups are shared out round-robin among that many processes forked from
+    this one: the same files (each figure is drawn alone), in about 1/jobs of the time."""
+    global _SHARED
+    shares = [list(range(k, len(groups), jobs)) for k in range(min(jobs, len(groups)))]
+    if len(shares) < 2 or sys.platform != "linux":
+        return _draw(list(range(len(groups))), groups, results, summaries, closeup_s, folder)
+    _SHARED = (groups, results, summaries, closeup_s, folder)
+    try:
+        with ProcessPoolExecutor(len(shares), mp_context=multiprocessing.get_context("fork")) as pool:
+            drawn = list(pool.map(_draw_forked, shares))
+    finally:
+        _SHARED = None
+    return {stem: names for share in drawn for stem, names in share.items()}

@@ -25,8 +25,6 @@ figure without panels is not written: a result that recorded fewer signals gets 
 
 from __future__ import annotations
 
-import contextlib
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -257,38 +255,13 @@ def build_figures(result, params: Mapping[str, Any] | None = None) -> dict[str, 
 def write_figures(result, out_dir: str | Path, params: Mapping[str, Any] | None = None) -> list[Path]:
     """Draw the figures of the module docstring from ``result`` into ``out_dir``; returns the PNG
     paths written, in the table's order. ``params`` may carry ``scenario`` and ``description``
-    for the titles. Each is saved once drawn, and the next with as many panels drawn on it again
-    (after ``keep_figures``: on those of the calls before)."""
+    for the titles. Each is saved once drawn, and the next with as many panels drawn on it again."""
     out_dir = Path(out_dir)
     signals = signals_with_derived(result)
-    kept = _kept
-    with _kept_in_use if kept is not None else contextlib.nullcontext():  # kept figures: one call at a time
-        drawn = kept if kept is not None else {}
-        paths = []
-        for spec in figure_specs(signals):
-            fig = render(spec, result.t, signals, params, drawn)
-            if fig is not None:
-                paths.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
+    drawn: dict[int, tuple[Figure, list]] = {}
+    paths = []
+    for spec in figure_specs(signals):
+        fig = render(spec, result.t, signals, params, drawn)
+        if fig is not None:
+            paths.append(save_figure(fig, out_dir / f"{spec.stem}.png"))
     return paths
-
-
-_kept: dict[int, tuple[Figure, list]] | None = None
-"""The figures every ``write_figures`` call of this process draws on, by number of panels, once
-``keep_figures`` was called; None: each call draws on new ones."""
-_kept_in_use = threading.Lock()
-"""Held by the ``write_figures`` call drawing on the kept figures (calls from two threads wait in turn)."""
-
-
-def keep_figures(keep: bool = True) -> dict[int, tuple[Figure, list]] | None:
-    """Keep the figures of ``write_figures`` in this process and draw every later call's on them
-    (``render``'s ``drawn``: the same pixels); returns them, by number of panels, for a warm-up
-    to draw. ``keep=False``: drop them, each call draws on new ones again (returns None). A
-    sweep's fork server keeps them and draws them once (``components.sweep_worker``), so that each
-    forked run finds its figures, axes and ticks made: about 0.15 s of CPU less a run. Kept
-    figures stay in memory (three, about 3 MB each)."""
-    global _kept
-    if not keep:
-        _kept = None
-    elif _kept is None:
-        _kept = {}
-    return _kept

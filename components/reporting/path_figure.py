@@ -3,7 +3,6 @@ trajectory ``plant.p_e`` and the body (links from ``plant.p``, ``plant.q``, ``pl
 the animation) at a few instants; x and y at equal scale, z up (SPEC 1) and stretched when the
 depth range is small (``MIN_Z_BOX``).
 
-``path_points(path, p_e_I)`` samples a ``components.paths`` path over the stretch the run covers;
 ``write_path_figure(result, out_dir, params, usm_params)`` writes ``path_3d.png``.
 """
 
@@ -14,9 +13,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from components.paths import Helix, Waypoints, make_path
-from components.reporting.animation import BODY_SIGNALS, TRAIL_SIGNAL, link_segments
+from components.paths import make_path
 from components.reporting.canvas import agg_figure, save_figure, scenario_title
+from components.reporting.scene_geometry import BODY_SIGNALS, TRAIL_SIGNAL, link_segments, path_points
 from components.usm.params import UsmParams
 
 N_BODIES = 6
@@ -24,24 +23,6 @@ N_BODIES = 6
 MIN_Z_BOX = 0.3
 """The height of the box at least this fraction of its larger horizontal side: x and y are drawn at
 equal scale, z stretched (and the title says by how much) when the run's depth range is smaller."""
-
-
-def path_points(path, p_e_I: np.ndarray) -> np.ndarray:
-    """(n, 3) points [m] of ``path`` from its start (a helix: the closest point of the first
-    finite end-effector position) to a little beyond the last one (10 % of the run's length)."""
-    finite = p_e_I[np.all(np.isfinite(p_e_I), axis=1)]
-    if len(finite) == 0:
-        finite = np.zeros((1, 3))
-    run_length = float(np.sum(np.linalg.norm(np.diff(finite, axis=0), axis=1)))
-    if isinstance(path, Helix):
-        s_from, s_to = path.closest(finite[0]), path.closest(finite[-1])
-        return path.sample(s_from, s_to + 0.1 * run_length + 1.0)
-    if isinstance(path, Waypoints):
-        # how far along the prolonged last segment the run ends
-        beyond = path.frames[-1][:, 0] @ (finite[-1] - path.points[-1])
-        end = path.starts_s[-1] + path.lengths[-1]
-        return path.sample(end + max(beyond, 0.0) + 0.1 * run_length)
-    return path.sample(min(0.0, finite[:, 0].min()), finite[:, 0].max() + 0.1 * run_length)
 
 
 def write_path_figure(

@@ -138,7 +138,7 @@ def draw(
     staging = temporary_folder(out, "figures")
     try:
         entries = study.summary_entries(result, staging, params, scenario, in_sweep)
-        if study.report is None:
+        if study.run_report(in_sweep) is None:
             default_figure(result, staging / "signals.png")
         if plot:
             if not result.select(plot):

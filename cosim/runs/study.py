@@ -9,7 +9,7 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
         scenarios=TomlScenarios(HERE / "scenarios", schema),           # cosim.runs.scenarios: --scenario NAME
         metrics=metrics,                   # metrics(result) -> {name: number}, into summary.json
         report=report,                     # report(result, out_dir, params, scenario) -> summary entries
-        sweep_report=sweep_report,         # the same, for each run of a sweep (default: report)
+        sweep_report=sweep_report,         # the same, for each run of a sweep (default: report; False: none)
         compare=compare,                   # compare(results, out_dir, summaries): after a sweep
         scene=scene,                       # scene(result, params, samples) -> 3D lines: cosim view
         swap_parameters={"plant": ["p0"]}, # what a --swap copies from the native block to the FMU
@@ -23,11 +23,13 @@ A study is the diagram (``build(**params) -> Diagram``; its keyword arguments ar
 needs to read no scenario file; it draws into
 ``out_dir`` and returns entries for summary.json. ``metrics`` and ``report`` run after the run,
 when its figures are drawn. ``sweep_report`` (same signature) is what each run of a sweep draws
-instead, e.g. without the costly parts only a single run needs (``cosim sweep --full-report``
-draws ``report``). ``worker_preload`` names modules that a sweep's fork server imports once,
-after the diagram file's own imports, before it forks each run's worker
-(``cosim.runs.sweep.worker_modules``): a module whose import does what every run would otherwise do
-first (load its compiled kernels, lay out a first figure), so that each worker starts with it done.
+instead, e.g. without the costly parts only a single run needs; ``sweep_report=False``: a sweep's
+runs draw no figures (their metrics still go into summary.json), the study's ``compare`` draws the
+sweep's (``cosim sweep --full-report`` draws ``report`` in every run). ``worker_preload`` names
+modules that a sweep's fork server imports once, after the diagram file's own imports, before it
+forks each run's worker (``cosim.runs.sweep.worker_modules``): a module whose import does what
+every run would otherwise do first (load its compiled kernels), so that each worker starts with it
+done.
 ``scene(result, params, samples)`` is what ``cosim view`` plays in 3D (``cosim.runs.view_data``): a
 mapping with ``"segments"``, an array (len(samples), n, 2, 3) of the start and end [m] of n line
 segments at each sample index of ``samples`` (NaN where not drawn), and optionally ``"trail"``
@@ -80,7 +82,7 @@ class Study:
     scenarios: Scenarios | None = None
     metrics: Callable[[Any], Mapping[str, Any]] | None = None
     report: Callable[..., Mapping[str, Any] | None] | None = None
-    sweep_report: Callable[..., Mapping[str, Any] | None] | None = None
+    sweep_report: Callable[..., Mapping[str, Any] | None] | bool | None = None
     compare: Callable[..., Any] | None = None
     scene: Callable[..., Mapping[str, Any]] | None = None
     swap_parameters: Mapping[str, Sequence[str]] = field(default_factory=dict)
@@ -94,7 +96,9 @@ class Study:
         wrong += [
             name
             for name in ("metrics", "report", "sweep_report", "compare", "scene", "preflight")
-            if getattr(self, name) is not None and not callable(getattr(self, name))
+            if getattr(self, name) is not None
+            and not callable(getattr(self, name))
+            and not (name == "sweep_report" and self.sweep_report is False)
         ]
         if not isinstance(self.worker_preload, tuple) or not all(
             isinstance(name, str) and all(part.isidentifier() for part in name.split("."))
@@ -212,13 +216,18 @@ class Study:
     def summary_entries(
         self, result, out_dir, params: Mapping[str, Any], scenario: Scenario | None, in_sweep: bool = False
     ) -> dict[str, Any]:
-        """``metrics(result)`` and what ``report`` (``sweep_report`` for a run of a sweep, when the
-        study has one; drawing into ``out_dir``) returns, for summary.json."""
+        """``metrics(result)`` and what the run's report (``run_report``, drawing into ``out_dir``)
+        returns, for summary.json."""
         entries: dict[str, Any] = dict(self.metrics(result)) if self.metrics is not None else {}
-        report = self.sweep_report if in_sweep and self.sweep_report is not None else self.report
-        if report is not None:
+        report = self.run_report(in_sweep)
+        if report:
             entries.update(report(result, out_dir, params, scenario) or {})
         return entries
+
+    def run_report(self, in_sweep: bool = False) -> Callable[..., Mapping[str, Any] | None] | bool | None:
+        """What a run draws: ``report``, or for a run of a sweep ``sweep_report`` when the study has
+        one; None: no report (the run draws ``signals.png``), False: no figures."""
+        return self.sweep_report if in_sweep and self.sweep_report is not None else self.report
 
 
 def _swap_declaration(declared: Any, source: str) -> dict[str, tuple[str, ...]]:

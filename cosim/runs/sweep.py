@@ -6,11 +6,12 @@ or the points alone on one base scenario (``scenario``) or on ``build``'s defaul
 ``cosim run`` (``cosim.runs.runner.run_file``) into ``out/NAME/``, NAME the scenario's or the point's
 (``k_e=0.02__shape=linear``); the point's parameters go into its summary.json
 (``study_parameters``). Its figures are the study's ``sweep_report`` when it has one (the
-path-following study's leaves out the 3D animation), its ``report`` with ``full_report=True``.
+path-following study's is False: none), its ``report`` with ``full_report=True``.
 After the runs: the metrics table of every run folder in ``out`` (``cosim.runs.metrics_table``:
 ``metrics.csv``, ``metrics.md``, ``metrics.parquet`` with pyarrow), optionally the sensitivity
 indices of one metric over a sample (``cosim.runs.sensitivity``), and the study's ``compare(results,
-out, summaries)`` overlay figures of the completed runs.
+out, summaries)`` overlay figures of the completed runs (given ``jobs``, the sweep's processes, when
+it takes that keyword).
 
 Where the runs execute is the executor's business (``cosim.runs.executors``): each in its own process
 here by default (``ProcessExecutor``: a crash, an exit or ``timeout`` fails that run only, named
@@ -41,6 +42,7 @@ from __future__ import annotations
 
 import copy
 import fnmatch
+import inspect
 import os
 import sys
 from pathlib import Path
@@ -234,7 +236,7 @@ def sweep_file(
         sweep = _Sweep(path, study, runs, options, out)
         sweep.sort(resume)
         sweep.execute(executor, progress, handle_signals, full_report)
-        return sweep.finish(sensitivity)
+        return sweep.finish(sensitivity, jobs)
 
 
 class _Sweep:
@@ -324,8 +326,9 @@ class _Sweep:
             point = {"study_parameters": run.parameters} if run.parameters else {}
             _mark(self.out / name, {**stored, "scenario": run.scenario, **point, **value})
 
-    def finish(self, sensitivity: str | None) -> dict[str, dict[str, Any]]:
-        """The metrics of every run in ``out``, the comparison and the sensitivity indices; returns
+    def finish(self, sensitivity: str | None, jobs: int = 1) -> dict[str, dict[str, Any]]:
+        """The metrics of every run in ``out``, the comparison (in ``jobs`` processes, when the
+        study's ``compare`` takes them) and the sensitivity indices; returns
         the completed runs of this sweep, or raises naming what failed or that a signal stopped it."""
         out, names = self.out, [run.name for run in self.runs]
         everything = collect_summaries(out)
@@ -333,7 +336,7 @@ class _Sweep:
         completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
         if self.study.compare is not None and completed:
             results = {name: Result.load(stored_result(out / name, s)) for name, s in completed.items()}
-            _compare(self.study.compare, results, out, completed)
+            _compare(self.study.compare, results, out, completed, jobs)
         if sensitivity is not None and self.signum is None:
             from cosim.runs.sensitivity import write_sensitivity
 
@@ -373,14 +376,16 @@ def worker_modules(study: Study) -> tuple[str, ...]:
     return (*sorted(names), "cosim.runs.worker_preload", *study.worker_preload)  # after numba came with the others
 
 
-def _compare(compare: Callable, results, out: Path, summaries) -> None:
+def _compare(compare: Callable, results, out: Path, summaries, jobs: int) -> None:
     """The study's ``compare``, drawn into a temporary folder and moved into ``out`` (no half-written
-    figure under a final name)."""
+    figure under a final name); given ``jobs`` (the sweep's processes, free once its runs are done)
+    when it takes that keyword."""
     import shutil
 
     staging = temporary_folder(out, "comparison")
     try:
-        compare(results, staging, summaries)
+        takes_jobs = "jobs" in inspect.signature(compare).parameters
+        compare(results, staging, summaries, **({"jobs": jobs} if takes_jobs else {}))
         for path in sorted(p for p in staging.rglob("*") if p.is_file()):
             target = out / path.relative_to(staging)
             target.parent.mkdir(parents=True, exist_ok=True)
