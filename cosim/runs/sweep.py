@@ -40,6 +40,7 @@ runs start, then after each run (``value``: its summary or failure dict; ``cosim
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import fnmatch
 import inspect
@@ -242,7 +243,8 @@ def sweep_file(
 class _Sweep:
     """The runs of one sweep and what became of them: ``failed`` (name -> error), ``skipped`` (done
     before, ``--resume``), ``resuming`` (from their checkpoints), ``done`` (name -> what the task
-    returned), ``signum`` (the signal that stopped the sweep)."""
+    returned), ``signum`` (the signal that stopped the sweep), ``results`` (name -> the result of a
+    completed run, read when it arrived while the others run, not all at once after them)."""
 
     def __init__(self, path: str | Path, study: Study, runs: list[Run], options: RunOptions, out: Path):
         self.path, self.study, self.runs, self.options, self.out = path, study, runs, options, out
@@ -252,6 +254,7 @@ class _Sweep:
         self.resuming: list[str] = []
         self.done: dict[str, Any] = {}
         self.signum: int | None = None
+        self.results: dict[str, Result] = {}  # completed runs' results, read as they arrive, for compare
 
     def sort(self, resume: bool) -> None:
         """Check every run's configuration (a bad one fails that run alone) and, with ``resume``,
@@ -317,6 +320,9 @@ class _Sweep:
         if not isinstance(value, dict):
             value = {"status": "failed", "error": f"the executor returned {brief(value)}"}
         if value.get("status", "completed") == "completed":
+            if self.study.compare is not None:
+                with contextlib.suppress(CosimError, OSError, ValueError):  # read again (and said) in finish
+                    self.results[name] = Result.load(stored_result(self.out / name, value))
             return
         self.failed[name] = str(value.get("error"))
         stored = read_summary(self.out / name) or {}
@@ -335,7 +341,10 @@ class _Sweep:
         write_metrics(everything, out)
         completed = {name: s for name, s in everything.items() if s.get("status") == "completed"}
         if self.study.compare is not None and completed:
-            results = {name: Result.load(stored_result(out / name, s)) for name, s in completed.items()}
+            results = {
+                name: self.results[name] if name in self.results else Result.load(stored_result(out / name, s))
+                for name, s in completed.items()
+            }
             _compare(self.study.compare, results, out, completed, jobs)
         if sensitivity is not None and self.signum is None:
             from cosim.runs.sensitivity import write_sensitivity
