@@ -1,12 +1,13 @@
 """What a path-following run costs besides its simulation: CPU seconds of each
-phase a sweep worker goes through before and after ``Simulation.run`` -- imports, loading the
-diagram file, build, writing result.npz / result.csv / summary.json, the metrics, each figure of
-``components.reporting.figures``, the animation -- and of the sweep's comparison step, from the
-recorded results of a finished sweep (``cosim sweep diagrams/path_following.py --scenarios '6.*'``);
-without SWEEP_DIR it runs that sweep itself first (``--jobs 2``, into a temporary folder), and then
-also prints what each of its forked workers spent besides stepping: the worker's whole CPU time
-(fork, setup, first step, result files, figures) less the run's ``cpu_time_s`` -- the figure the
-sweep's wall time pays per run, every warm-up of the fork server included.
+phase a run goes through before and after ``Simulation.run`` -- imports, loading the diagram file,
+build, writing result.npz / result.csv / summary.json, the metrics, and what ``cosim run`` (or a
+sweep with ``--full-report``) draws: each figure of ``components.reporting.figures``, the animation
+-- and of the sweep's comparison step, from the recorded results of a finished sweep
+(``cosim sweep diagrams/path_following.py --scenarios '6.*'``); without SWEEP_DIR it runs that
+sweep itself first (``--jobs 2``, into a temporary folder), and then also prints what each of its
+forked workers spent besides stepping: the worker's whole CPU time (fork, setup, first step, result
+files; a sweep's runs draw no figures) less the run's ``cpu_time_s`` -- the figure the sweep's wall
+time pays per run, every warm-up of the fork server included.
 
 Every phase is ``time.process_time`` of this process, the minimum of ``--repeats`` repetitions
 (the imports once, in a fresh interpreter, as a spawned worker pays them). Targets: everything but
