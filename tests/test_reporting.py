@@ -439,6 +439,14 @@ def test_write_comparison_writes_each_groups_figures_and_an_index(runs, tmp_path
     assert [p.read_bytes() for p in paths] == [p.read_bytes() for p in again]  # deterministic PNGs
 
 
+def test_the_package_names_its_writers_and_nothing_else():
+    import components.reporting as reporting
+
+    assert reporting.write_figures is write_figures and reporting.write_comparison is write_comparison
+    with pytest.raises(AttributeError, match="has no attribute 'write_nothing'"):
+        _ = reporting.write_nothing
+
+
 @pytest.mark.parametrize("jobs", [2, 3])
 def test_the_comparison_drawn_in_processes_writes_the_same_files(runs, tmp_path, jobs):
     """Its groups shared out among forked processes (one of them idle with 3 for 2 groups): the same

@@ -299,6 +299,7 @@ with tempfile.TemporaryDirectory() as out:
     run_file("diagrams/path_following.py", scenario="6.2-linear", t_end=0.05, out=out, sweep_report=True)
 ours = ("cosim", "components", "networkx")
 print(json.dumps(sorted(m for m in set(sys.modules) - before if m.split(".")[0] in ours)))
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] == "matplotlib")))
 """
 
 
@@ -308,4 +309,5 @@ def test_a_run_forked_from_a_sweeps_fork_server_imports_no_module_of_its_own():
     child = subprocess.run(
         [sys.executable, "-c", IMPORTED_BY_A_RUN], cwd=ROOT, check=True, timeout=600, capture_output=True, text=True
     )
-    assert json.loads(child.stdout.splitlines()[-1]) == []
+    assert json.loads(child.stdout.splitlines()[-2]) == []
+    assert json.loads(child.stdout.splitlines()[-1]) == []  # nor matplotlib, which a sweep's runs do not draw with
