@@ -261,7 +261,8 @@ def index_text(
         lines += [""] + [f"![{name}]({name})" for name in files.get(group.stem, [])] + [""]
     left_out = list(left_out)
     if left_out:
-        lines += ["## Runs in no group", "", "Alone in their family (their own figures are in their folders): "]
+        alone_line = "Alone in their family (their results are in their folders; `cosim view` plots them): "
+        lines += ["## Runs in no group", "", alone_line]
         lines += [", ".join(left_out), ""]
     return "\n".join(lines)
 
