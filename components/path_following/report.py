@@ -19,15 +19,12 @@ class Report:
     ``cosim.runs.scenarios.Scenario`` or None); ``params`` are completed with ``build``'s defaults;
     ``model(params)`` gives the robot whose link lengths the animation draws (default: the run's
     model variant); a ``path`` other than the x-axis adds ``path_3d.png`` and is drawn in the
-    animation. ``animation=False`` leaves the animation out (0.8 s of CPU a run: the study's
-    ``sweep_report``). Returns the written files for summary.json."""
+    animation. Returns the written files for summary.json. (A sweep's runs draw none of it: the
+    study's ``sweep_report=False``.)"""
 
-    def __init__(
-        self, build: Callable, model: Callable[[Mapping[str, Any]], UsmParams] | None = None, animation: bool = True
-    ):
+    def __init__(self, build: Callable, model: Callable[[Mapping[str, Any]], UsmParams] | None = None):
         self.defaults = {k: v.default for k, v in inspect.signature(build).parameters.items()}
         self.model = model or self.variant_model
-        self.animation = animation
 
     @staticmethod
     def variant_model(params: Mapping[str, Any]) -> UsmParams:
@@ -42,8 +39,6 @@ class Report:
         figures = reporting.write_figures(result, Path(out_dir), full)
         path_figure = reporting.write_path_figure(result, Path(out_dir), full, usm_params)
         figures += [] if path_figure is None else [path_figure]
-        if not self.animation:
-            return {"figures": [str(p) for p in figures]}
         points = None
         if full.get("path") is not None and "plant.p_e" in result:
             points = path_points(make_path(full["path"]), result["plant.p_e"])
