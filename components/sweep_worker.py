@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import sys
 
-from components.warmup import warm_up
-
 try:
+    from components.warmup import warm_up
+
     warm_up()
 except Exception as exc:  # see the module docstring
     print(f"the sweep workers' warm-up failed ({type(exc).__name__}: {exc}); each run warms up itself", file=sys.stderr)

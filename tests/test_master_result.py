@@ -100,13 +100,14 @@ def test_csv_cells_read_back_to_the_same_bits_for_every_kind_of_value(tmp_path):
 
 
 def test_csv_of_long_runs_of_each_kind_keeps_every_column_in_place(tmp_path):
-    """Float and integer signals interleaved, one signal of no column, rows with and without a NaN:
+    """Float, int64 and uint64 signals interleaved, one signal of no column, rows with and without a NaN:
     every cell where csv.writer would put it, every value read back bit for bit."""
     rng = np.random.default_rng(7)
     n = 257
     data = {
         "a.x": rng.standard_normal((n, 3)) * 10.0 ** rng.integers(-30, 30, (n, 3)),
         "b.k": rng.integers(-(2**40), 2**40, (n, 2)),
+        "b.big": rng.integers(2**60, 2**62, n, dtype=np.uint64),  # beside int64: not made floats
         "c.none": np.zeros((n, 0)),
         "d.y": rng.standard_normal(n),
         "e.on": rng.random(n) > 0.5,
@@ -117,6 +118,7 @@ def test_csv_of_long_runs_of_each_kind_keeps_every_column_in_place(tmp_path):
     for name in ("a.x", "d.y"):
         assert same_bits(loaded[name], res[name]), name
     assert loaded["b.k"].tolist() == res["b.k"].tolist() and loaded["e.on"].tolist() == res["e.on"].astype(int).tolist()
+    assert loaded["b.big"][:, 0].tolist() == res["b.big"][:, 0].tolist()
     assert same_bits(loaded.t, res.t)
 
 

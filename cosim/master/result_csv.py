@@ -29,8 +29,9 @@ def csv_rows(blocks: Sequence[np.ndarray]) -> bytes:
     blocks = [block for block in blocks if block.shape[1] > 0]
     if not blocks or blocks[0].shape[0] == 0:
         return b""
-    # columns of one kind next to each other are formatted in one call
-    runs = [np.hstack(list(run)) for _, run in groupby(blocks, key=lambda block: block.dtype.kind == "f")]
+    # columns of one kind (float, signed, unsigned: hstack would make floats of int64 beside uint64)
+    # next to each other are formatted in one call
+    runs = [np.hstack(list(run)) for _, run in groupby(blocks, key=lambda block: block.dtype.kind)]
     texts = [_rows(run) for run in runs]
     lines = texts[0] if len(texts) == 1 else [b",".join(cells) for cells in zip(*texts)]
     for row in _not_finite_rows(runs):  # written null by orjson: repr's nan, inf, -inf instead

@@ -321,7 +321,7 @@ class _Sweep:
             value = {"status": "failed", "error": f"the executor returned {brief(value)}"}
         if value.get("status", "completed") == "completed":
             if self.study.compare is not None:
-                with contextlib.suppress(CosimError, OSError, ValueError):  # read again (and said) in finish
+                with contextlib.suppress(Exception):  # whatever fails is read again in finish, and said there
                     self.results[name] = Result.load(stored_result(self.out / name, value))
             return
         self.failed[name] = str(value.get("error"))
